@@ -1,0 +1,105 @@
+"""The simulated backend: the truth model of spec §1 behind the backend contract.
+
+Simulated time is driven by the loop: ``read(tick)`` integrates from the last tick to ``tick`` with the last
+command held (zero-order hold), then samples the sensors. In lockstep that is one period per call; under
+``--realtime`` missed ticks are integrated too, so the plant never runs slower than the wall clock. All randomness
+(sensor noise and the pressure-sensor offsets) comes from one seeded generator drawn before the run: a seeded run is
+bit-reproducible.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from drivers import plant
+from drivers.base import Backend
+from drivers.plant_params import PlantParams, pack
+
+
+class SimBackend(Backend):
+    name = "sim"
+    truth_names = tuple(f"true_{n}" for n in plant.STATE_NAMES)
+    injects_sensor_disturbance = True
+
+    def __init__(self, params: PlantParams, period_s: float, n_ticks: int, seed: int,
+                 x0_m: float, dist_x_m: np.ndarray | None = None) -> None:
+        """``n_ticks`` ticks of ``period_s`` from rest at ``x0_m`` (m); ``dist_x_m`` is added to the potentiometer."""
+        super().__init__()
+        self.params = params
+        self.period_s = float(period_s)
+        self.n_ticks = int(n_ticks)
+        self.seed = int(seed)
+        self.x0_m = float(x0_m if params.x0_m is None else params.x0_m)
+        n_sub = round(self.period_s / params.h_sim_s)
+        if n_sub < 1 or abs(n_sub * params.h_sim_s - self.period_s) > 1e-12:
+            raise ValueError(f"h_sim_s ({params.h_sim_s}) must divide period_s ({self.period_s})")
+        self.n_sub = n_sub
+        self.h_s = self.period_s / n_sub
+        self._P = pack(params)
+        rng = np.random.default_rng(self.seed)
+        offsets = rng.uniform(-1.0, 1.0, size=2) * params.p_offset_max_pa
+        self._S = np.array([params.x_quant_m, params.x_noise_m, params.p_quant_pa, params.p_noise_pa,
+                            offsets[0], offsets[1]])
+        self._noise = rng.standard_normal((self.n_ticks + 1, 3))
+        if dist_x_m is None:
+            dist_x_m = np.zeros(self.n_ticks + 1)
+        if len(dist_x_m) < self.n_ticks + 1:
+            dist_x_m = np.concatenate([dist_x_m, np.zeros(self.n_ticks + 1 - len(dist_x_m))])
+        self._dist = np.ascontiguousarray(dist_x_m, dtype=np.float64)
+        self._work = np.zeros((5, plant.N_STATE))
+        self._meas = np.zeros(3)
+        self._X = plant.initial_state(self._P, self.x0_m, params.pb0_over_ps)
+        self._tick = 0
+        self._u = self.safe_command()
+
+    @classmethod
+    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m: np.ndarray, x0_m: float,
+               options: dict | None = None) -> "SimBackend":
+        """The backend for a run of ``profile`` (the supervisor's factory; ``options`` are not used by sim)."""
+        if options:
+            raise ValueError(f"sim: backend options are not supported: {', '.join(sorted(options))}")
+        return cls(profile.plant, profile.spec.period_s, n_ticks, seed, x0_m, dist_x_m)
+
+    @classmethod
+    def warm_up(cls) -> None:
+        """Compile (or load from cache) the kernels before a timed loop starts."""
+        p = PlantParams()
+        b = cls(p, 1e-3, 2, 0, 0.0)
+        b.open()
+        b.read(0)
+        b.read(1)
+        b.close()
+
+    def _open(self) -> None:
+        self._X = plant.initial_state(self._P, self.x0_m, self.params.pb0_over_ps)
+        self._tick = 0
+        self._u = self.safe_command()
+
+    def _read(self, tick: int) -> np.ndarray:
+        if tick > self.n_ticks:
+            raise IndexError(f"sim: tick {tick} beyond the {self.n_ticks} ticks it was built for")
+        n = tick - self._tick
+        if n < 0:
+            raise ValueError(f"sim: tick {tick} is before the current tick {self._tick}")
+        plant.advance_and_sample(self._X, self._P, self._S, self._u, n, self.n_sub, self.h_s,
+                                 self._noise, self._dist, tick, self._meas, self._work)
+        self._tick = tick
+        return self._meas
+
+    def _write(self, u_v: float) -> None:
+        self._u = float(u_v)
+
+    def truth(self) -> np.ndarray:
+        return self._X
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "plant": self.params.model_dump(),
+            "h_sim_s": self.h_s,
+            "substeps_per_tick": self.n_sub,
+            "pressure_offsets_pa": [float(self._S[4]), float(self._S[5])],
+            "integrator": "RK4, fixed step",
+        }

@@ -1,0 +1,32 @@
+schema_version: 1
+name: disturbance_step
+description: "Case IV-a: 0.25 Hz sinusoid, 10 mm (0.2 V) step on the potentiometer for 12 <= t < 24 s (paper Fig. 10; A15)"
+duration_s: 40
+seed: 1
+reference:
+  kind: sinusoid
+  amplitude_m: 0.09
+  frequency_hz: 0.25
+  phase_rad: -1.5707963267948966
+plant:
+  preset: faithful
+  payload_kg: 0
+disturbances:
+  - kind: sensor_step
+    signal: position
+    magnitude_m: 0.010
+    start_s: 12.0
+    end_s: 24.0
+controller:
+  name: baseline
+metrics:
+  window_s: 12
+safety:
+  # The 10 mm sensor offset makes the controller hold the true piston 10 mm below the measured one, so it rests
+  # on the bottom cushion (−100 mm) near the trough; when the offset is removed at 24 s the measured position
+  # reads the stop itself. The default ±98 mm soft limit would trip on that; the true stroke is never exceeded.
+  x_limit_m: 0.105
+# Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 0.8655 / 1.8874 mm).
+criteria:
+  s1rms_mm: {max: 1.3}
+  s1m_mm: {max: 3.77}

@@ -1,0 +1,21 @@
+schema_version: 1
+name: load_5kg
+description: "Case III-a: 0.25 Hz sinusoid with a 5 kg payload (paper Fig. 8, Table 3; A13, A14)"
+duration_s: 40
+seed: 1
+reference:
+  kind: sinusoid
+  amplitude_m: 0.09
+  frequency_hz: 0.25
+  phase_rad: -1.5707963267948966
+plant:
+  preset: faithful
+  payload_kg: 5
+controller:
+  name: baseline
+metrics:
+  window_s: 12
+# Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 1.2565 / 2.3853 mm).
+criteria:
+  s1rms_mm: {max: 1.88}
+  s1m_mm: {max: 4.77}

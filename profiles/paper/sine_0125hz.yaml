@@ -1,0 +1,21 @@
+schema_version: 1
+name: sine_0125hz
+description: "Case II-a: 90 sin(0.25πt − 0.5π) mm (0.125 Hz), free load (paper Fig. 5, Table 3)"
+duration_s: 40
+seed: 1
+reference:
+  kind: sinusoid
+  amplitude_m: 0.09
+  frequency_hz: 0.125
+  phase_rad: -1.5707963267948966
+plant:
+  preset: faithful
+  payload_kg: 0
+controller:
+  name: baseline
+metrics:
+  window_s: 12
+# Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 0.5484 / 1.5971 mm).
+criteria:
+  s1rms_mm: {max: 0.82}
+  s1m_mm: {max: 3.19}

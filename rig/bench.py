@@ -1,0 +1,135 @@
+"""``rig bench``: speed figures measured side by side in one invocation, as medians of interleaved repeats.
+
+Section "loop": the 40 s ``sine_025hz`` profile with the baseline controller on the sim backend in lockstep; the
+figure is simulated time over the wall time of the loop (setup and record writing excluded; the end-to-end figure
+is printed too). The peer, kept here and never used by the product, is the straightforward way to write the same
+simulation: the same plant equations (the same compiled right-hand side) integrated by
+``scipy.integrate.solve_ivp`` (RK45, max_step = h_sim) once per tick, with the same controller and sensor model.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+BENCH_PROFILE = REPO / "profiles" / "paper" / "sine_025hz.yaml"
+
+
+def _say(msg: str, quiet: bool) -> None:
+    if not quiet:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def run_ours(profile, controller: str = "baseline") -> dict:
+    """One lockstep run through the real supervisor; returns loop and end-to-end speed factors."""
+    from rig.supervisor import RunRequest, run
+
+    with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
+        t0 = time.perf_counter()
+        res = run(RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run"))
+        total = time.perf_counter() - t0
+    loop = res.record["loop"]
+    if res.outcome not in ("PASS", "FAIL"):
+        raise RuntimeError(f"bench run ended {res.outcome}: {res.reason}")
+    sim_s = loop["ticks"] * loop["period_s"]
+    return {"speed_factor": loop["speed_factor"], "end_to_end_factor": sim_s / total,
+            "work_p50_us": loop["work_p50_us"], "sim_s": sim_s}
+
+
+def run_peer(profile, sim_s: float) -> dict:
+    """The straightforward peer for ``sim_s`` simulated seconds: solve_ivp once per tick, same plant and controller."""
+    from scipy.integrate import solve_ivp
+
+    from controllers import controller_class
+    from drivers import plant
+    from drivers.plant_params import pack
+    from rig.reference import evaluate
+
+    spec = profile.spec
+    p = profile.plant
+    P = pack(p)
+    period = spec.period_s
+    n = int(round(sim_s / period))
+    refs = evaluate(spec.reference, np.arange(n) * period)
+    X = plant.initial_state(P, float(refs[0, 0]), p.pb0_over_ps)
+    rng = np.random.default_rng(spec.seed)
+    offsets = rng.uniform(-1, 1, 2) * p.p_offset_max_pa
+    noise = rng.standard_normal((n, 3))
+    ctl = controller_class("baseline")(profile.params_for("baseline"), period, spec.reference)
+    ctl.reset()
+    dx = np.zeros(plant.N_STATE)
+
+    def f(t, x, u):
+        plant.rhs(x, P, u, dx)
+        return dx.copy()
+
+    meas = np.zeros(3)
+    t0 = time.perf_counter()
+    for k in range(n):
+        meas[0] = plant.quantise(X[0] + p.x_noise_m * noise[k, 0], p.x_quant_m)
+        meas[1] = plant.quantise(X[2] + p.p_noise_pa * noise[k, 1] + offsets[0], p.p_quant_pa)
+        meas[2] = plant.quantise(X[3] + p.p_noise_pa * noise[k, 2] + offsets[1], p.p_quant_pa)
+        u = min(10.0, max(0.0, ctl.step(k * period, meas, refs[k])))
+        sol = solve_ivp(f, (k * period, (k + 1) * period), X, method="RK45", max_step=p.h_sim_s, args=(u,))
+        X = sol.y[:, -1].copy()
+    wall = time.perf_counter() - t0
+    return {"speed_factor": n * period / wall, "sim_s": n * period, "final_x_m": float(X[0])}
+
+
+def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
+    """Interleave ``repeats`` runs of ours and of the peer; return medians and their ratio."""
+    from controllers import controller_class
+    from drivers.sim import SimBackend
+    from rig.profile import load_profile
+
+    if not BENCH_PROFILE.is_file():
+        raise FileNotFoundError(f"bench profile {BENCH_PROFILE} is missing")
+    profile = load_profile(BENCH_PROFILE)
+    _say("bench: compiling / loading kernels", quiet)
+    SimBackend.warm_up()
+    controller_class("baseline").warm_up()
+    ours, peer = [], []
+    for i in range(repeats):
+        _say(f"bench: repeat {i + 1}/{repeats}: rig loop, {profile.spec.duration_s:g} s simulated", quiet)
+        ours.append(run_ours(profile))
+        _say(f"bench: repeat {i + 1}/{repeats}: solve_ivp peer, {peer_s:g} s simulated", quiet)
+        peer.append(run_peer(profile, peer_s))
+    sf = statistics.median(r["speed_factor"] for r in ours)
+    e2e = statistics.median(r["end_to_end_factor"] for r in ours)
+    work = statistics.median(r["work_p50_us"] for r in ours)
+    peer_sf = statistics.median(r["speed_factor"] for r in peer)
+    return {
+        "speed_factor": sf,
+        "peer_ratio": sf / peer_sf,
+        "end_to_end_factor": e2e,
+        "work_p50_us": work,
+        "peer_speed_factor": peer_sf,
+        "repeats": repeats,
+        "profile": str(BENCH_PROFILE.relative_to(REPO)),
+        "controller": "baseline",
+        "peer": f"scipy solve_ivp RK45 per tick, max_step {profile.plant.h_sim_s:g} s, {peer_s:g} s simulated",
+    }
+
+
+def format_report(r: dict) -> str:
+    return "\n".join([
+        f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
+        f"median of {r['repeats']} interleaved repeats",
+        f"  rig loop             {r['speed_factor']:8.1f} × real time   (work per tick p50 {r['work_p50_us']:.2f} µs)",
+        f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records)",
+        f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
+        f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
+    ])
+
+
+def main(as_json: bool, repeats: int, peer_s: float) -> int:
+    r = bench(repeats=repeats, peer_s=peer_s, quiet=False)
+    print(json.dumps(r, indent=2) if as_json else format_report(r))
+    return 0

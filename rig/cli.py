@@ -1,0 +1,250 @@
+"""The ``rig`` command line.
+
+Exit status: 0 every criterion passed, 1 a criterion failed, 2 bad input (profile, suite, argument),
+3 error or abort (interlock trip, backend fault, exception, Ctrl-C). Bad input is one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from rig.errors import InputError, RigError
+
+REPO = Path(__file__).resolve().parent.parent
+
+EPILOG_EXIT = "exit status: 0 pass, 1 a criterion failed, 2 bad input, 3 error or abort"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits 2."""
+
+    def error(self, message: str):  # noqa: D401
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, metavar="N",
+                   help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a profile field, validated like the file; repeatable "
+                        "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="rig", description="Hardware-in-the-loop test rig for servo-pneumatic motion control: "
+                 "runs YAML test profiles at 1 kHz on a simulated plant or real hardware and writes a record "
+                 "of every run.", epilog=EPILOG_EXIT)
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("run", help="run one profile and write its record",
+                       description="Run one test profile at 1 kHz and write its record (record.json, "
+                       "signals.parquet, timing.parquet) to logs/<UTC time>_<profile>_<controller>/ or --out.",
+                       epilog=EPILOG_EXIT)
+    p.add_argument("profile", metavar="PROFILE", help="profile YAML file")
+    p.add_argument("--controller", metavar="NAME", help="controller (default: the profile's; see rig list)")
+    p.add_argument("--backend", metavar="NAME", default="sim", help="I/O backend (default: sim; see rig list)")
+    p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
+                        "without it the sim backend runs in lockstep, as fast as the machine goes")
+    p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
+    _add_run_args(p)
+
+    p = sub.add_parser("validate", help="check profiles and suite files without running them",
+                       description="Validate profile and suite files; prints one line per file. Exit 2 if any "
+                       "file is invalid.")
+    p.add_argument("files", metavar="FILE", nargs="+", help="profile or suite YAML files")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="validate with these overrides applied")
+
+    p = sub.add_parser("list", help="list profiles, controllers and backends",
+                       description="List the shipped profiles and suites, the controllers and the backends.")
+    p.add_argument("--profiles-dir", type=Path, default=None, metavar="DIR",
+                   help="where to look for profiles (default: ./profiles, else the repository's)")
+
+    p = sub.add_parser("suite", help="run every profile × controller of a suite",
+                       description="Run every profile of a suite with every controller, show progress, then a "
+                       "table, and write summary.json and summary.md (and --junit) beside the run records.",
+                       epilog=EPILOG_EXIT)
+    p.add_argument("suite", metavar="SUITE", help="suite YAML file (e.g. profiles/paper/suite.yaml)")
+    p.add_argument("--controllers", metavar="A,B,C", help="controllers to run (default: the suite's list)")
+    p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_run_args(p)
+
+    p = sub.add_parser("bench", help="measure the simulation speed against a solve_ivp peer",
+                       description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
+                       "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
+                       "medians and their ratio.")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.add_argument("--repeats", type=int, default=3, metavar="N", help="interleaved repeats (default 3)")
+    p.add_argument("--peer-s", type=float, default=2.0, metavar="S",
+                   help="simulated seconds for the (slow) peer (default 2)")
+    return ap
+
+
+def _profiles_root(arg: Path | None) -> Path:
+    if arg is not None:
+        return arg
+    here = Path("profiles")
+    return here if here.is_dir() else REPO / "profiles"
+
+
+def cmd_run(a) -> int:
+    from rig.profile import load_profile
+    from rig.supervisor import RunRequest, run
+
+    if a.seed is not None and a.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {a.seed}")
+    prof = load_profile(a.profile, a.overrides)
+    from controllers import controller_class
+    from drivers import backend_class
+
+    ctl = a.controller or prof.spec.controller.name
+    controller_class(ctl)
+    backend_class(a.backend)
+    res = run(RunRequest(prof, controller=ctl, backend=a.backend, seed=a.seed, out_dir=a.out,
+                         realtime=a.realtime))
+    rec = res.record
+    if a.json:
+        print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
+                          "metrics": rec.get("metrics"), "loop": rec.get("loop")}, indent=2))
+        return res.exit_status
+    m = rec.get("metrics") or {}
+    lp = rec.get("loop") or {}
+    print(f"{res.outcome}: {res.reason}")
+    if m.get("s1rms_mm") is not None:
+        print(f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm   s1r {m['s1r_pct']:.3f} %"
+              + (f"   (true position: s1rms {m['true_s1rms_mm']:.4f} mm)" if m.get("true_s1rms_mm") is not None
+                 else ""))
+    if lp:
+        line = f"  loop: {lp.get('ticks')} ticks, {lp.get('missed', 0)} missed"
+        if a.realtime and lp.get("late_p99_us") is not None:
+            line += f", late p99 {lp['late_p99_us']:.1f} µs, work p99 {lp['work_p99_us']:.1f} µs"
+        elif lp.get("speed_factor"):
+            line += f", {lp['speed_factor']:.0f}× real time"
+        print(line)
+    for ms in rec.get("measurements", []):
+        print(f"  {ms['outcome']:5s} {ms['name']} = {ms['value']}  (min {ms['min']}, max {ms['max']})")
+    print(f"record: {res.out_dir}")
+    return res.exit_status
+
+
+def cmd_validate(a) -> int:
+    from rig.profile import load_profile
+    from rig.suite import load_suite
+    from rig.yamlio import load_yaml_file
+
+    bad = 0
+    for f in a.files:
+        try:
+            data = load_yaml_file(Path(f))
+            if isinstance(data, dict) and "profiles" in data:
+                s = load_suite(f, tuple(a.overrides))
+                print(f"ok  {f}: suite {s.spec.name}, {len(s.profiles)} profiles, "
+                      f"controllers {', '.join(s.spec.controllers)}")
+            else:
+                p = load_profile(f, a.overrides)
+                print(f"ok  {f}: profile {p.name}, {p.spec.reference.kind}, {p.spec.duration_s:g} s")
+        except InputError as e:
+            bad += 1
+            print(f"rig: error: {e}", file=sys.stderr)
+    return 2 if bad else 0
+
+
+def cmd_list(a) -> int:
+    from controllers import CONTROLLERS
+    from drivers import BACKENDS
+    from rig.yamlio import load_yaml_file
+
+    root = _profiles_root(a.profiles_dir)
+    print(f"profiles ({root}):")
+    files = sorted(root.rglob("*.yaml")) if root.is_dir() else []
+    for f in files:
+        try:
+            d = load_yaml_file(f)
+            kind = "suite  " if isinstance(d, dict) and "profiles" in d else "profile"
+            desc = (d or {}).get("description", "") if isinstance(d, dict) else ""
+        except InputError:
+            kind, desc = "invalid", "(does not parse; run rig validate)"
+        print(f"  {kind} {f}  {desc}")
+    if not files:
+        print("  (none)")
+    print("controllers:")
+    for name, (_, _, desc) in sorted(CONTROLLERS.items()):
+        print(f"  {name:10s} {desc}")
+    print("backends:")
+    for name, (_, _, desc) in sorted(BACKENDS.items()):
+        print(f"  {name:10s} {desc}")
+    return 0
+
+
+def cmd_suite(a) -> int:
+    from controllers import controller_names
+    from rig.records import utc_stamp
+    from rig.suite import load_suite, run_suite, suite_exit_status, summary_table, write_junit
+
+    if a.jobs < 1:
+        raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
+    if a.seed is not None and a.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {a.seed}")
+    suite = load_suite(a.suite, tuple(a.overrides))
+    ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
+    for c in ctls:
+        if c not in controller_names():
+            raise InputError(f"--controllers: unknown controller {c!r}; valid controllers: "
+                             f"{', '.join(controller_names())}")
+    out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
+    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, overrides=tuple(a.overrides),
+                        progress=not a.quiet)
+    print(summary_table(summary))
+    c = summary["counts"]
+    print(f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
+          f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED in {summary['wall_s']:.1f} s"
+          + (" (interrupted)" if summary["interrupted"] else ""))
+    for r in summary["runs"]:
+        if r["outcome"] != "PASS":
+            print(f"  {r['outcome']} {r['profile']} × {r['controller']}: {r['reason']}")
+    if a.junit:
+        write_junit(summary, a.junit)
+        print(f"junit: {a.junit}")
+    print(f"records: {out}/  (summary.json, summary.md)")
+    return suite_exit_status(summary)
+
+
+def cmd_bench(a) -> int:
+    from rig.bench import main
+
+    if a.repeats < 1:
+        raise InputError(f"--repeats: must be >= 1, got {a.repeats}")
+    if not a.peer_s > 0:
+        raise InputError(f"--peer-s: must be > 0, got {a.peer_s}")
+    return main(a.json, a.repeats, a.peer_s)
+
+
+COMMANDS = {"run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    if not a.command:
+        ap.print_help()
+        return 2
+    try:
+        return COMMANDS[a.command](a)
+    except RigError as e:
+        print(f"rig: error: {e}", file=sys.stderr)
+        return e.exit_status
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

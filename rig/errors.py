@@ -1,0 +1,54 @@
+"""One exception family for the rig, split by when and where a failure happens.
+
+Every error the rig raises on purpose is a :class:`RigError`. The CLI turns each into one line on stderr and an
+exit status (``exit_status``); nothing else reaches the user as a traceback unless it is a bug.
+"""
+
+from __future__ import annotations
+
+
+class RigError(Exception):
+    """Base class of every error the rig raises on purpose."""
+
+    exit_status = 3
+
+
+class InputError(RigError):
+    """Bad input from the user: a profile, a suite file, a CLI argument or a ``--set`` override (exit 2)."""
+
+    exit_status = 2
+
+
+class ProfileError(InputError):
+    """A profile or suite file that cannot be read or does not validate.
+
+    The message is one line: ``FILE: FIELD.PATH: what was expected, got VALUE``.
+    """
+
+
+class UnknownNameError(InputError):
+    """A controller, backend, preset or reference kind that is not registered; the message lists the valid names."""
+
+
+class BackendError(RigError):
+    """A backend failed (exit 3)."""
+
+
+class BackendUnavailableError(BackendError):
+    """The backend's driver or its packages are not installed or cannot be opened on this machine."""
+
+
+class BackendStateError(BackendError):
+    """A backend call in the wrong lifecycle state, such as a write while not armed."""
+
+
+class BackendIOError(BackendError):
+    """A read or write to the hardware (or its stand-in) failed."""
+
+
+class SafetyTrip(RigError):
+    """An interlock tripped: the loop stops, the safe command is written, and the run ends ``ERROR``."""
+
+
+class Aborted(RigError):
+    """The run was stopped from outside (Ctrl-C, SIGTERM); it ends ``ABORTED``."""

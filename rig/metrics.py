@@ -1,0 +1,68 @@
+"""Tracking metrics of the paper (spec §6) and the rig's own, computed from the recorded signals after a run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Names a profile's `criteria` may limit. `true_*` exist only where the backend knows the true position (sim).
+TRACKING_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "convergence_s")
+METRIC_NAMES = (
+    TRACKING_METRICS
+    + tuple(f"true_{m}" for m in TRACKING_METRICS)
+    + ("du_rms_v", "missed_ticks", "late_p99_us", "work_p99_us")
+)
+
+ROLLING_WINDOW_S = 2.0
+CONVERGENCE_BAND = 1.2
+
+
+def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplitude_m: float,
+                     duration_s: float, prefix: str = "") -> dict[str, float | None]:
+    """s1rms, s1m, s1r over the last ``window_s`` and the convergence time, for one error signal.
+
+    ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling 2 s RMS of the
+    error stays within 1.2× the window's RMS (None when the run is shorter than the rolling window). Values are
+    None when no sample falls in the window (a run that stopped early).
+    """
+    out: dict[str, float | None] = {f"{prefix}{k}": None for k in TRACKING_METRICS}
+    if len(t_s) == 0:
+        return out
+    t_start = duration_s - window_s - 1e-9
+    sel = t_s > t_start
+    if not np.any(sel) or t_s[-1] < duration_s - 2e-3 - 1e-9:
+        return out  # the run did not reach the window's end: no honest figure
+    e_mm = err_m[sel] * 1e3
+    rms = float(math.sqrt(float(np.mean(e_mm * e_mm))))
+    out[f"{prefix}s1rms_mm"] = rms
+    out[f"{prefix}s1m_mm"] = float(np.max(np.abs(e_mm)))
+    out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0
+    out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms)
+    return out
+
+
+def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float) -> float | None:
+    """First time after which the trailing 2 s RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (seconds)."""
+    if len(t_s) < 2:
+        return None
+    dt = float(np.median(np.diff(t_s)))
+    n = max(1, int(round(ROLLING_WINDOW_S / dt)))
+    if len(e_mm) < n:
+        return None
+    c = np.concatenate(([0.0], np.cumsum(e_mm.astype(np.float64) ** 2)))
+    rolling = np.sqrt((c[n:] - c[:-n]) / n)          # rolling[i] covers samples i .. i+n-1
+    above = np.nonzero(rolling > CONVERGENCE_BAND * final_rms_mm)[0]
+    if len(above) == 0:
+        return float(t_s[n - 1])
+    last = above[-1] + 1
+    if last >= len(rolling):
+        return float(t_s[-1])
+    return float(t_s[last + n - 1])
+
+
+def percentile_us(values_ns: np.ndarray, q: float) -> float | None:
+    """Percentile ``q`` (0–100) of a nanosecond array, in microseconds; None for an empty array."""
+    if len(values_ns) == 0:
+        return None
+    return float(np.percentile(values_ns, q)) / 1e3

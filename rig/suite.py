@@ -1,0 +1,243 @@
+"""Suites: every profile × controller of a suite file, in this process or in worker processes, with a progress
+bar, then a table, ``summary.json``, ``summary.md`` and optionally a JUnit XML file.
+
+A suite file::
+
+    schema_version: 1
+    name: paper
+    description: the paper's eight cases
+    controllers: [baseline]        # the default set; --controllers overrides it
+    profiles: [step.yaml, sine_025hz.yaml]   # paths relative to the suite file
+
+Every run writes its own record; a run that fails or errors does not stop the suite, and Ctrl-C stops it after
+writing the records of the runs under way and a summary of what finished.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import sys
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from tabulate import tabulate
+from tqdm import tqdm
+
+from rig import records
+from rig.errors import ProfileError
+from rig.profile import Profile, load_profile, validation_message
+from rig.yamlio import load_yaml_file
+
+SUMMARY_JSON = "summary.json"
+SUMMARY_MD = "summary.md"
+TABLE_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "true_s1rms_mm", "convergence_s")
+
+
+class SuiteSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    schema_version: int = Field(ge=1, le=1)
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
+    description: str = ""
+    controllers: list[str] = Field(default_factory=lambda: ["baseline"], min_length=1)
+    profiles: list[str] = Field(min_length=1)
+
+
+@dataclass(frozen=True)
+class Suite:
+    spec: SuiteSpec
+    source: Path
+    profiles: tuple[Profile, ...]
+
+
+def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
+    """Load a suite file and validate every profile it lists; raises :class:`ProfileError` on the first problem."""
+    path = Path(path)
+    data = load_yaml_file(path)
+    if not isinstance(data, dict):
+        raise ProfileError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    try:
+        spec = SuiteSpec(**data)
+    except ValidationError as e:
+        raise ProfileError(validation_message(e, str(path), model=SuiteSpec)) from None
+    except TypeError as e:
+        raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
+    from controllers import controller_names
+
+    for i, c in enumerate(spec.controllers):
+        if c not in controller_names():
+            raise ProfileError(f"{path}: controllers.{i}: unknown controller {c!r}; "
+                               f"valid controllers: {', '.join(controller_names())}")
+    profiles = []
+    for i, rel in enumerate(spec.profiles):
+        p = (path.parent / rel) if not Path(rel).is_absolute() else Path(rel)
+        if not p.is_file():
+            raise ProfileError(f"{path}: profiles.{i}: no such profile file {rel!r} (looked for {p})")
+        profiles.append(load_profile(p, overrides))
+    names = [p.name for p in profiles]
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ProfileError(f"{path}: profiles: two profiles share the name {sorted(dup)[0]!r}; names must be unique")
+    return Suite(spec, path, tuple(profiles))
+
+
+def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: Optional[int],
+         out_dir: str) -> dict[str, Any]:
+    """Run one case (in a worker or in-process) and return its summary row; never raises."""
+    from rig.supervisor import RunRequest, run
+
+    t0 = time.perf_counter()
+    try:
+        prof = load_profile(profile_path, overrides)
+        res = run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir)))
+        rec = res.record
+        return {"profile": prof.name, "controller": controller, "outcome": res.outcome,
+                "reason": res.reason,
+                "metrics": rec.get("metrics", {}), "measurements": rec.get("measurements", []),
+                "loop": rec.get("loop", {}), "out_dir": str(res.out_dir), "wall_s": time.perf_counter() - t0}
+    except KeyboardInterrupt:
+        return {"profile": Path(profile_path).stem, "controller": controller, "outcome": "ABORTED",
+                "reason": "interrupted before the run started", "metrics": {}, "measurements": [], "loop": {},
+                "out_dir": out_dir, "wall_s": time.perf_counter() - t0}
+    except Exception as e:  # noqa: BLE001 - one case must not stop the suite
+        return {"profile": Path(profile_path).stem, "controller": controller, "outcome": "ERROR",
+                "reason": f"{type(e).__name__}: {e}", "metrics": {}, "measurements": [], "loop": {},
+                "out_dir": out_dir, "wall_s": time.perf_counter() - t0}
+
+
+def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1, seed: Optional[int] = None,
+              overrides: tuple[str, ...] = (), progress: bool = True) -> dict[str, Any]:
+    """Run every profile × controller and write ``summary.json`` and ``summary.md`` into ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cases = [(p, c) for p in suite.profiles for c in controllers]
+    rows: list[dict] = []
+    t0 = time.perf_counter()
+    started = records.utc_now()
+    interrupted = False
+    bar = tqdm(total=len(cases), desc=f"suite {suite.spec.name}", unit="run", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}")) for p, c in cases]
+    try:
+        if jobs <= 1:
+            for a in args:
+                bar.set_postfix_str(f"{Path(a[0]).stem} × {a[2]}")
+                row = _job(*a)
+                rows.append(row)
+                bar.update(1)
+                if row["outcome"] == "ABORTED":
+                    interrupted = True
+                    break
+        else:
+            ctx = mp.get_context("spawn")
+            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+                futures = {pool.submit(_job, *a): a for a in args}
+                try:
+                    for fut in cf.as_completed(futures):
+                        row = fut.result()
+                        rows.append(row)
+                        bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
+                        bar.update(1)
+                except KeyboardInterrupt:
+                    interrupted = True
+                    for f in futures:
+                        f.cancel()
+                    raise
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    order = {(p.name, c): i for i, (p, c) in enumerate(cases)}
+    rows.sort(key=lambda r: order.get((r["profile"], r["controller"]), len(order)))
+    summary = {
+        "suite": suite.spec.name,
+        "source": str(suite.source),
+        "controllers": controllers,
+        "seed": seed,
+        "overrides": list(overrides),
+        "started_utc": started,
+        "wall_s": time.perf_counter() - t0,
+        "interrupted": interrupted,
+        "cases_planned": len(cases),
+        "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")},
+        "runs": rows,
+    }
+    records.write_json(out_dir / SUMMARY_JSON, summary)
+    records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
+    return summary
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.4f}" if abs(v) < 100 else f"{v:.1f}"
+    return str(v)
+
+
+def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
+    head = ["profile", "controller", "outcome", *TABLE_METRICS, "speed ×"]
+    body = []
+    for r in summary["runs"]:
+        m = r.get("metrics", {})
+        body.append([r["profile"], r["controller"], r["outcome"], *[_fmt(m.get(k)) for k in TABLE_METRICS],
+                     _fmt(r.get("loop", {}).get("speed_factor"))])
+    return head, body
+
+
+def summary_table(summary: dict) -> str:
+    """The results as a plain-text table for the terminal."""
+    head, body = table_rows(summary)
+    return tabulate(body, headers=head, tablefmt="simple", disable_numparse=True)
+
+
+def summary_markdown(summary: dict) -> str:
+    head, body = table_rows(summary)
+    c = summary["counts"]
+    lines = [f"# Suite `{summary['suite']}`", "",
+             f"{len(summary['runs'])} of {summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
+             f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
+             + (" — interrupted" if summary["interrupted"] else "") + f"; {summary['wall_s']:.1f} s wall.", "",
+             "Metrics over the profile's window (spec §6): s1 from the measured position; `true_` from the "
+             "simulated true position.", "",
+             tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]
+    bad = [r for r in summary["runs"] if r["outcome"] != "PASS"]
+    if bad:
+        lines += ["## Not passed", ""]
+        lines += [f"- `{r['profile']}` × `{r['controller']}`: **{r['outcome']}** — {r['reason']}" for r in bad]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_junit(summary: dict, path: Path) -> None:
+    """JUnit XML: one testcase per run (classname = profile, name = controller)."""
+    runs = summary["runs"]
+    c = summary["counts"]
+    suite = ET.Element("testsuite", name=f"rig.{summary['suite']}", tests=str(len(runs)),
+                       failures=str(c["FAIL"]), errors=str(c["ERROR"] + c["ABORTED"]),
+                       time=f"{summary['wall_s']:.3f}")
+    for r in runs:
+        case = ET.SubElement(suite, "testcase", classname=r["profile"], name=r["controller"],
+                             time=f"{r.get('wall_s', 0.0):.3f}")
+        if r["outcome"] == "FAIL":
+            ET.SubElement(case, "failure", message=r["reason"]).text = r["reason"]
+        elif r["outcome"] in ("ERROR", "ABORTED"):
+            ET.SubElement(case, "error", message=f"{r['outcome']}: {r['reason']}").text = r["reason"]
+        ET.SubElement(case, "system-out").text = f"record: {r['out_dir']}"
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+
+
+def suite_exit_status(summary: dict) -> int:
+    c = summary["counts"]
+    if c["ERROR"] or c["ABORTED"] or summary["interrupted"]:
+        return 3
+    if c["FAIL"]:
+        return 1
+    return 0
