@@ -19,7 +19,7 @@ from pydantic import BaseModel, ConfigDict
 class ControllerParams(BaseModel):
     """Base of every controller's gains: unknown names are errors, values are immutable."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Controller(ABC):

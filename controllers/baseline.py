@@ -29,9 +29,12 @@ DIAG = ("err_m", "td_x_m", "td_v_mps", "p_term_v", "i_term_v", "d_term_v", "ff_t
 
 
 @njit(cache=True)
-def baseline_step(st, pr, y_x, y_pa, y_pb, ref, diag):
+def baseline_step(st, pr, meas, ref, diag):
     """One tick of the baseline; ``st`` (state) and ``diag`` are updated in place; returns u (V), unclipped."""
     dt = pr[P_DT]
+    y_x = meas[0]
+    y_pa = meas[1]
+    y_pb = meas[2]
     if st[S_INIT] == 0.0:
         st[S_TDX] = y_x
         st[S_TDV] = 0.0
@@ -112,7 +115,7 @@ class BaselineController(Controller):
         self._diag[:] = 0.0
 
     def step(self, t_s: float, meas: np.ndarray, ref: np.ndarray) -> float:
-        return baseline_step(self._st, self._pr, meas[0], meas[1], meas[2], ref, self._diag)
+        return baseline_step(self._st, self._pr, meas, ref, self._diag)
 
     def diagnostics(self) -> np.ndarray:
         return self._diag

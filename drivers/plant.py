@@ -3,10 +3,11 @@
 State ``X = [x_m, v_mps, pa_pa, pb_pa, ta_k, tb_k, z_m, xi, xid_per_s]``: piston position from mid-stroke and
 velocity, absolute chamber pressures, chamber gas temperatures (energy equation with wall heat transfer), the LuGre
 bristle state, and the normalised spool position and velocity. Parameters come packed by
-:func:`drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True)`` so the cache survives new
+:func:`drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True, error_model="numpy")`` so the cache survives new
 processes, and they run unchanged as plain Python under ``NUMBA_DISABLE_JIT=1``.
 """
 
+# error_model="numpy": IEEE division (no per-division zero check), ~6 % faster; every division here is guarded.
 from __future__ import annotations
 
 import math
@@ -17,7 +18,7 @@ from numba import njit
 from drivers.plant_params import (
     GAMMA, I_AMAX, I_ALK, I_AWA, I_AWB, I_B, I_C1, I_CS, I_FCE, I_FCR, I_FPC, I_FSE, I_FSR, I_G, I_HT, I_KS,
     I_L, I_M, I_MVAR, I_NA, I_OL, I_P0, I_PERIM, I_PS, I_RLAM, I_S0, I_S1, I_S2, I_SA, I_SB, I_TS, I_TW, I_U0,
-    I_V0A, I_V0B, I_VS, I_WV, I_ZV, R_J_KGK,
+    I_V0A, I_V0B, I_VS, I_WV, I_ZV, N_PARAMS, R_J_KGK,
 )
 
 N_STATE = 9
@@ -28,12 +29,17 @@ STATE_NAMES = ("x_m", "v_mps", "pa_pa", "pb_pa", "ta_k", "tb_k", "z_m", "xi", "x
 P_FLOOR_OVER_P0 = 0.2
 T_FLOOR_K = 150.0
 
-# sensor parameter array layout (see SimBackend)
-S_XQ, S_XN, S_PQ, S_PN, S_OA, S_OB = range(6)
-N_SENSOR = 6
+# The tick kernel takes one parameter array: the plant's packed parameters, then these (see SimBackend) ...
+S_XQ, S_XN, S_PQ, S_PN, S_OA, S_OB, S_NSUB, S_H = range(N_PARAMS, N_PARAMS + 8)
+N_TICK_PARAMS = N_PARAMS + 8
+# ... and one workspace array of shape (W_ROWS, N_STATE): RK4 scratch, the state, and the measurement.
+# Fewer arguments matter: numba's dispatch costs ~40 ns per argument, per tick.
+W_STATE = 5
+W_MEAS = 6
+W_ROWS = 7
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def flow_function(r, b, r_lam):
     """ISO 6358 / Sanville flow function φ(r) with laminar regularisation above ``r_lam`` (spec §1.4)."""
     if r <= b:
@@ -45,7 +51,7 @@ def flow_function(r, b, r_lam):
     return math.sqrt(1.0 - z * z) * (1.0 - r) / (1.0 - r_lam)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def edge_mass_flow(se_m2, p1_pa, t1_k, p2_pa, t2_k, c1, b, r_lam):
     """Signed mass flow (kg/s) through one metering edge, positive from node 1 to node 2.
 
@@ -56,7 +62,7 @@ def edge_mass_flow(se_m2, p1_pa, t1_k, p2_pa, t2_k, c1, b, r_lam):
     return -se_m2 * c1 * p2_pa / math.sqrt(t2_k) * flow_function(p1_pa / p2_pa, b, r_lam)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def edge_area(s, amax, alk, overlap, n_a):
     """Effective area (m²) of one edge at normalised spool opening ``s``: leakage, overlap and shape exponent."""
     z = (s - overlap) / (1.0 - overlap)
@@ -69,7 +75,7 @@ def edge_area(s, amax, alk, overlap, n_a):
     return alk + (amax - alk) * z**n_a
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(X, P, u_v, dX):
     """Right-hand side of the plant ODE at state ``X`` with valve command ``u_v`` (V); writes ``dX``."""
     x = X[X_X]
@@ -174,7 +180,7 @@ def rhs(X, P, u_v, dX):
     dX[X_XID] = dxid
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_advance(X, P, u_v, n_steps, h_s, work):
     """Advance ``X`` in place by ``n_steps`` RK4 steps of ``h_s`` with the command held (ZOH).
 
@@ -206,7 +212,7 @@ def rk4_advance(X, P, u_v, n_steps, h_s, work):
         X[X_TB] = max(X[X_TB], T_FLOOR_K)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quantise(value, step):
     """Round to the nearest multiple of ``step`` (no quantisation when ``step`` is 0)."""
     if step <= 0.0:
@@ -214,18 +220,21 @@ def quantise(value, step):
     return math.floor(value / step + 0.5) * step
 
 
-@njit(cache=True)
-def advance_and_sample(X, P, S, u_v, n_ticks, n_sub, h_s, noise, dist_x, k, meas, work):
+@njit(cache=True, error_model="numpy")
+def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
     """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k`` (spec §1.8).
 
-    ``noise[k]`` holds three standard normals (position, pa, pb) and ``dist_x[k]`` the sensor disturbance (m)
-    added to the potentiometer before quantisation. Writes ``meas = [y_x_m, y_pa_pa, y_pb_pa]``.
+    ``W`` is the workspace (state in row W_STATE, measurement ``[y_x_m, y_pa_pa, y_pb_pa]`` written to row
+    W_MEAS), ``P`` the tick parameter array. ``noise[k]`` holds three standard normals (position, pa, pb) and
+    ``dist_x[k]`` the sensor disturbance (m) added to the potentiometer before quantisation.
     """
+    X = W[W_STATE]
     if n_ticks > 0:
-        rk4_advance(X, P, u_v, n_ticks * n_sub, h_s, work)
-    meas[0] = quantise(X[X_X] + S[S_XN] * noise[k, 0] + dist_x[k], S[S_XQ])
-    meas[1] = quantise(X[X_PA] + S[S_PN] * noise[k, 1] + S[S_OA], S[S_PQ])
-    meas[2] = quantise(X[X_PB] + S[S_PN] * noise[k, 2] + S[S_OB], S[S_PQ])
+        rk4_advance(X, P, u_v, n_ticks * int(P[S_NSUB]), P[S_H], W)
+    meas = W[W_MEAS]
+    meas[0] = quantise(X[X_X] + P[S_XN] * noise[k, 0] + dist_x[k], P[S_XQ])
+    meas[1] = quantise(X[X_PA] + P[S_PN] * noise[k, 1] + P[S_OA], P[S_PQ])
+    meas[2] = quantise(X[X_PB] + P[S_PN] * noise[k, 2] + P[S_OB], P[S_PQ])
 
 
 def initial_state(P: np.ndarray, x0_m: float, pb0_over_ps: float) -> np.ndarray:

@@ -24,7 +24,7 @@ GAMMA = 1.4
 class PlantParams(BaseModel):
     """The truth model of spec §1. Field names carry units; ``faithful`` values are the defaults."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     # geometry, FESTO DNC-63-200-P (§1.1)
     bore_m: float = Field(0.063, gt=0.0, le=0.5)

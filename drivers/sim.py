@@ -37,20 +37,21 @@ class SimBackend(Backend):
             raise ValueError(f"h_sim_s ({params.h_sim_s}) must divide period_s ({self.period_s})")
         self.n_sub = n_sub
         self.h_s = self.period_s / n_sub
-        self._P = pack(params)
         rng = np.random.default_rng(self.seed)
         offsets = rng.uniform(-1.0, 1.0, size=2) * params.p_offset_max_pa
-        self._S = np.array([params.x_quant_m, params.x_noise_m, params.p_quant_pa, params.p_noise_pa,
-                            offsets[0], offsets[1]])
+        self._P = np.concatenate([pack(params), [params.x_quant_m, params.x_noise_m, params.p_quant_pa,
+                                                 params.p_noise_pa, offsets[0], offsets[1], n_sub, self.h_s]])
+        assert self._P.shape == (plant.N_TICK_PARAMS,)
         self._noise = rng.standard_normal((self.n_ticks + 1, 3))
         if dist_x_m is None:
             dist_x_m = np.zeros(self.n_ticks + 1)
         if len(dist_x_m) < self.n_ticks + 1:
             dist_x_m = np.concatenate([dist_x_m, np.zeros(self.n_ticks + 1 - len(dist_x_m))])
         self._dist = np.ascontiguousarray(dist_x_m, dtype=np.float64)
-        self._work = np.zeros((5, plant.N_STATE))
-        self._meas = np.zeros(3)
-        self._X = plant.initial_state(self._P, self.x0_m, params.pb0_over_ps)
+        self._W = np.zeros((plant.W_ROWS, plant.N_STATE))
+        self._X = self._W[plant.W_STATE]
+        self._meas = self._W[plant.W_MEAS, :3]
+        self._X[:] = plant.initial_state(self._P, self.x0_m, params.pb0_over_ps)
         self._tick = 0
         self._u = self.safe_command()
 
@@ -73,7 +74,7 @@ class SimBackend(Backend):
         b.close()
 
     def _open(self) -> None:
-        self._X = plant.initial_state(self._P, self.x0_m, self.params.pb0_over_ps)
+        self._X[:] = plant.initial_state(self._P, self.x0_m, self.params.pb0_over_ps)
         self._tick = 0
         self._u = self.safe_command()
 
@@ -83,8 +84,7 @@ class SimBackend(Backend):
         n = tick - self._tick
         if n < 0:
             raise ValueError(f"sim: tick {tick} is before the current tick {self._tick}")
-        plant.advance_and_sample(self._X, self._P, self._S, self._u, n, self.n_sub, self.h_s,
-                                 self._noise, self._dist, tick, self._meas, self._work)
+        plant.advance_and_sample(self._W, self._P, self._u, n, self._noise, self._dist, tick)
         self._tick = tick
         return self._meas
 
@@ -100,6 +100,6 @@ class SimBackend(Backend):
             "plant": self.params.model_dump(),
             "h_sim_s": self.h_s,
             "substeps_per_tick": self.n_sub,
-            "pressure_offsets_pa": [float(self._S[4]), float(self._S[5])],
+            "pressure_offsets_pa": [float(self._P[plant.S_OA]), float(self._P[plant.S_OB])],
             "integrator": "RK4, fixed step",
         }

@@ -130,7 +130,9 @@ def cmd_run(a) -> int:
             line += f", {lp['speed_factor']:.0f}× real time"
         print(line)
     for ms in rec.get("measurements", []):
-        print(f"  {ms['outcome']:5s} {ms['name']} = {ms['value']}  (min {ms['min']}, max {ms['max']})")
+        value = "n/a" if ms["value"] is None else f"{ms['value']:.4g}"
+        limits = ", ".join(f"{k} {ms[k]:g}" for k in ("min", "max") if ms[k] is not None)
+        print(f"  {ms['outcome']:5s} {ms['name']} = {value}  ({limits})")
     print(f"record: {res.out_dir}")
     return res.exit_status
 
@@ -239,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return COMMANDS[a.command](a)
     except RigError as e:
-        print(f"rig: error: {e}", file=sys.stderr)
+        print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
         return e.exit_status
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)

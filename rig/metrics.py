@@ -29,8 +29,7 @@ def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplit
     out: dict[str, float | None] = {f"{prefix}{k}": None for k in TRACKING_METRICS}
     if len(t_s) == 0:
         return out
-    t_start = duration_s - window_s - 1e-9
-    sel = t_s > t_start
+    sel = in_window(t_s, duration_s, window_s)
     if not np.any(sel) or t_s[-1] < duration_s - 2e-3 - 1e-9:
         return out  # the run did not reach the window's end: no honest figure
     e_mm = err_m[sel] * 1e3
@@ -40,6 +39,11 @@ def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplit
     out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0
     out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms)
     return out
+
+
+def in_window(t_s: np.ndarray, duration_s: float, window_s: float) -> np.ndarray:
+    """Mask of the samples in the metric window (duration − window, duration]: the last window_s/T samples."""
+    return t_s > duration_s - window_s + 1e-6  # 1 µs guards the open end against rounding of k·T
 
 
 def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float) -> float | None:

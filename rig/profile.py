@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
@@ -28,7 +29,7 @@ SCHEMA_VERSION = 1
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class SinusoidRef(_Strict):
@@ -185,6 +186,7 @@ class ProfileSpec(_Strict):
         return self
 
 
+_PLAIN_KEY = re.compile(r"^[A-Za-z0-9_\-]+$")
 _TAGGED_NAMES = ("sinusoid", "smoothed_step", "sensor_step", "sensor_sine")
 
 
@@ -261,7 +263,7 @@ def validation_message(e: ValidationError, source: str, prefix: str = "",
     if prefix:
         first = f"{prefix}.{first}" if not first.startswith("(top level)") else f"{prefix}: {first.split(': ', 1)[1]}"
     more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    return f"{source}: {first}{more}"
+    return f"{source}: {first}{more}".replace("\r", "\\r").replace("\n", "\\n")
 
 
 # --------------------------------------------------------------------------------------------------------------

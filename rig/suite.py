@@ -39,7 +39,7 @@ TABLE_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "true_s1rms_mm", "convergence_
 
 
 class SuiteSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     schema_version: int = Field(ge=1, le=1)
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")

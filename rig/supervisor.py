@@ -184,14 +184,15 @@ def run(req: RunRequest) -> RunResult:
     buf = None
     try:
         with _sigterm_aborts():
+            ctl_cls.warm_up()  # compile or load the kernels now, not in the first tick
+            be_cls.warm_up()
             x0_m = float(refs[0, 0])
-            backend = be_cls.create(prof, seed=seed, n_ticks=n_ticks, dist_x_m=dist, x0_m=x0_m,
+            native = be_cls.injects_sensor_disturbance  # else the loop adds the disturbance in software
+            backend = be_cls.create(prof, seed=seed, n_ticks=n_ticks, dist_x_m=dist if native else None, x0_m=x0_m,
                                     options=req.backend_options)
             record["backend"] = backend.describe()
             controller = ctl_cls(params, period_s, spec.reference)
             record["controller"] = controller.describe()
-            ctl_cls.warm_up()
-            be_cls.warm_up()
             event("configured", f"controller {ctl_name}, backend {req.backend}, seed {seed}, {n_ticks} ticks")
             buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names))
             backend.open()
@@ -336,7 +337,7 @@ def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, p
         "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
     }
     u = cols["u_v"]
-    window = t > spec.duration_s - spec.metrics.window_s - 1e-9
+    window = M.in_window(t, spec.duration_s, spec.metrics.window_s)
     all_values = dict(tracking)
     # valve activity: rms of the command about the centre, over the metric window
     all_values["du_rms_v"] = float(np.sqrt(np.mean((u[window] - 5.0) ** 2))) if np.any(window) else None

@@ -1,0 +1,77 @@
+"""Shared fixtures: the repository root, a short profile, and a fake backend for fault paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.sim import SimBackend
+from rig.errors import BackendIOError
+from rig.profile import load_profile_text
+
+REPO = Path(__file__).resolve().parent.parent
+
+SHORT_PROFILE = """
+schema_version: 1
+name: short
+description: a 3 s 0.5 Hz sinusoid for quick tests
+duration_s: 3
+seed: 7
+reference: {kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}
+metrics: {window_s: 1}
+criteria:
+  s1rms_mm: {max: 50}
+"""
+
+
+@pytest.fixture
+def short_profile():
+    return load_profile_text(SHORT_PROFILE, "short.yaml")
+
+
+def make_profile(text: str = SHORT_PROFILE, overrides=()):
+    return load_profile_text(text, "test.yaml", overrides)
+
+
+class RecordingSim(SimBackend):
+    """The sim backend, remembering every command written, optionally failing on a given tick."""
+
+    name = "recording-sim"
+    fail_on_tick: int | None = None
+    instances: list["RecordingSim"] = []
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.writes: list[float] = []
+        RecordingSim.instances.append(self)
+
+    def _read(self, tick):
+        if self.fail_on_tick is not None and tick == self.fail_on_tick:
+            raise BackendIOError(f"{self.name}: simulated read failure at tick {tick}")
+        return super()._read(tick)
+
+    def _write(self, u_v):
+        self.writes.append(float(u_v))
+        super()._write(u_v)
+
+
+@pytest.fixture
+def recording_backend(monkeypatch):
+    """Make the supervisor use RecordingSim; yields the class (set ``fail_on_tick`` on it)."""
+    import rig.supervisor as sup
+
+    RecordingSim.instances = []
+    RecordingSim.fail_on_tick = None
+    monkeypatch.setattr(sup, "backend_class", lambda name: RecordingSim)
+    yield RecordingSim
+    for b in RecordingSim.instances:
+        assert b.state == "closed", "a backend was left open"
+
+
+def read_signals(run_dir: Path) -> dict[str, np.ndarray]:
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(Path(run_dir) / "signals.parquet")
+    return {k: t.column(k).to_numpy() for k in t.column_names}

@@ -1,0 +1,128 @@
+"""The command line as a user meets it: exit statuses, one-line errors, and the files a run leaves."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from conftest import REPO, SHORT_PROFILE
+from rig.cli import main
+
+
+def rig(*args, cwd=REPO, env=None):
+    return subprocess.run([sys.executable, "-m", "rig", *args], cwd=cwd, capture_output=True, text=True,
+                          env={**os.environ, **(env or {})}, timeout=300)
+
+
+@pytest.fixture
+def short_file(tmp_path):
+    p = tmp_path / "short.yaml"
+    p.write_text(SHORT_PROFILE)
+    return p
+
+
+def test_run_pass_and_record(short_file, tmp_path, capsys):
+    assert main(["run", str(short_file), "--out", str(tmp_path / "r"), "--seed", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("PASS") and f"record: {tmp_path / 'r'}" in out
+    rec = json.loads((tmp_path / "r" / "record.json").read_text())
+    assert rec["seed"] == 2 and rec["outcome"] == "PASS"
+
+
+def test_run_fail_exit_1(short_file, tmp_path):
+    assert main(["run", str(short_file), "--out", str(tmp_path / "r"), "--set", "criteria.s1rms_mm.max=0.0001"]) == 1
+
+
+def test_run_twice_is_bit_identical(tmp_path):
+    prof = str(REPO / "profiles" / "paper" / "sine_025hz.yaml")
+    for d in ("a", "b"):
+        assert main(["run", prof, "--controller", "baseline", "--seed", "1", "--out", str(tmp_path / d)]) == 0
+    assert (tmp_path / "a" / "signals.parquet").read_bytes() == (tmp_path / "b" / "signals.parquet").read_bytes()
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "nope.yaml"], "nope.yaml: no such file"),
+    (["run", "{p}", "--controller", "lqr"], "valid controllers: baseline"),
+    (["run", "{p}", "--backend", "warp"], "valid backends: sim"),
+    (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
+    (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),
+    (["run", "{p}", "--seed", "minus"], "invalid int value"),
+    (["run", "{p}", "--seed", "-4"], "--seed: must be >= 0"),
+    (["run"], "required: PROFILE"),
+    (["frobnicate"], "invalid choice"),
+    (["suite", "{p}", "--jobs", "0"], "--jobs: must be >= 1"),
+])
+def test_bad_input_is_one_line_and_exit_2(short_file, args, words):
+    args = [a.replace("{p}", str(short_file)) for a in args]
+    r = rig(*args)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert words in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_validate_everything_shipped():
+    files = [str(p) for p in sorted((REPO / "profiles").rglob("*.yaml"))]
+    r = rig("validate", *files)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.count("ok  ") == len(files)
+
+
+def test_validate_reports_each_bad_file(short_file, tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("schema_version: 1\n")
+    r = rig("validate", str(short_file), str(bad))
+    assert r.returncode == 2
+    assert "ok  " in r.stdout and "bad.yaml: name: required field missing" in r.stderr
+
+
+def test_list():
+    r = rig("list")
+    assert r.returncode == 0
+    for word in ("profiles", "sine_025hz.yaml", "suite", "controllers:", "baseline", "backends:", "sim"):
+        assert word in r.stdout
+
+
+def test_help_explains():
+    r = rig("run", "--help")
+    assert r.returncode == 0 and "--realtime" in r.stdout and "exit status" in r.stdout
+
+
+def test_suite_with_jobs_and_junit(tmp_path, short_file):
+    (tmp_path / "short2.yaml").write_text(SHORT_PROFILE.replace("name: short", "name: short2")
+                                          .replace("{max: 50}", "{max: 0.0001}"))
+    suite = tmp_path / "suite.yaml"
+    suite.write_text("schema_version: 1\nname: t\ncontrollers: [baseline]\nprofiles: [short.yaml, short2.yaml]\n")
+    r = rig("suite", str(suite), "--jobs", "2", "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "j.xml"))
+    assert r.returncode == 1, r.stderr  # short2 fails its criterion
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["counts"] == {"PASS": 1, "FAIL": 1, "ERROR": 0, "ABORTED": 0}
+    assert [x["profile"] for x in summary["runs"]] == ["short", "short2"]
+    assert (tmp_path / "out" / "short_baseline" / "record.json").exists()
+    assert "| short " in (tmp_path / "out" / "summary.md").read_text()
+    junit = ET.parse(tmp_path / "j.xml").getroot()
+    assert junit.get("tests") == "2" and junit.get("failures") == "1"
+    assert "short2" in r.stdout and "FAIL" in r.stdout
+
+
+def test_bench_json_runs():
+    r = rig("bench", "--json", "--repeats", "1", "--peer-s", "0.05")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["speed_factor"] > 1 and d["peer_ratio"] > 1
+
+
+def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):
+    """The same code runs as plain Python with NUMBA_DISABLE_JIT=1 (for debugging the kernels), bit for bit."""
+    args = ("--set", "duration_s=1.0", "--set", "metrics.window_s=0.5")
+    r = rig("run", str(short_file), "--out", str(tmp_path / "plain"), *args, env={"NUMBA_DISABLE_JIT": "1"})
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("PASS")
+    assert rig("run", str(short_file), "--out", str(tmp_path / "jit"), *args).returncode == 0
+    assert (tmp_path / "plain" / "signals.parquet").read_bytes() == (tmp_path / "jit" / "signals.parquet").read_bytes()

@@ -1,0 +1,68 @@
+"""--realtime: the loop keeps to the wall clock, counts missed ticks, and trips on an overrun budget.
+
+Timing figures belong to `rig bench`; these tests only check behaviour with relaxed bounds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from conftest import SHORT_PROFILE, make_profile
+from controllers.baseline import BaselineController
+from rig import supervisor
+from rig.supervisor import RunRequest, run
+
+RT_PROFILE = SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2")
+
+
+def test_realtime_run_takes_wall_time(tmp_path):
+    notes = []
+    t0 = time.perf_counter()
+    res = run(RunRequest(make_profile(RT_PROFILE), realtime=True, out_dir=tmp_path / "r", announce=notes.append))
+    wall = time.perf_counter() - t0
+    assert res.outcome == "PASS", res.reason
+    loop = res.record["loop"]
+    assert loop["ticks"] + loop["missed"] == 501
+    assert 0.45 < loop["wall_s"] < 2.0
+    assert wall >= 0.5
+    assert loop["late_p50_us"] is not None and loop["late_p50_us"] < 1000
+    assert 900 < loop["rate_hz"] < 1100 or loop["missed"] > 0
+    assert "realtime_settings" in res.record
+
+
+class _Slow(BaselineController):
+    name = "slow"
+
+    def step(self, t_s, meas, ref):
+        if round(t_s / self.period_s) in (100, 200, 300):
+            time.sleep(0.0035)  # each of these ticks overruns by ~2.5 periods: 2 or 3 ticks are skipped
+        return super().step(t_s, meas, ref)
+
+
+def test_missed_ticks_are_skipped_and_counted(tmp_path, monkeypatch):
+    monkeypatch.setattr(supervisor, "controller_class", lambda name: _Slow)
+    res = run(RunRequest(make_profile(RT_PROFILE), realtime=True, out_dir=tmp_path / "r", announce=lambda m: None))
+    loop = res.record["loop"]
+    assert loop["missed"] >= 5
+    assert loop["ticks"] + loop["missed"] == 501
+    assert res.outcome == "PASS"
+
+
+def test_overrun_budget_trips(tmp_path, monkeypatch):
+    monkeypatch.setattr(supervisor, "controller_class", lambda name: _Slow)
+    prof = make_profile(RT_PROFILE + "safety: {max_missed_ticks: 2}\n")
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", announce=lambda m: None))
+    assert res.outcome == "ERROR" and "loop overrun" in res.reason
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path, realtime):
+    """Same seed, no missed ticks: the same signals whichever pacing (the plant does not see the wall clock)."""
+    prof = make_profile(RT_PROFILE)
+    a = run(RunRequest(prof, out_dir=tmp_path / "lock"))
+    b = run(RunRequest(prof, realtime=realtime, out_dir=tmp_path / "rt", announce=lambda m: None))
+    if b.record["loop"]["missed"]:
+        pytest.skip("the machine missed ticks; agreement holds only without them")
+    assert (a.out_dir / "signals.parquet").read_bytes() == (b.out_dir / "signals.parquet").read_bytes()
