@@ -3,11 +3,11 @@
 State ``X = [x_m, v_mps, pa_pa, pb_pa, ta_k, tb_k, z_m, xi, xid_per_s]``: piston position from mid-stroke and
 velocity, absolute chamber pressures, chamber gas temperatures (energy equation with wall heat transfer), the LuGre
 bristle state, and the normalised spool position and velocity. Parameters come packed by
-:func:`drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True, error_model="numpy")`` so the cache survives new
-processes, and they run unchanged as plain Python under ``NUMBA_DISABLE_JIT=1``.
+:func:`drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True)`` so the cache survives new
+processes, and they run unchanged (bit for bit) as plain Python under ``NUMBA_DISABLE_JIT=1``.
+``error_model="numpy"`` drops the per-division zero check (~6 % faster); every division here is guarded.
 """
 
-# error_model="numpy": IEEE division (no per-division zero check), ~6 % faster; every division here is guarded.
 from __future__ import annotations
 
 import math

@@ -83,6 +83,49 @@ def run_peer(profile, sim_s: float) -> dict:
     return {"speed_factor": n * period / wall, "sim_s": n * period, "final_x_m": float(X[0])}
 
 
+def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: int = 20000) -> dict:
+    """Per-tick cost of each controller's ``step`` (µs, p50/p99/max), fed the measurements of a recorded run.
+
+    Inputs come from one baseline run of the profile, so every controller sees realistic, identical signals;
+    each call is timed on its own (perf_counter_ns), interleaved controller by controller per block of ticks.
+    """
+    import pyarrow.parquet as pq
+
+    from controllers import controller_class
+    from rig.supervisor import RunRequest, run
+
+    with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
+        res = run(RunRequest(profile, controller="baseline", out_dir=Path(tmp) / "run"))
+        t = pq.read_table(res.out_dir / "signals.parquet")
+        meas = np.column_stack([t.column(c).to_numpy() for c in ("y_x_m", "y_pa_pa", "y_pb_pa")])
+        refs = np.column_stack([t.column(c).to_numpy() for c in ("ref_x_m", "ref_v_mps", "ref_a_mps2",
+                                                                 "ref_j_mps3")])
+    n = min(ticks, len(meas))
+    period = profile.spec.period_s
+    ctls = {}
+    for name in names:
+        cls = controller_class(name)
+        cls.warm_up()
+        c = cls(profile.params_for(name), period, profile.spec.reference)
+        c.reset()
+        ctls[name] = c
+    times = {name: np.zeros(n, dtype=np.int64) for name in names}
+    clock = time.perf_counter_ns
+    block = 1000
+    for start in range(0, n, block):
+        for name, c in ctls.items():
+            step = c.step
+            out = times[name]
+            for k in range(start, min(n, start + block)):
+                m = meas[k]
+                r = refs[k]
+                t0 = clock()
+                step(k * period, m, r)
+                out[k] = clock() - t0
+    return {name: {"p50_us": float(np.percentile(v, 50)) / 1e3, "p99_us": float(np.percentile(v, 99)) / 1e3,
+                   "max_us": float(np.max(v)) / 1e3, "ticks": n} for name, v in times.items()}
+
+
 def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     """Interleave ``repeats`` runs of ours and of the peer; return medians and their ratio."""
     from controllers import controller_class
@@ -105,6 +148,8 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     e2e = statistics.median(r["end_to_end_factor"] for r in ours)
     work = statistics.median(r["work_p50_us"] for r in ours)
     peer_sf = statistics.median(r["speed_factor"] for r in peer)
+    _say("bench: controller cost per tick", quiet)
+    cost = controller_cost(profile)
     return {
         "speed_factor": sf,
         "peer_ratio": sf / peer_sf,
@@ -115,6 +160,7 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
         "profile": str(BENCH_PROFILE.relative_to(REPO)),
         "controller": "baseline",
         "peer": f"scipy solve_ivp RK45 per tick, max_step {profile.plant.h_sim_s:g} s, {peer_s:g} s simulated",
+        "controller_cost_us": cost,
     }
 
 
@@ -126,6 +172,9 @@ def format_report(r: dict) -> str:
         f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records)",
         f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
         f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
+        "controller step() per tick, same recorded inputs, µs (includes the Python call):",
+        *[f"  {name:10s} p50 {c['p50_us']:6.2f}   p99 {c['p99_us']:6.2f}   max {c['max_us']:7.1f}   "
+          f"({c['ticks']} ticks)" for name, c in r["controller_cost_us"].items()],
     ])
 
 

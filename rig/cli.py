@@ -51,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
                         "without it the sim backend runs in lockstep, as fast as the machine goes")
     p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
+    p.add_argument("--warm-start", metavar="RUN_DIR", type=Path,
+                   help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json")
     _add_run_args(p)
 
     p = sub.add_parser("validate", help="check profiles and suite files without running them",
@@ -109,7 +111,7 @@ def cmd_run(a) -> int:
     controller_class(ctl)
     backend_class(a.backend)
     res = run(RunRequest(prof, controller=ctl, backend=a.backend, seed=a.seed, out_dir=a.out,
-                         realtime=a.realtime))
+                         realtime=a.realtime, warm_start=a.warm_start))
     rec = res.record
     if a.json:
         print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
@@ -133,6 +135,9 @@ def cmd_run(a) -> int:
         value = "n/a" if ms["value"] is None else f"{ms['value']:.4g}"
         limits = ", ".join(f"{k} {ms[k]:g}" for k in ("min", "max") if ms[k] is not None)
         print(f"  {ms['outcome']:5s} {ms['name']} = {value}  ({limits})")
+    if m.get("convergence_s") is not None:
+        print(f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
+              "within 1.2× the window's)")
     print(f"record: {res.out_dir}")
     return res.exit_status
 
@@ -202,8 +207,7 @@ def cmd_suite(a) -> int:
             raise InputError(f"--controllers: unknown controller {c!r}; valid controllers: "
                              f"{', '.join(controller_names())}")
     out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
-    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, overrides=tuple(a.overrides),
-                        progress=not a.quiet)
+    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet)
     print(summary_table(summary))
     c = summary["counts"]
     print(f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
@@ -216,6 +220,8 @@ def cmd_suite(a) -> int:
         write_junit(summary, a.junit)
         print(f"junit: {a.junit}")
     print(f"records: {out}/  (summary.json, summary.md)")
+    if "table3.md" in summary.get("report", []):
+        print(f"Table 3: {out / 'table3.md'}  ({len(summary['report']) - 1} figures beside it)")
     return suite_exit_status(summary)
 
 
@@ -246,6 +252,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 3
+    except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error of the run
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

@@ -19,12 +19,13 @@ CONVERGENCE_BAND = 1.2
 
 
 def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplitude_m: float,
-                     duration_s: float, prefix: str = "") -> dict[str, float | None]:
+                     duration_s: float, prefix: str = "", rolling_s: float = ROLLING_WINDOW_S
+                     ) -> dict[str, float | None]:
     """s1rms, s1m, s1r over the last ``window_s`` and the convergence time, for one error signal.
 
-    ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling 2 s RMS of the
-    error stays within 1.2× the window's RMS (None when the run is shorter than the rolling window). Values are
-    None when no sample falls in the window (a run that stopped early).
+    ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling ``rolling_s``
+    RMS of the error stays within 1.2× the window's RMS. Values are None when the run stopped before the end of
+    its window.
     """
     out: dict[str, float | None] = {f"{prefix}{k}": None for k in TRACKING_METRICS}
     if len(t_s) == 0:
@@ -37,7 +38,7 @@ def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplit
     out[f"{prefix}s1rms_mm"] = rms
     out[f"{prefix}s1m_mm"] = float(np.max(np.abs(e_mm)))
     out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0
-    out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms)
+    out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms, rolling_s)
     return out
 
 
@@ -46,12 +47,13 @@ def in_window(t_s: np.ndarray, duration_s: float, window_s: float) -> np.ndarray
     return t_s > duration_s - window_s + 1e-6  # 1 µs guards the open end against rounding of k·T
 
 
-def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float) -> float | None:
-    """First time after which the trailing 2 s RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (seconds)."""
+def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float,
+                     rolling_s: float = ROLLING_WINDOW_S) -> float | None:
+    """First time after which the trailing ``rolling_s`` RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (s)."""
     if len(t_s) < 2:
         return None
     dt = float(np.median(np.diff(t_s)))
-    n = max(1, int(round(ROLLING_WINDOW_S / dt)))
+    n = max(1, int(round(rolling_s / dt)))
     if len(e_mm) < n:
         return None
     c = np.concatenate(([0.0], np.cumsum(e_mm.astype(np.float64) ** 2)))

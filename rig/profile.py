@@ -116,10 +116,15 @@ class ControllerSection(_Strict):
     params: dict[str, dict[str, Any]] = Field(
         default_factory=dict, description="gain overrides keyed by controller name"
     )
+    warm_start: Optional[str] = Field(
+        None, min_length=1, description="run directory whose controller_state.json starts θ̂ and the weights")
 
 
 class MetricsSection(_Strict):
-    window_s: float = Field(12.0, gt=0.0)
+    window_s: float = Field(12.0, gt=0.0, description="the paper's metric window: the last 12 s")
+    convergence_window_s: Optional[float] = Field(
+        None, gt=0.0, description="rolling RMS window of convergence_s; default max(2 s, one reference period): "
+                                  "a shorter window measures the error's phase dependence, not convergence")
 
 
 class Limits(_Strict):
@@ -138,7 +143,11 @@ class Limits(_Strict):
 class SafetySection(_Strict):
     """Interlocks checked every tick; any trip ends the run in the safe state with outcome ERROR."""
 
-    x_limit_m: float = Field(0.098, gt=0.0, le=2.5, description="soft stroke limit on the measured position, ±")
+    x_limit_m: float = Field(
+        0.101, gt=0.0, le=2.5,
+        description="soft limit on the measured position, ±. The default is the stroke end + 1 mm, a position the "
+                    "cylinder cannot reach (a sensor fault): the paper's ±90 mm references come within 10 mm of "
+                    "the cushions, and a biased controller legitimately touches them")
     p_min_pa: float = Field(2.0e4, ge=0.0)
     p_max_pa: float = Field(6.9e5, gt=0.0)
     max_missed_ticks: int = Field(100, ge=0, description="loop overrun budget (--realtime)")

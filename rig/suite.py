@@ -46,6 +46,8 @@ class SuiteSpec(BaseModel):
     description: str = ""
     controllers: list[str] = Field(default_factory=lambda: ["baseline"], min_length=1)
     profiles: list[str] = Field(min_length=1)
+    overrides: list[str] = Field(default_factory=list,
+                                 description="--set overrides applied to every profile (before the CLI's own)")
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,7 @@ class Suite:
     spec: SuiteSpec
     source: Path
     profiles: tuple[Profile, ...]
+    overrides: tuple[str, ...] = ()  # the suite's own, then the command line's
 
 
 def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
@@ -73,6 +76,7 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
         if c not in controller_names():
             raise ProfileError(f"{path}: controllers.{i}: unknown controller {c!r}; "
                                f"valid controllers: {', '.join(controller_names())}")
+    overrides = tuple(spec.overrides) + tuple(overrides)
     profiles = []
     for i, rel in enumerate(spec.profiles):
         p = (path.parent / rel) if not Path(rel).is_absolute() else Path(rel)
@@ -83,7 +87,7 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise ProfileError(f"{path}: profiles: two profiles share the name {sorted(dup)[0]!r}; names must be unique")
-    return Suite(spec, path, tuple(profiles))
+    return Suite(spec, path, tuple(profiles), overrides)
 
 
 def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: Optional[int],
@@ -111,9 +115,11 @@ def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: O
 
 
 def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1, seed: Optional[int] = None,
-              overrides: tuple[str, ...] = (), progress: bool = True) -> dict[str, Any]:
-    """Run every profile × controller and write ``summary.json`` and ``summary.md`` into ``out_dir``."""
+              progress: bool = True) -> dict[str, Any]:
+    """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
+    ``table3.md`` and figures) into ``out_dir``."""
     out_dir = Path(out_dir)
+    overrides = suite.overrides
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = [(p, c) for p in suite.profiles for c in controllers]
     rows: list[dict] = []
@@ -167,6 +173,9 @@ def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")},
         "runs": rows,
     }
+    from rig.report import write_paper_report
+
+    summary["report"] = [str(p.name) for p in write_paper_report(summary, out_dir)]
     records.write_json(out_dir / SUMMARY_JSON, summary)
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
     return summary

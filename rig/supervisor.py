@@ -32,8 +32,10 @@ from rig.loop import Buffers, Interlocks, run_loop
 from rig.pacing import Lockstep, Realtime, realtime_setup, realtime_teardown
 from rig.profile import Profile
 from rig.reference import REF_COLUMNS, disturbance_x_m, evaluate
+from rig.reference import period_s as ref_period_s
 
 OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
+CONTROLLER_STATE_FILE = "controller_state.json"
 PACKAGES = ("rig", "numpy", "scipy", "numba", "llvmlite", "pyarrow", "pydantic", "PyYAML")
 
 
@@ -50,6 +52,7 @@ class RunRequest:
     logs_root: Path = Path("logs")
     backend_options: dict[str, Any] = field(default_factory=dict)
     announce: Callable[[str], None] | None = None
+    warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
 
 
 @dataclass
@@ -89,6 +92,32 @@ def prepare_out_dir(out_dir: Path) -> Path:
                              "choose a new directory")
     out_dir.mkdir(parents=True, exist_ok=True)
     return out_dir
+
+
+def load_warm_start(run_dir: Path, ctl_cls, params, period_s: float, reference) -> dict:
+    """The learned state an earlier run saved, checked against this controller; raises InputError if unusable."""
+    import json
+
+    run_dir = Path(run_dir)
+    path = run_dir / CONTROLLER_STATE_FILE
+    if not path.is_file():
+        raise InputError(f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only ARC and ARNNC runs "
+                         "save one)")
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"--warm-start {path}: not a readable JSON file ({e})") from None
+    probe = ctl_cls(params, period_s, reference)
+    if not hasattr(probe, "load_learned_state") or probe.learned_state() is None:
+        raise InputError(f"--warm-start: controller {ctl_cls.name} learns nothing to start from; "
+                         "use arc or arnnc")
+    if not isinstance(state, dict):
+        raise InputError(f"--warm-start {path}: expected a JSON object")
+    try:
+        probe.load_learned_state(state)
+    except (ValueError, TypeError) as e:
+        raise InputError(f"--warm-start {path}: cannot start {ctl_cls.name} from it: {e}") from None
+    return state
 
 
 @contextlib.contextmanager
@@ -152,6 +181,8 @@ def run(req: RunRequest) -> RunResult:
     refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
     dist = disturbance_x_m(spec.disturbances, t_all)
     params = prof.params_for(ctl_name)
+    warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
+    warm = load_warm_start(warm_dir, ctl_cls, params, period_s, spec.reference) if warm_dir else None
 
     out_dir = prepare_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
     events: list[dict] = []
@@ -197,6 +228,10 @@ def run(req: RunRequest) -> RunResult:
             buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names))
             backend.open()
             controller.reset()
+            if warm is not None:
+                controller.load_learned_state(warm)
+                record["controller"]["warm_start"] = {"from": str(warm_dir), "theta": warm.get("theta")}
+                event("configured", f"warm start from {warm_dir}")
             backend.arm()
             event("armed", "backend armed")
             limits = Interlocks(spec.safety.x_limit_m, spec.safety.p_min_pa, spec.safety.p_max_pa,
@@ -270,6 +305,11 @@ def run(req: RunRequest) -> RunResult:
     record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": n_ticks})
     record["events"] = events
     artifacts = []
+    learned = controller.learned_state() if controller is not None and hasattr(controller, "learned_state") else None
+    if learned is not None:
+        learned["run"] = {"profile": spec.name, "seed": seed, "ticks": rows, "outcome": outcome}
+        records.write_json(out_dir / CONTROLLER_STATE_FILE, learned)
+        artifacts.append(CONTROLLER_STATE_FILE)
     if cols:
         records.write_parquet(out_dir / records.SIGNALS_FILE, cols,
                               {"rig.profile": spec.name, "rig.controller": ctl_name, "rig.seed": str(seed)})
@@ -313,10 +353,13 @@ def _signals(buf: Buffers, rows: int, period_s: float, refs: np.ndarray, dist: n
 def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, period_s: float) -> dict:
     amp = spec.reference.amplitude_m
     t = cols["t_s"]
-    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s)
+    roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, ref_period_s(spec.reference))
+    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s,
+                                  rolling_s=roll)
     if "true_s1_mm" in cols:
         tracking.update(M.tracking_metrics(t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp,
-                                           spec.duration_s, prefix="true_"))
+                                           spec.duration_s, prefix="true_", rolling_s=roll))
+    tracking["convergence_window_s"] = roll
     late_ns = timing["late_us"] * 1e3
     work_ns = timing["work_us"] * 1e3
     sim_s = rows * period_s

@@ -21,11 +21,6 @@ controller:
   name: baseline
 metrics:
   window_s: 12
-safety:
-  # The 10 mm sensor offset makes the controller hold the true piston 10 mm below the measured one, so it rests
-  # on the bottom cushion (−100 mm) near the trough; when the offset is removed at 24 s the measured position
-  # reads the stop itself. The default ±98 mm soft limit would trip on that; the true stroke is never exceeded.
-  x_limit_m: 0.105
 # Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 0.8655 / 1.8874 mm).
 criteria:
   s1rms_mm: {max: 1.3}
