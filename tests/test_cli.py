@@ -47,7 +47,7 @@ def test_run_twice_is_bit_identical(tmp_path):
 
 @pytest.mark.parametrize("args, words", [
     (["run", "nope.yaml"], "nope.yaml: no such file"),
-    (["run", "{p}", "--controller", "lqr"], "valid controllers: baseline"),
+    (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, baseline, drc"),
     (["run", "{p}", "--backend", "warp"], "valid backends: sim"),
     (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
     (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),

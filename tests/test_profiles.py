@@ -68,7 +68,7 @@ def _with(change: str) -> str:
     (_with("plant: {preset: turbo}\n"), "valid presets: faithful, realistic"),
     (_with("plant: {params: {spool_hz: 0}}\n"), "plant.params.spool_hz"),
     (_with("plant: {params: {spol_hz: 100}}\n"), "plant.params.spol_hz: unknown field"),
-    (_with("controller: {name: pidd}\n"), "valid controllers: baseline"),
+    (_with("controller: {name: pidd}\n"), "valid controllers: arc, arnnc, baseline, drc"),
     (_with("controller: {params: {baseline: {kp: 1}}}\n"), "controller.params.baseline.kp: unknown field"),
     (_with("controller: {params: {baseline: {kp_v_per_m: -1}}}\n"), "controller.params.baseline.kp_v_per_m"),
     (_with("disturbances: [{kind: sensor_step, magnitude_m: 0.01, start_s: 2, end_s: 1}]\n"), "disturbances.0"),
