@@ -14,10 +14,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-# The paper's eight cases with the baseline controller on the simulated plant. A criterion that fails (exit 1)
-# is a result shown in the table, not a broken command; bad input (2) or an error (3) fails make.
+# The paper's eight cases × DRC, ARC, ARNNC and the baseline on the simulated plant, then Table 3 (table3.md).
+# A criterion that fails (exit 1) is a result shown in the table, not a broken command; bad input (2) or an
+# error (3) fails make.
 run: $(STAMP)
-	$(BIN)/rig suite profiles/paper/suite.yaml --controllers baseline --jobs 2 || test $$? -eq 1
+	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 || test $$? -eq 1
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"

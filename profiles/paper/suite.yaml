@@ -1,7 +1,7 @@
 schema_version: 1
 name: paper
 description: "The paper's eight comparative experiments (Table 3; spec §5)"
-controllers: [baseline]
+controllers: [drc, arc, arnnc, baseline]
 profiles:
   - step.yaml
   - sine_0125hz.yaml
