@@ -13,6 +13,9 @@ from rig.errors import BackendUnavailableError, UnknownNameError
 #: name -> (module, class, one-line description)
 BACKENDS: dict[str, tuple[str, str, str]] = {
     "sim": ("drivers.sim", "SimBackend", "simulated cylinder and valve (spec §1), lockstep or --realtime"),
+    "socketcan": ("drivers.can_daq", "CANBackend",
+                  "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)"),
+    "replay": ("drivers.replay", "ReplayBackend", "a recorded bus.log played tick by tick, open loop (rig replay)"),
 }
 
 

@@ -54,11 +54,9 @@ class Backend(ABC):
         """Write the safe command and refuse further writes. A no-op unless armed."""
         if self.state != "armed":
             return
-        try:
-            self._write(self.safe_command())
-            self.last_command_v = self.safe_command()
-        finally:
-            self.state = "open"
+        self.state = "open"  # first: nothing may command the valve after the safe command
+        self._write(self.safe_command())
+        self.last_command_v = self.safe_command()
 
     def close(self) -> None:
         """Disarm (safe command) and release the device. Idempotent; safe to call from any state."""
@@ -87,6 +85,20 @@ class Backend(ABC):
             raise BackendStateError(f"{self.name}: write() while {self.state}; arm() first")
         self._write(u_v)
         self.last_command_v = u_v
+
+    @classmethod
+    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m, x0_m: float, options: dict | None = None,
+               run_dir=None, realtime: bool = False) -> "Backend":
+        """The supervisor's factory: the backend for one run of ``profile``."""
+        raise NotImplementedError
+
+    @classmethod
+    def check_options(cls, profile, options: dict) -> None:
+        """Validate backend options before anything opens; raises InputError."""
+
+    @classmethod
+    def warm_up(cls) -> None:
+        """Compile or load any kernels before a timed loop starts."""
 
     def truth(self) -> np.ndarray | None:
         """The true plant state after the last read, named by :attr:`truth_names` (None on hardware)."""

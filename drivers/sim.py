@@ -16,6 +16,7 @@ import numpy as np
 from drivers import plant
 from drivers.base import Backend
 from drivers.plant_params import PlantParams, pack
+from rig.errors import InputError
 
 
 class SimBackend(Backend):
@@ -57,11 +58,17 @@ class SimBackend(Backend):
 
     @classmethod
     def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m: np.ndarray, x0_m: float,
-               options: dict | None = None) -> "SimBackend":
-        """The backend for a run of ``profile`` (the supervisor's factory; ``options`` are not used by sim)."""
-        if options:
-            raise ValueError(f"sim: backend options are not supported: {', '.join(sorted(options))}")
+               options: dict | None = None, run_dir=None, realtime: bool = False) -> "SimBackend":
+        """The backend for a run of ``profile`` (the supervisor's factory; sim takes no options)."""
+        cls.check_options(profile, options or {})
         return cls(profile.plant, profile.spec.period_s, n_ticks, seed, x0_m, dist_x_m)
+
+    @classmethod
+    def check_options(cls, profile, options: dict) -> None:
+        """Raises InputError: the sim backend takes no options (its plant is set by the profile)."""
+        if options:
+            raise InputError(f"sim backend: takes no backend options, got {', '.join(sorted(options))} "
+                             "(CAN options need --backend socketcan)")
 
     @classmethod
     def warm_up(cls) -> None:

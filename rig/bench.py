@@ -164,6 +164,26 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     }
 
 
+def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
+    """``seconds`` of --realtime over python-can's virtual bus with the DAQ emulator in this process."""
+    from rig.profile import load_profile
+    from rig.supervisor import RunRequest, run
+
+    profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
+    _say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
+    with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
+        res = run(RunRequest(profile, controller="arnnc", backend="socketcan", realtime=True,
+                             out_dir=Path(tmp) / "run", announce=lambda m: _say(f"bench: realtime: {m}", quiet),
+                             backend_options={"interface": "virtual", "channel": "rig-bench", "emulator": True}))
+    lp = res.record["loop"]
+    keys = ("ticks", "missed", "late_p50_us", "late_p99_us", "late_p999_us", "late_max_us", "work_p50_us",
+            "work_p99_us", "work_max_us")
+    out = {k: lp.get(k) for k in keys}
+    out["outcome"] = res.outcome
+    out["sched_fifo"] = (res.record.get("realtime_settings") or {}).get("sched_fifo")
+    return out
+
+
 def format_report(r: dict) -> str:
     return "\n".join([
         f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
@@ -178,7 +198,24 @@ def format_report(r: dict) -> str:
     ])
 
 
-def main(as_json: bool, repeats: int, peer_s: float) -> int:
+def format_can(c: dict) -> str:
+    return "\n".join([
+        f"CAN real time (virtual bus, emulator in-process, ARNNC, SCHED_FIFO {c['sched_fifo']}): {c['ticks']} ticks, "
+        f"{c['missed']} missed, outcome {c['outcome']}",
+        f"  lateness µs  p50 {c['late_p50_us']:.1f}  p99 {c['late_p99_us']:.1f}  p99.9 {c['late_p999_us']:.1f}  "
+        f"max {c['late_max_us']:.1f}",
+        f"  work µs      p50 {c['work_p50_us']:.1f}  p99 {c['work_p99_us']:.1f}  max {c['work_max_us']:.1f}",
+    ])
+
+
+def main(as_json: bool, repeats: int, peer_s: float, can_s: float | None = None) -> int:
     r = bench(repeats=repeats, peer_s=peer_s, quiet=False)
-    print(json.dumps(r, indent=2) if as_json else format_report(r))
+    if can_s:
+        r["can_realtime"] = can_realtime(can_s)
+    if as_json:
+        print(json.dumps(r, indent=2))
+    else:
+        print(format_report(r))
+        if can_s:
+            print(format_can(r["can_realtime"]))
     return 0

@@ -33,6 +33,45 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
                         "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)")
 
 
+def _add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
+    g = p.add_argument_group("CAN (python-can conventions; also a station file's or the profile's backend: section)")
+    g.add_argument("-i", "--interface", metavar="NAME", help="python-can interface: socketcan, virtual, pcan, ...")
+    g.add_argument("-c", "--channel", metavar="NAME", help="channel: can0, vcan0, or a virtual bus name")
+    g.add_argument("-b", "--bitrate", type=int, metavar="BPS", help="bitrate (default 1000000; 1 kHz needs it)")
+    g.add_argument("--can-config", metavar="FILE", type=Path, help="a python-can config file (can.ini / .canrc)")
+    g.add_argument("--can-context", metavar="NAME", help="a section of the python-can config file")
+    g.add_argument("--station", metavar="FILE", type=Path,
+                   help="station file: YAML with a backend: section (kept apart from test profiles)")
+    if emulator:
+        g.add_argument("--emulator", action="store_true",
+                       help="run the DAQ emulator (simulated plant behind the bus) in this process, on the same "
+                            "channel: the whole CAN path without hardware (-i virtual)")
+        g.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]",
+                       help="emulator fault: drop, delay, stuck, counter, checksum, silence, nocmd; repeatable")
+
+
+def _can_options(a) -> dict:
+    """Backend options from a station file and the command line (the command line wins)."""
+    from rig.yamlio import load_yaml_file
+
+    opts: dict = {}
+    if getattr(a, "station", None):
+        data = load_yaml_file(a.station)
+        if not isinstance(data, dict) or not isinstance(data.get("backend"), dict):
+            raise InputError(f"{a.station}: expected a station file with a backend: mapping")
+        opts.update(data["backend"])
+    for key, attr in (("interface", "interface"), ("channel", "channel"), ("bitrate", "bitrate"),
+                      ("config", "can_config"), ("context", "can_context")):
+        v = getattr(a, attr, None)
+        if v is not None:
+            opts[key] = str(v) if isinstance(v, Path) else v
+    if getattr(a, "emulator", False):
+        opts["emulator"] = True
+    if getattr(a, "faults", None):
+        opts["faults"] = list(a.faults)
+    return opts
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="rig", description="Hardware-in-the-loop test rig for servo-pneumatic motion control: "
                  "runs YAML test profiles at 1 kHz on a simulated plant or real hardware and writes a record "
@@ -45,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=EPILOG_EXIT)
     p.add_argument("profile", metavar="PROFILE", help="profile YAML file")
     p.add_argument("--controller", metavar="NAME", help="controller (default: the profile's; see rig list)")
-    p.add_argument("--backend", metavar="NAME", default="sim", help="I/O backend (default: sim; see rig list)")
+    p.add_argument("--backend", metavar="NAME", default=None,
+                   help="I/O backend: sim, socketcan, replay (default: the profile's backend.name, else sim)")
+    _add_can_args(p)
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
     p.add_argument("--realtime", action="store_true",
                    help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
@@ -54,6 +95,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--warm-start", metavar="RUN_DIR", type=Path,
                    help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json")
     _add_run_args(p)
+
+    p = sub.add_parser("replay", help="replay a recorded run's bus.log through a controller, open loop",
+                       description="Play a recorded CAN log tick by tick onto a virtual channel, run the controller "
+                       "on it and compare its commands with the recorded ones (record: replay.ticks_compared, "
+                       "replay.mismatches, replay.max_abs_du_v). RUN_DIR uses the run's own profile, controller "
+                       "and seed; a LOG file needs --profile and --controller.", epilog=EPILOG_EXIT)
+    p.add_argument("source", metavar="RUN_DIR|LOG", type=Path, help="a run directory with bus.log, or a log file")
+    p.add_argument("--profile", metavar="PROFILE", help="profile (with a LOG file)")
+    p.add_argument("--controller", metavar="NAME", help="controller (default: the run's)")
+    p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
+    p.add_argument("--json", action="store_true", help="print the outcome and replay figures as JSON")
+    _add_run_args(p)
+
+    p = sub.add_parser("daq-emulator", help="run the DAQ emulator (simulated plant behind a CAN bus)",
+                       description="The simulated plant behind the bus, behaving like the DAQ: answers SYNC with "
+                       "SENSOR, applies VALVE_CMD, centres the valve after 10 ms without a valid command. Runs "
+                       "until Ctrl-C. python-can's virtual bus is in-process only: for it use rig run --emulator.")
+    _add_can_args(p, emulator=False)
+    p.add_argument("--preset", default="faithful", help="plant preset (default faithful)")
+    p.add_argument("--payload-kg", type=float, default=0.0)
+    p.add_argument("--x0-m", type=float, default=-0.09, help="initial piston position (default −0.09 m)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--duration-s", type=float, default=3600.0, help="plant time available (default 1 h)")
+    p.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]")
 
     p = sub.add_parser("validate", help="check profiles and suite files without running them",
                        description="Validate profile and suite files; prints one line per file. Exit 2 if any "
@@ -87,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="interleaved repeats (default 3)")
     p.add_argument("--peer-s", type=float, default=2.0, metavar="S",
                    help="simulated seconds for the (slow) peer (default 2)")
+    p.add_argument("--can", dest="can_s", nargs="?", type=float, const=20.0, default=None, metavar="S",
+                   help="also S seconds (default 20) of --realtime over the virtual CAN bus with the emulator")
     return ap
 
 
@@ -109,9 +176,15 @@ def cmd_run(a) -> int:
 
     ctl = a.controller or prof.spec.controller.name
     controller_class(ctl)
-    backend_class(a.backend)
-    res = run(RunRequest(prof, controller=ctl, backend=a.backend, seed=a.seed, out_dir=a.out,
-                         realtime=a.realtime, warm_start=a.warm_start))
+    options = _can_options(a)
+    backend = a.backend or prof.spec.backend.get("name") or ("socketcan" if options else "sim")
+    backend_class(backend)
+    res = run(RunRequest(prof, controller=ctl, backend=backend, seed=a.seed, out_dir=a.out,
+                         realtime=a.realtime, warm_start=a.warm_start, backend_options=options))
+    return _report(a, res, realtime=a.realtime)
+
+
+def _report(a, res, realtime: bool = False) -> int:
     rec = res.record
     if a.json:
         print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
@@ -126,7 +199,7 @@ def cmd_run(a) -> int:
                  else ""))
     if lp:
         line = f"  loop: {lp.get('ticks')} ticks, {lp.get('missed', 0)} missed"
-        if a.realtime and lp.get("late_p99_us") is not None:
+        if realtime and lp.get("late_p99_us") is not None:
             line += f", late p99 {lp['late_p99_us']:.1f} µs, work p99 {lp['work_p99_us']:.1f} µs"
         elif lp.get("speed_factor"):
             line += f", {lp['speed_factor']:.0f}× real time"
@@ -138,8 +211,78 @@ def cmd_run(a) -> int:
     if m.get("convergence_s") is not None:
         print(f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
               "within 1.2× the window's)")
+    be = rec.get("backend") or {}
+    if be.get("counts"):
+        c = be["counts"]
+        print(f"  CAN {be.get('interface')}/{be.get('channel')}: {c['frames_tx']} frames sent, {c['frames_rx']} "
+              f"received; stale ticks {c['stale_ticks']}, counter jumps {c['counter_jumps']}, checksum failures "
+              f"{c['checksum_failures']}, error frames {c['error_frames']}")
+    if rec.get("replay"):
+        r = rec["replay"]
+        print(f"  replay: {r['ticks_compared']} ticks compared, {r['mismatches']} mismatches, "
+              f"max |du| {r['max_abs_du_v']:.4g} V")
     print(f"record: {res.out_dir}")
     return res.exit_status
+
+
+def cmd_replay(a) -> int:
+    from rig.profile import apply_overrides, load_profile, profile_from_data
+    from rig.records import read_record
+    from rig.supervisor import RunRequest, run
+
+    src = a.source
+    warm = None
+    if src.is_dir():
+        if not (src / "record.json").is_file():
+            raise InputError(f"{src}: not a run directory (no record.json)")
+        rec = read_record(src)
+        log = src / "bus.log"
+        if not log.is_file():
+            raise InputError(f"{src}: the run has no bus.log (only CAN runs record one)")
+        if a.profile:
+            prof = load_profile(a.profile, a.overrides)
+        else:
+            data = apply_overrides(rec["profile"]["loaded"], a.overrides)
+            prof = profile_from_data(data, f"{src}/record.json:profile", rec["profile"].get("sha256", ""),
+                                     tuple(a.overrides))
+        ctl = a.controller or rec["controller"]["name"]
+        seed = rec.get("seed") if a.seed is None else a.seed
+        ws = (rec.get("controller") or {}).get("warm_start")
+        warm = Path(ws["from"]) if ws else None
+    else:
+        log = src
+        if not a.profile or not a.controller:
+            raise InputError(f"rig replay {src}: a log file needs --profile and --controller")
+        prof = load_profile(a.profile, a.overrides)
+        ctl = a.controller
+        seed = a.seed
+    res = run(RunRequest(prof, controller=ctl, backend="replay", seed=seed, out_dir=a.out,
+                         backend_options={"log": str(log)}, warm_start=warm))
+    if a.json:
+        print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
+                          "replay": res.record.get("replay")}, indent=2))
+        return res.exit_status
+    return _report(a, res)
+
+
+def cmd_daq_emulator(a) -> int:
+    from drivers.can_daq import validate_options
+    from drivers.emulator import DaqEmulator, parse_faults
+    from drivers.plant_params import PlantParams, preset_names, preset_overrides
+
+    if a.preset not in preset_names():
+        raise InputError(f"--preset: unknown plant preset {a.preset!r}; valid presets: {', '.join(preset_names())}")
+    cfg = validate_options(_can_options(a), 0.001)
+    params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg})
+    emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
+    print(f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
+          file=sys.stderr)
+    try:
+        emu.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    print(f"daq-emulator: stopped after {emu.tick + 1} ticks", file=sys.stderr)
+    return 0
 
 
 def cmd_validate(a) -> int:
@@ -232,10 +375,13 @@ def cmd_bench(a) -> int:
         raise InputError(f"--repeats: must be >= 1, got {a.repeats}")
     if not a.peer_s > 0:
         raise InputError(f"--peer-s: must be > 0, got {a.peer_s}")
-    return main(a.json, a.repeats, a.peer_s)
+    if a.can_s is not None and not a.can_s > 0:
+        raise InputError(f"--can: must be > 0 seconds, got {a.can_s}")
+    return main(a.json, a.repeats, a.peer_s, a.can_s)
 
 
-COMMANDS = {"run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench}
+COMMANDS = {"run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench,
+            "replay": cmd_replay, "daq-emulator": cmd_daq_emulator}
 
 
 def main(argv: list[str] | None = None) -> int:

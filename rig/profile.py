@@ -174,6 +174,9 @@ class ProfileSpec(_Strict):
     metrics: MetricsSection = Field(default_factory=MetricsSection)
     criteria: dict[str, Limits] = Field(default_factory=dict)
     safety: SafetySection = Field(default_factory=SafetySection)
+    backend: dict[str, Any] = Field(
+        default_factory=dict, description="backend name and options (interface, channel, bitrate, ...); a "
+                                          "station file or the command line overrides them")
 
     @field_validator("criteria")
     @classmethod

@@ -45,7 +45,7 @@ class RunRequest:
 
     profile: Profile
     controller: str | None = None
-    backend: str = "sim"
+    backend: str | None = None  # None: the profile's backend.name, else sim
     seed: int | None = None
     out_dir: Path | None = None
     realtime: bool = False
@@ -173,7 +173,12 @@ def run(req: RunRequest) -> RunResult:
     spec = prof.spec
     ctl_name = req.controller or spec.controller.name
     ctl_cls = controller_class(ctl_name)
-    be_cls = backend_class(req.backend)
+    be_section = dict(spec.backend)
+    be_name = req.backend or be_section.pop("name", None) or "sim"
+    be_section.pop("name", None)
+    be_options = {**be_section, **req.backend_options}
+    be_cls = backend_class(be_name)
+    be_cls.check_options(prof, be_options)
     seed = spec.seed if req.seed is None else int(req.seed)
     period_s = spec.period_s
     n_ticks = int(round(spec.duration_s / period_s)) + 1  # t = 0 .. duration_s inclusive
@@ -196,7 +201,7 @@ def run(req: RunRequest) -> RunResult:
         "profile": {"name": spec.name, "source": prof.source, "sha256": prof.sha256,
                     "overrides": list(prof.overrides), "loaded": spec.model_dump(mode="json")},
         "controller": {"name": ctl_name, "params": params.model_dump()},
-        "backend": {"name": req.backend},
+        "backend": {"name": be_name},
         "seed": seed,
         "started_utc": records.utc_now(),
         "ended_utc": None,
@@ -219,12 +224,12 @@ def run(req: RunRequest) -> RunResult:
             be_cls.warm_up()
             x0_m = float(refs[0, 0])
             native = be_cls.injects_sensor_disturbance  # else the loop adds the disturbance in software
-            backend = be_cls.create(prof, seed=seed, n_ticks=n_ticks, dist_x_m=dist if native else None, x0_m=x0_m,
-                                    options=req.backend_options)
+            backend = be_cls.create(prof, seed=seed, n_ticks=n_ticks, dist_x_m=dist if native else None,
+                                    x0_m=x0_m, options=be_options, run_dir=out_dir, realtime=req.realtime)
             record["backend"] = backend.describe()
             controller = ctl_cls(params, period_s, spec.reference)
             record["controller"] = controller.describe()
-            event("configured", f"controller {ctl_name}, backend {req.backend}, seed {seed}, {n_ticks} ticks")
+            event("configured", f"controller {ctl_name}, backend {be_name}, seed {seed}, {n_ticks} ticks")
             buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names))
             backend.open()
             controller.reset()
@@ -263,6 +268,10 @@ def run(req: RunRequest) -> RunResult:
             except BaseException as e:  # noqa: BLE001
                 event("fault", f"closing the backend failed: {e!r}")
 
+    if backend is not None:
+        record["backend"] = backend.describe()  # again: counters and link state as they ended
+        if "replay" in record["backend"]:
+            record["replay"] = record["backend"]["replay"]
     rows = result.rows if result else 0
     last_t = float(buf.tick[rows - 1] * period_s) if (buf is not None and rows) else None
     for t, msg in (result.events if result else []):
@@ -315,6 +324,8 @@ def run(req: RunRequest) -> RunResult:
                               {"rig.profile": spec.name, "rig.controller": ctl_name, "rig.seed": str(seed)})
         records.write_parquet(out_dir / records.TIMING_FILE, timing)
         artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
+    if (out_dir / "bus.log").exists():
+        artifacts.append("bus.log")
     record["artifacts"] = artifacts + [records.RECORD_FILE]
     records.write_json(out_dir / records.RECORD_FILE, record)
     return RunResult(outcome, reason, out_dir, record)

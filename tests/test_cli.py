@@ -48,7 +48,7 @@ def test_run_twice_is_bit_identical(tmp_path):
 @pytest.mark.parametrize("args, words", [
     (["run", "nope.yaml"], "nope.yaml: no such file"),
     (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, baseline, drc"),
-    (["run", "{p}", "--backend", "warp"], "valid backends: sim"),
+    (["run", "{p}", "--backend", "warp"], "valid backends: replay, sim, socketcan"),
     (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
     (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),
     (["run", "{p}", "--seed", "minus"], "invalid int value"),
@@ -126,3 +126,35 @@ def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):
     assert r.stdout.startswith("PASS")
     assert rig("run", str(short_file), "--out", str(tmp_path / "jit"), *args).returncode == 0
     assert (tmp_path / "plain" / "signals.parquet").read_bytes() == (tmp_path / "jit" / "signals.parquet").read_bytes()
+
+
+def test_run_over_the_virtual_can_bus_from_the_cli(short_file, tmp_path):
+    r = rig("run", str(short_file), "-i", "virtual", "-c", "cli-test", "--emulator", "--out", str(tmp_path / "r"),
+            "--set", "duration_s=1.0", "--set", "metrics.window_s=0.5")
+    assert r.returncode == 0, r.stderr
+    assert "CAN virtual/cli-test" in r.stdout and (tmp_path / "r" / "bus.log").exists()
+    rec = json.loads((tmp_path / "r" / "record.json").read_text())
+    assert rec["backend"]["name"] == "socketcan" and rec["backend"]["bitrate"] == 1_000_000
+
+
+def test_station_file_and_bad_can_options(short_file, tmp_path):
+    st = tmp_path / "station.yaml"
+    st.write_text("backend:\n  interface: virtual\n  channel: station-test\n  bitrate: 500000\n")
+    r = rig("run", str(short_file), "--station", str(st), "--emulator")
+    assert r.returncode == 2 and "bus load 67% of 500 kbit/s exceeds 60%" in r.stderr
+    r = rig("run", str(short_file), "--backend", "socketcan")
+    assert r.returncode == 2 and "no interface" in r.stderr
+    r = rig("run", str(short_file), "-i", "virtual", "-c", "x", "--fault", "boom@1", "--emulator")
+    assert r.returncode == 2 and "--fault 'boom@1'" in r.stderr
+
+
+def test_daq_emulator_starts_and_stops_on_ctrl_c():
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "rig", "daq-emulator", "-i", "virtual", "-c", "emu-cli",
+                          "--duration-s", "5"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 0 and "daq-emulator on virtual/emu-cli" in err and "stopped after" in err

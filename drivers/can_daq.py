@@ -1,0 +1,307 @@
+"""The ``socketcan`` backend: the rig side of the DAQ protocol over any python-can interface.
+
+Per tick: send SYNC, wait for the SENSOR frame that answers it, decode it into the same measurement the sim backend
+gives; ``write`` sends VALVE_CMD. Every frame sent and received goes to ``bus.log`` (candump ``-L`` format,
+python-can's writer). Counted every tick: stale ticks (no fresh SENSOR frame), counter jumps, checksum failures,
+error frames; ``staleness_ticks`` (3 × the DBC cycle time) without a fresh frame trips the supervisor, as do a
+DAQ watchdog status bit and bus-off. ``--emulator`` runs :class:`drivers.emulator.DaqEmulator` on the same channel
+inside this process, so the whole CAN path runs without hardware on python-can's ``virtual`` interface.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from drivers import can_protocol as P
+from drivers.base import Backend
+from rig.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
+
+BUS_LOG = "bus.log"
+CAN_ERR_BUSOFF = 0x40
+# python-can keys a profile's or station file's backend section may carry besides ours
+BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
+OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config")
+
+
+def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
+    """Arguments for ``can.Bus`` from the options, through python-can's own config lookup (files, env, context)."""
+    given = {k: v for k, v in options.items() if k in BUS_KEYS and v is not None}
+    given.pop("receive_own_messages", None)
+    try:
+        cfg = can.util.load_config(path=options.get("config"), config=given, context=given.get("context"))
+    except can.CanInterfaceNotImplementedError as e:
+        if not given.get("interface"):
+            raise InputError("socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+                             "station file or a python-can config") from None
+        raise InputError(f"-i/--interface {given['interface']!r}: {e}") from None
+    except (ValueError, OSError) as e:
+        raise InputError(f"CAN configuration: {e}") from None
+    cfg.pop("context", None)
+    return cfg
+
+
+def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
+    """Check the CAN options before anything opens; raises InputError with the key named."""
+    unknown = sorted(set(options) - set(OPTION_KEYS) - {"log_time_base"})
+    if unknown:
+        raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
+    cfg = bus_kwargs(options)
+    if not cfg.get("interface"):
+        raise InputError("socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+                         "station file or a python-can config")
+    if cfg.get("channel") in (None, ""):
+        raise InputError("socketcan backend: no channel; give -c/--channel (e.g. can0, vcan0)")
+    bitrate = int(cfg.get("bitrate") or P.DEFAULT_BITRATE)
+    if bitrate <= 0:
+        raise InputError(f"-b/--bitrate: must be > 0, got {bitrate}")
+    load, per = P.bus_load(bitrate)
+    if load > P.MAX_BUS_LOAD:
+        detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
+        raise InputError(f"bus load {load:.0%} of {bitrate / 1e3:.0f} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
+                         f"({detail}); use a faster bitrate (1 Mbit/s: {P.bus_load(1_000_000)[0]:.0%})")
+    if period_s != 0.001:
+        raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
+    cfg["bitrate"] = bitrate
+    return cfg
+
+
+class CANBackend(Backend):
+    name = "socketcan"
+    injects_sensor_disturbance = False
+
+    def __init__(self, options: dict[str, Any], period_s: float, n_ticks: int, run_dir: Path | None = None,
+                 realtime: bool = False, emulator_factory=None) -> None:
+        super().__init__()
+        self.options = dict(options)
+        self.cfg = validate_options(self.options, period_s)
+        self.where = f"{self.cfg['interface']}/{self.cfg['channel']}"
+        self.period_s = period_s
+        self.n_ticks = n_ticks
+        self.realtime = realtime
+        self.run_dir = Path(run_dir) if run_dir else None
+        self.codec = P.Codec.load()
+        self.stale_limit = P.staleness_ticks(period_s)
+        default_timeout = 0.6 * period_s if realtime else 0.25
+        self.timeout_s = float(self.options.get("sensor_timeout_s") or default_timeout)
+        self.emulator_factory = emulator_factory
+        self.emulator = None
+        self.bus: can.BusABC | None = None
+        self._log = None
+        self._meas = np.zeros(3)
+        self._ever_fresh = False
+        self._cmd_counter = 0
+        self._hb_counter = 0
+        self._last_sensor_counter: int | None = None
+        self._consecutive_stale = 0
+        self._tick = 0
+        self._t0_wall = 0.0
+        self._seq = 0
+        self.counts = {"stale_ticks": 0, "late_frames": 0, "counter_jumps": 0, "checksum_failures": 0,
+                       "error_frames": 0, "frames_rx": 0, "frames_tx": 0, "foreign_frames": 0}
+        self.daq_status: dict[str, Any] = {}
+
+    @classmethod
+    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m, x0_m: float, options: dict | None = None,
+               run_dir: Path | None = None, realtime: bool = False) -> "CANBackend":
+        options = dict(options or {})
+        factory = None
+        if options.get("emulator"):
+            from drivers.emulator import DaqEmulator, parse_faults
+
+            faults = parse_faults(options.get("faults") or [])
+
+            def factory(cfg):
+                return DaqEmulator(cfg, profile.plant, profile.spec.period_s, n_ticks + 16, seed, x0_m, faults)
+        elif options.get("faults"):
+            raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
+        return cls(options, profile.spec.period_s, n_ticks, run_dir, realtime, factory)
+
+    @classmethod
+    def check_options(cls, profile, options: dict) -> None:
+        validate_options(options, profile.spec.period_s)
+        if options.get("faults"):
+            if not options.get("emulator"):
+                raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
+            from drivers.emulator import parse_faults
+
+            parse_faults(options["faults"])
+
+    # lifecycle --------------------------------------------------------------------------------------------------
+    def _open_bus(self) -> can.BusABC:
+        kw = {k: v for k, v in self.cfg.items() if k not in ("interface", "channel")}
+        try:
+            return can.Bus(interface=self.cfg["interface"], channel=self.cfg["channel"], **kw)
+        except can.CanInterfaceNotImplementedError as e:
+            raise BackendUnavailableError(f"{self.where}: interface not available here: {e}") from e
+        except (can.CanError, OSError, ValueError, TypeError) as e:
+            raise BackendUnavailableError(f"{self.where}: cannot open the bus: {e}") from e
+
+    def _open(self) -> None:
+        if self.emulator_factory is not None:
+            self.emulator = self.emulator_factory(self.cfg)
+            self.emulator.start()
+        self.bus = self._open_bus()
+        if self.run_dir is not None:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self._log = can.CanutilsLogWriter(self.run_dir / BUS_LOG, channel=str(self.cfg["channel"]))
+        self._t0_wall = time.time()
+        self._await_daq()
+
+    def _await_daq(self, timeout_s: float = 2.0) -> None:
+        """Wait for the DAQ's heartbeat before the first SYNC: a clear error now instead of a stale trip later."""
+        hb = self.codec.daq_hb.frame_id
+        end = time.perf_counter() + timeout_s
+        while time.perf_counter() < end:
+            msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
+            if msg is None:
+                break
+            self._log_msg(msg)
+            if msg.arbitration_id == hb and not msg.is_error_frame:
+                self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+                return
+        raise BackendUnavailableError(f"{self.where}: no DAQ heartbeat (DAQ_HEARTBEAT 0x{hb:03X}) within "
+                                      f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
+                                      "hardware: --emulator)")
+
+    @classmethod
+    def warm_up(cls) -> None:
+        from drivers.sim import SimBackend
+
+        SimBackend.warm_up()  # the in-process emulator's plant
+        P.Codec.load()
+
+    def _close(self) -> None:
+        try:
+            if self.bus is not None:
+                self.bus.shutdown()
+        finally:
+            self.bus = None
+            if self._log is not None:
+                self._log.stop()
+                self._log = None
+            if self.emulator is not None:
+                self.emulator.stop()
+
+    # logging ------------------------------------------------------------------------------------------------------
+    def _stamp(self, msg: can.Message) -> can.Message:
+        """Lockstep runs log simulated time (t0 + tick·T + order); real-time runs the wall clock."""
+        if self.realtime:
+            if not msg.timestamp:
+                msg.timestamp = time.time()
+        else:
+            self._seq += 1
+            msg.timestamp = self._t0_wall + self._tick * self.period_s + self._seq * 1e-6
+        return msg
+
+    def _log_msg(self, msg: can.Message) -> None:
+        if self._log is not None:
+            self._log.on_message_received(msg)
+
+    def _send(self, msg: can.Message) -> None:
+        msg.is_rx = False  # "T" in bus.log
+        try:
+            self.bus.send(msg)
+        except can.CanError as e:
+            raise BackendIOError(f"{self.where}: send of frame 0x{msg.arbitration_id:03X} failed: {e}") from e
+        self.counts["frames_tx"] += 1
+        self._log_msg(self._stamp(msg))
+
+    # per tick ----------------------------------------------------------------------------------------------------
+    def _read(self, tick: int) -> np.ndarray:
+        self._tick = tick
+        self._seq = 0
+        self._before_sync(tick)
+        self._send(self.codec.sync_msg(tick))
+        deadline = time.perf_counter() + self.timeout_s
+        fresh = None
+        sensor_id = self.codec.sensor.frame_id
+        while True:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                break
+            try:
+                msg = self.bus.recv(timeout=remaining)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+            if msg is None:
+                break
+            self.counts["frames_rx"] += 1
+            if not self.realtime:
+                self._stamp(msg)
+            self._log_msg(msg)
+            if msg.is_error_frame:
+                self.counts["error_frames"] += 1
+                if msg.arbitration_id & CAN_ERR_BUSOFF:
+                    raise BackendIOError(f"{self.where}: bus-off (error frame 0x{msg.arbitration_id:X})")
+                continue
+            if msg.arbitration_id == sensor_id:
+                try:
+                    d = self.codec.decode_sensor(bytes(msg.data))
+                except ValueError:
+                    self.counts["checksum_failures"] += 1
+                    continue
+                if not d["checksum_ok"]:
+                    self.counts["checksum_failures"] += 1
+                    continue
+                c = d["counter"]
+                if self._last_sensor_counter is not None and c != (self._last_sensor_counter + 1) & 0xF:
+                    self.counts["counter_jumps"] += 1
+                self._last_sensor_counter = c
+                if (tick - c) & 0xF == 0:
+                    fresh = d
+                    break
+                self.counts["late_frames"] += 1
+            elif msg.arbitration_id == self.codec.daq_hb.frame_id:
+                try:
+                    self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+                except ValueError:
+                    self.counts["foreign_frames"] += 1
+            else:
+                self.counts["foreign_frames"] += 1
+        if fresh is None:
+            if not self._ever_fresh:
+                raise SafetyTrip(f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
+                                 f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from")
+            self.counts["stale_ticks"] += 1
+            self._consecutive_stale += 1
+            if self._consecutive_stale >= self.stale_limit:
+                raise SafetyTrip(f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
+                                 f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
+                                 f"cycle time) at tick {tick}")
+            return self._meas  # hold the last good sample for a tick or two
+        self._consecutive_stale = 0
+        self._ever_fresh = True
+        if fresh["status_watchdog"]:
+            raise SafetyTrip(f"DAQ watchdog: SENSOR (0x{sensor_id:03X}) on {self.where} reports the valve "
+                             f"centred after missing commands, at tick {tick}")
+        self._meas[0] = fresh["position_mm"] * 1e-3
+        self._meas[1] = fresh["pa_kpa"] * 1e3
+        self._meas[2] = fresh["pb_kpa"] * 1e3
+        return self._meas
+
+    def _before_sync(self, tick: int) -> None:
+        """Hook for the replay backend: release the recorded DAQ frames of this tick."""
+
+    def _write(self, u_v: float) -> None:
+        self._cmd_counter = (self._cmd_counter + 1) & 0xF
+        self._send(self.codec.cmd_msg(u_v, self._cmd_counter))
+        if self._tick % 100 == 0:
+            self._hb_counter = (self._hb_counter + 1) & 0xF
+            self._send(self.codec.rig_hb_msg(2 if self.state == "armed" else 1, self._hb_counter))
+
+    def describe(self) -> dict[str, Any]:
+        d = {"name": self.name, "interface": self.cfg.get("interface"), "channel": self.cfg.get("channel"),
+             "bitrate": self.cfg.get("bitrate"), "bus_load": P.bus_load(int(self.cfg["bitrate"]))[0],
+             "dbc": P.DBC_PATH.name, "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
+             "staleness_ticks": self.stale_limit, "sensor_timeout_s": self.timeout_s,
+             "bus_log": BUS_LOG if self.run_dir else None,
+             "bus_log_time_base": "wall clock" if self.realtime else "simulated (t0 + tick·period)",
+             "counts": dict(self.counts), "daq_status": dict(self.daq_status)}
+        if self.emulator is not None:
+            d["emulator"] = self.emulator.describe()
+        return d

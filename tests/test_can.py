@@ -1,0 +1,278 @@
+"""The CAN path on python-can's in-process virtual bus: protocol, emulator, faults, bus.log, replay.
+
+A test against a real SocketCAN channel runs only when RIG_TEST_CAN_CHANNEL names one (e.g. vcan0).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import subprocess
+import sys
+
+import can
+import numpy as np
+import pytest
+
+from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from drivers import can_protocol as P
+from drivers.emulator import DaqEmulator, parse_faults
+from drivers.plant_params import PlantParams
+from rig.errors import InputError
+from rig.supervisor import RunRequest, run
+
+_ch = itertools.count()
+ONE_S = ["duration_s=1.5", "metrics.window_s=0.5"]
+
+
+def can_run(tmp_path, name="r", faults=(), overrides=ONE_S, controller="baseline", realtime=False, seed=3, **kw):
+    opts = {"interface": "virtual", "channel": f"t-{next(_ch)}", "emulator": True, "faults": list(faults), **kw}
+    prof = make_profile(SHORT_PROFILE, overrides)
+    return run(RunRequest(prof, controller=controller, backend="socketcan", seed=seed, out_dir=tmp_path / name,
+                          backend_options=opts, realtime=realtime, announce=lambda m: None))
+
+
+# -- protocol ---------------------------------------------------------------------------------------------------
+
+def test_dbc_round_trips_every_signal_at_its_limits():
+    db = P.database()
+    for msg in db.messages:
+        for sig in msg.signals:
+            for value in (sig.minimum, sig.maximum, 0 if sig.minimum <= 0 <= sig.maximum else sig.minimum):
+                values = {s.name: (s.minimum if s.minimum is not None and s.minimum > 0 else 0) for s in msg.signals}
+                values[sig.name] = value
+                got = msg.decode(msg.encode(values), decode_choices=False)
+                assert got[sig.name] == pytest.approx(value, abs=sig.scale / 2), (msg.name, sig.name)
+
+
+def test_codec_round_trips_measurements_and_commands():
+    c = P.Codec.load()
+    d = c.decode_sensor(bytes(c.sensor_msg(-0.090075, 462650.0, 498100.0, 19).data))
+    assert (d["position_mm"], d["pa_kpa"], d["pb_kpa"], d["counter"]) == pytest.approx((-90.075, 462.65, 498.1, 3))
+    assert d["checksum_ok"]
+    assert not c.decode_sensor(bytes(c.sensor_msg(0.0, 1e5, 1e5, 0, corrupt=True).data))["checksum_ok"]
+    for u in (0.0, 4.9999, 5.0, 5.31, 10.0, 12.0, -1.0):
+        q = c.decode_cmd(bytes(c.cmd_msg(u, 3).data))
+        assert q["checksum_ok"] and q["u_v"] == pytest.approx(min(10, max(0, u)), abs=1e-4)
+
+
+def test_bus_load_is_computed_from_the_dbc_and_refused_over_60_percent(tmp_path):
+    load, per = P.bus_load(1_000_000)
+    assert 0.30 < load < 0.40 and per["SENSOR"] == 135_000  # 8-byte frame, worst-case stuffing
+    with pytest.raises(InputError, match=r"bus load 67% of 500 kbit/s exceeds 60%"):
+        can_run(tmp_path, bitrate=500_000)
+
+
+def test_staleness_comes_from_the_dbc_cycle_time():
+    assert P.staleness_ticks(1e-3) == 3
+
+
+# -- emulator -----------------------------------------------------------------------------------------------------
+
+def _emu(faults=()):
+    return DaqEmulator({"interface": "virtual", "channel": "unused"}, PlantParams(), 1e-3, 100, 1, -0.05,
+                       parse_faults(list(faults)))
+
+
+def test_emulator_watchdog_centres_the_valve_after_10_ms_without_commands():
+    e = _emu()
+    c = e.codec
+    e.handle(c.sync_msg(0))
+    e.handle(c.cmd_msg(7.0, 1))
+    assert e.u_v == pytest.approx(7.0)
+    for k in range(1, 12):
+        out = e.handle(c.sync_msg(k))
+    d = c.decode_sensor(bytes(out[0].data))
+    assert e.u_v == 5.0 and d["status_watchdog"] == 1 and e.watchdog_trips == 1
+    e.handle(c.cmd_msg(6.0, 2))
+    assert c.decode_sensor(bytes(e.handle(c.sync_msg(12))[0].data))["status_watchdog"] == 0
+    e.stop()
+
+
+def test_emulator_rejects_bad_command_checksums():
+    e = _emu()
+    e.handle(e.codec.sync_msg(0))
+    bad = e.codec.cmd_msg(9.0, 1)
+    bad.data[7] ^= 0xFF
+    e.handle(bad)
+    assert e.u_v == 5.0 and e.rx_errors == 1
+    e.stop()
+
+
+def test_fault_specs_are_validated():
+    assert parse_faults(["drop@10:3", "silence@5"])[0].n == 3
+    with pytest.raises(InputError, match="KIND@TICK"):
+        parse_faults(["explode@3"])
+
+
+# -- closed loop over the bus --------------------------------------------------------------------------------------
+
+def test_can_closed_loop_matches_the_sim_backend(tmp_path):
+    overrides = ["duration_s=3", "metrics.window_s=1"]
+    c = can_run(tmp_path, "can", overrides=overrides)
+    s = run(RunRequest(make_profile(SHORT_PROFILE, overrides), controller="baseline", seed=3,
+                       out_dir=tmp_path / "sim"))
+    assert c.outcome == s.outcome == "PASS"
+    mc, ms = c.record["metrics"], s.record["metrics"]
+    # the frames quantise the command to 0.2 mV: the trajectories part by a quantisation step now and then
+    assert mc["s1rms_mm"] == pytest.approx(ms["s1rms_mm"], rel=0.02)
+    assert mc["s1m_mm"] == pytest.approx(ms["s1m_mm"], abs=0.2)
+    sc, ss = read_signals(c.out_dir), read_signals(s.out_dir)
+    np.testing.assert_allclose(sc["y_x_m"][:50], ss["y_x_m"][:50], atol=5e-7)  # frame resolution 1 µm
+    counts = c.record["backend"]["counts"]
+    assert counts["stale_ticks"] == counts["counter_jumps"] == counts["checksum_failures"] == 0
+
+
+def test_bus_log_is_read_back_frame_for_frame_and_decoded(tmp_path):
+    res = can_run(tmp_path)
+    log = res.out_dir / "bus.log"
+    msgs = list(can.LogReader(str(log)))
+    counts = res.record["backend"]["counts"]
+    assert len(msgs) == counts["frames_tx"] + counts["frames_rx"] + 1  # + the heartbeat awaited at open
+    assert "bus.log" in res.record["artifacts"]
+    db = P.database()
+    names = {db.get_message_by_frame_id(m.arbitration_id).name for m in msgs}
+    assert {"SYNC", "SENSOR", "VALVE_CMD", "RIG_HEARTBEAT", "DAQ_HEARTBEAT"} <= names
+    sensor = [db.decode_message(m.arbitration_id, m.data) for m in msgs if m.arbitration_id == 0x100]
+    sig = read_signals(res.out_dir)
+    np.testing.assert_allclose([d["position_mm"] / 1e3 for d in sensor], sig["y_x_m"], atol=1e-9)
+    out = subprocess.run([sys.executable, "-m", "cantools", "decode", str(P.DBC_PATH)], input=log.read_text(),
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.count("SENSOR(") == len(sensor)
+
+
+@pytest.mark.parametrize("fault, outcome, words", [
+    ("drop@500:2", "PASS", None),
+    ("drop@500:3", "ERROR", "stale sensor data: no fresh SENSOR frame (0x100)"),
+    ("delay@500:2", "ERROR", "stale sensor data"),
+    ("silence@500", "ERROR", "stale sensor data"),
+    ("counter@500", "PASS", None),
+    ("checksum@500", "PASS", None),
+    ("nocmd@500", "ERROR", "DAQ watchdog"),
+    ("stuck@500", "FAIL", "s1rms_mm"),
+])
+def test_each_injected_fault_ends_in_its_documented_outcome(tmp_path, fault, outcome, words):
+    over = ONE_S + ["criteria.s1rms_mm.max=3"]
+    res = can_run(tmp_path, faults=[fault], overrides=over)
+    assert res.outcome == outcome, res.reason
+    if words:
+        assert words in res.reason
+    rec = json.loads((res.out_dir / "record.json").read_text())
+    counts = rec["backend"]["counts"]
+    kind = fault.split("@")[0]
+    if kind == "checksum":
+        assert counts["checksum_failures"] == 1 and counts["stale_ticks"] == 1
+    if kind == "counter":
+        assert counts["counter_jumps"] == 2 and counts["stale_ticks"] == 1
+    if kind == "drop" and outcome == "PASS":
+        assert counts["stale_ticks"] == 2
+    # complete up to the fault: signals, and a bus.log that ends with the safe command
+    rows = rec["loop"]["ticks"]
+    assert len(read_signals(res.out_dir)["tick"]) == rows >= 500
+    msgs = list(can.LogReader(str(res.out_dir / "bus.log")))
+    cmds = [m for m in msgs if m.arbitration_id == 0x200]
+    assert P.Codec.load().decode_cmd(bytes(cmds[-1].data))["u_v"] == 5.0
+
+
+def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatch):
+    from drivers.can_daq import CANBackend
+
+    real = CANBackend._send
+
+    def flaky(self, msg):
+        if self._tick == 300 and msg.arbitration_id == 0x200 and self.state == "armed":
+            raise __import__("rig.errors", fromlist=["x"]).BackendIOError(
+                f"{self.where}: send of frame 0x200 failed: simulated")
+        real(self, msg)
+
+    monkeypatch.setattr(CANBackend, "_send", flaky)
+    res = can_run(tmp_path)
+    assert res.outcome == "ERROR" and "virtual/t-" in res.reason and "0x200" in res.reason
+
+
+def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
+    res_holder = {}
+
+    def boom(*a, **k):
+        raise can.CanOperationError("device gone")
+
+    from drivers.can_daq import CANBackend
+
+    orig = CANBackend._open_bus
+
+    def open_then_break(self):
+        bus = orig(self)
+        res_holder["bus"] = bus
+        monkeypatch.setattr(bus, "send", boom)
+        return bus
+
+    monkeypatch.setattr(CANBackend, "_open_bus", open_then_break)
+    res = can_run(tmp_path)
+    assert res.outcome == "ERROR" and "device gone" in res.reason and "virtual/t-" in res.reason
+
+
+def test_no_daq_is_a_clear_error(tmp_path):
+    prof = make_profile(SHORT_PROFILE, ONE_S)
+    res = run(RunRequest(prof, backend="socketcan", out_dir=tmp_path / "r",
+                         backend_options={"interface": "virtual", "channel": "nobody-home"}))
+    assert res.outcome == "ERROR" and "no DAQ heartbeat" in res.reason
+
+
+# -- replay -----------------------------------------------------------------------------------------------------------
+
+def test_replay_reproduces_every_recorded_command(tmp_path):
+    src = can_run(tmp_path, "src", controller="arnnc", overrides=["duration_s=2", "metrics.window_s=1"])
+    prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
+    rep = run(RunRequest(prof, controller="arnnc", backend="replay", out_dir=tmp_path / "rep",
+                         backend_options={"log": str(src.out_dir / "bus.log")}))
+    r = rep.record["replay"]
+    assert r["ticks_compared"] == 2001 and r["mismatches"] == 0 and r["max_abs_du_v"] == 0.0
+    a, b = read_signals(src.out_dir), read_signals(rep.out_dir)
+    assert np.array_equal(a["u_v"], b["u_v"])
+    changed = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1", "controller.params.arnnc.k3_per_s=90"])
+    rep2 = run(RunRequest(changed, controller="arnnc", backend="replay", out_dir=tmp_path / "rep2",
+                          backend_options={"log": str(src.out_dir / "bus.log")}))
+    assert rep2.record["replay"]["mismatches"] > 1000 and rep2.record["replay"]["max_abs_du_v"] > 1e-3
+
+
+def test_rig_replay_cli_from_a_run_directory(tmp_path):
+    src = can_run(tmp_path, "src")
+    out = subprocess.run([sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "r"),
+                          "--json"], capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["replay"]["mismatches"] == 0
+
+
+@pytest.mark.parametrize("content, words", [
+    ("", "no SYNC frames"),
+    ("(1.0) can0 080#00\n(1.0005) can0 200#0000000000000000\n", "no DAQ frames"),
+    ("(1.0) can0 080#00\nthis is not candump\n", "corrupt or truncated"),
+])
+def test_bad_logs_are_exit_2_with_one_line(tmp_path, content, words):
+    log = tmp_path / "x.log"
+    log.write_text(content)
+    prof = tmp_path / "p.yaml"
+    prof.write_text(SHORT_PROFILE)
+    out = subprocess.run([sys.executable, "-m", "rig", "replay", str(log), "--profile", str(prof), "--controller",
+                          "baseline"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert out.returncode == 2 and words in out.stderr and len(out.stderr.strip().splitlines()) == 1
+
+
+# -- real time and real channels ------------------------------------------------------------------------------------
+
+def test_realtime_over_the_virtual_bus(tmp_path):
+    res = can_run(tmp_path, realtime=True, overrides=["duration_s=1", "metrics.window_s=0.5"])
+    loop = res.record["loop"]
+    assert res.outcome == "PASS", res.reason
+    assert loop["ticks"] + loop["missed"] == 1001
+    assert loop["work_p50_us"] < 2000  # a sanity bound only; the figures come from rig bench --can
+
+
+@pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
+def test_socketcan_channel_with_the_emulator(tmp_path):
+    ch = os.environ["RIG_TEST_CAN_CHANNEL"]
+    prof = make_profile(SHORT_PROFILE, ONE_S)
+    res = run(RunRequest(prof, backend="socketcan", out_dir=tmp_path / "r",
+                         backend_options={"interface": "socketcan", "channel": ch, "emulator": True}))
+    assert res.outcome == "PASS", res.reason
