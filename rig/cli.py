@@ -92,6 +92,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
                         "without it the sim backend runs in lockstep, as fast as the machine goes")
     p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
+    p.add_argument("--rerun", metavar="MODE", default="save",
+                   help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
+                        "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
+                        "rerun+http://127.0.0.1:9876/proxy, and save), serve (gRPC and web viewer on localhost, "
+                        "and save)")
     p.add_argument("--warm-start", metavar="RUN_DIR", type=Path,
                    help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json")
     _add_run_args(p)
@@ -120,6 +125,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration-s", type=float, default=3600.0, help="plant time available (default 1 h)")
     p.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]")
 
+    p = sub.add_parser("view", help="open saved recordings in the Rerun viewer",
+                       description="Open the run.rrd of one run, or of several side by side (e.g. ARC against ARNNC "
+                       "on the same profile), in the Rerun viewer with the rig's layout. Needs a display.")
+    p.add_argument("runs", metavar="RUN_DIR", nargs="+", type=Path, help="run directories (or .rrd files)")
+    p.add_argument("--print", dest="print_only", action="store_true",
+                   help="print the viewer command instead of running it")
+
     p = sub.add_parser("validate", help="check profiles and suite files without running them",
                        description="Validate profile and suite files; prints one line per file. Exit 2 if any "
                        "file is invalid.")
@@ -142,6 +154,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--rerun", metavar="MODE", default="save", choices=("off", "save"),
+                   help="save (default: one run.rrd per run) or off")
     _add_run_args(p)
 
     p = sub.add_parser("bench", help="measure the simulation speed against a solve_ivp peer",
@@ -154,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="simulated seconds for the (slow) peer (default 2)")
     p.add_argument("--can", dest="can_s", nargs="?", type=float, const=20.0, default=None, metavar="S",
                    help="also S seconds (default 20) of --realtime over the virtual CAN bus with the emulator")
+    p.add_argument("--rerun", dest="rerun_s", nargs="?", type=float, const=20.0, default=None, metavar="S",
+                   help="also S seconds (default 20) of --realtime with --rerun off and save, and the paper suite "
+                        "both ways")
     return ap
 
 
@@ -179,9 +196,18 @@ def cmd_run(a) -> int:
     options = _can_options(a)
     backend = a.backend or prof.spec.backend.get("name") or ("socketcan" if options else "sim")
     backend_class(backend)
+    from rig.telemetry import Mode
+
+    Mode.parse(a.rerun)
     res = run(RunRequest(prof, controller=ctl, backend=backend, seed=a.seed, out_dir=a.out,
-                         realtime=a.realtime, warm_start=a.warm_start, backend_options=options))
-    return _report(a, res, realtime=a.realtime)
+                         realtime=a.realtime, warm_start=a.warm_start, backend_options=options, rerun=a.rerun))
+    status = _report(a, res, realtime=a.realtime)
+    if a.rerun == "serve":
+        from rig.telemetry import hold_open
+
+        sys.stdout.flush()
+        hold_open(lambda m: print(f"rig: {m}", file=sys.stderr))
+    return status
 
 
 def _report(a, res, realtime: bool = False) -> int:
@@ -350,7 +376,7 @@ def cmd_suite(a) -> int:
             raise InputError(f"--controllers: unknown controller {c!r}; valid controllers: "
                              f"{', '.join(controller_names())}")
     out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
-    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet)
+    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun)
     print(summary_table(summary))
     c = summary["counts"]
     print(f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
@@ -377,10 +403,21 @@ def cmd_bench(a) -> int:
         raise InputError(f"--peer-s: must be > 0, got {a.peer_s}")
     if a.can_s is not None and not a.can_s > 0:
         raise InputError(f"--can: must be > 0 seconds, got {a.can_s}")
-    return main(a.json, a.repeats, a.peer_s, a.can_s)
+    if a.rerun_s is not None and not a.rerun_s > 0:
+        raise InputError(f"--rerun: must be > 0 seconds, got {a.rerun_s}")
+    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s)
 
 
-COMMANDS = {"run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench,
+def cmd_view(a) -> int:
+    from rig.telemetry import open_viewer, view_command
+
+    if a.print_only:
+        print(" ".join(view_command(a.runs)))
+        return 0
+    return open_viewer(a.runs)
+
+
+COMMANDS = {"view": cmd_view, "run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench,
             "replay": cmd_replay, "daq-emulator": cmd_daq_emulator}
 
 

@@ -91,14 +91,14 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
 
 
 def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: Optional[int],
-         out_dir: str) -> dict[str, Any]:
+         out_dir: str, rerun: str = "save") -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
     from rig.supervisor import RunRequest, run
 
     t0 = time.perf_counter()
     try:
         prof = load_profile(profile_path, overrides)
-        res = run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir)))
+        res = run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir), rerun=rerun))
         rec = res.record
         return {"profile": prof.name, "controller": controller, "outcome": res.outcome,
                 "reason": res.reason,
@@ -115,7 +115,7 @@ def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: O
 
 
 def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1, seed: Optional[int] = None,
-              progress: bool = True) -> dict[str, Any]:
+              progress: bool = True, rerun: str = "save") -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
     ``table3.md`` and figures) into ``out_dir``."""
     out_dir = Path(out_dir)
@@ -128,7 +128,7 @@ def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1
     interrupted = False
     bar = tqdm(total=len(cases), desc=f"suite {suite.spec.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
-    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}")) for p, c in cases]
+    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun) for p, c in cases]
     try:
         if jobs <= 1:
             for a in args:

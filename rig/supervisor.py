@@ -28,10 +28,11 @@ from drivers import backend_class
 from rig import metrics as M
 from rig import records
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
-from rig.loop import Buffers, Interlocks, run_loop
+from rig.loop import Buffers, Interlocks, run_loop, signal_columns
 from rig.pacing import Lockstep, Realtime, realtime_setup, realtime_teardown
 from rig.profile import Profile
-from rig.reference import REF_COLUMNS, disturbance_x_m, evaluate
+from rig.reference import disturbance_x_m, evaluate
+from rig.telemetry import RRD_FILE, LiveSender, Mode, write_recording
 from rig.reference import period_s as ref_period_s
 
 OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
@@ -53,6 +54,8 @@ class RunRequest:
     backend_options: dict[str, Any] = field(default_factory=dict)
     announce: Callable[[str], None] | None = None
     warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
+    rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.telemetry)
+    telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
 
 
 @dataclass
@@ -186,14 +189,19 @@ def run(req: RunRequest) -> RunResult:
     refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
     dist = disturbance_x_m(spec.disturbances, t_all)
     params = prof.params_for(ctl_name)
+    tmode = Mode.parse(req.rerun)
     warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
     warm = load_warm_start(warm_dir, ctl_cls, params, period_s, spec.reference) if warm_dir else None
 
     out_dir = prepare_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
     events: list[dict] = []
 
+    sender: LiveSender | None = None
+
     def event(state: str, msg: str, t_s: float | None = None) -> None:
         events.append({"t_s": t_s, "state": state, "message": msg})
+        if sender is not None:
+            sender.event(events[-1])
 
     record: dict[str, Any] = {
         "outcome": "RUNNING",
@@ -217,6 +225,7 @@ def run(req: RunRequest) -> RunResult:
     result = None
     rt = None
     wall_s = 0.0
+    cpu_s = None
     buf = None
     try:
         with _sigterm_aborts():
@@ -230,7 +239,18 @@ def run(req: RunRequest) -> RunResult:
             controller = ctl_cls(params, period_s, spec.reference)
             record["controller"] = controller.describe()
             event("configured", f"controller {ctl_name}, backend {be_name}, seed {seed}, {n_ticks} ticks")
-            buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names))
+            live = req.realtime and tmode.name != "off"
+            buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names), shared=live)
+            if live:
+                sender = LiveSender(out_dir / RRD_FILE, tmode, out_dir.name, buf, refs, dist, period_s,
+                                    ctl_cls.diagnostic_names, backend.truth_names, **req.telemetry_debug)
+                if not sender.start(announce=req.announce or _stderr):
+                    record["telemetry_notes"] = sender.notes
+                    sender.finish(0, timeout_s=5.0)
+                    sender = None
+                else:
+                    for ev in events:
+                        sender.event(ev)
             backend.open()
             controller.reset()
             if warm is not None:
@@ -248,10 +268,12 @@ def run(req: RunRequest) -> RunResult:
                                                "timer_slack_ns": rt.timer_slack_ns, "notes": rt.notes}
             event("running", "loop started", 0.0)
             w0 = time.perf_counter()
+            c0 = time.process_time()
             result = run_loop(backend, controller, refs,
                               None if backend.injects_sensor_disturbance else dist,
                               n_ticks, period_s, pacer, limits, buf)
             wall_s = time.perf_counter() - w0
+            cpu_s = time.process_time() - c0
             if rt is not None:
                 realtime_teardown(rt)
                 rt = None
@@ -288,7 +310,8 @@ def run(req: RunRequest) -> RunResult:
     else:
         event("fault", f"{type(err).__name__}: {err}", last_t)
 
-    cols, timing = _signals(buf, rows, period_s, refs, dist, ctl_cls, backend) if buf is not None else ({}, {})
+    cols, timing = signal_columns(buf, 0, rows, period_s, refs, dist, ctl_cls.diagnostic_names,
+                                  backend.truth_names if backend is not None else ()) if buf is not None else ({}, {})
     values = _metrics(cols, timing, spec, result, rows, wall_s, period_s) if rows else {}
     measurements = _evaluate_criteria(spec.criteria, values.get("all", {})) if values else []
     if err is None:
@@ -312,6 +335,7 @@ def run(req: RunRequest) -> RunResult:
     record["metrics"] = values.get("tracking", {})
     record["measurements"] = measurements
     record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": n_ticks})
+    record["loop"]["cpu_s"] = cpu_s  # CPU time of the control process (all its threads) during the loop
     record["events"] = events
     artifacts = []
     learned = controller.learned_state() if controller is not None and hasattr(controller, "learned_state") else None
@@ -326,39 +350,49 @@ def run(req: RunRequest) -> RunResult:
         artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
     if (out_dir / "bus.log").exists():
         artifacts.append("bus.log")
+    if tmode.name != "off" and buf is not None:
+        record["telemetry"] = _telemetry(tmode, out_dir, buf, rows, period_s, refs, dist, ctl_cls, backend, events,
+                                         sender, req)
+        if (out_dir / RRD_FILE).exists():
+            artifacts.append(RRD_FILE)
+    if buf is not None:
+        buf.release(unlink=True)
     record["artifacts"] = artifacts + [records.RECORD_FILE]
     records.write_json(out_dir / records.RECORD_FILE, record)
     return RunResult(outcome, reason, out_dir, record)
+
+
+def _telemetry(tmode, out_dir, buf, rows, period_s, refs, dist, ctl_cls, backend, events, sender, req) -> dict:
+    """Finish the live sender, or send the whole run now; never raises (telemetry must not fail a run)."""
+    truth_names = backend.truth_names if backend is not None else ()
+
+    def columns_fn(a, b):
+        return signal_columns(buf, a, b, period_s, refs, dist, ctl_cls.diagnostic_names, truth_names)
+
+    notes = []
+    try:
+        if sender is not None:
+            report = sender.finish(rows)
+            if report is not None and report.get("rrd") and report["rows_sent"] + report["rows_dropped"] >= rows:
+                return report
+            notes.append("the live sender did not finish; the recording was written again after the run")
+            notes += (report or {}).get("notes", [])
+        rep = write_recording(out_dir / RRD_FILE, tmode if sender is None else Mode("save"), out_dir.name, buf,
+                              rows, columns_fn, period_s, events, req.announce or _stderr)
+        rep.notes = notes + rep.notes
+        return rep.as_dict()
+    except Exception as e:  # noqa: BLE001 - the run's record and signals are already safe on disk
+        return {"mode": tmode.name, "error": f"{type(e).__name__}: {e}", "notes": notes}
+
+
+def _stderr(msg: str) -> None:
+    print(f"rig: {msg}", file=sys.stderr)
 
 
 def _failed_result(e: BaseException):
     from rig.loop import LoopResult
 
     return LoopResult(error=e)
-
-
-def _signals(buf: Buffers, rows: int, period_s: float, refs: np.ndarray, dist: np.ndarray, ctl_cls,
-             backend) -> tuple[dict, dict]:
-    ticks = buf.tick[:rows].copy()
-    cols: dict[str, np.ndarray] = {"tick": ticks, "t_s": ticks * period_s}
-    r = refs[ticks]
-    for j, name in enumerate(REF_COLUMNS):
-        cols[name] = r[:, j].copy()
-    for j, name in enumerate(("y_x_m", "y_pa_pa", "y_pb_pa")):
-        cols[name] = buf.meas[:rows, j].copy()
-    cols["dist_x_m"] = dist[ticks]
-    cols["s1_mm"] = (cols["y_x_m"] - cols["ref_x_m"]) * 1e3
-    cols["u_v"] = buf.u_v[:rows].copy()
-    cols["u_ctrl_v"] = buf.u_ctrl_v[:rows].copy()
-    if buf.truth is not None:
-        for j, name in enumerate(backend.truth_names):
-            cols[name] = buf.truth[:rows, j].copy()
-        if "true_x_m" in cols:
-            cols["true_s1_mm"] = (cols["true_x_m"] - cols["ref_x_m"]) * 1e3
-    for j, name in enumerate(ctl_cls.diagnostic_names):
-        cols[f"ctrl_{name}"] = buf.diag[:rows, j].copy()
-    timing = {"tick": ticks, "late_us": buf.late_ns[:rows] / 1e3, "work_us": buf.work_ns[:rows] / 1e3}
-    return cols, timing
 
 
 def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, period_s: float) -> dict:

@@ -67,10 +67,10 @@ def test_a_seeded_run_is_bit_reproducible(short_profile, tmp_path):
     assert (a.out_dir / "signals.parquet").read_bytes() != (c.out_dir / "signals.parquet").read_bytes()
     ra, rb = a.record, b.record
     for r in (ra, rb):
-        for k in ("started_utc", "ended_utc"):
+        for k in ("started_utc", "ended_utc", "telemetry"):  # wall clock, and how fast the recording was sent
             r.pop(k)
         for k in list(r["loop"]):
-            if k.startswith(("late_", "work_", "rate_", "wall_", "speed_")):
+            if k.startswith(("late_", "work_", "rate_", "wall_", "speed_", "cpu_")):
                 r["loop"].pop(k)
     assert json.dumps(ra, sort_keys=True) == json.dumps(rb, sort_keys=True)
 

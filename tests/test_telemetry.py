@@ -1,0 +1,133 @@
+"""Rerun telemetry: the saved recording holds every signal, one row per tick, equal to the Parquet signals.
+
+No viewer is ever spawned here (there is no display); "connect" tests point at a loopback port nobody listens on.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from rig.errors import InputError
+from rig.supervisor import RunRequest, run
+from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
+
+RT = ["duration_s=0.8", "metrics.window_s=0.4"]
+
+
+def _check_rrd_against_parquet(run_dir, dropped=0):
+    sig = read_signals(run_dir)
+    import pyarrow.parquet as pq
+
+    tim = pq.read_table(run_dir / "timing.parquet")
+    data = {**sig, "late_us": tim.column("late_us").to_numpy(), "work_us": tim.column("work_us").to_numpy()}
+    data["missed_ticks"] = (sig["tick"] - np.arange(len(sig["tick"]))).astype(float)
+    rrd = read_rrd(run_dir / "run.rrd")
+    groups = entity_groups(list(data))
+    assert {g[0] for g in groups} <= set(rrd)
+    for entity, _, cols, scale in groups:
+        e = rrd[entity]
+        assert len(e["tick"]) == len(sig["tick"]) - dropped, entity
+        assert len(np.unique(e["tick"])) == len(e["tick"]), f"{entity}: more than one row for a tick"
+        if not dropped:
+            assert np.array_equal(e["tick"], sig["tick"])
+            np.testing.assert_allclose(np.diff(e["sim_time_s"]), 1e-3, atol=1e-9)
+            expect = np.column_stack([data[c] for c in cols]) * scale
+            np.testing.assert_array_equal(e["values"], expect)
+    return rrd
+
+
+def test_lockstep_run_saves_every_signal_every_tick(tmp_path):
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arnnc", out_dir=tmp_path / "r"))
+    assert res.outcome == "PASS" and "run.rrd" in res.record["artifacts"]
+    tel = res.record["telemetry"]
+    assert tel["rows_sent"] == 801 and tel["rows_dropped"] == 0 and not tel["live"]
+    rrd = _check_rrd_against_parquet(res.out_dir)
+    assert "controller/theta_hat" in rrd and "controller/nn_weight_norms" in rrd
+
+
+def test_realtime_run_streams_from_the_sender_process(tmp_path):
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r",
+                         announce=lambda m: None))
+    assert res.outcome == "PASS", res.reason
+    tel = res.record["telemetry"]
+    assert tel["live"] and tel["rows_dropped"] == 0 and tel["batches"] >= 3
+    _check_rrd_against_parquet(res.out_dir, dropped=res.record["loop"]["missed"] * 0)
+
+
+def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
+    res = run(RunRequest(make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]), realtime=True,
+                         out_dir=tmp_path / "r", announce=lambda m: None,
+                         telemetry_debug={"debug_batch_delay_s": 0.3, "max_lag_s": 0.05}))
+    assert res.outcome == "PASS"
+    tel = res.record["telemetry"]
+    assert tel["rows_dropped"] > 100
+    assert tel["rows_sent"] + tel["rows_dropped"] == res.record["loop"]["ticks"]
+    _check_rrd_against_parquet(res.out_dir, dropped=tel["rows_dropped"])
+
+
+def test_a_sender_that_fails_does_not_fail_the_run(tmp_path):
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r",
+                         announce=lambda m: None, telemetry_debug={"debug_fail": True}))
+    assert res.outcome == "PASS"
+    assert any("failed" in n for n in res.record["telemetry_notes"])
+    _check_rrd_against_parquet(res.out_dir)  # written after the run instead
+
+
+def _closed_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_a_viewer_that_refuses_connections_changes_nothing(tmp_path, realtime):
+    url = f"rerun+http://127.0.0.1:{_closed_port()}/proxy"
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=realtime, out_dir=tmp_path / "r",
+                         rerun=f"connect={url}", announce=lambda m: None))
+    assert res.outcome == "PASS", res.reason
+    tel = res.record["telemetry"]
+    assert any("refused the connection" in n for n in tel["notes"])
+    _check_rrd_against_parquet(res.out_dir)
+
+
+def test_off_writes_no_recording(tmp_path):
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), out_dir=tmp_path / "r", rerun="off"))
+    assert not (res.out_dir / "run.rrd").exists() and "telemetry" not in res.record
+
+
+def test_the_blueprint_saves_and_loads(tmp_path):
+    from rerun.chunk import RrdReader
+
+    path = save_blueprint(tmp_path / "rig.rbl")
+    reader = RrdReader(str(path))
+    stores = reader.blueprints()
+    assert len(stores) == 1 and stores[0].application_id == "rig"
+    chunks = reader.stream(store=stores[0]).to_chunks()
+    paths = {c.entity_path for c in chunks}
+    assert len(chunks) > 20 and any("view" in p for p in paths)
+
+
+@pytest.mark.parametrize("text", ["bogus", "save=1", "connect=http://", "connect=rerun+http://127.0.0.1/proxy"])
+def test_bad_modes_are_input_errors(text):
+    with pytest.raises(InputError, match="--rerun"):
+        Mode.parse(text)
+    assert Mode.parse("connect").url.startswith("rerun+http://127.0.0.1:9876")
+
+
+def test_rig_view_command(tmp_path):
+    a = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arc", out_dir=tmp_path / "a"))
+    b = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arnnc", out_dir=tmp_path / "b"))
+    out = subprocess.run([sys.executable, "-m", "rig", "view", str(a.out_dir), str(b.out_dir), "--print"],
+                         capture_output=True, text=True, cwd=REPO)
+    assert out.returncode == 0 and out.stdout.count("run.rrd") == 2 and "-m rerun" in out.stdout
+    with pytest.raises(InputError, match="no run.rrd"):
+        view_command([tmp_path])
+    r = subprocess.run([sys.executable, "-m", "rig", "run", "x.yaml", "--rerun", "nope"], capture_output=True,
+                       text=True, cwd=REPO)
+    assert r.returncode == 2
