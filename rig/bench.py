@@ -34,7 +34,7 @@ def run_ours(profile, controller: str = "baseline") -> dict:
 
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         t0 = time.perf_counter()
-        res = run(RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run"))
+        res = run(RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run", rerun="off"))
         total = time.perf_counter() - t0
     loop = res.record["loop"]
     if res.outcome not in ("PASS", "FAIL"):
@@ -96,7 +96,7 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
     from rig.supervisor import RunRequest, run
 
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
-        res = run(RunRequest(profile, controller="baseline", out_dir=Path(tmp) / "run"))
+        res = run(RunRequest(profile, controller="baseline", out_dir=Path(tmp) / "run", rerun="off"))
         t = pq.read_table(res.out_dir / "signals.parquet")
         meas = np.column_stack([t.column(c).to_numpy() for c in ("y_x_m", "y_pa_pa", "y_pb_pa")])
         refs = np.column_stack([t.column(c).to_numpy() for c in ("ref_x_m", "ref_v_mps", "ref_a_mps2",
@@ -235,7 +235,8 @@ def format_report(r: dict) -> str:
         f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
         f"median of {r['repeats']} interleaved repeats",
         f"  rig loop             {r['speed_factor']:8.1f} × real time   (work per tick p50 {r['work_p50_us']:.2f} µs)",
-        f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records)",
+        f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records; "
+        "--rerun off)",
         f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
         f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
         "controller step() per tick, same recorded inputs, µs (includes the Python call):",
