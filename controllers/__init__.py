@@ -10,8 +10,10 @@ from rig.errors import UnknownNameError
 CONTROLLERS: dict[str, tuple[str, str, str]] = {
     "baseline": ("controllers.baseline", "BaselineController",
                  "PID with velocity/acceleration feed-forward and anti-windup, TD velocity"),
-    "drc": ("controllers.backstepping", "DRC", "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)"),
-    "arc": ("controllers.backstepping", "ARC", "adaptive robust control, projection adaptation of θ (Chen et al. 2019)"),
+    "drc": ("controllers.backstepping", "DRC",
+            "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)"),
+    "arc": ("controllers.backstepping", "ARC",
+            "adaptive robust control, projection adaptation of θ (Chen et al. 2019)"),
     "arnnc": ("controllers.backstepping", "ARNNC",
               "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)"),
 }

@@ -26,7 +26,7 @@ from numba import njit
 from pydantic import Field, model_validator
 
 from controllers.base import Controller, ControllerParams
-from controllers.td import td_step
+from controllers.td import td_track
 from drivers.plant import flow_function
 
 GAMMA = 1.4
@@ -198,12 +198,8 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     v1r = ref[1]
     a1r = ref[2]
     j1r = ref[3]
-    # 1 TD velocity (its position output lags, so s1 uses the raw measurement)
-    if st[ST_INIT] == 0.0:
-        st[ST_TDX] = y
-        st[ST_TDV] = 0.0
-        st[ST_INIT] = 1.0
-    x2 = td_step(st, y, pr[TDR], pr[TDH0], dt)
+    # 1 TD velocity (its position output lags, so s1 uses the raw measurement); st[0:3] is the TD's state
+    x2 = td_track(st, y, pr[TDR], pr[TDH0], dt)
     # 3 sliding surfaces
     k1 = pr[K1]
     s1 = y - x1r

@@ -15,15 +15,16 @@ from numba import njit
 from pydantic import Field
 
 from controllers.base import Controller, ControllerParams
-from controllers.td import td_step
+from controllers.td import td_track
 
 P0_PA = 1.013e5
 G_MPS2 = 9.81
 
 # state layout
-S_TDX, S_TDV, S_INT, S_INIT = range(4)
+S_TDX, S_TDV, S_INIT, S_INT = range(4)  # the first three are the TD's (td_track)
 # params layout
-(P_KP, P_KI, P_KD, P_KV, P_KA, P_ILIM, P_BIAS, P_TDR, P_TDH0, P_DT, P_KF, P_MFF, P_SA, P_SB, P_P0, P_G, P_FC, P_B) = range(18)
+(P_KP, P_KI, P_KD, P_KV, P_KA, P_ILIM, P_BIAS, P_TDR, P_TDH0, P_DT,
+ P_KF, P_MFF, P_SA, P_SB, P_P0, P_G, P_FC, P_B) = range(18)
 DIAG = ("err_m", "td_x_m", "td_v_mps", "p_term_v", "i_term_v", "d_term_v", "ff_term_v", "force_n", "f_term_v",
         "u_unclipped_v")
 
@@ -35,11 +36,7 @@ def baseline_step(st, pr, meas, ref, diag):
     y_x = meas[0]
     y_pa = meas[1]
     y_pb = meas[2]
-    if st[S_INIT] == 0.0:
-        st[S_TDX] = y_x
-        st[S_TDV] = 0.0
-        st[S_INIT] = 1.0
-    v_hat = td_step(st, y_x, pr[P_TDR], pr[P_TDH0], dt)  # the TD state is st[S_TDX], st[S_TDV]
+    v_hat = td_track(st, y_x, pr[P_TDR], pr[P_TDH0], dt)
     e = ref[0] - y_x
     de = ref[1] - v_hat
     p_term = pr[P_KP] * e

@@ -42,3 +42,13 @@ def td_step(state, v, r, h0, h):
     state[0] = x1 + h * x2
     state[1] = x2 + h * fh
     return state[1]
+
+
+@njit(cache=True)
+def td_track(state, v, r, h0, h):
+    """:func:`td_step` on ``state = [x1, x2, started]``, starting at rest on the first input (no startup spike)."""
+    if state[2] == 0.0:
+        state[0] = v
+        state[1] = 0.0
+        state[2] = 1.0
+    return td_step(state, v, r, h0, h)

@@ -225,8 +225,8 @@ def format_rerun(r: dict) -> str:
                      f"{m['work_p50_us']:.1f} / p99 {m['work_p99_us']:.1f} µs   control-process CPU {m['cpu_s']:.2f} s"
                      + (f"   samples {m['samples_sent']}, dropped rows {m['rows_dropped']}" if mode == "save" else ""))
     lines.append(f"  control-process CPU per sample sent: {r['cpu_per_sample_us']:.3f} µs (amortised)")
-    lines.append(f"  paper suite (32 runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, save {r['suite_save_s']:.1f} s "
-                 f"({r['suite_ratio']:.2f}×)")
+    lines.append(f"  paper suite (32 runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, "
+                 f"save {r['suite_save_s']:.1f} s ({r['suite_ratio']:.2f}×)")
     return "\n".join(lines)
 
 

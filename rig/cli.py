@@ -417,8 +417,8 @@ def cmd_view(a) -> int:
     return open_viewer(a.runs)
 
 
-COMMANDS = {"view": cmd_view, "run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench,
-            "replay": cmd_replay, "daq-emulator": cmd_daq_emulator}
+COMMANDS = {"run": cmd_run, "validate": cmd_validate, "list": cmd_list, "suite": cmd_suite, "bench": cmd_bench,
+            "replay": cmd_replay, "daq-emulator": cmd_daq_emulator, "view": cmd_view}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -37,7 +37,7 @@ def test_analytic_partials_of_p_match_finite_differences(f_at_ref):
         t = rng.uniform(0, 8)
         th1, th2, nnp = rng.uniform(0.42, 0.9), rng.uniform(-10, 10), rng.uniform(-1, 1)
 
-        def p(x1=x1, x2=x2, t=t, th1=th1, th2=th2):
+        def p(x1=x1, x2=x2, t=t, th1=th1, th2=th2, nnp=nnp):
             r = evaluate(REF, np.array([t]))[0]
             return B.virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)[0]
 
