@@ -177,7 +177,7 @@ def run(req: RunRequest) -> RunResult:
     ctl_name = req.controller or spec.controller.name
     ctl_cls = controller_class(ctl_name)
     be_section = dict(spec.backend)
-    be_name = req.backend or be_section.pop("name", None) or "sim"
+    be_name = req.backend or be_section.get("name") or "sim"
     be_section.pop("name", None)
     be_options = {**be_section, **req.backend_options}
     be_cls = backend_class(be_name)
