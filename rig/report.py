@@ -146,21 +146,21 @@ def write_figures(summary: dict, out_dir: Path) -> list[Path]:
                            t.column("ref_x_m").to_numpy(), t.column("y_x_m").to_numpy()))
         if not series:
             continue
-        fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
+        fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
         for c, t, s1, _, _ in series:
             ax.plot(t, s1, lw=0.6, label=c.upper() if c in PAPER_CONTROLLERS else c)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("tracking error s1 (mm)")
         ax.set_title(f"{CASE_TITLES[case]} — tracking error")
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", ncol=len(series), fontsize=8)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)  # outside: never over the data
         fig.tight_layout()
         path = out_dir / f"fig_{case}_error.png"
         fig.savefig(path)
         plt.close(fig)
         written.append(path)
         if case == "step":
-            fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
+            fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
             t0, ref = series[0][1], series[0][3]
             ax.plot(t0, ref * 1e3, "k--", lw=1.0, label="reference")
             for c, t, _, _, y in series:
@@ -169,7 +169,7 @@ def write_figures(summary: dict, out_dir: Path) -> list[Path]:
             ax.set_ylabel("position (mm)")
             ax.set_title("Smoothed step — reference and measured position")
             ax.grid(alpha=0.3)
-            ax.legend(loc="upper right", ncol=len(series) + 1, fontsize=8)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)
             fig.tight_layout()
             path = out_dir / "fig_step_tracking.png"
             fig.savefig(path)
