@@ -47,7 +47,7 @@ def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
 
 def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
     """Check the CAN options before anything opens; raises InputError with the key named."""
-    unknown = sorted(set(options) - set(OPTION_KEYS) - {"log_time_base"})
+    unknown = sorted(set(options) - set(OPTION_KEYS))
     if unknown:
         raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
     cfg = bus_kwargs(options)
@@ -116,7 +116,8 @@ class CANBackend(Backend):
             faults = parse_faults(options.get("faults") or [])
 
             def factory(cfg):
-                return DaqEmulator(cfg, profile.plant, profile.spec.period_s, n_ticks + 16, seed, x0_m, faults)
+                return DaqEmulator(cfg, profile.plant, profile.spec.period_s, n_ticks + 16, seed, x0_m, faults,
+                                   realtime=realtime)
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
         return cls(options, profile.spec.period_s, n_ticks, run_dir, realtime, factory)

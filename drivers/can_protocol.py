@@ -32,13 +32,9 @@ def database() -> cantools.database.can.Database:
     return cantools.database.load_file(str(DBC_PATH))
 
 
-def frame_id(name: str) -> int:
-    return database().get_message_by_name(name).frame_id
-
-
-def checksum(frame_id_: int, data: bytes | bytearray) -> int:
+def checksum(can_id: int, data: bytes | bytearray) -> int:
     """0xFF XOR (sum of bytes 0..6 + both ID bytes) mod 256 — the rule stated in the DBC's comments."""
-    return 0xFF ^ ((sum(data[:7]) + (frame_id_ & 0xFF) + (frame_id_ >> 8)) & 0xFF)
+    return 0xFF ^ ((sum(data[:7]) + (can_id & 0xFF) + (can_id >> 8)) & 0xFF)
 
 
 @dataclass(frozen=True)

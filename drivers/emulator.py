@@ -23,6 +23,7 @@ fault          what the emulator does                                      outco
 from __future__ import annotations
 
 import collections
+import os
 import re
 import threading
 import time
@@ -64,8 +65,9 @@ class DaqEmulator:
     """The DAQ node on a bus; :meth:`start` runs it in a thread, :meth:`handle` processes one frame (tests)."""
 
     def __init__(self, cfg: dict[str, Any], params: PlantParams, period_s: float, n_ticks: int, seed: int,
-                 x0_m: float, faults: list[Fault] | None = None) -> None:
+                 x0_m: float, faults: list[Fault] | None = None, realtime: bool = False) -> None:
         self.cfg = dict(cfg)
+        self.realtime = realtime
         self.codec = P.Codec.load()
         self.sim = SimBackend(params, period_s, n_ticks, seed, x0_m)
         self.sim.open()
@@ -173,6 +175,13 @@ class DaqEmulator:
 
     def _run(self) -> None:
         last_rx = last_hb = 0.0
+        if self.realtime:
+            # In-process, the emulator stands in for a DAQ with its own CPU: under a SCHED_FIFO rig loop it must not
+            # wait behind ordinary processes, or its answers miss the 0.6 ms the rig allows. 49: below the loop.
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
+            except (AttributeError, OSError):
+                pass
         try:
             while not self._stop.is_set():
                 msg = self.bus.recv(timeout=0.02)

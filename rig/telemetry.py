@@ -32,7 +32,6 @@ import numpy as np
 from rig.errors import InputError
 
 RRD_FILE = "run.rrd"
-BLUEPRINT_FILE = "rig.rbl"
 APP_ID = "rig"
 DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
 MODES = ("off", "save", "spawn", "connect", "serve")
