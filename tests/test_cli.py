@@ -154,7 +154,9 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
 
     p = subprocess.Popen([sys.executable, "-m", "rig", "daq-emulator", "-i", "virtual", "-c", "emu-cli",
                           "--duration-s", "5"], cwd=REPO, stderr=subprocess.PIPE, text=True)
-    time.sleep(3.0)
+    first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
+    assert "daq-emulator on virtual/emu-cli" in first
+    time.sleep(0.5)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=30)
-    assert p.returncode == 0 and "daq-emulator on virtual/emu-cli" in err and "stopped after" in err
+    assert p.returncode == 0 and "stopped after" in err
