@@ -160,3 +160,22 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=30)
     assert p.returncode == 0 and "stopped after" in err
+
+
+def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "rig", "suite", str(REPO / "profiles" / "paper" / "suite.yaml"),
+                          "--quiet", "--rerun", "off", "--out", str(tmp_path / "s")], cwd=REPO,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(2.5)
+    p.send_signal(signal.SIGINT)
+    p.communicate(timeout=120)
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert p.returncode == 3 and summary["interrupted"]
+    assert 0 < len(summary["runs"]) < summary["cases_planned"]
+    aborted = [r for r in summary["runs"] if r["outcome"] == "ABORTED"]
+    for r in aborted:
+        assert json.loads((tmp_path / "s" / f"{r['profile']}_{r['controller']}" / "record.json").read_text())[
+            "outcome"] == "ABORTED"
