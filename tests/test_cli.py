@@ -169,7 +169,10 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "rig", "suite", str(REPO / "profiles" / "paper" / "suite.yaml"),
                           "--quiet", "--rerun", "off", "--out", str(tmp_path / "s")], cwd=REPO,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(2.5)
+    end = time.monotonic() + 120
+    while not list((tmp_path / "s").glob("*/record.json")) and time.monotonic() < end:
+        time.sleep(0.05)  # wait until the suite is under way (imports can be slow on a cold machine)
+    time.sleep(0.3)
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=120)
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
