@@ -131,3 +131,34 @@ def test_rig_view_command(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rig", "run", "x.yaml", "--rerun", "nope"], capture_output=True,
                        text=True, cwd=REPO)
     assert r.returncode == 2
+
+
+def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
+    """A listener that accepts, then closes mid-run, stands in for a viewer that crashes."""
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+    port = srv.getsockname()[1]
+    conns = []
+
+    def accept():
+        srv.settimeout(0.1)
+        while not stop.is_set():
+            try:
+                conns.append(srv.accept()[0])
+            except OSError:
+                pass
+
+    stop = threading.Event()
+    t = threading.Thread(target=accept, daemon=True)
+    t.start()
+    threading.Timer(1.2, lambda: (stop.set(), t.join(), [c.close() for c in conns], srv.close())).start()
+    res = run(RunRequest(make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1"]), realtime=True,
+                         out_dir=tmp_path / "r", rerun=f"connect=rerun+http://127.0.0.1:{port}/proxy",
+                         announce=lambda m: None))
+    assert res.outcome == "PASS", res.reason
+    assert res.record["loop"]["missed"] <= 3  # a shared machine; the timing figures come from rig bench --rerun
+    assert any("went away" in n for n in res.record["telemetry"]["notes"]), res.record["telemetry"]["notes"]
+    _check_rrd_against_parquet(res.out_dir)
