@@ -81,6 +81,7 @@ class DaqEmulator:
         self.watchdog = False
         self.watchdog_trips = 0
         self.rx_errors = 0
+        self.cmd_counter_jumps = 0
         self.u_v = self.sim.safe_command()
         self._delayed: collections.deque = collections.deque()
         self._stuck_x: float | None = None
@@ -160,6 +161,8 @@ class DaqEmulator:
             return
         if self._active("nocmd", max(self.tick, 0)):
             return
+        if self._last_cmd_counter is not None and d["counter"] != (self._last_cmd_counter + 1) & 0xF:
+            self.cmd_counter_jumps += 1  # counted, as a DAQ would; the command is still applied
         self._last_cmd_counter = d["counter"]
         self._last_valid_cmd_tick = max(self.tick, 0)
         self.watchdog = False
@@ -218,5 +221,6 @@ class DaqEmulator:
 
     def describe(self) -> dict[str, Any]:
         return {"ticks": self.tick + 1, "watchdog_trips": self.watchdog_trips, "rx_errors": self.rx_errors,
+                "cmd_counter_jumps": self.cmd_counter_jumps,
                 "faults": [f"{f.kind}@{f.tick}:{f.n}" for f in self.faults],
                 "error": repr(self.error) if self.error else None}

@@ -171,6 +171,7 @@ def run_loop(backend, controller, refs: np.ndarray, dist_x_m: np.ndarray | None,
     pmax = limits.p_max_pa
     b_tick, b_meas, b_uc, b_u, b_diag, b_truth = buf.tick, buf.meas, buf.u_ctrl_v, buf.u_v, buf.diag, buf.truth
     b_late, b_work = buf.late_ns, buf.work_ns
+    injected = np.empty(3)  # the measurement with a software-injected disturbance; reused, never allocated per tick
     i = 0
     k = 0
     missed = 0
@@ -208,8 +209,9 @@ def run_loop(backend, controller, refs: np.ndarray, dist_x_m: np.ndarray | None,
                 start = clock()
             meas = read(k)
             if dist_x_m is not None:
-                meas = meas.copy()
-                meas[0] += dist_x_m[k]
+                injected[:] = meas
+                injected[0] += dist_x_m[k]
+                meas = injected
             y = meas[0]
             pa = meas[1]
             pb = meas[2]

@@ -28,7 +28,7 @@ from drivers import backend_class
 from rig import metrics as M
 from rig import records
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
-from rig.loop import Buffers, Interlocks, run_loop, signal_columns
+from rig.loop import Buffers, Interlocks, LoopResult, run_loop, signal_columns
 from rig.pacing import Lockstep, Realtime, realtime_setup, realtime_teardown
 from rig.profile import Profile
 from rig.reference import disturbance_x_m, evaluate
@@ -278,7 +278,7 @@ def run(req: RunRequest) -> RunResult:
                 realtime_teardown(rt)
                 rt = None
     except BaseException as e:  # noqa: BLE001 - setup failures end in the record too
-        result = result or _failed_result(e)
+        result = result or LoopResult(error=e)
         if result.error is None:
             result.error = e
     finally:
@@ -387,12 +387,6 @@ def _telemetry(tmode, out_dir, buf, rows, period_s, refs, dist, ctl_cls, backend
 
 def _stderr(msg: str) -> None:
     print(f"rig: {msg}", file=sys.stderr)
-
-
-def _failed_result(e: BaseException):
-    from rig.loop import LoopResult
-
-    return LoopResult(error=e)
 
 
 def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, period_s: float) -> dict:

@@ -19,7 +19,7 @@ from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 from drivers import can_protocol as P
 from drivers.emulator import DaqEmulator, parse_faults
 from drivers.plant_params import PlantParams
-from rig.errors import InputError
+from rig.errors import BackendIOError, InputError
 from rig.supervisor import RunRequest, run
 
 _ch = itertools.count()
@@ -97,6 +97,16 @@ def test_emulator_rejects_bad_command_checksums():
     bad.data[7] ^= 0xFF
     e.handle(bad)
     assert e.u_v == 5.0 and e.rx_errors == 1
+    e.stop()
+
+
+def test_emulator_counts_command_counter_jumps():
+    e = _emu()
+    c = e.codec
+    e.handle(c.sync_msg(0))
+    for ctr in (1, 2, 3, 7, 8):
+        e.handle(c.cmd_msg(5.5, ctr))
+    assert e.cmd_counter_jumps == 1 and e.u_v == pytest.approx(5.5)
     e.stop()
 
 
@@ -182,7 +192,7 @@ def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatc
 
     def flaky(self, msg):
         if self._tick == 300 and msg.arbitration_id == 0x200 and self.state == "armed":
-            raise __import__("rig.errors", fromlist=["x"]).BackendIOError(
+            raise BackendIOError(
                 f"{self.where}: send of frame 0x200 failed: simulated")
         real(self, msg)
 
@@ -192,8 +202,6 @@ def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatc
 
 
 def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
-    res_holder = {}
-
     def boom(*a, **k):
         raise can.CanOperationError("device gone")
 
@@ -203,7 +211,6 @@ def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
 
     def open_then_break(self):
         bus = orig(self)
-        res_holder["bus"] = bus
         monkeypatch.setattr(bus, "send", boom)
         return bus
 

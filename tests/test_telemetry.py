@@ -57,7 +57,7 @@ def test_realtime_run_streams_from_the_sender_process(tmp_path):
     assert res.outcome == "PASS", res.reason
     tel = res.record["telemetry"]
     assert tel["live"] and tel["rows_dropped"] == 0 and tel["batches"] >= 3
-    _check_rrd_against_parquet(res.out_dir, dropped=res.record["loop"]["missed"] * 0)
+    _check_rrd_against_parquet(res.out_dir)
 
 
 def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
