@@ -1,31 +1,31 @@
-"""Controllers by name, imported only when asked for. See :mod:`controllers.base` for the contract."""
+"""Controllers by name: built in, installed plugins (entry-point group ``rig.controllers``) or
+``package.module:Class``. See :mod:`rig.controllers.base` for the contract and :mod:`rig.registry` for the lookup."""
 
 from __future__ import annotations
 
-import importlib
-
-from rig.errors import UnknownNameError
+from rig.controllers.base import Controller
+from rig.registry import Registry
 
 #: name -> (module, class, one-line description)
-CONTROLLERS: dict[str, tuple[str, str, str]] = {
-    "baseline": ("controllers.baseline", "BaselineController",
+BUILTIN: dict[str, tuple[str, str, str]] = {
+    "baseline": ("rig.controllers.baseline", "BaselineController",
                  "PID with velocity/acceleration feed-forward and anti-windup, TD velocity"),
-    "drc": ("controllers.backstepping", "DRC",
+    "drc": ("rig.controllers.backstepping", "DRC",
             "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)"),
-    "arc": ("controllers.backstepping", "ARC",
+    "arc": ("rig.controllers.backstepping", "ARC",
             "adaptive robust control, projection adaptation of θ (Chen et al. 2019)"),
-    "arnnc": ("controllers.backstepping", "ARNNC",
+    "arnnc": ("rig.controllers.backstepping", "ARNNC",
               "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)"),
 }
 
+REGISTRY = Registry("controller", "rig.controllers", BUILTIN, Controller)
+
 
 def controller_names() -> list[str]:
-    return sorted(CONTROLLERS)
+    """Built-in and installed controller names."""
+    return REGISTRY.names()
 
 
-def controller_class(name: str):
-    """The controller class registered as ``name``; raises UnknownNameError listing the valid names."""
-    if name not in CONTROLLERS:
-        raise UnknownNameError(f"unknown controller {name!r}; valid controllers: {', '.join(controller_names())}")
-    module, cls, _ = CONTROLLERS[name]
-    return getattr(importlib.import_module(module), cls)
+def controller_class(name: str) -> type[Controller]:
+    """The controller class for ``name`` (built-in, plugin or ``module:Class``); raises InputError if none."""
+    return REGISTRY.get(name)

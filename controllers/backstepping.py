@@ -1,8 +1,8 @@
-"""DRC, ARC and ARNNC of Chen, Tao & Liu (2019): one backstepping core with switches (spec §2–§4).
+"""DRC, ARC and ARNNC of Chen, Tao & Liu (2019): one backstepping core with switches (docs/controllers.md).
 
-The core, per tick (spec §3.8): Han's TD velocity from the measured position; sliding surfaces s1, s2, s3; the
+The core, per tick (docs/controllers.md#tick): Han's TD velocity from the measured position; sliding surfaces s1, s2, s3; the
 virtual load pressure p with its analytic partial derivatives and the calculable part of ṗ; the virtual
-pressure-rate control q; and the inversion of the controller's nominal valve model (paper eq. 3, spec §2.4) from q
+pressure-rate control q; and the inversion of the controller's nominal valve model (paper eq. 3, docs/controllers.md#valve-model) from q
 to a valve voltage clipped to [0, 10] V. The controllers differ only by switches:
 
 * ``drc``   — θ̂ fixed at θ̂(0); robust feedback only.
@@ -11,8 +11,8 @@ to a valve voltage clipped to [0, 10] V. The controllers differ only by switches
   weight laws driven by κ·s1 with element-wise projection.
 
 The controllers see only what a real rig measures (position, two pressures). Their model is the nominal one of
-spec §2.2 (polytropic temperatures, ideal linear valve, b·v + Af·tanh(v/vf) friction, nominal dead volumes),
-never the plant's truth. Where the paper is ambiguous the recommended reading of spec §11 is the default and the
+docs/controllers.md#nominal-values (polytropic temperatures, ideal linear valve, b·v + Af·tanh(v/vf) friction, nominal dead volumes),
+never the plant's truth. Where the paper is ambiguous the recommended reading of docs/readings.md is the default and the
 alternative is a parameter (A10 κ, A12 projection, A20 heat model, A25 NN in x̂̇2, A26 friction at ẋ1r).
 """
 
@@ -25,14 +25,10 @@ import numpy as np
 from numba import njit
 from pydantic import Field, model_validator
 
-from controllers.base import Controller, ControllerParams
-from controllers.td import td_track
-from drivers.plant import flow_function
+from rig.controllers.base import Controller, ControllerParams, Trajectory, sinusoid_trajectory
+from rig.controllers.td import td_track
+from rig.physics import C1_SQRTK_S_M, GAMMA, PA_PER_BAR, R_J_KGK, flow_function
 
-GAMMA = 1.4
-R_J_KGK = 287.0
-LP_PA_PER_BAR = 1e5
-C1_SQRTK_MPS = math.sqrt(GAMMA / R_J_KGK * (2.0 / (GAMMA + 1.0)) ** ((GAMMA + 1.0) / (GAMMA - 1.0)))
 EPS_G = 1e-9
 
 # ---- parameter array layout ------------------------------------------------------------------------------------
@@ -75,8 +71,8 @@ def kq(pu, pd, tu, c1, b, r_lam):
 
 @njit(cache=True)
 def valve_gains(pa, pb, va, vb, ta, tb, pr):
-    """Gp, Gm of spec §2.4 (bar/s per m² of effective area) for charging A (u > 5) or charging B (u < 5)."""
-    c = GAMMA * R_J_KGK / LP_PA_PER_BAR
+    """Gp, Gm of docs/controllers.md#valve-model (bar/s per m² of effective area) for charging A (u > 5) or charging B (u < 5)."""
+    c = GAMMA * R_J_KGK / PA_PER_BAR
     c1 = pr[C1]
     b = pr[BCRIT]
     rl = pr[RLAM]
@@ -91,7 +87,7 @@ def valve_gains(pa, pb, va, vb, ta, tb, pr):
 
 @njit(cache=True)
 def valve_q_of_u(u, gp, gm, pr):
-    """Nominal pressure-rate control (bar/s) a command u (V) produces: the forward model of spec §2.4."""
+    """Nominal pressure-rate control (bar/s) a command u (V) produces: the forward model of docs/controllers.md#valve-model."""
     udb = pr[UDB]
     s = pr[SEMAX] * min(1.0, max(0.0, (abs(u - 5.0) - udb) / (5.0 - udb)))
     return s * gp if u >= 5.0 else -s * gm
@@ -123,7 +119,7 @@ def friction(x2, v1r, pr):
 
 @njit(cache=True)
 def virtual_p(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr):
-    """The virtual load pressure p (bar) of spec §3.3 and N, for the given state, reference and estimates."""
+    """The virtual load pressure p (bar) of docs/controllers.md#position-layer and N, for the given state, reference and estimates."""
     k1 = pr[K1]
     s1 = x1 - x1r
     s2 = x2 - v1r + k1 * s1
@@ -136,7 +132,7 @@ def virtual_p(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr):
 
 @njit(cache=True)
 def p_partials(x2, v1r, a1r, j1r, th1, n, pr):
-    """Analytic ∂p/∂x1, ∂p/∂x2, ∂p/∂t (explicit), ∂p/∂θ̂1, ∂p/∂θ̂2 of spec §3.4 (units bar per SI unit)."""
+    """Analytic ∂p/∂x1, ∂p/∂x2, ∂p/∂t (explicit), ∂p/∂θ̂1, ∂p/∂θ̂2 of docs/controllers.md#pressure-layer (units bar per SI unit)."""
     k1 = pr[K1]
     k2 = pr[K2]
     sab = pr[SABAR]
@@ -155,7 +151,7 @@ def p_partials(x2, v1r, a1r, j1r, th1, n, pr):
 
 @njit(cache=True)
 def rbf(x1r, v1r, a1r, centres, d, g, gd):
-    """Gaussian RBF outputs g_j and their time derivatives ġ_j along the reference (spec §3.6), in place."""
+    """Gaussian RBF outputs g_j and their time derivatives ġ_j along the reference (docs/controllers.md#rbf-networks), in place."""
     inv = 1.0 / (d * d)
     for j in range(centres.shape[0]):
         e1 = x1r - centres[j, 0]
@@ -218,8 +214,8 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     if pr[HNOM] > 0.0:
         qa = pr[HNOM] * (pr[AWAE] + pr[PERIM] * (half + y + pr[V0A] / pr[SA])) * (tr - ta)
         qb = pr[HNOM] * (pr[AWBE] + pr[PERIM] * (half - y + pr[V0B] / pr[SB])) * (tr - tb)
-    x3 = ypa / LP_PA_PER_BAR
-    x4 = ypb / LP_PA_PER_BAR
+    x3 = ypa / PA_PER_BAR
+    x4 = ypb / PA_PER_BAR
     pl = x3 - k * x4
     th1 = max(st[ST_TH1], pr[TH1MIN])
     th2 = st[ST_TH2]
@@ -277,7 +273,7 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     # 10 q
     gam = GAMMA
     qr = (gam * pr[SA] * x2 * x3 / va + k * gam * pr[SB] * x2 * x4 / vb
-          - (gam - 1.0) * qa / (LP_PA_PER_BAR * va) + k * (gam - 1.0) * qb / (LP_PA_PER_BAR * vb) + pdc0)
+          - (gam - 1.0) * qa / (PA_PER_BAR * va) + k * (gam - 1.0) * qb / (PA_PER_BAR * vb) + pdc0)
     psi3_th = th1 * psi3_1 + th2 * psi3_2 + th3 - k * th4
     q = qr - psi3_th - pr[K3] * s3 - nnq
     if use_nn and pr[NNINACC] != 0.0:
@@ -348,7 +344,8 @@ def _vec4(default):
 
 
 class BacksteppingParams(ControllerParams):
-    """Gains and bounds of Table 2 [P], the controller's nominal model (spec §2.2) and the §11 options."""
+    """Gains and bounds of Table 2 [P], the controller's nominal model (docs/controllers.md#nominal-values) and the readings of
+    docs/readings.md as options."""
 
     # Table 2
     theta0: list[float] = _vec4([0.66, -9.8, 0.0, 0.0])
@@ -377,8 +374,8 @@ class BacksteppingParams(ControllerParams):
         "auto", description="even in time (sinusoid) or in arc length (step); auto picks by reference kind")
     # TD (A24)
     td_r_mps2: float = Field(100.0, gt=0.0, le=1e6)
-    td_h0_s: float = Field(0.01, gt=0.0, le=1.0, description="A24: 0.01, not the 0.03 of spec §4; see README")
-    # nominal model (spec §2.2)
+    td_h0_s: float = Field(0.01, gt=0.0, le=1.0, description="A24: 0.01 s, not the usual reading's 0.03 s (docs/readings.md#td-filter-factor)")
+    # nominal model (docs/controllers.md#nominal-values)
     bore_m: float = Field(0.063, gt=0.0, le=0.5)
     rod_m: float = Field(0.020, gt=0.0, le=0.5)
     stroke_m: float = Field(0.2, gt=0.0, le=5.0)
@@ -428,32 +425,34 @@ def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -
         "del_p": p.delta_p, "del_q": p.delta_q, "kappa": p.kappa, "rbf_d": p.rbf_width,
         "norm_proj": float(p.weight_projection == "norm"), "nn_in_acc": float(p.nn_in_acceleration),
         "f_at_ref": float(p.friction_at_reference), "td_r": p.td_r_mps2, "td_h0": p.td_h0_s, "dt": dt_s,
-        "sa": sa, "sb": sb, "k": sb / sa, "sabar": sa * LP_PA_PER_BAR, "stroke": p.stroke_m, "v0a": p.v0a_m3,
+        "sa": sa, "sb": sb, "k": sb / sa, "sabar": sa * PA_PER_BAR, "stroke": p.stroke_m, "v0a": p.v0a_m3,
         "v0b": p.v0b_m3, "ps": p.ps_pa, "p0": p.p0_pa, "tr": p.t_supply_k, "b_crit": p.b_crit, "r_lam": p.r_lam,
         "se_max": p.se_max_m2, "u_db": p.u_db_v, "fb": p.friction_b_ns_m, "faf": p.friction_af_n,
         "fvf": p.friction_vf_mps, "n_poly": p.n_polytropic, "peb": p.peb_over_ps * p.ps_pa,
         "h_nom": p.h_nom_w_m2k if p.heat_model == "nominal" else 0.0, "perim": math.pi * p.bore_m,
         "awa_end": 2 * sa, "awb_end": 2 * sb, "p_lim": p.p_limit_bar, "q_lim": p.q_limit_bar_s,
-        "c1": C1_SQRTK_MPS,
+        "c1": C1_SQRTK_S_M,
     }
     return np.array([float(v[name]) for name in _PR])
 
 
-def rbf_centres(reference, n: int, mode: str = "auto") -> np.ndarray:
-    """``n`` RBF centres (x1r, ẋ1r) spread evenly along one period of the reference (spec §3.6), shape (n, 2)."""
-    from rig.reference import evaluate, period_s
+def rbf_centres(trajectory: Trajectory | None, n: int, mode: str = "auto") -> np.ndarray:
+    """``n`` RBF centres (x1r, ẋ1r) spread evenly along one period of the reference, shape (n, 2).
 
-    if reference is None:
+    ``time``: at equal time steps; ``arc_length``: at equal distances along the (x1r, ẋ1r) curve, so that a step
+    reference's long plateaus do not take every centre (docs/controllers.md#rbf-networks). An aperiodic reference
+    spreads them over the whole run.
+    """
+    if trajectory is None:
         return np.zeros((n, 2))
-    per = period_s(reference)
+    span = trajectory.span_s
     if mode == "auto":
-        mode = "time" if reference.kind == "sinusoid" else "arc_length"
+        mode = "time" if trajectory.kind == "sinusoid" else "arc_length"
     if mode == "time":
-        t = np.arange(n) * per / n
-        r = evaluate(reference, t)
-        return np.ascontiguousarray(r[:, :2])
-    t = np.linspace(0.0, per, 200_001)
-    r = evaluate(reference, t)[:, :2]
+        t = np.arange(n) * span / n
+        return np.ascontiguousarray(trajectory.sample(t)[:, :2])
+    t = np.linspace(0.0, span, 200_001)
+    r = trajectory.sample(t)[:, :2]
     seg = np.hypot(np.diff(r[:, 0]), np.diff(r[:, 1]))
     s = np.concatenate(([0.0], np.cumsum(seg)))
     targets = np.arange(n) * s[-1] / n
@@ -468,11 +467,11 @@ class _Backstepping(Controller):
     Params = BacksteppingParams
     diagnostic_names = DIAG
 
-    def __init__(self, params: BacksteppingParams, period_s: float, reference: Any = None) -> None:
-        super().__init__(params, period_s, reference)
+    def __init__(self, params: BacksteppingParams, period_s: float, trajectory: Trajectory | None = None) -> None:
+        super().__init__(params, period_s, trajectory)
         self._pr = pack_params(params, self.period_s, self.adapt, self.use_nn)
         n = params.neurons
-        self.centres = rbf_centres(reference, n, params.rbf_centres) if self.use_nn else np.zeros((n, 2))
+        self.centres = rbf_centres(trajectory, n, params.rbf_centres) if self.use_nn else np.zeros((n, 2))
         self._nn = np.zeros((4, n))
         self._st = np.zeros(N_ST)
         self._diag = np.zeros(len(DIAG))
@@ -520,9 +519,7 @@ class _Backstepping(Controller):
 
     @classmethod
     def warm_up(cls) -> None:
-        from rig.profile import SinusoidRef
-
-        c = cls(cls.Params(), 1e-3, SinusoidRef(kind="sinusoid", frequency_hz=0.25))
+        c = cls(cls.Params(), 1e-3, sinusoid_trajectory())
         c.step(0.0, np.array([-0.09, 4.6e5, 4.9e5]), np.array([-0.09, 0.0, 0.2, 0.0]))
 
 

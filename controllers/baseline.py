@@ -1,7 +1,7 @@
 """Baseline: the controller a test engineer tries first on a servo-pneumatic axis.
 
 PID on the position error with velocity and acceleration feed-forward from the reference, the derivative taken
-on the TD velocity estimate (spec §4) rather than on the raw quantised position, and anti-windup by conditional
+on the TD velocity estimate (docs/controllers.md#tracking-differentiator) rather than on the raw quantised position, and anti-windup by conditional
 integration plus a clamp on the integral term. It needs no plant model, so it runs the whole rig path before the
 paper's controllers are tuned, and it is the yardstick they must beat.
 """
@@ -14,11 +14,11 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from controllers.base import Controller, ControllerParams
-from controllers.td import td_track
+from rig.controllers.base import Controller, ControllerParams, Trajectory
+from rig.controllers.td import td_track
+from rig.physics import G_MPS2, P_ATM_PA
 
-P0_PA = 1.013e5
-G_MPS2 = 9.81
+
 
 # state layout
 S_TDX, S_TDV, S_INIT, S_INT = range(4)  # the first three are the TD's (td_track)
@@ -31,7 +31,7 @@ DIAG = ("err_m", "td_x_m", "td_v_mps", "p_term_v", "i_term_v", "d_term_v", "ff_t
 
 @njit(cache=True)
 def baseline_step(st, pr, meas, ref, diag):
-    """One tick of the baseline; ``st`` (state) and ``diag`` are updated in place; returns u (V), unclipped."""
+    """One tick of the baseline; ``st`` (state) and ``diag`` are updated in place; returns u (V) in [0, 10]."""
     dt = pr[P_DT]
     y_x = meas[0]
     y_pa = meas[1]
@@ -70,7 +70,7 @@ def baseline_step(st, pr, meas, ref, diag):
     diag[7] = force
     diag[8] = f_term
     diag[9] = u
-    return u
+    return min(10.0, max(0.0, u))  # the contract's range; the unclipped value stays a diagnostic
 
 
 class BaselineController(Controller):
@@ -97,13 +97,14 @@ class BaselineController(Controller):
 
     Params.__name__ = "BaselineParams"
 
-    def __init__(self, params: "BaselineController.Params", period_s: float, reference=None) -> None:
-        super().__init__(params, period_s, reference)
+    def __init__(self, params: "BaselineController.Params", period_s: float,
+                 trajectory: Trajectory | None = None) -> None:
+        super().__init__(params, period_s, trajectory)
         p = params
         self._pr = np.array([p.kp_v_per_m, p.ki_v_per_m_s, p.kd_v_s_per_m, p.kv_ff_v_s_per_m,
                              p.ka_ff_v_s2_per_m, p.i_limit_v, p.u_bias_v, p.td_r_mps2, p.td_h0_s, self.period_s,
                              p.kf_v_per_n, p.m_ff_kg, math.pi * p.bore_m**2 / 4,
-                             math.pi * (p.bore_m**2 - p.rod_m**2) / 4, P0_PA, G_MPS2, p.fc_ff_n, p.b_ff_ns_m])
+                             math.pi * (p.bore_m**2 - p.rod_m**2) / 4, P_ATM_PA, G_MPS2, p.fc_ff_n, p.b_ff_ns_m])
         self._st = np.zeros(4)
         self._diag = np.zeros(len(DIAG))
 

@@ -1,4 +1,4 @@
-"""Han's tracking differentiator (spec §4): velocity from the measured position, without a clock."""
+"""Han's tracking differentiator (docs/controllers.md#tracking-differentiator): velocity from the measured position, without a clock."""
 
 from __future__ import annotations
 

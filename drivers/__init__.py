@@ -1,39 +1,40 @@
-"""The I/O layer: the backend contract (:mod:`drivers.base`) and a registry of backends by name.
+"""The I/O layer: the backend contract (:mod:`rig.drivers.base`) and backends by name — built in, installed
+plugins (entry-point group ``rig.backends``) or ``package.module:Class`` (:mod:`rig.registry`).
 
-Backends are imported only when asked for (python-can style), so a missing driver package fails only when its
-backend is requested, with an error that lists the valid names.
+Built-in backends are imported only when asked for (python-can style), so a missing driver package fails only when
+its backend is requested, with an error that says so.
 """
 
 from __future__ import annotations
 
-import importlib
-
-from rig.errors import BackendUnavailableError, UnknownNameError
+from rig.drivers.base import Backend
+from rig.errors import BackendUnavailableError
+from rig.registry import Registry
 
 #: name -> (module, class, one-line description)
-BACKENDS: dict[str, tuple[str, str, str]] = {
-    "sim": ("drivers.sim", "SimBackend", "simulated cylinder and valve (spec §1), lockstep or --realtime"),
-    "socketcan": ("drivers.can_daq", "CANBackend",
+BUILTIN: dict[str, tuple[str, str, str]] = {
+    "sim": ("rig.drivers.sim", "SimBackend", "simulated cylinder and valve (docs/plant.md), lockstep or --realtime"),
+    "socketcan": ("rig.drivers.can_daq", "CANBackend",
                   "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)"),
-    "replay": ("drivers.replay", "ReplayBackend", "a recorded bus.log played tick by tick, open loop (rig replay)"),
+    "replay": ("rig.drivers.replay", "ReplayBackend", "a recorded bus.log played tick by tick, open loop (rig replay)"),
 }
+
+REGISTRY = Registry("backend", "rig.backends", BUILTIN, Backend)
 
 
 def backend_names() -> list[str]:
-    return sorted(BACKENDS)
+    """Built-in and installed backend names."""
+    return REGISTRY.names()
 
 
-def backend_class(name: str):
-    """The backend class registered as ``name``.
+def backend_class(name: str) -> type[Backend]:
+    """The backend class for ``name``.
 
     Raises:
-        UnknownNameError: no such backend (the message lists the valid ones).
-        BackendUnavailableError: its driver cannot be imported on this machine.
+        UnknownNameError / InputError: no such backend, or a plugin that cannot be loaded.
+        BackendUnavailableError: a built-in whose driver cannot be imported on this machine.
     """
-    if name not in BACKENDS:
-        raise UnknownNameError(f"unknown backend {name!r}; valid backends: {', '.join(backend_names())}")
-    module, cls, _ = BACKENDS[name]
     try:
-        return getattr(importlib.import_module(module), cls)
+        return REGISTRY.get(name)
     except ImportError as e:
         raise BackendUnavailableError(f"backend {name!r} is not available here: {e}") from e

@@ -9,18 +9,33 @@ hooks each backend overrides.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from rig.contract import MEASUREMENT_NAMES, SAFE_COMMAND_V, U_MAX_V, U_MIN_V
+from rig.drivers.plant_params import PlantParams
 from rig.errors import BackendStateError
 
-SAFE_COMMAND_V = 5.0
-U_MIN_V = 0.0
-U_MAX_V = 10.0
+__all__ = ["Backend", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
 
-#: the measurement every backend delivers, in this order
-MEASUREMENT_NAMES = ("y_x_m", "y_pa_pa", "y_pb_pa")
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """Everything a backend needs to know about the run it serves (plain data, built by the supervisor)."""
+
+    plant: PlantParams  # the profile's plant: the sim backend and the DAQ emulator simulate it
+    period_s: float
+    n_ticks: int  # ticks 0 .. n_ticks - 1
+    seed: int
+    x0_m: float  # the reference's initial position: where a simulated piston starts
+    dist_x_m: np.ndarray  # sensor disturbance per tick (m), for backends that inject it themselves
+    options: dict[str, Any] = field(default_factory=dict)  # backend options (profile, station file, CLI)
+    run_dir: Path | None = None  # where the backend may write its own artefacts (bus.log)
+    realtime: bool = False
 
 
 class Backend(ABC):
@@ -35,6 +50,7 @@ class Backend(ABC):
     def __init__(self) -> None:
         self.state = "closed"
         self.last_command_v = SAFE_COMMAND_V
+        self._safe_pending = False  # a disarm began but its safe command may not have gone out
 
     # lifecycle -------------------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -55,7 +71,9 @@ class Backend(ABC):
         if self.state != "armed":
             return
         self.state = "open"  # first: nothing may command the valve after the safe command
+        self._safe_pending = True
         self._write(self.safe_command())
+        self._safe_pending = False
         self.last_command_v = self.safe_command()
 
     def close(self) -> None:
@@ -64,6 +82,10 @@ class Backend(ABC):
             return
         try:
             self.disarm()
+            if self._safe_pending:  # a disarm cut short (an exception inside _write, a second Ctrl-C): again
+                self._write(self.safe_command())
+                self._safe_pending = False
+                self.last_command_v = self.safe_command()
         finally:
             self.state = "closed"
             self._close()
@@ -87,14 +109,19 @@ class Backend(ABC):
         self.last_command_v = u_v
 
     @classmethod
-    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m, x0_m: float, options: dict | None = None,
-               run_dir=None, realtime: bool = False) -> "Backend":
-        """The supervisor's factory: the backend for one run of ``profile``."""
-        raise NotImplementedError
+    @abstractmethod
+    def create(cls, setup: RunSetup) -> "Backend":
+        """The supervisor's factory: the backend for one run. Raises InputError for unusable options."""
 
     @classmethod
-    def check_options(cls, profile, options: dict) -> None:
-        """Validate backend options before anything opens; raises InputError."""
+    def check_options(cls, setup: RunSetup) -> None:
+        """Validate ``setup.options`` before anything opens or any run directory exists; raises InputError."""
+
+    @classmethod
+    def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
+        """Options under which :func:`rig.check.check_backend` can exercise this backend on this machine, with no
+        hardware (``work_dir`` may hold files it needs); none by default."""
+        return {}
 
     @classmethod
     def warm_up(cls) -> None:
@@ -105,8 +132,21 @@ class Backend(ABC):
         return None
 
     def describe(self) -> dict[str, Any]:
-        """Backend name and parameters for the run record."""
+        """Backend name, parameters and counters for the run record's ``backend`` section."""
         return {"name": self.name}
+
+    def record_sections(self) -> dict[str, Any]:
+        """Further top-level sections for record.json (the replay's comparison, say); none by default."""
+        return {}
+
+    def artifacts(self) -> list[str]:
+        """Files this backend wrote into ``setup.run_dir`` during this run (``bus.log``)."""
+        return []
+
+    def observed_command_v(self) -> float | None:
+        """The command the device applies now, read back from the device's side rather than from what was sent
+        (the conformance check uses it to see the safe command arrive); None if the backend cannot observe it."""
+        return None
 
     # hooks -------------------------------------------------------------------------------------------------------
     @abstractmethod

@@ -4,12 +4,13 @@ Per tick: send SYNC, wait for the SENSOR frame that answers it, decode it into t
 gives; ``write`` sends VALVE_CMD. Every frame sent and received goes to ``bus.log`` (candump ``-L`` format,
 python-can's writer). Counted every tick: stale ticks (no fresh SENSOR frame), counter jumps, checksum failures,
 error frames; ``staleness_ticks`` (3 × the DBC cycle time) without a fresh frame trips the supervisor, as do a
-DAQ watchdog status bit and bus-off. ``--emulator`` runs :class:`drivers.emulator.DaqEmulator` on the same channel
+DAQ watchdog status bit and bus-off. ``--emulator`` runs :class:`rig.drivers.emulator.DaqEmulator` on the same channel
 inside this process, so the whole CAN path runs without hardware on python-can's ``virtual`` interface.
 """
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from typing import Any
@@ -17,11 +18,14 @@ from typing import Any
 import can
 import numpy as np
 
-from drivers import can_protocol as P
-from drivers.base import Backend
+from rig.drivers import can_protocol as P
+from rig.drivers.base import Backend, RunSetup
+from rig.drivers.emulator import DaqEmulator, parse_faults
+from rig.drivers.sim import SimBackend
 from rig.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
 
 BUS_LOG = "bus.log"
+_check_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
 # python-can keys a profile's or station file's backend section may carry besides ours
 BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
@@ -92,6 +96,7 @@ class CANBackend(Backend):
         self.emulator = None
         self.bus: can.BusABC | None = None
         self._log = None
+        self._log_written = False
         self._meas = np.zeros(3)
         self._ever_fresh = False
         self._cmd_counter = 0
@@ -106,31 +111,31 @@ class CANBackend(Backend):
         self.daq_status: dict[str, Any] = {}
 
     @classmethod
-    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m, x0_m: float, options: dict | None = None,
-               run_dir: Path | None = None, realtime: bool = False) -> "CANBackend":
-        options = dict(options or {})
+    def create(cls, setup: RunSetup) -> "CANBackend":
+        options = dict(setup.options)
         factory = None
         if options.get("emulator"):
-            from drivers.emulator import DaqEmulator, parse_faults
-
             faults = parse_faults(options.get("faults") or [])
 
             def factory(cfg):
-                return DaqEmulator(cfg, profile.plant, profile.spec.period_s, n_ticks + 16, seed, x0_m, faults,
-                                   realtime=realtime)
+                return DaqEmulator(cfg, setup.plant, setup.period_s, setup.n_ticks + 16, setup.seed, setup.x0_m,
+                                   faults, realtime=setup.realtime)
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
-        return cls(options, profile.spec.period_s, n_ticks, run_dir, realtime, factory)
+        return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
 
     @classmethod
-    def check_options(cls, profile, options: dict) -> None:
-        validate_options(options, profile.spec.period_s)
-        if options.get("faults"):
-            if not options.get("emulator"):
+    def check_options(cls, setup: RunSetup) -> None:
+        validate_options(setup.options, setup.period_s)
+        if setup.options.get("faults"):
+            if not setup.options.get("emulator"):
                 raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
-            from drivers.emulator import parse_faults
+            parse_faults(setup.options["faults"])
 
-            parse_faults(options["faults"])
+    @classmethod
+    def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
+        """python-can's in-process virtual bus with the DAQ emulator on it: the whole path, no hardware."""
+        return {"interface": "virtual", "channel": f"rig-check-{next(_check_channels)}", "emulator": True}
 
     # lifecycle --------------------------------------------------------------------------------------------------
     def _open_bus(self) -> can.BusABC:
@@ -150,6 +155,7 @@ class CANBackend(Backend):
         if self.run_dir is not None:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             self._log = can.CanutilsLogWriter(self.run_dir / BUS_LOG, channel=str(self.cfg["channel"]))
+            self._log_written = True
         self._t0_wall = time.time()
         self._await_daq()
 
@@ -171,8 +177,6 @@ class CANBackend(Backend):
 
     @classmethod
     def warm_up(cls) -> None:
-        from drivers.sim import SimBackend
-
         SimBackend.warm_up()  # the in-process emulator's plant
         P.Codec.load()
 
@@ -294,6 +298,15 @@ class CANBackend(Backend):
         if self._tick % 100 == 0:
             self._hb_counter = (self._hb_counter + 1) & 0xF
             self._send(self.codec.rig_hb_msg(2 if self.state == "armed" else 1, self._hb_counter))
+
+    def artifacts(self) -> list[str]:
+        return [BUS_LOG] if self._log_written else []
+
+    def observed_command_v(self) -> float | None:
+        """The command the in-process DAQ emulator applies (None with a real DAQ: the rig cannot see its valve)."""
+        if self.emulator is None:
+            return None
+        return self.emulator.applied_command_v()
 
     def describe(self) -> dict[str, Any]:
         d = {"name": self.name, "interface": self.cfg.get("interface"), "channel": self.cfg.get("channel"),

@@ -32,9 +32,9 @@ from typing import Any
 
 import can
 
-from drivers import can_protocol as P
-from drivers.plant_params import PlantParams
-from drivers.sim import SimBackend
+from rig.drivers import can_protocol as P
+from rig.drivers.plant_params import PlantParams
+from rig.drivers.sim import SimBackend
 from rig.errors import InputError
 
 WATCHDOG_TICKS = 10
@@ -87,6 +87,7 @@ class DaqEmulator:
         self._stuck_x: float | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._idle = threading.Event()  # set by the thread whenever the bus had nothing more for it
         self.error: BaseException | None = None
 
     # faults ------------------------------------------------------------------------------------------------------
@@ -190,6 +191,7 @@ class DaqEmulator:
                 msg = self.bus.recv(timeout=0.02)
                 now = time.monotonic()
                 if msg is None:
+                    self._idle.set()
                     if now - last_rx > 0.1 and now - last_hb > 0.1:  # no SYNC traffic: free-running heartbeat
                         self.bus.send(self.codec.daq_hb_msg(0 if self.tick < 0 else 2 if self.watchdog else 1,
                                                             int(now * 10), self.watchdog_trips, self.rx_errors))
@@ -218,6 +220,14 @@ class DaqEmulator:
             self.bus.shutdown()
             self.bus = None
         self.sim.close()
+
+    def applied_command_v(self, settle_s: float = 1.0) -> float:
+        """The command the emulated valve applies, once the frames sent so far have been handled (waits up to
+        ``settle_s`` for the emulator's thread to drain the bus)."""
+        if self._thread is not None and self._thread.is_alive():
+            self._idle.clear()  # set again only after a receive that found the bus empty: after what we sent
+            self._idle.wait(settle_s)
+        return self.u_v
 
     def describe(self) -> dict[str, Any]:
         return {"ticks": self.tick + 1, "watchdog_trips": self.watchdog_trips, "rx_errors": self.rx_errors,

@@ -1,9 +1,9 @@
-"""Numba kernels of the simulated servo-pneumatic cylinder (spec §1): the truth model, not the controllers' model.
+"""Numba kernels of the simulated servo-pneumatic cylinder (docs/plant.md): the truth model, not the controllers' model.
 
 State ``X = [x_m, v_mps, pa_pa, pb_pa, ta_k, tb_k, z_m, xi, xid_per_s]``: piston position from mid-stroke and
 velocity, absolute chamber pressures, chamber gas temperatures (energy equation with wall heat transfer), the LuGre
 bristle state, and the normalised spool position and velocity. Parameters come packed by
-:func:`drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True)`` so the cache survives new
+:func:`rig.drivers.plant_params.pack`. All kernels are module-level ``@njit(cache=True)`` so the cache survives new
 processes, and they run unchanged (bit for bit) as plain Python under ``NUMBA_DISABLE_JIT=1``.
 ``error_model="numpy"`` drops the per-division zero check (~6 % faster); every division here is guarded.
 """
@@ -15,17 +15,18 @@ import math
 import numpy as np
 from numba import njit
 
-from drivers.plant_params import (
-    GAMMA, I_AMAX, I_ALK, I_AWA, I_AWB, I_B, I_C1, I_CS, I_FCE, I_FCR, I_FPC, I_FSE, I_FSR, I_G, I_HT, I_KS,
+from rig.drivers.plant_params import (
+    I_AMAX, I_ALK, I_AWA, I_AWB, I_B, I_C1, I_CS, I_FCE, I_FCR, I_FPC, I_FSE, I_FSR, I_G, I_HT, I_KS,
     I_L, I_M, I_MVAR, I_NA, I_OL, I_P0, I_PERIM, I_PS, I_RLAM, I_S0, I_S1, I_S2, I_SA, I_SB, I_TS, I_TW, I_U0,
-    I_V0A, I_V0B, I_VS, I_WV, I_ZV, N_PARAMS, R_J_KGK,
+    I_V0A, I_V0B, I_VS, I_WV, I_ZV, N_PARAMS,
 )
+from rig.physics import GAMMA, R_J_KGK, flow_function
 
 N_STATE = 9
 X_X, X_V, X_PA, X_PB, X_TA, X_TB, X_Z, X_XI, X_XID = range(N_STATE)
 STATE_NAMES = ("x_m", "v_mps", "pa_pa", "pb_pa", "ta_k", "tb_k", "z_m", "xi", "xid_per_s")
 
-# numerical guards of spec §1.9
+# numerical guards of docs/plant.md#integration
 P_FLOOR_OVER_P0 = 0.2
 T_FLOOR_K = 150.0
 
@@ -37,18 +38,6 @@ N_TICK_PARAMS = N_PARAMS + 8
 W_STATE = 5
 W_MEAS = 6
 W_ROWS = 7
-
-
-@njit(cache=True, error_model="numpy")
-def flow_function(r, b, r_lam):
-    """ISO 6358 / Sanville flow function φ(r) with laminar regularisation above ``r_lam`` (spec §1.4)."""
-    if r <= b:
-        return 1.0
-    if r <= r_lam:
-        z = (r - b) / (1.0 - b)
-        return math.sqrt(1.0 - z * z)
-    z = (r_lam - b) / (1.0 - b)
-    return math.sqrt(1.0 - z * z) * (1.0 - r) / (1.0 - r_lam)
 
 
 @njit(cache=True, error_model="numpy")
@@ -222,7 +211,7 @@ def quantise(value, step):
 
 @njit(cache=True, error_model="numpy")
 def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
-    """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k`` (spec §1.8).
+    """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k`` (docs/plant.md#sensors).
 
     ``W`` is the workspace (state in row W_STATE, measurement ``[y_x_m, y_pa_pa, y_pb_pa]`` written to row
     W_MEAS), ``P`` the tick parameter array. ``noise[k]`` holds three standard normals (position, pa, pb) and
@@ -238,7 +227,7 @@ def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
 
 
 def initial_state(P: np.ndarray, x0_m: float, pb0_over_ps: float) -> np.ndarray:
-    """Initial state of spec §1.10: at rest at ``x0_m``, pb at p_eb, pa from the static force balance."""
+    """Initial state of docs/plant.md#initial-conditions: at rest at ``x0_m``, pb at p_eb, pa from the static force balance."""
     X = np.zeros(N_STATE)
     pb = pb0_over_ps * P[I_PS]
     m = P[I_M] * (1.0 + P[I_MVAR] * x0_m)

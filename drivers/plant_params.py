@@ -1,7 +1,7 @@
-"""Parameters of the simulated cylinder (spec §1), their presets, and their packing into a flat array.
+"""Parameters of the simulated cylinder (docs/plant.md), their presets, and their packing into a flat array.
 
 Every field has its unit in its name. The defaults are the ``faithful`` preset; ``drivers/presets/*.yaml`` hold
-the named presets as overrides of these defaults. The numba kernels in :mod:`drivers.plant` read the packed
+the named presets as overrides of these defaults. The numba kernels in :mod:`rig.drivers.plant` read the packed
 array through the index constants ``I_*`` defined here, so the order below is the array's layout.
 """
 
@@ -15,14 +15,14 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from rig.physics import C1_SQRTK_S_M
+
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
-R_J_KGK = 287.0
-GAMMA = 1.4
 
 
 class PlantParams(BaseModel):
-    """The truth model of spec §1. Field names carry units; ``faithful`` values are the defaults."""
+    """The truth model of docs/plant.md. Field names carry units; ``faithful`` values are the defaults."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -138,15 +138,14 @@ _ARRAY_FIELDS = (
  I_FPC, I_KS, I_CS, I_C1, I_AWA, I_AWB, I_PERIM) = range(len(_ARRAY_FIELDS))
 N_PARAMS = len(_ARRAY_FIELDS)
 
-C1_SQRTK_MPS = math.sqrt(GAMMA / R_J_KGK * (2.0 / (GAMMA + 1.0)) ** ((GAMMA + 1.0) / (GAMMA - 1.0)))
 
 
 def pack(p: PlantParams) -> np.ndarray:
     """Pack the parameters into the float64 array the kernels read (layout ``_ARRAY_FIELDS``)."""
     values = {
         "sa_m2": p.sa_m2, "sb_m2": p.sb_m2, "mass_kg": p.mass_kg,
-        "spool_w_rad_s": 2.0 * math.pi * p.spool_hz, "c1": C1_SQRTK_MPS,
-        # wall area of the end faces; the barrel part grows with the chamber length (spec §1.3)
+        "spool_w_rad_s": 2.0 * math.pi * p.spool_hz, "c1": C1_SQRTK_S_M,
+        # wall area of the end faces; the barrel part grows with the chamber length (docs/plant.md#thermodynamics)
         "aw_a_end_m2": 2.0 * p.sa_m2, "aw_b_end_m2": 2.0 * p.sb_m2, "perimeter_m": math.pi * p.bore_m,
     }
     out = np.empty(N_PARAMS, dtype=np.float64)

@@ -15,9 +15,12 @@ from pathlib import Path
 from typing import Any
 
 import can
+import numpy as np
 
-from drivers import can_protocol as P
-from drivers.can_daq import CANBackend
+from rig.drivers import can_protocol as P
+from rig.drivers.base import RunSetup
+from rig.drivers.can_daq import BUS_LOG, CANBackend
+from rig.drivers.plant_params import PlantParams
 from rig.errors import InputError
 
 _channels = itertools.count()
@@ -86,25 +89,42 @@ class ReplayBackend(CANBackend):
         super().__init__({"interface": "virtual", "channel": channel, **(options or {})}, period_s, n_ticks,
                          run_dir, realtime=False)
         self._daq_bus: can.BusABC | None = None
+        self._daq_side_u_v: float | None = None
         self.replay = {"log": str(self.log_path), "log_ticks": self.log_ticks, "ticks_compared": 0,
                        "mismatches": 0, "max_abs_du_v": 0.0, "first_mismatch_tick": None}
 
     @classmethod
-    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m, x0_m: float, options: dict | None = None,
-               run_dir: Path | None = None, realtime: bool = False) -> "ReplayBackend":
-        options = dict(options or {})
+    def create(cls, setup: RunSetup) -> "ReplayBackend":
+        options = dict(setup.options)
         log = options.pop("log", None)
         if not log:
             raise InputError("replay backend: no log; use rig replay RUN_DIR or rig replay LOG --profile P")
-        if realtime:
+        if setup.realtime:
             raise InputError("replay is driven by the loop's ticks; --realtime does not apply")
-        return cls(Path(log), profile.spec.period_s, n_ticks, run_dir, options)
+        return cls(Path(log), setup.period_s, setup.n_ticks, setup.run_dir, options)
 
     @classmethod
-    def check_options(cls, profile, options: dict) -> None:
-        if not options.get("log"):
+    def check_options(cls, setup: RunSetup) -> None:
+        if not setup.options.get("log"):
             raise InputError("replay backend: no log; use rig replay RUN_DIR or rig replay LOG --profile P")
-        load_log(Path(options["log"]))
+        load_log(Path(setup.options["log"]))
+
+    @classmethod
+    def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
+        """A log recorded here and now: the CAN backend and the DAQ emulator on a virtual bus, 400 ticks."""
+        work_dir = Path(work_dir) / "replay-source"
+        work_dir.mkdir(parents=True, exist_ok=True)
+        setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=400, seed=0, x0_m=-0.05,
+                         dist_x_m=np.zeros(400), options=CANBackend.conformance_options(work_dir),
+                         run_dir=work_dir)
+        CANBackend.warm_up()
+        with CANBackend.create(setup) as b:
+            b.open()
+            b.arm()
+            for k in range(setup.n_ticks):
+                b.read(k)
+                b.write(5.0 + 0.5 * np.sin(k / 40.0))
+        return {"log": str(work_dir / BUS_LOG)}
 
     def _open(self) -> None:
         super()._open()
@@ -121,7 +141,25 @@ class ReplayBackend(CANBackend):
     def _await_daq(self, timeout_s: float = 2.0) -> None:
         """No live DAQ to wait for: the log is the DAQ."""
 
+    def _drain_daq_side(self) -> None:
+        """Read what the rig sent onto the private channel (else the DAQ side's queue grows every tick) and keep
+        the last command, as a DAQ would apply it."""
+        cmd_id = self.codec.cmd.frame_id
+        while (msg := self._daq_bus.recv(timeout=0.0)) is not None:
+            if msg.arbitration_id == cmd_id:
+                d = self.codec.decode_cmd(bytes(msg.data))
+                if d["checksum_ok"]:
+                    self._daq_side_u_v = d["u_v"] if d["enable"] else self.safe_command()
+
+    def observed_command_v(self) -> float | None:
+        """The last VALVE_CMD that reached the DAQ's side of the private channel."""
+        if self._daq_bus is None:
+            return None
+        self._drain_daq_side()
+        return self._daq_side_u_v
+
     def _before_sync(self, tick: int) -> None:
+        self._drain_daq_side()
         for msg in self.frames.get(tick, ()):
             self._daq_bus.send(can.Message(arbitration_id=msg.arbitration_id, data=bytes(msg.data),
                                            is_extended_id=msg.is_extended_id, timestamp=msg.timestamp))
@@ -142,3 +180,7 @@ class ReplayBackend(CANBackend):
         d = super().describe()
         d["replay"] = dict(self.replay)
         return d
+
+    def record_sections(self) -> dict[str, Any]:
+        """``replay``: how the commands computed now compare with the recorded ones."""
+        return {"replay": dict(self.replay)}

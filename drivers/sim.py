@@ -1,4 +1,4 @@
-"""The simulated backend: the truth model of spec §1 behind the backend contract.
+"""The simulated backend: the truth model of docs/plant.md behind the backend contract.
 
 Simulated time is driven by the loop: ``read(tick)`` integrates from the last tick to ``tick`` with the last
 command held (zero-order hold), then samples the sensors. In lockstep that is one period per call; under
@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from drivers import plant
-from drivers.base import Backend
-from drivers.plant_params import PlantParams, pack
+from rig.drivers import plant
+from rig.drivers.base import Backend, RunSetup
+from rig.drivers.plant_params import PlantParams, pack
 from rig.errors import InputError
 
 
@@ -57,17 +57,17 @@ class SimBackend(Backend):
         self._u = self.safe_command()
 
     @classmethod
-    def create(cls, profile, *, seed: int, n_ticks: int, dist_x_m: np.ndarray, x0_m: float,
-               options: dict | None = None, run_dir=None, realtime: bool = False) -> "SimBackend":
-        """The backend for a run of ``profile`` (the supervisor's factory; sim takes no options)."""
-        cls.check_options(profile, options or {})
-        return cls(profile.plant, profile.spec.period_s, n_ticks, seed, x0_m, dist_x_m)
+    def create(cls, setup: RunSetup) -> "SimBackend":
+        """The backend for one run (the supervisor's factory; sim takes no options)."""
+        cls.check_options(setup)
+        dist = setup.dist_x_m if cls.injects_sensor_disturbance else None  # else the loop adds it in software
+        return cls(setup.plant, setup.period_s, setup.n_ticks, setup.seed, setup.x0_m, dist)
 
     @classmethod
-    def check_options(cls, profile, options: dict) -> None:
+    def check_options(cls, setup: RunSetup) -> None:
         """Raises InputError: the sim backend takes no options (its plant is set by the profile)."""
-        if options:
-            raise InputError(f"sim backend: takes no backend options, got {', '.join(sorted(options))} "
+        if setup.options:
+            raise InputError(f"sim backend: takes no backend options, got {', '.join(sorted(setup.options))} "
                              "(CAN options need --backend socketcan)")
 
     @classmethod
@@ -100,6 +100,10 @@ class SimBackend(Backend):
 
     def truth(self) -> np.ndarray:
         return self._X
+
+    def observed_command_v(self) -> float:
+        """The command the simulated valve is driven with (what the plant integrates until the next write)."""
+        return self._u
 
     def describe(self) -> dict[str, Any]:
         return {

@@ -18,6 +18,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow.parquet as pq
+from scipy.integrate import solve_ivp
+
+from rig.controllers import controller_class
+from rig.drivers import plant
+from rig.drivers.plant_params import pack
+from rig.drivers.sim import SimBackend
+from rig.profile import load_profile
+from rig.reference import evaluate, trajectory
+from rig.suite import load_suite, run_suite
+from rig.supervisor import RunRequest, run
 
 REPO = Path(__file__).resolve().parent.parent
 BENCH_PROFILE = REPO / "profiles" / "paper" / "sine_025hz.yaml"
@@ -30,7 +41,6 @@ def _say(msg: str, quiet: bool) -> None:
 
 def run_ours(profile, controller: str = "baseline") -> dict:
     """One lockstep run through the real supervisor; returns loop and end-to-end speed factors."""
-    from rig.supervisor import RunRequest, run
 
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         t0 = time.perf_counter()
@@ -46,12 +56,7 @@ def run_ours(profile, controller: str = "baseline") -> dict:
 
 def run_peer(profile, sim_s: float) -> dict:
     """The straightforward peer for ``sim_s`` simulated seconds: solve_ivp once per tick, same plant and controller."""
-    from scipy.integrate import solve_ivp
 
-    from controllers import controller_class
-    from drivers import plant
-    from drivers.plant_params import pack
-    from rig.reference import evaluate
 
     spec = profile.spec
     p = profile.plant
@@ -63,7 +68,7 @@ def run_peer(profile, sim_s: float) -> dict:
     rng = np.random.default_rng(spec.seed)
     offsets = rng.uniform(-1, 1, 2) * p.p_offset_max_pa
     noise = rng.standard_normal((n, 3))
-    ctl = controller_class("baseline")(profile.params_for("baseline"), period, spec.reference)
+    ctl = controller_class("baseline")(profile.params_for("baseline"), period, trajectory(spec.reference, spec.duration_s))
     ctl.reset()
     dx = np.zeros(plant.N_STATE)
 
@@ -90,10 +95,7 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
     Inputs come from one baseline run of the profile, so every controller sees realistic, identical signals;
     each call is timed on its own (perf_counter_ns), interleaved controller by controller per block of ticks.
     """
-    import pyarrow.parquet as pq
 
-    from controllers import controller_class
-    from rig.supervisor import RunRequest, run
 
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         res = run(RunRequest(profile, controller="baseline", out_dir=Path(tmp) / "run", rerun="off"))
@@ -107,7 +109,7 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
     for name in names:
         cls = controller_class(name)
         cls.warm_up()
-        c = cls(profile.params_for(name), period, profile.spec.reference)
+        c = cls(profile.params_for(name), period, trajectory(profile.spec.reference, profile.spec.duration_s))
         c.reset()
         ctls[name] = c
     times = {name: np.zeros(n, dtype=np.int64) for name in names}
@@ -129,9 +131,6 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
 
 def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     """Interleave ``repeats`` runs of ours and of the peer; return medians and their ratio."""
-    from controllers import controller_class
-    from drivers.sim import SimBackend
-    from rig.profile import load_profile
 
     if not BENCH_PROFILE.is_file():
         raise FileNotFoundError(f"bench profile {BENCH_PROFILE} is missing")
@@ -167,8 +166,6 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
 
 def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
     """``seconds`` of --realtime over python-can's virtual bus with the DAQ emulator in this process."""
-    from rig.profile import load_profile
-    from rig.supervisor import RunRequest, run
 
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
     _say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
@@ -187,9 +184,6 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
 
 def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
     """The same --realtime run with --rerun off and --rerun save, and the paper suite both ways (lockstep)."""
-    from rig.profile import load_profile
-    from rig.suite import load_suite, run_suite
-    from rig.supervisor import RunRequest, run
 
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
     out: dict[str, Any] = {}

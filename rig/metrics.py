@@ -1,4 +1,4 @@
-"""Tracking metrics of the paper (spec §6) and the rig's own, computed from the recorded signals after a run."""
+"""Tracking metrics of the paper (docs/experiments.md#metrics) and the rig's own, computed from the recorded signals after a run."""
 
 from __future__ import annotations
 

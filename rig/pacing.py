@@ -4,7 +4,7 @@
 deadlines ``t0 + k·period`` on the monotonic clock: it sleeps to ``spin_s`` before the deadline, spins the rest,
 and when a whole period has already gone it skips those ticks and counts them instead of bursting to catch up
 (ros2_control's policy). :func:`realtime_setup` asks for SCHED_FIFO, CPU affinity and 1 ns timer slack and says
-once, clearly, what it could not get (figures in ``shared/docs/measurements.md``).
+once, clearly, what it could not get.
 """
 
 from __future__ import annotations
@@ -16,14 +16,31 @@ import os
 import sys
 import time
 from dataclasses import dataclass, field
+from typing import Protocol
 
 PR_SET_TIMERSLACK = 29
+
+
+class Pacer(Protocol):
+    """What the loop needs of a pacing policy: whether to wait, the period, and the first deadline."""
+
+    realtime: bool
+    period_ns: int
+    #: spin (busy-wait) this long before each deadline instead of sleeping (ns)
+    spin_ns: int
+    #: the deadline of tick 0 on ``time.perf_counter_ns``, set by :meth:`start`
+    t0_ns: int
+
+    def start(self) -> None:
+        """Called once, just before tick 0."""
 
 
 class Lockstep:
     """Simulated time: every tick runs at once, none is late or missed."""
 
     realtime = False
+    spin_ns = 0
+    t0_ns = 0
 
     def __init__(self, period_s: float) -> None:
         self.period_ns = int(round(period_s * 1e9))

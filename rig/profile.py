@@ -20,8 +20,10 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from drivers.plant_params import PlantParams, preset_names, preset_overrides
-from rig.errors import ProfileError
+from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
+from rig.controllers import controller_class
+from rig.controllers.base import Controller, ControllerParams
+from rig.errors import InputError, ProfileError
 from rig.metrics import METRIC_NAMES
 from rig.yamlio import load_yaml_file, load_yaml_text
 
@@ -33,7 +35,7 @@ class _Strict(BaseModel):
 
 
 class SinusoidRef(_Strict):
-    """x1r = offset + A·sin(2πf·t + phase); the paper's cases use phase −π/2 so that x1r(0) = −A (spec §5)."""
+    """x1r = offset + A·sin(2πf·t + phase); the paper's cases use phase −π/2 so that x1r(0) = −A (docs/experiments.md)."""
 
     kind: Literal["sinusoid"]
     amplitude_m: float = Field(0.09, gt=0.0, le=1.0)
@@ -43,7 +45,7 @@ class SinusoidRef(_Strict):
 
 
 class SmoothedStepRef(_Strict):
-    """Back-and-forth ±A with septic (7th-order) transitions whose first three derivatives vanish (spec §5)."""
+    """Back-and-forth ±A with septic (7th-order) transitions whose first three derivatives vanish (docs/experiments.md)."""
 
     kind: Literal["smoothed_step"]
     amplitude_m: float = Field(0.09, gt=0.0, le=1.0)
@@ -341,19 +343,20 @@ class Profile:
     sha256: str
     overrides: tuple[str, ...]
     plant: PlantParams
-    controller_params: dict[str, BaseModel] = field(default_factory=dict)
+    controller_params: dict[str, ControllerParams] = field(default_factory=dict)
 
     @property
     def name(self) -> str:
         return self.spec.name
 
-    def params_for(self, controller: str) -> BaseModel:
-        """The validated gains of ``controller``: the profile's overrides, or the controller's defaults."""
-        from controllers import controller_class
-
-        if controller in self.controller_params:
-            return self.controller_params[controller]
-        return controller_class(controller).Params()
+    def params_for(self, controller: str, cls: type[Controller] | None = None) -> ControllerParams:
+        """The validated gains of ``controller``: the profile's ``controller.params.<name>``, looked up under the
+        name given and under the class's own ``name``, or the controller's defaults."""
+        cls = cls or controller_class(controller)
+        for key in (controller, cls.name):
+            if key in self.controller_params:
+                return self.controller_params[key]
+        return cls.Params()
 
 
 def _resolve_plant(spec: ProfileSpec, source: str) -> PlantParams:
@@ -374,25 +377,26 @@ def _resolve_plant(spec: ProfileSpec, source: str) -> PlantParams:
     return plant
 
 
-def _resolve_controllers(spec: ProfileSpec, source: str) -> dict[str, BaseModel]:
-    from controllers import controller_class, controller_names
-
-    names = controller_names()
-    if spec.controller.name not in names:
-        raise ProfileError(f"{source}: controller.name: unknown controller {spec.controller.name!r}; "
-                           f"valid controllers: {', '.join(names)}")
-    out = {}
+def _resolve_controllers(spec: ProfileSpec, source: str) -> dict[str, ControllerParams]:
+    try:
+        main = controller_class(spec.controller.name)
+    except InputError as e:
+        raise ProfileError(f"{source}: controller.name: {e}") from None
+    out: dict[str, ControllerParams] = {}
     for cname, params in spec.controller.params.items():
-        if cname not in names:
-            raise ProfileError(f"{source}: controller.params.{cname}: unknown controller; "
-                               f"valid controllers: {', '.join(names)}")
-        model = controller_class(cname).Params
+        if cname == main.name:
+            cls = main
+        else:
+            try:
+                cls = controller_class(cname)
+            except InputError as e:
+                raise ProfileError(f"{source}: controller.params.{cname}: {e}") from None
         if not isinstance(params, dict):
             raise ProfileError(f"{source}: controller.params.{cname}: expected a mapping of gains, got {params!r}")
         try:
-            out[cname] = model(**params)
+            out[cname] = cls.Params(**params)
         except ValidationError as e:
-            raise ProfileError(validation_message(e, source, prefix=f"controller.params.{cname}", model=model)) \
+            raise ProfileError(validation_message(e, source, prefix=f"controller.params.{cname}", model=cls.Params)) \
                 from None
     return out
 

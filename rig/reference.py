@@ -1,14 +1,18 @@
-"""Reference trajectories with analytic derivatives up to the third (spec §5), evaluated before the loop starts."""
+"""Reference trajectories with analytic derivatives up to the third (docs/experiments.md), evaluated before the loop starts."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
+from rig.contract import REF_COLUMNS
+from rig.controllers.base import Trajectory
+
+__all__ = ["REF_COLUMNS", "disturbance_x_m", "evaluate", "period_s", "trajectory"]
 from rig.profile import SinusoidRef, SmoothedStepRef
 
-REF_COLUMNS = ("ref_x_m", "ref_v_mps", "ref_a_mps2", "ref_j_mps3")
 
 
 def evaluate(ref: SinusoidRef | SmoothedStepRef, t_s: np.ndarray) -> np.ndarray:
@@ -54,6 +58,12 @@ def evaluate(ref: SinusoidRef | SmoothedStepRef, t_s: np.ndarray) -> np.ndarray:
 def period_s(ref: SinusoidRef | SmoothedStepRef) -> float:
     """The reference's period (s)."""
     return 1.0 / ref.frequency_hz if isinstance(ref, SinusoidRef) else ref.period_s
+
+
+def trajectory(ref: SinusoidRef | SmoothedStepRef, duration_s: float) -> Trajectory:
+    """The reference as the plain :class:`~rig.controllers.base.Trajectory` a controller is built with."""
+    return Trajectory(kind=ref.kind, period_s=period_s(ref), duration_s=float(duration_s),
+                      sample=functools.partial(evaluate, ref))
 
 
 def disturbance_x_m(disturbances, t_s: np.ndarray) -> np.ndarray:

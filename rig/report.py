@@ -1,4 +1,4 @@
-"""Table 3 of the paper next to the simulated figures, and the paper-style figures (spec §7).
+"""Table 3 of the paper next to the simulated figures, and the paper-style figures (docs/experiments.md#table-3).
 
 Written by ``rig suite`` beside ``summary.json`` when the suite runs any of the paper's cases
 (``profiles/paper/*.yaml``, matched by profile name) with any of the paper's controllers.
@@ -9,7 +9,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-# Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes of spec §7.
+from rig.records import write_text
+
+# Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes: docs/experiments.md#table-3.
 PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float | None]]] = {
     "step": {"drc": (0.9668, 2.3513, None), "arc": (0.6185, 1.3575, None), "arnnc": (0.1536, 0.9155, None)},
     "sine_0125hz": {"drc": (0.5484, 1.5971, 0.609), "arc": (0.3368, 1.4914, 0.374),
@@ -68,7 +70,7 @@ def table3_markdown(summary: dict) -> str:
     lines = [f"# Table 3 on the simulated rig — suite `{summary['suite']}`", "",
              f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
              f"{', '.join('`' + o + '`' for o in summary['overrides']) or 'none'}. "
-             "Metrics over the last 12 s from the measured position (spec §6), as the paper's. "
+             "Metrics over the last 12 s from the measured position (docs/experiments.md#metrics), as the paper's. "
              "`sim/paper` is the ratio of the simulated s1rms to the paper's.", "",
              "| case | controller | outcome | s1rms sim | s1rms paper | sim/paper | s1m sim | s1m paper | "
              "s1r % sim | s1r % paper |",
@@ -180,8 +182,6 @@ def write_figures(summary: dict, out_dir: Path) -> list[Path]:
 
 def write_paper_report(summary: dict, out_dir: Path) -> list[Path]:
     """Write ``table3.md`` and the figures; returns the paths written (nothing if the suite is not the paper's)."""
-    from rig.records import write_text
-
     if not applies(summary):
         return []
     out_dir = Path(out_dir)

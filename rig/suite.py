@@ -29,8 +29,11 @@ from tabulate import tabulate
 from tqdm import tqdm
 
 from rig import records
-from rig.errors import ProfileError
+from rig.controllers import controller_class
+from rig.errors import InputError, ProfileError
 from rig.profile import Profile, load_profile, validation_message
+from rig.report import write_paper_report
+from rig.supervisor import RunRequest, run
 from rig.yamlio import load_yaml_file
 
 SUMMARY_JSON = "summary.json"
@@ -70,12 +73,11 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
         raise ProfileError(validation_message(e, str(path), model=SuiteSpec)) from None
     except TypeError as e:
         raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
-    from controllers import controller_names
-
     for i, c in enumerate(spec.controllers):
-        if c not in controller_names():
-            raise ProfileError(f"{path}: controllers.{i}: unknown controller {c!r}; "
-                               f"valid controllers: {', '.join(controller_names())}")
+        try:
+            controller_class(c)
+        except InputError as e:
+            raise ProfileError(f"{path}: controllers.{i}: {e}") from None
     overrides = tuple(spec.overrides) + tuple(overrides)
     profiles = []
     for i, rel in enumerate(spec.profiles):
@@ -93,8 +95,6 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
 def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: Optional[int],
          out_dir: str, rerun: str = "save") -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
-    from rig.supervisor import RunRequest, run
-
     t0 = time.perf_counter()
     try:
         prof = load_profile(profile_path, overrides)
@@ -103,7 +103,8 @@ def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: O
         return {"profile": prof.name, "controller": controller, "outcome": res.outcome,
                 "reason": res.reason,
                 "metrics": rec.get("metrics", {}), "measurements": rec.get("measurements", []),
-                "loop": rec.get("loop", {}), "out_dir": str(res.out_dir), "wall_s": time.perf_counter() - t0}
+                "loop": rec.get("loop", {}), "out_dir": str(res.out_dir), "wall_s": time.perf_counter() - t0,
+                "held_signals": res.held_signals}
     except KeyboardInterrupt:
         return {"profile": Path(profile_path).stem, "controller": controller, "outcome": "ABORTED",
                 "reason": "interrupted before the run started", "metrics": {}, "measurements": [], "loop": {},
@@ -136,7 +137,7 @@ def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1
                 row = _job(*a)
                 rows.append(row)
                 bar.update(1)
-                if row["outcome"] == "ABORTED":
+                if row["outcome"] == "ABORTED" or row.get("held_signals"):
                     interrupted = True
                     break
         else:
@@ -173,8 +174,6 @@ def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")},
         "runs": rows,
     }
-    from rig.report import write_paper_report
-
     summary["report"] = [str(p.name) for p in write_paper_report(summary, out_dir)]
     records.write_json(out_dir / SUMMARY_JSON, summary)
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
@@ -212,7 +211,7 @@ def summary_markdown(summary: dict) -> str:
              f"{len(summary['runs'])} of {summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
              f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
              + (" — interrupted" if summary["interrupted"] else "") + f"; {summary['wall_s']:.1f} s wall.", "",
-             "Metrics over the profile's window (spec §6): s1 from the measured position; `true_` from the "
+             "Metrics over the profile's window (docs/experiments.md#metrics): s1 from the measured position; `true_` from the "
              "simulated true position.", "",
              tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]
     bad = [r for r in summary["runs"] if r["outcome"] != "PASS"]

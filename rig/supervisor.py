@@ -1,61 +1,110 @@
-"""The supervisor: turns a validated profile into one run and one record, whatever happens.
+"""The supervisor: turns a request into one run and one record, whatever happens.
 
-States: idle -> configured -> armed -> running -> safe-stop -> done | fault. Every way out of ``running`` —
-completion, an interlock trip, an exception, Ctrl-C or SIGTERM — goes through the same path: the safe command
-(5.0 V) is written, the backend is closed, and ``record.json`` plus the signals are written with the outcome and
-its reason. A ``record.json`` with outcome ``RUNNING`` is written before the loop starts, so even a run killed
-outright leaves a trace of what it was.
+Four stages, each in one place:
+
+* **plan** (:func:`plan_run`): every choice of the run — controller, backend and its options, seed, ticks, the
+  reference as arrays, telemetry mode, warm start — resolved once and checked. Bad input raises
+  :class:`~rig.errors.InputError` here, before any run directory exists.
+* **session** (:class:`Session`): owns the backend and the controller for the duration of the run and guarantees
+  the safe state on the way out — the backend is closed (its ``disarm`` writes the valve-centred command) however
+  the block ends.
+* **outcome** (:func:`classify`): the one mapping from how the loop ended to PASS / FAIL / ERROR / ABORTED.
+* **writers** (:mod:`rig.writers`): the record's files — signals, controller state, telemetry, and whatever the
+  backend contributes — registered like OpenHTF's output callbacks.
+
+States: idle -> configured -> armed -> running -> safe-stop -> done | fault. A ``record.json`` with outcome
+``RUNNING`` is written before the loop starts, so even a run killed outright leaves a trace of what it was.
 """
 
 from __future__ import annotations
 
-import contextlib
+import json
 import platform
-import signal
 import sys
-import threading
 import time
 import traceback
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from controllers import controller_class
-from drivers import backend_class
 from rig import metrics as M
 from rig import records
+from rig.buffers import Buffers, signal_columns
+from rig.controllers import controller_class
+from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory
+from rig.drivers import backend_class
+from rig.drivers.base import Backend, RunSetup
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
-from rig.loop import Buffers, Interlocks, LoopResult, run_loop, signal_columns
-from rig.pacing import Lockstep, Realtime, realtime_setup, realtime_teardown
+from rig.loop import Interlocks, LoopResult, run_loop
+from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
-from rig.reference import disturbance_x_m, evaluate
-from rig.telemetry import RRD_FILE, LiveSender, Mode, write_recording
+from rig.reference import disturbance_x_m, evaluate, trajectory
+from rig.signals import held, interruptible
 from rig.reference import period_s as ref_period_s
+from rig.telemetry import Mode
+from rig.writers import CONTROLLER_STATE_FILE, WRITERS, RunContext
 
 OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
-CONTROLLER_STATE_FILE = "controller_state.json"
-PACKAGES = ("rig", "numpy", "scipy", "numba", "llvmlite", "pyarrow", "pydantic", "PyYAML")
+PACKAGES = ("rig", "numpy", "scipy", "numba", "llvmlite", "pyarrow", "pydantic", "PyYAML", "python-can",
+            "cantools", "rerun-sdk")
+
+Announce = Callable[[str], None]
+
+
+def _stderr(msg: str) -> None:
+    print(f"rig: {msg}", file=sys.stderr)
 
 
 @dataclass
 class RunRequest:
-    """One run: a profile and what the command line chose (None = the profile's own choice)."""
+    """One run as asked for: a profile and what the command line chose (None = the profile's own choice)."""
 
     profile: Profile
     controller: str | None = None
-    backend: str | None = None  # None: the profile's backend.name, else sim
+    backend: str | None = None  # None: the profile's backend.name; else socketcan if CAN options are given, else sim
     seed: int | None = None
     out_dir: Path | None = None
     realtime: bool = False
     logs_root: Path = Path("logs")
     backend_options: dict[str, Any] = field(default_factory=dict)
-    announce: Callable[[str], None] | None = None
+    announce: Announce | None = None
     warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
     rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.telemetry)
     telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Every choice of one run, resolved and checked (:func:`plan_run`)."""
+
+    profile: Profile
+    controller_name: str
+    controller_cls: type[Controller]
+    params: ControllerParams
+    backend_name: str
+    backend_cls: type[Backend]
+    setup: RunSetup  # run_dir is set when the session starts
+    seed: int
+    period_s: float
+    n_ticks: int
+    refs: np.ndarray  # (n_ticks, 4): x, v, a, j of the reference at every tick
+    dist_x_m: np.ndarray  # (n_ticks,): the sensor disturbance of every tick (m)
+    trajectory: Trajectory
+    telemetry: Mode
+    warm_state: dict | None
+    warm_dir: Path | None
+    out_dir: Path
+    realtime: bool
+    announce: Announce
+    telemetry_debug: dict[str, Any]
+
+    @property
+    def spec(self):
+        return self.profile.spec
 
 
 @dataclass
@@ -64,10 +113,17 @@ class RunResult:
     reason: str
     out_dir: Path
     record: dict
+    #: SIGINT / SIGTERM that arrived while the safe state was reached or the record written: the run's record is
+    #: complete, and the caller should stop as if interrupted now (a suite stops, the CLI exits 3)
+    held_signals: list[str] = field(default_factory=list)
 
     @property
     def exit_status(self) -> int:
         return OUTCOME_EXIT.get(self.outcome, 3)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# plan
 
 
 def package_versions() -> dict[str, str]:
@@ -81,11 +137,12 @@ def package_versions() -> dict[str, str]:
 
 
 def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
-    return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{controller}"
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in controller)
+    return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{safe}"
 
 
-def prepare_out_dir(out_dir: Path) -> Path:
-    """Create ``out_dir``; refuse (InputError) a non-empty directory that is not an earlier run's record."""
+def check_out_dir(out_dir: Path) -> Path:
+    """Refuse (InputError) an ``--out`` that is a file or a non-empty directory holding no earlier run."""
     out_dir = Path(out_dir)
     if out_dir.exists():
         if not out_dir.is_dir():
@@ -93,25 +150,23 @@ def prepare_out_dir(out_dir: Path) -> Path:
         if any(out_dir.iterdir()) and not (out_dir / records.RECORD_FILE).exists():
             raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; "
                              "choose a new directory")
-    out_dir.mkdir(parents=True, exist_ok=True)
     return out_dir
 
 
-def load_warm_start(run_dir: Path, ctl_cls, params, period_s: float, reference) -> dict:
+def load_warm_start(run_dir: Path, ctl_cls: type[Controller], params: ControllerParams, period_s: float,
+                    traj: Trajectory) -> dict:
     """The learned state an earlier run saved, checked against this controller; raises InputError if unusable."""
-    import json
-
     run_dir = Path(run_dir)
     path = run_dir / CONTROLLER_STATE_FILE
     if not path.is_file():
-        raise InputError(f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only ARC and ARNNC runs "
-                         "save one)")
+        raise InputError(f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only controllers that "
+                         "learn, such as arc and arnnc, save one)")
     try:
         state = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise InputError(f"--warm-start {path}: not a readable JSON file ({e})") from None
-    probe = ctl_cls(params, period_s, reference)
-    if not hasattr(probe, "load_learned_state") or probe.learned_state() is None:
+    probe = ctl_cls(params, period_s, traj)
+    if not isinstance(probe, LearningController) or probe.learned_state() is None:
         raise InputError(f"--warm-start: controller {ctl_cls.name} learns nothing to start from; "
                          "use arc or arnnc")
     if not isinstance(state, dict):
@@ -123,24 +178,156 @@ def load_warm_start(run_dir: Path, ctl_cls, params, period_s: float, reference) 
     return state
 
 
-@contextlib.contextmanager
-def _sigterm_aborts():
-    """Turn SIGTERM into :class:`Aborted` for the duration of a run (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Aborted(f"stopped by signal {signal.Signals(signum).name}")
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)
+def resolve_backend_name(req: RunRequest) -> str:
+    """--backend, else the profile's ``backend.name``, else ``socketcan`` when CAN options are given, else ``sim``."""
+    named = req.backend or req.profile.spec.backend.get("name")
+    if named:
+        return str(named)
+    return "socketcan" if req.backend_options else "sim"
 
 
-def _evaluate_criteria(criteria: dict, values: dict) -> list[dict]:
+def plan_run(req: RunRequest) -> RunPlan:
+    """Resolve every choice of the run once; raises :class:`InputError` for choices that cannot start a run."""
+    prof = req.profile
+    spec = prof.spec
+    ctl_name = req.controller or spec.controller.name
+    ctl_cls = controller_class(ctl_name)
+    be_name = resolve_backend_name(req)
+    be_cls = backend_class(be_name)
+    be_options = {k: v for k, v in spec.backend.items() if k != "name"}
+    be_options.update(req.backend_options)
+    if req.seed is not None and req.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {req.seed}")
+    seed = spec.seed if req.seed is None else int(req.seed)
+    period_s = spec.period_s
+    n_ticks = int(round(spec.duration_s / period_s)) + 1  # t = 0 .. duration_s inclusive
+    t_all = np.arange(n_ticks) * period_s
+    refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
+    dist = disturbance_x_m(spec.disturbances, t_all)
+    setup = RunSetup(plant=prof.plant, period_s=period_s, n_ticks=n_ticks, seed=seed, x0_m=float(refs[0, 0]),
+                     dist_x_m=dist, options=be_options, realtime=bool(req.realtime))
+    be_cls.check_options(setup)
+    params = prof.params_for(ctl_name, ctl_cls)
+    traj = trajectory(spec.reference, spec.duration_s)
+    tmode = Mode.parse(req.rerun)
+    warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
+    warm = load_warm_start(warm_dir, ctl_cls, params, period_s, traj) if warm_dir else None
+    out_dir = check_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
+    return RunPlan(profile=prof, controller_name=ctl_name, controller_cls=ctl_cls, params=params,
+                   backend_name=be_name, backend_cls=be_cls, setup=setup, seed=seed, period_s=period_s,
+                   n_ticks=n_ticks, refs=refs, dist_x_m=dist, trajectory=traj, telemetry=tmode, warm_state=warm,
+                   warm_dir=warm_dir, out_dir=out_dir, realtime=bool(req.realtime),
+                   announce=req.announce or _stderr, telemetry_debug=dict(req.telemetry_debug))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# session
+
+
+class Session:
+    """Owns the backend and the controller of one run; leaving the block always closes the backend, whose
+    ``disarm`` writes the safe command (valve centred) first.
+
+    ``with Session(ctx) as s: s.run()`` — setup failures raise out of the block after the backend is closed; the
+    loop's own failures come back as data in :class:`~rig.loop.LoopResult`.
+    """
+
+    def __init__(self, ctx: RunContext) -> None:
+        self.ctx = ctx
+        self.plan: RunPlan = ctx.plan
+        self.backend: Backend | None = None
+        self.controller: Controller | None = None
+        self._rt: RealtimeSettings | None = None
+
+    def __enter__(self) -> Session:
+        ctx, plan = self.ctx, self.plan
+        plan.controller_cls.warm_up()  # compile or load the kernels now, not in the first tick
+        plan.backend_cls.warm_up()
+        backend = plan.backend_cls.create(plan.setup)
+        self.backend = ctx.backend = backend
+        ctx.record["backend"] = backend.describe()
+        controller = plan.controller_cls(plan.params, plan.period_s, plan.trajectory)
+        self.controller = ctx.controller = controller
+        ctx.record["controller"] = controller.describe()
+        ctx.event("configured", f"controller {plan.controller_name}, backend {plan.backend_name}, seed "
+                                f"{plan.seed}, {plan.n_ticks} ticks")
+        ctx.buffers = Buffers.allocate(plan.n_ticks, len(controller.diagnostic_names), len(backend.truth_names),
+                                       shared=ctx.wants_shared_buffers())
+        return self
+
+    def run(self) -> LoopResult:
+        """Open, arm, start the writers, run the loop; returns how the loop ended."""
+        ctx, plan = self.ctx, self.plan
+        backend, controller = self.backend, self.controller
+        assert backend is not None and controller is not None and ctx.buffers is not None
+        for w in ctx.writers:
+            w.start(ctx)
+        backend.open()
+        controller.reset()
+        if plan.warm_state is not None:
+            assert isinstance(controller, LearningController)
+            controller.load_learned_state(plan.warm_state)
+            ctx.record["controller"]["warm_start"] = {"from": str(plan.warm_dir), "theta": plan.warm_state.get("theta")}
+            ctx.event("configured", f"warm start from {plan.warm_dir}")
+        backend.arm()
+        ctx.event("armed", "backend armed")
+        safety = plan.spec.safety
+        limits = Interlocks(safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks,
+                            safety.max_late_s)
+        pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
+        if plan.realtime:
+            self._rt = rt = realtime_setup(announce=plan.announce)
+            ctx.record["realtime_settings"] = {"sched_fifo": rt.sched_fifo, "affinity_cpu": rt.affinity_cpu,
+                                               "timer_slack_ns": rt.timer_slack_ns, "notes": rt.notes}
+        ctx.event("running", "loop started", 0.0)
+        w0 = time.perf_counter()
+        c0 = time.process_time()
+        try:
+            return run_loop(backend, controller, plan.refs,
+                            None if backend.injects_sensor_disturbance else plan.dist_x_m,
+                            plan.n_ticks, plan.period_s, pacer, limits, ctx.buffers)
+        finally:
+            ctx.wall_s = time.perf_counter() - w0
+            ctx.cpu_s = time.process_time() - c0
+            self._teardown_realtime()
+
+    def _teardown_realtime(self) -> None:
+        if self._rt is not None:
+            realtime_teardown(self._rt)
+            self._rt = None
+
+    def __exit__(self, *exc: object) -> None:
+        with held() as h:  # a second Ctrl-C must not cut the safe command short
+            self._teardown_realtime()
+            if self.backend is not None:
+                try:
+                    self.backend.close()  # disarm writes the safe command first
+                except BaseException as e:  # noqa: BLE001 - the record must still be written
+                    self.ctx.event("fault", f"closing the backend failed: {e!r}")
+        self.ctx.held_signals += h.names
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# outcome
+
+
+def classify(err: BaseException | None) -> tuple[str | None, str, str]:
+    """How a run ended: (outcome or None when the criteria decide, reason, the event's state).
+
+    None: the loop ran to its end (PASS or FAIL by the criteria). A safety trip or any error of the rig: ERROR with
+    its message. Ctrl-C or a signal: ABORTED. Anything else is a bug somewhere: ERROR with the exception's type.
+    """
+    if err is None:
+        return None, "loop finished; safe command written", "safe-stop"
+    if isinstance(err, (KeyboardInterrupt, Aborted)):
+        return "ABORTED", str(err) or "interrupted (Ctrl-C)", "fault"
+    if isinstance(err, RigError):
+        return "ERROR", str(err), "fault"
+    return "ERROR", f"{type(err).__name__}: {err}", "fault"
+
+
+def evaluate_criteria(criteria: dict, values: dict) -> list[dict]:
+    """Each criterion of the profile as a measurement: value, limits and PASS / FAIL / UNSET."""
     out = []
     for name, lim in criteria.items():
         v = values.get(name)
@@ -153,7 +340,7 @@ def _evaluate_criteria(criteria: dict, values: dict) -> list[dict]:
     return out
 
 
-def _criteria_reason(meas: list[dict]) -> tuple[str, str]:
+def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
     failed = [m for m in meas if m["outcome"] != "PASS"]
     if not meas:
         return "PASS", "run completed; the profile sets no criteria"
@@ -170,226 +357,11 @@ def _criteria_reason(meas: list[dict]) -> tuple[str, str]:
     return "FAIL", "; ".join(parts)
 
 
-def run(req: RunRequest) -> RunResult:
-    """Run one profile to its record. Raises only :class:`InputError` for choices that cannot start a run."""
-    prof = req.profile
-    spec = prof.spec
-    ctl_name = req.controller or spec.controller.name
-    ctl_cls = controller_class(ctl_name)
-    be_section = dict(spec.backend)
-    be_name = req.backend or be_section.get("name") or "sim"
-    be_section.pop("name", None)
-    be_options = {**be_section, **req.backend_options}
-    be_cls = backend_class(be_name)
-    be_cls.check_options(prof, be_options)
-    seed = spec.seed if req.seed is None else int(req.seed)
-    period_s = spec.period_s
-    n_ticks = int(round(spec.duration_s / period_s)) + 1  # t = 0 .. duration_s inclusive
-    t_all = np.arange(n_ticks) * period_s
-    refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
-    dist = disturbance_x_m(spec.disturbances, t_all)
-    params = prof.params_for(ctl_name)
-    tmode = Mode.parse(req.rerun)
-    warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
-    warm = load_warm_start(warm_dir, ctl_cls, params, period_s, spec.reference) if warm_dir else None
-
-    out_dir = prepare_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
-    events: list[dict] = []
-
-    sender: LiveSender | None = None
-
-    def event(state: str, msg: str, t_s: float | None = None) -> None:
-        events.append({"t_s": t_s, "state": state, "message": msg})
-        if sender is not None:
-            sender.event(events[-1])
-
-    record: dict[str, Any] = {
-        "outcome": "RUNNING",
-        "outcome_reason": "the run has not finished (a record left like this means the process was killed)",
-        "profile": {"name": spec.name, "source": prof.source, "sha256": prof.sha256,
-                    "overrides": list(prof.overrides), "loaded": spec.model_dump(mode="json")},
-        "controller": {"name": ctl_name, "params": params.model_dump()},
-        "backend": {"name": be_name},
-        "seed": seed,
-        "started_utc": records.utc_now(),
-        "ended_utc": None,
-        "realtime": bool(req.realtime),
-        "versions": package_versions(),
-        "host": {"platform": platform.platform(), "machine": platform.machine()},
-    }
-    event("idle", f"profile {spec.name} from {prof.source}")
-    records.write_json(out_dir / records.RECORD_FILE, record)
-
-    backend = None
-    controller = None
-    result = None
-    rt = None
-    wall_s = 0.0
-    cpu_s = None
-    buf = None
-    try:
-        with _sigterm_aborts():
-            ctl_cls.warm_up()  # compile or load the kernels now, not in the first tick
-            be_cls.warm_up()
-            x0_m = float(refs[0, 0])
-            native = be_cls.injects_sensor_disturbance  # else the loop adds the disturbance in software
-            backend = be_cls.create(prof, seed=seed, n_ticks=n_ticks, dist_x_m=dist if native else None,
-                                    x0_m=x0_m, options=be_options, run_dir=out_dir, realtime=req.realtime)
-            record["backend"] = backend.describe()
-            controller = ctl_cls(params, period_s, spec.reference)
-            record["controller"] = controller.describe()
-            event("configured", f"controller {ctl_name}, backend {be_name}, seed {seed}, {n_ticks} ticks")
-            live = req.realtime and tmode.name != "off"
-            buf = Buffers.allocate(n_ticks, len(ctl_cls.diagnostic_names), len(backend.truth_names), shared=live)
-            if live:
-                sender = LiveSender(out_dir / RRD_FILE, tmode, out_dir.name, buf, refs, dist, period_s,
-                                    ctl_cls.diagnostic_names, backend.truth_names, **req.telemetry_debug)
-                if not sender.start(announce=req.announce or _stderr):
-                    record["telemetry_notes"] = sender.notes
-                    sender.finish(0, timeout_s=5.0)
-                    sender = None
-                else:
-                    for ev in events:
-                        sender.event(ev)
-            backend.open()
-            controller.reset()
-            if warm is not None:
-                controller.load_learned_state(warm)
-                record["controller"]["warm_start"] = {"from": str(warm_dir), "theta": warm.get("theta")}
-                event("configured", f"warm start from {warm_dir}")
-            backend.arm()
-            event("armed", "backend armed")
-            limits = Interlocks(spec.safety.x_limit_m, spec.safety.p_min_pa, spec.safety.p_max_pa,
-                                spec.safety.max_missed_ticks, spec.safety.max_late_s)
-            pacer = Realtime(period_s) if req.realtime else Lockstep(period_s)
-            if req.realtime:
-                rt = realtime_setup(announce=req.announce)
-                record["realtime_settings"] = {"sched_fifo": rt.sched_fifo, "affinity_cpu": rt.affinity_cpu,
-                                               "timer_slack_ns": rt.timer_slack_ns, "notes": rt.notes}
-            event("running", "loop started", 0.0)
-            w0 = time.perf_counter()
-            c0 = time.process_time()
-            result = run_loop(backend, controller, refs,
-                              None if backend.injects_sensor_disturbance else dist,
-                              n_ticks, period_s, pacer, limits, buf)
-            wall_s = time.perf_counter() - w0
-            cpu_s = time.process_time() - c0
-            if rt is not None:
-                realtime_teardown(rt)
-                rt = None
-    except BaseException as e:  # noqa: BLE001 - setup failures end in the record too
-        result = result or LoopResult(error=e)
-        if result.error is None:
-            result.error = e
-    finally:
-        if rt is not None:
-            realtime_teardown(rt)
-        if backend is not None:
-            try:
-                backend.close()  # disarm writes the safe command first
-            except BaseException as e:  # noqa: BLE001
-                event("fault", f"closing the backend failed: {e!r}")
-
-    if backend is not None:
-        record["backend"] = backend.describe()  # again: counters and link state as they ended
-        if "replay" in record["backend"]:
-            record["replay"] = record["backend"]["replay"]
-    rows = result.rows if result else 0
-    last_t = float(buf.tick[rows - 1] * period_s) if (buf is not None and rows) else None
-    for t, msg in (result.events if result else []):
-        event("safe-stop", msg, t)
-
-    # outcome --------------------------------------------------------------------------------------------------
-    err = result.error if result else None
-    if err is None:
-        event("safe-stop", "loop finished; safe command written", last_t)
-    elif isinstance(err, SafetyTrip):
-        event("fault", str(err), last_t)
-    elif isinstance(err, (KeyboardInterrupt, Aborted)):
-        event("fault", f"aborted: {err or 'Ctrl-C'}", last_t)
-    else:
-        event("fault", f"{type(err).__name__}: {err}", last_t)
-
-    cols, timing = signal_columns(buf, 0, rows, period_s, refs, dist, ctl_cls.diagnostic_names,
-                                  backend.truth_names if backend is not None else ()) if buf is not None else ({}, {})
-    values = _metrics(cols, timing, spec, result, rows, wall_s, period_s) if rows else {}
-    measurements = _evaluate_criteria(spec.criteria, values.get("all", {})) if values else []
-    if err is None:
-        outcome, reason = _criteria_reason(measurements)
-    elif isinstance(err, SafetyTrip):
-        outcome, reason = "ERROR", str(err)
-    elif isinstance(err, (KeyboardInterrupt, Aborted)):
-        outcome, reason = "ABORTED", str(err) or "interrupted (Ctrl-C)"
-    elif isinstance(err, RigError):
-        outcome, reason = "ERROR", str(err)
-    else:
-        outcome, reason = "ERROR", f"{type(err).__name__}: {err}"
-    if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):
-        record["error"] = {"type": type(err).__name__, "message": str(err),
-                           "traceback": "".join(traceback.format_exception(err))}
-    event("done" if outcome in ("PASS", "FAIL") else "fault", f"outcome {outcome}: {reason}", last_t)
-
-    record["outcome"] = outcome
-    record["outcome_reason"] = reason
-    record["ended_utc"] = records.utc_now()
-    record["metrics"] = values.get("tracking", {})
-    record["measurements"] = measurements
-    record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": n_ticks})
-    record["loop"]["cpu_s"] = cpu_s  # CPU time of the control process (all its threads) during the loop
-    record["events"] = events
-    artifacts = []
-    learned = controller.learned_state() if controller is not None and hasattr(controller, "learned_state") else None
-    if learned is not None:
-        learned["run"] = {"profile": spec.name, "seed": seed, "ticks": rows, "outcome": outcome}
-        records.write_json(out_dir / CONTROLLER_STATE_FILE, learned)
-        artifacts.append(CONTROLLER_STATE_FILE)
-    if cols:
-        records.write_parquet(out_dir / records.SIGNALS_FILE, cols,
-                              {"rig.profile": spec.name, "rig.controller": ctl_name, "rig.seed": str(seed)})
-        records.write_parquet(out_dir / records.TIMING_FILE, timing)
-        artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
-    if (out_dir / "bus.log").exists():
-        artifacts.append("bus.log")
-    if tmode.name != "off" and buf is not None:
-        record["telemetry"] = _telemetry(tmode, out_dir, buf, rows, period_s, refs, dist, ctl_cls, backend, events,
-                                         sender, req)
-        if (out_dir / RRD_FILE).exists():
-            artifacts.append(RRD_FILE)
-    if buf is not None:
-        buf.release(unlink=True)
-    record["artifacts"] = artifacts + [records.RECORD_FILE]
-    records.write_json(out_dir / records.RECORD_FILE, record)
-    return RunResult(outcome, reason, out_dir, record)
-
-
-def _telemetry(tmode, out_dir, buf, rows, period_s, refs, dist, ctl_cls, backend, events, sender, req) -> dict:
-    """Finish the live sender, or send the whole run now; never raises (telemetry must not fail a run)."""
-    truth_names = backend.truth_names if backend is not None else ()
-
-    def columns_fn(a, b):
-        return signal_columns(buf, a, b, period_s, refs, dist, ctl_cls.diagnostic_names, truth_names)
-
-    notes = []
-    try:
-        if sender is not None:
-            report = sender.finish(rows)
-            if report is not None and report.get("rrd") and report["rows_sent"] + report["rows_dropped"] >= rows:
-                return report
-            notes.append("the live sender did not finish; the recording was written again after the run")
-            notes += (report or {}).get("notes", [])
-        rep = write_recording(out_dir / RRD_FILE, tmode if sender is None else Mode("save"), out_dir.name, buf,
-                              rows, columns_fn, period_s, events, req.announce or _stderr)
-        rep.notes = notes + rep.notes
-        return rep.as_dict()
-    except Exception as e:  # noqa: BLE001 - the run's record and signals are already safe on disk
-        return {"mode": tmode.name, "error": f"{type(e).__name__}: {e}", "notes": notes}
-
-
-def _stderr(msg: str) -> None:
-    print(f"rig: {msg}", file=sys.stderr)
-
-
-def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, period_s: float) -> dict:
+def compute_metrics(cols: dict, timing: dict, plan: RunPlan, result: LoopResult | None, rows: int,
+                    wall_s: float) -> dict:
+    """Tracking metrics (measured and, on sim, true position), loop timing, and the values criteria may limit."""
+    spec = plan.spec
+    period_s = plan.period_s
     amp = spec.reference.amplitude_m
     t = cols["t_s"]
     roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, ref_period_s(spec.reference))
@@ -404,7 +376,7 @@ def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, p
     sim_s = rows * period_s
     loop = {
         "ticks": rows,
-        "ticks_planned": int(round(spec.duration_s / period_s)) + 1,
+        "ticks_planned": plan.n_ticks,
         "period_s": period_s,
         "rate_hz": (rows / wall_s) if wall_s > 0 else None,
         "wall_s": wall_s,
@@ -420,11 +392,113 @@ def _metrics(cols: dict, timing: dict, spec, result, rows: int, wall_s: float, p
     }
     u = cols["u_v"]
     window = M.in_window(t, spec.duration_s, spec.metrics.window_s)
-    all_values = dict(tracking)
     # valve activity: rms of the command about the centre, over the metric window
-    all_values["du_rms_v"] = float(np.sqrt(np.mean((u[window] - 5.0) ** 2))) if np.any(window) else None
-    all_values["missed_ticks"] = loop["missed"]
-    all_values["late_p99_us"] = loop["late_p99_us"]
-    all_values["work_p99_us"] = loop["work_p99_us"]
-    tracking["du_rms_v"] = all_values["du_rms_v"]
-    return {"tracking": tracking, "loop": loop, "all": all_values}
+    tracking["du_rms_v"] = float(np.sqrt(np.mean((u[window] - 5.0) ** 2))) if np.any(window) else None
+    values = dict(tracking)
+    values["missed_ticks"] = loop["missed"]
+    values["late_p99_us"] = loop["late_p99_us"]
+    values["work_p99_us"] = loop["work_p99_us"]
+    return {"tracking": tracking, "loop": loop, "all": values}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the run
+
+
+def _initial_record(plan: RunPlan) -> dict[str, Any]:
+    prof, spec = plan.profile, plan.spec
+    return {
+        "outcome": "RUNNING",
+        "outcome_reason": "the run has not finished (a record left like this means the process was killed)",
+        "profile": {"name": spec.name, "source": prof.source, "sha256": prof.sha256,
+                    "overrides": list(prof.overrides), "loaded": spec.model_dump(mode="json")},
+        "controller": {"name": plan.controller_name, "params": plan.params.model_dump()},
+        "backend": {"name": plan.backend_name},
+        "seed": plan.seed,
+        "started_utc": records.utc_now(),
+        "ended_utc": None,
+        "realtime": plan.realtime,
+        "versions": package_versions(),
+        "host": {"platform": platform.platform(), "machine": platform.machine()},
+    }
+
+
+def run(req: RunRequest | RunPlan) -> RunResult:
+    """Run one profile to its record. Raises only :class:`InputError`, for choices that cannot start a run."""
+    plan = plan_run(req) if isinstance(req, RunRequest) else req
+    with held() as early:
+        out_dir = plan.out_dir
+        out_dir.mkdir(parents=True, exist_ok=True)
+        plan = _with_run_dir(plan, out_dir)
+        ctx = RunContext(plan=plan, out_dir=out_dir, record=_initial_record(plan), writers=[w() for w in WRITERS])
+        ctx.event("idle", f"profile {plan.spec.name} from {plan.profile.source}")
+        records.write_json(out_dir / records.RECORD_FILE, ctx.record)
+    result: LoopResult | None = None
+    try:
+        with interruptible():
+            if early:  # stopped before it began: the record says so
+                raise KeyboardInterrupt if early.names[0] == "SIGINT" else Aborted(f"stopped by signal {early.names[0]}")
+            with Session(ctx) as session:
+                result = session.run()
+    except BaseException as e:  # noqa: BLE001 - setup failures end in the record too
+        result = result or LoopResult()
+        result.error = result.error or e
+    ctx.result = result
+    with held() as late:
+        res = _finish(ctx)
+    res.held_signals = ctx.held_signals + late.names
+    return res
+
+
+def _with_run_dir(plan: RunPlan, out_dir: Path) -> RunPlan:
+    return replace(plan, setup=replace(plan.setup, run_dir=out_dir))
+
+
+def _finish(ctx: RunContext) -> RunResult:
+    """Outcome, metrics and every writer's files, then the final record.json."""
+    plan, record, result = ctx.plan, ctx.record, ctx.result
+    assert result is not None
+    backend = ctx.backend
+    if backend is not None:
+        record["backend"] = backend.describe()  # again: counters and link state as they ended
+        record.update(backend.record_sections())
+    buf = ctx.buffers
+    rows = result.rows
+    last_t = float(buf.tick[rows - 1] * plan.period_s) if (buf is not None and rows) else None
+    for t, msg in result.events:
+        ctx.event("safe-stop", msg, t)
+    err = result.error
+    outcome, reason, state = classify(err)
+    ctx.event(state, reason if err is None else (f"aborted: {reason}" if outcome == "ABORTED" else reason), last_t)
+
+    if buf is not None:
+        ctx.columns, ctx.timing = signal_columns(buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m,
+                                                 ctx.diagnostic_names, ctx.truth_names)
+    values = compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s) if rows else {}
+    measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
+    if outcome is None:
+        outcome, reason = criteria_outcome(measurements)
+    if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):
+        record["error"] = {"type": type(err).__name__, "message": str(err),
+                           "traceback": "".join(traceback.format_exception(err))}
+    record["metrics"] = values.get("tracking", {})
+    record["measurements"] = measurements
+    record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": plan.n_ticks})
+    record["loop"]["cpu_s"] = ctx.cpu_s  # CPU time of the control process (all its threads) during the loop
+    ctx.outcome = outcome
+    ctx.event("done" if outcome in ("PASS", "FAIL") else "fault", f"outcome {outcome}: {reason}", last_t)
+
+    artifacts: list[str] = []
+    for w in ctx.writers:
+        artifacts += w.finish(ctx)
+    if backend is not None:
+        artifacts += [a for a in backend.artifacts() if (ctx.out_dir / a).exists()]
+    if buf is not None:
+        buf.release(unlink=True)
+    record["outcome"] = outcome
+    record["outcome_reason"] = reason
+    record["ended_utc"] = records.utc_now()
+    record["events"] = ctx.events
+    record["artifacts"] = artifacts + [records.RECORD_FILE]
+    records.write_json(ctx.out_dir / records.RECORD_FILE, record)
+    return RunResult(outcome, reason, ctx.out_dir, record)

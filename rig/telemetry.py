@@ -29,6 +29,7 @@ from urllib.parse import urlparse
 
 import numpy as np
 
+from rig.buffers import Buffers, signal_columns
 from rig.errors import InputError
 
 RRD_FILE = "run.rrd"
@@ -294,8 +295,6 @@ def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, r
     except (AttributeError, OSError):
         pass
     try:
-        from rig.loop import Buffers, signal_columns
-
         mode = Mode(cfg["mode"], cfg["url"])
         buf = Buffers.attach(cfg["shm"], cfg["n"], cfg["n_diag"], cfg["n_truth"])
         refs, dist = cfg["refs"], cfg["dist"]

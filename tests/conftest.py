@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers.sim import SimBackend
+from rig.controllers.baseline import BaselineController
+from rig.drivers.sim import SimBackend
 from rig.errors import BackendIOError
 from rig.profile import load_profile_text
 
@@ -57,14 +58,39 @@ class RecordingSim(SimBackend):
         super()._write(u_v)
 
 
-@pytest.fixture
-def recording_backend(monkeypatch):
-    """Make the supervisor use RecordingSim; yields the class (set ``fail_on_tick`` on it)."""
-    import rig.supervisor as sup
+#: the recording backend by its plugin path, as a user would name an outside backend
+RECORDING = "conftest:RecordingSim"
 
+
+class NoInjectSim(RecordingSim):
+    """A backend that cannot inject sensor disturbances itself: the loop adds them in software."""
+
+    name = "no-inject-sim"
+    injects_sensor_disturbance = False
+
+
+class FaultyController(BaselineController):
+    """The baseline, until ``fault_tick``: then a NaN, a Ctrl-C or an exception (``fault``)."""
+
+    name = "faulty"
+    fault_tick = 500
+    fault = "nan"
+
+    def step(self, t_s, meas, ref):
+        if round(t_s / self.period_s) == self.fault_tick:
+            if self.fault == "nan":
+                return float("nan")
+            if self.fault == "interrupt":
+                raise KeyboardInterrupt
+            raise ZeroDivisionError("controller bug")
+        return super().step(t_s, meas, ref)
+
+
+@pytest.fixture
+def recording_backend():
+    """RecordingSim, reset (set ``fail_on_tick`` on it); runs name it as ``RECORDING``. Checks nothing is left open."""
     RecordingSim.instances = []
     RecordingSim.fail_on_tick = None
-    monkeypatch.setattr(sup, "backend_class", lambda name: RecordingSim)
     yield RecordingSim
     for b in RecordingSim.instances:
         assert b.state == "closed", "a backend was left open"

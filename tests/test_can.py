@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
-from drivers import can_protocol as P
-from drivers.emulator import DaqEmulator, parse_faults
-from drivers.plant_params import PlantParams
+from rig.drivers import can_protocol as P
+from rig.drivers.emulator import DaqEmulator, parse_faults
+from rig.drivers.plant_params import PlantParams
 from rig.errors import BackendIOError, InputError
 from rig.supervisor import RunRequest, run
 
@@ -186,7 +186,7 @@ def test_each_injected_fault_ends_in_its_documented_outcome(tmp_path, fault, out
 
 
 def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatch):
-    from drivers.can_daq import CANBackend
+    from rig.drivers.can_daq import CANBackend
 
     real = CANBackend._send
 
@@ -205,7 +205,7 @@ def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise can.CanOperationError("device gone")
 
-    from drivers.can_daq import CANBackend
+    from rig.drivers.can_daq import CANBackend
 
     orig = CANBackend._open_bus
 

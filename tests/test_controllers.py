@@ -10,14 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import SHORT_PROFILE, make_profile, read_signals
-from controllers import controller_class, controller_names
-from controllers import backstepping as B
-from controllers.td import td_step
+from rig.controllers import controller_class, controller_names
+from rig.controllers import backstepping as B
+from rig.controllers.td import td_step
 from rig.profile import SinusoidRef, SmoothedStepRef
-from rig.reference import evaluate
+from rig.reference import evaluate, trajectory
 from rig.supervisor import RunRequest, run
 
 REF = SinusoidRef(kind="sinusoid", amplitude_m=0.09, frequency_hz=0.25)
+TRAJ = trajectory(REF, 40.0)
 
 
 def _pr(**kw):
@@ -53,7 +54,7 @@ def test_analytic_partials_of_p_match_finite_differences(f_at_ref):
 
 
 def test_rbf_time_derivative_matches_finite_differences():
-    centres = B.rbf_centres(REF, 48)
+    centres = B.rbf_centres(TRAJ, 48)
     n = centres.shape[0]
     g, gd, gp, gm, s1, s2 = (np.zeros(n) for _ in range(6))
     for t in np.linspace(0, 4, 23):
@@ -66,14 +67,14 @@ def test_rbf_time_derivative_matches_finite_differences():
 
 
 def test_centres_lie_on_the_reference():
-    c = B.rbf_centres(REF, 48)
+    c = B.rbf_centres(TRAJ, 48)
     w = 2 * math.pi * 0.25
     assert c.shape == (48, 2)
     np.testing.assert_allclose((c[:, 0] / 0.09) ** 2 + (c[:, 1] / (0.09 * w)) ** 2, 1.0, atol=1e-9)
     assert c[0] == pytest.approx([-0.09, 0.0], abs=1e-12)
-    step = B.rbf_centres(SmoothedStepRef(kind="smoothed_step"), 48)
+    step = B.rbf_centres(trajectory(SmoothedStepRef(kind="smoothed_step"), 40.0), 48)
     assert step[0] == pytest.approx([-0.09, 0.0], abs=1e-6)
-    assert step[24] == pytest.approx([0.09, 0.0], abs=2e-3)  # symmetry (spec §3.6)
+    assert step[24] == pytest.approx([0.09, 0.0], abs=2e-3)  # symmetry (docs/controllers.md#rbf-networks)
     d = np.hypot(*np.diff(step, axis=0).T)
     assert np.ptp(d) < 0.1 * d.mean()  # even in arc length
 
@@ -100,13 +101,45 @@ def test_valve_inversion_round_trips():
     assert np.all(np.diff(qs) >= 0)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=60), st.floats(0.41, 0.91))
-def test_projection_keeps_estimates_inside_their_bounds(rates, start):
-    lo, hi, theta = 0.41, 0.91, start
-    for r in rates:
-        theta = min(hi, max(lo, theta + 1e-3 * B.project(theta, r, lo, hi)))
-        assert lo <= theta <= hi
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-1e6, 1e6), st.floats(0.0, 1.5))
+def test_projection_stops_only_the_rates_that_would_leave_the_bounds(rate, theta):
+    """Yao's discontinuous projection: at or beyond a bound, a rate pushing outwards is zero; every other rate
+    passes unchanged (it is what enters the calculable ṗ, so it must not be the clamp's job)."""
+    lo, hi = 0.41, 0.91
+    out = B.project(theta, rate, lo, hi)
+    if (theta >= hi and rate > 0) or (theta <= lo and rate < 0):
+        assert out == 0.0
+    else:
+        assert out == rate
+
+
+def test_projected_rates_reach_the_calculable_p_dot():
+    """θ̂ at its upper bounds with inputs that push θ̂1 and θ̂2 further up: ARC's calculable ṗ equals DRC's (the
+    projected rates are zero); with the projection replaced by the identity it would not."""
+    hi = np.array([0.91, 10.5, 7.5, 7.5])
+    params = B.BacksteppingParams(theta0=list(hi))
+
+    def step(adapt, theta, meas, ref):
+        st_, nn, diag = np.zeros(B.N_ST), np.zeros((4, 48)), np.zeros(len(B.DIAG))
+        st_[B.ST_TH1:B.ST_TH4 + 1] = theta
+        B.bs_step(st_, B.pack_params(params, 1e-3, adapt, False), meas, ref, np.zeros((48, 2)), nn, diag)
+        return st_[B.ST_TH1:B.ST_TH4 + 1].copy(), diag
+
+    rng = np.random.default_rng(5)
+    found = 0
+    for _ in range(2000):
+        meas = np.array([rng.uniform(-0.09, 0.09), rng.uniform(1.5e5, 6e5), rng.uniform(1.5e5, 6e5)])
+        ref = np.array([meas[0] + rng.uniform(-2e-3, 2e-3), rng.uniform(-0.3, 0.3), rng.uniform(-2, 2), 0.0])
+        inside = hi - np.array([1e-6, 1e-3, 1e-3, 1e-3])
+        after, _ = step(True, inside, meas, ref)
+        if not (after[0] > inside[0] and after[1] > inside[1]):
+            continue  # this input does not push θ̂1 and θ̂2 outwards
+        _, arc = step(True, hi, meas, ref)
+        _, drc = step(False, hi, meas, ref)
+        assert arc[B.D_PDC] == drc[B.D_PDC]
+        found += 1
+    assert found > 20, "too few inputs pushed both estimates outwards for the test to mean anything"
 
 
 finite = st.floats(-1e7, 1e7, allow_nan=False, allow_infinity=False)
@@ -116,7 +149,7 @@ finite = st.floats(-1e7, 1e7, allow_nan=False, allow_infinity=False)
 @given(st.sampled_from(["drc", "arc", "arnnc"]), st.lists(st.tuples(finite, finite, finite, finite, finite, finite,
                                                                       finite), min_size=1, max_size=25))
 def test_output_is_finite_and_within_0_10_v_for_any_finite_input(name, seq):
-    c = controller_class(name)(controller_class(name).Params(), 1e-3, REF)
+    c = controller_class(name)(controller_class(name).Params(), 1e-3, TRAJ)
     for y, pa, pb, x, v, a, j in seq:
         u = c.step(0.0, np.array([y, pa, pb]), np.array([x, v, a, j]))
         assert math.isfinite(u) and 0.0 <= u <= 10.0
@@ -137,7 +170,7 @@ def test_td_tracks_a_ramp_with_zero_steady_error():
 
 @pytest.mark.parametrize("h0", [0.01, 0.03])
 def test_td_lag_on_a_sine_is_about_2_h0(h0):
-    """Linear region: a critically damped filter with ωn = 1/h0, i.e. a velocity lag ≈ 2·h0 (spec §4)."""
+    """Linear region: a critically damped filter with ωn = 1/h0, i.e. a velocity lag ≈ 2·h0 (docs/controllers.md#tracking-differentiator)."""
     w = 2 * math.pi * 0.25
     t = np.arange(0, 20, 1e-3)
     x = 0.09 * np.sin(w * t - math.pi / 2)

@@ -1,4 +1,4 @@
-"""Physics of the simulated plant against oracles that do not share its code paths (spec §1)."""
+"""Physics of the simulated plant against oracles that do not share its code paths (docs/plant.md)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from drivers import plant
-from drivers.plant_params import GAMMA, I_G, I_M, R_J_KGK, PlantParams, pack
-from drivers.sim import SimBackend
+from rig.drivers import plant
+from rig.drivers.plant_params import I_G, I_M, PlantParams, pack
+from rig.physics import GAMMA, R_J_KGK
+from rig.drivers.sim import SimBackend
 
 
 def _advance(X, P, u, seconds, h=1e-4):
@@ -41,7 +42,7 @@ def test_edge_flow_reverses_with_the_pressure_drop():
 
 
 def test_closed_centre_equilibrium_is_0807_ps():
-    """Equal leakage on all four edges: each chamber settles at 0.8069·ps (spec §1.4; paper 0.8077)."""
+    """Equal leakage on all four edges: each chamber settles at 0.8069·ps (docs/plant.md#valve; paper 0.8077)."""
     p = PlantParams(u_null_v=5.0)
     P = pack(p)
     P[I_M] = 1e12  # hold the piston still: only the chambers and the valve matter here
@@ -187,8 +188,19 @@ def test_sensor_disturbance_is_added_to_the_potentiometer_only():
     assert np.array_equal(out[0][:, 1:], out[1][:, 1:])
 
 
-def test_gravity_pulls_the_piston_down_with_the_valve_centred():
-    """A vertical cylinder with a heavy payload and an open exhaust sinks (sign conventions of spec §0)."""
+def test_gravity_pulls_a_load_down_with_the_valve_centred():
+    """Chambers balanced for the bare piston, then 20 kg on a vertical rod with the valve at its null: the piston
+    sinks and the load compresses chamber A (gravity acts towards −x, sign conventions of docs/plant.md)."""
+    bare = PlantParams()
+    loaded = PlantParams(payload_kg=20.0)
+    X = plant.initial_state(pack(bare), 0.0, bare.pb0_over_ps)
+    pa0 = X[plant.X_PA]
+    _advance(X, pack(loaded), loaded.u_null_v, 0.3)
+    assert X[plant.X_X] < -0.005
+    assert X[plant.X_PA] > pa0 + 0.2e5  # the gas spring of chamber A takes the load
+
+
+def test_valve_below_5_v_retracts_and_above_extends_against_a_load():
     p = PlantParams(payload_kg=20.0)
     P = pack(p)
     X = plant.initial_state(P, 0.0, p.pb0_over_ps)

@@ -10,8 +10,7 @@ import time
 import pytest
 
 from conftest import SHORT_PROFILE, make_profile
-from controllers.baseline import BaselineController
-from rig import supervisor
+from rig.controllers.baseline import BaselineController
 from rig.supervisor import RunRequest, run
 
 RT_PROFILE = SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2")
@@ -41,28 +40,28 @@ class _Slow(BaselineController):
         return super().step(t_s, meas, ref)
 
 
-def test_missed_ticks_are_skipped_and_counted(tmp_path, monkeypatch):
-    monkeypatch.setattr(supervisor, "controller_class", lambda name: _Slow)
-    res = run(RunRequest(make_profile(RT_PROFILE), realtime=True, out_dir=tmp_path / "r", announce=lambda m: None))
+def test_missed_ticks_are_skipped_and_counted(tmp_path):
+    res = run(RunRequest(make_profile(RT_PROFILE), controller="test_realtime:_Slow", realtime=True,
+                         out_dir=tmp_path / "r", announce=lambda m: None))
     loop = res.record["loop"]
     assert loop["missed"] >= 5
     assert loop["ticks"] + loop["missed"] == 501
     assert res.outcome == "PASS"
 
 
-def test_overrun_budget_trips(tmp_path, monkeypatch):
-    monkeypatch.setattr(supervisor, "controller_class", lambda name: _Slow)
+def test_overrun_budget_trips(tmp_path):
     prof = make_profile(RT_PROFILE + "safety: {max_missed_ticks: 2}\n")
-    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", announce=lambda m: None))
+    res = run(RunRequest(prof, controller="test_realtime:_Slow", realtime=True, out_dir=tmp_path / "r",
+                         announce=lambda m: None))
     assert res.outcome == "ERROR" and "loop overrun" in res.reason
 
 
-@pytest.mark.parametrize("realtime", [False, True])
-def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path, realtime):
+def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path):
     """Same seed, no missed ticks: the same signals whichever pacing (the plant does not see the wall clock)."""
     prof = make_profile(RT_PROFILE)
     a = run(RunRequest(prof, out_dir=tmp_path / "lock"))
-    b = run(RunRequest(prof, realtime=realtime, out_dir=tmp_path / "rt", announce=lambda m: None))
+    b = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "rt", announce=lambda m: None))
+    assert b.record["realtime"] and "realtime_settings" in b.record
     if b.record["loop"]["missed"]:
         pytest.skip("the machine missed ticks; agreement holds only without them")
     assert (a.out_dir / "signals.parquet").read_bytes() == (b.out_dir / "signals.parquet").read_bytes()

@@ -1,4 +1,4 @@
-"""Reference trajectories (analytic derivatives against finite differences) and the metrics of spec §6."""
+"""Reference trajectories (analytic derivatives against finite differences) and the metrics of docs/experiments.md#metrics."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def test_smoothed_step_shape():
     r = evaluate(ref, t)
     assert np.allclose(r[t < 1.0, 0], -0.09)
     assert np.allclose(r[(t >= 2.0) & (t < 5.0), 0], 0.09)
-    assert np.max(r[:, 1]) == pytest.approx(0.394, abs=2e-3)       # spec §5 peaks
+    assert np.max(r[:, 1]) == pytest.approx(0.394, abs=2e-3)       # docs/experiments.md peaks
     assert np.max(r[:, 2]) == pytest.approx(1.35, abs=0.02)
     assert np.max(r[:, 3]) == pytest.approx(9.45, abs=0.05)
     assert np.max(np.abs(np.diff(r[:, 0]))) < 0.394e-3 * 1.01     # continuous

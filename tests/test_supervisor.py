@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SHORT_PROFILE, make_profile, read_signals
-from controllers.baseline import BaselineController
+from conftest import RECORDING, SHORT_PROFILE, FaultyController, make_profile, read_signals
+from rig.controllers.baseline import BaselineController
 from rig import supervisor
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
@@ -83,28 +83,13 @@ def _last_command_safe(cls):
 
 def test_backend_failure_mid_run_ends_error_with_signals_up_to_it(short_profile, tmp_path, recording_backend):
     recording_backend.fail_on_tick = 1234
-    res = run(RunRequest(short_profile, out_dir=tmp_path / "r"))
+    res = run(RunRequest(short_profile, backend=RECORDING, out_dir=tmp_path / "r"))
     assert res.outcome == "ERROR" and "simulated read failure at tick 1234" in res.reason
     assert res.record["loop"]["ticks"] == 1234
     assert "Traceback" in res.record["error"]["traceback"]
     assert len(read_signals(res.out_dir)["tick"]) == 1234
     assert res.record["metrics"]["s1rms_mm"] is None, "no metric for a window the run never reached"
     _last_command_safe(recording_backend)
-
-
-class _Faulty(BaselineController):
-    name = "faulty"
-    fault_tick = 500
-    fault = "nan"
-
-    def step(self, t_s, meas, ref):
-        if round(t_s / self.period_s) == self.fault_tick:
-            if self.fault == "nan":
-                return float("nan")
-            if self.fault == "interrupt":
-                raise KeyboardInterrupt
-            raise ZeroDivisionError("controller bug")
-        return super().step(t_s, meas, ref)
 
 
 @pytest.mark.parametrize("fault, outcome, words", [
@@ -114,9 +99,9 @@ class _Faulty(BaselineController):
 ])
 def test_controller_faults_end_safe_with_a_record(short_profile, tmp_path, recording_backend, monkeypatch, fault,
                                                   outcome, words):
-    _Faulty.fault = fault
-    monkeypatch.setattr(supervisor, "controller_class", lambda name: _Faulty)
-    res = run(RunRequest(short_profile, out_dir=tmp_path / "r"))
+    monkeypatch.setattr(FaultyController, "fault", fault)
+    res = run(RunRequest(short_profile, controller="conftest:FaultyController", backend=RECORDING,
+                         out_dir=tmp_path / "r"))
     assert res.outcome == outcome and words in res.reason
     assert res.exit_status == 3
     assert res.record["loop"]["ticks"] == 500
@@ -128,7 +113,7 @@ def test_controller_faults_end_safe_with_a_record(short_profile, tmp_path, recor
 
 def test_position_interlock_trips(tmp_path, recording_backend):
     prof = make_profile(SHORT_PROFILE + "safety: {x_limit_m: 0.03}\n")
-    res = run(RunRequest(prof, out_dir=tmp_path / "r"))
+    res = run(RunRequest(prof, backend=RECORDING, out_dir=tmp_path / "r"))
     assert res.outcome == "ERROR" and "soft stroke limit ±30.0 mm" in res.reason
     sig = read_signals(res.out_dir)
     assert np.all(np.abs(sig["y_x_m"]) <= 0.03)
@@ -137,7 +122,7 @@ def test_position_interlock_trips(tmp_path, recording_backend):
 
 def test_pressure_interlock_trips(tmp_path, recording_backend):
     prof = make_profile(SHORT_PROFILE + "safety: {p_max_pa: 4.0e5}\n")
-    res = run(RunRequest(prof, out_dir=tmp_path / "r"))
+    res = run(RunRequest(prof, backend=RECORDING, out_dir=tmp_path / "r"))
     assert res.outcome == "ERROR" and "chamber pressure" in res.reason
     _last_command_safe(recording_backend)
 
@@ -165,15 +150,9 @@ def test_out_dir_that_is_not_a_run_is_refused(short_profile, tmp_path):
 
 def test_software_disturbance_injection_for_backends_that_cannot(tmp_path, monkeypatch):
     """A backend without native injection gets the disturbance added by the loop, before the controller."""
-    from conftest import RecordingSim
-
-    class NoInject(RecordingSim):
-        injects_sensor_disturbance = False
-
     prof = make_profile(SHORT_PROFILE + "disturbances: [{kind: sensor_step, magnitude_m: 0.004, start_s: 1, "
                                         "end_s: 2}]\n")
-    monkeypatch.setattr(supervisor, "backend_class", lambda name: NoInject)
-    res = run(RunRequest(prof, out_dir=tmp_path / "r"))
+    res = run(RunRequest(prof, backend="conftest:NoInjectSim", out_dir=tmp_path / "r"))
     sig = read_signals(res.out_dir)
     inside = (sig["t_s"] >= 1) & (sig["t_s"] < 2)
     assert np.allclose((sig["y_x_m"] - sig["true_x_m"])[inside].mean(), 0.004, atol=2e-4)

@@ -1,4 +1,4 @@
-# A slower spool, closer to a real MPYE-5 (spec §1.4): the Table 2 gains limit-cycle on it (spec §9).
-description: "realistic valve (100 Hz spool), all unmodelled effects of spec §8.2 on"
+# A slower spool, closer to a real MPYE-5 (docs/plant.md#valve): the Table 2 gains limit-cycle on it (docs/plant.md#presets).
+description: "realistic valve (100 Hz spool), every unmodelled effect on (docs/plant.md)"
 params:
   spool_hz: 100.0

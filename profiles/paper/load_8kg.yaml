@@ -15,7 +15,7 @@ controller:
   name: baseline
 metrics:
   window_s: 12
-# Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 1.5386 / 2.706 mm (s1m read as 2.706, spec §7 ‡)).
+# Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 1.5386 / 2.706 mm (s1m read as 2.706, docs/experiments.md#table-3)).
 criteria:
   s1rms_mm: {max: 2.31}
   s1m_mm: {max: 5.41}

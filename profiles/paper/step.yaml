@@ -1,6 +1,6 @@
 schema_version: 1
 name: step
-description: "Case I: smoothed step ±90 mm, 8 s period, 1 s septic transitions (paper Fig. 4, Table 3; spec §5, A17)"
+description: "Case I: smoothed step ±90 mm, 8 s period, 1 s septic transitions (paper Fig. 4, Table 3; docs/experiments.md, A17)"
 duration_s: 48
 seed: 1
 reference:

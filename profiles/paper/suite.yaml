@@ -1,6 +1,6 @@
 schema_version: 1
 name: paper
-description: "The paper's eight comparative experiments (Table 3; spec §5)"
+description: "The paper's eight comparative experiments (Table 3; docs/experiments.md)"
 controllers: [drc, arc, arnnc, baseline]
 profiles:
   - step.yaml

@@ -1,6 +1,6 @@
 schema_version: 1
 name: paper_friction_at_reference
-description: "Sensitivity (A26): the Coulomb term of the controllers' friction model at ẋ1r (spec §3.9 iii)"
+description: "Sensitivity (A26): the Coulomb term of the controllers' friction model at ẋ1r (docs/controllers.md#alternative-p-dot)"
 controllers: [drc, arc, arnnc, baseline]
 profiles:
   - step.yaml

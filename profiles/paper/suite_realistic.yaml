@@ -1,6 +1,6 @@
-# The Table 2 gains limit-cycle or lock up on a stop with a 100 Hz spool (spec §9). This gain set lowers k2
+# The Table 2 gains limit-cycle or lock up on a stop with a 100 Hz spool (docs/plant.md#presets). This gain set lowers k2
 # 1000 -> 200 (the PL feed-through gain k2·θ̂1/θ1min that tolerates only ~1 ms of lag) and evaluates the Coulomb
-# term at the reference velocity (A26 / spec §3.9 iii), which removes the +Af/vf spike of ∂p/∂x2 at rest.
+# term at the reference velocity (A26 / docs/controllers.md#alternative-p-dot), which removes the +Af/vf spike of ∂p/∂x2 at rest.
 schema_version: 1
 name: paper_realistic
 description: "The eight cases on the realistic preset (100 Hz spool) with the gain set shipped for it (README)"

@@ -1,0 +1,108 @@
+"""What several commands share: the argument parser class, the run and CAN options, the result report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from rig.errors import InputError
+from rig.supervisor import RunResult
+from rig.yamlio import load_yaml_file
+
+EPILOG_EXIT = "exit status: 0 pass, 1 a criterion failed, 2 bad input, 3 error or abort"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports a bad argument in one line and exits 2."""
+
+    def error(self, message: str):  # noqa: D401
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=int, metavar="N",
+                   help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a profile field, validated like the file; repeatable "
+                        "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)")
+
+
+def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
+    g = p.add_argument_group("CAN (python-can conventions; also a station file's or the profile's backend: section)")
+    g.add_argument("-i", "--interface", metavar="NAME", help="python-can interface: socketcan, virtual, pcan, ...")
+    g.add_argument("-c", "--channel", metavar="NAME", help="channel: can0, vcan0, or a virtual bus name")
+    g.add_argument("-b", "--bitrate", type=int, metavar="BPS", help="bitrate (default 1000000; 1 kHz needs it)")
+    g.add_argument("--can-config", metavar="FILE", type=Path, help="a python-can config file (can.ini / .canrc)")
+    g.add_argument("--can-context", metavar="NAME", help="a section of the python-can config file")
+    g.add_argument("--station", metavar="FILE", type=Path,
+                   help="station file: YAML with a backend: section (kept apart from test profiles)")
+    if emulator:
+        g.add_argument("--emulator", action="store_true",
+                       help="run the DAQ emulator (simulated plant behind the bus) in this process, on the same "
+                            "channel: the whole CAN path without hardware (-i virtual)")
+        g.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]",
+                       help="emulator fault: drop, delay, stuck, counter, checksum, silence, nocmd; repeatable")
+
+
+def can_options(a: argparse.Namespace) -> dict:
+    """Backend options from a station file and the command line (the command line wins)."""
+    opts: dict = {}
+    if getattr(a, "station", None):
+        data = load_yaml_file(a.station)
+        if not isinstance(data, dict) or not isinstance(data.get("backend"), dict):
+            raise InputError(f"{a.station}: expected a station file with a backend: mapping")
+        opts.update(data["backend"])
+    for key, attr in (("interface", "interface"), ("channel", "channel"), ("bitrate", "bitrate"),
+                      ("config", "can_config"), ("context", "can_context")):
+        v = getattr(a, attr, None)
+        if v is not None:
+            opts[key] = str(v) if isinstance(v, Path) else v
+    if getattr(a, "emulator", False):
+        opts["emulator"] = True
+    if getattr(a, "faults", None):
+        opts["faults"] = list(a.faults)
+    return opts
+
+
+def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int:
+    """Print a run's outcome (or its JSON with --json) and return its exit status."""
+    rec = res.record
+    if getattr(a, "json", False):
+        print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
+                          "metrics": rec.get("metrics"), "loop": rec.get("loop"), "replay": rec.get("replay")},
+                         indent=2))
+        return res.exit_status
+    m = rec.get("metrics") or {}
+    lp = rec.get("loop") or {}
+    print(f"{res.outcome}: {res.reason}")
+    if m.get("s1rms_mm") is not None:
+        print(f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm   s1r {m['s1r_pct']:.3f} %"
+              + (f"   (true position: s1rms {m['true_s1rms_mm']:.4f} mm)" if m.get("true_s1rms_mm") is not None
+                 else ""))
+    if lp:
+        line = f"  loop: {lp.get('ticks')} ticks, {lp.get('missed', 0)} missed"
+        if realtime and lp.get("late_p99_us") is not None:
+            line += f", late p99 {lp['late_p99_us']:.1f} µs, work p99 {lp['work_p99_us']:.1f} µs"
+        elif lp.get("speed_factor"):
+            line += f", {lp['speed_factor']:.0f}× real time"
+        print(line)
+    for ms in rec.get("measurements", []):
+        value = "n/a" if ms["value"] is None else f"{ms['value']:.4g}"
+        limits = ", ".join(f"{k} {ms[k]:g}" for k in ("min", "max") if ms[k] is not None)
+        print(f"  {ms['outcome']:5s} {ms['name']} = {value}  ({limits})")
+    if m.get("convergence_s") is not None:
+        print(f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
+              "within 1.2× the window's)")
+    be = rec.get("backend") or {}
+    if be.get("counts"):
+        c = be["counts"]
+        print(f"  CAN {be.get('interface')}/{be.get('channel')}: {c['frames_tx']} frames sent, {c['frames_rx']} "
+              f"received; stale ticks {c['stale_ticks']}, counter jumps {c['counter_jumps']}, checksum failures "
+              f"{c['checksum_failures']}, error frames {c['error_frames']}")
+    if rec.get("replay"):
+        r = rec["replay"]
+        print(f"  replay: {r['ticks_compared']} ticks compared, {r['mismatches']} mismatches, "
+              f"max |du| {r['max_abs_du_v']:.4g} V")
+    print(f"record: {res.out_dir}")
+    return res.exit_status

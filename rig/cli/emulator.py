@@ -1,0 +1,43 @@
+"""``rig daq-emulator``: the simulated plant behind a CAN bus, behaving like the DAQ."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from rig.cli.common import add_can_args, can_options
+from rig.drivers.can_daq import validate_options
+from rig.drivers.emulator import DaqEmulator, parse_faults
+from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
+from rig.errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("daq-emulator", help="run the DAQ emulator (simulated plant behind a CAN bus)",
+                       description="The simulated plant behind the bus, behaving like the DAQ: answers SYNC with "
+                       "SENSOR, applies VALVE_CMD, centres the valve after 10 ms without a valid command. Runs "
+                       "until Ctrl-C. python-can's virtual bus is in-process only: for it use rig run --emulator.")
+    add_can_args(p, emulator=False)
+    p.add_argument("--preset", default="faithful", help="plant preset (default faithful)")
+    p.add_argument("--payload-kg", type=float, default=0.0)
+    p.add_argument("--x0-m", type=float, default=-0.09, help="initial piston position (default −0.09 m)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--duration-s", type=float, default=3600.0, help="plant time available (default 1 h)")
+    p.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]")
+    p.set_defaults(handler=cmd_daq_emulator)
+
+
+def cmd_daq_emulator(a: argparse.Namespace) -> int:
+    if a.preset not in preset_names():
+        raise InputError(f"--preset: unknown plant preset {a.preset!r}; valid presets: {', '.join(preset_names())}")
+    cfg = validate_options(can_options(a), 0.001)
+    params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg})
+    emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
+    print(f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
+          file=sys.stderr)
+    try:
+        emu.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    print(f"daq-emulator: stopped after {emu.tick + 1} ticks", file=sys.stderr)
+    return 0

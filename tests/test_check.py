@@ -1,0 +1,56 @@
+"""The shipped conformance checkers: every registered controller passes; each deliberately broken one fails on the
+check that names its fault, from Python and from ``rig check``."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO
+from rig.check import FAIL, check_controller
+from rig.controllers import controller_names
+
+
+@pytest.mark.parametrize("name", controller_names())
+def test_every_registered_controller_conforms(name):
+    rep = check_controller(name, ticks=2000)
+    assert rep.ok, rep.format()
+
+
+@pytest.mark.parametrize("target, failing", [
+    ("broken_plugins:ClockReader", "reads no clock"),
+    ("broken_plugins:OutOfRange", "step() returns a finite command in [0, 10] V"),
+    ("broken_plugins:Forgetful", "reset(), then the same inputs"),
+    ("broken_plugins:Slow", "step() cost within the period"),
+])
+def test_the_checker_catches_a_broken_controller(target, failing):
+    rep = check_controller(target, ticks=300 if "Slow" not in target else 50)
+    assert not rep.ok
+    assert [c.name for c in rep.checks if c.status == FAIL] and any(
+        c.name.startswith(failing) for c in rep.checks if c.status == FAIL), rep.format()
+
+
+def test_an_unknown_or_unimportable_target_is_one_failed_check():
+    rep = check_controller("no_such_module:Nope")
+    assert not rep.ok and "cannot import no_such_module" in rep.checks[0].detail
+
+
+def _rig(*args):
+    env = {**os.environ, "PYTHONPATH": str(REPO / "tests")}
+    return subprocess.run([sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=env,
+                          timeout=300)
+
+
+def test_rig_check_passes_the_shipped_ones_and_fails_a_broken_one_clearly():
+    ok = _rig("check", "controller", "arnnc", "--json")
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert json.loads(ok.stdout)[0]["ok"] is True
+    bad = _rig("check", "backend", "broken_plugins:NoSafeCommand")
+    assert bad.returncode == 1
+    assert "DOES NOT CONFORM" in bad.stdout
+    assert "FAIL  disarm() sends the safe command 5 V" in bad.stdout
+    assert "Traceback" not in bad.stdout + bad.stderr
