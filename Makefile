@@ -3,13 +3,16 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
+PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
-.PHONY: install run test test-slow bench clean
+.PHONY: install run test test-slow lint format bench example clean
 
-$(STAMP): pyproject.toml
+# The rig, its test and lint tools, and the example plugins (examples/) that the tests install as a user would.
+$(STAMP): pyproject.toml examples/pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(PIP) --upgrade pip
+	$(PIP) -e '.[test,lint]'
+	$(PIP) -e examples
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -26,8 +29,26 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
+# ruff (lint and format check), the layering contracts (import-linter) and a type check of the contracts (mypy).
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
+	$(BIN)/mypy
+
+format: $(STAMP)
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
+
+# The plugin path as a user walks it: the example controller and backend, checked, then a run with both.
+example: $(STAMP)
+	$(BIN)/rig list | grep -E "state_feedback|linear_cylinder"
+	$(BIN)/rig check controller state_feedback
+	$(BIN)/rig check backend linear_cylinder
+	$(BIN)/rig run examples/profiles/example.yaml --rerun off --out logs/example-$$(date +%s)
+
 bench: $(STAMP)
 	$(BIN)/rig bench
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info
+	rm -rf $(VENV) .pytest_cache .hypothesis .mypy_cache .ruff_cache build *.egg-info examples/*.egg-info

@@ -8,14 +8,26 @@ from rig.registry import Registry
 
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {
-    "baseline": ("rig.controllers.baseline", "BaselineController",
-                 "PID with velocity/acceleration feed-forward and anti-windup, TD velocity"),
-    "drc": ("rig.controllers.backstepping", "DRC",
-            "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)"),
-    "arc": ("rig.controllers.backstepping", "ARC",
-            "adaptive robust control, projection adaptation of θ (Chen et al. 2019)"),
-    "arnnc": ("rig.controllers.backstepping", "ARNNC",
-              "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)"),
+    "baseline": (
+        "rig.controllers.baseline",
+        "BaselineController",
+        "PID with velocity/acceleration feed-forward and anti-windup, TD velocity",
+    ),
+    "drc": (
+        "rig.controllers.backstepping",
+        "DRC",
+        "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)",
+    ),
+    "arc": (
+        "rig.controllers.backstepping",
+        "ARC",
+        "adaptive robust control, projection adaptation of θ (Chen et al. 2019)",
+    ),
+    "arnnc": (
+        "rig.controllers.backstepping",
+        "ARNNC",
+        "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)",
+    ),
 }
 
 REGISTRY = Registry("controller", "rig.controllers", BUILTIN, Controller)

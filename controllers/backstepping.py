@@ -1,9 +1,10 @@
 """DRC, ARC and ARNNC of Chen, Tao & Liu (2019): one backstepping core with switches (docs/controllers.md).
 
-The core, per tick (docs/controllers.md#tick): Han's TD velocity from the measured position; sliding surfaces s1, s2, s3; the
-virtual load pressure p with its analytic partial derivatives and the calculable part of ṗ; the virtual
-pressure-rate control q; and the inversion of the controller's nominal valve model (paper eq. 3, docs/controllers.md#valve-model) from q
-to a valve voltage clipped to [0, 10] V. The controllers differ only by switches:
+The core, per tick (docs/controllers.md#tick): Han's TD velocity from the measured position; sliding surfaces s1,
+s2, s3; the virtual load pressure p with its analytic partial derivatives and the calculable part of ṗ; the virtual
+pressure-rate control q; and the inversion of the controller's nominal valve model (paper eq. 3,
+docs/controllers.md#valve-model) from q to a valve voltage clipped to [0, 10] V. The controllers differ only by
+switches:
 
 * ``drc``   — θ̂ fixed at θ̂(0); robust feedback only.
 * ``arc``   — plus Yao's discontinuous projection adaptation of θ = [1/M, offset, two pressure-rate offsets].
@@ -11,9 +12,10 @@ to a valve voltage clipped to [0, 10] V. The controllers differ only by switches
   weight laws driven by κ·s1 with element-wise projection.
 
 The controllers see only what a real rig measures (position, two pressures). Their model is the nominal one of
-docs/controllers.md#nominal-values (polytropic temperatures, ideal linear valve, b·v + Af·tanh(v/vf) friction, nominal dead volumes),
-never the plant's truth. Where the paper is ambiguous the recommended reading of docs/readings.md is the default and the
-alternative is a parameter (A10 κ, A12 projection, A20 heat model, A25 NN in x̂̇2, A26 friction at ẋ1r).
+docs/controllers.md#nominal-values (polytropic temperatures, ideal linear valve, b·v + Af·tanh(v/vf) friction,
+nominal dead volumes), never the plant's truth. Where the paper is ambiguous the recommended reading of
+docs/readings.md is the default and the alternative is a parameter (A10 κ, A12 projection, A20 heat model, A25 NN
+in x̂̇2, A26 friction at ẋ1r).
 """
 
 from __future__ import annotations
@@ -33,19 +35,123 @@ EPS_G = 1e-9
 
 # ---- parameter array layout ------------------------------------------------------------------------------------
 _PR = (
-    "k1", "k2", "k3", "w2", "w3", "sig1", "sig2", "sig3", "sig4",
-    "th1min", "th2min", "th3min", "th4min", "th1max", "th2max", "th3max", "th4max",
-    "adapt", "nn", "lam_p", "lam_q", "del_p", "del_q", "kappa", "rbf_d", "norm_proj", "nn_in_acc", "f_at_ref",
-    "td_r", "td_h0", "dt", "sa", "sb", "k", "sabar", "stroke", "v0a", "v0b", "ps", "p0", "tr", "b_crit", "r_lam",
-    "se_max", "u_db", "fb", "faf", "fvf", "n_poly", "peb", "h_nom", "perim", "awa_end", "awb_end", "p_lim",
-    "q_lim", "c1",
+    "k1",
+    "k2",
+    "k3",
+    "w2",
+    "w3",
+    "sig1",
+    "sig2",
+    "sig3",
+    "sig4",
+    "th1min",
+    "th2min",
+    "th3min",
+    "th4min",
+    "th1max",
+    "th2max",
+    "th3max",
+    "th4max",
+    "adapt",
+    "nn",
+    "lam_p",
+    "lam_q",
+    "del_p",
+    "del_q",
+    "kappa",
+    "rbf_d",
+    "norm_proj",
+    "nn_in_acc",
+    "f_at_ref",
+    "td_r",
+    "td_h0",
+    "dt",
+    "sa",
+    "sb",
+    "k",
+    "sabar",
+    "stroke",
+    "v0a",
+    "v0b",
+    "ps",
+    "p0",
+    "tr",
+    "b_crit",
+    "r_lam",
+    "se_max",
+    "u_db",
+    "fb",
+    "faf",
+    "fvf",
+    "n_poly",
+    "peb",
+    "h_nom",
+    "perim",
+    "awa_end",
+    "awb_end",
+    "p_lim",
+    "q_lim",
+    "c1",
 )
-(K1, K2, K3, W2, W3, SIG1, SIG2, SIG3, SIG4,
- TH1MIN, TH2MIN, TH3MIN, TH4MIN, TH1MAX, TH2MAX, TH3MAX, TH4MAX,
- ADAPT, NN, LAMP, LAMQ, DELP, DELQ, KAPPA, RBFD, NORMPROJ, NNINACC, FATREF,
- TDR, TDH0, DT, SA, SB, KR, SABAR, STROKE, V0A, V0B, PS, P0, TR, BCRIT, RLAM,
- SEMAX, UDB, FB, FAF, FVF, NPOLY, PEB, HNOM, PERIM, AWAE, AWBE, PLIM,
- QLIM, C1) = range(len(_PR))
+(
+    K1,
+    K2,
+    K3,
+    W2,
+    W3,
+    SIG1,
+    SIG2,
+    SIG3,
+    SIG4,
+    TH1MIN,
+    TH2MIN,
+    TH3MIN,
+    TH4MIN,
+    TH1MAX,
+    TH2MAX,
+    TH3MAX,
+    TH4MAX,
+    ADAPT,
+    NN,
+    LAMP,
+    LAMQ,
+    DELP,
+    DELQ,
+    KAPPA,
+    RBFD,
+    NORMPROJ,
+    NNINACC,
+    FATREF,
+    TDR,
+    TDH0,
+    DT,
+    SA,
+    SB,
+    KR,
+    SABAR,
+    STROKE,
+    V0A,
+    V0B,
+    PS,
+    P0,
+    TR,
+    BCRIT,
+    RLAM,
+    SEMAX,
+    UDB,
+    FB,
+    FAF,
+    FVF,
+    NPOLY,
+    PEB,
+    HNOM,
+    PERIM,
+    AWAE,
+    AWBE,
+    PLIM,
+    QLIM,
+    C1,
+) = range(len(_PR))
 
 # ---- state array layout ----------------------------------------------------------------------------------------
 ST_TDX, ST_TDV, ST_INIT, ST_TH1, ST_TH2, ST_TH3, ST_TH4, ST_BAD = range(8)
@@ -53,11 +159,46 @@ N_ST = 8
 # nn array rows: weights of the p-network, of the q-network, and scratch for g and ġ
 NN_WP, NN_WQ, NN_G, NN_GD = range(4)
 
-DIAG = ("s1_m", "s2_mps", "s3_bar", "p_bar", "q_bar_s", "theta1", "theta2", "theta3", "theta4",
-        "wp_norm", "wq_norm", "nnp_mps2", "nnq_bar_s", "td_v_mps", "td_x_m", "pdot_c0_bar_s", "u_unclipped_v",
-        "nonfinite_ticks")
-(D_S1, D_S2, D_S3, D_P, D_Q, D_TH1, D_TH2, D_TH3, D_TH4, D_WPN, D_WQN, D_NNP, D_NNQ, D_TDV, D_TDX, D_PDC,
- D_U, D_BAD) = range(len(DIAG))
+DIAG = (
+    "s1_m",
+    "s2_mps",
+    "s3_bar",
+    "p_bar",
+    "q_bar_s",
+    "theta1",
+    "theta2",
+    "theta3",
+    "theta4",
+    "wp_norm",
+    "wq_norm",
+    "nnp_mps2",
+    "nnq_bar_s",
+    "td_v_mps",
+    "td_x_m",
+    "pdot_c0_bar_s",
+    "u_unclipped_v",
+    "nonfinite_ticks",
+)
+(
+    D_S1,
+    D_S2,
+    D_S3,
+    D_P,
+    D_Q,
+    D_TH1,
+    D_TH2,
+    D_TH3,
+    D_TH4,
+    D_WPN,
+    D_WQN,
+    D_NNP,
+    D_NNQ,
+    D_TDV,
+    D_TDX,
+    D_PDC,
+    D_U,
+    D_BAD,
+) = range(len(DIAG))
 
 
 # ---- kernels -------------------------------------------------------------------------------------------------------
@@ -71,7 +212,7 @@ def kq(pu, pd, tu, c1, b, r_lam):
 
 @njit(cache=True)
 def valve_gains(pa, pb, va, vb, ta, tb, pr):
-    """Gp, Gm of docs/controllers.md#valve-model (bar/s per m² of effective area) for charging A (u > 5) or charging B (u < 5)."""
+    """Gp, Gm (bar/s per m² of effective area) for charging A (u > 5) or B (u < 5): docs/controllers.md#valve-model."""
     c = GAMMA * R_J_KGK / PA_PER_BAR
     c1 = pr[C1]
     b = pr[BCRIT]
@@ -87,7 +228,7 @@ def valve_gains(pa, pb, va, vb, ta, tb, pr):
 
 @njit(cache=True)
 def valve_q_of_u(u, gp, gm, pr):
-    """Nominal pressure-rate control (bar/s) a command u (V) produces: the forward model of docs/controllers.md#valve-model."""
+    """Nominal pressure-rate control (bar/s) a command u (V) produces (docs/controllers.md#valve-model)."""
     udb = pr[UDB]
     s = pr[SEMAX] * min(1.0, max(0.0, (abs(u - 5.0) - udb) / (5.0 - udb)))
     return s * gp if u >= 5.0 else -s * gm
@@ -119,7 +260,7 @@ def friction(x2, v1r, pr):
 
 @njit(cache=True)
 def virtual_p(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr):
-    """The virtual load pressure p (bar) of docs/controllers.md#position-layer and N, for the given state, reference and estimates."""
+    """The virtual load pressure p (bar) and N for a state, reference and estimates (docs/controllers.md)."""
     k1 = pr[K1]
     s1 = x1 - x1r
     s2 = x2 - v1r + k1 * s1
@@ -132,7 +273,10 @@ def virtual_p(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr):
 
 @njit(cache=True)
 def p_partials(x2, v1r, a1r, j1r, th1, n, pr):
-    """Analytic ∂p/∂x1, ∂p/∂x2, ∂p/∂t (explicit), ∂p/∂θ̂1, ∂p/∂θ̂2 of docs/controllers.md#pressure-layer (units bar per SI unit)."""
+    """Analytic ∂p/∂x1, ∂p/∂x2, ∂p/∂t (explicit), ∂p/∂θ̂1, ∂p/∂θ̂2, bar per SI unit.
+
+    docs/controllers.md#pressure-layer
+    """
     k1 = pr[K1]
     k2 = pr[K2]
     sab = pr[SABAR]
@@ -151,7 +295,10 @@ def p_partials(x2, v1r, a1r, j1r, th1, n, pr):
 
 @njit(cache=True)
 def rbf(x1r, v1r, a1r, centres, d, g, gd):
-    """Gaussian RBF outputs g_j and their time derivatives ġ_j along the reference (docs/controllers.md#rbf-networks), in place."""
+    """Gaussian RBF outputs g_j and their time derivatives ġ_j along the reference, in place.
+
+    docs/controllers.md#rbf-networks
+    """
     inv = 1.0 / (d * d)
     for j in range(centres.shape[0]):
         e1 = x1r - centres[j, 0]
@@ -272,8 +419,13 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
         pdc0 += -acc / (th1 * sab)
     # 10 q
     gam = GAMMA
-    qr = (gam * pr[SA] * x2 * x3 / va + k * gam * pr[SB] * x2 * x4 / vb
-          - (gam - 1.0) * qa / (PA_PER_BAR * va) + k * (gam - 1.0) * qb / (PA_PER_BAR * vb) + pdc0)
+    qr = (
+        gam * pr[SA] * x2 * x3 / va
+        + k * gam * pr[SB] * x2 * x4 / vb
+        - (gam - 1.0) * qa / (PA_PER_BAR * va)
+        + k * (gam - 1.0) * qb / (PA_PER_BAR * vb)
+        + pdc0
+    )
     psi3_th = th1 * psi3_1 + th2 * psi3_2 + th3 - k * th4
     q = qr - psi3_th - pr[K3] * s3 - nnq
     if use_nn and pr[NNINACC] != 0.0:
@@ -344,8 +496,8 @@ def _vec4(default):
 
 
 class BacksteppingParams(ControllerParams):
-    """Gains and bounds of Table 2 [P], the controller's nominal model (docs/controllers.md#nominal-values) and the readings of
-    docs/readings.md as options."""
+    """Gains and bounds of Table 2 [P], the controller's nominal model (docs/controllers.md#nominal-values) and the
+    readings of docs/readings.md as options."""
 
     # Table 2
     theta0: list[float] = _vec4([0.66, -9.8, 0.0, 0.0])
@@ -356,8 +508,12 @@ class BacksteppingParams(ControllerParams):
     k3_per_s: float = Field(100.0, gt=0.0, le=1e6)
     w2: float = Field(1.0, gt=0.0, le=1e6)
     w3: float = Field(1.0, gt=0.0, le=1e6)
-    sigma: list[float] = Field(default=[0.015, 5.0, 150.0, 150.0], min_length=4, max_length=4,
-                               description="adaptation rates Σ (diagonal); all zero = no adaptation")
+    sigma: list[float] = Field(
+        default=[0.015, 5.0, 150.0, 150.0],
+        min_length=4,
+        max_length=4,
+        description="adaptation rates Σ (diagonal); all zero = no adaptation",
+    )
     neurons: int = Field(48, ge=1, le=1000)
     rbf_width: float = Field(0.015, gt=0.0, le=10.0, description="d, in SI (m and m/s; A11)")
     lambda_p: float = Field(0.5, ge=0.0, le=1e6)
@@ -371,10 +527,16 @@ class BacksteppingParams(ControllerParams):
     friction_at_reference: bool = Field(False, description="A26 / §3.9 iii: Coulomb term at ẋ1r, F' = b")
     heat_model: Literal["nominal", "none"] = Field("nominal", description="A20: Q = h·Aw·(Tr − T) or 0")
     rbf_centres: Literal["auto", "time", "arc_length"] = Field(
-        "auto", description="even in time (sinusoid) or in arc length (step); auto picks by reference kind")
+        "auto", description="even in time (sinusoid) or in arc length (step); auto picks by reference kind"
+    )
     # TD (A24)
     td_r_mps2: float = Field(100.0, gt=0.0, le=1e6)
-    td_h0_s: float = Field(0.01, gt=0.0, le=1.0, description="A24: 0.01 s, not the usual reading's 0.03 s (docs/readings.md#td-filter-factor)")
+    td_h0_s: float = Field(
+        0.01,
+        gt=0.0,
+        le=1.0,
+        description="A24: 0.01 s, not the usual reading's 0.03 s (docs/readings.md#td-filter-factor)",
+    )
     # nominal model (docs/controllers.md#nominal-values)
     bore_m: float = Field(0.063, gt=0.0, le=0.5)
     rod_m: float = Field(0.020, gt=0.0, le=0.5)
@@ -401,8 +563,10 @@ class BacksteppingParams(ControllerParams):
     def _bounds(self):
         for i in range(4):
             if not self.theta_min[i] <= self.theta0[i] <= self.theta_max[i]:
-                raise ValueError(f"theta0[{i}] ({self.theta0[i]}) must lie in [theta_min, theta_max] = "
-                                 f"[{self.theta_min[i]}, {self.theta_max[i]}]")
+                raise ValueError(
+                    f"theta0[{i}] ({self.theta0[i]}) must lie in [theta_min, theta_max] = "
+                    f"[{self.theta_min[i]}, {self.theta_max[i]}]"
+                )
         if self.theta_min[0] <= 0:
             raise ValueError("theta_min[0] (the lower bound of 1/M) must be > 0")
         if any(s < 0 for s in self.sigma):
@@ -417,20 +581,62 @@ def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -
     sa = math.pi * p.bore_m**2 / 4
     sb = math.pi * (p.bore_m**2 - p.rod_m**2) / 4
     v = {
-        "k1": p.k1_per_s, "k2": p.k2, "k3": p.k3_per_s, "w2": p.w2, "w3": p.w3,
-        "sig1": p.sigma[0], "sig2": p.sigma[1], "sig3": p.sigma[2], "sig4": p.sigma[3],
-        "th1min": p.theta_min[0], "th2min": p.theta_min[1], "th3min": p.theta_min[2], "th4min": p.theta_min[3],
-        "th1max": p.theta_max[0], "th2max": p.theta_max[1], "th3max": p.theta_max[2], "th4max": p.theta_max[3],
-        "adapt": float(adapt), "nn": float(use_nn), "lam_p": p.lambda_p, "lam_q": p.lambda_q,
-        "del_p": p.delta_p, "del_q": p.delta_q, "kappa": p.kappa, "rbf_d": p.rbf_width,
-        "norm_proj": float(p.weight_projection == "norm"), "nn_in_acc": float(p.nn_in_acceleration),
-        "f_at_ref": float(p.friction_at_reference), "td_r": p.td_r_mps2, "td_h0": p.td_h0_s, "dt": dt_s,
-        "sa": sa, "sb": sb, "k": sb / sa, "sabar": sa * PA_PER_BAR, "stroke": p.stroke_m, "v0a": p.v0a_m3,
-        "v0b": p.v0b_m3, "ps": p.ps_pa, "p0": p.p0_pa, "tr": p.t_supply_k, "b_crit": p.b_crit, "r_lam": p.r_lam,
-        "se_max": p.se_max_m2, "u_db": p.u_db_v, "fb": p.friction_b_ns_m, "faf": p.friction_af_n,
-        "fvf": p.friction_vf_mps, "n_poly": p.n_polytropic, "peb": p.peb_over_ps * p.ps_pa,
-        "h_nom": p.h_nom_w_m2k if p.heat_model == "nominal" else 0.0, "perim": math.pi * p.bore_m,
-        "awa_end": 2 * sa, "awb_end": 2 * sb, "p_lim": p.p_limit_bar, "q_lim": p.q_limit_bar_s,
+        "k1": p.k1_per_s,
+        "k2": p.k2,
+        "k3": p.k3_per_s,
+        "w2": p.w2,
+        "w3": p.w3,
+        "sig1": p.sigma[0],
+        "sig2": p.sigma[1],
+        "sig3": p.sigma[2],
+        "sig4": p.sigma[3],
+        "th1min": p.theta_min[0],
+        "th2min": p.theta_min[1],
+        "th3min": p.theta_min[2],
+        "th4min": p.theta_min[3],
+        "th1max": p.theta_max[0],
+        "th2max": p.theta_max[1],
+        "th3max": p.theta_max[2],
+        "th4max": p.theta_max[3],
+        "adapt": float(adapt),
+        "nn": float(use_nn),
+        "lam_p": p.lambda_p,
+        "lam_q": p.lambda_q,
+        "del_p": p.delta_p,
+        "del_q": p.delta_q,
+        "kappa": p.kappa,
+        "rbf_d": p.rbf_width,
+        "norm_proj": float(p.weight_projection == "norm"),
+        "nn_in_acc": float(p.nn_in_acceleration),
+        "f_at_ref": float(p.friction_at_reference),
+        "td_r": p.td_r_mps2,
+        "td_h0": p.td_h0_s,
+        "dt": dt_s,
+        "sa": sa,
+        "sb": sb,
+        "k": sb / sa,
+        "sabar": sa * PA_PER_BAR,
+        "stroke": p.stroke_m,
+        "v0a": p.v0a_m3,
+        "v0b": p.v0b_m3,
+        "ps": p.ps_pa,
+        "p0": p.p0_pa,
+        "tr": p.t_supply_k,
+        "b_crit": p.b_crit,
+        "r_lam": p.r_lam,
+        "se_max": p.se_max_m2,
+        "u_db": p.u_db_v,
+        "fb": p.friction_b_ns_m,
+        "faf": p.friction_af_n,
+        "fvf": p.friction_vf_mps,
+        "n_poly": p.n_polytropic,
+        "peb": p.peb_over_ps * p.ps_pa,
+        "h_nom": p.h_nom_w_m2k if p.heat_model == "nominal" else 0.0,
+        "perim": math.pi * p.bore_m,
+        "awa_end": 2 * sa,
+        "awb_end": 2 * sb,
+        "p_lim": p.p_limit_bar,
+        "q_lim": p.q_limit_bar_s,
         "c1": C1_SQRTK_S_M,
     }
     return np.array([float(v[name]) for name in _PR])
@@ -479,7 +685,7 @@ class _Backstepping(Controller):
 
     def reset(self) -> None:
         self._st[:] = 0.0
-        self._st[ST_TH1:ST_TH4 + 1] = self.params.theta0
+        self._st[ST_TH1 : ST_TH4 + 1] = self.params.theta0
         self._nn[:] = 0.0
         self._diag[:] = 0.0
 
@@ -494,9 +700,14 @@ class _Backstepping(Controller):
         """θ̂ and the network weights now, with what they depend on (None for DRC: it learns nothing)."""
         if not self.adapt:
             return None
-        return {"controller": self.name, "theta": self._st[ST_TH1:ST_TH4 + 1].tolist(),
-                "neurons": self.params.neurons, "wp": self._nn[NN_WP].tolist(), "wq": self._nn[NN_WQ].tolist(),
-                "centres": self.centres.tolist() if self.use_nn else None}
+        return {
+            "controller": self.name,
+            "theta": self._st[ST_TH1 : ST_TH4 + 1].tolist(),
+            "neurons": self.params.neurons,
+            "wp": self._nn[NN_WP].tolist(),
+            "wq": self._nn[NN_WQ].tolist(),
+            "centres": self.centres.tolist() if self.use_nn else None,
+        }
 
     def load_learned_state(self, state: dict[str, Any]) -> None:
         """Start from an earlier run's θ̂ (and weights); raises ValueError if they do not fit this controller."""
@@ -504,7 +715,7 @@ class _Backstepping(Controller):
         if theta.shape != (4,) or not np.all(np.isfinite(theta)):
             raise ValueError("its theta is not four finite numbers")
         lo, hi = np.array(self.params.theta_min), np.array(self.params.theta_max)
-        self._st[ST_TH1:ST_TH4 + 1] = np.clip(theta, lo, hi)
+        self._st[ST_TH1 : ST_TH4 + 1] = np.clip(theta, lo, hi)
         if self.use_nn:
             wp = np.asarray(state.get("wp") or [], dtype=float)
             wq = np.asarray(state.get("wq") or [], dtype=float)

@@ -25,9 +25,16 @@ from pydantic import BaseModel, ConfigDict
 
 from rig.contract import U_MAX_V, U_MIN_V
 
-__all__ = ["Controller", "ControllerParams", "LearningController", "Trajectory", "U_MAX_V", "U_MIN_V",
-           "learned_state_of", "sinusoid_trajectory"]
-
+__all__ = [
+    "Controller",
+    "ControllerParams",
+    "LearningController",
+    "Trajectory",
+    "U_MAX_V",
+    "U_MIN_V",
+    "learned_state_of",
+    "sinusoid_trajectory",
+]
 
 
 class ControllerParams(BaseModel):
@@ -56,16 +63,18 @@ class Trajectory:
         return self.period_s if self.period_s else self.duration_s
 
 
-def sinusoid_trajectory(amplitude_m: float = 0.09, frequency_hz: float = 0.25, phase_rad: float = -math.pi / 2,
-                        duration_s: float = 40.0) -> Trajectory:
+def sinusoid_trajectory(
+    amplitude_m: float = 0.09, frequency_hz: float = 0.25, phase_rad: float = -math.pi / 2, duration_s: float = 40.0
+) -> Trajectory:
     """A sinusoid as a :class:`Trajectory` (warm-ups and conformance checks; profiles build their own)."""
     w = 2.0 * math.pi * frequency_hz
 
     def sample(t_s: np.ndarray) -> np.ndarray:
         ph = w * np.asarray(t_s, dtype=np.float64) + phase_rad
         s, c = np.sin(ph), np.cos(ph)
-        return np.column_stack([amplitude_m * s, amplitude_m * w * c, -amplitude_m * w * w * s,
-                                -amplitude_m * w**3 * c])
+        return np.column_stack(
+            [amplitude_m * s, amplitude_m * w * c, -amplitude_m * w * w * s, -amplitude_m * w**3 * c]
+        )
 
     return Trajectory("sinusoid", 1.0 / frequency_hz, duration_s, sample)
 
@@ -98,7 +107,7 @@ class Controller(ABC):
         """Name and parameters for the run record."""
         return {"name": self.name, "params": self.params.model_dump()}
 
-    @classmethod
+    @classmethod  # noqa: B027 - an optional hook: most controllers compile nothing
     def warm_up(cls) -> None:
         """Compile (or load from cache) any kernels before a timed loop starts."""
 

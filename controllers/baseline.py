@@ -1,9 +1,9 @@
 """Baseline: the controller a test engineer tries first on a servo-pneumatic axis.
 
 PID on the position error with velocity and acceleration feed-forward from the reference, the derivative taken
-on the TD velocity estimate (docs/controllers.md#tracking-differentiator) rather than on the raw quantised position, and anti-windup by conditional
-integration plus a clamp on the integral term. It needs no plant model, so it runs the whole rig path before the
-paper's controllers are tuned, and it is the yardstick they must beat.
+on the TD velocity estimate (docs/controllers.md#tracking-differentiator) rather than on the raw quantised position,
+and anti-windup by conditional integration plus a clamp on the integral term. It needs no plant model, so it runs
+the whole rig path before the paper's controllers are tuned, and it is the yardstick they must beat.
 """
 
 from __future__ import annotations
@@ -18,15 +18,24 @@ from rig.controllers.base import Controller, ControllerParams, Trajectory
 from rig.controllers.td import td_track
 from rig.physics import G_MPS2, P_ATM_PA
 
-
-
 # state layout
 S_TDX, S_TDV, S_INIT, S_INT = range(4)  # the first three are the TD's (td_track)
 # params layout
-(P_KP, P_KI, P_KD, P_KV, P_KA, P_ILIM, P_BIAS, P_TDR, P_TDH0, P_DT,
- P_KF, P_MFF, P_SA, P_SB, P_P0, P_G, P_FC, P_B) = range(18)
-DIAG = ("err_m", "td_x_m", "td_v_mps", "p_term_v", "i_term_v", "d_term_v", "ff_term_v", "force_n", "f_term_v",
-        "u_unclipped_v")
+(P_KP, P_KI, P_KD, P_KV, P_KA, P_ILIM, P_BIAS, P_TDR, P_TDH0, P_DT, P_KF, P_MFF, P_SA, P_SB, P_P0, P_G, P_FC, P_B) = (
+    range(18)
+)
+DIAG = (
+    "err_m",
+    "td_x_m",
+    "td_v_mps",
+    "p_term_v",
+    "i_term_v",
+    "d_term_v",
+    "ff_term_v",
+    "force_n",
+    "f_term_v",
+    "u_unclipped_v",
+)
 
 
 @njit(cache=True)
@@ -97,14 +106,33 @@ class BaselineController(Controller):
 
     Params.__name__ = "BaselineParams"
 
-    def __init__(self, params: "BaselineController.Params", period_s: float,
-                 trajectory: Trajectory | None = None) -> None:
+    def __init__(
+        self, params: BaselineController.Params, period_s: float, trajectory: Trajectory | None = None
+    ) -> None:
         super().__init__(params, period_s, trajectory)
         p = params
-        self._pr = np.array([p.kp_v_per_m, p.ki_v_per_m_s, p.kd_v_s_per_m, p.kv_ff_v_s_per_m,
-                             p.ka_ff_v_s2_per_m, p.i_limit_v, p.u_bias_v, p.td_r_mps2, p.td_h0_s, self.period_s,
-                             p.kf_v_per_n, p.m_ff_kg, math.pi * p.bore_m**2 / 4,
-                             math.pi * (p.bore_m**2 - p.rod_m**2) / 4, P_ATM_PA, G_MPS2, p.fc_ff_n, p.b_ff_ns_m])
+        self._pr = np.array(
+            [
+                p.kp_v_per_m,
+                p.ki_v_per_m_s,
+                p.kd_v_s_per_m,
+                p.kv_ff_v_s_per_m,
+                p.ka_ff_v_s2_per_m,
+                p.i_limit_v,
+                p.u_bias_v,
+                p.td_r_mps2,
+                p.td_h0_s,
+                self.period_s,
+                p.kf_v_per_n,
+                p.m_ff_kg,
+                math.pi * p.bore_m**2 / 4,
+                math.pi * (p.bore_m**2 - p.rod_m**2) / 4,
+                P_ATM_PA,
+                G_MPS2,
+                p.fc_ff_n,
+                p.b_ff_ns_m,
+            ]
+        )
         self._st = np.zeros(4)
         self._diag = np.zeros(len(DIAG))
 

@@ -1,4 +1,7 @@
-"""Han's tracking differentiator (docs/controllers.md#tracking-differentiator): velocity from the measured position, without a clock."""
+"""Han's tracking differentiator: velocity from the measured position, without a clock.
+
+docs/controllers.md#tracking-differentiator
+"""
 
 from __future__ import annotations
 

@@ -14,8 +14,11 @@ from rig.registry import Registry
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {
     "sim": ("rig.drivers.sim", "SimBackend", "simulated cylinder and valve (docs/plant.md), lockstep or --realtime"),
-    "socketcan": ("rig.drivers.can_daq", "CANBackend",
-                  "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)"),
+    "socketcan": (
+        "rig.drivers.can_daq",
+        "CANBackend",
+        "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)",
+    ),
     "replay": ("rig.drivers.replay", "ReplayBackend", "a recorded bus.log played tick by tick, open loop (rig replay)"),
 }
 

@@ -22,7 +22,6 @@ from rig.errors import BackendStateError
 __all__ = ["Backend", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
 
 
-
 @dataclass(frozen=True)
 class RunSetup:
     """Everything a backend needs to know about the run it serves (plain data, built by the supervisor)."""
@@ -110,10 +109,10 @@ class Backend(ABC):
 
     @classmethod
     @abstractmethod
-    def create(cls, setup: RunSetup) -> "Backend":
+    def create(cls, setup: RunSetup) -> Backend:
         """The supervisor's factory: the backend for one run. Raises InputError for unusable options."""
 
-    @classmethod
+    @classmethod  # noqa: B027 - an optional hook
     def check_options(cls, setup: RunSetup) -> None:
         """Validate ``setup.options`` before anything opens or any run directory exists; raises InputError."""
 
@@ -123,7 +122,7 @@ class Backend(ABC):
         hardware (``work_dir`` may hold files it needs); none by default."""
         return {}
 
-    @classmethod
+    @classmethod  # noqa: B027 - an optional hook
     def warm_up(cls) -> None:
         """Compile or load any kernels before a timed loop starts."""
 
@@ -161,7 +160,7 @@ class Backend(ABC):
     def _close(self) -> None:
         return None
 
-    def __enter__(self) -> "Backend":
+    def __enter__(self) -> Backend:
         return self
 
     def __exit__(self, *exc) -> None:

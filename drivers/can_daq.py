@@ -40,8 +40,10 @@ def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
         cfg = can.util.load_config(path=options.get("config"), config=given, context=given.get("context"))
     except can.CanInterfaceNotImplementedError as e:
         if not given.get("interface"):
-            raise InputError("socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
-                             "station file or a python-can config") from None
+            raise InputError(
+                "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+                "station file or a python-can config"
+            ) from None
         raise InputError(f"-i/--interface {given['interface']!r}: {e}") from None
     except (ValueError, OSError) as e:
         raise InputError(f"CAN configuration: {e}") from None
@@ -56,8 +58,10 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
         raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
     cfg = bus_kwargs(options)
     if not cfg.get("interface"):
-        raise InputError("socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
-                         "station file or a python-can config")
+        raise InputError(
+            "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+            "station file or a python-can config"
+        )
     if cfg.get("channel") in (None, ""):
         raise InputError("socketcan backend: no channel; give -c/--channel (e.g. can0, vcan0)")
     bitrate = int(cfg.get("bitrate") or P.DEFAULT_BITRATE)
@@ -66,8 +70,10 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
     load, per = P.bus_load(bitrate)
     if load > P.MAX_BUS_LOAD:
         detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
-        raise InputError(f"bus load {load:.0%} of {bitrate / 1e3:.0f} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
-                         f"({detail}); use a faster bitrate (1 Mbit/s: {P.bus_load(1_000_000)[0]:.0%})")
+        raise InputError(
+            f"bus load {load:.0%} of {bitrate / 1e3:.0f} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
+            f"({detail}); use a faster bitrate (1 Mbit/s: {P.bus_load(1_000_000)[0]:.0%})"
+        )
     if period_s != 0.001:
         raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
     cfg["bitrate"] = bitrate
@@ -78,8 +84,15 @@ class CANBackend(Backend):
     name = "socketcan"
     injects_sensor_disturbance = False
 
-    def __init__(self, options: dict[str, Any], period_s: float, n_ticks: int, run_dir: Path | None = None,
-                 realtime: bool = False, emulator_factory=None) -> None:
+    def __init__(
+        self,
+        options: dict[str, Any],
+        period_s: float,
+        n_ticks: int,
+        run_dir: Path | None = None,
+        realtime: bool = False,
+        emulator_factory=None,
+    ) -> None:
         super().__init__()
         self.options = dict(options)
         self.cfg = validate_options(self.options, period_s)
@@ -106,20 +119,36 @@ class CANBackend(Backend):
         self._tick = 0
         self._t0_wall = 0.0
         self._seq = 0
-        self.counts = {"stale_ticks": 0, "late_frames": 0, "counter_jumps": 0, "checksum_failures": 0,
-                       "error_frames": 0, "frames_rx": 0, "frames_tx": 0, "foreign_frames": 0}
+        self.counts = {
+            "stale_ticks": 0,
+            "late_frames": 0,
+            "counter_jumps": 0,
+            "checksum_failures": 0,
+            "error_frames": 0,
+            "frames_rx": 0,
+            "frames_tx": 0,
+            "foreign_frames": 0,
+        }
         self.daq_status: dict[str, Any] = {}
 
     @classmethod
-    def create(cls, setup: RunSetup) -> "CANBackend":
+    def create(cls, setup: RunSetup) -> CANBackend:
         options = dict(setup.options)
         factory = None
         if options.get("emulator"):
             faults = parse_faults(options.get("faults") or [])
 
             def factory(cfg):
-                return DaqEmulator(cfg, setup.plant, setup.period_s, setup.n_ticks + 16, setup.seed, setup.x0_m,
-                                   faults, realtime=setup.realtime)
+                return DaqEmulator(
+                    cfg,
+                    setup.plant,
+                    setup.period_s,
+                    setup.n_ticks + 16,
+                    setup.seed,
+                    setup.x0_m,
+                    faults,
+                    realtime=setup.realtime,
+                )
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
         return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
@@ -171,9 +200,11 @@ class CANBackend(Backend):
             if msg.arbitration_id == hb and not msg.is_error_frame:
                 self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
                 return
-        raise BackendUnavailableError(f"{self.where}: no DAQ heartbeat (DAQ_HEARTBEAT 0x{hb:03X}) within "
-                                      f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
-                                      "hardware: --emulator)")
+        raise BackendUnavailableError(
+            f"{self.where}: no DAQ heartbeat (DAQ_HEARTBEAT 0x{hb:03X}) within "
+            f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
+            "hardware: --emulator)"
+        )
 
     @classmethod
     def warm_up(cls) -> None:
@@ -270,20 +301,26 @@ class CANBackend(Backend):
                 self.counts["foreign_frames"] += 1
         if fresh is None:
             if not self._ever_fresh:
-                raise SafetyTrip(f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
-                                 f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from")
+                raise SafetyTrip(
+                    f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
+                    f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
+                )
             self.counts["stale_ticks"] += 1
             self._consecutive_stale += 1
             if self._consecutive_stale >= self.stale_limit:
-                raise SafetyTrip(f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
-                                 f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
-                                 f"cycle time) at tick {tick}")
+                raise SafetyTrip(
+                    f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
+                    f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
+                    f"cycle time) at tick {tick}"
+                )
             return self._meas  # hold the last good sample for a tick or two
         self._consecutive_stale = 0
         self._ever_fresh = True
         if fresh["status_watchdog"]:
-            raise SafetyTrip(f"DAQ watchdog: SENSOR (0x{sensor_id:03X}) on {self.where} reports the valve "
-                             f"centred after missing commands, at tick {tick}")
+            raise SafetyTrip(
+                f"DAQ watchdog: SENSOR (0x{sensor_id:03X}) on {self.where} reports the valve "
+                f"centred after missing commands, at tick {tick}"
+            )
         self._meas[0] = fresh["position_mm"] * 1e-3
         self._meas[1] = fresh["pa_kpa"] * 1e3
         self._meas[2] = fresh["pb_kpa"] * 1e3
@@ -309,13 +346,21 @@ class CANBackend(Backend):
         return self.emulator.applied_command_v()
 
     def describe(self) -> dict[str, Any]:
-        d = {"name": self.name, "interface": self.cfg.get("interface"), "channel": self.cfg.get("channel"),
-             "bitrate": self.cfg.get("bitrate"), "bus_load": P.bus_load(int(self.cfg["bitrate"]))[0],
-             "dbc": P.DBC_PATH.name, "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
-             "staleness_ticks": self.stale_limit, "sensor_timeout_s": self.timeout_s,
-             "bus_log": BUS_LOG if self.run_dir else None,
-             "bus_log_time_base": "wall clock" if self.realtime else "simulated (t0 + tick·period)",
-             "counts": dict(self.counts), "daq_status": dict(self.daq_status)}
+        d = {
+            "name": self.name,
+            "interface": self.cfg.get("interface"),
+            "channel": self.cfg.get("channel"),
+            "bitrate": self.cfg.get("bitrate"),
+            "bus_load": P.bus_load(int(self.cfg["bitrate"]))[0],
+            "dbc": P.DBC_PATH.name,
+            "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
+            "staleness_ticks": self.stale_limit,
+            "sensor_timeout_s": self.timeout_s,
+            "bus_log": BUS_LOG if self.run_dir else None,
+            "bus_log_time_base": "wall clock" if self.realtime else "simulated (t0 + tick·period)",
+            "counts": dict(self.counts),
+            "daq_status": dict(self.daq_status),
+        }
         if self.emulator is not None:
             d["emulator"] = self.emulator.describe()
         return d

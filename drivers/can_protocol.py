@@ -48,22 +48,42 @@ class Codec:
     daq_hb: cantools.database.can.Message
 
     @classmethod
-    def load(cls) -> "Codec":
+    def load(cls) -> Codec:
         db = database()
         return cls(*(db.get_message_by_name(n) for n in (SYNC, SENSOR, VALVE_CMD, RIG_HEARTBEAT, DAQ_HEARTBEAT)))
 
     # SYNC --------------------------------------------------------------------------------------------------------
     def sync_msg(self, tick: int) -> can.Message:
-        return can.Message(arbitration_id=self.sync.frame_id, is_extended_id=False,
-                           data=self.sync.encode({"sync_counter": tick & 0xFF}, strict=False))
+        return can.Message(
+            arbitration_id=self.sync.frame_id,
+            is_extended_id=False,
+            data=self.sync.encode({"sync_counter": tick & 0xFF}, strict=False),
+        )
 
     # SENSOR ------------------------------------------------------------------------------------------------------
-    def sensor_msg(self, x_m: float, pa_pa: float, pb_pa: float, counter: int, watchdog: bool = False,
-                   valve_enabled: bool = True, sensor_fault: bool = False, corrupt: bool = False) -> can.Message:
+    def sensor_msg(
+        self,
+        x_m: float,
+        pa_pa: float,
+        pb_pa: float,
+        counter: int,
+        watchdog: bool = False,
+        valve_enabled: bool = True,
+        sensor_fault: bool = False,
+        corrupt: bool = False,
+    ) -> can.Message:
         """A SENSOR frame (m and Pa in, mm and kPa on the wire); ``corrupt`` spoils the checksum (fault tests)."""
-        values = {"position_mm": x_m * 1e3, "pa_kpa": pa_pa / 1e3, "pb_kpa": pb_pa / 1e3, "counter": counter & 0xF,
-                  "status_watchdog": int(watchdog), "status_sensor_fault": int(sensor_fault),
-                  "status_valve_enabled": int(valve_enabled), "status_spare": 0, "checksum": 0}
+        values = {
+            "position_mm": x_m * 1e3,
+            "pa_kpa": pa_pa / 1e3,
+            "pb_kpa": pb_pa / 1e3,
+            "counter": counter & 0xF,
+            "status_watchdog": int(watchdog),
+            "status_sensor_fault": int(sensor_fault),
+            "status_valve_enabled": int(valve_enabled),
+            "status_spare": 0,
+            "checksum": 0,
+        }
         # strict=False: no range check per frame in the 1 kHz path (values are in range by construction)
         data = bytearray(self.sensor.encode(values, strict=False))
         data[7] = checksum(self.sensor.frame_id, data) ^ (0x5A if corrupt else 0)
@@ -79,8 +99,12 @@ class Codec:
 
     # VALVE_CMD ---------------------------------------------------------------------------------------------------
     def cmd_msg(self, u_v: float, counter: int, enable: bool = True) -> can.Message:
-        data = bytearray(self.cmd.encode({"u_v": min(10.0, max(0.0, u_v)), "enable": int(enable),
-                                          "counter": counter & 0xF, "checksum": 0}, strict=False))
+        data = bytearray(
+            self.cmd.encode(
+                {"u_v": min(10.0, max(0.0, u_v)), "enable": int(enable), "counter": counter & 0xF, "checksum": 0},
+                strict=False,
+            )
+        )
         data[7] = checksum(self.cmd.frame_id, data)
         return can.Message(arbitration_id=self.cmd.frame_id, is_extended_id=False, data=data)
 
@@ -97,14 +121,26 @@ class Codec:
 
     # heartbeats --------------------------------------------------------------------------------------------------
     def rig_hb_msg(self, state: int, counter: int) -> can.Message:
-        return can.Message(arbitration_id=self.rig_hb.frame_id, is_extended_id=False,
-                           data=self.rig_hb.encode({"state": state, "counter": counter & 0xF}, strict=False))
+        return can.Message(
+            arbitration_id=self.rig_hb.frame_id,
+            is_extended_id=False,
+            data=self.rig_hb.encode({"state": state, "counter": counter & 0xF}, strict=False),
+        )
 
     def daq_hb_msg(self, state: int, counter: int, watchdog_trips: int, rx_errors: int) -> can.Message:
-        return can.Message(arbitration_id=self.daq_hb.frame_id, is_extended_id=False,
-                           data=self.daq_hb.encode({"state": state, "counter": counter & 0xF,
-                                                    "watchdog_trips": min(255, watchdog_trips),
-                                                    "rx_errors": min(65535, rx_errors)}, strict=False))
+        return can.Message(
+            arbitration_id=self.daq_hb.frame_id,
+            is_extended_id=False,
+            data=self.daq_hb.encode(
+                {
+                    "state": state,
+                    "counter": counter & 0xF,
+                    "watchdog_trips": min(255, watchdog_trips),
+                    "rx_errors": min(65535, rx_errors),
+                },
+                strict=False,
+            ),
+        )
 
 
 def frame_bits(dlc: int, extended: bool = False) -> int:

@@ -64,8 +64,17 @@ def parse_faults(specs: list[str]) -> list[Fault]:
 class DaqEmulator:
     """The DAQ node on a bus; :meth:`start` runs it in a thread, :meth:`handle` processes one frame (tests)."""
 
-    def __init__(self, cfg: dict[str, Any], params: PlantParams, period_s: float, n_ticks: int, seed: int,
-                 x0_m: float, faults: list[Fault] | None = None, realtime: bool = False) -> None:
+    def __init__(
+        self,
+        cfg: dict[str, Any],
+        params: PlantParams,
+        period_s: float,
+        n_ticks: int,
+        seed: int,
+        x0_m: float,
+        faults: list[Fault] | None = None,
+        realtime: bool = False,
+    ) -> None:
         self.cfg = dict(cfg)
         self.realtime = realtime
         self.codec = P.Codec.load()
@@ -136,8 +145,9 @@ class DaqEmulator:
                 self._stuck_x = x
             x = self._stuck_x
         ctr = tick + (5 if self._active("counter", tick) else 0)
-        frame = self.codec.sensor_msg(x, meas[1], meas[2], ctr, watchdog=self.watchdog,
-                                      corrupt=bool(self._active("checksum", tick)))
+        frame = self.codec.sensor_msg(
+            x, meas[1], meas[2], ctr, watchdog=self.watchdog, corrupt=bool(self._active("checksum", tick))
+        )
         if not self._active("drop", tick):
             delay = self._active("delay", tick)
             if delay:
@@ -147,8 +157,9 @@ class DaqEmulator:
         while self._delayed and self._delayed[0][0] <= tick:
             out.append(self._delayed.popleft()[1])
         if tick % 100 == 0:
-            out.append(self.codec.daq_hb_msg(2 if self.watchdog else 1, tick // 100, self.watchdog_trips,
-                                             self.rx_errors))
+            out.append(
+                self.codec.daq_hb_msg(2 if self.watchdog else 1, tick // 100, self.watchdog_trips, self.rx_errors)
+            )
         return out
 
     def _on_cmd(self, msg: can.Message) -> None:
@@ -193,8 +204,14 @@ class DaqEmulator:
                 if msg is None:
                     self._idle.set()
                     if now - last_rx > 0.1 and now - last_hb > 0.1:  # no SYNC traffic: free-running heartbeat
-                        self.bus.send(self.codec.daq_hb_msg(0 if self.tick < 0 else 2 if self.watchdog else 1,
-                                                            int(now * 10), self.watchdog_trips, self.rx_errors))
+                        self.bus.send(
+                            self.codec.daq_hb_msg(
+                                0 if self.tick < 0 else 2 if self.watchdog else 1,
+                                int(now * 10),
+                                self.watchdog_trips,
+                                self.rx_errors,
+                            )
+                        )
                         last_hb = now
                     continue
                 last_rx = now
@@ -230,7 +247,11 @@ class DaqEmulator:
         return self.u_v
 
     def describe(self) -> dict[str, Any]:
-        return {"ticks": self.tick + 1, "watchdog_trips": self.watchdog_trips, "rx_errors": self.rx_errors,
-                "cmd_counter_jumps": self.cmd_counter_jumps,
-                "faults": [f"{f.kind}@{f.tick}:{f.n}" for f in self.faults],
-                "error": repr(self.error) if self.error else None}
+        return {
+            "ticks": self.tick + 1,
+            "watchdog_trips": self.watchdog_trips,
+            "rx_errors": self.rx_errors,
+            "cmd_counter_jumps": self.cmd_counter_jumps,
+            "faults": [f"{f.kind}@{f.tick}:{f.n}" for f in self.faults],
+            "error": repr(self.error) if self.error else None,
+        }

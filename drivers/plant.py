@@ -16,9 +16,44 @@ import numpy as np
 from numba import njit
 
 from rig.drivers.plant_params import (
-    I_AMAX, I_ALK, I_AWA, I_AWB, I_B, I_C1, I_CS, I_FCE, I_FCR, I_FPC, I_FSE, I_FSR, I_G, I_HT, I_KS,
-    I_L, I_M, I_MVAR, I_NA, I_OL, I_P0, I_PERIM, I_PS, I_RLAM, I_S0, I_S1, I_S2, I_SA, I_SB, I_TS, I_TW, I_U0,
-    I_V0A, I_V0B, I_VS, I_WV, I_ZV, N_PARAMS,
+    I_ALK,
+    I_AMAX,
+    I_AWA,
+    I_AWB,
+    I_B,
+    I_C1,
+    I_CS,
+    I_FCE,
+    I_FCR,
+    I_FPC,
+    I_FSE,
+    I_FSR,
+    I_G,
+    I_HT,
+    I_KS,
+    I_L,
+    I_M,
+    I_MVAR,
+    I_NA,
+    I_OL,
+    I_P0,
+    I_PERIM,
+    I_PS,
+    I_RLAM,
+    I_S0,
+    I_S1,
+    I_S2,
+    I_SA,
+    I_SB,
+    I_TS,
+    I_TW,
+    I_U0,
+    I_V0A,
+    I_V0B,
+    I_VS,
+    I_WV,
+    I_ZV,
+    N_PARAMS,
 )
 from rig.physics import GAMMA, R_J_KGK, flow_function
 
@@ -106,10 +141,10 @@ def rhs(X, P, u_v, dX):
     rl = P[I_RLAM]
     ps = P[I_PS]
     ts = P[I_TS]
-    m1 = edge_mass_flow(a_pos, ps, ts, pa, ta, c1, b, rl)   # supply -> A
-    m2 = edge_mass_flow(a_neg, pa, ta, p0, ts, c1, b, rl)   # A -> exhaust
-    m3 = edge_mass_flow(a_neg, ps, ts, pb, tb, c1, b, rl)   # supply -> B
-    m4 = edge_mass_flow(a_pos, pb, tb, p0, ts, c1, b, rl)   # B -> exhaust
+    m1 = edge_mass_flow(a_pos, ps, ts, pa, ta, c1, b, rl)  # supply -> A
+    m2 = edge_mass_flow(a_neg, pa, ta, p0, ts, c1, b, rl)  # A -> exhaust
+    m3 = edge_mass_flow(a_neg, ps, ts, pb, tb, c1, b, rl)  # supply -> B
+    m4 = edge_mass_flow(a_pos, pb, tb, p0, ts, c1, b, rl)  # B -> exhaust
 
     # enthalpy carried in at the upstream temperature, out at the chamber temperature [kg·K/s]
     ha = (m1 * ts if m1 > 0.0 else m1 * ta) - (m2 * ta if m2 > 0.0 else m2 * ts)
@@ -211,7 +246,7 @@ def quantise(value, step):
 
 @njit(cache=True, error_model="numpy")
 def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
-    """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k`` (docs/plant.md#sensors).
+    """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k``.
 
     ``W`` is the workspace (state in row W_STATE, measurement ``[y_x_m, y_pa_pa, y_pb_pa]`` written to row
     W_MEAS), ``P`` the tick parameter array. ``noise[k]`` holds three standard normals (position, pa, pb) and
@@ -227,7 +262,7 @@ def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
 
 
 def initial_state(P: np.ndarray, x0_m: float, pb0_over_ps: float) -> np.ndarray:
-    """Initial state of docs/plant.md#initial-conditions: at rest at ``x0_m``, pb at p_eb, pa from the static force balance."""
+    """At rest at ``x0_m``, pb at p_eb, pa from the static force balance (docs/plant.md#initial-conditions)."""
     X = np.zeros(N_STATE)
     pb = pb0_over_ps * P[I_PS]
     m = P[I_M] * (1.0 + P[I_MVAR] * x0_m)

@@ -20,7 +20,6 @@ from rig.physics import C1_SQRTK_S_M
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
 
-
 class PlantParams(BaseModel):
     """The truth model of docs/plant.md. Field names carry units; ``faithful`` values are the defaults."""
 
@@ -36,7 +35,9 @@ class PlantParams(BaseModel):
     m0_kg: float = Field(1.5, gt=0.0, le=1000.0)
     payload_kg: float = Field(0.0, ge=0.0, le=1000.0)
     mass_variation_per_m: float = Field(
-        0.0, ge=-10.0, le=10.0,
+        0.0,
+        ge=-10.0,
+        le=10.0,
         description="optional position-dependent inertia M(x) = M·(1 + c·x); 1.11 mimics the 3-RPS leg",
     )
     g_mps2: float = Field(9.81, ge=0.0, le=20.0)
@@ -84,7 +85,7 @@ class PlantParams(BaseModel):
     pb0_over_ps: float = Field(0.8077, gt=0.0, le=1.0)
 
     @model_validator(mode="after")
-    def _consistent(self) -> "PlantParams":
+    def _consistent(self) -> PlantParams:
         if self.rod_m >= self.bore_m:
             raise ValueError(f"rod_m ({self.rod_m}) must be smaller than bore_m ({self.bore_m})")
         if self.x0_m is not None and abs(self.x0_m) > self.stroke_m / 2:
@@ -125,28 +126,98 @@ def preset_overrides(name: str) -> dict:
 
 # Flat array layout for the kernels. Order matters: I_* are the indices.
 _ARRAY_FIELDS = (
-    "sa_m2", "sb_m2", "stroke_m", "v0a_m3", "v0b_m3", "mass_kg", "mass_variation_per_m", "g_mps2",
-    "t_supply_k", "t_wall_k", "p0_pa", "ps_pa", "heat_transfer_w_m2k",
-    "amax_m2", "alk_m2", "overlap", "shape_exp", "b_crit", "r_lam", "u_null_v", "spool_w_rad_s", "spool_zeta",
-    "fc_ext_n", "fc_ret_n", "fs_ext_n", "fs_ret_n", "vs_mps", "sigma0_n_m", "sigma1_ns_m", "sigma2_ns_m",
-    "friction_p_coeff_per_bar", "stop_k_n_m", "stop_c_ns_m", "c1", "aw_a_end_m2", "aw_b_end_m2", "perimeter_m",
+    "sa_m2",
+    "sb_m2",
+    "stroke_m",
+    "v0a_m3",
+    "v0b_m3",
+    "mass_kg",
+    "mass_variation_per_m",
+    "g_mps2",
+    "t_supply_k",
+    "t_wall_k",
+    "p0_pa",
+    "ps_pa",
+    "heat_transfer_w_m2k",
+    "amax_m2",
+    "alk_m2",
+    "overlap",
+    "shape_exp",
+    "b_crit",
+    "r_lam",
+    "u_null_v",
+    "spool_w_rad_s",
+    "spool_zeta",
+    "fc_ext_n",
+    "fc_ret_n",
+    "fs_ext_n",
+    "fs_ret_n",
+    "vs_mps",
+    "sigma0_n_m",
+    "sigma1_ns_m",
+    "sigma2_ns_m",
+    "friction_p_coeff_per_bar",
+    "stop_k_n_m",
+    "stop_c_ns_m",
+    "c1",
+    "aw_a_end_m2",
+    "aw_b_end_m2",
+    "perimeter_m",
 )
-(I_SA, I_SB, I_L, I_V0A, I_V0B, I_M, I_MVAR, I_G,
- I_TS, I_TW, I_P0, I_PS, I_HT,
- I_AMAX, I_ALK, I_OL, I_NA, I_B, I_RLAM, I_U0, I_WV, I_ZV,
- I_FCE, I_FCR, I_FSE, I_FSR, I_VS, I_S0, I_S1, I_S2,
- I_FPC, I_KS, I_CS, I_C1, I_AWA, I_AWB, I_PERIM) = range(len(_ARRAY_FIELDS))
+(
+    I_SA,
+    I_SB,
+    I_L,
+    I_V0A,
+    I_V0B,
+    I_M,
+    I_MVAR,
+    I_G,
+    I_TS,
+    I_TW,
+    I_P0,
+    I_PS,
+    I_HT,
+    I_AMAX,
+    I_ALK,
+    I_OL,
+    I_NA,
+    I_B,
+    I_RLAM,
+    I_U0,
+    I_WV,
+    I_ZV,
+    I_FCE,
+    I_FCR,
+    I_FSE,
+    I_FSR,
+    I_VS,
+    I_S0,
+    I_S1,
+    I_S2,
+    I_FPC,
+    I_KS,
+    I_CS,
+    I_C1,
+    I_AWA,
+    I_AWB,
+    I_PERIM,
+) = range(len(_ARRAY_FIELDS))
 N_PARAMS = len(_ARRAY_FIELDS)
-
 
 
 def pack(p: PlantParams) -> np.ndarray:
     """Pack the parameters into the float64 array the kernels read (layout ``_ARRAY_FIELDS``)."""
     values = {
-        "sa_m2": p.sa_m2, "sb_m2": p.sb_m2, "mass_kg": p.mass_kg,
-        "spool_w_rad_s": 2.0 * math.pi * p.spool_hz, "c1": C1_SQRTK_S_M,
+        "sa_m2": p.sa_m2,
+        "sb_m2": p.sb_m2,
+        "mass_kg": p.mass_kg,
+        "spool_w_rad_s": 2.0 * math.pi * p.spool_hz,
+        "c1": C1_SQRTK_S_M,
         # wall area of the end faces; the barrel part grows with the chamber length (docs/plant.md#thermodynamics)
-        "aw_a_end_m2": 2.0 * p.sa_m2, "aw_b_end_m2": 2.0 * p.sb_m2, "perimeter_m": math.pi * p.bore_m,
+        "aw_a_end_m2": 2.0 * p.sa_m2,
+        "aw_b_end_m2": 2.0 * p.sb_m2,
+        "perimeter_m": math.pi * p.bore_m,
     }
     out = np.empty(N_PARAMS, dtype=np.float64)
     for i, name in enumerate(_ARRAY_FIELDS):

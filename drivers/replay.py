@@ -65,8 +65,7 @@ def load_log(path: Path) -> tuple[dict[int, list[can.Message]], dict[int, float]
     except InputError:
         raise
     except (ValueError, IndexError, KeyError, OSError, EOFError, can.CanError) as e:
-        raise InputError(f"{path}: corrupt or truncated CAN log after frame {count}: "
-                         f"{type(e).__name__}: {e}") from None
+        raise InputError(f"{path}: corrupt or truncated CAN log after frame {count}: {type(e).__name__}: {e}") from None
     except Exception as e:  # python-can's readers raise assorted types on garbage  # noqa: BLE001
         raise InputError(f"{path}: cannot read this CAN log: {type(e).__name__}: {e}") from None
     if last_sync is None:
@@ -79,22 +78,30 @@ def load_log(path: Path) -> tuple[dict[int, list[can.Message]], dict[int, float]
 class ReplayBackend(CANBackend):
     name = "replay"
 
-    def __init__(self, log_path: Path, period_s: float, n_ticks: int, run_dir: Path | None = None,
-                 options: dict | None = None) -> None:
+    def __init__(
+        self, log_path: Path, period_s: float, n_ticks: int, run_dir: Path | None = None, options: dict | None = None
+    ) -> None:
         self.log_path = Path(log_path)
         self.frames, self.recorded_u, self.log_ticks = load_log(self.log_path)
         if n_ticks > self.log_ticks:
             raise InputError(f"{self.log_path}: holds {self.log_ticks} ticks, the profile needs {n_ticks}")
         channel = f"rig-replay-{next(_channels)}"
-        super().__init__({"interface": "virtual", "channel": channel, **(options or {})}, period_s, n_ticks,
-                         run_dir, realtime=False)
+        super().__init__(
+            {"interface": "virtual", "channel": channel, **(options or {})}, period_s, n_ticks, run_dir, realtime=False
+        )
         self._daq_bus: can.BusABC | None = None
         self._daq_side_u_v: float | None = None
-        self.replay = {"log": str(self.log_path), "log_ticks": self.log_ticks, "ticks_compared": 0,
-                       "mismatches": 0, "max_abs_du_v": 0.0, "first_mismatch_tick": None}
+        self.replay = {
+            "log": str(self.log_path),
+            "log_ticks": self.log_ticks,
+            "ticks_compared": 0,
+            "mismatches": 0,
+            "max_abs_du_v": 0.0,
+            "first_mismatch_tick": None,
+        }
 
     @classmethod
-    def create(cls, setup: RunSetup) -> "ReplayBackend":
+    def create(cls, setup: RunSetup) -> ReplayBackend:
         options = dict(setup.options)
         log = options.pop("log", None)
         if not log:
@@ -114,9 +121,16 @@ class ReplayBackend(CANBackend):
         """A log recorded here and now: the CAN backend and the DAQ emulator on a virtual bus, 400 ticks."""
         work_dir = Path(work_dir) / "replay-source"
         work_dir.mkdir(parents=True, exist_ok=True)
-        setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=400, seed=0, x0_m=-0.05,
-                         dist_x_m=np.zeros(400), options=CANBackend.conformance_options(work_dir),
-                         run_dir=work_dir)
+        setup = RunSetup(
+            plant=PlantParams(),
+            period_s=1e-3,
+            n_ticks=400,
+            seed=0,
+            x0_m=-0.05,
+            dist_x_m=np.zeros(400),
+            options=CANBackend.conformance_options(work_dir),
+            run_dir=work_dir,
+        )
         CANBackend.warm_up()
         with CANBackend.create(setup) as b:
             b.open()
@@ -161,8 +175,14 @@ class ReplayBackend(CANBackend):
     def _before_sync(self, tick: int) -> None:
         self._drain_daq_side()
         for msg in self.frames.get(tick, ()):
-            self._daq_bus.send(can.Message(arbitration_id=msg.arbitration_id, data=bytes(msg.data),
-                                           is_extended_id=msg.is_extended_id, timestamp=msg.timestamp))
+            self._daq_bus.send(
+                can.Message(
+                    arbitration_id=msg.arbitration_id,
+                    data=bytes(msg.data),
+                    is_extended_id=msg.is_extended_id,
+                    timestamp=msg.timestamp,
+                )
+            )
 
     def _write(self, u_v: float) -> None:
         rec = self.recorded_u.get(self._tick)

@@ -24,8 +24,15 @@ class SimBackend(Backend):
     truth_names = tuple(f"true_{n}" for n in plant.STATE_NAMES)
     injects_sensor_disturbance = True
 
-    def __init__(self, params: PlantParams, period_s: float, n_ticks: int, seed: int,
-                 x0_m: float, dist_x_m: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        params: PlantParams,
+        period_s: float,
+        n_ticks: int,
+        seed: int,
+        x0_m: float,
+        dist_x_m: np.ndarray | None = None,
+    ) -> None:
         """``n_ticks`` ticks of ``period_s`` from rest at ``x0_m`` (m); ``dist_x_m`` is added to the potentiometer."""
         super().__init__()
         self.params = params
@@ -40,8 +47,21 @@ class SimBackend(Backend):
         self.h_s = self.period_s / n_sub
         rng = np.random.default_rng(self.seed)
         offsets = rng.uniform(-1.0, 1.0, size=2) * params.p_offset_max_pa
-        self._P = np.concatenate([pack(params), [params.x_quant_m, params.x_noise_m, params.p_quant_pa,
-                                                 params.p_noise_pa, offsets[0], offsets[1], n_sub, self.h_s]])
+        self._P = np.concatenate(
+            [
+                pack(params),
+                [
+                    params.x_quant_m,
+                    params.x_noise_m,
+                    params.p_quant_pa,
+                    params.p_noise_pa,
+                    offsets[0],
+                    offsets[1],
+                    n_sub,
+                    self.h_s,
+                ],
+            ]
+        )
         assert self._P.shape == (plant.N_TICK_PARAMS,)
         self._noise = rng.standard_normal((self.n_ticks + 1, 3))
         if dist_x_m is None:
@@ -57,7 +77,7 @@ class SimBackend(Backend):
         self._u = self.safe_command()
 
     @classmethod
-    def create(cls, setup: RunSetup) -> "SimBackend":
+    def create(cls, setup: RunSetup) -> SimBackend:
         """The backend for one run (the supervisor's factory; sim takes no options)."""
         cls.check_options(setup)
         dist = setup.dist_x_m if cls.injects_sensor_disturbance else None  # else the loop adds it in software
@@ -67,8 +87,10 @@ class SimBackend(Backend):
     def check_options(cls, setup: RunSetup) -> None:
         """Raises InputError: the sim backend takes no options (its plant is set by the profile)."""
         if setup.options:
-            raise InputError(f"sim backend: takes no backend options, got {', '.join(sorted(setup.options))} "
-                             "(CAN options need --backend socketcan)")
+            raise InputError(
+                f"sim backend: takes no backend options, got {', '.join(sorted(setup.options))} "
+                "(CAN options need --backend socketcan)"
+            )
 
     @classmethod
     def warm_up(cls) -> None:

@@ -50,13 +50,16 @@ def run_ours(profile, controller: str = "baseline") -> dict:
     if res.outcome not in ("PASS", "FAIL"):
         raise RuntimeError(f"bench run ended {res.outcome}: {res.reason}")
     sim_s = loop["ticks"] * loop["period_s"]
-    return {"speed_factor": loop["speed_factor"], "end_to_end_factor": sim_s / total,
-            "work_p50_us": loop["work_p50_us"], "sim_s": sim_s}
+    return {
+        "speed_factor": loop["speed_factor"],
+        "end_to_end_factor": sim_s / total,
+        "work_p50_us": loop["work_p50_us"],
+        "sim_s": sim_s,
+    }
 
 
 def run_peer(profile, sim_s: float) -> dict:
     """The straightforward peer for ``sim_s`` simulated seconds: solve_ivp once per tick, same plant and controller."""
-
 
     spec = profile.spec
     p = profile.plant
@@ -68,7 +71,9 @@ def run_peer(profile, sim_s: float) -> dict:
     rng = np.random.default_rng(spec.seed)
     offsets = rng.uniform(-1, 1, 2) * p.p_offset_max_pa
     noise = rng.standard_normal((n, 3))
-    ctl = controller_class("baseline")(profile.params_for("baseline"), period, trajectory(spec.reference, spec.duration_s))
+    ctl = controller_class("baseline")(
+        profile.params_for("baseline"), period, trajectory(spec.reference, spec.duration_s)
+    )
     ctl.reset()
     dx = np.zeros(plant.N_STATE)
 
@@ -96,13 +101,11 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
     each call is timed on its own (perf_counter_ns), interleaved controller by controller per block of ticks.
     """
 
-
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         res = run(RunRequest(profile, controller="baseline", out_dir=Path(tmp) / "run", rerun="off"))
         t = pq.read_table(res.out_dir / "signals.parquet")
         meas = np.column_stack([t.column(c).to_numpy() for c in ("y_x_m", "y_pa_pa", "y_pb_pa")])
-        refs = np.column_stack([t.column(c).to_numpy() for c in ("ref_x_m", "ref_v_mps", "ref_a_mps2",
-                                                                 "ref_j_mps3")])
+        refs = np.column_stack([t.column(c).to_numpy() for c in ("ref_x_m", "ref_v_mps", "ref_a_mps2", "ref_j_mps3")])
     n = min(ticks, len(meas))
     period = profile.spec.period_s
     ctls = {}
@@ -125,8 +128,15 @@ def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: i
                 t0 = clock()
                 step(k * period, m, r)
                 out[k] = clock() - t0
-    return {name: {"p50_us": float(np.percentile(v, 50)) / 1e3, "p99_us": float(np.percentile(v, 99)) / 1e3,
-                   "max_us": float(np.max(v)) / 1e3, "ticks": n} for name, v in times.items()}
+    return {
+        name: {
+            "p50_us": float(np.percentile(v, 50)) / 1e3,
+            "p99_us": float(np.percentile(v, 99)) / 1e3,
+            "max_us": float(np.max(v)) / 1e3,
+            "ticks": n,
+        }
+        for name, v in times.items()
+    }
 
 
 def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
@@ -170,12 +180,29 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
     _say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
-        res = run(RunRequest(profile, controller="arnnc", backend="socketcan", realtime=True,
-                             out_dir=Path(tmp) / "run", announce=lambda m: _say(f"bench: realtime: {m}", quiet),
-                             backend_options={"interface": "virtual", "channel": "rig-bench", "emulator": True}))
+        res = run(
+            RunRequest(
+                profile,
+                controller="arnnc",
+                backend="socketcan",
+                realtime=True,
+                out_dir=Path(tmp) / "run",
+                announce=lambda m: _say(f"bench: realtime: {m}", quiet),
+                backend_options={"interface": "virtual", "channel": "rig-bench", "emulator": True},
+            )
+        )
     lp = res.record["loop"]
-    keys = ("ticks", "missed", "late_p50_us", "late_p99_us", "late_p999_us", "late_max_us", "work_p50_us",
-            "work_p99_us", "work_max_us")
+    keys = (
+        "ticks",
+        "missed",
+        "late_p50_us",
+        "late_p99_us",
+        "late_p999_us",
+        "late_max_us",
+        "work_p50_us",
+        "work_p99_us",
+        "work_max_us",
+    )
     out = {k: lp.get(k) for k in keys}
     out["outcome"] = res.outcome
     out["sched_fifo"] = (res.record.get("realtime_settings") or {}).get("sched_fifo")
@@ -190,20 +217,35 @@ def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         for mode in ("off", "save"):
             _say(f"bench: {seconds:g} s --realtime, ARNNC, --rerun {mode}", quiet)
-            res = run(RunRequest(profile, controller="arnnc", realtime=True, rerun=mode, out_dir=Path(tmp) / mode,
-                                 announce=lambda m: None))
+            res = run(
+                RunRequest(
+                    profile,
+                    controller="arnnc",
+                    realtime=True,
+                    rerun=mode,
+                    out_dir=Path(tmp) / mode,
+                    announce=lambda m: None,
+                )
+            )
             lp = res.record["loop"]
             tel = res.record.get("telemetry") or {}
-            out[mode] = {"missed": lp["missed"], "late_p99_us": lp["late_p99_us"], "work_p99_us": lp["work_p99_us"],
-                         "work_p50_us": lp["work_p50_us"], "cpu_s": lp["cpu_s"],
-                         "samples_sent": tel.get("samples_sent", 0), "rows_dropped": tel.get("rows_dropped", 0),
-                         "outcome": res.outcome}
+            out[mode] = {
+                "missed": lp["missed"],
+                "late_p99_us": lp["late_p99_us"],
+                "work_p99_us": lp["work_p99_us"],
+                "work_p50_us": lp["work_p50_us"],
+                "cpu_s": lp["cpu_s"],
+                "samples_sent": tel.get("samples_sent", 0),
+                "rows_dropped": tel.get("rows_dropped", 0),
+                "outcome": res.outcome,
+            }
         suite = load_suite(REPO / "profiles" / "paper" / "suite.yaml")
         for mode in ("off", "save"):
             _say(f"bench: paper suite, lockstep, --rerun {mode}", quiet)
             t0 = time.perf_counter()
-            run_suite(suite, list(suite.spec.controllers), Path(tmp) / f"suite_{mode}", jobs=1, progress=False,
-                      rerun=mode)
+            run_suite(
+                suite, list(suite.spec.controllers), Path(tmp) / f"suite_{mode}", jobs=1, progress=False, rerun=mode
+            )
             out[f"suite_{mode}_s"] = time.perf_counter() - t0
     n = out["save"]["samples_sent"]
     out["cpu_per_sample_us"] = (out["save"]["cpu_s"] - out["off"]["cpu_s"]) / n * 1e6 if n else None
@@ -215,42 +257,54 @@ def format_rerun(r: dict) -> str:
     lines = ["Rerun telemetry, same --realtime run (ARNNC, sim) with --rerun off and save:"]
     for mode in ("off", "save"):
         m = r[mode]
-        lines.append(f"  {mode:5s} missed {m['missed']}   late p99 {m['late_p99_us']:.1f} µs   work p50 "
-                     f"{m['work_p50_us']:.1f} / p99 {m['work_p99_us']:.1f} µs   control-process CPU {m['cpu_s']:.2f} s"
-                     + (f"   samples {m['samples_sent']}, dropped rows {m['rows_dropped']}" if mode == "save" else ""))
+        lines.append(
+            f"  {mode:5s} missed {m['missed']}   late p99 {m['late_p99_us']:.1f} µs   work p50 "
+            f"{m['work_p50_us']:.1f} / p99 {m['work_p99_us']:.1f} µs   control-process CPU {m['cpu_s']:.2f} s"
+            + (f"   samples {m['samples_sent']}, dropped rows {m['rows_dropped']}" if mode == "save" else "")
+        )
     lines.append(f"  control-process CPU per sample sent: {r['cpu_per_sample_us']:.3f} µs (amortised)")
-    lines.append(f"  paper suite (32 runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, "
-                 f"save {r['suite_save_s']:.1f} s ({r['suite_ratio']:.2f}×)")
+    lines.append(
+        f"  paper suite (32 runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, "
+        f"save {r['suite_save_s']:.1f} s ({r['suite_ratio']:.2f}×)"
+    )
     return "\n".join(lines)
 
 
 def format_report(r: dict) -> str:
-    return "\n".join([
-        f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
-        f"median of {r['repeats']} interleaved repeats",
-        f"  rig loop             {r['speed_factor']:8.1f} × real time   (work per tick p50 {r['work_p50_us']:.2f} µs)",
-        f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records; "
-        "--rerun off)",
-        f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
-        f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
-        "controller step() per tick, same recorded inputs, µs (includes the Python call):",
-        *[f"  {name:10s} p50 {c['p50_us']:6.2f}   p99 {c['p99_us']:6.2f}   max {c['max_us']:7.1f}   "
-          f"({c['ticks']} ticks)" for name, c in r["controller_cost_us"].items()],
-    ])
+    return "\n".join(
+        [
+            f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
+            f"median of {r['repeats']} interleaved repeats",
+            f"  rig loop             {r['speed_factor']:8.1f} × real time   "
+            f"(work per tick p50 {r['work_p50_us']:.2f} µs)",
+            f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records; "
+            "--rerun off)",
+            f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
+            f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
+            "controller step() per tick, same recorded inputs, µs (includes the Python call):",
+            *[
+                f"  {name:10s} p50 {c['p50_us']:6.2f}   p99 {c['p99_us']:6.2f}   max {c['max_us']:7.1f}   "
+                f"({c['ticks']} ticks)"
+                for name, c in r["controller_cost_us"].items()
+            ],
+        ]
+    )
 
 
 def format_can(c: dict) -> str:
-    return "\n".join([
-        f"CAN real time (virtual bus, emulator in-process, ARNNC, SCHED_FIFO {c['sched_fifo']}): {c['ticks']} ticks, "
-        f"{c['missed']} missed, outcome {c['outcome']}",
-        f"  lateness µs  p50 {c['late_p50_us']:.1f}  p99 {c['late_p99_us']:.1f}  p99.9 {c['late_p999_us']:.1f}  "
-        f"max {c['late_max_us']:.1f}",
-        f"  work µs      p50 {c['work_p50_us']:.1f}  p99 {c['work_p99_us']:.1f}  max {c['work_max_us']:.1f}",
-    ])
+    return "\n".join(
+        [
+            f"CAN real time (virtual bus, emulator in-process, ARNNC, SCHED_FIFO {c['sched_fifo']}): "
+            f"{c['ticks']} ticks, "
+            f"{c['missed']} missed, outcome {c['outcome']}",
+            f"  lateness µs  p50 {c['late_p50_us']:.1f}  p99 {c['late_p99_us']:.1f}  p99.9 {c['late_p999_us']:.1f}  "
+            f"max {c['late_max_us']:.1f}",
+            f"  work µs      p50 {c['work_p50_us']:.1f}  p99 {c['work_p99_us']:.1f}  max {c['work_max_us']:.1f}",
+        ]
+    )
 
 
-def main(as_json: bool, repeats: int, peer_s: float, can_s: float | None = None,
-         rerun_s: float | None = None) -> int:
+def main(as_json: bool, repeats: int, peer_s: float, can_s: float | None = None, rerun_s: float | None = None) -> int:
     r = bench(repeats=repeats, peer_s=peer_s, quiet=False)
     if can_s:
         r["can_realtime"] = can_realtime(can_s)

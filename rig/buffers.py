@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from multiprocessing import shared_memory
+from typing import Any
 
 import numpy as np
 
@@ -32,17 +33,25 @@ class Buffers:
     truth: np.ndarray | None
     late_ns: np.ndarray
     work_ns: np.ndarray
-    shm: object = None
+    shm: shared_memory.SharedMemory | None = None
 
     @staticmethod
     def _layout(n: int, n_diag: int, n_truth: int):
-        return (("tick", (n,), np.int64), ("meas", (n, 3), np.float64), ("u_ctrl_v", (n,), np.float64),
-                ("u_v", (n,), np.float64), ("diag", (n, n_diag), np.float64),
-                ("truth", (n, n_truth), np.float64), ("late_ns", (n,), np.int64), ("work_ns", (n,), np.int64))
+        return (
+            ("tick", (n,), np.int64),
+            ("meas", (n, 3), np.float64),
+            ("u_ctrl_v", (n,), np.float64),
+            ("u_v", (n,), np.float64),
+            ("diag", (n, n_diag), np.float64),
+            ("truth", (n, n_truth), np.float64),
+            ("late_ns", (n,), np.int64),
+            ("work_ns", (n,), np.int64),
+        )
 
     @classmethod
-    def _carve(cls, buf, n, n_diag, n_truth, shm=None) -> "Buffers":
-        arrays, off = {}, 0
+    def _carve(cls, buf, n, n_diag, n_truth, shm=None) -> Buffers:
+        arrays: dict[str, Any] = {}
+        off = 0
         for name, shape, dt in cls._layout(n, n_diag, n_truth):
             size = int(np.prod(shape)) * np.dtype(dt).itemsize
             arrays[name] = np.ndarray(shape, dtype=dt, buffer=buf, offset=off) if size or name != "truth" else None
@@ -56,7 +65,7 @@ class Buffers:
         return sum(int(np.prod(s)) * np.dtype(d).itemsize for _, s, d in cls._layout(n, n_diag, n_truth))
 
     @classmethod
-    def allocate(cls, n: int, n_diag: int, n_truth: int, shared: bool = False) -> "Buffers":
+    def allocate(cls, n: int, n_diag: int, n_truth: int, shared: bool = False) -> Buffers:
         size = max(1, cls.nbytes(n, n_diag, n_truth))
         if shared:
             shm = shared_memory.SharedMemory(create=True, size=size)
@@ -70,7 +79,7 @@ class Buffers:
         return b
 
     @classmethod
-    def attach(cls, name: str, n: int, n_diag: int, n_truth: int) -> "Buffers":
+    def attach(cls, name: str, n: int, n_diag: int, n_truth: int) -> Buffers:
         """The buffers another process allocated with ``shared=True`` (read them; never write)."""
         shm = shared_memory.SharedMemory(name=name)
         return cls._carve(shm.buf, n, n_diag, n_truth, shm)
@@ -93,8 +102,9 @@ class Buffers:
         self.shm = None
 
 
-def signal_columns(buf: Buffers, a: int, b: int, period_s: float, refs: np.ndarray, dist: np.ndarray,
-                   diag_names, truth_names) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+def signal_columns(
+    buf: Buffers, a: int, b: int, period_s: float, refs: np.ndarray, dist: np.ndarray, diag_names, truth_names
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """Named per-tick signals of rows [a, b) (what signals.parquet holds) and their timing (timing.parquet)."""
     ticks = buf.tick[a:b].copy()
     cols: dict[str, np.ndarray] = {"tick": ticks, "t_s": ticks * period_s}

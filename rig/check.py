@@ -68,8 +68,13 @@ class Report:
         return "\n".join(lines)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "target": self.target, "ok": self.ok, "figures": self.figures,
-                "checks": [c.__dict__ for c in self.checks]}
+        return {
+            "kind": self.kind,
+            "target": self.target,
+            "ok": self.ok,
+            "figures": self.figures,
+            "checks": [c.__dict__ for c in self.checks],
+        }
 
 
 def _exc(e: BaseException) -> str:
@@ -79,8 +84,20 @@ def _exc(e: BaseException) -> str:
 # --------------------------------------------------------------------------------------------------------------
 # controllers
 
-_CLOCKS = ("time", "time_ns", "perf_counter", "perf_counter_ns", "monotonic", "monotonic_ns", "process_time",
-           "process_time_ns", "thread_time", "thread_time_ns", "clock_gettime", "clock_gettime_ns")
+_CLOCKS = (
+    "time",
+    "time_ns",
+    "perf_counter",
+    "perf_counter_ns",
+    "monotonic",
+    "monotonic_ns",
+    "process_time",
+    "process_time_ns",
+    "thread_time",
+    "thread_time_ns",
+    "clock_gettime",
+    "clock_gettime_ns",
+)
 
 
 def _inputs(n: int, seed: int, period_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -122,6 +139,7 @@ def _clock_trap(modules: list[Any]) -> Iterator[list[str]]:
         def wrapped(*a, **kw):
             calls.append(name)
             return orig(*a, **kw)
+
         return wrapped
 
     originals = {getattr(time, n): n for n in _CLOCKS if hasattr(time, n)}
@@ -155,8 +173,14 @@ def _clock_trap(modules: list[Any]) -> Iterator[list[str]]:
             setattr(obj, attr, value)
 
 
-def check_controller(target: str | type[Controller], params: Any = None, period_s: float = 1e-3,
-                     ticks: int = 3000, seed: int = 0, measure_cost: bool = True) -> Report:
+def check_controller(
+    target: str | type[Controller],
+    params: Any = None,
+    period_s: float = 1e-3,
+    ticks: int = 3000,
+    seed: int = 0,
+    measure_cost: bool = True,
+) -> Report:
     """Check a controller against the contract of :mod:`rig.controllers.base`.
 
     ``target`` is a registered name, ``package.module:Class`` or the class itself; ``params`` its ``Params`` (the
@@ -189,14 +213,21 @@ def check_controller(target: str | type[Controller], params: Any = None, period_
     finite = np.isfinite(u1)
     in_range = finite & (u1 >= U_MIN_V) & (u1 <= U_MAX_V)
     bad = np.flatnonzero(~in_range)
-    rep.add(f"step() returns a finite command in [{U_MIN_V:g}, {U_MAX_V:g}] V", bad.size == 0,
-            f"{ticks} ticks of random valid measurements" if bad.size == 0 else
-            f"tick {bad[0]}: {u1[bad[0]]!r} ({bad.size} of {ticks} ticks out of range)")
+    rep.add(
+        f"step() returns a finite command in [{U_MIN_V:g}, {U_MAX_V:g}] V",
+        bad.size == 0,
+        f"{ticks} ticks of random valid measurements"
+        if bad.size == 0
+        else f"tick {bad[0]}: {u1[bad[0]]!r} ({bad.size} of {ticks} ticks out of range)",
+    )
     try:
         d = c.diagnostics()
         ok = isinstance(d, np.ndarray) and d.dtype == np.float64 and d.shape == (len(names),)
-        rep.add("diagnostics(): float64 array of len(diagnostic_names)", ok,
-                "" if ok else f"got {type(d).__name__} {getattr(d, 'dtype', '')} {getattr(d, 'shape', '')}")
+        rep.add(
+            "diagnostics(): float64 array of len(diagnostic_names)",
+            ok,
+            "" if ok else f"got {type(d).__name__} {getattr(d, 'dtype', '')} {getattr(d, 'shape', '')}",
+        )
     except Exception as e:  # noqa: BLE001
         rep.add("diagnostics(): float64 array of len(diagnostic_names)", False, _exc(e))
 
@@ -205,8 +236,11 @@ def check_controller(target: str | type[Controller], params: Any = None, period_
         u2, d2 = _rollout(c, meas, refs, period_s)
         same = np.array_equal(u1, u2, equal_nan=True) and np.array_equal(d1, d2, equal_nan=True)
         differs = np.flatnonzero((u1 != u2) | np.any(d1 != d2, axis=1))
-        rep.add("reset(), then the same inputs: bit-identical commands and diagnostics", same,
-                "" if same else f"first difference at tick {int(differs[0]) if differs.size else '?'}")
+        rep.add(
+            "reset(), then the same inputs: bit-identical commands and diagnostics",
+            same,
+            "" if same else f"first difference at tick {int(differs[0]) if differs.size else '?'}",
+        )
         u3, _ = _rollout(make(), meas, refs, period_s)
         rep.add("a second instance: bit-identical commands", np.array_equal(u1, u3, equal_nan=True))
     except Exception as e:  # noqa: BLE001
@@ -218,8 +252,11 @@ def check_controller(target: str | type[Controller], params: Any = None, period_
         with _clock_trap(mods) as calls:
             _rollout(c, meas[:200], refs[:200], period_s)
             c.reset()
-        rep.add("reads no clock in step() and reset()", not calls,
-                "" if not calls else f"called {', '.join(sorted(set(calls)))}")
+        rep.add(
+            "reads no clock in step() and reset()",
+            not calls,
+            "" if not calls else f"called {', '.join(sorted(set(calls)))}",
+        )
     except Exception as e:  # noqa: BLE001
         rep.add("reads no clock in step() and reset()", False, _exc(e))
 
@@ -235,8 +272,11 @@ def check_controller(target: str | type[Controller], params: Any = None, period_
             cost[k] = clock() - t0
         p50, p99 = (float(np.percentile(cost, q)) / 1e3 for q in (50, 99))
         rep.figures["step_us"] = {"p50": p50, "p99": p99, "max": float(cost.max()) / 1e3}
-        rep.add("step() cost within the period", p99 * 1e-6 <= period_s,
-                f"p50 {p50:.2f} µs, p99 {p99:.2f} µs of a {period_s * 1e6:.0f} µs period")
+        rep.add(
+            "step() cost within the period",
+            p99 * 1e-6 <= period_s,
+            f"p50 {p50:.2f} µs, p99 {p99:.2f} µs of a {period_s * 1e6:.0f} µs period",
+        )
     else:
         rep.add("step() cost within the period", None, "not measured")
 
@@ -244,15 +284,21 @@ def check_controller(target: str | type[Controller], params: Any = None, period_
         try:
             state = json.loads(json.dumps(c.learned_state()))
             c2 = make()
+            assert isinstance(c2, LearningController)
             c2.reset()
             c2.load_learned_state(state)
             back = json.loads(json.dumps(c2.learned_state()))
-            rep.add("learned state: JSON round trip into a new instance", back == state,
-                    "" if back == state else "the loaded state differs from the saved one")
+            rep.add(
+                "learned state: JSON round trip into a new instance",
+                back == state,
+                "" if back == state else "the loaded state differs from the saved one",
+            )
         except Exception as e:  # noqa: BLE001
             rep.add("learned state: JSON round trip into a new instance", False, _exc(e))
         try:
-            make().load_learned_state({"theta": "not a state"})
+            c3 = make()
+            assert isinstance(c3, LearningController)
+            c3.load_learned_state({"theta": "not a state"})
             rep.add("learned state: a state that does not fit raises ValueError", False, "accepted it")
         except (ValueError, TypeError):
             rep.add("learned state: a state that does not fit raises ValueError", True)
@@ -278,8 +324,13 @@ def _expect_state_error(rep: Report, what: str, fn: Callable[[], Any]) -> None:
         rep.add(what, False, "was allowed")
 
 
-def check_backend(target: str | type[Backend], options: dict[str, Any] | None = None, ticks: int = 300,
-                  seed: int = 0, run_dir: Path | None = None) -> Report:
+def check_backend(
+    target: str | type[Backend],
+    options: dict[str, Any] | None = None,
+    ticks: int = 300,
+    seed: int = 0,
+    run_dir: Path | None = None,
+) -> Report:
     """Check a backend against the contract of :mod:`rig.drivers.base`.
 
     ``options`` are the backend's options; None asks the backend for its own (``conformance_options``: e.g. the
@@ -295,8 +346,17 @@ def check_backend(target: str | type[Backend], options: dict[str, Any] | None = 
             cls = backend_class(target) if isinstance(target, str) else target
             if options is None:
                 options = cls.conformance_options(run_dir)
-            setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=ticks, seed=seed, x0_m=-0.05,
-                             dist_x_m=np.zeros(ticks), options=dict(options), run_dir=run_dir, realtime=False)
+            setup = RunSetup(
+                plant=PlantParams(),
+                period_s=1e-3,
+                n_ticks=ticks,
+                seed=seed,
+                x0_m=-0.05,
+                dist_x_m=np.zeros(ticks),
+                options=dict(options),
+                run_dir=run_dir,
+                realtime=False,
+            )
             cls.check_options(setup)
             cls.warm_up()
             b = cls.create(setup)
@@ -356,8 +416,11 @@ def _backend_checks(rep: Report, b: Backend, ticks: int, hook_writes: list[float
         return
     rep.add("read(): float64 measurement of shape (3,), finite; truth() as declared", shapes_ok, detail)
     seen = b.observed_command_v()
-    rep.add("the device applies the commands written", None if seen is None else math.isclose(seen, cmd, abs_tol=1e-3),
-            "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V")
+    rep.add(
+        "the device applies the commands written",
+        None if seen is None else math.isclose(seen, cmd, abs_tol=1e-3),
+        "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V",
+    )
     n_before = len(hook_writes)
     try:
         b.disarm()
@@ -365,13 +428,17 @@ def _backend_checks(rep: Report, b: Backend, ticks: int, hook_writes: list[float
         rep.add("disarm()", False, _exc(e))
         return
     after = hook_writes[n_before:]
-    rep.add(f"disarm() sends the safe command {SAFE_COMMAND_V:g} V through the backend's write hook",
-            bool(after) and math.isclose(after[-1], SAFE_COMMAND_V, abs_tol=1e-9),
-            f"hook saw {after[-3:]!r}" if not after or after[-1] != SAFE_COMMAND_V else "")
+    rep.add(
+        f"disarm() sends the safe command {SAFE_COMMAND_V:g} V through the backend's write hook",
+        bool(after) and math.isclose(after[-1], SAFE_COMMAND_V, abs_tol=1e-9),
+        f"hook saw {after[-3:]!r}" if not after or after[-1] != SAFE_COMMAND_V else "",
+    )
     seen = b.observed_command_v()
-    rep.add(f"after disarm() the device applies {SAFE_COMMAND_V:g} V",
-            None if seen is None else math.isclose(seen, SAFE_COMMAND_V, abs_tol=1e-3),
-            "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V")
+    rep.add(
+        f"after disarm() the device applies {SAFE_COMMAND_V:g} V",
+        None if seen is None else math.isclose(seen, SAFE_COMMAND_V, abs_tol=1e-3),
+        "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V",
+    )
     _expect_state_error(rep, "write() after disarm() is refused", lambda: b.write(6.0))
     try:
         b.read(ticks // 2)

@@ -42,8 +42,17 @@ class LoopResult:
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
-def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_m: np.ndarray | None,
-             n_ticks: int, period_s: float, pacer: Pacer, limits: Interlocks, buf: Buffers) -> LoopResult:
+def run_loop(
+    backend: Backend,
+    controller: Controller,
+    refs: np.ndarray,
+    dist_x_m: np.ndarray | None,
+    n_ticks: int,
+    period_s: float,
+    pacer: Pacer,
+    limits: Interlocks,
+    buf: Buffers,
+) -> LoopResult:
     """Run ticks 0 .. n_ticks−1 and return how far it got; never raises (errors are in ``result.error``).
 
     ``refs`` is the (n_ticks, 4) reference; ``dist_x_m`` is added to the measured position when the backend does
@@ -54,7 +63,7 @@ def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_
     write = backend.write
     step = controller.step
     diagnostics = controller.diagnostics
-    truth = backend.truth if buf.truth is not None else None
+    truth = backend.truth
     clock = time.perf_counter_ns
     sleep = time.sleep
     realtime = pacer.realtime
@@ -84,8 +93,10 @@ def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_
                     missed += k_now - k
                     k = k_now
                     if missed > limits.max_missed_ticks:
-                        raise SafetyTrip(f"loop overrun: {missed} missed ticks exceed the budget of "
-                                         f"{limits.max_missed_ticks} (at tick {k})")
+                        raise SafetyTrip(
+                            f"loop overrun: {missed} missed ticks exceed the budget of "
+                            f"{limits.max_missed_ticks} (at tick {k})"
+                        )
                     if k >= n_ticks:
                         break
                     deadline = t0 + k * period_ns
@@ -98,8 +109,9 @@ def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_
                 start = clock()
                 late = start - deadline
                 if late > max_late_ns:
-                    raise SafetyTrip(f"loop overrun: tick {k} started {late / 1e3:.0f} µs late "
-                                     f"(limit {max_late_ns / 1e3:.0f} µs)")
+                    raise SafetyTrip(
+                        f"loop overrun: tick {k} started {late / 1e3:.0f} µs late (limit {max_late_ns / 1e3:.0f} µs)"
+                    )
             else:
                 start = clock()
             meas = read(k)
@@ -111,15 +123,18 @@ def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_
             pa = meas[1]
             pb = meas[2]
             if not (-xl <= y <= xl):
-                raise SafetyTrip(f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
-                                 f"±{xl * 1e3:.1f} mm at t = {k * period_s:.3f} s")
+                raise SafetyTrip(
+                    f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
+                    f"±{xl * 1e3:.1f} mm at t = {k * period_s:.3f} s"
+                )
             if not (pmin <= pa <= pmax and pmin <= pb <= pmax):
-                raise SafetyTrip(f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
-                                 f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {k * period_s:.3f} s")
+                raise SafetyTrip(
+                    f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
+                    f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {k * period_s:.3f} s"
+                )
             u = step(k * period_s, meas, refs[k])
             if not math.isfinite(u):
-                raise SafetyTrip(f"interlock: non-finite command {u!r} from the controller at t = "
-                                 f"{k * period_s:.3f} s")
+                raise SafetyTrip(f"interlock: non-finite command {u!r} from the controller at t = {k * period_s:.3f} s")
             uc = U_MIN_V if u < U_MIN_V else (U_MAX_V if u > U_MAX_V else u)
             write(uc)
             b_tick[i] = k
@@ -127,7 +142,7 @@ def run_loop(backend: Backend, controller: Controller, refs: np.ndarray, dist_x_
             b_uc[i] = u
             b_u[i] = uc
             b_diag[i] = diagnostics()
-            if truth is not None:
+            if b_truth is not None:
                 b_truth[i] = truth()
             b_late[i] = late
             b_work[i] = clock() - start

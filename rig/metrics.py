@@ -1,4 +1,7 @@
-"""Tracking metrics of the paper (docs/experiments.md#metrics) and the rig's own, computed from the recorded signals after a run."""
+"""Tracking metrics of the paper and the rig's own, computed from the recorded signals after a run.
+
+docs/experiments.md#metrics
+"""
 
 from __future__ import annotations
 
@@ -18,9 +21,15 @@ ROLLING_WINDOW_S = 2.0
 CONVERGENCE_BAND = 1.2
 
 
-def tracking_metrics(t_s: np.ndarray, err_m: np.ndarray, window_s: float, amplitude_m: float,
-                     duration_s: float, prefix: str = "", rolling_s: float = ROLLING_WINDOW_S
-                     ) -> dict[str, float | None]:
+def tracking_metrics(
+    t_s: np.ndarray,
+    err_m: np.ndarray,
+    window_s: float,
+    amplitude_m: float,
+    duration_s: float,
+    prefix: str = "",
+    rolling_s: float = ROLLING_WINDOW_S,
+) -> dict[str, float | None]:
     """s1rms, s1m, s1r over the last ``window_s`` and the convergence time, for one error signal.
 
     ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling ``rolling_s``
@@ -47,8 +56,9 @@ def in_window(t_s: np.ndarray, duration_s: float, window_s: float) -> np.ndarray
     return t_s > duration_s - window_s + 1e-6  # 1 µs guards the open end against rounding of k·T
 
 
-def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float,
-                     rolling_s: float = ROLLING_WINDOW_S) -> float | None:
+def convergence_time(
+    t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float, rolling_s: float = ROLLING_WINDOW_S
+) -> float | None:
     """First time after which the trailing ``rolling_s`` RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (s)."""
     if len(t_s) < 2:
         return None
@@ -57,7 +67,7 @@ def convergence_time(t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float,
     if len(e_mm) < n:
         return None
     c = np.concatenate(([0.0], np.cumsum(e_mm.astype(np.float64) ** 2)))
-    rolling = np.sqrt((c[n:] - c[:-n]) / n)          # rolling[i] covers samples i .. i+n-1
+    rolling = np.sqrt((c[n:] - c[:-n]) / n)  # rolling[i] covers samples i .. i+n-1
     above = np.nonzero(rolling > CONVERGENCE_BAND * final_rms_mm)[0]
     if len(above) == 0:
         return float(t_s[n - 1])

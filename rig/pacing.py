@@ -102,8 +102,10 @@ def realtime_setup(priority: int = 50, announce=None) -> RealtimeSettings:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         s.sched_fifo = True
     except (AttributeError, OSError) as e:
-        s.notes.append(f"SCHED_FIFO not permitted ({e}); running at normal priority, expect more missed ticks "
-                       "under load (run as root or grant CAP_SYS_NICE / rtprio in limits.conf)")
+        s.notes.append(
+            f"SCHED_FIFO not permitted ({e}); running at normal priority, expect more missed ticks "
+            "under load (run as root or grant CAP_SYS_NICE / rtprio in limits.conf)"
+        )
     try:
         libc = _libc()
         if libc is not None and libc.prctl(PR_SET_TIMERSLACK, 1, 0, 0, 0) == 0:
@@ -128,8 +130,7 @@ def realtime_teardown(s: RealtimeSettings) -> None:
         gc.unfreeze()
     if s.sched_fifo:
         try:
-            os.sched_setscheduler(0, s._old_policy if s._old_policy is not None else os.SCHED_OTHER,
-                                  os.sched_param(0))
+            os.sched_setscheduler(0, s._old_policy if s._old_policy is not None else os.SCHED_OTHER, os.sched_param(0))
         except OSError:
             pass
     if s._old_affinity is not None:

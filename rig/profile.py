@@ -20,9 +20,9 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
 from rig.controllers import controller_class
 from rig.controllers.base import Controller, ControllerParams
+from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
 from rig.errors import InputError, ProfileError
 from rig.metrics import METRIC_NAMES
 from rig.yamlio import load_yaml_file, load_yaml_text
@@ -35,7 +35,7 @@ class _Strict(BaseModel):
 
 
 class SinusoidRef(_Strict):
-    """x1r = offset + A·sin(2πf·t + phase); the paper's cases use phase −π/2 so that x1r(0) = −A (docs/experiments.md)."""
+    """x1r = offset + A·sin(2πf·t + phase); the paper's cases use phase −π/2: x1r(0) = −A (docs/experiments.md)."""
 
     kind: Literal["sinusoid"]
     amplitude_m: float = Field(0.09, gt=0.0, le=1.0)
@@ -45,7 +45,7 @@ class SinusoidRef(_Strict):
 
 
 class SmoothedStepRef(_Strict):
-    """Back-and-forth ±A with septic (7th-order) transitions whose first three derivatives vanish (docs/experiments.md)."""
+    """Back-and-forth ±A, septic (7th-order) transitions whose first three derivatives vanish (docs/experiments.md)."""
 
     kind: Literal["smoothed_step"]
     amplitude_m: float = Field(0.09, gt=0.0, le=1.0)
@@ -56,7 +56,7 @@ class SmoothedStepRef(_Strict):
     offset_m: float = Field(0.0, ge=-1.0, le=1.0)
 
     @model_validator(mode="after")
-    def _ordered(self) -> "SmoothedStepRef":
+    def _ordered(self) -> SmoothedStepRef:
         if self.rise_start_s + self.transition_s > self.fall_start_s:
             raise ValueError("rise_start_s + transition_s must be <= fall_start_s")
         if self.fall_start_s + self.transition_s > self.period_s:
@@ -119,14 +119,18 @@ class ControllerSection(_Strict):
         default_factory=dict, description="gain overrides keyed by controller name"
     )
     warm_start: Optional[str] = Field(
-        None, min_length=1, description="run directory whose controller_state.json starts θ̂ and the weights")
+        None, min_length=1, description="run directory whose controller_state.json starts θ̂ and the weights"
+    )
 
 
 class MetricsSection(_Strict):
     window_s: float = Field(12.0, gt=0.0, description="the paper's metric window: the last 12 s")
     convergence_window_s: Optional[float] = Field(
-        None, gt=0.0, description="rolling RMS window of convergence_s; default max(2 s, one reference period): "
-                                  "a shorter window measures the error's phase dependence, not convergence")
+        None,
+        gt=0.0,
+        description="rolling RMS window of convergence_s; default max(2 s, one reference period): "
+        "a shorter window measures the error's phase dependence, not convergence",
+    )
 
 
 class Limits(_Strict):
@@ -146,10 +150,13 @@ class SafetySection(_Strict):
     """Interlocks checked every tick; any trip ends the run in the safe state with outcome ERROR."""
 
     x_limit_m: float = Field(
-        0.101, gt=0.0, le=2.5,
+        0.101,
+        gt=0.0,
+        le=2.5,
         description="soft limit on the measured position, ±. The default is the stroke end + 1 mm, a position the "
-                    "cylinder cannot reach (a sensor fault): the paper's ±90 mm references come within 10 mm of "
-                    "the cushions, and a biased controller legitimately touches them")
+        "cylinder cannot reach (a sensor fault): the paper's ±90 mm references come within 10 mm of "
+        "the cushions, and a biased controller legitimately touches them",
+    )
     p_min_pa: float = Field(2.0e4, ge=0.0)
     p_max_pa: float = Field(6.9e5, gt=0.0)
     max_missed_ticks: int = Field(100, ge=0, description="loop overrun budget (--realtime)")
@@ -177,8 +184,10 @@ class ProfileSpec(_Strict):
     criteria: dict[str, Limits] = Field(default_factory=dict)
     safety: SafetySection = Field(default_factory=SafetySection)
     backend: dict[str, Any] = Field(
-        default_factory=dict, description="backend name and options (interface, channel, bitrate, ...); a "
-                                          "station file or the command line overrides them")
+        default_factory=dict,
+        description="backend name and options (interface, channel, bitrate, ...); a "
+        "station file or the command line overrides them",
+    )
 
     @field_validator("criteria")
     @classmethod
@@ -189,14 +198,16 @@ class ProfileSpec(_Strict):
         return v
 
     @model_validator(mode="after")
-    def _consistent(self) -> "ProfileSpec":
+    def _consistent(self) -> ProfileSpec:
         if self.metrics.window_s > self.duration_s:
-            raise ValueError(f"metrics.window_s: must be <= duration_s ({self.duration_s:g}), "
-                             f"got {self.metrics.window_s:g}")
+            raise ValueError(
+                f"metrics.window_s: must be <= duration_s ({self.duration_s:g}), got {self.metrics.window_s:g}"
+            )
         ticks = self.duration_s / self.period_s
         if abs(ticks - round(ticks)) > 1e-6:
-            raise ValueError(f"duration_s: must be a whole number of period_s ({self.period_s:g}), "
-                             f"got {self.duration_s:g}")
+            raise ValueError(
+                f"duration_s: must be a whole number of period_s ({self.period_s:g}), got {self.duration_s:g}"
+            )
         return self
 
 
@@ -225,7 +236,7 @@ def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
         hint = f"; valid fields: {', '.join(valid)}" if valid else ""
         return f"{loc}: unknown field{hint}"
     if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
+        msg = msg[len("Value error, ") :]
     got = err.get("input", None)
     if typ in ("missing",):
         return f"{loc}: required field missing"
@@ -238,8 +249,12 @@ def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
     return f"{loc}: {msg}, got {got!r}"
 
 
-_TAGGED = {"sinusoid": SinusoidRef, "smoothed_step": SmoothedStepRef,
-           "sensor_step": SensorStep, "sensor_sine": SensorSine}
+_TAGGED = {
+    "sinusoid": SinusoidRef,
+    "smoothed_step": SmoothedStepRef,
+    "sensor_step": SensorStep,
+    "sensor_sine": SensorSine,
+}
 
 
 def _valid_fields(model: type[BaseModel], loc: tuple) -> Optional[list[str]]:
@@ -269,8 +284,9 @@ def _first_model(ann: Any) -> Any:
     return None
 
 
-def validation_message(e: ValidationError, source: str, prefix: str = "",
-                       model: Optional[type[BaseModel]] = None) -> str:
+def validation_message(
+    e: ValidationError, source: str, prefix: str = "", model: Optional[type[BaseModel]] = None
+) -> str:
     """One line for the first error of ``e``, with the count of the others."""
     errors = e.errors(include_url=False)
     first = _fmt_error(errors[0], model)
@@ -311,8 +327,9 @@ def apply_overrides(data: Any, overrides: list[str]) -> Any:
                 else:
                     if part not in node or node[part] is None:
                         if path[depth + 1].isdigit():
-                            raise ProfileError(f"--set {where}.{path[depth + 1]}: no such list item "
-                                               f"({where} is not in the profile)")
+                            raise ProfileError(
+                                f"--set {where}.{path[depth + 1]}: no such list item ({where} is not in the profile)"
+                            )
                         node[part] = {}
                     node = node[part]
             elif isinstance(node, list):
@@ -372,8 +389,10 @@ def _resolve_plant(spec: ProfileSpec, source: str) -> PlantParams:
         raise ProfileError(validation_message(e, source, prefix="plant.params", model=PlantParams)) from None
     n_sub = spec.period_s / plant.h_sim_s
     if abs(n_sub - round(n_sub)) > 1e-9 or round(n_sub) < 1:
-        raise ProfileError(f"{source}: plant.params.h_sim_s: must divide period_s ({spec.period_s}) into a "
-                           f"whole number of steps, got {plant.h_sim_s}")
+        raise ProfileError(
+            f"{source}: plant.params.h_sim_s: must divide period_s ({spec.period_s}) into a "
+            f"whole number of steps, got {plant.h_sim_s}"
+        )
     return plant
 
 
@@ -396,8 +415,9 @@ def _resolve_controllers(spec: ProfileSpec, source: str) -> dict[str, Controller
         try:
             out[cname] = cls.Params(**params)
         except ValidationError as e:
-            raise ProfileError(validation_message(e, source, prefix=f"controller.params.{cname}", model=cls.Params)) \
-                from None
+            raise ProfileError(
+                validation_message(e, source, prefix=f"controller.params.{cname}", model=cls.Params)
+            ) from None
     return out
 
 
@@ -413,8 +433,9 @@ def profile_from_data(data: Any, source: str, sha256: str = "", overrides: tuple
         raise ProfileError(f"{source}: (top level): field names must be strings ({e})") from None
     plant = _resolve_plant(spec, source)
     ctl = _resolve_controllers(spec, source)
-    return Profile(spec=spec, source=source, sha256=sha256, overrides=tuple(overrides), plant=plant,
-                   controller_params=ctl)
+    return Profile(
+        spec=spec, source=source, sha256=sha256, overrides=tuple(overrides), plant=plant, controller_params=ctl
+    )
 
 
 def load_profile_text(text: str, source: str, overrides: list[str] | tuple[str, ...] = ()) -> Profile:

@@ -1,4 +1,7 @@
-"""Reference trajectories with analytic derivatives up to the third (docs/experiments.md), evaluated before the loop starts."""
+"""Reference trajectories with analytic derivatives up to the third, evaluated before the loop starts.
+
+docs/experiments.md
+"""
 
 from __future__ import annotations
 
@@ -12,7 +15,6 @@ from rig.controllers.base import Trajectory
 
 __all__ = ["REF_COLUMNS", "disturbance_x_m", "evaluate", "period_s", "trajectory"]
 from rig.profile import SinusoidRef, SmoothedStepRef
-
 
 
 def evaluate(ref: SinusoidRef | SmoothedStepRef, t_s: np.ndarray) -> np.ndarray:
@@ -62,8 +64,9 @@ def period_s(ref: SinusoidRef | SmoothedStepRef) -> float:
 
 def trajectory(ref: SinusoidRef | SmoothedStepRef, duration_s: float) -> Trajectory:
     """The reference as the plain :class:`~rig.controllers.base.Trajectory` a controller is built with."""
-    return Trajectory(kind=ref.kind, period_s=period_s(ref), duration_s=float(duration_s),
-                      sample=functools.partial(evaluate, ref))
+    return Trajectory(
+        kind=ref.kind, period_s=period_s(ref), duration_s=float(duration_s), sample=functools.partial(evaluate, ref)
+    )
 
 
 def disturbance_x_m(disturbances, t_s: np.ndarray) -> np.ndarray:
@@ -75,6 +78,5 @@ def disturbance_x_m(disturbances, t_s: np.ndarray) -> np.ndarray:
         if dist.kind == "sensor_step":
             d[m] += dist.magnitude_m
         else:
-            d[m] += dist.amplitude_m * np.sin(2 * math.pi * dist.frequency_hz * (t[m] - dist.start_s)
-                                              + dist.phase_rad)
+            d[m] += dist.amplitude_m * np.sin(2 * math.pi * dist.frequency_hz * (t[m] - dist.start_s) + dist.phase_rad)
     return d

@@ -55,8 +55,10 @@ class Registry:
         return sorted(set(self.builtins) | set(self._plugins()))
 
     def _unknown(self, name: str) -> UnknownNameError:
-        return UnknownNameError(f"unknown {self.kind} {name!r}; valid {self.kind}s: {', '.join(self.names())} "
-                                f"(or an installed plugin, or package.module:Class)")
+        return UnknownNameError(
+            f"unknown {self.kind} {name!r}; valid {self.kind}s: {', '.join(self.names())} "
+            f"(or an installed plugin, or package.module:Class)"
+        )
 
     def get(self, name: str) -> type:
         """The class registered as ``name``.
@@ -77,8 +79,9 @@ class Registry:
             try:
                 obj = ep.load()
             except Exception as e:  # noqa: BLE001 - a broken plugin is the user's input, reported in one line
-                raise InputError(f"{self.kind} plugin {name!r} ({ep.value}): cannot load it: "
-                                 f"{type(e).__name__}: {e}") from None
+                raise InputError(
+                    f"{self.kind} plugin {name!r} ({ep.value}): cannot load it: {type(e).__name__}: {e}"
+                ) from None
             return self._check(name, obj)
         if _PATH.match(name):
             module, _, cls = name.partition(":")
@@ -93,8 +96,9 @@ class Registry:
 
     def _check(self, name: str, obj: Any) -> type:
         if not (isinstance(obj, type) and issubclass(obj, self.base)):
-            raise InputError(f"{self.kind} {name!r}: {obj!r} is not a subclass of "
-                             f"{self.base.__module__}.{self.base.__qualname__}")
+            raise InputError(
+                f"{self.kind} {name!r}: {obj!r} is not a subclass of {self.base.__module__}.{self.base.__qualname__}"
+            )
         return obj
 
     def entries(self) -> list[Entry]:

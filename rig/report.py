@@ -14,25 +14,26 @@ from rig.records import write_text
 # Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes: docs/experiments.md#table-3.
 PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float | None]]] = {
     "step": {"drc": (0.9668, 2.3513, None), "arc": (0.6185, 1.3575, None), "arnnc": (0.1536, 0.9155, None)},
-    "sine_0125hz": {"drc": (0.5484, 1.5971, 0.609), "arc": (0.3368, 1.4914, 0.374),
-                    "arnnc": (0.1363, 0.6822, 0.151)},
-    "sine_025hz": {"drc": (0.8539, 1.8367, 0.949), "arc": (0.6291, 1.6868, 0.699),
-                   "arnnc": (0.1901, 0.7952, 0.211)},
-    "sine_05hz": {"drc": (2.6377, 4.2300, 2.931), "arc": (2.2976, 4.4103, 2.552),
-                  "arnnc": (0.5183, 1.2494, 0.575)},
-    "load_5kg": {"drc": (1.2565, 2.3853, 1.396), "arc": (0.6429, 1.6848, 0.714),
-                 "arnnc": (0.2325, 0.8915, 0.273)},
-    "load_8kg": {"drc": (1.5386, 0.2706, 1.709), "arc": (0.7242, 1.5843, 0.804),
-                 "arnnc": (0.2345, 0.9668, 0.261)},
-    "disturbance_step": {"drc": (0.8655, 1.8874, 0.962), "arc": (0.5975, 2.0280, 0.664),
-                         "arnnc": (0.1784, 0.8193, 0.198)},
-    "disturbance_sine": {"drc": (0.8624, 1.8269, 0.958), "arc": (0.6223, 2.1272, 0.691),
-                         "arnnc": (0.3211, 1.6719, 0.357)},
+    "sine_0125hz": {"drc": (0.5484, 1.5971, 0.609), "arc": (0.3368, 1.4914, 0.374), "arnnc": (0.1363, 0.6822, 0.151)},
+    "sine_025hz": {"drc": (0.8539, 1.8367, 0.949), "arc": (0.6291, 1.6868, 0.699), "arnnc": (0.1901, 0.7952, 0.211)},
+    "sine_05hz": {"drc": (2.6377, 4.2300, 2.931), "arc": (2.2976, 4.4103, 2.552), "arnnc": (0.5183, 1.2494, 0.575)},
+    "load_5kg": {"drc": (1.2565, 2.3853, 1.396), "arc": (0.6429, 1.6848, 0.714), "arnnc": (0.2325, 0.8915, 0.273)},
+    "load_8kg": {"drc": (1.5386, 0.2706, 1.709), "arc": (0.7242, 1.5843, 0.804), "arnnc": (0.2345, 0.9668, 0.261)},
+    "disturbance_step": {
+        "drc": (0.8655, 1.8874, 0.962),
+        "arc": (0.5975, 2.0280, 0.664),
+        "arnnc": (0.1784, 0.8193, 0.198),
+    },
+    "disturbance_sine": {
+        "drc": (0.8624, 1.8269, 0.958),
+        "arc": (0.6223, 2.1272, 0.691),
+        "arnnc": (0.3211, 1.6719, 0.357),
+    },
 }
 FOOTNOTES = {
-    ("load_5kg", "arnnc", "s1r"): "†",   # 0.2325/90 = 0.258 %, not 0.273 %
-    ("load_8kg", "drc", "s1m"): "‡",     # a max below the rms: almost certainly 2.706
-    ("load_8kg", "arnnc", "s1m"): "§",   # repeats the step DRC s1rms: possibly a copy error
+    ("load_5kg", "arnnc", "s1r"): "†",  # 0.2325/90 = 0.258 %, not 0.273 %
+    ("load_8kg", "drc", "s1m"): "‡",  # a max below the rms: almost certainly 2.706
+    ("load_8kg", "arnnc", "s1m"): "§",  # repeats the step DRC s1rms: possibly a copy error
 }
 FOOTNOTE_TEXT = {
     "†": "paper's s1r 0.273 % does not match its s1rms (0.2325/90 = 0.258 %)",
@@ -41,9 +42,12 @@ FOOTNOTE_TEXT = {
 }
 PAPER_CONTROLLERS = ("drc", "arc", "arnnc")
 CASE_TITLES = {
-    "step": "Smoothed step ±90 mm", "sine_0125hz": "90 sin(0.25πt − 0.5π), free",
-    "sine_025hz": "90 sin(0.5πt − 0.5π), free", "sine_05hz": "90 sin(πt − 0.5π), free",
-    "load_5kg": "90 sin(0.5πt − 0.5π), 5 kg", "load_8kg": "90 sin(0.5πt − 0.5π), 8 kg",
+    "step": "Smoothed step ±90 mm",
+    "sine_0125hz": "90 sin(0.25πt − 0.5π), free",
+    "sine_025hz": "90 sin(0.5πt − 0.5π), free",
+    "sine_05hz": "90 sin(πt − 0.5π), free",
+    "load_5kg": "90 sin(0.5πt − 0.5π), 5 kg",
+    "load_8kg": "90 sin(0.5πt − 0.5π), 8 kg",
     "disturbance_step": "90 sin(0.5πt − 0.5π), step disturbance",
     "disturbance_sine": "90 sin(0.5πt − 0.5π), sinusoidal disturbance",
 }
@@ -67,14 +71,18 @@ def table3_markdown(summary: dict) -> str:
     runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
     ctls = [c for c in summary["controllers"]]
     cases = [c for c in PAPER_TABLE3 if any((c, k) in runs for k in ctls)]
-    lines = [f"# Table 3 on the simulated rig — suite `{summary['suite']}`", "",
-             f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
-             f"{', '.join('`' + o + '`' for o in summary['overrides']) or 'none'}. "
-             "Metrics over the last 12 s from the measured position (docs/experiments.md#metrics), as the paper's. "
-             "`sim/paper` is the ratio of the simulated s1rms to the paper's.", "",
-             "| case | controller | outcome | s1rms sim | s1rms paper | sim/paper | s1m sim | s1m paper | "
-             "s1r % sim | s1r % paper |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Table 3 on the simulated rig — suite `{summary['suite']}`",
+        "",
+        f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
+        f"{', '.join('`' + o + '`' for o in summary['overrides']) or 'none'}. "
+        "Metrics over the last 12 s from the measured position (docs/experiments.md#metrics), as the paper's. "
+        "`sim/paper` is the ratio of the simulated s1rms to the paper's.",
+        "",
+        "| case | controller | outcome | s1rms sim | s1rms paper | sim/paper | s1m sim | s1m paper | "
+        "s1r % sim | s1r % paper |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     used_notes: set[str] = set()
     checks = []
     for case in cases:
@@ -92,15 +100,21 @@ def table3_markdown(summary: dict) -> str:
                 f"| {CASE_TITLES[case]} | {c} | {r['outcome']} | {_f(m.get('s1rms_mm'))} | "
                 f"{_f(pv[0]) if pv else ''} | {_ratio(m.get('s1rms_mm'), pv[0]) if pv else ''} | "
                 f"{_f(m.get('s1m_mm'))} | {(_f(pv[1]) + notes['s1m']) if pv else ''} | {_f(s1r_sim, 3)} | "
-                f"{(_f(pv[2], 3) + notes['s1r']) if pv and pv[2] is not None else ('–' if pv else '')} |")
+                f"{(_f(pv[2], 3) + notes['s1r']) if pv and pv[2] is not None else ('–' if pv else '')} |"
+            )
         sim = {c: (runs.get((case, c)) or {}).get("metrics", {}).get("s1rms_mm") for c in PAPER_CONTROLLERS}
         checks.append((case, sim, paper))
     lines.append("")
     for n in sorted(used_notes):
         lines.append(f"{n} {FOOTNOTE_TEXT[n]}.  ")
-    lines += ["", "## ARNNC ratios (s1rms)", "",
-              "| case | ARNNC/ARC sim | ARNNC/ARC paper | ARNNC/DRC sim | ARNNC/DRC paper | ARNNC < ARC < DRC | "
-              "ARNNC ≤ paper |", "|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## ARNNC ratios (s1rms)",
+        "",
+        "| case | ARNNC/ARC sim | ARNNC/ARC paper | ARNNC/DRC sim | ARNNC/DRC paper | ARNNC < ARC < DRC | "
+        "ARNNC ≤ paper |",
+        "|---|---|---|---|---|---|---|",
+    ]
     held_order = held_paper = counted = 0
     for case, sim, paper in checks:
         if not all(c in ctls for c in PAPER_CONTROLLERS):
@@ -111,13 +125,18 @@ def table3_markdown(summary: dict) -> str:
         counted += 1
         held_order += bool(order)
         held_paper += bool(below)
-        lines.append(f"| {CASE_TITLES[case]} | {_ratio(a, r_)} | {_ratio(paper['arnnc'][0], paper['arc'][0])} | "
-                     f"{_ratio(a, d)} | {_ratio(paper['arnnc'][0], paper['drc'][0])} | "
-                     f"{'–' if order is None else ('yes' if order else 'no')} | "
-                     f"{'–' if below is None else ('yes' if below else 'no')} |")
+        lines.append(
+            f"| {CASE_TITLES[case]} | {_ratio(a, r_)} | {_ratio(paper['arnnc'][0], paper['arc'][0])} | "
+            f"{_ratio(a, d)} | {_ratio(paper['arnnc'][0], paper['drc'][0])} | "
+            f"{'–' if order is None else ('yes' if order else 'no')} | "
+            f"{'–' if below is None else ('yes' if below else 'no')} |"
+        )
     if counted:
-        lines += ["", f"Ordering ARNNC < ARC < DRC holds in {held_order} of {counted} cases; ARNNC's s1rms is at or "
-                      f"below the paper's in {held_paper} of {counted}."]
+        lines += [
+            "",
+            f"Ordering ARNNC < ARC < DRC holds in {held_order} of {counted} cases; ARNNC's s1rms is at or "
+            f"below the paper's in {held_paper} of {counted}.",
+        ]
     bad = [r for r in summary["runs"] if r["outcome"] not in ("PASS", "FAIL")]
     if bad:
         lines += ["", "## Runs that did not complete", ""]
@@ -144,8 +163,15 @@ def write_figures(summary: dict, out_dir: Path) -> list[Path]:
             if sig is None or not sig.exists():
                 continue
             t = pq.read_table(sig, columns=["t_s", "s1_mm", "ref_x_m", "y_x_m"])
-            series.append((c, t.column("t_s").to_numpy(), t.column("s1_mm").to_numpy(),
-                           t.column("ref_x_m").to_numpy(), t.column("y_x_m").to_numpy()))
+            series.append(
+                (
+                    c,
+                    t.column("t_s").to_numpy(),
+                    t.column("s1_mm").to_numpy(),
+                    t.column("ref_x_m").to_numpy(),
+                    t.column("y_x_m").to_numpy(),
+                )
+            )
         if not series:
             continue
         fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)

@@ -49,8 +49,9 @@ class SuiteSpec(BaseModel):
     description: str = ""
     controllers: list[str] = Field(default_factory=lambda: ["baseline"], min_length=1)
     profiles: list[str] = Field(min_length=1)
-    overrides: list[str] = Field(default_factory=list,
-                                 description="--set overrides applied to every profile (before the CLI's own)")
+    overrides: list[str] = Field(
+        default_factory=list, description="--set overrides applied to every profile (before the CLI's own)"
+    )
 
 
 @dataclass(frozen=True)
@@ -92,31 +93,67 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
     return Suite(spec, path, tuple(profiles), overrides)
 
 
-def _job(profile_path: str, overrides: tuple[str, ...], controller: str, seed: Optional[int],
-         out_dir: str, rerun: str = "save") -> dict[str, Any]:
+def _job(
+    profile_path: str,
+    overrides: tuple[str, ...],
+    controller: str,
+    seed: Optional[int],
+    out_dir: str,
+    rerun: str = "save",
+) -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
     t0 = time.perf_counter()
     try:
         prof = load_profile(profile_path, overrides)
         res = run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir), rerun=rerun))
         rec = res.record
-        return {"profile": prof.name, "controller": controller, "outcome": res.outcome,
-                "reason": res.reason,
-                "metrics": rec.get("metrics", {}), "measurements": rec.get("measurements", []),
-                "loop": rec.get("loop", {}), "out_dir": str(res.out_dir), "wall_s": time.perf_counter() - t0,
-                "held_signals": res.held_signals}
+        return {
+            "profile": prof.name,
+            "controller": controller,
+            "outcome": res.outcome,
+            "reason": res.reason,
+            "metrics": rec.get("metrics", {}),
+            "measurements": rec.get("measurements", []),
+            "loop": rec.get("loop", {}),
+            "out_dir": str(res.out_dir),
+            "wall_s": time.perf_counter() - t0,
+            "held_signals": res.held_signals,
+        }
     except KeyboardInterrupt:
-        return {"profile": Path(profile_path).stem, "controller": controller, "outcome": "ABORTED",
-                "reason": "interrupted before the run started", "metrics": {}, "measurements": [], "loop": {},
-                "out_dir": out_dir, "wall_s": time.perf_counter() - t0}
+        return {
+            "profile": Path(profile_path).stem,
+            "controller": controller,
+            "outcome": "ABORTED",
+            "reason": "interrupted before the run started",
+            "metrics": {},
+            "measurements": [],
+            "loop": {},
+            "out_dir": out_dir,
+            "wall_s": time.perf_counter() - t0,
+        }
     except Exception as e:  # noqa: BLE001 - one case must not stop the suite
-        return {"profile": Path(profile_path).stem, "controller": controller, "outcome": "ERROR",
-                "reason": f"{type(e).__name__}: {e}", "metrics": {}, "measurements": [], "loop": {},
-                "out_dir": out_dir, "wall_s": time.perf_counter() - t0}
+        return {
+            "profile": Path(profile_path).stem,
+            "controller": controller,
+            "outcome": "ERROR",
+            "reason": f"{type(e).__name__}: {e}",
+            "metrics": {},
+            "measurements": [],
+            "loop": {},
+            "out_dir": out_dir,
+            "wall_s": time.perf_counter() - t0,
+        }
 
 
-def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1, seed: Optional[int] = None,
-              progress: bool = True, rerun: str = "save") -> dict[str, Any]:
+def run_suite(
+    suite: Suite,
+    controllers: list[str],
+    out_dir: Path,
+    jobs: int = 1,
+    seed: Optional[int] = None,
+    progress: bool = True,
+    rerun: str = "save",
+) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
     ``table3.md`` and figures) into ``out_dir``."""
     out_dir = Path(out_dir)
@@ -127,8 +164,14 @@ def run_suite(suite: Suite, controllers: list[str], out_dir: Path, jobs: int = 1
     t0 = time.perf_counter()
     started = records.utc_now()
     interrupted = False
-    bar = tqdm(total=len(cases), desc=f"suite {suite.spec.name}", unit="run", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=len(cases),
+        desc=f"suite {suite.spec.name}",
+        unit="run",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun) for p, c in cases]
     try:
         if jobs <= 1:
@@ -193,8 +236,15 @@ def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
     body = []
     for r in summary["runs"]:
         m = r.get("metrics", {})
-        body.append([r["profile"], r["controller"], r["outcome"], *[_fmt(m.get(k)) for k in TABLE_METRICS],
-                     _fmt(r.get("loop", {}).get("speed_factor"))])
+        body.append(
+            [
+                r["profile"],
+                r["controller"],
+                r["outcome"],
+                *[_fmt(m.get(k)) for k in TABLE_METRICS],
+                _fmt(r.get("loop", {}).get("speed_factor")),
+            ]
+        )
     return head, body
 
 
@@ -207,13 +257,21 @@ def summary_table(summary: dict) -> str:
 def summary_markdown(summary: dict) -> str:
     head, body = table_rows(summary)
     c = summary["counts"]
-    lines = [f"# Suite `{summary['suite']}`", "",
-             f"{len(summary['runs'])} of {summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
-             f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
-             + (" — interrupted" if summary["interrupted"] else "") + f"; {summary['wall_s']:.1f} s wall.", "",
-             "Metrics over the profile's window (docs/experiments.md#metrics): s1 from the measured position; `true_` from the "
-             "simulated true position.", "",
-             tabulate(body, headers=head, tablefmt="github", disable_numparse=True), ""]
+    lines = [
+        f"# Suite `{summary['suite']}`",
+        "",
+        f"{len(summary['runs'])} of {summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
+        f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
+        + (" — interrupted" if summary["interrupted"] else "")
+        + f"; {summary['wall_s']:.1f} s wall.",
+        "",
+        "Metrics over the profile's window (docs/experiments.md#metrics): s1 from the measured position; `true_` "
+        "from the "
+        "simulated true position.",
+        "",
+        tabulate(body, headers=head, tablefmt="github", disable_numparse=True),
+        "",
+    ]
     bad = [r for r in summary["runs"] if r["outcome"] != "PASS"]
     if bad:
         lines += ["## Not passed", ""]
@@ -226,12 +284,18 @@ def write_junit(summary: dict, path: Path) -> None:
     """JUnit XML: one testcase per run (classname = profile, name = controller)."""
     runs = summary["runs"]
     c = summary["counts"]
-    suite = ET.Element("testsuite", name=f"rig.{summary['suite']}", tests=str(len(runs)),
-                       failures=str(c["FAIL"]), errors=str(c["ERROR"] + c["ABORTED"]),
-                       time=f"{summary['wall_s']:.3f}")
+    suite = ET.Element(
+        "testsuite",
+        name=f"rig.{summary['suite']}",
+        tests=str(len(runs)),
+        failures=str(c["FAIL"]),
+        errors=str(c["ERROR"] + c["ABORTED"]),
+        time=f"{summary['wall_s']:.3f}",
+    )
     for r in runs:
-        case = ET.SubElement(suite, "testcase", classname=r["profile"], name=r["controller"],
-                             time=f"{r.get('wall_s', 0.0):.3f}")
+        case = ET.SubElement(
+            suite, "testcase", classname=r["profile"], name=r["controller"], time=f"{r.get('wall_s', 0.0):.3f}"
+        )
         if r["outcome"] == "FAIL":
             ET.SubElement(case, "failure", message=r["reason"]).text = r["reason"]
         elif r["outcome"] in ("ERROR", "ABORTED"):

@@ -43,14 +43,25 @@ from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
 from rig.reference import disturbance_x_m, evaluate, trajectory
-from rig.signals import held, interruptible
 from rig.reference import period_s as ref_period_s
+from rig.signals import held, interruptible
 from rig.telemetry import Mode
 from rig.writers import CONTROLLER_STATE_FILE, WRITERS, RunContext
 
 OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
-PACKAGES = ("rig", "numpy", "scipy", "numba", "llvmlite", "pyarrow", "pydantic", "PyYAML", "python-can",
-            "cantools", "rerun-sdk")
+PACKAGES = (
+    "rig",
+    "numpy",
+    "scipy",
+    "numba",
+    "llvmlite",
+    "pyarrow",
+    "pydantic",
+    "PyYAML",
+    "python-can",
+    "cantools",
+    "rerun-sdk",
+)
 
 Announce = Callable[[str], None]
 
@@ -148,27 +159,28 @@ def check_out_dir(out_dir: Path) -> Path:
         if not out_dir.is_dir():
             raise InputError(f"--out {out_dir}: exists and is not a directory")
         if any(out_dir.iterdir()) and not (out_dir / records.RECORD_FILE).exists():
-            raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; "
-                             "choose a new directory")
+            raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; choose a new directory")
     return out_dir
 
 
-def load_warm_start(run_dir: Path, ctl_cls: type[Controller], params: ControllerParams, period_s: float,
-                    traj: Trajectory) -> dict:
+def load_warm_start(
+    run_dir: Path, ctl_cls: type[Controller], params: ControllerParams, period_s: float, traj: Trajectory
+) -> dict:
     """The learned state an earlier run saved, checked against this controller; raises InputError if unusable."""
     run_dir = Path(run_dir)
     path = run_dir / CONTROLLER_STATE_FILE
     if not path.is_file():
-        raise InputError(f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only controllers that "
-                         "learn, such as arc and arnnc, save one)")
+        raise InputError(
+            f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only controllers that "
+            "learn, such as arc and arnnc, save one)"
+        )
     try:
         state = json.loads(path.read_text())
     except (OSError, ValueError) as e:
         raise InputError(f"--warm-start {path}: not a readable JSON file ({e})") from None
     probe = ctl_cls(params, period_s, traj)
     if not isinstance(probe, LearningController) or probe.learned_state() is None:
-        raise InputError(f"--warm-start: controller {ctl_cls.name} learns nothing to start from; "
-                         "use arc or arnnc")
+        raise InputError(f"--warm-start: controller {ctl_cls.name} learns nothing to start from; use arc or arnnc")
     if not isinstance(state, dict):
         raise InputError(f"--warm-start {path}: expected a JSON object")
     try:
@@ -204,8 +216,16 @@ def plan_run(req: RunRequest) -> RunPlan:
     t_all = np.arange(n_ticks) * period_s
     refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
     dist = disturbance_x_m(spec.disturbances, t_all)
-    setup = RunSetup(plant=prof.plant, period_s=period_s, n_ticks=n_ticks, seed=seed, x0_m=float(refs[0, 0]),
-                     dist_x_m=dist, options=be_options, realtime=bool(req.realtime))
+    setup = RunSetup(
+        plant=prof.plant,
+        period_s=period_s,
+        n_ticks=n_ticks,
+        seed=seed,
+        x0_m=float(refs[0, 0]),
+        dist_x_m=dist,
+        options=be_options,
+        realtime=bool(req.realtime),
+    )
     be_cls.check_options(setup)
     params = prof.params_for(ctl_name, ctl_cls)
     traj = trajectory(spec.reference, spec.duration_s)
@@ -213,11 +233,28 @@ def plan_run(req: RunRequest) -> RunPlan:
     warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
     warm = load_warm_start(warm_dir, ctl_cls, params, period_s, traj) if warm_dir else None
     out_dir = check_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
-    return RunPlan(profile=prof, controller_name=ctl_name, controller_cls=ctl_cls, params=params,
-                   backend_name=be_name, backend_cls=be_cls, setup=setup, seed=seed, period_s=period_s,
-                   n_ticks=n_ticks, refs=refs, dist_x_m=dist, trajectory=traj, telemetry=tmode, warm_state=warm,
-                   warm_dir=warm_dir, out_dir=out_dir, realtime=bool(req.realtime),
-                   announce=req.announce or _stderr, telemetry_debug=dict(req.telemetry_debug))
+    return RunPlan(
+        profile=prof,
+        controller_name=ctl_name,
+        controller_cls=ctl_cls,
+        params=params,
+        backend_name=be_name,
+        backend_cls=be_cls,
+        setup=setup,
+        seed=seed,
+        period_s=period_s,
+        n_ticks=n_ticks,
+        refs=refs,
+        dist_x_m=dist,
+        trajectory=traj,
+        telemetry=tmode,
+        warm_state=warm,
+        warm_dir=warm_dir,
+        out_dir=out_dir,
+        realtime=bool(req.realtime),
+        announce=req.announce or _stderr,
+        telemetry_debug=dict(req.telemetry_debug),
+    )
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -249,10 +286,13 @@ class Session:
         controller = plan.controller_cls(plan.params, plan.period_s, plan.trajectory)
         self.controller = ctx.controller = controller
         ctx.record["controller"] = controller.describe()
-        ctx.event("configured", f"controller {plan.controller_name}, backend {plan.backend_name}, seed "
-                                f"{plan.seed}, {plan.n_ticks} ticks")
-        ctx.buffers = Buffers.allocate(plan.n_ticks, len(controller.diagnostic_names), len(backend.truth_names),
-                                       shared=ctx.wants_shared_buffers())
+        ctx.event(
+            "configured",
+            f"controller {plan.controller_name}, backend {plan.backend_name}, seed {plan.seed}, {plan.n_ticks} ticks",
+        )
+        ctx.buffers = Buffers.allocate(
+            plan.n_ticks, len(controller.diagnostic_names), len(backend.truth_names), shared=ctx.wants_shared_buffers()
+        )
         return self
 
     def run(self) -> LoopResult:
@@ -272,20 +312,33 @@ class Session:
         backend.arm()
         ctx.event("armed", "backend armed")
         safety = plan.spec.safety
-        limits = Interlocks(safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks,
-                            safety.max_late_s)
+        limits = Interlocks(
+            safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks, safety.max_late_s
+        )
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:
             self._rt = rt = realtime_setup(announce=plan.announce)
-            ctx.record["realtime_settings"] = {"sched_fifo": rt.sched_fifo, "affinity_cpu": rt.affinity_cpu,
-                                               "timer_slack_ns": rt.timer_slack_ns, "notes": rt.notes}
+            ctx.record["realtime_settings"] = {
+                "sched_fifo": rt.sched_fifo,
+                "affinity_cpu": rt.affinity_cpu,
+                "timer_slack_ns": rt.timer_slack_ns,
+                "notes": rt.notes,
+            }
         ctx.event("running", "loop started", 0.0)
         w0 = time.perf_counter()
         c0 = time.process_time()
         try:
-            return run_loop(backend, controller, plan.refs,
-                            None if backend.injects_sensor_disturbance else plan.dist_x_m,
-                            plan.n_ticks, plan.period_s, pacer, limits, ctx.buffers)
+            return run_loop(
+                backend,
+                controller,
+                plan.refs,
+                None if backend.injects_sensor_disturbance else plan.dist_x_m,
+                plan.n_ticks,
+                plan.period_s,
+                pacer,
+                limits,
+                ctx.buffers,
+            )
         finally:
             ctx.wall_s = time.perf_counter() - w0
             ctx.cpu_s = time.process_time() - c0
@@ -351,25 +404,34 @@ def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
         if m["outcome"] == "UNSET":
             parts.append(f"{m['name']} not available")
         else:
-            lim = " and ".join(s for s in (f">= {m['min']}" if m["min"] is not None else "",
-                                           f"<= {m['max']}" if m["max"] is not None else "") if s)
+            lim = " and ".join(
+                s
+                for s in (
+                    f">= {m['min']}" if m["min"] is not None else "",
+                    f"<= {m['max']}" if m["max"] is not None else "",
+                )
+                if s
+            )
             parts.append(f"{m['name']} = {m['value']:.4g}, expected {lim}")
     return "FAIL", "; ".join(parts)
 
 
-def compute_metrics(cols: dict, timing: dict, plan: RunPlan, result: LoopResult | None, rows: int,
-                    wall_s: float) -> dict:
+def compute_metrics(
+    cols: dict, timing: dict, plan: RunPlan, result: LoopResult | None, rows: int, wall_s: float
+) -> dict:
     """Tracking metrics (measured and, on sim, true position), loop timing, and the values criteria may limit."""
     spec = plan.spec
     period_s = plan.period_s
     amp = spec.reference.amplitude_m
     t = cols["t_s"]
     roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, ref_period_s(spec.reference))
-    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s,
-                                  rolling_s=roll)
+    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
     if "true_s1_mm" in cols:
-        tracking.update(M.tracking_metrics(t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp,
-                                           spec.duration_s, prefix="true_", rolling_s=roll))
+        tracking.update(
+            M.tracking_metrics(
+                t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, prefix="true_", rolling_s=roll
+            )
+        )
     tracking["convergence_window_s"] = roll
     late_ns = timing["late_us"] * 1e3
     work_ns = timing["work_us"] * 1e3
@@ -410,8 +472,13 @@ def _initial_record(plan: RunPlan) -> dict[str, Any]:
     return {
         "outcome": "RUNNING",
         "outcome_reason": "the run has not finished (a record left like this means the process was killed)",
-        "profile": {"name": spec.name, "source": prof.source, "sha256": prof.sha256,
-                    "overrides": list(prof.overrides), "loaded": spec.model_dump(mode="json")},
+        "profile": {
+            "name": spec.name,
+            "source": prof.source,
+            "sha256": prof.sha256,
+            "overrides": list(prof.overrides),
+            "loaded": spec.model_dump(mode="json"),
+        },
         "controller": {"name": plan.controller_name, "params": plan.params.model_dump()},
         "backend": {"name": plan.backend_name},
         "seed": plan.seed,
@@ -437,7 +504,9 @@ def run(req: RunRequest | RunPlan) -> RunResult:
     try:
         with interruptible():
             if early:  # stopped before it began: the record says so
-                raise KeyboardInterrupt if early.names[0] == "SIGINT" else Aborted(f"stopped by signal {early.names[0]}")
+                raise (
+                    KeyboardInterrupt if early.names[0] == "SIGINT" else Aborted(f"stopped by signal {early.names[0]}")
+                )
             with Session(ctx) as session:
                 result = session.run()
     except BaseException as e:  # noqa: BLE001 - setup failures end in the record too
@@ -472,15 +541,19 @@ def _finish(ctx: RunContext) -> RunResult:
     ctx.event(state, reason if err is None else (f"aborted: {reason}" if outcome == "ABORTED" else reason), last_t)
 
     if buf is not None:
-        ctx.columns, ctx.timing = signal_columns(buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m,
-                                                 ctx.diagnostic_names, ctx.truth_names)
+        ctx.columns, ctx.timing = signal_columns(
+            buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m, ctx.diagnostic_names, ctx.truth_names
+        )
     values = compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s) if rows else {}
     measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
     if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):
-        record["error"] = {"type": type(err).__name__, "message": str(err),
-                           "traceback": "".join(traceback.format_exception(err))}
+        record["error"] = {
+            "type": type(err).__name__,
+            "message": str(err),
+            "traceback": "".join(traceback.format_exception(err)),
+        }
     record["metrics"] = values.get("tracking", {})
     record["measurements"] = measurements
     record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": plan.n_ticks})

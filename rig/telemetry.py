@@ -44,12 +44,20 @@ GROUPS: tuple[tuple[str, tuple[str, ...], tuple[str, ...], float], ...] = (
     ("position_mm", ("reference", "measured", "true"), ("ref_x_m", "y_x_m", "true_x_m"), 1e3),
     ("tracking_error_s1_mm", ("measured", "true"), ("s1_mm", "true_s1_mm"), 1.0),
     ("velocity_mps", ("reference", "td_estimate", "true"), ("ref_v_mps", "ctrl_td_v_mps", "true_v_mps"), 1.0),
-    ("pressure_kpa", ("pa_measured", "pb_measured", "pa_true", "pb_true"),
-     ("y_pa_pa", "y_pb_pa", "true_pa_pa", "true_pb_pa"), 1e-3),
+    (
+        "pressure_kpa",
+        ("pa_measured", "pb_measured", "pa_true", "pb_true"),
+        ("y_pa_pa", "y_pb_pa", "true_pa_pa", "true_pb_pa"),
+        1e-3,
+    ),
     ("valve_command_v", ("u", "u_controller"), ("u_v", "u_ctrl_v"), 1.0),
     ("sensor_disturbance_mm", ("position",), ("dist_x_m",), 1e3),
-    ("controller/theta_hat", ("theta1_inv_kg", "theta2_mps2", "theta3_bar_s", "theta4_bar_s"),
-     ("ctrl_theta1", "ctrl_theta2", "ctrl_theta3", "ctrl_theta4"), 1.0),
+    (
+        "controller/theta_hat",
+        ("theta1_inv_kg", "theta2_mps2", "theta3_bar_s", "theta4_bar_s"),
+        ("ctrl_theta1", "ctrl_theta2", "ctrl_theta3", "ctrl_theta4"),
+        1.0,
+    ),
     ("controller/nn_weight_norms", ("wp_norm", "wq_norm"), ("ctrl_wp_norm", "ctrl_wq_norm"), 1.0),
     ("controller/nn_outputs", ("nnp_mps2", "nnq_bar_s"), ("ctrl_nnp_mps2", "ctrl_nnq_bar_s"), 1.0),
     ("controller/sliding", ("s1_m", "s2_mps", "s3_bar"), ("ctrl_s1_m", "ctrl_s2_mps", "ctrl_s3_bar"), 1.0),
@@ -69,7 +77,7 @@ class Mode:
     url: str | None = None
 
     @classmethod
-    def parse(cls, text: str) -> "Mode":
+    def parse(cls, text: str) -> Mode:
         """``off``, ``save``, ``spawn``, ``connect[=URL]``, ``serve``; raises InputError otherwise."""
         name, _, url = str(text).partition("=")
         if name not in MODES or (url and name != "connect"):
@@ -88,7 +96,7 @@ def entity_groups(columns) -> list[tuple[str, list[str], list[str], float]]:
     used = set()
     out = []
     for entity, names, cols, scale in GROUPS:
-        pairs = [(n, c) for n, c in zip(names, cols) if c in have]
+        pairs = [(n, c) for n, c in zip(names, cols, strict=True) if c in have]
         if pairs:
             out.append((entity, [n for n, _ in pairs], [c for _, c in pairs], scale))
             used.update(c for _, c in pairs)
@@ -105,8 +113,11 @@ def blueprint(groups_present: list[str] | None = None):
     """The shipped layout: the tracking signals large, the controller's internals and loop timing beside them."""
     import rerun.blueprint as rrb
 
-    window = rrb.VisibleTimeRange("sim_time", start=rrb.TimeRangeBoundary.cursor_relative(seconds=-LIVE_WINDOW_S),
-                                  end=rrb.TimeRangeBoundary.cursor_relative())
+    window = rrb.VisibleTimeRange(
+        "sim_time",
+        start=rrb.TimeRangeBoundary.cursor_relative(seconds=-LIVE_WINDOW_S),
+        end=rrb.TimeRangeBoundary.cursor_relative(),
+    )
 
     def ts(entity: str, name: str):
         return rrb.TimeSeriesView(origin=f"/{entity}", name=name, time_ranges=window)
@@ -201,8 +212,9 @@ def warm_up(rec, groups) -> None:
     rec.log(EVENTS_ENTITY, rr.TextLog("telemetry ready", level="DEBUG"), static=True)
 
 
-def send_rows(rec, cols: dict[str, np.ndarray], timing: dict[str, np.ndarray], groups, period_s: float,
-              row0: int) -> int:
+def send_rows(
+    rec, cols: dict[str, np.ndarray], timing: dict[str, np.ndarray], groups, period_s: float, row0: int
+) -> int:
     """Send one batch of rows as columns; returns the number of samples sent."""
     import rerun as rr
 
@@ -250,8 +262,18 @@ class TelemetryReport:
         return dict(self.__dict__)
 
 
-def write_recording(rrd: Path, mode: Mode, recording_id: str, buf, rows: int, columns_fn, period_s: float,
-                    events: list[dict], announce, report: TelemetryReport | None = None) -> TelemetryReport:
+def write_recording(
+    rrd: Path,
+    mode: Mode,
+    recording_id: str,
+    buf,
+    rows: int,
+    columns_fn,
+    period_s: float,
+    events: list[dict],
+    announce,
+    report: TelemetryReport | None = None,
+) -> TelemetryReport:
     """Send a finished run's rows in large batches from this process (lockstep runs, and the fallback)."""
     report = report or TelemetryReport(mode.name)
     t0 = time.perf_counter()
@@ -304,8 +326,9 @@ def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, r
 
         if cfg.get("debug_fail"):
             raise RuntimeError("debug_fail: the sender was told to fail at start")
-        rec, address = _recording(cfg["recording_id"], Path(cfg["rrd"]), mode, lambda m: ready_q.put(("note", m)),
-                                  report.notes)
+        rec, address = _recording(
+            cfg["recording_id"], Path(cfg["rrd"]), mode, lambda m: ready_q.put(("note", m)), report.notes
+        )
         report.viewer = address
         probe = columns_fn(0, 0)[0]
         groups = entity_groups(list(probe) + ["late_us", "work_us", "missed_ticks"])
@@ -377,24 +400,53 @@ def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, r
 class LiveSender:
     """Owns the sender process of a real-time run."""
 
-    def __init__(self, rrd: Path, mode: Mode, recording_id: str, buf, refs, dist, period_s: float, diag_names,
-                 truth_names, max_lag_s: float = 1.0, interval_s: float = 0.025,
-                 debug_batch_delay_s: float = 0.0, debug_fail: bool = False) -> None:
+    def __init__(
+        self,
+        rrd: Path,
+        mode: Mode,
+        recording_id: str,
+        buf,
+        refs,
+        dist,
+        period_s: float,
+        diag_names,
+        truth_names,
+        max_lag_s: float = 1.0,
+        interval_s: float = 0.025,
+        debug_batch_delay_s: float = 0.0,
+        debug_fail: bool = False,
+    ) -> None:
         ctx = mp.get_context("spawn")
         self.ready_q, self.result_q, self.events_q = ctx.Queue(), ctx.Queue(), ctx.Queue()
         self.stop_evt = ctx.Event()
         self.release_evt = ctx.Event()
         self.final_rows = ctx.Value("q", 0)
         self.serving = mode.name == "serve"
-        cfg = {"shm": buf.shm.name, "n": len(buf.tick), "n_diag": buf.diag.shape[1],
-               "n_truth": 0 if buf.truth is None else buf.truth.shape[1], "refs": refs, "dist": dist,
-               "period_s": period_s, "diag_names": tuple(diag_names), "truth_names": tuple(truth_names),
-               "mode": mode.name, "url": mode.url, "rrd": str(rrd), "recording_id": recording_id,
-               "max_lag_s": max_lag_s, "interval_s": interval_s, "debug_batch_delay_s": debug_batch_delay_s,
-               "debug_fail": debug_fail}
-        self.proc = ctx.Process(target=_sender_main, name="rig-telemetry", daemon=True,
-                                args=(cfg, self.ready_q, self.result_q, self.events_q, self.stop_evt,
-                                      self.final_rows, self.release_evt))
+        cfg = {
+            "shm": buf.shm.name,
+            "n": len(buf.tick),
+            "n_diag": buf.diag.shape[1],
+            "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
+            "refs": refs,
+            "dist": dist,
+            "period_s": period_s,
+            "diag_names": tuple(diag_names),
+            "truth_names": tuple(truth_names),
+            "mode": mode.name,
+            "url": mode.url,
+            "rrd": str(rrd),
+            "recording_id": recording_id,
+            "max_lag_s": max_lag_s,
+            "interval_s": interval_s,
+            "debug_batch_delay_s": debug_batch_delay_s,
+            "debug_fail": debug_fail,
+        }
+        self.proc = ctx.Process(
+            target=_sender_main,
+            name="rig-telemetry",
+            daemon=True,
+            args=(cfg, self.ready_q, self.result_q, self.events_q, self.stop_evt, self.final_rows, self.release_evt),
+        )
         self.notes: list[str] = []
 
     def start(self, timeout_s: float = 30.0, announce=None) -> bool:
@@ -477,8 +529,10 @@ def open_viewer(run_dirs: list[Path]) -> int:
 
     cmd = view_command(run_dirs)
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
-        raise InputError("rig view: no display here (DISPLAY is not set); copy the .rrd files to a machine with one, "
-                         f"or run: {' '.join(cmd)}")
+        raise InputError(
+            "rig view: no display here (DISPLAY is not set); copy the .rrd files to a machine with one, "
+            f"or run: {' '.join(cmd)}"
+        )
     return subprocess.call(cmd)
 
 
@@ -509,6 +563,9 @@ def read_rrd(path: Path) -> dict[str, dict[str, np.ndarray]]:
     for entity, e in out.items():
         tick = np.concatenate(e["tick"])
         order = np.argsort(tick, kind="stable")
-        res[entity] = {"tick": tick[order], "sim_time_s": np.concatenate(e["sim_time_s"])[order],
-                       "values": np.concatenate(e["values"])[order]}
+        res[entity] = {
+            "tick": tick[order],
+            "sim_time_s": np.concatenate(e["sim_time_s"])[order],
+            "values": np.concatenate(e["values"])[order],
+        }
     return res

@@ -70,8 +70,16 @@ class RunContext:
     def columns_fn(self, a: int, b: int):
         """Signals and timing of rows [a, b) (for writers that send in batches)."""
         assert self.buffers is not None
-        return signal_columns(self.buffers, a, b, self.plan.period_s, self.plan.refs, self.plan.dist_x_m,
-                              self.diagnostic_names, self.truth_names)
+        return signal_columns(
+            self.buffers,
+            a,
+            b,
+            self.plan.period_s,
+            self.plan.refs,
+            self.plan.dist_x_m,
+            self.diagnostic_names,
+            self.truth_names,
+        )
 
 
 class Writer(Protocol):
@@ -106,8 +114,7 @@ class ControllerStateWriter(_Base):
         if learned is None:
             return []
         rows = ctx.result.rows if ctx.result else 0
-        learned["run"] = {"profile": ctx.plan.spec.name, "seed": ctx.plan.seed, "ticks": rows,
-                          "outcome": ctx.outcome}
+        learned["run"] = {"profile": ctx.plan.spec.name, "seed": ctx.plan.seed, "ticks": rows, "outcome": ctx.outcome}
         records.write_json(ctx.out_dir / CONTROLLER_STATE_FILE, learned)
         return [CONTROLLER_STATE_FILE]
 
@@ -119,9 +126,11 @@ class SignalsWriter(_Base):
         if not ctx.columns:
             return []
         plan = ctx.plan
-        records.write_parquet(ctx.out_dir / records.SIGNALS_FILE, ctx.columns,
-                              {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name,
-                               "rig.seed": str(plan.seed)})
+        records.write_parquet(
+            ctx.out_dir / records.SIGNALS_FILE,
+            ctx.columns,
+            {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name, "rig.seed": str(plan.seed)},
+        )
         records.write_parquet(ctx.out_dir / records.TIMING_FILE, ctx.timing)
         return [records.SIGNALS_FILE, records.TIMING_FILE]
 
@@ -143,9 +152,18 @@ class TelemetryWriter(_Base):
             return
         plan, buf = ctx.plan, ctx.buffers
         assert buf is not None
-        sender = LiveSender(ctx.out_dir / RRD_FILE, self._mode(ctx), ctx.out_dir.name, buf, plan.refs,
-                            plan.dist_x_m, plan.period_s, ctx.diagnostic_names, ctx.truth_names,
-                            **plan.telemetry_debug)
+        sender = LiveSender(
+            ctx.out_dir / RRD_FILE,
+            self._mode(ctx),
+            ctx.out_dir.name,
+            buf,
+            plan.refs,
+            plan.dist_x_m,
+            plan.period_s,
+            ctx.diagnostic_names,
+            ctx.truth_names,
+            **plan.telemetry_debug,
+        )
         if not sender.start(announce=plan.announce):
             ctx.record["telemetry_notes"] = sender.notes
             sender.finish(0, timeout_s=5.0)
@@ -173,9 +191,17 @@ class TelemetryWriter(_Base):
                     return report
                 notes.append("the live sender did not finish; the recording was written again after the run")
                 notes += (report or {}).get("notes", [])
-            rep = write_recording(ctx.out_dir / RRD_FILE, mode if self.sender is None else Mode("save"),
-                                  ctx.out_dir.name, ctx.buffers, rows, ctx.columns_fn, ctx.plan.period_s,
-                                  ctx.events, ctx.plan.announce)
+            rep = write_recording(
+                ctx.out_dir / RRD_FILE,
+                mode if self.sender is None else Mode("save"),
+                ctx.out_dir.name,
+                ctx.buffers,
+                rows,
+                ctx.columns_fn,
+                ctx.plan.period_s,
+                ctx.events,
+                ctx.plan.announce,
+            )
             rep.notes = notes + rep.notes
             return rep.as_dict()
         except Exception as e:  # noqa: BLE001 - the run's record and signals are already safe on disk

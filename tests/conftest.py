@@ -41,7 +41,7 @@ class RecordingSim(SimBackend):
 
     name = "recording-sim"
     fail_on_tick: int | None = None
-    instances: list["RecordingSim"] = []
+    instances: list[RecordingSim] = []
 
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)

@@ -23,8 +23,16 @@ def test_every_registered_backend_conforms(name):
 def _rollout(name: str, tmp_path, k: int) -> np.ndarray:
     cls = backend_class(name)
     options = cls.conformance_options(tmp_path / f"opts{k}")
-    setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=200, seed=3, x0_m=-0.05, dist_x_m=np.zeros(200),
-                     options=options, run_dir=tmp_path / f"run{k}")
+    setup = RunSetup(
+        plant=PlantParams(),
+        period_s=1e-3,
+        n_ticks=200,
+        seed=3,
+        x0_m=-0.05,
+        dist_x_m=np.zeros(200),
+        options=options,
+        run_dir=tmp_path / f"run{k}",
+    )
     cls.warm_up()
     rows = []
     with cls.create(setup) as b:
@@ -45,8 +53,16 @@ def test_determinism(name, tmp_path):
 @pytest.mark.parametrize("name", backend_names())
 def test_describe_names_itself(name, tmp_path):
     cls = backend_class(name)
-    setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=10, seed=0, x0_m=0.0, dist_x_m=np.zeros(10),
-                     options=cls.conformance_options(tmp_path), run_dir=tmp_path / "run")
+    setup = RunSetup(
+        plant=PlantParams(),
+        period_s=1e-3,
+        n_ticks=10,
+        seed=0,
+        x0_m=0.0,
+        dist_x_m=np.zeros(10),
+        options=cls.conformance_options(tmp_path),
+        run_dir=tmp_path / "run",
+    )
     with cls.create(setup) as b:
         assert b.describe()["name"] == name
 
@@ -56,10 +72,13 @@ def test_unknown_backend_lists_the_valid_ones():
         backend_class("nope")
 
 
-@pytest.mark.parametrize("target, failing", [
-    ("broken_plugins:NoSafeCommand", "disarm() sends the safe command"),
-    ("broken_plugins:BadShape", "read(): float64 measurement of shape (3,)"),
-])
+@pytest.mark.parametrize(
+    "target, failing",
+    [
+        ("broken_plugins:NoSafeCommand", "disarm() sends the safe command"),
+        ("broken_plugins:BadShape", "read(): float64 measurement of shape (3,)"),
+    ],
+)
 def test_the_checker_catches_a_broken_backend(target, failing):
     rep = check_backend(target)
     assert not rep.ok

@@ -14,8 +14,8 @@ import sys
 import can
 import numpy as np
 import pytest
-
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+
 from rig.drivers import can_protocol as P
 from rig.drivers.emulator import DaqEmulator, parse_faults
 from rig.drivers.plant_params import PlantParams
@@ -29,11 +29,22 @@ ONE_S = ["duration_s=1.5", "metrics.window_s=0.5"]
 def can_run(tmp_path, name="r", faults=(), overrides=ONE_S, controller="baseline", realtime=False, seed=3, **kw):
     opts = {"interface": "virtual", "channel": f"t-{next(_ch)}", "emulator": True, "faults": list(faults), **kw}
     prof = make_profile(SHORT_PROFILE, overrides)
-    return run(RunRequest(prof, controller=controller, backend="socketcan", seed=seed, out_dir=tmp_path / name,
-                          backend_options=opts, realtime=realtime, announce=lambda m: None))
+    return run(
+        RunRequest(
+            prof,
+            controller=controller,
+            backend="socketcan",
+            seed=seed,
+            out_dir=tmp_path / name,
+            backend_options=opts,
+            realtime=realtime,
+            announce=lambda m: None,
+        )
+    )
 
 
 # -- protocol ---------------------------------------------------------------------------------------------------
+
 
 def test_dbc_round_trips_every_signal_at_its_limits():
     db = P.database()
@@ -70,9 +81,11 @@ def test_staleness_comes_from_the_dbc_cycle_time():
 
 # -- emulator -----------------------------------------------------------------------------------------------------
 
+
 def _emu(faults=()):
-    return DaqEmulator({"interface": "virtual", "channel": "unused"}, PlantParams(), 1e-3, 100, 1, -0.05,
-                       parse_faults(list(faults)))
+    return DaqEmulator(
+        {"interface": "virtual", "channel": "unused"}, PlantParams(), 1e-3, 100, 1, -0.05, parse_faults(list(faults))
+    )
 
 
 def test_emulator_watchdog_centres_the_valve_after_10_ms_without_commands():
@@ -118,11 +131,11 @@ def test_fault_specs_are_validated():
 
 # -- closed loop over the bus --------------------------------------------------------------------------------------
 
+
 def test_can_closed_loop_matches_the_sim_backend(tmp_path):
     overrides = ["duration_s=3", "metrics.window_s=1"]
     c = can_run(tmp_path, "can", overrides=overrides)
-    s = run(RunRequest(make_profile(SHORT_PROFILE, overrides), controller="baseline", seed=3,
-                       out_dir=tmp_path / "sim"))
+    s = run(RunRequest(make_profile(SHORT_PROFILE, overrides), controller="baseline", seed=3, out_dir=tmp_path / "sim"))
     assert c.outcome == s.outcome == "PASS"
     mc, ms = c.record["metrics"], s.record["metrics"]
     # the frames quantise the command to 0.2 mV: the trajectories part by a quantisation step now and then
@@ -147,21 +160,29 @@ def test_bus_log_is_read_back_frame_for_frame_and_decoded(tmp_path):
     sensor = [db.decode_message(m.arbitration_id, m.data) for m in msgs if m.arbitration_id == 0x100]
     sig = read_signals(res.out_dir)
     np.testing.assert_allclose([d["position_mm"] / 1e3 for d in sensor], sig["y_x_m"], atol=1e-9)
-    out = subprocess.run([sys.executable, "-m", "cantools", "decode", str(P.DBC_PATH)], input=log.read_text(),
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "cantools", "decode", str(P.DBC_PATH)],
+        input=log.read_text(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0 and out.stdout.count("SENSOR(") == len(sensor)
 
 
-@pytest.mark.parametrize("fault, outcome, words", [
-    ("drop@500:2", "PASS", None),
-    ("drop@500:3", "ERROR", "stale sensor data: no fresh SENSOR frame (0x100)"),
-    ("delay@500:2", "ERROR", "stale sensor data"),
-    ("silence@500", "ERROR", "stale sensor data"),
-    ("counter@500", "PASS", None),
-    ("checksum@500", "PASS", None),
-    ("nocmd@500", "ERROR", "DAQ watchdog"),
-    ("stuck@500", "FAIL", "s1rms_mm"),
-])
+@pytest.mark.parametrize(
+    "fault, outcome, words",
+    [
+        ("drop@500:2", "PASS", None),
+        ("drop@500:3", "ERROR", "stale sensor data: no fresh SENSOR frame (0x100)"),
+        ("delay@500:2", "ERROR", "stale sensor data"),
+        ("silence@500", "ERROR", "stale sensor data"),
+        ("counter@500", "PASS", None),
+        ("checksum@500", "PASS", None),
+        ("nocmd@500", "ERROR", "DAQ watchdog"),
+        ("stuck@500", "FAIL", "s1rms_mm"),
+    ],
+)
 def test_each_injected_fault_ends_in_its_documented_outcome(tmp_path, fault, outcome, words):
     over = ONE_S + ["criteria.s1rms_mm.max=3"]
     res = can_run(tmp_path, faults=[fault], overrides=over)
@@ -192,8 +213,7 @@ def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatc
 
     def flaky(self, msg):
         if self._tick == 300 and msg.arbitration_id == 0x200 and self.state == "armed":
-            raise BackendIOError(
-                f"{self.where}: send of frame 0x200 failed: simulated")
+            raise BackendIOError(f"{self.where}: send of frame 0x200 failed: simulated")
         real(self, msg)
 
     monkeypatch.setattr(CANBackend, "_send", flaky)
@@ -221,52 +241,87 @@ def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
 
 def test_no_daq_is_a_clear_error(tmp_path):
     prof = make_profile(SHORT_PROFILE, ONE_S)
-    res = run(RunRequest(prof, backend="socketcan", out_dir=tmp_path / "r",
-                         backend_options={"interface": "virtual", "channel": "nobody-home"}))
+    res = run(
+        RunRequest(
+            prof,
+            backend="socketcan",
+            out_dir=tmp_path / "r",
+            backend_options={"interface": "virtual", "channel": "nobody-home"},
+        )
+    )
     assert res.outcome == "ERROR" and "no DAQ heartbeat" in res.reason
 
 
 # -- replay -----------------------------------------------------------------------------------------------------------
 
+
 def test_replay_reproduces_every_recorded_command(tmp_path):
     src = can_run(tmp_path, "src", controller="arnnc", overrides=["duration_s=2", "metrics.window_s=1"])
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
-    rep = run(RunRequest(prof, controller="arnnc", backend="replay", out_dir=tmp_path / "rep",
-                         backend_options={"log": str(src.out_dir / "bus.log")}))
+    rep = run(
+        RunRequest(
+            prof,
+            controller="arnnc",
+            backend="replay",
+            out_dir=tmp_path / "rep",
+            backend_options={"log": str(src.out_dir / "bus.log")},
+        )
+    )
     r = rep.record["replay"]
     assert r["ticks_compared"] == 2001 and r["mismatches"] == 0 and r["max_abs_du_v"] == 0.0
     a, b = read_signals(src.out_dir), read_signals(rep.out_dir)
     assert np.array_equal(a["u_v"], b["u_v"])
     changed = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1", "controller.params.arnnc.k3_per_s=90"])
-    rep2 = run(RunRequest(changed, controller="arnnc", backend="replay", out_dir=tmp_path / "rep2",
-                          backend_options={"log": str(src.out_dir / "bus.log")}))
+    rep2 = run(
+        RunRequest(
+            changed,
+            controller="arnnc",
+            backend="replay",
+            out_dir=tmp_path / "rep2",
+            backend_options={"log": str(src.out_dir / "bus.log")},
+        )
+    )
     assert rep2.record["replay"]["mismatches"] > 1000 and rep2.record["replay"]["max_abs_du_v"] > 1e-3
 
 
 def test_rig_replay_cli_from_a_run_directory(tmp_path):
     src = can_run(tmp_path, "src")
-    out = subprocess.run([sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "r"),
-                          "--json"], capture_output=True, text=True, cwd=REPO, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "r"), "--json"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["replay"]["mismatches"] == 0
 
 
-@pytest.mark.parametrize("content, words", [
-    ("", "no SYNC frames"),
-    ("(1.0) can0 080#00\n(1.0005) can0 200#0000000000000000\n", "no DAQ frames"),
-    ("(1.0) can0 080#00\nthis is not candump\n", "corrupt or truncated"),
-])
+@pytest.mark.parametrize(
+    "content, words",
+    [
+        ("", "no SYNC frames"),
+        ("(1.0) can0 080#00\n(1.0005) can0 200#0000000000000000\n", "no DAQ frames"),
+        ("(1.0) can0 080#00\nthis is not candump\n", "corrupt or truncated"),
+    ],
+)
 def test_bad_logs_are_exit_2_with_one_line(tmp_path, content, words):
     log = tmp_path / "x.log"
     log.write_text(content)
     prof = tmp_path / "p.yaml"
     prof.write_text(SHORT_PROFILE)
-    out = subprocess.run([sys.executable, "-m", "rig", "replay", str(log), "--profile", str(prof), "--controller",
-                          "baseline"], capture_output=True, text=True, cwd=REPO, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "replay", str(log), "--profile", str(prof), "--controller", "baseline"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert out.returncode == 2 and words in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
 # -- real time and real channels ------------------------------------------------------------------------------------
+
 
 def test_realtime_over_the_virtual_bus(tmp_path):
     res = can_run(tmp_path, realtime=True, overrides=["duration_s=1", "metrics.window_s=0.5"])
@@ -280,6 +335,12 @@ def test_realtime_over_the_virtual_bus(tmp_path):
 def test_socketcan_channel_with_the_emulator(tmp_path):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
     prof = make_profile(SHORT_PROFILE, ONE_S)
-    res = run(RunRequest(prof, backend="socketcan", out_dir=tmp_path / "r",
-                         backend_options={"interface": "socketcan", "channel": ch, "emulator": True}))
+    res = run(
+        RunRequest(
+            prof,
+            backend="socketcan",
+            out_dir=tmp_path / "r",
+            backend_options={"interface": "socketcan", "channel": ch, "emulator": True},
+        )
+    )
     assert res.outcome == "PASS", res.reason

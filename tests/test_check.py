@@ -9,8 +9,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import REPO
+
 from rig.check import FAIL, check_controller
 from rig.controllers import controller_names
 
@@ -21,17 +21,21 @@ def test_every_registered_controller_conforms(name):
     assert rep.ok, rep.format()
 
 
-@pytest.mark.parametrize("target, failing", [
-    ("broken_plugins:ClockReader", "reads no clock"),
-    ("broken_plugins:OutOfRange", "step() returns a finite command in [0, 10] V"),
-    ("broken_plugins:Forgetful", "reset(), then the same inputs"),
-    ("broken_plugins:Slow", "step() cost within the period"),
-])
+@pytest.mark.parametrize(
+    "target, failing",
+    [
+        ("broken_plugins:ClockReader", "reads no clock"),
+        ("broken_plugins:OutOfRange", "step() returns a finite command in [0, 10] V"),
+        ("broken_plugins:Forgetful", "reset(), then the same inputs"),
+        ("broken_plugins:Slow", "step() cost within the period"),
+    ],
+)
 def test_the_checker_catches_a_broken_controller(target, failing):
     rep = check_controller(target, ticks=300 if "Slow" not in target else 50)
     assert not rep.ok
     assert [c.name for c in rep.checks if c.status == FAIL] and any(
-        c.name.startswith(failing) for c in rep.checks if c.status == FAIL), rep.format()
+        c.name.startswith(failing) for c in rep.checks if c.status == FAIL
+    ), rep.format()
 
 
 def test_an_unknown_or_unimportable_target_is_one_failed_check():
@@ -41,8 +45,9 @@ def test_an_unknown_or_unimportable_target_is_one_failed_check():
 
 def _rig(*args):
     env = {**os.environ, "PYTHONPATH": str(REPO / "tests")}
-    return subprocess.run([sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=env,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def test_rig_check_passes_the_shipped_ones_and_fails_a_broken_one_clearly():

@@ -10,14 +10,20 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
-
 from conftest import REPO, SHORT_PROFILE
+
 from rig.cli import main
 
 
 def rig(*args, cwd=REPO, env=None):
-    return subprocess.run([sys.executable, "-m", "rig", *args], cwd=cwd, capture_output=True, text=True,
-                          env={**os.environ, **(env or {})}, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "rig", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        timeout=300,
+    )
 
 
 @pytest.fixture
@@ -46,18 +52,21 @@ def test_run_twice_is_bit_identical(tmp_path):
     assert (tmp_path / "a" / "signals.parquet").read_bytes() == (tmp_path / "b" / "signals.parquet").read_bytes()
 
 
-@pytest.mark.parametrize("args, words", [
-    (["run", "nope.yaml"], "nope.yaml: no such file"),
-    (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, baseline, drc"),
-    (["run", "{p}", "--backend", "warp"], "valid backends: replay, sim, socketcan"),
-    (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
-    (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),
-    (["run", "{p}", "--seed", "minus"], "invalid int value"),
-    (["run", "{p}", "--seed", "-4"], "--seed: must be >= 0"),
-    (["run"], "required: PROFILE"),
-    (["frobnicate"], "invalid choice"),
-    (["suite", "{p}", "--jobs", "0"], "--jobs: must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["run", "nope.yaml"], "nope.yaml: no such file"),
+        (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, baseline, drc"),
+        (["run", "{p}", "--backend", "warp"], "unknown backend 'warp'; valid backends: "),
+        (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
+        (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),
+        (["run", "{p}", "--seed", "minus"], "invalid int value"),
+        (["run", "{p}", "--seed", "-4"], "--seed: must be >= 0"),
+        (["run"], "required: PROFILE"),
+        (["frobnicate"], "invalid choice"),
+        (["suite", "{p}", "--jobs", "0"], "--jobs: must be >= 1"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(short_file, args, words):
     args = [a.replace("{p}", str(short_file)) for a in args]
     r = rig(*args)
@@ -96,8 +105,9 @@ def test_help_explains():
 
 
 def test_suite_with_jobs_and_junit(tmp_path, short_file):
-    (tmp_path / "short2.yaml").write_text(SHORT_PROFILE.replace("name: short", "name: short2")
-                                          .replace("{max: 50}", "{max: 0.0001}"))
+    (tmp_path / "short2.yaml").write_text(
+        SHORT_PROFILE.replace("name: short", "name: short2").replace("{max: 50}", "{max: 0.0001}")
+    )
     suite = tmp_path / "suite.yaml"
     suite.write_text("schema_version: 1\nname: t\ncontrollers: [baseline]\nprofiles: [short.yaml, short2.yaml]\n")
     r = rig("suite", str(suite), "--jobs", "2", "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "j.xml"))
@@ -132,8 +142,21 @@ def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):
 
 
 def test_run_over_the_virtual_can_bus_from_the_cli(short_file, tmp_path):
-    r = rig("run", str(short_file), "-i", "virtual", "-c", "cli-test", "--emulator", "--out", str(tmp_path / "r"),
-            "--set", "duration_s=1.0", "--set", "metrics.window_s=0.5")
+    r = rig(
+        "run",
+        str(short_file),
+        "-i",
+        "virtual",
+        "-c",
+        "cli-test",
+        "--emulator",
+        "--out",
+        str(tmp_path / "r"),
+        "--set",
+        "duration_s=1.0",
+        "--set",
+        "metrics.window_s=0.5",
+    )
     assert r.returncode == 0, r.stderr
     assert "CAN virtual/cli-test" in r.stdout and (tmp_path / "r" / "bus.log").exists()
     rec = json.loads((tmp_path / "r" / "record.json").read_text())
@@ -155,8 +178,12 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
     import signal
     import time
 
-    p = subprocess.Popen([sys.executable, "-m", "rig", "daq-emulator", "-i", "virtual", "-c", "emu-cli",
-                          "--duration-s", "5"], cwd=REPO, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "rig", "daq-emulator", "-i", "virtual", "-c", "emu-cli", "--duration-s", "5"],
+        cwd=REPO,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
     assert "daq-emulator on virtual/emu-cli" in first
     time.sleep(0.5)
@@ -169,9 +196,24 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
     import signal
     import time
 
-    p = subprocess.Popen([sys.executable, "-m", "rig", "suite", str(REPO / "profiles" / "paper" / "suite.yaml"),
-                          "--quiet", "--rerun", "off", "--out", str(tmp_path / "s")], cwd=REPO,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rig",
+            "suite",
+            str(REPO / "profiles" / "paper" / "suite.yaml"),
+            "--quiet",
+            "--rerun",
+            "off",
+            "--out",
+            str(tmp_path / "s"),
+        ],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     end = time.monotonic() + 120
     while not list((tmp_path / "s").glob("*/record.json")) and time.monotonic() < end:
         time.sleep(0.05)  # wait until the suite is under way (imports can be slow on a cold machine)
@@ -184,5 +226,7 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
     # every run that began has a complete record; a case Ctrl-C caught before its run began has none
     aborted = [r for r in summary["runs"] if r["outcome"] == "ABORTED" and "before the run started" not in r["reason"]]
     for r in aborted:
-        assert json.loads((tmp_path / "s" / f"{r['profile']}_{r['controller']}" / "record.json").read_text())[
-            "outcome"] == "ABORTED"
+        assert (
+            json.loads((tmp_path / "s" / f"{r['profile']}_{r['controller']}" / "record.json").read_text())["outcome"]
+            == "ABORTED"
+        )

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SHORT_PROFILE, make_profile, read_signals
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import SHORT_PROFILE, make_profile, read_signals
-from rig.controllers import controller_class, controller_names
 from rig.controllers import backstepping as B
+from rig.controllers import controller_class, controller_names
 from rig.controllers.td import td_step
 from rig.profile import SinusoidRef, SmoothedStepRef
 from rig.reference import evaluate, trajectory
@@ -46,10 +46,14 @@ def test_analytic_partials_of_p_match_finite_differences(f_at_ref):
         _, n = B.virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)
         dx1, dx2, dt, dth1, dth2 = B.p_partials(x2, r[1], r[2], r[3], th1, n, pr)
         h = 1e-7
-        fd = [(p(x1=x1 + h) - p(x1=x1 - h)) / (2 * h), (p(x2=x2 + h) - p(x2=x2 - h)) / (2 * h),
-              (p(t=t + h) - p(t=t - h)) / (2 * h), (p(th1=th1 + h) - p(th1=th1 - h)) / (2 * h),
-              (p(th2=th2 + h) - p(th2=th2 - h)) / (2 * h)]
-        for a, f in zip((dx1, dx2, dt, dth1, dth2), fd):
+        fd = [
+            (p(x1=x1 + h) - p(x1=x1 - h)) / (2 * h),
+            (p(x2=x2 + h) - p(x2=x2 - h)) / (2 * h),
+            (p(t=t + h) - p(t=t - h)) / (2 * h),
+            (p(th1=th1 + h) - p(th1=th1 - h)) / (2 * h),
+            (p(th2=th2 + h) - p(th2=th2 - h)) / (2 * h),
+        ]
+        for a, f in zip((dx1, dx2, dt, dth1, dth2), fd, strict=True):
             assert a == pytest.approx(f, rel=1e-4, abs=1e-6)
 
 
@@ -122,9 +126,9 @@ def test_projected_rates_reach_the_calculable_p_dot():
 
     def step(adapt, theta, meas, ref):
         st_, nn, diag = np.zeros(B.N_ST), np.zeros((4, 48)), np.zeros(len(B.DIAG))
-        st_[B.ST_TH1:B.ST_TH4 + 1] = theta
+        st_[B.ST_TH1 : B.ST_TH4 + 1] = theta
         B.bs_step(st_, B.pack_params(params, 1e-3, adapt, False), meas, ref, np.zeros((48, 2)), nn, diag)
-        return st_[B.ST_TH1:B.ST_TH4 + 1].copy(), diag
+        return st_[B.ST_TH1 : B.ST_TH4 + 1].copy(), diag
 
     rng = np.random.default_rng(5)
     found = 0
@@ -146,8 +150,10 @@ finite = st.floats(-1e7, 1e7, allow_nan=False, allow_infinity=False)
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.sampled_from(["drc", "arc", "arnnc"]), st.lists(st.tuples(finite, finite, finite, finite, finite, finite,
-                                                                      finite), min_size=1, max_size=25))
+@given(
+    st.sampled_from(["drc", "arc", "arnnc"]),
+    st.lists(st.tuples(finite, finite, finite, finite, finite, finite, finite), min_size=1, max_size=25),
+)
 def test_output_is_finite_and_within_0_10_v_for_any_finite_input(name, seq):
     c = controller_class(name)(controller_class(name).Params(), 1e-3, TRAJ)
     for y, pa, pb, x, v, a, j in seq:
@@ -170,7 +176,7 @@ def test_td_tracks_a_ramp_with_zero_steady_error():
 
 @pytest.mark.parametrize("h0", [0.01, 0.03])
 def test_td_lag_on_a_sine_is_about_2_h0(h0):
-    """Linear region: a critically damped filter with ωn = 1/h0, i.e. a velocity lag ≈ 2·h0 (docs/controllers.md#tracking-differentiator)."""
+    """Linear region: a critically damped filter with ωn = 1/h0, i.e. a velocity lag ≈ 2·h0 (docs/controllers.md)."""
     w = 2 * math.pi * 0.25
     t = np.arange(0, 20, 1e-3)
     x = 0.09 * np.sin(w * t - math.pi / 2)
@@ -223,9 +229,20 @@ def test_short_closed_loop_is_deterministic_and_tracks(name):
     assert a.outcome == "PASS", a.reason
     assert (a.out_dir / "signals.parquet").read_bytes() == (b.out_dir / "signals.parquet").read_bytes()
     assert a.record["metrics"]["true_s1rms_mm"] < 3.0
-    for col in ("ctrl_s1_m", "ctrl_s2_mps", "ctrl_s3_bar", "ctrl_p_bar", "ctrl_q_bar_s", "ctrl_theta4",
-                "ctrl_wp_norm", "ctrl_wq_norm", "ctrl_nnp_mps2", "ctrl_nnq_bar_s", "ctrl_td_v_mps",
-                "ctrl_u_unclipped_v"):
+    for col in (
+        "ctrl_s1_m",
+        "ctrl_s2_mps",
+        "ctrl_s3_bar",
+        "ctrl_p_bar",
+        "ctrl_q_bar_s",
+        "ctrl_theta4",
+        "ctrl_wp_norm",
+        "ctrl_wq_norm",
+        "ctrl_nnp_mps2",
+        "ctrl_nnq_bar_s",
+        "ctrl_td_v_mps",
+        "ctrl_u_unclipped_v",
+    ):
         assert col in read_signals(a.out_dir)
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from conftest import REPO, SHORT_PROFILE, make_profile
+
 from rig.errors import InputError
 from rig.report import table3_markdown, write_paper_report
 from rig.suite import load_suite, run_suite
@@ -16,9 +16,16 @@ from rig.supervisor import RunRequest, run
 def _fake_summary(tmp_path, outcome="PASS"):
     runs = []
     for i, c in enumerate(("drc", "arc", "arnnc")):
-        runs.append({"profile": "sine_025hz", "controller": c, "outcome": outcome, "reason": "x",
-                     "metrics": {"s1rms_mm": [0.8, 0.5, 0.2][i], "s1m_mm": 2.0, "s1r_pct": 0.5},
-                     "out_dir": str(tmp_path / c)})
+        runs.append(
+            {
+                "profile": "sine_025hz",
+                "controller": c,
+                "outcome": outcome,
+                "reason": "x",
+                "metrics": {"s1rms_mm": [0.8, 0.5, 0.2][i], "s1m_mm": 2.0, "s1r_pct": 0.5},
+                "out_dir": str(tmp_path / c),
+            }
+        )
     return {"suite": "t", "controllers": ["drc", "arc", "arnnc"], "seed": 1, "overrides": [], "runs": runs}
 
 
@@ -48,8 +55,10 @@ def test_the_paper_suite_writes_table3_and_figures(tmp_path):
 def test_a_two_case_paper_suite_writes_table3_and_figures(tmp_path):
     s = tmp_path / "suite.yaml"
     src = REPO / "profiles" / "paper"
-    s.write_text(f"schema_version: 1\nname: mini\ncontrollers: [drc, arnnc]\nprofiles: [{src / 'step.yaml'}, "
-                 f"{src / 'sine_05hz.yaml'}]\noverrides: [duration_s=14, metrics.window_s=6]\n")
+    s.write_text(
+        f"schema_version: 1\nname: mini\ncontrollers: [drc, arnnc]\nprofiles: [{src / 'step.yaml'}, "
+        f"{src / 'sine_05hz.yaml'}]\noverrides: [duration_s=14, metrics.window_s=6]\n"
+    )
     summary = run_suite(load_suite(s), ["drc", "arnnc"], tmp_path / "out", jobs=1, progress=False)
     out = tmp_path / "out"
     assert summary["overrides"] == ["duration_s=14", "metrics.window_s=6"]
@@ -68,8 +77,7 @@ def test_warm_start_starts_from_the_saved_state(tmp_path):
     import pyarrow.parquet as pq
 
     t = pq.read_table(warm.out_dir / "signals.parquet")
-    assert t.column("ctrl_wq_norm").to_numpy()[0] == pytest.approx(
-        sum(w * w for w in state["wq"]) ** 0.5, rel=0.05)
+    assert t.column("ctrl_wq_norm").to_numpy()[0] == pytest.approx(sum(w * w for w in state["wq"]) ** 0.5, rel=0.05)
 
 
 def test_warm_start_errors_are_input_errors(tmp_path):
@@ -91,6 +99,7 @@ def test_warm_start_errors_are_input_errors(tmp_path):
 def test_convergence_window_defaults_to_one_reference_period(tmp_path):
     res = run(RunRequest(make_profile(SHORT_PROFILE), out_dir=tmp_path / "r"))
     assert res.record["metrics"]["convergence_window_s"] == 2.0  # 0.5 Hz: max(2 s, 2 s)
-    prof = make_profile(SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: 0.25"),
-                        ["duration_s=6", "metrics.window_s=5"])
+    prof = make_profile(
+        SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: 0.25"), ["duration_s=6", "metrics.window_s=5"]
+    )
     assert run(RunRequest(prof, out_dir=tmp_path / "q")).record["metrics"]["convergence_window_s"] == 4.0

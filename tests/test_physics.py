@@ -9,8 +9,8 @@ import pytest
 
 from rig.drivers import plant
 from rig.drivers.plant_params import I_G, I_M, PlantParams, pack
-from rig.physics import GAMMA, R_J_KGK
 from rig.drivers.sim import SimBackend
+from rig.physics import GAMMA, R_J_KGK
 
 
 def _advance(X, P, u, seconds, h=1e-4):
@@ -71,8 +71,14 @@ def test_closed_chambers_follow_the_adiabatic_law():
     def invariants(X):
         va = p.v0a_m3 + sa * (p.stroke_m / 2 + X[plant.X_X])
         vb = p.v0b_m3 + sb * (p.stroke_m / 2 - X[plant.X_X])
-        return np.array([X[plant.X_PA] * va**GAMMA, X[plant.X_PB] * vb**GAMMA,
-                         X[plant.X_TA] * va ** (GAMMA - 1), X[plant.X_TB] * vb ** (GAMMA - 1)])
+        return np.array(
+            [
+                X[plant.X_PA] * va**GAMMA,
+                X[plant.X_PB] * vb**GAMMA,
+                X[plant.X_TA] * va ** (GAMMA - 1),
+                X[plant.X_TB] * vb ** (GAMMA - 1),
+            ]
+        )
 
     before = invariants(X)
     x_seen = []

@@ -6,10 +6,10 @@ import copy
 
 import pytest
 import yaml
+from conftest import REPO, SHORT_PROFILE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import REPO, SHORT_PROFILE
 from rig.errors import ProfileError
 from rig.profile import apply_overrides, load_profile, load_profile_text, profile_from_data
 from rig.suite import load_suite
@@ -19,8 +19,17 @@ ALL_YAML = sorted((REPO / "profiles").rglob("*.yaml"))
 
 def test_there_are_profiles():
     names = {p.name for p in (REPO / "profiles" / "paper").glob("*.yaml")}
-    assert {"step.yaml", "sine_0125hz.yaml", "sine_025hz.yaml", "sine_05hz.yaml", "load_5kg.yaml",
-            "load_8kg.yaml", "disturbance_step.yaml", "disturbance_sine.yaml", "suite.yaml"} <= names
+    assert {
+        "step.yaml",
+        "sine_0125hz.yaml",
+        "sine_025hz.yaml",
+        "sine_05hz.yaml",
+        "load_5kg.yaml",
+        "load_8kg.yaml",
+        "disturbance_step.yaml",
+        "disturbance_sine.yaml",
+        "suite.yaml",
+    } <= names
 
 
 @pytest.mark.parametrize("path", ALL_YAML, ids=lambda p: str(p.relative_to(REPO)))
@@ -58,35 +67,44 @@ def _with(change: str) -> str:
     return SHORT_PROFILE + change
 
 
-@pytest.mark.parametrize("text, expect", [
-    (SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: -1"), "reference.frequency_hz"),
-    (SHORT_PROFILE.replace("kind: sinusoid", "kind: chirp"), "'sinusoid', 'smoothed_step'"),
-    (SHORT_PROFILE.replace("duration_s: 3", "duration_s: three"), "duration_s"),
-    (SHORT_PROFILE.replace("schema_version: 1", "schema_version: 2"), "schema_version"),
-    (_with("bogus_key: 1\n"), "bogus_key: unknown field; valid fields:"),
-    (_with("plant: {preset: turbo}\n"), "valid presets: faithful, realistic"),
-    (_with("plant: {params: {spool_hz: 0}}\n"), "plant.params.spool_hz"),
-    (_with("plant: {params: {spol_hz: 100}}\n"), "plant.params.spol_hz: unknown field"),
-    (_with("controller: {name: pidd}\n"), "valid controllers: arc, arnnc, baseline, drc"),
-    (_with("controller: {params: {baseline: {kp: 1}}}\n"), "controller.params.baseline.kp: unknown field"),
-    (_with("controller: {params: {baseline: {kp_v_per_m: -1}}}\n"), "controller.params.baseline.kp_v_per_m"),
-    (_with("disturbances: [{kind: sensor_step, magnitude_m: 0.01, start_s: 2, end_s: 1}]\n"), "disturbances.0"),
-    (_with("disturbances: [{kind: gust}]\n"), "'sensor_step', 'sensor_sine'"),
-    (SHORT_PROFILE.replace("criteria:\n  s1rms_mm: {max: 50}", "criteria: {rms: {max: 1}}"), "unknown metric 'rms'"),
-    (SHORT_PROFILE.replace("criteria:\n  s1rms_mm: {max: 50}", "criteria: {s1rms_mm: {}}"), "min, max or both"),
-    (SHORT_PROFILE.replace("window_s: 1", "window_s: 10"), "metrics.window_s: must be <= duration_s"),
-    (SHORT_PROFILE + "name: again\n", "duplicate key 'name'"),
-    ("reference: [1, 2\n", "malformed YAML"),
-    ("- just a list\n", "expected a mapping"),
-    ("", "expected a mapping"),
-])
+@pytest.mark.parametrize(
+    "text, expect",
+    [
+        (SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: -1"), "reference.frequency_hz"),
+        (SHORT_PROFILE.replace("kind: sinusoid", "kind: chirp"), "'sinusoid', 'smoothed_step'"),
+        (SHORT_PROFILE.replace("duration_s: 3", "duration_s: three"), "duration_s"),
+        (SHORT_PROFILE.replace("schema_version: 1", "schema_version: 2"), "schema_version"),
+        (_with("bogus_key: 1\n"), "bogus_key: unknown field; valid fields:"),
+        (_with("plant: {preset: turbo}\n"), "valid presets: faithful, realistic"),
+        (_with("plant: {params: {spool_hz: 0}}\n"), "plant.params.spool_hz"),
+        (_with("plant: {params: {spol_hz: 100}}\n"), "plant.params.spol_hz: unknown field"),
+        (_with("controller: {name: pidd}\n"), "valid controllers: arc, arnnc, baseline, drc"),
+        (_with("controller: {params: {baseline: {kp: 1}}}\n"), "controller.params.baseline.kp: unknown field"),
+        (_with("controller: {params: {baseline: {kp_v_per_m: -1}}}\n"), "controller.params.baseline.kp_v_per_m"),
+        (_with("disturbances: [{kind: sensor_step, magnitude_m: 0.01, start_s: 2, end_s: 1}]\n"), "disturbances.0"),
+        (_with("disturbances: [{kind: gust}]\n"), "'sensor_step', 'sensor_sine'"),
+        (
+            SHORT_PROFILE.replace("criteria:\n  s1rms_mm: {max: 50}", "criteria: {rms: {max: 1}}"),
+            "unknown metric 'rms'",
+        ),
+        (SHORT_PROFILE.replace("criteria:\n  s1rms_mm: {max: 50}", "criteria: {s1rms_mm: {}}"), "min, max or both"),
+        (SHORT_PROFILE.replace("window_s: 1", "window_s: 10"), "metrics.window_s: must be <= duration_s"),
+        (SHORT_PROFILE + "name: again\n", "duplicate key 'name'"),
+        ("reference: [1, 2\n", "malformed YAML"),
+        ("- just a list\n", "expected a mapping"),
+        ("", "expected a mapping"),
+    ],
+)
 def test_bad_profiles_get_one_clear_line(text, expect):
     assert expect in _err(text)
 
 
 def test_overrides_are_validated_like_the_file():
-    p = load_profile_text(SHORT_PROFILE, "p.yaml", ["plant.payload_kg=5", "controller.params.baseline.kp_v_per_m=90",
-                                                     "reference.frequency_hz=0.25"])
+    p = load_profile_text(
+        SHORT_PROFILE,
+        "p.yaml",
+        ["plant.payload_kg=5", "controller.params.baseline.kp_v_per_m=90", "reference.frequency_hz=0.25"],
+    )
     assert p.plant.payload_kg == 5
     assert p.params_for("baseline").kp_v_per_m == 90
     assert p.spec.reference.frequency_hz == 0.25
@@ -126,9 +144,13 @@ BASE = yaml.safe_load((REPO / "profiles" / "paper" / "disturbance_sine.yaml").re
 BASE_STEP = yaml.safe_load((REPO / "profiles" / "paper" / "step.yaml").read_text())
 
 values = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**20, 10**20), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=12), st.lists(st.integers(), max_size=3), st.dictionaries(st.text(max_size=5), st.integers(),
-                                                                               max_size=3),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**20), 10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+    st.lists(st.integers(), max_size=3),
+    st.dictionaries(st.text(max_size=5), st.integers(), max_size=3),
 )
 
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import time
 
 import pytest
-
 from conftest import SHORT_PROFILE, make_profile
+
 from rig.controllers.baseline import BaselineController
 from rig.supervisor import RunRequest, run
 
@@ -41,8 +41,15 @@ class _Slow(BaselineController):
 
 
 def test_missed_ticks_are_skipped_and_counted(tmp_path):
-    res = run(RunRequest(make_profile(RT_PROFILE), controller="test_realtime:_Slow", realtime=True,
-                         out_dir=tmp_path / "r", announce=lambda m: None))
+    res = run(
+        RunRequest(
+            make_profile(RT_PROFILE),
+            controller="test_realtime:_Slow",
+            realtime=True,
+            out_dir=tmp_path / "r",
+            announce=lambda m: None,
+        )
+    )
     loop = res.record["loop"]
     assert loop["missed"] >= 5
     assert loop["ticks"] + loop["missed"] == 501
@@ -51,8 +58,11 @@ def test_missed_ticks_are_skipped_and_counted(tmp_path):
 
 def test_overrun_budget_trips(tmp_path):
     prof = make_profile(RT_PROFILE + "safety: {max_missed_ticks: 2}\n")
-    res = run(RunRequest(prof, controller="test_realtime:_Slow", realtime=True, out_dir=tmp_path / "r",
-                         announce=lambda m: None))
+    res = run(
+        RunRequest(
+            prof, controller="test_realtime:_Slow", realtime=True, out_dir=tmp_path / "r", announce=lambda m: None
+        )
+    )
     assert res.outcome == "ERROR" and "loop overrun" in res.reason
 
 

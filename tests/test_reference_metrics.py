@@ -1,4 +1,4 @@
-"""Reference trajectories (analytic derivatives against finite differences) and the metrics of docs/experiments.md#metrics."""
+"""Reference trajectories (analytic derivatives against finite differences) and the metrics (docs/experiments.md)."""
 
 from __future__ import annotations
 
@@ -43,10 +43,10 @@ def test_smoothed_step_shape():
     r = evaluate(ref, t)
     assert np.allclose(r[t < 1.0, 0], -0.09)
     assert np.allclose(r[(t >= 2.0) & (t < 5.0), 0], 0.09)
-    assert np.max(r[:, 1]) == pytest.approx(0.394, abs=2e-3)       # docs/experiments.md peaks
+    assert np.max(r[:, 1]) == pytest.approx(0.394, abs=2e-3)  # docs/experiments.md peaks
     assert np.max(r[:, 2]) == pytest.approx(1.35, abs=0.02)
     assert np.max(r[:, 3]) == pytest.approx(9.45, abs=0.05)
-    assert np.max(np.abs(np.diff(r[:, 0]))) < 0.394e-3 * 1.01     # continuous
+    assert np.max(np.abs(np.diff(r[:, 0]))) < 0.394e-3 * 1.01  # continuous
 
 
 def test_disturbances():
@@ -55,8 +55,7 @@ def test_disturbances():
     t = np.arange(0, 30, 1e-3)
     d = disturbance_x_m([SensorStep(kind="sensor_step", magnitude_m=0.01, start_s=12, end_s=24)], t)
     assert np.all(d[(t >= 12) & (t < 24)] == 0.01) and np.all(d[(t < 12) | (t >= 24)] == 0)
-    d = disturbance_x_m([SensorSine(kind="sensor_sine", amplitude_m=0.01, frequency_hz=0.5, start_s=12,
-                                    end_s=24)], t)
+    d = disturbance_x_m([SensorSine(kind="sensor_sine", amplitude_m=0.01, frequency_hz=0.5, start_s=12, end_s=24)], t)
     assert np.max(d) == pytest.approx(0.01, abs=1e-6) and d[12000] == 0.0
 
 

@@ -7,15 +7,29 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import RECORDING, SHORT_PROFILE, FaultyController, make_profile, read_signals
-from rig.controllers.baseline import BaselineController
+
 from rig import supervisor
+from rig.controllers.baseline import BaselineController
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
 
-RECORD_KEYS = {"outcome", "outcome_reason", "profile", "controller", "backend", "seed", "started_utc", "ended_utc",
-               "versions", "metrics", "measurements", "loop", "events", "artifacts"}
+RECORD_KEYS = {
+    "outcome",
+    "outcome_reason",
+    "profile",
+    "controller",
+    "backend",
+    "seed",
+    "started_utc",
+    "ended_utc",
+    "versions",
+    "metrics",
+    "measurements",
+    "loop",
+    "events",
+    "artifacts",
+}
 LOOP_KEYS = {"ticks", "rate_hz", "missed", "late_p50_us", "late_p99_us", "late_max_us", "work_p99_us"}
 
 
@@ -31,12 +45,28 @@ def test_a_run_writes_a_complete_record(short_profile, tmp_path):
     assert rec["controller"]["params"]["kp_v_per_m"] == BaselineController.Params().kp_v_per_m
     for k in ("s1rms_mm", "s1m_mm", "s1r_pct", "true_s1rms_mm", "true_s1m_mm", "true_s1r_pct"):
         assert isinstance(rec["metrics"][k], float)
-    assert rec["measurements"] == [{"name": "s1rms_mm", "value": rec["metrics"]["s1rms_mm"], "min": None,
-                                    "max": 50, "outcome": "PASS"}]
+    assert rec["measurements"] == [
+        {"name": "s1rms_mm", "value": rec["metrics"]["s1rms_mm"], "min": None, "max": 50, "outcome": "PASS"}
+    ]
     sig = read_signals(tmp_path / "r")
     assert len(sig["t_s"]) == 3001
-    for col in ("t_s", "ref_x_m", "ref_v_mps", "ref_a_mps2", "ref_j_mps3", "y_x_m", "y_pa_pa", "y_pb_pa", "u_v",
-                "s1_mm", "true_x_m", "true_v_mps", "true_pa_pa", "true_pb_pa", "ctrl_td_v_mps"):
+    for col in (
+        "t_s",
+        "ref_x_m",
+        "ref_v_mps",
+        "ref_a_mps2",
+        "ref_j_mps3",
+        "y_x_m",
+        "y_pa_pa",
+        "y_pb_pa",
+        "u_v",
+        "s1_mm",
+        "true_x_m",
+        "true_v_mps",
+        "true_pa_pa",
+        "true_pb_pa",
+        "ctrl_td_v_mps",
+    ):
         assert col in sig
     # the metrics are what the signals say
     w = sig["t_s"] > 2.0 + 1e-6
@@ -92,16 +122,21 @@ def test_backend_failure_mid_run_ends_error_with_signals_up_to_it(short_profile,
     _last_command_safe(recording_backend)
 
 
-@pytest.mark.parametrize("fault, outcome, words", [
-    ("nan", "ERROR", "non-finite command"),
-    ("interrupt", "ABORTED", "interrupted"),
-    ("bug", "ERROR", "ZeroDivisionError: controller bug"),
-])
-def test_controller_faults_end_safe_with_a_record(short_profile, tmp_path, recording_backend, monkeypatch, fault,
-                                                  outcome, words):
+@pytest.mark.parametrize(
+    "fault, outcome, words",
+    [
+        ("nan", "ERROR", "non-finite command"),
+        ("interrupt", "ABORTED", "interrupted"),
+        ("bug", "ERROR", "ZeroDivisionError: controller bug"),
+    ],
+)
+def test_controller_faults_end_safe_with_a_record(
+    short_profile, tmp_path, recording_backend, monkeypatch, fault, outcome, words
+):
     monkeypatch.setattr(FaultyController, "fault", fault)
-    res = run(RunRequest(short_profile, controller="conftest:FaultyController", backend=RECORDING,
-                         out_dir=tmp_path / "r"))
+    res = run(
+        RunRequest(short_profile, controller="conftest:FaultyController", backend=RECORDING, out_dir=tmp_path / "r")
+    )
     assert res.outcome == outcome and words in res.reason
     assert res.exit_status == 3
     assert res.record["loop"]["ticks"] == 500
@@ -150,8 +185,9 @@ def test_out_dir_that_is_not_a_run_is_refused(short_profile, tmp_path):
 
 def test_software_disturbance_injection_for_backends_that_cannot(tmp_path, monkeypatch):
     """A backend without native injection gets the disturbance added by the loop, before the controller."""
-    prof = make_profile(SHORT_PROFILE + "disturbances: [{kind: sensor_step, magnitude_m: 0.004, start_s: 1, "
-                                        "end_s: 2}]\n")
+    prof = make_profile(
+        SHORT_PROFILE + "disturbances: [{kind: sensor_step, magnitude_m: 0.004, start_s: 1, end_s: 2}]\n"
+    )
     res = run(RunRequest(prof, backend="conftest:NoInjectSim", out_dir=tmp_path / "r"))
     sig = read_signals(res.out_dir)
     inside = (sig["t_s"] >= 1) & (sig["t_s"] < 2)

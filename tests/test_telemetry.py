@@ -11,8 +11,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
 from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
@@ -52,8 +52,9 @@ def test_lockstep_run_saves_every_signal_every_tick(tmp_path):
 
 
 def test_realtime_run_streams_from_the_sender_process(tmp_path):
-    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r",
-                         announce=lambda m: None))
+    res = run(
+        RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r", announce=lambda m: None)
+    )
     assert res.outcome == "PASS", res.reason
     tel = res.record["telemetry"]
     assert tel["live"] and tel["rows_dropped"] == 0 and tel["batches"] >= 3
@@ -61,9 +62,15 @@ def test_realtime_run_streams_from_the_sender_process(tmp_path):
 
 
 def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
-    res = run(RunRequest(make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]), realtime=True,
-                         out_dir=tmp_path / "r", announce=lambda m: None,
-                         telemetry_debug={"debug_batch_delay_s": 0.3, "max_lag_s": 0.05}))
+    res = run(
+        RunRequest(
+            make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]),
+            realtime=True,
+            out_dir=tmp_path / "r",
+            announce=lambda m: None,
+            telemetry_debug={"debug_batch_delay_s": 0.3, "max_lag_s": 0.05},
+        )
+    )
     assert res.outcome == "PASS"
     tel = res.record["telemetry"]
     assert tel["rows_dropped"] > 100
@@ -72,8 +79,15 @@ def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
 
 
 def test_a_sender_that_fails_does_not_fail_the_run(tmp_path):
-    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r",
-                         announce=lambda m: None, telemetry_debug={"debug_fail": True}))
+    res = run(
+        RunRequest(
+            make_profile(SHORT_PROFILE, RT),
+            realtime=True,
+            out_dir=tmp_path / "r",
+            announce=lambda m: None,
+            telemetry_debug={"debug_fail": True},
+        )
+    )
     assert res.outcome == "PASS"
     assert any("failed" in n for n in res.record["telemetry_notes"])
     _check_rrd_against_parquet(res.out_dir)  # written after the run instead
@@ -88,8 +102,15 @@ def _closed_port():
 @pytest.mark.parametrize("realtime", [False, True])
 def test_a_viewer_that_refuses_connections_changes_nothing(tmp_path, realtime):
     url = f"rerun+http://127.0.0.1:{_closed_port()}/proxy"
-    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), realtime=realtime, out_dir=tmp_path / "r",
-                         rerun=f"connect={url}", announce=lambda m: None))
+    res = run(
+        RunRequest(
+            make_profile(SHORT_PROFILE, RT),
+            realtime=realtime,
+            out_dir=tmp_path / "r",
+            rerun=f"connect={url}",
+            announce=lambda m: None,
+        )
+    )
     assert res.outcome == "PASS", res.reason
     tel = res.record["telemetry"]
     assert any("refused the connection" in n for n in tel["notes"])
@@ -123,13 +144,18 @@ def test_bad_modes_are_input_errors(text):
 def test_rig_view_command(tmp_path):
     a = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arc", out_dir=tmp_path / "a"))
     b = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arnnc", out_dir=tmp_path / "b"))
-    out = subprocess.run([sys.executable, "-m", "rig", "view", str(a.out_dir), str(b.out_dir), "--print"],
-                         capture_output=True, text=True, cwd=REPO)
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "view", str(a.out_dir), str(b.out_dir), "--print"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert out.returncode == 0 and out.stdout.count("run.rrd") == 2 and "-m rerun" in out.stdout
     with pytest.raises(InputError, match="no run.rrd"):
         view_command([tmp_path])
-    r = subprocess.run([sys.executable, "-m", "rig", "run", "x.yaml", "--rerun", "nope"], capture_output=True,
-                       text=True, cwd=REPO)
+    r = subprocess.run(
+        [sys.executable, "-m", "rig", "run", "x.yaml", "--rerun", "nope"], capture_output=True, text=True, cwd=REPO
+    )
     assert r.returncode == 2
 
 
@@ -155,9 +181,15 @@ def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
     t = threading.Thread(target=accept, daemon=True)
     t.start()
     threading.Timer(1.2, lambda: (stop.set(), t.join(), [c.close() for c in conns], srv.close())).start()
-    res = run(RunRequest(make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1"]), realtime=True,
-                         out_dir=tmp_path / "r", rerun=f"connect=rerun+http://127.0.0.1:{port}/proxy",
-                         announce=lambda m: None))
+    res = run(
+        RunRequest(
+            make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1"]),
+            realtime=True,
+            out_dir=tmp_path / "r",
+            rerun=f"connect=rerun+http://127.0.0.1:{port}/proxy",
+            announce=lambda m: None,
+        )
+    )
     assert res.outcome == "PASS", res.reason
     assert res.record["loop"]["missed"] <= 3  # a shared machine; the timing figures come from rig bench --rerun
     assert any("went away" in n for n in res.record["telemetry"]["notes"]), res.record["telemetry"]["notes"]

@@ -30,9 +30,13 @@ def version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = Parser(prog="rig", description="Hardware-in-the-loop test rig for servo-pneumatic motion control: "
-                "runs YAML test profiles at 1 kHz on a simulated plant or real hardware and writes a record "
-                "of every run.", epilog=EPILOG_EXIT)
+    ap = Parser(
+        prog="rig",
+        description="Hardware-in-the-loop test rig for servo-pneumatic motion control: "
+        "runs YAML test profiles at 1 kHz on a simulated plant or real hardware and writes a record "
+        "of every run.",
+        epilog=EPILOG_EXIT,
+    )
     ap.add_argument("--version", action="version", version=f"rig {version()}")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for module in COMMANDS:

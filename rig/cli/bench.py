@@ -9,19 +9,38 @@ from rig.errors import InputError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="measure the simulation speed against a solve_ivp peer",
-                       description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
-                       "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
-                       "medians and their ratio.")
+    p = sub.add_parser(
+        "bench",
+        help="measure the simulation speed against a solve_ivp peer",
+        description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
+        "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
+        "medians and their ratio.",
+    )
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     p.add_argument("--repeats", type=int, default=3, metavar="N", help="interleaved repeats (default 3)")
-    p.add_argument("--peer-s", type=float, default=2.0, metavar="S",
-                   help="simulated seconds for the (slow) peer (default 2)")
-    p.add_argument("--can", dest="can_s", nargs="?", type=float, const=20.0, default=None, metavar="S",
-                   help="also S seconds (default 20) of --realtime over the virtual CAN bus with the emulator")
-    p.add_argument("--rerun", dest="rerun_s", nargs="?", type=float, const=20.0, default=None, metavar="S",
-                   help="also S seconds (default 20) of --realtime with --rerun off and save, and the paper suite "
-                        "both ways")
+    p.add_argument(
+        "--peer-s", type=float, default=2.0, metavar="S", help="simulated seconds for the (slow) peer (default 2)"
+    )
+    p.add_argument(
+        "--can",
+        dest="can_s",
+        nargs="?",
+        type=float,
+        const=20.0,
+        default=None,
+        metavar="S",
+        help="also S seconds (default 20) of --realtime over the virtual CAN bus with the emulator",
+    )
+    p.add_argument(
+        "--rerun",
+        dest="rerun_s",
+        nargs="?",
+        type=float,
+        const=20.0,
+        default=None,
+        metavar="S",
+        help="also S seconds (default 20) of --realtime with --rerun off and save, and the paper suite both ways",
+    )
     p.set_defaults(handler=cmd_bench)
 
 

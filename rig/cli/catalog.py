@@ -17,19 +17,35 @@ REPO = Path(__file__).resolve().parent.parent.parent
 
 
 def register(sub) -> None:
-    p = sub.add_parser("validate", help="check profiles and suite files without running them",
-                       description="Validate profile and suite files; prints one line per file. Exit 2 if any "
-                       "file is invalid.")
+    p = sub.add_parser(
+        "validate",
+        help="check profiles and suite files without running them",
+        description="Validate profile and suite files; prints one line per file. Exit 2 if any file is invalid.",
+    )
     p.add_argument("files", metavar="FILE", nargs="+", help="profile or suite YAML files")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                   help="validate with these overrides applied")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="validate with these overrides applied",
+    )
     p.set_defaults(handler=cmd_validate)
 
-    p = sub.add_parser("list", help="list profiles, controllers and backends",
-                       description="List the shipped profiles and suites, and every controller and backend: "
-                       "built in, or installed as a plugin (entry-point groups rig.controllers, rig.backends).")
-    p.add_argument("--profiles-dir", type=Path, default=None, metavar="DIR",
-                   help="where to look for profiles (default: ./profiles, else the repository's)")
+    p = sub.add_parser(
+        "list",
+        help="list profiles, controllers and backends",
+        description="List the shipped profiles and suites, and every controller and backend: "
+        "built in, or installed as a plugin (entry-point groups rig.controllers, rig.backends).",
+    )
+    p.add_argument(
+        "--profiles-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="where to look for profiles (default: ./profiles, else the repository's)",
+    )
     p.set_defaults(handler=cmd_list)
 
 
@@ -40,8 +56,10 @@ def cmd_validate(a: argparse.Namespace) -> int:
             data = load_yaml_file(Path(f))
             if isinstance(data, dict) and "profiles" in data:
                 s = load_suite(f, tuple(a.overrides))
-                print(f"ok  {f}: suite {s.spec.name}, {len(s.profiles)} profiles, "
-                      f"controllers {', '.join(s.spec.controllers)}")
+                print(
+                    f"ok  {f}: suite {s.spec.name}, {len(s.profiles)} profiles, "
+                    f"controllers {', '.join(s.spec.controllers)}"
+                )
             else:
                 p = load_profile(f, a.overrides)
                 print(f"ok  {f}: profile {p.name}, {p.spec.reference.kind}, {p.spec.duration_s:g} s")

@@ -13,14 +13,17 @@ from rig.errors import InputError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("check", help="check a controller or a backend against the rig's contracts",
-                       description="Run the conformance checks a controller or backend must pass before it runs "
-                       "on a bench: for a controller, bit-identical output after reset(), no clock reads, stable "
-                       "diagnostics, a finite command in [0, 10] V for random valid inputs, step() cost within the "
-                       "period, learned-state round trip; for a backend, the lifecycle order, writes refused "
-                       "unless armed, the safe command arriving at the device on disarm, idempotent close, reads "
-                       "shaped as declared. NAME is a built-in name, an installed plugin or package.module:Class; "
-                       "'all' checks every registered one. Exit 0 if everything conforms, 1 otherwise.")
+    p = sub.add_parser(
+        "check",
+        help="check a controller or a backend against the rig's contracts",
+        description="Run the conformance checks a controller or backend must pass before it runs "
+        "on a bench: for a controller, bit-identical output after reset(), no clock reads, stable "
+        "diagnostics, a finite command in [0, 10] V for random valid inputs, step() cost within the "
+        "period, learned-state round trip; for a backend, the lifecycle order, writes refused "
+        "unless armed, the safe command arriving at the device on disarm, idempotent close, reads "
+        "shaped as declared. NAME is a built-in name, an installed plugin or package.module:Class; "
+        "'all' checks every registered one. Exit 0 if everything conforms, 1 otherwise.",
+    )
     p.add_argument("kind", choices=("controller", "backend"), help="what to check")
     p.add_argument("names", metavar="NAME", nargs="+", help="a name from rig list, package.module:Class, or all")
     p.add_argument("--ticks", type=int, default=3000, metavar="N", help="controller ticks per rollout (default 3000)")

@@ -21,11 +21,21 @@ class Parser(argparse.ArgumentParser):
 
 
 def add_run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--seed", type=int, metavar="N",
-                   help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
-                   help="override a profile field, validated like the file; repeatable "
-                        "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY.PATH=VALUE",
+        help="override a profile field, validated like the file; repeatable "
+        "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)",
+    )
 
 
 def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
@@ -35,14 +45,27 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
     g.add_argument("-b", "--bitrate", type=int, metavar="BPS", help="bitrate (default 1000000; 1 kHz needs it)")
     g.add_argument("--can-config", metavar="FILE", type=Path, help="a python-can config file (can.ini / .canrc)")
     g.add_argument("--can-context", metavar="NAME", help="a section of the python-can config file")
-    g.add_argument("--station", metavar="FILE", type=Path,
-                   help="station file: YAML with a backend: section (kept apart from test profiles)")
+    g.add_argument(
+        "--station",
+        metavar="FILE",
+        type=Path,
+        help="station file: YAML with a backend: section (kept apart from test profiles)",
+    )
     if emulator:
-        g.add_argument("--emulator", action="store_true",
-                       help="run the DAQ emulator (simulated plant behind the bus) in this process, on the same "
-                            "channel: the whole CAN path without hardware (-i virtual)")
-        g.add_argument("--fault", dest="faults", action="append", default=[], metavar="KIND@TICK[:N]",
-                       help="emulator fault: drop, delay, stuck, counter, checksum, silence, nocmd; repeatable")
+        g.add_argument(
+            "--emulator",
+            action="store_true",
+            help="run the DAQ emulator (simulated plant behind the bus) in this process, on the same "
+            "channel: the whole CAN path without hardware (-i virtual)",
+        )
+        g.add_argument(
+            "--fault",
+            dest="faults",
+            action="append",
+            default=[],
+            metavar="KIND@TICK[:N]",
+            help="emulator fault: drop, delay, stuck, counter, checksum, silence, nocmd; repeatable",
+        )
 
 
 def can_options(a: argparse.Namespace) -> dict:
@@ -53,8 +76,13 @@ def can_options(a: argparse.Namespace) -> dict:
         if not isinstance(data, dict) or not isinstance(data.get("backend"), dict):
             raise InputError(f"{a.station}: expected a station file with a backend: mapping")
         opts.update(data["backend"])
-    for key, attr in (("interface", "interface"), ("channel", "channel"), ("bitrate", "bitrate"),
-                      ("config", "can_config"), ("context", "can_context")):
+    for key, attr in (
+        ("interface", "interface"),
+        ("channel", "channel"),
+        ("bitrate", "bitrate"),
+        ("config", "can_config"),
+        ("context", "can_context"),
+    ):
         v = getattr(a, attr, None)
         if v is not None:
             opts[key] = str(v) if isinstance(v, Path) else v
@@ -69,17 +97,28 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
     """Print a run's outcome (or its JSON with --json) and return its exit status."""
     rec = res.record
     if getattr(a, "json", False):
-        print(json.dumps({"outcome": res.outcome, "outcome_reason": res.reason, "out_dir": str(res.out_dir),
-                          "metrics": rec.get("metrics"), "loop": rec.get("loop"), "replay": rec.get("replay")},
-                         indent=2))
+        print(
+            json.dumps(
+                {
+                    "outcome": res.outcome,
+                    "outcome_reason": res.reason,
+                    "out_dir": str(res.out_dir),
+                    "metrics": rec.get("metrics"),
+                    "loop": rec.get("loop"),
+                    "replay": rec.get("replay"),
+                },
+                indent=2,
+            )
+        )
         return res.exit_status
     m = rec.get("metrics") or {}
     lp = rec.get("loop") or {}
     print(f"{res.outcome}: {res.reason}")
     if m.get("s1rms_mm") is not None:
-        print(f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm   s1r {m['s1r_pct']:.3f} %"
-              + (f"   (true position: s1rms {m['true_s1rms_mm']:.4f} mm)" if m.get("true_s1rms_mm") is not None
-                 else ""))
+        print(
+            f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm   s1r {m['s1r_pct']:.3f} %"
+            + (f"   (true position: s1rms {m['true_s1rms_mm']:.4f} mm)" if m.get("true_s1rms_mm") is not None else "")
+        )
     if lp:
         line = f"  loop: {lp.get('ticks')} ticks, {lp.get('missed', 0)} missed"
         if realtime and lp.get("late_p99_us") is not None:
@@ -92,17 +131,23 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
         limits = ", ".join(f"{k} {ms[k]:g}" for k in ("min", "max") if ms[k] is not None)
         print(f"  {ms['outcome']:5s} {ms['name']} = {value}  ({limits})")
     if m.get("convergence_s") is not None:
-        print(f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
-              "within 1.2× the window's)")
+        print(
+            f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
+            "within 1.2× the window's)"
+        )
     be = rec.get("backend") or {}
     if be.get("counts"):
         c = be["counts"]
-        print(f"  CAN {be.get('interface')}/{be.get('channel')}: {c['frames_tx']} frames sent, {c['frames_rx']} "
-              f"received; stale ticks {c['stale_ticks']}, counter jumps {c['counter_jumps']}, checksum failures "
-              f"{c['checksum_failures']}, error frames {c['error_frames']}")
+        print(
+            f"  CAN {be.get('interface')}/{be.get('channel')}: {c['frames_tx']} frames sent, {c['frames_rx']} "
+            f"received; stale ticks {c['stale_ticks']}, counter jumps {c['counter_jumps']}, checksum failures "
+            f"{c['checksum_failures']}, error frames {c['error_frames']}"
+        )
     if rec.get("replay"):
         r = rec["replay"]
-        print(f"  replay: {r['ticks_compared']} ticks compared, {r['mismatches']} mismatches, "
-              f"max |du| {r['max_abs_du_v']:.4g} V")
+        print(
+            f"  replay: {r['ticks_compared']} ticks compared, {r['mismatches']} mismatches, "
+            f"max |du| {r['max_abs_du_v']:.4g} V"
+        )
     print(f"record: {res.out_dir}")
     return res.exit_status

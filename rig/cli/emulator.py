@@ -13,10 +13,13 @@ from rig.errors import InputError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("daq-emulator", help="run the DAQ emulator (simulated plant behind a CAN bus)",
-                       description="The simulated plant behind the bus, behaving like the DAQ: answers SYNC with "
-                       "SENSOR, applies VALVE_CMD, centres the valve after 10 ms without a valid command. Runs "
-                       "until Ctrl-C. python-can's virtual bus is in-process only: for it use rig run --emulator.")
+    p = sub.add_parser(
+        "daq-emulator",
+        help="run the DAQ emulator (simulated plant behind a CAN bus)",
+        description="The simulated plant behind the bus, behaving like the DAQ: answers SYNC with "
+        "SENSOR, applies VALVE_CMD, centres the valve after 10 ms without a valid command. Runs "
+        "until Ctrl-C. python-can's virtual bus is in-process only: for it use rig run --emulator.",
+    )
     add_can_args(p, emulator=False)
     p.add_argument("--preset", default="faithful", help="plant preset (default faithful)")
     p.add_argument("--payload-kg", type=float, default=0.0)
@@ -33,8 +36,10 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     cfg = validate_options(can_options(a), 0.001)
     params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg})
     emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
-    print(f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
-          file=sys.stderr)
+    print(
+        f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
+        file=sys.stderr,
+    )
     try:
         emu.serve_forever()
     except KeyboardInterrupt:

@@ -15,38 +15,63 @@ from rig.telemetry import hold_open
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="run one profile and write its record",
-                       description="Run one test profile at 1 kHz and write its record (record.json, "
-                       "signals.parquet, timing.parquet, run.rrd) to logs/<UTC time>_<profile>_<controller>/ or "
-                       "--out.", epilog=EPILOG_EXIT)
+    p = sub.add_parser(
+        "run",
+        help="run one profile and write its record",
+        description="Run one test profile at 1 kHz and write its record (record.json, "
+        "signals.parquet, timing.parquet, run.rrd) to logs/<UTC time>_<profile>_<controller>/ or "
+        "--out.",
+        epilog=EPILOG_EXIT,
+    )
     p.add_argument("profile", metavar="PROFILE", help="profile YAML file")
-    p.add_argument("--controller", metavar="NAME",
-                   help="controller: a name from rig list, an installed plugin, or package.module:Class "
-                        "(default: the profile's)")
-    p.add_argument("--backend", metavar="NAME", default=None,
-                   help="I/O backend: sim, socketcan, replay, a plugin or package.module:Class (default: the "
-                        "profile's backend.name, else socketcan when CAN options are given, else sim)")
+    p.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="controller: a name from rig list, an installed plugin, or package.module:Class (default: the profile's)",
+    )
+    p.add_argument(
+        "--backend",
+        metavar="NAME",
+        default=None,
+        help="I/O backend: sim, socketcan, replay, a plugin or package.module:Class (default: the "
+        "profile's backend.name, else socketcan when CAN options are given, else sim)",
+    )
     add_can_args(p)
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
-    p.add_argument("--realtime", action="store_true",
-                   help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
-                        "without it the sim backend runs in lockstep, as fast as the machine goes")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
+        "without it the sim backend runs in lockstep, as fast as the machine goes",
+    )
     p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
-    p.add_argument("--rerun", metavar="MODE", default="save",
-                   help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
-                        "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
-                        "rerun+http://127.0.0.1:9876/proxy, and save), serve (gRPC and web viewer on localhost, "
-                        "and save)")
-    p.add_argument("--warm-start", metavar="RUN_DIR", type=Path,
-                   help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json")
+    p.add_argument(
+        "--rerun",
+        metavar="MODE",
+        default="save",
+        help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
+        "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
+        "rerun+http://127.0.0.1:9876/proxy, and save), serve (gRPC and web viewer on localhost, "
+        "and save)",
+    )
+    p.add_argument(
+        "--warm-start",
+        metavar="RUN_DIR",
+        type=Path,
+        help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json",
+    )
     add_run_args(p)
     p.set_defaults(handler=cmd_run)
 
-    p = sub.add_parser("replay", help="replay a recorded run's bus.log through a controller, open loop",
-                       description="Play a recorded CAN log tick by tick onto a virtual channel, run the controller "
-                       "on it and compare its commands with the recorded ones (record: replay.ticks_compared, "
-                       "replay.mismatches, replay.max_abs_du_v). RUN_DIR uses the run's own profile, controller "
-                       "and seed; a LOG file needs --profile and --controller.", epilog=EPILOG_EXIT)
+    p = sub.add_parser(
+        "replay",
+        help="replay a recorded run's bus.log through a controller, open loop",
+        description="Play a recorded CAN log tick by tick onto a virtual channel, run the controller "
+        "on it and compare its commands with the recorded ones (record: replay.ticks_compared, "
+        "replay.mismatches, replay.max_abs_du_v). RUN_DIR uses the run's own profile, controller "
+        "and seed; a LOG file needs --profile and --controller.",
+        epilog=EPILOG_EXIT,
+    )
     p.add_argument("source", metavar="RUN_DIR|LOG", type=Path, help="a run directory with bus.log, or a log file")
     p.add_argument("--profile", metavar="PROFILE", help="profile (with a LOG file)")
     p.add_argument("--controller", metavar="NAME", help="controller (default: the run's)")
@@ -58,13 +83,25 @@ def register(sub) -> None:
 
 def cmd_run(a: argparse.Namespace) -> int:
     prof = load_profile(a.profile, a.overrides)
-    res = run(RunRequest(prof, controller=a.controller, backend=a.backend, seed=a.seed, out_dir=a.out,
-                         realtime=a.realtime, warm_start=a.warm_start, backend_options=can_options(a),
-                         rerun=a.rerun))
+    res = run(
+        RunRequest(
+            prof,
+            controller=a.controller,
+            backend=a.backend,
+            seed=a.seed,
+            out_dir=a.out,
+            realtime=a.realtime,
+            warm_start=a.warm_start,
+            backend_options=can_options(a),
+            rerun=a.rerun,
+        )
+    )
     status = report(a, res, realtime=a.realtime)
     if res.held_signals:
-        print(f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",
-              file=sys.stderr)
+        print(
+            f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",
+            file=sys.stderr,
+        )
         return status
     if a.rerun == "serve":
         sys.stdout.flush()
@@ -86,8 +123,9 @@ def cmd_replay(a: argparse.Namespace) -> int:
             prof = load_profile(a.profile, a.overrides)
         else:
             data = apply_overrides(rec["profile"]["loaded"], a.overrides)
-            prof = profile_from_data(data, f"{src}/record.json:profile", rec["profile"].get("sha256", ""),
-                                     tuple(a.overrides))
+            prof = profile_from_data(
+                data, f"{src}/record.json:profile", rec["profile"].get("sha256", ""), tuple(a.overrides)
+            )
         ctl = a.controller or rec["controller"]["name"]
         seed = rec.get("seed") if a.seed is None else a.seed
         ws = (rec.get("controller") or {}).get("warm_start")
@@ -99,6 +137,15 @@ def cmd_replay(a: argparse.Namespace) -> int:
         prof = load_profile(a.profile, a.overrides)
         ctl = a.controller
         seed = a.seed
-    res = run(RunRequest(prof, controller=ctl, backend="replay", seed=seed, out_dir=a.out,
-                         backend_options={"log": str(log)}, warm_start=warm))
+    res = run(
+        RunRequest(
+            prof,
+            controller=ctl,
+            backend="replay",
+            seed=seed,
+            out_dir=a.out,
+            backend_options={"log": str(log)},
+            warm_start=warm,
+        )
+    )
     return report(a, res)

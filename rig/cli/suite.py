@@ -13,18 +13,26 @@ from rig.suite import load_suite, run_suite, suite_exit_status, summary_table, w
 
 
 def register(sub) -> None:
-    p = sub.add_parser("suite", help="run every profile × controller of a suite",
-                       description="Run every profile of a suite with every controller, show progress, then a "
-                       "table, and write summary.json and summary.md (and --junit) beside the run records.",
-                       epilog=EPILOG_EXIT)
+    p = sub.add_parser(
+        "suite",
+        help="run every profile × controller of a suite",
+        description="Run every profile of a suite with every controller, show progress, then a "
+        "table, and write summary.json and summary.md (and --junit) beside the run records.",
+        epilog=EPILOG_EXIT,
+    )
     p.add_argument("suite", metavar="SUITE", help="suite YAML file (e.g. profiles/paper/suite.yaml)")
     p.add_argument("--controllers", metavar="A,B,C", help="controllers to run (default: the suite's list)")
     p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--rerun", metavar="MODE", default="save", choices=("off", "save"),
-                   help="save (default: one run.rrd per run) or off")
+    p.add_argument(
+        "--rerun",
+        metavar="MODE",
+        default="save",
+        choices=("off", "save"),
+        help="save (default: one run.rrd per run) or off",
+    )
     add_run_args(p)
     p.set_defaults(handler=cmd_suite)
 
@@ -45,9 +53,11 @@ def cmd_suite(a: argparse.Namespace) -> int:
     summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun)
     print(summary_table(summary))
     c = summary["counts"]
-    print(f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
-          f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED in {summary['wall_s']:.1f} s"
-          + (" (interrupted)" if summary["interrupted"] else ""))
+    print(
+        f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
+        f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED in {summary['wall_s']:.1f} s"
+        + (" (interrupted)" if summary["interrupted"] else "")
+    )
     for r in summary["runs"]:
         if r["outcome"] != "PASS":
             print(f"  {r['outcome']} {r['profile']} × {r['controller']}: {r['reason']}")

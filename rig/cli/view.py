@@ -9,12 +9,16 @@ from rig.telemetry import open_viewer, view_command
 
 
 def register(sub) -> None:
-    p = sub.add_parser("view", help="open saved recordings in the Rerun viewer",
-                       description="Open the run.rrd of one run, or of several side by side (e.g. ARC against ARNNC "
-                       "on the same profile), in the Rerun viewer with the rig's layout. Needs a display.")
+    p = sub.add_parser(
+        "view",
+        help="open saved recordings in the Rerun viewer",
+        description="Open the run.rrd of one run, or of several side by side (e.g. ARC against ARNNC "
+        "on the same profile), in the Rerun viewer with the rig's layout. Needs a display.",
+    )
     p.add_argument("runs", metavar="RUN_DIR", nargs="+", type=Path, help="run directories (or .rrd files)")
-    p.add_argument("--print", dest="print_only", action="store_true",
-                   help="print the viewer command instead of running it")
+    p.add_argument(
+        "--print", dest="print_only", action="store_true", help="print the viewer command instead of running it"
+    )
     p.set_defaults(handler=cmd_view)
 
 
