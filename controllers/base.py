@@ -40,7 +40,7 @@ __all__ = [
 class ControllerParams(BaseModel):
     """Base of every controller's gains: unknown names are errors, values are immutable."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,8 @@ class Backend(ABC):
         self.state = "closed"
         self.last_command_v = SAFE_COMMAND_V
         self._safe_pending = False  # a disarm began but its safe command may not have gone out
+        #: whether the safe command went out through ``_write`` when the backend was last disarmed
+        self.safe_command_sent = False
 
     # lifecycle -------------------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -64,6 +66,7 @@ class Backend(ABC):
         if self.state != "open":
             raise BackendStateError(f"{self.name}: arm() while {self.state}")
         self.state = "armed"
+        self.safe_command_sent = False
 
     def disarm(self) -> None:
         """Write the safe command and refuse further writes. A no-op unless armed."""
@@ -73,6 +76,7 @@ class Backend(ABC):
         self._safe_pending = True
         self._write(self.safe_command())
         self._safe_pending = False
+        self.safe_command_sent = True
         self.last_command_v = self.safe_command()
 
     def close(self) -> None:
@@ -84,6 +88,7 @@ class Backend(ABC):
             if self._safe_pending:  # a disarm cut short (an exception inside _write, a second Ctrl-C): again
                 self._write(self.safe_command())
                 self._safe_pending = False
+                self.safe_command_sent = True
                 self.last_command_v = self.safe_command()
         finally:
             self.state = "closed"

@@ -197,6 +197,12 @@ class DaqEmulator:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
             except (AttributeError, OSError):
                 pass
+            try:  # and never on the CPU the rig's loop pins itself to (the last one), as a separate DAQ would be
+                cpus = os.sched_getaffinity(0)
+                if len(cpus) > 1:
+                    os.sched_setaffinity(0, cpus - {max(cpus)})
+            except (AttributeError, OSError):
+                pass
         try:
             while not self._stop.is_set():
                 msg = self.bus.recv(timeout=0.02)

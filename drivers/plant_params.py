@@ -23,7 +23,7 @@ PRESET_DIR = Path(__file__).resolve().parent / "presets"
 class PlantParams(BaseModel):
     """The truth model of docs/plant.md. Field names carry units; ``faithful`` values are the defaults."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
     # geometry, FESTO DNC-63-200-P (§1.1)
     bore_m: float = Field(0.063, gt=0.0, le=0.5)

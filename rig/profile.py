@@ -25,13 +25,13 @@ from rig.controllers.base import Controller, ControllerParams
 from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
 from rig.errors import InputError, ProfileError
 from rig.metrics import METRIC_NAMES
-from rig.yamlio import load_yaml_file, load_yaml_text
+from rig.yamlio import load_yaml_file, load_yaml_text, short_repr
 
 SCHEMA_VERSION = 1
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
 class SinusoidRef(_Strict):
@@ -39,7 +39,7 @@ class SinusoidRef(_Strict):
 
     kind: Literal["sinusoid"]
     amplitude_m: float = Field(0.09, gt=0.0, le=1.0)
-    frequency_hz: float = Field(gt=0.0, le=20.0)
+    frequency_hz: float = Field(ge=1e-4, le=20.0)
     phase_rad: float = Field(-math.pi / 2, ge=-2 * math.pi, le=2 * math.pi)
     offset_m: float = Field(0.0, ge=-1.0, le=1.0)
 
@@ -109,7 +109,7 @@ class PlantSection(_Strict):
     def _known_preset(cls, v: str) -> str:
         names = preset_names()
         if v not in names:
-            raise ValueError(f"unknown plant preset {v!r}; valid presets: {', '.join(names)}")
+            raise ValueError(f"unknown plant preset {short_repr(v)}; valid presets: {', '.join(names)}")
         return v
 
 
@@ -194,11 +194,14 @@ class ProfileSpec(_Strict):
     def _known_metrics(cls, v: dict) -> dict:
         for key in v:
             if key not in METRIC_NAMES:
-                raise ValueError(f"unknown metric {key!r}; valid metrics: {', '.join(METRIC_NAMES)}")
+                raise ValueError(f"unknown metric {short_repr(key)}; valid metrics: {', '.join(METRIC_NAMES)}")
         return v
 
     @model_validator(mode="after")
     def _consistent(self) -> ProfileSpec:
+        cw = self.metrics.convergence_window_s
+        if cw is not None and cw > self.duration_s:
+            raise ValueError(f"metrics.convergence_window_s: must be <= duration_s ({self.duration_s:g}), got {cw:g}")
         if self.metrics.window_s > self.duration_s:
             raise ValueError(
                 f"metrics.window_s: must be <= duration_s ({self.duration_s:g}), got {self.metrics.window_s:g}"
@@ -243,10 +246,10 @@ def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
     if typ == "value_error":
         return msg if loc == "(top level)" else f"{loc}: {msg}"
     if typ.startswith("union_tag") or typ == "literal_error":
-        return f"{loc}: {msg}, got {got!r}" if not isinstance(got, dict) else f"{loc}: {msg}"
+        return f"{loc}: {msg}, got {short_repr(got)}" if not isinstance(got, dict) else f"{loc}: {msg}"
     if isinstance(got, (dict, list)):
         return f"{loc}: {msg}"
-    return f"{loc}: {msg}, got {got!r}"
+    return f"{loc}: {msg}, got {short_repr(got)}"
 
 
 _TAGGED = {
@@ -303,13 +306,26 @@ def validation_message(
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Split ``a.b.c=value`` into its path and a YAML-parsed value; raises ProfileError on bad syntax."""
     if "=" not in text:
-        raise ProfileError(f"--set {text}: expected KEY.PATH=VALUE")
+        raise ProfileError(f"--set {short_repr(text)}: expected KEY.PATH=VALUE")
     key, value = text.split("=", 1)
     path = key.strip().split(".")
     if not key.strip() or any(not p for p in path):
-        raise ProfileError(f"--set {text}: expected KEY.PATH=VALUE with a non-empty dotted key")
+        raise ProfileError(f"--set {short_repr(text)}: expected KEY.PATH=VALUE with a non-empty dotted key")
+    if len(key) > 200:
+        raise ProfileError(f"--set {short_repr(key)}: a key path of {len(key)} characters is not a profile field")
     parsed = load_yaml_text(value, f"--set {key}") if value.strip() else None
     return path, parsed
+
+
+def overrides_for_other_controllers(overrides: list[str] | tuple[str, ...], names: set[str]) -> list[str]:
+    """The ``--set controller.params.X...`` overrides whose X is none of ``names`` (the run's controller): a single
+    run would silently ignore them."""
+    out = []
+    for text in overrides:
+        key = text.split("=", 1)[0].strip().split(".")
+        if len(key) >= 3 and key[:2] == ["controller", "params"] and key[2] not in names:
+            out.append(text)
+    return out
 
 
 def apply_overrides(data: Any, overrides: list[str]) -> Any:
@@ -334,7 +350,7 @@ def apply_overrides(data: Any, overrides: list[str]) -> Any:
                     node = node[part]
             elif isinstance(node, list):
                 if not part.isdigit():
-                    raise ProfileError(f"--set {where}: expected a list index, got {part!r}")
+                    raise ProfileError(f"--set {where}: expected a list index, got {short_repr(part)}")
                 idx = int(part)
                 if idx >= len(node):
                     raise ProfileError(f"--set {where}: index {idx} out of range (the list has {len(node)} items)")
@@ -411,7 +427,9 @@ def _resolve_controllers(spec: ProfileSpec, source: str) -> dict[str, Controller
             except InputError as e:
                 raise ProfileError(f"{source}: controller.params.{cname}: {e}") from None
         if not isinstance(params, dict):
-            raise ProfileError(f"{source}: controller.params.{cname}: expected a mapping of gains, got {params!r}")
+            raise ProfileError(
+                f"{source}: controller.params.{cname}: expected a mapping of gains, got {short_repr(params)}"
+            )
         try:
             out[cname] = cls.Params(**params)
         except ValidationError as e:

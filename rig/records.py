@@ -14,6 +14,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from rig.errors import InputError
+
 RECORD_FILE = "record.json"
 SIGNALS_FILE = "signals.parquet"
 TIMING_FILE = "timing.parquet"
@@ -99,6 +101,26 @@ def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict[str
             tmp.unlink()
 
 
-def read_record(run_dir: Path) -> dict:
-    """The ``record.json`` of a run directory."""
-    return json.loads((Path(run_dir) / RECORD_FILE).read_text())
+def read_record(run_dir: Path, need: tuple[str, ...] = ()) -> dict:
+    """The ``record.json`` of a run directory; ``need`` lists dotted keys it must have (``profile.loaded``).
+
+    Raises InputError (one line) if it is missing, unreadable, not a JSON object or lacks a needed key.
+    """
+    path = Path(run_dir) / RECORD_FILE
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{run_dir}: not a run directory (no {RECORD_FILE})") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{path}: cannot read it ({getattr(e, 'strerror', None) or e})") from None
+    except ValueError as e:
+        raise InputError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(rec, dict):
+        raise InputError(f"{path}: expected a JSON object, got {type(rec).__name__}")
+    for key in need:
+        node: Any = rec
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            raise InputError(f"{path}: no {key} (not a record this rig wrote, or a damaged one)")
+    return rec

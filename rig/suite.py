@@ -16,10 +16,17 @@ writing the records of the runs under way and a summary of what finished.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing as mp
+import os
+import queue
+import signal
 import sys
+import threading
 import time
 import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterator
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
@@ -33,8 +40,9 @@ from rig.controllers import controller_class
 from rig.errors import InputError, ProfileError
 from rig.profile import Profile, load_profile, validation_message
 from rig.report import write_paper_report
+from rig.signals import held
 from rig.supervisor import RunRequest, run
-from rig.yamlio import load_yaml_file
+from rig.yamlio import load_yaml_file, short_repr
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -42,7 +50,7 @@ TABLE_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "true_s1rms_mm", "convergence_
 
 
 class SuiteSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
     schema_version: int = Field(ge=1, le=1)
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
@@ -84,13 +92,46 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
     for i, rel in enumerate(spec.profiles):
         p = (path.parent / rel) if not Path(rel).is_absolute() else Path(rel)
         if not p.is_file():
-            raise ProfileError(f"{path}: profiles.{i}: no such profile file {rel!r} (looked for {p})")
+            raise ProfileError(f"{path}: profiles.{i}: no such profile file {short_repr(rel)} (looked for {p})")
         profiles.append(load_profile(p, overrides))
     names = [p.name for p in profiles]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
-        raise ProfileError(f"{path}: profiles: two profiles share the name {sorted(dup)[0]!r}; names must be unique")
+        raise ProfileError(
+            f"{path}: profiles: two profiles share the name {short_repr(sorted(dup)[0])}; names must be unique"
+        )
     return Suite(spec, path, tuple(profiles), overrides)
+
+
+#: set in a worker process once SIGINT or SIGTERM reached it: it starts no further run
+_STOPPING = False
+
+
+def _worker_init(pids) -> None:
+    """In each worker: SIGINT and SIGTERM both stop the run under way (its record ends ABORTED) and any later one."""
+    pids.put(os.getpid())
+
+    def stop(signum, frame):
+        global _STOPPING
+        _STOPPING = True
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
+
+
+def _row(profile: str, controller: str, outcome: str, reason: str, out_dir: str, t0: float) -> dict[str, Any]:
+    return {
+        "profile": profile,
+        "controller": controller,
+        "outcome": outcome,
+        "reason": reason,
+        "metrics": {},
+        "measurements": [],
+        "loop": {},
+        "out_dir": out_dir,
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def _job(
@@ -100,49 +141,105 @@ def _job(
     seed: Optional[int],
     out_dir: str,
     rerun: str = "save",
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
+    global _STOPPING
     t0 = time.perf_counter()
+    name = Path(profile_path).stem
+    if _STOPPING:
+        return _row(name, controller, "ABORTED", "interrupted before the run started", out_dir, t0)
     try:
         prof = load_profile(profile_path, overrides)
-        res = run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir), rerun=rerun))
-        rec = res.record
-        return {
-            "profile": prof.name,
-            "controller": controller,
-            "outcome": res.outcome,
-            "reason": res.reason,
-            "metrics": rec.get("metrics", {}),
-            "measurements": rec.get("measurements", []),
-            "loop": rec.get("loop", {}),
-            "out_dir": str(res.out_dir),
-            "wall_s": time.perf_counter() - t0,
-            "held_signals": res.held_signals,
-        }
+        res = run(
+            RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir), rerun=rerun, overwrite=overwrite)
+        )
     except KeyboardInterrupt:
-        return {
-            "profile": Path(profile_path).stem,
-            "controller": controller,
-            "outcome": "ABORTED",
-            "reason": "interrupted before the run started",
-            "metrics": {},
-            "measurements": [],
-            "loop": {},
-            "out_dir": out_dir,
-            "wall_s": time.perf_counter() - t0,
-        }
+        _STOPPING = True
+        return _row(name, controller, "ABORTED", "interrupted before the run started", out_dir, t0)
     except Exception as e:  # noqa: BLE001 - one case must not stop the suite
-        return {
-            "profile": Path(profile_path).stem,
-            "controller": controller,
-            "outcome": "ERROR",
-            "reason": f"{type(e).__name__}: {e}",
-            "metrics": {},
-            "measurements": [],
-            "loop": {},
-            "out_dir": out_dir,
-            "wall_s": time.perf_counter() - t0,
-        }
+        return _row(name, controller, "ERROR", f"{type(e).__name__}: {e}", out_dir, t0)
+    if res.held_signals or res.outcome == "ABORTED":
+        _STOPPING = True
+    rec = res.record
+    row = _row(prof.name, controller, res.outcome, res.reason, str(res.out_dir), t0)
+    row.update(
+        metrics=rec.get("metrics", {}),
+        measurements=rec.get("measurements", []),
+        loop=rec.get("loop", {}),
+        held_signals=res.held_signals,
+    )
+    return row
+
+
+@contextlib.contextmanager
+def _stop_on_signals() -> Iterator[None]:
+    """In the suite's own process, SIGTERM means what Ctrl-C means: KeyboardInterrupt (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    old = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _drain(q) -> list[int]:
+    out = []
+    while True:
+        try:
+            out.append(q.get_nowait())
+        except queue.Empty:
+            return out
+
+
+def _run_in_workers(args: list[tuple], jobs: int, on_row: Callable[[dict], None], grace_s: float = 60.0) -> bool:
+    """Run the cases in ``jobs`` worker processes the suite owns; returns True if interrupted.
+
+    On Ctrl-C or SIGTERM: queued cases are cancelled, the signal is passed on to every worker (its run ends ABORTED
+    with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the suite.
+    """
+    ctx = mp.get_context("spawn")
+    pids_q = ctx.Queue()
+    pids: set[int] = set()
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(pids_q,))
+    futures = [pool.submit(_job, *a) for a in args]
+    interrupted = False
+    try:
+        with _stop_on_signals():
+            for fut in cf.as_completed(futures):
+                on_row(fut.result())
+    except KeyboardInterrupt:
+        interrupted = True
+    except BrokenProcessPool as e:
+        interrupted = True
+        print(f"rig: suite: a worker process died ({e}); the runs it held end without a summary row", file=sys.stderr)
+    if interrupted:
+        with held():  # the shutdown below must not itself be cut short
+            for f in futures:
+                f.cancel()
+            pids.update(_drain(pids_q))
+            for pid in pids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGTERM)
+            done, _ = cf.wait([f for f in futures if not f.cancelled()], timeout=grace_s)
+            for f in done:
+                if f.exception() is None:
+                    on_row(f.result())
+            pids.update(_drain(pids_q))
+            for pid in pids:  # whatever did not stop in time
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+    pool.shutdown(wait=True, cancel_futures=True)
+    pids_q.close()
+    pids_q.join_thread()
+    return interrupted
 
 
 def run_suite(
@@ -153,9 +250,11 @@ def run_suite(
     seed: Optional[int] = None,
     progress: bool = True,
     rerun: str = "save",
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
-    ``table3.md`` and figures) into ``out_dir``."""
+    ``table3.md`` and figures) into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what finished."""
+    global _STOPPING
     out_dir = Path(out_dir)
     overrides = suite.overrides
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -163,7 +262,6 @@ def run_suite(
     rows: list[dict] = []
     t0 = time.perf_counter()
     started = records.utc_now()
-    interrupted = False
     bar = tqdm(
         total=len(cases),
         desc=f"suite {suite.spec.name}",
@@ -172,34 +270,30 @@ def run_suite(
         disable=not progress,
         dynamic_ncols=True,
     )
-    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun) for p, c in cases]
+
+    def on_row(row: dict) -> None:
+        rows.append(row)
+        bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
+        bar.update(1)
+
+    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun, overwrite) for p, c in cases]
+    _STOPPING = False
     try:
         if jobs <= 1:
-            for a in args:
-                bar.set_postfix_str(f"{Path(a[0]).stem} × {a[2]}")
-                row = _job(*a)
-                rows.append(row)
-                bar.update(1)
-                if row["outcome"] == "ABORTED" or row.get("held_signals"):
-                    interrupted = True
-                    break
+            interrupted = False
+            with _stop_on_signals():
+                for a in args:
+                    try:
+                        row = _job(*a)
+                    except KeyboardInterrupt:  # between two runs
+                        interrupted = True
+                        break
+                    on_row(row)
+                    if _STOPPING:
+                        interrupted = True
+                        break
         else:
-            ctx = mp.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                futures = {pool.submit(_job, *a): a for a in args}
-                try:
-                    for fut in cf.as_completed(futures):
-                        row = fut.result()
-                        rows.append(row)
-                        bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
-                        bar.update(1)
-                except KeyboardInterrupt:
-                    interrupted = True
-                    for f in futures:
-                        f.cancel()
-                    raise
-    except KeyboardInterrupt:
-        interrupted = True
+            interrupted = _run_in_workers(args, jobs, on_row)
     finally:
         bar.close()
     order = {(p.name, c): i for i, (p, c) in enumerate(cases)}

@@ -18,8 +18,11 @@ States: idle -> configured -> armed -> running -> safe-stop -> done | fault. A `
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 import platform
+import shutil
 import sys
 import time
 import traceback
@@ -39,6 +42,7 @@ from rig.controllers.base import Controller, ControllerParams, LearningControlle
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
+from rig.journal import JOURNAL_FILE, recover
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
@@ -86,6 +90,7 @@ class RunRequest:
     warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
     rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.telemetry)
     telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
+    overwrite: bool = False  # replace an earlier run in out_dir (its files are removed first)
 
 
 @dataclass(frozen=True)
@@ -152,15 +157,54 @@ def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
     return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{safe}"
 
 
-def check_out_dir(out_dir: Path) -> Path:
-    """Refuse (InputError) an ``--out`` that is a file or a non-empty directory holding no earlier run."""
+#: the files a run may leave in its directory (an --overwrite removes these, and nothing else)
+RUN_FILES = (
+    records.RECORD_FILE,
+    records.SIGNALS_FILE,
+    records.TIMING_FILE,
+    CONTROLLER_STATE_FILE,
+    "run.rrd",
+    "bus.log",
+    JOURNAL_FILE,
+)
+
+
+def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
+    """Refuse (InputError) an ``--out`` that is a file, lies under a file, is a non-empty directory holding no
+    earlier run, or holds an earlier run and ``overwrite`` is not set."""
     out_dir = Path(out_dir)
+    first = next((p for p in (out_dir, *out_dir.absolute().parents) if p.exists()), None)
+    if first is not None and first != out_dir and not first.is_dir():
+        raise InputError(f"--out {out_dir}: cannot be created, {first} is a file")
     if out_dir.exists():
         if not out_dir.is_dir():
             raise InputError(f"--out {out_dir}: exists and is not a directory")
         if any(out_dir.iterdir()) and not (out_dir / records.RECORD_FILE).exists():
             raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; choose a new directory")
+        if (out_dir / records.RECORD_FILE).exists() and not overwrite:
+            try:
+                recover(out_dir)  # a run whose process died: complete its record first
+                old = records.read_record(out_dir)
+                what = f"outcome {old.get('outcome')}, started {old.get('started_utc')}"
+            except InputError:
+                what = "an unreadable record.json"
+            raise InputError(
+                f"--out {out_dir}: holds an earlier run ({what}); choose a new directory, or --overwrite to replace it"
+            )
     return out_dir
+
+
+def _clear_earlier_run(out_dir: Path) -> list[str]:
+    """Remove the files an earlier run left in ``out_dir`` (only the rig's own); returns their names."""
+    removed = []
+    for name in RUN_FILES:
+        p = out_dir / name
+        if p.is_file():
+            p.unlink()
+            removed.append(name)
+    for tmp in out_dir.glob(".*.tmp"):  # a write cut short
+        tmp.unlink()
+    return removed
 
 
 def load_warm_start(
@@ -190,6 +234,65 @@ def load_warm_start(
     return state
 
 
+#: bytes per tick on disk, upper bounds from measured runs: signals.parquet holds ~130 B/tick compressed (8 B per
+#: column uncompressed), run.rrd ~550 B/tick, bus.log ~200 B/tick
+RRD_BYTES_PER_TICK = 600
+BUS_LOG_BYTES_PER_TICK = 250
+
+
+def _available_memory_bytes() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def estimate_resources(n_ticks: int, n_diag: int, n_truth: int, telemetry: bool, can_log: bool) -> tuple[int, int]:
+    """(memory, disk) in bytes that a run of ``n_ticks`` needs: the per-tick buffers, the columns built from them
+    and the arrays prepared before the loop; the record's files at their uncompressed size."""
+    n_cols = 12 + n_diag + n_truth + 1
+    memory = Buffers.nbytes(n_ticks, n_diag, n_truth) + n_ticks * 8 * (n_cols + 4 + 1 + 3 + 3)
+    disk = n_ticks * (8 * n_cols + 24) + (n_ticks * RRD_BYTES_PER_TICK if telemetry else 0)
+    disk += n_ticks * BUS_LOG_BYTES_PER_TICK if can_log else 0
+    return memory, disk
+
+
+def _mb(n: float) -> str:
+    return f"{n / 1e9:.1f} GB" if n >= 1e9 else f"{n / 1e6:.0f} MB"
+
+
+def check_resources(plan: RunPlan) -> None:
+    """Refuse (InputError) a run that cannot fit in memory or on the disk of its run directory."""
+    memory, disk = estimate_resources(
+        plan.n_ticks,
+        len(plan.controller_cls.diagnostic_names),
+        len(plan.backend_cls.truth_names),
+        plan.telemetry.name != "off",
+        plan.backend_name in ("socketcan", "replay"),
+    )
+    avail = _available_memory_bytes()
+    hint = "shorten duration_s or split the run"
+    if avail is not None and memory > 0.8 * avail:
+        raise InputError(
+            f"duration_s {plan.spec.duration_s:g}: {plan.n_ticks} ticks need about {_mb(memory)} of memory, "
+            f"{_mb(avail)} is available; {hint}"
+        )
+    where = next((p for p in (plan.out_dir, *plan.out_dir.absolute().parents) if p.exists()), None)
+    if where is not None:
+        free = shutil.disk_usage(where).free
+        if disk > free:
+            raise InputError(
+                f"--out {plan.out_dir}: the run writes up to {_mb(disk)}, {_mb(free)} is free on {where}; "
+                f"{hint}, choose another disk{' or --rerun off' if plan.telemetry.name != 'off' else ''}"
+            )
+
+
 def resolve_backend_name(req: RunRequest) -> str:
     """--backend, else the profile's ``backend.name``, else ``socketcan`` when CAN options are given, else ``sim``."""
     named = req.backend or req.profile.spec.backend.get("name")
@@ -202,6 +305,9 @@ def plan_run(req: RunRequest) -> RunPlan:
     """Resolve every choice of the run once; raises :class:`InputError` for choices that cannot start a run."""
     prof = req.profile
     spec = prof.spec
+    for what, value in (("--controller", req.controller), ("--backend", req.backend)):
+        if value is not None and not str(value).strip():
+            raise InputError(f"{what}: an empty name; give one from rig list, or leave the option out")
     ctl_name = req.controller or spec.controller.name
     ctl_cls = controller_class(ctl_name)
     be_name = resolve_backend_name(req)
@@ -232,8 +338,8 @@ def plan_run(req: RunRequest) -> RunPlan:
     tmode = Mode.parse(req.rerun)
     warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
     warm = load_warm_start(warm_dir, ctl_cls, params, period_s, traj) if warm_dir else None
-    out_dir = check_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name))
-    return RunPlan(
+    out_dir = check_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name), req.overwrite)
+    plan = RunPlan(
         profile=prof,
         controller_name=ctl_name,
         controller_cls=ctl_cls,
@@ -255,6 +361,8 @@ def plan_run(req: RunRequest) -> RunPlan:
         announce=req.announce or _stderr,
         telemetry_debug=dict(req.telemetry_debug),
     )
+    check_resources(plan)
+    return plan
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -425,6 +533,7 @@ def compute_metrics(
     amp = spec.reference.amplitude_m
     t = cols["t_s"]
     roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, ref_period_s(spec.reference))
+    roll = min(roll, spec.duration_s)  # a window longer than the run measures nothing
     tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
     if "true_s1_mm" in cols:
         tracking.update(
@@ -495,11 +604,22 @@ def run(req: RunRequest | RunPlan) -> RunResult:
     plan = plan_run(req) if isinstance(req, RunRequest) else req
     with held() as early:
         out_dir = plan.out_dir
-        out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as e:  # nothing exists yet: bad input, not a failed run
+            raise InputError(f"--out {out_dir}: cannot create it ({e.strerror or e})") from None
+        replaced = _clear_earlier_run(out_dir)
         plan = _with_run_dir(plan, out_dir)
         ctx = RunContext(plan=plan, out_dir=out_dir, record=_initial_record(plan), writers=[w() for w in WRITERS])
+        if replaced:
+            ctx.event("idle", f"--overwrite: removed the earlier run's {', '.join(replaced)}")
         ctx.event("idle", f"profile {plan.spec.name} from {plan.profile.source}")
-        records.write_json(out_dir / records.RECORD_FILE, ctx.record)
+        try:
+            records.write_json(out_dir / records.RECORD_FILE, ctx.record)
+        except OSError as e:
+            raise RigError(
+                f"{out_dir / records.RECORD_FILE}: cannot write the record ({e.strerror or e}); the run did not start"
+            ) from None
     result: LoopResult | None = None
     try:
         with interruptible():
@@ -523,28 +643,65 @@ def _with_run_dir(plan: RunPlan, out_dir: Path) -> RunPlan:
     return replace(plan, setup=replace(plan.setup, run_dir=out_dir))
 
 
+class _Stages:
+    """Each step of finishing a run may fail (a full disk, a bug) without losing the steps after it: the failure is
+    recorded and makes the outcome ERROR, and the record is still written."""
+
+    def __init__(self, record: dict) -> None:
+        self.record = record
+        self.errors: list[str] = []
+
+    def run(self, what: str, fn: Callable[[], Any], default: Any = None) -> Any:
+        try:
+            return fn()
+        except Exception as e:  # noqa: BLE001 - recorded below, never lost
+            self.errors.append(f"{what}: {type(e).__name__}: {e}")
+            self.record.setdefault("finish_errors", []).append(
+                {"stage": what, "error": f"{type(e).__name__}: {e}", "traceback": traceback.format_exc(limit=4)}
+            )
+            return default
+
+
 def _finish(ctx: RunContext) -> RunResult:
     """Outcome, metrics and every writer's files, then the final record.json."""
     plan, record, result = ctx.plan, ctx.record, ctx.result
     assert result is not None
+    stages = _Stages(record)
     backend = ctx.backend
-    if backend is not None:
-        record["backend"] = backend.describe()  # again: counters and link state as they ended
-        record.update(backend.record_sections())
+    if backend is not None:  # again: counters and link state as they ended
+        record["backend"] = stages.run("describe the backend", backend.describe, record.get("backend"))
+        record.update(stages.run("the backend's record sections", backend.record_sections, {}))
     buf = ctx.buffers
     rows = result.rows
-    last_t = float(buf.tick[rows - 1] * plan.period_s) if (buf is not None and rows) else None
+    last_tick = int(buf.tick[rows - 1]) if (buf is not None and rows) else None
+    last_t = last_tick * plan.period_s if last_tick is not None else None
     for t, msg in result.events:
         ctx.event("safe-stop", msg, t)
+    if backend is not None:
+        record["safe_stop"] = {
+            "command_v": backend.safe_command(),
+            "sent": backend.safe_command_sent,
+            "after_tick": last_tick,
+            "device_applies_v": stages.run("read back the device's command", backend.observed_command_v),
+        }
     err = result.error
     outcome, reason, state = classify(err)
     ctx.event(state, reason if err is None else (f"aborted: {reason}" if outcome == "ABORTED" else reason), last_t)
 
     if buf is not None:
-        ctx.columns, ctx.timing = signal_columns(
-            buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m, ctx.diagnostic_names, ctx.truth_names
+        cols = stages.run(
+            "collect the signals",
+            lambda: signal_columns(
+                buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m, ctx.diagnostic_names, ctx.truth_names
+            ),
         )
-    values = compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s) if rows else {}
+        if cols is not None:
+            ctx.columns, ctx.timing = cols
+    values = {}
+    if rows and ctx.columns:
+        values = stages.run(
+            "compute the metrics", lambda: compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s), {}
+        )
     measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
@@ -558,20 +715,39 @@ def _finish(ctx: RunContext) -> RunResult:
     record["measurements"] = measurements
     record["loop"] = values.get("loop", {"ticks": rows, "ticks_planned": plan.n_ticks})
     record["loop"]["cpu_s"] = ctx.cpu_s  # CPU time of the control process (all its threads) during the loop
+    outcome, reason = _with_stage_errors(outcome, reason, stages.errors)
     ctx.outcome = outcome
     ctx.event("done" if outcome in ("PASS", "FAIL") else "fault", f"outcome {outcome}: {reason}", last_t)
 
     artifacts: list[str] = []
     for w in ctx.writers:
-        artifacts += w.finish(ctx)
+        artifacts += stages.run(f"write {type(w).__name__}", functools.partial(w.finish, ctx), [])
     if backend is not None:
-        artifacts += [a for a in backend.artifacts() if (ctx.out_dir / a).exists()]
+        artifacts += [
+            a for a in stages.run("list the backend's files", backend.artifacts, []) if (ctx.out_dir / a).exists()
+        ]
     if buf is not None:
-        buf.release(unlink=True)
+        stages.run("release the buffers", lambda: buf.release(unlink=True))
+    outcome, reason = _with_stage_errors(outcome, reason, stages.errors)
     record["outcome"] = outcome
     record["outcome_reason"] = reason
     record["ended_utc"] = records.utc_now()
     record["events"] = ctx.events
     record["artifacts"] = artifacts + [records.RECORD_FILE]
-    records.write_json(ctx.out_dir / records.RECORD_FILE, record)
+    try:
+        records.write_json(ctx.out_dir / records.RECORD_FILE, record)
+    except OSError as e:
+        raise RigError(
+            f"{ctx.out_dir / records.RECORD_FILE}: cannot write the record ({e}); the run ended {outcome}: {reason}"
+        ) from None
     return RunResult(outcome, reason, ctx.out_dir, record)
+
+
+def _with_stage_errors(outcome: str, reason: str, errors: list[str]) -> tuple[str, str]:
+    """A run whose record could not be completed is an ERROR, whatever its criteria said (ABORTED stays)."""
+    if not errors or reason.startswith("could not "):
+        return outcome, reason
+    first = errors[0] + (f" (and {len(errors) - 1} more)" if len(errors) > 1 else "")
+    if outcome == "ABORTED":
+        return outcome, f"{reason}; could not {first}"
+    return "ERROR", f"could not {first}; the run itself ended {outcome}: {reason}"

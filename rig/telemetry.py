@@ -9,17 +9,23 @@ sent in a few large batches right after the loop ends, in-process. Either way ``
 that is absent, refuses the connection or goes away does not stop, slow or fail the run — the record says so.
 
 Modes (``--rerun``): ``off``; ``save`` (the default: ``run.rrd``); ``spawn`` (a local viewer, and save);
-``connect[=URL]`` (stream to a running viewer over gRPC, and save); ``serve`` (gRPC and the web viewer on localhost,
-and save).
+``connect[=URL]`` (stream to a running viewer over gRPC, and save); ``serve[=IP]`` (a gRPC server on 127.0.0.1, or
+on the address given, that viewers connect to; and save); ``serve-web[=IP]`` (the same plus rerun's web viewer, which
+rerun-sdk 0.41 always binds to every interface: an explicit choice, announced).
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import ipaddress
 import multiprocessing as mp
 import os
 import queue
+import signal
 import socket
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -35,7 +41,8 @@ from rig.errors import InputError
 RRD_FILE = "run.rrd"
 APP_ID = "rig"
 DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
-MODES = ("off", "save", "spawn", "connect", "serve")
+MODES = ("off", "save", "spawn", "connect", "serve", "serve-web")
+SERVE_MODES = ("serve", "serve-web")
 BATCH_ROWS = 5000
 LIVE_WINDOW_S = 10.0
 
@@ -76,12 +83,26 @@ class Mode:
     name: str
     url: str | None = None
 
+    @property
+    def serves(self) -> bool:
+        """Whether this mode runs a server that outlives the run until the user stops it."""
+        return self.name in SERVE_MODES
+
     @classmethod
     def parse(cls, text: str) -> Mode:
-        """``off``, ``save``, ``spawn``, ``connect[=URL]``, ``serve``; raises InputError otherwise."""
+        """``off``, ``save``, ``spawn``, ``connect[=URL]``, ``serve[=IP]``, ``serve-web[=IP]``; raises InputError."""
         name, _, url = str(text).partition("=")
-        if name not in MODES or (url and name != "connect"):
-            raise InputError(f"--rerun {text!r}: expected one of off, save, spawn, connect[=URL], serve")
+        if name not in MODES or (url and name not in ("connect", *SERVE_MODES)):
+            raise InputError(
+                f"--rerun {text!r}: expected one of off, save, spawn, connect[=URL], serve[=IP], serve-web[=IP]"
+            )
+        if name in SERVE_MODES:
+            ip = url or "127.0.0.1"
+            try:
+                ipaddress.ip_address(ip)
+            except ValueError:
+                raise InputError(f"--rerun {text!r}: expected an IP address to bind, e.g. {name}=127.0.0.1") from None
+            return cls(name, ip)
         if name == "connect":
             url = url or DEFAULT_CONNECT_URL
             p = urlparse(url)
@@ -173,21 +194,28 @@ def _recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: list[s
         rr.spawn(port=9876, connect=False)
         sinks.append(rr.GrpcSink(DEFAULT_CONNECT_URL))
         address = DEFAULT_CONNECT_URL
-    elif mode.name == "serve":
-        port = _free_port()
-        sinks.append(rr.GrpcServerSink(bind_ip="127.0.0.1", port=port))
-        address = f"rerun+http://127.0.0.1:{port}/proxy"
-        web = _free_port()
-        rr.serve_web_viewer(web_port=web, open_browser=False, connect_to=address)
-        announce(f"rerun: serving gRPC at {address} and the web viewer at http://127.0.0.1:{web}/?url={address}")
+    elif mode.serves:
+        ip = mode.url or "127.0.0.1"
+        port = _free_port(ip)
+        sinks.append(rr.GrpcServerSink(bind_ip=ip, port=port))
+        address = f"rerun+http://{ip}:{port}/proxy"
+        announce(f"rerun: serving gRPC at {address}; open it with: rerun {address}")
+        if mode.name == "serve-web":
+            web = _free_port(ip)
+            rr.serve_web_viewer(web_port=web, open_browser=False, connect_to=address)
+            announce(
+                f"rerun: web viewer at http://{ip}:{web}/?url={address} — rerun-sdk binds it to every interface "
+                f"(0.0.0.0:{web}): anyone who can reach this machine can open it"
+            )
     rec.set_sinks(*sinks, default_blueprint=blueprint())
     rec.set_log_time_enabled(False)  # the rig's own timelines only: 6–20 % smaller files
     return rec, address
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
+def _free_port(ip: str = "127.0.0.1") -> int:
+    family = socket.AF_INET6 if ":" in ip else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.bind((ip, 0))
         return s.getsockname()[1]
 
 
@@ -293,7 +321,7 @@ def write_recording(
         report.rows_sent = b
     send_events(rec, events)
     rec.flush(timeout_sec=10.0)
-    if mode.name == "serve":
+    if mode.serves:
         _SERVING.append(rec)  # the gRPC server and web viewer live as long as the stream
     else:
         rec.disconnect()
@@ -305,11 +333,26 @@ def write_recording(
 # --------------------------------------------------------------------------------------------------------------------
 # the live sender process (real time)
 
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to send SIGTERM to this process when its parent dies (prctl PR_SET_PDEATHSIG); no-op elsewhere."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
 
 def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, release_evt) -> None:
     """The sender process: attach the shared buffers, warm up, then send finished rows every ~25 ms."""
     report = TelemetryReport(cfg["mode"], live=True)
     buf = None
+    # The rig process owns this one: a Ctrl-C at the terminal is the rig's to handle (it tells this process when to
+    # stop), and if the rig dies outright the kernel ends this process too, so that no server outlives it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
     try:
         cpus = os.sched_getaffinity(0)
         if len(cpus) > 1:  # keep off the CPU the real-time loop pins itself to (the last one)
@@ -378,7 +421,7 @@ def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, r
         send_events(rec, events)
         rec.flush(timeout_sec=10.0)
         report.rrd = Path(cfg["rrd"]).name
-        if mode.name == "serve":
+        if mode.serves:
             result_q.put(report.as_dict())
             report = None
             release_evt.wait()  # keep serving until the rig is told to stop
@@ -421,7 +464,7 @@ class LiveSender:
         self.stop_evt = ctx.Event()
         self.release_evt = ctx.Event()
         self.final_rows = ctx.Value("q", 0)
-        self.serving = mode.name == "serve"
+        self.serving = mode.serves
         cfg = {
             "shm": buf.shm.name,
             "n": len(buf.tick),
@@ -488,27 +531,39 @@ class LiveSender:
         self.disconnect()
         return report
 
-    def disconnect(self) -> None:
-        """Stop the sender process (it stops serving)."""
+    def disconnect(self, timeout_s: float = 3.0) -> None:
+        """Stop the sender process (it stops serving): asked, then terminated, then killed."""
         self.release_evt.set()
-        self.proc.join(5.0)
+        self.proc.join(timeout_s)
         if self.proc.is_alive():
             self.proc.terminate()
+            self.proc.join(1.0)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(1.0)
+
+
+def stop_serving() -> None:
+    """End every server a ``serve`` run left open (idempotent)."""
+    while _SERVING:
+        _SERVING.pop().disconnect()
 
 
 def hold_open(announce=print) -> None:
-    """For ``--rerun serve``: keep serving the finished recording until Ctrl-C, then stop."""
+    """For ``--rerun serve``: keep serving the finished recording until the first Ctrl-C or SIGTERM, then stop."""
     if not _SERVING:
         return
-    announce("rerun: the run has ended; still serving its recording — Ctrl-C stops")
+    stop = threading.Event()
+    old = {}
+    if threading.current_thread() is threading.main_thread():
+        old = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        while True:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
+        announce("rerun: the run has ended; still serving its recording — Ctrl-C (or SIGTERM) stops")
+        stop.wait()
     finally:
-        while _SERVING:
-            _SERVING.pop().disconnect()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        stop_serving()
 
 
 def view_command(run_dirs: list[Path]) -> list[str]:

@@ -18,6 +18,8 @@ from rig import records
 from rig.buffers import Buffers, signal_columns
 from rig.controllers.base import Controller, learned_state_of
 from rig.drivers.base import Backend
+from rig.journal import INTERVAL_S as JOURNAL_INTERVAL_S
+from rig.journal import JOURNAL_FILE, Journal
 from rig.loop import LoopResult
 from rig.telemetry import RRD_FILE, LiveSender, Mode, write_recording
 
@@ -126,13 +128,55 @@ class SignalsWriter(_Base):
         if not ctx.columns:
             return []
         plan = ctx.plan
-        records.write_parquet(
-            ctx.out_dir / records.SIGNALS_FILE,
-            ctx.columns,
-            {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name, "rig.seed": str(plan.seed)},
-        )
+        meta = {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name, "rig.seed": str(plan.seed)}
+        safe = ctx.record.get("safe_stop") or {}
+        if safe.get("sent"):  # the command after the last row: the valve was centred when the run ended
+            meta["rig.safe_command_v"] = repr(float(safe["command_v"]))
+            meta["rig.safe_command_after_tick"] = str(safe["after_tick"])
+        records.write_parquet(ctx.out_dir / records.SIGNALS_FILE, ctx.columns, meta)
         records.write_parquet(ctx.out_dir / records.TIMING_FILE, ctx.timing)
         return [records.SIGNALS_FILE, records.TIMING_FILE]
+
+
+class JournalWriter(_Base):
+    """``signals.journal.arrows`` while a real-time run goes (rig.journal): the rows reach the disk every 0.25 s, so
+    a run killed outright keeps them. Deleted once ``signals.parquet`` is written."""
+
+    def __init__(self) -> None:
+        self.journal: Journal | None = None
+
+    def needs_shared_buffers(self, ctx: RunContext) -> bool:
+        return ctx.plan.realtime
+
+    def start(self, ctx: RunContext) -> None:
+        if not self.needs_shared_buffers(ctx):
+            return
+        plan = ctx.plan
+        assert ctx.buffers is not None
+        try:
+            self.journal = Journal.start(
+                ctx.out_dir / JOURNAL_FILE,
+                ctx.buffers,
+                plan.refs,
+                plan.dist_x_m,
+                plan.period_s,
+                ctx.diagnostic_names,
+                ctx.truth_names,
+            )
+            ctx.record["journal"] = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
+        except RuntimeError as e:  # the run goes on; only its crash safety is lost, and the record says so
+            ctx.record["journal"] = {"error": str(e)}
+            plan.announce(f"journal: {e}; this run's signals reach the disk only at its end")
+
+    def finish(self, ctx: RunContext) -> list[str]:
+        if self.journal is None:
+            return []
+        self.journal.stop(ctx.result.rows if ctx.result else 0)
+        path = ctx.out_dir / JOURNAL_FILE
+        if (ctx.out_dir / records.SIGNALS_FILE).exists():
+            path.unlink(missing_ok=True)
+            return []
+        return [JOURNAL_FILE] if path.exists() else []  # signals.parquet could not be written: the journal stays
 
 
 class TelemetryWriter(_Base):
@@ -210,4 +254,4 @@ class TelemetryWriter(_Base):
 
 
 #: the writers of every run, in the order they write
-WRITERS: tuple[type[_Base], ...] = (ControllerStateWriter, SignalsWriter, TelemetryWriter)
+WRITERS: tuple[type[_Base], ...] = (ControllerStateWriter, SignalsWriter, JournalWriter, TelemetryWriter)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -10,8 +11,41 @@ import yaml
 from rig.errors import ProfileError
 
 
+def short_repr(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters: an error line names the value, it does not echo a megabyte."""
+    r = repr(value)
+    return r if len(r) <= limit else f"{r[: limit - 12]}… ({len(r)} chars)"
+
+
+MAX_YAML_BYTES = 1 << 20  # a profile, a suite or a station file is a few kB; anything this large is a mistake
+
+_INT_TAG = "tag:yaml.org,2002:int"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+
+
 class _StrictLoader(yaml.SafeLoader):
-    pass
+    """SafeLoader without YAML 1.1's surprising numbers: ``1:20`` (sexagesimal 80), ``0x28`` (40), ``010`` (octal 8)
+    and ``1_000`` stay strings, which validation then rejects by name; ``1e-4`` is a number (YAML 1.1 reads it as a
+    string)."""
+
+    yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in (_INT_TAG, _FLOAT_TAG)]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+
+
+_StrictLoader.add_implicit_resolver(_INT_TAG, re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"), list("-+0123456789"))
+_StrictLoader.add_implicit_resolver(
+    _FLOAT_TAG,
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?
+        |[-+]?[0-9]+[eE][-+]?[0-9]+
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list("-+0123456789."),
+)
 
 
 def _mapping_no_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
@@ -22,11 +56,11 @@ def _mapping_no_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode, deep
             hash(key)
         except TypeError:
             raise yaml.constructor.ConstructorError(
-                None, None, f"unhashable key {key!r}", key_node.start_mark
+                None, None, f"unhashable key {short_repr(key)}", key_node.start_mark
             ) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(
-                None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})", key_node.start_mark
+                None, None, f"duplicate key {short_repr(key)} (first at line {seen[key] + 1})", key_node.start_mark
             )
         seen[key] = key_node.start_mark.line
     return loader.construct_mapping(node, deep=deep)
@@ -50,12 +84,22 @@ def load_yaml_text(text: str, source: str) -> Any:
 
 def load_yaml_file(path: Path) -> Any:
     """Read and parse a YAML file; raises :class:`ProfileError` if it cannot be read or parsed."""
+    path = Path(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProfileError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ProfileError(f"{path}: is a directory, expected a YAML file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ProfileError(f"{path}: cannot read: {e}") from None
+        if path.is_dir():
+            raise ProfileError(f"{path}: is a directory, expected a YAML file")
+        if not path.exists():
+            raise ProfileError(f"{path}: no such file")
+        if not path.is_file():
+            raise ProfileError(f"{path}: not a regular file, expected a YAML file")
+        with open(path, "rb") as f:
+            data = f.read(MAX_YAML_BYTES + 1)
+    except OSError as e:
+        raise ProfileError(f"{path}: cannot read: {e.strerror or e}") from None
+    if len(data) > MAX_YAML_BYTES:
+        raise ProfileError(f"{path}: larger than {MAX_YAML_BYTES >> 20} MB, not a profile, suite or station file")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ProfileError(f"{path}: not UTF-8 text (byte {e.start})") from None
     return load_yaml_text(text, str(path))

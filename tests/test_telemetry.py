@@ -8,11 +8,13 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 
+from rig.controllers.baseline import BaselineController
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
 from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
@@ -36,7 +38,8 @@ def _check_rrd_against_parquet(run_dir, dropped=0):
         assert len(np.unique(e["tick"])) == len(e["tick"]), f"{entity}: more than one row for a tick"
         if not dropped:
             assert np.array_equal(e["tick"], sig["tick"])
-            np.testing.assert_allclose(np.diff(e["sim_time_s"]), 1e-3, atol=1e-9)
+            # sim_time is the tick's time: 1 ms apart, or more where a loaded machine made the loop skip ticks
+            np.testing.assert_allclose(e["sim_time_s"], e["tick"] * 1e-3, atol=1e-9)
             expect = np.column_stack([data[c] for c in cols]) * scale
             np.testing.assert_array_equal(e["values"], expect)
     return rrd
@@ -159,38 +162,58 @@ def test_rig_view_command(tmp_path):
     assert r.returncode == 2
 
 
-def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
-    """A listener that accepts, then closes mid-run, stands in for a viewer that crashes."""
-    import threading
+class _HalfwaySignal(BaselineController):
+    """The baseline, raising ``HALFWAY`` once the loop is half a second in (a test's view into the running loop)."""
 
+    name = "halfway"
+
+    def step(self, t_s, meas, ref):
+        if t_s >= 0.5:
+            HALFWAY.set()
+        return super().step(t_s, meas, ref)
+
+
+HALFWAY = threading.Event()
+
+
+def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
+    """A listener that accepts, then closes half a second into the loop, stands in for a viewer that crashes (the
+    moment comes from the loop itself, not from a delay that a busy machine can outlast before the sender starts)."""
     srv = socket.socket()
     srv.bind(("127.0.0.1", 0))
     srv.listen(8)
     port = srv.getsockname()[1]
-    conns = []
+    HALFWAY.clear()
 
-    def accept():
-        srv.settimeout(0.1)
-        while not stop.is_set():
+    def serve():
+        conns = []
+        srv.settimeout(0.05)
+        while not HALFWAY.is_set():
             try:
                 conns.append(srv.accept()[0])
             except OSError:
                 pass
+        for c in conns:
+            c.close()
+        srv.close()
 
-    stop = threading.Event()
-    t = threading.Thread(target=accept, daemon=True)
+    t = threading.Thread(target=serve, daemon=True)
     t.start()
-    threading.Timer(1.2, lambda: (stop.set(), t.join(), [c.close() for c in conns], srv.close())).start()
     res = run(
         RunRequest(
             make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1"]),
+            controller="test_telemetry:_HalfwaySignal",
             realtime=True,
             out_dir=tmp_path / "r",
             rerun=f"connect=rerun+http://127.0.0.1:{port}/proxy",
             announce=lambda m: None,
         )
     )
-    assert res.outcome == "PASS", res.reason
-    assert res.record["loop"]["missed"] <= 3  # a shared machine; the timing figures come from rig bench --rerun
-    assert any("went away" in n for n in res.record["telemetry"]["notes"]), res.record["telemetry"]["notes"]
+    HALFWAY.set()
+    t.join(5)
+    assert res.outcome == "PASS", res.reason  # missed ticks are the machine's: the figures come from rig bench --rerun
+    assert any("went away" in n for n in res.record["telemetry"]["notes"]), (
+        res.record["telemetry"],
+        res.record.get("telemetry_notes"),
+    )
     _check_rrd_against_parquet(res.out_dir)

@@ -11,15 +11,19 @@ abort (interlock trip, backend fault, exception, Ctrl-C). Bad input is one line 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
+import traceback
 from importlib import metadata
 
-from rig.cli import bench, catalog, check, emulator, run, suite, view
+from rig.cli import bench, catalog, check, emulator, recover, run, suite, view
 from rig.cli.common import EPILOG_EXIT, Parser
 from rig.errors import RigError
 
 #: the command modules, in --help order
-COMMANDS = (run, suite, catalog, check, view, emulator, bench)
+COMMANDS = (run, suite, catalog, check, recover, view, emulator, bench)
 
 
 def version() -> str:
@@ -44,7 +48,15 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _sigterm_is_ctrl_c(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM means what Ctrl-C means, for the whole life of every command (a run, a suite and its workers,
+        # serving, the emulator): the commands' own handlers refine it where a record is being written
+        signal.signal(signal.SIGTERM, _sigterm_is_ctrl_c)
     ap = build_parser()
     a = ap.parse_args(argv)
     if not a.command:
@@ -61,3 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error of the run
         sys.stderr.close()
         return 0
+    except Exception as e:  # noqa: BLE001 - the exit-code contract: a bug is exit 3 and one line, never exit 1
+        print(
+            f"rig: internal error: {type(e).__name__}: {' '.join(str(e).splitlines())[:500]} (a bug in the rig; "
+            "please report it with the command line)",
+            file=sys.stderr,
+        )
+        if os.environ.get("RIG_DEBUG"):
+            traceback.print_exc()
+        return 3

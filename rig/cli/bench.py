@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from rig.bench import main
 from rig.errors import InputError
@@ -47,10 +48,11 @@ def register(sub) -> None:
 def cmd_bench(a: argparse.Namespace) -> int:
     if a.repeats < 1:
         raise InputError(f"--repeats: must be >= 1, got {a.repeats}")
-    if not a.peer_s > 0:
-        raise InputError(f"--peer-s: must be > 0, got {a.peer_s}")
-    if a.can_s is not None and not a.can_s > 0:
-        raise InputError(f"--can: must be > 0 seconds, got {a.can_s}")
-    if a.rerun_s is not None and not a.rerun_s > 0:
-        raise InputError(f"--rerun: must be > 0 seconds, got {a.rerun_s}")
+    for opt, value, most in (
+        ("--peer-s", a.peer_s, 600.0),
+        ("--can", a.can_s, 86400.0),
+        ("--rerun", a.rerun_s, 86400.0),
+    ):
+        if value is not None and not (math.isfinite(value) and 0 < value <= most):
+            raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
     return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s)

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+
+from pydantic import ValidationError
 
 from rig.cli.common import add_can_args, can_options
 from rig.drivers.can_daq import validate_options
 from rig.drivers.emulator import DaqEmulator, parse_faults
 from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
 from rig.errors import InputError
+from rig.profile import validation_message
 
 
 def register(sub) -> None:
@@ -33,8 +37,15 @@ def register(sub) -> None:
 def cmd_daq_emulator(a: argparse.Namespace) -> int:
     if a.preset not in preset_names():
         raise InputError(f"--preset: unknown plant preset {a.preset!r}; valid presets: {', '.join(preset_names())}")
+    if not (math.isfinite(a.duration_s) and 0 < a.duration_s <= 7 * 86400):
+        raise InputError(f"--duration-s: must be > 0 and at most a week (604800), got {a.duration_s}")
+    if a.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {a.seed}")
     cfg = validate_options(can_options(a), 0.001)
-    params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg})
+    try:
+        params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg, "x0_m": a.x0_m})
+    except ValidationError as e:
+        raise InputError(validation_message(e, "rig daq-emulator", model=PlantParams)) from None
     emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
     print(
         f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",

@@ -7,11 +7,13 @@ import sys
 from pathlib import Path
 
 from rig.cli.common import EPILOG_EXIT, add_can_args, add_run_args, can_options, report
+from rig.controllers import controller_class
 from rig.errors import InputError
-from rig.profile import apply_overrides, load_profile, profile_from_data
+from rig.journal import recover
+from rig.profile import apply_overrides, load_profile, overrides_for_other_controllers, profile_from_data
 from rig.records import read_record
 from rig.supervisor import RunRequest, run
-from rig.telemetry import hold_open
+from rig.telemetry import hold_open, stop_serving
 
 
 def register(sub) -> None:
@@ -46,13 +48,20 @@ def register(sub) -> None:
     )
     p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
     p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an earlier run in --out (its record, signals, recording, bus.log and controller state are "
+        "removed first; other files stay)",
+    )
+    p.add_argument(
         "--rerun",
         metavar="MODE",
         default="save",
         help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
         "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
-        "rerun+http://127.0.0.1:9876/proxy, and save), serve (gRPC and web viewer on localhost, "
-        "and save)",
+        "rerun+http://127.0.0.1:9876/proxy, and save), serve[=IP] (a gRPC server on 127.0.0.1 or IP for viewers "
+        "to connect to, kept open after the run until Ctrl-C, and save), serve-web[=IP] (serve plus rerun's web "
+        "viewer, which rerun-sdk binds to every interface)",
     )
     p.add_argument(
         "--warm-start",
@@ -77,12 +86,26 @@ def register(sub) -> None:
     p.add_argument("--controller", metavar="NAME", help="controller (default: the run's)")
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
     p.add_argument("--json", action="store_true", help="print the outcome and replay figures as JSON")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
     add_run_args(p)
     p.set_defaults(handler=cmd_replay)
 
 
+def _refuse_ignored_overrides(prof, controller: str | None, overrides: list[str]) -> None:
+    """A ``--set controller.params.arc...`` on a run of another controller would be silently ignored: refuse it."""
+    name = controller or prof.spec.controller.name
+    names = {name, controller_class(name).name}
+    ignored = overrides_for_other_controllers(overrides, names)
+    if ignored:
+        raise InputError(
+            f"--set {ignored[0].split('=', 1)[0]}: this run uses controller {name}, so these parameters would be "
+            f"ignored; set controller.params.{name}.… or choose the controller with --controller"
+        )
+
+
 def cmd_run(a: argparse.Namespace) -> int:
     prof = load_profile(a.profile, a.overrides)
+    _refuse_ignored_overrides(prof, a.controller, a.overrides)
     res = run(
         RunRequest(
             prof,
@@ -94,18 +117,20 @@ def cmd_run(a: argparse.Namespace) -> int:
             warm_start=a.warm_start,
             backend_options=can_options(a),
             rerun=a.rerun,
+            overwrite=a.overwrite,
         )
     )
     status = report(a, res, realtime=a.realtime)
-    if res.held_signals:
-        print(
-            f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",
-            file=sys.stderr,
-        )
+    if res.held_signals or res.outcome == "ABORTED":
+        if res.held_signals:
+            print(
+                f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",
+                file=sys.stderr,
+            )
+        stop_serving()  # a serve run ends with its run when a signal stopped it
         return status
-    if a.rerun == "serve":
-        sys.stdout.flush()
-        hold_open(lambda m: print(f"rig: {m}", file=sys.stderr))
+    sys.stdout.flush()
+    hold_open(lambda m: print(f"rig: {m}", file=sys.stderr))
     return status
 
 
@@ -113,9 +138,8 @@ def cmd_replay(a: argparse.Namespace) -> int:
     src = a.source
     warm = None
     if src.is_dir():
-        if not (src / "record.json").is_file():
-            raise InputError(f"{src}: not a run directory (no record.json)")
-        rec = read_record(src)
+        recover(src)  # a run whose process died: complete its record first
+        rec = read_record(src, need=("profile.loaded", "controller.name"))
         log = src / "bus.log"
         if not log.is_file():
             raise InputError(f"{src}: the run has no bus.log (only CAN runs record one)")
@@ -129,7 +153,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
         ctl = a.controller or rec["controller"]["name"]
         seed = rec.get("seed") if a.seed is None else a.seed
         ws = (rec.get("controller") or {}).get("warm_start")
-        warm = Path(ws["from"]) if ws else None
+        warm = Path(ws["from"]) if isinstance(ws, dict) and isinstance(ws.get("from"), str) else None
     else:
         log = src
         if not a.profile or not a.controller:
@@ -137,6 +161,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
         prof = load_profile(a.profile, a.overrides)
         ctl = a.controller
         seed = a.seed
+    _refuse_ignored_overrides(prof, ctl, a.overrides)
     res = run(
         RunRequest(
             prof,
@@ -145,6 +170,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
             seed=seed,
             out_dir=a.out,
             backend_options={"log": str(log)},
+            overwrite=a.overwrite,
             warm_start=warm,
         )
     )

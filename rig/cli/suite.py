@@ -9,7 +9,7 @@ from rig.cli.common import EPILOG_EXIT, add_run_args
 from rig.controllers import controller_class
 from rig.errors import InputError
 from rig.records import utc_stamp
-from rig.suite import load_suite, run_suite, suite_exit_status, summary_table, write_junit
+from rig.suite import SUMMARY_JSON, load_suite, run_suite, suite_exit_status, summary_table, write_junit
 
 
 def register(sub) -> None:
@@ -26,6 +26,7 @@ def register(sub) -> None:
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier suite (and its runs) in --out")
     p.add_argument(
         "--rerun",
         metavar="MODE",
@@ -42,6 +43,12 @@ def cmd_suite(a: argparse.Namespace) -> int:
         raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
     if a.seed is not None and a.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {a.seed}")
+    if a.junit is not None:
+        if a.junit.is_dir():
+            raise InputError(f"--junit {a.junit}: is a directory; give a file name such as {a.junit / 'junit.xml'}")
+        parent = next((p for p in a.junit.absolute().parents if p.exists()), None)
+        if parent is None or not parent.is_dir():
+            raise InputError(f"--junit {a.junit}: its directory cannot be created ({parent} is not a directory)")
     suite = load_suite(a.suite, tuple(a.overrides))
     ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
     for c in ctls:
@@ -50,7 +57,13 @@ def cmd_suite(a: argparse.Namespace) -> int:
         except InputError as e:
             raise InputError(f"--controllers: {e}") from None
     out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
-    summary = run_suite(suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun)
+    if out.is_file():
+        raise InputError(f"--out {out}: exists and is not a directory")
+    if (out / SUMMARY_JSON).exists() and not a.overwrite:
+        raise InputError(f"--out {out}: holds an earlier suite; choose a new directory, or --overwrite to replace it")
+    summary = run_suite(
+        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
+    )
     print(summary_table(summary))
     c = summary["counts"]
     print(

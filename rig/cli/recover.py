@@ -1,0 +1,40 @@
+"""``rig recover DIR``: complete the record of a run whose process died (kill -9, a crash, a power cut)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.errors import InputError
+from rig.journal import recover
+from rig.records import read_record
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "recover",
+        help="complete the record of a run whose process died",
+        description="A run directory whose record.json still says RUNNING belongs to a process that died. This "
+        "writes signals.parquet and timing.parquet from the journal that real-time runs keep (every row finished "
+        "up to a fraction of a second before the process died) and completes the record with outcome ABORTED. "
+        "Directories whose run finished are left alone. Commands that meet such a directory (rig run --out, "
+        "rig replay) recover it first.",
+    )
+    p.add_argument("runs", metavar="RUN_DIR", nargs="+", type=Path, help="run directories")
+    p.set_defaults(handler=cmd_recover)
+
+
+def cmd_recover(a: argparse.Namespace) -> int:
+    bad = 0
+    for d in a.runs:
+        try:
+            rec = recover(d)
+        except InputError as e:
+            print(f"rig: error: {e}")
+            bad += 1
+            continue
+        if rec is None:
+            print(f"{d}: nothing to recover (outcome {read_record(d).get('outcome')})")
+        else:
+            print(f"{d}: ABORTED — {rec['outcome_reason']}")
+    return 2 if bad else 0
