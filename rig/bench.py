@@ -10,6 +10,7 @@ simulation: the same plant equations (the same compiled right-hand side) integra
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -304,7 +305,98 @@ def format_can(c: dict) -> str:
     )
 
 
-def main(as_json: bool, repeats: int, peer_s: float, can_s: float | None = None, rerun_s: float | None = None) -> int:
+def _rss_sampler(pid: int, interval_s: float, out_q, stop_evt) -> None:
+    """In its own process (never a thread beside the loop): the RSS of ``pid`` every ``interval_s`` (kB)."""
+    while not stop_evt.wait(interval_s):
+        try:
+            for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    out_q.put((time.monotonic(), int(line.split()[1])))
+        except OSError:
+            return
+
+
+def soak(seconds: float, quiet: bool = False, controller: str = "arnnc", rerun: str = "off") -> dict:
+    """``seconds`` of ``--realtime`` on the sim backend with ``controller``: missed ticks, lateness, and the control
+    process's RSS sampled every 10 s from another process (the first sample after the loop began, the last)."""
+    import multiprocessing as mp
+    import queue as _queue
+
+    profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
+    ctx = mp.get_context("spawn")
+    q, stop = ctx.Queue(), ctx.Event()
+    sampler = ctx.Process(target=_rss_sampler, args=(os.getpid(), 10.0, q, stop), daemon=True)
+    sampler.start()
+    _say(f"bench: soak, {seconds:g} s --realtime, {controller}, --rerun {rerun}", quiet)
+    with tempfile.TemporaryDirectory(prefix="rig-soak-") as tmp:
+        t0 = time.monotonic()
+        res = run(
+            RunRequest(
+                profile,
+                controller=controller,
+                realtime=True,
+                rerun=rerun,
+                out_dir=Path(tmp) / "run",
+                announce=lambda m: _say(f"bench: realtime: {m}", quiet),
+            )
+        )
+        t1 = time.monotonic()
+    stop.set()
+    sampler.join(15)
+    samples = []
+    while True:
+        try:
+            samples.append(q.get_nowait())
+        except _queue.Empty:
+            break
+    during = [kb for t, kb in samples if t0 + 5 < t < t1]  # after the set-up, before the records
+    lp = res.record["loop"]
+    return {
+        "seconds": seconds,
+        "controller": controller,
+        "outcome": res.outcome,
+        "ticks": lp.get("ticks"),
+        "missed": lp.get("missed"),
+        "late_p99_us": lp.get("late_p99_us"),
+        "late_p999_us": lp.get("late_p999_us"),
+        "late_max_us": lp.get("late_max_us"),
+        "work_p99_us": lp.get("work_p99_us"),
+        "rss_start_mb": during[0] / 1024 if during else None,
+        "rss_end_mb": during[-1] / 1024 if during else None,
+        "rss_samples": len(during),
+        "sched_fifo": (res.record.get("realtime_settings") or {}).get("sched_fifo"),
+    }
+
+
+def format_soak(r: dict) -> str:
+    rss = (
+        f"RSS {r['rss_start_mb']:.1f} MB after set-up, {r['rss_end_mb']:.1f} MB at the end ({r['rss_samples']} samples)"
+        if r["rss_start_mb"] is not None
+        else "RSS not sampled (run too short)"
+    )
+    return "\n".join(
+        [
+            f"soak: {r['seconds']:g} s --realtime, sim, {r['controller']}, SCHED_FIFO {r['sched_fifo']}: outcome "
+            f"{r['outcome']} ({r['reason']}), {r['ticks']} ticks, {r['missed']} missed",
+            f"  lateness µs  p99 {r['late_p99_us']:.1f}  p99.9 {r['late_p999_us']:.1f}  max {r['late_max_us']:.1f};"
+            f"  work p99 {r['work_p99_us']:.1f} µs",
+            f"  {rss}",
+        ]
+    )
+
+
+def main(
+    as_json: bool,
+    repeats: int,
+    peer_s: float,
+    can_s: float | None = None,
+    rerun_s: float | None = None,
+    soak_s: float | None = None,
+) -> int:
+    if soak_s:  # a long real-time run on its own: the other sections would only disturb it
+        r: dict[str, Any] = {"soak": soak(soak_s)}
+        print(json.dumps(r, indent=2) if as_json else format_soak(r["soak"]))
+        return 0
     r = bench(repeats=repeats, peer_s=peer_s, quiet=False)
     if can_s:
         r["can_realtime"] = can_realtime(can_s)

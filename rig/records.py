@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
@@ -79,9 +80,31 @@ def write_text(path: Path, text: str) -> None:
             tmp.unlink()
 
 
-def write_json(path: Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON to ``path`` atomically; NaN and infinities become strings."""
-    write_text(path, json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n")
+#: room kept for a run's final record.json: the RUNNING record is padded to this size (JSON allows trailing
+#: whitespace), so that a disk that fills during the run still takes the final record, written over it in place
+RECORD_RESERVE_BYTES = 64 * 1024
+
+
+def write_json(path: Path, obj: Any, reserve_bytes: int = 0) -> None:
+    """Write ``obj`` as indented JSON to ``path`` atomically; NaN and infinities become strings.
+
+    ``reserve_bytes`` pads the file with spaces to that size (see :func:`write_json_over`). Raises OSError.
+    """
+    text = json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n"
+    write_text(path, text + " " * max(0, reserve_bytes - len(text.encode("utf-8"))))
+
+
+def write_json_over(path: Path, obj: Any) -> None:
+    """Write ``obj`` over the existing file in place, within its current size (no new disk blocks: what a full
+    disk still allows). Raises OSError if the file is too small or cannot be written."""
+    data = (json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n").encode("utf-8")
+    size = Path(path).stat().st_size
+    if len(data) > size:
+        raise OSError(errno.ENOSPC, f"the record ({len(data)} bytes) exceeds the {size} bytes reserved for it")
+    with open(path, "r+b") as f:
+        f.write(data + b" " * (size - len(data)))
+        f.flush()
+        os.fsync(f.fileno())
 
 
 def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict[str, str] | None = None) -> None:

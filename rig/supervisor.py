@@ -18,6 +18,7 @@ States: idle -> configured -> armed -> running -> safe-stop -> done | fault. A `
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import os
@@ -615,7 +616,7 @@ def run(req: RunRequest | RunPlan) -> RunResult:
             ctx.event("idle", f"--overwrite: removed the earlier run's {', '.join(replaced)}")
         ctx.event("idle", f"profile {plan.spec.name} from {plan.profile.source}")
         try:
-            records.write_json(out_dir / records.RECORD_FILE, ctx.record)
+            records.write_json(out_dir / records.RECORD_FILE, ctx.record, reserve_bytes=records.RECORD_RESERVE_BYTES)
         except OSError as e:
             raise RigError(
                 f"{out_dir / records.RECORD_FILE}: cannot write the record ({e.strerror or e}); the run did not start"
@@ -735,7 +736,15 @@ def _finish(ctx: RunContext) -> RunResult:
     record["events"] = ctx.events
     record["artifacts"] = artifacts + [records.RECORD_FILE]
     try:
-        records.write_json(ctx.out_dir / records.RECORD_FILE, record)
+        try:
+            records.write_json(ctx.out_dir / records.RECORD_FILE, record)
+        except OSError as e:
+            if e.errno != errno.ENOSPC:
+                raise
+            # the disk filled during the run: the outcome says so, written over the room the RUNNING record kept
+            outcome, reason = _with_stage_errors(outcome, reason, [f"write the record: {e}"])
+            record["outcome"], record["outcome_reason"] = outcome, reason
+            records.write_json_over(ctx.out_dir / records.RECORD_FILE, record)
     except OSError as e:
         raise RigError(
             f"{ctx.out_dir / records.RECORD_FILE}: cannot write the record ({e}); the run ended {outcome}: {reason}"

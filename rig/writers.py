@@ -8,6 +8,8 @@ the backend contract (``artifacts()``, ``record_sections()``), so nothing here n
 
 from __future__ import annotations
 
+import errno
+import shutil
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -221,8 +223,14 @@ class TelemetryWriter(_Base):
         mode = self._mode(ctx)
         if mode.name == "off" or ctx.buffers is None:
             return []
-        ctx.record["telemetry"] = self._send(ctx, mode)
-        return [RRD_FILE] if (ctx.out_dir / RRD_FILE).exists() else []
+        ctx.record["telemetry"] = report = self._send(ctx, mode)
+        rrd = ctx.out_dir / RRD_FILE
+        if (report.get("error") or not report.get("rrd")) and _disk_full(ctx.out_dir):
+            # telemetry never fails a run, but a disk that filled up loses part of the record: drop the cut-short
+            # recording (it frees room for the rest) and let the outcome say what happened
+            rrd.unlink(missing_ok=True)
+            raise OSError(errno.ENOSPC, f"No space left on device for {RRD_FILE} (removed the partial recording)")
+        return [RRD_FILE] if rrd.exists() else []
 
     def _send(self, ctx: RunContext, mode: Mode) -> dict:
         """Finish the live sender, or send the whole run now; never raises (telemetry must not fail a run)."""
@@ -235,6 +243,9 @@ class TelemetryWriter(_Base):
                     return report
                 notes.append("the live sender did not finish; the recording was written again after the run")
                 notes += (report or {}).get("notes", [])
+            if _disk_full(ctx.out_dir):
+                notes.append("no space left on the device: the recording was not written again")
+                return {"mode": mode.name, "error": "no space left on device", "notes": notes}
             rep = write_recording(
                 ctx.out_dir / RRD_FILE,
                 mode if self.sender is None else Mode("save"),
@@ -251,6 +262,13 @@ class TelemetryWriter(_Base):
         except Exception as e:  # noqa: BLE001 - the run's record and signals are already safe on disk
             print(f"rig: telemetry: {type(e).__name__}: {e}", file=sys.stderr)
             return {"mode": mode.name, "error": f"{type(e).__name__}: {e}", "notes": notes}
+
+
+def _disk_full(path: Path, min_free_bytes: int = 1 << 20) -> bool:
+    try:
+        return shutil.disk_usage(path).free < min_free_bytes
+    except OSError:
+        return False
 
 
 #: the writers of every run, in the order they write

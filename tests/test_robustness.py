@@ -156,6 +156,25 @@ def test_a_full_disk_while_writing_ends_error_with_a_complete_record(short_profi
     assert rec["metrics"]["s1rms_mm"] is not None  # what could be computed is kept
 
 
+def test_a_disk_that_fills_during_the_run_still_takes_the_final_record(short_profile, tmp_path, monkeypatch):
+    """The RUNNING record keeps room for the final one: when nothing new can be written, it goes over it in place."""
+    real = records.write_text
+    calls = []
+
+    def full_after_start(path, text):
+        calls.append(Path(path).name)
+        if len(calls) > 1:  # the RUNNING record went out; then the disk is full
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, text)
+
+    monkeypatch.setattr(records, "write_text", full_after_start)
+    res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off", controller="arc"))
+    assert res.outcome == "ERROR" and "No space left on device" in res.reason
+    on_disk = json.loads((tmp_path / "r" / "record.json").read_text())  # trailing padding is JSON whitespace
+    assert on_disk["outcome"] == "ERROR" and on_disk["ended_utc"] and on_disk["metrics"]["s1rms_mm"] is not None
+    assert (tmp_path / "r" / "record.json").stat().st_size == records.RECORD_RESERVE_BYTES
+
+
 def test_a_failure_computing_the_metrics_is_an_error_record_not_a_running_one(short_profile, tmp_path, monkeypatch):
     def broken(*a, **kw):
         raise OverflowError("cannot convert float infinity to integer")

@@ -42,6 +42,17 @@ def register(sub) -> None:
         metavar="S",
         help="also S seconds (default 20) of --realtime with --rerun off and save, and the paper suite both ways",
     )
+    p.add_argument(
+        "--soak",
+        dest="soak_s",
+        nargs="?",
+        type=float,
+        const=3600.0,
+        default=None,
+        metavar="S",
+        help="only a soak: S seconds (default 3600) of --realtime with ARNNC on the sim backend, printing missed "
+        "ticks, lateness p99/max and the control process's memory (RSS) after set-up and at the end",
+    )
     p.set_defaults(handler=cmd_bench)
 
 
@@ -55,4 +66,4 @@ def cmd_bench(a: argparse.Namespace) -> int:
     ):
         if value is not None and not (math.isfinite(value) and 0 < value <= most):
             raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
-    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s)
+    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s)

@@ -61,6 +61,10 @@ def cmd_suite(a: argparse.Namespace) -> int:
         raise InputError(f"--out {out}: exists and is not a directory")
     if (out / SUMMARY_JSON).exists() and not a.overwrite:
         raise InputError(f"--out {out}: holds an earlier suite; choose a new directory, or --overwrite to replace it")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out {out}: cannot create it ({e.strerror or e})") from None
     summary = run_suite(
         suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
     )
