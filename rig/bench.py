@@ -10,7 +10,9 @@ simulation: the same plant equations (the same compiled right-hand side) integra
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
+import queue
 import statistics
 import sys
 import tempfile
@@ -319,9 +321,6 @@ def _rss_sampler(pid: int, interval_s: float, out_q, stop_evt) -> None:
 def soak(seconds: float, quiet: bool = False, controller: str = "arnnc", rerun: str = "off") -> dict:
     """``seconds`` of ``--realtime`` on the sim backend with ``controller``: missed ticks, lateness, and the control
     process's RSS sampled every 10 s from another process (the first sample after the loop began, the last)."""
-    import multiprocessing as mp
-    import queue as _queue
-
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
     ctx = mp.get_context("spawn")
     q, stop = ctx.Queue(), ctx.Event()
@@ -347,7 +346,7 @@ def soak(seconds: float, quiet: bool = False, controller: str = "arnnc", rerun: 
     while True:
         try:
             samples.append(q.get_nowait())
-        except _queue.Empty:
+        except queue.Empty:
             break
     during = [kb for t, kb in samples if t0 + 5 < t < t1]  # after the set-up, before the records
     lp = res.record["loop"]

@@ -8,6 +8,9 @@ never queues without bound. A lockstep run produces rows far faster than any vie
 sent in a few large batches right after the loop ends, in-process. Either way ``run.rrd`` is written; a viewer
 that is absent, refuses the connection or goes away does not stop, slow or fail the run — the record says so.
 
+rerun (and its blueprint module) is imported inside the functions that use it, not at the top: it costs ~0.3 s that
+``rig validate``, ``rig list`` and ``--help`` need not pay.
+
 Modes (``--rerun``): ``off``; ``save`` (the default: ``run.rrd``); ``spawn`` (a local viewer, and save);
 ``connect[=URL]`` (stream to a running viewer over gRPC, and save); ``serve[=IP]`` (a gRPC server on 127.0.0.1, or
 on the address given, that viewers connect to; and save); ``serve-web[=IP]`` (the same plus rerun's web viewer, which
@@ -24,10 +27,12 @@ import os
 import queue
 import signal
 import socket
+import subprocess
 import sys
 import threading
 import time
 import traceback
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -580,8 +585,6 @@ def view_command(run_dirs: list[Path]) -> list[str]:
 
 def open_viewer(run_dirs: list[Path]) -> int:
     """Open the viewer on the recordings (it needs a display); returns its exit status."""
-    import subprocess
-
     cmd = view_command(run_dirs)
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY") and sys.platform.startswith("linux"):
         raise InputError(
@@ -596,8 +599,6 @@ def read_rrd(path: Path) -> dict[str, dict[str, np.ndarray]]:
 
     Rows of one entity are concatenated over its chunks and sorted by tick.
     """
-    import warnings
-
     from rerun.chunk import RrdReader
 
     out: dict[str, dict[str, list]] = {}
