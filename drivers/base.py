@@ -45,6 +45,8 @@ class Backend(ABC):
     truth_names: tuple[str, ...] = ()
     #: True if the backend adds sensor disturbances itself (before quantisation); else the supervisor adds them
     injects_sensor_disturbance = False
+    #: what the backend writes into the run directory per tick at most (bytes; the supervisor's disk estimate)
+    disk_bytes_per_tick: int = 0
 
     def __init__(self) -> None:
         self.state = "closed"

@@ -82,6 +82,7 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
 
 class CANBackend(Backend):
     name = "socketcan"
+    disk_bytes_per_tick = 250  # bus.log: SYNC, SENSOR, VALVE_CMD and the heartbeats in candump -L lines
     injects_sensor_disturbance = False
 
     def __init__(

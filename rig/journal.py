@@ -229,7 +229,9 @@ def recover(run_dir: Path) -> dict | None:
         "%Y-%m-%dT%H:%M:%S",
         time.gmtime(os.path.getmtime(run_dir / records.RECORD_FILE if not journal.is_file() else journal)),
     )
-    artifacts = [a for a in ("bus.log", "run.rrd") if (run_dir / a).exists()]
+    # whatever else the run wrote before it died (a recording, a backend's log) is listed as it is
+    own = {records.RECORD_FILE, records.SIGNALS_FILE, records.TIMING_FILE, JOURNAL_FILE}
+    artifacts = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in own and p.name[0] != ".")
     if rows:
         timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
         records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})

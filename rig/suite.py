@@ -19,7 +19,6 @@ import concurrent.futures as cf
 import contextlib
 import multiprocessing as mp
 import os
-import queue
 import signal
 import sys
 import threading
@@ -105,15 +104,19 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
 
 #: set in a worker process once SIGINT or SIGTERM reached it: it starts no further run
 _STOPPING = False
+#: whether a worker is inside a case (a signal then stops the run, whose record ends ABORTED) or idle
+_IN_JOB = False
 
 
-def _worker_init(pids) -> None:
-    """In each worker: SIGINT and SIGTERM both stop the run under way (its record ends ABORTED) and any later one."""
-    pids.put(os.getpid())
+def _worker_init() -> None:
+    """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one; an
+    idle worker has nothing to save and simply exits."""
 
     def stop(signum, frame):
         global _STOPPING
         _STOPPING = True
+        if not _IN_JOB:
+            os._exit(128 + signum)
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, stop)
@@ -144,6 +147,15 @@ def _job(
     overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
+    global _IN_JOB
+    _IN_JOB = True
+    try:
+        return _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite)
+    finally:
+        _IN_JOB = False
+
+
+def _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite) -> dict[str, Any]:
     global _STOPPING
     t0 = time.perf_counter()
     name = Path(profile_path).stem
@@ -190,15 +202,6 @@ def _stop_on_signals() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def _drain(q) -> list[int]:
-    out = []
-    while True:
-        try:
-            out.append(q.get_nowait())
-        except queue.Empty:
-            return out
-
-
 def _run_in_workers(args: list[tuple], jobs: int, on_row: Callable[[dict], None], grace_s: float = 60.0) -> bool:
     """Run the cases in ``jobs`` worker processes the suite owns; returns True if interrupted.
 
@@ -206,9 +209,7 @@ def _run_in_workers(args: list[tuple], jobs: int, on_row: Callable[[dict], None]
     with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the suite.
     """
     ctx = mp.get_context("spawn")
-    pids_q = ctx.Queue()
-    pids: set[int] = set()
-    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(pids_q,))
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
     futures = [pool.submit(_job, *a) for a in args]
     interrupted = False
     try:
@@ -224,21 +225,18 @@ def _run_in_workers(args: list[tuple], jobs: int, on_row: Callable[[dict], None]
         with held():  # the shutdown below must not itself be cut short
             for f in futures:
                 f.cancel()
-            pids.update(_drain(pids_q))
-            for pid in pids:
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGTERM)
+            workers = mp.active_children()  # the pool's processes, started (or still starting) by this one
+            for w in workers:
+                with contextlib.suppress(ProcessLookupError, OSError):
+                    os.kill(w.pid, signal.SIGTERM)
             done, _ = cf.wait([f for f in futures if not f.cancelled()], timeout=grace_s)
             for f in done:
-                if f.exception() is None:
+                if not f.cancelled() and f.exception() is None:
                     on_row(f.result())
-            pids.update(_drain(pids_q))
-            for pid in pids:  # whatever did not stop in time
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGKILL)
+            for w in mp.active_children():  # whatever did not stop in time
+                w.kill()
+                w.join(5)
     pool.shutdown(wait=True, cancel_futures=True)
-    pids_q.close()
-    pids_q.join_thread()
     return interrupted
 
 

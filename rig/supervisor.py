@@ -50,7 +50,7 @@ from rig.profile import Profile
 from rig.reference import disturbance_x_m, evaluate, trajectory
 from rig.reference import period_s as ref_period_s
 from rig.signals import held, interruptible
-from rig.telemetry import Mode
+from rig.telemetry import RRD_FILE, Mode
 from rig.writers import CONTROLLER_STATE_FILE, WRITERS, RunContext
 
 OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
@@ -158,14 +158,14 @@ def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
     return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{safe}"
 
 
-#: the files a run may leave in its directory (an --overwrite removes these, and nothing else)
+#: the files the supervisor and its writers may leave in a run directory; an --overwrite removes these and the files
+#: the earlier record lists among its artefacts (a backend's own, such as bus.log), and nothing else
 RUN_FILES = (
     records.RECORD_FILE,
     records.SIGNALS_FILE,
     records.TIMING_FILE,
     CONTROLLER_STATE_FILE,
-    "run.rrd",
-    "bus.log",
+    RRD_FILE,
     JOURNAL_FILE,
 )
 
@@ -198,7 +198,12 @@ def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
 def _clear_earlier_run(out_dir: Path) -> list[str]:
     """Remove the files an earlier run left in ``out_dir`` (only the rig's own); returns their names."""
     removed = []
-    for name in RUN_FILES:
+    try:
+        listed = [a for a in records.read_record(out_dir).get("artifacts") or [] if isinstance(a, str)]
+    except InputError:
+        listed = []
+    names = dict.fromkeys([*RUN_FILES, *(a for a in listed if a and Path(a).name == a and not a.startswith("."))])
+    for name in names:
         p = out_dir / name
         if p.is_file():
             p.unlink()
@@ -236,9 +241,8 @@ def load_warm_start(
 
 
 #: bytes per tick on disk, upper bounds from measured runs: signals.parquet holds ~130 B/tick compressed (8 B per
-#: column uncompressed), run.rrd ~550 B/tick, bus.log ~200 B/tick
+#: column uncompressed), run.rrd ~550 B/tick; a backend adds its own (Backend.disk_bytes_per_tick)
 RRD_BYTES_PER_TICK = 600
-BUS_LOG_BYTES_PER_TICK = 250
 
 
 def _available_memory_bytes() -> int | None:
@@ -254,13 +258,15 @@ def _available_memory_bytes() -> int | None:
         return None
 
 
-def estimate_resources(n_ticks: int, n_diag: int, n_truth: int, telemetry: bool, can_log: bool) -> tuple[int, int]:
+def estimate_resources(
+    n_ticks: int, n_diag: int, n_truth: int, telemetry: bool, backend_bytes_per_tick: int = 0
+) -> tuple[int, int]:
     """(memory, disk) in bytes that a run of ``n_ticks`` needs: the per-tick buffers, the columns built from them
     and the arrays prepared before the loop; the record's files at their uncompressed size."""
     n_cols = 12 + n_diag + n_truth + 1
     memory = Buffers.nbytes(n_ticks, n_diag, n_truth) + n_ticks * 8 * (n_cols + 4 + 1 + 3 + 3)
     disk = n_ticks * (8 * n_cols + 24) + (n_ticks * RRD_BYTES_PER_TICK if telemetry else 0)
-    disk += n_ticks * BUS_LOG_BYTES_PER_TICK if can_log else 0
+    disk += n_ticks * backend_bytes_per_tick
     return memory, disk
 
 
@@ -275,7 +281,7 @@ def check_resources(plan: RunPlan) -> None:
         len(plan.controller_cls.diagnostic_names),
         len(plan.backend_cls.truth_names),
         plan.telemetry.name != "off",
-        plan.backend_name in ("socketcan", "replay"),
+        plan.backend_cls.disk_bytes_per_tick,
     )
     avail = _available_memory_bytes()
     hint = "shorten duration_s or split the run"
