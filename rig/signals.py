@@ -33,15 +33,17 @@ def _raise(signum: int, frame: FrameType | None) -> None:
 
 @contextlib.contextmanager
 def interruptible() -> Iterator[None]:
-    """Within the block SIGTERM raises :class:`~rig.errors.Aborted`, as Ctrl-C raises KeyboardInterrupt."""
+    """Within the block Ctrl-C raises KeyboardInterrupt and SIGTERM :class:`~rig.errors.Aborted` (also when the
+    block sits inside :func:`held`, which it then suspends)."""
     if not _main_thread():
         yield
         return
-    old = signal.signal(signal.SIGTERM, _raise)
+    old = {s: signal.signal(s, _raise) for s in HANDLED}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 class Held:

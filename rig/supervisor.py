@@ -607,9 +607,14 @@ def _initial_record(plan: RunPlan) -> dict[str, Any]:
 
 
 def run(req: RunRequest | RunPlan) -> RunResult:
-    """Run one profile to its record. Raises only :class:`InputError`, for choices that cannot start a run."""
+    """Run one profile to its record. Raises only :class:`InputError`, for choices that cannot start a run.
+
+    From the moment the run directory exists until its record is complete, SIGINT and SIGTERM are held (noted, not
+    raised) except inside the loop's block, where they stop it: no signal can fall between two stages and leave a
+    record RUNNING.
+    """
     plan = plan_run(req) if isinstance(req, RunRequest) else req
-    with held() as early:
+    with held() as signals:
         out_dir = plan.out_dir
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -627,22 +632,21 @@ def run(req: RunRequest | RunPlan) -> RunResult:
             raise RigError(
                 f"{out_dir / records.RECORD_FILE}: cannot write the record ({e.strerror or e}); the run did not start"
             ) from None
-    result: LoopResult | None = None
-    try:
-        with interruptible():
-            if early:  # stopped before it began: the record says so
-                raise (
-                    KeyboardInterrupt if early.names[0] == "SIGINT" else Aborted(f"stopped by signal {early.names[0]}")
-                )
-            with Session(ctx) as session:
+        before_start = list(signals.names)
+        result: LoopResult | None = None
+        try:
+            if before_start:  # stopped before it began: the record says so
+                first = before_start[0]
+                raise KeyboardInterrupt if first == "SIGINT" else Aborted(f"stopped by signal {first}")
+            with interruptible(), Session(ctx) as session:
                 result = session.run()
-    except BaseException as e:  # noqa: BLE001 - setup failures end in the record too
-        result = result or LoopResult()
-        result.error = result.error or e
-    ctx.result = result
-    with held() as late:
+        except BaseException as e:  # noqa: BLE001 - setup failures and aborts end in the record too
+            result = result or LoopResult()
+            result.error = result.error or e
+        ctx.result = result
+        after_loop = len(signals.names)
         res = _finish(ctx)
-    res.held_signals = ctx.held_signals + late.names
+    res.held_signals = ctx.held_signals + signals.names[after_loop:]
     return res
 
 
