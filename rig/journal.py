@@ -19,6 +19,7 @@ import ctypes
 import ctypes.util
 import multiprocessing as mp
 import os
+import platform
 import queue
 import signal
 import time
@@ -184,6 +185,29 @@ class Journal:
 # reading and recovery
 
 
+def _start_ticks(pid: int) -> int | None:
+    """The start time of process ``pid`` since boot (clock ticks, /proc/PID/stat field 22); None if unknown."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return int(stat[stat.rindex(")") + 2 :].split()[19])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def process_identity() -> dict[str, Any]:
+    """This process as a RUNNING record names it: host, pid and start time (a pid alone can be reused)."""
+    return {"node": platform.node(), "pid": os.getpid(), "start_ticks": _start_ticks(os.getpid())}
+
+
+def still_running(rec: dict) -> bool:
+    """Whether the process a RUNNING record names is alive on this host (unknowable elsewhere: False)."""
+    proc = rec.get("process") or {}
+    if not isinstance(proc, dict) or proc.get("node") != platform.node() or not isinstance(proc.get("pid"), int):
+        return False
+    start = _start_ticks(proc["pid"])
+    return start is not None and start == proc.get("start_ticks")
+
+
 def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
     """The columns of every complete batch of a journal (a batch cut short by a crash is dropped) and the count of
     batches read. Raises InputError if the file is not a journal at all."""
@@ -218,6 +242,8 @@ def recover(run_dir: Path) -> dict | None:
     rec = records.read_record(run_dir)
     if rec.get("outcome") != "RUNNING":
         return None
+    if still_running(rec):
+        raise InputError(f"{run_dir}: the run is still going (process {rec['process']['pid']}); nothing to recover")
     journal = run_dir / JOURNAL_FILE
     cols: dict[str, np.ndarray] = {}
     n_batches = 0

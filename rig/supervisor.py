@@ -43,7 +43,7 @@ from rig.controllers.base import Controller, ControllerParams, LearningControlle
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
-from rig.journal import JOURNAL_FILE, recover
+from rig.journal import JOURNAL_FILE, process_identity, recover
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
@@ -602,7 +602,9 @@ def _initial_record(plan: RunPlan) -> dict[str, Any]:
         "ended_utc": None,
         "realtime": plan.realtime,
         "versions": package_versions(),
-        "host": {"platform": platform.platform(), "machine": platform.machine()},
+        "host": {"platform": platform.platform(), "machine": platform.machine(), "node": platform.node()},
+        # who is running it: rig recover must not take a live run for a dead one
+        "process": process_identity(),
     }
 
 
