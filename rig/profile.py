@@ -333,34 +333,70 @@ def apply_overrides(data: Any, overrides: list[str]) -> Any:
     data = copy.deepcopy(data)
     for text in overrides:
         path, value = parse_override(text)
-        node = data
-        for depth, part in enumerate(path):
-            last = depth == len(path) - 1
-            where = ".".join(path[: depth + 1])
-            if isinstance(node, dict):
-                if last:
-                    node[part] = value
-                else:
-                    if part not in node or node[part] is None:
-                        if path[depth + 1].isdigit():
-                            raise ProfileError(
-                                f"--set {where}.{path[depth + 1]}: no such list item ({where} is not in the profile)"
-                            )
-                        node[part] = {}
-                    node = node[part]
-            elif isinstance(node, list):
-                if not part.isdigit():
-                    raise ProfileError(f"--set {where}: expected a list index, got {short_repr(part)}")
-                idx = int(part)
-                if idx >= len(node):
-                    raise ProfileError(f"--set {where}: index {idx} out of range (the list has {len(node)} items)")
-                if last:
-                    node[idx] = value
-                else:
-                    node = node[idx]
-            else:
-                raise ProfileError(f"--set {where}: cannot set a field inside a {type(node).__name__}")
+        set_path(data, path, value)
     return data
+
+
+def set_path(data: Any, path: list[str], value: Any) -> None:
+    """Set ``value`` at the dotted ``path`` inside ``data`` in place, as ``--set`` does (lists by index; missing
+    mappings are created); raises ProfileError naming the path when it cannot be followed."""
+    node = data
+    for depth, part in enumerate(path):
+        last = depth == len(path) - 1
+        where = ".".join(path[: depth + 1])
+        if isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                if part not in node or node[part] is None:
+                    if path[depth + 1].isdigit():
+                        raise ProfileError(
+                            f"--set {where}.{path[depth + 1]}: no such list item ({where} is not in the profile)"
+                        )
+                    node[part] = {}
+                node = node[part]
+        elif isinstance(node, list):
+            if not part.isdigit():
+                raise ProfileError(f"--set {where}: expected a list index, got {short_repr(part)}")
+            idx = int(part)
+            if idx >= len(node):
+                raise ProfileError(f"--set {where}: index {idx} out of range (the list has {len(node)} items)")
+            if last:
+                node[idx] = value
+            else:
+                node = node[idx]
+        else:
+            raise ProfileError(f"--set {where}: cannot set a field inside a {type(node).__name__}")
+
+
+class OverridesFile(_Strict):
+    """An overrides file (``--set-file``): the ``--set`` overrides of a suite's ``overrides:``, kept apart from
+    the profiles (``rig tune`` writes its best gains as one)."""
+
+    schema_version: Literal[1] = 1
+    description: str = ""
+    overrides: list[str] = Field(min_length=1)
+
+
+def load_overrides_file(path: str | Path) -> tuple[str, ...]:
+    """The overrides of an overrides file, each checked for KEY.PATH=VALUE syntax; raises :class:`ProfileError`
+    with one line naming the file and the item."""
+    path = Path(path)
+    data = load_yaml_file(path)
+    if not isinstance(data, dict):
+        raise ProfileError(f"{path}: expected a mapping with an overrides: list, got {type(data).__name__}")
+    try:
+        spec = OverridesFile(**data)
+    except ValidationError as e:
+        raise ProfileError(validation_message(e, str(path), model=OverridesFile)) from None
+    except TypeError as e:
+        raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
+    for i, text in enumerate(spec.overrides):
+        try:
+            parse_override(text)
+        except ProfileError as e:
+            raise ProfileError(f"{path}: overrides.{i}: {e}") from None
+    return tuple(spec.overrides)
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -124,6 +124,18 @@ def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict[str
             tmp.unlink()
 
 
+def write_table(path: Path, table: pa.Table) -> None:
+    """Write an Arrow table as one Parquet file atomically (zstd), for tables of rows such as a campaign's."""
+    path = Path(path)
+    tmp = _atomic_target(path)
+    try:
+        pq.write_table(table, tmp, compression="zstd")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
 def read_record(run_dir: Path, need: tuple[str, ...] = ()) -> dict:
     """The ``record.json`` of a run directory; ``need`` lists dotted keys it must have (``profile.loaded``).
 

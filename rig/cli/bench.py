@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 from rig.bench import main
 from rig.errors import InputError
+from rig.profile import load_overrides_file
 
 
 def register(sub) -> None:
@@ -53,6 +55,24 @@ def register(sub) -> None:
         help="only a soak: S seconds (default 3600) of --realtime with ARNNC on the sim backend, printing missed "
         "ticks, lateness p99/max and the control process's memory (RSS) after set-up and at the end",
     )
+    p.add_argument(
+        "--campaign",
+        action="store_true",
+        help="instead: the campaign figures (40 runs on 1 and 2 LocalCluster workers, against a bare loop of "
+        "supervisor.run and `rig run` processes; a fresh worker's first run)",
+    )
+    p.add_argument(
+        "--robustness",
+        action="store_true",
+        help="with --campaign: also run the shipped 1800-run robustness campaign and estimate it on N workers",
+    )
+    p.add_argument(
+        "--tuned",
+        metavar="BEST_YAML",
+        type=Path,
+        help="instead: the 8 realistic cases, seeds 1-3, with suite_realistic.yaml's gains and with these "
+        "(rig tune's best.yaml); mean s1rms per controller and the ordering",
+    )
     p.set_defaults(handler=cmd_bench)
 
 
@@ -66,4 +86,26 @@ def cmd_bench(a: argparse.Namespace) -> int:
     ):
         if value is not None and not (math.isfinite(value) and 0 < value <= most):
             raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
+    if a.robustness and not a.campaign:
+        raise InputError("--robustness: only with --campaign")
+    if a.campaign or a.tuned:
+        import json
+
+        from rig.bench import campaign_bench, format_campaign, format_tuned, tuned_comparison
+
+        if a.tuned is not None:
+            load_overrides_file(a.tuned)  # a bad file is one line before anything runs
+        r = {}
+        if a.campaign:
+            r["campaign"] = campaign_bench(robustness=a.robustness, repeats=a.repeats)
+        if a.tuned is not None:
+            r["tuned"] = tuned_comparison(a.tuned)
+        if a.json:
+            print(json.dumps(r, indent=2))
+        else:
+            if "campaign" in r:
+                print(format_campaign(r["campaign"]))
+            if "tuned" in r:
+                print(format_tuned(r["tuned"]))
+        return 0
     return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s)

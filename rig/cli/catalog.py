@@ -6,10 +6,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from rig.cli.common import add_set_args
 from rig.controllers import REGISTRY as CONTROLLERS
 from rig.drivers import REGISTRY as BACKENDS
 from rig.errors import InputError
-from rig.profile import load_profile
+from rig.profile import load_overrides_file, load_profile
 from rig.suite import load_suite
 from rig.yamlio import load_yaml_file
 
@@ -23,14 +24,7 @@ def register(sub) -> None:
         description="Validate profile and suite files; prints one line per file. Exit 2 if any file is invalid.",
     )
     p.add_argument("files", metavar="FILE", nargs="+", help="profile or suite YAML files")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY.PATH=VALUE",
-        help="validate with these overrides applied",
-    )
+    add_set_args(p)
     p.set_defaults(handler=cmd_validate)
 
     p = sub.add_parser(
@@ -49,12 +43,41 @@ def register(sub) -> None:
     p.set_defaults(handler=cmd_list)
 
 
+def file_kind(data: object) -> str:
+    """What a YAML file is, by its keys: tune (space:), campaign (sweep:, seeds:, keep:), suite (profiles:),
+    overrides (only overrides:), else profile."""
+    if not isinstance(data, dict):
+        return "profile"
+    if "space" in data:
+        return "tune"
+    if "profiles" in data and any(k in data for k in ("sweep", "seeds", "keep")):
+        return "campaign"
+    if "profiles" in data:
+        return "suite"
+    if "overrides" in data and "reference" not in data:
+        return "overrides"
+    return "profile"
+
+
 def cmd_validate(a: argparse.Namespace) -> int:
+    from rig.campaign import load_campaign
+    from rig.tune import load_tune
+
     bad = 0
     for f in a.files:
         try:
             data = load_yaml_file(Path(f))
-            if isinstance(data, dict) and "profiles" in data:
+            kind = file_kind(data)
+            if kind == "campaign":
+                c = load_campaign(f, tuple(a.overrides))
+                print(f"ok  {f}: campaign {c.spec.name}, {c.n_points} points, {len(c.tasks)} runs")
+            elif kind == "tune":
+                t = load_tune(f, tuple(a.overrides))
+                dims = ", ".join(f"{k} {len(v)}" for k, v in t.spaces.items())
+                print(f"ok  {f}: tune {t.spec.name}, {len(t.bases)} profiles, parameters: {dims}")
+            elif kind == "overrides":
+                print(f"ok  {f}: overrides, {len(load_overrides_file(f))} items")
+            elif kind == "suite":
                 s = load_suite(f, tuple(a.overrides))
                 print(
                     f"ok  {f}: suite {s.spec.name}, {len(s.profiles)} profiles, "
@@ -83,7 +106,7 @@ def cmd_list(a: argparse.Namespace) -> int:
     for f in files:
         try:
             d = load_yaml_file(f)
-            kind = "suite  " if isinstance(d, dict) and "profiles" in d else "profile"
+            kind = f"{file_kind(d):8s}"
             desc = (d or {}).get("description", "") if isinstance(d, dict) else ""
         except InputError:
             kind, desc = "invalid", "(does not parse; run rig validate)"

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from rig.errors import InputError
+from rig.profile import load_overrides_file
 from rig.supervisor import RunResult
 from rig.yamlio import load_yaml_file
 
@@ -20,13 +21,21 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def add_run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--seed",
-        type=int,
-        metavar="N",
-        help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)",
-    )
+class SetFileAction(argparse.Action):
+    """``--set-file FILE``: the overrides of an overrides file, added where the option stands among the ``--set``
+    options (a later ``--set`` wins); a bad file is one line and exit 2."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        try:
+            items = load_overrides_file(Path(values))
+        except InputError as e:
+            parser.error(f"{option_string}: {e}")
+        current = list(getattr(namespace, self.dest, None) or [])
+        setattr(namespace, self.dest, current + list(items))
+
+
+def add_set_args(p: argparse.ArgumentParser) -> None:
+    """``--set KEY.PATH=VALUE`` and ``--set-file FILE``, both into ``overrides`` in command-line order."""
     p.add_argument(
         "--set",
         dest="overrides",
@@ -36,6 +45,24 @@ def add_run_args(p: argparse.ArgumentParser) -> None:
         help="override a profile field, validated like the file; repeatable "
         "(e.g. --set plant.payload_kg=5 --set controller.params.baseline.kp_v_per_m=200)",
     )
+    p.add_argument(
+        "--set-file",
+        dest="overrides",
+        action=SetFileAction,
+        metavar="FILE",
+        help="apply the overrides of an overrides file (YAML: overrides: [KEY.PATH=VALUE, ...], as rig tune "
+        "writes its best gains) at this point among the --set options; repeatable",
+    )
+
+
+def add_run_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--seed",
+        type=int,
+        metavar="N",
+        help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)",
+    )
+    add_set_args(p)
 
 
 def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:

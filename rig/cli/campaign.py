@@ -1,0 +1,129 @@
+"""``rig campaign``: a sweep × controllers × seeds on Dask, collected in ``campaign.parquet``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.campaign import (
+    PARQUET,
+    campaign_exit_status,
+    default_out_dir,
+    load_campaign,
+    run_campaign,
+)
+from rig.campaign_report import stats_table
+from rig.cli.common import EPILOG_EXIT, add_set_args
+from rig.errors import InputError
+
+
+def add_cluster_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Dask (default: an embedded LocalCluster on 127.0.0.1, one worker per core)")
+    g.add_argument(
+        "--workers", type=int, metavar="N", help="LocalCluster worker processes, one thread each (default: cores)"
+    )
+    g.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="submit to an existing Dask scheduler (tcp://HOST:8786), whose workers have the rig installed; "
+        "start them with `dask scheduler` and `dask worker ADDRESS --nthreads 1` (one thread per process)",
+    )
+    g.add_argument("--scheduler-file", metavar="FILE", type=Path, help="the scheduler's --scheduler-file instead")
+    g.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="seconds to reach the scheduler, and again to see its first worker (default 10)",
+    )
+
+
+def cluster_choice(a: argparse.Namespace) -> dict:
+    given = [
+        n
+        for n, v in (("--workers", a.workers), ("--scheduler", a.scheduler), ("--scheduler-file", a.scheduler_file))
+        if v is not None
+    ]
+    if len(given) > 1:
+        raise InputError(f"{' and '.join(given)}: give only one (workers belong to a LocalCluster)")
+    if a.workers is not None and a.workers < 1:
+        raise InputError(f"--workers: must be >= 1, got {a.workers}")
+    if a.scheduler is not None and not a.scheduler.strip():
+        raise InputError("--scheduler: empty address")
+    if not a.connect_timeout > 0:
+        raise InputError(f"--connect-timeout: must be > 0, got {a.connect_timeout}")
+    return {
+        "workers": a.workers,
+        "scheduler": a.scheduler,
+        "scheduler_file": a.scheduler_file,
+        "connect_timeout_s": a.connect_timeout,
+    }
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="run a sweep of profile fields × controllers × seeds on Dask",
+        description="Expand the campaign's sweep (grid, zip, random / lhs / sobol over any profile field), "
+        "validate every run, run them on Dask (an embedded LocalCluster, or --scheduler) with a progress bar, "
+        "and write campaign.parquet (one row per run: key, swept values, controller, seed, outcome, metrics, "
+        "wall time, worker), summary.md, summary.json and figures. Ctrl-C cancels what is queued and keeps what "
+        "finished; --resume DIR runs only what is missing.",
+        epilog=EPILOG_EXIT,
+    )
+    p.add_argument("campaign", metavar="CAMPAIGN", help="campaign YAML file (e.g. profiles/campaigns/robustness.yaml)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--out", metavar="DIR", type=Path, help="campaign directory (default: a new one under logs/)")
+    g.add_argument("--resume", metavar="DIR", type=Path, help="continue the campaign in DIR: run only missing keys")
+    p.add_argument("--retry-errors", action="store_true", help="with --resume: run ERROR rows again too")
+    p.add_argument(
+        "--keep",
+        choices=("metrics", "signals", "all"),
+        help="per-run files: metrics (the row only; the default unless the file says keep:), signals "
+        "(DIR/runs/KEY/ with record.json, signals.parquet, timing.parquet), all (also run.rrd)",
+    )
+    p.add_argument("--dry-run", action="store_true", help="validate and print the plan; run nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_set_args(p)
+    add_cluster_args(p)
+    p.set_defaults(handler=cmd_campaign)
+
+
+def cmd_campaign(a: argparse.Namespace) -> int:
+    if a.retry_errors and not a.resume:
+        raise InputError("--retry-errors: only with --resume DIR")
+    cluster = cluster_choice(a)
+    campaign = load_campaign(a.campaign, tuple(a.overrides), keep=a.keep)
+    n_ctl = len({t["controller"] for t in campaign.tasks})
+    print(
+        f"campaign {campaign.spec.name}: {campaign.n_points} points × {len(campaign.spec.profiles)} profiles, "
+        f"{n_ctl} controllers, {len(campaign.tasks)} runs"
+        + (f" (swept: {', '.join(campaign.columns)})" if campaign.columns else "")
+    )
+    if a.dry_run:
+        for note in campaign.notes:
+            print(f"  note: {note}")
+        return 0
+    out = a.resume or a.out or default_out_dir(campaign.spec.name)
+    summary = run_campaign(
+        campaign,
+        out,
+        resume=a.resume is not None,
+        retry_errors=a.retry_errors,
+        progress=not a.quiet,
+        figures=not a.no_figures,
+        **cluster,
+    )
+    print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")
+    c = summary["counts"]
+    print(
+        f"\n{sum(c.values())}/{summary['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
+        f"{c['ABORTED']} ABORTED; {summary['runs_this_time']} run now in {summary['wall_s']:.1f} s"
+        + (" (interrupted)" if summary["interrupted"] else "")
+    )
+    if summary["interrupted"]:
+        print(f"the rest: rig campaign {a.campaign} --resume {out}")
+    print(f"table: {out / PARQUET}   summary: {out / 'summary.md'}   figures: {len(summary.get('figures', []))}")
+    print(f"query: duckdb -c \"select controller, avg(s1rms_mm) from '{out / PARQUET}' group by controller\"")
+    return campaign_exit_status(summary)

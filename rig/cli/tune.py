@@ -1,0 +1,79 @@
+"""``rig tune``: Optuna studies of controller gains, trials evaluated in parallel on Dask."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.cli.campaign import add_cluster_args, cluster_choice
+from rig.cli.common import EPILOG_EXIT, add_set_args
+from rig.errors import InputError
+from rig.tune import BEST_FILE, default_out_dir, load_tune, run_tune, tune_exit_status
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "tune",
+        help="tune controller gains with Optuna, trials in parallel on Dask",
+        description="One Optuna study per controller of the tune file: each trial runs the file's profiles × seeds "
+        "with gains from the declared space, its value the objective's aggregate of the metric (an ERROR run counts "
+        "as the penalty). The study is stored in SQLite under the output directory (resumable with --resume) or in "
+        "--storage. Writes best.yaml (an overrides file for rig run / rig suite --set-file), trials_*.parquet, "
+        "history and importance plots, tune_summary.md.",
+        epilog=EPILOG_EXIT,
+    )
+    p.add_argument("tune", metavar="TUNE", help="tune YAML file (e.g. profiles/campaigns/tune_realistic.yaml)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--out", metavar="DIR", type=Path, help="tune directory (default: a new one under logs/)")
+    g.add_argument("--resume", metavar="DIR", type=Path, help="continue the studies in DIR")
+    p.add_argument("--trials", type=int, metavar="N", help="trials per controller (default: the file's trials)")
+    p.add_argument(
+        "--storage",
+        metavar="URL",
+        help="an Optuna storage URL shared by several tuners (e.g. postgresql://…, sqlite:///study.db); "
+        "default sqlite:///DIR/study.db",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_set_args(p)
+    add_cluster_args(p)
+    p.set_defaults(handler=cmd_tune)
+
+
+def cmd_tune(a: argparse.Namespace) -> int:
+    if a.trials is not None and a.trials < 1:
+        raise InputError(f"--trials: must be >= 1, got {a.trials}")
+    cluster = cluster_choice(a)
+    tune = load_tune(a.tune, tuple(a.overrides))
+    dims = {c: len(s) for c, s in tune.spaces.items()}
+    runs = len(tune.bases) * len(tune.spec.seeds)
+    print(
+        f"tune {tune.spec.name}: {', '.join(f'{c} ({n} parameters)' for c, n in dims.items())}; "
+        f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
+    )
+    out = a.resume or a.out or default_out_dir(tune.spec.name)
+    summary = run_tune(
+        tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
+    )
+    for ctl, res in summary["controllers"].items():
+        if "best" not in res:
+            print(f"{ctl}: no complete trial")
+            continue
+        base = res.get("base")
+        print(
+            f"{ctl}: best trial {res['best']['trial']} of {res['trials_complete']}: objective "
+            f"{res['best']['value']:.4g}" + (f" (base gains {base['value']:.4g})" if base else "")
+        )
+        for k, v in res["best"]["params"].items():
+            print(f"    {k} = {v:.5g}" if isinstance(v, float) else f"    {k} = {v}")
+        val = res.get("validation")
+        if val:
+            print(
+                f"  validation, seeds {val['seeds']}: mean {val['base']['metric']} base {val['base']['mean']:.4f}, "
+                f"best {val['best']['mean']:.4f} ({val['change_pct']:+.1f} %)"
+            )
+    if summary.get("best_file"):
+        print(f"best gains: {summary['best_file']}  (rig run PROFILE --set-file {out / BEST_FILE})")
+    if summary["interrupted"]:
+        print(f"interrupted; continue with: rig tune {a.tune} --resume {out}")
+    print(f"summary: {out / 'tune_summary.md'}")
+    return tune_exit_status(summary)

@@ -1,0 +1,496 @@
+"""Campaigns: the schema and its sweeps, validation before any run, the run key, rows that never raise, and real
+Dask clusters (an embedded LocalCluster, and a `dask scheduler` + `dask worker` started as processes on 127.0.0.1)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from conftest import REPO
+
+from rig.campaign import (
+    JOURNAL,
+    METRIC_COLUMNS,
+    PARQUET,
+    SweepSpec,
+    expand_sweep,
+    load_campaign,
+    run_campaign,
+    run_key,
+    run_point,
+    warm_up,
+)
+from rig.errors import ProfileError
+from rig.profile import load_profile
+
+TESTS = Path(__file__).resolve().parent
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
+
+TINY = """
+schema_version: 1
+name: tiny
+profiles: [{profile}]
+controllers: [baseline, arc]
+seeds: [1, 2]
+overrides: [duration_s=1.5, metrics.window_s=1]
+sweep:
+  grid:
+    plant.params.fc_ext_n: [30, 50]
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "c.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(text.replace("{profile}", str(REPO / "profiles" / "paper" / "sine_025hz.yaml")))
+    return p
+
+
+def rig(*args, timeout=300, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=ENV, timeout=timeout, **kw
+    )
+
+
+def rows(d: Path) -> list[dict]:
+    return pq.read_table(d / PARQUET).to_pylist()
+
+
+# --------------------------------------------------------------------------------------------------------------
+# schema, sweeps and validation (no cluster)
+
+
+def sweep(**kw) -> SweepSpec:
+    return SweepSpec(**kw)
+
+
+def test_grid_zip_and_sampler_blocks_multiply():
+    variables, points = expand_sweep(
+        sweep(
+            grid={"a.x": [1, 2], "a.y": {"start": 10, "stop": 30, "step": 10}},
+            zip={"b.u": [0, 1], "b.v": ["p", "q"]},
+            lhs={"n": 4, "seed": 3, "params": {"c.w": {"uniform": [5, 7]}}},
+        )
+    )
+    assert [v.name for v in variables] == ["a.x", "a.y", "b.u", "b.v", "c.w"]
+    assert len(points) == 2 * 3 * 2 * 4
+    assert {(p["b.u"], p["b.v"]) for p in points} == {(0, "p"), (1, "q")}  # zip moves together
+    assert sorted({p["a.y"] for p in points}) == [10.0, 20.0, 30.0]
+    w = sorted({p["c.w"] for p in points})
+    assert len(w) == 4 and all(5 <= x <= 7 for x in w)
+    # Latin hypercube: one point in each quarter of the range
+    assert sorted(int((x - 5) / 0.5) for x in w) == [0, 1, 2, 3]
+
+
+def test_distributions_are_seeded_and_bounded():
+    spec = {
+        "n": 256,
+        "seed": 7,
+        "params": {
+            "p.lu": {"loguniform": [1e-3, 1e-1]},
+            "p.n": {"normal": {"mean": 0, "sd": 1, "min": -0.5, "max": 2}},
+            "p.c": {"choice": ["x", "y"], "weights": [3, 1]},
+            "p.i": {"uniform": [0, 10], "integer": True},
+        },
+    }
+    for kind in ("random", "lhs", "sobol"):
+        _, pts = expand_sweep(sweep(**{kind: spec}))
+        _, again = expand_sweep(sweep(**{kind: spec}))
+        assert pts == again, kind  # the sampler's seed fixes the points
+        lu = np.array([p["p.lu"] for p in pts])
+        nn = np.array([p["p.n"] for p in pts])
+        assert lu.min() >= 1e-3 and lu.max() <= 1e-1 and np.median(lu) == pytest.approx(1e-2, rel=0.5)
+        assert nn.min() >= -0.5 and nn.max() <= 2 and len(set(nn)) > 200  # truncated, nothing piled on a bound
+        assert 0.6 < sum(p["p.c"] == "x" for p in pts) / len(pts) < 0.9
+        assert all(isinstance(p["p.i"], int) for p in pts)
+    _, clipped = expand_sweep(
+        sweep(random={"n": 200, "params": {"p.n": {"normal": {"mean": 0, "sd": 1, "max": 0.0, "bounds": "clip"}}}})
+    )
+    assert sum(p["p.n"] == 0.0 for p in clipped) > 50  # clip: everything above the bound sits on it
+
+
+@pytest.mark.parametrize(
+    "body,words",
+    [
+        ("sweep: {grid: {plant.params.fc_ext_n: {start: 1, stop: 2}}}", "give exactly one of num and step"),
+        ("sweep: {zip: {a.b: [1, 2], c.d: [1]}}", "every list must have the same length (a.b: 2, c.d: 1)"),
+        ("sweep: {random: {n: 3, params: {a.b: {uniform: [2, 1]}}}}", "lo < hi"),
+        ("sweep: {random: {n: 3, params: {a.b: {}}}}", "give exactly one distribution"),
+        (
+            "sweep: {lhs: {n: 3, params: {x: {uniform: [0, 1]}}}, sobol: {n: 4, params: {y: {uniform: [0, 1]}}}}",
+            "at most one of random, lhs and sobol",
+        ),
+        ("sweep: {grid: {plant.params.fc_ext_n: [1]}, zip: {plant.params.fc_ext_n: [2]}}", "swept twice"),
+        ("seeds: [1, -1]", "seeds must be >= 0"),
+        ("keep: everything", "keep: Input should be 'metrics', 'signals' or 'all'"),
+        ("sweeps: {}", "sweeps: unknown field"),
+        ("controllers: [nope]", "controllers.0: unknown controller 'nope'"),
+    ],
+)
+def test_bad_campaign_file_is_one_line(tmp_path, body, words):
+    p = write(tmp_path, "schema_version: 1\nname: bad\nprofiles: [{profile}]\n" + body + "\n")
+    with pytest.raises(ProfileError) as e:
+        load_campaign(p)
+    msg = str(e.value)
+    assert words in msg and str(p) in msg and "\n" not in msg
+
+
+def test_an_invalid_point_stops_the_campaign_naming_its_values(tmp_path):
+    p = write(tmp_path, TINY.replace("[30, 50]", "[30, -5, -7]"))
+    with pytest.raises(ProfileError) as e:
+        load_campaign(p)
+    msg = str(e.value)
+    assert "2 of 3 points invalid, nothing was run" in msg
+    assert "point 1 (plant.params.fc_ext_n=-5) of sine_025hz" in msg
+    assert "plant.params.fc_ext_n: Input should be greater than or equal to 0, got -5" in msg
+
+
+def test_factor_scales_the_resolved_values_and_every_value_is_a_column(tmp_path):
+    p = write(
+        tmp_path,
+        TINY.replace(
+            "plant.params.fc_ext_n: [30, 50]",
+            "friction: {values: [0.5, 1.5], scales: [plant.params.fc_ext_n, plant.params.fs_ret_n]}\n"
+            "    controller.params.arc.k2: {start: 100, stop: 1000, num: 2, log: true}",
+        ),
+    )
+    c = load_campaign(p)
+    assert c.columns == ["friction", "plant.params.fc_ext_n", "plant.params.fs_ret_n", "controller.params.arc.k2"]
+    assert len(c.tasks) == 4 * 2 * 2  # 4 points × 2 controllers × 2 seeds
+    first = c.tasks[0]["columns"]
+    assert first == {
+        "friction": 0.5,
+        "plant.params.fc_ext_n": 20.0,  # 0.5 × the preset's 40 N
+        "plant.params.fs_ret_n": 25.0,
+        "controller.params.arc.k2": 100.0,
+    }
+    assert c.tasks[0]["data"]["plant"]["params"]["fc_ext_n"] == 20.0
+
+
+def test_figures_over_one_and_two_swept_parameters(tmp_path):
+    from rig.campaign_report import write_figures, write_summary
+
+    rng = np.random.default_rng(1)
+    rows_ = [
+        {
+            "key": f"k{i}",
+            "profile": "p",
+            "controller": c,
+            "seed": s,
+            "outcome": "PASS" if v < 1.5 else "FAIL",
+            "a": a,
+            "b": b,
+            "u": float(rng.uniform()),
+            "s1rms_mm": v,
+            "s1m_mm": 2 * v,
+        }
+        for i, (c, s, a, b) in enumerate(
+            (c, s, a, b) for c in ("arc", "arnnc") for s in (1, 2) for a in (1.0, 2.0, 3.0) for b in (10, 20)
+        )
+        for v in [a * (1.2 if c == "arc" else 1.0) + b / 100 + s / 10]
+    ]
+    names = write_figures(rows_, ["a", "b", "u"], ["a", "b"], tmp_path)
+    assert names == [
+        "fig_distribution.png",
+        "fig_s1rms_mm_vs_a.png",
+        "fig_s1rms_mm_vs_b.png",
+        "fig_s1rms_mm_vs_u.png",
+        "fig_s1rms_mm_heatmap.png",
+    ]
+    meta = {
+        "campaign": "t",
+        "counts": {"PASS": 13, "FAIL": 11, "ERROR": 0, "ABORTED": 0},
+        "runs_planned": 24,
+        "interrupted": False,
+        "wall_s": 1.0,
+        "runs_this_time": 24,
+        "runs_done_before": 0,
+        "swept_columns": ["a"],
+    }
+    stats = write_summary(rows_, meta, tmp_path)["controllers"]
+    arc = next(x for x in stats if x["controller"] == "arc")
+    vals = [r["s1rms_mm"] for r in rows_ if r["controller"] == "arc"]
+    assert arc["n"] == 12 and arc["s1rms_mm"]["mean"] == pytest.approx(np.mean(vals))
+    assert arc["s1rms_mm"]["p95"] == pytest.approx(np.percentile(vals, 95))
+    assert arc["pass_fraction"] == sum(v < 1.5 for v in vals) / 12
+    assert "## Worst runs" in (tmp_path / "summary.md").read_text()
+
+
+def test_run_key_is_the_resolved_run():
+    base = load_profile(REPO / "profiles" / "paper" / "sine_025hz.yaml")
+    same = load_profile(REPO / "profiles" / "paper" / "sine_025hz.yaml", ["plant.params.fc_ext_n=40"])  # the default
+    other = load_profile(REPO / "profiles" / "paper" / "sine_025hz.yaml", ["plant.params.fc_ext_n=41"])
+    k = run_key(base, "arc", 1)
+    assert k == run_key(base, "arc", 1) and len(k) == 16
+    assert k != run_key(base, "arc", 2) and k != run_key(base, "arnnc", 1) and k != run_key(other, "arc", 1)
+    # a default written out is still a different profile text, but the resolved plant is the same; the key
+    # follows the validated profile, so they differ only through plant.params in the spec itself
+    assert run_key(same, "arc", 1) != run_key(other, "arc", 1)
+
+
+def test_run_point_never_raises(tmp_path):
+    c = load_campaign(write(tmp_path, TINY))
+    task = dict(c.tasks[0])
+    ok = run_point(task)
+    assert ok["outcome"] == "PASS" and ok["plant.params.fc_ext_n"] == 30 and ok["s1rms_mm"] > 0
+    assert ok["jit_compiles"] == 0 and ok["wall_s"] > 0
+    broken = dict(task, data={**task["data"], "duration_s": -1})
+    row = run_point(broken)
+    assert row["outcome"] == "ERROR" and "duration_s" in row["reason"] and row["key"] == task["key"]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# on a LocalCluster
+
+
+def test_local_cluster_runs_every_point_keeps_errors_and_resumes(tmp_path):
+    warm_up(["baseline", "arc"], ["sim"])  # the numba cache is warm: no worker may compile
+    text = TINY.replace("controllers: [baseline, arc]", "controllers: [baseline, arc, 'campaign_plugins:Exploding']")
+    text = text.replace("[30, 50]", "[30, 50]\n    controller.params.exploding.explode_at_s: [null, 0.5]")
+    # a plugin's gains go under its name once it is the profile's controller
+    text = text.replace("overrides: [", "overrides: ['controller.name=campaign_plugins:Exploding', ")
+    c = load_campaign(write(tmp_path, text))
+    assert len(c.tasks) == 2 * 2 * 3 * 2  # 4 points, 3 controllers, 2 seeds, minus nothing: 24
+    out = tmp_path / "out"
+    s = run_campaign(c, out, workers=2, progress=False)
+    r = rows(out)
+    assert len(r) == 24 and [x["key"] for x in r] == [t["key"] for t in c.tasks]  # plan order
+    assert {x["plant.params.fc_ext_n"] for x in r} == {30, 50}
+    boom = [
+        x
+        for x in r
+        if x["controller"] == "campaign_plugins:Exploding" and x["controller.params.exploding.explode_at_s"] == 0.5
+    ]
+    assert len(boom) == 4 and all(x["outcome"] == "ERROR" and "boom at 0.500 s" in x["reason"] for x in boom)
+    assert sum(x["outcome"] == "PASS" for x in r) == 20
+    assert s["counts"] == {"PASS": 20, "FAIL": 0, "ERROR": 4, "ABORTED": 0} and not s["interrupted"]
+    assert len({x["worker"] for x in r}) == 2
+    assert all(w["compiled"] == 0 for w in s["workers"]) and all(x["jit_compiles"] == 0 for x in r if x["ticks"])
+    md = (out / "summary.md").read_text()
+    assert "| arc " in md and "100.0%" in md and "boom at" in md
+    assert (out / "fig_distribution.png").stat().st_size > 1000
+    assert (out / "fig_s1rms_mm_vs_plant_params_fc_ext_n.png").exists()
+    assert not (out / "fig_s1rms_mm_heatmap.png").exists()  # one numeric grid axis only
+
+    # lose five finished rows, as if the campaign had stopped early: --resume runs exactly those
+    lines = (out / JOURNAL).read_text().splitlines()
+    lost = {json.loads(x)["key"] for x in lines[-5:]}
+    (out / JOURNAL).write_text("\n".join(lines[:-5]) + "\n")
+    (out / PARQUET).unlink()
+    before = {x["key"]: x for x in r}
+    # ... and keeps their records and signals when asked (--keep signals)
+    s2 = run_campaign(load_campaign(write(tmp_path, text), keep="signals"), out, workers=1, resume=True, progress=False)
+    r2 = rows(out)
+    assert s2["runs_this_time"] == 5 and s2["runs_done_before"] == 19 and len(r2) == 24
+    kept = [x for x in r2 if x["run_dir"]]
+    assert {x["key"] for x in kept} == lost
+    for x in kept:
+        assert Path(x["run_dir"]) == (out / "runs" / x["key"]).resolve()
+        assert (Path(x["run_dir"]) / "signals.parquet").exists() and (Path(x["run_dir"]) / "record.json").exists()
+    for x in r2:
+        if x["key"] in lost or x["outcome"] == "ERROR":
+            continue
+        assert x["finished_utc"] == before[x["key"]]["finished_utc"]  # not run again
+    for x in r2:  # and the runs made again give the same figures, bit for bit
+        for m in METRIC_COLUMNS:
+            assert x[m] == before[x["key"]][m] or (x[m] is None and before[x["key"]][m] is None)
+
+
+def test_out_dir_rules(tmp_path):
+    c = load_campaign(write(tmp_path, TINY))
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("x")
+    from rig.errors import InputError
+
+    with pytest.raises(InputError, match="exists and is not empty"):
+        run_campaign(c, tmp_path / "full", workers=1, progress=False)
+    with pytest.raises(InputError, match="holds no campaign"):
+        run_campaign(c, tmp_path / "full", workers=1, progress=False, resume=True)
+
+
+# --------------------------------------------------------------------------------------------------------------
+# the command line: the acceptance example, an outside scheduler, Ctrl-C
+
+
+@contextlib.contextmanager
+def dask_cluster(tmp_path: Path, workers: int = 2):
+    """`dask scheduler` and `dask worker` as processes on 127.0.0.1 (scheduler file, free ports); always killed."""
+    sched_file = tmp_path / "scheduler.json"
+    procs = []
+    try:
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--dashboard-address",
+                    "127.0.0.1:0",
+                    "--scheduler-file",
+                    str(sched_file),
+                ],
+                env=ENV,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        deadline = time.monotonic() + 60
+        address = None
+        while time.monotonic() < deadline and address is None:
+            with contextlib.suppress(OSError, ValueError, KeyError):
+                address = json.loads(sched_file.read_text())["address"]
+            time.sleep(0.05)
+        assert address and address.startswith("tcp://127.0.0.1:"), "the scheduler did not start"
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    str(workers),
+                    "--host",
+                    "127.0.0.1",
+                    "--no-dashboard",
+                ],
+                cwd=tmp_path,
+                env=ENV,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+        )
+        yield address
+    finally:
+        for p in reversed(procs):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+def test_smoke_acceptance_local_resume_and_scheduler_bit_for_bit(tmp_path):
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    r = rig("campaign", "smoke.yaml", "--workers", "2", "--out", str(local), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "dashboard http://127.0.0.1:" in r.stderr
+    t = pq.read_table(local / PARQUET)
+    assert t.num_rows == 8
+    for col in ("plant.params.fc_ext_n", "controller", "seed", "outcome", "s1rms_mm"):
+        assert col in t.column_names
+    first = t.to_pylist()
+
+    r = rig("campaign", "smoke.yaml", "--resume", str(local), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert "8 of 8 runs done, 0 to run" in r.stderr and "0 run now" in r.stdout
+    assert pq.read_table(local / PARQUET).num_rows == 8
+
+    with dask_cluster(tmp_path) as address:
+        r = rig("campaign", "smoke.yaml", "--scheduler", address, "--out", str(remote), "--quiet")
+    assert r.returncode == 0, r.stderr
+    second = pq.read_table(remote / PARQUET).to_pylist()
+    assert [x["key"] for x in second] == [x["key"] for x in first]
+    for a, b in zip(first, second, strict=True):
+        for m in METRIC_COLUMNS:
+            assert a[m] == b[m] or (a[m] is None and b[m] is None), m  # bit for bit
+    assert not {x["worker"] for x in second} & {x["worker"] for x in first}  # other workers
+
+
+def test_bad_cluster_arguments_are_one_line(tmp_path):
+    r = rig("campaign", "smoke.yaml", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1")
+    assert r.returncode == 2 and "give only one" in r.stderr
+    r = rig(
+        "campaign",
+        "smoke.yaml",
+        "--scheduler",
+        "tcp://127.0.0.1:9",
+        "--connect-timeout",
+        "1",
+        "--out",
+        str(tmp_path / "x"),
+    )
+    assert r.returncode == 2 and "cannot connect to a Dask scheduler" in r.stderr and "Traceback" not in r.stderr
+    r = rig("campaign", "smoke.yaml", "--scheduler-file", str(tmp_path / "none.json"), "--out", str(tmp_path / "y"))
+    assert r.returncode == 2 and "--scheduler-file" in r.stderr and "no such file" in r.stderr
+    r = rig("campaign", "smoke.yaml", "--dry-run")
+    assert r.returncode == 0 and "8 runs" in r.stdout
+
+
+def test_ctrl_c_keeps_the_finished_rows(tmp_path):
+    camp = write(
+        tmp_path,
+        TINY.replace("[30, 50]", "{start: 20, stop: 59, step: 1}").replace("duration_s=1.5", "duration_s=3"),
+    )
+    out = tmp_path / "out"
+    p = subprocess.Popen(
+        [sys.executable, "-m", "rig", "campaign", str(camp), "--workers", "2", "--out", str(out), "--quiet"],
+        cwd=REPO,
+        env=ENV,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and p.poll() is None:
+            j = out / JOURNAL
+            if j.exists() and len(j.read_text().splitlines()) >= 3:
+                break
+            time.sleep(0.05)
+        assert p.poll() is None, "the campaign ended before it could be interrupted"
+        os.killpg(p.pid, signal.SIGINT)  # Ctrl-C at a terminal: the whole process group
+        stdout, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+    assert p.returncode == 3, err
+    s = json.loads((out / "summary.json").read_text())
+    r = rows(out)
+    assert s["interrupted"] and 3 <= len(r) < 160 and all(x["outcome"] == "PASS" for x in r)
+    assert f"--resume {out}" in stdout
+
+
+def test_readme_duckdb_query_runs(tmp_path):
+    duckdb = pytest.importorskip("duckdb")
+    readme = (REPO / "README.md").read_text()
+    line = next(x for x in readme.splitlines() if x.startswith("duckdb -c ") and "campaign.parquet" in x)
+    query = line.split('"', 2)[1]
+    out = tmp_path / "smoke"
+    run_campaign(load_campaign(REPO / "smoke.yaml"), out, workers=1, progress=False, figures=False)
+    con = duckdb.connect()
+    got = con.sql(query.replace("logs/smoke/campaign.parquet", str(out / PARQUET))).fetchall()
+    assert {g[0] for g in got} == {"arc", "arnnc"} and all(g[1] > 0 for g in got)
+
+
+def test_set_file_is_validated_in_one_line(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("overrides: [plant.payload_kg=1, oops]\n")
+    r = rig("run", "profiles/paper/step.yaml", "--set-file", str(bad))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert f"--set-file: {bad}: overrides.1: --set oops: expected KEY.PATH=VALUE" in r.stderr
+    bad.write_text("overrides: [plant.payload_kg=1]\nextra: 1\n")
+    r = rig("suite", "profiles/paper/suite.yaml", "--set-file", str(bad))
+    assert r.returncode == 2 and "extra: unknown field" in r.stderr

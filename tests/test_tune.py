@@ -1,0 +1,171 @@
+"""rig tune: a two-parameter toy space with a known optimum, the study resumed from SQLite, the best gains as an
+overrides file that rig run and rig suite accept, and one-line errors for a bad tune file."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+from campaign_plugins import OPTIMUM
+from conftest import REPO
+
+from rig.errors import ProfileError
+from rig.tune import BEST_FILE, Objective, aggregate, load_tune, run_tune, run_value
+
+TESTS = Path(__file__).resolve().parent
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
+
+TOY = """
+schema_version: 1
+name: toy
+duration_s: 1
+reference: {kind: sinusoid, amplitude_m: 0.001, frequency_hz: 0.01}
+controller: {name: "campaign_plugins:Toy"}
+backend: {name: "campaign_plugins:Echo"}
+metrics: {window_s: 0.5}
+"""
+
+TUNE = """
+schema_version: 1
+name: toy
+profiles: [toy.yaml]
+controllers: ["campaign_plugins:Toy"]
+space:
+  controller.params.{controller}.a: {low: -1, high: 1}
+  controller.params.toy.b: {low: -1, high: 1}
+objective: {metric: s1rms_mm, aggregate: mean}
+trials: 40
+batch: 4
+sampler: {seed: 3}
+"""
+
+
+@pytest.fixture
+def toy(tmp_path):
+    (tmp_path / "toy.yaml").write_text(TOY)
+    (tmp_path / "tune.yaml").write_text(TUNE)
+    return tmp_path
+
+
+def test_toy_study_finds_the_optimum_and_resumes(toy):
+    tune = load_tune(toy / "tune.yaml")
+    assert list(tune.spaces["campaign_plugins:Toy"]) == ["controller.params.toy.a", "controller.params.toy.b"]
+    out = toy / "out"
+    s = run_tune(tune, out, workers=2, progress=False)
+    res = s["controllers"]["campaign_plugins:Toy"]
+    best = res["best"]["params"]
+    a, b = best["controller.params.toy.a"], best["controller.params.toy.b"]
+    assert abs(a - OPTIMUM[0]) < 0.25 and abs(b - OPTIMUM[1]) < 0.25, best
+    # the base gains (a = b = 0) are the first trial; the objective is the mean s1rms: e = d² + 0.01 mm
+    assert res["base"]["trial"] == 0 and res["base"]["value"] == pytest.approx(0.3**2 + 0.2**2 + 0.01, rel=1e-3)
+    assert res["best"]["value"] < 0.08 and res["trials_complete"] == 40
+    for f in (
+        "history_campaign_plugins_Toy.png",
+        "importance_campaign_plugins_Toy.png",
+        "trials_campaign_plugins_Toy.parquet",
+    ):
+        assert (out / f).stat().st_size > 1000, f
+    assert "| `controller.params.toy.a` |" in (out / "tune_summary.md").read_text()
+
+    # resumable: the study lives in SQLite under the output directory
+    s2 = run_tune(load_tune(toy / "tune.yaml"), out, workers=1, resume=True, trials=45, progress=False)
+    assert s2["controllers"]["campaign_plugins:Toy"]["trials_complete"] == 45
+    study = optuna.load_study(study_name="toy-campaign_plugins:Toy", storage=f"sqlite:///{out / 'study.db'}")
+    assert sum(t.state.name == "COMPLETE" for t in study.trials) == 45
+
+    # the best gains are an overrides file that rig run and rig suite accept, and give the best trial's value
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rig",
+            "run",
+            str(toy / "toy.yaml"),
+            "--set-file",
+            str(out / BEST_FILE),
+            "--rerun",
+            "off",
+            "--json",
+            "--out",
+            str(toy / "run"),
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["metrics"]["s1rms_mm"] == study.best_value
+    (toy / "suite.yaml").write_text(
+        "schema_version: 1\nname: s\ncontrollers: ['campaign_plugins:Toy']\nprofiles: [toy.yaml]\n"
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rig",
+            "suite",
+            str(toy / "suite.yaml"),
+            "--set-file",
+            str(out / BEST_FILE),
+            "--rerun",
+            "off",
+            "--quiet",
+            "--out",
+            str(toy / "suite"),
+        ],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        cwd=REPO,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    runs = json.loads((toy / "suite" / "summary.json").read_text())["runs"]
+    assert runs[0]["metrics"]["s1rms_mm"] == study.best_value
+
+
+def test_objective_counts_errors_as_the_penalty():
+    obj = Objective(metric="s1rms_mm", aggregate="mean_log", error_penalty=100.0)
+    rows = [
+        {"outcome": "PASS", "s1rms_mm": 1.0},
+        {"outcome": "FAIL", "s1rms_mm": 2.0},
+        {"outcome": "ERROR"},
+        {"outcome": "PASS", "s1rms_mm": None},
+    ]
+    vals = [run_value(r, obj) for r in rows]
+    assert vals == [1.0, 2.0, 100.0, 100.0]
+    assert aggregate(vals, "mean_log") == pytest.approx((0 + 0.6931471805599453 + 2 * 4.605170185988092) / 4)
+    assert aggregate([1.0, 3.0], "mean") == 2.0 and aggregate([1.0, 3.0], "max") == 3.0
+
+
+@pytest.mark.parametrize(
+    "change,words",
+    [
+        (
+            ("controller.params.toy.b: {low: -1, high: 1}", "plant.params.fc_ext_n: {low: 1, high: 2}"),
+            "space.plant.params.fc_ext_n: only controller gains are tuned",
+        ),
+        (
+            ("controller.params.toy.b: {low: -1, high: 1}", "controller.params.toy.b: {low: -1, high: 11}"),
+            "space.controller.params.toy.b: the value 11.0 is invalid",
+        ),
+        (
+            ("controller.params.toy.b: {low: -1, high: 1}", "controller.params.drc.b: {low: -1, high: 1}"),
+            "drc is not one of the controllers tuned",
+        ),
+        (("metric: s1rms_mm", "metric: nope"), "metric: unknown metric 'nope'"),
+        (("{low: -1, high: 1}", "{low: 1, high: -1}"), "low (1) must be < high (-1)"),
+    ],
+)
+def test_bad_tune_file_is_one_line(toy, change, words):
+    (toy / "tune.yaml").write_text(TUNE.replace(*change))
+    with pytest.raises(ProfileError) as e:
+        load_tune(toy / "tune.yaml")
+    assert words in str(e.value) and "\n" not in str(e.value)
