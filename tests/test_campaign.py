@@ -490,7 +490,41 @@ def test_set_file_is_validated_in_one_line(tmp_path):
     bad.write_text("overrides: [plant.payload_kg=1, oops]\n")
     r = rig("run", "profiles/paper/step.yaml", "--set-file", str(bad))
     assert r.returncode == 2 and r.stderr.count("\n") == 1
-    assert f"--set-file: {bad}: overrides.1: --set oops: expected KEY.PATH=VALUE" in r.stderr
+    assert f"--set-file: {bad}: overrides.1: --set 'oops': expected KEY.PATH=VALUE" in r.stderr
     bad.write_text("overrides: [plant.payload_kg=1]\nextra: 1\n")
     r = rig("suite", "profiles/paper/suite.yaml", "--set-file", str(bad))
     assert r.returncode == 2 and "extra: unknown field" in r.stderr
+
+
+def test_a_gains_file_for_several_controllers_serves_each(tmp_path):
+    """rig tune's best.yaml names ARC's and ARNNC's gains; a run of either takes it (as a suite takes overrides for
+    several controllers), while a typed --set for a controller the run does not use is still refused."""
+    best = tmp_path / "best.yaml"
+    best.write_text("overrides: [controller.params.arc.k2=300, controller.params.arnnc.k2=30]\n")
+    args = ("--set", "duration_s=2", "--set", "metrics.window_s=1", "--rerun", "off", "--json")
+    r = rig(
+        "run",
+        "profiles/paper/step.yaml",
+        "--controller",
+        "arnnc",
+        "--set-file",
+        str(best),
+        *args,
+        "--out",
+        str(tmp_path / "a"),
+    )
+    assert r.returncode in (0, 1), r.stderr
+    rec = json.loads((tmp_path / "a" / "record.json").read_text())
+    assert rec["controller"]["params"]["k2"] == 30
+    r = rig(
+        "run",
+        "profiles/paper/step.yaml",
+        "--controller",
+        "arnnc",
+        "--set",
+        "controller.params.arc.k2=300",
+        *args,
+        "--out",
+        str(tmp_path / "b"),
+    )
+    assert r.returncode == 2 and "would be ignored" in r.stderr

@@ -32,6 +32,17 @@ class SetFileAction(argparse.Action):
             parser.error(f"{option_string}: {e}")
         current = list(getattr(namespace, self.dest, None) or [])
         setattr(namespace, self.dest, current + list(items))
+        namespace.set_file_items = list(getattr(namespace, "set_file_items", None) or []) + list(items)
+
+
+def command_line_overrides(a: argparse.Namespace) -> list[str]:
+    """The ``--set`` overrides typed on the command line, without those an overrides file brought: a file of gains
+    (``rig tune``'s best.yaml) may name several controllers, as a suite's overrides do."""
+    out = list(getattr(a, "overrides", []) or [])
+    for item in getattr(a, "set_file_items", None) or []:
+        if item in out:
+            out.remove(item)
+    return out
 
 
 def add_set_args(p: argparse.ArgumentParser) -> None:

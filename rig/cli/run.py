@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from rig.cli.common import EPILOG_EXIT, add_can_args, add_run_args, can_options, report
+from rig.cli.common import EPILOG_EXIT, add_can_args, add_run_args, can_options, command_line_overrides, report
 from rig.controllers import controller_class
 from rig.errors import InputError
 from rig.journal import recover
@@ -105,7 +105,7 @@ def _refuse_ignored_overrides(prof, controller: str | None, overrides: list[str]
 
 def cmd_run(a: argparse.Namespace) -> int:
     prof = load_profile(a.profile, a.overrides)
-    _refuse_ignored_overrides(prof, a.controller, a.overrides)
+    _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
     res = run(
         RunRequest(
             prof,
@@ -161,7 +161,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
         prof = load_profile(a.profile, a.overrides)
         ctl = a.controller
         seed = a.seed
-    _refuse_ignored_overrides(prof, ctl, a.overrides)
+    _refuse_ignored_overrides(prof, ctl, command_line_overrides(a))
     res = run(
         RunRequest(
             prof,
