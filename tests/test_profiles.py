@@ -34,11 +34,12 @@ def test_there_are_profiles():
 
 @pytest.mark.parametrize("path", ALL_YAML, ids=lambda p: str(p.relative_to(REPO)))
 def test_every_shipped_file_validates(path):
-    data = yaml.safe_load(path.read_text())
-    if "profiles" in data:
-        load_suite(path)
-    else:
-        load_profile(path)
+    from rig.campaign import load_campaign
+    from rig.cli.catalog import file_kind
+    from rig.tune import load_tune
+
+    kind = file_kind(yaml.safe_load(path.read_text()))
+    {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile}[kind](path)
 
 
 def test_paper_cases_match_the_spec_table():
