@@ -324,7 +324,11 @@ def test_bad_logs_are_exit_2_with_one_line(tmp_path, content, words):
 
 
 def test_realtime_over_the_virtual_bus(tmp_path):
-    res = can_run(tmp_path, realtime=True, overrides=["duration_s=1", "metrics.window_s=0.5"])
+    res = can_run(
+        tmp_path,
+        realtime=True,
+        overrides=["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5", "safety.max_missed_ticks=400"],
+    )
     loop = res.record["loop"]
     late_ms = (loop.get("late_max_us") or 0) / 1e3
     if res.outcome == "ERROR" and "stale sensor" in res.reason and (loop["missed"] or late_ms > 1.0):

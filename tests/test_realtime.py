@@ -13,7 +13,12 @@ from conftest import SHORT_PROFILE, make_profile
 from rig.controllers.baseline import BaselineController
 from rig.supervisor import RunRequest, run
 
-RT_PROFILE = SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2")
+# A busy or throttled machine can stall a process for tens of milliseconds: real-time tests check behaviour with
+# margins such a machine still meets (the bench's own limits stay the defaults: 10 ms late, 100 missed ticks)
+RT_SAFETY = "safety: {max_late_s: 0.5, max_missed_ticks: 400}\n"
+RT_PROFILE = (
+    SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2") + RT_SAFETY
+)
 
 
 def test_realtime_run_takes_wall_time(tmp_path):
@@ -57,7 +62,7 @@ def test_missed_ticks_are_skipped_and_counted(tmp_path):
 
 
 def test_overrun_budget_trips(tmp_path):
-    prof = make_profile(RT_PROFILE + "safety: {max_missed_ticks: 2}\n")
+    prof = make_profile(RT_PROFILE.replace(RT_SAFETY, "safety: {max_late_s: 0.5, max_missed_ticks: 2}\n"))
     res = run(
         RunRequest(
             prof, controller="test_realtime:_Slow", realtime=True, out_dir=tmp_path / "r", announce=lambda m: None

@@ -20,6 +20,8 @@ from rig.supervisor import RunRequest, run
 from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
 
 RT = ["duration_s=0.8", "metrics.window_s=0.4"]
+# margins a busy or throttled machine still meets in real time (the defaults: 10 ms late, 100 missed ticks)
+RT_MARGINS = ["safety.max_late_s=0.5", "safety.max_missed_ticks=400"]
 
 
 def _check_rrd_against_parquet(run_dir, dropped=0):
@@ -46,7 +48,7 @@ def _check_rrd_against_parquet(run_dir, dropped=0):
 
 
 def test_lockstep_run_saves_every_signal_every_tick(tmp_path):
-    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arnnc", out_dir=tmp_path / "r"))
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), controller="arnnc", out_dir=tmp_path / "r"))
     assert res.outcome == "PASS" and "run.rrd" in res.record["artifacts"]
     tel = res.record["telemetry"]
     assert tel["rows_sent"] == 801 and tel["rows_dropped"] == 0 and not tel["live"]
@@ -56,7 +58,9 @@ def test_lockstep_run_saves_every_signal_every_tick(tmp_path):
 
 def test_realtime_run_streams_from_the_sender_process(tmp_path):
     res = run(
-        RunRequest(make_profile(SHORT_PROFILE, RT), realtime=True, out_dir=tmp_path / "r", announce=lambda m: None)
+        RunRequest(
+            make_profile(SHORT_PROFILE, RT + RT_MARGINS), realtime=True, out_dir=tmp_path / "r", announce=lambda m: None
+        )
     )
     assert res.outcome == "PASS", res.reason
     tel = res.record["telemetry"]
@@ -67,7 +71,7 @@ def test_realtime_run_streams_from_the_sender_process(tmp_path):
 def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
     res = run(
         RunRequest(
-            make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]),
+            make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5", *RT_MARGINS]),
             realtime=True,
             out_dir=tmp_path / "r",
             announce=lambda m: None,
@@ -84,7 +88,7 @@ def test_slow_sender_drops_and_counts_instead_of_queueing(tmp_path):
 def test_a_sender_that_fails_does_not_fail_the_run(tmp_path):
     res = run(
         RunRequest(
-            make_profile(SHORT_PROFILE, RT),
+            make_profile(SHORT_PROFILE, RT + RT_MARGINS),
             realtime=True,
             out_dir=tmp_path / "r",
             announce=lambda m: None,
@@ -107,7 +111,7 @@ def test_a_viewer_that_refuses_connections_changes_nothing(tmp_path, realtime):
     url = f"rerun+http://127.0.0.1:{_closed_port()}/proxy"
     res = run(
         RunRequest(
-            make_profile(SHORT_PROFILE, RT),
+            make_profile(SHORT_PROFILE, RT + RT_MARGINS),
             realtime=realtime,
             out_dir=tmp_path / "r",
             rerun=f"connect={url}",
@@ -121,7 +125,7 @@ def test_a_viewer_that_refuses_connections_changes_nothing(tmp_path, realtime):
 
 
 def test_off_writes_no_recording(tmp_path):
-    res = run(RunRequest(make_profile(SHORT_PROFILE, RT), out_dir=tmp_path / "r", rerun="off"))
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), out_dir=tmp_path / "r", rerun="off"))
     assert not (res.out_dir / "run.rrd").exists() and "telemetry" not in res.record
 
 
@@ -145,8 +149,8 @@ def test_bad_modes_are_input_errors(text):
 
 
 def test_rig_view_command(tmp_path):
-    a = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arc", out_dir=tmp_path / "a"))
-    b = run(RunRequest(make_profile(SHORT_PROFILE, RT), controller="arnnc", out_dir=tmp_path / "b"))
+    a = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), controller="arc", out_dir=tmp_path / "a"))
+    b = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), controller="arnnc", out_dir=tmp_path / "b"))
     out = subprocess.run(
         [sys.executable, "-m", "rig", "view", str(a.out_dir), str(b.out_dir), "--print"],
         capture_output=True,
@@ -201,7 +205,7 @@ def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
     t.start()
     res = run(
         RunRequest(
-            make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1"]),
+            make_profile(SHORT_PROFILE, ["duration_s=3", "metrics.window_s=1", *RT_MARGINS]),
             controller="test_telemetry:_HalfwaySignal",
             realtime=True,
             out_dir=tmp_path / "r",
