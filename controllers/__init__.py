@@ -28,6 +28,11 @@ BUILTIN: dict[str, tuple[str, str, str]] = {
         "ARNNC",
         "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)",
     ),
+    "arnnc_plus": (
+        "rig.controllers.backstepping",
+        "ARNNCPlus",
+        "ARNNC plus practitioner's modifications (leakage, freeze on a cushion, ...), each a switch",
+    ),
 }
 
 REGISTRY = Registry("controller", "rig.controllers", BUILTIN, Controller)

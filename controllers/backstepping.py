@@ -10,6 +10,7 @@ switches:
 * ``arc``   — plus Yao's discontinuous projection adaptation of θ = [1/M, offset, two pressure-rate offsets].
 * ``arnnc`` — plus two RBF networks on the reference (x1r, ẋ1r), centres spread along one reference period,
   weight laws driven by κ·s1 with element-wise projection.
+* ``arnnc_plus`` — ARNNC with the modifications a practitioner makes, each a switch (``ARNNC_PLUS_SWITCHES``).
 
 The controllers see only what a real rig measures (position, two pressures). Their model is the nominal one of
 docs/controllers.md#nominal-values (polytropic temperatures, ideal linear valve, b·v + Af·tanh(v/vf) friction,
@@ -92,6 +93,12 @@ _PR = (
     "p_lim",
     "q_lim",
     "c1",
+    "acc_src",
+    "acc_clamp",
+    "leak_w",
+    "freeze_x",
+    "freeze_sat",
+    "freeze_p",
 )
 (
     K1,
@@ -151,11 +158,24 @@ _PR = (
     PLIM,
     QLIM,
     C1,
+    ACCSRC,
+    ACCCLAMP,
+    LEAKW,
+    FREEZEX,
+    FREEZESAT,
+    FREEZEP,
 ) = range(len(_PR))
 
+#: codes of ``acceleration_source`` in the parameter array (A7 / spec §3.9 i)
+ACC_SOURCES = ("model", "td", "reference", "zero", "model_clamped")
+#: Table 2's lower bound of θ1 = 1/M, for which k2 = 1000 was designed (``k2_scaling: theta1min``)
+THETA1MIN_TABLE2 = 0.41
+
 # ---- state array layout ----------------------------------------------------------------------------------------
-ST_TDX, ST_TDV, ST_INIT, ST_TH1, ST_TH2, ST_TH3, ST_TH4, ST_BAD = range(8)
-N_ST = 8
+# (the second TD, on x̂2, runs only with acceleration_source: td)
+# (the second TD, on x̂2, runs only with acceleration_source: td; ST_SAT: the last command saturated the valve)
+ST_TDX, ST_TDV, ST_INIT, ST_TH1, ST_TH2, ST_TH3, ST_TH4, ST_BAD, ST_TD2X, ST_TD2V, ST_TD2INIT, ST_SAT = range(12)
+N_ST = 12
 # nn array rows: weights of the p-network, of the q-network, and scratch for g and ġ
 NN_WP, NN_WQ, NN_G, NN_GD = range(4)
 
@@ -178,6 +198,9 @@ DIAG = (
     "pdot_c0_bar_s",
     "u_unclipped_v",
     "nonfinite_ticks",
+    "acc_mps2",
+    "p_clipped",
+    "adapt_frozen",
 )
 (
     D_S1,
@@ -198,6 +221,9 @@ DIAG = (
     D_PDC,
     D_U,
     D_BAD,
+    D_ACC,
+    D_PCLIP,
+    D_FROZEN,
 ) = range(len(DIAG))
 
 
@@ -245,6 +271,16 @@ def valve_u_of_q(q, gp, gm, pr):
         sd = -q / max(gm, EPS_G)
         u = 5.0 - udb - (5.0 - udb) * min(sd / pr[SEMAX], 1.0)
     return min(10.0, max(0.0, u))
+
+
+@njit(cache=True)
+def valve_u_unsaturated(q, gp, gm, pr):
+    """The command (V) the inversion asks for before the valve's full opening and [0, 10] V limit it: beyond
+    [0, 10] when the valve cannot deliver q (the diagnostic ``u_unclipped_v``)."""
+    udb = pr[UDB]
+    if q >= 0.0:
+        return 5.0 + udb + (5.0 - udb) * (q / max(gp, EPS_G)) / pr[SEMAX]
+    return 5.0 - udb - (5.0 - udb) * (-q / max(gm, EPS_G)) / pr[SEMAX]
 
 
 @njit(cache=True)
@@ -383,40 +419,110 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     # 6 virtual control p and s3
     f, _ = friction(x2, v1r, pr)
     p, n = virtual_p(y, x2, x1r, v1r, a1r, th1, th2, nnp, pr)
-    p = min(pr[PLIM], max(-pr[PLIM], p))
+    plim = pr[PLIM]
+    clipped = p > plim or p < -plim
+    if clipped:
+        p = plim if p > 0.0 else -plim
     s3 = pl - p
-    # 7 partials and regressors
-    dpx1, dpx2, dpt, dpth1, dpth2 = p_partials(x2, v1r, a1r, j1r, th1, n, pr)
+    # 7 partials and regressors. A clipped p is a constant: its time derivative is zero, so the partials (and with
+    # them the calculable ṗ, the acceleration term and the NN's ṗ term) vanish while the guard holds it.
+    if clipped:
+        dpx1 = 0.0
+        dpx2 = 0.0
+        dpt = 0.0
+        dpth1 = 0.0
+        dpth2 = 0.0
+    else:
+        dpx1, dpx2, dpt, dpth1, dpth2 = p_partials(x2, v1r, a1r, j1r, th1, n, pr)
     fpl = sab * pl - f
+    acc_model = th1 * fpl + th2  # x̂̇2, the model acceleration
     psi2_1 = (ar - th2) / th1
-    psi3_1 = (pr[W2] / pr[W3]) * sab * s2 - dpx2 * fpl
-    psi3_2 = -dpx2
-    # 8 adaptation rates (projection), ARC/ARNNC
+    psi3_1 = (pr[W2] / pr[W3]) * sab * s2
+    psi3_2 = 0.0
+    src = pr[ACCSRC]
+    acc = acc_model
+    acc_term = 0.0
+    if src == 0.0:
+        # the paper's (Yao's) split: ∂p/∂x2·x̂̇2 is carried by θ̂ through the regressor's acceleration entries
+        psi3_1 -= dpx2 * fpl
+        psi3_2 = -dpx2
+    else:
+        # another acceleration source: ∂p/∂x2·a enters ṗc directly and ψ3 has no acceleration entries, so θ̂1
+        # and θ̂2 no longer adapt on s3 through it (docs/readings.md#a7)
+        if src == 1.0:
+            acc = td_track(st[ST_TD2X : ST_TD2INIT + 1], x2, pr[TDR], pr[TDH0], dt)
+        elif src == 2.0:
+            acc = a1r
+        elif src == 3.0:
+            acc = 0.0
+        else:
+            c = pr[ACCCLAMP]
+            acc = min(a1r + c, max(a1r - c, acc_model))
+        acc_term = dpx2 * acc
+    # 8 adaptation rates (projection), ARC/ARNNC; arnnc_plus may hold them (freeze) or add leakage
+    frozen = False
+    if pr[FREEZEX] > 0.0 and abs(y) >= half - pr[FREEZEX]:
+        frozen = True  # on (or within the margin of) a cushion: the error there is the stop's, not the model's
+    if pr[FREEZESAT] != 0.0 and st[ST_SAT] != 0.0:
+        frozen = True  # the valve could not deliver last tick's q: adapting on that error winds the estimates up
+    fpm = pr[FREEZEP]
+    if fpm > 0.0 and (min(ypa, ypb) <= p0 + fpm or max(ypa, ypb) >= pr[PS] - fpm):
+        frozen = True  # a chamber at atmosphere or supply: the valve has no authority left in that direction
     r1 = 0.0
     r2 = 0.0
     r3 = 0.0
     r4 = 0.0
-    if pr[ADAPT] != 0.0:
+    if pr[ADAPT] != 0.0 and not frozen:
         w2 = pr[W2]
         w3 = pr[W3]
-        r1 = project(st[ST_TH1], pr[SIG1] * (w2 * psi2_1 * s2 + w3 * psi3_1 * s3), pr[TH1MIN], pr[TH1MAX])
-        r2 = project(st[ST_TH2], pr[SIG2] * (w2 * s2 + w3 * psi3_2 * s3), pr[TH2MIN], pr[TH2MAX])
-        r3 = project(st[ST_TH3], pr[SIG3] * (w3 * s3), pr[TH3MIN], pr[TH3MAX])
-        r4 = project(st[ST_TH4], pr[SIG4] * (w3 * (-k) * s3), pr[TH4MIN], pr[TH4MAX])
+        t1 = pr[SIG1] * (w2 * psi2_1 * s2 + w3 * psi3_1 * s3)
+        t2 = pr[SIG2] * (w2 * s2 + w3 * psi3_2 * s3)
+        t3 = pr[SIG3] * (w3 * s3)
+        t4 = pr[SIG4] * (w3 * (-k) * s3)
+        r1 = project(st[ST_TH1], t1, pr[TH1MIN], pr[TH1MAX])
+        r2 = project(st[ST_TH2], t2, pr[TH2MIN], pr[TH2MAX])
+        r3 = project(st[ST_TH3], t3, pr[TH3MIN], pr[TH3MAX])
+        r4 = project(st[ST_TH4], t4, pr[TH4MIN], pr[TH4MAX])
     # 9 calculable part of p-dot (the same tick's rates; NN: -(Ẇp·g + Wp·ġ)/(θ̂1·S̄a))
     pdc0 = dpx1 * x2 + dpt + dpth1 * r1 + dpth2 * r2
     ks1 = pr[KAPPA] * s1
+    learn = use_nn and not frozen
+    lw = pr[LEAKW]  # σ-modification of the weights
     if use_nn:
         lp = pr[LAMP]
         dp = pr[DELP]
-        acc = 0.0
+        norm_proj = pr[NORMPROJ] != 0.0
+        scale = 1.0
+        if learn and norm_proj:
+            # the ball projection rescales the Euler step: find the scale first so that ṗc0 uses the rate the
+            # weights really move at
+            ss = 0.0
+            for j in range(g.shape[0]):
+                rate = lp * g[j] * ks1
+                if lw != 0.0:
+                    rate -= lw * wp[j]
+                wn = wp[j] + dt * rate
+                ss += wn * wn
+            nrm = math.sqrt(ss)
+            if nrm > dp:
+                scale = dp / nrm
+        acc_nn = 0.0
         for j in range(g.shape[0]):
-            rate = lp * g[j] * ks1
-            if pr[NORMPROJ] == 0.0:
-                rate = project(wp[j], rate, -dp, dp)
-            acc += rate * g[j] + wp[j] * gd[j]
+            rate = 0.0
+            if learn:
+                rate = lp * g[j] * ks1
+                if lw != 0.0:
+                    rate -= lw * wp[j]
+                if not norm_proj:
+                    rate = project(wp[j], rate, -dp, dp)
+                elif scale != 1.0:
+                    rate = (scale * (wp[j] + dt * rate) - wp[j]) / dt
+            if clipped:
+                gd[j] = rate  # p is held: its NN term does not move it
+                continue
+            acc_nn += rate * g[j] + wp[j] * gd[j]
             gd[j] = rate  # ġ is spent: keep Ẇp here for the update below
-        pdc0 += -acc / (th1 * sab)
+        pdc0 += -acc_nn / (th1 * sab)
     # 10 q
     gam = GAMMA
     qr = (
@@ -428,17 +534,31 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     )
     psi3_th = th1 * psi3_1 + th2 * psi3_2 + th3 - k * th4
     q = qr - psi3_th - pr[K3] * s3 - nnq
-    if use_nn and pr[NNINACC] != 0.0:
+    if src != 0.0:
+        q += acc_term
+    elif use_nn and pr[NNINACC] != 0.0:
         q += dpx2 * nnp  # A25 option: x̂̇2 includes the network's acceleration estimate
-    q = min(pr[QLIM], max(-pr[QLIM], q))
+        acc += nnp
+    qlim = pr[QLIM]
+    bad = not math.isfinite(q)  # before the clamp: min/max would turn a NaN into a full-scale command
+    q_sat = q >= qlim or q <= -qlim
+    q = min(qlim, max(-qlim, q))
     # 11 valve inversion through the nominal model
     gp, gm = valve_gains(ypa, ypb, va, vb, ta, tb, pr)
     u = valve_u_of_q(q, gp, gm, pr)
-    if not math.isfinite(u):
+    u_want = valve_u_unsaturated(q, gp, gm, pr)
+    limited = u_want >= 10.0 or u_want <= 0.0
+    st[ST_SAT] = 1.0 if (q_sat or limited) else 0.0
+    if bad or not math.isfinite(u):
+        # a numerical failure is a fault, not a command: hand it to the loop, whose interlock stops the run in
+        # the safe state (never hide it behind a plausible voltage)
         st[ST_BAD] += 1.0
-        u = 5.0
+        u = math.nan
+        u_want = math.nan
+    elif not limited:
+        u_want = u  # within the valve's range the inversion's command is u itself
     # 12 updates
-    if pr[ADAPT] != 0.0:
+    if pr[ADAPT] != 0.0 and not frozen:
         st[ST_TH1] = min(pr[TH1MAX], max(pr[TH1MIN], st[ST_TH1] + dt * r1))
         st[ST_TH2] = min(pr[TH2MAX], max(pr[TH2MIN], st[ST_TH2] + dt * r2))
         st[ST_TH3] = min(pr[TH3MAX], max(pr[TH3MIN], st[ST_TH3] + dt * r3))
@@ -449,24 +569,27 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
         lq = pr[LAMQ]
         dp = pr[DELP]
         dq = pr[DELQ]
-        for j in range(g.shape[0]):
-            rq = lq * g[j] * ks1
-            if pr[NORMPROJ] == 0.0:
-                rq = project(wq[j], rq, -dq, dq)
-                wp[j] = min(dp, max(-dp, wp[j] + dt * gd[j]))
-                wq[j] = min(dq, max(-dq, wq[j] + dt * rq))
-            else:
-                wp[j] = wp[j] + dt * gd[j]
-                wq[j] = wq[j] + dt * rq
-        if pr[NORMPROJ] != 0.0:  # A12 alternative: project onto the norm ball ‖W‖ <= δ
-            npn = math.sqrt(_dot(wp, wp))
-            nqn = math.sqrt(_dot(wq, wq))
-            if npn > dp:
-                for j in range(g.shape[0]):
-                    wp[j] *= dp / npn
-            if nqn > dq:
-                for j in range(g.shape[0]):
-                    wq[j] *= dq / nqn
+        if not frozen:
+            for j in range(g.shape[0]):
+                rq = lq * g[j] * ks1
+                if lw != 0.0:
+                    rq -= lw * wq[j]
+                if pr[NORMPROJ] == 0.0:
+                    rq = project(wq[j], rq, -dq, dq)
+                    wp[j] = min(dp, max(-dp, wp[j] + dt * gd[j]))
+                    wq[j] = min(dq, max(-dq, wq[j] + dt * rq))
+                else:
+                    wp[j] = wp[j] + dt * gd[j]
+                    wq[j] = wq[j] + dt * rq
+            if pr[NORMPROJ] != 0.0:  # A12 alternative: project onto the norm ball ‖W‖ <= δ
+                npn = math.sqrt(_dot(wp, wp))
+                nqn = math.sqrt(_dot(wq, wq))
+                if npn > dp:
+                    for j in range(g.shape[0]):
+                        wp[j] *= dp / npn
+                if nqn > dq:
+                    for j in range(g.shape[0]):
+                        wq[j] *= dq / nqn
         wpn = math.sqrt(_dot(wp, wp))
         wqn = math.sqrt(_dot(wq, wq))
     diag[D_S1] = s1
@@ -485,8 +608,11 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):
     diag[D_TDV] = x2
     diag[D_TDX] = st[ST_TDX]
     diag[D_PDC] = pdc0
-    diag[D_U] = u
+    diag[D_U] = u_want
     diag[D_BAD] = st[ST_BAD]
+    diag[D_ACC] = acc
+    diag[D_PCLIP] = 1.0 if clipped else 0.0
+    diag[D_FROZEN] = 1.0 if frozen else 0.0
     return u
 
 
@@ -526,6 +652,28 @@ class BacksteppingParams(ControllerParams):
     nn_in_acceleration: bool = Field(False, description="A25: add Ŵpᵀg to the model acceleration x̂̇2")
     friction_at_reference: bool = Field(False, description="A26 / §3.9 iii: Coulomb term at ẋ1r, F' = b")
     heat_model: Literal["nominal", "none"] = Field("nominal", description="A20: Q = h·Aw·(Tr − T) or 0")
+    acceleration_source: Literal["model", "td", "reference", "zero", "model_clamped"] = Field(
+        "model",
+        description="A7 / spec §3.9 (i): the acceleration in the calculable ṗ. model: x̂̇2 = θ̂1(S̄a·PL − F) + θ̂2, "
+        "carried by θ̂ through ψ3 (the paper's); td: a second TD on x̂2; reference: ẍ1r; zero; model_clamped: "
+        "x̂̇2 clipped to ẍ1r ± acceleration_clamp_mps2. Every source but model enters ṗc directly and drops the "
+        "acceleration entries of ψ3 (docs/readings.md#a7)",
+    )
+    acceleration_clamp_mps2: float = Field(
+        2.0, gt=0.0, le=1e4, description="half-width of the band around ẍ1r for acceleration_source: model_clamped"
+    )
+    declared_payload_kg: float = Field(
+        0.0,
+        ge=0.0,
+        le=1000.0,
+        description="the payload the test declares bolted on (kg; set by the profile, never read from the plant): "
+        "θ1 = 1/M of θ0, theta_min and theta_max become 1/(1/θ1 + payload)",
+    )
+    k2_scaling: Literal["none", "theta1min"] = Field(
+        "none",
+        description="none: k2 as given; theta1min: k2 was designed for Table 2's θ1min = 0.41, so the robust gain "
+        "k2/θ1min is kept when the θ1 bound moves (theta_min or declared_payload_kg)",
+    )
     rbf_centres: Literal["auto", "time", "arc_length"] = Field(
         "auto", description="even in time (sinusoid) or in arc length (step); auto picks by reference kind"
     )
@@ -573,31 +721,57 @@ class BacksteppingParams(ControllerParams):
             raise ValueError("sigma entries must be >= 0")
         if self.rod_m >= self.bore_m:
             raise ValueError("rod_m must be smaller than bore_m")
+        if self.nn_in_acceleration and self.acceleration_source != "model":
+            raise ValueError(
+                "nn_in_acceleration adds the network's estimate to the model acceleration: it needs "
+                f"acceleration_source: model, got {self.acceleration_source}"
+            )
         return self
+
+    def theta_design(self) -> tuple[list[float], list[float], list[float]]:
+        """θ̂(0), θmin, θmax as the kernel uses them: with a declared payload, the θ1 = 1/M entries describe the
+        cylinder plus the payload, 1/(1/θ1 + m). Without one they are the fields, bit for bit."""
+        t0, lo, hi = list(self.theta0), list(self.theta_min), list(self.theta_max)
+        m = self.declared_payload_kg
+        if m > 0.0:
+            t0[0], lo[0], hi[0] = (1.0 / (1.0 / v + m) for v in (t0[0], lo[0], hi[0]))
+        return t0, lo, hi
+
+    def k2_design(self) -> float:
+        """k2 as the kernel uses it (``k2_scaling``)."""
+        if self.k2_scaling == "theta1min":
+            return self.k2 * (self.theta_design()[1][0] / THETA1MIN_TABLE2)
+        return self.k2
 
 
 def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -> np.ndarray:
     """The float64 parameter array of :func:`bs_step` (layout ``_PR``)."""
     sa = math.pi * p.bore_m**2 / 4
     sb = math.pi * (p.bore_m**2 - p.rod_m**2) / 4
+    t0, lo, hi = p.theta_design()
+    k1, k3 = p.k1_per_s, p.k3_per_s
+    if getattr(p, "gain_schedule", "none") == "mass":
+        # the pneumatic spring's natural frequency falls as 1/√M: keep the loops at the same fraction of it
+        f = math.sqrt(t0[0] / p.theta0[0]) if p.declared_payload_kg > 0.0 else 1.0
+        k1, k3 = k1 * f, k3 * f
     v = {
-        "k1": p.k1_per_s,
-        "k2": p.k2,
-        "k3": p.k3_per_s,
+        "k1": k1,
+        "k2": p.k2_design(),
+        "k3": k3,
         "w2": p.w2,
         "w3": p.w3,
         "sig1": p.sigma[0],
         "sig2": p.sigma[1],
         "sig3": p.sigma[2],
         "sig4": p.sigma[3],
-        "th1min": p.theta_min[0],
-        "th2min": p.theta_min[1],
-        "th3min": p.theta_min[2],
-        "th4min": p.theta_min[3],
-        "th1max": p.theta_max[0],
-        "th2max": p.theta_max[1],
-        "th3max": p.theta_max[2],
-        "th4max": p.theta_max[3],
+        "th1min": lo[0],
+        "th2min": lo[1],
+        "th3min": lo[2],
+        "th4min": lo[3],
+        "th1max": hi[0],
+        "th2max": hi[1],
+        "th3max": hi[2],
+        "th4max": hi[3],
         "adapt": float(adapt),
         "nn": float(use_nn),
         "lam_p": p.lambda_p,
@@ -638,6 +812,13 @@ def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -
         "p_lim": p.p_limit_bar,
         "q_lim": p.q_limit_bar_s,
         "c1": C1_SQRTK_S_M,
+        "acc_src": float(ACC_SOURCES.index(p.acceleration_source)),
+        "acc_clamp": p.acceleration_clamp_mps2,
+        # arnnc_plus's modifications; absent (0: off) for the paper's controllers
+        "leak_w": getattr(p, "w_leakage_per_s", 0.0),
+        "freeze_x": getattr(p, "freeze_margin_m", 0.0),
+        "freeze_sat": float(getattr(p, "freeze_on_saturation", False)),
+        "freeze_p": getattr(p, "freeze_pressure_margin_pa", 0.0),
     }
     return np.array([float(v[name]) for name in _PR])
 
@@ -685,7 +866,7 @@ class _Backstepping(Controller):
 
     def reset(self) -> None:
         self._st[:] = 0.0
-        self._st[ST_TH1 : ST_TH4 + 1] = self.params.theta0
+        self._st[ST_TH1 : ST_TH4 + 1] = self.params.theta_design()[0]
         self._nn[:] = 0.0
         self._diag[:] = 0.0
 
@@ -714,7 +895,7 @@ class _Backstepping(Controller):
         theta = np.asarray(state.get("theta", []), dtype=float)
         if theta.shape != (4,) or not np.all(np.isfinite(theta)):
             raise ValueError("its theta is not four finite numbers")
-        lo, hi = np.array(self.params.theta_min), np.array(self.params.theta_max)
+        _, lo, hi = self.params.theta_design()
         self._st[ST_TH1 : ST_TH4 + 1] = np.clip(theta, lo, hi)
         if self.use_nn:
             wp = np.asarray(state.get("wp") or [], dtype=float)
@@ -750,3 +931,78 @@ class ARNNC(_Backstepping):
     description = "adaptive robust neural network control: ARC plus two 48-neuron RBF networks (the paper's)"
     adapt = True
     use_nn = True
+
+
+#: arnnc_plus's modifications: name -> (the fields it sets, their values with the modification switched off, i.e.
+#: arnnc's defaults). docs/controllers.md#arnnc_plus says why each is there; readings.md measures each.
+ARNNC_PLUS_SWITCHES: dict[str, dict[str, Any]] = {
+    "stiff_position_loop": {"k1_per_s": 25.0},
+    "stiff_pressure_loop": {"k3_per_s": 100.0},
+    "fast_td": {"td_h0_s": 0.01},
+    "gain_schedule": {"gain_schedule": "none"},
+    "load_aware_bounds": {"k2_scaling": "none"},
+    "valve_deadband": {"u_db_v": 0.0},
+    "leakage": {"w_leakage_per_s": 0.0},
+    "freeze": {"freeze_on_saturation": False, "freeze_pressure_margin_pa": 0.0, "freeze_margin_m": 0.0},
+}
+
+
+class ARNNCPlusParams(BacksteppingParams):
+    """ARNNC's parameters with the modifications of ``arnnc_plus`` switched on (docs/controllers.md#arnnc_plus).
+
+    Each modification is a switch (:data:`ARNNC_PLUS_SWITCHES` lists the values that switch it off); with every
+    switch off and no declared payload, ``arnnc_plus`` is bit-identical to ``arnnc``.
+    """
+
+    # stiffer loops with a faster velocity estimate (on: 50 / 200 / 5 ms; off: Table 2's 25 / 100 and 10 ms)
+    k1_per_s: float = Field(50.0, gt=0.0, le=1e4)
+    k3_per_s: float = Field(200.0, gt=0.0, le=1e6)
+    td_h0_s: float = Field(0.005, gt=0.0, le=1.0, description="TD filter factor: 5 ms (arnnc: 10 ms)")
+    gain_schedule: Literal["none", "mass"] = Field(
+        "mass",
+        description="mass: k1 and k3 scaled by √(M/(M + declared payload)), M = 1/θ1(0): the pneumatic spring's "
+        "natural frequency falls as 1/√M, so the loops keep the same fraction of it",
+    )
+    k2_scaling: Literal["none", "theta1min"] = Field(
+        "theta1min", description="load-aware θ1 bounds keep the robust gain k2/θ1min (see BacksteppingParams)"
+    )
+    u_db_v: float = Field(
+        0.1, ge=0.0, lt=5.0, description="valve dead band jumped by the inversion (V): 2/3 of a 0.15 V overlap"
+    )
+    w_leakage_per_s: float = Field(
+        0.02,
+        ge=0.0,
+        le=1e3,
+        description="σ-modification of both weight laws, −σ·Ŵ (1/s; 0: off): what a disturbance taught is "
+        "forgotten once it stops",
+    )
+    freeze_margin_m: float = Field(
+        0.002, ge=0.0, le=1.0, description="hold θ̂ and Ŵ while |y| >= stroke/2 − margin, on a cushion (m; 0: off)"
+    )
+    freeze_pressure_margin_pa: float = Field(
+        2.0e4,
+        ge=0.0,
+        le=2e5,
+        description="hold θ̂ and Ŵ while a chamber is within this of atmosphere or supply, where the valve has no "
+        "authority left (Pa; 0: off)",
+    )
+    freeze_on_saturation: bool = Field(
+        True, description="hold θ̂ and Ŵ for the tick after the valve could not deliver q (anti-windup)"
+    )
+
+    @model_validator(mode="after")
+    def _schedule(self):
+        if self.gain_schedule == "mass" and self.theta0[0] <= 0:
+            raise ValueError("gain_schedule: mass needs theta0[0] > 0")
+        return self
+
+
+class ARNNCPlus(_Backstepping):
+    name = "arnnc_plus"
+    description = (
+        "ARNNC with a practitioner's modifications (stiffer loops, faster TD, load-aware bounds and gains, valve dead "
+        "band, leakage, freeze on a cushion or saturation), each a switch"
+    )
+    adapt = True
+    use_nn = True
+    Params = ARNNCPlusParams

@@ -56,7 +56,7 @@ def test_run_twice_is_bit_identical(tmp_path):
     "args, words",
     [
         (["run", "nope.yaml"], "nope.yaml: no such file"),
-        (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, baseline, drc"),
+        (["run", "{p}", "--controller", "lqr"], "valid controllers: arc, arnnc, arnnc_plus, baseline, drc"),
         (["run", "{p}", "--backend", "warp"], "unknown backend 'warp'; valid backends: "),
         (["run", "{p}", "--set", "reference.frequency_hz=-2"], "reference.frequency_hz"),
         (["run", "{p}", "--set", "nonsense"], "expected KEY.PATH=VALUE"),

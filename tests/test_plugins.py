@@ -109,7 +109,7 @@ def test_a_broken_plugin_is_one_line_and_never_breaks_the_listing(broken_distrib
 @pytest.mark.parametrize(
     "name, words",
     [
-        ("nope", "unknown controller 'nope'; valid controllers: arc, arnnc, baseline, drc"),
+        ("nope", "unknown controller 'nope'; valid controllers: arc, arnnc, arnnc_plus, baseline, drc"),
         ("json:Nope", "module json has no Nope"),
         ("no_such_module:X", "cannot import no_such_module"),
     ],
