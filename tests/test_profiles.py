@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from rig.errors import ProfileError
 from rig.profile import apply_overrides, load_profile, load_profile_text, profile_from_data
+from rig.study import load_study
 from rig.suite import load_suite
 
 ALL_YAML = sorted((REPO / "profiles").rglob("*.yaml"))
@@ -39,7 +40,8 @@ def test_every_shipped_file_validates(path):
     from rig.tune import load_tune
 
     kind = file_kind(yaml.safe_load(path.read_text()))
-    {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile}[kind](path)
+    loaders = {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile}
+    (loaders | {"study": load_study})[kind](path)
 
 
 def test_paper_cases_match_the_spec_table():
@@ -79,7 +81,7 @@ def _with(change: str) -> str:
         (_with("plant: {preset: turbo}\n"), "valid presets: faithful, realistic"),
         (_with("plant: {params: {spool_hz: 0}}\n"), "plant.params.spool_hz"),
         (_with("plant: {params: {spol_hz: 100}}\n"), "plant.params.spol_hz: unknown field"),
-        (_with("controller: {name: pidd}\n"), "valid controllers: arc, arnnc, baseline, drc"),
+        (_with("controller: {name: pidd}\n"), "valid controllers: arc, arnnc, arnnc_plus, baseline, drc"),
         (_with("controller: {params: {baseline: {kp: 1}}}\n"), "controller.params.baseline.kp: unknown field"),
         (_with("controller: {params: {baseline: {kp_v_per_m: -1}}}\n"), "controller.params.baseline.kp_v_per_m"),
         (_with("disturbances: [{kind: sensor_step, magnitude_m: 0.01, start_s: 2, end_s: 1}]\n"), "disturbances.0"),

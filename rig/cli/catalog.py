@@ -11,6 +11,7 @@ from rig.controllers import REGISTRY as CONTROLLERS
 from rig.drivers import REGISTRY as BACKENDS
 from rig.errors import InputError
 from rig.profile import load_overrides_file, load_profile
+from rig.study import load_study, plan
 from rig.suite import load_suite
 from rig.yamlio import load_yaml_file
 
@@ -20,10 +21,11 @@ REPO = Path(__file__).resolve().parent.parent.parent
 def register(sub) -> None:
     p = sub.add_parser(
         "validate",
-        help="check profiles and suite files without running them",
-        description="Validate profile and suite files; prints one line per file. Exit 2 if any file is invalid.",
+        help="check profiles, suites, studies and campaigns without running them",
+        description="Validate profile, suite, study, campaign and tune files; prints one line per file. Exit 2 if "
+        "any file is invalid.",
     )
-    p.add_argument("files", metavar="FILE", nargs="+", help="profile or suite YAML files")
+    p.add_argument("files", metavar="FILE", nargs="+", help="profile, suite, study, campaign or tune YAML files")
     add_set_args(p)
     p.set_defaults(handler=cmd_validate)
 
@@ -44,10 +46,12 @@ def register(sub) -> None:
 
 
 def file_kind(data: object) -> str:
-    """What a YAML file is, by its keys: tune (space:), campaign (sweep:, seeds:, keep:), suite (profiles:),
-    overrides (only overrides:), else profile."""
+    """What a YAML file is, by its keys: study (readings:), tune (space:), campaign (sweep:, seeds:, keep:), suite
+    (profiles:), overrides (only overrides:), else profile."""
     if not isinstance(data, dict):
         return "profile"
+    if "readings" in data:
+        return "study"
     if "space" in data:
         return "tune"
     if "profiles" in data and any(k in data for k in ("sweep", "seeds", "keep")):
@@ -68,7 +72,10 @@ def cmd_validate(a: argparse.Namespace) -> int:
         try:
             data = load_yaml_file(Path(f))
             kind = file_kind(data)
-            if kind == "campaign":
+            if kind == "study":
+                st = load_study(f)
+                print(f"ok  {f}: study {st.spec.name}, {len(st.spec.readings)} readings, {len(plan(st))} runs")
+            elif kind == "campaign":
                 c = load_campaign(f, tuple(a.overrides))
                 print(f"ok  {f}: campaign {c.spec.name}, {c.n_points} points, {len(c.tasks)} runs")
             elif kind == "tune":

@@ -1,0 +1,88 @@
+"""``rig study``: every reading of a study file over its cases, controllers and seeds (``readings.md``)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.cli.common import EPILOG_EXIT
+from rig.errors import InputError
+from rig.records import utc_stamp
+from rig.study import READINGS_MD, STUDY_JSON, load_study, plan, report_again, run_study
+
+SECTIONS = ("readings", "variants", "generalisation", "warm_start")
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "study",
+        help="run a readings study and write readings.md",
+        description="Run every reading of a study file (profiles/paper/study.yaml) over its cases × controllers × "
+        "seeds in worker processes, then write readings.md (per reading: ordering ARNNC < ARC < DRC per seed, "
+        "ARNNC at or below the paper, runs within 2x of the paper, ERROR runs, a physical reason per failing "
+        "case, and the winner under the study's rule) and study.json beside the run records. Run records keep "
+        "record.json and controller_state.json; signals are dropped after their signature is taken unless "
+        "--keep-signals.",
+        epilog=EPILOG_EXIT,
+    )
+    p.add_argument("study", metavar="STUDY", help="study YAML file (e.g. profiles/paper/study.yaml)")
+    p.add_argument("--out", metavar="DIR", type=Path, help="study directory (default: a new one under logs/)")
+    p.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
+    p.add_argument(
+        "--sections",
+        metavar="A,B",
+        default=",".join(SECTIONS),
+        help=f"which sections to run (default all: {','.join(SECTIONS)})",
+    )
+    p.add_argument("--keep-signals", action="store_true", help="keep every run's signals.parquet (~7 MB a run)")
+    p.add_argument("--dry-run", action="store_true", help="check the study and print how many runs it plans")
+    p.add_argument(
+        "--report",
+        metavar="DIR",
+        type=Path,
+        help="run nothing: analyse DIR/study.json of an earlier study again and rewrite DIR/readings.md",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cmd_study)
+
+
+def cmd_study(a: argparse.Namespace) -> int:
+    if a.jobs < 1:
+        raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
+    sections = tuple(s.strip() for s in a.sections.split(",") if s.strip())
+    bad = [s for s in sections if s not in SECTIONS]
+    if bad or not sections:
+        raise InputError(f"--sections: expected some of {', '.join(SECTIONS)}, got {a.sections!r}")
+    study = load_study(a.study)
+    tasks = plan(study, sections)
+    if a.dry_run:
+        print(f"study {study.spec.name}: {len(tasks)} runs planned ({', '.join(sections)})")
+        return 0
+    if a.report:
+        res = report_again(study, a.report)
+        out = a.report
+    else:
+        out = a.out or Path("logs") / f"{utc_stamp()}_study_{study.spec.name}"
+        res = run_study(study, out, jobs=a.jobs, sections=sections, keep_signals=a.keep_signals, progress=not a.quiet)
+    an = res["analysis"]
+    errors = sum(1 for r in res["runs"] if r["outcome"] not in ("PASS", "FAIL"))
+    n = len(res["runs"])
+    print(
+        f"study {study.spec.name}: {n}/{res['runs_planned']} runs in {res['wall_s']:.1f} s wall with {a.jobs} "
+        f"jobs ({n / max(res['wall_s'], 1e-9):.2f} runs/s; the runs' own wall times add up to "
+        f"{res.get('run_wall_sum_s', 0.0):.0f} s, median {res.get('run_wall_median_s', 0.0):.2f} s a run); "
+        f"{errors} ended ERROR" + (" (interrupted)" if res["interrupted"] else "")
+    )
+    if an.get("winner"):
+        s = an["readings"][an["winner"]]
+        print(
+            f"winner under the rule: {an['winner']} (ordering {s['ordering']}, within 2x {s['within_2x']}/"
+            f"{s['runs']}, ERROR {s['errors']})"
+            + (
+                ""
+                if not an.get("shipped_differs")
+                else f"; profiles as shipped differ in {len(an['shipped_differs'])} parameters"
+            )
+        )
+    print(f"readings: {out / READINGS_MD}  (all runs: {out / STUDY_JSON})")
+    return 3 if res["interrupted"] else 0
