@@ -6,6 +6,7 @@ Written by ``rig suite`` beside ``summary.json`` when the suite runs any of the 
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,41 @@ FOOTNOTE_TEXT = {
     "§": "paper's s1m 0.9668 mm repeats the step DRC s1rms: possibly a copy error",
 }
 PAPER_CONTROLLERS = ("drc", "arc", "arnnc")
+#: the rig's own controller that goes past the paper; Table 3 compares it with the paper's ARNNC
+PLUS = "arnnc_plus"
+
+#: controller parameters that read an open point of the paper: (entry, the paper's literal value, what a different
+#: value means, why one would). docs/readings.md; the study (rig study profiles/paper/study.yaml) chose the defaults.
+READINGS: dict[str, tuple[str, Any, str, str]] = {
+    "friction_at_reference": (
+        "A26",
+        False,
+        "Coulomb friction term at the reference velocity ẋ1r",
+        "at rest the steep tanh(v/0.01) at x̂2 makes ∂p/∂x2 positive, which holds a piston pressed onto a cushion "
+        "there with the valve fully open",
+    ),
+    "acceleration_source": (
+        "A7",
+        "model",
+        "another acceleration in ṗc",
+        "the model acceleration is wrong under load; see docs/readings.md#a7",
+    ),
+    "declared_payload_kg": (
+        "A13",
+        0.0,
+        "the declared payload in θ1 = 1/M, its bounds and DRC's fixed mass",
+        "a designer knows the mass he bolted on; with Table 2's bounds 1/M of 5 or 8 kg lies outside them",
+    ),
+    "k2_scaling": (
+        "A13",
+        "none",
+        "k2 scaled to keep the robust gain k2/θ1min when the θ1 bound moves",
+        "without it the moved bound quadruples (5 kg) or sextuples (8 kg) the robust gain",
+    ),
+    "theta_min": ("A13", [0.41, -10.5, -7.5, -7.5], "θ bounds other than Table 2's", ""),
+    "u_db_v": ("A19", 0.0, "a valve dead band in the inversion", "a spool's overlap leaves a dead band at 5 V"),
+    "nn_in_acceleration": ("A25", False, "the p-network in the model acceleration", ""),
+}
 CASE_TITLES = {
     "step": "Smoothed step ±90 mm",
     "sine_0125hz": "90 sin(0.25πt − 0.5π), free",
@@ -66,6 +102,53 @@ def _ratio(a: Any, b: Any) -> str:
     return "–" if a is None or b in (None, 0) else f"{a / b:.2f}"
 
 
+def _params(run: dict) -> dict | None:
+    """The controller parameters a run used, from its record (None when the record is not there)."""
+    try:
+        rec = json.loads((Path(run["out_dir"]) / "record.json").read_text())
+        return rec["controller"]["params"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def readings_in_force(summary: dict) -> list[str]:
+    """Lines on which readings of the paper the runs used where they differ from its literal text (per parameter:
+    the controllers and cases), read from the runs' records."""
+    found: dict[tuple[str, str], dict[str, set]] = {}
+    for r in summary["runs"]:
+        if r["controller"] not in PAPER_CONTROLLERS:
+            continue
+        params = _params(r)
+        if params is None:
+            continue
+        for field, (_, literal, _, _) in READINGS.items():
+            if field in params and params[field] != literal:
+                v = json.dumps(params[field])
+                found.setdefault((field, v), {"ctl": set(), "case": set()})
+                found[(field, v)]["ctl"].add(r["controller"])
+                found[(field, v)]["case"].add(r["profile"])
+    if not found:
+        return [
+            "The paper's controllers ran with the literal reading of every open point listed in "
+            "docs/readings.md (or their records were not found)."
+        ]
+    lines = [
+        "Readings that differ from the paper's literal text (the shipped defaults of `profiles/paper/`, chosen by "
+        "`rig study profiles/paper/study.yaml`; docs/readings.md):",
+        "",
+    ]
+    cases_all = {r["profile"] for r in summary["runs"]}
+    for (field, v), where in sorted(found.items()):
+        entry, literal, meaning, why = READINGS[field]
+        ctl = ", ".join(c.upper() for c in PAPER_CONTROLLERS if c in where["ctl"])
+        cases = "all cases" if where["case"] == cases_all else ", ".join(sorted(where["case"]))
+        lines.append(
+            f"- {entry} `{field}: {v}` (literal: `{json.dumps(literal)}`) — {meaning}; {ctl}, {cases}"
+            + (f". Why: {why}." if why else ".")
+        )
+    return lines
+
+
 def table3_markdown(summary: dict) -> str:
     """Table 3 with the simulated values beside the paper's, the ARNNC ratios and the goal checks."""
     runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
@@ -77,7 +160,10 @@ def table3_markdown(summary: dict) -> str:
         f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
         f"{', '.join('`' + o + '`' for o in summary['overrides']) or 'none'}. "
         "Metrics over the last 12 s from the measured position (docs/experiments.md#metrics), as the paper's. "
-        "`sim/paper` is the ratio of the simulated s1rms to the paper's.",
+        "`sim/paper` is the ratio of the simulated s1rms to the paper's"
+        + (f"; `{PLUS}` is compared with the paper's ARNNC." if PLUS in summary["controllers"] else "."),
+        "",
+        *readings_in_force(summary),
         "",
         "| case | controller | outcome | s1rms sim | s1rms paper | sim/paper | s1m sim | s1m paper | "
         "s1r % sim | s1r % paper |",
@@ -92,7 +178,7 @@ def table3_markdown(summary: dict) -> str:
             if r is None:
                 continue
             m = r.get("metrics") or {}
-            pv = paper.get(c)
+            pv = paper.get(c) or (paper.get("arnnc") if c == PLUS else None)
             notes = {k: FOOTNOTES.get((case, c, k), "") for k in ("s1m", "s1r")}
             used_notes.update(n for n in notes.values() if n)
             s1r_sim = m.get("s1r_pct") if case != "step" else None
@@ -137,6 +223,36 @@ def table3_markdown(summary: dict) -> str:
             f"Ordering ARNNC < ARC < DRC holds in {held_order} of {counted} cases; ARNNC's s1rms is at or "
             f"below the paper's in {held_paper} of {counted}.",
         ]
+    if PLUS in ctls:
+        lines += [
+            "",
+            f"## `{PLUS}` against the paper's ARNNC (s1rms)",
+            "",
+            f"| case | {PLUS} | paper ARNNC | ratio | ≤ paper | < ARC (sim) | ≤ 1.1 × ARNNC (sim) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        met = [0, 0, 0]
+        n = 0
+        for case, sim, paper in checks:
+            x = ((runs.get((case, PLUS)) or {}).get("metrics") or {}).get("s1rms_mm")
+            if x is None:
+                lines.append(f"| {CASE_TITLES[case]} | – | {_f(paper['arnnc'][0])} | – | – | – | – |")
+                continue
+            n += 1
+            goals = [x <= paper["arnnc"][0], sim["arc"] is not None and x < sim["arc"]]
+            goals.append(sim["arnnc"] is not None and x <= 1.1 * sim["arnnc"])
+            met = [m + bool(g) for m, g in zip(met, goals, strict=True)]
+            lines.append(
+                f"| {CASE_TITLES[case]} | {_f(x)} | {_f(paper['arnnc'][0])} | {_ratio(x, paper['arnnc'][0])} | "
+                + " | ".join("yes" if g else "no" for g in goals)
+                + " |"
+            )
+        if n:
+            lines += [
+                "",
+                f"`{PLUS}` is at or below the paper's ARNNC in {met[0]} of {n} cases, below this rig's ARC in "
+                f"{met[1]} of {n}, and within 10 % of this rig's ARNNC in {met[2]} of {n}.",
+            ]
     bad = [r for r in summary["runs"] if r["outcome"] not in ("PASS", "FAIL")]
     if bad:
         lines += ["", "## Runs that did not complete", ""]

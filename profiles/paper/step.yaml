@@ -15,6 +15,12 @@ plant:
   payload_kg: 0
 controller:
   name: baseline
+  # The readings the study chose (rig study profiles/paper/study.yaml; README "Results"): A26, the Coulomb term
+  # of the friction model at the reference velocity, for the paper's three controllers.
+  params:
+    drc: {friction_at_reference: true}
+    arc: {friction_at_reference: true}
+    arnnc: {friction_at_reference: true}
 metrics:
   window_s: 12
 # Acceptance: 1.5x the s1rms and 2x the s1m of the paper's weakest controller (DRC, Table 3: 0.9668 / 2.3513 mm).

@@ -1,7 +1,7 @@
 schema_version: 1
 name: paper
 description: "The paper's eight comparative experiments (Table 3; docs/experiments.md)"
-controllers: [drc, arc, arnnc, baseline]
+controllers: [drc, arc, arnnc, arnnc_plus, baseline]
 profiles:
   - step.yaml
   - sine_0125hz.yaml

@@ -1,6 +1,6 @@
 schema_version: 1
 name: paper_td30ms
-description: "Sensitivity (A24): the TD filter factor h0 = 0.03 s of the usual reading, instead of the rig's 0.01 s (docs/readings.md#td-filter-factor)"
+description: "Sensitivity (A24): the TD filter factor h0 = 0.03 s of the usual reading, instead of the rig's 0.01 s, on top of the shipped defaults (docs/readings.md#td-filter-factor)"
 controllers: [drc, arc, arnnc, baseline]
 profiles:
   - step.yaml

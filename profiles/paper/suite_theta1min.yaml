@@ -1,6 +1,6 @@
 schema_version: 1
 name: paper_theta1min
-description: "Sensitivity (A13): θ1 bounds that contain the loaded truth (θ1min = 0.1; 1/9.5 kg = 0.105)"
+description: "Sensitivity (A13): θ1 bounds that contain the loaded truth (θ1min = 0.1; 1/9.5 kg = 0.105), on top of the shipped defaults"
 controllers: [drc, arc, arnnc, baseline]
 profiles:
   - load_5kg.yaml
