@@ -944,6 +944,7 @@ ARNNC_PLUS_SWITCHES: dict[str, dict[str, Any]] = {
     "valve_deadband": {"u_db_v": 0.0},
     "leakage": {"w_leakage_per_s": 0.0},
     "freeze": {"freeze_on_saturation": False, "freeze_pressure_margin_pa": 0.0, "freeze_margin_m": 0.0},
+    "networks_take_offsets": {"sigma": [0.015, 5.0, 150.0, 150.0]},
 }
 
 
@@ -954,6 +955,14 @@ class ARNNCPlusParams(BacksteppingParams):
     switch off and no declared payload, ``arnnc_plus`` is bit-identical to ``arnnc``.
     """
 
+    # the networks, not θ̂2..θ̂4, take the offsets (on: Σ2 = Σ3 = Σ4 = 0; off: Table 2's 5, 150, 150)
+    sigma: list[float] = Field(
+        default=[0.015, 0.0, 0.0, 0.0],
+        min_length=4,
+        max_length=4,
+        description="adaptation rates Σ: θ̂2..θ̂4 adapt on s3, which the q-network creates on purpose to move the "
+        "piston, so offsets learned twice drift against each other to their bounds in long or warm-started runs",
+    )
     # stiffer loops with a faster velocity estimate (on: 50 / 200 / 5 ms; off: Table 2's 25 / 100 and 10 ms)
     k1_per_s: float = Field(50.0, gt=0.0, le=1e4)
     k3_per_s: float = Field(200.0, gt=0.0, le=1e6)
