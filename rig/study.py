@@ -363,7 +363,8 @@ def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
         v, vr = np.abs(d["true_v_mps"][sel]), np.abs(d["ref_v_mps"][sel])
         moving, resting = vr > 5e-3, vr < 1e-4
         out["stick"] = float(np.mean(v[moving] < 1e-3)) if np.any(moving) else 0.0
-        out["hunt"] = float(np.mean(v[resting] > 5e-3)) if np.any(resting) else 0.0
+        # hunting needs a reference that really rests (the step's plateaus), not a sinusoid's instant of reversal
+        out["hunt"] = float(np.mean(v[resting] > 5e-3)) if np.mean(resting) >= 0.05 else 0.0
     if "ctrl_s3_bar" in d:
         out["s3_rms_bar"] = float(np.sqrt(np.mean(d["ctrl_s3_bar"][sel] ** 2)))
     i = int(np.argmax(np.abs(s1)))
@@ -373,6 +374,11 @@ def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
         tw = ts[sel]
         out["peak_at_reversal"] = bool(len(rev) and np.min(np.abs(tw[rev] - tw[i])) <= 0.1)
         out["peak_s"] = float(tw[i])
+        if len(rev):
+            near = np.min(np.abs(tw[:, None] - tw[rev][None, :]), axis=1) <= 0.25
+            if 0 < np.mean(near) < 1:
+                out["reversal_time"] = float(np.mean(near))
+                out["reversal_power"] = float(np.sum(s1[near] ** 2) / max(np.sum(s1 * s1), 1e-30))
     bounds = _theta_bounds(record)
     if bounds is not None:
         lo, hi = bounds
@@ -445,6 +451,9 @@ def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:
         parts.append(f"stuck {sig['stick']:.0%} of the time the reference moves (stiction)")
     if sig.get("s3_rms_bar", 0.0) >= 0.1:
         parts.append(f"pressure error s3 {sig['s3_rms_bar']:.2f} bar rms")
+    rp, rt = sig.get("reversal_power", 0.0), sig.get("reversal_time", 1.0)
+    if rp >= 0.5 and rp >= 2 * rt:
+        parts.append(f"{rp:.0%} of the error's power within 0.25 s of a velocity reversal ({rt:.0%} of the time)")
     if not parts and sig.get("peak_at_reversal"):
         parts.append("the largest error at a velocity reversal (stick-slip)")
     if not parts:
@@ -741,6 +750,7 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
                 worst = (math.inf, r) if worst is None or worst[0] < math.inf else worst
                 continue
             if p and v[c] is not None and v[c] > 2 * p:
+                failed.append(f"{c.upper()} > 2× paper (s{s})")
                 score = v[c] / p
                 if worst is None or score > worst[0]:
                     worst = (score, r)
@@ -991,7 +1001,8 @@ def readings_markdown(study: Study, result: dict[str, Any]) -> str:
             s = an["readings"][name]
             r = specs[name]
             lines.append(
-                f"| {i + 1} | `{name}` | {r.label or '–'} | {'yes' if r.literal else 'no'} | "
+                f"| {i + 1} | `{name}` | {r.label or '–'} | "
+                f"{'(as shipped)' if r.shipped else ('yes' if r.literal else 'no')} | "
                 f"{' / '.join(str(s['ordering_per_seed'][k]) for k in seeds)} | "
                 f"{' / '.join(str(s['arnnc_at_or_below_paper_per_seed'][k]) for k in seeds)} | "
                 f"{s['within_2x']}/{s['runs']} | {s['errors']} |"

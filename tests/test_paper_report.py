@@ -103,3 +103,37 @@ def test_convergence_window_defaults_to_one_reference_period(tmp_path):
         SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: 0.25"), ["duration_s=6", "metrics.window_s=5"]
     )
     assert run(RunRequest(prof, out_dir=tmp_path / "q")).record["metrics"]["convergence_window_s"] == 4.0
+
+
+def test_table3_names_the_readings_that_differ_from_the_literal_text(tmp_path):
+    s = _fake_summary(tmp_path)
+    for r in s["runs"]:
+        d = tmp_path / r["controller"]
+        d.mkdir()
+        params = {"friction_at_reference": r["controller"] != "drc", "declared_payload_kg": 0.0}
+        (d / "record.json").write_text(json.dumps({"controller": {"name": r["controller"], "params": params}}))
+    md = table3_markdown(s)
+    assert "- A26 `friction_at_reference: true` (literal: `false`)" in md
+    assert "the Coulomb friction term at the reference velocity ẋ1r; ARC, ARNNC, all cases. Why:" in md.replace(
+        "— Coulomb", "— the Coulomb"
+    )
+    assert "declared_payload_kg" not in md  # at its literal value: not a departure
+
+
+def test_table3_compares_arnnc_plus_with_the_papers_arnnc(tmp_path):
+    s = _fake_summary(tmp_path)
+    s["controllers"].append("arnnc_plus")
+    s["runs"].append(
+        {
+            "profile": "sine_025hz",
+            "controller": "arnnc_plus",
+            "outcome": "PASS",
+            "reason": "",
+            "metrics": {"s1rms_mm": 0.1, "s1m_mm": 0.5, "s1r_pct": 0.1},
+            "out_dir": str(tmp_path / "p"),
+        }
+    )
+    md = table3_markdown(s)
+    assert "| 90 sin(0.5πt − 0.5π), free | arnnc_plus | PASS | 0.1000 | 0.1901 | 0.53 |" in md
+    assert "| 90 sin(0.5πt − 0.5π), free | 0.1000 | 0.1901 | 0.53 | yes | yes | yes |" in md
+    assert "at or below the paper's ARNNC in 1 of 1 cases, below this rig's ARC in 1 of 1" in md

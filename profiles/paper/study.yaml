@@ -135,11 +135,12 @@ variants:
     - {name: no_valve_deadband, set: {u_db_v: 0}}
     - {name: no_leakage, set: {w_leakage_per_s: 0}}
     - {name: no_freeze, set: {freeze_on_saturation: false, freeze_pressure_margin_pa: 0, freeze_margin_m: 0}}
+    - {name: no_networks_take_offsets, set: {sigma: [0.015, 5, 150, 150]}}
     - name: all_off
       description: "every switch off and no declared payload: arnnc with its parameter defaults"
       set: {k1_per_s: 25, k3_per_s: 100, td_h0_s: 0.01, gain_schedule: none, k2_scaling: none, u_db_v: 0,
             w_leakage_per_s: 0, freeze_on_saturation: false, freeze_pressure_margin_pa: 0, freeze_margin_m: 0,
-            declared_payload_kg: 0}
+            sigma: [0.015, 5, 150, 150], declared_payload_kg: 0}
 
 # Cases the defaults were not chosen on. `{c}` in an override is each controller of this section that has the
 # field; "$plant.payload_kg" is the case's payload. As in profiles/paper/load_*.yaml, a payload is declared to
@@ -182,6 +183,18 @@ generalisation:
       profile: sine_025hz.yaml
       description: "0.25 Hz, 12 kg bolted on (declared to arnnc_plus)"
       overrides: [plant.payload_kg=12, "controller.params.arnnc_plus.declared_payload_kg=$plant.payload_kg"]
+    - name: long_load_8kg_160s
+      profile: load_8kg.yaml
+      description: "the 8 kg case run for 160 s (40 periods): estimates that drift show here"
+      overrides: [duration_s=160]
+    - name: long_sine_0.25Hz_160s
+      profile: sine_025hz.yaml
+      description: "the 0.25 Hz case run for 160 s"
+      overrides: [duration_s=160]
+    - name: long_disturbance_sine_160s
+      profile: disturbance_sine.yaml
+      description: "the sine-disturbance case run for 160 s (the disturbance still 12–24 s)"
+      overrides: [duration_s=160]
     - name: realistic_sine_0.25Hz
       profile: sine_025hz.yaml
       description: "realistic preset (100 Hz spool), gains as shipped"
