@@ -91,12 +91,6 @@ class VariantSpec(_Strict):
     set: dict[str, Any] = Field(default_factory=dict)
 
 
-class VariantsSpec(_Strict):
-    controller: str = "arnnc_plus"
-    compare: list[str] = Field(default_factory=lambda: ["arc", "arnnc"])
-    items: list[VariantSpec] = Field(default_factory=list)
-
-
 class GeneralCase(_Strict):
     name: str = Field(pattern=r"^[A-Za-z0-9_.+-]{1,64}$")
     profile: str
@@ -106,6 +100,16 @@ class GeneralCase(_Strict):
         description="--set overrides; in controller.params.{c}.FIELD=VALUE, {c} is every controller of the section "
         "that has FIELD, and a VALUE $plant.payload_kg is the case's payload",
     )
+
+
+class VariantsSpec(_Strict):
+    controller: str = "arnnc_plus"
+    compare: list[str] = Field(default_factory=lambda: ["arc", "arnnc"])
+    items: list[VariantSpec] = Field(default_factory=list)
+    extra_cases: list[GeneralCase] = Field(
+        default_factory=list, description="cases beyond the suite's (long runs, heavy loads) every variant also runs"
+    )
+    extra_seeds: list[int] = Field(default_factory=lambda: [1])
 
 
 class GeneralisationSpec(_Strict):
@@ -545,6 +549,13 @@ def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:
             for c in v.compare:
                 for s in spec.seeds:
                     tasks.append(Task("variants", "compare", prof.name, c, s, prof.source, ()))
+        for case in v.extra_cases:
+            src = study.source.parent / case.profile
+            base = general_overrides([v.controller], case, src)
+            for item in v.items:
+                over = base + tuple(f"controller.params.{v.controller}.{k}={_yaml(x)}" for k, x in item.set.items())
+                for s in v.extra_seeds:
+                    tasks.append(Task("variants_extra", item.name, case.name, v.controller, s, str(src), over))
     if "generalisation" in sections and spec.generalisation:
         g = spec.generalisation
         for case in g.cases:
@@ -827,6 +838,14 @@ def analyse(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     vr = [r for r in rows if r.get("section") == "variants"]
     if vr and spec.variants:
         out["variants"] = _variants(spec, cases, vr)
+        xr = [r for r in rows if r.get("section") == "variants_extra"]
+        out["variants_extra"] = {
+            item.name: {
+                c.name: _median([_s1(r) for r in xr if r["group"] == item.name and r["case"] == c.name])
+                for c in spec.variants.extra_cases
+            }
+            for item in spec.variants.items
+        }
     gr = [r for r in rows if r.get("section") == "generalisation"]
     if gr and spec.generalisation:
         out["generalisation"] = {
@@ -1114,6 +1133,18 @@ def readings_markdown(study: Study, result: dict[str, Any]) -> str:
                 else f"| `{name}` | " + " | ".join("–" for _ in cases) + " | – |"
             )
         lines.append("")
+    if an.get("variants_extra") and spec.variants and spec.variants.extra_cases:
+        xc = spec.variants.extra_cases
+        lines += [
+            f"Each variant beyond the paper's cases (seeds {', '.join(map(str, spec.variants.extra_seeds))}; s1rms "
+            "mm): what a switch is for may only show in a long run or under a heavy load.",
+            "",
+            "| variant | " + " | ".join(f"`{c.name}`" for c in xc) + " |",
+            "|---|" + "---|" * len(xc),
+        ]
+        for name, res in an["variants_extra"].items():
+            lines.append(f"| `{name}` | " + " | ".join(_f(res.get(c.name)) for c in xc) + " |")
+        lines += [""] + [f"- `{c.name}`: {c.description}" for c in xc] + [""]
     if an.get("generalisation"):
         g = spec.generalisation
         assert g is not None

@@ -143,6 +143,7 @@ def test_a_toy_study_end_to_end(tmp_path):
     extra = """
     variants:
       controller: arnnc_plus
+      extra_cases: [{name: longer, profile: sine_025hz.yaml, overrides: [duration_s=3]}]
       items:
         - {name: all}
         - {name: no_leakage, set: {w_leakage_per_s: 0}}
@@ -161,7 +162,7 @@ def test_a_toy_study_end_to_end(tmp_path):
     heavy = next(t for t in tasks if t.group == "heavy")
     assert "controller.params.arnnc.declared_payload_kg=3.0" in heavy.overrides
     res = S.run_study(st, tmp_path / "out", jobs=1, progress=False)
-    assert len(res["runs"]) == len(tasks) == 4 * 2 * 3 + (2 * 2 + 2 * 2) + 2 + 3
+    assert len(res["runs"]) == len(tasks) == 4 * 2 * 3 + (2 * 2 + 2 * 2 + 2) + 2 + 3
     an = res["analysis"]
     assert an["winner"] in ("defaults", "far", "payload") and an["ranking"][-1] == "shipped"
     assert an["shipped_differs"] == [] if an["winner"] == "defaults" else an["shipped_differs"]

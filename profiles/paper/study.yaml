@@ -125,6 +125,14 @@ readings:
 variants:
   controller: arnnc_plus
   compare: [arc, arnnc]
+  # every variant also on a long run and a heavy load, where some switches earn their place
+  extra_seeds: [1, 2]
+  extra_cases:
+    - {name: long_load_8kg_160s, profile: load_8kg.yaml, description: "the 8 kg case for 160 s", overrides: [duration_s=160]}
+    - name: load_12kg
+      profile: sine_025hz.yaml
+      description: "0.25 Hz with 12 kg, declared"
+      overrides: [plant.payload_kg=12, "controller.params.arnnc_plus.declared_payload_kg=$plant.payload_kg"]
   items:
     - {name: all, description: "arnnc_plus as shipped"}
     - {name: no_stiff_position_loop, set: {k1_per_s: 25}}
