@@ -76,6 +76,13 @@ READINGS: dict[str, tuple[str, Any, str, str]] = {
     "theta_min": ("A13", [0.41, -10.5, -7.5, -7.5], "θ bounds other than Table 2's", ""),
     "u_db_v": ("A19", 0.0, "a valve dead band in the inversion", "a spool's overlap leaves a dead band at 5 V"),
     "nn_in_acceleration": ("A25", False, "the p-network in the model acceleration", ""),
+    "td_h0_s": (
+        "A24",
+        0.03,
+        "a TD filter factor other than the usual reading's 0.03 s (the paper gives none)",
+        "with 0.03 s the TD reports the slip velocity for ~60 ms after each stick and all three controllers show "
+        "5–11 mm spikes; docs/readings.md#td-filter-factor",
+    ),
 }
 CASE_TITLES = {
     "step": "Smoothed step ±90 mm",
@@ -133,8 +140,8 @@ def readings_in_force(summary: dict) -> list[str]:
             "docs/readings.md (or their records were not found)."
         ]
     lines = [
-        "Readings that differ from the paper's literal text (the shipped defaults of `profiles/paper/`, chosen by "
-        "`rig study profiles/paper/study.yaml`; docs/readings.md):",
+        "Readings that differ from the paper's literal text or the usual reading (the shipped defaults of "
+        "`profiles/paper/`, chosen by `rig study profiles/paper/study.yaml`; docs/readings.md):",
         "",
     ]
     cases_all = {r["profile"] for r in summary["runs"]}
@@ -143,8 +150,8 @@ def readings_in_force(summary: dict) -> list[str]:
         ctl = ", ".join(c.upper() for c in PAPER_CONTROLLERS if c in where["ctl"])
         cases = "all cases" if where["case"] == cases_all else ", ".join(sorted(where["case"]))
         lines.append(
-            f"- {entry} `{field}: {v}` (literal: `{json.dumps(literal)}`) — {meaning}; {ctl}, {cases}"
-            + (f". Why: {why}." if why else ".")
+            f"- {entry} `{field}: {v}` ({'usual reading' if entry == 'A24' else 'literal'}: `{json.dumps(literal)}`) "
+            f"— {meaning}; {ctl}, {cases}" + (f". Why: {why}." if why else ".")
         )
     return lines
 

@@ -379,10 +379,16 @@ def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
         out["peak_at_reversal"] = bool(len(rev) and np.min(np.abs(tw[rev] - tw[i])) <= 0.1)
         out["peak_s"] = float(tw[i])
         if len(rev):
-            near = np.min(np.abs(tw[:, None] - tw[rev][None, :]), axis=1) <= 0.25
+            half = min(0.5, period / 8.0) if period else 0.25  # the zone around a reversal: an eighth of a period
+            near = np.min(np.abs(tw[:, None] - tw[rev][None, :]), axis=1) <= half
             if 0 < np.mean(near) < 1:
+                out["reversal_half_s"] = half
                 out["reversal_time"] = float(np.mean(near))
                 out["reversal_power"] = float(np.sum(s1[near] ** 2) / max(np.sum(s1 * s1), 1e-30))
+        rest = np.abs(v) < 1e-4
+        if 0.05 <= np.mean(rest) < 1:
+            out["rest_time"] = float(np.mean(rest))
+            out["rest_power"] = float(np.sum(s1[rest] ** 2) / max(np.sum(s1 * s1), 1e-30))
     bounds = _theta_bounds(record)
     if bounds is not None:
         lo, hi = bounds
@@ -457,7 +463,13 @@ def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:
         parts.append(f"pressure error s3 {sig['s3_rms_bar']:.2f} bar rms")
     rp, rt = sig.get("reversal_power", 0.0), sig.get("reversal_time", 1.0)
     if rp >= 0.5 and rp >= 2 * rt:
-        parts.append(f"{rp:.0%} of the error's power within 0.25 s of a velocity reversal ({rt:.0%} of the time)")
+        parts.append(
+            f"{rp:.0%} of the error's power within {sig.get('reversal_half_s', 0.25):g} s of a velocity reversal "
+            f"({rt:.0%} of the time): friction and the network at the reversals"
+        )
+    qp, qt = sig.get("rest_power", 0.0), sig.get("rest_time", 1.0)
+    if qp >= 0.5 and qp >= 1.5 * qt:
+        parts.append(f"{qp:.0%} of the error's power while the reference rests ({qt:.0%} of the time): settling")
     if not parts and sig.get("peak_at_reversal"):
         parts.append("the largest error at a velocity reversal (stick-slip)")
     if not parts:
