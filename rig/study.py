@@ -22,9 +22,7 @@ Nothing here changes a plant: readings and variants are controller parameters on
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -37,12 +35,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from tqdm import tqdm
 
 from rig import records
+from rig import suite as suite_mod
 from rig.controllers import controller_class
 from rig.errors import InputError, ProfileError
 from rig.metrics import in_window
 from rig.profile import Profile, load_profile, validation_message
 from rig.report import CASE_TITLES, PAPER_CONTROLLERS, PAPER_TABLE3
-from rig.suite import _job, load_suite
+from rig.suite import _job, _run_in_workers, _stop_on_signals, load_suite
 from rig.yamlio import load_yaml_file
 
 STUDY_JSON = "study.json"
@@ -625,25 +624,25 @@ def run_study(
 
     # warm runs start from a training run's learned state: they go in a second wave
     waves = [[t for t in tasks if not t.warm_from], [t for t in tasks if t.warm_from]]
+    suite_mod._STOPPING = False
     try:
-        if jobs <= 1:
-            for wave in waves:
-                for t in wave:
-                    add(_study_job(*args_of(t)))
-        else:
-            ctx = mp.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-                for wave in waves:
-                    futures = [pool.submit(_study_job, *args_of(t)) for t in wave]
-                    try:
-                        for fut in cf.as_completed(futures):
-                            add(fut.result())
-                    except KeyboardInterrupt:
-                        for f in futures:
-                            f.cancel()
-                        raise
-    except KeyboardInterrupt:
-        interrupted = True
+        for wave in waves:
+            if interrupted or not wave:
+                continue
+            if jobs <= 1:
+                with _stop_on_signals():
+                    for t in wave:
+                        try:
+                            add(_study_job(*args_of(t)))
+                        except KeyboardInterrupt:  # between two runs
+                            interrupted = True
+                            break
+                        if suite_mod._STOPPING:
+                            interrupted = True
+                            break
+            else:
+                # the suite's own worker path: owned workers, Ctrl-C/SIGTERM end every run under way with its record
+                interrupted = _run_in_workers([args_of(t) for t in wave], jobs, add, fn=_study_job)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

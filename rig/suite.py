@@ -202,15 +202,22 @@ def _stop_on_signals() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def _run_in_workers(args: list[tuple], jobs: int, on_row: Callable[[dict], None], grace_s: float = 60.0) -> bool:
-    """Run the cases in ``jobs`` worker processes the suite owns; returns True if interrupted.
+def _run_in_workers(
+    args: list[tuple],
+    jobs: int,
+    on_row: Callable[[dict], None],
+    grace_s: float = 60.0,
+    fn: Callable[..., dict] = _job,
+) -> bool:
+    """Run the cases (``fn(*a)`` for each ``a`` of ``args``; the suite's :func:`_job` unless another job wraps it)
+    in ``jobs`` worker processes the suite owns; returns True if interrupted.
 
     On Ctrl-C or SIGTERM: queued cases are cancelled, the signal is passed on to every worker (its run ends ABORTED
     with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the suite.
     """
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
-    futures = [pool.submit(_job, *a) for a in args]
+    futures = [pool.submit(fn, *a) for a in args]
     interrupted = False
     try:
         with _stop_on_signals():

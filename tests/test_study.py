@@ -199,3 +199,12 @@ def test_cli_study_dry_run_and_bad_sections():
         text=True,
     )
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--sections" in r.stderr
+
+
+def test_a_study_runs_in_the_suites_worker_processes(tmp_path):
+    st = _toy(tmp_path, "- {name: defaults}\n", "warm_start: {controllers: [arnnc], cases: [sine_025hz], seeds: [1]}\n")
+    res = S.run_study(st, tmp_path / "out", jobs=2, progress=False)
+    assert len(res["runs"]) == 2 * 3 + 3 and not res["interrupted"]
+    assert all(r["outcome"] in ("PASS", "FAIL") for r in res["runs"])
+    warm = next(r for r in res["runs"] if r.get("role") == "warm")  # the second wave found the first's state
+    assert warm["outcome"] in ("PASS", "FAIL") and warm["signature"]
