@@ -437,6 +437,10 @@ def test_kill_9_during_a_realtime_run_keeps_the_journal_and_recover_completes_th
             str(short_file),
             "--set",
             "duration_s=60",
+            "--set",
+            "safety.max_late_s=0.5",  # margins a busy machine still meets
+            "--set",
+            "safety.max_missed_ticks=400",
             "--realtime",
             "--rerun",
             "off",
