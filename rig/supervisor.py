@@ -144,13 +144,19 @@ class RunResult:
 
 
 def package_versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
+    """The versions of Python and of the packages a record names (looked up once per process: ~1 ms each)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> tuple[tuple[str, str], ...]:
+    out = [("python", platform.python_version())]
     for name in PACKAGES:
         try:
-            out[name] = metadata.version(name)
+            out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+            out.append((name, "not installed"))
+    return tuple(out)
 
 
 def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
