@@ -35,6 +35,16 @@ class RunSetup:
     options: dict[str, Any] = field(default_factory=dict)  # backend options (profile, station file, CLI)
     run_dir: Path | None = None  # where the backend may write its own artefacts (bus.log)
     realtime: bool = False
+    # The profile's load forces per tick (None: the profile has none). The load on the piston from tick k to k + 1
+    # is load_force_n[k] - load_stiffness_n_m[k] * x (N, positive towards +x). Only a backend with
+    # ``applies_load_forces`` gets a run with them; the supervisor refuses the others.
+    load_force_n: np.ndarray | None = None
+    load_stiffness_n_m: np.ndarray | None = None
+
+    @property
+    def has_load(self) -> bool:
+        """Whether the profile puts load forces on the piston."""
+        return self.load_force_n is not None or self.load_stiffness_n_m is not None
 
 
 class Backend(ABC):
@@ -47,6 +57,9 @@ class Backend(ABC):
     injects_sensor_disturbance = False
     #: what the backend writes into the run directory per tick at most (bytes; the supervisor's disk estimate)
     disk_bytes_per_tick: int = 0
+    #: True if the backend can put the profile's load forces (``RunSetup.load_force_n``) on the piston: a simulated
+    #: plant can, hardware cannot (its load is physical); the supervisor refuses a run with loads on the others
+    applies_load_forces = False
 
     def __init__(self) -> None:
         self.state = "closed"

@@ -84,6 +84,9 @@ class CANBackend(Backend):
     name = "socketcan"
     disk_bytes_per_tick = 250  # bus.log: SYNC, SENSOR, VALVE_CMD and the heartbeats in candump -L lines
     injects_sensor_disturbance = False
+    # Load forces are physical on a bench: only the in-process DAQ emulator (the simulated plant behind the bus)
+    # can apply a profile's load; check_options refuses them for a real DAQ.
+    applies_load_forces = True
 
     def __init__(
         self,
@@ -149,6 +152,8 @@ class CANBackend(Backend):
                     setup.x0_m,
                     faults,
                     realtime=setup.realtime,
+                    load_force_n=setup.load_force_n,
+                    load_stiffness_n_m=setup.load_stiffness_n_m,
                 )
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
@@ -157,6 +162,11 @@ class CANBackend(Backend):
     @classmethod
     def check_options(cls, setup: RunSetup) -> None:
         validate_options(setup.options, setup.period_s)
+        if setup.has_load and not setup.options.get("emulator"):
+            raise InputError(
+                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
+                "bench the load is physical: remove them from the profile, or run --emulator"
+            )
         if setup.options.get("faults"):
             if not setup.options.get("emulator"):
                 raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")

@@ -74,11 +74,16 @@ class DaqEmulator:
         x0_m: float,
         faults: list[Fault] | None = None,
         realtime: bool = False,
+        load_force_n=None,
+        load_stiffness_n_m=None,
     ) -> None:
+        """``load_force_n``, ``load_stiffness_n_m``: the load on the simulated piston per tick (see SimBackend)."""
         self.cfg = dict(cfg)
         self.realtime = realtime
         self.codec = P.Codec.load()
-        self.sim = SimBackend(params, period_s, n_ticks, seed, x0_m)
+        self.sim = SimBackend(
+            params, period_s, n_ticks, seed, x0_m, force_n=load_force_n, stiffness_n_m=load_stiffness_n_m
+        )
         self.sim.open()
         self.sim.arm()
         self.faults = list(faults or [])

@@ -73,6 +73,9 @@ N_TICK_PARAMS = N_PARAMS + 8
 W_STATE = 5
 W_MEAS = 6
 W_ROWS = 7
+# columns of the per-tick exogenous array of advance_and_sample: sensor disturbance, load force, spring stiffness
+E_DIST, E_FORCE, E_STIFF = range(3)
+N_EXT = 3
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,8 +103,12 @@ def edge_area(s, amax, alk, overlap, n_a):
 
 
 @njit(cache=True, error_model="numpy")
-def rhs(X, P, u_v, dX):
-    """Right-hand side of the plant ODE at state ``X`` with valve command ``u_v`` (V); writes ``dX``."""
+def rhs(X, P, u_v, f_n, k_n_m, dX):
+    """Right-hand side of the plant ODE at state ``X`` with valve command ``u_v`` (V); writes ``dX``.
+
+    ``f_n - k_n_m * x`` is the external load force on the piston (N, positive towards +x, extension): a force
+    disturbance ``f_n`` and a spring of stiffness ``k_n_m`` (N/m), both held over the tick (docs/plant.md#mechanics).
+    """
     x = X[X_X]
     v = X[X_V]
     p0 = P[I_P0]
@@ -191,7 +198,7 @@ def rhs(X, P, u_v, dX):
 
     m = P[I_M] * (1.0 + P[I_MVAR] * x)
     fp = pa * sa - pb * sb - p0 * (sa - sb)
-    acc = (fp - ff - m * P[I_G] + fstop) / m
+    acc = (fp - ff - m * P[I_G] + fstop + (f_n - k_n_m * x)) / m
 
     dX[X_X] = v
     dX[X_V] = acc
@@ -205,10 +212,11 @@ def rhs(X, P, u_v, dX):
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_advance(X, P, u_v, n_steps, h_s, work):
-    """Advance ``X`` in place by ``n_steps`` RK4 steps of ``h_s`` with the command held (ZOH).
+def rk4_advance(X, P, u_v, f_n, k_n_m, n_steps, h_s, work):
+    """Advance ``X`` in place by ``n_steps`` RK4 steps of ``h_s`` with the command and the load held (ZOH).
 
-    ``work`` is a (5, N_STATE) scratch array so the hot path allocates nothing.
+    ``f_n``, ``k_n_m``: the external load (see :func:`rhs`). ``work`` is a (5, N_STATE) scratch array so the hot
+    path allocates nothing.
     """
     k1 = work[0]
     k2 = work[1]
@@ -218,16 +226,16 @@ def rk4_advance(X, P, u_v, n_steps, h_s, work):
     n = X.shape[0]
     pfloor = P_FLOOR_OVER_P0 * P[I_P0]
     for _ in range(n_steps):
-        rhs(X, P, u_v, k1)
+        rhs(X, P, u_v, f_n, k_n_m, k1)
         for i in range(n):
             xt[i] = X[i] + 0.5 * h_s * k1[i]
-        rhs(xt, P, u_v, k2)
+        rhs(xt, P, u_v, f_n, k_n_m, k2)
         for i in range(n):
             xt[i] = X[i] + 0.5 * h_s * k2[i]
-        rhs(xt, P, u_v, k3)
+        rhs(xt, P, u_v, f_n, k_n_m, k3)
         for i in range(n):
             xt[i] = X[i] + h_s * k3[i]
-        rhs(xt, P, u_v, k4)
+        rhs(xt, P, u_v, f_n, k_n_m, k4)
         for i in range(n):
             X[i] += h_s / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         X[X_PA] = max(X[X_PA], pfloor)
@@ -245,18 +253,21 @@ def quantise(value, step):
 
 
 @njit(cache=True, error_model="numpy")
-def advance_and_sample(W, P, u_v, n_ticks, noise, dist_x, k):
-    """Advance ``n_ticks`` control periods with ``u_v`` held, then sample the sensors of tick ``k``.
+def advance_and_sample(W, P, u_v, n_ticks, noise, ext, k):
+    """Advance the ``n_ticks`` control periods up to tick ``k`` with ``u_v`` held, then sample tick ``k``'s sensors.
 
     ``W`` is the workspace (state in row W_STATE, measurement ``[y_x_m, y_pa_pa, y_pb_pa]`` written to row
-    W_MEAS), ``P`` the tick parameter array. ``noise[k]`` holds three standard normals (position, pa, pb) and
-    ``dist_x[k]`` the sensor disturbance (m) added to the potentiometer before quantisation.
+    W_MEAS), ``P`` the tick parameter array. ``noise[k]`` holds three standard normals (position, pa, pb). ``ext[k]``
+    is the per-tick exogenous data, packed in one array because every kernel argument costs dispatch time:
+    ``[E_DIST]`` the sensor disturbance (m) added to the potentiometer before quantisation at tick k, and
+    ``[E_FORCE]``, ``[E_STIFF]`` the load force (N) and spring stiffness (N/m) held from tick k to tick k + 1.
     """
     X = W[W_STATE]
-    if n_ticks > 0:
-        rk4_advance(X, P, u_v, n_ticks * int(P[S_NSUB]), P[S_H], W)
+    n_sub = int(P[S_NSUB])
+    for j in range(k - n_ticks, k):
+        rk4_advance(X, P, u_v, ext[j, E_FORCE], ext[j, E_STIFF], n_sub, P[S_H], W)
     meas = W[W_MEAS]
-    meas[0] = quantise(X[X_X] + P[S_XN] * noise[k, 0] + dist_x[k], P[S_XQ])
+    meas[0] = quantise(X[X_X] + P[S_XN] * noise[k, 0] + ext[k, E_DIST], P[S_XQ])
     meas[1] = quantise(X[X_PA] + P[S_PN] * noise[k, 1] + P[S_OA], P[S_PQ])
     meas[2] = quantise(X[X_PB] + P[S_PN] * noise[k, 2] + P[S_OB], P[S_PQ])
 

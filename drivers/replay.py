@@ -77,6 +77,8 @@ def load_log(path: Path) -> tuple[dict[int, list[can.Message]], dict[int, float]
 
 class ReplayBackend(CANBackend):
     name = "replay"
+    # a recorded run's load, if it had one, is in the recorded frames: nothing to apply, nothing to refuse
+    applies_load_forces = True
 
     def __init__(
         self, log_path: Path, period_s: float, n_ticks: int, run_dir: Path | None = None, options: dict | None = None
@@ -111,7 +113,7 @@ class ReplayBackend(CANBackend):
         return cls(Path(log), setup.period_s, setup.n_ticks, setup.run_dir, options)
 
     @classmethod
-    def check_options(cls, setup: RunSetup) -> None:
+    def check_options(cls, setup: RunSetup) -> None:  # not the CAN backend's: a replay applies no load
         if not setup.options.get("log"):
             raise InputError("replay backend: no log; use rig replay RUN_DIR or rig replay LOG --profile P")
         load_log(Path(setup.options["log"]))

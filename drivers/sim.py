@@ -23,6 +23,7 @@ class SimBackend(Backend):
     name = "sim"
     truth_names = tuple(f"true_{n}" for n in plant.STATE_NAMES)
     injects_sensor_disturbance = True
+    applies_load_forces = True
 
     def __init__(
         self,
@@ -32,8 +33,11 @@ class SimBackend(Backend):
         seed: int,
         x0_m: float,
         dist_x_m: np.ndarray | None = None,
+        force_n: np.ndarray | None = None,
+        stiffness_n_m: np.ndarray | None = None,
     ) -> None:
-        """``n_ticks`` ticks of ``period_s`` from rest at ``x0_m`` (m); ``dist_x_m`` is added to the potentiometer."""
+        """``n_ticks`` ticks of ``period_s`` from rest at ``x0_m`` (m). Per tick: ``dist_x_m`` (m) is added to the
+        potentiometer; the load ``force_n - stiffness_n_m * x`` (N) acts on the piston until the next tick."""
         super().__init__()
         self.params = params
         self.period_s = float(period_s)
@@ -64,11 +68,13 @@ class SimBackend(Backend):
         )
         assert self._P.shape == (plant.N_TICK_PARAMS,)
         self._noise = rng.standard_normal((self.n_ticks + 1, 3))
-        if dist_x_m is None:
-            dist_x_m = np.zeros(self.n_ticks + 1)
-        if len(dist_x_m) < self.n_ticks + 1:
-            dist_x_m = np.concatenate([dist_x_m, np.zeros(self.n_ticks + 1 - len(dist_x_m))])
-        self._dist = np.ascontiguousarray(dist_x_m, dtype=np.float64)
+        # one (ticks, 3) array for all per-tick inputs: one kernel argument instead of three
+        self._ext = np.zeros((self.n_ticks + 1, plant.N_EXT))
+        for col, values in ((plant.E_DIST, dist_x_m), (plant.E_FORCE, force_n), (plant.E_STIFF, stiffness_n_m)):
+            if values is not None:
+                n = min(len(values), self.n_ticks + 1)
+                self._ext[:n, col] = values[:n]
+        self.has_load = force_n is not None or stiffness_n_m is not None
         self._W = np.zeros((plant.W_ROWS, plant.N_STATE))
         self._X = self._W[plant.W_STATE]
         self._meas = self._W[plant.W_MEAS, :3]
@@ -81,7 +87,16 @@ class SimBackend(Backend):
         """The backend for one run (the supervisor's factory; sim takes no options)."""
         cls.check_options(setup)
         dist = setup.dist_x_m if cls.injects_sensor_disturbance else None  # else the loop adds it in software
-        return cls(setup.plant, setup.period_s, setup.n_ticks, setup.seed, setup.x0_m, dist)
+        return cls(
+            setup.plant,
+            setup.period_s,
+            setup.n_ticks,
+            setup.seed,
+            setup.x0_m,
+            dist,
+            setup.load_force_n,
+            setup.load_stiffness_n_m,
+        )
 
     @classmethod
     def check_options(cls, setup: RunSetup) -> None:
@@ -113,7 +128,7 @@ class SimBackend(Backend):
         n = tick - self._tick
         if n < 0:
             raise ValueError(f"sim: tick {tick} is before the current tick {self._tick}")
-        plant.advance_and_sample(self._W, self._P, self._u, n, self._noise, self._dist, tick)
+        plant.advance_and_sample(self._W, self._P, self._u, n, self._noise, self._ext, tick)
         self._tick = tick
         return self._meas
 
@@ -135,4 +150,5 @@ class SimBackend(Backend):
             "substeps_per_tick": self.n_sub,
             "pressure_offsets_pa": [float(self._P[plant.S_OA]), float(self._P[plant.S_OB])],
             "integrator": "RK4, fixed step",
+            "load_forces": self.has_load,
         }

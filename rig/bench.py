@@ -81,7 +81,7 @@ def run_peer(profile, sim_s: float) -> dict:
     dx = np.zeros(plant.N_STATE)
 
     def f(t, x, u):
-        plant.rhs(x, P, u, dx)
+        plant.rhs(x, P, u, 0.0, 0.0, dx)
         return dx.copy()
 
     meas = np.zeros(3)

@@ -103,9 +103,20 @@ class Buffers:
 
 
 def signal_columns(
-    buf: Buffers, a: int, b: int, period_s: float, refs: np.ndarray, dist: np.ndarray, diag_names, truth_names
+    buf: Buffers,
+    a: int,
+    b: int,
+    period_s: float,
+    refs: np.ndarray,
+    dist: np.ndarray,
+    diag_names,
+    truth_names,
+    load: np.ndarray | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Named per-tick signals of rows [a, b) (what signals.parquet holds) and their timing (timing.parquet)."""
+    """Named per-tick signals of rows [a, b) (what signals.parquet holds) and their timing (timing.parquet).
+
+    ``load`` (ticks, 2): the profile's load force and spring stiffness per tick, recorded as ``load_force_n`` and
+    ``load_stiffness_n_m`` (the load on the piston is load_force_n − load_stiffness_n_m·x); None: no such columns."""
     ticks = buf.tick[a:b].copy()
     cols: dict[str, np.ndarray] = {"tick": ticks, "t_s": ticks * period_s}
     r = refs[ticks]
@@ -114,6 +125,9 @@ def signal_columns(
     for j, name in enumerate(MEASUREMENT_NAMES):
         cols[name] = buf.meas[a:b, j].copy()
     cols["dist_x_m"] = dist[ticks]
+    if load is not None:
+        cols["load_force_n"] = load[ticks, 0]
+        cols["load_stiffness_n_m"] = load[ticks, 1]
     cols["s1_mm"] = (cols["y_x_m"] - cols["ref_x_m"]) * 1e3
     cols["u_v"] = buf.u_v[a:b].copy()
     cols["u_ctrl_v"] = buf.u_ctrl_v[a:b].copy()

@@ -47,7 +47,7 @@ from rig.journal import JOURNAL_FILE, process_identity, recover
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
-from rig.reference import disturbance_x_m, evaluate, trajectory
+from rig.reference import amplitude_m, disturbance_x_m, evaluate, load_force, trajectory
 from rig.reference import period_s as ref_period_s
 from rig.signals import held, interruptible
 from rig.telemetry import RRD_FILE, Mode
@@ -110,6 +110,7 @@ class RunPlan:
     n_ticks: int
     refs: np.ndarray  # (n_ticks, 4): x, v, a, j of the reference at every tick
     dist_x_m: np.ndarray  # (n_ticks,): the sensor disturbance of every tick (m)
+    load: np.ndarray | None  # (n_ticks, 2): load force (N) and spring stiffness (N/m) of every tick; None: no load
     trajectory: Trajectory
     telemetry: Mode
     warm_state: dict | None
@@ -335,6 +336,7 @@ def plan_run(req: RunRequest) -> RunPlan:
     t_all = np.arange(n_ticks) * period_s
     refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
     dist = disturbance_x_m(spec.disturbances, t_all)
+    load = load_force(spec.disturbances, t_all)
     setup = RunSetup(
         plant=prof.plant,
         period_s=period_s,
@@ -344,7 +346,15 @@ def plan_run(req: RunRequest) -> RunPlan:
         dist_x_m=dist,
         options=be_options,
         realtime=bool(req.realtime),
+        load_force_n=None if load is None else load[0],
+        load_stiffness_n_m=None if load is None else load[1],
     )
+    if setup.has_load and not be_cls.applies_load_forces:
+        kinds = sorted({d.kind for d in spec.disturbances if d.kind in ("force_step", "force_sine", "spring")})
+        raise InputError(
+            f"{prof.source}: disturbances: backend {be_name} cannot apply load forces ({', '.join(kinds)}); "
+            "they need a simulated plant (sim, or socketcan with --emulator)"
+        )
     be_cls.check_options(setup)
     params = prof.params_for(ctl_name, ctl_cls)
     traj = trajectory(spec.reference, spec.duration_s)
@@ -365,6 +375,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         n_ticks=n_ticks,
         refs=refs,
         dist_x_m=dist,
+        load=None if load is None else np.column_stack(load),
         trajectory=traj,
         telemetry=tmode,
         warm_state=warm,
@@ -543,9 +554,10 @@ def compute_metrics(
     """Tracking metrics (measured and, on sim, true position), loop timing, and the values criteria may limit."""
     spec = plan.spec
     period_s = plan.period_s
-    amp = spec.reference.amplitude_m
+    amp = amplitude_m(spec.reference, plan.refs[:, 0])
     t = cols["t_s"]
-    roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, ref_period_s(spec.reference))
+    period = ref_period_s(spec.reference, spec.duration_s)  # None: aperiodic, the default window alone
+    roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, period or 0.0)
     roll = min(roll, spec.duration_s)  # a window longer than the run measures nothing
     tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
     if "true_s1_mm" in cols:
@@ -711,7 +723,7 @@ def _finish(ctx: RunContext) -> RunResult:
         cols = stages.run(
             "collect the signals",
             lambda: signal_columns(
-                buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m, ctx.diagnostic_names, ctx.truth_names
+                buf, 0, rows, plan.period_s, plan.refs, plan.dist_x_m, ctx.diagnostic_names, ctx.truth_names, plan.load
             ),
         )
         if cols is not None:

@@ -64,6 +64,8 @@ GROUPS: tuple[tuple[str, tuple[str, ...], tuple[str, ...], float], ...] = (
     ),
     ("valve_command_v", ("u", "u_controller"), ("u_v", "u_ctrl_v"), 1.0),
     ("sensor_disturbance_mm", ("position",), ("dist_x_m",), 1e3),
+    ("load/force_n", ("force",), ("load_force_n",), 1.0),
+    ("load/spring_stiffness_n_m", ("stiffness",), ("load_stiffness_n_m",), 1.0),
     (
         "controller/theta_hat",
         ("theta1_inv_kg", "theta2_mps2", "theta3_bar_s", "theta4_bar_s"),
@@ -367,10 +369,10 @@ def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, r
     try:
         mode = Mode(cfg["mode"], cfg["url"])
         buf = Buffers.attach(cfg["shm"], cfg["n"], cfg["n_diag"], cfg["n_truth"])
-        refs, dist = cfg["refs"], cfg["dist"]
+        refs, dist, load = cfg["refs"], cfg["dist"], cfg["load"]
 
         def columns_fn(a, b):
-            return signal_columns(buf, a, b, cfg["period_s"], refs, dist, cfg["diag_names"], cfg["truth_names"])
+            return signal_columns(buf, a, b, cfg["period_s"], refs, dist, cfg["diag_names"], cfg["truth_names"], load)
 
         if cfg.get("debug_fail"):
             raise RuntimeError("debug_fail: the sender was told to fail at start")
@@ -459,6 +461,7 @@ class LiveSender:
         period_s: float,
         diag_names,
         truth_names,
+        load=None,
         max_lag_s: float = 1.0,
         interval_s: float = 0.025,
         debug_batch_delay_s: float = 0.0,
@@ -477,6 +480,7 @@ class LiveSender:
             "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
             "refs": refs,
             "dist": dist,
+            "load": load,
             "period_s": period_s,
             "diag_names": tuple(diag_names),
             "truth_names": tuple(truth_names),

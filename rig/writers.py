@@ -83,6 +83,7 @@ class RunContext:
             self.plan.dist_x_m,
             self.diagnostic_names,
             self.truth_names,
+            self.plan.load,
         )
 
 
@@ -208,6 +209,7 @@ class TelemetryWriter(_Base):
             plan.period_s,
             ctx.diagnostic_names,
             ctx.truth_names,
+            load=plan.load,
             **plan.telemetry_debug,
         )
         if not sender.start(announce=plan.announce):

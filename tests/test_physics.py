@@ -15,7 +15,7 @@ from rig.physics import GAMMA, R_J_KGK
 
 def _advance(X, P, u, seconds, h=1e-4):
     work = np.zeros((5, plant.N_STATE))
-    plant.rk4_advance(X, P, u, int(round(seconds / h)), h, work)
+    plant.rk4_advance(X, P, u, 0.0, 0.0, int(round(seconds / h)), h, work)
     return X
 
 
@@ -112,7 +112,7 @@ def test_mass_balance_of_the_four_edges(u_v):
         X[plant.X_TB] = rng.uniform(270, 320)
         X[plant.X_XI] = rng.uniform(-1, 1)
         dX = np.zeros(plant.N_STATE)
-        plant.rhs(X, P, u_v, dX)
+        plant.rhs(X, P, u_v, 0.0, 0.0, dX)
         h = 1e-7
         X2 = X + h * dX
         dma = (_chamber_mass(X2, p, "a") - _chamber_mass(X, p, "a")) / h
@@ -142,7 +142,7 @@ def test_rk4_step_halving_changes_position_by_less_than_005_mm():
         n = int(round(1e-3 / h))
         for k in range(2000):
             u = 5.0 + 1.2 * math.sin(2 * math.pi * 1.0 * k * 1e-3)
-            plant.rk4_advance(X, P, u, n, h, work)
+            plant.rk4_advance(X, P, u, 0.0, 0.0, n, h, work)
             xs.append(X[plant.X_X])
         out.append(np.array(xs))
     assert np.ptp(out[0]) > 0.02, "the test should move the piston"

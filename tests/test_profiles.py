@@ -74,7 +74,7 @@ def _with(change: str) -> str:
     "text, expect",
     [
         (SHORT_PROFILE.replace("frequency_hz: 0.5", "frequency_hz: -1"), "reference.frequency_hz"),
-        (SHORT_PROFILE.replace("kind: sinusoid", "kind: chirp"), "'sinusoid', 'smoothed_step'"),
+        (SHORT_PROFILE.replace("kind: sinusoid", "kind: helix"), "'sinusoid', 'smoothed_step'"),
         (SHORT_PROFILE.replace("duration_s: 3", "duration_s: three"), "duration_s"),
         (SHORT_PROFILE.replace("schema_version: 1", "schema_version: 2"), "schema_version"),
         (_with("bogus_key: 1\n"), "bogus_key: unknown field; valid fields:"),
