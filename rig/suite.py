@@ -37,7 +37,7 @@ from tqdm import tqdm
 from rig import records
 from rig.controllers import controller_class
 from rig.errors import InputError, ProfileError
-from rig.profile import Profile, load_profile, validation_message
+from rig.profile import PlantOverlay, Profile, load_profile, validation_message
 from rig.report import write_paper_report
 from rig.signals import held
 from rig.supervisor import RunRequest, run
@@ -67,9 +67,10 @@ class Suite:
     source: Path
     profiles: tuple[Profile, ...]
     overrides: tuple[str, ...] = ()  # the suite's own, then the command line's
+    plant_overlay: PlantOverlay | None = None  # --plant-fit, applied to every profile before the overrides
 
 
-def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
+def load_suite(path: str | Path, overrides: tuple[str, ...] = (), plant_overlay: PlantOverlay | None = None) -> Suite:
     """Load a suite file and validate every profile it lists; raises :class:`ProfileError` on the first problem."""
     path = Path(path)
     data = load_yaml_file(path)
@@ -92,14 +93,14 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = ()) -> Suite:
         p = (path.parent / rel) if not Path(rel).is_absolute() else Path(rel)
         if not p.is_file():
             raise ProfileError(f"{path}: profiles.{i}: no such profile file {short_repr(rel)} (looked for {p})")
-        profiles.append(load_profile(p, overrides))
+        profiles.append(load_profile(p, overrides, plant_overlay=plant_overlay))
     names = [p.name for p in profiles]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise ProfileError(
             f"{path}: profiles: two profiles share the name {short_repr(sorted(dup)[0])}; names must be unique"
         )
-    return Suite(spec, path, tuple(profiles), overrides)
+    return Suite(spec, path, tuple(profiles), overrides, plant_overlay)
 
 
 #: set in a worker process once SIGINT or SIGTERM reached it: it starts no further run
@@ -145,24 +146,25 @@ def _job(
     out_dir: str,
     rerun: str = "save",
     overwrite: bool = False,
+    plant_overlay: PlantOverlay | None = None,
 ) -> dict[str, Any]:
     """Run one case (in a worker or in-process) and return its summary row; never raises."""
     global _IN_JOB
     _IN_JOB = True
     try:
-        return _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite)
+        return _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite, plant_overlay)
     finally:
         _IN_JOB = False
 
 
-def _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite) -> dict[str, Any]:
+def _case(profile_path, overrides, controller, seed, out_dir, rerun, overwrite, plant_overlay=None) -> dict[str, Any]:
     global _STOPPING
     t0 = time.perf_counter()
     name = Path(profile_path).stem
     if _STOPPING:
         return _row(name, controller, "ABORTED", "interrupted before the run started", out_dir, t0)
     try:
-        prof = load_profile(profile_path, overrides)
+        prof = load_profile(profile_path, overrides, plant_overlay=plant_overlay)
         res = run(
             RunRequest(prof, controller=controller, seed=seed, out_dir=Path(out_dir), rerun=rerun, overwrite=overwrite)
         )
@@ -281,7 +283,10 @@ def run_suite(
         bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
         bar.update(1)
 
-    args = [(p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun, overwrite) for p, c in cases]
+    args = [
+        (p.source, overrides, c, seed, str(out_dir / f"{p.name}_{c}"), rerun, overwrite, suite.plant_overlay)
+        for p, c in cases
+    ]
     _STOPPING = False
     try:
         if jobs <= 1:

@@ -612,6 +612,7 @@ def _initial_record(plan: RunPlan) -> dict[str, Any]:
             "sha256": prof.sha256,
             "overrides": list(prof.overrides),
             "loaded": spec.model_dump(mode="json"),
+            **({"plant_overlay": prof.plant_overlay.describe()} if prof.plant_overlay else {}),
         },
         "controller": {"name": plan.controller_name, "params": plan.params.model_dump()},
         "backend": {"name": plan.backend_name},

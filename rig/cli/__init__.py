@@ -18,12 +18,12 @@ import threading
 import traceback
 from importlib import metadata
 
-from rig.cli import bench, campaign, catalog, check, emulator, recover, run, study, suite, tune, view
+from rig.cli import bench, campaign, catalog, check, emulator, identify, recover, run, study, suite, tune, view
 from rig.cli.common import EPILOG_EXIT, Parser
 from rig.errors import RigError
 
 #: the command modules, in --help order
-COMMANDS = (run, suite, study, campaign, tune, catalog, check, recover, view, emulator, bench)
+COMMANDS = (run, suite, study, campaign, tune, identify, catalog, check, recover, view, emulator, bench)
 
 
 def version() -> str:

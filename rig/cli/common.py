@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from rig.errors import InputError
-from rig.profile import load_overrides_file
+from rig.profile import PlantOverlay, load_overrides_file, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.supervisor import RunResult
 from rig.yamlio import load_yaml_file
 
@@ -74,6 +74,33 @@ def add_run_args(p: argparse.ArgumentParser) -> None:
         help="seed of the simulated noise and sensor offsets (default: the profile's seed, 1)",
     )
     add_set_args(p)
+    p.add_argument(
+        "--plant-fit",
+        metavar="FILE",
+        type=Path,
+        help="a plant overlay (rig identify's plant_fit.yaml: plant: {params: ...}) whose values replace the "
+        "profile's plant.params; --set still wins",
+    )
+
+
+def _station(a: argparse.Namespace) -> dict | None:
+    if not getattr(a, "station", None):
+        return None
+    data = load_yaml_file(a.station)
+    if not isinstance(data, dict) or not (isinstance(data.get("backend"), dict) or "plant" in data):
+        raise InputError(f"{a.station}: expected a station file with a backend: mapping (and/or a plant: overlay)")
+    unknown = sorted(set(data) - {"backend", "plant"})
+    if unknown:
+        raise InputError(f"{a.station}: {unknown[0]}: unknown top-level field; valid: backend, plant")
+    return data
+
+
+def plant_overlay(a: argparse.Namespace) -> PlantOverlay | None:
+    """The station file's plant: section, then --plant-fit (which wins); None if neither."""
+    station = _station(a)
+    from_station = plant_overlay_from_data(station["plant"], str(a.station)) if station and "plant" in station else None
+    from_file = load_plant_overlay(a.plant_fit) if getattr(a, "plant_fit", None) else None
+    return merge_overlays(from_station, from_file)
 
 
 def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
@@ -109,11 +136,9 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
 def can_options(a: argparse.Namespace) -> dict:
     """Backend options from a station file and the command line (the command line wins)."""
     opts: dict = {}
-    if getattr(a, "station", None):
-        data = load_yaml_file(a.station)
-        if not isinstance(data, dict) or not isinstance(data.get("backend"), dict):
-            raise InputError(f"{a.station}: expected a station file with a backend: mapping")
-        opts.update(data["backend"])
+    station = _station(a)
+    if station and isinstance(station.get("backend"), dict):
+        opts.update(station["backend"])
     for key, attr in (
         ("interface", "interface"),
         ("channel", "channel"),

@@ -6,7 +6,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from rig.cli.common import EPILOG_EXIT, add_can_args, add_run_args, can_options, command_line_overrides, report
+from rig.cli.common import (
+    EPILOG_EXIT,
+    add_can_args,
+    add_run_args,
+    can_options,
+    command_line_overrides,
+    plant_overlay,
+    report,
+)
 from rig.controllers import controller_class
 from rig.errors import InputError
 from rig.journal import recover
@@ -104,7 +112,7 @@ def _refuse_ignored_overrides(prof, controller: str | None, overrides: list[str]
 
 
 def cmd_run(a: argparse.Namespace) -> int:
-    prof = load_profile(a.profile, a.overrides)
+    prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
     _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
     res = run(
         RunRequest(
@@ -135,6 +143,8 @@ def cmd_run(a: argparse.Namespace) -> int:
 
 
 def cmd_replay(a: argparse.Namespace) -> int:
+    if a.plant_fit:
+        raise InputError("--plant-fit: a replay plays recorded frames; there is no simulated plant to calibrate")
     src = a.source
     warm = None
     if src.is_dir():

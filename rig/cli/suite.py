@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.cli.common import EPILOG_EXIT, add_run_args
+from rig.cli.common import EPILOG_EXIT, add_run_args, plant_overlay
 from rig.controllers import controller_class
 from rig.errors import InputError
 from rig.records import utc_stamp
@@ -49,7 +49,7 @@ def cmd_suite(a: argparse.Namespace) -> int:
         parent = next((p for p in a.junit.absolute().parents if p.exists()), None)
         if parent is None or not parent.is_dir():
             raise InputError(f"--junit {a.junit}: its directory cannot be created ({parent} is not a directory)")
-    suite = load_suite(a.suite, tuple(a.overrides))
+    suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
     ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
     for c in ctls:
         try:

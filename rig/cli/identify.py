@@ -1,0 +1,276 @@
+"""``rig identify``: calibrate the simulated plant to recorded runs, with a verdict on how good it is."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rig import identify as I
+from rig import identify_report as R
+from rig.cli.common import EPILOG_EXIT
+from rig.errors import InputError
+from rig.records import utc_stamp
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="fit the simulated plant's parameters to recorded runs (plant_fit.yaml, identify.md)",
+        description="Fit chosen PlantParams fields to one or more recorded runs: the truth kernels re-simulate "
+        "each recording driven by its recorded command, in short segments each started from the measured state "
+        "(multiple shooting), and least squares adjusts the parameters so that position and both pressures match, "
+        "each weighted by its sensor noise. Writes plant_fit.yaml (a plant: overlay for rig run --plant-fit), "
+        "identify.md (values ± standard errors, correlations, residuals, what the data could not determine), "
+        "identify.json and figures. --validate re-simulates held-out runs open loop and closed loop. "
+        "Record excitation runs with profiles/identify/*.yaml (lockstep or --realtime without missed ticks).",
+        epilog=EPILOG_EXIT,
+    )
+    p.add_argument("runs", metavar="RUN_DIR", nargs="*", type=Path, help="run directories to fit (signals.parquet)")
+    p.add_argument(
+        "--params",
+        metavar="A,B,C",
+        help="PlantParams fields to fit (default: " + ",".join(I.DEFAULT_PARAMS) + "); see --list-params",
+    )
+    p.add_argument("--list-params", action="store_true", help="list the fittable fields with their bounds and exit")
+    p.add_argument(
+        "--base",
+        metavar="PROFILE",
+        type=Path,
+        help="profile whose plant: section (preset and params) the fit starts from and is relative to "
+        "(default: the first run's own profile, from its record.json)",
+    )
+    p.add_argument(
+        "--validate",
+        metavar="RUN_DIR",
+        type=Path,
+        action="append",
+        default=[],
+        help="a held-out run: re-simulate it open loop per segment and closed loop (its profile and controller on "
+        "the calibrated sim) and compare; repeatable",
+    )
+    p.add_argument("--out", metavar="DIR", type=Path, help="output directory (default: logs/<UTC time>_identify)")
+    p.add_argument("--segment-s", type=float, default=0.5, metavar="S", help="segment length (default 0.5 s)")
+    p.add_argument(
+        "--smooth-ms",
+        type=float,
+        default=50.0,
+        metavar="MS",
+        help="Savitzky-Golay window for the start position and velocity (default 50 ms)",
+    )
+    p.add_argument(
+        "--p-smooth-ms", type=float, default=5.0, metavar="MS", help="window for the start pressures (default 5 ms)"
+    )
+    p.add_argument(
+        "--signals",
+        metavar="x,pa,pb",
+        help="residuals on these signals (default: every one recorded); x alone for a position-only fit, the "
+        "pressures then carried by the model",
+    )
+    p.add_argument("--no-offsets", action="store_true", help="do not fit the pressure sensors' offsets (take them 0)")
+    p.add_argument(
+        "--threads", type=int, default=None, metavar="N", help="threads for the Jacobian (default: the usable CPUs)"
+    )
+    p.add_argument(
+        "--max-evals",
+        type=int,
+        default=50,
+        metavar="N",
+        help="residual evaluations per local fit (default 50)",
+    )
+    p.add_argument(
+        "--scan-rounds",
+        type=int,
+        default=2,
+        metavar="N",
+        help="coordinate scans after the local fit, each restarting it from a better point (default 2; 0: none)",
+    )
+    p.add_argument(
+        "--seed-offset",
+        type=int,
+        default=1000,
+        metavar="N",
+        help="closed-loop validation runs with the recording's seed + N (default 1000): a calibrated sim must not "
+        "share the recording's noise",
+    )
+    p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
+    p.add_argument("--json", action="store_true", help="print identify.json's figures to stdout")
+    p.set_defaults(handler=cmd_identify)
+
+
+def _signals(text: str | None) -> tuple[str, ...] | None:
+    if not text:
+        return None
+    sig = tuple(s.strip() for s in text.split(",") if s.strip())
+    for s in sig:
+        if s not in I.SIGNALS:
+            raise InputError(f"--signals {s}: expected a list of x, pa, pb")
+    if "x" not in sig:
+        raise InputError("--signals: the position x is needed (the segments start from it)")
+    if ("pa" in sig) != ("pb" in sig):
+        raise InputError("--signals: give both pressures or neither")
+    return tuple(s for s in I.SIGNALS if s in sig)
+
+
+def list_params() -> int:
+    names = I.fittable_params()
+    print("fittable PlantParams fields (bounds are the fields' own validation bounds):")
+    for n in names:
+        lo, hi = I.field_bounds(n)
+        star = " (default group)" if n in I.DEFAULT_PARAMS else ""
+        print(f"  {n:26s} [{lo:.4g}, {hi:.4g}]{star}")
+    return 0
+
+
+def cmd_identify(a: argparse.Namespace) -> int:
+    if a.list_params:
+        return list_params()
+    if not a.runs:
+        raise InputError("rig identify: give at least one RUN_DIR (or --list-params)")
+    for name, v in (("--segment-s", a.segment_s), ("--smooth-ms", a.smooth_ms), ("--p-smooth-ms", a.p_smooth_ms)):
+        if not v > 0:
+            raise InputError(f"{name}: must be > 0, got {v}")
+    if a.threads is not None and a.threads < 1:
+        raise InputError(f"--threads: must be >= 1, got {a.threads}")
+    if a.max_evals < 2:
+        raise InputError(f"--max-evals: must be >= 2, got {a.max_evals}")
+    if a.scan_rounds < 0:
+        raise InputError(f"--scan-rounds: must be >= 0, got {a.scan_rounds}")
+    names = I.parse_params(a.params)
+    signals = _signals(a.signals)
+    fit_paths = [Path(r) for r in a.runs]
+    if set(map(Path.resolve, fit_paths)) & set(map(Path.resolve, a.validate)):
+        raise InputError("--validate: a held-out run must not also be fitted")
+    recs = [I.load_recording(r, signals) for r in fit_paths]
+    held = [I.load_recording(r, signals) for r in a.validate]
+    periods = {r.period_s for r in recs + held}
+    if len(periods) > 1:
+        raise InputError(f"runs: the control periods differ ({', '.join(f'{p:g} s' for p in sorted(periods))})")
+    for r in recs + held:
+        I.prepare(r, a.segment_s, a.smooth_ms, a.p_smooth_ms)
+    base = I.base_from(a.base, recs)
+    I.check_base(base)
+    threads = a.threads or I.default_threads()
+    out = a.out or Path("logs") / f"{utc_stamp()}_identify"
+    if out.exists() and any(out.iterdir()) and not (out / R.REPORT_FILE).exists():
+        raise InputError(f"--out {out}: exists, is not empty and holds no earlier identify.md; choose a new directory")
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {
+        "params": names,
+        "segment_s": a.segment_s,
+        "smooth_ms": a.smooth_ms,
+        "p_smooth_ms": a.p_smooth_ms,
+        "start_speed_mps": I.START_SPEED_MPS,
+        "signals": {r.name: list(r.signals) for r in recs},
+        "fit_offsets": not a.no_offsets,
+        "threads": threads,
+        "max_evals": a.max_evals,
+        "scan_rounds": a.scan_rounds,
+    }
+    res = I.fit(
+        recs,
+        base,
+        names,
+        fit_offsets=not a.no_offsets,
+        threads=threads,
+        max_iter=a.max_evals,
+        scan_rounds=a.scan_rounds,
+    )
+    values = res.overlay_params()
+    figures: list[str] = []
+    prob = res.problem
+    if not a.no_figures:
+        for i, r in enumerate(recs):
+            name = f"fit_{_safe(r.name)}.png"
+            R.figure(
+                out / name,
+                r,
+                prob.predict(res.theta, i),
+                prob.predict(res.theta_base, i),
+                prob.offsets(res.theta, i),
+                f"{r.name}: measured and re-simulated (segments of {a.segment_s:g} s)",
+            )
+            figures.append(name)
+    validation = []
+    for r in held:
+        I._stderr(f"validating on {r.name}: open loop per segment")
+        fit_rms, th_fit, pfit = I.open_loop_rms(r, base, values)
+        base_rms, th_base, pbase = I.open_loop_rms(r, base, {})
+        v: dict = {"name": r.name, "open_loop": {"fit": fit_rms, "base": base_rms}, "seed_offset": a.seed_offset}
+        if not a.no_figures:
+            name = f"validate_{_safe(r.name)}.png"
+            R.figure(
+                out / name,
+                r,
+                pfit.predict(th_fit, 0),
+                pbase.predict(th_base, 0),
+                pfit.offsets(th_fit, 0),
+                f"{r.name} (held out): measured and re-simulated",
+            )
+            figures.append(name)
+        if r.record and (r.record.get("profile") or {}).get("loaded"):
+            I._stderr(f"validating on {r.name}: closed loop on the calibrated and on the base-plant sim")
+            cal = I.closed_loop(r, base, values, out / f"closed_loop_{_safe(r.name)}_calibrated", a.seed_offset)
+            unc = I.closed_loop(r, base, {}, out / f"closed_loop_{_safe(r.name)}_base", a.seed_offset)
+            v["closed_loop"] = {
+                "recorded": I.recorded_metrics(r),
+                "calibrated": cal,
+                "base": unc,
+                "controller": cal["controller"],
+                "seed": cal["seed"],
+            }
+        else:
+            v["closed_loop_note"] = "No closed-loop check: the run has no record.json with its profile."
+        validation.append(v)
+    R.write_plant_fit(out / R.FIT_FILE, res, base, recs)
+    R.write_json(out / R.JSON_FILE, res, base, settings, validation)
+    (out / R.REPORT_FILE).write_text(R.report_markdown(res, base, recs, settings, validation, figures))
+    if a.json:
+        print((out / R.JSON_FILE).read_text())
+        return 0
+    _summary(res, validation, out)
+    return 0
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+
+
+def _summary(res: I.FitResult, validation: list[dict], out: Path) -> None:
+    print(f"identified {len([p for p in res.params if p.value is not None])} of {len(res.params)} parameters:")
+    for p in res.params:
+        if p.value is None:
+            print(f"  {p.name:22s} not determined: {p.reason}")
+        else:
+            note = "  (rugged cost: ± optimistic)" if p.note else ""
+            print(f"  {p.name:22s} {R.fmt(p.value):>12s} ± {R.fmt(p.se):<10s} (base {R.fmt(p.base)}){note}")
+    print(
+        f"weighted residual rms (1 = sensor noise): base plant {res.rms_sigma['base']:.4g}, fitted {res.rms_sigma['fit']:.4g}"
+    )
+    for name, d in res.rms.items():
+        f = d["fit"]
+        line = f"  {name}: rms x {f['x_m'] * 1e6:.1f} µm"
+        if "pa_pa" in f:
+            line += f", pa {f['pa_pa'] / 1e3:.2f} kPa, pb {f['pb_pa'] / 1e3:.2f} kPa"
+        print(line)
+    print(
+        f"{res.evals} residual evaluations, {res.eval_ms_median:.1f} ms each (median), {res.iterations} iterations, "
+        f"{res.wall_s:.1f} s"
+    )
+    for v in validation:
+        ol = v["open_loop"]
+        print(
+            f"held out {v['name']}: open-loop rms x {ol['fit']['x_m'] * 1e6:.1f} µm calibrated, {ol['base']['x_m'] * 1e6:.1f} µm base"
+        )
+        cl = v.get("closed_loop")
+        if cl:
+            rec, cal, unc = cl["recorded"], cl["calibrated"], cl["base"]
+            for m in ("s1rms_mm", "s1m_mm"):
+                if rec.get(m) and cal.get(m) is not None and unc.get(m) is not None:
+                    e_cal = (cal[m] - rec[m]) / rec[m] * 100
+                    e_unc = (unc[m] - rec[m]) / rec[m] * 100
+                    print(
+                        f"  {m}: recorded {rec[m]:.4g}, calibrated sim {cal[m]:.4g} ({e_cal:+.1f} %), "
+                        f"base-plant sim {unc[m]:.4g} ({e_unc:+.1f} %)"
+                    )
+    print(f"written: {out / R.FIT_FILE}, {out / R.REPORT_FILE}, {out / R.JSON_FILE}", file=sys.stdout)
