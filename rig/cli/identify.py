@@ -244,9 +244,8 @@ def _summary(res: I.FitResult, validation: list[dict], out: Path) -> None:
         else:
             note = "  (rugged cost: ± optimistic)" if p.note else ""
             print(f"  {p.name:22s} {R.fmt(p.value):>12s} ± {R.fmt(p.se):<10s} (base {R.fmt(p.base)}){note}")
-    print(
-        f"weighted residual rms (1 = sensor noise): base plant {res.rms_sigma['base']:.4g}, fitted {res.rms_sigma['fit']:.4g}"
-    )
+    w = res.rms_sigma
+    print(f"weighted residual rms (1 = sensor noise): base plant {w['base']:.4g}, fitted {w['fit']:.4g}")
     for name, d in res.rms.items():
         f = d["fit"]
         line = f"  {name}: rms x {f['x_m'] * 1e6:.1f} µm"
@@ -260,7 +259,8 @@ def _summary(res: I.FitResult, validation: list[dict], out: Path) -> None:
     for v in validation:
         ol = v["open_loop"]
         print(
-            f"held out {v['name']}: open-loop rms x {ol['fit']['x_m'] * 1e6:.1f} µm calibrated, {ol['base']['x_m'] * 1e6:.1f} µm base"
+            f"held out {v['name']}: open-loop rms x {ol['fit']['x_m'] * 1e6:.1f} µm calibrated, "
+            f"{ol['base']['x_m'] * 1e6:.1f} µm base plant"
         )
         cl = v.get("closed_loop")
         if cl:
