@@ -46,7 +46,8 @@ def tracking_metrics(
     rms = float(math.sqrt(float(np.mean(e_mm * e_mm))))
     out[f"{prefix}s1rms_mm"] = rms
     out[f"{prefix}s1m_mm"] = float(np.max(np.abs(e_mm)))
-    out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0
+    # a reference that holds one position has no amplitude to be relative to
+    out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0 if amplitude_m > 0 else None
     out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms, rolling_s)
     return out
 

@@ -276,7 +276,7 @@ def read_table_columns(path: Path, time_column: str, position_column: str) -> tu
         if c not in table.column_names:
             raise ValueError(f"table {name}: no column {c!r} (columns: {', '.join(table.column_names)})")
         try:
-            arr = np.asarray(table.column(c).to_numpy(zero_copy_only=False), dtype=np.float64)
+            arr = np.asarray(table.column(c).to_numpy(), dtype=np.float64)
         except (TypeError, ValueError, pa.ArrowException):
             raise ValueError(f"table {name}: column {c!r} is not numeric") from None
         bad = np.flatnonzero(~np.isfinite(arr))
@@ -291,7 +291,7 @@ def read_table_columns(path: Path, time_column: str, position_column: str) -> tu
     if len(bad):
         i = int(bad[0])
         raise ValueError(
-            f"table {name}: column {time_column!r} must increase strictly; row {i + 2} has t = {t[i + 1]:g} s "
+            f"table {name}: column {time_column!r} must increase strictly; data row {i + 2} has t = {t[i + 1]:g} s "
             f"after {t[i]:g} s"
         )
     if abs(t[0]) > 1e-9:

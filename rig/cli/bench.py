@@ -73,6 +73,18 @@ def register(sub) -> None:
         help="instead: the 8 realistic cases, seeds 1-3, with suite_realistic.yaml's gains and with these "
         "(rig tune's best.yaml); mean s1rms per controller and the ordering",
     )
+    p.add_argument(
+        "--identify",
+        dest="identify_seeds",
+        nargs="?",
+        type=int,
+        const=1,
+        default=0,
+        metavar="N",
+        help="instead: the identification goals (docs/identification.md): record a 60 s chirp on a perturbed plant, "
+        "fit 8 parameters, predict held-out runs; N noise realisations (default 1; one to two minutes each)",
+    )
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="threads for --identify (default: all)")
     p.set_defaults(handler=cmd_bench)
 
 
@@ -88,6 +100,18 @@ def cmd_bench(a: argparse.Namespace) -> int:
             raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
     if a.robustness and not a.campaign:
         raise InputError("--robustness: only with --campaign")
+    if a.identify_seeds < 0:
+        raise InputError(f"--identify: must be >= 1, got {a.identify_seeds}")
+    if a.threads is not None and a.threads < 1:
+        raise InputError(f"--threads: must be >= 1, got {a.threads}")
+    if a.identify_seeds:
+        import json
+
+        from rig.identify_bench import format_goals, identify_goals
+
+        r = identify_goals(threads=a.threads, seeds=a.identify_seeds)
+        print(json.dumps(r, indent=2) if a.json else format_goals(r))
+        return 0
     if a.campaign or a.tuned:
         import json
 

@@ -179,7 +179,8 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
     print(f"{res.outcome}: {res.reason}")
     if m.get("s1rms_mm") is not None:
         print(
-            f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm   s1r {m['s1r_pct']:.3f} %"
+            f"  s1rms {m['s1rms_mm']:.4f} mm   s1m {m['s1m_mm']:.4f} mm"
+            + (f"   s1r {m['s1r_pct']:.3f} %" if m.get("s1r_pct") is not None else "")
             + (f"   (true position: s1rms {m['true_s1rms_mm']:.4f} mm)" if m.get("true_s1rms_mm") is not None else "")
         )
     if lp:

@@ -1,0 +1,180 @@
+"""``rig bench --identify``: the identification goals of docs/identification.md, measured and printed.
+
+A "true" plant is the default one with known perturbations (friction ×1.4, dead volumes ×1.25, valve null +0.05 V,
+spool 300 Hz). The sim records the shipped chirp excitation (60 s, baseline controller, sensor noise and
+quantisation on) on it; ``rig identify``'s fit starts from the unperturbed plant and is timed. Then:
+
+* recovery: each parameter's error against the truth (the null's against its offset from 5.0 V), and whether the
+  truth lies within 3 standard errors;
+* prediction: a held-out profile (not used in the fit) run closed loop on the true plant, on the calibrated sim and
+  on the uncalibrated one; the s1rms of each.
+
+Nothing here is asserted: the figures are printed, and a shortfall is a shortfall.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from rig import identify as I
+from rig.profile import load_profile
+from rig.supervisor import RunRequest, run
+
+REPO = Path(__file__).resolve().parent.parent
+TRUTH = {
+    "fc_ext_n": 40.0 * 1.4,
+    "fc_ret_n": 32.0 * 1.4,
+    "fs_ext_n": 60.0 * 1.4,
+    "fs_ret_n": 50.0 * 1.4,
+    "v0a_m3": 3.0e-5 * 1.25,
+    "v0b_m3": 3.0e-5 * 1.25,
+    "u_null_v": 5.02 + 0.05,
+    "spool_hz": 300.0,
+}
+EXCITATION = REPO / "profiles" / "identify" / "chirp.yaml"
+HELD_OUT = (
+    (REPO / "profiles" / "paper" / "sine_025hz.yaml", "baseline"),
+    (REPO / "profiles" / "paper" / "step.yaml", "arnnc"),
+)
+NULL_CENTRE_V = 5.0
+
+
+def _say(msg: str, quiet: bool) -> None:
+    if not quiet:
+        print(f"bench: identify: {msg}", file=sys.stderr, flush=True)
+
+
+def _truth_sets(extra: dict[str, float] | None = None) -> list[str]:
+    return [f"plant.params.{k}={v!r}" for k, v in {**TRUTH, **(extra or {})}.items()]
+
+
+def _record(profile: Path, controller: str, out: Path, seed: int | None, sets: list[str]) -> Path:
+    res = run(RunRequest(load_profile(profile, sets), controller=controller, seed=seed, out_dir=out, rerun="off"))
+    if res.outcome not in ("PASS", "FAIL"):
+        raise RuntimeError(f"recording {profile.name} ended {res.outcome}: {res.reason}")
+    return out
+
+
+def rel_error(name: str, value: float, true: float) -> float:
+    """Relative error; the valve null's relative to its offset from the nominal centre (5.0 V)."""
+    ref = (true - NULL_CENTRE_V) if name == "u_null_v" else true
+    return (value - true) / ref
+
+
+def identify_goals(threads: int | None = None, seeds: int = 1, quiet: bool = False) -> dict[str, Any]:
+    """Record, fit and predict as described in the module docstring; returns every figure."""
+    threads = threads or I.default_threads()
+    base = I.Base("the default plant (faithful preset, no overrides)", "faithful", {})
+    out: dict[str, Any] = {"truth": TRUTH, "threads": threads, "fits": []}
+    with tempfile.TemporaryDirectory(prefix="rig-bench-identify-") as tmp:
+        tmpd = Path(tmp)
+        for s in range(seeds):
+            seed = 11 + s
+            _say(f"seed {seed}: recording {EXCITATION.name} (60 s) on the true plant", quiet)
+            rec_dir = _record(EXCITATION, "baseline", tmpd / f"chirp_{seed}", seed, _truth_sets())
+            rec = I.load_recording(rec_dir)
+            I.prepare(rec, 0.5, 50.0, 5.0)
+            _say(f"seed {seed}: fitting {len(TRUTH)} parameters from the default plant", quiet)
+            t0 = time.perf_counter()
+            res = I.fit([rec], base, list(TRUTH), threads=threads, say=(lambda m: None) if quiet else I._stderr)
+            wall = time.perf_counter() - t0
+            rows = []
+            for p in res.params:
+                t = TRUTH[p.name]
+                row: dict[str, Any] = {"name": p.name, "true": t, "base": p.base, "value": p.value, "se": p.se}
+                if p.value is not None and p.se:
+                    row["rel_error"] = rel_error(p.name, p.value, t)
+                    row["z"] = (p.value - t) / p.se
+                row["rugged"] = bool(p.note)
+                row["status"] = p.status
+                rows.append(row)
+            fit_info = {
+                "seed": seed,
+                "wall_s": wall,
+                "evals": res.evals,
+                "eval_ms_median": res.eval_ms_median,
+                "iterations": res.iterations,
+                "ticks": rec.n,
+                "params": rows,
+                "weighted_rms": res.rms_sigma,
+            }
+            if s == 0:
+                values = res.overlay_params()
+                preds = []
+                for prof, ctl in HELD_OUT:
+                    _say(f"held out {prof.name} × {ctl}: true plant, calibrated sim, uncalibrated sim", quiet)
+                    truth_run = run(
+                        RunRequest(
+                            load_profile(prof, _truth_sets()),
+                            controller=ctl,
+                            out_dir=tmpd / f"held_{prof.stem}_truth",
+                            rerun="off",
+                        )
+                    )
+                    sims = {}
+                    for label, vals in (("calibrated", values), ("uncalibrated", {})):
+                        sets = [f"plant.params.{k}={v!r}" for k, v in vals.items()]
+                        r2 = run(
+                            RunRequest(
+                                load_profile(prof, sets),
+                                controller=ctl,
+                                seed=(load_profile(prof).spec.seed + 1000),
+                                out_dir=tmpd / f"held_{prof.stem}_{label}",
+                                rerun="off",
+                            )
+                        )
+                        sims[label] = (r2.record.get("metrics") or {}).get("s1rms_mm")
+                    preds.append(
+                        {
+                            "profile": str(prof.relative_to(REPO)),
+                            "controller": ctl,
+                            "true_s1rms_mm": (truth_run.record.get("metrics") or {}).get("s1rms_mm"),
+                            **{f"{k}_s1rms_mm": v for k, v in sims.items()},
+                        }
+                    )
+                out["predictions"] = preds
+            out["fits"].append(fit_info)
+    return out
+
+
+def format_goals(r: dict[str, Any]) -> str:
+    L = [
+        "identification goals (rig bench --identify): the chirp excitation, 60 s at 1 kHz, sensor noise and "
+        "quantisation on, fitted from the default plant",
+        "  truth: friction ×1.4, dead volumes ×1.25, valve null +0.05 V (5.07 V), spool 300 Hz",
+    ]
+    for f in r["fits"]:
+        L.append(
+            f"  seed {f['seed']}: {len(f['params'])} parameters + 2 sensor offsets from {f['ticks']} ticks in "
+            f"{f['wall_s']:.1f} s ({r['threads']} threads); {f['evals']} residual evaluations, "
+            f"{f['eval_ms_median']:.0f} ms each (median), {f['iterations']} iterations; weighted rms "
+            f"{f['weighted_rms']['base']:.3g} -> {f['weighted_rms']['fit']:.3g}"
+        )
+        L.append("    parameter        true        fitted ± se             error    |z|  within 10 %  within 3 se")
+        for p in f["params"]:
+            if p["value"] is None:
+                L.append(f"    {p['name']:14s} {p['true']:10.4g}   not determined")
+                continue
+            err = p.get("rel_error", math.nan)
+            z = abs(p.get("z", math.nan))
+            L.append(
+                f"    {p['name']:14s} {p['true']:10.4g}  {p['value']:10.4g} ± {p['se']:<10.3g} {err * 100:+7.2f} % "
+                f"{z:6.2f}  {'yes' if abs(err) <= 0.1 else 'NO ':11s}  {'yes' if z <= 3 else 'NO'}"
+                + ("   (rugged cost)" if p["rugged"] else "")
+            )
+        ok10 = sum(1 for p in f["params"] if p["value"] is not None and abs(p.get("rel_error", 1)) <= 0.1)
+        ok3 = sum(1 for p in f["params"] if p["value"] is not None and abs(p.get("z", 99)) <= 3)
+        L.append(f"    within 10 %: {ok10}/{len(f['params'])}; truth within 3 se: {ok3}/{len(f['params'])}")
+    for p in r.get("predictions", []):
+        t = p["true_s1rms_mm"]
+        L.append(
+            f"  held out {p['profile']} × {p['controller']}: s1rms true plant {t:.4g} mm; calibrated sim "
+            f"{p['calibrated_s1rms_mm']:.4g} mm ({(p['calibrated_s1rms_mm'] - t) / t * 100:+.1f} %); uncalibrated "
+            f"{p['uncalibrated_s1rms_mm']:.4g} mm ({(p['uncalibrated_s1rms_mm'] - t) / t * 100:+.1f} %)"
+        )
+    return "\n".join(L)
