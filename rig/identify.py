@@ -151,6 +151,9 @@ class Recording:
     load: np.ndarray  # (n, 2) load force (N), spring stiffness (N/m)
     payload_kg: float
     signals: tuple[str, ...]  # which of x, pa, pb enter the residuals
+    quiet_x: bool = False  # the recording's profile declares a noise-free, unquantised position sensor
+    quiet_p: bool = False  # ... and noise-free, unquantised pressure sensors
+    smooth_ms: tuple[float, float] = (0.0, 0.0)  # the windows prepare() used (position, pressures)
     starts: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     init: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))  # x, v, pa, pb at each segment start
     seg_of_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -233,8 +236,21 @@ def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Rec
     for j, c in enumerate(("load_force_n", "load_stiffness_n_m")):
         if c in cols:
             load[:, j] = table.column(c).to_numpy()
-    payload = float((((record or {}).get("profile") or {}).get("loaded") or {}).get("plant", {}).get("payload_kg", 0.0))
-    return Recording(run_dir.name, run_dir, record, float(period), u, y, load, payload, tuple(signals))
+    plant = ((((record or {}).get("profile") or {}).get("loaded") or {}).get("plant")) or {}
+    payload = float(plant.get("payload_kg", 0.0))
+    quiet_x = quiet_p = False
+    if plant:
+        try:
+            declared = PlantParams(
+                **{**preset_overrides(plant.get("preset", "faithful")), **(plant.get("params") or {})}
+            )
+            quiet_x = declared.x_noise_m == 0 and declared.x_quant_m == 0
+            quiet_p = declared.p_noise_pa == 0 and declared.p_quant_pa == 0
+        except (KeyError, ValueError, TypeError):
+            pass  # a record from another version: assume real sensors
+    return Recording(
+        run_dir.name, run_dir, record, float(period), u, y, load, payload, tuple(signals), quiet_x, quiet_p
+    )
 
 
 def segment_starts(v_mps: np.ndarray, L: int, min_speed_mps: float) -> list[int]:
@@ -265,12 +281,25 @@ def segment_starts(v_mps: np.ndarray, L: int, min_speed_mps: float) -> list[int]
     return starts
 
 
-def prepare(rec: Recording, segment_s: float, smooth_ms: float, p_smooth_ms: float = 5.0) -> None:
+#: Savitzky-Golay windows for the segments' start states: wide enough to average the sensors' noise and the
+#: potentiometer's quantisation, short against the motion; a recording that declares noise-free sensors gets the
+#: narrow one (smoothing then only adds lag)
+SMOOTH_MS = 50.0
+SMOOTH_QUIET_MS = 5.0
+
+
+def prepare(rec: Recording, segment_s: float, smooth_ms: float | None = None, p_smooth_ms: float | None = None) -> None:
     """Cut the recording into segments and estimate each segment's start state from the measurements.
 
     Position and velocity at a start: a Savitzky–Golay fit (cubic, ``smooth_ms`` wide) of the measured position,
-    its value and its slope; the pressures likewise (the sensors' offsets are removed when the residuals are
-    evaluated). Raises InputError if the recording holds fewer than two segments."""
+    its value and its slope; the pressures likewise (``p_smooth_ms``; the sensors' offsets are removed when the
+    residuals are evaluated). None: :data:`SMOOTH_MS`, or :data:`SMOOTH_QUIET_MS` when the recording's profile
+    declares those sensors noise-free. Raises InputError if the recording is too short for two segments."""
+    if smooth_ms is None:
+        smooth_ms = SMOOTH_QUIET_MS if rec.quiet_x else SMOOTH_MS
+    if p_smooth_ms is None:
+        p_smooth_ms = SMOOTH_QUIET_MS if rec.quiet_p else SMOOTH_MS
+    rec.smooth_ms = (smooth_ms, p_smooth_ms)
     L = max(4, int(round(segment_s / rec.period_s)))
     if rec.n - 1 < 2 * L:
         raise _bad(
@@ -293,7 +322,6 @@ def prepare(rec: Recording, segment_s: float, smooth_ms: float, p_smooth_ms: flo
         # the pressures far less: they move within milliseconds (the valve), and a lagging start pressure biases
         # the fit more than the sensor's noise does
         wp = max(5, 2 * int(round(p_smooth_ms / 1e3 / rec.period_s / 2)) + 1)
-        wp = min(wp, w)
         init[:, resim.R_PA] = savgol_filter(rec.y[:, 1], wp, 3, mode="interp")[s0]
         init[:, resim.R_PB] = savgol_filter(rec.y[:, 2], wp, 3, mode="interp")[s0]
     rec.init = init
@@ -566,50 +594,63 @@ def statistics(prob: Problem, theta: np.ndarray, J: np.ndarray, r: np.ndarray) -
     }
 
 
-def ruggedness(prob: Problem, theta: np.ndarray, se: np.ndarray) -> dict[int, str]:
-    """Plant parameters along which the cost is not the smooth bowl the Jacobian describes, at the scale of their
-    standard error: the cost at ±1, ±2, ±3 standard errors (others fixed) against the Gauss–Newton prediction.
+def smoothed_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[np.ndarray, dict[int, str]]:
+    """Standard errors that also cover a rugged cost: each plant parameter's cost profile (others fixed) over a
+    window of max(5 standard errors, 2 % of its scale), fitted by a quadratic.
 
-    Static friction is the usual case: break-away is a threshold on a force that wiggles with the valve command, so
-    the cost has steps a few newtons apart and the estimate sits in one of many narrow dips; its ± is then
-    optimistic."""
+    Static friction is the usual case: break-away is a threshold on a force that wiggles with the valve command,
+    so the cost has steps a few newtons apart and the minimum found sits in one of many narrow dips, which the local
+    Jacobian describes as a precise estimate. With ``a`` the curvature of the fitted quadratic and ``σc²`` the
+    scatter of the cost about it, the estimate can lie anywhere the smoothed cost is within ``s² + σc`` of its
+    minimum: the conditional standard error is ``sqrt((s² + σc)/a)``; it is scaled to a marginal one by the ratio
+    the Jacobian gives, and reported when it exceeds the Jacobian's. Returns the standard errors and, per widened
+    parameter, a note."""
+    se = np.array(stats["se"], dtype=np.float64)
+    s2 = float(stats["s2"])
     r0 = prob.residuals(theta)
     c0 = float(r0 @ r0)
-    out: dict[int, str] = {}
+    J_cond = np.asarray(stats["col_norm"]) / prob.scale  # |J_j| in physical units
+    notes: dict[int, str] = {}
+    fractions = np.concatenate([-np.arange(6, 0, -1), np.arange(1, 7)]) / 6.0
     for j in range(prob.n_plant):
-        step = max(float(se[j]), 1e-4 * prob.scale[j])
-        col_t = []
-        for k in (-3, -2, -1, 1, 2, 3):
+        w = max(5 * se[j], 0.02 * prob.scale[j])
+        pts = []
+        for f in fractions:
             t = theta.copy()
-            t[j] = min(max(theta[j] + k * step, prob.lb[j]), prob.ub[j])
-            col_t.append((k, t))
+            t[j] = min(max(theta[j] + f * w, prob.lb[j]), prob.ub[j])
+            pts.append(t)
 
-        def cost(kt):
-            rr = prob._residuals(kt[1], resim.new_work())
+        def cost(t):
+            rr = prob._residuals(t, resim.new_work())
             return float(rr @ rr)
 
         if prob.threads > 1:
             with cf.ThreadPoolExecutor(max_workers=prob.threads) as pool:
-                costs = list(pool.map(cost, col_t))
+                costs = list(pool.map(cost, pts))
         else:
-            costs = [cost(kt) for kt in col_t]
-        prob.evals += len(col_t)
-        # the Gauss-Newton prediction along the axis, from the two ±1 points' mean curvature
-        curv = (costs[2] + costs[3] - 2 * c0) / (2 * step * step)
-        worst = 0.0
-        for (_k, t), c in zip(col_t, costs, strict=True):
-            d = t[j] - theta[j]
-            pred = curv * d * d
-            if pred > 0:
-                worst = max(worst, abs((c - c0) - pred) / pred)
-            elif c < c0:
-                worst = math.inf
-        if worst > 1.0 or curv <= 0:
-            out[j] = (
-                "the cost along it is rugged at the scale of its standard error (within ±3 SE it departs from the "
-                "quadratic by more than 100 %): the ± is optimistic"
-            )
-    return out
+            costs = [cost(t) for t in pts]
+        prob.evals += len(pts)
+        d = np.array([t[j] - theta[j] for t in pts] + [0.0])
+        c = np.array(costs + [c0])
+        A = np.column_stack([np.ones_like(d), d, d * d])
+        coef, *_ = np.linalg.lstsq(A, c, rcond=None)
+        a = float(coef[2])
+        scatter = float(np.std(c - A @ coef))
+        se_cond_jac = math.sqrt(s2) / J_cond[j] if J_cond[j] > 0 else math.inf
+        if a <= 0:
+            eff = math.inf
+        else:
+            eff = math.sqrt((s2 + scatter) / a) * (se[j] / se_cond_jac if math.isfinite(se_cond_jac) else 1.0)
+        if eff > se[j]:
+            if eff > 2 * se[j]:
+                notes[j] = (
+                    f"the cost along it is rugged (scatter {scatter:.3g} about a quadratic over ±{_fmt(w)}): "
+                    f"standard error from the smoothed cost, {eff / se[j]:.1f}× the Jacobian's {_fmt(se[j])}"
+                    if a > 0
+                    else "the cost along it is not convex over ±5 standard errors"
+                )
+            se[j] = eff
+    return se, notes
 
 
 def undetermined(prob: Problem, stats: dict[str, Any]) -> dict[int, str]:
@@ -786,6 +827,7 @@ def fit(
     iterations = 0
     message = ""
     stats = None
+    rugged: dict[int, str] = {}
     for _pass in range(3):
         prob = Problem(recordings, base, active, fit_offsets, threads)
         x0 = prob.x0.copy()
@@ -813,6 +855,10 @@ def fit(
         say(f"  converged: {message} weighted rms {_wrms(r):.5g}; final Jacobian (central differences)")
         J = prob.jacobian(theta, central=True)
         stats = statistics(prob, theta, J, r)
+        say("  standard errors: the cost along each parameter, against a rugged cost")
+        se_eff, rugged = smoothed_se(prob, theta, stats)
+        stats["se_jacobian"] = stats["se"]
+        stats["se"] = np.concatenate([se_eff, stats["se"][prob.n_plant :]])
         und = undetermined(prob, stats)
         if not und or len(und) == len(active):
             for i, why in und.items():
@@ -825,8 +871,6 @@ def fit(
         offsets_start = theta[prob.n_plant :].copy()
         active = [n for k, n in enumerate(active) if k not in und]
     assert stats is not None
-    say("  checking the cost along each parameter (±3 standard errors)")
-    rugged = ruggedness(prob, theta, stats["se"])
     plist = []
     base_plant = base.plant()
     for n in names:

@@ -78,7 +78,7 @@ def identify_goals(threads: int | None = None, seeds: int = 1, quiet: bool = Fal
             _say(f"seed {seed}: recording {EXCITATION.name} (60 s) on the true plant", quiet)
             rec_dir = _record(EXCITATION, "baseline", tmpd / f"chirp_{seed}", seed, _truth_sets())
             rec = I.load_recording(rec_dir)
-            I.prepare(rec, 0.5, 50.0, 5.0)
+            I.prepare(rec, 0.5)
             _say(f"seed {seed}: fitting {len(TRUTH)} parameters from the default plant", quiet)
             t0 = time.perf_counter()
             res = I.fit([rec], base, list(TRUTH), threads=threads, say=(lambda m: None) if quiet else I._stderr)

@@ -124,8 +124,10 @@ def report_markdown(
         "",
         f"Output error on the recorded command: the truth kernels re-simulate each recording driven by its `u_v`, in "
         f"segments of about {settings['segment_s']:g} s (multiple shooting), each started from the measured state. "
-        f"Position and velocity at a segment start come from a Savitzky–Golay fit of the measured position "
-        f"({settings['smooth_ms']:g} ms, cubic), the pressures from one of {settings['p_smooth_ms']:g} ms; the states "
+        "Position and velocity at a segment start come from a cubic Savitzky–Golay fit of the measured position, "
+        "the pressures from one of the measured pressures ("
+        + ", ".join(f"{k}: {v[0]:g} and {v[1]:g} ms" for k, v in settings["smooth_ms"].items())
+        + "); the states "
         "no sensor measures (chamber temperatures, LuGre bristle deflection, spool position and rate) carry over from "
         "the end of the previous segment's simulation, and start the first at the rig's initial state. Segment "
         "boundaries sit where the piston moves fastest (at least "

@@ -10,8 +10,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import yaml
-
 from conftest import REPO
+
 from rig import identify as I
 from rig.cli import main
 from rig.profile import load_plant_overlay, load_profile
@@ -43,7 +43,7 @@ def recording(tmp_path_factory):
 
 def _fit(rec_dir, names, **kw):
     rec = I.load_recording(rec_dir)
-    I.prepare(rec, 0.5, 50.0)
+    I.prepare(rec, 0.5)
     kw.setdefault("scan_rounds", 0)
     return I.fit([rec], NOMINAL, names, threads=1, say=lambda m: None, **kw)
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import read_signals
+
 from rig.errors import InputError
 from rig.profile import load_profile_text
 from rig.reference import load_force

@@ -93,8 +93,7 @@ def test_table_round_trips_a_sampled_sinusoid(tmp_path):
 
     pq.write_table(pa.table({"time": ts, "pos": a * np.sin(w * ts)}), tmp_path / "sine.parquet")
     (tmp_path / "q.yaml").write_text(
-        HEAD.format(dur=10)
-        + "reference: {kind: table, file: sine.parquet, time_column: time, position_column: pos}\n"
+        HEAD.format(dur=10) + "reference: {kind: table, file: sine.parquet, time_column: time, position_column: pos}\n"
     )
     q = load_profile(tmp_path / "q.yaml")
     assert np.allclose(evaluate(q.spec.reference, t), got, rtol=0, atol=1e-12)

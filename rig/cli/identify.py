@@ -54,12 +54,17 @@ def register(sub) -> None:
     p.add_argument(
         "--smooth-ms",
         type=float,
-        default=50.0,
+        default=None,
         metavar="MS",
-        help="Savitzky-Golay window for the start position and velocity (default 50 ms)",
+        help="Savitzky-Golay window for the segments' start position and velocity (default 50 ms; 5 ms for a "
+        "recording whose profile declares a noise-free position sensor)",
     )
     p.add_argument(
-        "--p-smooth-ms", type=float, default=5.0, metavar="MS", help="window for the start pressures (default 5 ms)"
+        "--p-smooth-ms",
+        type=float,
+        default=None,
+        metavar="MS",
+        help="window for the start pressures (default 50 ms; 5 ms for noise-free pressure sensors)",
     )
     p.add_argument(
         "--signals",
@@ -128,7 +133,7 @@ def cmd_identify(a: argparse.Namespace) -> int:
     if not a.runs:
         raise InputError("rig identify: give at least one RUN_DIR (or --list-params)")
     for name, v in (("--segment-s", a.segment_s), ("--smooth-ms", a.smooth_ms), ("--p-smooth-ms", a.p_smooth_ms)):
-        if not v > 0:
+        if v is not None and not v > 0:
             raise InputError(f"{name}: must be > 0, got {v}")
     if a.threads is not None and a.threads < 1:
         raise InputError(f"--threads: must be >= 1, got {a.threads}")
@@ -158,8 +163,7 @@ def cmd_identify(a: argparse.Namespace) -> int:
     settings = {
         "params": names,
         "segment_s": a.segment_s,
-        "smooth_ms": a.smooth_ms,
-        "p_smooth_ms": a.p_smooth_ms,
+        "smooth_ms": {r.name: list(r.smooth_ms) for r in recs},
         "start_speed_mps": I.START_SPEED_MPS,
         "signals": {r.name: list(r.signals) for r in recs},
         "fit_offsets": not a.no_offsets,
@@ -242,7 +246,7 @@ def _summary(res: I.FitResult, validation: list[dict], out: Path) -> None:
         if p.value is None:
             print(f"  {p.name:22s} not determined: {p.reason}")
         else:
-            note = "  (rugged cost: ± optimistic)" if p.note else ""
+            note = "  (rugged cost: ± from the smoothed cost)" if p.note else ""
             print(f"  {p.name:22s} {R.fmt(p.value):>12s} ± {R.fmt(p.se):<10s} (base {R.fmt(p.base)}){note}")
     w = res.rms_sigma
     print(f"weighted residual rms (1 = sensor noise): base plant {w['base']:.4g}, fitted {w['fit']:.4g}")
