@@ -594,22 +594,19 @@ def statistics(prob: Problem, theta: np.ndarray, J: np.ndarray, r: np.ndarray) -
     }
 
 
-def smoothed_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[np.ndarray, dict[int, str]]:
+def rugged_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[np.ndarray, dict[int, str]]:
     """Standard errors that also cover a rugged cost: each plant parameter's cost profile (others fixed) over a
     window of max(5 standard errors, 2 % of its scale), fitted by a quadratic.
 
     Static friction is the usual case: break-away is a threshold on a force that wiggles with the valve command,
     so the cost has steps a few newtons apart and the minimum found sits in one of many narrow dips, which the local
-    Jacobian describes as a precise estimate. With ``a`` the curvature of the fitted quadratic and ``σc²`` the
-    scatter of the cost about it, the estimate can lie anywhere the smoothed cost is within ``s² + σc`` of its
-    minimum: the conditional standard error is ``sqrt((s² + σc)/a)``; it is scaled to a marginal one by the ratio
-    the Jacobian gives, and reported when it exceeds the Jacobian's. Returns the standard errors and, per widened
-    parameter, a note."""
+    Jacobian describes as a precise estimate. With ``a`` the curvature of the fitted quadratic and ``σc`` the rms
+    scatter of the cost about it, a dip anywhere the smoothed cost is within ``σc`` of its minimum could have been
+    found instead: the width ``sqrt(σc/a)`` is added (in quadrature) to the Jacobian's standard error when it is
+    the larger. Returns the standard errors and, per widened parameter, a note."""
     se = np.array(stats["se"], dtype=np.float64)
-    s2 = float(stats["s2"])
     r0 = prob.residuals(theta)
     c0 = float(r0 @ r0)
-    J_cond = np.asarray(stats["col_norm"]) / prob.scale  # |J_j| in physical units
     notes: dict[int, str] = {}
     fractions = np.concatenate([-np.arange(6, 0, -1), np.arange(1, 7)]) / 6.0
     for j in range(prob.n_plant):
@@ -635,21 +632,15 @@ def smoothed_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tupl
         A = np.column_stack([np.ones_like(d), d, d * d])
         coef, *_ = np.linalg.lstsq(A, c, rcond=None)
         a = float(coef[2])
-        scatter = float(np.std(c - A @ coef))
-        se_cond_jac = math.sqrt(s2) / J_cond[j] if J_cond[j] > 0 else math.inf
-        if a <= 0:
-            eff = math.inf
-        else:
-            eff = math.sqrt((s2 + scatter) / a) * (se[j] / se_cond_jac if math.isfinite(se_cond_jac) else 1.0)
-        if eff > se[j]:
-            if eff > 2 * se[j]:
-                notes[j] = (
-                    f"the cost along it is rugged (scatter {scatter:.3g} about a quadratic over ±{_fmt(w)}): "
-                    f"standard error from the smoothed cost, {eff / se[j]:.1f}× the Jacobian's {_fmt(se[j])}"
-                    if a > 0
-                    else "the cost along it is not convex over ±5 standard errors"
-                )
-            se[j] = eff
+        scatter = float(np.sqrt(np.mean((c - A @ coef) ** 2)))
+        width = math.sqrt(scatter / a) if a > 0 else w
+        if width > se[j]:
+            notes[j] = (
+                f"the cost along it is rugged (rms scatter {scatter:.3g} about a quadratic over ±{_fmt(w)}): its "
+                f"standard error includes the width {_fmt(width)} of the region the fit could have stopped in "
+                f"(the Jacobian alone gives {_fmt(se[j])})"
+            )
+            se[j] = math.hypot(se[j], width)
     return se, notes
 
 
@@ -827,7 +818,6 @@ def fit(
     iterations = 0
     message = ""
     stats = None
-    rugged: dict[int, str] = {}
     for _pass in range(3):
         prob = Problem(recordings, base, active, fit_offsets, threads)
         x0 = prob.x0.copy()
@@ -855,10 +845,6 @@ def fit(
         say(f"  converged: {message} weighted rms {_wrms(r):.5g}; final Jacobian (central differences)")
         J = prob.jacobian(theta, central=True)
         stats = statistics(prob, theta, J, r)
-        say("  standard errors: the cost along each parameter, against a rugged cost")
-        se_eff, rugged = smoothed_se(prob, theta, stats)
-        stats["se_jacobian"] = stats["se"]
-        stats["se"] = np.concatenate([se_eff, stats["se"][prob.n_plant :]])
         und = undetermined(prob, stats)
         if not und or len(und) == len(active):
             for i, why in und.items():
@@ -871,6 +857,16 @@ def fit(
         offsets_start = theta[prob.n_plant :].copy()
         active = [n for k, n in enumerate(active) if k not in und]
     assert stats is not None
+    say("  standard errors: the cost along each parameter, against a rugged cost")
+    se_eff, rugged = rugged_se(prob, theta, stats)
+    stats["se_jacobian"] = stats["se"]
+    stats["se"] = np.concatenate([se_eff, stats["se"][prob.n_plant :]])
+    for k in range(prob.n_plant):
+        if se_eff[k] > UNDETERMINED_REL_SE * prob.scale[k] and k in rugged:
+            dropped[active[k]] = (
+                f"the cost along it is too rugged: its standard error {_fmt(se_eff[k])} exceeds "
+                f"{UNDETERMINED_REL_SE:.0%} of its scale {_fmt(prob.scale[k])}"
+            )
     plist = []
     base_plant = base.plant()
     for n in names:
