@@ -173,3 +173,28 @@ def test_validation_on_a_held_out_run_open_and_closed_loop(recording, tmp_path):
     assert abs(cl["calibrated"]["s1rms_mm"] - rec_rms) < abs(cl["base"]["s1rms_mm"] - rec_rms)
     assert (out / "fit_chirp.png").stat().st_size > 10_000 and (out / "validate_held.png").is_file()
     assert "Validation on held-out recordings" in (out / "identify.md").read_text()
+
+
+def test_plant_overlays_from_a_file_and_a_station(tmp_path, capsys):
+    (tmp_path / "fit.yaml").write_text("plant:\n  params: {fc_ext_n: 47.5, v0a_m3: 3.3e-5}\nidentified: {by: hand}\n")
+    (tmp_path / "station.yaml").write_text("plant:\n  params: {fc_ext_n: 45.0, spool_hz: 250}\n")
+    prof = REPO / "profiles/paper/sine_05hz.yaml"
+    out = tmp_path / "run"
+    args = ["run", str(prof), "--set", "duration_s=13", "--rerun", "off", "--out", str(out)]
+    assert main(args + ["--plant-fit", str(tmp_path / "fit.yaml"), "--station", str(tmp_path / "station.yaml")]) == 0
+    import json
+
+    rec = json.loads((out / "record.json").read_text())
+    # the station's plant first, --plant-fit over it, the profile's own params beneath both
+    assert rec["backend"]["plant"]["fc_ext_n"] == 47.5 and rec["backend"]["plant"]["spool_hz"] == 250
+    assert rec["profile"]["plant_overlay"]["params"]["v0a_m3"] == 3.3e-5
+    capsys.readouterr()
+    (tmp_path / "bad.yaml").write_text("plant:\n  params: {fc_ext_n: -1}\n")
+    assert main(["run", str(prof), "--plant-fit", str(tmp_path / "bad.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml: plant.params.fc_ext_n" in err and err.count("\n") == 1
+    (tmp_path / "bad2.yaml").write_text("plant:\n  params: {payload_kg: 5}\n")
+    assert main(["run", str(prof), "--plant-fit", str(tmp_path / "bad2.yaml")]) == 2
+    assert "plant.params.payload_kg: not in an overlay" in capsys.readouterr().err
+    assert main(["suite", str(REPO / "profiles/paper/suite.yaml"), "--plant-fit", str(tmp_path / "nope.yaml")]) == 2
+    assert "no such plant overlay file" in capsys.readouterr().err
