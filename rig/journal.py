@@ -87,7 +87,15 @@ def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
             if upto <= written:
                 return
             cols, timing = signal_columns(
-                buf, written, upto, cfg["period_s"], cfg["refs"], cfg["dist"], cfg["diag_names"], cfg["truth_names"]
+                buf,
+                written,
+                upto,
+                cfg["period_s"],
+                cfg["refs"],
+                cfg["dist"],
+                cfg["diag_names"],
+                cfg["truth_names"],
+                cfg.get("load"),
             )
             cols.update({k: timing[k] for k in TIMING_COLUMNS})
             batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
@@ -138,7 +146,16 @@ class Journal:
 
     @classmethod
     def start(
-        cls, path: Path, buf: Buffers, refs, dist, period_s: float, diag_names, truth_names, timeout_s: float = 30.0
+        cls,
+        path: Path,
+        buf: Buffers,
+        refs,
+        dist,
+        period_s: float,
+        diag_names,
+        truth_names,
+        timeout_s: float = 30.0,
+        load=None,
     ) -> Journal:
         """Start the journal process and wait until it has the buffers; raises RuntimeError if it cannot."""
         ctx = mp.get_context("spawn")
@@ -151,6 +168,7 @@ class Journal:
             "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
             "refs": refs,
             "dist": dist,
+            "load": load,  # the profile's load forces per tick, or None (then no load columns)
             "period_s": period_s,
             "diag_names": tuple(diag_names),
             "truth_names": tuple(truth_names),

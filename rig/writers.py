@@ -165,6 +165,7 @@ class JournalWriter(_Base):
                 plan.period_s,
                 ctx.diagnostic_names,
                 ctx.truth_names,
+                load=plan.load,
             )
             ctx.record["journal"] = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
         except RuntimeError as e:  # the run goes on; only its crash safety is lost, and the record says so
