@@ -197,8 +197,9 @@ def rhs(X, P, u_v, f_n, k_n_m, dX):
         fstop = max(0.0, P[I_KS] * (-half - x) - P[I_CS] * v)
 
     m = P[I_M] * (1.0 + P[I_MVAR] * x)
-    fp = pa * sa - pb * sb - p0 * (sa - sb)
-    acc = (fp - ff - m * P[I_G] + fstop + (f_n - k_n_m * x)) / m
+    # the load joins the pneumatic force; with no load (f_n = k_n_m = 0) the sum is bit for bit the unloaded one
+    fp = (pa * sa - pb * sb - p0 * (sa - sb)) + (f_n - k_n_m * x)
+    acc = (fp - ff - m * P[I_G] + fstop) / m
 
     dX[X_X] = v
     dX[X_V] = acc
