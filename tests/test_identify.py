@@ -198,3 +198,24 @@ def test_plant_overlays_from_a_file_and_a_station(tmp_path, capsys):
     assert "plant.params.payload_kg: not in an overlay" in capsys.readouterr().err
     assert main(["suite", str(REPO / "profiles/paper/suite.yaml"), "--plant-fit", str(tmp_path / "nope.yaml")]) == 2
     assert "no such plant overlay file" in capsys.readouterr().err
+
+
+def test_the_three_reasons_a_parameter_is_not_determined():
+    """A zero Jacobian column, a null direction of the scaled Jacobian, a standard error beyond half the scale."""
+    from types import SimpleNamespace
+
+    names = ["a", "b", "c", "d", "e"]
+    prob = SimpleNamespace(n_plant=5, names=names, labels=names, scale=np.ones(5))
+    null = np.array([0.0, 0.7071, -0.7071, 0.0, 0.0])  # the data see b + c, never b - c
+    stats = {
+        "col_norm": np.array([0.0, 1.0, 1.0, 1.0, 1.0]),
+        "null_dirs": [null],
+        "rank": 4,
+        "se": np.array([0.0, 1.0, 1.0, 0.8, 0.1]),
+        "corr": np.eye(5),
+    }
+    und = I.undetermined(prob, stats)
+    assert set(und) == {0, 1, 2, 3}
+    assert "do not depend on it" in und[0]
+    assert "rank-deficient" in und[1] and "combination with c" in und[1]
+    assert "standard error 0.8 exceeds 50% of its scale 1" in und[3]
