@@ -98,18 +98,21 @@ def fittable_params() -> list[str]:
     return [n for n, f in PlantParams.model_fields.items() if n not in NOT_FITTABLE and f.annotation is float]
 
 
-def field_bounds(name: str) -> tuple[float, float]:
-    """The field's own validation bounds; an exclusive bound is moved inwards by a relative 1e-9."""
+def field_bounds(name: str, exclusive_step: float = 1e-9) -> tuple[float, float]:
+    """The field's own validation bounds; an exclusive bound is moved inwards by ``exclusive_step`` relative to it
+    (or, for a bound of 0, to the field's default value)."""
     lo, hi = -math.inf, math.inf
-    for m in PlantParams.model_fields[name].metadata:
+    f = PlantParams.model_fields[name]
+    ref = abs(float(f.default)) if isinstance(f.default, (int, float)) and f.default else 1.0
+    for m in f.metadata:
         if isinstance(m, at.Ge):
             lo = float(m.ge)
         elif isinstance(m, at.Gt):
-            lo = float(m.gt) + 1e-9 * max(abs(float(m.gt)), 1e-12)
+            lo = float(m.gt) + exclusive_step * (abs(float(m.gt)) or ref)
         elif isinstance(m, at.Le):
             hi = float(m.le)
         elif isinstance(m, at.Lt):
-            hi = float(m.lt) - 1e-9 * max(abs(float(m.lt)), 1e-12)
+            hi = float(m.lt) - exclusive_step * (abs(float(m.lt)) or ref)
     return lo, hi
 
 

@@ -121,9 +121,11 @@ def list_params() -> int:
     names = I.fittable_params()
     print("fittable PlantParams fields (bounds are the fields' own validation bounds):")
     for n in names:
-        lo, hi = I.field_bounds(n)
+        lo, hi = I.field_bounds(n, exclusive_step=0.0)
+        left = "(" if I.field_bounds(n)[0] != lo else "["
+        right = ")" if I.field_bounds(n)[1] != hi else "]"
         star = " (default group)" if n in I.DEFAULT_PARAMS else ""
-        print(f"  {n:26s} [{lo:.4g}, {hi:.4g}]{star}")
+        print(f"  {n:26s} {left}{lo:.4g}, {hi:.4g}{right}{star}")
     return 0
 
 
