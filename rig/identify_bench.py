@@ -6,8 +6,8 @@ quantisation on) on it; ``rig identify``'s fit starts from the unperturbed plant
 
 * recovery: each parameter's error against the truth (the null's against its offset from 5.0 V), and whether the
   truth lies within 3 standard errors;
-* prediction: a held-out profile (not used in the fit) run closed loop on the true plant, on the calibrated sim and
-  on the uncalibrated one; the s1rms of each.
+* prediction: held-out profiles (not used in the fit) run closed loop on the true plant, on the calibrated sim and
+  on the uncalibrated one, over five seeds each (paired and unpaired, see :func:`_predictions`); the s1rms of each.
 
 Nothing here is asserted: the figures are printed, and a shortfall is a shortfall.
 """
@@ -104,42 +104,59 @@ def identify_goals(threads: int | None = None, seeds: int = 1, quiet: bool = Fal
                 "weighted_rms": res.rms_sigma,
             }
             if s == 0:
-                values = res.overlay_params()
-                preds = []
-                for prof, ctl in HELD_OUT:
-                    _say(f"held out {prof.name} × {ctl}: true plant, calibrated sim, uncalibrated sim", quiet)
-                    truth_run = run(
-                        RunRequest(
-                            load_profile(prof, _truth_sets()),
-                            controller=ctl,
-                            out_dir=tmpd / f"held_{prof.stem}_truth",
-                            rerun="off",
-                        )
-                    )
-                    sims = {}
-                    for label, vals in (("calibrated", values), ("uncalibrated", {})):
-                        sets = [f"plant.params.{k}={v!r}" for k, v in vals.items()]
-                        r2 = run(
-                            RunRequest(
-                                load_profile(prof, sets),
-                                controller=ctl,
-                                seed=(load_profile(prof).spec.seed + 1000),
-                                out_dir=tmpd / f"held_{prof.stem}_{label}",
-                                rerun="off",
-                            )
-                        )
-                        sims[label] = (r2.record.get("metrics") or {}).get("s1rms_mm")
-                    preds.append(
-                        {
-                            "profile": str(prof.relative_to(REPO)),
-                            "controller": ctl,
-                            "true_s1rms_mm": (truth_run.record.get("metrics") or {}).get("s1rms_mm"),
-                            **{f"{k}_s1rms_mm": v for k, v in sims.items()},
-                        }
-                    )
-                out["predictions"] = preds
+                out["predictions"] = _predictions(res.overlay_params(), tmpd, quiet)
             out["fits"].append(fit_info)
     return out
+
+
+PREDICTION_SEEDS = (1, 2, 3, 4, 5)
+UNPAIRED_OFFSET = 1000
+
+
+def _s1rms(prof: Path, ctl: str, sets: list[str], seed: int, out: Path) -> float:
+    res = run(RunRequest(load_profile(prof, sets), controller=ctl, seed=seed, out_dir=out, rerun="off"))
+    return float((res.record.get("metrics") or {}).get("s1rms_mm"))
+
+
+def _predictions(values: dict[str, float], tmpd: Path, quiet: bool) -> list[dict[str, Any]]:
+    """Each held-out case on the true plant, the calibrated sim and the uncalibrated one, over several seeds.
+
+    The s1rms of one run moves with its noise realisation (ARNNC on the step: ±12 % from seed to seed on the same
+    plant), so one run against one run would measure the seed as much as the plant. Two comparisons: paired (the same
+    seeds on every plant: only the plant differs) and unpaired (the sims on other seeds than the truth, as a bench
+    and its sim never share noise), both as means over the seeds."""
+    out = []
+    truth_sets = _truth_sets()
+    sim_sets = {
+        "calibrated": [f"plant.params.{k}={v!r}" for k, v in values.items()],
+        "uncalibrated": [],
+    }
+    for prof, ctl in HELD_OUT:
+        _say(
+            f"held out {prof.name} × {ctl}: true plant, calibrated and uncalibrated sim, seeds {PREDICTION_SEEDS}",
+            quiet,
+        )
+        d = tmpd / f"held_{prof.stem}"
+        truth = [_s1rms(prof, ctl, truth_sets, sd, d / f"truth_{sd}") for sd in PREDICTION_SEEDS]
+        row: dict[str, Any] = {
+            "profile": str(prof.relative_to(REPO)),
+            "controller": ctl,
+            "seeds": list(PREDICTION_SEEDS),
+            "true_s1rms_mm": truth,
+        }
+        for label, sets in sim_sets.items():
+            row[f"{label}_paired_s1rms_mm"] = [
+                _s1rms(prof, ctl, sets, sd, d / f"{label}_{sd}") for sd in PREDICTION_SEEDS
+            ]
+            row[f"{label}_unpaired_s1rms_mm"] = [
+                _s1rms(prof, ctl, sets, sd + UNPAIRED_OFFSET, d / f"{label}_u{sd}") for sd in PREDICTION_SEEDS
+            ]
+        out.append(row)
+    return out
+
+
+def _mean(v: list[float]) -> float:
+    return sum(v) / len(v)
 
 
 def format_goals(r: dict[str, Any]) -> str:
@@ -172,9 +189,18 @@ def format_goals(r: dict[str, Any]) -> str:
         L.append(f"    within 10 %: {ok10}/{len(f['params'])}; truth within 3 se: {ok3}/{len(f['params'])}")
     for p in r.get("predictions", []):
         t = p["true_s1rms_mm"]
+        tm = _mean(t)
         L.append(
-            f"  held out {p['profile']} × {p['controller']}: s1rms true plant {t:.4g} mm; calibrated sim "
-            f"{p['calibrated_s1rms_mm']:.4g} mm ({(p['calibrated_s1rms_mm'] - t) / t * 100:+.1f} %); uncalibrated "
-            f"{p['uncalibrated_s1rms_mm']:.4g} mm ({(p['uncalibrated_s1rms_mm'] - t) / t * 100:+.1f} %)"
+            f"  held out {p['profile']} × {p['controller']}, s1rms over seeds {p['seeds'][0]}–{p['seeds'][-1]}: true "
+            f"plant mean {tm:.4g} mm (seed to seed {min(t):.4g}–{max(t):.4g})"
         )
+        for label in ("calibrated", "uncalibrated"):
+            pa = p[f"{label}_paired_s1rms_mm"]
+            un = p[f"{label}_unpaired_s1rms_mm"]
+            paired = _mean([(a - b) / b for a, b in zip(pa, t, strict=True)]) * 100
+            other = (_mean(un) - tm) / tm * 100
+            L.append(
+                f"    {label:12s} sim: same seeds mean {_mean(pa):.4g} mm ({paired:+.1f} % per seed, mean); "
+                f"other seeds mean {_mean(un):.4g} mm ({other:+.1f} % against the true mean)"
+            )
     return "\n".join(L)
