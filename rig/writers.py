@@ -83,6 +83,7 @@ class RunContext:
             self.plan.dist_x_m,
             self.diagnostic_names,
             self.truth_names,
+            self.plan.load,
         )
 
 
@@ -164,6 +165,7 @@ class JournalWriter(_Base):
                 plan.period_s,
                 ctx.diagnostic_names,
                 ctx.truth_names,
+                load=plan.load,
             )
             ctx.record["journal"] = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
         except RuntimeError as e:  # the run goes on; only its crash safety is lost, and the record says so
@@ -208,6 +210,7 @@ class TelemetryWriter(_Base):
             plan.period_s,
             ctx.diagnostic_names,
             ctx.truth_names,
+            load=plan.load,
             **plan.telemetry_debug,
         )
         if not sender.start(announce=plan.announce):
