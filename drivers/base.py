@@ -158,6 +158,12 @@ class Backend(ABC):
         """Further top-level sections for record.json (the replay's comparison, say); none by default."""
         return {}
 
+    def measurements(self) -> list[dict[str, Any]]:
+        """Pass/fail measurements the backend makes itself (the replay's command comparison): each a dict with
+        ``name``, ``value``, ``min``, ``max``, ``outcome`` (PASS, FAIL or UNSET) and optionally ``detail`` (the
+        reason's words). They decide the outcome together with the profile's criteria; none by default."""
+        return []
+
     def artifacts(self) -> list[str]:
         """Files this backend wrote into ``setup.run_dir`` during this run (``bus.log``)."""
         return []

@@ -10,7 +10,9 @@ inside this process, so the whole CAN path runs without hardware on python-can's
 
 from __future__ import annotations
 
+import configparser
 import itertools
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -25,53 +27,159 @@ from rig.drivers.sim import SimBackend
 from rig.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
 
 BUS_LOG = "bus.log"
+#: bus.log formats by extension, as ``python -m can.logger -f`` chooses them (all read back by ``can.LogReader``)
+LOG_FORMATS = {".log": "candump -L (can-utils)", ".asc": "Vector ASC", ".blf": "Vector BLF"}
 _check_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
 # python-can keys a profile's or station file's backend section may carry besides ours
 BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
-OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config")
+OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config", "bus_log")
+MAX_SENSOR_TIMEOUT_S = 10.0
+_WHOLE_BPS = "expected a whole number of bit/s > 0"
+
+
+def _shown(v: Any, limit: int = 60) -> str:
+    r = repr(v)
+    return r if len(r) <= limit else r[: limit - 5] + "…" + r[-4:]
+
+
+def _config_sections(path: Any) -> tuple[list[str], set[str]]:
+    """The python-can config files that exist (the given one, else python-can's default places) and their
+    sections; raises InputError for a file that is missing or does not parse."""
+    parser = configparser.ConfigParser()
+    if path is not None:
+        p = Path(str(path)).expanduser()
+        if not p.is_file():
+            raise InputError(f"--can-config {path}: no such file (a python-can config file, e.g. ~/.canrc)")
+        files = [str(p)]
+    else:
+        files = [str(Path(f).expanduser()) for f in can.util.CONFIG_FILES if Path(f).expanduser().is_file()]
+    try:
+        parser.read(files)
+    except (configparser.Error, UnicodeDecodeError, OSError) as e:
+        where = files[0] if len(files) == 1 else ", ".join(files)
+        why = " ".join(str(e).split())[:160]
+        raise InputError(f"--can-config {where}: not a python-can config file ({why})") from None
+    return files, set(parser.sections())
 
 
 def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
-    """Arguments for ``can.Bus`` from the options, through python-can's own config lookup (files, env, context)."""
+    """Arguments for ``can.Bus`` from the options, through python-can's own config lookup (files, env, context);
+    raises InputError for a config file that is missing or does not parse, or a context it does not hold."""
     given = {k: v for k, v in options.items() if k in BUS_KEYS and v is not None}
     given.pop("receive_own_messages", None)
+    path = options.get("config")
+    if path is not None and not isinstance(path, (str, Path)):
+        raise InputError(f"--can-config (backend.config): expected a file name, got {_shown(path)}")
+    files, sections = _config_sections(path)
+    context = given.get("context")
+    if context is not None:
+        if not isinstance(context, str) or not context:
+            raise InputError(f"--can-context (backend.context): expected a section name, got {_shown(context)}")
+        if not files:
+            raise InputError(
+                f"--can-context {context}: no python-can config file to find it in (give --can-config FILE; "
+                f"python-can looks in {', '.join(can.util.CONFIG_FILES)})"
+            )
+        if context not in sections:
+            held = f"its sections: {', '.join(sorted(sections))}" if sections else "it has no sections"
+            raise InputError(f"--can-context {context}: no [{context}] section in {', '.join(files)}; {held}")
     try:
-        cfg = can.util.load_config(path=options.get("config"), config=given, context=given.get("context"))
+        cfg = can.util.load_config(path=path, config=given, context=context)
     except can.CanInterfaceNotImplementedError as e:
         if not given.get("interface"):
             raise InputError(
                 "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
                 "station file or a python-can config"
             ) from None
-        raise InputError(f"-i/--interface {given['interface']!r}: {e}") from None
-    except (ValueError, OSError) as e:
+        raise InputError(f"-i/--interface {_shown(given['interface'])}: {e}") from None
+    except (ValueError, TypeError, OSError) as e:
         raise InputError(f"CAN configuration: {e}") from None
     cfg.pop("context", None)
     return cfg
 
 
+def bus_log_name(options: dict[str, Any]) -> str:
+    """The bus log's file name in the run directory (``bus_log`` option, default ``bus.log``); its extension
+    chooses the format (:data:`LOG_FORMATS`). Raises InputError for a path or an unknown extension."""
+    name = options.get("bus_log", BUS_LOG)
+    if not isinstance(name, str) or not name or name != Path(name).name or name.startswith("."):
+        raise InputError(
+            f"--bus-log (backend.bus_log): expected a file name in the run directory such as bus.blf, "
+            f"got {_shown(name)}"
+        )
+    if Path(name).suffix.lower() not in LOG_FORMATS:
+        formats = ", ".join(f"{k} ({v})" for k, v in LOG_FORMATS.items())
+        raise InputError(f"--bus-log {name}: unknown format; the extension chooses one of {formats}")
+    return name
+
+
+def open_log_writer(path: Path, channel: Any) -> can.Listener:
+    """python-can's writer for ``path``'s format (by extension, as ``can.Logger`` chooses)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".asc":
+        return can.ASCWriter(path, channel=1)
+    if suffix == ".blf":
+        return can.BLFWriter(path, channel=1)
+    return can.CanutilsLogWriter(path, channel=str(channel))
+
+
 def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
-    """Check the CAN options before anything opens; raises InputError with the key named."""
+    """Check the CAN options before anything opens; raises InputError with the key named and what was expected."""
+    bad_keys = [k for k in options if not isinstance(k, str)]
+    if bad_keys:
+        raise InputError(f"backend options: keys must be names, got {_shown(bad_keys[0])}")
     unknown = sorted(set(options) - set(OPTION_KEYS))
     if unknown:
         raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
+    for key in ("interface", "channel", "bitrate", "data_bitrate"):
+        v = options.get(key)
+        if isinstance(v, (list, dict, tuple, set, float, bool)) and v is not None:
+            if key == "bitrate":
+                raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(v)}")
+            if key == "data_bitrate":
+                raise InputError(f"backend.data_bitrate: {_WHOLE_BPS}, got {_shown(v)}")
+            raise InputError(
+                f"-{key[0]}/--{key} (backend.{key}): expected a name "
+                f"({'socketcan, virtual, pcan, …' if key == 'interface' else 'can0, vcan0, a virtual bus name'}), "
+                f"got {_shown(v)}"
+            )
+    if "emulator" in options and not isinstance(options["emulator"], bool):
+        raise InputError(f"backend.emulator: expected true or false, got {_shown(options['emulator'])}")
+    faults = options.get("faults")
+    if faults is not None and (not isinstance(faults, list) or not all(isinstance(f, str) for f in faults)):
+        raise InputError(f"backend.faults: expected a list of KIND@TICK[:N], got {_shown(faults)}")
+    if "sensor_timeout_s" in options:
+        t = options["sensor_timeout_s"]
+        ok = isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t)
+        if not ok or not 0.0 < t <= MAX_SENSOR_TIMEOUT_S:
+            raise InputError(
+                f"backend.sensor_timeout_s: expected seconds > 0 and <= {MAX_SENSOR_TIMEOUT_S:g} (how long a tick "
+                f"waits for its SENSOR frame), got {_shown(t)}"
+            )
+    bus_log_name(options)
     cfg = bus_kwargs(options)
     if not cfg.get("interface"):
         raise InputError(
             "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
             "station file or a python-can config"
         )
-    if cfg.get("channel") in (None, ""):
+    channel = cfg.get("channel")
+    if channel is None or channel == "":
         raise InputError("socketcan backend: no channel; give -c/--channel (e.g. can0, vcan0)")
-    bitrate = int(cfg.get("bitrate") or P.DEFAULT_BITRATE)
-    if bitrate <= 0:
-        raise InputError(f"-b/--bitrate: must be > 0, got {bitrate}")
+    if not isinstance(channel, (str, int)) or isinstance(channel, bool):
+        shown = _shown(channel)
+        raise InputError(f"-c/--channel (backend.channel): expected a name such as can0 or vcan0, got {shown}")
+    bitrate = cfg.get("bitrate")
+    if bitrate is None:
+        bitrate = P.DEFAULT_BITRATE
+    if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
+        raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(bitrate)}")
     load, per = P.bus_load(bitrate)
     if load > P.MAX_BUS_LOAD:
         detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
         raise InputError(
-            f"bus load {load:.0%} of {bitrate / 1e3:.0f} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
+            f"bus load {load:.0%} of {bitrate / 1e3:g} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
             f"({detail}); use a faster bitrate (1 Mbit/s: {P.bus_load(1_000_000)[0]:.0%})"
         )
     if period_s != 0.001:
@@ -108,7 +216,9 @@ class CANBackend(Backend):
         self.codec = P.Codec.load()
         self.stale_limit = P.staleness_ticks(period_s)
         default_timeout = 0.6 * period_s if realtime else 0.25
-        self.timeout_s = float(self.options.get("sensor_timeout_s") or default_timeout)
+        timeout = self.options.get("sensor_timeout_s")
+        self.timeout_s = float(default_timeout if timeout is None else timeout)
+        self.bus_log = bus_log_name(self.options)
         self.emulator_factory = emulator_factory
         self.emulator = None
         self.bus: can.BusABC | None = None
@@ -188,16 +298,23 @@ class CANBackend(Backend):
             raise BackendUnavailableError(f"{self.where}: cannot open the bus: {e}") from e
 
     def _open(self) -> None:
-        if self.emulator_factory is not None:
-            self.emulator = self.emulator_factory(self.cfg)
-            self.emulator.start()
-        self.bus = self._open_bus()
-        if self.run_dir is not None:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            self._log = can.CanutilsLogWriter(self.run_dir / BUS_LOG, channel=str(self.cfg["channel"]))
-            self._log_written = True
-        self._t0_wall = time.time()
-        self._await_daq()
+        # A failure part way (the emulator up, the bus refused) must release what was opened: the base class
+        # only closes a backend that opened.
+        try:
+            if self.emulator_factory is not None:
+                self.emulator = self.emulator_factory(self.cfg)
+                self.emulator.start()
+            self.bus = self._open_bus()
+            if self.run_dir is not None:
+                self.run_dir.mkdir(parents=True, exist_ok=True)
+                self._log = open_log_writer(self.run_dir / self.bus_log, self.cfg["channel"])
+                self._log_written = True
+            self._t0_wall = time.time()
+            self._tick = -1  # frames before the first SYNC (the DAQ heartbeat awaited now) belong to tick -1
+            self._await_daq()
+        except BaseException:
+            self._close()
+            raise
 
     def _await_daq(self, timeout_s: float = 2.0) -> None:
         """Wait for the DAQ's heartbeat before the first SYNC: a clear error now instead of a stale trip later."""
@@ -207,6 +324,8 @@ class CANBackend(Backend):
             msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
             if msg is None:
                 break
+            if not self.realtime:
+                self._stamp(msg)
             self._log_msg(msg)
             if msg.arbitration_id == hb and not msg.is_error_frame:
                 self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
@@ -228,15 +347,20 @@ class CANBackend(Backend):
                 self.bus.shutdown()
         finally:
             self.bus = None
-            if self._log is not None:
-                self._log.stop()
-                self._log = None
-            if self.emulator is not None:
-                self.emulator.stop()
+            try:
+                if self._log is not None:
+                    self._log.stop()
+                    self._log = None
+            finally:
+                if self.emulator is not None:
+                    self.emulator.stop()
+                    self.emulator = None
 
     # logging ------------------------------------------------------------------------------------------------------
     def _stamp(self, msg: can.Message) -> can.Message:
-        """Lockstep runs log simulated time (t0 + tick·T + order); real-time runs the wall clock."""
+        """Lockstep runs log simulated time: t0 + tick·T + order·1 µs, every frame of the run, the heartbeat awaited
+        before the first SYNC included (tick −1), so the log is in order and spans the run's duration. Real-time
+        runs log the wall clock."""
         if self.realtime:
             if not msg.timestamp:
                 msg.timestamp = time.time()
@@ -251,12 +375,13 @@ class CANBackend(Backend):
 
     def _send(self, msg: can.Message) -> None:
         msg.is_rx = False  # "T" in bus.log
+        self._stamp(msg)  # before sending: the answers it provokes come later in the log
         try:
             self.bus.send(msg)
         except can.CanError as e:
             raise BackendIOError(f"{self.where}: send of frame 0x{msg.arbitration_id:03X} failed: {e}") from e
         self.counts["frames_tx"] += 1
-        self._log_msg(self._stamp(msg))
+        self._log_msg(msg)
 
     # per tick ----------------------------------------------------------------------------------------------------
     def _read(self, tick: int) -> np.ndarray:
@@ -264,6 +389,7 @@ class CANBackend(Backend):
         self._seq = 0
         self._before_sync(tick)
         self._send(self.codec.sync_msg(tick))
+        self._after_sync(tick)
         deadline = time.perf_counter() + self.timeout_s
         fresh = None
         sensor_id = self.codec.sensor.frame_id
@@ -338,7 +464,10 @@ class CANBackend(Backend):
         return self._meas
 
     def _before_sync(self, tick: int) -> None:
-        """Hook for the replay backend: release the recorded DAQ frames of this tick."""
+        """Hook for the replay backend, before this tick's SYNC goes out."""
+
+    def _after_sync(self, tick: int) -> None:
+        """Hook for the replay backend: release the recorded DAQ frames of this tick (after SYNC, as on the bus)."""
 
     def _write(self, u_v: float) -> None:
         self._cmd_counter = (self._cmd_counter + 1) & 0xF
@@ -348,7 +477,7 @@ class CANBackend(Backend):
             self._send(self.codec.rig_hb_msg(2 if self.state == "armed" else 1, self._hb_counter))
 
     def artifacts(self) -> list[str]:
-        return [BUS_LOG] if self._log_written else []
+        return [self.bus_log] if self._log_written else []
 
     def observed_command_v(self) -> float | None:
         """The command the in-process DAQ emulator applies (None with a real DAQ: the rig cannot see its valve)."""
@@ -367,7 +496,8 @@ class CANBackend(Backend):
             "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
             "staleness_ticks": self.stale_limit,
             "sensor_timeout_s": self.timeout_s,
-            "bus_log": BUS_LOG if self.run_dir else None,
+            "bus_log": self.bus_log if self.run_dir else None,
+            "bus_log_format": LOG_FORMATS[Path(self.bus_log).suffix.lower()],
             "bus_log_time_base": "wall clock" if self.realtime else "simulated (t0 + tick·period)",
             "counts": dict(self.counts),
             "daq_status": dict(self.daq_status),

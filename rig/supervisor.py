@@ -533,7 +533,9 @@ def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
         return "PASS", f"all {len(meas)} criteria passed"
     parts = []
     for m in failed:
-        if m["outcome"] == "UNSET":
+        if m.get("detail"):
+            parts.append(m["detail"])
+        elif m["outcome"] == "UNSET":
             parts.append(f"{m['name']} not available")
         else:
             lim = " and ".join(
@@ -735,6 +737,8 @@ def _finish(ctx: RunContext) -> RunResult:
             "compute the metrics", lambda: compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s), {}
         )
     measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
+    if backend is not None and rows:
+        measurements += backend.measurements()  # the backend's own gate (replay: commands as recorded)
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
     if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):

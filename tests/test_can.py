@@ -353,3 +353,279 @@ def test_socketcan_channel_with_the_emulator(tmp_path):
         )
     )
     assert res.outcome == "PASS", res.reason
+
+
+# -- CAN options: checked before anything opens or any run directory exists (issue 12 item 7) --------------------
+
+
+@pytest.mark.parametrize(
+    "options, words",
+    [
+        ({"bitrate": 0}, "-b/--bitrate (backend.bitrate): expected a whole number of bit/s > 0, got 0"),
+        ({"bitrate": 1.5}, "expected a whole number of bit/s > 0, got 1.5"),
+        ({"bitrate": "fast"}, "expected a whole number of bit/s > 0, got 'fast'"),
+        ({"bitrate": [1]}, "got [1]"),
+        ({"sensor_timeout_s": "a"}, "backend.sensor_timeout_s: expected seconds > 0"),
+        ({"sensor_timeout_s": -1}, "backend.sensor_timeout_s: expected seconds > 0"),
+        ({"sensor_timeout_s": 0}, "backend.sensor_timeout_s: expected seconds > 0"),
+        ({"channel": ["x"]}, "-c/--channel (backend.channel): expected a name"),
+        ({"config": "/nonexistent.ini"}, "--can-config /nonexistent.ini: no such file"),
+        ({"config": 5}, "--can-config (backend.config): expected a file name"),
+        ({"emulator": "no"}, "backend.emulator: expected true or false"),
+        ({"bus_log": "bus.txt"}, "--bus-log bus.txt: unknown format"),
+        ({"bus_log": "../bus.log"}, "expected a file name in the run directory"),
+    ],
+)
+def test_bad_can_options_are_input_errors_before_a_run_directory(tmp_path, options, words):
+    with pytest.raises(InputError) as e:
+        can_run(tmp_path, **options)
+    assert words in str(e.value)
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_context_the_config_file_does_not_hold_is_refused(tmp_path):
+    ini = tmp_path / "can.ini"
+    ini.write_text("[bench]\ninterface = virtual\nchannel = from-ini\n")
+    with pytest.raises(InputError, match=r"--can-context lab: no \[lab\] section in .*can.ini; its sections: bench"):
+        can_run(tmp_path, config=str(ini), context="lab")
+    ini.write_text("not an ini file\n")
+    with pytest.raises(InputError, match="not a python-can config file"):
+        can_run(tmp_path, config=str(ini))
+
+
+def test_a_bus_that_fails_to_open_releases_the_emulator_and_its_bus(tmp_path, monkeypatch, caplog):
+    import gc
+    import logging
+
+    from rig.drivers.can_daq import CANBackend
+    from rig.errors import BackendUnavailableError
+
+    seen = {}
+
+    def refuse(self):
+        seen["backend"] = self
+        raise BackendUnavailableError(f"{self.where}: cannot open the bus: simulated")
+
+    monkeypatch.setattr(CANBackend, "_open_bus", refuse)
+    caplog.set_level(logging.WARNING, logger="can")
+    res = can_run(tmp_path)
+    assert res.outcome == "ERROR" and "simulated" in res.reason
+    b = seen["backend"]
+    assert b.emulator is None and b.bus is None  # closed, not left running with its bus open
+    gc.collect()
+    assert "not properly shut down" not in caplog.text
+
+
+# -- bus.log: simulated time base, formats by extension, value tables (issue 12 item 9, issue 13 item 5) ---------
+
+
+def test_a_lockstep_bus_log_is_in_simulated_time_and_spans_the_run(tmp_path):
+    res = can_run(tmp_path, overrides=["duration_s=2", "metrics.window_s=1"])
+    msgs = list(can.LogReader(str(res.out_dir / "bus.log")))
+    stamps = [m.timestamp for m in msgs]
+    assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False)), "every frame in order, none held back"
+    sync = np.array([m.timestamp for m in msgs if m.arbitration_id == 0x080])
+    assert len(sync) == 2001
+    np.testing.assert_allclose(np.diff(sync), 1e-3, atol=1e-6)  # one tick apart from the first SYNC on
+    assert sync[-1] - sync[0] == pytest.approx(2.0, abs=1e-6)
+    assert msgs[0].arbitration_id == 0x301 and msgs[0].timestamp < sync[0]  # the heartbeat awaited before tick 0
+
+
+@pytest.mark.parametrize("name", ["bus.asc", "bus.blf"])
+def test_the_bus_log_format_follows_its_extension_and_replays(tmp_path, name):
+    src = can_run(tmp_path, "src", controller="arc", overrides=["duration_s=1", "metrics.window_s=0.5"], bus_log=name)
+    assert (src.out_dir / name).exists() and not (src.out_dir / "bus.log").exists()
+    assert name in src.record["artifacts"] and src.record["backend"]["bus_log"] == name
+    assert len([m for m in can.LogReader(str(src.out_dir / name)) if m.arbitration_id == 0x080]) == 1001
+    out = subprocess.run(
+        [sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "rep"), "--rerun", "off"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+    )
+    assert out.returncode == 0, out.stderr
+    rec = json.loads((tmp_path / "rep" / "record.json").read_text())
+    assert rec["replay"]["ticks_compared"] == 1001 and rec["replay"]["mismatches"] == 0
+    assert not (tmp_path / "rep" / "run.rrd").exists()  # --rerun off, as for rig run
+
+
+def test_the_dbc_names_the_heartbeat_states():
+    db = P.database()
+    hb = db.get_message_by_name("DAQ_HEARTBEAT")
+    d = hb.decode(hb.encode({"state": 2, "counter": 0, "watchdog_trips": 0, "rx_errors": 0}))
+    assert d["state"] == "watchdog_tripped"
+    assert db.get_message_by_name("RIG_HEARTBEAT").signals[0].choices[2] == "armed"
+
+
+# -- replay as a gate (issue 12 item 8) -------------------------------------------------------------------------------
+
+
+def _replay_cli(*args, timeout=300):
+    return subprocess.run(
+        [sys.executable, "-m", "rig", "replay", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="module")
+def arnnc_can_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("src")
+    return can_run(tmp, "src", controller="arnnc", overrides=["duration_s=1.5", "metrics.window_s=0.5"])
+
+
+@pytest.mark.parametrize(
+    "args, status, words",
+    [
+        ([], 0, "PASS"),
+        (
+            ["--set", "controller.params.arnnc.k3_per_s=90"],
+            1,
+            "commands differ from the recorded ones by more than 0 V",
+        ),
+        (["--controller", "arc"], 1, "commands differ from the recorded ones"),
+        (["--controller", "arc", "--tolerance-v", "10"], 0, "PASS"),
+    ],
+)
+def test_a_replay_that_does_not_reproduce_the_commands_fails(tmp_path, arnnc_can_run, args, status, words):
+    out = _replay_cli(arnnc_can_run.out_dir, "--out", tmp_path / "rep", "--rerun", "off", *args)
+    assert out.returncode == status, out.stdout + out.stderr
+    assert words in out.stdout.splitlines()[0]
+    rec = json.loads((tmp_path / "rep" / "record.json").read_text())
+    gate = [m for m in rec["measurements"] if m["name"] == "replay_mismatches"]
+    assert gate and gate[0]["value"] == rec["replay"]["mismatches"] and gate[0]["max"] == 0
+
+
+def test_a_log_without_recorded_commands_cannot_pass(tmp_path, arnnc_can_run):
+    log = tmp_path / "daq_only.log"
+    lines = (arnnc_can_run.out_dir / "bus.log").read_text().splitlines(keepends=True)
+    log.write_text("".join(ln for ln in lines if " 200#" not in ln))
+    prof = tmp_path / "p.yaml"
+    prof.write_text(SHORT_PROFILE)
+    out = _replay_cli(log, "--profile", prof, "--controller", "arnnc", "--set", "duration_s=1.5", "--set",
+                      "metrics.window_s=0.5", "--out", tmp_path / "rep", "--rerun", "off")  # fmt: skip
+    assert out.returncode == 1 and "no recorded VALVE_CMD frame" in out.stdout
+
+
+def _edit_log(src, tmp_path, edit):
+    lines = (src / "bus.log").read_text().splitlines(keepends=True)
+    log = tmp_path / "edited.log"
+    log.write_text("".join(edit(lines)))
+    return log
+
+
+def _sync_index(lines, counter):
+    return next(i for i, ln in enumerate(lines) if f" 080#{counter:02X} " in ln)
+
+
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda ls: ls[: _sync_index(ls, 200)], "holds 200 ticks (0.199 s), the profile needs 1501"),
+        (
+            lambda ls: ls[:600] + [ls[_sync_index(ls, 5)]] + ls[600:],
+            "SYNC counter jumps from",
+        ),
+        (
+            lambda ls: ls[: _sync_index(ls, 100) + 3] + [ls[_sync_index(ls, 100)]] + ls[_sync_index(ls, 100) + 3 :],
+            "SYNC counter 100 repeats after tick 100",
+        ),
+        (
+            lambda ls: [ln for ln in ls if not any(f" 080#{c:02X} " in ln for c in (40, 41))],
+            "SYNC counter jumps from 39 to 42 after tick 39: 2 ticks missing",
+        ),
+        (lambda ls: ls[:300] + ["(1.0) x 080#0102 T\n"] + ls[300:], "a SYNC (0x080) with 2 data bytes"),
+    ],
+    ids=["fewer-ticks", "foreign-sync", "repeated-sync", "tick-gap", "foreign-dlc"],
+)
+def test_a_log_the_replay_cannot_follow_is_exit_2_before_any_run_directory(tmp_path, arnnc_can_run, edit, words):
+    log = _edit_log(arnnc_can_run.out_dir, tmp_path, edit)
+    prof = tmp_path / "p.yaml"
+    prof.write_text(SHORT_PROFILE)
+    out = _replay_cli(log, "--profile", prof, "--controller", "arnnc", "--set", "duration_s=1.5", "--set",
+                      "metrics.window_s=0.5", "--out", tmp_path / "rep")  # fmt: skip
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert words in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("content", [b"\x89PNG\r\n\x1a\n\x00\x00binary", bytes(range(256)) * 8])
+def test_error_lines_name_no_python_exception(tmp_path, content):
+    import re
+
+    log = tmp_path / "x.log"
+    log.write_bytes(content)
+    prof = tmp_path / "p.yaml"
+    prof.write_text(SHORT_PROFILE)
+    out = _replay_cli(log, "--profile", prof, "--controller", "baseline", timeout=120)
+    assert out.returncode == 2 and "not text" in out.stderr
+    assert not re.search(r"\b\w+(Error|Exception)\b", out.stderr), out.stderr
+
+
+# -- replay onto a named channel (issue 13 item 6) ------------------------------------------------------------------
+
+
+def test_replay_onto_a_named_channel_is_seen_by_a_listener(tmp_path, arnnc_can_run):
+    ch = f"replay-named-{next(_ch)}"
+    listener = can.Bus(interface="virtual", channel=ch)  # what candump on the channel would be
+    try:
+        rep = run(
+            RunRequest(
+                make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]),
+                controller="arnnc",
+                backend="replay",
+                out_dir=tmp_path / "rep",
+                backend_options={"log": str(arnnc_can_run.out_dir / "bus.log"), "interface": "virtual", "channel": ch},
+                rerun="off",
+            )
+        )
+        seen = []
+        while (m := listener.recv(timeout=0.0)) is not None:
+            seen.append(m.arbitration_id)
+    finally:
+        listener.shutdown()
+    assert rep.outcome == "PASS", rep.reason
+    assert rep.record["replay"]["mismatches"] == 0 and rep.record["replay"]["channel"] == f"virtual/{ch}"
+    assert seen.count(0x080) == seen.count(0x100) == seen.count(0x200) - 1 == 1501  # + the safe command
+
+
+def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run):
+    ch = f"replay-live-{next(_ch)}"
+    emu = DaqEmulator({"interface": "virtual", "channel": ch}, PlantParams(), 1e-3, 100, 1, -0.05)
+    emu.start()
+    try:
+        rep = run(
+            RunRequest(
+                make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"]),
+                controller="arnnc",
+                backend="replay",
+                out_dir=tmp_path / "rep",
+                backend_options={"log": str(arnnc_can_run.out_dir / "bus.log"), "interface": "virtual", "channel": ch},
+                rerun="off",
+            )
+        )
+    finally:
+        emu.stop()
+    assert rep.outcome == "ERROR" and "a live DAQ is on this channel" in rep.reason
+    assert rep.record["backend"]["counts"]["frames_tx"] == 0  # not one SYNC or command went out
+
+
+@pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
+def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
+    ch = os.environ["RIG_TEST_CAN_CHANNEL"]
+    listener = can.Bus(interface="socketcan", channel=ch)
+    try:
+        out = _replay_cli(arnnc_can_run.out_dir, "-i", "socketcan", "-c", ch, "--out", tmp_path / "rep", "--rerun",
+                          "off")  # fmt: skip
+        seen = []
+        while (m := listener.recv(timeout=0.0)) is not None:
+            seen.append(m.arbitration_id)
+    finally:
+        listener.shutdown()
+    assert out.returncode == 0, out.stdout + out.stderr
+    rec = json.loads((tmp_path / "rep" / "record.json").read_text())
+    assert rec["backend"]["interface"] == "socketcan" and rec["replay"]["mismatches"] == 0
+    assert seen.count(0x100) == 1501

@@ -89,9 +89,10 @@ def _station(a: argparse.Namespace) -> dict | None:
     data = load_yaml_file(a.station)
     if not isinstance(data, dict) or not (isinstance(data.get("backend"), dict) or "plant" in data):
         raise InputError(f"{a.station}: expected a station file with a backend: mapping (and/or a plant: overlay)")
-    unknown = sorted(set(data) - {"backend", "plant"})
+    unknown = sorted(str(k) for k in set(data) - STATION_KEYS)
     if unknown:
-        raise InputError(f"{a.station}: {unknown[0]}: unknown top-level field; valid: backend, plant")
+        valid = ", ".join(sorted(STATION_KEYS))
+        raise InputError(f"{a.station}: {unknown[0]}: unknown top-level field; valid: {valid}")
     return data
 
 
@@ -103,7 +104,40 @@ def plant_overlay(a: argparse.Namespace) -> PlantOverlay | None:
     return merge_overlays(from_station, from_file)
 
 
-def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
+def add_rerun_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rerun",
+        metavar="MODE",
+        default="save",
+        help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
+        "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
+        "rerun+http://127.0.0.1:9876/proxy, and save), serve[=IP] (a gRPC server on 127.0.0.1 or IP for viewers "
+        "to connect to, kept open after the run until Ctrl-C, and save), serve-web[=IP] (serve plus rerun's web "
+        "viewer, which rerun-sdk binds to every interface)",
+    )
+
+
+def yaml_kind(path: Path) -> str | None:
+    """``suite`` (it lists profiles), ``station`` (a backend: section and nothing of a profile), ``profile``, or
+    None when the file cannot be read as a mapping (the loader that follows says why)."""
+    try:
+        data = load_yaml_file(path)
+    except InputError:
+        return None
+    if not isinstance(data, dict):
+        return None
+    if "profiles" in data:
+        return "suite"
+    if ("backend" in data or "plant" in data) and set(data) <= STATION_KEYS:
+        return "station"
+    return "profile"
+
+
+#: the top-level keys of a station file
+STATION_KEYS = {"schema_version", "name", "description", "backend", "plant"}
+
+
+def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: bool = False) -> None:
     g = p.add_argument_group("CAN (python-can conventions; also a station file's or the profile's backend: section)")
     g.add_argument("-i", "--interface", metavar="NAME", help="python-can interface: socketcan, virtual, pcan, ...")
     g.add_argument("-c", "--channel", metavar="NAME", help="channel: can0, vcan0, or a virtual bus name")
@@ -116,6 +150,14 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True) -> None:
         type=Path,
         help="station file: YAML with a backend: section (kept apart from test profiles)",
     )
+    if bus_log:
+        g.add_argument(
+            "--bus-log",
+            metavar="NAME",
+            help="the bus log's file name in the run directory; its extension chooses the format, as "
+            "python -m can.logger -f does: bus.log (candump -L, the default), bus.asc (Vector ASC), bus.blf "
+            "(Vector BLF)",
+        )
     if emulator:
         g.add_argument(
             "--emulator",
@@ -145,6 +187,7 @@ def can_options(a: argparse.Namespace) -> dict:
         ("bitrate", "bitrate"),
         ("config", "can_config"),
         ("context", "can_context"),
+        ("bus_log", "bus_log"),
     ):
         v = getattr(a, attr, None)
         if v is not None:

@@ -41,7 +41,9 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
         raise InputError(f"--duration-s: must be > 0 and at most a week (604800), got {a.duration_s}")
     if a.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {a.seed}")
-    cfg = validate_options(can_options(a), 0.001)
+    options = can_options(a)
+    options.pop("name", None)  # a station file's backend name: the emulator is the DAQ side of any
+    cfg = validate_options(options, 0.001)
     try:
         params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg, "x0_m": a.x0_m})
     except ValidationError as e:

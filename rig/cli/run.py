@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from rig.cli.common import (
     EPILOG_EXIT,
     add_can_args,
+    add_rerun_arg,
     add_run_args,
     can_options,
     command_line_overrides,
     plant_overlay,
     report,
+    yaml_kind,
 )
 from rig.controllers import controller_class
 from rig.errors import InputError
@@ -46,7 +49,7 @@ def register(sub) -> None:
         help="I/O backend: sim, socketcan, replay, a plugin or package.module:Class (default: the "
         "profile's backend.name, else socketcan when CAN options are given, else sim)",
     )
-    add_can_args(p)
+    add_can_args(p, bus_log=True)
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
     p.add_argument(
         "--realtime",
@@ -61,16 +64,7 @@ def register(sub) -> None:
         help="replace an earlier run in --out (its record, signals, recording, bus.log and controller state are "
         "removed first; other files stay)",
     )
-    p.add_argument(
-        "--rerun",
-        metavar="MODE",
-        default="save",
-        help="telemetry to Rerun: off, save (default: run.rrd in the run directory), spawn (a local "
-        "viewer, and save), connect[=URL] (a running viewer over gRPC, default "
-        "rerun+http://127.0.0.1:9876/proxy, and save), serve[=IP] (a gRPC server on 127.0.0.1 or IP for viewers "
-        "to connect to, kept open after the run until Ctrl-C, and save), serve-web[=IP] (serve plus rerun's web "
-        "viewer, which rerun-sdk binds to every interface)",
-    )
+    add_rerun_arg(p)
     p.add_argument(
         "--warm-start",
         metavar="RUN_DIR",
@@ -82,19 +76,33 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "replay",
-        help="replay a recorded run's bus.log through a controller, open loop",
-        description="Play a recorded CAN log tick by tick onto a virtual channel, run the controller "
-        "on it and compare its commands with the recorded ones (record: replay.ticks_compared, "
-        "replay.mismatches, replay.max_abs_du_v). RUN_DIR uses the run's own profile, controller "
-        "and seed; a LOG file needs --profile and --controller.",
+        help="replay a recorded run's bus log through a controller, open loop: a gate on its commands",
+        description="Play a recorded CAN log tick by tick onto a channel (a private virtual one by default; "
+        "-i/-c name a real one, e.g. -i socketcan -c vcan0, so candump and cantools monitor see it), run the "
+        "controller on it and compare its commands with the recorded ones after the frames' 0.2 mV "
+        "quantisation (record: replay.ticks_compared, replay.mismatches, replay.max_abs_du_v). Outcome: FAIL "
+        "(exit 1) if any command differs from the recorded one by more than --tolerance-v (default 0: the same "
+        "controller reproduces every command exactly) or if the profile's criteria fail; PASS otherwise. "
+        "RUN_DIR uses the run's own profile, controller and seed; a LOG file needs --profile and --controller. "
+        "A log with a tick gap, a foreign SYNC or fewer ticks than the profile is bad input (exit 2).",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("source", metavar="RUN_DIR|LOG", type=Path, help="a run directory with bus.log, or a log file")
-    p.add_argument("--profile", metavar="PROFILE", help="profile (with a LOG file)")
+    p.add_argument("source", metavar="RUN_DIR|LOG", type=Path, help="a run directory with a bus log, or a log file")
+    p.add_argument("--profile", metavar="PROFILE", help="profile (with a LOG file; default for RUN_DIR: the run's)")
     p.add_argument("--controller", metavar="NAME", help="controller (default: the run's)")
+    p.add_argument(
+        "--tolerance-v",
+        type=float,
+        default=0.0,
+        metavar="V",
+        help="a command within V volts of the recorded one counts as reproduced (default 0: exact, after the "
+        "frame's 0.2 mV quantisation)",
+    )
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
     p.add_argument("--json", action="store_true", help="print the outcome and replay figures as JSON")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
+    add_rerun_arg(p)
+    add_can_args(p, emulator=False, bus_log=True)
     add_run_args(p)
     p.set_defaults(handler=cmd_replay)
 
@@ -112,23 +120,37 @@ def _refuse_ignored_overrides(prof, controller: str | None, overrides: list[str]
 
 
 def cmd_run(a: argparse.Namespace) -> int:
+    kind = yaml_kind(Path(a.profile))
+    if kind == "suite":
+        raise InputError(f"{a.profile}: a suite file (it lists profiles); run it with: rig suite {a.profile}")
+    if kind == "station":
+        raise InputError(
+            f"{a.profile}: a station file (a backend: section only); give it as --station {a.profile} with a profile"
+        )
     prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
     _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
+    options = can_options(a)
+    station_backend = options.pop("name", None)
     res = run(
         RunRequest(
             prof,
             controller=a.controller,
-            backend=a.backend,
+            backend=a.backend or station_backend,
             seed=a.seed,
             out_dir=a.out,
             realtime=a.realtime,
             warm_start=a.warm_start,
-            backend_options=can_options(a),
+            backend_options=options,
             rerun=a.rerun,
             overwrite=a.overwrite,
         )
     )
-    status = report(a, res, realtime=a.realtime)
+    return _finish(a, res, realtime=a.realtime)
+
+
+def _finish(a: argparse.Namespace, res, realtime: bool = False) -> int:
+    """Report the run; a serve mode then keeps serving until Ctrl-C, unless a signal already stopped the run."""
+    status = report(a, res, realtime=realtime)
     if res.held_signals or res.outcome == "ABORTED":
         if res.held_signals:
             print(
@@ -142,6 +164,16 @@ def cmd_run(a: argparse.Namespace) -> int:
     return status
 
 
+def run_bus_log(src: Path, rec: dict) -> Path:
+    """The bus log of a run directory: the one its record names (bus.log, bus.asc, bus.blf); raises InputError."""
+    be = rec.get("backend") if isinstance(rec.get("backend"), dict) else {}
+    named = be.get("bus_log") if isinstance(be.get("bus_log"), str) else None
+    for name in ([named] if named else []) + ["bus.log", "bus.asc", "bus.blf"]:
+        if Path(name).name == name and (src / name).is_file():
+            return src / name
+    raise InputError(f"{src}: the run has no bus log (only CAN runs record one)")
+
+
 def cmd_replay(a: argparse.Namespace) -> int:
     if a.plant_fit:
         raise InputError("--plant-fit: a replay plays recorded frames; there is no simulated plant to calibrate")
@@ -150,18 +182,18 @@ def cmd_replay(a: argparse.Namespace) -> int:
     if src.is_dir():
         recover(src)  # a run whose process died: complete its record first
         rec = read_record(src, need=("profile.loaded", "controller.name"))
-        log = src / "bus.log"
-        if not log.is_file():
-            raise InputError(f"{src}: the run has no bus.log (only CAN runs record one)")
+        log = run_bus_log(src, rec)
         if a.profile:
             prof = load_profile(a.profile, a.overrides)
         else:
             data = apply_overrides(rec["profile"]["loaded"], a.overrides)
             prof = profile_from_data(
-                data, f"{src}/record.json:profile", rec["profile"].get("sha256", ""), tuple(a.overrides)
+                data, f"{src}/record.json:profile", str(rec["profile"].get("sha256", "")), tuple(a.overrides)
             )
         ctl = a.controller or rec["controller"]["name"]
         seed = rec.get("seed") if a.seed is None else a.seed
+        if not (seed is None or (isinstance(seed, int) and not isinstance(seed, bool))):
+            raise InputError(f"{src}/record.json: seed: expected a whole number, got {seed!r}; give --seed")
         ws = (rec.get("controller") or {}).get("warm_start")
         warm = Path(ws["from"]) if isinstance(ws, dict) and isinstance(ws.get("from"), str) else None
     else:
@@ -172,6 +204,10 @@ def cmd_replay(a: argparse.Namespace) -> int:
         ctl = a.controller
         seed = a.seed
     _refuse_ignored_overrides(prof, ctl, command_line_overrides(a))
+    prof = replace(prof, spec=prof.spec.model_copy(update={"backend": {}}))  # the original bus is not this one
+    options = can_options(a)
+    options.pop("name", None)  # a station's backend name: the replay is the backend here
+    options.update({"log": str(log), "tolerance_v": a.tolerance_v})
     res = run(
         RunRequest(
             prof,
@@ -179,9 +215,10 @@ def cmd_replay(a: argparse.Namespace) -> int:
             backend="replay",
             seed=seed,
             out_dir=a.out,
-            backend_options={"log": str(log)},
-            overwrite=a.overwrite,
+            backend_options=options,
             warm_start=warm,
+            rerun=a.rerun,
+            overwrite=a.overwrite,
         )
     )
-    return report(a, res)
+    return _finish(a, res)
