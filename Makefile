@@ -18,10 +18,12 @@ $(STAMP): pyproject.toml examples/pyproject.toml
 install: $(STAMP)
 
 # The paper's eight cases × DRC, ARC, ARNNC and the baseline on the simulated plant, then Table 3 (table3.md).
-# A criterion that fails (exit 1) is a result shown in the table, not a broken command; bad input (2) or an
-# error (3) fails make.
+# Writes ~230 MB under logs/ (the signals of 32 runs; the last line says how much): Rerun recordings are
+# opt-in for suites (RERUN=save: ~800 MB). A criterion that fails (exit 1) is a result shown in the table, not
+# a broken command; bad input (2) or an error (3) fails make.
+RERUN ?= off
 run: $(STAMP)
-	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 || test $$? -eq 1
+	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 --rerun $(RERUN) || test $$? -eq 1
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"

@@ -353,8 +353,7 @@ class CANBackend(Backend):
                     self._log = None
             finally:
                 if self.emulator is not None:
-                    self.emulator.stop()
-                    self.emulator = None
+                    self.emulator.stop()  # idempotent; describe() still reports what it did
 
     # logging ------------------------------------------------------------------------------------------------------
     def _stamp(self, msg: can.Message) -> can.Message:

@@ -10,6 +10,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from rig.plots import suite_figures
 from rig.records import write_text
 
 # Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes: docs/experiments.md#table-3.
@@ -268,65 +269,18 @@ def table3_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def controller_label(c: str) -> str:
+    return c.upper() if c in PAPER_CONTROLLERS else c
+
+
 def write_figures(summary: dict, out_dir: Path) -> list[Path]:
-    """Paper-style PNGs: tracking error of each controller over time per case; reference vs position for the step."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import pyarrow.parquet as pq
-
-    runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
-    written = []
-    for case in PAPER_TABLE3:
-        series = []
-        for c in summary["controllers"]:
-            r = runs.get((case, c))
-            sig = Path(r["out_dir"]) / "signals.parquet" if r else None
-            if sig is None or not sig.exists():
-                continue
-            t = pq.read_table(sig, columns=["t_s", "s1_mm", "ref_x_m", "y_x_m"])
-            series.append(
-                (
-                    c,
-                    t.column("t_s").to_numpy(),
-                    t.column("s1_mm").to_numpy(),
-                    t.column("ref_x_m").to_numpy(),
-                    t.column("y_x_m").to_numpy(),
-                )
-            )
-        if not series:
-            continue
-        fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
-        for c, t, s1, _, _ in series:
-            ax.plot(t, s1, lw=0.6, label=c.upper() if c in PAPER_CONTROLLERS else c)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("tracking error s1 (mm)")
-        ax.set_title(f"{CASE_TITLES[case]} — tracking error")
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)  # outside: never over the data
-        fig.tight_layout()
-        path = out_dir / f"fig_{case}_error.png"
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
-        if case == "step":
-            fig, ax = plt.subplots(figsize=(10, 3.6), dpi=110)
-            t0, ref = series[0][1], series[0][3]
-            ax.plot(t0, ref * 1e3, "k--", lw=1.0, label="reference")
-            for c, t, _, _, y in series:
-                ax.plot(t, y * 1e3, lw=0.7, label=c.upper() if c in PAPER_CONTROLLERS else c)
-            ax.set_xlabel("t (s)")
-            ax.set_ylabel("position (mm)")
-            ax.set_title("Smoothed step — reference and measured position")
-            ax.grid(alpha=0.3)
-            ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8)
-            fig.tight_layout()
-            path = out_dir / "fig_step_tracking.png"
-            fig.savefig(path)
-            plt.close(fig)
-            written.append(path)
-    return written
+    """Paper-style PNGs (rig/plots.py): per case the tracking error of each controller on its own axes with the
+    paper's 0–10 s and 30–40 s zooms (Figs. 4–11), the metric window and disturbances shaded, end-stop contact and
+    trips marked; the step's reference and positions; the command u and θ̂ for one case."""
+    written = suite_figures(
+        summary["runs"], summary["controllers"], Path(out_dir), list(PAPER_TABLE3), CASE_TITLES, controller_label
+    )
+    return list(written)
 
 
 def write_paper_report(summary: dict, out_dir: Path) -> list[Path]:

@@ -47,6 +47,7 @@ from rig.journal import JOURNAL_FILE, process_identity, recover
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
+from rig.provenance import git_state
 from rig.reference import amplitude_m, disturbance_x_m, evaluate, load_force, trajectory
 from rig.reference import period_s as ref_period_s
 from rig.signals import held, interruptible
@@ -144,19 +145,23 @@ class RunResult:
 # plan
 
 
-def package_versions() -> dict[str, str]:
-    """The versions of Python and of the packages a record names (looked up once per process: ~1 ms each)."""
+def package_versions() -> dict[str, Any]:
+    """The versions of Python and of the packages a record names, and, from a git checkout, ``rig_commit`` and
+    ``rig_dirty`` (looked up once per process: ~1 ms each)."""
     return dict(_package_versions())
 
 
 @functools.lru_cache(maxsize=1)
-def _package_versions() -> tuple[tuple[str, str], ...]:
-    out = [("python", platform.python_version())]
+def _package_versions() -> tuple[tuple[str, Any], ...]:
+    out: list[tuple[str, Any]] = [("python", platform.python_version())]
     for name in PACKAGES:
         try:
             out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
             out.append((name, "not installed"))
+    git = git_state()
+    if git is not None:
+        out += [("rig_commit", git["commit"]), ("rig_dirty", git["dirty"])]
     return tuple(out)
 
 

@@ -147,8 +147,11 @@ def blueprint(groups_present: list[str] | None = None):
         end=rrb.TimeRangeBoundary.cursor_relative(),
     )
 
+    # legends in the top-left corner: the live data scrolls in at the right edge, where the default legend sits
+    legend = rrb.PlotLegend(corner=rrb.components.Corner2D.LeftTop, visible=True)
+
     def ts(entity: str, name: str):
-        return rrb.TimeSeriesView(origin=f"/{entity}", name=name, time_ranges=window)
+        return rrb.TimeSeriesView(origin=f"/{entity}", name=name, time_ranges=window, plot_legend=legend)
 
     main = rrb.Vertical(
         ts("position_mm", "Position and reference (mm)"),
@@ -167,7 +170,11 @@ def blueprint(groups_present: list[str] | None = None):
         ts("loop/missed_ticks", "Loop: missed ticks"),
         rrb.TextLogView(origin=f"/{EVENTS_ENTITY}", name="Supervisor: states, trips, faults"),
     )
-    return rrb.Blueprint(rrb.Horizontal(main, ctrl, side, column_shares=[2, 1.5, 1.2]), collapse_panels=False)
+    return rrb.Blueprint(
+        rrb.Horizontal(main, ctrl, side, column_shares=[2, 1.5, 1.2]),
+        rrb.TimePanel(timeline="sim_time"),  # open on simulated time (s), not on the tick counter
+        collapse_panels=False,
+    )
 
 
 def save_blueprint(path: Path) -> Path:
@@ -244,7 +251,14 @@ def warm_up(rec, groups) -> None:
 
     for entity, names, _, _ in groups:
         rec.log(entity, rr.SeriesLines(names=names), static=True)
-    rec.log(EVENTS_ENTITY, rr.TextLog("telemetry ready", level="DEBUG"), static=True)
+    # at t = 0, not static: static text on the events entity would shadow every event logged after it
+    _at(rec, 0.0)
+    rec.log(EVENTS_ENTITY, rr.TextLog("telemetry ready", level="DEBUG"))
+
+
+def _at(rec, t_s: float) -> None:
+    rec.set_time("sim_time", duration=float(t_s))
+    rec.set_time("tick", sequence=int(round(float(t_s) * 1000)))
 
 
 def send_rows(
@@ -274,9 +288,7 @@ def send_events(rec, events: list[dict]) -> None:
     for ev in events:
         level = "ERROR" if ev["state"] == "fault" else "INFO"
         t = ev.get("t_s")
-        if t is not None:
-            rec.set_time("sim_time", duration=float(t))
-            rec.set_time("tick", sequence=int(round(float(t) * 1000)))
+        _at(rec, 0.0 if t is None else float(t))  # before the loop: at t = 0 (untimed rows would be static)
         rec.log(EVENTS_ENTITY, rr.TextLog(f"[{ev['state']}] {ev['message']}", level=level))
 
 

@@ -411,7 +411,7 @@ def test_a_bus_that_fails_to_open_releases_the_emulator_and_its_bus(tmp_path, mo
     res = can_run(tmp_path)
     assert res.outcome == "ERROR" and "simulated" in res.reason
     b = seen["backend"]
-    assert b.emulator is None and b.bus is None  # closed, not left running with its bus open
+    assert b.emulator.bus is None and not b.emulator._thread.is_alive()  # stopped, not left running on its bus
     gc.collect()
     assert "not properly shut down" not in caplog.text
 

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from rig.errors import ProfileError
 from rig.profile import apply_overrides, load_profile, load_profile_text, profile_from_data
+from rig.stations import check_station
 from rig.study import load_study
 from rig.suite import load_suite
 
@@ -40,7 +41,8 @@ def test_every_shipped_file_validates(path):
     from rig.tune import load_tune
 
     kind = file_kind(yaml.safe_load(path.read_text()))
-    loaders = {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile}
+    loaders = {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile,
+               "station": check_station}  # fmt: skip
     (loaders | {"study": load_study})[kind](path)
 
 

@@ -221,3 +221,45 @@ def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
         res.record.get("telemetry_notes"),
     )
     _check_rrd_against_parquet(res.out_dir)
+
+
+def _events_chunks(rrd_path):
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        chunks = RrdReader(str(rrd_path)).stream().to_chunks()
+    return [c for c in chunks if c.entity_path.lstrip("/") == "supervisor/events"]
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_the_supervisor_log_holds_every_event_on_the_timeline(tmp_path, realtime):
+    """No event is logged static: static text on the entity would hide every event logged on the timeline."""
+    res = run(
+        RunRequest(make_profile(SHORT_PROFILE, RT), realtime=realtime, out_dir=tmp_path / "r", announce=lambda m: None)
+    )
+    chunks = _events_chunks(res.out_dir / "run.rrd")
+    assert chunks and not any(c.is_static for c in chunks)
+    texts = [t[0] for c in chunks for t in c.to_record_batch().column("TextLog:text").to_pylist()]
+    for ev in res.record["events"]:
+        assert f"[{ev['state']}] {ev['message']}" in texts
+    assert all("sim_time" in c.timeline_names for c in chunks)
+
+
+def test_the_blueprint_opens_on_sim_time_with_legends_at_the_left(tmp_path):
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(save_blueprint(tmp_path / "rig.rbl")))
+    chunks = reader.stream(store=reader.blueprints()[0]).to_chunks()
+    panel = [c.to_record_batch() for c in chunks if c.entity_path == "/time_panel"]
+    assert panel and panel[0].column("TimePanelBlueprint:timeline").to_pylist() == [["sim_time"]]
+    corners = [
+        c.to_record_batch().column("PlotLegend:corner").to_pylist()[0][0]
+        for c in chunks
+        if c.entity_path.endswith("/PlotLegend")
+    ]
+    import rerun.blueprint as rrb
+
+    assert len(corners) == 10 and set(corners) == {int(rrb.components.Corner2D.LeftTop.value)}

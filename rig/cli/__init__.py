@@ -16,21 +16,49 @@ import signal
 import sys
 import threading
 import traceback
-from importlib import metadata
 
-from rig.cli import bench, campaign, catalog, check, emulator, identify, recover, run, study, suite, tune, view
+from rig.cli import (
+    bench,
+    campaign,
+    catalog,
+    check,
+    compare,
+    emulator,
+    export,
+    identify,
+    plot,
+    recover,
+    run,
+    show,
+    study,
+    suite,
+    tune,
+    view,
+)
 from rig.cli.common import EPILOG_EXIT, Parser
 from rig.errors import RigError
+from rig.provenance import rig_version, version_line
 
 #: the command modules, in --help order
-COMMANDS = (run, suite, study, campaign, tune, identify, catalog, check, recover, view, emulator, bench)
+COMMANDS = (
+    run, suite, study, campaign, tune, identify, show, plot, compare, export, catalog, check, recover, view, emulator,
+    bench,
+)  # fmt: skip
 
 
 def version() -> str:
-    try:
-        return metadata.version("rig")
-    except metadata.PackageNotFoundError:
-        return "unknown (not installed)"
+    return rig_version()
+
+
+class _Version(argparse.Action):
+    """``--version``: the package version and, from a checkout, its git commit (looked up only when asked)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_line())
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
         "of every run.",
         epilog=EPILOG_EXIT,
     )
-    ap.add_argument("--version", action="version", version=f"rig {version()}")
+    ap.add_argument("--version", action=_Version, help="the rig's version (and git commit, from a checkout), then exit")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for module in COMMANDS:
         module.register(sub)

@@ -11,6 +11,7 @@ from rig.controllers import REGISTRY as CONTROLLERS
 from rig.drivers import REGISTRY as BACKENDS
 from rig.errors import InputError
 from rig.profile import load_overrides_file, load_profile
+from rig.stations import check_station, is_station
 from rig.study import load_study, plan
 from rig.suite import load_suite
 from rig.yamlio import load_yaml_file
@@ -21,9 +22,10 @@ REPO = Path(__file__).resolve().parent.parent.parent
 def register(sub) -> None:
     p = sub.add_parser(
         "validate",
-        help="check profiles, suites, studies and campaigns without running them",
-        description="Validate profile, suite, study, campaign and tune files; prints one line per file. Exit 2 if "
-        "any file is invalid.",
+        help="check profiles, suites, studies, campaigns and station files without running them",
+        description="Validate profile, suite, study, campaign, tune and station files (profiles/stations/: a "
+        "backend: section only, checked by the backend it names without opening anything); prints one line per "
+        "file. Exit 2 if any file is invalid.",
     )
     p.add_argument("files", metavar="FILE", nargs="+", help="profile, suite, study, campaign or tune YAML files")
     add_set_args(p)
@@ -47,7 +49,7 @@ def register(sub) -> None:
 
 def file_kind(data: object) -> str:
     """What a YAML file is, by its keys: study (readings:), tune (space:), campaign (sweep:, seeds:, keep:), suite
-    (profiles:), overrides (only overrides:), else profile."""
+    (profiles:), overrides (only overrides:), station (a backend: section and no more), else profile."""
     if not isinstance(data, dict):
         return "profile"
     if "readings" in data:
@@ -60,6 +62,8 @@ def file_kind(data: object) -> str:
         return "suite"
     if "overrides" in data and "reference" not in data:
         return "overrides"
+    if is_station(data):
+        return "station"
     return "profile"
 
 
@@ -84,6 +88,10 @@ def cmd_validate(a: argparse.Namespace) -> int:
                 print(f"ok  {f}: tune {t.spec.name}, {len(t.bases)} profiles, parameters: {dims}")
             elif kind == "overrides":
                 print(f"ok  {f}: overrides, {len(load_overrides_file(f))} items")
+            elif kind == "station":
+                name, opts = check_station(Path(f))
+                where = f"{opts.get('interface', '?')}/{opts.get('channel', '?')}"
+                print(f"ok  {f}: station, backend {name} on {where}" + (", emulator" if opts.get("emulator") else ""))
             elif kind == "suite":
                 s = load_suite(f, tuple(a.overrides))
                 print(

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from rig.errors import InputError
 from rig.profile import PlantOverlay, load_overrides_file, load_plant_overlay, merge_overlays, plant_overlay_from_data
+from rig.stations import read_station
 from rig.supervisor import RunResult
-from rig.yamlio import load_yaml_file
 
 EPILOG_EXIT = "exit status: 0 pass, 1 a criterion failed, 2 bad input, 3 error or abort"
 
@@ -84,16 +84,7 @@ def add_run_args(p: argparse.ArgumentParser) -> None:
 
 
 def _station(a: argparse.Namespace) -> dict | None:
-    if not getattr(a, "station", None):
-        return None
-    data = load_yaml_file(a.station)
-    if not isinstance(data, dict) or not (isinstance(data.get("backend"), dict) or "plant" in data):
-        raise InputError(f"{a.station}: expected a station file with a backend: mapping (and/or a plant: overlay)")
-    unknown = sorted(str(k) for k in set(data) - STATION_KEYS)
-    if unknown:
-        valid = ", ".join(sorted(STATION_KEYS))
-        raise InputError(f"{a.station}: {unknown[0]}: unknown top-level field; valid: {valid}")
-    return data
+    return read_station(a.station) if getattr(a, "station", None) else None
 
 
 def plant_overlay(a: argparse.Namespace) -> PlantOverlay | None:
@@ -115,26 +106,6 @@ def add_rerun_arg(p: argparse.ArgumentParser) -> None:
         "to connect to, kept open after the run until Ctrl-C, and save), serve-web[=IP] (serve plus rerun's web "
         "viewer, which rerun-sdk binds to every interface)",
     )
-
-
-def yaml_kind(path: Path) -> str | None:
-    """``suite`` (it lists profiles), ``station`` (a backend: section and nothing of a profile), ``profile``, or
-    None when the file cannot be read as a mapping (the loader that follows says why)."""
-    try:
-        data = load_yaml_file(path)
-    except InputError:
-        return None
-    if not isinstance(data, dict):
-        return None
-    if "profiles" in data:
-        return "suite"
-    if ("backend" in data or "plant" in data) and set(data) <= STATION_KEYS:
-        return "station"
-    return "profile"
-
-
-#: the top-level keys of a station file
-STATION_KEYS = {"schema_version", "name", "description", "backend", "plant"}
 
 
 def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: bool = False) -> None:

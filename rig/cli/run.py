@@ -7,6 +7,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from rig.cli.catalog import file_kind
 from rig.cli.common import (
     EPILOG_EXIT,
     add_can_args,
@@ -16,7 +17,6 @@ from rig.cli.common import (
     command_line_overrides,
     plant_overlay,
     report,
-    yaml_kind,
 )
 from rig.controllers import controller_class
 from rig.errors import InputError
@@ -25,6 +25,7 @@ from rig.profile import apply_overrides, load_profile, overrides_for_other_contr
 from rig.records import read_record
 from rig.supervisor import RunRequest, run
 from rig.telemetry import hold_open, stop_serving
+from rig.yamlio import load_yaml_file
 
 
 def register(sub) -> None:
@@ -119,14 +120,21 @@ def _refuse_ignored_overrides(prof, controller: str | None, overrides: list[str]
         )
 
 
-def cmd_run(a: argparse.Namespace) -> int:
-    kind = yaml_kind(Path(a.profile))
-    if kind == "suite":
-        raise InputError(f"{a.profile}: a suite file (it lists profiles); run it with: rig suite {a.profile}")
+def _refuse_other_kinds(path: Path) -> None:
+    """A suite, study, campaign, tune or station file given to ``rig run``: say which command takes it."""
+    try:
+        kind = file_kind(load_yaml_file(path))
+    except InputError:
+        return  # load_profile says what is wrong with it
+    if kind in ("suite", "study", "campaign", "tune"):
+        raise InputError(f"{path}: a {kind} file, not a profile; run it with: rig {kind} {path}")
     if kind == "station":
-        raise InputError(
-            f"{a.profile}: a station file (a backend: section only); give it as --station {a.profile} with a profile"
-        )
+        raise InputError(f"{path}: a station file (a backend: section only); give it as --station {path} with a "
+                         "profile")  # fmt: skip
+
+
+def cmd_run(a: argparse.Namespace) -> int:
+    _refuse_other_kinds(Path(a.profile))
     prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
     _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
     options = can_options(a)

@@ -30,12 +30,17 @@ def register(sub) -> None:
     p.add_argument(
         "--rerun",
         metavar="MODE",
-        default="save",
+        default="off",
         choices=("off", "save"),
-        help="save (default: one run.rrd per run) or off",
+        help="off (default) or save: one run.rrd per run for rig view (~22 MB per 40 s run; the paper suite "
+        "then writes ~800 MB instead of ~230 MB)",
     )
     add_run_args(p)
     p.set_defaults(handler=cmd_suite)
+
+
+def _megabytes(path: Path) -> float:
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) / 1e6
 
 
 def cmd_suite(a: argparse.Namespace) -> int:
@@ -81,7 +86,7 @@ def cmd_suite(a: argparse.Namespace) -> int:
     if a.junit:
         write_junit(summary, a.junit)
         print(f"junit: {a.junit}")
-    print(f"records: {out}/  (summary.json, summary.md)")
+    print(f"records: {out}/  (summary.json, summary.md; {_megabytes(out):.0f} MB written)")
     if "table3.md" in summary.get("report", []):
         print(f"Table 3: {out / 'table3.md'}  ({len(summary['report']) - 1} figures beside it)")
     return suite_exit_status(summary)

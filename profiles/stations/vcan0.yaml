@@ -1,0 +1,12 @@
+# Trials on a kernel virtual CAN interface: the rig's SocketCAN path end to end, the DAQ emulator in another
+# terminal, candump / cantools monitor beside them (README: "A bench, step by step").
+#   sudo modprobe vcan && sudo ip link add dev vcan0 type vcan && sudo ip link set up vcan0
+#   rig daq-emulator -i socketcan -c vcan0                       # terminal 1: the DAQ
+#   rig run profiles/paper/sine_025hz.yaml --station profiles/stations/vcan0.yaml --realtime   # terminal 2
+schema_version: 1
+name: vcan0
+description: SocketCAN vcan0 (kernel virtual CAN) with the DAQ emulator as a separate process
+backend:
+  name: socketcan
+  interface: socketcan
+  channel: vcan0

@@ -1,0 +1,67 @@
+"""``rig plot``: figures of one run or of several overlaid, as PNG, headless (no Rerun, no display)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rig.errors import InputError
+from rig.plots import PLOT_PANELS, run_figure
+from rig.rundir import open_run
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "plot",
+        help="PNG figures of a run, or of several runs overlaid",
+        description="Draw a run's signals as a PNG, one panel per quantity: reference and measured (and, on sim, "
+        "true) position, tracking error, the valve command u with its 0/10 V clamp, chamber pressures, "
+        "velocity, θ̂ and the networks' diagnostics where the controller has them. The metric window and "
+        "disturbance intervals are shaded, end-stop contact banded, trips and faults marked. Several runs are "
+        "overlaid, one colour per run. Default file: RUN_DIR/plot.png (one run) or RUN_DIR/overlay.png (the "
+        "first of several).",
+        epilog="exit status: 0 written, 2 bad input (not a run, no signals, bad --range)",
+    )
+    p.add_argument("runs", metavar="RUN_DIR", nargs="+", help="run directories")
+    p.add_argument("--out", "-o", metavar="FILE.png", type=Path, help="the PNG to write")
+    p.add_argument("--range", dest="t_range", metavar="T0:T1", help="only this time span in s (e.g. 30:40)")
+    p.add_argument(
+        "--panels",
+        metavar="A,B,...",
+        help=f"only these panels, of: {', '.join(PLOT_PANELS)} (default: every one with data)",
+    )
+    p.add_argument("--dpi", type=int, default=110, metavar="N", help="resolution (default 110)")
+    p.set_defaults(handler=cmd_plot)
+
+
+def parse_range(text: str | None) -> tuple[float, float] | None:
+    if not text:
+        return None
+    try:
+        a, b = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"--range {text}: expected T0:T1 in seconds, e.g. 30:40") from None
+    if not (a < b) or a < 0:
+        raise InputError(f"--range {text}: expected 0 <= T0 < T1")
+    return a, b
+
+
+def cmd_plot(a: argparse.Namespace) -> int:
+    runs = [open_run(r) for r in a.runs]
+    panels = [x.strip() for x in a.panels.split(",") if x.strip()] if a.panels else None
+    if panels:
+        bad = [x for x in panels if x not in PLOT_PANELS]
+        if bad:
+            raise InputError(f"--panels: unknown panel {bad[0]!r}; valid: {', '.join(PLOT_PANELS)}")
+    if not 20 <= a.dpi <= 600:
+        raise InputError(f"--dpi: expected 20 to 600, got {a.dpi}")
+    out = a.out or runs[0].path / ("plot.png" if len(runs) == 1 else "overlay.png")
+    if out.suffix.lower() != ".png":
+        raise InputError(f"--out {out}: expected a .png file")
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: no such directory {out.parent}")
+    drawn = run_figure(runs, out, panels, parse_range(a.t_range), a.dpi)
+    if not drawn:
+        raise InputError("rig plot: none of the asked-for panels has data in these runs")
+    print(f"{out}: {len(drawn)} panels ({', '.join(p.name for p in drawn)})")
+    return 0

@@ -1,0 +1,183 @@
+"""``rig show``: a finished run in the terminal — outcome, criteria, metrics, loop timing, events, backend counters,
+artefacts — without Rerun or a notebook."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from tabulate import tabulate
+
+from rig.rundir import RunDir, open_run, unit_of
+
+#: metrics in the order a reader looks for them
+METRIC_ORDER = (
+    "s1rms_mm",
+    "s1m_mm",
+    "s1r_pct",
+    "convergence_s",
+    "true_s1rms_mm",
+    "true_s1m_mm",
+    "true_s1r_pct",
+    "true_convergence_s",
+    "du_rms_v",
+)
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "show",
+        help="summarise a finished run in the terminal",
+        description="Show a run's outcome and reason, each criterion (value, limit, PASS/FAIL), the metrics, the "
+        "loop's timing, the events, the backend's counters (CAN, replay) and the files with their sizes. "
+        "--json prints the record itself, with the run directory and the file sizes added.",
+        epilog="exit status: 0 shown, 2 not a run directory",
+    )
+    p.add_argument("run", metavar="RUN_DIR", help="a run directory (or its record.json)")
+    p.add_argument("--json", action="store_true", help="the record as JSON, plus run_dir and artifact_bytes")
+    p.add_argument("--events", type=int, default=20, metavar="N", help="show at most N events (default 20; 0: all)")
+    p.set_defaults(handler=cmd_show)
+
+
+def _num(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, (int, float)):
+        return f"{v:.{nd}g}" if isinstance(v, float) else str(v)
+    return str(v)
+
+
+def _us(v: Any) -> str:
+    return "–" if not isinstance(v, (int, float)) else f"{v:.1f}"
+
+
+def _size(n: int | None) -> str:
+    if n is None:
+        return "missing"
+    for unit, div in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= div:
+            return f"{n / div:.1f} {unit}"
+    return f"{n} B"
+
+
+def show_json(run: RunDir) -> dict[str, Any]:
+    """The record, unchanged, plus ``run_dir`` and ``artifact_bytes`` (None for a listed file that is missing)."""
+    out = dict(run.record)
+    out["run_dir"] = str(run.path)
+    out["artifact_bytes"] = dict(run.artifacts())
+    return out
+
+
+def show_text(run: RunDir, max_events: int = 20) -> str:
+    rec = run.record
+    lines: list[str] = []
+    be = rec.get("backend") or {}
+    mode = "real time" if rec.get("realtime") else "lockstep"
+    lines += [
+        f"run      {run.path}",
+        f"         {run.label} on {run.backend_name}, {mode}",
+        f"         started {rec.get('started_utc', '?')}, ended {rec.get('ended_utc') or '(not ended)'}",
+        f"outcome  {run.outcome}: {rec.get('outcome_reason', '')}",
+    ]
+    if run.outcome == "RUNNING":
+        lines.append("         (a record left RUNNING: the process was killed before the run ended)")
+    meas = rec.get("measurements") or []
+    if meas:
+        rows = []
+        for m in meas:
+            lim = ", ".join(f"{k} {m[k]:g}" for k in ("min", "max") if m.get(k) is not None)
+            rows.append([m.get("outcome"), m.get("name"), _num(m.get("value")), lim])
+        lines += ["", "criteria", _indent(tabulate(rows, tablefmt="plain", disable_numparse=True))]
+    metrics = rec.get("metrics") or {}
+    if metrics:
+        keys = [k for k in METRIC_ORDER if k in metrics] + sorted(k for k in metrics if k not in METRIC_ORDER)
+        rows = [[k, _num(metrics[k]), unit_of(k)] for k in keys]
+        lines += ["", "metrics", _indent(tabulate(rows, tablefmt="plain", disable_numparse=True))]
+    lp = rec.get("loop") or {}
+    if lp:
+        lines += ["", "loop"]
+        t = f"  {lp.get('ticks', '?')} of {lp.get('ticks_planned', '?')} ticks, {lp.get('missed', 0)} missed"
+        if lp.get("wall_s") is not None:
+            t += f", {lp['wall_s']:.2f} s wall"
+        if lp.get("speed_factor"):
+            t += f" ({lp['speed_factor']:.0f}× real time)"
+        if lp.get("cpu_s") is not None:
+            t += f", {lp['cpu_s']:.2f} s CPU"
+        lines.append(t)
+        if rec.get("realtime") and lp.get("late_p50_us") is not None:  # lockstep has no deadlines to be late for
+            lines.append(
+                "  lateness p50 / p99 / p99.9 / max "
+                + " / ".join(_us(lp.get(k)) for k in ("late_p50_us", "late_p99_us", "late_p999_us", "late_max_us"))
+                + " µs"
+            )
+        if lp.get("work_p50_us") is not None:
+            lines.append(
+                "  work per tick p50 / p99 / max "
+                + " / ".join(_us(lp.get(k)) for k in ("work_p50_us", "work_p99_us", "work_max_us"))
+                + " µs"
+            )
+    counts = be.get("counts")
+    if counts or be.get("interface"):
+        lines += ["", f"backend  {be.get('name')} {be.get('interface', '')}/{be.get('channel', '')}".rstrip("/")]
+        if be.get("bitrate"):
+            lines.append(f"  {be['bitrate'] / 1e3:g} kbit/s, bus load {be.get('bus_load', 0):.0%}")
+        if counts:
+            lines.append("  " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in counts.items()))
+        if be.get("bus_log"):
+            fmt, base = be.get("bus_log_format", ""), be.get("bus_log_time_base", "")
+            lines.append(f"  bus log {be['bus_log']} ({fmt}), {base}")
+    rp = rec.get("replay")
+    if isinstance(rp, dict):
+        lines += [
+            "",
+            "replay",
+            f"  {rp.get('ticks_compared')} ticks compared with {rp.get('log')}: {rp.get('mismatches')} mismatches "
+            f"beyond {rp.get('tolerance_v', 0):g} V, max |du| {_num(rp.get('max_abs_du_v'))} V"
+            + (f", first at tick {rp['first_mismatch_tick']}" if rp.get("first_mismatch_tick") is not None else ""),
+        ]
+    tel = rec.get("telemetry")
+    if isinstance(tel, dict):
+        lines += ["", f"telemetry  {tel.get('mode')}: {tel.get('rrd') or 'no recording'}"]
+        for n in tel.get("notes") or []:
+            lines.append(f"  {n}")
+    events = rec.get("events") or []
+    if events:
+        shown = events if max_events <= 0 or len(events) <= max_events else events[-max_events:]
+        lines += ["", "events" + (f" (last {len(shown)} of {len(events)})" if len(shown) < len(events) else "")]
+        rows = [
+            ["" if e.get("t_s") is None else f"{e['t_s']:.3f} s", e.get("state", ""), e.get("message", "")]
+            for e in shown
+            if isinstance(e, dict)
+        ]
+        lines.append(_indent(tabulate(rows, tablefmt="plain", disable_numparse=True)))
+    if isinstance(rec.get("error"), dict):
+        lines += ["", f"error    {rec['error'].get('type')}: {rec['error'].get('message')} (traceback in record.json)"]
+    arts = run.artifacts()
+    if arts:
+        rows = [[a, _size(n)] for a, n in arts]
+        table = tabulate(rows, tablefmt="plain", disable_numparse=True, colalign=("left", "right"))
+        lines += ["", "files", _indent(table)]
+    v = rec.get("versions") or {}
+    if v:
+        git = ""
+        if v.get("rig_commit"):
+            git = f" (git {str(v['rig_commit'])[:12]}{', dirty' if v.get('rig_dirty') else ''})"
+        others = ", ".join(f"{k} {v[k]}" for k in ("python", "numpy", "numba", "python-can", "rerun-sdk") if k in v)
+        lines += ["", f"versions rig {v.get('rig', '?')}{git}; {others}"]
+    return "\n".join(lines)
+
+
+def _indent(text: str, pad: str = "  ") -> str:
+    return "\n".join(pad + ln for ln in text.splitlines())
+
+
+def cmd_show(a: argparse.Namespace) -> int:
+    run = open_run(a.run)
+    if a.json:
+        print(json.dumps(show_json(run), indent=2))
+    else:
+        print(show_text(run, a.events))
+    return 0
