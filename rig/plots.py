@@ -142,6 +142,14 @@ def _contact(run: RunDir, sig: dict[str, np.ndarray]) -> list[Interval]:
     return end_stop_intervals(sig["t_s"], x, run.stroke_m())
 
 
+def _margins(fig, left_in, right_in, top_in, bottom_in, hspace=0.2, wspace=0.2) -> None:
+    """Fixed margins in inches: the suite draws dozens of axes, and tight_layout's measuring costs a third of
+    the drawing time for a layout that is the same every time."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=left_in / w, right=1 - right_in / w, top=1 - top_in / h, bottom=bottom_in / h,
+                        hspace=hspace, wspace=wspace)  # fmt: skip
+
+
 def _legend_handles():
     from matplotlib.patches import Patch
 
@@ -305,7 +313,9 @@ def case_error_figure(
     duration = max(float(s["t_s"][-1]) for s in sigs.values())
     cols = zoom_windows(duration)
     fig = _figure(13.0, 0.9 + 1.9 * len(names), dpi)
-    axes = fig.subplots(len(names), len(cols), squeeze=False, gridspec_kw={"width_ratios": [2.2, 1, 1]})
+    axes = fig.subplots(
+        len(names), len(cols), squeeze=False, sharex="col", gridspec_kw={"width_ratios": [2.2, 1, 1]}
+    )  # x tick labels on the bottom row only: a column shares its time axis
     out: list[Panel] = []
     for i, c in enumerate(names):
         run, sig = runs[c], sigs[c]
@@ -337,7 +347,7 @@ def case_error_figure(
             out.append(Panel(f"{c}: {xl[0]:g}–{xl[1]:g} s", xl, ylim, ["s1_mm"], shaded, n_marks))
     fig.legend(handles=_legend_handles(), loc="lower right", fontsize=7, ncol=3, frameon=False)
     fig.suptitle(f"{title} — tracking error", fontsize=10)
-    fig.tight_layout(rect=(0, 0.03, 1, 0.97))
+    _margins(fig, left_in=0.85, right_in=0.95, top_in=0.75, bottom_in=0.65, hspace=0.35, wspace=0.16)
     fig.savefig(path)
     return out
 
@@ -391,7 +401,7 @@ def case_command_figure(
     axes[0].set_xlim(*xl)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(f"{title} — valve command and adaptive estimates", fontsize=10)
-    fig.tight_layout(rect=(0, 0.0, 1, 0.97))
+    _margins(fig, left_in=0.85, right_in=0.95, top_in=0.6, bottom_in=0.5, hspace=0.18)
     fig.savefig(path)
     return out
 
