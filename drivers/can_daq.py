@@ -232,6 +232,8 @@ class CANBackend(Backend):
         self._consecutive_stale = 0
         self._tick = 0
         self._t0_wall = 0.0
+        self._t0_us = 0
+        self._period_us = round(period_s * 1e6)
         self._seq = 0
         self.counts = {
             "stale_ticks": 0,
@@ -310,6 +312,7 @@ class CANBackend(Backend):
                 self._log = open_log_writer(self.run_dir / self.bus_log, self.cfg["channel"])
                 self._log_written = True
             self._t0_wall = time.time()
+            self._t0_us = int(self._t0_wall * 1e6)
             self._tick = -1  # frames before the first SYNC (the DAQ heartbeat awaited now) belong to tick -1
             self._await_daq()
         except BaseException:
@@ -364,8 +367,9 @@ class CANBackend(Backend):
             if not msg.timestamp:
                 msg.timestamp = time.time()
         else:
+            # in whole microseconds, then to seconds once: the log's 6 decimals show every frame apart, in order
             self._seq += 1
-            msg.timestamp = self._t0_wall + self._tick * self.period_s + self._seq * 1e-6
+            msg.timestamp = (self._t0_us + self._tick * self._period_us + self._seq) / 1e6
         return msg
 
     def _log_msg(self, msg: can.Message) -> None:

@@ -419,6 +419,22 @@ def test_a_bus_that_fails_to_open_releases_the_emulator_and_its_bus(tmp_path, mo
 # -- bus.log: simulated time base, formats by extension, value tables (issue 12 item 9, issue 13 item 5) ---------
 
 
+def test_lockstep_stamps_stay_apart_at_the_logs_microsecond_resolution():
+    """candump -L writes 6 decimals: stamps 1 µs apart must print 1 µs apart whatever the start time."""
+    from decimal import Decimal
+
+    from rig.drivers.can_daq import CANBackend
+
+    b = CANBackend({"interface": "virtual", "channel": "stamps"}, 1e-3, 10)
+    for t0 in 1.797e9 + np.random.default_rng(0).random(300) * 1e5:
+        b._t0_wall, b._t0_us = t0, int(t0 * 1e6)
+        printed = []
+        for tick in range(-1, 4):
+            b._tick, b._seq = tick, 0
+            printed += [Decimal(f"{b._stamp(can.Message()).timestamp:f}") for _ in range(4)]
+        assert all(y > x for x, y in zip(printed, printed[1:], strict=False)), t0
+
+
 def test_a_lockstep_bus_log_is_in_simulated_time_and_spans_the_run(tmp_path):
     res = can_run(tmp_path, overrides=["duration_s=2", "metrics.window_s=1"])
     msgs = list(can.LogReader(str(res.out_dir / "bus.log")))
