@@ -94,7 +94,7 @@ def judge(name: str, a: float | None, b: float | None, tolerance: float) -> str:
     if a is None:
         return "n/a"
     if b is None:
-        return "regressed"
+        return "missing in B"
     if name in LOWER_IS_BETTER:
         if b > a * (1.0 + tolerance) + 0.0:
             return "regressed"
@@ -138,7 +138,7 @@ class Comparison:
 
     @property
     def regressed(self) -> list[MetricRow]:
-        return [m for m in self.metrics if m.gated and m.verdict in ("regressed", "changed")]
+        return [m for m in self.metrics if m.gated and m.verdict in ("regressed", "changed", "missing in B")]
 
     @property
     def exit_status(self) -> int:

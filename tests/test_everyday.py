@@ -353,3 +353,13 @@ def test_figures_need_no_display_and_leave_pyplot_alone(sim_run, tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, env=env, timeout=120)
     assert r.returncode == 0 and r.stdout.strip() == "no pyplot", r.stderr
     assert (tmp_path / "f.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_compare_against_a_run_that_stopped_early_is_a_regression(baseline_runs, tmp_path, capsys):
+    a = baseline_runs[0]
+    prof = make_profile(SHORT_PROFILE + "safety: {x_limit_m: 0.03}\n", [*QUICK, "reference.phase_rad=0"])
+    trip = run(RunRequest(prof, controller="baseline", seed=5, out_dir=tmp_path / "trip", rerun="off"))
+    assert trip.outcome == "ERROR" and trip.record["metrics"]["s1rms_mm"] is None
+    assert main(["compare", str(a.out_dir), str(trip.out_dir), "--no-plot"]) == 1
+    assert "missing in B" in capsys.readouterr().out
+    assert main(["compare", str(trip.out_dir), str(a.out_dir), "--no-plot"]) == 2  # nothing to compare against

@@ -214,7 +214,8 @@ def cmd_replay(a: argparse.Namespace) -> int:
     _refuse_ignored_overrides(prof, ctl, command_line_overrides(a))
     prof = replace(prof, spec=prof.spec.model_copy(update={"backend": {}}))  # the original bus is not this one
     options = can_options(a)
-    options.pop("name", None)  # a station's backend name: the replay is the backend here
+    for key in ("name", "emulator", "faults"):  # a station's: the replay is the backend, and the log is the DAQ
+        options.pop(key, None)
     options.update({"log": str(log), "tolerance_v": a.tolerance_v})
     res = run(
         RunRequest(
