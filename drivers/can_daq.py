@@ -3,10 +3,11 @@
 Per tick: send SYNC, wait for the SENSOR frame that answers it, decode it into the same measurement the sim backend
 gives; ``write`` sends VALVE_CMD. Every frame sent and received goes to ``bus.log`` (candump ``-L`` format,
 python-can's writer; ``bus_log: bus.asc`` or ``bus.blf`` chooses Vector ASC or BLF by extension), stamped in
-simulated time in lockstep and in wall-clock time in real time. Counted every tick: stale ticks (no fresh SENSOR frame), counter jumps, checksum failures,
-error frames; ``staleness_ticks`` (3 × the DBC cycle time) without a fresh frame trips the supervisor, as do a
-DAQ watchdog status bit and bus-off. ``--emulator`` runs :class:`rig.drivers.emulator.DaqEmulator` on the same channel
-inside this process, so the whole CAN path runs without hardware on python-can's ``virtual`` interface.
+simulated time in lockstep and in wall-clock time in real time. Counted every tick: stale ticks (no fresh SENSOR
+frame), counter jumps, checksum failures, error frames; ``staleness_ticks`` (3 × the DBC cycle time) without a fresh
+frame trips the supervisor, as do a DAQ watchdog status bit and bus-off. ``--emulator`` runs
+:class:`rig.drivers.emulator.DaqEmulator` on the same channel inside this process, so the whole CAN path runs
+without hardware on python-can's ``virtual`` interface.
 """
 
 from __future__ import annotations
