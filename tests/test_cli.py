@@ -120,6 +120,8 @@ def test_suite_with_jobs_and_junit(tmp_path, short_file):
     junit = ET.parse(tmp_path / "j.xml").getroot()
     assert junit.get("tests") == "2" and junit.get("failures") == "1"
     assert "short2" in r.stdout and "FAIL" in r.stdout
+    assert "MB written" in r.stdout  # how much it wrote
+    assert not (tmp_path / "out" / "short_baseline" / "run.rrd").exists()  # suites record Rerun only on request
 
 
 def test_bench_json_runs():
