@@ -257,8 +257,9 @@ def run_figure(
                 kw.update(style)
                 if multi and not col.startswith("ref_"):
                     kw["color"] = COLOURS[i % len(COLOURS)]
-                elif "color" not in kw:
-                    kw["color"] = COLOURS[j % len(COLOURS)]
+                elif "color" not in kw:  # measured is the first colour in every panel, whatever comes before it
+                    k = j - sum(1 for s in series[:j] if s[0].startswith("ref_"))
+                    kw["color"] = COLOURS[k % len(COLOURS)]
                 y = sig[col] * scale
                 if multi and col.startswith("true_"):
                     kw["alpha"] = 0.6
