@@ -31,6 +31,7 @@ from rig.errors import BackendIOError, BackendUnavailableError, InputError, Safe
 BUS_LOG = "bus.log"
 #: bus.log formats by extension, as ``python -m can.logger -f`` chooses them (all read back by ``can.LogReader``)
 LOG_FORMATS = {".log": "candump -L (can-utils)", ".asc": "Vector ASC", ".blf": "Vector BLF"}
+BUS_LOG_NAMES = tuple(f"bus{ext}" for ext in LOG_FORMATS)
 _check_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
 # python-can keys a profile's or station file's backend section may carry besides ours
@@ -102,17 +103,13 @@ def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
 
 
 def bus_log_name(options: dict[str, Any]) -> str:
-    """The bus log's file name in the run directory (``bus_log`` option, default ``bus.log``); its extension
-    chooses the format (:data:`LOG_FORMATS`). Raises InputError for a path or an unknown extension."""
+    """The bus log's file name in the run directory (``bus_log`` option, default ``bus.log``): ``bus.`` and the
+    extension that chooses the format (:data:`LOG_FORMATS`) — fixed names, so that replay, ``rig recover`` and
+    ``--overwrite`` know a run's log. Raises InputError for any other name."""
     name = options.get("bus_log", BUS_LOG)
-    if not isinstance(name, str) or not name or name != Path(name).name or name.startswith("."):
-        raise InputError(
-            f"--bus-log (backend.bus_log): expected a file name in the run directory such as bus.blf, "
-            f"got {_shown(name)}"
-        )
-    if Path(name).suffix.lower() not in LOG_FORMATS:
-        formats = ", ".join(f"{k} ({v})" for k, v in LOG_FORMATS.items())
-        raise InputError(f"--bus-log {name}: unknown format; the extension chooses one of {formats}")
+    if not isinstance(name, str) or name not in BUS_LOG_NAMES:
+        formats = ", ".join(f"bus{k} ({v})" for k, v in LOG_FORMATS.items())
+        raise InputError(f"--bus-log (backend.bus_log): expected one of {formats}, got {_shown(name)}")
     return name
 
 

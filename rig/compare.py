@@ -14,6 +14,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from tabulate import tabulate
+
 from rig.errors import InputError
 from rig.rundir import RunDir, flatten
 
@@ -195,8 +197,6 @@ def _fmt(v: Any) -> str:
 
 
 def comparison_text(c: Comparison) -> str:
-    from tabulate import tabulate
-
     lines = [
         f"A  {c.a.path}  {c.a.label}: {c.a.outcome}",
         f"B  {c.b.path}  {c.b.label}: {c.b.outcome}",

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
 
 from rig import records
 from rig.errors import InputError, RigError
@@ -49,9 +51,6 @@ def _jsonable_record(rec: dict) -> dict:
 
 
 def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
-    import pyarrow as pa
-    import pyarrow.csv as pacsv
-
     header = [f"{k} [{unit_of(k)}]" if unit_of(k) not in ("", "1") else k for k in cols]
     table = pa.table({h: pa.array(v) for h, v in zip(header, cols.values(), strict=True)})
     tmp = path.with_name(f".{path.name}.tmp")
@@ -65,8 +64,6 @@ def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     """A CSV written by :func:`write_csv`, back as columns named without their units (for tests and scripts)."""
-    import pyarrow.csv as pacsv
-
     table = pacsv.read_csv(path)
     return {name.split(" [", 1)[0]: table.column(name).to_numpy() for name in table.column_names}
 
@@ -96,7 +93,7 @@ def mat_metadata(rec: dict) -> dict[str, Any]:
 
 
 def write_mat(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
-    import scipy.io
+    import scipy.io  # here, not at the top: 0.17 s that every other rig command would pay at start-up
 
     data: dict[str, Any] = {}
     names: dict[str, str] = {}

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.rundir import Interval, RunDir, end_stop_intervals
+from rig.errors import InputError
+from rig.rundir import Interval, RunDir, end_stop_intervals, open_run
 
 #: colours: one per run or controller, in order (matplotlib's tab10, colour-blind friendly enough and familiar)
 COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
@@ -446,9 +447,6 @@ def suite_figures(
     """The figures of a suite's summary rows (``profile``, ``controller``, ``out_dir``) for ``cases``:
     ``fig_<case>_error.png`` per case, ``fig_step_tracking.png`` for the step, and ``fig_<case>_command.png`` for the
     first of ``command_case`` that ran (else the first case). Runs without signals are left out."""
-    from rig.errors import InputError
-    from rig.rundir import open_run
-
     by: dict[tuple[str, str], RunDir] = {}
     for r in runs:
         d = Path(r.get("out_dir", ""))

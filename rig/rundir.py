@@ -7,7 +7,6 @@ intervals, the events with a time, the unit of each signal — is worked out her
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow.parquet as pq
 
 from rig import records
 from rig.errors import InputError
@@ -142,11 +142,14 @@ class RunDir:
 
     def signals(self, columns: list[str] | None = None) -> dict[str, np.ndarray]:
         """The columns of ``signals.parquet`` (all by default); raises InputError if there is none."""
-        import pyarrow.parquet as pq
-
         path = self.path / records.SIGNALS_FILE
         if not path.is_file():
-            raise InputError(f"{self.path}: no {records.SIGNALS_FILE} (the run ended before its first tick?)")
+            why = (
+                "the run is still going, or its process died: rig recover completes it from its journal"
+                if self.outcome == "RUNNING"
+                else "the run ended before its first tick?"
+            )
+            raise InputError(f"{self.path}: no {records.SIGNALS_FILE} ({why})")
         if self._signals is None:
             try:
                 table = pq.read_table(path)
@@ -161,8 +164,6 @@ class RunDir:
         return {c: self._signals[c] for c in columns}
 
     def timing(self) -> dict[str, np.ndarray] | None:
-        import pyarrow.parquet as pq
-
         path = self.path / records.TIMING_FILE
         if not path.is_file():
             return None
@@ -243,17 +244,7 @@ def open_run(path: str | Path) -> RunDir:
         raise InputError(f"{p}: no such run directory")
     if not p.is_dir():
         raise InputError(f"{p}: not a run directory (give the directory that holds record.json)")
-    rec_path = p / records.RECORD_FILE
-    if not rec_path.is_file():
-        raise InputError(f"{p}: not a run directory (no {records.RECORD_FILE})")
-    try:
-        rec = json.loads(rec_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{rec_path}: cannot read it ({e})") from None
-    except ValueError as e:
-        raise InputError(f"{rec_path}: not valid JSON ({e})") from None
-    if not isinstance(rec, dict) or "outcome" not in rec:
-        raise InputError(f"{rec_path}: not a run record (expected a JSON object with an outcome)")
+    rec = records.read_record(p, need=("outcome",))
     return RunDir(p, rec)
 
 

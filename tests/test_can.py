@@ -372,8 +372,8 @@ def test_socketcan_channel_with_the_emulator(tmp_path):
         ({"config": "/nonexistent.ini"}, "--can-config /nonexistent.ini: no such file"),
         ({"config": 5}, "--can-config (backend.config): expected a file name"),
         ({"emulator": "no"}, "backend.emulator: expected true or false"),
-        ({"bus_log": "bus.txt"}, "--bus-log bus.txt: unknown format"),
-        ({"bus_log": "../bus.log"}, "expected a file name in the run directory"),
+        ({"bus_log": "bus.txt"}, "--bus-log (backend.bus_log): expected one of bus.log (candump -L (can-utils))"),
+        ({"bus_log": "../bus.log"}, "expected one of bus.log"),
     ],
 )
 def test_bad_can_options_are_input_errors_before_a_run_directory(tmp_path, options, words):

@@ -126,7 +126,7 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: boo
             "--bus-log",
             metavar="NAME",
             help="the bus log's file name in the run directory; its extension chooses the format, as "
-            "python -m can.logger -f does: bus.log (candump -L, the default), bus.asc (Vector ASC), bus.blf "
+            "python -m can.logger -f does: bus.log (candump -L, the default), bus.asc (Vector ASC) or bus.blf "
             "(Vector BLF)",
         )
     if emulator:

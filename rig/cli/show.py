@@ -83,7 +83,10 @@ def show_text(run: RunDir, max_events: int = 20) -> str:
         f"outcome  {run.outcome}: {rec.get('outcome_reason', '')}",
     ]
     if run.outcome == "RUNNING":
-        lines.append("         (a record left RUNNING: the process was killed before the run ended)")
+        lines.append(
+            "         (still running, or its process died: then `rig recover DIR` completes the record from its "
+            "journal)"
+        )
     meas = rec.get("measurements") or []
     if meas:
         rows = []
