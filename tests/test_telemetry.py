@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 from rig.controllers.baseline import BaselineController
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
-from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
+from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command, viewer_reachable
 
 RT = ["duration_s=0.8", "metrics.window_s=0.4"]
 # margins a busy or throttled machine still meets in real time (the defaults: 10 ms late, 100 missed ticks)
@@ -181,27 +182,29 @@ HALFWAY = threading.Event()
 
 
 def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
-    """A listener that accepts, then closes half a second into the loop, stands in for a viewer that crashes (the
-    moment comes from the loop itself, not from a delay that a busy machine can outlast before the sender starts)."""
-    srv = socket.socket()
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(8)
-    port = srv.getsockname()[1]
+    """A Rerun gRPC server in another process (what a viewer runs, bound to loopback), killed half a second into the
+    loop, stands in for a viewer that crashes (the moment comes from the loop itself, not from a delay that a busy
+    machine can outlast before the sender starts). A real server, not a bare socket: a listener that never answers
+    is a hung viewer, whose full buffers stall the sender's start-up flush as soon as the blueprint outgrows them."""
+    port = _closed_port()
+    viewer = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import time, rerun as rr; r = rr.RecordingStream('viewer-stand-in'); "
+            f"r.set_sinks(rr.GrpcServerSink(bind_ip='127.0.0.1', port={port})); time.sleep(600)",
+        ]
+    )
+    end = time.monotonic() + 120
+    while viewer_reachable(f"rerun+http://127.0.0.1:{port}/proxy") is not True and time.monotonic() < end:
+        time.sleep(0.05)  # wait on the condition: imports can be slow on a busy machine
     HALFWAY.clear()
 
-    def serve():
-        conns = []
-        srv.settimeout(0.05)
-        while not HALFWAY.is_set():
-            try:
-                conns.append(srv.accept()[0])
-            except OSError:
-                pass
-        for c in conns:
-            c.close()
-        srv.close()
+    def kill_at_halfway():
+        HALFWAY.wait(300)
+        viewer.kill()
 
-    t = threading.Thread(target=serve, daemon=True)
+    t = threading.Thread(target=kill_at_halfway, daemon=True)
     t.start()
     res = run(
         RunRequest(
@@ -215,6 +218,8 @@ def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
     )
     HALFWAY.set()
     t.join(5)
+    viewer.kill()
+    viewer.wait(30)
     assert res.outcome == "PASS", res.reason  # missed ticks are the machine's: the figures come from rig bench --rerun
     assert any("went away" in n for n in res.record["telemetry"]["notes"]), (
         res.record["telemetry"],
