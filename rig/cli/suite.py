@@ -33,7 +33,7 @@ def register(sub) -> None:
         default="off",
         choices=("off", "save"),
         help="off (default) or save: one run.rrd per run for rig view (~22 MB per 40 s run; the paper suite "
-        "then writes ~800 MB instead of ~230 MB)",
+        "then writes ~1.2 GB instead of ~290 MB)",
     )
     add_run_args(p)
     p.set_defaults(handler=cmd_suite)
