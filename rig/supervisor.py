@@ -47,6 +47,7 @@ from rig.journal import JOURNAL_FILE, process_identity, recover
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
+from rig.provenance import git_state
 from rig.reference import amplitude_m, disturbance_x_m, evaluate, load_force, trajectory
 from rig.reference import period_s as ref_period_s
 from rig.signals import held, interruptible
@@ -144,19 +145,23 @@ class RunResult:
 # plan
 
 
-def package_versions() -> dict[str, str]:
-    """The versions of Python and of the packages a record names (looked up once per process: ~1 ms each)."""
+def package_versions() -> dict[str, Any]:
+    """The versions of Python and of the packages a record names, and, from a git checkout, ``rig_commit`` and
+    ``rig_dirty`` (looked up once per process: ~1 ms each)."""
     return dict(_package_versions())
 
 
 @functools.lru_cache(maxsize=1)
-def _package_versions() -> tuple[tuple[str, str], ...]:
-    out = [("python", platform.python_version())]
+def _package_versions() -> tuple[tuple[str, Any], ...]:
+    out: list[tuple[str, Any]] = [("python", platform.python_version())]
     for name in PACKAGES:
         try:
             out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
             out.append((name, "not installed"))
+    git = git_state()
+    if git is not None:
+        out += [("rig_commit", git["commit"]), ("rig_dirty", git["dirty"])]
     return tuple(out)
 
 
@@ -533,7 +538,9 @@ def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
         return "PASS", f"all {len(meas)} criteria passed"
     parts = []
     for m in failed:
-        if m["outcome"] == "UNSET":
+        if m.get("detail"):
+            parts.append(m["detail"])
+        elif m["outcome"] == "UNSET":
             parts.append(f"{m['name']} not available")
         else:
             lim = " and ".join(
@@ -735,6 +742,8 @@ def _finish(ctx: RunContext) -> RunResult:
             "compute the metrics", lambda: compute_metrics(ctx.columns, ctx.timing, plan, result, rows, ctx.wall_s), {}
         )
     measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
+    if backend is not None and rows:
+        measurements += backend.measurements()  # the backend's own gate (replay: commands as recorded)
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
     if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):

@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -17,7 +18,7 @@ from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 from rig.controllers.baseline import BaselineController
 from rig.errors import InputError
 from rig.supervisor import RunRequest, run
-from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command
+from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command, viewer_reachable
 
 RT = ["duration_s=0.8", "metrics.window_s=0.4"]
 # margins a busy or throttled machine still meets in real time (the defaults: 10 ms late, 100 missed ticks)
@@ -181,27 +182,29 @@ HALFWAY = threading.Event()
 
 
 def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
-    """A listener that accepts, then closes half a second into the loop, stands in for a viewer that crashes (the
-    moment comes from the loop itself, not from a delay that a busy machine can outlast before the sender starts)."""
-    srv = socket.socket()
-    srv.bind(("127.0.0.1", 0))
-    srv.listen(8)
-    port = srv.getsockname()[1]
+    """A Rerun gRPC server in another process (what a viewer runs, bound to loopback), killed half a second into the
+    loop, stands in for a viewer that crashes (the moment comes from the loop itself, not from a delay that a busy
+    machine can outlast before the sender starts). A real server, not a bare socket: a listener that never answers
+    is a hung viewer, whose full buffers stall the sender's start-up flush as soon as the blueprint outgrows them."""
+    port = _closed_port()
+    viewer = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import time, rerun as rr; r = rr.RecordingStream('viewer-stand-in'); "
+            f"r.set_sinks(rr.GrpcServerSink(bind_ip='127.0.0.1', port={port})); time.sleep(600)",
+        ]
+    )
+    end = time.monotonic() + 120
+    while viewer_reachable(f"rerun+http://127.0.0.1:{port}/proxy") is not True and time.monotonic() < end:
+        time.sleep(0.05)  # wait on the condition: imports can be slow on a busy machine
     HALFWAY.clear()
 
-    def serve():
-        conns = []
-        srv.settimeout(0.05)
-        while not HALFWAY.is_set():
-            try:
-                conns.append(srv.accept()[0])
-            except OSError:
-                pass
-        for c in conns:
-            c.close()
-        srv.close()
+    def kill_at_halfway():
+        HALFWAY.wait(300)
+        viewer.kill()
 
-    t = threading.Thread(target=serve, daemon=True)
+    t = threading.Thread(target=kill_at_halfway, daemon=True)
     t.start()
     res = run(
         RunRequest(
@@ -215,9 +218,53 @@ def test_a_viewer_that_goes_away_mid_run_is_noted_and_changes_nothing(tmp_path):
     )
     HALFWAY.set()
     t.join(5)
+    viewer.kill()
+    viewer.wait(30)
     assert res.outcome == "PASS", res.reason  # missed ticks are the machine's: the figures come from rig bench --rerun
     assert any("went away" in n for n in res.record["telemetry"]["notes"]), (
         res.record["telemetry"],
         res.record.get("telemetry_notes"),
     )
     _check_rrd_against_parquet(res.out_dir)
+
+
+def _events_chunks(rrd_path):
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        chunks = RrdReader(str(rrd_path)).stream().to_chunks()
+    return [c for c in chunks if c.entity_path.lstrip("/") == "supervisor/events"]
+
+
+@pytest.mark.parametrize("realtime", [False, True])
+def test_the_supervisor_log_holds_every_event_on_the_timeline(tmp_path, realtime):
+    """No event is logged static: static text on the entity would hide every event logged on the timeline."""
+    res = run(
+        RunRequest(make_profile(SHORT_PROFILE, RT), realtime=realtime, out_dir=tmp_path / "r", announce=lambda m: None)
+    )
+    chunks = _events_chunks(res.out_dir / "run.rrd")
+    assert chunks and not any(c.is_static for c in chunks)
+    texts = [t[0] for c in chunks for t in c.to_record_batch().column("TextLog:text").to_pylist()]
+    for ev in res.record["events"]:
+        assert f"[{ev['state']}] {ev['message']}" in texts
+    assert all("sim_time" in c.timeline_names for c in chunks)
+
+
+def test_the_blueprint_opens_on_sim_time_with_legends_at_the_left(tmp_path):
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(save_blueprint(tmp_path / "rig.rbl")))
+    chunks = reader.stream(store=reader.blueprints()[0]).to_chunks()
+    panel = [c.to_record_batch() for c in chunks if c.entity_path == "/time_panel"]
+    assert panel and panel[0].column("TimePanelBlueprint:timeline").to_pylist() == [["sim_time"]]
+    corners = [
+        c.to_record_batch().column("PlotLegend:corner").to_pylist()[0][0]
+        for c in chunks
+        if c.entity_path.endswith("/PlotLegend")
+    ]
+    import rerun.blueprint as rrb
+
+    assert len(corners) == 10 and set(corners) == {int(rrb.components.Corner2D.LeftTop.value)}
