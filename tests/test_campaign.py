@@ -237,6 +237,7 @@ def test_run_key_is_the_resolved_run():
 
 
 def test_run_point_never_raises(tmp_path):
+    warm_up(["baseline", "arc"], ["sim"])  # as every worker does first: on a cold numba cache this compiles
     c = load_campaign(write(tmp_path, TINY))
     task = dict(c.tasks[0])
     ok = run_point(task)
