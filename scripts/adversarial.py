@@ -254,6 +254,9 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
                 break
             time.sleep(0.02)
         t_kill = time.monotonic()
+        if p.poll() is not None:
+            failures.append(f"kill {i}: the run ended by itself (exit {p.returncode}) before the kill")
+            continue
         p.kill()
         p.wait(30)
         status, text = in_process(["recover", str(out)])
