@@ -231,6 +231,10 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
                 str(prof),
                 "--set",
                 "duration_s=40",
+                "--set",
+                "safety.max_late_s=0.5",  # margins a busy machine still meets: the run must outlive the kill
+                "--set",
+                "safety.max_missed_ticks=400",
                 "--realtime",
                 "--rerun",
                 "off",
@@ -254,6 +258,9 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
                 break
             time.sleep(0.02)
         t_kill = time.monotonic()
+        if p.poll() is not None:
+            failures.append(f"kill {i}: the run ended by itself (exit {p.returncode}) before the kill")
+            continue
         if p.poll() is not None:
             failures.append(f"kill {i}: the run ended by itself (exit {p.returncode}) before the kill")
             continue
