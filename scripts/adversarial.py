@@ -261,9 +261,6 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
         if p.poll() is not None:
             failures.append(f"kill {i}: the run ended by itself (exit {p.returncode}) before the kill")
             continue
-        if p.poll() is not None:
-            failures.append(f"kill {i}: the run ended by itself (exit {p.returncode}) before the kill")
-            continue
         p.kill()
         p.wait(30)
         status, text = in_process(["recover", str(out)])
