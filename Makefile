@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml examples/pyproject.toml
 
 install: $(STAMP)
 
-# The paper's eight cases × DRC, ARC, ARNNC and the baseline on the simulated plant, then Table 3 (table3.md).
+# The paper's eight cases × DRC, ARC, ARNNC, arnnc_plus and the baseline on the simulated plant, then Table 3 (table3.md).
 # Writes ~290 MB under logs/ (the signals of 40 runs; the last line says how much): Rerun recordings are
 # opt-in for suites (RERUN=save: ~1.2 GB). A criterion that fails (exit 1) is a result shown in the table, not
 # a broken command; bad input (2) or an error (3) fails make.

@@ -290,13 +290,7 @@ class CANBackend(Backend):
 
     # lifecycle --------------------------------------------------------------------------------------------------
     def _open_bus(self) -> can.BusABC:
-        kw = {k: v for k, v in self.cfg.items() if k not in ("interface", "channel")}
-        try:
-            return can.Bus(interface=self.cfg["interface"], channel=self.cfg["channel"], **kw)
-        except can.CanInterfaceNotImplementedError as e:
-            raise BackendUnavailableError(f"{self.where}: interface not available here: {e}") from e
-        except (can.CanError, OSError, ValueError, TypeError) as e:
-            raise BackendUnavailableError(f"{self.where}: cannot open the bus: {e}") from e
+        return P.open_bus(self.cfg)
 
     def _open(self) -> None:
         # A failure part way (the emulator up, the bus refused) must release what was opened: the base class

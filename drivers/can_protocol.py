@@ -11,9 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import can
 import cantools
+
+from rig.errors import BackendUnavailableError
 
 DBC_PATH = Path(__file__).resolve().parent / "daq.dbc"
 MAX_BUS_LOAD = 0.60
@@ -163,3 +166,19 @@ def staleness_ticks(period_s: float, cycles: int = 3) -> int:
     """Ticks without a fresh SENSOR frame that trip the rig: ``cycles`` × its DBC cycle time."""
     cycle_s = database().get_message_by_name(SENSOR).cycle_time / 1000.0
     return max(1, round(cycles * cycle_s / period_s))
+
+
+def open_bus(cfg: dict[str, Any]) -> can.BusABC:
+    """A python-can bus from validated CAN options (``interface``, ``channel`` and python-can's keywords).
+
+    Raises BackendUnavailableError naming the interface and channel when it cannot be opened here (no such
+    interface, no AF_CAN in the kernel, no such channel, options the interface refuses).
+    """
+    where = f"{cfg['interface']}/{cfg['channel']}"
+    kw = {k: v for k, v in cfg.items() if k not in ("interface", "channel")}
+    try:
+        return can.Bus(interface=cfg["interface"], channel=cfg["channel"], **kw)
+    except can.CanInterfaceNotImplementedError as e:
+        raise BackendUnavailableError(f"{where}: interface not available here: {e}") from e
+    except (can.CanError, OSError, ValueError, TypeError) as e:
+        raise BackendUnavailableError(f"{where}: cannot open the bus: {e}") from e

@@ -188,8 +188,7 @@ class DaqEmulator:
 
     # thread ------------------------------------------------------------------------------------------------------
     def start(self) -> None:
-        kw = {k: v for k, v in self.cfg.items() if k not in ("interface", "channel")}
-        self.bus = can.Bus(interface=self.cfg["interface"], channel=self.cfg["channel"], **kw)
+        self.bus = P.open_bus(self.cfg)
         self._thread = threading.Thread(target=self._run, name="daq-emulator", daemon=True)
         self._thread.start()
 
@@ -232,8 +231,10 @@ class DaqEmulator:
             self.error = e
 
     def serve_forever(self) -> None:
-        """Run in the calling thread until Ctrl-C (``rig daq-emulator``)."""
-        self.start()
+        """Run in the calling thread until Ctrl-C (``rig daq-emulator``); starts the emulator unless started."""
+        if self._thread is None:
+            self.start()
+        assert self._thread is not None
         try:
             while self._thread.is_alive():
                 self._thread.join(0.2)

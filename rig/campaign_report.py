@@ -7,7 +7,6 @@ Works on the campaign's rows (plain dicts: one per run, as in ``campaign.parquet
 
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -15,18 +14,12 @@ from typing import Any
 import numpy as np
 from tabulate import tabulate
 
+from rig.metrics import finite_or_none as _num
 from rig.records import write_text
 
 SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
 #: at most this many "metric against a parameter" figures
 MAX_PARAM_FIGURES = 8
-
-
-def _num(v: Any) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return None
-    f = float(v)
-    return f if math.isfinite(f) else None
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:

@@ -452,6 +452,14 @@ def _backend_checks(rep: Report, b: Backend, ticks: int, hook_writes: list[float
     except Exception as e:  # noqa: BLE001
         rep.add("close() is idempotent", False, _exc(e))
     _expect_state_error(rep, "read() after close() is refused", lambda: b.read(ticks - 1))
+    # what the supervisor asks of a backend when it writes the record, after the run
+    for hook, kind in (("describe", dict), ("record_sections", dict), ("measurements", list), ("artifacts", list)):
+        try:
+            value = getattr(b, hook)()
+            ok = isinstance(value, kind) and (hook != "artifacts" or all(isinstance(a, str) for a in value))
+            rep.add(f"{hook}() after the run gives a {kind.__name__}", ok, "" if ok else f"gave {value!r:.80}")
+        except Exception as e:  # noqa: BLE001
+            rep.add(f"{hook}() after the run gives a {kind.__name__}", False, _exc(e))
 
 
 def _shape_ok(y: Any, b: Backend, truth_names: tuple[str, ...]) -> tuple[bool, str]:

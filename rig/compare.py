@@ -17,6 +17,7 @@ from typing import Any
 from tabulate import tabulate
 
 from rig.errors import InputError
+from rig.metrics import finite_or_none as _num
 from rig.rundir import RunDir, flatten
 
 DEFAULT_METRICS = ("s1rms_mm", "s1m_mm")
@@ -56,13 +57,6 @@ class MetricRow:
     @property
     def delta(self) -> float | None:
         return None if self.a is None or self.b is None else self.b - self.a
-
-
-def _num(v: Any) -> float | None:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        return None
-    f = float(v)
-    return f if math.isfinite(f) else None
 
 
 def asked_for(run: RunDir) -> dict[str, Any]:

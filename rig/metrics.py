@@ -83,3 +83,11 @@ def percentile_us(values_ns: np.ndarray, q: float) -> float | None:
     if len(values_ns) == 0:
         return None
     return float(np.percentile(values_ns, q)) / 1e3
+
+
+def finite_or_none(v: object) -> float | None:
+    """``v`` as a float if it is a finite JSON number (not a bool), else None: metrics read back from records."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    f = float(v)
+    return f if math.isfinite(f) else None

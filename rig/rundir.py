@@ -245,7 +245,58 @@ def open_run(path: str | Path) -> RunDir:
     if not p.is_dir():
         raise InputError(f"{p}: not a run directory (give the directory that holds record.json)")
     rec = records.read_record(p, need=("outcome",))
+    _check_shape(p / records.RECORD_FILE, rec)
     return RunDir(p, rec)
+
+
+_Number = (int, float)
+# the sections every reader of a record (show, compare, plot, export) relies on, and what they hold
+_SECTIONS: dict[str, type | tuple[type, ...]] = {
+    "outcome": str,
+    "outcome_reason": str,
+    "profile": dict,
+    "controller": dict,
+    "backend": dict,
+    "versions": dict,
+    "loop": dict,
+    "metrics": dict,
+    "measurements": list,
+    "events": list,
+    "artifacts": list,
+    "safe_stop": dict,
+    "telemetry": dict,
+    "replay": dict,
+    "error": dict,
+    "seed": int,
+    "realtime": bool,
+}
+
+
+def _check_shape(path: Path, rec: dict) -> None:
+    """Refuse (InputError, one line naming the field) a record whose sections are not what this rig writes."""
+
+    def bad(field: str, expected: str, got: Any) -> InputError:
+        return InputError(f"{path}: {field}: expected {expected}, got {type(got).__name__} (a damaged record?)")
+
+    for key, kind in _SECTIONS.items():
+        v = rec.get(key)
+        if v is not None and (not isinstance(v, kind) or (kind is int and isinstance(v, bool))):
+            raise bad(key, f"a JSON {getattr(kind, '__name__', kind)}", v)
+    for section in ("metrics", "loop"):
+        for k, v in (rec.get(section) or {}).items():
+            if v is not None and (not isinstance(v, _Number) or isinstance(v, bool)):
+                raise bad(f"{section}.{k}", "a number or null", v)
+    for section in ("measurements", "events"):
+        for i, item in enumerate(rec.get(section) or []):
+            if not isinstance(item, dict):
+                raise bad(f"{section}[{i}]", "an object", item)
+    for i, m in enumerate(rec.get("measurements") or []):
+        for k in ("value", "min", "max"):
+            if m.get(k) is not None and (not isinstance(m[k], _Number) or isinstance(m[k], bool)):
+                raise bad(f"measurements[{i}].{k}", "a number or null", m[k])
+    for i, e in enumerate(rec.get("events") or []):
+        if e.get("t_s") is not None and not isinstance(e["t_s"], _Number):
+            raise bad(f"events[{i}].t_s", "a number or null", e["t_s"])
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:

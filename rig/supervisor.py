@@ -43,7 +43,7 @@ from rig.controllers.base import Controller, ControllerParams, LearningControlle
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.errors import Aborted, InputError, RigError, SafetyTrip
-from rig.journal import JOURNAL_FILE, process_identity, recover
+from rig.journal import JOURNAL_FILE, process_identity, recover, still_running
 from rig.loop import Interlocks, LoopResult, run_loop
 from rig.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.profile import Profile
@@ -194,7 +194,19 @@ def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
             raise InputError(f"--out {out_dir}: exists and is not a directory")
         if any(out_dir.iterdir()) and not (out_dir / records.RECORD_FILE).exists():
             raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; choose a new directory")
-        if (out_dir / records.RECORD_FILE).exists() and not overwrite:
+        if (out_dir / records.RECORD_FILE).exists():
+            try:
+                old = records.read_record(out_dir)
+            except InputError:
+                old = None
+            # a live run is never replaced, whatever --overwrite says: its process would write over ours
+            if isinstance(old, dict) and old.get("outcome") == "RUNNING" and still_running(old):
+                raise InputError(
+                    f"--out {out_dir}: a run is still going there (process {old['process']['pid']}); "
+                    "choose a new directory"
+                )
+            if overwrite:
+                return out_dir
             try:
                 recover(out_dir)  # a run whose process died: complete its record first
                 old = records.read_record(out_dir)
@@ -701,6 +713,14 @@ class _Stages:
             return default
 
 
+def _checked(hook: Callable[[], Any], kind: type) -> Any:
+    """A backend hook's value, refused (TypeError, recorded as a finish error) unless it is a ``kind``."""
+    value = hook()
+    if not isinstance(value, kind):
+        raise TypeError(f"{hook.__qualname__}() returned {type(value).__name__}, expected a {kind.__name__}")
+    return value
+
+
 def _finish(ctx: RunContext) -> RunResult:
     """Outcome, metrics and every writer's files, then the final record.json."""
     plan, record, result = ctx.plan, ctx.record, ctx.result
@@ -709,7 +729,7 @@ def _finish(ctx: RunContext) -> RunResult:
     backend = ctx.backend
     if backend is not None:  # again: counters and link state as they ended
         record["backend"] = stages.run("describe the backend", backend.describe, record.get("backend"))
-        record.update(stages.run("the backend's record sections", backend.record_sections, {}))
+        record.update(stages.run("the backend's record sections", lambda: _checked(backend.record_sections, dict), {}))
     buf = ctx.buffers
     rows = result.rows
     last_tick = int(buf.tick[rows - 1]) if (buf is not None and rows) else None
@@ -743,7 +763,8 @@ def _finish(ctx: RunContext) -> RunResult:
         )
     measurements = evaluate_criteria(plan.spec.criteria, values.get("all", {})) if values else []
     if backend is not None and rows:
-        measurements += backend.measurements()  # the backend's own gate (replay: commands as recorded)
+        # the backend's own gate (replay: commands as recorded)
+        measurements += stages.run("the backend's measurements", lambda: _checked(backend.measurements, list), [])
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
     if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):

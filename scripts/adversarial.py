@@ -274,7 +274,9 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
             continue
         elapsed = t_kill - start if start else None
         lost_s = (elapsed - last * 1e-3) if elapsed is not None else None
-        if rec.get("outcome") != "ABORTED" or lost_s is None or lost_s > 1.0:
+        if elapsed is None:  # the journal never showed a tick: the kill met a run that had not started
+            failures.append(f"kill {i}: the journal never appeared; outcome {rec.get('outcome')}, last tick {last}")
+        elif rec.get("outcome") != "ABORTED" or lost_s is None or lost_s > 1.0:
             failures.append(f"kill {i} at {elapsed:.2f} s: outcome {rec.get('outcome')}, last tick {last}")
         worst = lost_s if worst is None or (lost_s is not None and lost_s > worst) else worst
     detail = f"worst loss {worst:.3f} s" if worst is not None else ""

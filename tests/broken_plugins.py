@@ -68,3 +68,12 @@ class BadShape(SimBackend):
 
     def _read(self, tick):
         return np.append(super()._read(tick), 0.0)
+
+
+class BadMeasurements(SimBackend):
+    """measurements() raises after the run: the record must still be completed."""
+
+    name = "bad-measurements"
+
+    def measurements(self):
+        raise RuntimeError("plugin bug in measurements()")

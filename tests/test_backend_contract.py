@@ -77,6 +77,7 @@ def test_unknown_backend_lists_the_valid_ones():
     [
         ("broken_plugins:NoSafeCommand", "disarm() sends the safe command"),
         ("broken_plugins:BadShape", "read(): float64 measurement of shape (3,)"),
+        ("broken_plugins:BadMeasurements", "measurements() after the run gives a list"),
     ],
 )
 def test_the_checker_catches_a_broken_backend(target, failing):

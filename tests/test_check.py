@@ -59,3 +59,5 @@ def test_rig_check_passes_the_shipped_ones_and_fails_a_broken_one_clearly():
     assert "DOES NOT CONFORM" in bad.stdout
     assert "FAIL  disarm() sends the safe command 5 V" in bad.stdout
     assert "Traceback" not in bad.stdout + bad.stderr
+    typo = _rig("check", "backend", "nosuch")
+    assert typo.returncode == 2 and "unknown backend 'nosuch'" in typo.stderr and not typo.stdout

@@ -65,6 +65,10 @@ def test_run_twice_is_bit_identical(tmp_path):
         (["run"], "required: PROFILE"),
         (["frobnicate"], "invalid choice"),
         (["suite", "{p}", "--jobs", "0"], "--jobs: must be >= 1"),
+        (
+            ["suite", "profiles/paper/suite.yaml", "--controllers", "arc", "--set", "controller.params.drc.k2=5"],
+            "--set controller.params.drc.k2: this suite runs arc, so these parameters would be ignored",
+        ),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(short_file, args, words):

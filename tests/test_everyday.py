@@ -85,6 +85,29 @@ def test_show_refuses_what_is_not_a_run(tmp_path, content):
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
 
 
+@pytest.mark.parametrize(
+    "damage, field",
+    [
+        ({"outcome": 3}, "outcome"),
+        ({"metrics": [1]}, "metrics"),
+        ({"metrics": {"s1rms_mm": "1.2"}}, "metrics.s1rms_mm"),
+        ({"loop": {"wall_s": "slow"}}, "loop.wall_s"),
+        ({"measurements": [1]}, "measurements[0]"),
+        ({"measurements": [{"name": "s1rms_mm", "max": "x"}]}, "measurements[0].max"),
+        ({"events": [{"t_s": "now"}]}, "events[0].t_s"),
+        ({"backend": "sim"}, "backend"),
+    ],
+)
+def test_a_damaged_record_is_one_line_naming_the_field(sim_run, tmp_path, damage, field):
+    d = tmp_path / "damaged"
+    d.mkdir()
+    (d / "record.json").write_text(json.dumps({**sim_run.record, **damage}))
+    for cmd in (["show", d], ["compare", d, sim_run.out_dir, "--no-plot"]):
+        r = rig(*cmd)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert f"record.json: {field}: expected" in r.stderr
+
+
 # -- rig plot --------------------------------------------------------------------------------------------------------
 
 
@@ -121,6 +144,8 @@ def test_rig_plot_overlays_runs_and_marks_a_trip(sim_run, tmp_path, capsys):
         panels[0].markers == 1 and "measured — arnnc" in panels[0].series and "measured — baseline" in panels[0].series
     )
     assert main(["plot", str(sim_run.out_dir), "--panels", "bogus"]) == 2
+    assert main(["plot", str(sim_run.out_dir), "--range", "1000:2000"]) == 2  # after the run: nothing to draw
+    assert "starts after the runs end" in capsys.readouterr().err
 
 
 # -- rig compare ------------------------------------------------------------------------------------------------------

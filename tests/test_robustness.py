@@ -98,6 +98,13 @@ def test_daq_emulator_arguments_are_checked(args, words):
     assert words in _one_line(rig("daq-emulator", "-i", "virtual", "-c", "x", *args), 2)
 
 
+def test_a_bus_the_emulator_cannot_open_is_one_line_naming_it():
+    # no such interface on any machine (and no AF_CAN at all on some): a backend failure, exit 3, never a traceback
+    r = rig("daq-emulator", "-i", "socketcan", "-c", "rig-no-such-can0", "--duration-s", "1")
+    assert "socketcan/rig-no-such-can0: cannot open the bus" in _one_line(r, 3)
+    assert "internal error" not in r.stderr
+
+
 def test_bench_refuses_an_infinite_peer():
     assert "--peer-s" in _one_line(rig("bench", "--peer-s", "inf"), 2)
 
@@ -154,6 +161,14 @@ def test_a_full_disk_while_writing_ends_error_with_a_complete_record(short_profi
     rec = json.loads((tmp_path / "r" / "record.json").read_text())
     assert rec["outcome"] == "ERROR" and rec["finish_errors"][0]["stage"] == "write SignalsWriter"
     assert rec["metrics"]["s1rms_mm"] is not None  # what could be computed is kept
+
+
+def test_a_backend_hook_that_raises_after_the_run_still_leaves_a_complete_record(short_profile, tmp_path):
+    res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off", backend="broken_plugins:BadMeasurements"))
+    assert res.outcome == "ERROR" and "plugin bug in measurements()" in res.reason
+    rec = json.loads((tmp_path / "r" / "record.json").read_text())
+    assert rec["outcome"] == "ERROR" and rec["finish_errors"][0]["stage"] == "the backend's measurements"
+    assert (tmp_path / "r" / "signals.parquet").exists() and rec["metrics"]["s1rms_mm"] is not None
 
 
 def test_a_disk_that_fills_during_the_run_still_takes_the_final_record(short_profile, tmp_path, monkeypatch):
@@ -305,6 +320,22 @@ def test_an_earlier_run_is_not_overwritten_unless_asked(short_file, tmp_path):
     assert "bus.log" not in rec["artifacts"] and not (tmp_path / "r" / "bus.log").exists()
     assert (tmp_path / "r" / "controller_state.json").exists()  # this run's own (arc learns)
     assert (tmp_path / "r" / "notes.txt").read_text() == "mine"  # files that are not the rig's stay
+
+
+def test_a_live_run_is_never_replaced_even_with_overwrite(short_file, tmp_path):
+    from rig.journal import process_identity
+
+    live = tmp_path / "live"
+    live.mkdir()
+    # a RUNNING record naming a process that is alive: this test's own
+    record = {"outcome": "RUNNING", "process": process_identity(), "artifacts": ["signals.parquet"]}
+    (live / "record.json").write_text(json.dumps(record))
+    (live / "signals.parquet").write_text("the live run's")
+    for extra in ([], ["--overwrite"]):
+        r = rig("run", str(short_file), *SHORT_SETS, "--rerun", "off", "--out", str(live), *extra)
+        assert "a run is still going there" in _one_line(r, 2), extra
+    assert json.loads((live / "record.json").read_text()) == record
+    assert (live / "signals.parquet").read_text() == "the live run's"
 
 
 # ---------------------------------------------------------------------------------------------------------------

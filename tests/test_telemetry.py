@@ -162,9 +162,12 @@ def test_rig_view_command(tmp_path):
     with pytest.raises(InputError, match="no run.rrd"):
         view_command([tmp_path])
     r = subprocess.run(
-        [sys.executable, "-m", "rig", "run", "x.yaml", "--rerun", "nope"], capture_output=True, text=True, cwd=REPO
+        [sys.executable, "-m", "rig", "run", "profiles/paper/step.yaml", "--rerun", "nope"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
     )
-    assert r.returncode == 2
+    assert r.returncode == 2 and "--rerun 'nope': expected one of" in r.stderr and "Traceback" not in r.stderr
 
 
 class _HalfwaySignal(BaselineController):

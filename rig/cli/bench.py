@@ -14,7 +14,7 @@ from rig.profile import load_overrides_file
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="measure the simulation speed against a solve_ivp peer",
+        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, campaign, identify",
         description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
         "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
         "medians and their ratio.",

@@ -7,8 +7,8 @@ import json
 
 from rig.check import check_backend, check_controller
 from rig.cli.common import add_can_args, can_options
-from rig.controllers import controller_names
-from rig.drivers import backend_names
+from rig.controllers import controller_class, controller_names
+from rig.drivers import backend_class, backend_names
 from rig.errors import InputError
 
 
@@ -22,7 +22,8 @@ def register(sub) -> None:
         "period, learned-state round trip; for a backend, the lifecycle order, writes refused "
         "unless armed, the safe command arriving at the device on disarm, idempotent close, reads "
         "shaped as declared. NAME is a built-in name, an installed plugin or package.module:Class; "
-        "'all' checks every registered one. Exit 0 if everything conforms, 1 otherwise.",
+        "'all' checks every registered one. Exit 0 if everything conforms, 1 otherwise, 2 for a name that "
+        "resolves to nothing.",
     )
     p.add_argument("kind", choices=("controller", "backend"), help="what to check")
     p.add_argument("names", metavar="NAME", nargs="+", help="a name from rig list, package.module:Class, or all")
@@ -38,6 +39,9 @@ def cmd_check(a: argparse.Namespace) -> int:
     names = a.names
     if names == ["all"]:
         names = controller_names() if a.kind == "controller" else backend_names()
+    # a name that resolves to nothing is bad input (exit 2), not a plugin that fails its checks (exit 1)
+    for name in names:
+        (controller_class if a.kind == "controller" else backend_class)(name)
     options = can_options(a) or None
     reports = []
     for name in names:

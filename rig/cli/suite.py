@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.cli.common import EPILOG_EXIT, add_run_args, plant_overlay
+from rig.cli.common import EPILOG_EXIT, add_run_args, command_line_overrides, plant_overlay
 from rig.controllers import controller_class
 from rig.errors import InputError
+from rig.profile import overrides_for_other_controllers
 from rig.records import utc_stamp
 from rig.suite import SUMMARY_JSON, load_suite, run_suite, suite_exit_status, summary_table, write_junit
 
@@ -61,6 +62,14 @@ def cmd_suite(a: argparse.Namespace) -> int:
             controller_class(c)
         except InputError as e:
             raise InputError(f"--controllers: {e}") from None
+    # a --set for a controller this suite does not run would be silently ignored (an overrides file may name several)
+    names = set(ctls) | {controller_class(c).name for c in ctls}
+    ignored = overrides_for_other_controllers(command_line_overrides(a), names)
+    if ignored:
+        raise InputError(
+            f"--set {ignored[0].split('=', 1)[0]}: this suite runs {', '.join(ctls)}, so these parameters would be "
+            "ignored; add the controller with --controllers or drop the --set"
+        )
     out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
     if out.is_file():
         raise InputError(f"--out {out}: exists and is not a directory")
