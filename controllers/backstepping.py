@@ -166,7 +166,7 @@ _PR = (
     FREEZEP,
 ) = range(len(_PR))
 
-#: codes of ``acceleration_source`` in the parameter array (A7 / spec §3.9 i)
+#: codes of ``acceleration_source`` in the parameter array (A7; docs/controllers.md#alternative-p-dot, 1)
 ACC_SOURCES = ("model", "td", "reference", "zero", "model_clamped")
 #: Table 2's lower bound of θ1 = 1/M, for which k2 = 1000 was designed (``k2_scaling: theta1min``)
 THETA1MIN_TABLE2 = 0.41
@@ -647,14 +647,14 @@ class BacksteppingParams(ControllerParams):
     delta_p: float = Field(0.35, ge=0.0, le=1e6, description="weight bound of the p-network (element-wise, A12)")
     delta_q: float = Field(30.0, ge=0.0, le=1e6)
     kappa: float = Field(1000.0, gt=0.0, le=1e6, description="s1 scale in the weight laws: 1000 = mm (A10)")
-    # §11 options
+    # the readings of docs/readings.md, as options
     weight_projection: Literal["element", "norm"] = Field("element", description="A12")
     nn_in_acceleration: bool = Field(False, description="A25: add Ŵpᵀg to the model acceleration x̂̇2")
-    friction_at_reference: bool = Field(False, description="A26 / §3.9 iii: Coulomb term at ẋ1r, F' = b")
+    friction_at_reference: bool = Field(False, description="A26 (docs/controllers.md#alternative-p-dot, 3): Coulomb term at ẋ1r, F' = b")
     heat_model: Literal["nominal", "none"] = Field("nominal", description="A20: Q = h·Aw·(Tr − T) or 0")
     acceleration_source: Literal["model", "td", "reference", "zero", "model_clamped"] = Field(
         "model",
-        description="A7 / spec §3.9 (i): the acceleration in the calculable ṗ. model: x̂̇2 = θ̂1(S̄a·PL − F) + θ̂2, "
+        description="A7 (docs/controllers.md#alternative-p-dot, 1): the acceleration in the calculable ṗ. model: x̂̇2 = θ̂1(S̄a·PL − F) + θ̂2, "
         "carried by θ̂ through ψ3 (the paper's); td: a second TD on x̂2; reference: ẍ1r; zero; model_clamped: "
         "x̂̇2 clipped to ẍ1r ± acceleration_clamp_mps2. Every source but model enters ṗc directly and drops the "
         "acceleration entries of ψ3 (docs/readings.md#a7)",

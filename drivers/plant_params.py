@@ -25,13 +25,13 @@ class PlantParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
-    # geometry, FESTO DNC-63-200-P (§1.1)
+    # geometry, FESTO DNC-63-200-P (docs/plant.md#geometry)
     bore_m: float = Field(0.063, gt=0.0, le=0.5)
     rod_m: float = Field(0.020, gt=0.0, le=0.5)
     stroke_m: float = Field(0.200, gt=0.0, le=5.0)
     v0a_m3: float = Field(3.0e-5, gt=0.0, le=1e-2)
     v0b_m3: float = Field(3.0e-5, gt=0.0, le=1e-2)
-    # mechanics (§1.2)
+    # mechanics (docs/plant.md#mechanics)
     m0_kg: float = Field(1.5, gt=0.0, le=1000.0)
     payload_kg: float = Field(0.0, ge=0.0, le=1000.0)
     mass_variation_per_m: float = Field(
@@ -41,13 +41,13 @@ class PlantParams(BaseModel):
         description="optional position-dependent inertia M(x) = M·(1 + c·x); 1.11 mimics the 3-RPS leg",
     )
     g_mps2: float = Field(9.81, ge=0.0, le=20.0)
-    # gas and supply (§0, §1.3, §1.4)
+    # gas and supply (docs/plant.md#conventions, #thermodynamics, #valve)
     t_supply_k: float = Field(293.15, gt=150.0, le=500.0)
     t_wall_k: float = Field(293.15, gt=150.0, le=500.0)
     p0_pa: float = Field(1.013e5, gt=1e4, le=2e5)
     ps_pa: float = Field(6.0e5, gt=1.2e5, le=1.2e6)
     heat_transfer_w_m2k: float = Field(30.0, ge=0.0, le=1e4)
-    # valve, FESTO MPYE-5-1/4 (§1.4)
+    # valve, FESTO MPYE-5-1/4 (docs/plant.md#valve)
     amax_m2: float = Field(22e-6, gt=0.0, le=1e-3)
     alk_m2: float = Field(0.15e-6, ge=0.0, le=1e-4)
     overlap: float = Field(0.03, ge=0.0, lt=0.5)
@@ -57,7 +57,7 @@ class PlantParams(BaseModel):
     u_null_v: float = Field(5.02, ge=4.0, le=6.0)
     spool_hz: float = Field(500.0, gt=1.0, le=5000.0)
     spool_zeta: float = Field(0.7, gt=0.0, le=5.0)
-    # LuGre friction (§1.5); ext = extending (v > 0), ret = retracting
+    # LuGre friction (docs/plant.md#friction); ext = extending (v > 0), ret = retracting
     fc_ext_n: float = Field(40.0, ge=0.0, le=1e4)
     fc_ret_n: float = Field(32.0, ge=0.0, le=1e4)
     fs_ext_n: float = Field(60.0, ge=0.0, le=1e4)
@@ -69,18 +69,18 @@ class PlantParams(BaseModel):
     friction_p_coeff_per_bar: float = Field(
         0.0, ge=0.0, le=1.0, description="optional pressure dependence Fc, Fs × (1 + c·(pa + pb − 2p0)/1e5)"
     )
-    # elastic end stops (§1.6)
+    # elastic end stops (docs/plant.md#end-stops)
     stop_k_n_m: float = Field(5e6, gt=0.0, le=1e10)
     stop_c_ns_m: float = Field(2e3, ge=0.0, le=1e7)
-    # sensors (§1.8)
+    # sensors (docs/plant.md#sensors)
     x_quant_m: float = Field(75e-6, ge=0.0, le=1e-2)
     x_noise_m: float = Field(1e-5, ge=0.0, le=1e-2)
     p_quant_pa: float = Field(50.0, ge=0.0, le=1e5)
     p_noise_pa: float = Field(500.0, ge=0.0, le=1e5)
     p_offset_max_pa: float = Field(1000.0, ge=0.0, le=1e5)
-    # integration (§1.9)
+    # integration (docs/plant.md#integration)
     h_sim_s: float = Field(1e-4, gt=1e-7, le=1e-3)
-    # initial conditions (§1.10); None = start at the reference's initial position
+    # initial conditions (docs/plant.md#initial-conditions); None = start at the reference's initial position
     x0_m: Optional[float] = Field(None, ge=-2.5, le=2.5)
     pb0_over_ps: float = Field(0.8077, gt=0.0, le=1.0)
 

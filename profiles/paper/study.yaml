@@ -37,7 +37,7 @@ readings:
     set_for: {arnnc: {nn_in_acceleration: true}}
   - name: a7_acc_td
     label: A7
-    description: "ṗc's acceleration from a second TD on x̂2 (spec §3.9 i); ψ3 loses its acceleration entries."
+    description: "ṗc's acceleration from a second TD on x̂2 (docs/controllers.md#alternative-p-dot, 1); ψ3 loses its acceleration entries."
     literal: false
     why: "a measured acceleration instead of a model one that is wrong under load"
     set: {acceleration_source: td}
