@@ -80,3 +80,16 @@ def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path):
     if b.record["loop"]["missed"]:
         pytest.skip("the machine missed ticks; agreement holds only without them")
     assert (a.out_dir / "signals.parquet").read_bytes() == (b.out_dir / "signals.parquet").read_bytes()
+
+
+def test_a_short_soak_reports_and_keeps_its_record(tmp_path):
+    """`rig bench --soak`'s own path, 2 s of it: the report is printed whatever the outcome, the record kept."""
+    from rig.bench import format_soak, soak
+
+    r = soak(2.0, quiet=True, out_dir=tmp_path / "soak")
+    text = format_soak(r)
+    assert text.startswith("soak: 2 s --realtime, sim, arnnc") and f"outcome {r['outcome']}" in text
+    assert r["ticks"] and r["ticks"] > 0 and "RSS not sampled" in text  # one sample every 10 s: none in 2 s
+    assert f"record: {tmp_path / 'soak'}" in text and (tmp_path / "soak" / "record.json").exists()
+    # a run that ended before its first tick still gives a report, not a KeyError
+    assert "p99 -" in format_soak({**r, "late_p99_us": None, "rss_start_mb": None})

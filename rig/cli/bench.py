@@ -53,7 +53,8 @@ def register(sub) -> None:
         default=None,
         metavar="S",
         help="only a soak: S seconds (default 3600) of --realtime with ARNNC on the sim backend, printing missed "
-        "ticks, lateness p99/max and the control process's memory (RSS) after set-up and at the end",
+        "ticks, lateness p99/max and the control process's memory (RSS) after set-up and at the end; progress every "
+        "5 min on stderr; the run's record is kept under logs/",
     )
     p.add_argument(
         "--campaign",
@@ -95,6 +96,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
         ("--peer-s", a.peer_s, 600.0),
         ("--can", a.can_s, 86400.0),
         ("--rerun", a.rerun_s, 86400.0),
+        ("--soak", a.soak_s, 86400.0),
     ):
         if value is not None and not (math.isfinite(value) and 0 < value <= most):
             raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
