@@ -410,17 +410,21 @@ def listeners(tmp: Path) -> list[tuple[str, bool, str]]:
 
 def load(times: int) -> list[tuple[str, bool, str]]:
     busy = [subprocess.Popen(["sh", "-c", "while :; do :; done"]) for _ in range(2)]
-    fails = []
+    fails, runs = [], []
     try:
         for i in range(times):
+            t0 = time.monotonic()
             r = subprocess.run(["make", "test"], cwd=REPO, capture_output=True, text=True)
-            last = (r.stdout.strip().splitlines() or [""])[-1]
+            last = (r.stdout.strip().splitlines() or [""])[-1].strip("= ")
+            runs.append(f"run {i + 1}: {last} ({time.monotonic() - t0:.0f} s)")
             if r.returncode:
-                fails.append(f"run {i + 1}: {last}")
+                kept = Path(tempfile.gettempdir()) / f"adversarial-make-test-{i + 1}.log"
+                kept.write_text(r.stdout + r.stderr)
+                fails.append(f"run {i + 1}: {last} (output in {kept})")
     finally:
         for b in busy:
             b.kill()
-    return [(f"make test {times}× with both cores busy", not fails, "; ".join(fails) or "all passed")]
+    return [(f"make test {times}× with both cores busy", not fails, "; ".join(fails or runs))]
 
 
 def main() -> int:
