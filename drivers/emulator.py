@@ -242,6 +242,7 @@ class DaqEmulator:
             self.stop()
 
     def stop(self) -> None:
+        """Stop the thread, close the bus and the plant; idempotent."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(2.0)

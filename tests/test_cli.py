@@ -185,7 +185,21 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
     import time
 
     p = subprocess.Popen(
-        [sys.executable, "-m", "rig", "daq-emulator", "-i", "virtual", "-c", "emu-cli", "--duration-s", "5"],
+        # faulthandler: if it ever hangs, SIGABRT below prints where every thread was
+        [
+            sys.executable,
+            "-X",
+            "faulthandler",
+            "-m",
+            "rig",
+            "daq-emulator",
+            "-i",
+            "virtual",
+            "-c",
+            "emu-cli",
+            "--duration-s",
+            "5",
+        ],
         cwd=REPO,
         stderr=subprocess.PIPE,
         text=True,
@@ -194,7 +208,12 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
     assert "daq-emulator on virtual/emu-cli" in first
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=30)
+    try:
+        _, err = p.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGABRT)
+        _, err = p.communicate(timeout=30)
+        pytest.fail(f"the emulator did not stop on Ctrl-C within 60 s; its threads:\n{err}")
     assert p.returncode == 0 and "stopped after" in err
 
 

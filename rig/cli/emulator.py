@@ -49,14 +49,17 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     except ValidationError as e:
         raise InputError(validation_message(e, "rig daq-emulator", model=PlantParams)) from None
     emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
-    emu.start()  # the bus is open before the user is told it serves (a bus that cannot open is one line)
-    print(
-        f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
-        file=sys.stderr,
-    )
+    # a Ctrl-C at any point after the bus opened (even before serving began) stops the emulator and its bus
     try:
+        emu.start()  # the bus is open before the user is told it serves (a bus that cannot open is one line)
+        print(
+            f"daq-emulator on {cfg['interface']}/{cfg['channel']}: preset {a.preset}, seed {a.seed}; Ctrl-C stops",
+            file=sys.stderr,
+        )
         emu.serve_forever()
     except KeyboardInterrupt:
         pass
+    finally:
+        emu.stop()
     print(f"daq-emulator: stopped after {emu.tick + 1} ticks", file=sys.stderr)
     return 0
