@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,12 @@ from rig.controllers.baseline import BaselineController
 from rig.drivers.sim import SimBackend
 from rig.errors import BackendIOError
 from rig.profile import load_profile_text
+
+# `make test &` from a script (a non-interactive shell) starts pytest with SIGINT ignored, and every rig process a
+# test starts would inherit that: Python installs no KeyboardInterrupt handler then, and the Ctrl-C tests wait
+# forever (seen under the adversarial load check). A caught signal is reset to its default in exec'ed children.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parent.parent
 

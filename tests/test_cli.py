@@ -204,17 +204,22 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
         stderr=subprocess.PIPE,
         text=True,
     )
-    first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
-    assert "daq-emulator on virtual/emu-cli" in first
-    time.sleep(0.5)
-    p.send_signal(signal.SIGINT)
     try:
-        _, err = p.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        p.send_signal(signal.SIGABRT)
-        _, err = p.communicate(timeout=30)
-        pytest.fail(f"the emulator did not stop on Ctrl-C within 60 s; its threads:\n{err}")
-    assert p.returncode == 0 and "stopped after" in err
+        first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
+        assert "daq-emulator on virtual/emu-cli" in first
+        time.sleep(0.5)
+        p.send_signal(signal.SIGINT)
+        try:
+            _, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGABRT)
+            _, err = p.communicate(timeout=30)
+            pytest.fail(f"the emulator did not stop on Ctrl-C within 60 s; its threads:\n{err}")
+        assert p.returncode == 0 and "stopped after" in err
+    finally:
+        if p.poll() is None:  # never leave it behind
+            p.kill()
+            p.wait(10)
 
 
 def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
