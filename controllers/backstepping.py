@@ -650,14 +650,16 @@ class BacksteppingParams(ControllerParams):
     # the readings of docs/readings.md, as options
     weight_projection: Literal["element", "norm"] = Field("element", description="A12")
     nn_in_acceleration: bool = Field(False, description="A25: add Ŵpᵀg to the model acceleration x̂̇2")
-    friction_at_reference: bool = Field(False, description="A26 (docs/controllers.md#alternative-p-dot, 3): Coulomb term at ẋ1r, F' = b")
+    friction_at_reference: bool = Field(
+        False, description="A26 (docs/controllers.md#alternative-p-dot, 3): Coulomb term at ẋ1r, F' = b"
+    )
     heat_model: Literal["nominal", "none"] = Field("nominal", description="A20: Q = h·Aw·(Tr − T) or 0")
     acceleration_source: Literal["model", "td", "reference", "zero", "model_clamped"] = Field(
         "model",
-        description="A7 (docs/controllers.md#alternative-p-dot, 1): the acceleration in the calculable ṗ. model: x̂̇2 = θ̂1(S̄a·PL − F) + θ̂2, "
-        "carried by θ̂ through ψ3 (the paper's); td: a second TD on x̂2; reference: ẍ1r; zero; model_clamped: "
-        "x̂̇2 clipped to ẍ1r ± acceleration_clamp_mps2. Every source but model enters ṗc directly and drops the "
-        "acceleration entries of ψ3 (docs/readings.md#a7)",
+        description="A7 (docs/controllers.md#alternative-p-dot, 1): the acceleration in the calculable ṗ. model: "
+        "x̂̇2 = θ̂1(S̄a·PL − F) + θ̂2, carried by θ̂ through ψ3 (the paper's); td: a second TD on x̂2; "
+        "reference: ẍ1r; zero; model_clamped: x̂̇2 clipped to ẍ1r ± acceleration_clamp_mps2. "
+        "Every source but model enters ṗc directly and drops the acceleration entries of ψ3 (docs/readings.md#a7)",
     )
     acceleration_clamp_mps2: float = Field(
         2.0, gt=0.0, le=1e4, description="half-width of the band around ẍ1r for acceleration_source: model_clamped"
