@@ -17,24 +17,13 @@ from typing import Any
 from tabulate import tabulate
 
 from rig.errors import InputError
+from rig.metrics import TRACKING_METRICS
 from rig.metrics import finite_or_none as _num
 from rig.rundir import RunDir, flatten
 
 DEFAULT_METRICS = ("s1rms_mm", "s1m_mm")
 #: metrics where a larger value is worse (a regression is an increase)
-LOWER_IS_BETTER = {
-    "s1rms_mm",
-    "s1m_mm",
-    "s1r_pct",
-    "convergence_s",
-    "true_s1rms_mm",
-    "true_s1m_mm",
-    "true_s1r_pct",
-    "true_convergence_s",
-    "missed_ticks",
-    "late_p99_us",
-    "work_p99_us",
-}
+LOWER_IS_BETTER = {*TRACKING_METRICS, "missed_ticks", "late_p99_us", "work_p99_us"}
 #: record fields that differ between any two runs and say nothing about what was asked for
 _VOLATILE = ("backend.counts.", "backend.daq_status.", "backend.replay.", "backend.emulator.")
 _VOLATILE_EXACT = {"profile.source", "backend.replay", "backend.sensor_timeout_s"}

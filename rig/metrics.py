@@ -91,3 +91,16 @@ def finite_or_none(v: object) -> float | None:
         return None
     f = float(v)
     return f if math.isfinite(f) else None
+
+
+#: the record's tracking metrics (``record["metrics"]``), in the order a reader looks for them; all lower-is-better
+TRACKING_METRICS = (
+    "s1rms_mm",
+    "s1m_mm",
+    "s1r_pct",
+    "convergence_s",
+    "true_s1rms_mm",
+    "true_s1m_mm",
+    "true_s1r_pct",
+    "true_convergence_s",
+)

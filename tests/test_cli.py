@@ -182,7 +182,6 @@ def test_station_file_and_bad_can_options(short_file, tmp_path):
 
 def test_daq_emulator_starts_and_stops_on_ctrl_c():
     import signal
-    import time
 
     p = subprocess.Popen(
         # faulthandler: if it ever hangs, SIGABRT below prints where every thread was
@@ -207,7 +206,7 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
     try:
         first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
         assert "daq-emulator on virtual/emu-cli" in first
-        time.sleep(0.5)
+        # at once: a Ctrl-C that lands as serving begins must stop it too (no sleep: nothing to wait for)
         p.send_signal(signal.SIGINT)
         try:
             _, err = p.communicate(timeout=60)

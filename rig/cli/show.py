@@ -9,20 +9,11 @@ from typing import Any
 
 from tabulate import tabulate
 
+from rig.metrics import TRACKING_METRICS
 from rig.rundir import RunDir, open_run, unit_of
 
 #: metrics in the order a reader looks for them
-METRIC_ORDER = (
-    "s1rms_mm",
-    "s1m_mm",
-    "s1r_pct",
-    "convergence_s",
-    "true_s1rms_mm",
-    "true_s1m_mm",
-    "true_s1r_pct",
-    "true_convergence_s",
-    "du_rms_v",
-)
+METRIC_ORDER = (*TRACKING_METRICS, "du_rms_v")
 
 
 def register(sub) -> None:
