@@ -1,18 +1,20 @@
 # Two commands on a fresh machine with only Python and make: `make run` and `make test`.
+SHELL  := /bin/bash
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
-.PHONY: install run test test-slow lint format bench example clean
+.PHONY: install run test test-slow lint format bench example wheel-check clean
 
-# The rig, its test and lint tools, and the example plugins (examples/) that the tests install as a user would.
-$(STAMP): pyproject.toml examples/pyproject.toml
+# The rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package `rig`), its test and lint
+# tools, and the example plugins (examples/), installed as a user installs a package (not editable).
+$(STAMP): pyproject.toml examples/pyproject.toml $(wildcard examples/rig_examples/*.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(PIP) --upgrade pip
 	$(PIP) -e '.[test,lint]'
-	$(PIP) -e examples
+	$(PIP) --force-reinstall --no-deps ./examples
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -26,17 +28,21 @@ run: $(STAMP)
 	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 --rerun $(RERUN) || test $$? -eq 1
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/pytest -q -m "not slow"
 
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/pytest -q -m slow
 
-# ruff (lint and format check), the layering contracts (import-linter) and a type check of the contracts (mypy).
+# ruff (lint and format check), the design contracts (import-linter) and a type check of the contracts (mypy). The
+# last two run on the package as it installs (drivers/, controllers/ and profiles/ mapped into rig: no static tool
+# follows setuptools' package-dir), staged under build/lint; mypy's paths are mapped back to the checkout's.
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/lint-imports
-	$(BIN)/mypy
+	$(BIN)/python scripts/stage_package.py build/lint
+	cd build/lint && PYTHONPATH=. ../../$(BIN)/lint-imports --config ../../pyproject.toml
+	cd build/lint && ../../$(BIN)/mypy --config-file ../../pyproject.toml 2>&1 \
+		| sed -e 's#^rig/drivers/#drivers/#' -e 's#^rig/controllers/#controllers/#'; exit $${PIPESTATUS[0]}
 
 format: $(STAMP)
 	$(BIN)/ruff check --fix .
@@ -52,5 +58,9 @@ example: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/rig bench
 
+# The wheel and sdist as users get them: built, installed into a fresh venv outside the checkout, and run there.
+wheel-check: $(STAMP)
+	scripts/wheel_check.sh $(BIN)/python
+
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis .mypy_cache .ruff_cache build *.egg-info examples/*.egg-info
+	rm -rf $(VENV) .pytest_cache .hypothesis .mypy_cache .ruff_cache build dist *.egg-info examples/*.egg-info examples/build

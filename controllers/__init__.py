@@ -1,10 +1,11 @@
 """Controllers by name: built in, installed plugins (entry-point group ``rig.controllers``) or
-``package.module:Class``. See :mod:`rig.controllers.base` for the contract and :mod:`rig.registry` for the lookup."""
+``package.module:Class``. See :mod:`rig.controllers.base` for the contract and :mod:`rig.core.registry` for the
+lookup."""
 
 from __future__ import annotations
 
 from rig.controllers.base import Controller
-from rig.registry import Registry
+from rig.core.registry import Registry
 
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {
@@ -14,22 +15,22 @@ BUILTIN: dict[str, tuple[str, str, str]] = {
         "PID with velocity/acceleration feed-forward and anti-windup, TD velocity",
     ),
     "drc": (
-        "rig.controllers.backstepping",
+        "rig.controllers.backstepping.laws",
         "DRC",
         "deterministic robust backstepping control, θ̂ fixed (Chen et al. 2019)",
     ),
     "arc": (
-        "rig.controllers.backstepping",
+        "rig.controllers.backstepping.laws",
         "ARC",
         "adaptive robust control, projection adaptation of θ (Chen et al. 2019)",
     ),
     "arnnc": (
-        "rig.controllers.backstepping",
+        "rig.controllers.backstepping.laws",
         "ARNNC",
         "adaptive robust neural network control, ARC + two 48-neuron RBF nets (Chen et al. 2019)",
     ),
     "arnnc_plus": (
-        "rig.controllers.backstepping",
+        "rig.controllers.backstepping.laws",
         "ARNNCPlus",
         "ARNNC plus practitioner's modifications (leakage, freeze on a cushion, ...), each a switch",
     ),

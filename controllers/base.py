@@ -8,7 +8,7 @@ and records what was returned as ``u_ctrl_v``). ``diagnostics()`` returns the in
 named by ``diagnostic_names``, as a float64 array of that length reused every tick.
 
 Controllers that learn (ARC, ARNNC) also implement :class:`LearningController`: their learned state can be saved
-after a run and loaded into a new one (``--warm-start``). :func:`rig.check.check_controller` tests all of this for
+after a run and loaded into a new one (``--warm-start``). :func:`rig.tools.check.check_controller` tests all of this for
 any controller, shipped or plugged in.
 """
 
@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from rig.contract import U_MAX_V, U_MIN_V
+from rig.core.contract import U_MAX_V, U_MIN_V
 
 __all__ = [
     "Controller",

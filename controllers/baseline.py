@@ -16,7 +16,7 @@ from pydantic import Field
 
 from rig.controllers.base import Controller, ControllerParams, Trajectory
 from rig.controllers.td import td_track
-from rig.physics import G_MPS2, P_ATM_PA
+from rig.core.physics import G_MPS2, P_ATM_PA
 
 # state layout
 S_TDX, S_TDV, S_INIT, S_INT = range(4)  # the first three are the TD's (td_track)

@@ -1,5 +1,5 @@
 """The I/O layer: the backend contract (:mod:`rig.drivers.base`) and backends by name — built in, installed
-plugins (entry-point group ``rig.backends``) or ``package.module:Class`` (:mod:`rig.registry`).
+plugins (entry-point group ``rig.backends``) or ``package.module:Class`` (:mod:`rig.core.registry`).
 
 Built-in backends are imported only when asked for (python-can style), so a missing driver package fails only when
 its backend is requested, with an error that says so.
@@ -7,19 +7,23 @@ its backend is requested, with an error that says so.
 
 from __future__ import annotations
 
+from rig.core.errors import BackendUnavailableError
+from rig.core.registry import Registry
 from rig.drivers.base import Backend
-from rig.errors import BackendUnavailableError
-from rig.registry import Registry
 
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {
     "sim": ("rig.drivers.sim", "SimBackend", "simulated cylinder and valve (docs/plant.md), lockstep or --realtime"),
     "socketcan": (
-        "rig.drivers.can_daq",
+        "rig.drivers.can.backend",
         "CANBackend",
         "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)",
     ),
-    "replay": ("rig.drivers.replay", "ReplayBackend", "a recorded bus.log played tick by tick, open loop (rig replay)"),
+    "replay": (
+        "rig.drivers.can.replay",
+        "ReplayBackend",
+        "a recorded bus.log played tick by tick, open loop (rig replay)",
+    ),
 }
 
 REGISTRY = Registry("backend", "rig.backends", BUILTIN, Backend)

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from rig.contract import MEASUREMENT_NAMES, SAFE_COMMAND_V, U_MAX_V, U_MIN_V
-from rig.drivers.plant_params import PlantParams
-from rig.errors import BackendStateError
+from rig.core.contract import MEASUREMENT_NAMES, SAFE_COMMAND_V, U_MAX_V, U_MIN_V
+from rig.core.errors import BackendStateError
+from rig.plant.params import PlantParams
 
 __all__ = ["Backend", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
 
@@ -138,7 +138,7 @@ class Backend(ABC):
 
     @classmethod
     def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
-        """Options under which :func:`rig.check.check_backend` can exercise this backend on this machine, with no
+        """Options under which :func:`rig.tools.check.check_backend` can exercise this backend on this machine, with no
         hardware (``work_dir`` may hold files it needs); none by default."""
         return {}
 

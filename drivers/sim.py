@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from rig.drivers import plant
+from rig.core.errors import InputError
 from rig.drivers.base import Backend, RunSetup
-from rig.drivers.plant_params import PlantParams, pack
-from rig.errors import InputError
+from rig.plant import kernels as plant
+from rig.plant.params import PlantParams, pack
 
 
 class SimBackend(Backend):

@@ -1,3 +1,12 @@
-"""Supervisor and runtime of the servo-pneumatic HIL rig: profiles, the 1 kHz loop, safety, metrics, records, CLI."""
+"""Supervisor and runtime of the servo-pneumatic HIL rig: profiles, the 1 kHz loop, safety, metrics, records, CLI.
 
-__version__ = "0.1.0"
+The package's layers, bottom up (README "How it is built"; the contracts in pyproject.toml): ``rig.core`` ·
+``rig.plant`` · ``rig.controllers`` | ``rig.drivers`` · ``rig.profile`` | ``rig.record`` · ``rig.run`` |
+``rig.analysis`` · ``rig.batch`` | ``rig.identify`` · ``rig.tools`` · ``rig.cli``.
+"""
+
+from rig import _legacy
+
+__version__ = "0.2.0"
+
+_legacy.install()

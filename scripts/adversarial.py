@@ -32,13 +32,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import yaml
+
+from rig.cli import main as rig_main
+from rig.run.journal import JOURNAL_FILE, read_journal
+
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-import yaml  # noqa: E402
-
-from rig.cli import main as rig_main  # noqa: E402
-from rig.journal import JOURNAL_FILE, read_journal  # noqa: E402
 
 PY = sys.executable
 PROFILES = sorted((REPO / "profiles" / "paper").glob("*.yaml"))

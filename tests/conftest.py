@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from rig.controllers.baseline import BaselineController
+from rig.core.errors import BackendIOError
 from rig.drivers.sim import SimBackend
-from rig.errors import BackendIOError
-from rig.profile import load_profile_text
+from rig.profile.load import load_profile_text
 
 # `make test &` from a script (a non-interactive shell) starts pytest with SIGINT ignored, and every rig process a
 # test starts would inherit that: Python installs no KeyboardInterrupt handler then, and the Ctrl-C tests wait

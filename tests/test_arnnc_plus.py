@@ -8,12 +8,15 @@ import numpy as np
 import pytest
 from conftest import SHORT_PROFILE, make_profile, read_signals
 
-from rig.controllers import backstepping as B
 from rig.controllers import controller_class, controller_names
+from rig.controllers.backstepping.laws import ARNNCPlus, _Backstepping
+from rig.controllers.backstepping.layout import D_FROZEN, D_S1, K1, K2, K3, NN_WP, NN_WQ, ST_SAT, ST_TH1, ST_TH4, TH1MIN
+from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, ARNNCPlusParams, BacksteppingParams, pack_params
 from rig.controllers.base import sinusoid_trajectory
-from rig.supervisor import RunRequest, run
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
-ALL_OFF = {k: v for sw in B.ARNNC_PLUS_SWITCHES.values() for k, v in sw.items()}
+ALL_OFF = {k: v for sw in ARNNC_PLUS_SWITCHES.values() for k, v in sw.items()}
 
 
 def _yaml(v):
@@ -23,14 +26,14 @@ def _yaml(v):
 def test_arnnc_plus_is_registered_on_the_backstepping_core():
     assert "arnnc_plus" in controller_names()
     cls = controller_class("arnnc_plus")
-    assert cls is B.ARNNCPlus and issubclass(cls, B._Backstepping) and cls.adapt and cls.use_nn
+    assert cls is ARNNCPlus and issubclass(cls, _Backstepping) and cls.adapt and cls.use_nn
 
 
 def test_each_switch_off_is_arnncs_default():
     """The off values of every switch are exactly ARNNC's defaults, and every switch is on by default."""
-    arnnc = B.BacksteppingParams().model_dump()
-    plus = B.ARNNCPlusParams().model_dump()
-    for name, fields in B.ARNNC_PLUS_SWITCHES.items():
+    arnnc = BacksteppingParams().model_dump()
+    plus = ARNNCPlusParams().model_dump()
+    for name, fields in ARNNC_PLUS_SWITCHES.items():
         for k, off in fields.items():
             assert arnnc.get(k, off) == off, (name, k)
             assert plus[k] != off, f"switch {name} is off by default ({k} = {plus[k]})"
@@ -50,7 +53,7 @@ def test_with_every_switch_off_arnnc_plus_is_arnnc_bit_for_bit(tmp_path):
 
 
 def _plus(**kw):
-    c = B.ARNNCPlus(B.ARNNCPlusParams(**kw), 1e-3, sinusoid_trajectory())
+    c = ARNNCPlus(ARNNCPlusParams(**kw), 1e-3, sinusoid_trajectory())
     return c
 
 
@@ -62,30 +65,30 @@ def test_leakage_decays_the_weights_while_s1_is_held_at_zero():
         c = _plus(w_leakage_per_s=leak, freeze_on_saturation=False, freeze_pressure_margin_pa=0.0)
         rng = np.random.default_rng(3)
         w0p, w0q = rng.uniform(-0.3, 0.3, 48), rng.uniform(-20, 20, 48)
-        c._nn[B.NN_WP], c._nn[B.NN_WQ] = w0p, w0q
+        c._nn[NN_WP], c._nn[NN_WQ] = w0p, w0q
         traj = c.trajectory.sample(np.arange(0, 2.0, 1e-3))
         for k, r in enumerate(traj):
             c.step(k * 1e-3, np.array([r[0], 3.5e5, 3.9e5]), r)
-            assert c.diagnostics()[B.D_S1] == 0.0
+            assert c.diagnostics()[D_S1] == 0.0
         n = len(traj)
         if leak:
-            np.testing.assert_allclose(c._nn[B.NN_WQ], w0q * (1 - sigma * 1e-3) ** n, rtol=1e-9)
-            np.testing.assert_allclose(c._nn[B.NN_WP], w0p * (1 - sigma * 1e-3) ** n, rtol=1e-9)
-            assert np.linalg.norm(c._nn[B.NN_WQ]) < 0.4 * np.linalg.norm(w0q)
+            np.testing.assert_allclose(c._nn[NN_WQ], w0q * (1 - sigma * 1e-3) ** n, rtol=1e-9)
+            np.testing.assert_allclose(c._nn[NN_WP], w0p * (1 - sigma * 1e-3) ** n, rtol=1e-9)
+            assert np.linalg.norm(c._nn[NN_WQ]) < 0.4 * np.linalg.norm(w0q)
         else:
-            assert np.array_equal(c._nn[B.NN_WQ], w0q) and np.array_equal(c._nn[B.NN_WP], w0p)
+            assert np.array_equal(c._nn[NN_WQ], w0q) and np.array_equal(c._nn[NN_WP], w0p)
 
 
 def _drive(c, y_m, ticks=300, pa=3.5e5, pb=3.9e5):
     """Hold the measurement at y_m (away from a moving reference, so s1, s2, s3 are large); return θ̂ and Ŵq before
     and after."""
-    before = (c._st[B.ST_TH1 : B.ST_TH4 + 1].copy(), c._nn[B.NN_WQ].copy())
+    before = (c._st[ST_TH1 : ST_TH4 + 1].copy(), c._nn[NN_WQ].copy())
     traj = c.trajectory.sample(np.arange(ticks) * 1e-3)
     frozen = []
     for k, r in enumerate(traj):
         c.step(k * 1e-3, np.array([y_m, pa, pb]), r)
-        frozen.append(c.diagnostics()[B.D_FROZEN])
-    return before, (c._st[B.ST_TH1 : B.ST_TH4 + 1].copy(), c._nn[B.NN_WQ].copy()), np.array(frozen)
+        frozen.append(c.diagnostics()[D_FROZEN])
+    return before, (c._st[ST_TH1 : ST_TH4 + 1].copy(), c._nn[NN_WQ].copy()), np.array(frozen)
 
 
 def test_the_freeze_holds_theta_and_the_weights_on_a_cushion():
@@ -114,24 +117,24 @@ def test_the_freeze_holds_on_an_exhausted_chamber_and_after_a_saturated_command(
     c = _plus(freeze_on_saturation=True, freeze_pressure_margin_pa=0.0, **kw)
     _, _, frozen = _drive(c, 0.06, ticks=50)
     assert frozen[0] == 0.0 and np.all(frozen[1:] == 1.0)
-    assert c._st[B.ST_SAT] == 1.0
+    assert c._st[ST_SAT] == 1.0
 
 
 def test_the_gain_schedule_scales_k1_and_k3_with_the_declared_mass():
-    p0 = B.ARNNCPlusParams()
-    p8 = B.ARNNCPlusParams(declared_payload_kg=8.0)
-    a, b = B.pack_params(p0, 1e-3, True, True), B.pack_params(p8, 1e-3, True, True)
+    p0 = ARNNCPlusParams()
+    p8 = ARNNCPlusParams(declared_payload_kg=8.0)
+    a, b = pack_params(p0, 1e-3, True, True), pack_params(p8, 1e-3, True, True)
     f = math.sqrt((1 / 0.66) / (1 / 0.66 + 8.0))
-    assert a[B.K1] == 50.0 and a[B.K3] == 200.0  # no payload: the gains as given
-    assert b[B.K1] == pytest.approx(50.0 * f) and b[B.K3] == pytest.approx(200.0 * f)
-    off = B.pack_params(B.ARNNCPlusParams(declared_payload_kg=8.0, gain_schedule="none"), 1e-3, True, True)
-    assert off[B.K1] == 50.0 and off[B.K3] == 200.0
+    assert a[K1] == 50.0 and a[K3] == 200.0  # no payload: the gains as given
+    assert b[K1] == pytest.approx(50.0 * f) and b[K3] == pytest.approx(200.0 * f)
+    off = pack_params(ARNNCPlusParams(declared_payload_kg=8.0, gain_schedule="none"), 1e-3, True, True)
+    assert off[K1] == 50.0 and off[K3] == 200.0
     # load-aware bounds keep k2/θ1min at Table 2's
-    assert b[B.K2] / b[B.TH1MIN] == pytest.approx(1000 / 0.41)
+    assert b[K2] / b[TH1MIN] == pytest.approx(1000 / 0.41)
 
 
 def test_arnnc_plus_fields_are_validated():
-    from rig.errors import ProfileError
+    from rig.core.errors import ProfileError
 
     with pytest.raises(ProfileError, match=r"controller\.params\.arnnc_plus\.w_leakage_per_s"):
         make_profile(SHORT_PROFILE, ["controller.params.arnnc_plus.w_leakage_per_s=-1"])

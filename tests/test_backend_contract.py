@@ -1,15 +1,16 @@
-"""Every registered backend against the contract of rig/drivers/base.py, through the shipped checker."""
+"""Every registered backend against the contract of drivers/base.py, through the shipped checker."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rig.check import FAIL, SKIP, check_backend
+from rig.core.errors import UnknownNameError
 from rig.drivers import backend_class, backend_names
 from rig.drivers.base import RunSetup
-from rig.drivers.plant_params import PlantParams
-from rig.errors import UnknownNameError
+from rig.plant.params import PlantParams
+from rig.tools.check.backend import check_backend
+from rig.tools.check.report import FAIL, SKIP
 
 
 @pytest.mark.parametrize("name", backend_names())

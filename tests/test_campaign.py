@@ -17,20 +17,12 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import REPO
 
-from rig.campaign import (
-    JOURNAL,
-    METRIC_COLUMNS,
-    PARQUET,
-    SweepSpec,
-    expand_sweep,
-    load_campaign,
-    run_campaign,
-    run_key,
-    run_point,
-    warm_up,
-)
-from rig.errors import ProfileError
-from rig.profile import load_profile
+from rig.batch.campaign.runner import run_campaign
+from rig.batch.campaign.spec import JOURNAL, METRIC_COLUMNS, PARQUET, SweepSpec
+from rig.batch.campaign.sweep import expand_sweep, load_campaign, run_key
+from rig.batch.campaign.worker import run_point, warm_up
+from rig.core.errors import ProfileError
+from rig.profile.load import load_profile
 
 TESTS = Path(__file__).resolve().parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
@@ -176,7 +168,7 @@ def test_factor_scales_the_resolved_values_and_every_value_is_a_column(tmp_path)
 
 
 def test_figures_over_one_and_two_swept_parameters(tmp_path):
-    from rig.campaign_report import write_figures, write_summary
+    from rig.batch.campaign.report import write_figures, write_summary
 
     rng = np.random.default_rng(1)
     rows_ = [
@@ -309,7 +301,7 @@ def test_out_dir_rules(tmp_path):
     c = load_campaign(write(tmp_path, TINY))
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x").write_text("x")
-    from rig.errors import InputError
+    from rig.core.errors import InputError
 
     with pytest.raises(InputError, match="exists and is not empty"):
         run_campaign(c, tmp_path / "full", workers=1, progress=False)

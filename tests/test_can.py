@@ -16,11 +16,12 @@ import numpy as np
 import pytest
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 
-from rig.drivers import can_protocol as P
-from rig.drivers.emulator import DaqEmulator, parse_faults
-from rig.drivers.plant_params import PlantParams
-from rig.errors import BackendIOError, InputError
-from rig.supervisor import RunRequest, run
+from rig.core.errors import BackendIOError, InputError
+from rig.drivers.can import protocol as P
+from rig.drivers.can.emulator import DaqEmulator, parse_faults
+from rig.plant.params import PlantParams
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 _ch = itertools.count()
 ONE_S = ["duration_s=1.5", "metrics.window_s=0.5"]
@@ -207,7 +208,7 @@ def test_each_injected_fault_ends_in_its_documented_outcome(tmp_path, fault, out
 
 
 def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatch):
-    from rig.drivers.can_daq import CANBackend
+    from rig.drivers.can.backend import CANBackend
 
     real = CANBackend._send
 
@@ -225,7 +226,7 @@ def test_python_can_errors_are_wrapped(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise can.CanOperationError("device gone")
 
-    from rig.drivers.can_daq import CANBackend
+    from rig.drivers.can.backend import CANBackend
 
     orig = CANBackend._open_bus
 
@@ -397,8 +398,8 @@ def test_a_bus_that_fails_to_open_releases_the_emulator_and_its_bus(tmp_path, mo
     import gc
     import logging
 
-    from rig.drivers.can_daq import CANBackend
-    from rig.errors import BackendUnavailableError
+    from rig.core.errors import BackendUnavailableError
+    from rig.drivers.can.backend import CANBackend
 
     seen = {}
 
@@ -423,7 +424,7 @@ def test_lockstep_stamps_stay_apart_at_the_logs_microsecond_resolution():
     """candump -L writes 6 decimals: stamps 1 µs apart must print 1 µs apart whatever the start time."""
     from decimal import Decimal
 
-    from rig.drivers.can_daq import CANBackend
+    from rig.drivers.can.backend import CANBackend
 
     b = CANBackend({"interface": "virtual", "channel": "stamps"}, 1e-3, 10)
     for t0 in 1.797e9 + np.random.default_rng(0).random(300) * 1e5:

@@ -11,8 +11,9 @@ import sys
 import pytest
 from conftest import REPO
 
-from rig.check import FAIL, check_controller
 from rig.controllers import controller_names
+from rig.tools.check.controller import check_controller
+from rig.tools.check.report import FAIL
 
 
 @pytest.mark.parametrize("name", controller_names())

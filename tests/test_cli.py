@@ -99,8 +99,30 @@ def test_validate_reports_each_bad_file(short_file, tmp_path):
 def test_list():
     r = rig("list")
     assert r.returncode == 0
-    for word in ("profiles", "sine_025hz.yaml", "suite", "controllers:", "baseline", "backends:", "sim"):
+    for word in (
+        "shipped profiles",
+        "paper/sine_025hz ",
+        "stations/virtual_demo ",
+        "suite",
+        "controllers:",
+        "baseline",
+    ):
         assert word in r.stdout
+    assert "backends:" in r.stdout and "sim" in r.stdout
+
+
+def test_a_shipped_profile_runs_by_name_from_any_directory(tmp_path):
+    r = rig(
+        "run", "paper/sine_025hz", "--set", "duration_s=2", "--set", "metrics.window_s=1", "--rerun", "off",
+        "--out", str(tmp_path / "run"), cwd=tmp_path,
+    )  # fmt: skip
+    assert r.returncode in (0, 1), r.stderr
+    assert (tmp_path / "run" / "record.json").is_file()
+    # a file of the same name in the working directory wins over the shipped one
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "paper" / "sine_025hz").write_text("not: [a, profile")
+    r = rig("run", "paper/sine_025hz", "--out", str(tmp_path / "run2"), cwd=tmp_path)
+    assert r.returncode == 2 and "paper/sine_025hz" in r.stderr and "malformed YAML" in r.stderr
 
 
 def test_help_explains():

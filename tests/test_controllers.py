@@ -10,19 +10,44 @@ from conftest import SHORT_PROFILE, make_profile, read_signals
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rig.controllers import backstepping as B
 from rig.controllers import controller_class, controller_names
+from rig.controllers.backstepping.kernels import (
+    bs_step,
+    p_partials,
+    project,
+    rbf,
+    valve_gains,
+    valve_q_of_u,
+    valve_u_of_q,
+    virtual_p,
+)
+from rig.controllers.backstepping.laws import rbf_centres
+from rig.controllers.backstepping.layout import (
+    D_PDC,
+    D_TH1,
+    D_TH2,
+    D_TH3,
+    D_TH4,
+    DIAG,
+    N_ST,
+    NN_WP,
+    NN_WQ,
+    ST_TH1,
+    ST_TH4,
+)
+from rig.controllers.backstepping.params import BacksteppingParams, pack_params
 from rig.controllers.td import td_step
-from rig.profile import SinusoidRef, SmoothedStepRef
-from rig.reference import evaluate, trajectory
-from rig.supervisor import RunRequest, run
+from rig.profile.models import SinusoidRef, SmoothedStepRef
+from rig.profile.reference import evaluate, trajectory
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 REF = SinusoidRef(kind="sinusoid", amplitude_m=0.09, frequency_hz=0.25)
 TRAJ = trajectory(REF, 40.0)
 
 
 def _pr(**kw):
-    return B.pack_params(B.BacksteppingParams(**kw), 1e-3, True, True)
+    return pack_params(BacksteppingParams(**kw), 1e-3, True, True)
 
 
 def test_registry_has_the_paper_controllers():
@@ -40,11 +65,11 @@ def test_analytic_partials_of_p_match_finite_differences(f_at_ref):
 
         def p(x1=x1, x2=x2, t=t, th1=th1, th2=th2, nnp=nnp):
             r = evaluate(REF, np.array([t]))[0]
-            return B.virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)[0]
+            return virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)[0]
 
         r = evaluate(REF, np.array([t]))[0]
-        _, n = B.virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)
-        dx1, dx2, dt, dth1, dth2 = B.p_partials(x2, r[1], r[2], r[3], th1, n, pr)
+        _, n = virtual_p(x1, x2, r[0], r[1], r[2], th1, th2, nnp, pr)
+        dx1, dx2, dt, dth1, dth2 = p_partials(x2, r[1], r[2], r[3], th1, n, pr)
         h = 1e-7
         fd = [
             (p(x1=x1 + h) - p(x1=x1 - h)) / (2 * h),
@@ -58,25 +83,25 @@ def test_analytic_partials_of_p_match_finite_differences(f_at_ref):
 
 
 def test_rbf_time_derivative_matches_finite_differences():
-    centres = B.rbf_centres(TRAJ, 48)
+    centres = rbf_centres(TRAJ, 48)
     n = centres.shape[0]
     g, gd, gp, gm, s1, s2 = (np.zeros(n) for _ in range(6))
     for t in np.linspace(0, 4, 23):
         h = 1e-6
         r0, rp, rm = evaluate(REF, np.array([t, t + h, t - h]))
-        B.rbf(r0[0], r0[1], r0[2], centres, 0.015, g, gd)
-        B.rbf(rp[0], rp[1], rp[2], centres, 0.015, gp, s1)
-        B.rbf(rm[0], rm[1], rm[2], centres, 0.015, gm, s2)
+        rbf(r0[0], r0[1], r0[2], centres, 0.015, g, gd)
+        rbf(rp[0], rp[1], rp[2], centres, 0.015, gp, s1)
+        rbf(rm[0], rm[1], rm[2], centres, 0.015, gm, s2)
         np.testing.assert_allclose(gd, (gp - gm) / (2 * h), rtol=1e-4, atol=1e-6)
 
 
 def test_centres_lie_on_the_reference():
-    c = B.rbf_centres(TRAJ, 48)
+    c = rbf_centres(TRAJ, 48)
     w = 2 * math.pi * 0.25
     assert c.shape == (48, 2)
     np.testing.assert_allclose((c[:, 0] / 0.09) ** 2 + (c[:, 1] / (0.09 * w)) ** 2, 1.0, atol=1e-9)
     assert c[0] == pytest.approx([-0.09, 0.0], abs=1e-12)
-    step = B.rbf_centres(trajectory(SmoothedStepRef(kind="smoothed_step"), 40.0), 48)
+    step = rbf_centres(trajectory(SmoothedStepRef(kind="smoothed_step"), 40.0), 48)
     assert step[0] == pytest.approx([-0.09, 0.0], abs=1e-6)
     assert step[24] == pytest.approx([0.09, 0.0], abs=2e-3)  # symmetry (docs/controllers.md#rbf-networks)
     d = np.hypot(*np.diff(step, axis=0).T)
@@ -91,17 +116,17 @@ def test_valve_inversion_round_trips():
         pa, pb = rng.uniform(1.2e5, 5.9e5, 2)
         va, vb = rng.uniform(3e-5, 3.4e-4, 2)
         ta, tb = rng.uniform(260, 320, 2)
-        gp, gm = B.valve_gains(pa, pb, va, vb, ta, tb, pr)
+        gp, gm = valve_gains(pa, pb, va, vb, ta, tb, pr)
         q = rng.uniform(-300, 300)
-        u = B.valve_u_of_q(q, gp, gm, pr)
+        u = valve_u_of_q(q, gp, gm, pr)
         assert 0.0 <= u <= 10.0
         if 0.0 < u < 10.0 and abs(u - 5.0) > 1e-9:
-            assert B.valve_q_of_u(u, gp, gm, pr) == pytest.approx(q, rel=0.01)
+            assert valve_q_of_u(u, gp, gm, pr) == pytest.approx(q, rel=0.01)
             checked += 1
     assert checked > 500
     # monotonic in u
-    gp, gm = B.valve_gains(4e5, 4e5, 1.7e-4, 1.7e-4, 293, 293, pr)
-    qs = [B.valve_q_of_u(u, gp, gm, pr) for u in np.linspace(0, 10, 101)]
+    gp, gm = valve_gains(4e5, 4e5, 1.7e-4, 1.7e-4, 293, 293, pr)
+    qs = [valve_q_of_u(u, gp, gm, pr) for u in np.linspace(0, 10, 101)]
     assert np.all(np.diff(qs) >= 0)
 
 
@@ -111,7 +136,7 @@ def test_projection_stops_only_the_rates_that_would_leave_the_bounds(rate, theta
     """Yao's discontinuous projection: at or beyond a bound, a rate pushing outwards is zero; every other rate
     passes unchanged (it is what enters the calculable ṗ, so it must not be the clamp's job)."""
     lo, hi = 0.41, 0.91
-    out = B.project(theta, rate, lo, hi)
+    out = project(theta, rate, lo, hi)
     if (theta >= hi and rate > 0) or (theta <= lo and rate < 0):
         assert out == 0.0
     else:
@@ -122,13 +147,13 @@ def test_projected_rates_reach_the_calculable_p_dot():
     """θ̂ at its upper bounds with inputs that push θ̂1 and θ̂2 further up: ARC's calculable ṗ equals DRC's (the
     projected rates are zero); with the projection replaced by the identity it would not."""
     hi = np.array([0.91, 10.5, 7.5, 7.5])
-    params = B.BacksteppingParams(theta0=list(hi))
+    params = BacksteppingParams(theta0=list(hi))
 
     def step(adapt, theta, meas, ref):
-        st_, nn, diag = np.zeros(B.N_ST), np.zeros((4, 48)), np.zeros(len(B.DIAG))
-        st_[B.ST_TH1 : B.ST_TH4 + 1] = theta
-        B.bs_step(st_, B.pack_params(params, 1e-3, adapt, False), meas, ref, np.zeros((48, 2)), nn, diag)
-        return st_[B.ST_TH1 : B.ST_TH4 + 1].copy(), diag
+        st_, nn, diag = np.zeros(N_ST), np.zeros((4, 48)), np.zeros(len(DIAG))
+        st_[ST_TH1 : ST_TH4 + 1] = theta
+        bs_step(st_, pack_params(params, 1e-3, adapt, False), meas, ref, np.zeros((48, 2)), nn, diag)
+        return st_[ST_TH1 : ST_TH4 + 1].copy(), diag
 
     rng = np.random.default_rng(5)
     found = 0
@@ -141,7 +166,7 @@ def test_projected_rates_reach_the_calculable_p_dot():
             continue  # this input does not push θ̂1 and θ̂2 outwards
         _, arc = step(True, hi, meas, ref)
         _, drc = step(False, hi, meas, ref)
-        assert arc[B.D_PDC] == drc[B.D_PDC]
+        assert arc[D_PDC] == drc[D_PDC]
         found += 1
     assert found > 20, "too few inputs pushed both estimates outwards for the test to mean anything"
 
@@ -159,10 +184,10 @@ def test_output_is_finite_and_within_0_10_v_for_any_finite_input(name, seq):
     for y, pa, pb, x, v, a, j in seq:
         u = c.step(0.0, np.array([y, pa, pb]), np.array([x, v, a, j]))
         assert math.isfinite(u) and 0.0 <= u <= 10.0
-    theta = c.diagnostics()[[B.D_TH1, B.D_TH2, B.D_TH3, B.D_TH4]]
+    theta = c.diagnostics()[[D_TH1, D_TH2, D_TH3, D_TH4]]
     p = c.params
     assert np.all(theta >= np.array(p.theta_min) - 1e-12) and np.all(theta <= np.array(p.theta_max) + 1e-12)
-    assert np.all(np.abs(c._nn[B.NN_WP]) <= p.delta_p) and np.all(np.abs(c._nn[B.NN_WQ]) <= p.delta_q)
+    assert np.all(np.abs(c._nn[NN_WP]) <= p.delta_p) and np.all(np.abs(c._nn[NN_WQ]) <= p.delta_q)
 
 
 def test_td_tracks_a_ramp_with_zero_steady_error():
@@ -247,7 +272,7 @@ def test_short_closed_loop_is_deterministic_and_tracks(name):
 
 
 def test_gains_are_validated_like_every_other_field():
-    from rig.errors import ProfileError
+    from rig.core.errors import ProfileError
 
     with pytest.raises(ProfileError, match=r"controller\.params\.arnnc\.neurons"):
         make_profile(SHORT_PROFILE, ["controller.params.arnnc.neurons=0"])

@@ -14,13 +14,14 @@ import pytest
 import scipy.io
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 
-from rig import records
+from rig.analysis.export import export_run, read_csv
+from rig.analysis.plots import run_figure, suite_figures
 from rig.cli import main
-from rig.errors import InputError
-from rig.export import export_run, read_csv
-from rig.plots import run_figure, suite_figures
-from rig.rundir import open_run, unit_of
-from rig.supervisor import RunRequest, run
+from rig.core.errors import InputError
+from rig.record import files as records
+from rig.record.read import open_run, unit_of
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 QUICK = ["duration_s=2", "metrics.window_s=1"]
 
@@ -370,7 +371,7 @@ def test_figures_leave_out_runs_without_signals(tmp_path):
 
 def test_figures_need_no_display_and_leave_pyplot_alone(sim_run, tmp_path):
     code = (
-        "import sys; from rig.plots import run_figure; from rig.rundir import open_run; "
+        "import sys; from rig.analysis.plots import run_figure; from rig.record.read import open_run; "
         f"run_figure([open_run({str(sim_run.out_dir)!r})], __import__('pathlib').Path({str(tmp_path / 'f.png')!r})); "
         "print('pyplot' if 'matplotlib.pyplot' in sys.modules else 'no pyplot')"
     )

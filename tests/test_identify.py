@@ -12,10 +12,15 @@ import pytest
 import yaml
 from conftest import REPO
 
-from rig import identify as I
 from rig.cli import main
-from rig.profile import load_plant_overlay, load_profile
-from rig.supervisor import RunRequest, run
+from rig.identify.base import Base
+from rig.identify.fit import fit
+from rig.identify.recordings import load_recording, prepare
+from rig.identify.stats import undetermined
+from rig.profile.load import load_profile
+from rig.profile.overlays import load_plant_overlay
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 NOISE_FREE = [
     "plant.params.x_noise_m=0",
@@ -26,7 +31,7 @@ NOISE_FREE = [
 ]
 TRUTH = {"fc_ext_n": 50.0, "fc_ret_n": 40.0, "v0a_m3": 3.6e-5}
 SHORT = ["duration_s=4", "metrics.window_s=2", "reference.f0_hz=0.5", "reference.f1_hz=2.0"]
-NOMINAL = I.Base("the default plant", "faithful", {})
+NOMINAL = Base("the default plant", "faithful", {})
 
 
 def _record(tmp, name, profile="profiles/identify/chirp.yaml", extra=()):
@@ -42,10 +47,10 @@ def recording(tmp_path_factory):
 
 
 def _fit(rec_dir, names, **kw):
-    rec = I.load_recording(rec_dir)
-    I.prepare(rec, 0.5)
+    rec = load_recording(rec_dir)
+    prepare(rec, 0.5)
     kw.setdefault("scan_rounds", 0)
-    return I.fit([rec], NOMINAL, names, threads=1, say=lambda m: None, **kw)
+    return fit([rec], NOMINAL, names, threads=1, say=lambda m: None, **kw)
 
 
 def test_noise_free_recording_recovers_the_true_values_to_1_percent(recording):
@@ -214,7 +219,7 @@ def test_the_three_reasons_a_parameter_is_not_determined():
         "se": np.array([0.0, 1.0, 1.0, 0.8, 0.1]),
         "corr": np.eye(5),
     }
-    und = I.undetermined(prob, stats)
+    und = undetermined(prob, stats)
     assert set(und) == {0, 1, 2, 3}
     assert "do not depend on it" in und[0]
     assert "rank-deficient" in und[1] and "combination with c" in und[1]

@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from conftest import read_signals
 
-from rig.errors import InputError
-from rig.profile import load_profile_text
-from rig.reference import load_force
-from rig.supervisor import RunRequest, plan_run, run
+from rig.core.errors import InputError
+from rig.profile.load import load_profile_text
+from rig.profile.reference import load_force
+from rig.run.plan import RunRequest, plan_run
+from rig.run.supervisor import run
 
 # A plant whose static equilibrium is unique: no Coulomb or static friction (and a negligible bristle spring, else
 # the LuGre state would hold the piston), a critical-centre valve (no overlap), noise-free sensors.

@@ -7,10 +7,11 @@ import json
 import pytest
 from conftest import REPO, SHORT_PROFILE, make_profile
 
-from rig.errors import InputError
-from rig.report import table3_markdown, write_paper_report
-from rig.suite import load_suite, run_suite
-from rig.supervisor import RunRequest, run
+from rig.batch.suite import load_suite, run_suite
+from rig.batch.table3 import table3_markdown, write_paper_report
+from rig.core.errors import InputError
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 
 def _fake_summary(tmp_path, outcome="PASS"):

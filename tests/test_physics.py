@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from rig.drivers import plant
-from rig.drivers.plant_params import I_G, I_M, PlantParams, pack
+from rig.core.physics import GAMMA, R_J_KGK
 from rig.drivers.sim import SimBackend
-from rig.physics import GAMMA, R_J_KGK
+from rig.plant import kernels as plant
+from rig.plant.params import I_G, I_M, PlantParams, pack
 
 
 def _advance(X, P, u, seconds, h=1e-4):

@@ -11,10 +11,11 @@ from conftest import REPO, SHORT_PROFILE, make_profile
 
 from rig.controllers import REGISTRY as CONTROLLERS
 from rig.controllers import controller_class, controller_names
+from rig.core.errors import InputError, UnknownNameError
 from rig.drivers import REGISTRY as BACKENDS
 from rig.drivers import backend_class
-from rig.errors import InputError, UnknownNameError
-from rig.supervisor import RunRequest, run
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 
 def test_the_installed_example_plugins_are_found_with_their_origin():
@@ -103,7 +104,7 @@ def test_a_broken_plugin_is_one_line_and_never_breaks_the_listing(broken_distrib
     listed = {e.name: e for e in CONTROLLERS.entries()}
     assert "cannot load" in listed["ghost"].description
     assert listed["arnnc"].origin == "built-in", "a plugin must not shadow a built-in name"
-    assert controller_class("arnnc").__module__ == "rig.controllers.backstepping"
+    assert controller_class("arnnc").__module__ == "rig.controllers.backstepping.laws"
 
 
 @pytest.mark.parametrize(

@@ -10,11 +10,12 @@ from conftest import REPO, SHORT_PROFILE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rig.errors import ProfileError
-from rig.profile import apply_overrides, load_profile, load_profile_text, profile_from_data
-from rig.stations import check_station
-from rig.study import load_study
-from rig.suite import load_suite
+from rig.batch.study.spec import load_study
+from rig.batch.suite import load_suite
+from rig.core.errors import ProfileError
+from rig.profile.load import load_profile, load_profile_text, profile_from_data
+from rig.profile.overrides import apply_overrides
+from rig.profile.stations import check_station
 
 ALL_YAML = sorted((REPO / "profiles").rglob("*.yaml"))
 
@@ -36,9 +37,9 @@ def test_there_are_profiles():
 
 @pytest.mark.parametrize("path", ALL_YAML, ids=lambda p: str(p.relative_to(REPO)))
 def test_every_shipped_file_validates(path):
-    from rig.campaign import load_campaign
+    from rig.batch.campaign.sweep import load_campaign
+    from rig.batch.tune.spec import load_tune
     from rig.cli.catalog import file_kind
-    from rig.tune import load_tune
 
     kind = file_kind(yaml.safe_load(path.read_text()))
     loaders = {"campaign": load_campaign, "tune": load_tune, "suite": load_suite, "profile": load_profile,

@@ -11,7 +11,8 @@ import pytest
 from conftest import SHORT_PROFILE, make_profile
 
 from rig.controllers.baseline import BaselineController
-from rig.supervisor import RunRequest, run
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 # A busy or throttled machine can stall a process for tens of milliseconds: real-time tests check behaviour with
 # margins such a machine still meets (the bench's own limits stay the defaults: 10 ms late, 100 missed ticks)
@@ -84,7 +85,7 @@ def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path):
 
 def test_a_short_soak_reports_and_keeps_its_record(tmp_path):
     """`rig bench --soak`'s own path, 2 s of it: the report is printed whatever the outcome, the record kept."""
-    from rig.bench import format_soak, soak
+    from rig.tools.bench.soak import format_soak, soak
 
     r = soak(2.0, quiet=True, out_dir=tmp_path / "soak")
     text = format_soak(r)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rig import metrics as M
-from rig.profile import SinusoidRef, SmoothedStepRef
-from rig.reference import disturbance_x_m, evaluate
+from rig.core import metrics as M
+from rig.profile.models import SinusoidRef, SmoothedStepRef
+from rig.profile.reference import disturbance_x_m, evaluate
 
 REFS = [
     SinusoidRef(kind="sinusoid", amplitude_m=0.09, frequency_hz=0.25),
@@ -50,7 +50,7 @@ def test_smoothed_step_shape():
 
 
 def test_disturbances():
-    from rig.profile import SensorSine, SensorStep
+    from rig.profile.models import SensorSine, SensorStep
 
     t = np.arange(0, 30, 1e-3)
     d = disturbance_x_m([SensorStep(kind="sensor_step", magnitude_m=0.01, start_s=12, end_s=24)], t)

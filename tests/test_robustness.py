@@ -19,12 +19,15 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 
-from rig import records, supervisor
-from rig import writers as W
 from rig.cli import main
-from rig.errors import InputError
-from rig.journal import JOURNAL_FILE, read_journal
-from rig.supervisor import RunRequest, run
+from rig.core.errors import InputError
+from rig.record import files as records
+from rig.run import plan as run_plan
+from rig.run import supervisor
+from rig.run import writers as W
+from rig.run.journal import JOURNAL_FILE, read_journal
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 SHORT_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
 
@@ -323,7 +326,7 @@ def test_an_earlier_run_is_not_overwritten_unless_asked(short_file, tmp_path):
 
 
 def test_a_live_run_is_never_replaced_even_with_overwrite(short_file, tmp_path):
-    from rig.journal import process_identity
+    from rig.run.journal import process_identity
 
     live = tmp_path / "live"
     live.mkdir()
@@ -362,16 +365,16 @@ def test_loose_coercions_are_refused(short_file, value):
 
 
 def test_a_run_that_would_not_fit_in_memory_or_on_disk_is_refused_up_front(short_profile, tmp_path, monkeypatch):
-    monkeypatch.setattr(supervisor, "_available_memory_bytes", lambda: 10_000_000)
+    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: 10_000_000)
     big = make_profile(SHORT_PROFILE, ["duration_s=600"])
     with pytest.raises(InputError, match=r"need about \d+ MB of memory, 10 MB is available"):
         run(RunRequest(big, out_dir=tmp_path / "m"))
-    monkeypatch.setattr(supervisor, "_available_memory_bytes", lambda: None)
+    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: None)
 
     class Tiny:
         free = 1_000_000
 
-    monkeypatch.setattr(supervisor.shutil, "disk_usage", lambda p: Tiny)
+    monkeypatch.setattr(run_plan.shutil, "disk_usage", lambda p: Tiny)
     with pytest.raises(InputError, match=r"writes up to \d+ MB, 1 MB is free"):
         run(RunRequest(big, out_dir=tmp_path / "d"))
     assert not (tmp_path / "m").exists() and not (tmp_path / "d").exists()

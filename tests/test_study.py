@@ -11,8 +11,11 @@ import textwrap
 import pytest
 from conftest import REPO
 
-from rig import study as S
-from rig.errors import ProfileError
+from rig.batch.study.ranking import case_findings, rank_key, reading_stats
+from rig.batch.study.runner import plan, run_study
+from rig.batch.study.signature import physical_reason
+from rig.batch.study.spec import Study, load_study, reading_overrides
+from rig.core.errors import ProfileError
 
 CASE = """
 schema_version: 1
@@ -25,7 +28,7 @@ metrics: {{window_s: 1}}
 """
 
 
-def _toy(tmp_path, readings: str, extra: str = "") -> S.Study:
+def _toy(tmp_path, readings: str, extra: str = "") -> Study:
     """A study over two short cases named like the paper's (so the paper's Table 3 applies)."""
     (tmp_path / "sine_025hz.yaml").write_text(CASE.format(name="sine_025hz", payload=0))
     (tmp_path / "load_5kg.yaml").write_text(CASE.format(name="load_5kg", payload=5))
@@ -38,7 +41,7 @@ def _toy(tmp_path, readings: str, extra: str = "") -> S.Study:
         + textwrap.indent(textwrap.dedent(readings), "  ")
         + textwrap.dedent(extra)
     )
-    return S.load_study(tmp_path / "study.yaml")
+    return load_study(tmp_path / "study.yaml")
 
 
 READINGS = """
@@ -52,14 +55,14 @@ READINGS = """
 def test_a_reading_is_applied_on_a_clean_base(tmp_path):
     st = _toy(tmp_path, READINGS)
     load = next(p for p in st.cases if p.name == "load_5kg")
-    far = S.reading_overrides(st, st.spec.readings[2], load)
+    far = reading_overrides(st, st.spec.readings[2], load)
     # every field any reading touches is reset to each controller's default, then the reading's own values
     assert "controller.params.arc.friction_at_reference=true" in far
     assert "controller.params.arc.declared_payload_kg=0.0" in far and "controller.params.drc.k2_scaling=none" in far
-    pay = S.reading_overrides(st, st.spec.readings[3], load)
+    pay = reading_overrides(st, st.spec.readings[3], load)
     assert "controller.params.arnnc.declared_payload_kg=5.0" in pay  # the case's declared payload
     assert "controller.params.arnnc.friction_at_reference=false" in pay
-    assert S.reading_overrides(st, st.spec.readings[0], load) == []  # shipped: nothing
+    assert reading_overrides(st, st.spec.readings[0], load) == []  # shipped: nothing
 
 
 def test_a_bad_reading_is_one_line_naming_it(tmp_path):
@@ -99,16 +102,16 @@ def test_reading_stats_count_ordering_paper_and_errors():
         _row("load_5kg", "arc", 1, None, "ERROR", reason="interlock: chamber pressure pb = 700 kPa at t = 1.2 s"),
         _row("load_5kg", "arnnc", 1, 0.2),
     ]
-    st = S.reading_stats(rows, ["sine_025hz", "load_5kg"], [1, 2], ["drc", "arc", "arnnc"])
+    st = reading_stats(rows, ["sine_025hz", "load_5kg"], [1, 2], ["drc", "arc", "arnnc"])
     assert st["ordering_per_seed"] == {1: 1, 2: 0}
     assert st["arnnc_at_or_below_paper_per_seed"] == {1: 2, 2: 0}
     assert st["errors"] == 1 and st["runs"] == 9
     assert st["within_2x"] == 7  # all but DRC at 12 mm and the ERROR (ARNNC 0.35 <= 2 × 0.19)
-    f = S.case_findings(rows, "load_5kg", [1], ["drc", "arc", "arnnc"])
+    f = case_findings(rows, "load_5kg", [1], ["drc", "arc", "arnnc"])
     assert "ARC ERROR (s1)" in f["failed"] and f["why"].startswith("ended ERROR: interlock: chamber pressure")
-    g = S.case_findings(rows, "sine_025hz", [1, 2], ["drc", "arc", "arnnc"])
+    g = case_findings(rows, "sine_025hz", [1, 2], ["drc", "arc", "arnnc"])
     assert g["failed"] == ["ARNNC ≥ ARC (s2)", "ARNNC > paper (s2)"]
-    assert S.case_findings(rows[:3], "sine_025hz", [1], ["drc", "arc", "arnnc"]) is None
+    assert case_findings(rows[:3], "sine_025hz", [1], ["drc", "arc", "arnnc"]) is None
 
 
 def test_the_rule_ranks_errors_then_ordering_then_2x():
@@ -116,8 +119,8 @@ def test_the_rule_ranks_errors_then_ordering_then_2x():
     b = {"errors": 0, "ordering": 12, "within_2x": 40, "arnnc_at_or_below_paper": 1, "sum_log_ratio": 20.0}
     c = {"errors": 1, "ordering": 20, "within_2x": 70, "arnnc_at_or_below_paper": 9, "sum_log_ratio": 1.0}
     rule = ["no_error", "ordering", "within_2x", "arnnc_at_or_below_paper"]
-    assert sorted(["a", "b", "c"], key=lambda n: S.rank_key({"a": a, "b": b, "c": c}[n], rule)) == ["b", "a", "c"]
-    assert sorted(["a", "b"], key=lambda n: S.rank_key({"a": a, "b": b}[n], ["within_2x"])) == ["a", "b"]
+    assert sorted(["a", "b", "c"], key=lambda n: rank_key({"a": a, "b": b, "c": c}[n], rule)) == ["b", "a", "c"]
+    assert sorted(["a", "b"], key=lambda n: rank_key({"a": a, "b": b}[n], ["within_2x"])) == ["a", "b"]
 
 
 @pytest.mark.parametrize(
@@ -136,7 +139,7 @@ def test_the_rule_ranks_errors_then_ordering_then_2x():
     ],
 )
 def test_physical_reasons_come_from_the_signature(sig, outcome, reason, expect):
-    assert expect in S.physical_reason(sig, outcome, reason)
+    assert expect in physical_reason(sig, outcome, reason)
 
 
 def test_a_toy_study_end_to_end(tmp_path):
@@ -158,10 +161,10 @@ def test_a_toy_study_end_to_end(tmp_path):
     warm_start: {controllers: [arnnc], cases: [sine_025hz], seeds: [1]}
     """
     st = _toy(tmp_path, READINGS, extra)
-    tasks = S.plan(st)
+    tasks = plan(st)
     heavy = next(t for t in tasks if t.group == "heavy")
     assert "controller.params.arnnc.declared_payload_kg=3.0" in heavy.overrides
-    res = S.run_study(st, tmp_path / "out", jobs=1, progress=False)
+    res = run_study(st, tmp_path / "out", jobs=1, progress=False)
     assert len(res["runs"]) == len(tasks) == 4 * 2 * 3 + (2 * 2 + 2 * 2 + 2) + 2 + 3
     an = res["analysis"]
     assert an["winner"] in ("defaults", "far", "payload") and an["ranking"][-1] == "shipped"
@@ -203,7 +206,7 @@ def test_cli_study_dry_run_and_bad_sections():
 
 def test_a_study_runs_in_the_suites_worker_processes(tmp_path):
     st = _toy(tmp_path, "- {name: defaults}\n", "warm_start: {controllers: [arnnc], cases: [sine_025hz], seeds: [1]}\n")
-    res = S.run_study(st, tmp_path / "out", jobs=2, progress=False)
+    res = run_study(st, tmp_path / "out", jobs=2, progress=False)
     assert len(res["runs"]) == 2 * 3 + 3 and not res["interrupted"]
     assert all(r["outcome"] in ("PASS", "FAIL") for r in res["runs"])
     warm = next(r for r in res["runs"] if r.get("role") == "warm")  # the second wave found the first's state

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from conftest import RECORDING, SHORT_PROFILE, FaultyController, make_profile, read_signals
 
-from rig import supervisor
 from rig.controllers.baseline import BaselineController
-from rig.errors import InputError
-from rig.supervisor import RunRequest, run
+from rig.core.errors import InputError
+from rig.run import session
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 RECORD_KEYS = {
     "outcome",
@@ -169,7 +170,7 @@ def test_a_record_is_written_before_the_loop_starts(short_profile, tmp_path, mon
         seen["record"] = json.loads((tmp_path / "r" / "record.json").read_text())
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(supervisor, "run_loop", spy)
+    monkeypatch.setattr(session, "run_loop", spy)
     res = run(RunRequest(short_profile, out_dir=tmp_path / "r"))
     assert seen["record"]["outcome"] == "RUNNING"
     assert res.outcome == "ABORTED"

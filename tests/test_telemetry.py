@@ -16,9 +16,11 @@ import pytest
 from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
 
 from rig.controllers.baseline import BaselineController
-from rig.errors import InputError
-from rig.supervisor import RunRequest, run
-from rig.telemetry import Mode, entity_groups, read_rrd, save_blueprint, view_command, viewer_reachable
+from rig.core.errors import InputError
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
+from rig.run.telemetry import Mode, entity_groups, save_blueprint, viewer_reachable
+from rig.run.viewer import read_rrd, view_command
 
 RT = ["duration_s=0.8", "metrics.window_s=0.4"]
 # margins a busy or throttled machine still meets in real time (the defaults: 10 ms late, 100 missed ticks)

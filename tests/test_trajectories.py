@@ -8,12 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from rig import trajectories as T
-from rig.controllers.backstepping import rbf_centres
-from rig.errors import ProfileError
-from rig.profile import load_profile, load_profile_text
-from rig.reference import amplitude_m, evaluate, period_s, trajectory
-from rig.supervisor import RunRequest, run
+from rig.controllers.backstepping.laws import rbf_centres
+from rig.core.errors import ProfileError
+from rig.profile import trajectories as T
+from rig.profile.load import load_profile, load_profile_text
+from rig.profile.reference import amplitude_m, evaluate, period_s, trajectory
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
 
 HEAD = """
 schema_version: 1

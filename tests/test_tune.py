@@ -14,8 +14,9 @@ import pytest
 from campaign_plugins import OPTIMUM
 from conftest import REPO
 
-from rig.errors import ProfileError
-from rig.tune import BEST_FILE, Objective, aggregate, load_tune, run_tune, run_value
+from rig.batch.tune.runner import run_tune
+from rig.batch.tune.spec import BEST_FILE, Objective, aggregate, load_tune, run_value
+from rig.core.errors import ProfileError
 
 TESTS = Path(__file__).resolve().parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}

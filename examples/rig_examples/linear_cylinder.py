@@ -2,7 +2,7 @@
 
 Isothermal chambers filled and vented through a valve whose mass flow is proportional to the spool opening and to
 the pressure drop, a piston with viscous friction and end stops, a position sensor with seeded noise. It is much
-cruder than the rig's own ``sim`` backend (rig.drivers.plant) and is here to show the contract
+cruder than the rig's own ``sim`` backend (rig.plant.kernels) and is here to show the contract
 (rig.drivers.base): a class method ``create(setup)``, the private hooks ``_open``, ``_read``, ``_write``, and
 ``observed_command_v`` so that ``rig check backend`` can see the safe command arrive.
 """
@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from rig.core.errors import InputError
 from rig.drivers.base import Backend, RunSetup
-from rig.errors import InputError
 
 R_T_J_KG = 287.0 * 293.15  # isothermal air at 20 °C
 P0_PA = 1.013e5

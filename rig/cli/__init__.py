@@ -36,8 +36,8 @@ from rig.cli import (
     view,
 )
 from rig.cli.common import EPILOG_EXIT, Parser
-from rig.errors import RigError
-from rig.provenance import rig_version, version_line
+from rig.core.errors import RigError
+from rig.core.provenance import rig_version, version_line
 
 #: the command modules, in --help order
 COMMANDS = (

@@ -6,9 +6,9 @@ import argparse
 import math
 from pathlib import Path
 
-from rig.bench import main
-from rig.errors import InputError
-from rig.profile import load_overrides_file
+from rig.core.errors import InputError
+from rig.profile.overrides import load_overrides_file
+from rig.tools.bench.main import main
 
 
 def register(sub) -> None:
@@ -109,7 +109,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
     if a.identify_seeds:
         import json
 
-        from rig.identify_bench import format_goals, identify_goals
+        from rig.tools.bench.identify import format_goals, identify_goals
 
         r = identify_goals(threads=a.threads, seeds=a.identify_seeds)
         print(json.dumps(r, indent=2) if a.json else format_goals(r))
@@ -117,7 +117,8 @@ def cmd_bench(a: argparse.Namespace) -> int:
     if a.campaign or a.tuned:
         import json
 
-        from rig.bench import campaign_bench, format_campaign, format_tuned, tuned_comparison
+        from rig.tools.bench.campaign import campaign_bench, format_campaign
+        from rig.tools.bench.tuned import format_tuned, tuned_comparison
 
         if a.tuned is not None:
             load_overrides_file(a.tuned)  # a bad file is one line before anything runs

@@ -5,16 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.campaign import (
-    PARQUET,
-    campaign_exit_status,
-    default_out_dir,
-    load_campaign,
-    run_campaign,
-)
-from rig.campaign_report import stats_table
+from rig.batch.campaign.report import stats_table
+from rig.batch.campaign.runner import campaign_exit_status, default_out_dir, run_campaign
+from rig.batch.campaign.spec import PARQUET
+from rig.batch.campaign.sweep import load_campaign
 from rig.cli.common import EPILOG_EXIT, add_set_args
-from rig.errors import InputError
+from rig.core.errors import InputError
+from rig.profile.catalog import spec_path
 
 
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
@@ -71,7 +68,12 @@ def register(sub) -> None:
         "finished; --resume DIR runs only what is missing.",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("campaign", metavar="CAMPAIGN", help="campaign YAML file (e.g. profiles/campaigns/robustness.yaml)")
+    p.add_argument(
+        "campaign",
+        metavar="CAMPAIGN",
+        type=spec_path,
+        help="campaign YAML file, or a shipped one (campaigns/robustness)",
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--out", metavar="DIR", type=Path, help="campaign directory (default: a new one under logs/)")
     g.add_argument("--resume", metavar="DIR", type=Path, help="continue the campaign in DIR: run only missing keys")

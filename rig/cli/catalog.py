@@ -6,17 +6,18 @@ import argparse
 import sys
 from pathlib import Path
 
+from rig.batch.study.runner import plan
+from rig.batch.study.spec import load_study
+from rig.batch.suite import load_suite
 from rig.cli.common import add_set_args
 from rig.controllers import REGISTRY as CONTROLLERS
+from rig.core.errors import InputError
+from rig.core.yamlio import load_yaml_file
 from rig.drivers import REGISTRY as BACKENDS
-from rig.errors import InputError
-from rig.profile import load_overrides_file, load_profile
-from rig.stations import check_station, is_station
-from rig.study import load_study, plan
-from rig.suite import load_suite
-from rig.yamlio import load_yaml_file
-
-REPO = Path(__file__).resolve().parent.parent.parent
+from rig.profile.catalog import shipped_files, shipped_name, shipped_root, spec_path
+from rig.profile.load import load_profile
+from rig.profile.overrides import load_overrides_file
+from rig.profile.stations import check_station, is_station
 
 
 def register(sub) -> None:
@@ -27,7 +28,13 @@ def register(sub) -> None:
         "backend: section only, checked by the backend it names without opening anything); prints one line per "
         "file. Exit 2 if any file is invalid.",
     )
-    p.add_argument("files", metavar="FILE", nargs="+", help="profile, suite, study, campaign or tune YAML files")
+    p.add_argument(
+        "files",
+        metavar="FILE",
+        nargs="+",
+        type=spec_path,
+        help="profile, suite, study, campaign, tune or station files (or shipped names)",
+    )
     add_set_args(p)
     p.set_defaults(handler=cmd_validate)
 
@@ -42,7 +49,7 @@ def register(sub) -> None:
         type=Path,
         default=None,
         metavar="DIR",
-        help="where to look for profiles (default: ./profiles, else the repository's)",
+        help="list the YAML files under DIR instead of the shipped ones",
     )
     p.set_defaults(handler=cmd_list)
 
@@ -68,8 +75,8 @@ def file_kind(data: object) -> str:
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
-    from rig.campaign import load_campaign
-    from rig.tune import load_tune
+    from rig.batch.campaign.sweep import load_campaign
+    from rig.batch.tune.spec import load_tune
 
     bad = 0
     for f in a.files:
@@ -107,26 +114,28 @@ def cmd_validate(a: argparse.Namespace) -> int:
     return 2 if bad else 0
 
 
-def _profiles_root(arg: Path | None) -> Path:
-    if arg is not None:
-        return arg
-    here = Path("profiles")
-    return here if here.is_dir() else REPO / "profiles"
+def _describe(f: Path) -> tuple[str, str]:
+    try:
+        d = load_yaml_file(f)
+    except InputError:
+        return "invalid", "(does not parse; run rig validate)"
+    desc = d.get("description", "") if isinstance(d, dict) else ""
+    return file_kind(d), " ".join(str(desc).split())
 
 
 def cmd_list(a: argparse.Namespace) -> int:
-    root = _profiles_root(a.profiles_dir)
-    print(f"profiles ({root}):")
-    files = sorted(root.rglob("*.yaml")) if root.is_dir() else []
-    for f in files:
-        try:
-            d = load_yaml_file(f)
-            kind = f"{file_kind(d):8s}"
-            desc = (d or {}).get("description", "") if isinstance(d, dict) else ""
-        except InputError:
-            kind, desc = "invalid", "(does not parse; run rig validate)"
-        print(f"  {kind} {f}  {desc}")
-    if not files:
+    if a.profiles_dir is not None:
+        root = a.profiles_dir
+        print(f"profiles ({root}):")
+        entries = [(str(f), f) for f in sorted(root.rglob("*.yaml"))] if root.is_dir() else []
+    else:
+        print(f"shipped profiles (run by name, e.g. rig run paper/sine_025hz; files in {shipped_root()}):")
+        entries = [(shipped_name(f) or str(f), f) for f in shipped_files()]
+    width = max((len(n) for n, _ in entries), default=0)
+    for name, f in entries:
+        kind, desc = _describe(f)
+        print(f"  {kind:8s} {name:{width}s}  {desc}")
+    if not entries:
         print("  (none)")
     for title, reg in (("controllers", CONTROLLERS), ("backends", BACKENDS)):
         print(f"{title}:")

@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 
-from rig.check import check_backend, check_controller
 from rig.cli.common import add_can_args, can_options
 from rig.controllers import controller_class, controller_names
+from rig.core.errors import InputError
 from rig.drivers import backend_class, backend_names
-from rig.errors import InputError
+from rig.tools.check.backend import check_backend
+from rig.tools.check.controller import check_controller
 
 
 def register(sub) -> None:

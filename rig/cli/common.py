@@ -6,10 +6,12 @@ import argparse
 import json
 from pathlib import Path
 
-from rig.errors import InputError
-from rig.profile import PlantOverlay, load_overrides_file, load_plant_overlay, merge_overlays, plant_overlay_from_data
-from rig.stations import read_station
-from rig.supervisor import RunResult
+from rig.core.errors import InputError
+from rig.profile.catalog import spec_path
+from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
+from rig.profile.overrides import load_overrides_file
+from rig.profile.stations import read_station
+from rig.run.plan import RunResult
 
 EPILOG_EXIT = "exit status: 0 pass, 1 a criterion failed, 2 bad input, 3 error or abort"
 
@@ -118,8 +120,9 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: boo
     g.add_argument(
         "--station",
         metavar="FILE",
-        type=Path,
-        help="station file: YAML with a backend: section (kept apart from test profiles)",
+        type=spec_path,
+        help="station file: YAML with a backend: section (kept apart from test profiles), or a shipped one by name "
+        "(stations/virtual_demo)",
     )
     if bus_log:
         g.add_argument(

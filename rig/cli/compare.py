@@ -6,10 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
-from rig.compare import DEFAULT_METRICS, compare_runs, comparison_text
-from rig.errors import InputError
-from rig.plots import run_figure
-from rig.rundir import open_run
+from rig.analysis.compare import DEFAULT_METRICS, compare_runs, comparison_text
+from rig.analysis.plots import run_figure
+from rig.core.errors import InputError
+from rig.record.read import open_run
 
 
 def register(sub) -> None:

@@ -9,11 +9,11 @@ import sys
 from pydantic import ValidationError
 
 from rig.cli.common import add_can_args, can_options
-from rig.drivers.can_daq import validate_options
-from rig.drivers.emulator import DaqEmulator, parse_faults
-from rig.drivers.plant_params import PlantParams, preset_names, preset_overrides
-from rig.errors import InputError
-from rig.profile import validation_message
+from rig.core.errors import InputError
+from rig.drivers.can.backend import validate_options
+from rig.drivers.can.emulator import DaqEmulator, parse_faults
+from rig.plant.params import PlantParams, preset_names, preset_overrides
+from rig.profile.messages import validation_message
 
 
 def register(sub) -> None:

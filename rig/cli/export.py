@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.export import FORMATS, export_run
-from rig.rundir import open_run
+from rig.analysis.export import FORMATS, export_run
+from rig.record.read import open_run
 
 
 def register(sub) -> None:

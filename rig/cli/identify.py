@@ -6,11 +6,23 @@ import argparse
 import sys
 from pathlib import Path
 
-from rig import identify as I
-from rig import identify_report as R
 from rig.cli.common import EPILOG_EXIT
-from rig.errors import InputError
-from rig.records import utc_stamp
+from rig.core.errors import InputError
+from rig.identify import report as R
+from rig.identify.base import base_from
+from rig.identify.fit import FitResult, fit
+from rig.identify.params import (
+    DEFAULT_PARAMS,
+    SIGNALS,
+    START_SPEED_MPS,
+    _stderr,
+    field_bounds,
+    fittable_params,
+    parse_params,
+)
+from rig.identify.recordings import load_recording, prepare
+from rig.identify.validate import check_base, closed_loop, default_threads, open_loop_rms, recorded_metrics
+from rig.record.files import utc_stamp
 
 
 def register(sub) -> None:
@@ -30,7 +42,7 @@ def register(sub) -> None:
     p.add_argument(
         "--params",
         metavar="A,B,C",
-        help="PlantParams fields to fit (default: " + ",".join(I.DEFAULT_PARAMS) + "); see --list-params",
+        help="PlantParams fields to fit (default: " + ",".join(DEFAULT_PARAMS) + "); see --list-params",
     )
     p.add_argument("--list-params", action="store_true", help="list the fittable fields with their bounds and exit")
     p.add_argument(
@@ -108,23 +120,23 @@ def _signals(text: str | None) -> tuple[str, ...] | None:
         return None
     sig = tuple(s.strip() for s in text.split(",") if s.strip())
     for s in sig:
-        if s not in I.SIGNALS:
+        if s not in SIGNALS:
             raise InputError(f"--signals {s}: expected a list of x, pa, pb")
     if "x" not in sig:
         raise InputError("--signals: the position x is needed (the segments start from it)")
     if ("pa" in sig) != ("pb" in sig):
         raise InputError("--signals: give both pressures or neither")
-    return tuple(s for s in I.SIGNALS if s in sig)
+    return tuple(s for s in SIGNALS if s in sig)
 
 
 def list_params() -> int:
-    names = I.fittable_params()
+    names = fittable_params()
     print("fittable PlantParams fields (bounds are the fields' own validation bounds):")
     for n in names:
-        lo, hi = I.field_bounds(n, exclusive_step=0.0)
-        left = "(" if I.field_bounds(n)[0] != lo else "["
-        right = ")" if I.field_bounds(n)[1] != hi else "]"
-        star = " (default group)" if n in I.DEFAULT_PARAMS else ""
+        lo, hi = field_bounds(n, exclusive_step=0.0)
+        left = "(" if field_bounds(n)[0] != lo else "["
+        right = ")" if field_bounds(n)[1] != hi else "]"
+        star = " (default group)" if n in DEFAULT_PARAMS else ""
         print(f"  {n:26s} {left}{lo:.4g}, {hi:.4g}{right}{star}")
     return 0
 
@@ -143,21 +155,21 @@ def cmd_identify(a: argparse.Namespace) -> int:
         raise InputError(f"--max-evals: must be >= 2, got {a.max_evals}")
     if a.scan_rounds < 0:
         raise InputError(f"--scan-rounds: must be >= 0, got {a.scan_rounds}")
-    names = I.parse_params(a.params)
+    names = parse_params(a.params)
     signals = _signals(a.signals)
     fit_paths = [Path(r) for r in a.runs]
     if set(map(Path.resolve, fit_paths)) & set(map(Path.resolve, a.validate)):
         raise InputError("--validate: a held-out run must not also be fitted")
-    recs = [I.load_recording(r, signals) for r in fit_paths]
-    held = [I.load_recording(r, signals) for r in a.validate]
+    recs = [load_recording(r, signals) for r in fit_paths]
+    held = [load_recording(r, signals) for r in a.validate]
     periods = {r.period_s for r in recs + held}
     if len(periods) > 1:
         raise InputError(f"runs: the control periods differ ({', '.join(f'{p:g} s' for p in sorted(periods))})")
     for r in recs + held:
-        I.prepare(r, a.segment_s, a.smooth_ms, a.p_smooth_ms)
-    base = I.base_from(a.base, recs)
-    I.check_base(base)
-    threads = a.threads or I.default_threads()
+        prepare(r, a.segment_s, a.smooth_ms, a.p_smooth_ms)
+    base = base_from(a.base, recs)
+    check_base(base)
+    threads = a.threads or default_threads()
     out = a.out or Path("logs") / f"{utc_stamp()}_identify"
     if out.exists() and any(out.iterdir()) and not (out / R.REPORT_FILE).exists():
         raise InputError(f"--out {out}: exists, is not empty and holds no earlier identify.md; choose a new directory")
@@ -166,14 +178,14 @@ def cmd_identify(a: argparse.Namespace) -> int:
         "params": names,
         "segment_s": a.segment_s,
         "smooth_ms": {r.name: list(r.smooth_ms) for r in recs},
-        "start_speed_mps": I.START_SPEED_MPS,
+        "start_speed_mps": START_SPEED_MPS,
         "signals": {r.name: list(r.signals) for r in recs},
         "fit_offsets": not a.no_offsets,
         "threads": threads,
         "max_evals": a.max_evals,
         "scan_rounds": a.scan_rounds,
     }
-    res = I.fit(
+    res = fit(
         recs,
         base,
         names,
@@ -199,9 +211,9 @@ def cmd_identify(a: argparse.Namespace) -> int:
             figures.append(name)
     validation = []
     for r in held:
-        I._stderr(f"validating on {r.name}: open loop per segment")
-        fit_rms, th_fit, pfit = I.open_loop_rms(r, base, values)
-        base_rms, th_base, pbase = I.open_loop_rms(r, base, {})
+        _stderr(f"validating on {r.name}: open loop per segment")
+        fit_rms, th_fit, pfit = open_loop_rms(r, base, values)
+        base_rms, th_base, pbase = open_loop_rms(r, base, {})
         v: dict = {"name": r.name, "open_loop": {"fit": fit_rms, "base": base_rms}, "seed_offset": a.seed_offset}
         if not a.no_figures:
             name = f"validate_{_safe(r.name)}.png"
@@ -215,11 +227,11 @@ def cmd_identify(a: argparse.Namespace) -> int:
             )
             figures.append(name)
         if r.record and (r.record.get("profile") or {}).get("loaded"):
-            I._stderr(f"validating on {r.name}: closed loop on the calibrated and on the base-plant sim")
-            cal = I.closed_loop(r, base, values, out / f"closed_loop_{_safe(r.name)}_calibrated", a.seed_offset)
-            unc = I.closed_loop(r, base, {}, out / f"closed_loop_{_safe(r.name)}_base", a.seed_offset)
+            _stderr(f"validating on {r.name}: closed loop on the calibrated and on the base-plant sim")
+            cal = closed_loop(r, base, values, out / f"closed_loop_{_safe(r.name)}_calibrated", a.seed_offset)
+            unc = closed_loop(r, base, {}, out / f"closed_loop_{_safe(r.name)}_base", a.seed_offset)
             v["closed_loop"] = {
-                "recorded": I.recorded_metrics(r),
+                "recorded": recorded_metrics(r),
                 "calibrated": cal,
                 "base": unc,
                 "controller": cal["controller"],
@@ -242,7 +254,7 @@ def _safe(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
-def _summary(res: I.FitResult, validation: list[dict], out: Path) -> None:
+def _summary(res: FitResult, validation: list[dict], out: Path) -> None:
     print(f"identified {len([p for p in res.params if p.value is not None])} of {len(res.params)} parameters:")
     for p in res.params:
         if p.value is None:

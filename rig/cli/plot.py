@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.errors import InputError
-from rig.plots import PLOT_PANELS, run_figure
-from rig.rundir import open_run
+from rig.analysis.plots import PLOT_PANELS, run_figure
+from rig.core.errors import InputError
+from rig.record.read import open_run
 
 
 def register(sub) -> None:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.errors import InputError
-from rig.journal import recover
-from rig.records import read_record
+from rig.core.errors import InputError
+from rig.record.files import read_record
+from rig.run.journal import recover
 
 
 def register(sub) -> None:

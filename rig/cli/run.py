@@ -19,13 +19,16 @@ from rig.cli.common import (
     report,
 )
 from rig.controllers import controller_class
-from rig.errors import InputError
-from rig.journal import recover
-from rig.profile import apply_overrides, load_profile, overrides_for_other_controllers, profile_from_data
-from rig.records import read_record
-from rig.supervisor import RunRequest, run
-from rig.telemetry import hold_open, stop_serving
-from rig.yamlio import load_yaml_file
+from rig.core.errors import InputError
+from rig.core.yamlio import load_yaml_file
+from rig.profile.catalog import spec_path
+from rig.profile.load import load_profile, profile_from_data
+from rig.profile.overrides import apply_overrides, overrides_for_other_controllers
+from rig.record.files import read_record
+from rig.run.journal import recover
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
+from rig.run.viewer import hold_open, stop_serving
 
 
 def register(sub) -> None:
@@ -37,7 +40,12 @@ def register(sub) -> None:
         "--out.",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("profile", metavar="PROFILE", help="profile YAML file")
+    p.add_argument(
+        "profile",
+        metavar="PROFILE",
+        type=spec_path,
+        help="profile YAML file, or a shipped one by name (paper/sine_025hz)",
+    )
     p.add_argument(
         "--controller",
         metavar="NAME",
@@ -89,7 +97,9 @@ def register(sub) -> None:
         epilog=EPILOG_EXIT,
     )
     p.add_argument("source", metavar="RUN_DIR|LOG", type=Path, help="a run directory with a bus log, or a log file")
-    p.add_argument("--profile", metavar="PROFILE", help="profile (with a LOG file; default for RUN_DIR: the run's)")
+    p.add_argument(
+        "--profile", metavar="PROFILE", type=spec_path, help="profile (with a LOG file; default for RUN_DIR: the run's)"
+    )
     p.add_argument("--controller", metavar="NAME", help="controller (default: the run's)")
     p.add_argument(
         "--tolerance-v",

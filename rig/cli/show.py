@@ -9,8 +9,8 @@ from typing import Any
 
 from tabulate import tabulate
 
-from rig.metrics import TRACKING_METRICS
-from rig.rundir import RunDir, open_run, unit_of
+from rig.core.metrics import TRACKING_METRICS
+from rig.record.read import RunDir, open_run, unit_of
 
 #: metrics in the order a reader looks for them
 METRIC_ORDER = (*TRACKING_METRICS, "du_rms_v")

@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.batch.study.runner import plan, report_again, run_study
+from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
 from rig.cli.common import EPILOG_EXIT
-from rig.errors import InputError
-from rig.records import utc_stamp
-from rig.study import READINGS_MD, STUDY_JSON, load_study, plan, report_again, run_study
+from rig.core.errors import InputError
+from rig.profile.catalog import spec_path
+from rig.record.files import utc_stamp
 
 SECTIONS = ("readings", "variants", "generalisation", "warm_start")
 
@@ -25,7 +27,7 @@ def register(sub) -> None:
         "--keep-signals.",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("study", metavar="STUDY", help="study YAML file (e.g. profiles/paper/study.yaml)")
+    p.add_argument("study", metavar="STUDY", type=spec_path, help="study YAML file, or a shipped one (paper/study)")
     p.add_argument("--out", metavar="DIR", type=Path, help="study directory (default: a new one under logs/)")
     p.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
     p.add_argument(

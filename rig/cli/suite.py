@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.batch.suite import SUMMARY_JSON, load_suite, run_suite, suite_exit_status, summary_table, write_junit
 from rig.cli.common import EPILOG_EXIT, add_run_args, command_line_overrides, plant_overlay
 from rig.controllers import controller_class
-from rig.errors import InputError
-from rig.profile import overrides_for_other_controllers
-from rig.records import utc_stamp
-from rig.suite import SUMMARY_JSON, load_suite, run_suite, suite_exit_status, summary_table, write_junit
+from rig.core.errors import InputError
+from rig.profile.catalog import spec_path
+from rig.profile.overrides import overrides_for_other_controllers
+from rig.record.files import utc_stamp
 
 
 def register(sub) -> None:
@@ -21,7 +22,9 @@ def register(sub) -> None:
         "table, and write summary.json and summary.md (and --junit) beside the run records.",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("suite", metavar="SUITE", help="suite YAML file (e.g. profiles/paper/suite.yaml)")
+    p.add_argument(
+        "suite", metavar="SUITE", type=spec_path, help="suite YAML file, or a shipped one by name (paper/suite)"
+    )
     p.add_argument("--controllers", metavar="A,B,C", help="controllers to run (default: the suite's list)")
     p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")

@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.batch.tune.report import tune_exit_status
+from rig.batch.tune.runner import run_tune
+from rig.batch.tune.spec import BEST_FILE, default_out_dir, load_tune
 from rig.cli.campaign import add_cluster_args, cluster_choice
 from rig.cli.common import EPILOG_EXIT, add_set_args
-from rig.errors import InputError
-from rig.tune import BEST_FILE, default_out_dir, load_tune, run_tune, tune_exit_status
+from rig.core.errors import InputError
+from rig.profile.catalog import spec_path
 
 
 def register(sub) -> None:
@@ -22,7 +25,9 @@ def register(sub) -> None:
         "history and importance plots, tune_summary.md.",
         epilog=EPILOG_EXIT,
     )
-    p.add_argument("tune", metavar="TUNE", help="tune YAML file (e.g. profiles/campaigns/tune_realistic.yaml)")
+    p.add_argument(
+        "tune", metavar="TUNE", type=spec_path, help="tune YAML file, or a shipped one (campaigns/tune_realistic)"
+    )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--out", metavar="DIR", type=Path, help="tune directory (default: a new one under logs/)")
     g.add_argument("--resume", metavar="DIR", type=Path, help="continue the studies in DIR")

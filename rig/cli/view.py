@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.telemetry import open_viewer, view_command
+from rig.run.viewer import open_viewer, view_command
 
 
 def register(sub) -> None:

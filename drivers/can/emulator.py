@@ -1,0 +1,270 @@
+"""The DAQ emulator: the simulated plant (same model, same presets) behind the CAN bus, behaving like the DAQ.
+
+It answers each SYNC with a SENSOR frame sampled from the plant, applies valid VALVE_CMD frames, and keeps its own
+watchdog: no valid command for 10 ticks (10 ms) centres the valve at 5.0 V and raises ``status_watchdog``. The
+plant advances one period per SYNC, so a lockstep run over the bus is as deterministic as the sim backend.
+
+Faults, for testing the rig's side (``KIND@TICK[:N]``):
+
+=============  ==========================================================  ====================================
+fault          what the emulator does                                      outcome on the rig (documented)
+=============  ==========================================================  ====================================
+``drop``       sends no SENSOR frame for N ticks (default 1)               N < 3: counted, run goes on; else ERROR
+``delay``      from TICK on, sends every SENSOR frame N ticks late         ERROR: stale sensor data
+``stuck``      from TICK on, repeats the position of TICK (frames valid)   the protocol cannot see it: FAIL by
+                                                                           the profile's criteria
+``counter``    a wrong rolling counter on TICK's frame                     counted (counter jump, 1 stale tick)
+``checksum``   a bad checksum on TICK's frame                              counted (checksum failure, 1 stale)
+``silence``    sends nothing from TICK on                                  ERROR: stale sensor data
+``nocmd``      ignores commands for N ticks (default 20)                   ERROR: DAQ watchdog after 10 ticks
+=============  ==========================================================  ====================================
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import re
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import can
+
+from rig.core.errors import InputError
+from rig.drivers.can import protocol as P
+from rig.drivers.sim import SimBackend
+from rig.plant.params import PlantParams
+
+WATCHDOG_TICKS = 10
+FAULT_KINDS = ("drop", "delay", "stuck", "counter", "checksum", "silence", "nocmd")
+_FAULT_RE = re.compile(r"^(?P<kind>[a-z]+)@(?P<tick>\d+)(?::(?P<n>\d+))?$")
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    tick: int
+    n: int
+
+
+def parse_faults(specs: list[str]) -> list[Fault]:
+    """Parse ``KIND@TICK[:N]`` fault specs; raises InputError naming the bad one and the valid kinds."""
+    out = []
+    for s in specs:
+        m = _FAULT_RE.match(str(s).strip())
+        if not m or m["kind"] not in FAULT_KINDS:
+            raise InputError(f"--fault {s!r}: expected KIND@TICK[:N] with KIND one of {', '.join(FAULT_KINDS)}")
+        n = int(m["n"]) if m["n"] else (20 if m["kind"] == "nocmd" else 1)
+        out.append(Fault(m["kind"], int(m["tick"]), n))
+    return out
+
+
+class DaqEmulator:
+    """The DAQ node on a bus; :meth:`start` runs it in a thread, :meth:`handle` processes one frame (tests)."""
+
+    def __init__(
+        self,
+        cfg: dict[str, Any],
+        params: PlantParams,
+        period_s: float,
+        n_ticks: int,
+        seed: int,
+        x0_m: float,
+        faults: list[Fault] | None = None,
+        realtime: bool = False,
+        load_force_n=None,
+        load_stiffness_n_m=None,
+    ) -> None:
+        """``load_force_n``, ``load_stiffness_n_m``: the load on the simulated piston per tick (see SimBackend)."""
+        self.cfg = dict(cfg)
+        self.realtime = realtime
+        self.codec = P.Codec.load()
+        self.sim = SimBackend(
+            params, period_s, n_ticks, seed, x0_m, force_n=load_force_n, stiffness_n_m=load_stiffness_n_m
+        )
+        self.sim.open()
+        self.sim.arm()
+        self.faults = list(faults or [])
+        self.bus: can.BusABC | None = None
+        self.tick = -1
+        self._last_sync: int | None = None
+        self._last_valid_cmd_tick = 0
+        self._last_cmd_counter: int | None = None
+        self.watchdog = False
+        self.watchdog_trips = 0
+        self.rx_errors = 0
+        self.cmd_counter_jumps = 0
+        self.u_v = self.sim.safe_command()
+        self._delayed: collections.deque = collections.deque()
+        self._stuck_x: float | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._idle = threading.Event()  # set by the thread whenever the bus had nothing more for it
+        self.error: BaseException | None = None
+
+    # faults ------------------------------------------------------------------------------------------------------
+    def _active(self, kind: str, tick: int) -> Fault | None:
+        for f in self.faults:
+            if f.kind == kind:
+                if kind in ("delay", "stuck", "silence") and tick >= f.tick:
+                    return f
+                if kind in ("drop", "nocmd") and f.tick <= tick < f.tick + f.n:
+                    return f
+                if kind in ("counter", "checksum") and tick == f.tick:
+                    return f
+        return None
+
+    # frames ------------------------------------------------------------------------------------------------------
+    def handle(self, msg: can.Message) -> list[can.Message]:
+        """Process one received frame; returns the frames to send in answer."""
+        if msg.is_error_frame:
+            self.rx_errors += 1
+            return []
+        if msg.arbitration_id == self.codec.sync.frame_id:
+            return self._on_sync(msg)
+        if msg.arbitration_id == self.codec.cmd.frame_id:
+            self._on_cmd(msg)
+        return []
+
+    def _on_sync(self, msg: can.Message) -> list[can.Message]:
+        counter = msg.data[0] if msg.data else 0
+        self.tick = 0 if self._last_sync is None else self.tick + ((counter - self._last_sync) & 0xFF)
+        self._last_sync = counter
+        tick = self.tick
+        if tick - self._last_valid_cmd_tick > WATCHDOG_TICKS:
+            if not self.watchdog:
+                self.watchdog_trips += 1
+            self.watchdog = True
+            self.u_v = self.sim.safe_command()
+            self.sim.write(self.u_v)
+        meas = self.sim.read(min(tick, self.sim.n_ticks))
+        out = []
+        if self._active("silence", tick):
+            return out
+        x = meas[0]
+        stuck = self._active("stuck", tick)
+        if stuck:
+            if self._stuck_x is None:
+                self._stuck_x = x
+            x = self._stuck_x
+        ctr = tick + (5 if self._active("counter", tick) else 0)
+        frame = self.codec.sensor_msg(
+            x, meas[1], meas[2], ctr, watchdog=self.watchdog, corrupt=bool(self._active("checksum", tick))
+        )
+        if not self._active("drop", tick):
+            delay = self._active("delay", tick)
+            if delay:
+                self._delayed.append((tick + delay.n, frame))
+            else:
+                out.append(frame)
+        while self._delayed and self._delayed[0][0] <= tick:
+            out.append(self._delayed.popleft()[1])
+        if tick % 100 == 0:
+            out.append(
+                self.codec.daq_hb_msg(2 if self.watchdog else 1, tick // 100, self.watchdog_trips, self.rx_errors)
+            )
+        return out
+
+    def _on_cmd(self, msg: can.Message) -> None:
+        try:
+            d = self.codec.decode_cmd(bytes(msg.data))
+        except ValueError:
+            self.rx_errors += 1
+            return
+        if not d["checksum_ok"]:
+            self.rx_errors += 1
+            return
+        if self._active("nocmd", max(self.tick, 0)):
+            return
+        if self._last_cmd_counter is not None and d["counter"] != (self._last_cmd_counter + 1) & 0xF:
+            self.cmd_counter_jumps += 1  # counted, as a DAQ would; the command is still applied
+        self._last_cmd_counter = d["counter"]
+        self._last_valid_cmd_tick = max(self.tick, 0)
+        self.watchdog = False
+        self.u_v = d["u_v"] if d["enable"] else self.sim.safe_command()
+        self.sim.write(self.u_v)
+
+    # thread ------------------------------------------------------------------------------------------------------
+    def start(self) -> None:
+        self.bus = P.open_bus(self.cfg)
+        self._thread = threading.Thread(target=self._run, name="daq-emulator", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        last_rx = last_hb = 0.0
+        if self.realtime:
+            # In-process, the emulator stands in for a DAQ with its own CPU: under a SCHED_FIFO rig loop it must not
+            # wait behind ordinary processes, or its answers miss the 0.6 ms the rig allows. 49: below the loop.
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
+            except (AttributeError, OSError):
+                pass
+            try:  # and never on the CPU the rig's loop pins itself to (the last one), as a separate DAQ would be
+                cpus = os.sched_getaffinity(0)
+                if len(cpus) > 1:
+                    os.sched_setaffinity(0, cpus - {max(cpus)})
+            except (AttributeError, OSError):
+                pass
+        try:
+            while not self._stop.is_set():
+                msg = self.bus.recv(timeout=0.02)
+                now = time.monotonic()
+                if msg is None:
+                    self._idle.set()
+                    if now - last_rx > 0.1 and now - last_hb > 0.1:  # no SYNC traffic: free-running heartbeat
+                        self.bus.send(
+                            self.codec.daq_hb_msg(
+                                0 if self.tick < 0 else 2 if self.watchdog else 1,
+                                int(now * 10),
+                                self.watchdog_trips,
+                                self.rx_errors,
+                            )
+                        )
+                        last_hb = now
+                    continue
+                last_rx = now
+                for out in self.handle(msg):
+                    self.bus.send(out)
+        except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's staleness trip
+            self.error = e
+
+    def serve_forever(self) -> None:
+        """Run in the calling thread until Ctrl-C (``rig daq-emulator``); starts the emulator unless started."""
+        if self._thread is None:
+            self.start()
+        assert self._thread is not None
+        try:
+            while self._thread.is_alive():
+                self._thread.join(0.2)
+        finally:
+            self.stop()
+
+    def stop(self) -> None:
+        """Stop the thread, close the bus and the plant; idempotent."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        if self.bus is not None:
+            self.bus.shutdown()
+            self.bus = None
+        self.sim.close()
+
+    def applied_command_v(self, settle_s: float = 1.0) -> float:
+        """The command the emulated valve applies, once the frames sent so far have been handled (waits up to
+        ``settle_s`` for the emulator's thread to drain the bus)."""
+        if self._thread is not None and self._thread.is_alive():
+            self._idle.clear()  # set again only after a receive that found the bus empty: after what we sent
+            self._idle.wait(settle_s)
+        return self.u_v
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "ticks": self.tick + 1,
+            "watchdog_trips": self.watchdog_trips,
+            "rx_errors": self.rx_errors,
+            "cmd_counter_jumps": self.cmd_counter_jumps,
+            "faults": [f"{f.kind}@{f.tick}:{f.n}" for f in self.faults],
+            "error": repr(self.error) if self.error else None,
+        }

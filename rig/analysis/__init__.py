@@ -1,0 +1,1 @@
+"""After a run: figures, comparison and export. Reads records only; never runs anything."""

@@ -1,0 +1,160 @@
+"""A run's signals for people who analyse elsewhere: CSV (units in the header), MATLAB ``.mat``, one Parquet file.
+
+* **CSV**: one header row ``name [unit]`` per column (``y_x_m [m]``, ``u_v [V]``; counts and dimensionless values
+  bare), then one row per tick; floats
+  are written in their shortest round-trip form, so reading the file back gives the same numbers bit for bit.
+* **MAT** (``scipy.io.savemat``, MATLAB 5 format, compressed): one variable per signal (a column vector named as
+  the column), ``units`` (a struct: signal -> unit), ``record`` (the record's metadata as a struct: profile,
+  controller, seed, outcome, metrics, …) and ``record_json`` (the whole record as text, for what a struct cannot
+  hold).
+* **Parquet**: the signals (and with ``timing`` the loop's lateness and work per tick) in one file, the record in
+  the schema metadata (``rig.record``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pacsv
+
+from rig.core.errors import InputError, RigError
+from rig.record import files as records
+from rig.record.read import RunDir, matlab_name, unit_of
+
+FORMATS = ("csv", "mat", "parquet")
+
+
+def select_columns(run: RunDir, columns: list[str] | None, timing: bool) -> dict[str, np.ndarray]:
+    """The signals to export (all, or ``columns`` in that order), with the timing columns when asked for."""
+    sig = run.signals()
+    if timing:
+        tm = run.timing()
+        if tm is None:
+            raise InputError(f"{run.path}: no {records.TIMING_FILE} for --timing")
+        if len(tm["tick"]) != len(sig["tick"]) or not np.array_equal(tm["tick"], sig["tick"]):
+            raise InputError(f"{run.path}: {records.TIMING_FILE} does not hold the same ticks as the signals")
+        sig.update({k: v for k, v in tm.items() if k != "tick"})
+    if columns:
+        unknown = [c for c in columns if c not in sig]
+        if unknown:
+            raise InputError(f"--columns: no column {unknown[0]!r} in {run.name}; its columns: {', '.join(sig)}"[:600])
+        sig = {c: sig[c] for c in columns}
+    return sig
+
+
+def _jsonable_record(rec: dict) -> dict:
+    return json.loads(json.dumps(rec, default=str))
+
+
+def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
+    header = [f"{k} [{unit_of(k)}]" if unit_of(k) not in ("", "1") else k for k in cols]
+    table = pa.table({h: pa.array(v) for h, v in zip(header, cols.values(), strict=True)})
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        pacsv.write_csv(table, tmp, pacsv.WriteOptions(quoting_style="needed"))
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    """A CSV written by :func:`write_csv`, back as columns named without their units (for tests and scripts)."""
+    table = pacsv.read_csv(path)
+    return {name.split(" [", 1)[0]: table.column(name).to_numpy() for name in table.column_names}
+
+
+def _mat_value(v: Any) -> Any:
+    """A JSON value as savemat can store it: None as an empty array, NaN strings as NaN, dicts as structs."""
+    if v is None:
+        return np.zeros((0, 0))
+    if isinstance(v, bool):
+        return bool(v)
+    if isinstance(v, dict):
+        return {matlab_name(str(k)): _mat_value(x) for k, x in v.items()} or np.zeros((0, 0))
+    if isinstance(v, list):
+        if v and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            return np.asarray(v, dtype=float)
+        return np.array([_mat_value(x) for x in v], dtype=object) if v else np.zeros((0, 0))
+    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
+        return float(v)
+    return v
+
+
+def mat_metadata(rec: dict) -> dict[str, Any]:
+    """The record's metadata for the ``record`` struct: what a MATLAB user reaches for first."""
+    keys = ("outcome", "outcome_reason", "profile", "controller", "backend", "seed", "started_utc", "ended_utc",
+            "realtime", "versions", "metrics", "measurements", "loop", "replay")  # fmt: skip
+    return {k: _mat_value(rec[k]) for k in keys if k in rec}
+
+
+def write_mat(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
+    import scipy.io  # here, not at the top: 0.17 s that every other rig command would pay at start-up
+
+    data: dict[str, Any] = {}
+    names: dict[str, str] = {}
+    for k, v in cols.items():
+        n = matlab_name(k)
+        if n in data or n in ("units", "record", "record_json"):
+            raise InputError(f"--format mat: column {k!r} would overwrite MATLAB variable {n}")
+        names[k] = n
+        data[n] = np.asarray(v).reshape(-1, 1)  # column vectors, as MATLAB users expect signals
+    data["units"] = {names[k]: unit_of(k) for k in cols}
+    data["record"] = mat_metadata(_jsonable_record(rec))
+    data["record_json"] = json.dumps(rec, default=str)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            scipy.io.savemat(f, data, do_compression=True, long_field_names=True, oned_as="column")
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def write_parquet(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
+    records.write_parquet(
+        path,
+        cols,
+        {
+            "rig.record": json.dumps(rec, default=str),
+            "rig.units": json.dumps({k: unit_of(k) for k in cols}),
+        },
+    )
+
+
+def default_path(run: RunDir, fmt: str) -> Path:
+    return run.path / f"{run.name}.{fmt}"
+
+
+def export_run(
+    run: RunDir, fmt: str, out: Path | None = None, columns: list[str] | None = None, timing: bool = False
+) -> tuple[Path, int, int]:
+    """Write the run's signals as ``fmt``; returns (path, columns, rows). Raises InputError for bad choices."""
+    if fmt not in FORMATS:
+        raise InputError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    cols = select_columns(run, columns, timing)
+    path = Path(out) if out is not None else default_path(run, fmt)
+    if path.is_dir():
+        path = path / default_path(run, fmt).name
+    if not path.parent.is_dir():
+        raise InputError(f"--out {path}: no such directory {path.parent}")
+    if path.suffix.lower() != f".{fmt}":
+        raise InputError(f"--out {path}: expected a .{fmt} file for --format {fmt}")
+    try:
+        if fmt == "csv":
+            write_csv(path, cols)
+        elif fmt == "mat":
+            write_mat(path, cols, run.record)
+        else:
+            write_parquet(path, cols, run.record)
+    except (PermissionError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
+        raise InputError(f"--out {path}: cannot write it ({e.strerror or e})") from None
+    except OSError as e:  # a full disk, an I/O error: not the user's input
+        raise RigError(f"{path}: writing the export failed: {e.strerror or e}") from None
+    rows = len(next(iter(cols.values()))) if cols else 0
+    return path, len(cols), rows

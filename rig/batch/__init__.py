@@ -1,0 +1,1 @@
+"""Many runs: suites, campaigns and tuning (Dask), the readings study, Table 3."""

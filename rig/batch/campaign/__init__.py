@@ -1,0 +1,1 @@
+"""Campaigns: every point of a sweep × controller × seed, run on Dask, collected as one table (campaign.parquet)."""

@@ -1,0 +1,107 @@
+"""The Dask cluster: an embedded LocalCluster on 127.0.0.1, or an existing scheduler."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Optional
+
+from rig.batch.campaign.worker import IgnoreInterrupt, WarmUp, warm_report
+from rig.core.errors import InputError, RigError
+
+
+@dataclass
+class ClusterInfo:
+    kind: str  # "local" or "scheduler"
+    address: str
+    dashboard: Optional[str]
+    workers: int
+
+
+@contextlib.contextmanager
+def open_client(
+    workers: Optional[int] = None,
+    scheduler: Optional[str] = None,
+    scheduler_file: Optional[Path] = None,
+    connect_timeout_s: float = 10.0,
+    wait_workers_s: float = 10.0,
+) -> Iterator[tuple[Any, ClusterInfo]]:
+    """A Dask client: an embedded LocalCluster (processes, one thread each, ``workers`` of them, default one per
+    core; scheduler, workers and dashboard on 127.0.0.1) or the scheduler at ``scheduler`` / in
+    ``scheduler_file``. Raises :class:`InputError` when the scheduler cannot be reached or has no worker."""
+    from distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler or scheduler_file:
+        what = f"--scheduler {scheduler}" if scheduler else f"--scheduler-file {scheduler_file}"
+        if scheduler_file is not None and not Path(scheduler_file).is_file():
+            raise InputError(f"{what}: no such file")
+        try:
+            client = Client(
+                address=scheduler,
+                scheduler_file=str(scheduler_file) if scheduler_file else None,
+                timeout=f"{connect_timeout_s}s",
+                set_as_default=False,
+            )
+        except (OSError, TimeoutError, ValueError) as e:
+            raise InputError(f"{what}: cannot connect to a Dask scheduler: {e}") from None
+        try:
+            client.wait_for_workers(1, timeout=wait_workers_s)
+        except (TimeoutError, OSError):
+            client.close()
+            raise InputError(f"{what}: the scheduler has no worker after {wait_workers_s:g} s") from None
+        info = ClusterInfo("scheduler", str(client.scheduler.address), client.dashboard_link, 0)
+    else:
+        n = workers or os.cpu_count() or 1
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,
+        )
+        client = Client(cluster, set_as_default=False)
+        info = ClusterInfo("local", str(cluster.scheduler_address), client.dashboard_link, n)
+    try:
+        info.workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
+        yield client, info
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=10)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=10)
+
+
+def prepare_workers(
+    client: Any, controllers: list[str], backends: list[str], local: bool = False
+) -> list[dict[str, Any]]:
+    """Register :class:`WarmUp` (every worker, now and as it joins; and :class:`IgnoreInterrupt` on the embedded
+    cluster's) and return each worker's report."""
+    try:
+        if local:
+            client.register_plugin(IgnoreInterrupt(), name=IgnoreInterrupt.name)
+        client.register_plugin(WarmUp(controllers, backends), name=WarmUp.name)
+        reports = client.run(warm_report)
+    except Exception as e:  # noqa: BLE001 - e.g. a worker without the rig installed
+        raise RigError(f"the Dask workers cannot run the rig: {type(e).__name__}: {e}") from None
+    return [{"worker": w, **r} for w, r in sorted(reports.items())]
+
+
+def describe_workers(reports: list[dict[str, Any]]) -> str:
+    compiled = sum(r.get("compiled", 0) for r in reports)
+    loaded = max((r.get("loaded", 0) for r in reports), default=0)
+    slowest = max((r.get("warm_up_s", 0.0) for r in reports), default=0.0)
+    errs = [e for r in reports for e in r.get("errors", [])]
+    if compiled:
+        how = f"{compiled} kernel compilations (cold numba cache; it is warm from now on)"
+    else:
+        how = f"kernels from the numba cache, none compiled ({loaded} loaded)"
+    return f"{len(reports)} workers warmed up in ≤ {slowest:.2f} s: {how}" + (
+        f"; warm-up errors: {'; '.join(errs)}" if errs else ""
+    )

@@ -1,0 +1,235 @@
+"""What a campaign shows people: ``summary.md`` (per controller: n, pass fraction, mean / median / p95 of s1rms and
+s1m; the worst runs with their swept values) and PNG figures (Agg backend, headless): the distribution per
+controller, each metric against one swept parameter, and a heat map over two grid axes.
+
+Works on the campaign's rows (plain dicts: one per run, as in ``campaign.parquet``).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tabulate import tabulate
+
+from rig.core.metrics import finite_or_none as _num
+from rig.record.files import write_text
+
+SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
+#: at most this many "metric against a parameter" figures
+MAX_PARAM_FIGURES = 8
+
+
+def _stats(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"mean": None, "median": None, "p95": None, "max": None}
+    a = np.asarray(values, dtype=float)
+    return {
+        "mean": float(np.mean(a)),
+        "median": float(np.median(a)),
+        "p95": float(np.percentile(a, 95)),
+        "max": float(np.max(a)),
+    }
+
+
+def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> list[dict[str, Any]]:
+    """Per controller (and profile): n, outcome counts, pass fraction, and statistics of s1rms and s1m."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        g = (r.get("profile"), r["controller"]) if by_profile else (r["controller"],)
+        groups.setdefault(g, []).append(r)
+    out = []
+    for g, rs in groups.items():
+        counts = {k: sum(1 for r in rs if r.get("outcome") == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")}
+        entry: dict[str, Any] = {"controller": g[-1], "n": len(rs), **counts, "pass_fraction": counts["PASS"] / len(rs)}
+        if by_profile:
+            entry["profile"] = g[0]
+        for m in SUMMARY_METRICS:
+            vals = [v for v in (_num(r.get(m)) for r in rs) if v is not None]
+            entry[m] = _stats(vals)
+        out.append(entry)
+    return out
+
+
+def _f(v: float | None) -> str:
+    if v is None:
+        return "–"
+    return f"{v:.4f}" if abs(v) < 100 else f"{v:.1f}"
+
+
+def stats_table(stats: list[dict[str, Any]], fmt: str = "github") -> str:
+    head = ["controller", "n", "pass", "PASS", "FAIL", "ERROR"]
+    if stats and "profile" in stats[0]:
+        head = ["profile", *head]
+    for m in SUMMARY_METRICS:
+        head += [f"{m} mean", f"{m} median", f"{m} p95"]
+    body = []
+    for s in stats:
+        line = [s["controller"], s["n"], f"{s['pass_fraction']:.1%}", s["PASS"], s["FAIL"], s["ERROR"] + s["ABORTED"]]
+        if "profile" in s:
+            line = [s["profile"], *line]
+        for m in SUMMARY_METRICS:
+            line += [_f(s[m]["mean"]), _f(s[m]["median"]), _f(s[m]["p95"])]
+        body.append(line)
+    return tabulate(body, headers=head, tablefmt=fmt, disable_numparse=True)
+
+
+def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> dict[str, Any]:
+    """Write ``summary.md``; return the statistics for ``summary.json``."""
+    stats = controller_stats(rows)
+    profiles = sorted({r.get("profile") for r in rows if r.get("profile")})
+    per_profile = controller_stats(rows, by_profile=True) if len(profiles) > 1 else []
+    c = meta["counts"]
+    swept = meta.get("swept_columns", [])
+    lines = [
+        f"# Campaign `{meta['campaign']}`",
+        "",
+        f"{len(rows)} of {meta['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
+        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {meta['wall_s']:.1f} s wall"
+        f" ({meta['runs_this_time']} run now, {meta['runs_done_before']} done before).",
+        "",
+        "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
+        "profile's metric window (mm).",
+        "",
+        stats_table(stats),
+        "",
+    ]
+    if per_profile:
+        lines += ["## Per profile", "", stats_table(per_profile), ""]
+    worst = []
+    for s in stats:
+        rs = [r for r in rows if r["controller"] == s["controller"] and _num(r.get("s1rms_mm")) is not None]
+        rs.sort(key=lambda r: -float(r["s1rms_mm"]))
+        for r in rs[:3]:
+            vals = ", ".join(f"{k}={_fmt_val(r.get(k))}" for k in swept)
+            worst.append(
+                f"- `{r['controller']}` {r['profile']} seed {r['seed']}: s1rms {_f(r['s1rms_mm'])} mm, s1m "
+                f"{_f(r.get('s1m_mm'))} mm, {r['outcome']}" + (f" — {vals}" if vals else "") + f" (key `{r['key']}`)"
+            )
+    if worst:
+        lines += ["## Worst runs (by s1rms)", "", *worst, ""]
+    bad = [r for r in rows if r.get("outcome") in ("ERROR", "ABORTED")]
+    if bad:
+        lines += ["## Errors", ""]
+        lines += [
+            f"- `{r['controller']}` {r['profile']} seed {r['seed']} (key `{r['key']}`): {r['outcome']} — "
+            f"{r.get('reason')}"
+            for r in bad[:20]
+        ]
+        if len(bad) > 20:
+            lines.append(f"- … and {len(bad) - 20} more (campaign.parquet, outcome = 'ERROR')")
+        lines.append("")
+    write_text(out_dir / "summary.md", "\n".join(lines))
+    return {"controllers": stats, "per_profile": per_profile}
+
+
+def _fmt_val(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_")
+
+
+def write_figures(
+    rows: list[dict[str, Any]], swept: list[str], grid: list[str], out_dir: Path, metric: str = "s1rms_mm"
+) -> list[str]:
+    """The PNG figures of a campaign; returns their file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if _num(r.get(metric)) is not None]
+    if not ok:
+        return []
+    ctls = list(dict.fromkeys(r["controller"] for r in ok))
+    colours = {c: f"C{i % 10}" for i, c in enumerate(ctls)}
+    written = []
+
+    # distribution per controller: box and the runs as a strip
+    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(ctls), 4.2))
+    data = [[float(r[metric]) for r in ok if r["controller"] == c] for c in ctls]
+    ax.boxplot(data, tick_labels=ctls, showfliers=False, widths=0.5)
+    rng = np.random.default_rng(0)
+    for i, d in enumerate(data):
+        ax.scatter(i + 1 + rng.uniform(-0.15, 0.15, len(d)), d, s=8, alpha=0.5, color=colours[ctls[i]], zorder=3)
+    flat = [v for d in data for v in d]
+    if flat and min(flat) > 0 and max(flat) / min(flat) > 20:
+        ax.set_yscale("log")
+    ax.set_ylabel(metric)
+    ax.set_title(f"{metric} per controller ({len(ok)} runs)")
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig_distribution.png", dpi=110)
+    plt.close(fig)
+    written.append("fig_distribution.png")
+
+    # the metric against each numeric swept parameter
+    numeric = [c for c in swept if all(_num(r.get(c)) is not None for r in ok)]
+    for col in numeric[:MAX_PARAM_FIGURES]:
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        xs_all = sorted({float(r[col]) for r in ok})
+        discrete = len(xs_all) <= 24
+        for c in ctls:
+            rs = [r for r in ok if r["controller"] == c]
+            x = np.array([float(r[col]) for r in rs])
+            y = np.array([float(r[metric]) for r in rs])
+            if discrete:
+                ux = np.array(sorted(set(x)))
+                med = np.array([np.median(y[x == u]) for u in ux])
+                lo = np.array([np.min(y[x == u]) for u in ux])
+                hi = np.array([np.max(y[x == u]) for u in ux])
+                ax.plot(ux, med, "o-", color=colours[c], label=f"{c} (median)")
+                ax.fill_between(ux, lo, hi, color=colours[c], alpha=0.2, lw=0)
+            else:
+                ax.scatter(x, y, s=7, alpha=0.35, color=colours[c])
+                edges = np.quantile(x, np.linspace(0, 1, 9))
+                centres, meds = [], []
+                for a, b in zip(edges[:-1], edges[1:], strict=True):
+                    sel = (x >= a) & (x <= b)
+                    if np.any(sel):
+                        centres.append(0.5 * (a + b))
+                        meds.append(float(np.median(y[sel])))
+                ax.plot(centres, meds, "-", color=colours[c], lw=2, label=f"{c} (binned median)")
+        ax.set_xlabel(col)
+        ax.set_ylabel(metric)
+        band = "band: min–max over seeds and other points" if discrete else "points: runs"
+        ax.set_title(f"{metric} against {col}\n({band})", fontsize=10)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        fig.tight_layout()
+        name = f"fig_{metric}_vs_{_safe(col)}.png"
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+
+    # heat map over the first two numeric grid axes, one panel per controller
+    gnum = [c for c in grid if c in numeric]
+    if len(gnum) >= 2:
+        a, b = gnum[0], gnum[1]
+        av = sorted({float(r[a]) for r in ok})
+        bv = sorted({float(r[b]) for r in ok})
+        fig, axes = plt.subplots(1, len(ctls), figsize=(0.6 + 3.6 * len(ctls), 3.6), squeeze=False)
+        for ax, c in zip(axes[0], ctls, strict=True):
+            grid_m = np.full((len(bv), len(av)), np.nan)
+            for i, y in enumerate(bv):
+                for j, x in enumerate(av):
+                    vals = [float(r[metric]) for r in ok if r["controller"] == c and r[a] == x and r[b] == y]
+                    if vals:
+                        grid_m[i, j] = float(np.mean(vals))
+            im = ax.imshow(grid_m, origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(av)), [f"{v:.3g}" for v in av], rotation=45, fontsize=7)
+            ax.set_yticks(range(len(bv)), [f"{v:.3g}" for v in bv], fontsize=7)
+            ax.set_xlabel(a, fontsize=8)
+            ax.set_ylabel(b, fontsize=8)
+            ax.set_title(f"{c}: mean {metric}", fontsize=9)
+            fig.colorbar(im, ax=ax, fraction=0.046)
+        fig.tight_layout()
+        name = f"fig_{metric}_heatmap.png"
+        fig.savefig(out_dir / name, dpi=110)
+        plt.close(fig)
+        written.append(name)
+    return written

@@ -1,0 +1,92 @@
+"""A campaign's rows on disk: ``rows.jsonl`` appended per run, ``campaign.parquet`` at the end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from rig.batch.campaign.spec import JOURNAL, METRIC_COLUMNS, PARQUET
+
+
+def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """The rows already in ``out_dir`` by run key: the journal (``rows.jsonl``, one row per finished run), and the
+    Parquet table for rows the journal lacks. A torn last journal line (a killed process) is ignored."""
+    out: dict[str, dict[str, Any]] = {}
+    pq_path = out_dir / PARQUET
+    if pq_path.is_file():
+        for r in pq.read_table(pq_path).to_pylist():
+            out[r["key"]] = r
+    jpath = out_dir / JOURNAL
+    if jpath.is_file():
+        with open(jpath, encoding="utf-8") as f:
+            for line in f:
+                try:
+                    r = json.loads(line)
+                except ValueError:
+                    continue
+                if isinstance(r, dict) and "key" in r:
+                    out[r["key"]] = r
+    return out
+
+
+_INT_COLUMNS = ("point", "seed", "ticks", "missed_ticks", "worker_seq", "jit_compiles")
+_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "worker", "run_dir", "finished_utc")
+
+
+def column_order(swept: list[str], rows: list[dict[str, Any]]) -> list[str]:
+    head = ["key", "point", "profile", *swept, "controller", "seed", "outcome", "reason", *METRIC_COLUMNS]
+    tail = ["ticks", "missed_ticks", "speed_factor", "wall_s", "worker", "worker_seq", "jit_compiles"]
+    extra = []
+    for r in rows:
+        for k in r:
+            if k not in head and k not in tail and k not in extra and k not in ("run_dir", "finished_utc"):
+                extra.append(k)
+    return head + extra + tail + ["run_dir", "finished_utc"]
+
+
+def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
+    """The rows as an Arrow table with a fixed column order and types (metrics float64 even when all null)."""
+    cols = column_order(swept, rows)
+    arrays = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        if c in _INT_COLUMNS:
+            typ: Optional[pa.DataType] = pa.int64()
+        elif c in _STR_COLUMNS:
+            typ = pa.string()
+        elif c in METRIC_COLUMNS or c in ("speed_factor", "wall_s"):
+            typ = pa.float64()
+            vals = [None if v is None else float(v) for v in vals]
+        else:
+            typ = None
+        try:
+            arrays[c] = pa.array(vals, type=typ)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            arrays[c] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
+    return pa.table(arrays)
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return str(obj)
+
+
+class Journal:
+    """``rows.jsonl``: each finished row appended and flushed at once, so a killed campaign loses none."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.f = open(path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
+
+    def add(self, row: dict[str, Any]) -> None:
+        self.f.write(json.dumps(row, default=_json_default) + "\n")
+        self.f.flush()
+
+    def close(self) -> None:
+        self.f.close()

@@ -1,0 +1,206 @@
+"""On a Dask worker: the numba kernels warmed from the cache, one point run, one flat row returned."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Optional
+
+from rig.controllers import controller_class
+from rig.profile.load import profile_from_data
+from rig.record import files as records
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
+
+_WORKER_RUNS = 0
+_WARM: dict[str, Any] = {}
+
+
+_DISPATCHERS: tuple[int, list[Any]] = (-1, [])
+
+
+def _dispatchers() -> list[Any]:
+    """The numba dispatchers of the rig's modules and of plugin modules (outside the standard library and
+    site-packages), found again only when a module was imported since (the scan takes milliseconds)."""
+    global _DISPATCHERS
+    if _DISPATCHERS[0] == len(sys.modules):
+        return _DISPATCHERS[1]
+    try:
+        from numba.core.registry import CPUDispatcher
+    except ImportError:  # numba missing: nothing compiles
+        return []
+    import sysconfig
+
+    skip = tuple(p for p in {sysconfig.get_paths().get(k) for k in ("stdlib", "platstdlib", "purelib", "platlib")} if p)
+    seen: dict[int, Any] = {}
+    for name, mod in list(sys.modules.items()):
+        if mod is None:
+            continue
+        if not name.startswith("rig"):
+            f = getattr(mod, "__file__", None)
+            if not f or f.startswith(skip) or "site-packages" in f:
+                continue
+        for v in list(vars(mod).values()):
+            if isinstance(v, CPUDispatcher):
+                seen[id(v)] = v
+    _DISPATCHERS = (len(sys.modules), list(seen.values()))
+    return _DISPATCHERS[1]
+
+
+def jit_counts() -> tuple[int, int]:
+    """(kernels loaded from the numba cache, kernels compiled) in this process so far."""
+    hits = misses = 0
+    for d in _dispatchers():
+        hits += sum(d.stats.cache_hits.values())
+        misses += sum(d.stats.cache_misses.values())
+    return hits, misses
+
+
+def warm_up(controllers: list[str], backends: list[str]) -> dict[str, Any]:
+    """Load (or compile, on a cold cache) the kernels of these controllers and backends in this process, once;
+    returns what it took. Runs on every worker as it starts (:class:`WarmUp`), so no run pays for it."""
+    from rig.drivers import backend_class
+
+    t0 = time.perf_counter()
+    h0, m0 = jit_counts()
+    errors = []
+    for c in controllers:
+        try:
+            controller_class(c).warm_up()
+        except Exception as e:  # noqa: BLE001 - a run of it will report the same as an ERROR row
+            errors.append(f"{c}: {type(e).__name__}: {e}")
+    for b in backends:
+        try:
+            backend_class(b).warm_up()
+        except Exception as e:  # noqa: BLE001
+            errors.append(f"{b}: {type(e).__name__}: {e}")
+    h1, m1 = jit_counts()
+    import rig
+
+    _WARM.update(
+        {
+            "warm_up_s": time.perf_counter() - t0,
+            "loaded": h1 - h0,
+            "compiled": m1 - m0,
+            "errors": errors,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "rig": getattr(rig, "__version__", "?"),
+        }
+    )
+    return dict(_WARM)
+
+
+def warm_report() -> dict[str, Any]:
+    """What :func:`warm_up` did in this worker (empty if it has not run)."""
+    return dict(_WARM)
+
+
+try:
+    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
+except ImportError:  # pragma: no cover - distributed is a dependency
+    _WorkerPlugin = object  # type: ignore[assignment,misc]
+
+
+class WarmUp(_WorkerPlugin):  # type: ignore[misc,valid-type]
+    """A Dask worker plugin: :func:`warm_up` on every worker when it starts or joins, before its first run."""
+
+    name = "rig-warm-up"
+
+    def __init__(self, controllers: list[str], backends: list[str]) -> None:
+        self.controllers = list(controllers)
+        self.backends = list(backends)
+
+    def setup(self, worker: Any) -> None:
+        warm_up(self.controllers, self.backends)
+
+
+class IgnoreInterrupt(_WorkerPlugin):  # type: ignore[misc,valid-type]
+    """The embedded cluster's workers ignore SIGINT: Ctrl-C at the terminal reaches the whole process group, and the
+    campaign (not each worker) decides what stops; it cancels the queue and closes the cluster itself."""
+
+    name = "rig-ignore-sigint"
+
+    def setup(self, worker: Any) -> None:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _row_base(task: dict[str, Any]) -> dict[str, Any]:
+    row = {k: task[k] for k in ("key", "point", "profile")}
+    row.update(task.get("columns", {}))
+    row.update({"controller": task["controller"], "seed": task["seed"]})
+    return row
+
+
+def run_point(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one point of a campaign (on a Dask worker or in-process) and return its flat row; never raises.
+
+    The row: key, point, profile, the swept values, controller, seed, outcome and reason, every metric of the
+    record, ticks, missed ticks, speed factor, wall time (s), the worker, its nth run, and the kernels compiled
+    during the run (0 when the numba cache is warm and :func:`warm_up` ran). Anything that raises becomes an ERROR
+    row with its reason; ``keep`` metrics runs in a temporary directory removed afterwards.
+    """
+    global _WORKER_RUNS
+    _WORKER_RUNS += 1
+    t0 = time.perf_counter()
+    row = _row_base(task)
+    row.update({"outcome": "ERROR", "reason": "", "worker": _worker_name(), "worker_seq": _WORKER_RUNS})
+    tmp: Optional[str] = None
+    try:
+        _, m0 = jit_counts()
+        keep = task.get("keep", "metrics")
+        prof = profile_from_data(task["data"], task["source"], task.get("sha256", ""), tuple(task["overrides"]))
+        if keep == "metrics":
+            tmp = tempfile.mkdtemp(prefix="rig-campaign-")
+            out = Path(tmp) / "run"
+        else:
+            out = Path(task["run_dir"])
+        res = run(
+            RunRequest(
+                prof,
+                controller=task["controller"],
+                seed=task["seed"],
+                out_dir=out,
+                rerun="save" if keep == "all" else "off",
+                announce=lambda m: None,
+            )
+        )
+        rec = res.record
+        row["outcome"], row["reason"] = res.outcome, res.reason
+        for k, v in (rec.get("metrics") or {}).items():
+            row[k] = v if isinstance(v, (int, float)) or v is None else None
+        lp = rec.get("loop") or {}
+        row["ticks"] = lp.get("ticks")
+        row["missed_ticks"] = lp.get("missed")
+        row["speed_factor"] = lp.get("speed_factor")
+        row["jit_compiles"] = jit_counts()[1] - m0
+        if keep != "metrics":
+            row["run_dir"] = str(out)
+    except KeyboardInterrupt:
+        row["outcome"], row["reason"] = "ABORTED", "interrupted"
+    except Exception as e:  # noqa: BLE001 - one point must not stop the campaign
+        row["outcome"], row["reason"] = "ERROR", f"{type(e).__name__}: {e}"
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    row["wall_s"] = time.perf_counter() - t0
+    row["finished_utc"] = records.utc_now()
+    return row

@@ -1,0 +1,105 @@
+"""What a tuning leaves: ``best.yaml`` for ``--set-file``, ``tune_summary.md`` and the exit status."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rig.batch.tune.spec import BEST_FILE, Tune, best_overrides
+from rig.record import files as records
+
+
+def _write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dict[str, Any]) -> None:
+    lines = []
+    desc = []
+    for ctl, res in results.items():
+        if "best" not in res:
+            continue
+        lines += best_overrides(tune, ctl, res["best"]["params"])
+        desc.append(
+            f"{ctl}: trial {res['best']['trial']} of {res['trials_complete']}, "
+            f"{tune.spec.objective.aggregate} {tune.spec.objective.metric} = {res['best']['value']:.4g}"
+        )
+    if not lines:
+        return
+    prof = ", ".join(p.name for _, p, _ in tune.bases)
+    other = [o for o in tune.overrides if not o.startswith("controller.params.")]
+    text = [
+        f"# Best gains of `rig tune {tune.source}` over {prof} (seeds {list(tune.spec.seeds)})"
+        + (f", tuned with {' '.join(other)}" if other else ""),
+        "# Use: rig run PROFILE --set-file best.yaml   or   rig suite SUITE --set-file best.yaml",
+        "schema_version: 1",
+        f"description: {_yaml_str('; '.join(desc))}",
+        "overrides:",
+        *[f"  - {_yaml_str(o)}" for o in lines],
+        "",
+    ]
+    records.write_text(out_dir / BEST_FILE, "\n".join(text))
+    summary["best_file"] = str(out_dir / BEST_FILE)
+
+
+def _yaml_str(s: str) -> str:
+    import json
+
+    return json.dumps(s)  # a JSON string is a YAML string
+
+
+def summary_markdown(summary: dict[str, Any]) -> str:
+    obj = summary["objective"]
+    lines = [
+        f"# Tune `{summary['tune']}`",
+        "",
+        f"Objective: {obj['aggregate']} of {obj['metric']} over {len(summary['profiles'])} profiles × seeds "
+        f"{summary['seeds']} (ERROR counts as {obj['error_penalty']:g}); {summary['trials_per_controller']} trials "
+        f"per controller; {summary['wall_s']:.0f} s" + (" — interrupted" if summary["interrupted"] else "") + ".",
+        f"Study storage: `{summary['storage']}`.",
+        "",
+    ]
+    for ctl, res in summary["controllers"].items():
+        lines += [f"## {ctl}", ""]
+        if "best" not in res:
+            lines += ["No complete trial.", ""]
+            continue
+        b = res.get("base")
+        lines.append(
+            f"Best: trial {res['best']['trial']} of {res['trials_complete']}, objective {res['best']['value']:.4g}"
+            + (f" (base gains: {b['value']:.4g}, trial {b['trial']})" if b else "")
+        )
+        lines += ["", "| parameter | base | best |", "|---|---|---|"]
+        for k, v in res["best"]["params"].items():
+            bv = (b or {}).get("params", {}).get(k, "–")
+            lines.append(f"| `{k}` | {_v(bv)} | {_v(v)} |")
+        val = res.get("validation")
+        if val:
+            lines += [
+                "",
+                f"Validation, seeds {val['seeds']} — mean {val['base']['metric']} per profile:",
+                "",
+                "| profile | base | best | change |",
+                "|---|---|---|---|",
+            ]
+            for p, bv in val["base"]["per_profile"].items():
+                tv = val["best"]["per_profile"].get(p)
+                ch = f"{(tv - bv) / bv * 100:+.1f} %" if tv is not None and bv else "–"
+                lines.append(f"| {p} | {bv:.4f} | {_v(tv)} | {ch} |")
+            lines.append(
+                f"| **all** | **{val['base']['mean']:.4f}** | **{val['best']['mean']:.4f}** | "
+                f"**{val['change_pct']:+.1f} %** |"
+            )
+        figs = res.get("figures", [])
+        if figs:
+            lines += ["", *[f"![{f}]({f})" for f in figs]]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _v(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+def tune_exit_status(summary: dict[str, Any]) -> int:
+    if summary["interrupted"]:
+        return 3
+    if not summary["controllers"] or any("best" not in r for r in summary["controllers"].values()):
+        return 3
+    return 0

@@ -1,0 +1,352 @@
+"""Gain tuning with Optuna: trials evaluated on the campaign's Dask cluster in parallel, the study in SQLite.
+
+A tune file::
+
+    schema_version: 1
+    name: tune_realistic
+    profiles: [../paper/step.yaml, ../paper/sine_025hz.yaml]   # the objective's profiles (relative to the file)
+    controllers: [arc, arnnc]         # one study each
+    seeds: [1]                        # the objective's seeds
+    overrides: [plant.preset=realistic, controller.params.arc.k2=200]
+    space:                            # controller gains only; {controller} stands for each tuned controller
+      controller.params.{controller}.k1_per_s: {low: 5, high: 100, log: true}
+      controller.params.arnnc.lambda_q: {low: 5, high: 500, log: true}    # a path naming one controller: its study
+      controller.params.{controller}.weight_projection: {choice: [element, norm]}
+    objective: {metric: s1rms_mm, aggregate: mean_log, error_penalty: 1000}
+    trials: 200                       # per controller
+    batch: 4                          # trials in flight (default: 2 per worker)
+    sampler: {name: tpe, seed: 0}
+    validate: {seeds: [1, 2, 3]}      # afterwards: the base gains and the best, on these seeds
+
+The first trial of a new study is the base gains (the profiles' values with the overrides): the hand-tuned set the
+study has to beat. A trial's value is the aggregate of the metric over profiles × seeds; a run that does not finish
+(ERROR, ABORTED, no metric) counts as ``error_penalty``. Output: ``best.yaml`` (an overrides file that
+``rig run --set-file`` and ``rig suite --set-file`` accept), ``trials.parquet``, Optuna's optimisation history and
+parameter importances (PNG), ``tune_summary.md`` and ``tune_summary.json``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+import uuid
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import pyarrow as pa
+from tqdm import tqdm
+
+from rig.batch.campaign.cluster import open_client, prepare_workers
+from rig.batch.campaign.rows import Journal
+from rig.batch.campaign.worker import _row_base, run_point
+from rig.batch.tune.report import _write_best, summary_markdown
+from rig.batch.tune.spec import STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, safe_name, trial_tasks
+from rig.core.errors import Aborted, InputError
+from rig.record import files as records
+from rig.run.interrupts import interruptible
+
+
+def _sampler(spec: SamplerSpec, salt: int):
+    import optuna
+
+    seed = spec.seed + salt
+    if spec.name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    return optuna.samplers.TPESampler(
+        seed=seed, n_startup_trials=spec.n_startup_trials, multivariate=True, constant_liar=True
+    )
+
+
+def run_tune(
+    tune: Tune,
+    out_dir: Path,
+    workers: Optional[int] = None,
+    scheduler: Optional[str] = None,
+    scheduler_file: Optional[Path] = None,
+    connect_timeout_s: float = 10.0,
+    storage: Optional[str] = None,
+    resume: bool = False,
+    trials: Optional[int] = None,
+    progress: bool = True,
+    announce: Callable[[str], None] = lambda m: print(f"rig: {m}", file=sys.stderr, flush=True),
+) -> dict[str, Any]:
+    """Run one study per controller on Dask; write best.yaml, trials.parquet, the plots and the summaries."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    out_dir = Path(out_dir)
+    if resume:
+        if not (out_dir / STUDY_DB).exists() and storage is None:
+            raise InputError(f"--resume {out_dir}: holds no {STUDY_DB} (and no --storage given)")
+    elif out_dir.exists() and any(out_dir.iterdir()):
+        raise InputError(f"--out {out_dir}: exists and is not empty; continue a tune with --resume {out_dir}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    local_storage = storage is None
+    storage_url = storage or f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
+    n_trials = trials or tune.spec.trials
+    spec = tune.spec
+    t0 = time.perf_counter()
+    results: dict[str, Any] = {}
+    interrupted = False
+    journal = Journal(out_dir / "runs.jsonl")
+    try:
+        with interruptible():
+            with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
+                client,
+                info,
+            ):
+                announce(f"Dask {info.kind} {info.address}, {info.workers} workers; dashboard {info.dashboard}")
+                backends = campaign_backends_of(tune)
+                prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
+                batch = spec.batch or max(2, 2 * info.workers)
+                for ci, ctl in enumerate(spec.controllers):
+                    study = optuna.create_study(
+                        study_name=f"{spec.name}-{ctl}",
+                        storage=storage_url,
+                        direction="minimize",
+                        sampler=_sampler(spec.sampler, ci),
+                        load_if_exists=True,
+                    )
+                    if local_storage:  # trials a killed tune left RUNNING: failed, and asked again
+                        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+                            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+                    base = base_params(tune, ctl)
+                    if not study.trials and base:
+                        study.enqueue_trial(base, user_attrs={"base": True})
+                    interrupted = _optimise(client, study, tune, ctl, n_trials, batch, journal, progress, announce)
+                    results[ctl] = _study_outputs(study, tune, ctl, out_dir)
+                    if interrupted:
+                        break
+                if spec.validate_ and not interrupted:
+                    for ctl in results:
+                        results[ctl]["validation"] = _validate(client, tune, ctl, results[ctl], journal, progress)
+    except (KeyboardInterrupt, Aborted):
+        interrupted = True
+    finally:
+        journal.close()
+    summary = {
+        "tune": spec.name,
+        "source": str(tune.source),
+        "storage": storage_url,
+        "objective": spec.objective.model_dump(),
+        "profiles": [p.name for _, p, _ in tune.bases],
+        "seeds": list(spec.seeds),
+        "trials_per_controller": n_trials,
+        "interrupted": interrupted,
+        "wall_s": time.perf_counter() - t0,
+        "controllers": results,
+    }
+    if results:
+        _write_best(tune, results, out_dir, summary)
+    records.write_json(out_dir / "tune_summary.json", summary)
+    records.write_text(out_dir / "tune_summary.md", summary_markdown(summary))
+    return summary
+
+
+def campaign_backends_of(tune: Tune) -> list[str]:
+    names = {str((data.get("backend") or {}).get("name") or "sim") for data, _, _ in tune.bases}
+    return sorted(names)
+
+
+def _optimise(
+    client: Any,
+    study: Any,
+    tune: Tune,
+    ctl: str,
+    n_trials: int,
+    batch: int,
+    journal: Journal,
+    progress: bool,
+    announce: Callable[[str], None],
+) -> bool:
+    """Ask/tell with ``batch`` trials in flight; returns True if interrupted."""
+    import optuna
+    from distributed import as_completed
+
+    spec = tune.spec
+    dists = {k: ps.distribution() for k, ps in tune.spaces[ctl].items()}
+    done = sum(1 for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
+    remaining = max(0, n_trials - done)
+    if remaining == 0:
+        announce(f"{ctl}: the study has {done} complete trials already")
+        return False
+    token = uuid.uuid4().hex[:8]
+    bar = tqdm(
+        total=remaining, desc=f"tune {ctl}", unit="trial", file=sys.stderr, disable=not progress, dynamic_ncols=True
+    )
+    flight: dict[int, dict[str, Any]] = {}
+    by_key: dict[str, int] = {}
+    ac = as_completed(loop=client.loop, with_results=True, raise_errors=False)
+    asked = 0
+
+    def ask() -> None:
+        nonlocal asked
+        trial = study.ask(dists)
+        asked += 1
+        tasks = trial_tasks(tune, ctl, dict(trial.params), list(spec.seeds))
+        futs = client.map(
+            run_point, tasks, key=[f"rig-tune-{trial.number}-{t['key']}-{token}" for t in tasks], pure=False
+        )
+        flight[trial.number] = {"trial": trial, "left": len(futs), "rows": [], "futures": futs, "t0": time.time()}
+        for f in futs:
+            by_key[f.key] = trial.number
+            ac.add(f)
+
+    for _ in range(min(batch, remaining)):
+        ask()
+    try:
+        for fut, result in ac:
+            number = by_key.pop(fut.key)
+            slot = flight[number]
+            if not isinstance(result, dict):
+                task_row = {"key": fut.key, "point": number, "profile": "?", "controller": ctl, "seed": -1}
+                row = _row_base(task_row) | {"outcome": "ERROR", "reason": f"{type(result).__name__}: {result}"}
+            else:
+                row = result
+            row["trial"] = number
+            journal.add(row)
+            slot["rows"].append(row)
+            slot["left"] -= 1
+            if slot["left"]:
+                continue
+            trial = slot["trial"]
+            values = [run_value(r, spec.objective) for r in slot["rows"]]
+            value = aggregate(values, spec.objective.aggregate)
+            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in ("PASS", "FAIL"))
+            trial.set_user_attr("n_errors", errors)
+            trial.set_user_attr("metric_mean", float(np.mean(values)))
+            trial.set_user_attr(
+                "runs", {f"{r['profile']}/{r['seed']}": r.get(spec.objective.metric) for r in slot["rows"]}
+            )
+            study.tell(trial, value)
+            del flight[number]
+            bar.update(1)
+            with contextlib.suppress(ValueError):
+                bar.set_postfix_str(f"best {study.best_value:.4g}", refresh=False)
+            if asked < remaining:
+                ask()
+        return False
+    except (KeyboardInterrupt, Aborted):
+        bar.close()
+        announce(f"interrupted: cancelling {len(flight)} trials in flight; the finished ones are in the study")
+        for slot in flight.values():
+            with contextlib.suppress(Exception):
+                client.cancel(slot["futures"], force=True)
+            with contextlib.suppress(Exception):
+                study.tell(slot["trial"], state=optuna.trial.TrialState.FAIL)
+        return True
+    finally:
+        bar.close()
+
+
+def _study_outputs(study: Any, tune: Tune, ctl: str, out_dir: Path) -> dict[str, Any]:
+    """trials_<ctl>.parquet, the history and importance plots; the best and the base trial."""
+    import optuna
+
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    out: dict[str, Any] = {"study": study.study_name, "trials_complete": len(complete), "figures": []}
+    rows = []
+    for t in study.trials:
+        r = {
+            "trial": t.number,
+            "state": t.state.name,
+            "value": t.value,
+            "base": bool(t.user_attrs.get("base", False)),
+            "n_errors": t.user_attrs.get("n_errors"),
+            "metric_mean": t.user_attrs.get("metric_mean"),
+            "duration_s": t.duration.total_seconds() if t.duration else None,
+        }
+        r.update(t.params)
+        rows.append(r)
+    if rows:
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        table = pa.table({c: pa.array([r.get(c) for r in rows]) for c in cols})
+        records.write_table(out_dir / f"trials_{safe_name(ctl)}.parquet", table)
+    if not complete:
+        return out
+    best = study.best_trial
+    out["best"] = {
+        "trial": best.number,
+        "value": best.value,
+        "params": best.params,
+        "metric_mean": best.user_attrs.get("metric_mean"),
+        "n_errors": best.user_attrs.get("n_errors"),
+    }
+    base = next((t for t in complete if t.user_attrs.get("base")), None)
+    if base is not None:
+        out["base"] = {
+            "trial": base.number,
+            "value": base.value,
+            "params": base.params,
+            "metric_mean": base.user_attrs.get("metric_mean"),
+        }
+    out["figures"] = _plots(study, ctl, out_dir)
+    return out
+
+
+def _plots(study: Any, ctl: str, out_dir: Path) -> list[str]:
+    import warnings
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna.visualization.matplotlib as ovm
+
+    written = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # optuna marks its matplotlib backend experimental
+        for name, fn in (("history", ovm.plot_optimization_history), ("importance", ovm.plot_param_importances)):
+            try:
+                with matplotlib.rc_context():  # optuna sets its own style globally; keep it to these figures
+                    ax = fn(study)
+                fig = ax.figure if hasattr(ax, "figure") else ax.flat[0].figure
+                fig.set_size_inches(7.5, 4.5)
+                fig.tight_layout()
+                fname = f"{name}_{safe_name(ctl)}.png"
+                fig.savefig(out_dir / fname, dpi=110)
+                plt.close(fig)
+                written.append(fname)
+            except (ValueError, RuntimeError, ZeroDivisionError, IndexError):
+                continue  # importances need two or more complete trials with varied parameters
+    return written
+
+
+def _validate(
+    client: Any, tune: Tune, ctl: str, res: dict[str, Any], journal: Journal, progress: bool
+) -> dict[str, Any]:
+    """The base gains and the best on the validation seeds: per profile the metric's mean, and overall."""
+    from distributed import as_completed
+
+    assert tune.spec.validate_ is not None
+    seeds = list(tune.spec.validate_.seeds)
+    metric = tune.spec.objective.metric
+    sets = {"base": {}, "best": res.get("best", {}).get("params", {})}
+    out: dict[str, Any] = {"seeds": seeds}
+    token = uuid.uuid4().hex[:8]
+    for label, params in sets.items():
+        tasks = trial_tasks(tune, ctl, dict(params), seeds)
+        futs = client.map(run_point, tasks, key=[f"rig-val-{label}-{t['key']}-{token}" for t in tasks], pure=False)
+        rows = []
+        for _, r in as_completed(futs, loop=client.loop, with_results=True, raise_errors=False):
+            if isinstance(r, dict):
+                r["validation"] = label
+                journal.add(r)
+                rows.append(r)
+        vals = [run_value(r, tune.spec.objective) for r in rows]
+        per = {}
+        for r in rows:
+            per.setdefault(r["profile"], []).append(run_value(r, tune.spec.objective))
+        out[label] = {
+            "mean": float(np.mean(vals)) if vals else None,
+            "aggregate": aggregate(vals, tune.spec.objective.aggregate) if vals else None,
+            "per_profile": {k: float(np.mean(v)) for k, v in per.items()},
+            "errors": sum(1 for r in rows if r.get("outcome") not in ("PASS", "FAIL")),
+            "metric": metric,
+        }
+    b, t = out["base"]["mean"], out["best"]["mean"]
+    out["change_pct"] = (t - b) / b * 100 if b else None
+    return out

@@ -1,0 +1,80 @@
+"""Station files: a bench's set-up kept apart from the test profiles, so one profile runs on every bench
+(``rig run PROFILE --station profiles/stations/can0.yaml``).
+
+A station file holds ``schema_version: 1`` (optional), ``name``, ``description``, a ``backend:`` mapping with the
+keys a profile's ``backend:`` section takes (interface, channel, bitrate, emulator, ...) and/or a ``plant:`` overlay
+(``plant: {params: {...}}``, as ``rig identify`` writes for this bench's cylinder). ``rig validate`` checks one like a
+profile: the backend options by the backend they name (``socketcan`` unless said otherwise) without opening
+anything, the plant overlay field by field.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rig.core.errors import InputError
+from rig.core.yamlio import load_yaml_file
+from rig.drivers import backend_class
+from rig.drivers.base import RunSetup
+from rig.plant.params import PlantParams
+from rig.profile.overlays import plant_overlay_from_data
+
+#: the top-level keys of a station file
+STATION_KEYS = frozenset({"schema_version", "name", "description", "backend", "plant"})
+DEFAULT_BACKEND = "socketcan"
+
+
+def is_station(data: object) -> bool:
+    """A station file's content: a ``backend:`` mapping or a ``plant:`` overlay, and nothing else a profile holds."""
+    return isinstance(data, dict) and ("backend" in data or "plant" in data) and set(data) <= STATION_KEYS
+
+
+def read_station(path: Path) -> dict[str, Any]:
+    """A station file, its top level checked (``backend`` a mapping if present); raises InputError naming it."""
+    data = load_yaml_file(Path(path))
+    if not isinstance(data, dict) or not (isinstance(data.get("backend"), dict) or "plant" in data):
+        raise InputError(f"{path}: expected a station file with a backend: mapping (and/or a plant: overlay)")
+    unknown = sorted(str(k) for k in set(data) - STATION_KEYS)
+    if unknown:
+        raise InputError(
+            f"{path}: {unknown[0]}: unknown field of a station file; valid fields: {', '.join(sorted(STATION_KEYS))}"
+        )
+    if data.get("schema_version", 1) != 1:
+        raise InputError(f"{path}: schema_version: expected 1, got {data['schema_version']!r}")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise InputError(f"{path}: {key}: expected text, got {data[key]!r}")
+    if "backend" in data and not isinstance(data["backend"], dict):
+        raise InputError(f"{path}: backend: expected a mapping of backend options, got {data['backend']!r}")
+    backend = data.get("backend") or {}
+    if "name" in backend and not isinstance(backend["name"], str):
+        raise InputError(f"{path}: backend.name: expected a backend name, got {backend['name']!r}")
+    return data
+
+
+def load_station(path: Path) -> dict[str, Any]:
+    """A station file's ``backend:`` options (with ``name`` if it names a backend; empty when it has none)."""
+    return dict(read_station(path).get("backend") or {})
+
+
+def check_station(path: Path) -> tuple[str, dict[str, Any]]:
+    """Validate a station file: its backend options with the backend it names, its plant overlay field by field;
+    returns (backend, options). Raises InputError naming the file."""
+    data = read_station(path)
+    if "plant" in data:
+        plant_overlay_from_data(data["plant"], str(path))
+    options = dict(data.get("backend") or {})
+    name = str(options.pop("name", DEFAULT_BACKEND))
+    if not data.get("backend"):
+        return name, options
+    cls = backend_class(name)
+    setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=1, seed=0, x0_m=0.0, dist_x_m=np.zeros(1),
+                     options=options)  # fmt: skip
+    try:
+        cls.check_options(setup)
+    except InputError as e:
+        raise InputError(f"{path}: backend: {e}") from None
+    return name, options

@@ -1,0 +1,1 @@
+"""A run's record on disk: atomic files, and reading a finished run back."""

@@ -1,0 +1,324 @@
+"""A finished run's directory as the after-the-run commands read it (``rig show``, ``plot``, ``compare``, ``export``).
+
+:func:`open_run` checks that a directory holds a run record and reads it once; the signals are read on demand.
+Everything a figure or a comparison needs that the record only implies — the metric window, the disturbance
+intervals, the events with a time, the unit of each signal — is worked out here, in one place.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from rig.core.errors import InputError
+from rig.record import files as records
+
+#: units of the columns whose names do not end in one (the adaptive estimates, counters, plant internals)
+_UNIT_OF = {
+    "tick": "1",
+    "ctrl_theta1": "1/kg",
+    "ctrl_theta2": "m/s^2",
+    "ctrl_theta3": "bar/s",
+    "ctrl_theta4": "bar/s",
+    "ctrl_wp_norm": "1",
+    "ctrl_wq_norm": "1",
+    "ctrl_nonfinite_ticks": "1",
+    "true_xi": "1",
+}
+#: name endings and their units, longest first (``_bar_s`` before ``_s``)
+_SUFFIX_UNITS = (
+    ("_per_s", "1/s"),
+    ("_bar_s", "bar/s"),
+    ("_mps3", "m/s^3"),
+    ("_mps2", "m/s^2"),
+    ("_mps", "m/s"),
+    ("_kpa", "kPa"),
+    ("_pa", "Pa"),
+    ("_bar", "bar"),
+    ("_mm", "mm"),
+    ("_um", "um"),
+    ("_us", "us"),
+    ("_ms", "ms"),
+    ("_kg", "kg"),
+    ("_pct", "%"),
+    ("_hz", "Hz"),
+    ("_rad", "rad"),
+    ("_m", "m"),
+    ("_s", "s"),
+    ("_v", "V"),
+    ("_k", "K"),
+    ("_n", "N"),
+)
+
+
+def unit_of(column: str) -> str:
+    """The unit of a signal column, from its name (``y_pa_pa`` -> ``Pa``); ``1`` for counts and dimensionless
+    values, ``""`` where the name does not say."""
+    if column in _UNIT_OF:
+        return _UNIT_OF[column]
+    for suffix, unit in _SUFFIX_UNITS:
+        if column.endswith(suffix):
+            return unit
+    return ""
+
+
+@dataclass(frozen=True)
+class Interval:
+    start_s: float
+    end_s: float
+    label: str
+
+
+@dataclass(frozen=True)
+class Marker:
+    t_s: float
+    state: str
+    message: str
+
+
+@dataclass
+class RunDir:
+    """One run directory: its record (read once) and its files."""
+
+    path: Path
+    record: dict[str, Any]
+    _signals: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    # identity ----------------------------------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    @property
+    def profile_name(self) -> str:
+        return str((self.record.get("profile") or {}).get("name", "?"))
+
+    @property
+    def controller_name(self) -> str:
+        return str((self.record.get("controller") or {}).get("name", "?"))
+
+    @property
+    def backend_name(self) -> str:
+        return str((self.record.get("backend") or {}).get("name", "?"))
+
+    @property
+    def outcome(self) -> str:
+        return str(self.record.get("outcome", "?"))
+
+    @property
+    def label(self) -> str:
+        """``profile × controller (seed N)`` — how figures and tables name a run."""
+        seed = self.record.get("seed")
+        return f"{self.profile_name} × {self.controller_name}" + (f" (seed {seed})" if seed is not None else "")
+
+    @property
+    def loaded_profile(self) -> dict[str, Any]:
+        prof = self.record.get("profile") or {}
+        loaded = prof.get("loaded") if isinstance(prof, dict) else None
+        return loaded if isinstance(loaded, dict) else {}
+
+    # files -------------------------------------------------------------------------------------------------------
+    def artifacts(self) -> list[tuple[str, int | None]]:
+        """Every file the record lists, with its size in bytes (None: listed but missing), then any file in the
+        directory the record does not list."""
+        listed = [a for a in self.record.get("artifacts") or [] if isinstance(a, str)]
+        out: list[tuple[str, int | None]] = []
+        for a in listed:
+            p = self.path / a
+            out.append((a, p.stat().st_size if p.is_file() else None))
+        for p in sorted(self.path.iterdir()):
+            if p.is_file() and p.name not in listed and not p.name.startswith("."):
+                out.append((p.name, p.stat().st_size))
+        return out
+
+    def has_signals(self) -> bool:
+        return (self.path / records.SIGNALS_FILE).is_file()
+
+    def signals(self, columns: list[str] | None = None) -> dict[str, np.ndarray]:
+        """The columns of ``signals.parquet`` (all by default); raises InputError if there is none."""
+        path = self.path / records.SIGNALS_FILE
+        if not path.is_file():
+            why = (
+                "the run is still going, or its process died: rig recover completes it from its journal"
+                if self.outcome == "RUNNING"
+                else "the run ended before its first tick?"
+            )
+            raise InputError(f"{self.path}: no {records.SIGNALS_FILE} ({why})")
+        if self._signals is None:
+            try:
+                table = pq.read_table(path)
+            except Exception as e:  # noqa: BLE001 - pyarrow raises assorted types on a damaged file
+                raise InputError(f"{path}: not a readable Parquet file ({' '.join(str(e).split())[:160]})") from None
+            self._signals = {k: table.column(k).to_numpy() for k in table.column_names}
+        if columns is None:
+            return dict(self._signals)
+        missing = [c for c in columns if c not in self._signals]
+        if missing:
+            raise InputError(f"{path}: no column {missing[0]!r}; the columns are: {', '.join(self._signals)}"[:400])
+        return {c: self._signals[c] for c in columns}
+
+    def timing(self) -> dict[str, np.ndarray] | None:
+        path = self.path / records.TIMING_FILE
+        if not path.is_file():
+            return None
+        table = pq.read_table(path)
+        return {k: table.column(k).to_numpy() for k in table.column_names}
+
+    # what figures shade and mark -----------------------------------------------------------------------------------
+    def metric_window(self) -> Interval | None:
+        """The metric window (the last ``metrics.window_s`` of the run), or None if the record does not say."""
+        prof = self.loaded_profile
+        try:
+            duration = float(prof["duration_s"])
+            window = float((prof.get("metrics") or {}).get("window_s", 12.0))
+        except (KeyError, TypeError, ValueError):
+            return None
+        if not (math.isfinite(duration) and math.isfinite(window)):
+            return None
+        return Interval(max(0.0, duration - window), duration, f"metric window (last {window:g} s)")
+
+    def disturbance_intervals(self) -> list[Interval]:
+        out = []
+        for d in self.loaded_profile.get("disturbances") or []:
+            try:
+                kind = str(d.get("kind", "disturbance")).replace("_", " ")
+                out.append(Interval(float(d["start_s"]), float(d["end_s"]), kind))
+            except (AttributeError, KeyError, TypeError, ValueError):
+                continue
+        return out
+
+    def markers(self) -> list[Marker]:
+        """Events with a time that a reader should see on a figure: trips, faults, aborts (not the routine ones)."""
+        out = []
+        for ev in self.record.get("events") or []:
+            if not isinstance(ev, dict) or ev.get("t_s") is None:
+                continue
+            state = str(ev.get("state", ""))
+            msg = str(ev.get("message", ""))
+            if state == "fault" or (state == "safe-stop" and not msg.startswith("loop finished")):
+                if state == "fault" and msg.startswith("outcome "):
+                    continue  # the outcome line repeats the fault's message
+                try:
+                    out.append(Marker(float(ev["t_s"]), state, msg))
+                except (TypeError, ValueError):
+                    continue
+        return out
+
+    def stroke_m(self) -> float:
+        """The cylinder's stroke: the plant's (sim, emulator), else the profile's plant parameters, else 0.2 m."""
+        plant = (self.record.get("backend") or {}).get("plant")
+        for source in (plant, (self.loaded_profile.get("plant") or {}).get("params")):
+            if isinstance(source, dict) and isinstance(source.get("stroke_m"), (int, float)):
+                return float(source["stroke_m"])
+        return 0.2
+
+
+def end_stop_intervals(t_s: np.ndarray, x_m: np.ndarray, stroke_m: float, margin_m: float = 2e-4) -> list[Interval]:
+    """Where the piston is within ``margin_m`` of an end stop (±stroke/2): spans of contact."""
+    if len(t_s) == 0:
+        return []
+    half = stroke_m / 2.0
+    out = []
+    for sign, name in ((1, "top"), (-1, "bottom")):
+        on = sign * x_m >= half - margin_m
+        if not on.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            out.append(Interval(float(t_s[a]), float(t_s[b - 1]), f"{name} end stop"))
+    return sorted(out, key=lambda i: i.start_s)
+
+
+def open_run(path: str | Path) -> RunDir:
+    """A run directory (or its ``record.json``), its record read and checked; raises InputError otherwise."""
+    p = Path(path)
+    if p.name == records.RECORD_FILE and p.is_file():
+        p = p.parent
+    if not p.exists():
+        raise InputError(f"{p}: no such run directory")
+    if not p.is_dir():
+        raise InputError(f"{p}: not a run directory (give the directory that holds record.json)")
+    rec = records.read_record(p, need=("outcome",))
+    _check_shape(p / records.RECORD_FILE, rec)
+    return RunDir(p, rec)
+
+
+_Number = (int, float)
+# the sections every reader of a record (show, compare, plot, export) relies on, and what they hold
+_SECTIONS: dict[str, type | tuple[type, ...]] = {
+    "outcome": str,
+    "outcome_reason": str,
+    "profile": dict,
+    "controller": dict,
+    "backend": dict,
+    "versions": dict,
+    "loop": dict,
+    "metrics": dict,
+    "measurements": list,
+    "events": list,
+    "artifacts": list,
+    "safe_stop": dict,
+    "telemetry": dict,
+    "replay": dict,
+    "error": dict,
+    "seed": int,
+    "realtime": bool,
+}
+
+
+def _check_shape(path: Path, rec: dict) -> None:
+    """Refuse (InputError, one line naming the field) a record whose sections are not what this rig writes."""
+
+    def bad(field: str, expected: str, got: Any) -> InputError:
+        return InputError(f"{path}: {field}: expected {expected}, got {type(got).__name__} (a damaged record?)")
+
+    for key, kind in _SECTIONS.items():
+        v = rec.get(key)
+        if v is not None and (not isinstance(v, kind) or (kind is int and isinstance(v, bool))):
+            raise bad(key, f"a JSON {getattr(kind, '__name__', kind)}", v)
+    for section in ("metrics", "loop"):
+        for k, v in (rec.get(section) or {}).items():
+            if v is not None and (not isinstance(v, _Number) or isinstance(v, bool)):
+                raise bad(f"{section}.{k}", "a number or null", v)
+    for section in ("measurements", "events"):
+        for i, item in enumerate(rec.get(section) or []):
+            if not isinstance(item, dict):
+                raise bad(f"{section}[{i}]", "an object", item)
+    for i, m in enumerate(rec.get("measurements") or []):
+        for k in ("value", "min", "max"):
+            if m.get(k) is not None and (not isinstance(m[k], _Number) or isinstance(m[k], bool)):
+                raise bad(f"measurements[{i}].{k}", "a number or null", m[k])
+    for i, e in enumerate(rec.get("events") or []):
+        if e.get("t_s") is not None and not isinstance(e["t_s"], _Number):
+            raise bad(f"events[{i}].t_s", "a number or null", e["t_s"])
+
+
+def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested dicts as ``a.b.c`` keys (lists by index) — for diffs of profiles and parameters."""
+    out: dict[str, Any] = {}
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+    elif isinstance(obj, list) and obj and all(isinstance(v, (dict, list)) for v in obj):
+        for i, v in enumerate(obj):
+            out.update(flatten(v, f"{prefix}{i}."))
+    else:
+        out[prefix[:-1]] = obj
+    return out
+
+
+_IDENT = re.compile(r"[^A-Za-z0-9_]")
+
+
+def matlab_name(name: str) -> str:
+    """A valid MATLAB variable or field name (letters first, ≤ 63 characters)."""
+    n = _IDENT.sub("_", name)
+    if not n or not n[0].isalpha():
+        n = "v_" + n
+    return n[:63]

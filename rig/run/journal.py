@@ -1,0 +1,315 @@
+"""Crash-safe signals: a journal of every finished row, written while a real-time run goes, and recovery from it.
+
+During a ``--realtime`` run a separate process (:func:`_journal_main`) attaches to the loop's shared buffers and
+appends the rows finished since its last visit to ``signals.journal.arrows`` (an Arrow IPC stream: one record batch
+per visit, every :data:`INTERVAL_S`), so nothing runs inside a tick and a ``kill -9`` of the rig at any moment leaves
+the signals up to a fraction of a second before it. If the rig process dies, the kernel tells the journal process
+(``PR_SET_PDEATHSIG``) and it writes the rows that were finished before it exits. When the run ends normally the
+journal is deleted once ``signals.parquet`` is safely on disk.
+
+A run directory left with a ``RUNNING`` record is completed by :func:`recover` (``rig recover DIR``, and the next
+command that meets the directory): ``signals.parquet`` and ``timing.parquet`` from the journal, and the record with
+outcome ``ABORTED`` and what survived. Lockstep runs are not journaled: they take seconds and a seeded run is
+reproduced bit for bit by running it again.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import multiprocessing as mp
+import os
+import platform
+import queue
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from rig.core import metrics as M
+from rig.core.errors import InputError
+from rig.record import files as records
+from rig.run.buffers import Buffers, signal_columns
+
+JOURNAL_FILE = "signals.journal.arrows"
+INTERVAL_S = 0.25
+FSYNC_EVERY_S = 2.0
+TIMING_COLUMNS = ("late_us", "work_us")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# writing (the journal process)
+
+
+def _die_with_parent() -> None:
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+class _Stop(Exception):
+    pass
+
+
+def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
+    """Attach the shared buffers, then append the finished rows every INTERVAL_S until told to stop."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the rig handles Ctrl-C and tells this process when to stop
+
+    def parent_died(signum, frame):
+        raise _Stop
+
+    signal.signal(signal.SIGTERM, parent_died)
+    _die_with_parent()
+    try:
+        cpus = os.sched_getaffinity(0)
+        if len(cpus) > 1:  # off the CPU the real-time loop pins itself to (the last one)
+            os.sched_setaffinity(0, cpus - {max(cpus)})
+    except (AttributeError, OSError):
+        pass
+    buf = None
+    written = 0
+    writer = None
+    f = None
+    try:
+        buf = Buffers.attach(cfg["shm"], cfg["n"], cfg["n_diag"], cfg["n_truth"])
+        f = open(cfg["path"], "wb")
+        ready_q.put(("ready", None))
+        last_sync = time.monotonic()
+
+        def append(upto: int) -> None:
+            nonlocal written, writer, last_sync
+            if upto <= written:
+                return
+            cols, timing = signal_columns(
+                buf,
+                written,
+                upto,
+                cfg["period_s"],
+                cfg["refs"],
+                cfg["dist"],
+                cfg["diag_names"],
+                cfg["truth_names"],
+                cfg.get("load"),
+            )
+            cols.update({k: timing[k] for k in TIMING_COLUMNS})
+            batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
+            if writer is None:
+                writer = pa.ipc.new_stream(f, batch.schema)
+            writer.write_batch(batch)
+            f.flush()  # into the page cache: survives the death of any process
+            written = upto
+            if time.monotonic() - last_sync > FSYNC_EVERY_S:
+                os.fsync(f.fileno())  # and now and then onto the disk: survives a power cut too
+                last_sync = time.monotonic()
+
+        try:
+            while not stop_evt.is_set():
+                append(buf.finished_rows(written))
+                stop_evt.wait(INTERVAL_S)
+            append(final_rows.value)
+        except _Stop:  # the rig died: keep what it finished
+            append(buf.finished_rows(written))
+    except Exception as e:  # noqa: BLE001 - reported to the rig, which keeps running without a journal
+        try:
+            ready_q.put(("failed", f"{type(e).__name__}: {e}"))
+        except Exception:  # noqa: BLE001
+            pass
+    finally:
+        try:
+            if writer is not None:
+                writer.close()
+            if f is not None:
+                f.flush()
+                os.fsync(f.fileno())
+                f.close()
+        except OSError:
+            pass
+        if buf is not None:
+            buf.release()
+
+
+@dataclass
+class Journal:
+    """The journal process of one real-time run, owned by the rig."""
+
+    path: Path
+    proc: Any
+    stop_evt: Any
+    final_rows: Any
+    ready_q: Any
+
+    @classmethod
+    def start(
+        cls,
+        path: Path,
+        buf: Buffers,
+        refs,
+        dist,
+        period_s: float,
+        diag_names,
+        truth_names,
+        timeout_s: float = 30.0,
+        load=None,
+    ) -> Journal:
+        """Start the journal process and wait until it has the buffers; raises RuntimeError if it cannot."""
+        ctx = mp.get_context("spawn")
+        ready_q, stop_evt, final_rows = ctx.Queue(), ctx.Event(), ctx.Value("q", 0)
+        assert buf.shm is not None
+        cfg = {
+            "shm": buf.shm.name,
+            "n": len(buf.tick),
+            "n_diag": buf.diag.shape[1],
+            "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
+            "refs": refs,
+            "dist": dist,
+            "load": load,  # the profile's load forces per tick, or None (then no load columns)
+            "period_s": period_s,
+            "diag_names": tuple(diag_names),
+            "truth_names": tuple(truth_names),
+            "path": str(path),
+        }
+        proc = ctx.Process(
+            target=_journal_main, name="rig-journal", daemon=True, args=(cfg, ready_q, stop_evt, final_rows)
+        )
+        proc.start()
+        j = cls(Path(path), proc, stop_evt, final_rows, ready_q)
+        try:
+            kind, msg = ready_q.get(timeout=timeout_s)
+        except queue.Empty:
+            j.stop(0)
+            raise RuntimeError(f"the journal process was not ready after {timeout_s:g} s") from None
+        if kind != "ready":
+            j.stop(0)
+            raise RuntimeError(f"the journal process failed: {msg}")
+        return j
+
+    def stop(self, rows: int, timeout_s: float = 30.0) -> None:
+        """Tell it the run ended with ``rows`` rows, and wait for it to write them."""
+        self.final_rows.value = rows
+        self.stop_evt.set()
+        self.proc.join(timeout_s)
+        if self.proc.is_alive():
+            self.proc.terminate()
+            self.proc.join(2.0)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# reading and recovery
+
+
+def _start_ticks(pid: int) -> int | None:
+    """The start time of process ``pid`` since boot (clock ticks, /proc/PID/stat field 22); None if unknown."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        return int(stat[stat.rindex(")") + 2 :].split()[19])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def process_identity() -> dict[str, Any]:
+    """This process as a RUNNING record names it: host, pid and start time (a pid alone can be reused)."""
+    return {"node": platform.node(), "pid": os.getpid(), "start_ticks": _start_ticks(os.getpid())}
+
+
+def still_running(rec: dict) -> bool:
+    """Whether the process a RUNNING record names is alive on this host (unknowable elsewhere: False)."""
+    proc = rec.get("process") or {}
+    if not isinstance(proc, dict) or proc.get("node") != platform.node() or not isinstance(proc.get("pid"), int):
+        return False
+    start = _start_ticks(proc["pid"])
+    return start is not None and start == proc.get("start_ticks")
+
+
+def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
+    """The columns of every complete batch of a journal (a batch cut short by a crash is dropped) and the count of
+    batches read. Raises InputError if the file is not a journal at all."""
+    batches = []
+    if Path(path).stat().st_size == 0:  # the process died before the first batch
+        return {}, 0
+    try:
+        with pa.OSFile(str(path), "rb") as f:
+            reader = pa.ipc.open_stream(f)
+            while True:
+                try:
+                    batches.append(reader.read_next_batch())
+                except StopIteration:
+                    break
+                except (pa.ArrowInvalid, OSError):  # the last batch, cut short by the crash
+                    break
+    except (pa.ArrowInvalid, OSError) as e:
+        raise InputError(f"{path}: not a readable journal ({e})") from None
+    if not batches:
+        return {}, 0
+    table = pa.Table.from_batches(batches)
+    return {name: table.column(name).to_numpy() for name in table.column_names}, len(batches)
+
+
+def recover(run_dir: Path) -> dict | None:
+    """Complete the record of a run whose process died (outcome ``RUNNING``): signals and timing from the journal
+    if there is one, outcome ABORTED. Returns the new record, or None when there was nothing to recover.
+
+    Raises InputError when ``run_dir`` holds no readable record.
+    """
+    run_dir = Path(run_dir)
+    rec = records.read_record(run_dir)
+    if rec.get("outcome") != "RUNNING":
+        return None
+    if still_running(rec):
+        raise InputError(f"{run_dir}: the run is still going (process {rec['process']['pid']}); nothing to recover")
+    journal = run_dir / JOURNAL_FILE
+    cols: dict[str, np.ndarray] = {}
+    n_batches = 0
+    if journal.is_file():
+        cols, n_batches = read_journal(journal)
+    rows = len(cols.get("tick", ()))
+    period_s = float(((rec.get("profile") or {}).get("loaded") or {}).get("period_s") or 1e-3)
+    died = time.strftime(
+        "%Y-%m-%dT%H:%M:%S",
+        time.gmtime(os.path.getmtime(run_dir / records.RECORD_FILE if not journal.is_file() else journal)),
+    )
+    # whatever else the run wrote before it died (a recording, a backend's log) is listed as it is
+    own = {records.RECORD_FILE, records.SIGNALS_FILE, records.TIMING_FILE, JOURNAL_FILE}
+    artifacts = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in own and p.name[0] != ".")
+    if rows:
+        timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
+        records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
+        records.write_parquet(run_dir / records.TIMING_FILE, timing)
+        artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
+        last_t = float(cols["tick"][-1]) * period_s
+        reason = (
+            f"the rig process died during the run, after tick {int(cols['tick'][-1])} (t = {last_t:.3f} s); "
+            f"{rows} rows recovered from the journal ({n_batches} batches)"
+        )
+        late = timing.get("late_us", np.zeros(0)) * 1e3
+        work = timing.get("work_us", np.zeros(0)) * 1e3
+        rec["loop"] = {
+            "ticks": rows,
+            "late_p99_us": M.percentile_us(late, 99),
+            "work_p99_us": M.percentile_us(work, 99),
+            "late_max_us": float(np.max(late)) / 1e3 if len(late) else None,
+        }
+    else:
+        reason = (
+            "the rig process died before any signal reached the disk (a lockstep run keeps its signals in "
+            "memory until the end: run it again, a seeded run is reproduced bit for bit)"
+        )
+        rec["loop"] = {"ticks": 0}
+    rec["outcome"] = "ABORTED"
+    rec["outcome_reason"] = reason
+    rec["ended_utc"] = None
+    rec["recovered"] = {"at_utc": records.utc_now(), "journal_rows": rows, "process_died_by_utc": died + "Z"}
+    rec.setdefault("metrics", {})
+    rec.setdefault("measurements", [])
+    rec.setdefault("events", [])
+    rec["events"].append({"t_s": None, "state": "fault", "message": f"recovered: {reason}"})
+    rec["artifacts"] = artifacts + [records.RECORD_FILE]
+    records.write_json(run_dir / records.RECORD_FILE, rec)
+    if rows:
+        journal.unlink()
+    return rec

@@ -1,0 +1,160 @@
+"""The 1 kHz loop: the only code that knows about time.
+
+Per tick: wait for the deadline (real time only) -> read -> check interlocks -> controller step -> clamp ->
+write -> copy one row into preallocated buffers. Nothing here allocates, logs, or touches YAML. Any exception,
+interlock trip or Ctrl-C stops the loop at once: the safe command is written before the exception is handed back
+as data (:class:`LoopResult.error`), so the caller always gets the rows up to the last complete tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rig.controllers.base import Controller
+from rig.core.contract import U_MAX_V, U_MIN_V
+from rig.core.errors import SafetyTrip
+from rig.drivers.base import Backend
+from rig.run.buffers import Buffers
+from rig.run.pacing import Pacer
+
+
+@dataclass(frozen=True)
+class Interlocks:
+    """Limits checked every tick on the measurement and the command."""
+
+    x_limit_m: float
+    p_min_pa: float
+    p_max_pa: float
+    max_missed_ticks: int
+    max_late_s: float
+
+
+@dataclass
+class LoopResult:
+    rows: int = 0
+    missed: int = 0
+    error: BaseException | None = None
+    trip_tick: int | None = None
+    events: list[tuple[float, str]] = field(default_factory=list)
+
+
+def run_loop(
+    backend: Backend,
+    controller: Controller,
+    refs: np.ndarray,
+    dist_x_m: np.ndarray | None,
+    n_ticks: int,
+    period_s: float,
+    pacer: Pacer,
+    limits: Interlocks,
+    buf: Buffers,
+) -> LoopResult:
+    """Run ticks 0 .. n_ticks−1 and return how far it got; never raises (errors are in ``result.error``).
+
+    ``refs`` is the (n_ticks, 4) reference; ``dist_x_m`` is added to the measured position when the backend does
+    not inject sensor disturbances itself (None otherwise).
+    """
+    res = LoopResult()
+    read = backend.read
+    write = backend.write
+    step = controller.step
+    diagnostics = controller.diagnostics
+    truth = backend.truth
+    clock = time.perf_counter_ns
+    sleep = time.sleep
+    realtime = pacer.realtime
+    period_ns = pacer.period_ns
+    spin_ns = pacer.spin_ns
+    max_late_ns = int(limits.max_late_s * 1e9)
+    xl = limits.x_limit_m
+    pmin = limits.p_min_pa
+    pmax = limits.p_max_pa
+    b_tick, b_meas, b_uc, b_u, b_diag, b_truth = buf.tick, buf.meas, buf.u_ctrl_v, buf.u_v, buf.diag, buf.truth
+    b_late, b_work = buf.late_ns, buf.work_ns
+    injected = np.empty(3)  # the measurement with a software-injected disturbance; reused, never allocated per tick
+    i = 0
+    k = 0
+    missed = 0
+    late = 0
+    pacer.start()
+    t0 = pacer.t0_ns
+    try:
+        while k < n_ticks:
+            if realtime:
+                deadline = t0 + k * period_ns
+                now = clock()
+                if now - deadline >= period_ns:
+                    # a whole period is gone: skip to the current tick instead of bursting to catch up
+                    k_now = (now - t0) // period_ns
+                    missed += k_now - k
+                    k = k_now
+                    if missed > limits.max_missed_ticks:
+                        raise SafetyTrip(
+                            f"loop overrun: {missed} missed ticks exceed the budget of "
+                            f"{limits.max_missed_ticks} (at tick {k})"
+                        )
+                    if k >= n_ticks:
+                        break
+                    deadline = t0 + k * period_ns
+                else:
+                    rest = deadline - now - spin_ns
+                    if rest > 0:
+                        sleep(rest * 1e-9)
+                    while clock() < deadline:
+                        pass
+                start = clock()
+                late = start - deadline
+                if late > max_late_ns:
+                    raise SafetyTrip(
+                        f"loop overrun: tick {k} started {late / 1e3:.0f} µs late (limit {max_late_ns / 1e3:.0f} µs)"
+                    )
+            else:
+                start = clock()
+            meas = read(k)
+            if dist_x_m is not None:
+                injected[:] = meas
+                injected[0] += dist_x_m[k]
+                meas = injected
+            y = meas[0]
+            pa = meas[1]
+            pb = meas[2]
+            if not (-xl <= y <= xl):
+                raise SafetyTrip(
+                    f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
+                    f"±{xl * 1e3:.1f} mm at t = {k * period_s:.3f} s"
+                )
+            if not (pmin <= pa <= pmax and pmin <= pb <= pmax):
+                raise SafetyTrip(
+                    f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
+                    f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {k * period_s:.3f} s"
+                )
+            u = step(k * period_s, meas, refs[k])
+            if not math.isfinite(u):
+                raise SafetyTrip(f"interlock: non-finite command {u!r} from the controller at t = {k * period_s:.3f} s")
+            uc = U_MIN_V if u < U_MIN_V else (U_MAX_V if u > U_MAX_V else u)
+            write(uc)
+            b_tick[i] = k
+            b_meas[i] = meas
+            b_uc[i] = u
+            b_u[i] = uc
+            b_diag[i] = diagnostics()
+            if b_truth is not None:
+                b_truth[i] = truth()
+            b_late[i] = late
+            b_work[i] = clock() - start
+            i += 1
+            k += 1
+    except BaseException as e:  # noqa: BLE001 - every way out of the loop ends in the safe state
+        res.error = e
+        res.trip_tick = k
+        try:
+            backend.disarm()
+        except BaseException as e2:  # noqa: BLE001
+            res.events.append((k * period_s, f"disarm failed after the loop stopped: {e2!r}"))
+    res.rows = i
+    res.missed = missed
+    return res

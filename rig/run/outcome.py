@@ -1,0 +1,117 @@
+"""The outcome of a run: the one mapping from how the loop ended to PASS / FAIL / ERROR / ABORTED, and the
+criteria and metrics that decide it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rig.core import metrics as M
+from rig.core.errors import Aborted, RigError
+from rig.profile.reference import amplitude_m
+from rig.profile.reference import period_s as ref_period_s
+from rig.run.loop import LoopResult
+from rig.run.plan import RunPlan
+
+
+def classify(err: BaseException | None) -> tuple[str | None, str, str]:
+    """How a run ended: (outcome or None when the criteria decide, reason, the event's state).
+
+    None: the loop ran to its end (PASS or FAIL by the criteria). A safety trip or any error of the rig: ERROR with
+    its message. Ctrl-C or a signal: ABORTED. Anything else is a bug somewhere: ERROR with the exception's type.
+    """
+    if err is None:
+        return None, "loop finished; safe command written", "safe-stop"
+    if isinstance(err, (KeyboardInterrupt, Aborted)):
+        return "ABORTED", str(err) or "interrupted (Ctrl-C)", "fault"
+    if isinstance(err, RigError):
+        return "ERROR", str(err), "fault"
+    return "ERROR", f"{type(err).__name__}: {err}", "fault"
+
+
+def evaluate_criteria(criteria: dict, values: dict) -> list[dict]:
+    """Each criterion of the profile as a measurement: value, limits and PASS / FAIL / UNSET."""
+    out = []
+    for name, lim in criteria.items():
+        v = values.get(name)
+        if v is None:
+            status = "UNSET"
+        else:
+            ok = (lim.min is None or v >= lim.min) and (lim.max is None or v <= lim.max)
+            status = "PASS" if ok else "FAIL"
+        out.append({"name": name, "value": v, "min": lim.min, "max": lim.max, "outcome": status})
+    return out
+
+
+def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
+    failed = [m for m in meas if m["outcome"] != "PASS"]
+    if not meas:
+        return "PASS", "run completed; the profile sets no criteria"
+    if not failed:
+        return "PASS", f"all {len(meas)} criteria passed"
+    parts = []
+    for m in failed:
+        if m.get("detail"):
+            parts.append(m["detail"])
+        elif m["outcome"] == "UNSET":
+            parts.append(f"{m['name']} not available")
+        else:
+            lim = " and ".join(
+                s
+                for s in (
+                    f">= {m['min']}" if m["min"] is not None else "",
+                    f"<= {m['max']}" if m["max"] is not None else "",
+                )
+                if s
+            )
+            parts.append(f"{m['name']} = {m['value']:.4g}, expected {lim}")
+    return "FAIL", "; ".join(parts)
+
+
+def compute_metrics(
+    cols: dict, timing: dict, plan: RunPlan, result: LoopResult | None, rows: int, wall_s: float
+) -> dict:
+    """Tracking metrics (measured and, on sim, true position), loop timing, and the values criteria may limit."""
+    spec = plan.spec
+    period_s = plan.period_s
+    amp = amplitude_m(spec.reference, plan.refs[:, 0])
+    t = cols["t_s"]
+    period = ref_period_s(spec.reference, spec.duration_s)  # None: aperiodic, the default window alone
+    roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, period or 0.0)
+    roll = min(roll, spec.duration_s)  # a window longer than the run measures nothing
+    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
+    if "true_s1_mm" in cols:
+        tracking.update(
+            M.tracking_metrics(
+                t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, prefix="true_", rolling_s=roll
+            )
+        )
+    tracking["convergence_window_s"] = roll
+    late_ns = timing["late_us"] * 1e3
+    work_ns = timing["work_us"] * 1e3
+    sim_s = rows * period_s
+    loop = {
+        "ticks": rows,
+        "ticks_planned": plan.n_ticks,
+        "period_s": period_s,
+        "rate_hz": (rows / wall_s) if wall_s > 0 else None,
+        "wall_s": wall_s,
+        "speed_factor": (sim_s / wall_s) if wall_s > 0 else None,
+        "missed": int(result.missed) if result else 0,
+        "late_p50_us": M.percentile_us(late_ns, 50),
+        "late_p99_us": M.percentile_us(late_ns, 99),
+        "late_p999_us": M.percentile_us(late_ns, 99.9),
+        "late_max_us": (float(np.max(late_ns)) / 1e3) if rows else None,
+        "work_p50_us": M.percentile_us(work_ns, 50),
+        "work_p99_us": M.percentile_us(work_ns, 99),
+        "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
+    }
+    u = cols["u_v"]
+    window = M.in_window(t, spec.duration_s, spec.metrics.window_s)
+    # valve activity: rms of the command about the centre, over the metric window
+    tracking["du_rms_v"] = float(np.sqrt(np.mean((u[window] - 5.0) ** 2))) if np.any(window) else None
+    values = dict(tracking)
+    values["missed_ticks"] = loop["missed"]
+    values["late_p99_us"] = loop["late_p99_us"]
+    values["work_p99_us"] = loop["work_p99_us"]
+    return {"tracking": tracking, "loop": loop, "all": values}

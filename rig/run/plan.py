@@ -1,0 +1,381 @@
+"""The plan of a run: every choice resolved once and checked before any directory exists.
+
+Bad input raises :class:`~rig.core.errors.InputError` here.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import platform
+import shutil
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rig.controllers import controller_class
+from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory
+from rig.core.errors import InputError
+from rig.core.provenance import git_state
+from rig.drivers import backend_class
+from rig.drivers.base import Backend, RunSetup
+from rig.profile.load import Profile
+from rig.profile.reference import disturbance_x_m, evaluate, load_force, trajectory
+from rig.record import files as records
+from rig.run.buffers import Buffers
+from rig.run.journal import JOURNAL_FILE, recover, still_running
+from rig.run.telemetry import RRD_FILE, Mode
+from rig.run.writers import CONTROLLER_STATE_FILE
+
+OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
+PACKAGES = (
+    "rig",
+    "numpy",
+    "scipy",
+    "numba",
+    "llvmlite",
+    "pyarrow",
+    "pydantic",
+    "PyYAML",
+    "python-can",
+    "cantools",
+    "rerun-sdk",
+)
+
+Announce = Callable[[str], None]
+
+
+def _stderr(msg: str) -> None:
+    print(f"rig: {msg}", file=sys.stderr)
+
+
+@dataclass
+class RunRequest:
+    """One run as asked for: a profile and what the command line chose (None = the profile's own choice)."""
+
+    profile: Profile
+    controller: str | None = None
+    backend: str | None = None  # None: the profile's backend.name; else socketcan if CAN options are given, else sim
+    seed: int | None = None
+    out_dir: Path | None = None
+    realtime: bool = False
+    logs_root: Path = Path("logs")
+    backend_options: dict[str, Any] = field(default_factory=dict)
+    announce: Announce | None = None
+    warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
+    rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.telemetry)
+    telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
+    overwrite: bool = False  # replace an earlier run in out_dir (its files are removed first)
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """Every choice of one run, resolved and checked (:func:`plan_run`)."""
+
+    profile: Profile
+    controller_name: str
+    controller_cls: type[Controller]
+    params: ControllerParams
+    backend_name: str
+    backend_cls: type[Backend]
+    setup: RunSetup  # run_dir is set when the session starts
+    seed: int
+    period_s: float
+    n_ticks: int
+    refs: np.ndarray  # (n_ticks, 4): x, v, a, j of the reference at every tick
+    dist_x_m: np.ndarray  # (n_ticks,): the sensor disturbance of every tick (m)
+    load: np.ndarray | None  # (n_ticks, 2): load force (N) and spring stiffness (N/m) of every tick; None: no load
+    trajectory: Trajectory
+    telemetry: Mode
+    warm_state: dict | None
+    warm_dir: Path | None
+    out_dir: Path
+    realtime: bool
+    announce: Announce
+    telemetry_debug: dict[str, Any]
+
+    @property
+    def spec(self):
+        return self.profile.spec
+
+
+@dataclass
+class RunResult:
+    outcome: str
+    reason: str
+    out_dir: Path
+    record: dict
+    #: SIGINT / SIGTERM that arrived while the safe state was reached or the record written: the run's record is
+    #: complete, and the caller should stop as if interrupted now (a suite stops, the CLI exits 3)
+    held_signals: list[str] = field(default_factory=list)
+
+    @property
+    def exit_status(self) -> int:
+        return OUTCOME_EXIT.get(self.outcome, 3)
+
+
+def package_versions() -> dict[str, Any]:
+    """The versions of Python and of the packages a record names, and, from a git checkout, ``rig_commit`` and
+    ``rig_dirty`` (looked up once per process: ~1 ms each)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> tuple[tuple[str, Any], ...]:
+    out: list[tuple[str, Any]] = [("python", platform.python_version())]
+    for name in PACKAGES:
+        try:
+            out.append((name, metadata.version(name)))
+        except metadata.PackageNotFoundError:
+            out.append((name, "not installed"))
+    git = git_state()
+    if git is not None:
+        out += [("rig_commit", git["commit"]), ("rig_dirty", git["dirty"])]
+    return tuple(out)
+
+
+def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
+    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in controller)
+    return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{safe}"
+
+
+#: the files the supervisor and its writers may leave in a run directory; an --overwrite removes these and the files
+#: the earlier record lists among its artefacts (a backend's own, such as bus.log), and nothing else
+RUN_FILES = (
+    records.RECORD_FILE,
+    records.SIGNALS_FILE,
+    records.TIMING_FILE,
+    CONTROLLER_STATE_FILE,
+    RRD_FILE,
+    JOURNAL_FILE,
+)
+
+
+def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
+    """Refuse (InputError) an ``--out`` that is a file, lies under a file, is a non-empty directory holding no
+    earlier run, or holds an earlier run and ``overwrite`` is not set."""
+    out_dir = Path(out_dir)
+    first = next((p for p in (out_dir, *out_dir.absolute().parents) if p.exists()), None)
+    if first is not None and first != out_dir and not first.is_dir():
+        raise InputError(f"--out {out_dir}: cannot be created, {first} is a file")
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise InputError(f"--out {out_dir}: exists and is not a directory")
+        if any(out_dir.iterdir()) and not (out_dir / records.RECORD_FILE).exists():
+            raise InputError(f"--out {out_dir}: exists, is not empty and holds no record.json; choose a new directory")
+        if (out_dir / records.RECORD_FILE).exists():
+            try:
+                old = records.read_record(out_dir)
+            except InputError:
+                old = None
+            # a live run is never replaced, whatever --overwrite says: its process would write over ours
+            if isinstance(old, dict) and old.get("outcome") == "RUNNING" and still_running(old):
+                raise InputError(
+                    f"--out {out_dir}: a run is still going there (process {old['process']['pid']}); "
+                    "choose a new directory"
+                )
+            if overwrite:
+                return out_dir
+            try:
+                recover(out_dir)  # a run whose process died: complete its record first
+                old = records.read_record(out_dir)
+                what = f"outcome {old.get('outcome')}, started {old.get('started_utc')}"
+            except InputError:
+                what = "an unreadable record.json"
+            raise InputError(
+                f"--out {out_dir}: holds an earlier run ({what}); choose a new directory, or --overwrite to replace it"
+            )
+    return out_dir
+
+
+def _clear_earlier_run(out_dir: Path) -> list[str]:
+    """Remove the files an earlier run left in ``out_dir`` (only the rig's own); returns their names."""
+    removed = []
+    try:
+        listed = [a for a in records.read_record(out_dir).get("artifacts") or [] if isinstance(a, str)]
+    except InputError:
+        listed = []
+    names = dict.fromkeys([*RUN_FILES, *(a for a in listed if a and Path(a).name == a and not a.startswith("."))])
+    for name in names:
+        p = out_dir / name
+        if p.is_file():
+            p.unlink()
+            removed.append(name)
+    for tmp in out_dir.glob(".*.tmp"):  # a write cut short
+        tmp.unlink()
+    return removed
+
+
+def load_warm_start(
+    run_dir: Path, ctl_cls: type[Controller], params: ControllerParams, period_s: float, traj: Trajectory
+) -> dict:
+    """The learned state an earlier run saved, checked against this controller; raises InputError if unusable."""
+    run_dir = Path(run_dir)
+    path = run_dir / CONTROLLER_STATE_FILE
+    if not path.is_file():
+        raise InputError(
+            f"--warm-start {run_dir}: no {CONTROLLER_STATE_FILE} there (only controllers that "
+            "learn, such as arc and arnnc, save one)"
+        )
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"--warm-start {path}: not a readable JSON file ({e})") from None
+    probe = ctl_cls(params, period_s, traj)
+    if not isinstance(probe, LearningController) or probe.learned_state() is None:
+        raise InputError(f"--warm-start: controller {ctl_cls.name} learns nothing to start from; use arc or arnnc")
+    if not isinstance(state, dict):
+        raise InputError(f"--warm-start {path}: expected a JSON object")
+    try:
+        probe.load_learned_state(state)
+    except (ValueError, TypeError) as e:
+        raise InputError(f"--warm-start {path}: cannot start {ctl_cls.name} from it: {e}") from None
+    return state
+
+
+#: bytes per tick on disk, upper bounds from measured runs: signals.parquet holds ~130 B/tick compressed (8 B per
+#: column uncompressed), run.rrd ~550 B/tick; a backend adds its own (Backend.disk_bytes_per_tick)
+RRD_BYTES_PER_TICK = 600
+
+
+def _available_memory_bytes() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def estimate_resources(
+    n_ticks: int, n_diag: int, n_truth: int, telemetry: bool, backend_bytes_per_tick: int = 0
+) -> tuple[int, int]:
+    """(memory, disk) in bytes that a run of ``n_ticks`` needs: the per-tick buffers, the columns built from them
+    and the arrays prepared before the loop; the record's files at their uncompressed size."""
+    n_cols = 12 + n_diag + n_truth + 1
+    memory = Buffers.nbytes(n_ticks, n_diag, n_truth) + n_ticks * 8 * (n_cols + 4 + 1 + 3 + 3)
+    disk = n_ticks * (8 * n_cols + 24) + (n_ticks * RRD_BYTES_PER_TICK if telemetry else 0)
+    disk += n_ticks * backend_bytes_per_tick
+    return memory, disk
+
+
+def _mb(n: float) -> str:
+    return f"{n / 1e9:.1f} GB" if n >= 1e9 else f"{n / 1e6:.0f} MB"
+
+
+def check_resources(plan: RunPlan) -> None:
+    """Refuse (InputError) a run that cannot fit in memory or on the disk of its run directory."""
+    memory, disk = estimate_resources(
+        plan.n_ticks,
+        len(plan.controller_cls.diagnostic_names),
+        len(plan.backend_cls.truth_names),
+        plan.telemetry.name != "off",
+        plan.backend_cls.disk_bytes_per_tick,
+    )
+    avail = _available_memory_bytes()
+    hint = "shorten duration_s or split the run"
+    if avail is not None and memory > 0.8 * avail:
+        raise InputError(
+            f"duration_s {plan.spec.duration_s:g}: {plan.n_ticks} ticks need about {_mb(memory)} of memory, "
+            f"{_mb(avail)} is available; {hint}"
+        )
+    where = next((p for p in (plan.out_dir, *plan.out_dir.absolute().parents) if p.exists()), None)
+    if where is not None:
+        free = shutil.disk_usage(where).free
+        if disk > free:
+            raise InputError(
+                f"--out {plan.out_dir}: the run writes up to {_mb(disk)}, {_mb(free)} is free on {where}; "
+                f"{hint}, choose another disk{' or --rerun off' if plan.telemetry.name != 'off' else ''}"
+            )
+
+
+def resolve_backend_name(req: RunRequest) -> str:
+    """--backend, else the profile's ``backend.name``, else ``socketcan`` when CAN options are given, else ``sim``."""
+    named = req.backend or req.profile.spec.backend.get("name")
+    if named:
+        return str(named)
+    return "socketcan" if req.backend_options else "sim"
+
+
+def plan_run(req: RunRequest) -> RunPlan:
+    """Resolve every choice of the run once; raises :class:`InputError` for choices that cannot start a run."""
+    prof = req.profile
+    spec = prof.spec
+    for what, value in (("--controller", req.controller), ("--backend", req.backend)):
+        if value is not None and not str(value).strip():
+            raise InputError(f"{what}: an empty name; give one from rig list, or leave the option out")
+    ctl_name = req.controller or spec.controller.name
+    ctl_cls = controller_class(ctl_name)
+    be_name = resolve_backend_name(req)
+    be_cls = backend_class(be_name)
+    be_options = {k: v for k, v in spec.backend.items() if k != "name"}
+    be_options.update(req.backend_options)
+    if req.seed is not None and req.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {req.seed}")
+    seed = spec.seed if req.seed is None else int(req.seed)
+    period_s = spec.period_s
+    n_ticks = int(round(spec.duration_s / period_s)) + 1  # t = 0 .. duration_s inclusive
+    t_all = np.arange(n_ticks) * period_s
+    refs = np.ascontiguousarray(evaluate(spec.reference, t_all))
+    dist = disturbance_x_m(spec.disturbances, t_all)
+    load = load_force(spec.disturbances, t_all)
+    setup = RunSetup(
+        plant=prof.plant,
+        period_s=period_s,
+        n_ticks=n_ticks,
+        seed=seed,
+        x0_m=float(refs[0, 0]),
+        dist_x_m=dist,
+        options=be_options,
+        realtime=bool(req.realtime),
+        load_force_n=None if load is None else load[0],
+        load_stiffness_n_m=None if load is None else load[1],
+    )
+    if setup.has_load and not be_cls.applies_load_forces:
+        kinds = sorted({d.kind for d in spec.disturbances if d.kind in ("force_step", "force_sine", "spring")})
+        raise InputError(
+            f"{prof.source}: disturbances: backend {be_name} cannot apply load forces ({', '.join(kinds)}); "
+            "they need a simulated plant (sim, or socketcan with --emulator)"
+        )
+    be_cls.check_options(setup)
+    params = prof.params_for(ctl_name, ctl_cls)
+    traj = trajectory(spec.reference, spec.duration_s)
+    tmode = Mode.parse(req.rerun)
+    warm_dir = req.warm_start or (Path(spec.controller.warm_start) if spec.controller.warm_start else None)
+    warm = load_warm_start(warm_dir, ctl_cls, params, period_s, traj) if warm_dir else None
+    out_dir = check_out_dir(req.out_dir or default_run_dir(req.logs_root, spec.name, ctl_name), req.overwrite)
+    plan = RunPlan(
+        profile=prof,
+        controller_name=ctl_name,
+        controller_cls=ctl_cls,
+        params=params,
+        backend_name=be_name,
+        backend_cls=be_cls,
+        setup=setup,
+        seed=seed,
+        period_s=period_s,
+        n_ticks=n_ticks,
+        refs=refs,
+        dist_x_m=dist,
+        load=None if load is None else np.column_stack(load),
+        trajectory=traj,
+        telemetry=tmode,
+        warm_state=warm,
+        warm_dir=warm_dir,
+        out_dir=out_dir,
+        realtime=bool(req.realtime),
+        announce=req.announce or _stderr,
+        telemetry_debug=dict(req.telemetry_debug),
+    )
+    check_resources(plan)
+    return plan

@@ -1,0 +1,1 @@
+"""Tools around the rig: the conformance checkers and the benchmarks."""

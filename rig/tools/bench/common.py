@@ -1,0 +1,14 @@
+"""What the benchmarks share."""
+
+from __future__ import annotations
+
+import sys
+
+from rig.profile.catalog import shipped
+
+BENCH_PROFILE = shipped("paper/sine_025hz")
+
+
+def _say(msg: str, quiet: bool) -> None:
+    if not quiet:
+        print(msg, file=sys.stderr, flush=True)

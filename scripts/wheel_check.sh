@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The product as a user gets it: an sdist built from the checkout, the wheel built from that sdist (so the sdist is
+# complete too), the wheel installed into a fresh venv outside the checkout, then run from an empty directory.
+# Usage: scripts/wheel_check.sh PYTHON   (the venv's python, which has `build`)
+set -euo pipefail
+PY="${1:?usage: scripts/wheel_check.sh PYTHON}"
+REPO="$(cd "$(dirname "$0")/.." && pwd)"
+WORK="$(mktemp -d /tmp/rig-wheel-check.XXXXXX)"
+trap 'rm -rf "$WORK"' EXIT
+cd "$REPO"
+"$PY" -m build --outdir "$WORK/dist" . > "$WORK/build.log" 2>&1 || { cat "$WORK/build.log"; exit 1; }
+WHEEL="$(ls "$WORK"/dist/rig-*.whl)"
+SDIST="$(ls "$WORK"/dist/rig-*.tar.gz)"
+echo "built $(basename "$SDIST") and $(basename "$WHEEL") ($(unzip -l "$WHEEL" | tail -1 | awk '{print $2}') files)"
+for must in rig/cli/__init__.py rig/drivers/can/daq.dbc rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml; do
+    unzip -l "$WHEEL" | grep -q " $must\$" || { echo "the wheel lacks $must"; exit 1; }
+done
+"$PY" -m venv "$WORK/venv"
+"$WORK/venv/bin/python" -m pip install --quiet --disable-pip-version-check "$WHEEL"
+mkdir "$WORK/elsewhere"
+cd "$WORK/elsewhere"
+export PATH="$WORK/venv/bin:$PATH"
+set -x
+rig --version
+rig list | grep -q "paper/sine_025hz "
+rc=0; rig run paper/sine_025hz --set duration_s=4 --set metrics.window_s=2 --rerun off --out "$WORK/run" || rc=$?
+test "$rc" -le 1 && test -f "$WORK/run/record.json"
+rig check controller arnnc > /dev/null
+! python -c "import drivers" 2> /dev/null
+! python -c "import controllers" 2> /dev/null
+python -W error::DeprecationWarning -c "import rig.cli, rig.tools.check" 
+set +x
+echo "wheel check: PASS (rig $(rig --version | awk '{print $2}') from $(basename "$WHEEL"), installed outside the checkout)"

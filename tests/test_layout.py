@@ -1,0 +1,122 @@
+"""The package as it installs: every folder of the import package is listed in pyproject.toml, nothing is a symlink,
+the repository root is not importable, the rig never imports its own deprecated names, the old names still work, and
+no module outgrows the size the README promises."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import tomllib
+import warnings
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PYPROJECT = tomllib.loads((REPO / "pyproject.toml").read_text())
+SETUPTOOLS = PYPROJECT["tool"]["setuptools"]
+#: modules allowed above MAX_LINES, with the reason the README gives
+MAX_LINES = 600
+LONG_MODULES: dict[str, str] = {}
+
+
+def _package_dirs() -> dict[str, Path]:
+    """Every import package the mapping in pyproject.toml yields, from the folders on disk."""
+    found: dict[str, Path] = {}
+    for package, folder in SETUPTOOLS["package-dir"].items():
+        root = REPO / folder
+        for init in root.rglob("__init__.py"):
+            rel = init.parent.relative_to(root)
+            name = ".".join([package, *rel.parts]) if rel.parts else package
+            mapped_elsewhere = any(
+                name.startswith(other + ".") and len(other) > len(package) for other in SETUPTOOLS["package-dir"]
+            )
+            if not mapped_elsewhere:
+                found[name] = init.parent
+    return found
+
+
+def _modules() -> list[Path]:
+    return sorted(p for d in set(_package_dirs().values()) for p in d.glob("*.py"))
+
+
+def test_every_package_folder_is_listed_for_the_wheel():
+    listed = set(SETUPTOOLS["packages"])
+    on_disk = set(_package_dirs())
+    assert on_disk - listed == set(), "folders with __init__.py that the wheel would leave out"
+    assert listed - on_disk == set(), "packages listed in pyproject.toml with no folder"
+
+
+def test_no_symlinks_in_the_package_folders():
+    links = [
+        p
+        for folder in ("rig", "drivers", "controllers", "profiles")
+        for p in (REPO / folder).rglob("*")
+        if p.is_symlink()
+    ]
+    assert links == []
+
+
+def test_the_repository_root_is_not_importable():
+    # run from the repository root, as a user in a checkout would: only `rig` is a package
+    for name in ("drivers", "controllers", "profiles", "tests", "scripts", "examples"):
+        r = subprocess.run([sys.executable, "-I", "-c", f"import {name}"], cwd="/", capture_output=True, text=True)
+        assert r.returncode != 0, f"import {name} worked from outside the checkout"
+    assert str(REPO) not in sys.path and "" not in sys.path[1:]
+
+
+def test_the_rig_never_imports_a_deprecated_name():
+    from rig._legacy import RENAMED
+
+    offenders = []
+    for path in _modules():
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            offenders += [f"{path.relative_to(REPO)}:{node.lineno} {n}" for n in names if n in RENAMED]
+    assert offenders == []
+
+
+@pytest.mark.parametrize(
+    "old, attr, new",
+    [
+        ("rig.errors", "InputError", "rig.core.errors"),
+        ("rig.contract", "SAFE_COMMAND_V", "rig.core.contract"),
+        ("rig.check", "check_controller", "rig.tools.check"),
+        ("rig.supervisor", "run", "rig.run.supervisor"),
+        ("rig.supervisor", "RunRequest", "rig.run.plan"),
+        ("rig.drivers.plant_params", "PlantParams", "rig.plant.params"),
+    ],
+)
+def test_an_old_module_name_still_works_with_a_deprecation_warning(old, attr, new):
+    import importlib
+
+    sys.modules.pop(old, None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+        value = getattr(mod, attr)
+    assert value is getattr(importlib.import_module(new), attr)  # the same object: issubclass and isinstance agree
+    assert any(issubclass(w.category, DeprecationWarning) and new.split(".")[1] in str(w.message) for w in caught)
+
+
+def test_an_old_name_of_a_module_that_became_a_package_still_works():
+    from rig.profile.load import load_profile
+
+    with pytest.warns(DeprecationWarning, match="rig.profile.load"):
+        from rig.profile import load_profile as old  # the name of rig 0.1
+    assert old is load_profile
+
+
+def test_no_module_above_the_size_the_readme_promises():
+    long = {
+        str(p.relative_to(REPO)): n
+        for p in _modules()
+        if (n := len(p.read_text().splitlines())) > MAX_LINES and str(p.relative_to(REPO)) not in LONG_MODULES
+    }
+    assert long == {}
