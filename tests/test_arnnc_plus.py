@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SHORT_PROFILE, make_profile, read_signals
+from helpers import SHORT_PROFILE, make_profile, read_signals
 
 from rig.controllers import controller_class, controller_names
 from rig.controllers.backstepping.laws import ARNNCPlus, _Backstepping
@@ -30,13 +30,27 @@ def test_arnnc_plus_is_registered_on_the_backstepping_core():
 
 
 def test_each_switch_off_is_arnncs_default():
-    """The off values of every switch are exactly ARNNC's defaults, and every switch is on by default."""
+    """The off values of every switch are exactly ARNNC's defaults, and every switch is on by default. A field that
+    only arnnc_plus has cannot be compared with ARNNC's: switched off it must leave the kernel's parameters exactly
+    ARNNC's, and switched on (alone) it must change them — with a declared payload, without which the mass schedule
+    is the identity."""
     arnnc = BacksteppingParams().model_dump()
     plus = ARNNCPlusParams().model_dump()
     for name, fields in ARNNC_PLUS_SWITCHES.items():
         for k, off in fields.items():
-            assert arnnc.get(k, off) == off, (name, k)
+            assert k in plus, (name, k)
             assert plus[k] != off, f"switch {name} is off by default ({k} = {plus[k]})"
+            if k in arnnc:
+                assert arnnc[k] == off, (name, k)
+    packed_off = pack_params(ARNNCPlusParams(**ALL_OFF), 1e-3, True, True)
+    assert np.array_equal(packed_off, pack_params(BacksteppingParams(), 1e-3, True, True))
+    only_plus = [k for k in ALL_OFF if k not in arnnc]
+    assert only_plus, "every switch is a field ARNNC has: this half of the test checks nothing"
+    loaded = {**ALL_OFF, "declared_payload_kg": 3.0}
+    base = pack_params(ARNNCPlusParams(**loaded), 1e-3, True, True)
+    for k in only_plus:
+        on = pack_params(ARNNCPlusParams(**{**loaded, k: plus[k]}), 1e-3, True, True)
+        assert not np.array_equal(on, base), f"{k} switched on alone changes nothing in the kernel"
 
 
 def test_with_every_switch_off_arnnc_plus_is_arnnc_bit_for_bit(tmp_path):

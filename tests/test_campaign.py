@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from conftest import REPO
+from helpers import REPO, rig, rig_popen
 
 from rig.batch.campaign.runner import run_campaign
 from rig.batch.campaign.spec import JOURNAL, METRIC_COLUMNS, PARQUET, SweepSpec
@@ -44,12 +44,6 @@ def write(tmp_path: Path, text: str, name: str = "c.yaml") -> Path:
     p = tmp_path / name
     p.write_text(text.replace("{profile}", str(REPO / "profiles" / "paper" / "sine_025hz.yaml")))
     return p
-
-
-def rig(*args, timeout=300, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=ENV, timeout=timeout, **kw
-    )
 
 
 def rows(d: Path) -> list[dict]:
@@ -436,13 +430,16 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
         TINY.replace("[30, 50]", "{start: 20, stop: 59, step: 1}").replace("duration_s=1.5", "duration_s=3"),
     )
     out = tmp_path / "out"
-    p = subprocess.Popen(
-        [sys.executable, "-m", "rig", "campaign", str(camp), "--workers", "2", "--out", str(out), "--quiet"],
-        cwd=REPO,
-        env=ENV,
+    p = rig_popen(
+        "campaign",
+        str(camp),
+        "--workers",
+        "2",
+        "--out",
+        str(out),
+        "--quiet",
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
         start_new_session=True,
     )
     try:

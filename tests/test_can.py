@@ -14,7 +14,7 @@ import sys
 import can
 import numpy as np
 import pytest
-from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from helpers import SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.core.errors import BackendIOError, InputError
 from rig.drivers.can import protocol as P
@@ -287,13 +287,7 @@ def test_replay_reproduces_every_recorded_command(tmp_path):
 
 def test_rig_replay_cli_from_a_run_directory(tmp_path):
     src = can_run(tmp_path, "src")
-    out = subprocess.run(
-        [sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "r"), "--json"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=300,
-    )
+    out = rig("replay", str(src.out_dir), "--out", str(tmp_path / "r"), "--json", timeout=300)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["replay"]["mismatches"] == 0
 
@@ -311,13 +305,7 @@ def test_bad_logs_are_exit_2_with_one_line(tmp_path, content, words):
     log.write_text(content)
     prof = tmp_path / "p.yaml"
     prof.write_text(SHORT_PROFILE)
-    out = subprocess.run(
-        [sys.executable, "-m", "rig", "replay", str(log), "--profile", str(prof), "--controller", "baseline"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=120,
-    )
+    out = rig("replay", str(log), "--profile", str(prof), "--controller", "baseline", timeout=120)
     assert out.returncode == 2 and words in out.stderr and len(out.stderr.strip().splitlines()) == 1
 
 
@@ -454,13 +442,7 @@ def test_the_bus_log_format_follows_its_extension_and_replays(tmp_path, name):
     assert (src.out_dir / name).exists() and not (src.out_dir / "bus.log").exists()
     assert name in src.record["artifacts"] and src.record["backend"]["bus_log"] == name
     assert len([m for m in can.LogReader(str(src.out_dir / name)) if m.arbitration_id == 0x080]) == 1001
-    out = subprocess.run(
-        [sys.executable, "-m", "rig", "replay", str(src.out_dir), "--out", str(tmp_path / "rep"), "--rerun", "off"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=300,
-    )
+    out = rig("replay", str(src.out_dir), "--out", str(tmp_path / "rep"), "--rerun", "off", timeout=300)
     assert out.returncode == 0, out.stderr
     rec = json.loads((tmp_path / "rep" / "record.json").read_text())
     assert rec["replay"]["ticks_compared"] == 1001 and rec["replay"]["mismatches"] == 0
@@ -479,13 +461,7 @@ def test_the_dbc_names_the_heartbeat_states():
 
 
 def _replay_cli(*args, timeout=300):
-    return subprocess.run(
-        [sys.executable, "-m", "rig", "replay", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=timeout,
-    )
+    return rig("replay", *map(str, args), timeout=timeout)
 
 
 @pytest.fixture(scope="module")

@@ -4,12 +4,9 @@ check that names its fault, from Python and from ``rig check``."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
 import pytest
-from conftest import REPO
+from helpers import rig
 
 from rig.controllers import controller_names
 from rig.tools.check.controller import check_controller
@@ -44,21 +41,14 @@ def test_an_unknown_or_unimportable_target_is_one_failed_check():
     assert not rep.ok and "cannot import no_such_module" in rep.checks[0].detail
 
 
-def _rig(*args):
-    env = {**os.environ, "PYTHONPATH": str(REPO / "tests")}
-    return subprocess.run(
-        [sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, env=env, timeout=300
-    )
-
-
 def test_rig_check_passes_the_shipped_ones_and_fails_a_broken_one_clearly():
-    ok = _rig("check", "controller", "arnnc", "--json")
+    ok = rig("check", "controller", "arnnc", "--json")
     assert ok.returncode == 0, ok.stdout + ok.stderr
     assert json.loads(ok.stdout)[0]["ok"] is True
-    bad = _rig("check", "backend", "broken_plugins:NoSafeCommand")
+    bad = rig("check", "backend", "broken_plugins:NoSafeCommand")
     assert bad.returncode == 1
     assert "DOES NOT CONFORM" in bad.stdout
     assert "FAIL  disarm() sends the safe command 5 V" in bad.stdout
     assert "Traceback" not in bad.stdout + bad.stderr
-    typo = _rig("check", "backend", "nosuch")
+    typo = rig("check", "backend", "nosuch")
     assert typo.returncode == 2 and "unknown backend 'nosuch'" in typo.stderr and not typo.stdout

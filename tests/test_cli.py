@@ -2,28 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-import os
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import pytest
-from conftest import REPO, SHORT_PROFILE
+from helpers import REPO, SHORT_PROFILE, rig, rig_popen
 
 from rig.cli import main
-
-
-def rig(*args, cwd=REPO, env=None):
-    return subprocess.run(
-        [sys.executable, "-m", "rig", *args],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        env={**os.environ, **(env or {})},
-        timeout=300,
-    )
 
 
 @pytest.fixture
@@ -205,26 +193,7 @@ def test_station_file_and_bad_can_options(short_file, tmp_path):
 def test_daq_emulator_starts_and_stops_on_ctrl_c():
     import signal
 
-    p = subprocess.Popen(
-        # faulthandler: if it ever hangs, SIGABRT below prints where every thread was
-        [
-            sys.executable,
-            "-X",
-            "faulthandler",
-            "-m",
-            "rig",
-            "daq-emulator",
-            "-i",
-            "virtual",
-            "-c",
-            "emu-cli",
-            "--duration-s",
-            "5",
-        ],
-        cwd=REPO,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = rig_popen("daq-emulator", "-i", "virtual", "-c", "emu-cli", "--duration-s", "5", stderr=subprocess.PIPE)
     try:
         first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
         assert "daq-emulator on virtual/emu-cli" in first
@@ -247,32 +216,34 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
     import signal
     import time
 
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "suite",
-            str(REPO / "profiles" / "paper" / "suite.yaml"),
-            "--quiet",
-            "--rerun",
-            "off",
-            "--out",
-            str(tmp_path / "s"),
-        ],
-        cwd=REPO,
+    p = rig_popen(
+        "suite",
+        str(REPO / "profiles" / "paper" / "suite.yaml"),
+        "--quiet",
+        "--rerun",
+        "off",
+        "--out",
+        str(tmp_path / "s"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
     )
+
+    def finished_runs() -> int:
+        n = 0
+        for f in (tmp_path / "s").glob("*/record.json"):
+            with contextlib.suppress(OSError, ValueError):  # a record being replaced reads as nothing this time
+                n += json.loads(f.read_text()).get("outcome") not in (None, "RUNNING")
+        return n
+
     end = time.monotonic() + 120
-    while not list((tmp_path / "s").glob("*/record.json")) and time.monotonic() < end:
-        time.sleep(0.05)  # wait until the suite is under way (imports can be slow on a cold machine)
-    time.sleep(0.3)
+    while finished_runs() < 1 and time.monotonic() < end:
+        time.sleep(0.05)  # until one run has finished (imports can be slow on a cold machine)
+    assert p.poll() is None, "the suite ended before it could be interrupted"
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=120)
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert p.returncode == 3 and summary["interrupted"]
+    assert [r for r in summary["runs"] if r["outcome"] in ("PASS", "FAIL")], "no finished run in the summary"
     assert 0 < len(summary["runs"]) < summary["cases_planned"]
     # every run that began has a complete record; a case Ctrl-C caught before its run began has none
     aborted = [r for r in summary["runs"] if r["outcome"] == "ABORTED" and "before the run started" not in r["reason"]]

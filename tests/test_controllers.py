@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SHORT_PROFILE, make_profile, read_signals
+from helpers import SHORT_PROFILE, make_profile, read_signals
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

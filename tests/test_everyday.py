@@ -12,7 +12,7 @@ from importlib import metadata
 import numpy as np
 import pytest
 import scipy.io
-from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.analysis.export import export_run, read_csv
 from rig.analysis.plots import run_figure, suite_figures
@@ -24,12 +24,6 @@ from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
 QUICK = ["duration_s=2", "metrics.window_s=1"]
-
-
-def rig(*args, cwd=REPO):
-    return subprocess.run(
-        [sys.executable, "-m", "rig", *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=300
-    )
 
 
 @pytest.fixture(scope="module")

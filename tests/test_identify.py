@@ -10,7 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import yaml
-from conftest import REPO
+from helpers import REPO
 
 from rig.cli import main
 from rig.identify.base import Base

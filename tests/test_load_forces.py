@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import read_signals
+from helpers import read_signals
 
 from rig.core.errors import InputError
 from rig.profile.load import load_profile_text

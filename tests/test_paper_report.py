@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import REPO, SHORT_PROFILE, make_profile
+from helpers import REPO, SHORT_PROFILE, make_profile
 
 from rig.batch.suite import load_suite, run_suite
 from rig.batch.table3 import table3_markdown, write_paper_report

@@ -3,11 +3,8 @@ broken plugins reported in one line."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
-from conftest import REPO, SHORT_PROFILE, make_profile
+from helpers import REPO, SHORT_PROFILE, make_profile, rig
 
 from rig.controllers import REGISTRY as CONTROLLERS
 from rig.controllers import controller_class, controller_names
@@ -30,21 +27,13 @@ def test_the_installed_example_plugins_are_found_with_their_origin():
 
 
 def test_a_run_with_the_plugin_controller_and_backend_from_the_command_line(tmp_path):
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "run",
-            str(REPO / "examples" / "profiles" / "example.yaml"),
-            "--rerun",
-            "off",
-            "--out",
-            str(tmp_path / "r"),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
+    r = rig(
+        "run",
+        str(REPO / "examples" / "profiles" / "example.yaml"),
+        "--rerun",
+        "off",
+        "--out",
+        str(tmp_path / "r"),
         timeout=300,
     )
     assert r.returncode == 0, r.stdout + r.stderr

@@ -6,7 +6,7 @@ import copy
 
 import pytest
 import yaml
-from conftest import REPO, SHORT_PROFILE
+from helpers import REPO, SHORT_PROFILE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

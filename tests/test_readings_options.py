@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SHORT_PROFILE, make_profile
+from helpers import SHORT_PROFILE, make_profile
 
 from rig.controllers.backstepping.kernels import bs_step, friction, p_partials, virtual_p
 from rig.controllers.backstepping.laws import ARC, ARNNC, DRC, rbf_centres

@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from conftest import SHORT_PROFILE, make_profile
+from helpers import SHORT_PROFILE, make_profile
 
 from rig.controllers.baseline import BaselineController
 from rig.run.plan import RunRequest
@@ -30,8 +30,9 @@ def test_realtime_run_takes_wall_time(tmp_path):
     assert res.outcome == "PASS", res.reason
     loop = res.record["loop"]
     assert loop["ticks"] + loop["missed"] == 501
-    assert 0.45 < loop["wall_s"] < 2.0
-    assert wall >= 0.5
+    # paced to the wall clock: 500 periods cannot pass in less than 0.5 s, however fast the machine (an upper bound
+    # would measure the machine's load, not the rig)
+    assert loop["wall_s"] >= 0.5 - 1e-3 and wall >= 0.5
     assert loop["late_p50_us"] is not None and loop["late_p50_us"] < 1000
     assert 900 < loop["rate_hz"] < 1100 or loop["missed"] > 0
     assert "realtime_settings" in res.record

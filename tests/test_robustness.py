@@ -11,13 +11,12 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig, rig_popen
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -30,12 +29,6 @@ from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
 SHORT_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
-
-
-def rig(*args, timeout=300, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "rig", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout, **kw
-    )
 
 
 @pytest.fixture
@@ -240,25 +233,18 @@ def _shm_files(pids) -> set[str]:
 
 
 def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(tmp_path):
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "suite",
-            str(REPO / "profiles" / "paper" / "suite.yaml"),
-            "--jobs",
-            "2",
-            "--quiet",
-            "--rerun",
-            "off",
-            "--out",
-            str(tmp_path / "s"),
-        ],
-        cwd=REPO,
+    p = rig_popen(
+        "suite",
+        str(REPO / "profiles" / "paper" / "suite.yaml"),
+        "--jobs",
+        "2",
+        "--quiet",
+        "--rerun",
+        "off",
+        "--out",
+        str(tmp_path / "s"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
     )
     try:
         end = time.monotonic() + 120
@@ -422,23 +408,16 @@ def _listeners(pid: int) -> list[str]:
 
 
 def test_serve_listens_on_loopback_only_and_ends_on_the_first_sigterm(short_file, tmp_path):
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "run",
-            str(short_file),
-            *SHORT_SETS,
-            "--rerun",
-            "serve",
-            "--out",
-            str(tmp_path / "r"),
-        ],
-        cwd=REPO,
+    p = rig_popen(
+        "run",
+        str(short_file),
+        *SHORT_SETS,
+        "--rerun",
+        "serve",
+        "--out",
+        str(tmp_path / "r"),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
     )
     try:
         for line in p.stderr:
@@ -462,26 +441,20 @@ def test_serve_listens_on_loopback_only_and_ends_on_the_first_sigterm(short_file
 
 def test_kill_9_during_a_realtime_run_keeps_the_journal_and_recover_completes_the_record(short_file, tmp_path):
     out = tmp_path / "r"
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "run",
-            str(short_file),
-            "--set",
-            "duration_s=60",
-            "--set",
-            "safety.max_late_s=0.5",  # margins a busy machine still meets
-            "--set",
-            "safety.max_missed_ticks=400",
-            "--realtime",
-            "--rerun",
-            "off",
-            "--out",
-            str(out),
-        ],
-        cwd=REPO,
+    p = rig_popen(
+        "run",
+        str(short_file),
+        "--set",
+        "duration_s=60",
+        "--set",
+        "safety.max_late_s=0.5",
+        "--set",
+        "safety.max_missed_ticks=400",
+        "--realtime",
+        "--rerun",
+        "off",
+        "--out",
+        str(out),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

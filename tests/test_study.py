@@ -4,12 +4,11 @@ rule), the physical reasons derived from a run's signature, readings.md end to e
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import textwrap
+from pathlib import Path
 
 import pytest
-from conftest import REPO
+from helpers import rig
 
 from rig.batch.study.ranking import case_findings, rank_key, reading_stats
 from rig.batch.study.runner import plan, run_study
@@ -187,20 +186,10 @@ def test_a_toy_study_end_to_end(tmp_path):
 
 
 def test_cli_study_dry_run_and_bad_sections():
-    r = subprocess.run(
-        [sys.executable, "-m", "rig", "study", "profiles/paper/study.yaml", "--dry-run"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
+    r = rig("study", "profiles/paper/study.yaml", "--dry-run")
     assert r.returncode == 0, r.stderr
     assert "runs planned" in r.stdout
-    r = subprocess.run(
-        [sys.executable, "-m", "rig", "study", "profiles/paper/study.yaml", "--sections", "tables"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-    )
+    r = rig("study", "profiles/paper/study.yaml", "--sections", "tables")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--sections" in r.stderr
 
 
@@ -209,5 +198,12 @@ def test_a_study_runs_in_the_suites_worker_processes(tmp_path):
     res = run_study(st, tmp_path / "out", jobs=2, progress=False)
     assert len(res["runs"]) == 2 * 3 + 3 and not res["interrupted"]
     assert all(r["outcome"] in ("PASS", "FAIL") for r in res["runs"])
-    warm = next(r for r in res["runs"] if r.get("role") == "warm")  # the second wave found the first's state
+    warm = next(r for r in res["runs"] if r.get("role") == "warm")
+    train = next(r for r in res["runs"] if r.get("role") == "train")
     assert warm["outcome"] in ("PASS", "FAIL") and warm["signature"]
+    # the second wave started from what the first learned: the warm run's record names the training run, and the θ̂
+    # it started from is the one the training run left
+    started = json.loads((Path(warm["out_dir"]) / "record.json").read_text())["controller"]["warm_start"]
+    assert Path(started["from"]).resolve() == Path(train["out_dir"]).resolve()
+    learned = json.loads((Path(train["out_dir"]) / "controller_state.json").read_text())
+    assert started["theta"] == learned["theta"] and started["theta"] != [0.0, 0.0, 0.0, 0.0]

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import RECORDING, SHORT_PROFILE, FaultyController, make_profile, read_signals
+from helpers import RECORDING, SHORT_PROFILE, FaultyController, make_profile, read_signals
 
 from rig.controllers.baseline import BaselineController
 from rig.core.errors import InputError
@@ -136,7 +136,7 @@ def test_controller_faults_end_safe_with_a_record(
 ):
     monkeypatch.setattr(FaultyController, "fault", fault)
     res = run(
-        RunRequest(short_profile, controller="conftest:FaultyController", backend=RECORDING, out_dir=tmp_path / "r")
+        RunRequest(short_profile, controller="helpers:FaultyController", backend=RECORDING, out_dir=tmp_path / "r")
     )
     assert res.outcome == outcome and words in res.reason
     assert res.exit_status == 3
@@ -189,7 +189,7 @@ def test_software_disturbance_injection_for_backends_that_cannot(tmp_path, monke
     prof = make_profile(
         SHORT_PROFILE + "disturbances: [{kind: sensor_step, magnitude_m: 0.004, start_s: 1, end_s: 2}]\n"
     )
-    res = run(RunRequest(prof, backend="conftest:NoInjectSim", out_dir=tmp_path / "r"))
+    res = run(RunRequest(prof, backend="helpers:NoInjectSim", out_dir=tmp_path / "r"))
     sig = read_signals(res.out_dir)
     inside = (sig["t_s"] >= 1) & (sig["t_s"] < 2)
     assert np.allclose((sig["y_x_m"] - sig["true_x_m"])[inside].mean(), 0.004, atol=2e-4)

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import REPO, SHORT_PROFILE, make_profile, read_signals
+from helpers import SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.controllers.baseline import BaselineController
 from rig.core.errors import InputError
@@ -154,21 +154,11 @@ def test_bad_modes_are_input_errors(text):
 def test_rig_view_command(tmp_path):
     a = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), controller="arc", out_dir=tmp_path / "a"))
     b = run(RunRequest(make_profile(SHORT_PROFILE, RT + RT_MARGINS), controller="arnnc", out_dir=tmp_path / "b"))
-    out = subprocess.run(
-        [sys.executable, "-m", "rig", "view", str(a.out_dir), str(b.out_dir), "--print"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
+    out = rig("view", str(a.out_dir), str(b.out_dir), "--print")
     assert out.returncode == 0 and out.stdout.count("run.rrd") == 2 and "-m rerun" in out.stdout
     with pytest.raises(InputError, match="no run.rrd"):
         view_command([tmp_path])
-    r = subprocess.run(
-        [sys.executable, "-m", "rig", "run", "profiles/paper/step.yaml", "--rerun", "nope"],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-    )
+    r = rig("run", "profiles/paper/step.yaml", "--rerun", "nope")
     assert r.returncode == 2 and "--rerun 'nope': expected one of" in r.stderr and "Traceback" not in r.stderr
 
 

@@ -5,14 +5,12 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import optuna
 import pytest
 from campaign_plugins import OPTIMUM
-from conftest import REPO
+from helpers import rig
 
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, Objective, aggregate, load_tune, run_value
@@ -80,25 +78,16 @@ def test_toy_study_finds_the_optimum_and_resumes(toy):
     assert sum(t.state.name == "COMPLETE" for t in study.trials) == 45
 
     # the best gains are an overrides file that rig run and rig suite accept, and give the best trial's value
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "run",
-            str(toy / "toy.yaml"),
-            "--set-file",
-            str(out / BEST_FILE),
-            "--rerun",
-            "off",
-            "--json",
-            "--out",
-            str(toy / "run"),
-        ],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        cwd=REPO,
+    r = rig(
+        "run",
+        str(toy / "toy.yaml"),
+        "--set-file",
+        str(out / BEST_FILE),
+        "--rerun",
+        "off",
+        "--json",
+        "--out",
+        str(toy / "run"),
         timeout=120,
     )
     assert r.returncode == 0, r.stderr
@@ -106,25 +95,16 @@ def test_toy_study_finds_the_optimum_and_resumes(toy):
     (toy / "suite.yaml").write_text(
         "schema_version: 1\nname: s\ncontrollers: ['campaign_plugins:Toy']\nprofiles: [toy.yaml]\n"
     )
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rig",
-            "suite",
-            str(toy / "suite.yaml"),
-            "--set-file",
-            str(out / BEST_FILE),
-            "--rerun",
-            "off",
-            "--quiet",
-            "--out",
-            str(toy / "suite"),
-        ],
-        capture_output=True,
-        text=True,
-        env=ENV,
-        cwd=REPO,
+    r = rig(
+        "suite",
+        str(toy / "suite.yaml"),
+        "--set-file",
+        str(out / BEST_FILE),
+        "--rerun",
+        "off",
+        "--quiet",
+        "--out",
+        str(toy / "suite"),
         timeout=120,
     )
     assert r.returncode == 0, r.stderr

@@ -248,7 +248,7 @@ def _dot(a, b):
 
 
 @njit(cache=True)
-def bs_step(st, pr, meas, ref, centres, nn, diag):
+def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kernel: one tick, straight-line for speed (README)
     """One tick of the backstepping core; updates ``st``, ``nn`` and ``diag`` in place; returns u (V) in [0, 10]."""
     dt = pr[DT]
     y = meas[0]

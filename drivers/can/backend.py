@@ -123,7 +123,7 @@ def open_log_writer(path: Path, channel: Any) -> can.Listener:
     return can.CanutilsLogWriter(path, channel=str(channel))
 
 
-def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
+def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:  # noqa: C901 - issue 17: to split
     """Check the CAN options before anything opens; raises InputError with the key named and what was expected."""
     bad_keys = [k for k in options if not isinstance(k, str)]
     if bad_keys:
@@ -380,7 +380,7 @@ class CANBackend(Backend):
         self._log_msg(msg)
 
     # per tick ----------------------------------------------------------------------------------------------------
-    def _read(self, tick: int) -> np.ndarray:
+    def _read(self, tick: int) -> np.ndarray:  # noqa: C901 - issue 17: to split
         self._tick = tick
         self._seq = 0
         self._before_sync(tick)

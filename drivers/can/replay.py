@@ -69,7 +69,7 @@ def _why(e: BaseException) -> str:
     return (text[:160] + "…") if len(text) > 160 else (text or "unreadable")
 
 
-def load_log(path: Path) -> ReplayLog:
+def load_log(path: Path) -> ReplayLog:  # noqa: C901 - issue 17: to split
     """DAQ frames per tick, the recorded command per tick, and the number of ticks; raises InputError naming the
     file and the frame. The result is cached per file (path, size, modification time)."""
     path = Path(path)

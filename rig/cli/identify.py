@@ -141,7 +141,7 @@ def list_params() -> int:
     return 0
 
 
-def cmd_identify(a: argparse.Namespace) -> int:
+def cmd_identify(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
     if a.list_params:
         return list_params()
     if not a.runs:

@@ -62,7 +62,7 @@ def show_json(run: RunDir) -> dict[str, Any]:
     return out
 
 
-def show_text(run: RunDir, max_events: int = 20) -> str:
+def show_text(run: RunDir, max_events: int = 20) -> str:  # noqa: C901 - issue 17: to split
     rec = run.record
     lines: list[str] = []
     be = rec.get("backend") or {}

@@ -47,7 +47,7 @@ def _megabytes(path: Path) -> float:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) / 1e6
 
 
-def cmd_suite(a: argparse.Namespace) -> int:
+def cmd_suite(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
     if a.jobs < 1:
         raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
     if a.seed is not None and a.seed < 0:

@@ -126,7 +126,7 @@ def _scan(prob: Problem, theta: np.ndarray, width: float, points: int, say: Say)
     return improved, theta
 
 
-def fit(
+def fit(  # noqa: C901 - issue 17: to split
     recordings: list[Recording],
     base: Base,
     names: list[str],

@@ -56,7 +56,7 @@ def _bad(path: Path, msg: str) -> InputError:
     return InputError(f"{path}: {msg}")
 
 
-def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Recording:
+def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Recording:  # noqa: C901 - issue 17: to split
     """Read and check a run directory; raises InputError (one line) for a recording identification cannot use."""
     run_dir = Path(run_dir)
     sig_path = run_dir / records.SIGNALS_FILE

@@ -57,7 +57,7 @@ class _Stop(Exception):
     pass
 
 
-def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
+def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:  # noqa: C901 - issue 17: to split
     """Attach the shared buffers, then append the finished rows every INTERVAL_S until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the rig handles Ctrl-C and tells this process when to stop
 

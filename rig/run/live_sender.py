@@ -40,7 +40,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, release_evt) -> None:
+def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, release_evt) -> None:  # noqa: C901 - issue 17: to split
     """The sender process: attach the shared buffers, warm up, then send finished rows every ~25 ms."""
     report = TelemetryReport(cfg["mode"], live=True)
     buf = None

@@ -42,7 +42,7 @@ class LoopResult:
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
-def run_loop(
+def run_loop(  # noqa: C901 - issue 17: to split
     backend: Backend,
     controller: Controller,
     refs: np.ndarray,

@@ -140,7 +140,7 @@ def _checked(hook: Callable[[], Any], kind: type) -> Any:
     return value
 
 
-def _finish(ctx: RunContext) -> RunResult:
+def _finish(ctx: RunContext) -> RunResult:  # noqa: C901 - issue 17: to split
     """Outcome, metrics and every writer's files, then the final record.json."""
     plan, record, result = ctx.plan, ctx.record, ctx.result
     assert result is not None

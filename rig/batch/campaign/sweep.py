@@ -42,7 +42,7 @@ def _check_name(name: str, where: str, factor: bool) -> None:
         raise ValueError(f"{where}: expected a profile path such as plant.params.fc_ext_n")
 
 
-def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, Any]]]:
+def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, Any]]]:  # noqa: C901 - issue 17: to split
     """The swept variables and the points (one dict per point: variable name -> value), in plan order."""
     if sweep is None:
         return [], [{}]
@@ -222,7 +222,7 @@ def _resolve_path(path: Path, rel: str) -> Path:
     return Path(rel) if Path(rel).is_absolute() else path.parent / rel
 
 
-def load_campaign(
+def load_campaign(  # noqa: C901 - issue 17: to split
     path: str | Path,
     overrides: tuple[str, ...] = (),
     keep: Optional[str] = None,

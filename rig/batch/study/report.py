@@ -12,7 +12,7 @@ def _f(v: float | None, nd: int = 3) -> str:
     return "–" if v is None else f"{v:.{nd}f}"
 
 
-def readings_markdown(study: Study, result: dict[str, Any]) -> str:
+def readings_markdown(study: Study, result: dict[str, Any]) -> str:  # noqa: C901 - issue 17: to split
     spec = study.spec
     an = result["analysis"]
     cases = [p.name for p in study.cases]

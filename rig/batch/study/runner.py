@@ -43,7 +43,7 @@ class Task:
 ALL_SECTIONS = ("readings", "variants", "generalisation", "warm_start")
 
 
-def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:
+def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:  # noqa: C901 - issue 17: to split
     spec = study.spec
     tasks: list[Task] = []
     if "readings" in sections:

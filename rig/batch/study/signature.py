@@ -15,7 +15,7 @@ from rig.controllers import controller_class
 from rig.core.metrics import in_window
 
 
-def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
+def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:  # noqa: C901 - issue 17: to split
     """What the run's signals say about why it did what it did, over the metric window (the last ``window_s``).
 
     Fractions of the window are in [0, 1]. ``on_stop``: the true piston within 0.5 mm of a stroke end;
@@ -150,7 +150,7 @@ def _theta_bounds(record: dict[str, Any]) -> tuple[list[float], list[float]] | N
     return lo, hi
 
 
-def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:
+def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:  # noqa: C901 - issue 17: to split
     """One line on what the run's signals show, most telling first (the rule of thumb is stated, not tuned)."""
     if outcome == "ERROR":
         return f"ended ERROR: {reason.split(' at t = ')[0]}" + (

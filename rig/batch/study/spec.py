@@ -139,7 +139,7 @@ class Study:
     cases: tuple[Profile, ...]
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path) -> Study:  # noqa: C901 - issue 17: to split
     """Load and check a study file: the suite, every controller and every parameter a reading sets (validated by
     the controller's own ``Params`` on every case). Raises :class:`ProfileError` with one line."""
     path = Path(path)

@@ -126,7 +126,7 @@ class Tune:
     notes: list[str] = field(default_factory=list)
 
 
-def load_tune(path: str | Path, overrides: tuple[str, ...] = ()) -> Tune:
+def load_tune(path: str | Path, overrides: tuple[str, ...] = ()) -> Tune:  # noqa: C901 - issue 17: to split
     """Load and validate a tune file: the space, the profiles with the overrides, and one trial's runs of each
     controller (its base gains) and each space bound; raises :class:`ProfileError` with one line."""
     path = Path(path)

@@ -1,0 +1,120 @@
+"""What the tests share: the rig's command line as a user runs it, a short profile, and backends and controllers
+for fault paths. Tests import it as ``helpers`` (pytest puts tests/ on the path); the rig processes a test starts
+find it too (``PYTHONPATH`` in :func:`rig_env`), so ``helpers:RecordingSim`` names a plugin backend anywhere."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from rig.controllers.baseline import BaselineController
+from rig.core.errors import BackendIOError
+from rig.drivers.sim import SimBackend
+from rig.profile.load import load_profile_text
+
+TESTS = Path(__file__).resolve().parent
+REPO = TESTS.parent
+#: the installed console script, as a user runs it (not ``python -m rig``, which would put the working directory
+#: on sys.path)
+RIG = Path(sys.executable).with_name("rig")
+
+SHORT_PROFILE = """
+schema_version: 1
+name: short
+description: a 3 s 0.5 Hz sinusoid for quick tests
+duration_s: 3
+seed: 7
+reference: {kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}
+metrics: {window_s: 1}
+criteria:
+  s1rms_mm: {max: 50}
+"""
+
+
+def make_profile(text: str = SHORT_PROFILE, overrides=()):
+    return load_profile_text(text, "test.yaml", overrides)
+
+
+class RecordingSim(SimBackend):
+    """The sim backend, remembering every command written, optionally failing on a given tick."""
+
+    name = "recording-sim"
+    fail_on_tick: int | None = None
+    instances: list[RecordingSim] = []
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.writes: list[float] = []
+        RecordingSim.instances.append(self)
+
+    def _read(self, tick):
+        if self.fail_on_tick is not None and tick == self.fail_on_tick:
+            raise BackendIOError(f"{self.name}: simulated read failure at tick {tick}")
+        return super()._read(tick)
+
+    def _write(self, u_v):
+        self.writes.append(float(u_v))
+        super()._write(u_v)
+
+
+#: the recording backend by its plugin path, as a user would name an outside backend
+RECORDING = "helpers:RecordingSim"
+
+
+class NoInjectSim(RecordingSim):
+    """A backend that cannot inject sensor disturbances itself: the loop adds them in software."""
+
+    name = "no-inject-sim"
+    injects_sensor_disturbance = False
+
+
+class FaultyController(BaselineController):
+    """The baseline, until ``fault_tick``: then a NaN, a Ctrl-C or an exception (``fault``)."""
+
+    name = "faulty"
+    fault_tick = 500
+    fault = "nan"
+
+    def step(self, t_s, meas, ref):
+        if round(t_s / self.period_s) == self.fault_tick:
+            if self.fault == "nan":
+                return float("nan")
+            if self.fault == "interrupt":
+                raise KeyboardInterrupt
+            raise ZeroDivisionError("controller bug")
+        return super().step(t_s, meas, ref)
+
+
+def read_signals(run_dir: Path) -> dict[str, np.ndarray]:
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(Path(run_dir) / "signals.parquet")
+    return {k: t.column(k).to_numpy() for k in t.column_names}
+
+
+def rig_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of a rig process started by a test: this one, tests/ importable (plugins such as
+    ``helpers:RecordingSim``, ``broken_plugins:...``), plus ``env``."""
+    path = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "PYTHONPATH": path, **(env or {})}
+
+
+def rig(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, timeout: float = 300, **kw):
+    """Run ``rig ARGS`` to completion; returns the CompletedProcess (text stdout and stderr)."""
+    return subprocess.run(
+        [str(RIG), *map(str, args)], cwd=cwd, env=rig_env(env), capture_output=True, text=True, timeout=timeout, **kw
+    )
+
+
+def rig_popen(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, **kw) -> subprocess.Popen:
+    """Start ``rig ARGS`` (stdout and stderr piped, text; faulthandler on, so a hung process can be made to say
+    where every thread was with SIGABRT)."""
+    kw.setdefault("stdout", subprocess.PIPE)
+    kw.setdefault("stderr", subprocess.PIPE)
+    return subprocess.Popen(
+        [str(RIG), *map(str, args)], cwd=cwd, env=rig_env({"PYTHONFAULTHANDLER": "1", **(env or {})}), text=True, **kw
+    )
