@@ -54,17 +54,17 @@ def asked_for(run: RunDir) -> dict[str, Any]:
     rec = run.record
     out: dict[str, Any] = {}
     out.update(flatten(run.loaded_profile, "profile."))
-    ctl = rec.get("controller") or {}
+    ctl = rec.controller
     out["controller.name"] = ctl.get("name")
     out.update(flatten(ctl.get("params") or {}, "controller.params."))
     if isinstance(ctl.get("warm_start"), dict):
         out["controller.warm_start"] = ctl["warm_start"].get("from")
     skip = ("counts", "daq_status", "replay", "emulator")
-    be = {k: v for k, v in (rec.get("backend") or {}).items() if k not in skip}
+    be = {k: v for k, v in rec.backend.items() if k not in skip}
     out.update(flatten(be, "backend."))
-    out["seed"] = rec.get("seed")
-    out["realtime"] = rec.get("realtime")
-    out.update(flatten(rec.get("versions") or {}, "versions."))
+    out["seed"] = rec.seed
+    out["realtime"] = rec.section("realtime")  # None when the record does not say
+    out.update(flatten(rec.versions, "versions."))
     return {k: v for k, v in out.items() if k not in _VOLATILE_EXACT and not k.startswith(_VOLATILE)}
 
 
@@ -94,9 +94,9 @@ def judge(name: str, a: float | None, b: float | None, tolerance: float) -> str:
 def values(run: RunDir) -> dict[str, Any]:
     """The run's metrics, and for a real-time run its loop figures (lockstep lateness is the machine's, not the
     run's: not compared unless named)."""
-    out = dict(run.record.get("metrics") or {})
-    lp = run.record.get("loop") or {}
-    if run.record.get("realtime"):
+    out = dict(run.record.metrics)
+    lp = run.record.loop
+    if run.record.realtime:
         out["missed_ticks"] = lp.get("missed")
         out["late_p99_us"] = lp.get("late_p99_us")
         out["work_p99_us"] = lp.get("work_p99_us")

@@ -149,9 +149,9 @@ def export_run(
         if fmt == "csv":
             write_csv(path, cols)
         elif fmt == "mat":
-            write_mat(path, cols, run.record)
+            write_mat(path, cols, run.raw)
         else:
-            write_parquet(path, cols, run.record)
+            write_parquet(path, cols, run.raw)
     except (PermissionError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
         raise InputError(f"--out {path}: cannot write it ({e.strerror or e})") from None
     except OSError as e:  # a full disk, an I/O error: not the user's input

@@ -203,7 +203,7 @@ def run_labels(runs: Sequence[RunDir]) -> list[str]:
     for key in (
         lambda r: r.controller_name,
         lambda r: r.profile_name,
-        lambda r: f"seed {r.record.get('seed')}",
+        lambda r: f"seed {r.record.seed}",
         lambda r: r.label,
         lambda r: r.name,
     ):

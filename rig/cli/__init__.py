@@ -4,8 +4,9 @@ Each command lives in its own module under ``rig/cli/`` with a ``register(subpar
 lists them in the order ``rig --help`` shows them. A command's handler gets the parsed arguments and returns the
 exit status.
 
-Exit status: 0 every criterion passed, 1 a criterion failed, 2 bad input (profile, suite, argument), 3 error or
-abort (interlock trip, backend fault, exception, Ctrl-C). Bad input is one line on stderr.
+Exit status (the one table: :data:`rig.record.schema.EXIT_STATUS`): 0 every criterion passed, 1 a criterion failed,
+2 bad input (profile, suite, argument), 3 error or abort (interlock trip, backend fault, exception, Ctrl-C). Bad
+input is one line on stderr.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from rig.cli import (
 from rig.cli.common import EPILOG_EXIT, Parser
 from rig.core.errors import RigError
 from rig.core.provenance import rig_version, version_line
+from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
 
 #: the command modules, in --help order
 COMMANDS = (
@@ -89,15 +91,15 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if not a.command:
         ap.print_help()
-        return 2
+        return EXIT_BAD_INPUT
     try:
         return int(a.handler(a))
     except RigError as e:
         print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
-        return e.exit_status
-    except KeyboardInterrupt:
+        return error_exit_status(e)
+    except KeyboardInterrupt as e:
         print("rig: interrupted", file=sys.stderr)
-        return 3
+        return error_exit_status(e)
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error of the run
         sys.stderr.close()
         return 0
@@ -109,4 +111,4 @@ def main(argv: list[str] | None = None) -> int:
         )
         if os.environ.get("RIG_DEBUG"):
             traceback.print_exc()
-        return 3
+        return error_exit_status(e)

@@ -62,7 +62,7 @@ def cmd_plot(a: argparse.Namespace) -> int:
         raise InputError(f"--out {out}: no such directory {out.parent}")
     t_range = parse_range(a.t_range)
     if t_range is not None:
-        loops = [r.record.get("loop") or {} for r in runs]
+        loops = [r.record.loop for r in runs]
         end_s = max((lp.get("ticks") or 0) * (lp.get("period_s") or 1e-3) for lp in loops)
         if t_range[0] >= end_s:
             raise InputError(f"--range {a.t_range}: starts after the runs end (they span 0 to {end_s:.3f} s)")

@@ -11,6 +11,7 @@ from tabulate import tabulate
 
 from rig.core.metrics import TRACKING_METRICS
 from rig.record.read import RunDir, open_run, unit_of
+from rig.record.schema import Event, Measurement, Outcome
 
 #: metrics in the order a reader looks for them
 METRIC_ORDER = (*TRACKING_METRICS, "du_rms_v")
@@ -56,112 +57,155 @@ def _size(n: int | None) -> str:
 
 def show_json(run: RunDir) -> dict[str, Any]:
     """The record, unchanged, plus ``run_dir`` and ``artifact_bytes`` (None for a listed file that is missing)."""
-    out = dict(run.record)
+    out = dict(run.raw)
     out["run_dir"] = str(run.path)
     out["artifact_bytes"] = dict(run.artifacts())
     return out
 
 
-def show_text(run: RunDir, max_events: int = 20) -> str:  # noqa: C901 - issue 17: to split
+def show_text(run: RunDir, max_events: int = 20) -> str:
+    """The run for a terminal: a head, then one block per section the record holds (blank-line separated)."""
     rec = run.record
-    lines: list[str] = []
-    be = rec.get("backend") or {}
-    mode = "real time" if rec.get("realtime") else "lockstep"
-    lines += [
+    lines = _head(run)
+    for block in (
+        _criteria(rec.measurements),
+        _metrics(rec.metrics),
+        _loop(rec.loop, rec.realtime),
+        _backend(rec.backend),
+        _replay(rec.section("replay")),
+        _telemetry(rec.telemetry),
+        _events(rec.events, max_events),
+        _error(rec.error),
+        _files(run.artifacts()),
+        _versions(rec.versions),
+    ):
+        if block:
+            lines += ["", *block]
+    return "\n".join(lines)
+
+
+def _head(run: RunDir) -> list[str]:
+    rec = run.record
+    mode = "real time" if rec.realtime else "lockstep"
+    lines = [
         f"run      {run.path}",
         f"         {run.label} on {run.backend_name}, {mode}",
-        f"         started {rec.get('started_utc', '?')}, ended {rec.get('ended_utc') or '(not ended)'}",
-        f"outcome  {run.outcome}: {rec.get('outcome_reason', '')}",
+        f"         started {rec.started_utc or '?'}, ended {rec.ended_utc or '(not ended)'}",
+        f"outcome  {run.outcome}: {rec.outcome_reason}",
     ]
-    if run.outcome == "RUNNING":
+    if run.outcome == Outcome.RUNNING:
         lines.append(
             "         (still running, or its process died: then `rig recover DIR` completes the record from its "
             "journal)"
         )
-    meas = rec.get("measurements") or []
-    if meas:
-        rows = []
-        for m in meas:
-            lim = ", ".join(f"{k} {m[k]:g}" for k in ("min", "max") if m.get(k) is not None)
-            rows.append([m.get("outcome"), m.get("name"), _num(m.get("value")), lim])
-        lines += ["", "criteria", _indent(tabulate(rows, tablefmt="plain", disable_numparse=True))]
-    metrics = rec.get("metrics") or {}
-    if metrics:
-        keys = [k for k in METRIC_ORDER if k in metrics] + sorted(k for k in metrics if k not in METRIC_ORDER)
-        rows = [[k, _num(metrics[k]), unit_of(k)] for k in keys]
-        lines += ["", "metrics", _indent(tabulate(rows, tablefmt="plain", disable_numparse=True))]
-    lp = rec.get("loop") or {}
-    if lp:
-        lines += ["", "loop"]
-        t = f"  {lp.get('ticks', '?')} of {lp.get('ticks_planned', '?')} ticks, {lp.get('missed', 0)} missed"
-        if lp.get("wall_s") is not None:
-            t += f", {lp['wall_s']:.2f} s wall"
-        if lp.get("speed_factor"):
-            t += f" ({lp['speed_factor']:.0f}× real time)"
-        if lp.get("cpu_s") is not None:
-            t += f", {lp['cpu_s']:.2f} s CPU"
-        lines.append(t)
-        if rec.get("realtime") and lp.get("late_p50_us") is not None:  # lockstep has no deadlines to be late for
-            lines.append(
-                "  lateness p50 / p99 / p99.9 / max "
-                + " / ".join(_us(lp.get(k)) for k in ("late_p50_us", "late_p99_us", "late_p999_us", "late_max_us"))
-                + " µs"
-            )
-        if lp.get("work_p50_us") is not None:
-            lines.append(
-                "  work per tick p50 / p99 / max "
-                + " / ".join(_us(lp.get(k)) for k in ("work_p50_us", "work_p99_us", "work_max_us"))
-                + " µs"
-            )
+    return lines
+
+
+def _table(rows: list[list[Any]], **kw: Any) -> str:
+    return _indent(tabulate(rows, tablefmt="plain", disable_numparse=True, **kw))
+
+
+def _criteria(meas: list[Measurement]) -> list[str]:
+    if not meas:
+        return []
+    rows = []
+    for m in meas:
+        lim = ", ".join(f"{k} {v:g}" for k, v in (("min", m.min), ("max", m.max)) if v is not None)
+        rows.append([m.outcome, m.name, _num(m.value), lim])
+    return ["criteria", _table(rows)]
+
+
+def _metrics(metrics: dict[str, Any]) -> list[str]:
+    if not metrics:
+        return []
+    keys = [k for k in METRIC_ORDER if k in metrics] + sorted(k for k in metrics if k not in METRIC_ORDER)
+    return ["metrics", _table([[k, _num(metrics[k]), unit_of(k)] for k in keys])]
+
+
+def _loop(lp: dict[str, Any], realtime: bool) -> list[str]:
+    if not lp:
+        return []
+    t = f"  {lp.get('ticks', '?')} of {lp.get('ticks_planned', '?')} ticks, {lp.get('missed', 0)} missed"
+    if lp.get("wall_s") is not None:
+        t += f", {lp['wall_s']:.2f} s wall"
+    if lp.get("speed_factor"):
+        t += f" ({lp['speed_factor']:.0f}× real time)"
+    if lp.get("cpu_s") is not None:
+        t += f", {lp['cpu_s']:.2f} s CPU"
+    lines = ["loop", t]
+    if realtime and lp.get("late_p50_us") is not None:  # lockstep has no deadlines to be late for
+        late = (lp.get(k) for k in ("late_p50_us", "late_p99_us", "late_p999_us", "late_max_us"))
+        lines.append("  lateness p50 / p99 / p99.9 / max " + " / ".join(map(_us, late)) + " µs")
+    if lp.get("work_p50_us") is not None:
+        work = (lp.get(k) for k in ("work_p50_us", "work_p99_us", "work_max_us"))
+        lines.append("  work per tick p50 / p99 / max " + " / ".join(map(_us, work)) + " µs")
+    return lines
+
+
+def _backend(be: dict[str, Any]) -> list[str]:
     counts = be.get("counts")
-    if counts or be.get("interface"):
-        lines += ["", f"backend  {be.get('name')} {be.get('interface', '')}/{be.get('channel', '')}".rstrip("/")]
-        if be.get("bitrate"):
-            lines.append(f"  {be['bitrate'] / 1e3:g} kbit/s, bus load {be.get('bus_load', 0):.0%}")
-        if counts:
-            lines.append("  " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in counts.items()))
-        if be.get("bus_log"):
-            fmt, base = be.get("bus_log_format", ""), be.get("bus_log_time_base", "")
-            lines.append(f"  bus log {be['bus_log']} ({fmt}), {base}")
-    rp = rec.get("replay")
-    if isinstance(rp, dict):
-        lines += [
-            "",
-            "replay",
-            f"  {rp.get('ticks_compared')} ticks compared with {rp.get('log')}: {rp.get('mismatches')} mismatches "
-            f"beyond {rp.get('tolerance_v', 0):g} V, max |du| {_num(rp.get('max_abs_du_v'))} V"
-            + (f", first at tick {rp['first_mismatch_tick']}" if rp.get("first_mismatch_tick") is not None else ""),
-        ]
-    tel = rec.get("telemetry")
-    if isinstance(tel, dict):
-        lines += ["", f"telemetry  {tel.get('mode')}: {tel.get('rrd') or 'no recording'}"]
-        for n in tel.get("notes") or []:
-            lines.append(f"  {n}")
-    events = rec.get("events") or []
-    if events:
-        shown = events if max_events <= 0 or len(events) <= max_events else events[-max_events:]
-        lines += ["", "events" + (f" (last {len(shown)} of {len(events)})" if len(shown) < len(events) else "")]
-        rows = [
-            ["" if e.get("t_s") is None else f"{e['t_s']:.3f} s", e.get("state", ""), e.get("message", "")]
-            for e in shown
-            if isinstance(e, dict)
-        ]
-        lines.append(_indent(tabulate(rows, tablefmt="plain", disable_numparse=True)))
-    if isinstance(rec.get("error"), dict):
-        lines += ["", f"error    {rec['error'].get('type')}: {rec['error'].get('message')} (traceback in record.json)"]
-    arts = run.artifacts()
-    if arts:
-        rows = [[a, _size(n)] for a, n in arts]
-        table = tabulate(rows, tablefmt="plain", disable_numparse=True, colalign=("left", "right"))
-        lines += ["", "files", _indent(table)]
-    v = rec.get("versions") or {}
-    if v:
-        git = ""
-        if v.get("rig_commit"):
-            git = f" (git {str(v['rig_commit'])[:12]}{', dirty' if v.get('rig_dirty') else ''})"
-        others = ", ".join(f"{k} {v[k]}" for k in ("python", "numpy", "numba", "python-can", "rerun-sdk") if k in v)
-        lines += ["", f"versions rig {v.get('rig', '?')}{git}; {others}"]
-    return "\n".join(lines)
+    if not (counts or be.get("interface")):
+        return []
+    lines = [f"backend  {be.get('name')} {be.get('interface', '')}/{be.get('channel', '')}".rstrip("/")]
+    if be.get("bitrate"):
+        lines.append(f"  {be['bitrate'] / 1e3:g} kbit/s, bus load {be.get('bus_load', 0):.0%}")
+    if counts:
+        lines.append("  " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in counts.items()))
+    if be.get("bus_log"):
+        fmt, base = be.get("bus_log_format", ""), be.get("bus_log_time_base", "")
+        lines.append(f"  bus log {be['bus_log']} ({fmt}), {base}")
+    return lines
+
+
+def _replay(rp: Any) -> list[str]:
+    if not isinstance(rp, dict):
+        return []
+    first = f", first at tick {rp['first_mismatch_tick']}" if rp.get("first_mismatch_tick") is not None else ""
+    return [
+        "replay",
+        f"  {rp.get('ticks_compared')} ticks compared with {rp.get('log')}: {rp.get('mismatches')} mismatches "
+        f"beyond {rp.get('tolerance_v', 0):g} V, max |du| {_num(rp.get('max_abs_du_v'))} V{first}",
+    ]
+
+
+def _telemetry(tel: dict[str, Any] | None) -> list[str]:
+    if tel is None:
+        return []
+    return [
+        f"telemetry  {tel.get('mode')}: {tel.get('rrd') or 'no recording'}",
+        *(f"  {n}" for n in tel.get("notes") or []),
+    ]
+
+
+def _events(events: list[Event], max_events: int) -> list[str]:
+    if not events:
+        return []
+    shown = events if max_events <= 0 or len(events) <= max_events else events[-max_events:]
+    title = "events" + (f" (last {len(shown)} of {len(events)})" if len(shown) < len(events) else "")
+    rows = [["" if e.t_s is None else f"{e.t_s:.3f} s", e.state, e.message] for e in shown]
+    return [title, _table(rows)]
+
+
+def _error(err: dict[str, Any] | None) -> list[str]:
+    if err is None:
+        return []
+    return [f"error    {err.get('type')}: {err.get('message')} (traceback in record.json)"]
+
+
+def _files(arts: list[tuple[str, int | None]]) -> list[str]:
+    if not arts:
+        return []
+    return ["files", _table([[a, _size(n)] for a, n in arts], colalign=("left", "right"))]
+
+
+def _versions(v: dict[str, Any]) -> list[str]:
+    if not v:
+        return []
+    git = ""
+    if v.get("rig_commit"):
+        git = f" (git {str(v['rig_commit'])[:12]}{', dirty' if v.get('rig_dirty') else ''})"
+    others = ", ".join(f"{k} {v[k]}" for k in ("python", "numpy", "numba", "python-can", "rerun-sdk") if k in v)
+    return [f"versions rig {v.get('rig', '?')}{git}; {others}"]
 
 
 def _indent(text: str, pad: str = "  ") -> str:

@@ -1,22 +1,19 @@
 """One exception family for the rig, split by when and where a failure happens.
 
 Every error the rig raises on purpose is a :class:`RigError`. The CLI turns each into one line on stderr and an
-exit status (``exit_status``); nothing else reaches the user as a traceback unless it is a bug.
+exit status (:func:`rig.record.schema.error_exit_status`: 2 for an :class:`InputError`, else 3); nothing else reaches
+the user as a traceback unless it is a bug.
 """
 
 from __future__ import annotations
 
 
 class RigError(Exception):
-    """Base class of every error the rig raises on purpose."""
-
-    exit_status = 3
+    """Base class of every error the rig raises on purpose (exit 3)."""
 
 
 class InputError(RigError):
     """Bad input from the user: a profile, a suite file, a CLI argument or a ``--set`` override (exit 2)."""
-
-    exit_status = 2
 
 
 class ProfileError(InputError):

@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from rig.core.errors import InputError
 from rig.record import files as records
+from rig.record.schema import Outcome, RunRecord
 
 #: units of the columns whose names do not end in one (the adaptive estimates, counters, plant internals)
 _UNIT_OF = {
@@ -84,10 +85,12 @@ class Marker:
 
 @dataclass
 class RunDir:
-    """One run directory: its record (read once) and its files."""
+    """One run directory: its record (read once, typed), the record as the file holds it, and its files."""
 
     path: Path
-    record: dict[str, Any]
+    record: RunRecord
+    #: record.json as read (``rig show --json`` and the exports carry it unchanged)
+    raw: dict[str, Any]
     _signals: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     # identity ----------------------------------------------------------------------------------------------------
@@ -97,37 +100,35 @@ class RunDir:
 
     @property
     def profile_name(self) -> str:
-        return str((self.record.get("profile") or {}).get("name", "?"))
+        return self.record.profile_name
 
     @property
     def controller_name(self) -> str:
-        return str((self.record.get("controller") or {}).get("name", "?"))
+        return self.record.controller_name
 
     @property
     def backend_name(self) -> str:
-        return str((self.record.get("backend") or {}).get("name", "?"))
+        return self.record.backend_name
 
     @property
-    def outcome(self) -> str:
-        return str(self.record.get("outcome", "?"))
+    def outcome(self) -> Outcome:
+        return self.record.outcome
 
     @property
     def label(self) -> str:
         """``profile × controller (seed N)`` — how figures and tables name a run."""
-        seed = self.record.get("seed")
+        seed = self.record.seed
         return f"{self.profile_name} × {self.controller_name}" + (f" (seed {seed})" if seed is not None else "")
 
     @property
     def loaded_profile(self) -> dict[str, Any]:
-        prof = self.record.get("profile") or {}
-        loaded = prof.get("loaded") if isinstance(prof, dict) else None
-        return loaded if isinstance(loaded, dict) else {}
+        return self.record.loaded_profile
 
     # files -------------------------------------------------------------------------------------------------------
     def artifacts(self) -> list[tuple[str, int | None]]:
         """Every file the record lists, with its size in bytes (None: listed but missing), then any file in the
         directory the record does not list."""
-        listed = [a for a in self.record.get("artifacts") or [] if isinstance(a, str)]
+        listed = self.record.artifacts
         out: list[tuple[str, int | None]] = []
         for a in listed:
             p = self.path / a
@@ -146,7 +147,7 @@ class RunDir:
         if not path.is_file():
             why = (
                 "the run is still going, or its process died: rig recover completes it from its journal"
-                if self.outcome == "RUNNING"
+                if self.outcome == Outcome.RUNNING
                 else "the run ended before its first tick?"
             )
             raise InputError(f"{self.path}: no {records.SIGNALS_FILE} ({why})")
@@ -196,23 +197,19 @@ class RunDir:
     def markers(self) -> list[Marker]:
         """Events with a time that a reader should see on a figure: trips, faults, aborts (not the routine ones)."""
         out = []
-        for ev in self.record.get("events") or []:
-            if not isinstance(ev, dict) or ev.get("t_s") is None:
+        for ev in self.record.events:
+            if ev.t_s is None:
                 continue
-            state = str(ev.get("state", ""))
-            msg = str(ev.get("message", ""))
+            state, msg = ev.state, ev.message
             if state == "fault" or (state == "safe-stop" and not msg.startswith("loop finished")):
                 if state == "fault" and msg.startswith("outcome "):
                     continue  # the outcome line repeats the fault's message
-                try:
-                    out.append(Marker(float(ev["t_s"]), state, msg))
-                except (TypeError, ValueError):
-                    continue
+                out.append(Marker(float(ev.t_s), state, msg))
         return out
 
     def stroke_m(self) -> float:
         """The cylinder's stroke: the plant's (sim, emulator), else the profile's plant parameters, else 0.2 m."""
-        plant = (self.record.get("backend") or {}).get("plant")
+        plant = self.record.backend.get("plant")
         for source in (plant, (self.loaded_profile.get("plant") or {}).get("params")):
             if isinstance(source, dict) and isinstance(source.get("stroke_m"), (int, float)):
                 return float(source["stroke_m"])
@@ -244,59 +241,15 @@ def open_run(path: str | Path) -> RunDir:
         raise InputError(f"{p}: no such run directory")
     if not p.is_dir():
         raise InputError(f"{p}: not a run directory (give the directory that holds record.json)")
-    rec = records.read_record(p, need=("outcome",))
-    _check_shape(p / records.RECORD_FILE, rec)
-    return RunDir(p, rec)
+    raw = records.read_record(p, need=("outcome",))
+    return RunDir(p, RunRecord.from_json_dict(raw, p / records.RECORD_FILE), raw)
 
 
-_Number = (int, float)
-# the sections every reader of a record (show, compare, plot, export) relies on, and what they hold
-_SECTIONS: dict[str, type | tuple[type, ...]] = {
-    "outcome": str,
-    "outcome_reason": str,
-    "profile": dict,
-    "controller": dict,
-    "backend": dict,
-    "versions": dict,
-    "loop": dict,
-    "metrics": dict,
-    "measurements": list,
-    "events": list,
-    "artifacts": list,
-    "safe_stop": dict,
-    "telemetry": dict,
-    "replay": dict,
-    "error": dict,
-    "seed": int,
-    "realtime": bool,
-}
-
-
-def _check_shape(path: Path, rec: dict) -> None:
-    """Refuse (InputError, one line naming the field) a record whose sections are not what this rig writes."""
-
-    def bad(field: str, expected: str, got: Any) -> InputError:
-        return InputError(f"{path}: {field}: expected {expected}, got {type(got).__name__} (a damaged record?)")
-
-    for key, kind in _SECTIONS.items():
-        v = rec.get(key)
-        if v is not None and (not isinstance(v, kind) or (kind is int and isinstance(v, bool))):
-            raise bad(key, f"a JSON {getattr(kind, '__name__', kind)}", v)
-    for section in ("metrics", "loop"):
-        for k, v in (rec.get(section) or {}).items():
-            if v is not None and (not isinstance(v, _Number) or isinstance(v, bool)):
-                raise bad(f"{section}.{k}", "a number or null", v)
-    for section in ("measurements", "events"):
-        for i, item in enumerate(rec.get(section) or []):
-            if not isinstance(item, dict):
-                raise bad(f"{section}[{i}]", "an object", item)
-    for i, m in enumerate(rec.get("measurements") or []):
-        for k in ("value", "min", "max"):
-            if m.get(k) is not None and (not isinstance(m[k], _Number) or isinstance(m[k], bool)):
-                raise bad(f"measurements[{i}].{k}", "a number or null", m[k])
-    for i, e in enumerate(rec.get("events") or []):
-        if e.get("t_s") is not None and not isinstance(e["t_s"], _Number):
-            raise bad(f"events[{i}].t_s", "a number or null", e["t_s"])
+def read_run_record(run_dir: Path) -> RunRecord:
+    """The record of a run directory, checked (:meth:`RunRecord.from_json_dict`); raises InputError (one line) if
+    there is none, it cannot be read, or a section is not what this rig writes."""
+    raw = records.read_record(run_dir, need=("outcome",))
+    return RunRecord.from_json_dict(raw, Path(run_dir) / records.RECORD_FILE)
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:

@@ -1,8 +1,9 @@
 """Per-tick storage of a run and the record's columns built from it.
 
 The loop copies one row per tick into :class:`Buffers`, preallocated before it starts (nothing allocates inside a
-tick). :func:`signal_columns` turns rows into the named columns of ``signals.parquet`` and ``timing.parquet``; the
-telemetry sender and the journal read the same buffers from another process while the loop runs.
+tick); their shape follows the run's :class:`~rig.run.layout.SignalLayout`, which turns rows into the named columns
+of ``signals.parquet`` and ``timing.parquet``. The telemetry sender and the journal read the same buffers from
+another process while the loop runs.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rig.core.contract import MEASUREMENT_NAMES, REF_COLUMNS
+from rig.run.layout import SignalLayout
 
 
 @dataclass
@@ -36,7 +37,7 @@ class Buffers:
     shm: shared_memory.SharedMemory | None = None
 
     @staticmethod
-    def _layout(n: int, n_diag: int, n_truth: int):
+    def _arrays(n: int, n_diag: int, n_truth: int):
         return (
             ("tick", (n,), np.int64),
             ("meas", (n, 3), np.float64),
@@ -48,11 +49,16 @@ class Buffers:
             ("work_ns", (n,), np.int64),
         )
 
+    @staticmethod
+    def _shape(layout: SignalLayout) -> tuple[int, int, int]:
+        """Rows, diagnostics and truth columns of a run's buffers."""
+        return layout.n_ticks, len(layout.diagnostic_names), len(layout.truth_names)
+
     @classmethod
     def _carve(cls, buf, n, n_diag, n_truth, shm=None) -> Buffers:
         arrays: dict[str, Any] = {}
         off = 0
-        for name, shape, dt in cls._layout(n, n_diag, n_truth):
+        for name, shape, dt in cls._arrays(n, n_diag, n_truth):
             size = int(np.prod(shape)) * np.dtype(dt).itemsize
             arrays[name] = np.ndarray(shape, dtype=dt, buffer=buf, offset=off) if size or name != "truth" else None
             off += size
@@ -61,12 +67,15 @@ class Buffers:
         return cls(**arrays, shm=shm)
 
     @classmethod
-    def nbytes(cls, n: int, n_diag: int, n_truth: int) -> int:
-        return sum(int(np.prod(s)) * np.dtype(d).itemsize for _, s, d in cls._layout(n, n_diag, n_truth))
+    def nbytes(cls, layout: SignalLayout) -> int:
+        """Bytes the buffers of a run of this layout take."""
+        return sum(int(np.prod(s)) * np.dtype(d).itemsize for _, s, d in cls._arrays(*cls._shape(layout)))
 
     @classmethod
-    def allocate(cls, n: int, n_diag: int, n_truth: int, shared: bool = False) -> Buffers:
-        size = max(1, cls.nbytes(n, n_diag, n_truth))
+    def allocate(cls, layout: SignalLayout, shared: bool = False) -> Buffers:
+        """Zeroed buffers for every tick of the run; ``shared``: in shared memory, for another process to read."""
+        n, n_diag, n_truth = cls._shape(layout)
+        size = max(1, cls.nbytes(layout))
         if shared:
             shm = shared_memory.SharedMemory(create=True, size=size)
             b = cls._carve(shm.buf, n, n_diag, n_truth, shm)
@@ -79,10 +88,16 @@ class Buffers:
         return b
 
     @classmethod
-    def attach(cls, name: str, n: int, n_diag: int, n_truth: int) -> Buffers:
+    def attach(cls, name: str, layout: SignalLayout) -> Buffers:
         """The buffers another process allocated with ``shared=True`` (read them; never write)."""
         shm = shared_memory.SharedMemory(name=name)
-        return cls._carve(shm.buf, n, n_diag, n_truth, shm)
+        return cls._carve(shm.buf, *cls._shape(layout), shm)
+
+    @property
+    def shared_name(self) -> str:
+        """The name of the shared-memory block (for :meth:`attach` in another process)."""
+        assert self.shm is not None, "buffers allocated with shared=False"
+        return self.shm.name
 
     def finished_rows(self, start: int = 0) -> int:
         """Rows finished so far (for a reader in another process)."""
@@ -100,43 +115,3 @@ class Buffers:
         if unlink:
             self.shm.unlink()
         self.shm = None
-
-
-def signal_columns(
-    buf: Buffers,
-    a: int,
-    b: int,
-    period_s: float,
-    refs: np.ndarray,
-    dist: np.ndarray,
-    diag_names,
-    truth_names,
-    load: np.ndarray | None = None,
-) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Named per-tick signals of rows [a, b) (what signals.parquet holds) and their timing (timing.parquet).
-
-    ``load`` (ticks, 2): the profile's load force and spring stiffness per tick, recorded as ``load_force_n`` and
-    ``load_stiffness_n_m`` (the load on the piston is load_force_n − load_stiffness_n_m·x); None: no such columns."""
-    ticks = buf.tick[a:b].copy()
-    cols: dict[str, np.ndarray] = {"tick": ticks, "t_s": ticks * period_s}
-    r = refs[ticks]
-    for j, name in enumerate(REF_COLUMNS):
-        cols[name] = r[:, j].copy()
-    for j, name in enumerate(MEASUREMENT_NAMES):
-        cols[name] = buf.meas[a:b, j].copy()
-    cols["dist_x_m"] = dist[ticks]
-    if load is not None:
-        cols["load_force_n"] = load[ticks, 0]
-        cols["load_stiffness_n_m"] = load[ticks, 1]
-    cols["s1_mm"] = (cols["y_x_m"] - cols["ref_x_m"]) * 1e3
-    cols["u_v"] = buf.u_v[a:b].copy()
-    cols["u_ctrl_v"] = buf.u_ctrl_v[a:b].copy()
-    if buf.truth is not None:
-        for j, name in enumerate(truth_names):
-            cols[name] = buf.truth[a:b, j].copy()
-        if "true_x_m" in cols:
-            cols["true_s1_mm"] = (cols["true_x_m"] - cols["ref_x_m"]) * 1e3
-    for j, name in enumerate(diag_names):
-        cols[f"ctrl_{name}"] = buf.diag[a:b, j].copy()
-    timing = {"tick": ticks, "late_us": buf.late_ns[a:b] / 1e3, "work_us": buf.work_ns[a:b] / 1e3}
-    return cols, timing

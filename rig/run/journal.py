@@ -15,8 +15,6 @@ reproduced bit for bit by running it again.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import multiprocessing as mp
 import os
 import platform
@@ -30,10 +28,14 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from rig.core import metrics as M
 from rig.core.errors import InputError
+from rig.core.metrics import percentile_us
 from rig.record import files as records
-from rig.run.buffers import Buffers, signal_columns
+from rig.record.read import read_run_record
+from rig.record.schema import Event, Outcome, RunRecord
+from rig.run.buffers import Buffers
+from rig.run.children import start_child
+from rig.run.layout import SignalLayout
 
 JOURNAL_FILE = "signals.journal.arrows"
 INTERVAL_S = 0.25
@@ -45,91 +47,83 @@ TIMING_COLUMNS = ("late_us", "work_us")
 # writing (the journal process)
 
 
-def _die_with_parent() -> None:
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
 class _Stop(Exception):
     pass
 
 
-def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:  # noqa: C901 - issue 17: to split
-    """Attach the shared buffers, then append the finished rows every INTERVAL_S until told to stop."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the rig handles Ctrl-C and tells this process when to stop
+def _parent_died(signum, frame):
+    raise _Stop
 
-    def parent_died(signum, frame):
-        raise _Stop
 
-    signal.signal(signal.SIGTERM, parent_died)
-    _die_with_parent()
-    try:
-        cpus = os.sched_getaffinity(0)
-        if len(cpus) > 1:  # off the CPU the real-time loop pins itself to (the last one)
-            os.sched_setaffinity(0, cpus - {max(cpus)})
-    except (AttributeError, OSError):
-        pass
-    buf = None
-    written = 0
-    writer = None
-    f = None
-    try:
-        buf = Buffers.attach(cfg["shm"], cfg["n"], cfg["n_diag"], cfg["n_truth"])
-        f = open(cfg["path"], "wb")
-        ready_q.put(("ready", None))
-        last_sync = time.monotonic()
+class _JournalStream:
+    """The journal file: one Arrow record batch per append of the rows finished since the last one."""
 
-        def append(upto: int) -> None:
-            nonlocal written, writer, last_sync
-            if upto <= written:
-                return
-            cols, timing = signal_columns(
-                buf,
-                written,
-                upto,
-                cfg["period_s"],
-                cfg["refs"],
-                cfg["dist"],
-                cfg["diag_names"],
-                cfg["truth_names"],
-                cfg.get("load"),
-            )
-            cols.update({k: timing[k] for k in TIMING_COLUMNS})
-            batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
-            if writer is None:
-                writer = pa.ipc.new_stream(f, batch.schema)
-            writer.write_batch(batch)
-            f.flush()  # into the page cache: survives the death of any process
-            written = upto
-            if time.monotonic() - last_sync > FSYNC_EVERY_S:
-                os.fsync(f.fileno())  # and now and then onto the disk: survives a power cut too
-                last_sync = time.monotonic()
+    def __init__(self, path: Path, buf: Buffers, layout: SignalLayout) -> None:
+        self.buf, self.layout = buf, layout
+        self.f = open(path, "wb")
+        self.writer: Any = None
+        self.written = 0
+        self.last_sync_s = time.monotonic()
 
+    def append(self, upto: int) -> None:
+        """Rows [written, upto) onto the file, flushed into the page cache (survives the death of any process)
+        and now and then fsync'ed onto the disk (survives a power cut too)."""
+        if upto <= self.written:
+            return
+        cols, timing = self.layout.columns(self.buf, self.written, upto)
+        cols.update({k: timing[k] for k in TIMING_COLUMNS})
+        batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
+        if self.writer is None:
+            self.writer = pa.ipc.new_stream(self.f, batch.schema)
+        self.writer.write_batch(batch)
+        self.f.flush()
+        self.written = upto
+        if time.monotonic() - self.last_sync_s > FSYNC_EVERY_S:
+            os.fsync(self.f.fileno())
+            self.last_sync_s = time.monotonic()
+
+    def follow(self, stop_evt, final_rows) -> None:
+        """Append the finished rows every INTERVAL_S until told to stop, then up to the run's last row; if the rig
+        dies (SIGTERM from the kernel), what it finished."""
         try:
             while not stop_evt.is_set():
-                append(buf.finished_rows(written))
+                self.append(self.buf.finished_rows(self.written))
                 stop_evt.wait(INTERVAL_S)
-            append(final_rows.value)
-        except _Stop:  # the rig died: keep what it finished
-            append(buf.finished_rows(written))
+            self.append(final_rows.value)
+        except _Stop:
+            self.append(self.buf.finished_rows(self.written))
+
+    def close(self) -> None:
+        try:
+            if self.writer is not None:
+                self.writer.close()
+            self.f.flush()
+            os.fsync(self.f.fileno())
+            self.f.close()
+        except OSError:
+            pass
+
+
+def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
+    """Attach the shared buffers, then append the finished rows every INTERVAL_S until told to stop."""
+    signal.signal(signal.SIGTERM, _parent_died)
+    start_child()
+    buf = None
+    stream = None
+    try:
+        layout = SignalLayout.from_plain(cfg["layout"])
+        buf = Buffers.attach(cfg["shm"], layout)
+        stream = _JournalStream(Path(cfg["path"]), buf, layout)
+        ready_q.put(("ready", None))
+        stream.follow(stop_evt, final_rows)
     except Exception as e:  # noqa: BLE001 - reported to the rig, which keeps running without a journal
         try:
             ready_q.put(("failed", f"{type(e).__name__}: {e}"))
         except Exception:  # noqa: BLE001
             pass
     finally:
-        try:
-            if writer is not None:
-                writer.close()
-            if f is not None:
-                f.flush()
-                os.fsync(f.fileno())
-                f.close()
-        except OSError:
-            pass
+        if stream is not None:
+            stream.close()
         if buf is not None:
             buf.release()
 
@@ -145,35 +139,11 @@ class Journal:
     ready_q: Any
 
     @classmethod
-    def start(
-        cls,
-        path: Path,
-        buf: Buffers,
-        refs,
-        dist,
-        period_s: float,
-        diag_names,
-        truth_names,
-        timeout_s: float = 30.0,
-        load=None,
-    ) -> Journal:
+    def start(cls, path: Path, buf: Buffers, layout: SignalLayout, timeout_s: float = 30.0) -> Journal:
         """Start the journal process and wait until it has the buffers; raises RuntimeError if it cannot."""
         ctx = mp.get_context("spawn")
         ready_q, stop_evt, final_rows = ctx.Queue(), ctx.Event(), ctx.Value("q", 0)
-        assert buf.shm is not None
-        cfg = {
-            "shm": buf.shm.name,
-            "n": len(buf.tick),
-            "n_diag": buf.diag.shape[1],
-            "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
-            "refs": refs,
-            "dist": dist,
-            "load": load,  # the profile's load forces per tick, or None (then no load columns)
-            "period_s": period_s,
-            "diag_names": tuple(diag_names),
-            "truth_names": tuple(truth_names),
-            "path": str(path),
-        }
+        cfg = {"shm": buf.shared_name, "layout": layout.to_plain(), "path": str(path)}
         proc = ctx.Process(
             target=_journal_main, name="rig-journal", daemon=True, args=(cfg, ready_q, stop_evt, final_rows)
         )
@@ -217,9 +187,10 @@ def process_identity() -> dict[str, Any]:
     return {"node": platform.node(), "pid": os.getpid(), "start_ticks": _start_ticks(os.getpid())}
 
 
-def still_running(rec: dict) -> bool:
-    """Whether the process a RUNNING record names is alive on this host (unknowable elsewhere: False)."""
-    proc = rec.get("process") or {}
+def still_running(process: dict[str, Any] | None) -> bool:
+    """Whether the process a RUNNING record names (its ``process`` section) is alive on this host (unknowable
+    elsewhere: False)."""
+    proc = process or {}
     if not isinstance(proc, dict) or proc.get("node") != platform.node() or not isinstance(proc.get("pid"), int):
         return False
     start = _start_ticks(proc["pid"])
@@ -250,25 +221,23 @@ def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
     return {name: table.column(name).to_numpy() for name in table.column_names}, len(batches)
 
 
-def recover(run_dir: Path) -> dict | None:
+def recover(run_dir: Path) -> RunRecord | None:
     """Complete the record of a run whose process died (outcome ``RUNNING``): signals and timing from the journal
     if there is one, outcome ABORTED. Returns the new record, or None when there was nothing to recover.
 
-    Raises InputError when ``run_dir`` holds no readable record.
+    Raises InputError when ``run_dir`` holds no readable record, or when its run is still going.
     """
     run_dir = Path(run_dir)
-    rec = records.read_record(run_dir)
-    if rec.get("outcome") != "RUNNING":
+    rec = read_run_record(run_dir)
+    if rec.outcome != Outcome.RUNNING:
         return None
-    if still_running(rec):
-        raise InputError(f"{run_dir}: the run is still going (process {rec['process']['pid']}); nothing to recover")
+    if still_running(rec.process):
+        raise InputError(f"{run_dir}: the run is still going (process {rec.process['pid']}); nothing to recover")
     journal = run_dir / JOURNAL_FILE
     cols: dict[str, np.ndarray] = {}
     n_batches = 0
     if journal.is_file():
         cols, n_batches = read_journal(journal)
-    rows = len(cols.get("tick", ()))
-    period_s = float(((rec.get("profile") or {}).get("loaded") or {}).get("period_s") or 1e-3)
     died = time.strftime(
         "%Y-%m-%dT%H:%M:%S",
         time.gmtime(os.path.getmtime(run_dir / records.RECORD_FILE if not journal.is_file() else journal)),
@@ -276,40 +245,50 @@ def recover(run_dir: Path) -> dict | None:
     # whatever else the run wrote before it died (a recording, a backend's log) is listed as it is
     own = {records.RECORD_FILE, records.SIGNALS_FILE, records.TIMING_FILE, JOURNAL_FILE}
     artifacts = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in own and p.name[0] != ".")
+    rows = len(cols.get("tick", ()))
     if rows:
-        timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
-        records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
-        records.write_parquet(run_dir / records.TIMING_FILE, timing)
+        period_s = float(rec.loaded_profile.get("period_s") or 1e-3)
+        reason = _write_recovered_signals(run_dir, rec, cols, n_batches, period_s)
         artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
-        last_t = float(cols["tick"][-1]) * period_s
-        reason = (
-            f"the rig process died during the run, after tick {int(cols['tick'][-1])} (t = {last_t:.3f} s); "
-            f"{rows} rows recovered from the journal ({n_batches} batches)"
-        )
-        late = timing.get("late_us", np.zeros(0)) * 1e3
-        work = timing.get("work_us", np.zeros(0)) * 1e3
-        rec["loop"] = {
-            "ticks": rows,
-            "late_p99_us": M.percentile_us(late, 99),
-            "work_p99_us": M.percentile_us(work, 99),
-            "late_max_us": float(np.max(late)) / 1e3 if len(late) else None,
-        }
     else:
         reason = (
             "the rig process died before any signal reached the disk (a lockstep run keeps its signals in "
             "memory until the end: run it again, a seeded run is reproduced bit for bit)"
         )
-        rec["loop"] = {"ticks": 0}
-    rec["outcome"] = "ABORTED"
-    rec["outcome_reason"] = reason
-    rec["ended_utc"] = None
-    rec["recovered"] = {"at_utc": records.utc_now(), "journal_rows": rows, "process_died_by_utc": died + "Z"}
-    rec.setdefault("metrics", {})
-    rec.setdefault("measurements", [])
-    rec.setdefault("events", [])
-    rec["events"].append({"t_s": None, "state": "fault", "message": f"recovered: {reason}"})
-    rec["artifacts"] = artifacts + [records.RECORD_FILE]
-    records.write_json(run_dir / records.RECORD_FILE, rec)
+        rec.loop = {"ticks": 0}
+    rec.outcome = Outcome.ABORTED
+    rec.outcome_reason = reason
+    rec.ended_utc = None
+    rec.recovered = {"at_utc": records.utc_now(), "journal_rows": rows, "process_died_by_utc": died + "Z"}
+    rec.metrics = rec.metrics  # kept as they were, or {}: every finished record has these sections
+    rec.measurements = rec.measurements
+    rec.events = [*rec.events, Event(t_s=None, state="fault", message=f"recovered: {reason}")]
+    rec.artifacts = artifacts + [records.RECORD_FILE]
+    records.write_json(run_dir / records.RECORD_FILE, rec.to_json_dict())
     if rows:
         journal.unlink()
     return rec
+
+
+def _write_recovered_signals(
+    run_dir: Path, rec: RunRecord, cols: dict[str, np.ndarray], n_batches: int, period_s: float
+) -> str:
+    """signals.parquet and timing.parquet from the journal's columns, and the loop's figures into ``rec``;
+    returns the outcome's reason."""
+    rows = len(cols["tick"])
+    timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
+    records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
+    records.write_parquet(run_dir / records.TIMING_FILE, timing)
+    last_t = float(cols["tick"][-1]) * period_s
+    late = timing.get("late_us", np.zeros(0)) * 1e3
+    work = timing.get("work_us", np.zeros(0)) * 1e3
+    rec.loop = {
+        "ticks": rows,
+        "late_p99_us": percentile_us(late, 99),
+        "work_p99_us": percentile_us(work, 99),
+        "late_max_us": float(np.max(late)) / 1e3 if len(late) else None,
+    }
+    return (
+        f"the rig process died during the run, after tick {int(cols['tick'][-1])} (t = {last_t:.3f} s); "
+        f"{rows} rows recovered from the journal ({n_batches} batches)"
+    )

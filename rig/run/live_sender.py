@@ -4,126 +4,144 @@ to Rerun, never from inside a tick.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import multiprocessing as mp
-import os
 import queue
-import signal
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
-from rig.run.buffers import Buffers, signal_columns
+from rig.record.schema import Event
+from rig.run.buffers import Buffers
+from rig.run.children import start_child
+from rig.run.layout import SignalLayout
 from rig.run.telemetry import (
-    _SERVING,
     BATCH_ROWS,
     Mode,
     TelemetryReport,
-    _recording,
     entity_groups,
+    keep_serving,
+    open_recording,
+    prime_recording,
     send_events,
     send_rows,
     viewer_reachable,
-    warm_up,
 )
 
-PR_SET_PDEATHSIG = 1
+#: columns the sender adds to the layout's: the loop's timing (µs) and the cumulative count of missed ticks
+TIMING_SERIES = ["late_us", "work_us", "missed_ticks"]
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to send SIGTERM to this process when its parent dies (prctl PR_SET_PDEATHSIG); no-op elsewhere."""
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
+class _Stream:
+    """The sending side of the sender process: one recording, the rows sent so far, and what it reports."""
 
+    def __init__(self, cfg: dict[str, Any], buf: Buffers, layout: SignalLayout, report: TelemetryReport) -> None:
+        self.cfg, self.buf, self.layout, self.report = cfg, buf, layout, report
+        self.period_s = layout.period_s
+        self.sent = 0
+        self.rec: Any = None
+        self.address: str | None = None
+        self.reachable: bool | None = None
+        self.last_probe_s = time.monotonic()
+        self.groups = entity_groups([*layout.names, *TIMING_SERIES])
 
-def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, release_evt) -> None:  # noqa: C901 - issue 17: to split
-    """The sender process: attach the shared buffers, warm up, then send finished rows every ~25 ms."""
-    report = TelemetryReport(cfg["mode"], live=True)
-    buf = None
-    # The rig process owns this one: a Ctrl-C at the terminal is the rig's to handle (it tells this process when to
-    # stop), and if the rig dies outright the kernel ends this process too, so that no server outlives it.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _die_with_parent()
-    try:
-        cpus = os.sched_getaffinity(0)
-        if len(cpus) > 1:  # keep off the CPU the real-time loop pins itself to (the last one)
-            os.sched_setaffinity(0, cpus - {max(cpus)})
-    except (AttributeError, OSError):
-        pass
-    try:
-        mode = Mode(cfg["mode"], cfg["url"])
-        buf = Buffers.attach(cfg["shm"], cfg["n"], cfg["n_diag"], cfg["n_truth"])
-        refs, dist, load = cfg["refs"], cfg["dist"], cfg["load"]
-
-        def columns_fn(a, b):
-            return signal_columns(buf, a, b, cfg["period_s"], refs, dist, cfg["diag_names"], cfg["truth_names"], load)
-
-        if cfg.get("debug_fail"):
-            raise RuntimeError("debug_fail: the sender was told to fail at start")
-        rec, address = _recording(
-            cfg["recording_id"], Path(cfg["rrd"]), mode, lambda m: ready_q.put(("note", m)), report.notes
+    def open(self, ready_q) -> None:
+        """The recording with the mode's sinks, every entity primed, and whether a viewer is there."""
+        self.rec, self.address = open_recording(
+            self.cfg["recording_id"],
+            Path(self.cfg["rrd"]),
+            Mode(self.cfg["mode"], self.cfg["url"]),
+            lambda m: ready_q.put(("note", m)),
+            self.report.notes,
         )
-        report.viewer = address
-        probe = columns_fn(0, 0)[0]
-        groups = entity_groups(list(probe) + ["late_us", "work_us", "missed_ticks"])
-        warm_up(rec, groups)
-        rec.flush(timeout_sec=5.0)
-        reachable = viewer_reachable(address)
-        ready_q.put(("ready", None))
-        max_lag = int(cfg["max_lag_s"] / cfg["period_s"])
-        sent = 0
-        last_probe = time.monotonic()
+        self.report.viewer = self.address
+        prime_recording(self.rec, self.groups)
+        self.rec.flush(timeout_sec=5.0)
+        self.reachable = viewer_reachable(self.address)
+
+    def follow(self, stop_evt, final_rows) -> None:
+        """One batch of finished rows per wake-up while the loop runs (the oldest dropped beyond ``max_lag_s``),
+        then every row up to the run's last."""
+        max_lag = int(self.cfg["max_lag_s"] / self.period_s)
         while True:
             done = stop_evt.is_set()
-            avail = final_rows.value if done else buf.finished_rows(sent)
-            if not done and avail - sent > max_lag:
-                skip = avail - sent - max_lag
-                report.rows_dropped += skip
-                sent += skip
-            while sent < avail:
-                b = min(avail, sent + BATCH_ROWS)
-                cols, timing = columns_fn(sent, b)
-                tb = time.perf_counter()
-                report.samples_sent += send_rows(rec, cols, timing, groups, cfg["period_s"], sent)
-                dt = time.perf_counter() - tb
-                report.max_batch_ms = max(report.max_batch_ms, dt * 1e3)
-                report.batches += 1
-                report.rows_sent += b - sent
-                sent = b
-                if cfg.get("debug_batch_delay_s"):
-                    time.sleep(cfg["debug_batch_delay_s"])
+            avail = final_rows.value if done else self.buf.finished_rows(self.sent)
+            if not done and avail - self.sent > max_lag:
+                skip = avail - self.sent - max_lag
+                self.report.rows_dropped += skip
+                self.sent += skip
+            while self.sent < avail:
+                self._send(min(avail, self.sent + BATCH_ROWS))
                 if not done:
                     break  # one batch per wake-up while live; catch up at the end
-            if done and sent >= avail:
-                break
-            if address and time.monotonic() - last_probe > 1.0:
-                last_probe = time.monotonic()
-                now = viewer_reachable(address)
-                if now != reachable:
-                    report.notes.append(f"viewer at {address} {'came back' if now else 'went away'} at row {sent}")
-                    reachable = now
-            time.sleep(cfg["interval_s"])
+            if done and self.sent >= avail:
+                return
+            self._probe_viewer()
+            time.sleep(self.cfg["interval_s"])
+
+    def _send(self, upto: int) -> None:
+        cols, timing = self.layout.columns(self.buf, self.sent, upto)
+        t0 = time.perf_counter()
+        self.report.samples_sent += send_rows(self.rec, cols, timing, self.groups, self.period_s, self.sent)
+        self.report.max_batch_ms = max(self.report.max_batch_ms, (time.perf_counter() - t0) * 1e3)
+        self.report.batches += 1
+        self.report.rows_sent += upto - self.sent
+        self.sent = upto
+        if self.cfg.get("debug_batch_delay_s"):
+            time.sleep(self.cfg["debug_batch_delay_s"])
+
+    def _probe_viewer(self) -> None:
+        """Note, once a second at most, a viewer that went away or came back."""
+        if not self.address or time.monotonic() - self.last_probe_s <= 1.0:
+            return
+        self.last_probe_s = time.monotonic()
+        now = viewer_reachable(self.address)
+        if now != self.reachable:
+            self.report.notes.append(
+                f"viewer at {self.address} {'came back' if now else 'went away'} at row {self.sent}"
+            )
+            self.reachable = now
+
+    def close(self, events_q) -> None:
+        """The supervisor's events, then everything flushed into run.rrd (and to the viewer)."""
         events = []
         while True:
             try:
                 events.append(events_q.get_nowait())
             except queue.Empty:
                 break
-        send_events(rec, events)
-        rec.flush(timeout_sec=10.0)
-        report.rrd = Path(cfg["rrd"]).name
-        if mode.serves:
+        send_events(self.rec, events)
+        self.rec.flush(timeout_sec=10.0)
+        self.report.rrd = Path(self.cfg["rrd"]).name
+
+
+def _sender_main(cfg: dict, ready_q, result_q, events_q, stop_evt, final_rows, release_evt) -> None:
+    """The sender process: attach the shared buffers, prime the recording, then send finished rows every ~25 ms."""
+    report: TelemetryReport | None = TelemetryReport(cfg["mode"], live=True)
+    buf = None
+    # The rig process owns this one: if the rig dies outright the kernel ends this process too, so that no server
+    # outlives it.
+    start_child()
+    try:
+        layout = SignalLayout.from_plain(cfg["layout"])
+        buf = Buffers.attach(cfg["shm"], layout)
+        if cfg.get("debug_fail"):
+            raise RuntimeError("debug_fail: the sender was told to fail at start")
+        assert report is not None
+        stream = _Stream(cfg, buf, layout, report)
+        stream.open(ready_q)
+        ready_q.put(("ready", None))
+        stream.follow(stop_evt, final_rows)
+        stream.close(events_q)
+        if Mode(cfg["mode"], cfg["url"]).serves:
             result_q.put(report.as_dict())
             report = None
             release_evt.wait()  # keep serving until the rig is told to stop
-        rec.disconnect()
+        stream.rec.disconnect()
     except BaseException as e:  # noqa: BLE001 - reported to the supervisor, which falls back
-        report.notes.append(f"sender failed: {type(e).__name__}: {e}")
-        report.notes.append(traceback.format_exc(limit=3))
+        if report is not None:
+            report.notes.append(f"sender failed: {type(e).__name__}: {e}")
+            report.notes.append(traceback.format_exc(limit=3))
         try:
             ready_q.put(("failed", repr(e)))
         except Exception:  # noqa: BLE001
@@ -143,13 +161,8 @@ class LiveSender:
         rrd: Path,
         mode: Mode,
         recording_id: str,
-        buf,
-        refs,
-        dist,
-        period_s: float,
-        diag_names,
-        truth_names,
-        load=None,
+        buf: Buffers,
+        layout: SignalLayout,
         max_lag_s: float = 1.0,
         interval_s: float = 0.025,
         debug_batch_delay_s: float = 0.0,
@@ -162,16 +175,8 @@ class LiveSender:
         self.final_rows = ctx.Value("q", 0)
         self.serving = mode.serves
         cfg = {
-            "shm": buf.shm.name,
-            "n": len(buf.tick),
-            "n_diag": buf.diag.shape[1],
-            "n_truth": 0 if buf.truth is None else buf.truth.shape[1],
-            "refs": refs,
-            "dist": dist,
-            "load": load,
-            "period_s": period_s,
-            "diag_names": tuple(diag_names),
-            "truth_names": tuple(truth_names),
+            "shm": buf.shared_name,
+            "layout": layout.to_plain(),
             "mode": mode.name,
             "url": mode.url,
             "rrd": str(rrd),
@@ -190,7 +195,7 @@ class LiveSender:
         self.notes: list[str] = []
 
     def start(self, timeout_s: float = 30.0, announce=None) -> bool:
-        """Start the process and wait until every entity is warmed up; False if it did not get ready."""
+        """Start the process and wait until every entity is primed; False if it did not get ready."""
         self.proc.start()
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
@@ -208,7 +213,7 @@ class LiveSender:
         self.notes.append(f"telemetry sender not ready after {timeout_s:g} s")
         return False
 
-    def event(self, ev: dict) -> None:
+    def event(self, ev: Event) -> None:
         try:
             self.events_q.put_nowait(ev)
         except Exception:  # noqa: BLE001 - events are telemetry, never a reason to fail the run
@@ -223,7 +228,7 @@ class LiveSender:
         except queue.Empty:
             report = None
         if self.serving and report is not None and self.proc.is_alive():
-            _SERVING.append(self)  # goes on serving until hold_open() returns
+            keep_serving(self)  # goes on serving until hold_open() returns
             return report
         self.disconnect()
         return report

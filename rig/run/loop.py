@@ -42,7 +42,73 @@ class LoopResult:
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
-def run_loop(  # noqa: C901 - issue 17: to split
+class _Deadlines:
+    """The absolute deadlines of a real-time loop (t0 + k·period on ``perf_counter_ns``): waits for a tick's, and
+    when a whole period is already gone skips to the current tick instead of bursting to catch up."""
+
+    __slots__ = ("t0_ns", "period_ns", "spin_ns", "max_late_ns", "max_missed", "n_ticks", "tick", "missed",
+                 "start_ns", "late_ns")  # fmt: skip
+
+    def __init__(self, pacer: Pacer, limits: Interlocks, n_ticks: int) -> None:
+        self.t0_ns = pacer.t0_ns
+        self.period_ns = pacer.period_ns
+        self.spin_ns = pacer.spin_ns
+        self.max_late_ns = int(limits.max_late_s * 1e9)
+        self.max_missed = limits.max_missed_ticks
+        self.n_ticks = n_ticks
+        self.tick = 0  # the tick to run next (after a skip: the current one)
+        self.missed = 0
+        self.start_ns = 0  # when the tick started, and how late (ns)
+        self.late_ns = 0
+
+    def wait(self, k: int) -> bool:
+        """Wait for tick ``k``'s deadline, or skip to the current tick (:attr:`tick`); False when no tick is left.
+        Raises SafetyTrip when the skipped ticks exceed the budget or the tick starts too late."""
+        clock = time.perf_counter_ns
+        deadline = self.t0_ns + k * self.period_ns
+        now = clock()
+        if now - deadline >= self.period_ns:
+            k_now = (now - self.t0_ns) // self.period_ns
+            self.missed += k_now - k
+            self.tick = k = k_now
+            if self.missed > self.max_missed:
+                raise SafetyTrip(
+                    f"loop overrun: {self.missed} missed ticks exceed the budget of {self.max_missed} (at tick {k})"
+                )
+            if k >= self.n_ticks:
+                return False
+            deadline = self.t0_ns + k * self.period_ns
+        else:
+            self.tick = k
+            rest = deadline - now - self.spin_ns
+            if rest > 0:
+                time.sleep(rest * 1e-9)
+            while clock() < deadline:
+                pass
+        self.start_ns = start = clock()
+        self.late_ns = late = start - deadline
+        if late > self.max_late_ns:
+            raise SafetyTrip(
+                f"loop overrun: tick {k} started {late / 1e3:.0f} µs late (limit {self.max_late_ns / 1e3:.0f} µs)"
+            )
+        return True
+
+
+def _interlock_trip(y: float, pa: float, pb: float, t_s: float, limits: Interlocks) -> SafetyTrip:
+    """The trip of a measurement beyond the interlocks (a position beyond the soft stroke limit first)."""
+    xl, pmin, pmax = limits.x_limit_m, limits.p_min_pa, limits.p_max_pa
+    if not (-xl <= y <= xl):
+        return SafetyTrip(
+            f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
+            f"±{xl * 1e3:.1f} mm at t = {t_s:.3f} s"
+        )
+    return SafetyTrip(
+        f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
+        f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {t_s:.3f} s"
+    )
+
+
+def run_loop(
     backend: Backend,
     controller: Controller,
     refs: np.ndarray,
@@ -65,11 +131,6 @@ def run_loop(  # noqa: C901 - issue 17: to split
     diagnostics = controller.diagnostics
     truth = backend.truth
     clock = time.perf_counter_ns
-    sleep = time.sleep
-    realtime = pacer.realtime
-    period_ns = pacer.period_ns
-    spin_ns = pacer.spin_ns
-    max_late_ns = int(limits.max_late_s * 1e9)
     xl = limits.x_limit_m
     pmin = limits.p_min_pa
     pmax = limits.p_max_pa
@@ -78,40 +139,16 @@ def run_loop(  # noqa: C901 - issue 17: to split
     injected = np.empty(3)  # the measurement with a software-injected disturbance; reused, never allocated per tick
     i = 0
     k = 0
-    missed = 0
     late = 0
     pacer.start()
-    t0 = pacer.t0_ns
+    # real time only: lockstep ticks run at once, and none is late or missed
+    deadlines = _Deadlines(pacer, limits, n_ticks) if pacer.realtime else None
     try:
         while k < n_ticks:
-            if realtime:
-                deadline = t0 + k * period_ns
-                now = clock()
-                if now - deadline >= period_ns:
-                    # a whole period is gone: skip to the current tick instead of bursting to catch up
-                    k_now = (now - t0) // period_ns
-                    missed += k_now - k
-                    k = k_now
-                    if missed > limits.max_missed_ticks:
-                        raise SafetyTrip(
-                            f"loop overrun: {missed} missed ticks exceed the budget of "
-                            f"{limits.max_missed_ticks} (at tick {k})"
-                        )
-                    if k >= n_ticks:
-                        break
-                    deadline = t0 + k * period_ns
-                else:
-                    rest = deadline - now - spin_ns
-                    if rest > 0:
-                        sleep(rest * 1e-9)
-                    while clock() < deadline:
-                        pass
-                start = clock()
-                late = start - deadline
-                if late > max_late_ns:
-                    raise SafetyTrip(
-                        f"loop overrun: tick {k} started {late / 1e3:.0f} µs late (limit {max_late_ns / 1e3:.0f} µs)"
-                    )
+            if deadlines is not None:
+                if not deadlines.wait(k):
+                    break
+                k, start, late = deadlines.tick, deadlines.start_ns, deadlines.late_ns
             else:
                 start = clock()
             meas = read(k)
@@ -122,16 +159,8 @@ def run_loop(  # noqa: C901 - issue 17: to split
             y = meas[0]
             pa = meas[1]
             pb = meas[2]
-            if not (-xl <= y <= xl):
-                raise SafetyTrip(
-                    f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
-                    f"±{xl * 1e3:.1f} mm at t = {k * period_s:.3f} s"
-                )
-            if not (pmin <= pa <= pmax and pmin <= pb <= pmax):
-                raise SafetyTrip(
-                    f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
-                    f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {k * period_s:.3f} s"
-                )
+            if not (-xl <= y <= xl and pmin <= pa <= pmax and pmin <= pb <= pmax):
+                raise _interlock_trip(y, pa, pb, k * period_s, limits)
             u = step(k * period_s, meas, refs[k])
             if not math.isfinite(u):
                 raise SafetyTrip(f"interlock: non-finite command {u!r} from the controller at t = {k * period_s:.3f} s")
@@ -149,6 +178,8 @@ def run_loop(  # noqa: C901 - issue 17: to split
             i += 1
             k += 1
     except BaseException as e:  # noqa: BLE001 - every way out of the loop ends in the safe state
+        if deadlines is not None:
+            k = max(k, deadlines.tick)  # a trip while skipping ticks names the tick it skipped to
         res.error = e
         res.trip_tick = k
         try:
@@ -156,5 +187,5 @@ def run_loop(  # noqa: C901 - issue 17: to split
         except BaseException as e2:  # noqa: BLE001
             res.events.append((k * period_s, f"disarm failed after the loop stopped: {e2!r}"))
     res.rows = i
-    res.missed = missed
+    res.missed = deadlines.missed if deadlines is not None else 0
     return res

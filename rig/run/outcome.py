@@ -6,15 +6,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.core import metrics as M
 from rig.core.errors import Aborted, RigError
+from rig.core.metrics import ROLLING_WINDOW_S, in_window, percentile_us, tracking_metrics
 from rig.profile.reference import amplitude_m
 from rig.profile.reference import period_s as ref_period_s
+from rig.record.schema import Measurement, Outcome, Verdict
 from rig.run.loop import LoopResult
 from rig.run.plan import RunPlan
 
 
-def classify(err: BaseException | None) -> tuple[str | None, str, str]:
+def classify(err: BaseException | None) -> tuple[Outcome | None, str, str]:
     """How a run ended: (outcome or None when the criteria decide, reason, the event's state).
 
     None: the loop ran to its end (PASS or FAIL by the criteria). A safety trip or any error of the rig: ERROR with
@@ -23,49 +24,46 @@ def classify(err: BaseException | None) -> tuple[str | None, str, str]:
     if err is None:
         return None, "loop finished; safe command written", "safe-stop"
     if isinstance(err, (KeyboardInterrupt, Aborted)):
-        return "ABORTED", str(err) or "interrupted (Ctrl-C)", "fault"
+        return Outcome.ABORTED, str(err) or "interrupted (Ctrl-C)", "fault"
     if isinstance(err, RigError):
-        return "ERROR", str(err), "fault"
-    return "ERROR", f"{type(err).__name__}: {err}", "fault"
+        return Outcome.ERROR, str(err), "fault"
+    return Outcome.ERROR, f"{type(err).__name__}: {err}", "fault"
 
 
-def evaluate_criteria(criteria: dict, values: dict) -> list[dict]:
+def evaluate_criteria(criteria: dict, values: dict) -> list[Measurement]:
     """Each criterion of the profile as a measurement: value, limits and PASS / FAIL / UNSET."""
     out = []
     for name, lim in criteria.items():
         v = values.get(name)
         if v is None:
-            status = "UNSET"
+            status = Verdict.UNSET
         else:
             ok = (lim.min is None or v >= lim.min) and (lim.max is None or v <= lim.max)
-            status = "PASS" if ok else "FAIL"
-        out.append({"name": name, "value": v, "min": lim.min, "max": lim.max, "outcome": status})
+            status = Verdict.PASS if ok else Verdict.FAIL
+        # the rig's own values, typed already: not validated again
+        out.append(Measurement.model_construct(name=name, value=v, min=lim.min, max=lim.max, outcome=status))
     return out
 
 
-def criteria_outcome(meas: list[dict]) -> tuple[str, str]:
-    failed = [m for m in meas if m["outcome"] != "PASS"]
+def criteria_outcome(meas: list[Measurement]) -> tuple[Outcome, str]:
+    """PASS when every measurement passed (or there are none), else FAIL with what failed, in words."""
+    failed = [m for m in meas if m.outcome != Verdict.PASS]
     if not meas:
-        return "PASS", "run completed; the profile sets no criteria"
+        return Outcome.PASS, "run completed; the profile sets no criteria"
     if not failed:
-        return "PASS", f"all {len(meas)} criteria passed"
-    parts = []
-    for m in failed:
-        if m.get("detail"):
-            parts.append(m["detail"])
-        elif m["outcome"] == "UNSET":
-            parts.append(f"{m['name']} not available")
-        else:
-            lim = " and ".join(
-                s
-                for s in (
-                    f">= {m['min']}" if m["min"] is not None else "",
-                    f"<= {m['max']}" if m["max"] is not None else "",
-                )
-                if s
-            )
-            parts.append(f"{m['name']} = {m['value']:.4g}, expected {lim}")
-    return "FAIL", "; ".join(parts)
+        return Outcome.PASS, f"all {len(meas)} criteria passed"
+    return Outcome.FAIL, "; ".join(_why(m) for m in failed)
+
+
+def _why(m: Measurement) -> str:
+    if m.detail:
+        return m.detail
+    if m.outcome == Verdict.UNSET:
+        return f"{m.name} not available"
+    lim = " and ".join(
+        s for s in (f">= {m.min}" if m.min is not None else "", f"<= {m.max}" if m.max is not None else "") if s
+    )
+    return f"{m.name} = {m.value:.4g}, expected {lim}"
 
 
 def compute_metrics(
@@ -77,12 +75,12 @@ def compute_metrics(
     amp = amplitude_m(spec.reference, plan.refs[:, 0])
     t = cols["t_s"]
     period = ref_period_s(spec.reference, spec.duration_s)  # None: aperiodic, the default window alone
-    roll = spec.metrics.convergence_window_s or max(M.ROLLING_WINDOW_S, period or 0.0)
+    roll = spec.metrics.convergence_window_s or max(ROLLING_WINDOW_S, period or 0.0)
     roll = min(roll, spec.duration_s)  # a window longer than the run measures nothing
-    tracking = M.tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
+    tracking = tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
     if "true_s1_mm" in cols:
         tracking.update(
-            M.tracking_metrics(
+            tracking_metrics(
                 t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, prefix="true_", rolling_s=roll
             )
         )
@@ -98,16 +96,16 @@ def compute_metrics(
         "wall_s": wall_s,
         "speed_factor": (sim_s / wall_s) if wall_s > 0 else None,
         "missed": int(result.missed) if result else 0,
-        "late_p50_us": M.percentile_us(late_ns, 50),
-        "late_p99_us": M.percentile_us(late_ns, 99),
-        "late_p999_us": M.percentile_us(late_ns, 99.9),
+        "late_p50_us": percentile_us(late_ns, 50),
+        "late_p99_us": percentile_us(late_ns, 99),
+        "late_p999_us": percentile_us(late_ns, 99.9),
         "late_max_us": (float(np.max(late_ns)) / 1e3) if rows else None,
-        "work_p50_us": M.percentile_us(work_ns, 50),
-        "work_p99_us": M.percentile_us(work_ns, 99),
+        "work_p50_us": percentile_us(work_ns, 50),
+        "work_p99_us": percentile_us(work_ns, 99),
         "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
     }
     u = cols["u_v"]
-    window = M.in_window(t, spec.duration_s, spec.metrics.window_s)
+    window = in_window(t, spec.duration_s, spec.metrics.window_s)
     # valve activity: rms of the command about the centre, over the metric window
     tracking["du_rms_v"] = float(np.sqrt(np.mean((u[window] - 5.0) ** 2))) if np.any(window) else None
     values = dict(tracking)

@@ -28,12 +28,13 @@ from rig.drivers.base import Backend, RunSetup
 from rig.profile.load import Profile
 from rig.profile.reference import disturbance_x_m, evaluate, load_force, trajectory
 from rig.record import files as records
+from rig.record.schema import Outcome, RunRecord, exit_status
 from rig.run.buffers import Buffers
 from rig.run.journal import JOURNAL_FILE, recover, still_running
+from rig.run.layout import SignalLayout
 from rig.run.telemetry import RRD_FILE, Mode
 from rig.run.writers import CONTROLLER_STATE_FILE
 
-OUTCOME_EXIT = {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3}
 PACKAGES = (
     "rig",
     "numpy",
@@ -88,9 +89,7 @@ class RunPlan:
     seed: int
     period_s: float
     n_ticks: int
-    refs: np.ndarray  # (n_ticks, 4): x, v, a, j of the reference at every tick
-    dist_x_m: np.ndarray  # (n_ticks,): the sensor disturbance of every tick (m)
-    load: np.ndarray | None  # (n_ticks, 2): load force (N) and spring stiffness (N/m) of every tick; None: no load
+    layout: SignalLayout  # the reference, disturbance and load of every tick, and the recorded columns
     trajectory: Trajectory
     telemetry: Mode
     warm_state: dict | None
@@ -104,20 +103,40 @@ class RunPlan:
     def spec(self):
         return self.profile.spec
 
+    @property
+    def refs(self) -> np.ndarray:
+        """(n_ticks, 4): x (m), v (m/s), a (m/s²), j (m/s³) of the reference at every tick."""
+        return self.layout.refs
+
+    @property
+    def dist_x_m(self) -> np.ndarray:
+        """(n_ticks,): the sensor disturbance of every tick (m)."""
+        return self.layout.dist_x_m
+
+    @property
+    def load(self) -> np.ndarray | None:
+        """(n_ticks, 2): load force (N) and spring stiffness (N/m) of every tick; None: no load."""
+        return self.layout.load
+
 
 @dataclass
 class RunResult:
-    outcome: str
+    """How one run ended: its outcome and reason, its directory and its record (typed, and as written)."""
+
+    outcome: Outcome
     reason: str
     out_dir: Path
-    record: dict
+    run_record: RunRecord
+    #: the record as record.json holds it (a JSON object: plain strings, numbers, lists and dicts)
+    record: dict[str, Any]
     #: SIGINT / SIGTERM that arrived while the safe state was reached or the record written: the run's record is
     #: complete, and the caller should stop as if interrupted now (a suite stops, the CLI exits 3)
     held_signals: list[str] = field(default_factory=list)
 
     @property
     def exit_status(self) -> int:
-        return OUTCOME_EXIT.get(self.outcome, 3)
+        """The exit status of this run (:data:`rig.record.schema.EXIT_STATUS`)."""
+        return exit_status(self.outcome)
 
 
 def package_versions() -> dict[str, Any]:
@@ -175,7 +194,7 @@ def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
             except InputError:
                 old = None
             # a live run is never replaced, whatever --overwrite says: its process would write over ours
-            if isinstance(old, dict) and old.get("outcome") == "RUNNING" and still_running(old):
+            if isinstance(old, dict) and old.get("outcome") == Outcome.RUNNING and still_running(old.get("process")):
                 raise InputError(
                     f"--out {out_dir}: a run is still going there (process {old['process']['pid']}); "
                     "choose a new directory"
@@ -194,7 +213,7 @@ def check_out_dir(out_dir: Path, overwrite: bool = False) -> Path:
     return out_dir
 
 
-def _clear_earlier_run(out_dir: Path) -> list[str]:
+def clear_earlier_run(out_dir: Path) -> list[str]:
     """Remove the files an earlier run left in ``out_dir`` (only the rig's own); returns their names."""
     removed = []
     try:
@@ -257,13 +276,12 @@ def _available_memory_bytes() -> int | None:
         return None
 
 
-def estimate_resources(
-    n_ticks: int, n_diag: int, n_truth: int, telemetry: bool, backend_bytes_per_tick: int = 0
-) -> tuple[int, int]:
-    """(memory, disk) in bytes that a run of ``n_ticks`` needs: the per-tick buffers, the columns built from them
+def estimate_resources(layout: SignalLayout, telemetry: bool, backend_bytes_per_tick: int = 0) -> tuple[int, int]:
+    """(memory, disk) in bytes that a run of this layout needs: the per-tick buffers, the columns built from them
     and the arrays prepared before the loop; the record's files at their uncompressed size."""
-    n_cols = 12 + n_diag + n_truth + 1
-    memory = Buffers.nbytes(n_ticks, n_diag, n_truth) + n_ticks * 8 * (n_cols + 4 + 1 + 3 + 3)
+    n_ticks = layout.n_ticks
+    n_cols = 12 + len(layout.diagnostic_names) + len(layout.truth_names) + 1
+    memory = Buffers.nbytes(layout) + n_ticks * 8 * (n_cols + 4 + 1 + 3 + 3)
     disk = n_ticks * (8 * n_cols + 24) + (n_ticks * RRD_BYTES_PER_TICK if telemetry else 0)
     disk += n_ticks * backend_bytes_per_tick
     return memory, disk
@@ -275,13 +293,7 @@ def _mb(n: float) -> str:
 
 def check_resources(plan: RunPlan) -> None:
     """Refuse (InputError) a run that cannot fit in memory or on the disk of its run directory."""
-    memory, disk = estimate_resources(
-        plan.n_ticks,
-        len(plan.controller_cls.diagnostic_names),
-        len(plan.backend_cls.truth_names),
-        plan.telemetry.name != "off",
-        plan.backend_cls.disk_bytes_per_tick,
-    )
+    memory, disk = estimate_resources(plan.layout, plan.telemetry.name != "off", plan.backend_cls.disk_bytes_per_tick)
     avail = _available_memory_bytes()
     hint = "shorten duration_s or split the run"
     if avail is not None and memory > 0.8 * avail:
@@ -365,9 +377,14 @@ def plan_run(req: RunRequest) -> RunPlan:
         seed=seed,
         period_s=period_s,
         n_ticks=n_ticks,
-        refs=refs,
-        dist_x_m=dist,
-        load=None if load is None else np.column_stack(load),
+        layout=SignalLayout(
+            period_s=period_s,
+            refs=refs,
+            dist_x_m=dist,
+            diagnostic_names=tuple(ctl_cls.diagnostic_names),
+            truth_names=tuple(be_cls.truth_names),
+            load=None if load is None else np.column_stack(load),
+        ),
         trajectory=traj,
         telemetry=tmode,
         warm_state=warm,

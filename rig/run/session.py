@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 from rig.controllers.base import Controller, LearningController
 from rig.drivers.base import Backend
@@ -35,17 +36,19 @@ class Session:
         plan.backend_cls.warm_up()
         backend = plan.backend_cls.create(plan.setup)
         self.backend = ctx.backend = backend
-        ctx.record["backend"] = backend.describe()
+        ctx.record.backend = backend.describe()
         controller = plan.controller_cls(plan.params, plan.period_s, plan.trajectory)
         self.controller = ctx.controller = controller
-        ctx.record["controller"] = controller.describe()
+        ctx.record.controller = controller.describe()
         ctx.event(
             "configured",
             f"controller {plan.controller_name}, backend {plan.backend_name}, seed {plan.seed}, {plan.n_ticks} ticks",
         )
-        ctx.buffers = Buffers.allocate(
-            plan.n_ticks, len(controller.diagnostic_names), len(backend.truth_names), shared=ctx.wants_shared_buffers()
-        )
+        names = (tuple(controller.diagnostic_names), tuple(backend.truth_names))
+        if names != (ctx.layout.diagnostic_names, ctx.layout.truth_names):
+            # an instance that names other columns than its class declares: its own names size and name the buffers
+            ctx.layout = replace(ctx.layout, diagnostic_names=names[0], truth_names=names[1])
+        ctx.buffers = Buffers.allocate(ctx.layout, shared=ctx.wants_shared_buffers())
         return self
 
     def run(self) -> LoopResult:
@@ -60,7 +63,7 @@ class Session:
         if plan.warm_state is not None:
             assert isinstance(controller, LearningController)
             controller.load_learned_state(plan.warm_state)
-            ctx.record["controller"]["warm_start"] = {"from": str(plan.warm_dir), "theta": plan.warm_state.get("theta")}
+            ctx.record.controller["warm_start"] = {"from": str(plan.warm_dir), "theta": plan.warm_state.get("theta")}
             ctx.event("configured", f"warm start from {plan.warm_dir}")
         backend.arm()
         ctx.event("armed", "backend armed")
@@ -71,7 +74,7 @@ class Session:
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:
             self._rt = rt = realtime_setup(announce=plan.announce)
-            ctx.record["realtime_settings"] = {
+            ctx.record.realtime_settings = {
                 "sched_fifo": rt.sched_fifo,
                 "affinity_cpu": rt.affinity_cpu,
                 "timer_slack_ns": rt.timer_slack_ns,

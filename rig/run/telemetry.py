@@ -30,6 +30,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from rig.core.errors import InputError
+from rig.record.schema import Event
 
 RRD_FILE = "run.rrd"
 APP_ID = "rig"
@@ -69,8 +70,25 @@ GROUPS: tuple[tuple[str, tuple[str, ...], tuple[str, ...], float], ...] = (
     ("loop/missed_ticks", ("cumulative",), ("missed_ticks",), 1.0),
 )
 EVENTS_ENTITY = "supervisor/events"
-# recordings kept open after their run so that `serve` goes on serving until the user stops it (see hold_open)
+# recordings (and live senders) kept open after their run so that `serve` goes on serving until the user stops it
 _SERVING: list[Any] = []
+
+
+def keep_serving(stream: Any) -> None:
+    """Keep ``stream`` (a recording or a live sender, anything with ``disconnect()``) open after its run, until
+    :func:`stop_serving` (``rig.run.viewer.hold_open``)."""
+    _SERVING.append(stream)
+
+
+def is_serving() -> bool:
+    """Whether a finished run left a server open."""
+    return bool(_SERVING)
+
+
+def stop_serving() -> None:
+    """End every server a ``serve`` run left open (idempotent)."""
+    while _SERVING:
+        _SERVING.pop().disconnect()
 
 
 @dataclass(frozen=True)
@@ -171,7 +189,7 @@ def save_blueprint(path: Path) -> Path:
     return path
 
 
-def _recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: list[str]):
+def open_recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: list[str]):
     """A recording stream with the sinks of ``mode``; returns (stream, viewer address or None).
 
     A viewer that refuses the connection at the start gets no gRPC sink (its client would block the end of the run
@@ -229,8 +247,9 @@ def viewer_reachable(url: str | None, timeout_s: float = 0.2) -> bool | None:
         return False
 
 
-def warm_up(rec, groups) -> None:
-    """Send each entity's series names once, static: the first send of an entity costs 7–20 ms."""
+def prime_recording(rec, groups) -> None:
+    """Send each entity's series names once, static, before the first rows: the first send of an entity costs
+    7–20 ms, which a live sender must not spend while the loop runs."""
     import rerun as rr
 
     for entity, names, _, _ in groups:
@@ -266,14 +285,14 @@ def send_rows(
     return n
 
 
-def send_events(rec, events: list[dict]) -> None:
+def send_events(rec, events: list[Event]) -> None:
+    """The supervisor's events as text at their time (s) on the run's timeline; faults as errors."""
     import rerun as rr
 
     for ev in events:
-        level = "ERROR" if ev["state"] == "fault" else "INFO"
-        t = ev.get("t_s")
-        _at(rec, 0.0 if t is None else float(t))  # before the loop: at t = 0 (untimed rows would be static)
-        rec.log(EVENTS_ENTITY, rr.TextLog(f"[{ev['state']}] {ev['message']}", level=level))
+        level = "ERROR" if ev.state == "fault" else "INFO"
+        _at(rec, 0.0 if ev.t_s is None else float(ev.t_s))  # before the loop: at t = 0 (untimed rows would be static)
+        rec.log(EVENTS_ENTITY, rr.TextLog(f"[{ev.state}] {ev.message}", level=level))
 
 
 @dataclass
@@ -297,18 +316,17 @@ def write_recording(
     rrd: Path,
     mode: Mode,
     recording_id: str,
-    buf,
     rows: int,
     columns_fn,
     period_s: float,
-    events: list[dict],
+    events: list[Event],
     announce,
     report: TelemetryReport | None = None,
 ) -> TelemetryReport:
     """Send a finished run's rows in large batches from this process (lockstep runs, and the fallback)."""
     report = report or TelemetryReport(mode.name)
     t0 = time.perf_counter()
-    rec, address = _recording(recording_id, rrd, mode, announce, report.notes)
+    rec, address = open_recording(recording_id, rrd, mode, announce, report.notes)
     report.viewer = address
     groups = None
     for a in range(0, rows, BATCH_ROWS):
@@ -316,7 +334,7 @@ def write_recording(
         cols, timing = columns_fn(a, b)
         groups = groups or entity_groups(list(cols) + ["late_us", "work_us", "missed_ticks"])
         if a == 0:
-            warm_up(rec, groups)
+            prime_recording(rec, groups)
         tb = time.perf_counter()
         report.samples_sent += send_rows(rec, cols, timing, groups, period_s, a)
         report.max_batch_ms = max(report.max_batch_ms, (time.perf_counter() - tb) * 1e3)
@@ -325,7 +343,7 @@ def write_recording(
     send_events(rec, events)
     rec.flush(timeout_sec=10.0)
     if mode.serves:
-        _SERVING.append(rec)  # the gRPC server and web viewer live as long as the stream
+        keep_serving(rec)  # the gRPC server and web viewer live as long as the stream
     else:
         rec.disconnect()
     report.rrd = rrd.name

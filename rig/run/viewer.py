@@ -13,18 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from rig.core.errors import InputError
-from rig.run.telemetry import _SERVING, RRD_FILE
+from rig.run.telemetry import RRD_FILE, is_serving, stop_serving
 
-
-def stop_serving() -> None:
-    """End every server a ``serve`` run left open (idempotent)."""
-    while _SERVING:
-        _SERVING.pop().disconnect()
+__all__ = ["hold_open", "open_viewer", "read_rrd", "stop_serving", "view_command"]
 
 
 def hold_open(announce=print) -> None:
     """For ``--rerun serve``: keep serving the finished recording until the first Ctrl-C or SIGTERM, then stop."""
-    if not _SERVING:
+    if not is_serving():
         return
     stop = threading.Event()
     old = {}

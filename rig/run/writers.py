@@ -19,9 +19,11 @@ from typing import TYPE_CHECKING, Any, Protocol
 from rig.controllers.base import Controller, learned_state_of
 from rig.drivers.base import Backend
 from rig.record import files as records
-from rig.run.buffers import Buffers, signal_columns
+from rig.record.schema import Event, Outcome, RunRecord
+from rig.run.buffers import Buffers
 from rig.run.journal import INTERVAL_S as JOURNAL_INTERVAL_S
 from rig.run.journal import JOURNAL_FILE, Journal
+from rig.run.layout import SignalLayout
 from rig.run.live_sender import LiveSender
 from rig.run.loop import LoopResult
 from rig.run.telemetry import RRD_FILE, Mode, write_recording
@@ -38,10 +40,10 @@ class RunContext:
 
     plan: RunPlan
     out_dir: Path
-    record: dict[str, Any]
+    record: RunRecord
     writers: list[Writer]
-    events: list[dict] = field(default_factory=list)
-    listeners: list[Callable[[dict], None]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    listeners: list[Callable[[Event], None]] = field(default_factory=list)
     backend: Backend | None = None
     controller: Controller | None = None
     buffers: Buffers | None = None
@@ -50,12 +52,19 @@ class RunContext:
     timing: dict[str, Any] = field(default_factory=dict)
     wall_s: float = 0.0
     cpu_s: float | None = None
-    outcome: str | None = None
+    outcome: Outcome | None = None
     held_signals: list[str] = field(default_factory=list)
+    #: the columns of the record (the plan's; the session's if the backend or controller instance names others)
+    layout: SignalLayout = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.layout = self.plan.layout
 
     def event(self, state: str, msg: str, t_s: float | None = None) -> None:
-        """A supervisor event (state change, trip, fault) for the record and any live listener."""
-        ev = {"t_s": t_s, "state": state, "message": msg}
+        """A supervisor event (state change, trip, fault) for the record and any live listener; ``t_s``: the run's
+        time (s), None before the loop."""
+        # the rig's own values, typed already: not validated again
+        ev = Event.model_construct(t_s=t_s, state=state, message=msg)
         self.events.append(ev)
         for listener in self.listeners:
             listener(ev)
@@ -64,28 +73,10 @@ class RunContext:
         """Whether some writer reads the buffers from another process while the loop runs."""
         return any(w.needs_shared_buffers(self) for w in self.writers)
 
-    @property
-    def diagnostic_names(self) -> tuple[str, ...]:
-        return tuple(self.plan.controller_cls.diagnostic_names)
-
-    @property
-    def truth_names(self) -> tuple[str, ...]:
-        return tuple(self.backend.truth_names) if self.backend is not None else ()
-
     def columns_fn(self, a: int, b: int):
         """Signals and timing of rows [a, b) (for writers that send in batches)."""
         assert self.buffers is not None
-        return signal_columns(
-            self.buffers,
-            a,
-            b,
-            self.plan.period_s,
-            self.plan.refs,
-            self.plan.dist_x_m,
-            self.diagnostic_names,
-            self.truth_names,
-            self.plan.load,
-        )
+        return self.layout.columns(self.buffers, a, b)
 
 
 class Writer(Protocol):
@@ -133,7 +124,7 @@ class SignalsWriter(_Base):
             return []
         plan = ctx.plan
         meta = {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name, "rig.seed": str(plan.seed)}
-        safe = ctx.record.get("safe_stop") or {}
+        safe = ctx.record.safe_stop or {}
         if safe.get("sent"):  # the command after the last row: the valve was centred when the run ended
             meta["rig.safe_command_v"] = repr(float(safe["command_v"]))
             meta["rig.safe_command_after_tick"] = str(safe["after_tick"])
@@ -158,19 +149,10 @@ class JournalWriter(_Base):
         plan = ctx.plan
         assert ctx.buffers is not None
         try:
-            self.journal = Journal.start(
-                ctx.out_dir / JOURNAL_FILE,
-                ctx.buffers,
-                plan.refs,
-                plan.dist_x_m,
-                plan.period_s,
-                ctx.diagnostic_names,
-                ctx.truth_names,
-                load=plan.load,
-            )
-            ctx.record["journal"] = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
+            self.journal = Journal.start(ctx.out_dir / JOURNAL_FILE, ctx.buffers, ctx.layout)
+            ctx.record.journal = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
         except RuntimeError as e:  # the run goes on; only its crash safety is lost, and the record says so
-            ctx.record["journal"] = {"error": str(e)}
+            ctx.record.journal = {"error": str(e)}
             plan.announce(f"journal: {e}; this run's signals reach the disk only at its end")
 
     def finish(self, ctx: RunContext) -> list[str]:
@@ -202,20 +184,10 @@ class TelemetryWriter(_Base):
         plan, buf = ctx.plan, ctx.buffers
         assert buf is not None
         sender = LiveSender(
-            ctx.out_dir / RRD_FILE,
-            self._mode(ctx),
-            ctx.out_dir.name,
-            buf,
-            plan.refs,
-            plan.dist_x_m,
-            plan.period_s,
-            ctx.diagnostic_names,
-            ctx.truth_names,
-            load=plan.load,
-            **plan.telemetry_debug,
+            ctx.out_dir / RRD_FILE, self._mode(ctx), ctx.out_dir.name, buf, ctx.layout, **plan.telemetry_debug
         )
         if not sender.start(announce=plan.announce):
-            ctx.record["telemetry_notes"] = sender.notes
+            ctx.record.telemetry_notes = sender.notes
             sender.finish(0, timeout_s=5.0)
             return
         self.sender = sender
@@ -227,7 +199,7 @@ class TelemetryWriter(_Base):
         mode = self._mode(ctx)
         if mode.name == "off" or ctx.buffers is None:
             return []
-        ctx.record["telemetry"] = report = self._send(ctx, mode)
+        ctx.record.telemetry = report = self._send(ctx, mode)
         rrd = ctx.out_dir / RRD_FILE
         if (report.get("error") or not report.get("rrd")) and _disk_full(ctx.out_dir):
             # telemetry never fails a run, but a disk that filled up loses part of the record: drop the cut-short
@@ -254,7 +226,6 @@ class TelemetryWriter(_Base):
                 ctx.out_dir / RRD_FILE,
                 mode if self.sender is None else Mode("save"),
                 ctx.out_dir.name,
-                ctx.buffers,
                 rows,
                 ctx.columns_fn,
                 ctx.plan.period_s,

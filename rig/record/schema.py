@@ -1,0 +1,301 @@
+"""The run record (``record.json``) as a typed model, the outcomes a run ends with, and the exit statuses they map to.
+
+:class:`RunRecord` is what the supervisor builds and writes and what ``rig show``, ``plot``, ``compare``, ``export``
+and ``recover`` read (:func:`rig.record.read.open_run`). The sections every reader relies on are typed; a backend's
+or a writer's own sections (``replay``, a plugin's) are kept as they are, as extra fields. The JSON on disk is the
+one rig wrote before this model existed, key for key: :meth:`RunRecord.to_json_dict` gives it, in the order the
+supervisor fills it in (the head of the record, then the backend's sections, then what the end of the run adds).
+
+Outcomes are :class:`Outcome` members, a ``StrEnum``: ``Outcome.PASS == "PASS"``, and JSON, Arrow and f-strings see
+the plain text.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from enum import Enum, StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, PlainValidator, StrictBool, StrictInt, StrictStr, ValidationError
+from pydantic_core import PydanticCustomError
+
+from rig.core.errors import InputError
+
+
+class Outcome(StrEnum):
+    """How a run ended. ``RUNNING`` is the record written before the loop starts: left like that, the process
+    died (``rig recover`` completes it as ``ABORTED``)."""
+
+    RUNNING = "RUNNING"
+    PASS = "PASS"
+    FAIL = "FAIL"
+    ERROR = "ERROR"
+    ABORTED = "ABORTED"
+
+
+class Verdict(StrEnum):
+    """A criterion's (a measurement's) result: within its limits, beyond them, or no value to judge."""
+
+    PASS = "PASS"
+    FAIL = "FAIL"
+    UNSET = "UNSET"
+
+
+#: the outcomes of a run that ran to its end: its criteria decided
+FINISHED = (Outcome.PASS, Outcome.FAIL)
+
+#: The exit status of every command, in one table (a later change of the contract is a change here only).
+#:
+#: * one run (``rig run``, ``rig replay``): its outcome's status: 0 PASS, 1 FAIL (a criterion failed: a result, not a
+#:   broken command), 3 ERROR (interlock trip, backend fault, a bug) or ABORTED (Ctrl-C, SIGTERM); a record left
+#:   RUNNING counts as an error;
+#: * many runs (suite, campaign: :func:`aggregate_exit_status`): the worst of their statuses, 0 when there are none;
+#:   3 when the batch itself was interrupted;
+#: * bad input (a profile, a suite file, an argument, a damaged record): :data:`EXIT_BAD_INPUT`, before anything runs;
+#:   any other error of the rig, an interrupted command and a bug: the status of ERROR.
+EXIT_STATUS: Mapping[Outcome, int] = {
+    Outcome.PASS: 0,
+    Outcome.FAIL: 1,
+    Outcome.ERROR: 3,
+    Outcome.ABORTED: 3,
+    Outcome.RUNNING: 3,
+}
+#: bad input: one line on stderr naming the file and field (``InputError``)
+EXIT_BAD_INPUT = 2
+
+
+def exit_status(outcome: str) -> int:
+    """The exit status of one run that ended ``outcome`` (:data:`EXIT_STATUS`; a text no run ends with: ERROR's)."""
+    try:
+        return EXIT_STATUS[Outcome(outcome)]
+    except ValueError:
+        return EXIT_STATUS[Outcome.ERROR]
+
+
+def aggregate_exit_status(outcomes: Iterable[str], interrupted: bool = False) -> int:
+    """The exit status of many runs: the worst of theirs (0 for none), ABORTED's if the batch was interrupted."""
+    worst = max((exit_status(o) for o in outcomes), default=EXIT_STATUS[Outcome.PASS])
+    return max(worst, EXIT_STATUS[Outcome.ABORTED]) if interrupted else worst
+
+
+def counts_exit_status(counts: Mapping[str, int], interrupted: bool = False) -> int:
+    """:func:`aggregate_exit_status` of a summary's outcome counts (``{"PASS": 3, "FAIL": 1, ...}``)."""
+    return aggregate_exit_status((o for o, n in counts.items() if n), interrupted)
+
+
+def error_exit_status(error: BaseException) -> int:
+    """The exit status of a command that raised ``error``: bad input, else ABORTED's for Ctrl-C, else ERROR's."""
+    if isinstance(error, InputError):
+        return EXIT_BAD_INPUT
+    if isinstance(error, KeyboardInterrupt):
+        return EXIT_STATUS[Outcome.ABORTED]
+    return EXIT_STATUS[Outcome.ERROR]
+
+
+# -- the model -------------------------------------------------------------------------------------------------------
+
+
+def _json_number(v: Any) -> Any:
+    # int stays int and float stays float: a record read and written again keeps its exact text
+    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+        return v
+    raise PydanticCustomError("json_number", "a number or null")
+
+
+#: a JSON number (not a bool) or null, kept as it was read
+Number = Annotated[Any, PlainValidator(_json_number)]
+JsonObject = dict[str, Any]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="allow")
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The fields that were set (read or assigned), then the extra ones, as plain JSON values."""
+        out = {k: _plain(getattr(self, k)) for k in type(self).model_fields if k in self.model_fields_set}
+        out.update({k: _plain(v) for k, v in (self.__pydantic_extra__ or {}).items()})
+        return out
+
+
+class Measurement(_Section):
+    """One criterion of the profile (or a backend's own gate, with ``detail``): its value, limits and verdict."""
+
+    name: StrictStr | None = None
+    value: Number = None
+    min: Number = None
+    max: Number = None
+    outcome: Verdict | None = None
+    detail: StrictStr | None = None
+
+
+class Event(_Section):
+    """A supervisor event: a state change, a trip, a fault; ``t_s`` is the run's time (s), None before the loop."""
+
+    t_s: Number = None
+    state: StrictStr = ""
+    message: StrictStr = ""
+
+
+#: the sections at the head of a record, in the order the supervisor writes them (then a backend's own sections)
+_HEAD = (
+    "outcome",
+    "outcome_reason",
+    "profile",
+    "controller",
+    "backend",
+    "seed",
+    "started_utc",
+    "ended_utc",
+    "realtime",
+    "versions",
+    "host",
+    "process",
+    "journal",
+    "telemetry_notes",
+    "realtime_settings",
+    "recovered",
+)
+#: the sections the end of the run adds, after the backend's
+_TAIL = ("safe_stop", "error", "metrics", "measurements", "loop", "finish_errors", "telemetry", "events", "artifacts")
+
+
+class RunRecord(_Section):
+    """``record.json``: what was asked for (profile, controller, backend, seed), how the run ended (outcome and
+    reason), what it measured (metrics, criteria, loop timing), what happened (events) and the files it wrote.
+
+    Every field but ``outcome`` may be missing from a record (an early or a recovered one); extra sections are kept.
+    """
+
+    outcome: Outcome
+    outcome_reason: StrictStr = ""
+    profile: JsonObject = Field(default_factory=dict)  # name, source, sha256, overrides, loaded (the resolved profile)
+    controller: JsonObject = Field(default_factory=dict)  # name, params, and warm_start {from, theta}
+    backend: JsonObject = Field(default_factory=dict)  # name, and the backend's parameters and counters
+    seed: StrictInt | None = None
+    started_utc: StrictStr | None = None
+    ended_utc: StrictStr | None = None
+    realtime: StrictBool = False
+    versions: JsonObject = Field(default_factory=dict)
+    host: JsonObject = Field(default_factory=dict)
+    process: JsonObject = Field(default_factory=dict)  # node, pid, start_ticks: who ran it (rig recover)
+    journal: JsonObject | None = None
+    telemetry_notes: list[Any] | None = None
+    realtime_settings: JsonObject | None = None
+    recovered: JsonObject | None = None
+    safe_stop: JsonObject | None = None  # command_v, sent, after_tick, device_applies_v
+    error: JsonObject | None = None  # type, message, traceback of an error that was not a trip or an abort
+    metrics: dict[str, Number] = Field(default_factory=dict)  # tracking metrics (units in the names)
+    measurements: list[Measurement] = Field(default_factory=list)
+    loop: dict[str, Number] = Field(default_factory=dict)  # ticks, timing (µs), wall_s, cpu_s
+    finish_errors: list[JsonObject] | None = None
+    telemetry: JsonObject | None = None
+    events: list[Event] = Field(default_factory=list)
+    artifacts: list[StrictStr] = Field(default_factory=list)
+
+    # -- reading -----------------------------------------------------------------------------------------------------
+    @classmethod
+    def from_json_dict(cls, data: dict[str, Any], path: Path | str) -> RunRecord:
+        """The record read from ``path`` (a parsed JSON object); raises InputError, one line naming the first field
+        that is not what this rig writes."""
+        # a section written as null is read as missing (the rig never writes one so; old hand-edited records may)
+        data = {k: v for k, v in data.items() if v is not None or k not in _EMPTY_WHEN_NULL}
+        for key in _OBJECT_EXTRAS:  # a backend's section that every reader of a record relies on
+            if data.get(key) is not None and not isinstance(data[key], dict):
+                raise InputError(_one_line(path, {"loc": (key,), "input": data[key], "type": "dict_type"}))
+        try:
+            return cls.model_validate(data)
+        except ValidationError as e:
+            raise InputError(_one_line(path, e.errors()[0])) from None
+
+    @property
+    def profile_name(self) -> str:
+        return str(self.profile.get("name", "?"))
+
+    @property
+    def controller_name(self) -> str:
+        return str(self.controller.get("name", "?"))
+
+    @property
+    def backend_name(self) -> str:
+        return str(self.backend.get("name", "?"))
+
+    @property
+    def loaded_profile(self) -> dict[str, Any]:
+        """The resolved profile the run used ({} when the record does not hold it)."""
+        loaded = self.profile.get("loaded")
+        return loaded if isinstance(loaded, dict) else {}
+
+    # -- writing -----------------------------------------------------------------------------------------------------
+    def add_sections(self, sections: Mapping[str, Any]) -> None:
+        """Add (or replace) top-level sections: a backend's own (``replay``), kept after the head of the record."""
+        for key, value in sections.items():
+            if key in type(self).model_fields:
+                setattr(self, key, value)
+            else:
+                assert self.__pydantic_extra__ is not None
+                self.__pydantic_extra__[str(key)] = value
+
+    def section(self, key: str) -> Any:
+        """A top-level section by name, typed or extra (None if the record has none)."""
+        if key in type(self).model_fields:
+            return getattr(self, key) if key in self.model_fields_set else None
+        return (self.__pydantic_extra__ or {}).get(key)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The record as ``record.json`` holds it: the head, a backend's sections, then the end of the run."""
+        fields_set = self.model_fields_set
+        out = {k: _plain(getattr(self, k)) for k in _HEAD if k in fields_set}
+        out.update({k: _plain(v) for k, v in (self.__pydantic_extra__ or {}).items()})
+        out.update({k: _plain(getattr(self, k)) for k in _TAIL if k in fields_set})
+        return out
+
+
+assert set(_HEAD) | set(_TAIL) == set(RunRecord.model_fields), "every section has its place in record.json"
+
+#: extra sections that readers rely on being JSON objects (the replay's comparison)
+_OBJECT_EXTRAS = ("replay",)
+#: sections that a null reads as missing
+_EMPTY_WHEN_NULL = ("profile", "controller", "backend", "versions", "host", "process", "metrics", "measurements",
+                    "loop", "events", "artifacts", "outcome_reason", "realtime")  # fmt: skip
+
+
+def _plain(v: Any) -> Any:
+    """A value of the model as JSON holds it: sections as dicts, enum members as their text."""
+    if isinstance(v, _Section):
+        return v.to_json_dict()
+    if isinstance(v, list):
+        return [_plain(x) for x in v]
+    if isinstance(v, Enum):
+        return v.value
+    return v
+
+
+#: what a reader is told was expected, by pydantic's error type (the words rig has always used)
+_EXPECTED = {
+    "dict_type": "a JSON dict",
+    "model_type": "a JSON dict",
+    "model_attributes_type": "a JSON dict",
+    "list_type": "a JSON list",
+    "string_type": "a JSON str",
+    "int_type": "a JSON int",
+    "bool_type": "a JSON bool",
+}
+
+
+def _one_line(path: Path | str, err: Any) -> str:
+    loc = err["loc"]
+    field = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")
+    got = err["input"]
+    kind = err["type"]
+    if kind == "json_number":
+        expected = "a number or null"
+    elif kind in ("dict_type", "model_type", "model_attributes_type") and len(loc) > 1:
+        expected = "an object"
+    elif kind == "enum":
+        if isinstance(got, str):
+            return f"{path}: {field}: expected one of {err['ctx']['expected']}, got {got!r} (a damaged record?)"
+        expected = "a JSON str"
+    else:
+        expected = _EXPECTED.get(kind, str(err.get("msg", kind)).lower())
+    return f"{path}: {field}: expected {expected}, got {type(got).__name__} (a damaged record?)"
