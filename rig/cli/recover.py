@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from rig.core.errors import InputError
-from rig.record.read import read_run_record
+from rig.record.files import read_record
 from rig.record.schema import EXIT_BAD_INPUT
 from rig.run.journal import recover
 
@@ -35,7 +35,7 @@ def cmd_recover(a: argparse.Namespace) -> int:
             bad += 1
             continue
         if rec is None:
-            print(f"{d}: nothing to recover (outcome {read_run_record(d).outcome})")
+            print(f"{d}: nothing to recover (outcome {read_record(d).get('outcome')})")
         else:
             print(f"{d}: {rec.outcome} — {rec.outcome_reason}")
     return EXIT_BAD_INPUT if bad else 0

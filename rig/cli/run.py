@@ -25,6 +25,7 @@ from rig.profile.catalog import spec_path
 from rig.profile.load import load_profile, profile_from_data
 from rig.profile.overrides import apply_overrides, overrides_for_other_controllers
 from rig.record.files import read_record
+from rig.record.schema import Outcome
 from rig.run.journal import recover
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
@@ -169,7 +170,7 @@ def cmd_run(a: argparse.Namespace) -> int:
 def _finish(a: argparse.Namespace, res, realtime: bool = False) -> int:
     """Report the run; a serve mode then keeps serving until Ctrl-C, unless a signal already stopped the run."""
     status = report(a, res, realtime=realtime)
-    if res.held_signals or res.outcome == "ABORTED":
+    if res.held_signals or res.outcome == Outcome.ABORTED:
         if res.held_signals:
             print(
                 f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",

@@ -9,13 +9,13 @@ import math
 
 import numpy as np
 
-# Names a profile's `criteria` may limit. `true_*` exist only where the backend knows the true position (sim).
-TRACKING_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "convergence_s")
-METRIC_NAMES = (
-    TRACKING_METRICS
-    + tuple(f"true_{m}" for m in TRACKING_METRICS)
-    + ("du_rms_v", "missed_ticks", "late_p99_us", "work_p99_us")
-)
+#: the paper's tracking metrics of one error signal (:func:`tracking_metrics`)
+ERROR_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "convergence_s")
+#: the record's tracking metrics (``record["metrics"]``), in the order a reader looks for them; all lower-is-better.
+#: ``true_*`` exist only where the backend knows the true position (sim).
+TRACKING_METRICS = ERROR_METRICS + tuple(f"true_{m}" for m in ERROR_METRICS)
+#: names a profile's ``criteria`` may limit
+METRIC_NAMES = TRACKING_METRICS + ("du_rms_v", "missed_ticks", "late_p99_us", "work_p99_us")
 
 ROLLING_WINDOW_S = 2.0
 CONVERGENCE_BAND = 1.2
@@ -36,6 +36,10 @@ def tracking_metrics(
     RMS of the error stays within 1.2× the window's RMS. Values are None when the run stopped before the end of
     its window.
     """
+    # Known flaw, kept while issue 17 changes no record: this iterates the record's eight names, not the four of one
+    # signal, so every record holds true_true_* keys (always null) from the true-position call. Fixing it (iterate
+    # ERROR_METRICS) drops those four keys from record.json and campaign.parquet: a change of the record, for its own
+    # issue.
     out: dict[str, float | None] = {f"{prefix}{k}": None for k in TRACKING_METRICS}
     if len(t_s) == 0:
         return out
@@ -91,16 +95,3 @@ def finite_or_none(v: object) -> float | None:
         return None
     f = float(v)
     return f if math.isfinite(f) else None
-
-
-#: the record's tracking metrics (``record["metrics"]``), in the order a reader looks for them; all lower-is-better
-TRACKING_METRICS = (
-    "s1rms_mm",
-    "s1m_mm",
-    "s1r_pct",
-    "convergence_s",
-    "true_s1rms_mm",
-    "true_s1m_mm",
-    "true_s1r_pct",
-    "true_convergence_s",
-)

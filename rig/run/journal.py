@@ -31,7 +31,6 @@ import pyarrow as pa
 from rig.core.errors import InputError
 from rig.core.metrics import percentile_us
 from rig.record import files as records
-from rig.record.read import read_run_record
 from rig.record.schema import Event, Outcome, RunRecord
 from rig.run.buffers import Buffers
 from rig.run.children import start_child
@@ -228,9 +227,10 @@ def recover(run_dir: Path) -> RunRecord | None:
     Raises InputError when ``run_dir`` holds no readable record, or when its run is still going.
     """
     run_dir = Path(run_dir)
-    rec = read_run_record(run_dir)
-    if rec.outcome != Outcome.RUNNING:
+    raw = records.read_record(run_dir)
+    if raw.get("outcome") != Outcome.RUNNING:  # a finished run (or not a run at all): not recover's to judge
         return None
+    rec = RunRecord.from_json_dict(raw, run_dir / records.RECORD_FILE)
     if still_running(rec.process):
         raise InputError(f"{run_dir}: the run is still going (process {rec.process['pid']}); nothing to recover")
     journal = run_dir / JOURNAL_FILE
