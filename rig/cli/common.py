@@ -11,16 +11,21 @@ from rig.profile.catalog import spec_path
 from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import read_station
+from rig.record.schema import EXIT_BAD_INPUT, EXIT_STATUS, Outcome
 from rig.run.plan import RunResult
 
-EPILOG_EXIT = "exit status: 0 pass, 1 a criterion failed, 2 bad input, 3 error or abort"
+#: a run command's --help epilog, from the one exit-status table
+EPILOG_EXIT = (
+    f"exit status: {EXIT_STATUS[Outcome.PASS]} pass, {EXIT_STATUS[Outcome.FAIL]} a criterion failed, "
+    f"{EXIT_BAD_INPUT} bad input, {EXIT_STATUS[Outcome.ERROR]} error or abort"
+)
 
 
 class Parser(argparse.ArgumentParser):
     """argparse that reports a bad argument in one line and exits 2."""
 
     def error(self, message: str):  # noqa: D401
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 class SetFileAction(argparse.Action):

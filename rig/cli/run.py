@@ -29,7 +29,8 @@ from rig.record.schema import Outcome
 from rig.run.journal import recover
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.run.viewer import hold_open, stop_serving
+from rig.run.telemetry import stop_serving
+from rig.run.viewer import hold_open
 
 
 def register(sub) -> None:

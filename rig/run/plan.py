@@ -70,7 +70,7 @@ class RunRequest:
     backend_options: dict[str, Any] = field(default_factory=dict)
     announce: Announce | None = None
     warm_start: Path | None = None  # an earlier run directory (overrides the profile's controller.warm_start)
-    rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.telemetry)
+    rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.run.telemetry)
     telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
     overwrite: bool = False  # replace an earlier run in out_dir (its files are removed first)
 

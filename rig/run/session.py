@@ -20,7 +20,7 @@ class Session:
     ``disarm`` writes the safe command (valve centred) first.
 
     ``with Session(ctx) as s: s.run()`` — setup failures raise out of the block after the backend is closed; the
-    loop's own failures come back as data in :class:`~rig.loop.LoopResult`.
+    loop's own failures come back as data in :class:`~rig.run.loop.LoopResult`.
     """
 
     def __init__(self, ctx: RunContext) -> None:

@@ -1,7 +1,7 @@
 """Rerun telemetry: every signal of every tick to a live viewer and to ``run.rrd``, never from inside a tick.
 
 The loop writes its rows into preallocated buffers and nothing else. Under ``--realtime`` those buffers live in
-shared memory and a separate process (:func:`_sender_main`) reads finished rows every ~25 ms and sends them with
+shared memory and a separate process (:mod:`rig.run.live_sender`) reads finished rows every ~25 ms and sends them with
 ``send_columns`` — no Rerun call, encoding or file write in the control process, so no GIL contention with the
 1 kHz loop. If the sender falls more than ``max_lag_s`` behind it drops the oldest unsent rows and counts them; it
 never queues without bound. A lockstep run produces rows far faster than any viewer shows them, so its recording is

@@ -15,8 +15,6 @@ import numpy as np
 from rig.core.errors import InputError
 from rig.run.telemetry import RRD_FILE, is_serving, stop_serving
 
-__all__ = ["hold_open", "open_viewer", "read_rrd", "stop_serving", "view_command"]
-
 
 def hold_open(announce=print) -> None:
     """For ``--rerun serve``: keep serving the finished recording until the first Ctrl-C or SIGTERM, then stop."""
