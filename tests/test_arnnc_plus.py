@@ -9,8 +9,21 @@ import pytest
 from helpers import SHORT_PROFILE, make_profile, read_signals
 
 from rig.controllers import controller_class, controller_names
-from rig.controllers.backstepping.laws import ARNNCPlus, _Backstepping
-from rig.controllers.backstepping.layout import D_FROZEN, D_S1, K1, K2, K3, NN_WP, NN_WQ, ST_SAT, ST_TH1, ST_TH4, TH1MIN
+from rig.controllers.backstepping.laws import ARNNCPlus, Backstepping
+from rig.controllers.backstepping.layout import (
+    D_FROZEN,
+    D_S1,
+    K1,
+    K2,
+    K3,
+    NN_WP,
+    NN_WQ,
+    PR_LAYOUT,
+    ST_SAT,
+    ST_TH1,
+    ST_TH4,
+    TH1MIN,
+)
 from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, ARNNCPlusParams, BacksteppingParams, pack_params
 from rig.controllers.base import sinusoid_trajectory
 from rig.run.plan import RunRequest
@@ -26,7 +39,7 @@ def _yaml(v):
 def test_arnnc_plus_is_registered_on_the_backstepping_core():
     assert "arnnc_plus" in controller_names()
     cls = controller_class("arnnc_plus")
-    assert cls is ARNNCPlus and issubclass(cls, _Backstepping) and cls.adapt and cls.use_nn
+    assert cls is ARNNCPlus and issubclass(cls, Backstepping) and cls.adapt and cls.use_nn
 
 
 def test_each_switch_off_is_arnncs_default():
@@ -42,15 +55,22 @@ def test_each_switch_off_is_arnncs_default():
             assert plus[k] != off, f"switch {name} is off by default ({k} = {plus[k]})"
             if k in arnnc:
                 assert arnnc[k] == off, (name, k)
-    packed_off = pack_params(ARNNCPlusParams(**ALL_OFF), 1e-3, True, True)
-    assert np.array_equal(packed_off, pack_params(BacksteppingParams(), 1e-3, True, True))
+    packed_off = _packed(ARNNCPlusParams(**ALL_OFF))
+    arnnc_packed = _packed(BacksteppingParams())
+    assert {n: v for n, v in packed_off.items() if v != arnnc_packed[n]} == {}
     only_plus = [k for k in ALL_OFF if k not in arnnc]
     assert only_plus, "every switch is a field ARNNC has: this half of the test checks nothing"
     loaded = {**ALL_OFF, "declared_payload_kg": 3.0}
-    base = pack_params(ARNNCPlusParams(**loaded), 1e-3, True, True)
+    base = _packed(ARNNCPlusParams(**loaded))
     for k in only_plus:
-        on = pack_params(ARNNCPlusParams(**{**loaded, k: plus[k]}), 1e-3, True, True)
-        assert not np.array_equal(on, base), f"{k} switched on alone changes nothing in the kernel"
+        on = _packed(ARNNCPlusParams(**{**loaded, k: plus[k]}))
+        changed = [n for n in PR_LAYOUT.names if on[n] != base[n]]
+        assert changed, f"{k} switched on alone changes no slot of the kernel's parameter array"
+
+
+def _packed(params) -> dict[str, float]:
+    """The kernel's parameter array for arnnc_plus's switches (adapt, networks), by slot name."""
+    return PR_LAYOUT.as_dict(pack_params(params, 1e-3, ARNNCPlus.adapt, ARNNCPlus.use_nn))
 
 
 def test_with_every_switch_off_arnnc_plus_is_arnnc_bit_for_bit(tmp_path):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,13 +31,18 @@ from rig.controllers.backstepping.layout import (
     D_TH3,
     D_TH4,
     DIAG,
+    DIAG_LAYOUT,
+    N_NN,
     N_ST,
+    NN_LAYOUT,
     NN_WP,
     NN_WQ,
+    PR_LAYOUT,
+    ST_LAYOUT,
     ST_TH1,
     ST_TH4,
 )
-from rig.controllers.backstepping.params import BacksteppingParams, pack_params
+from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, BacksteppingParams, pack_params
 from rig.controllers.td import td_step
 from rig.profile.models import SinusoidRef, SmoothedStepRef
 from rig.profile.reference import evaluate, trajectory
@@ -48,6 +55,51 @@ TRAJ = trajectory(REF, 40.0)
 
 def _pr(**kw):
     return pack_params(BacksteppingParams(**kw), 1e-3, True, True)
+
+
+#: the parameter arrays the hand-written packing (three spellings of every slot, before issue 17) gave, by slot name
+SAVED_PACKING = json.loads((Path(__file__).parent / "backstepping_packing.json").read_text())["cases"]
+
+
+@pytest.mark.parametrize("case", SAVED_PACKING, ids=lambda c: f"{c['controller']}-{'-'.join(c['params']) or 'default'}")
+def test_the_declared_layout_packs_what_the_hand_written_one_did(case):
+    """pack_params, computed from the one declaration of each slot, gives bit for bit the arrays the three hand-kept
+    spellings gave, for DRC, ARC, ARNNC and arnnc_plus with defaults, switches off, payloads and readings."""
+    cls = controller_class(case["controller"])
+    packed = PR_LAYOUT.as_dict(pack_params(cls.Params(**case["params"]), case["dt_s"], cls.adapt, cls.use_nn))
+    saved = {name: float.fromhex(v) for name, v in case["packed"].items()}
+    assert set(saved) <= set(packed), "slots of the saved layout are gone"
+    differ = {n: (packed[n], v) for n, v in saved.items() if packed[n].hex() != v.hex()}
+    assert differ == {}
+
+
+def test_arnnc_plus_with_every_switch_off_packs_arnncs_saved_array():
+    all_off = {k: v for sw in ARNNC_PLUS_SWITCHES.values() for k, v in sw.items()}
+    (arnnc,) = [c for c in SAVED_PACKING if c["controller"] == "arnnc" and not c["params"]]
+    cls = controller_class("arnnc_plus")
+    packed = PR_LAYOUT.as_dict(pack_params(cls.Params(**all_off), 1e-3, cls.adapt, cls.use_nn))
+    assert {n: packed[n].hex() for n in arnnc["packed"]} == {
+        n: float.fromhex(v).hex() for n, v in arnnc["packed"].items()
+    }
+
+
+def test_the_layouts_are_dense_and_named_once():
+    """The state, network and diagnostic constants are 0 .. n-1 (none assigned by hand beside the declaration), the
+    TD's state comes first (td_track works on st[0:3]), and a name declared twice is refused."""
+    import rig.controllers.backstepping.layout as layout
+
+    for lay, prefix in ((ST_LAYOUT, "ST_"), (NN_LAYOUT, "NN_"), (DIAG_LAYOUT, "D_")):
+        consts = sorted(v for k, v in vars(layout).items() if k.startswith(prefix) and isinstance(v, int))
+        assert consts == list(range(len(lay))) and len(set(lay.names)) == len(lay), lay.what
+    assert (layout.ST_TDX, layout.ST_TDV, layout.ST_INIT) == (0, 1, 2)
+    assert N_ST == len(ST_LAYOUT) and N_NN == len(NN_LAYOUT) and DIAG == DIAG_LAYOUT.names
+    assert len(set(PR_LAYOUT.names)) == len(PR_LAYOUT)
+    lay = layout.Layout("test")
+    lay.slot("a")
+    with pytest.raises(ValueError, match="test layout: slot 'a' declared twice"):
+        lay.slot("a")
+    with pytest.raises(TypeError, match="not filled from parameters"):
+        ST_LAYOUT.pack(None)
 
 
 def test_registry_has_the_paper_controllers():

@@ -23,10 +23,19 @@ bounds, readings, packing), :mod:`.laws` (the controller classes).
 """
 
 from rig import _legacy
-from rig.controllers.backstepping.laws import ARC, ARNNC, DRC, ARNNCPlus
+from rig.controllers.backstepping.laws import ARC, ARNNC, DRC, ARNNCPlus, Backstepping
 from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, ARNNCPlusParams, BacksteppingParams
 
-__all__ = ["ARC", "ARNNC", "ARNNC_PLUS_SWITCHES", "DRC", "ARNNCPlus", "ARNNCPlusParams", "BacksteppingParams"]
+__all__ = [
+    "ARC",
+    "ARNNC",
+    "ARNNC_PLUS_SWITCHES",
+    "DRC",
+    "ARNNCPlus",
+    "ARNNCPlusParams",
+    "Backstepping",
+    "BacksteppingParams",
+]
 
 # rig 0.1's other names of the module this package replaced, for one release (deprecated)
 __getattr__ = _legacy.attributes(

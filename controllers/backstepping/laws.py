@@ -7,7 +7,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from rig.controllers.backstepping.kernels import bs_step
-from rig.controllers.backstepping.layout import DIAG, N_ST, NN_WP, NN_WQ, ST_TH1, ST_TH4
+from rig.controllers.backstepping.layout import DIAG, N_NN, N_ST, NN_WP, NN_WQ, ST_TH1, ST_TH4
 from rig.controllers.backstepping.params import ARNNCPlusParams, BacksteppingParams, pack_params
 from rig.controllers.base import Controller, Trajectory, sinusoid_trajectory
 
@@ -37,7 +37,10 @@ def rbf_centres(trajectory: Trajectory | None, n: int, mode: str = "auto") -> np
 
 
 # ---- controllers -----------------------------------------------------------------------------------------------------
-class _Backstepping(Controller):
+class Backstepping(Controller):
+    """The backstepping core as a controller: the kernel :func:`bs_step` with the class's two switches (``adapt``:
+    θ̂ adapts; ``use_nn``: the RBF networks run), the parameter array packed once, and the learned state."""
+
     adapt: ClassVar[bool] = False
     use_nn: ClassVar[bool] = False
     Params = BacksteppingParams
@@ -48,7 +51,7 @@ class _Backstepping(Controller):
         self._pr = pack_params(params, self.period_s, self.adapt, self.use_nn)
         n = params.neurons
         self.centres = rbf_centres(trajectory, n, params.rbf_centres) if self.use_nn else np.zeros((n, 2))
-        self._nn = np.zeros((4, n))
+        self._nn = np.zeros((N_NN, n))
         self._st = np.zeros(N_ST)
         self._diag = np.zeros(len(DIAG))
         self.reset()
@@ -104,25 +107,25 @@ class _Backstepping(Controller):
         c.step(0.0, np.array([-0.09, 4.6e5, 4.9e5]), np.array([-0.09, 0.0, 0.2, 0.0]))
 
 
-class DRC(_Backstepping):
+class DRC(Backstepping):
     name = "drc"
     description = "deterministic robust control: the backstepping core with θ̂ fixed (paper's baseline 1)"
 
 
-class ARC(_Backstepping):
+class ARC(Backstepping):
     name = "arc"
     description = "adaptive robust control: DRC plus projection adaptation of θ (paper's baseline 2)"
     adapt = True
 
 
-class ARNNC(_Backstepping):
+class ARNNC(Backstepping):
     name = "arnnc"
     description = "adaptive robust neural network control: ARC plus two 48-neuron RBF networks (the paper's)"
     adapt = True
     use_nn = True
 
 
-class ARNNCPlus(_Backstepping):
+class ARNNCPlus(Backstepping):
     name = "arnnc_plus"
     description = (
         "ARNNC with a practitioner's modifications (stiffer loops, faster TD, load-aware bounds and gains, valve dead "

@@ -10,9 +10,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from rig.controllers.backstepping.layout import _PR, ACC_SOURCES, THETA1MIN_TABLE2
+from rig.controllers.backstepping.layout import PR_LAYOUT, THETA1MIN_TABLE2, PackInputs
 from rig.controllers.base import ControllerParams
-from rig.core.physics import C1_SQRTK_S_M, PA_PER_BAR
 
 
 def _vec4(default):
@@ -144,8 +143,9 @@ class BacksteppingParams(ControllerParams):
         return self.k2
 
 
-def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -> np.ndarray:
-    """The float64 parameter array of :func:`bs_step` (layout ``_PR``)."""
+def pack_inputs(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -> PackInputs:
+    """What :data:`PR_LAYOUT` fills the parameter array from: ``p``, the period ``dt_s`` (s), the switches, and the
+    piston areas (m²), the θ bounds and the (mass-scheduled) gains derived from ``p``."""
     sa = math.pi * p.bore_m**2 / 4
     sb = math.pi * (p.bore_m**2 - p.rod_m**2) / 4
     t0, lo, hi = p.theta_design()
@@ -154,73 +154,12 @@ def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -
         # the pneumatic spring's natural frequency falls as 1/√M: keep the loops at the same fraction of it
         f = math.sqrt(t0[0] / p.theta0[0]) if p.declared_payload_kg > 0.0 else 1.0
         k1, k3 = k1 * f, k3 * f
-    v = {
-        "k1": k1,
-        "k2": p.k2_design(),
-        "k3": k3,
-        "w2": p.w2,
-        "w3": p.w3,
-        "sig1": p.sigma[0],
-        "sig2": p.sigma[1],
-        "sig3": p.sigma[2],
-        "sig4": p.sigma[3],
-        "th1min": lo[0],
-        "th2min": lo[1],
-        "th3min": lo[2],
-        "th4min": lo[3],
-        "th1max": hi[0],
-        "th2max": hi[1],
-        "th3max": hi[2],
-        "th4max": hi[3],
-        "adapt": float(adapt),
-        "nn": float(use_nn),
-        "lam_p": p.lambda_p,
-        "lam_q": p.lambda_q,
-        "del_p": p.delta_p,
-        "del_q": p.delta_q,
-        "kappa": p.kappa,
-        "rbf_d": p.rbf_width,
-        "norm_proj": float(p.weight_projection == "norm"),
-        "nn_in_acc": float(p.nn_in_acceleration),
-        "f_at_ref": float(p.friction_at_reference),
-        "td_r": p.td_r_mps2,
-        "td_h0": p.td_h0_s,
-        "dt": dt_s,
-        "sa": sa,
-        "sb": sb,
-        "k": sb / sa,
-        "sabar": sa * PA_PER_BAR,
-        "stroke": p.stroke_m,
-        "v0a": p.v0a_m3,
-        "v0b": p.v0b_m3,
-        "ps": p.ps_pa,
-        "p0": p.p0_pa,
-        "tr": p.t_supply_k,
-        "b_crit": p.b_crit,
-        "r_lam": p.r_lam,
-        "se_max": p.se_max_m2,
-        "u_db": p.u_db_v,
-        "fb": p.friction_b_ns_m,
-        "faf": p.friction_af_n,
-        "fvf": p.friction_vf_mps,
-        "n_poly": p.n_polytropic,
-        "peb": p.peb_over_ps * p.ps_pa,
-        "h_nom": p.h_nom_w_m2k if p.heat_model == "nominal" else 0.0,
-        "perim": math.pi * p.bore_m,
-        "awa_end": 2 * sa,
-        "awb_end": 2 * sb,
-        "p_lim": p.p_limit_bar,
-        "q_lim": p.q_limit_bar_s,
-        "c1": C1_SQRTK_S_M,
-        "acc_src": float(ACC_SOURCES.index(p.acceleration_source)),
-        "acc_clamp": p.acceleration_clamp_mps2,
-        # arnnc_plus's modifications; absent (0: off) for the paper's controllers
-        "leak_w": getattr(p, "w_leakage_per_s", 0.0),
-        "freeze_x": getattr(p, "freeze_margin_m", 0.0),
-        "freeze_sat": float(getattr(p, "freeze_on_saturation", False)),
-        "freeze_p": getattr(p, "freeze_pressure_margin_pa", 0.0),
-    }
-    return np.array([float(v[name]) for name in _PR])
+    return PackInputs(p, dt_s, adapt, use_nn, sa, sb, lo, hi, k1, k3)
+
+
+def pack_params(p: BacksteppingParams, dt_s: float, adapt: bool, use_nn: bool) -> np.ndarray:
+    """The float64 parameter array of :func:`bs_step`, slot by slot as :data:`PR_LAYOUT` declares it."""
+    return PR_LAYOUT.pack(pack_inputs(p, dt_s, adapt, use_nn))
 
 
 #: arnnc_plus's modifications: name -> (the fields it sets, their values with the modification switched off, i.e.
