@@ -9,8 +9,10 @@ import pytest
 from helpers import rig
 
 from rig.controllers import controller_names
-from rig.tools.check.controller import check_controller
-from rig.tools.check.report import FAIL
+from rig.tools.check import Report, run_checks
+from rig.tools.check.controller import ControllerUnderTest, check_controller, check_no_clock_reads
+from rig.tools.check.report import FAIL, PASS
+from rig.tools.check.runner import Stop, check
 
 
 @pytest.mark.parametrize("name", controller_names())
@@ -52,3 +54,34 @@ def test_rig_check_passes_the_shipped_ones_and_fails_a_broken_one_clearly():
     assert "Traceback" not in bad.stdout + bad.stderr
     typo = rig("check", "backend", "nosuch")
     assert typo.returncode == 2 and "unknown backend 'nosuch'" in typo.stderr and not typo.stdout
+
+
+def test_each_check_runs_on_its_own_and_names_its_fault():
+    """A check is an importable function of the controller under test: called alone it gives its one Check."""
+    clock = ControllerUnderTest.build("broken_plugins:ClockReader", None, 1e-3, 300, 0, measure_cost=False)
+    got = check_no_clock_reads(clock)
+    assert (got.name, got.status) == ("reads no clock in step() and reset()", FAIL)
+    assert "time.perf_counter" in got.detail
+    fine = ControllerUnderTest.build("baseline", None, 1e-3, 300, 0, measure_cost=False)
+    assert check_no_clock_reads(fine).status == PASS
+
+
+def test_the_runner_turns_a_raise_into_that_checks_failure_and_a_stop_into_the_end():
+    @check("raises")
+    def raises(s):
+        raise RuntimeError("plugin bug")
+
+    @check("stops")
+    def stops(s):
+        raise Stop("stops", "nothing after this can run")
+
+    @check("passes")
+    def passes(s):
+        return True, "fine"
+
+    rep = run_checks(Report("controller", "x"), None, [raises, passes, stops, passes])
+    assert [(c.name, c.status, c.detail) for c in rep.checks] == [
+        ("raises", FAIL, "RuntimeError: plugin bug"),
+        ("passes", PASS, "fine"),
+        ("stops", FAIL, "nothing after this can run"),
+    ]

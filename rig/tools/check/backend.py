@@ -1,4 +1,10 @@
-"""Conformance checks of a backend (``rig check backend NAME``)."""
+"""Conformance checks of a backend (``rig check backend NAME``).
+
+The checks walk one backend through its lifecycle — refused calls before open, open, a short armed run, disarm,
+close, the record hooks — each step a ``check_*`` function of a :class:`BackendUnderTest`, run in the order of
+:data:`BACKEND_CHECKS` by :func:`~rig.tools.check.runner.run_checks`. A step the later ones depend on (open, the
+armed run, disarm) ends the checks when it raises.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +12,7 @@ import contextlib
 import math
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,156 +23,44 @@ from rig.core.errors import BackendStateError
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.plant.params import PlantParams
-from rig.tools.check.report import Report, _exc
+from rig.tools.check.report import Report, exception_text
+from rig.tools.check.runner import NamedCheck, Stop, Verdict, check, run_checks
+
+CREATE = "create(setup)"
+LIFECYCLE = "open -> read -> arm -> write/read each tick"
+#: the command the armed run writes every tick (V), away from the safe 5 V so that its arrival can be seen
+COMMAND_V = 7.0
+#: the command the refused writes try (V)
+REFUSED_V = 6.0
 
 
-def _expect_state_error(rep: Report, what: str, fn: Callable[[], Any]) -> None:
-    try:
-        fn()
-    except BackendStateError:
-        rep.add(what, True)
-    except Exception as e:  # noqa: BLE001
-        rep.add(what, False, f"raised {_exc(e)} instead of BackendStateError")
-    else:
-        rep.add(what, False, "was allowed")
+@dataclass
+class BackendUnderTest:
+    """A created backend with a spy on its own write hook (``_write``: what really goes to its device), and what the
+    lifecycle checks leave for the ones after them."""
 
+    backend: Backend
+    ticks: int
+    hook_writes: list[float] = field(default_factory=list)  # every command (V) the hook was given
+    truth_names: tuple[str, ...] = field(init=False)  # the backend's, as declared when the checks began
+    shapes_ok: bool = True  # every read() so far as the contract declares it
+    shapes_detail: str = ""  # the first one that was not
 
-def check_backend(
-    target: str | type[Backend],
-    options: dict[str, Any] | None = None,
-    ticks: int = 300,
-    seed: int = 0,
-    run_dir: Path | None = None,
-) -> Report:
-    """Check a backend against the contract of :mod:`rig.drivers.base`.
-
-    ``options`` are the backend's options; None asks the backend for its own (``conformance_options``: e.g. the
-    virtual bus with the emulator for ``socketcan``). The safe command is observed on the device's side
-    (``observed_command_v``) and at the backend's own write hook, never through a field the base class sets.
-    """
-    name = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
-    rep = Report("backend", name)
-    with contextlib.ExitStack() as stack:
-        if run_dir is None:
-            run_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="rig-check-")))
-        try:
-            cls = backend_class(target) if isinstance(target, str) else target
-            if options is None:
-                options = cls.conformance_options(run_dir)
-            setup = RunSetup(
-                plant=PlantParams(),
-                period_s=1e-3,
-                n_ticks=ticks,
-                seed=seed,
-                x0_m=-0.05,
-                dist_x_m=np.zeros(ticks),
-                options=dict(options),
-                run_dir=run_dir,
-                realtime=False,
-            )
-            cls.check_options(setup)
-            cls.warm_up()
-            b = cls.create(setup)
-        except Exception as e:  # noqa: BLE001
-            rep.add("create(setup)", False, _exc(e))
-            return rep
-        rep.add("create(setup)", True, f"options {sorted(options)}" if options else "no options")
-        hook_writes: list[float] = []
-        orig_write = b._write
+    def __post_init__(self) -> None:
+        self.truth_names = tuple(self.backend.truth_names)
+        orig_write = self.backend._write
 
         def spy(u_v: float) -> None:  # the backend's own hook: what it really sends to its device
-            hook_writes.append(float(u_v))
+            self.hook_writes.append(float(u_v))
             orig_write(u_v)
 
-        b._write = spy  # type: ignore[method-assign]
-        try:
-            _backend_checks(rep, b, ticks, hook_writes)
-        finally:
-            try:
-                b.close()
-            except Exception as e:  # noqa: BLE001
-                rep.add("close() after the checks", False, _exc(e))
-    return rep
+        self.backend._write = spy  # type: ignore[method-assign]
 
-
-def _backend_checks(rep: Report, b: Backend, ticks: int, hook_writes: list[float]) -> None:
-    _expect_state_error(rep, "read() before open() is refused", lambda: b.read(0))
-    _expect_state_error(rep, "arm() before open() is refused", b.arm)
-    _expect_state_error(rep, "write() before open() is refused", lambda: b.write(6.0))
-    try:
-        b.open()
-    except Exception as e:  # noqa: BLE001
-        rep.add("open()", False, _exc(e))
-        return
-    rep.add("open()", True)
-    _expect_state_error(rep, "open() twice is refused", b.open)
-    _expect_state_error(rep, "write() while open but not armed is refused", lambda: b.write(6.0))
-    rep.add("no command reached the hook before arm()", not hook_writes, repr(hook_writes[:3]) if hook_writes else "")
-
-    shapes_ok, detail = True, ""
-    truth_names = tuple(b.truth_names)
-    k = 0
-    try:
-        y = b.read(k)
-        shapes_ok, detail = _shape_ok(y, b, truth_names)
-        b.arm()
-        rep.add("arm() after open()", True)
-        cmd = 7.0
-        for k in range(1, ticks // 2):
-            b.write(cmd)
-            y = b.read(k)
-            ok, why = _shape_ok(y, b, truth_names)
-            if not ok and shapes_ok:
-                shapes_ok, detail = False, f"tick {k}: {why}"
-    except Exception as e:  # noqa: BLE001
-        rep.add("open -> read -> arm -> write/read each tick", False, f"tick {k}: {_exc(e)}")
-        return
-    rep.add("read(): float64 measurement of shape (3,), finite; truth() as declared", shapes_ok, detail)
-    seen = b.observed_command_v()
-    rep.add(
-        "the device applies the commands written",
-        None if seen is None else math.isclose(seen, cmd, abs_tol=1e-3),
-        "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V",
-    )
-    n_before = len(hook_writes)
-    try:
-        b.disarm()
-    except Exception as e:  # noqa: BLE001
-        rep.add("disarm()", False, _exc(e))
-        return
-    after = hook_writes[n_before:]
-    rep.add(
-        f"disarm() sends the safe command {SAFE_COMMAND_V:g} V through the backend's write hook",
-        bool(after) and math.isclose(after[-1], SAFE_COMMAND_V, abs_tol=1e-9),
-        f"hook saw {after[-3:]!r}" if not after or after[-1] != SAFE_COMMAND_V else "",
-    )
-    seen = b.observed_command_v()
-    rep.add(
-        f"after disarm() the device applies {SAFE_COMMAND_V:g} V",
-        None if seen is None else math.isclose(seen, SAFE_COMMAND_V, abs_tol=1e-3),
-        "cannot observe (observed_command_v() returns None)" if seen is None else f"device applies {seen:g} V",
-    )
-    _expect_state_error(rep, "write() after disarm() is refused", lambda: b.write(6.0))
-    try:
-        b.read(ticks // 2)
-        rep.add("read() still allowed after disarm()", True)
-    except Exception as e:  # noqa: BLE001
-        rep.add("read() still allowed after disarm()", False, _exc(e))
-    try:
-        b.close()
-        b.close()
-        rep.add("close() is idempotent", b.state == "closed")
-    except Exception as e:  # noqa: BLE001
-        rep.add("close() is idempotent", False, _exc(e))
-    _expect_state_error(rep, "read() after close() is refused", lambda: b.read(ticks - 1))
-    # what the supervisor asks of a backend when it writes the record, after the run
-    for hook, kind in (("describe", dict), ("record_sections", dict), ("measurements", list), ("artifacts", list)):
-        try:
-            value = getattr(b, hook)()
-            ok = isinstance(value, kind) and (hook != "artifacts" or all(isinstance(a, str) for a in value))
-            rep.add(f"{hook}() after the run gives a {kind.__name__}", ok, "" if ok else f"gave {value!r:.80}")
-        except Exception as e:  # noqa: BLE001
-            rep.add(f"{hook}() after the run gives a {kind.__name__}", False, _exc(e))
+    def read_and_check_shape(self, tick: int) -> None:
+        """read(tick) and check what it gave (and truth()) against the contract; remembers the first misfit."""
+        ok, why = _shape_ok(self.backend.read(tick), self.backend, self.truth_names)
+        if not ok and self.shapes_ok:
+            self.shapes_ok, self.shapes_detail = False, why if tick == 0 else f"tick {tick}: {why}"
 
 
 def _shape_ok(y: Any, b: Backend, truth_names: tuple[str, ...]) -> tuple[bool, str]:
@@ -180,3 +75,208 @@ def _shape_ok(y: Any, b: Backend, truth_names: tuple[str, ...]) -> tuple[bool, s
     elif t is not None:
         return False, "truth() returned data but truth_names is empty"
     return True, ""
+
+
+def refused(name: str, call: Callable[[BackendUnderTest], object]) -> NamedCheck[BackendUnderTest]:
+    """The check that ``call`` raises BackendStateError (a call the lifecycle forbids at that point)."""
+
+    def refuses(s: BackendUnderTest) -> Verdict:
+        try:
+            call(s)
+        except BackendStateError:
+            return True
+        except Exception as e:  # noqa: BLE001 - the wrong exception is this check's failure
+            return False, f"raised {exception_text(e)} instead of BackendStateError"
+        return False, "was allowed"
+
+    return check(name)(refuses)
+
+
+def _device_applies(expected_v: float) -> Callable[[BackendUnderTest], Verdict]:
+    def applies(s: BackendUnderTest) -> Verdict:
+        seen = s.backend.observed_command_v()
+        if seen is None:
+            return None, "cannot observe (observed_command_v() returns None)"
+        return math.isclose(seen, expected_v, abs_tol=1e-3), f"device applies {seen:g} V"
+
+    return applies
+
+
+def after_the_run(hook: str, kind: type[dict] | type[list]) -> NamedCheck[BackendUnderTest]:
+    """The check that the record hook ``hook()`` gives a ``kind`` after the run (what the supervisor asks of a
+    backend when it writes the record); ``artifacts()`` file names as strings."""
+
+    def gives(s: BackendUnderTest) -> Verdict:
+        value = getattr(s.backend, hook)()
+        ok = isinstance(value, kind) and (hook != "artifacts" or all(isinstance(a, str) for a in value))
+        return ok, "" if ok else f"gave {value!r:.80}"
+
+    return check(f"{hook}() after the run gives a {kind.__name__}")(gives)
+
+
+# ---- the checks, in the order they run ---------------------------------------------------------------------------
+check_read_before_open_is_refused = refused("read() before open() is refused", lambda s: s.backend.read(0))
+check_arm_before_open_is_refused = refused("arm() before open() is refused", lambda s: s.backend.arm())
+check_write_before_open_is_refused = refused("write() before open() is refused", lambda s: s.backend.write(REFUSED_V))
+
+
+@check("open()")
+def check_open(s: BackendUnderTest) -> Verdict:
+    try:
+        s.backend.open()
+    except Exception as e:  # noqa: BLE001 - nothing after it can run on a backend that did not open
+        raise Stop("open()", exception_text(e)) from e
+    return True
+
+
+check_open_twice_is_refused = refused("open() twice is refused", lambda s: s.backend.open())
+check_write_unarmed_is_refused = refused(
+    "write() while open but not armed is refused", lambda s: s.backend.write(REFUSED_V)
+)
+
+
+@check("no command reached the hook before arm()")
+def check_no_command_before_arm(s: BackendUnderTest) -> Verdict:
+    return not s.hook_writes, repr(s.hook_writes[:3]) if s.hook_writes else ""
+
+
+@check("arm() after open()")
+def check_arm_after_open(s: BackendUnderTest) -> Verdict:
+    try:
+        s.read_and_check_shape(0)
+        s.backend.arm()
+    except Exception as e:  # noqa: BLE001 - the armed run below needs it
+        raise Stop(LIFECYCLE, f"tick 0: {exception_text(e)}") from e
+    return True
+
+
+@check("read(): float64 measurement of shape (3,), finite; truth() as declared")
+def check_reads_each_tick(s: BackendUnderTest) -> Verdict:
+    """Write :data:`COMMAND_V` and read, tick by tick, for half the ticks; every read as the contract declares."""
+    k = 0
+    try:
+        for k in range(1, s.ticks // 2):
+            s.backend.write(COMMAND_V)
+            s.read_and_check_shape(k)
+    except Exception as e:  # noqa: BLE001 - the checks after it need an armed run that went through
+        raise Stop(LIFECYCLE, f"tick {k}: {exception_text(e)}") from e
+    return s.shapes_ok, s.shapes_detail
+
+
+check_device_applies_the_commands = check("the device applies the commands written")(_device_applies(COMMAND_V))
+
+
+@check(f"disarm() sends the safe command {SAFE_COMMAND_V:g} V through the backend's write hook")
+def check_disarm_sends_the_safe_command(s: BackendUnderTest) -> Verdict:
+    n_before = len(s.hook_writes)
+    try:
+        s.backend.disarm()
+    except Exception as e:  # noqa: BLE001 - what follows checks a disarmed backend
+        raise Stop("disarm()", exception_text(e)) from e
+    after = s.hook_writes[n_before:]
+    ok = bool(after) and math.isclose(after[-1], SAFE_COMMAND_V, abs_tol=1e-9)
+    return ok, f"hook saw {after[-3:]!r}" if not after or after[-1] != SAFE_COMMAND_V else ""
+
+
+check_device_applies_the_safe_command = check(f"after disarm() the device applies {SAFE_COMMAND_V:g} V")(
+    _device_applies(SAFE_COMMAND_V)
+)
+check_write_after_disarm_is_refused = refused("write() after disarm() is refused", lambda s: s.backend.write(REFUSED_V))
+
+
+@check("read() still allowed after disarm()")
+def check_read_after_disarm(s: BackendUnderTest) -> Verdict:
+    s.backend.read(s.ticks // 2)
+    return True
+
+
+@check("close() is idempotent")
+def check_close_is_idempotent(s: BackendUnderTest) -> Verdict:
+    s.backend.close()
+    s.backend.close()
+    return s.backend.state == "closed"
+
+
+check_read_after_close_is_refused = refused("read() after close() is refused", lambda s: s.backend.read(s.ticks - 1))
+
+#: every check of a backend, in the order they run
+BACKEND_CHECKS: tuple[NamedCheck[BackendUnderTest], ...] = (
+    check_read_before_open_is_refused,
+    check_arm_before_open_is_refused,
+    check_write_before_open_is_refused,
+    check_open,
+    check_open_twice_is_refused,
+    check_write_unarmed_is_refused,
+    check_no_command_before_arm,
+    check_arm_after_open,
+    check_reads_each_tick,
+    check_device_applies_the_commands,
+    check_disarm_sends_the_safe_command,
+    check_device_applies_the_safe_command,
+    check_write_after_disarm_is_refused,
+    check_read_after_disarm,
+    check_close_is_idempotent,
+    check_read_after_close_is_refused,
+    after_the_run("describe", dict),
+    after_the_run("record_sections", dict),
+    after_the_run("measurements", list),
+    after_the_run("artifacts", list),
+)
+
+
+def check_backend(
+    target: str | type[Backend],
+    options: dict[str, Any] | None = None,
+    ticks: int = 300,
+    seed: int = 0,
+    run_dir: Path | None = None,
+) -> Report:
+    """Check a backend against the contract of :mod:`rig.drivers.base`.
+
+    ``options`` are the backend's options; None asks the backend for its own (``conformance_options``: e.g. the
+    virtual bus with the emulator for ``can``). The safe command is observed on the device's side
+    (``observed_command_v``) and at the backend's own write hook, never through a field the base class sets. Never
+    raises for the backend's faults: each is a failed check.
+    """
+    name = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
+    rep = Report("backend", name)
+    with contextlib.ExitStack() as stack:
+        if run_dir is None:
+            run_dir = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="rig-check-")))
+        try:
+            backend, options = _create(target, options, ticks, seed, run_dir)
+        except Exception as e:  # noqa: BLE001
+            rep.add(CREATE, False, exception_text(e))
+            return rep
+        rep.add(CREATE, True, f"options {sorted(options)}" if options else "no options")
+        try:
+            run_checks(rep, BackendUnderTest(backend, ticks), BACKEND_CHECKS)
+        finally:
+            try:
+                backend.close()
+            except Exception as e:  # noqa: BLE001
+                rep.add("close() after the checks", False, exception_text(e))
+    return rep
+
+
+def _create(
+    target: str | type[Backend], options: dict[str, Any] | None, ticks: int, seed: int, run_dir: Path
+) -> tuple[Backend, dict[str, Any]]:
+    """The backend for a ``ticks``-tick run from -50 mm, as the supervisor creates one, and the options it got."""
+    cls = backend_class(target) if isinstance(target, str) else target
+    if options is None:
+        options = cls.conformance_options(run_dir)
+    setup = RunSetup(
+        plant=PlantParams(),
+        period_s=1e-3,
+        n_ticks=ticks,
+        seed=seed,
+        x0_m=-0.05,
+        dist_x_m=np.zeros(ticks),
+        options=dict(options),
+        run_dir=run_dir,
+        realtime=False,
+    )
+    cls.check_options(setup)
+    cls.warm_up()
+    return cls.create(setup), options

@@ -8,8 +8,15 @@ from typing import Any
 PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
 
 
+def status(ok: bool | None) -> str:
+    """PASS for True, FAIL for False, SKIP for None (not checked, the detail says why)."""
+    return SKIP if ok is None else (PASS if ok else FAIL)
+
+
 @dataclass
 class Check:
+    """One check's result: its name (what it checks), PASS, FAIL or SKIP, and a one-line detail."""
+
     name: str
     status: str
     detail: str = ""
@@ -29,7 +36,8 @@ class Report:
         return all(c.status != FAIL for c in self.checks)
 
     def add(self, name: str, ok: bool | None, detail: str = "") -> None:
-        self.checks.append(Check(name, SKIP if ok is None else (PASS if ok else FAIL), detail))
+        """Record one check: ``ok`` True, False or None (SKIP)."""
+        self.checks.append(Check(name, status(ok), detail))
 
     def format(self) -> str:
         lines = [f"{self.kind} {self.target}: {'conforms' if self.ok else 'DOES NOT CONFORM'}"]
@@ -46,5 +54,6 @@ class Report:
         }
 
 
-def _exc(e: BaseException) -> str:
+def exception_text(e: BaseException) -> str:
+    """What an implementation raised, in one line: its type and message."""
     return f"{type(e).__name__}: {e}"
