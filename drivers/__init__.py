@@ -14,7 +14,7 @@ from rig.drivers.base import Backend
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {
     "sim": ("rig.drivers.sim", "SimBackend", "simulated cylinder and valve (docs/plant.md), lockstep or --realtime"),
-    "socketcan": (
+    "can": (
         "rig.drivers.can.backend",
         "CANBackend",
         "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)",
@@ -26,16 +26,20 @@ BUILTIN: dict[str, tuple[str, str, str]] = {
     ),
 }
 
-REGISTRY = Registry("backend", "rig.backends", BUILTIN, Backend)
+#: other names of built-in backends, kept working: ``socketcan`` was the CAN backend's name before 0.2, though it runs
+#: over any python-can interface (SocketCAN is one)
+ALIASES: dict[str, str] = {"socketcan": "can"}
+
+REGISTRY = Registry("backend", "rig.backends", BUILTIN, Backend, ALIASES)
 
 
 def backend_names() -> list[str]:
-    """Built-in and installed backend names."""
+    """Built-in and installed backend names (without the aliases)."""
     return REGISTRY.names()
 
 
 def backend_class(name: str) -> type[Backend]:
-    """The backend class for ``name``.
+    """The backend class for ``name`` (a name from :func:`backend_names`, an alias, a plugin or ``module:Class``).
 
     Raises:
         UnknownNameError / InputError: no such backend, or a plugin that cannot be loaded.

@@ -104,7 +104,7 @@ class SimBackend(Backend):
         if setup.options:
             raise InputError(
                 f"sim backend: takes no backend options, got {', '.join(sorted(setup.options))} "
-                "(CAN options need --backend socketcan)"
+                "(CAN options need --backend can)"
             )
 
     @classmethod

@@ -17,7 +17,9 @@ import pytest
 from helpers import SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.core.errors import BackendIOError, InputError
+from rig.drivers import backend_class, backend_names
 from rig.drivers.can import protocol as P
+from rig.drivers.can.backend import CANBackend
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.plant.params import PlantParams
 from rig.run.plan import RunRequest
@@ -34,7 +36,7 @@ def can_run(tmp_path, name="r", faults=(), overrides=ONE_S, controller="baseline
         RunRequest(
             prof,
             controller=controller,
-            backend="socketcan",
+            backend="can",
             seed=seed,
             out_dir=tmp_path / name,
             backend_options=opts,
@@ -245,12 +247,40 @@ def test_no_daq_is_a_clear_error(tmp_path):
     res = run(
         RunRequest(
             prof,
-            backend="socketcan",
+            backend="can",
             out_dir=tmp_path / "r",
             backend_options={"interface": "virtual", "channel": "nobody-home"},
         )
     )
     assert res.outcome == "ERROR" and "no DAQ heartbeat" in res.reason
+
+
+# -- the backend's name: can; socketcan (its name before 0.2) an alias that keeps working ----------------------------
+
+
+def test_socketcan_names_the_can_backend_in_a_profile_a_station_file_and_rig_list(tmp_path):
+    assert backend_class("socketcan") is backend_class("can") is CANBackend
+    assert "can" in backend_names() and "socketcan" not in backend_names()  # `rig check backend all`: once
+    prof = make_profile(
+        SHORT_PROFILE,
+        [
+            *ONE_S,
+            "backend.name=socketcan",
+            "backend.interface=virtual",
+            "backend.channel=alias-0",
+            "backend.emulator=true",
+        ],
+    )
+    res = run(RunRequest(prof, controller="baseline", out_dir=tmp_path / "r", announce=lambda m: None))
+    assert res.outcome == "PASS", res.reason
+    assert res.record["backend"]["name"] == "can"  # the record names the backend that ran, however it was asked for
+    station = tmp_path / "old.yaml"
+    station.write_text("backend: {name: socketcan, interface: virtual, channel: alias-1, emulator: true}\n")
+    r = rig("validate", station)
+    assert r.returncode == 0 and ": station, backend socketcan on virtual/alias-1, emulator" in r.stdout, r.stderr
+    listed = rig("list").stdout
+    assert "  socketcan  alias of can  [built-in: rig.drivers.can.backend:CANBackend]" in listed
+    assert "  can        the CAN DAQ through any python-can interface" in listed
 
 
 # -- replay -----------------------------------------------------------------------------------------------------------
@@ -336,7 +366,7 @@ def test_socketcan_channel_with_the_emulator(tmp_path):
     res = run(
         RunRequest(
             prof,
-            backend="socketcan",
+            backend="can",
             out_dir=tmp_path / "r",
             backend_options={"interface": "socketcan", "channel": ch, "emulator": True},
         )

@@ -176,7 +176,7 @@ def test_run_over_the_virtual_can_bus_from_the_cli(short_file, tmp_path):
     assert r.returncode == 0, r.stderr
     assert "CAN virtual/cli-test" in r.stdout and (tmp_path / "r" / "bus.log").exists()
     rec = json.loads((tmp_path / "r" / "record.json").read_text())
-    assert rec["backend"]["name"] == "socketcan" and rec["backend"]["bitrate"] == 1_000_000
+    assert rec["backend"]["name"] == "can" and rec["backend"]["bitrate"] == 1_000_000
 
 
 def test_station_file_and_bad_can_options(short_file, tmp_path):

@@ -234,7 +234,7 @@ def test_the_virtual_station_runs(tmp_path):
             "--set", "metrics.window_s=0.5", "--rerun", "off", "--out", tmp_path / "r")  # fmt: skip
     assert r.returncode == 0, r.stderr
     rec = records.read_record(tmp_path / "r")
-    assert rec["backend"]["name"] == "socketcan" and rec["backend"]["interface"] == "virtual"
+    assert rec["backend"]["name"] == "can" and rec["backend"]["interface"] == "virtual"
     assert rec["backend"]["emulator"]["ticks"] >= 1001
 
 
@@ -242,7 +242,7 @@ def test_station_files_validate_and_bad_ones_are_named(tmp_path):
     files = sorted((REPO / "profiles" / "stations").glob("*.yaml"))
     assert {f.stem for f in files} >= {"virtual_demo", "can0", "vcan0"}
     r = rig("validate", *files)
-    assert r.returncode == 0 and r.stdout.count(": station, backend socketcan") == len(files), r.stderr
+    assert r.returncode == 0 and r.stdout.count(": station, backend can") == len(files), r.stderr
     bad = tmp_path / "bad.yaml"
     bad.write_text("backend: {interface: socketcan, channel: can0, bitrate: 250000}\n")
     r = rig("validate", bad)

@@ -9,8 +9,10 @@ from helpers import REPO, SHORT_PROFILE, make_profile, rig
 from rig.controllers import REGISTRY as CONTROLLERS
 from rig.controllers import controller_class, controller_names
 from rig.core.errors import InputError, UnknownNameError
+from rig.core.registry import Registry
 from rig.drivers import REGISTRY as BACKENDS
 from rig.drivers import backend_class
+from rig.drivers.base import Backend
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -74,6 +76,7 @@ def broken_distribution(tmp_path, monkeypatch):
     (info / "entry_points.txt").write_text(
         "[rig.controllers]\nghost = no_such_package.law:Law\nnot_a_controller = json:JSONDecoder\n"
         "arnnc = no_such_package.law:Shadow\n[rig.backends]\nghost_backend = no_such_package.io:IO\n"
+        "socketcan = no_such_package.io:Shadow\n"
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     yield
@@ -94,6 +97,18 @@ def test_a_broken_plugin_is_one_line_and_never_breaks_the_listing(broken_distrib
     assert "cannot load" in listed["ghost"].description
     assert listed["arnnc"].origin == "built-in", "a plugin must not shadow a built-in name"
     assert controller_class("arnnc").__module__ == "rig.controllers.backstepping.laws"
+    assert backend_class("socketcan").__module__ == "rig.drivers.can.backend", "nor an alias of one"
+    assert [e.origin for e in BACKENDS.entries() if e.name == "socketcan"] == ["built-in"]
+
+
+def test_an_alias_names_a_built_in_and_is_not_one():
+    builtins = {"can": ("rig.drivers.can.backend", "CANBackend", "the CAN DAQ")}
+    reg = Registry("backend", "rig.no_such_group", builtins, Backend, {"old": "can"})
+    assert reg.get("old") is reg.get("can") and reg.names() == ["can"] and reg.canonical("old") == "can"
+    with pytest.raises(ValueError, match="an alias names a built-in and is not one"):
+        Registry("backend", "rig.no_such_group", builtins, Backend, {"old": "nope"})
+    with pytest.raises(ValueError, match="an alias names a built-in and is not one"):
+        Registry("backend", "rig.no_such_group", builtins, Backend, {"can": "can"})
 
 
 @pytest.mark.parametrize(

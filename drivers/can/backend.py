@@ -1,4 +1,5 @@
-"""The ``socketcan`` backend: the rig side of the DAQ protocol over any python-can interface.
+"""The ``can`` backend: the rig side of the DAQ protocol over any python-can interface (SocketCAN, PCAN, Vector,
+python-can's ``virtual``, ...); ``socketcan``, its name before rig 0.2, is an alias.
 
 Per tick: send SYNC, wait for the SENSOR frame that answers it, decode it into the same measurement the sim backend
 gives; ``write`` sends VALVE_CMD. Every frame sent and received goes to ``bus.log`` (candump ``-L`` format,
@@ -92,7 +93,7 @@ def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
     except can.CanInterfaceNotImplementedError as e:
         if not given.get("interface"):
             raise InputError(
-                "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+                "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
                 "station file or a python-can config"
             ) from None
         raise InputError(f"-i/--interface {_shown(given['interface'])}: {e}") from None
@@ -160,12 +161,12 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
     cfg = bus_kwargs(options)
     if not cfg.get("interface"):
         raise InputError(
-            "socketcan backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
+            "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
             "station file or a python-can config"
         )
     channel = cfg.get("channel")
     if channel is None or channel == "":
-        raise InputError("socketcan backend: no channel; give -c/--channel (e.g. can0, vcan0)")
+        raise InputError("can backend: no channel; give -c/--channel (e.g. can0, vcan0)")
     if not isinstance(channel, (str, int)) or isinstance(channel, bool):
         shown = _shown(channel)
         raise InputError(f"-c/--channel (backend.channel): expected a name such as can0 or vcan0, got {shown}")
@@ -188,7 +189,7 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
 
 
 class CANBackend(Backend):
-    name = "socketcan"
+    name = "can"
     disk_bytes_per_tick = 250  # bus.log: SYNC, SENSOR, VALVE_CMD and the heartbeats in candump -L lines
     injects_sensor_disturbance = False
     # Load forces are physical on a bench: only the in-process DAQ emulator (the simulated plant behind the bus)

@@ -5,7 +5,7 @@ schema_version: 1
 name: can0
 description: the DAQ on SocketCAN can0 at 1 Mbit/s
 backend:
-  name: socketcan
+  name: can
   interface: socketcan
   channel: can0
   bitrate: 1000000

@@ -7,6 +7,6 @@ schema_version: 1
 name: vcan0
 description: SocketCAN vcan0 (kernel virtual CAN) with the DAQ emulator as a separate process
 backend:
-  name: socketcan
+  name: can
   interface: socketcan
   channel: vcan0

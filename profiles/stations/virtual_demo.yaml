@@ -5,7 +5,7 @@ schema_version: 1
 name: virtual_demo
 description: virtual CAN bus with the DAQ emulator in-process (no hardware)
 backend:
-  name: socketcan        # the rig's CAN backend; the interface below is python-can's
+  name: can              # the rig's CAN backend; the interface below is python-can's
   interface: virtual
   channel: demo
   emulator: true

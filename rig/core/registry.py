@@ -4,6 +4,7 @@ Three ways to name an implementation, tried in this order:
 
 1. a built-in name (``arnnc``, ``sim``): a dict of ``name -> (module, class, description)`` imported only when asked
    for, as python-can does for its interfaces, so that a missing driver package fails only when its backend is used;
+   an alias (``socketcan`` for ``can``) is another spelling of a built-in's name, listed but never shadowed;
 2. an installed plugin: an entry point in the group ``rig.controllers`` or ``rig.backends`` of any installed
    distribution (``[project.entry-points."rig.controllers"] mylaw = "mypkg.law:MyLaw"``);
 3. ``package.module:Class``: importable from the current environment (a quick try without packaging).
@@ -37,22 +38,41 @@ class Entry:
 class Registry:
     """Names -> classes for one kind of implementation (controller or backend)."""
 
-    def __init__(self, kind: str, group: str, builtins: dict[str, tuple[str, str, str]], base: type) -> None:
+    def __init__(
+        self,
+        kind: str,
+        group: str,
+        builtins: dict[str, tuple[str, str, str]],
+        base: type,
+        aliases: dict[str, str] | None = None,
+    ) -> None:
+        """``aliases``: other name -> the built-in's name it stands for. Raises ValueError for an alias of no
+        built-in, or one that is itself a built-in's name."""
         self.kind = kind
         self.group = group
         self.builtins = dict(builtins)
         self.base = base
+        self.aliases = dict(aliases or {})
+        for alias, name in self.aliases.items():
+            if name not in self.builtins or alias in self.builtins:
+                raise ValueError(f"{kind} alias {alias!r} -> {name!r}: an alias names a built-in and is not one")
 
     def _plugins(self) -> dict[str, metadata.EntryPoint]:
         found: dict[str, metadata.EntryPoint] = {}
         for ep in metadata.entry_points(group=self.group):
-            if ep.name not in self.builtins and ep.name not in found:  # built-ins cannot be shadowed
+            # built-ins and their aliases cannot be shadowed
+            if ep.name not in self.builtins and ep.name not in self.aliases and ep.name not in found:
                 found[ep.name] = ep
         return found
 
     def names(self) -> list[str]:
-        """Built-in and plugin names (``module:Class`` paths are not listed: any importable one works)."""
+        """Built-in and plugin names, each implementation once (aliases and ``module:Class`` paths are not listed:
+        they name the same classes)."""
         return sorted(set(self.builtins) | set(self._plugins()))
+
+    def canonical(self, name: str) -> str:
+        """The name ``name`` stands for: an alias's built-in, any other name as given."""
+        return self.aliases.get(name, name)
 
     def _unknown(self, name: str) -> UnknownNameError:
         return UnknownNameError(
@@ -61,7 +81,7 @@ class Registry:
         )
 
     def get(self, name: str) -> type:
-        """The class registered as ``name``.
+        """The class registered as ``name`` (or the built-in an alias stands for).
 
         Raises:
             UnknownNameError: no such name (the message lists the valid ones).
@@ -70,6 +90,7 @@ class Registry:
         """
         if not isinstance(name, str) or not name:
             raise self._unknown(str(name))
+        name = self.canonical(name)
         if name in self.builtins:
             module, cls, _ = self.builtins[name]
             return self._check(name, getattr(importlib.import_module(module), cls))
@@ -102,8 +123,11 @@ class Registry:
         return obj
 
     def entries(self) -> list[Entry]:
-        """Every built-in and installed plugin, with where it comes from (loading nothing)."""
+        """Every built-in, alias and installed plugin, with where it comes from (loading nothing)."""
         out = [Entry(n, "built-in", f"{m}:{c}", d) for n, (m, c, d) in self.builtins.items()]
+        for alias, name in self.aliases.items():
+            module, cls, _ = self.builtins[name]
+            out.append(Entry(alias, "built-in", f"{module}:{cls}", f"alias of {name}"))
         for n, ep in self._plugins().items():
             dist = getattr(ep, "dist", None)
             origin = f"plugin ({dist.name} {dist.version})" if dist is not None else "plugin"
