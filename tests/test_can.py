@@ -18,7 +18,7 @@ from helpers import SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.core.errors import BackendIOError, InputError
 from rig.drivers import backend_class, backend_names
-from rig.drivers.can import protocol as P
+from rig.drivers.can import protocol
 from rig.drivers.can.backend import CANBackend
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.plant.params import PlantParams
@@ -50,7 +50,7 @@ def can_run(tmp_path, name="r", faults=(), overrides=ONE_S, controller="baseline
 
 
 def test_dbc_round_trips_every_signal_at_its_limits():
-    db = P.database()
+    db = protocol.database()
     for msg in db.messages:
         for sig in msg.signals:
             for value in (sig.minimum, sig.maximum, 0 if sig.minimum <= 0 <= sig.maximum else sig.minimum):
@@ -61,7 +61,7 @@ def test_dbc_round_trips_every_signal_at_its_limits():
 
 
 def test_codec_round_trips_measurements_and_commands():
-    c = P.Codec.load()
+    c = protocol.Codec.load()
     d = c.decode_sensor(bytes(c.sensor_msg(-0.090075, 462650.0, 498100.0, 19).data))
     assert (d["position_mm"], d["pa_kpa"], d["pb_kpa"], d["counter"]) == pytest.approx((-90.075, 462.65, 498.1, 3))
     assert d["checksum_ok"]
@@ -72,14 +72,14 @@ def test_codec_round_trips_measurements_and_commands():
 
 
 def test_bus_load_is_computed_from_the_dbc_and_refused_over_60_percent(tmp_path):
-    load, per = P.bus_load(1_000_000)
+    load, per = protocol.bus_load(1_000_000)
     assert 0.30 < load < 0.40 and per["SENSOR"] == 135_000  # 8-byte frame, worst-case stuffing
     with pytest.raises(InputError, match=r"bus load 67% of 500 kbit/s exceeds 60%"):
         can_run(tmp_path, bitrate=500_000)
 
 
 def test_staleness_comes_from_the_dbc_cycle_time():
-    assert P.staleness_ticks(1e-3) == 3
+    assert protocol.staleness_ticks(1e-3) == 3
 
 
 # -- emulator -----------------------------------------------------------------------------------------------------
@@ -157,14 +157,14 @@ def test_bus_log_is_read_back_frame_for_frame_and_decoded(tmp_path):
     counts = res.record["backend"]["counts"]
     assert len(msgs) == counts["frames_tx"] + counts["frames_rx"] + 1  # + the heartbeat awaited at open
     assert "bus.log" in res.record["artifacts"]
-    db = P.database()
+    db = protocol.database()
     names = {db.get_message_by_frame_id(m.arbitration_id).name for m in msgs}
     assert {"SYNC", "SENSOR", "VALVE_CMD", "RIG_HEARTBEAT", "DAQ_HEARTBEAT"} <= names
     sensor = [db.decode_message(m.arbitration_id, m.data) for m in msgs if m.arbitration_id == 0x100]
     sig = read_signals(res.out_dir)
     np.testing.assert_allclose([d["position_mm"] / 1e3 for d in sensor], sig["y_x_m"], atol=1e-9)
     out = subprocess.run(
-        [sys.executable, "-m", "cantools", "decode", str(P.DBC_PATH)],
+        [sys.executable, "-m", "cantools", "decode", str(protocol.DBC_PATH)],
         input=log.read_text(),
         capture_output=True,
         text=True,
@@ -206,7 +206,7 @@ def test_each_injected_fault_ends_in_its_documented_outcome(tmp_path, fault, out
     assert len(read_signals(res.out_dir)["tick"]) == rows >= 500
     msgs = list(can.LogReader(str(res.out_dir / "bus.log")))
     cmds = [m for m in msgs if m.arbitration_id == 0x200]
-    assert P.Codec.load().decode_cmd(bytes(cmds[-1].data))["u_v"] == 5.0
+    assert protocol.Codec.load().decode_cmd(bytes(cmds[-1].data))["u_v"] == 5.0
 
 
 def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatch):
@@ -480,7 +480,7 @@ def test_the_bus_log_format_follows_its_extension_and_replays(tmp_path, name):
 
 
 def test_the_dbc_names_the_heartbeat_states():
-    db = P.database()
+    db = protocol.database()
     hb = db.get_message_by_name("DAQ_HEARTBEAT")
     d = hb.decode(hb.encode({"state": 2, "counter": 0, "watchdog_trips": 0, "rx_errors": 0}))
     assert d["state"] == "watchdog_tripped"

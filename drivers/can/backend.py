@@ -25,7 +25,7 @@ import numpy as np
 
 from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
 from rig.drivers.base import Backend, RunSetup
-from rig.drivers.can import protocol as P
+from rig.drivers.can import protocol
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.drivers.sim import SimBackend
 
@@ -40,6 +40,9 @@ BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", 
 OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config", "bus_log")
 MAX_SENSOR_TIMEOUT_S = 10.0
 _WHOLE_BPS = "expected a whole number of bit/s > 0"
+_NO_INTERFACE = (
+    "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a station file or a python-can config"
+)
 
 
 def _shown(v: Any, limit: int = 60) -> str:
@@ -92,10 +95,7 @@ def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
         cfg = can.util.load_config(path=path, config=given, context=context)
     except can.CanInterfaceNotImplementedError as e:
         if not given.get("interface"):
-            raise InputError(
-                "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
-                "station file or a python-can config"
-            ) from None
+            raise InputError(_NO_INTERFACE) from None
         raise InputError(f"-i/--interface {_shown(given['interface'])}: {e}") from None
     except (ValueError, TypeError, OSError) as e:
         raise InputError(f"CAN configuration: {e}") from None
@@ -124,26 +124,49 @@ def open_log_writer(path: Path, channel: Any) -> can.Listener:
     return can.CanutilsLogWriter(path, channel=str(channel))
 
 
-def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:  # noqa: C901 - issue 17: to split
-    """Check the CAN options before anything opens; raises InputError with the key named and what was expected."""
+def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
+    """Check the CAN options before anything opens; returns the arguments for ``can.Bus`` (python-can's config
+    lookup applied, the bitrate filled in). Raises InputError with the key named and what was expected."""
+    _check_keys(options)
+    _check_name_types(options)
+    _check_rig_options(options)
+    bus_log_name(options)
+    cfg = bus_kwargs(options)
+    _check_bus(cfg)
+    if period_s != 0.001:
+        raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
+    return cfg
+
+
+def _check_keys(options: dict[str, Any]) -> None:
     bad_keys = [k for k in options if not isinstance(k, str)]
     if bad_keys:
         raise InputError(f"backend options: keys must be names, got {_shown(bad_keys[0])}")
     unknown = sorted(set(options) - set(OPTION_KEYS))
     if unknown:
         raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
+
+
+def _check_name_types(options: dict[str, Any]) -> None:
+    """interface, channel, bitrate and data_bitrate as the command line would give them: no lists, numbers with a
+    fraction or booleans."""
     for key in ("interface", "channel", "bitrate", "data_bitrate"):
         v = options.get(key)
-        if isinstance(v, (list, dict, tuple, set, float, bool)) and v is not None:
-            if key == "bitrate":
-                raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(v)}")
-            if key == "data_bitrate":
-                raise InputError(f"backend.data_bitrate: {_WHOLE_BPS}, got {_shown(v)}")
-            raise InputError(
-                f"-{key[0]}/--{key} (backend.{key}): expected a name "
-                f"({'socketcan, virtual, pcan, …' if key == 'interface' else 'can0, vcan0, a virtual bus name'}), "
-                f"got {_shown(v)}"
-            )
+        if not isinstance(v, (list, dict, tuple, set, float, bool)):
+            continue
+        if key == "bitrate":
+            raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(v)}")
+        if key == "data_bitrate":
+            raise InputError(f"backend.data_bitrate: {_WHOLE_BPS}, got {_shown(v)}")
+        raise InputError(
+            f"-{key[0]}/--{key} (backend.{key}): expected a name "
+            f"({'socketcan, virtual, pcan, …' if key == 'interface' else 'can0, vcan0, a virtual bus name'}), "
+            f"got {_shown(v)}"
+        )
+
+
+def _check_rig_options(options: dict[str, Any]) -> None:
+    """The rig's own keys: emulator, faults, sensor_timeout_s."""
     if "emulator" in options and not isinstance(options["emulator"], bool):
         raise InputError(f"backend.emulator: expected true or false, got {_shown(options['emulator'])}")
     faults = options.get("faults")
@@ -157,13 +180,13 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
                 f"backend.sensor_timeout_s: expected seconds > 0 and <= {MAX_SENSOR_TIMEOUT_S:g} (how long a tick "
                 f"waits for its SENSOR frame), got {_shown(t)}"
             )
-    bus_log_name(options)
-    cfg = bus_kwargs(options)
+
+
+def _check_bus(cfg: dict[str, Any]) -> None:
+    """The bus python-can's lookup resolved: an interface, a channel, a whole bitrate (default 1 Mbit/s, set in
+    ``cfg``) at which the DBC's cyclic frames stay within the bus load limit."""
     if not cfg.get("interface"):
-        raise InputError(
-            "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a "
-            "station file or a python-can config"
-        )
+        raise InputError(_NO_INTERFACE)
     channel = cfg.get("channel")
     if channel is None or channel == "":
         raise InputError("can backend: no channel; give -c/--channel (e.g. can0, vcan0)")
@@ -172,20 +195,17 @@ def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]
         raise InputError(f"-c/--channel (backend.channel): expected a name such as can0 or vcan0, got {shown}")
     bitrate = cfg.get("bitrate")
     if bitrate is None:
-        bitrate = P.DEFAULT_BITRATE
+        bitrate = protocol.DEFAULT_BITRATE
     if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
         raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(bitrate)}")
-    load, per = P.bus_load(bitrate)
-    if load > P.MAX_BUS_LOAD:
+    load, per = protocol.bus_load(bitrate)
+    if load > protocol.MAX_BUS_LOAD:
         detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
         raise InputError(
-            f"bus load {load:.0%} of {bitrate / 1e3:g} kbit/s exceeds {P.MAX_BUS_LOAD:.0%} "
-            f"({detail}); use a faster bitrate (1 Mbit/s: {P.bus_load(1_000_000)[0]:.0%})"
+            f"bus load {load:.0%} of {bitrate / 1e3:g} kbit/s exceeds {protocol.MAX_BUS_LOAD:.0%} "
+            f"({detail}); use a faster bitrate (1 Mbit/s: {protocol.bus_load(1_000_000)[0]:.0%})"
         )
-    if period_s != 0.001:
-        raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
     cfg["bitrate"] = bitrate
-    return cfg
 
 
 class CANBackend(Backend):
@@ -213,8 +233,8 @@ class CANBackend(Backend):
         self.n_ticks = n_ticks
         self.realtime = realtime
         self.run_dir = Path(run_dir) if run_dir else None
-        self.codec = P.Codec.load()
-        self.stale_limit = P.staleness_ticks(period_s)
+        self.codec = protocol.Codec.load()
+        self.stale_limit = protocol.staleness_ticks(period_s)
         default_timeout = 0.6 * period_s if realtime else 0.25
         timeout = self.options.get("sensor_timeout_s")
         self.timeout_s = float(default_timeout if timeout is None else timeout)
@@ -291,7 +311,7 @@ class CANBackend(Backend):
 
     # lifecycle --------------------------------------------------------------------------------------------------
     def _open_bus(self) -> can.BusABC:
-        return P.open_bus(self.cfg)
+        return protocol.open_bus(self.cfg)
 
     def _open(self) -> None:
         # A failure part way (the emulator up, the bus refused) must release what was opened: the base class
@@ -336,7 +356,7 @@ class CANBackend(Backend):
     @classmethod
     def warm_up(cls) -> None:
         SimBackend.warm_up()  # the in-process emulator's plant
-        P.Codec.load()
+        protocol.Codec.load()
 
     def _close(self) -> None:
         try:
@@ -381,78 +401,107 @@ class CANBackend(Backend):
         self._log_msg(msg)
 
     # per tick ----------------------------------------------------------------------------------------------------
-    def _read(self, tick: int) -> np.ndarray:  # noqa: C901 - issue 17: to split
+    def _read(self, tick: int) -> np.ndarray:
         self._tick = tick
         self._seq = 0
         self._before_sync(tick)
         self._send(self.codec.sync_msg(tick))
         self._after_sync(tick)
+        fresh = self._receive_sensor(tick)
+        if fresh is None:
+            return self._hold_stale(tick)
+        return self._take_sensor(fresh, tick)
+
+    def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
+        """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``; every
+        other frame until then is logged and counted (error frames, late or corrupt SENSOR frames, heartbeats,
+        foreign frames). Raises BackendIOError for a failed receive or bus-off."""
         deadline = time.perf_counter() + self.timeout_s
-        fresh = None
         sensor_id = self.codec.sensor.frame_id
-        while True:
-            remaining = deadline - time.perf_counter()
-            if remaining <= 0:
-                break
-            try:
-                msg = self.bus.recv(timeout=remaining)
-            except can.CanError as e:
-                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+        hb_id = self.codec.daq_hb.frame_id
+        while (remaining := deadline - time.perf_counter()) > 0:
+            msg = self._receive(remaining)
             if msg is None:
-                break
-            self.counts["frames_rx"] += 1
-            if not self.realtime:
-                self._stamp(msg)
-            self._log_msg(msg)
+                return None
             if msg.is_error_frame:
-                self.counts["error_frames"] += 1
-                if msg.arbitration_id & CAN_ERR_BUSOFF:
-                    raise BackendIOError(f"{self.where}: bus-off (error frame 0x{msg.arbitration_id:X})")
-                continue
-            if msg.arbitration_id == sensor_id:
-                try:
-                    d = self.codec.decode_sensor(bytes(msg.data))
-                except ValueError:
-                    self.counts["checksum_failures"] += 1
-                    continue
-                if not d["checksum_ok"]:
-                    self.counts["checksum_failures"] += 1
-                    continue
-                c = d["counter"]
-                if self._last_sensor_counter is not None and c != (self._last_sensor_counter + 1) & 0xF:
-                    self.counts["counter_jumps"] += 1
-                self._last_sensor_counter = c
-                if (tick - c) & 0xF == 0:
-                    fresh = d
-                    break
-                self.counts["late_frames"] += 1
-            elif msg.arbitration_id == self.codec.daq_hb.frame_id:
+                self._on_error_frame(msg)
+            elif msg.arbitration_id == sensor_id:
+                fresh = self._decode_sensor(msg, tick)
+                if fresh is not None:
+                    return fresh
+            elif msg.arbitration_id == hb_id:
                 try:
                     self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
                 except ValueError:
                     self.counts["foreign_frames"] += 1
             else:
                 self.counts["foreign_frames"] += 1
-        if fresh is None:
-            if not self._ever_fresh:
-                raise SafetyTrip(
-                    f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
-                    f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
-                )
-            self.counts["stale_ticks"] += 1
-            self._consecutive_stale += 1
-            if self._consecutive_stale >= self.stale_limit:
-                raise SafetyTrip(
-                    f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
-                    f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
-                    f"cycle time) at tick {tick}"
-                )
-            return self._meas  # hold the last good sample for a tick or two
+        return None
+
+    def _receive(self, timeout_s: float) -> can.Message | None:
+        """One frame from the bus within ``timeout_s`` (None: none came), counted, stamped and logged."""
+        try:
+            msg = self.bus.recv(timeout=timeout_s)
+        except can.CanError as e:
+            raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+        if msg is not None:
+            self.counts["frames_rx"] += 1
+            if not self.realtime:
+                self._stamp(msg)
+            self._log_msg(msg)
+        return msg
+
+    def _on_error_frame(self, msg: can.Message) -> None:
+        self.counts["error_frames"] += 1
+        if msg.arbitration_id & CAN_ERR_BUSOFF:
+            raise BackendIOError(f"{self.where}: bus-off (error frame 0x{msg.arbitration_id:X})")
+
+    def _decode_sensor(self, msg: can.Message, tick: int) -> dict[str, Any] | None:
+        """The SENSOR frame's signals if it is valid and answers ``tick`` (its counter is the tick's, mod 16); a
+        corrupt, late or out-of-sequence frame is counted."""
+        try:
+            d = self.codec.decode_sensor(bytes(msg.data))
+        except ValueError:
+            d = {"checksum_ok": False}
+        if not d["checksum_ok"]:
+            self.counts["checksum_failures"] += 1
+            return None
+        c = d["counter"]
+        if self._last_sensor_counter is not None and c != (self._last_sensor_counter + 1) & 0xF:
+            self.counts["counter_jumps"] += 1
+        self._last_sensor_counter = c
+        if (tick - c) & 0xF == 0:
+            return d
+        self.counts["late_frames"] += 1
+        return None
+
+    def _hold_stale(self, tick: int) -> np.ndarray:
+        """No fresh SENSOR frame this tick: the last good sample, for up to ``stale_limit`` ticks in a row; raises
+        SafetyTrip beyond that, or when not even the first SYNC was answered."""
+        sensor_id = self.codec.sensor.frame_id
+        if not self._ever_fresh:
+            raise SafetyTrip(
+                f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
+                f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
+            )
+        self.counts["stale_ticks"] += 1
+        self._consecutive_stale += 1
+        if self._consecutive_stale >= self.stale_limit:
+            raise SafetyTrip(
+                f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
+                f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
+                f"cycle time) at tick {tick}"
+            )
+        return self._meas
+
+    def _take_sensor(self, fresh: dict[str, Any], tick: int) -> np.ndarray:
+        """The measurement (m, Pa, Pa) from this tick's SENSOR frame; raises SafetyTrip if the DAQ's watchdog centred
+        the valve."""
         self._consecutive_stale = 0
         self._ever_fresh = True
         if fresh["status_watchdog"]:
             raise SafetyTrip(
-                f"DAQ watchdog: SENSOR (0x{sensor_id:03X}) on {self.where} reports the valve "
+                f"DAQ watchdog: SENSOR (0x{self.codec.sensor.frame_id:03X}) on {self.where} reports the valve "
                 f"centred after missing commands, at tick {tick}"
             )
         self._meas[0] = fresh["position_mm"] * 1e-3
@@ -488,8 +537,8 @@ class CANBackend(Backend):
             "interface": self.cfg.get("interface"),
             "channel": self.cfg.get("channel"),
             "bitrate": self.cfg.get("bitrate"),
-            "bus_load": P.bus_load(int(self.cfg["bitrate"]))[0],
-            "dbc": P.DBC_PATH.name,
+            "bus_load": protocol.bus_load(int(self.cfg["bitrate"]))[0],
+            "dbc": protocol.DBC_PATH.name,
             "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
             "staleness_ticks": self.stale_limit,
             "sensor_timeout_s": self.timeout_s,

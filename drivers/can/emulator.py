@@ -33,7 +33,7 @@ from typing import Any
 import can
 
 from rig.core.errors import InputError
-from rig.drivers.can import protocol as P
+from rig.drivers.can import protocol
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
 
@@ -80,7 +80,7 @@ class DaqEmulator:
         """``load_force_n``, ``load_stiffness_n_m``: the load on the simulated piston per tick (see SimBackend)."""
         self.cfg = dict(cfg)
         self.realtime = realtime
-        self.codec = P.Codec.load()
+        self.codec = protocol.Codec.load()
         self.sim = SimBackend(
             params, period_s, n_ticks, seed, x0_m, force_n=load_force_n, stiffness_n_m=load_stiffness_n_m
         )
@@ -188,7 +188,7 @@ class DaqEmulator:
 
     # thread ------------------------------------------------------------------------------------------------------
     def start(self) -> None:
-        self.bus = P.open_bus(self.cfg)
+        self.bus = protocol.open_bus(self.cfg)
         self._thread = threading.Thread(target=self._run, name="daq-emulator", daemon=True)
         self._thread.start()
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from rig.core.errors import BackendUnavailableError, InputError
 from rig.drivers.base import RunSetup
-from rig.drivers.can import protocol as P
+from rig.drivers.can import protocol
 from rig.drivers.can.backend import BUS_LOG, CANBackend, validate_options
 from rig.plant.params import PlantParams
 
@@ -69,7 +69,7 @@ def _why(e: BaseException) -> str:
     return (text[:160] + "…") if len(text) > 160 else (text or "unreadable")
 
 
-def load_log(path: Path) -> ReplayLog:  # noqa: C901 - issue 17: to split
+def load_log(path: Path) -> ReplayLog:
     """DAQ frames per tick, the recorded command per tick, and the number of ticks; raises InputError naming the
     file and the frame. The result is cached per file (path, size, modification time)."""
     path = Path(path)
@@ -81,17 +81,28 @@ def load_log(path: Path) -> ReplayLog:  # noqa: C901 - issue 17: to split
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     if key in _cache:
         return _cache[key]
-    codec = P.Codec.load()
-    sync_id, sensor_id, cmd_id = codec.sync.frame_id, codec.sensor.frame_id, codec.cmd.frame_id
-    daq_ids = {sensor_id, codec.daq_hb.frame_id}
-    frames: dict[int, list[can.Message]] = {}
-    commands: dict[int, float] = {}
-    tick = -1
-    last_sync: int | None = None
-    n_sensor = bad_commands = 0
-    count = 0
+    ticks = _TickSplitter(path, protocol.Codec.load())
+    reader = _open_reader(path)
     try:
-        reader = can.LogReader(str(path))
+        for msg in reader:
+            ticks.add(msg)
+    except InputError:
+        raise
+    except Exception as e:  # noqa: BLE001 - python-can's readers raise assorted types on garbage
+        where = f"after frame {ticks.count}" if ticks.count else "at its start"
+        raise InputError(f"{path}: corrupt or truncated CAN log {where}: {_why(e)}") from None
+    finally:
+        _stop_reader(reader)
+    log = ticks.log()
+    _cache.clear()  # one log at a time: check_options and create read the same file
+    _cache[key] = log
+    return log
+
+
+def _open_reader(path: Path) -> can.LogReader:
+    """python-can's reader for ``path`` (by its extension); raises InputError for a format or file it cannot open."""
+    try:
+        return can.LogReader(str(path))
     except ValueError as e:
         if "unknown log format" in str(e):
             raise InputError(
@@ -101,69 +112,94 @@ def load_log(path: Path) -> ReplayLog:  # noqa: C901 - issue 17: to split
         raise InputError(f"{path}: cannot read this file as a CAN log: {_why(e)}") from None
     except OSError as e:
         raise InputError(f"{path}: cannot open: {e.strerror or _why(e)}") from None
-    try:
-        for msg in reader:
-            count += 1
-            if msg.is_error_frame:
-                continue
-            if msg.arbitration_id == sync_id and not msg.is_extended_id:
-                if len(msg.data) != 1:
-                    raise InputError(
-                        f"{path}: frame {count}: a SYNC (0x{sync_id:03X}) with {len(msg.data)} data bytes, expected "
-                        "1: a foreign frame, not this rig's SYNC"
-                    )
-                c = msg.data[0]
-                if last_sync is not None:
-                    step = (c - last_sync) & 0xFF
-                    if step == 0:
-                        raise InputError(
-                            f"{path}: frame {count}: SYNC counter {c} repeats after tick {tick}: a foreign SYNC or "
-                            "two logs merged; replay needs exactly one SYNC per tick"
-                        )
-                    if step != 1:
-                        raise InputError(
-                            f"{path}: frame {count}: SYNC counter jumps from {last_sync} to {c} after tick {tick}: "
-                            f"{step - 1} ticks missing (a real-time run that missed ticks, or a foreign SYNC); "
-                            "replay needs one SYNC per tick"
-                        )
-                tick += 1
-                last_sync = c
-            elif tick < 0:
-                continue  # frames before the first SYNC belong to no tick
-            elif msg.arbitration_id in daq_ids:
-                if msg.arbitration_id == sensor_id:
-                    n_sensor += 1
-                frames.setdefault(tick, []).append(msg)
-            elif msg.arbitration_id == cmd_id and tick not in commands:
-                try:
-                    d = codec.decode_cmd(bytes(msg.data))
-                except ValueError:
-                    bad_commands += 1
-                    continue
-                if d["checksum_ok"]:
-                    commands[tick] = d["u_v"]
-                else:
-                    bad_commands += 1
-    except InputError:
-        raise
-    except Exception as e:  # noqa: BLE001 - python-can's readers raise assorted types on garbage
-        where = f"after frame {count}" if count else "at its start"
-        raise InputError(f"{path}: corrupt or truncated CAN log {where}: {_why(e)}") from None
-    finally:
-        stop = getattr(reader, "stop", None)
-        if stop is not None:
-            try:
-                stop()
-            except Exception:  # noqa: BLE001 - closing a reader of a corrupt file
-                pass
-    if last_sync is None:
-        raise InputError(f"{path}: no SYNC frames (0x{sync_id:03X}): not a log of this rig's DAQ protocol")
-    if n_sensor == 0:
-        raise InputError(f"{path}: no DAQ frames (SENSOR 0x{sensor_id:03X}) to replay")
-    log = ReplayLog(frames, commands, tick + 1, bad_commands)
-    _cache.clear()  # one log at a time: check_options and create read the same file
-    _cache[key] = log
-    return log
+
+
+def _stop_reader(reader: can.LogReader) -> None:
+    stop = getattr(reader, "stop", None)
+    if stop is not None:
+        try:
+            stop()
+        except Exception:  # noqa: BLE001 - closing a reader of a corrupt file
+            pass
+
+
+class _TickSplitter:
+    """A log's frames, as they are read, split into ticks at the rig's SYNC frames (which must count up by one):
+    the DAQ's frames of each tick and the first valid VALVE_CMD of each tick."""
+
+    def __init__(self, path: Path, codec: protocol.Codec) -> None:
+        self.path = path
+        self.codec = codec
+        self.sync_id, self.sensor_id, self.cmd_id = codec.sync.frame_id, codec.sensor.frame_id, codec.cmd.frame_id
+        self.daq_ids = {self.sensor_id, codec.daq_hb.frame_id}
+        self.frames: dict[int, list[can.Message]] = {}
+        self.commands: dict[int, float] = {}
+        self.tick = -1  # frames before the first SYNC belong to no tick
+        self.last_sync: int | None = None
+        self.n_sensor = 0
+        self.bad_commands = 0
+        self.count = 0  # frames read, error frames included (the position named in messages)
+
+    def add(self, msg: can.Message) -> None:
+        """File one frame; raises InputError for a SYNC that breaks the one-per-tick sequence."""
+        self.count += 1
+        if msg.is_error_frame:
+            return
+        if msg.arbitration_id == self.sync_id and not msg.is_extended_id:
+            self._sync(msg)
+        elif self.tick < 0:
+            return
+        elif msg.arbitration_id in self.daq_ids:
+            if msg.arbitration_id == self.sensor_id:
+                self.n_sensor += 1
+            self.frames.setdefault(self.tick, []).append(msg)
+        elif msg.arbitration_id == self.cmd_id and self.tick not in self.commands:
+            self._command(msg)
+
+    def _sync(self, msg: can.Message) -> None:
+        path, count, tick = self.path, self.count, self.tick
+        if len(msg.data) != 1:
+            raise InputError(
+                f"{path}: frame {count}: a SYNC (0x{self.sync_id:03X}) with {len(msg.data)} data bytes, expected "
+                "1: a foreign frame, not this rig's SYNC"
+            )
+        c = msg.data[0]
+        if self.last_sync is not None:
+            step = (c - self.last_sync) & 0xFF
+            if step == 0:
+                raise InputError(
+                    f"{path}: frame {count}: SYNC counter {c} repeats after tick {tick}: a foreign SYNC or "
+                    "two logs merged; replay needs exactly one SYNC per tick"
+                )
+            if step != 1:
+                raise InputError(
+                    f"{path}: frame {count}: SYNC counter jumps from {self.last_sync} to {c} after tick {tick}: "
+                    f"{step - 1} ticks missing (a real-time run that missed ticks, or a foreign SYNC); "
+                    "replay needs one SYNC per tick"
+                )
+        self.tick += 1
+        self.last_sync = c
+
+    def _command(self, msg: can.Message) -> None:
+        try:
+            d = self.codec.decode_cmd(bytes(msg.data))
+        except ValueError:
+            self.bad_commands += 1
+            return
+        if d["checksum_ok"]:
+            self.commands[self.tick] = d["u_v"]
+        else:
+            self.bad_commands += 1
+
+    def log(self) -> ReplayLog:
+        """The log split into ticks; raises InputError for one with no SYNC or no DAQ frame to replay."""
+        if self.last_sync is None:
+            raise InputError(
+                f"{self.path}: no SYNC frames (0x{self.sync_id:03X}): not a log of this rig's DAQ protocol"
+            )
+        if self.n_sensor == 0:
+            raise InputError(f"{self.path}: no DAQ frames (SENSOR 0x{self.sensor_id:03X}) to replay")
+        return ReplayLog(self.frames, self.commands, self.tick + 1, self.bad_commands)
 
 
 def _replay_options(options: dict[str, Any]) -> tuple[Path, float, dict[str, Any], bool]:
