@@ -410,19 +410,36 @@ class CANBackend(Backend):
         fresh = self._receive_sensor(tick)
         if fresh is None:
             return self._hold_stale(tick)
-        return self._take_sensor(fresh, tick)
+        self._consecutive_stale = 0
+        self._ever_fresh = True
+        if fresh["status_watchdog"]:
+            raise SafetyTrip(
+                f"DAQ watchdog: SENSOR (0x{self.codec.sensor.frame_id:03X}) on {self.where} reports the valve "
+                f"centred after missing commands, at tick {tick}"
+            )
+        self._meas[0] = fresh["position_mm"] * 1e-3
+        self._meas[1] = fresh["pa_kpa"] * 1e3
+        self._meas[2] = fresh["pb_kpa"] * 1e3
+        return self._meas
 
     def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
-        """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``; every
-        other frame until then is logged and counted (error frames, late or corrupt SENSOR frames, heartbeats,
+        """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``. Every
+        frame received is stamped, logged and counted (error frames, late or corrupt SENSOR frames, heartbeats,
         foreign frames). Raises BackendIOError for a failed receive or bus-off."""
         deadline = time.perf_counter() + self.timeout_s
         sensor_id = self.codec.sensor.frame_id
         hb_id = self.codec.daq_hb.frame_id
         while (remaining := deadline - time.perf_counter()) > 0:
-            msg = self._receive(remaining)
+            try:
+                msg = self.bus.recv(timeout=remaining)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
             if msg is None:
                 return None
+            self.counts["frames_rx"] += 1
+            if not self.realtime:
+                self._stamp(msg)
+            self._log_msg(msg)
             if msg.is_error_frame:
                 self._on_error_frame(msg)
             elif msg.arbitration_id == sensor_id:
@@ -437,19 +454,6 @@ class CANBackend(Backend):
             else:
                 self.counts["foreign_frames"] += 1
         return None
-
-    def _receive(self, timeout_s: float) -> can.Message | None:
-        """One frame from the bus within ``timeout_s`` (None: none came), counted, stamped and logged."""
-        try:
-            msg = self.bus.recv(timeout=timeout_s)
-        except can.CanError as e:
-            raise BackendIOError(f"{self.where}: receive failed: {e}") from e
-        if msg is not None:
-            self.counts["frames_rx"] += 1
-            if not self.realtime:
-                self._stamp(msg)
-            self._log_msg(msg)
-        return msg
 
     def _on_error_frame(self, msg: can.Message) -> None:
         self.counts["error_frames"] += 1
@@ -492,21 +496,6 @@ class CANBackend(Backend):
                 f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
                 f"cycle time) at tick {tick}"
             )
-        return self._meas
-
-    def _take_sensor(self, fresh: dict[str, Any], tick: int) -> np.ndarray:
-        """The measurement (m, Pa, Pa) from this tick's SENSOR frame; raises SafetyTrip if the DAQ's watchdog centred
-        the valve."""
-        self._consecutive_stale = 0
-        self._ever_fresh = True
-        if fresh["status_watchdog"]:
-            raise SafetyTrip(
-                f"DAQ watchdog: SENSOR (0x{self.codec.sensor.frame_id:03X}) on {self.where} reports the valve "
-                f"centred after missing commands, at tick {tick}"
-            )
-        self._meas[0] = fresh["position_mm"] * 1e-3
-        self._meas[1] = fresh["pa_kpa"] * 1e3
-        self._meas[2] = fresh["pb_kpa"] * 1e3
         return self._meas
 
     def _before_sync(self, tick: int) -> None:
