@@ -148,8 +148,8 @@ def _check_keys(options: dict[str, Any]) -> None:
 
 
 def _check_name_types(options: dict[str, Any]) -> None:
-    """interface, channel, bitrate and data_bitrate as the command line would give them: no lists, numbers with a
-    fraction or booleans."""
+    """interface, channel, bitrate and data_bitrate as the command line would give them: never a collection, a
+    float or a boolean (python-can's lookup checks the rest)."""
     for key in ("interface", "channel", "bitrate", "data_bitrate"):
         v = options.get(key)
         if not isinstance(v, (list, dict, tuple, set, float, bool)):
