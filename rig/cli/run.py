@@ -57,8 +57,8 @@ def register(sub) -> None:
         "--backend",
         metavar="NAME",
         default=None,
-        help="I/O backend: sim, socketcan, replay, a plugin or package.module:Class (default: the "
-        "profile's backend.name, else socketcan when CAN options are given, else sim)",
+        help="I/O backend: sim, can (alias socketcan), replay, a plugin or package.module:Class (default: the "
+        "profile's backend.name, else can when CAN options are given, else sim)",
     )
     add_can_args(p, bus_log=True)
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")

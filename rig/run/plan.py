@@ -62,7 +62,7 @@ class RunRequest:
 
     profile: Profile
     controller: str | None = None
-    backend: str | None = None  # None: the profile's backend.name; else socketcan if CAN options are given, else sim
+    backend: str | None = None  # None: the profile's backend.name; else can if CAN options are given, else sim
     seed: int | None = None
     out_dir: Path | None = None
     realtime: bool = False
@@ -312,11 +312,11 @@ def check_resources(plan: RunPlan) -> None:
 
 
 def resolve_backend_name(req: RunRequest) -> str:
-    """--backend, else the profile's ``backend.name``, else ``socketcan`` when CAN options are given, else ``sim``."""
+    """--backend, else the profile's ``backend.name``, else ``can`` when CAN options are given, else ``sim``."""
     named = req.backend or req.profile.spec.backend.get("name")
     if named:
         return str(named)
-    return "socketcan" if req.backend_options else "sim"
+    return "can" if req.backend_options else "sim"
 
 
 def plan_run(req: RunRequest) -> RunPlan:
@@ -357,7 +357,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         kinds = sorted({d.kind for d in spec.disturbances if d.kind in ("force_step", "force_sine", "spring")})
         raise InputError(
             f"{prof.source}: disturbances: backend {be_name} cannot apply load forces ({', '.join(kinds)}); "
-            "they need a simulated plant (sim, or socketcan with --emulator)"
+            "they need a simulated plant (sim, or can with --emulator)"
         )
     be_cls.check_options(setup)
     params = prof.params_for(ctl_name, ctl_cls)
