@@ -1,0 +1,109 @@
+"""Values as text: the ``--set`` text of a value (:func:`set_text`) and a number in a report (:func:`fmt_number`).
+
+:func:`set_text` is the inverse of how ``--set KEY=TEXT`` reads its value (strict YAML, :mod:`rig.core.yamlio`):
+``parse(set_text(v)) == v``, of the same type, for None, bools, ints, floats (inf and nan too), strings (those that
+look like numbers, booleans or YAML syntax are quoted) and lists and mappings of them. Every override the rig writes
+for a user — a campaign point in a record, a study's reading, ``rig tune``'s best gains — goes through it, so it
+reproduces the value bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+from rig.core.yamlio import load_yaml_text
+
+#: what a report shows for a value that is not there
+MISSING = "–"
+
+# a string written plain must be one YAML reads back as itself in a block and in a flow context, and also look
+# like text to a YAML 1.1 reader: a letter, '_' or '$' first, then nothing with a meaning in YAML
+_PLAIN = re.compile(r"^[A-Za-z_$][A-Za-z0-9_$./+-]*$")
+# PyYAML reads only these characters (yaml.reader.Reader.NON_PRINTABLE); the others are escaped
+_PRINTABLE = re.compile("[\x09\x0a\x0d\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r"}
+
+
+def set_text(value: Any) -> str:
+    """``value`` as the YAML text after ``--set KEY=`` that reads back as ``value`` (same type and value).
+
+    Raises:
+        TypeError: a value with no YAML text (an object other than None, bool, int, float, str, a list, tuple or
+            mapping of those; numpy scalars count as their Python values).
+    """
+    if hasattr(value, "item") and not isinstance(value, (list, tuple, dict, str)):  # a numpy scalar
+        value = value.item()
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return _float_text(value)
+    if isinstance(value, str):
+        return value if _PLAIN.match(value) and load_yaml_text(value, "") == value else _quoted(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(set_text(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{set_text(str(k))}: {set_text(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"no --set text for a {type(value).__name__}: {value!r}")
+
+
+def _float_text(v: float) -> str:
+    if math.isnan(v):
+        return ".nan"
+    if math.isinf(v):
+        return ".inf" if v > 0 else "-.inf"
+    text = repr(v)  # the shortest text that reads back as the same float
+    mantissa, e, exponent = text.partition("e")
+    if e and "." not in mantissa:
+        text = f"{mantissa}.0e{exponent}"  # YAML 1.1 reads 1e-05 as text; 1.0e-05 is a float everywhere
+    return text
+
+
+def _quoted(s: str) -> str:
+    out = []
+    for ch in s:
+        if ch in _ESCAPES:
+            out.append(_ESCAPES[ch])
+        elif _PRINTABLE.match(ch):
+            out.append(ch)
+        elif ord(ch) < 0x10000:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(f"\\U{ord(ch):08x}")
+    return '"' + "".join(out) + '"'
+
+
+def fmt_number(
+    value: Any,
+    decimals: int | None = None,
+    significant: int | None = None,
+    exponent_outside: tuple[float, float] | None = None,
+) -> str:
+    """A number as a report shows it; :data:`MISSING` for None, ``str(value)`` for anything not a number.
+
+    With ``decimals``: fixed point (ints too, so a column lines up). With ``significant``: that many significant
+    digits (general format) for a float, an int as it is; with ``exponent_outside=(lo, hi)`` as well, scientific
+    notation for a magnitude outside [lo, hi) and ``0`` for zero. With neither: a float with 4 decimals below 100
+    in magnitude, with 1 above (the tables' millimetres and speed factors), an int as it is.
+    """
+    if value is None:
+        return MISSING
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if decimals is not None:
+        return f"{value:.{decimals}f}"
+    if isinstance(value, int):
+        return str(value)
+    if significant is not None:
+        if exponent_outside is not None:
+            if value == 0:
+                return "0"
+            if not exponent_outside[0] <= abs(value) < exponent_outside[1]:
+                return f"{value:.{significant}e}"
+        return f"{value:.{significant}g}"
+    return f"{value:.4f}" if abs(value) < 100 else f"{value:.1f}"
