@@ -1,4 +1,5 @@
-"""Strict YAML reading for profiles, suites and station files: duplicate keys are an error, not a silent overwrite."""
+"""Strict YAML reading for every spec file (profiles, suites, campaigns, studies, tune, station and overrides files):
+duplicate keys are an error, not a silent overwrite; and where a path written inside such a file points."""
 
 from __future__ import annotations
 
@@ -103,3 +104,10 @@ def load_yaml_file(path: Path) -> Any:
     except UnicodeDecodeError as e:
         raise ProfileError(f"{path}: not UTF-8 text (byte {e.start})") from None
     return load_yaml_text(text, str(path))
+
+
+def path_in_file(base_dir: Path | None, written: str) -> Path:
+    """Where a path written inside a spec file points: ``~`` expanded, then an absolute path as it is and a relative
+    one against ``base_dir`` (the file's own directory; None: the working directory). Never raises."""
+    p = Path(written).expanduser()
+    return p if p.is_absolute() else Path(base_dir or ".") / p

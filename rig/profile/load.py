@@ -12,20 +12,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import (
-    ValidationError,
-)
+from pydantic import ValidationError
 
 from rig.controllers import controller_class
 from rig.controllers.base import Controller, ControllerParams
 from rig.core.errors import InputError, ProfileError
-from rig.core.yamlio import load_yaml_file, load_yaml_text, short_repr
+from rig.core.yamlio import load_yaml_text, short_repr
 from rig.plant.params import PlantParams, preset_overrides
-from rig.profile import trajectories as T
 from rig.profile.messages import validation_message
 from rig.profile.models import ChirpRef, ProfileSpec, SinusoidRef, SmoothedStepRef
 from rig.profile.overlays import PlantOverlay, apply_plant_overlay
 from rig.profile.overrides import apply_overrides
+from rig.profile.specfile import read_spec, validate_spec
+from rig.profile.trajectories import CHUNK
 
 
 @dataclass(frozen=True)
@@ -111,7 +110,7 @@ def _check_stroke(spec: ProfileSpec, plant: PlantParams, source: str) -> None:
     else:  # sampled on the run's ticks (a spline may overshoot its samples; S-curves and sums of sines peak anywhere)
         n = int(round(spec.duration_s / spec.period_s)) + 1
         t = np.arange(n) * spec.period_s
-        x = np.concatenate([ref.sample(t[i : i + T.CHUNK])[:, 0] for i in range(0, n, T.CHUNK)])
+        x = np.concatenate([ref.sample(t[i : i + CHUNK])[:, 0] for i in range(0, n, CHUNK)])
         i = int(np.argmax(np.abs(x)))
         lo = hi = float(x[i])
         where = f" at t = {t[i]:g} s"
@@ -135,14 +134,7 @@ def profile_from_data(
 
     ``base_dir`` is where a relative path in the profile (a table reference's file) is looked for; default the
     current directory."""
-    if not isinstance(data, dict):
-        raise ProfileError(f"{source}: expected a mapping at the top level, got {type(data).__name__}")
-    try:
-        spec = ProfileSpec.model_validate(data, context={"base_dir": base_dir})
-    except ValidationError as e:
-        raise ProfileError(validation_message(e, source, model=ProfileSpec)) from None
-    except TypeError as e:  # keys that are not strings
-        raise ProfileError(f"{source}: (top level): field names must be strings ({e})") from None
+    spec = validate_spec(ProfileSpec, data, source, context={"base_dir": base_dir})
     plant = _resolve_plant(spec, source)
     _check_stroke(spec, plant, source)
     ctl = _resolve_controllers(spec, source)
@@ -176,7 +168,7 @@ def load_profile(
     """Load and validate a profile file; a plant overlay (``--plant-fit``) replaces plant params of the file, then
     the ``--set`` overrides apply; raises :class:`ProfileError`."""
     path = Path(path)
-    data = apply_plant_overlay(load_yaml_file(path), plant_overlay)
+    data = apply_plant_overlay(read_spec(path), plant_overlay)
     if overrides:
         data = apply_overrides(data, list(overrides))
     sha = hashlib.sha256(path.read_bytes()).hexdigest()

@@ -5,10 +5,7 @@ from __future__ import annotations
 import re
 from typing import Any, Optional
 
-from pydantic import (
-    BaseModel,
-    ValidationError,
-)
+from pydantic import BaseModel, ValidationError
 
 from rig.core.yamlio import short_repr
 from rig.profile.models import (
@@ -55,6 +52,8 @@ def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
     got = err.get("input", None)
+    if typ == "invalid_key":  # the location ends with the key itself
+        return f"{_fmt_loc(err.get('loc', ())[:-1])}: field names must be strings, got {short_repr(got)}"
     if typ in ("missing",):
         return f"{loc}: required field missing"
     if typ == "value_error":

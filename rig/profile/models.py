@@ -22,18 +22,19 @@ from pydantic import (
 )
 
 from rig.core.metrics import METRIC_NAMES
-from rig.core.yamlio import short_repr
+from rig.core.yamlio import path_in_file, short_repr
 from rig.plant.params import preset_names
-from rig.profile import trajectories as T
-
-SCHEMA_VERSION = 1
+from rig.profile import trajectories
 
 
-class _Strict(BaseModel):
+class StrictModel(BaseModel):
+    """The base of a profile's models (and a suite's, a station's, an overrides file's): unknown fields are errors,
+    values frozen, no inf or nan, and no type coercion (``"1"`` is not a number)."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 
-class SinusoidRef(_Strict):
+class SinusoidRef(StrictModel):
     """x1r = offset + A·sin(2πf·t + phase); the paper's cases use phase −π/2: x1r(0) = −A (docs/experiments.md)."""
 
     kind: Literal["sinusoid"]
@@ -43,7 +44,7 @@ class SinusoidRef(_Strict):
     offset_m: float = Field(0.0, ge=-1.0, le=1.0)
 
 
-class SmoothedStepRef(_Strict):
+class SmoothedStepRef(StrictModel):
     """Back-and-forth ±A, septic (7th-order) transitions whose first three derivatives vanish (docs/experiments.md)."""
 
     kind: Literal["smoothed_step"]
@@ -63,7 +64,7 @@ class SmoothedStepRef(_Strict):
         return self
 
 
-class ChirpRef(_Strict):
+class ChirpRef(StrictModel):
     """x1r = offset + A·sin(φ(t) + phase), a sweep from f0_hz to f1_hz over sweep_s, linear or logarithmic in
     frequency; after sweep_s it goes on at f1_hz. With phase −π/2 it starts at rest at offset − A."""
 
@@ -79,7 +80,7 @@ class ChirpRef(_Strict):
     def sample(self, t_s):
         """(N, 4) position, velocity, acceleration, jerk (SI) at ``t_s``."""
         assert self.sweep_s is not None, "sweep_s is resolved when the profile is validated"
-        return T.chirp(
+        return trajectories.chirp(
             t_s,
             self.amplitude_m,
             self.f0_hz,
@@ -91,13 +92,13 @@ class ChirpRef(_Strict):
         )
 
 
-class SineComponent(_Strict):
+class SineComponent(StrictModel):
     frequency_hz: float = Field(gt=0.0, le=50.0)
     amplitude_m: float = Field(gt=0.0, le=1.0)
     phase_rad: Optional[float] = Field(None, ge=-2 * math.pi, le=2 * math.pi, description="default 0")
 
 
-class MultisineRef(_Strict):
+class MultisineRef(StrictModel):
     """x1r = offset + w(t)·Σ A_k·sin(2π f_k t + φ_k); w fades in from 0 to 1 over fade_in_s (septic smooth step).
     ``phases: schroeder`` sets the φ_k for a low crest factor (then no component may give its own phase)."""
 
@@ -123,14 +124,14 @@ class MultisineRef(_Strict):
         if self.phases == "given":
             return np.array([c.phase_rad or 0.0 for c in self.components])
         order = np.argsort([c.frequency_hz for c in self.components])
-        ph = T.schroeder_phases(np.array([self.components[i].amplitude_m for i in order]))
+        ph = trajectories.schroeder_phases(np.array([self.components[i].amplitude_m for i in order]))
         out = np.empty(len(order))
         out[order] = ph
         return out
 
     def sample(self, t_s):
         """(N, 4) position, velocity, acceleration, jerk (SI) at ``t_s``."""
-        return T.multisine(
+        return trajectories.multisine(
             t_s,
             np.array([c.frequency_hz for c in self.components]),
             np.array([c.amplitude_m for c in self.components]),
@@ -143,10 +144,10 @@ class MultisineRef(_Strict):
         """The common period of the components (no fade-in, at most the run), else None: aperiodic."""
         if self.fade_in_s > 0:
             return None
-        return T.common_period_s([c.frequency_hz for c in self.components], duration_s)
+        return trajectories.common_period_s([c.frequency_hz for c in self.components], duration_s)
 
 
-class TrapezoidRef(_Strict):
+class TrapezoidRef(StrictModel):
     """Point-to-point moves: dwell at each of ``positions_m`` in turn, moving between them by jerk-limited
     (seven-segment S-curve) profiles within v_max, a_max, j_max; ``repeat`` moves back to the first and cycles."""
 
@@ -178,21 +179,23 @@ class TrapezoidRef(_Strict):
             )
         if any(d < 0 for d in dw):
             raise ValueError("dwell_s: every dwell must be >= 0")
-        self._plan = T.jerk_plan(self.positions_m, dw, self.v_max_mps, self.a_max_mps2, self.j_max_mps3, self.repeat)
+        self._plan = trajectories.jerk_plan(
+            self.positions_m, dw, self.v_max_mps, self.a_max_mps2, self.j_max_mps3, self.repeat
+        )
         if self.repeat and not self._plan.period_s:
             raise ValueError("repeat: the cycle has zero length (no moves and no dwell)")
         return self
 
     @property
-    def plan(self) -> T.JerkPlan:
+    def plan(self) -> trajectories.JerkPlan:
         return self._plan
 
     def sample(self, t_s):
         """(N, 4) position, velocity, acceleration, jerk (SI) at ``t_s``."""
-        return T.eval_jerk_plan(self._plan, t_s)
+        return trajectories.eval_jerk_plan(self._plan, t_s)
 
 
-class TableRef(_Strict):
+class TableRef(StrictModel):
     """A trajectory from a CSV or Parquet file (``file`` relative to the profile's directory): a quintic spline
     through the (time, position) samples, so velocity, acceleration and jerk are smooth. The table must start at
     t = 0 and cover the run; ``sha256`` (filled in when the profile is loaded) pins the file's content."""
@@ -208,11 +211,7 @@ class TableRef(_Strict):
     @field_validator("file")
     @classmethod
     def _resolve(cls, v: str, info: ValidationInfo) -> str:
-        base = (info.context or {}).get("base_dir")
-        p = Path(v).expanduser()
-        if not p.is_absolute():
-            p = Path(base or ".") / p
-        p = p.resolve()
+        p = path_in_file((info.context or {}).get("base_dir"), v).resolve()
         if not p.is_file():
             raise ValueError(f"no such table file {v!r} (looked for {p})")
         return str(p)
@@ -231,7 +230,7 @@ class TableRef(_Strict):
     @model_validator(mode="after")
     def _load(self) -> TableRef:
         t, x = read_table_columns(Path(self.file), self.time_column, self.position_column)
-        self._spline = T.table_spline(t, x)
+        self._spline = trajectories.table_spline(t, x)
         return self
 
     @property
@@ -240,7 +239,7 @@ class TableRef(_Strict):
 
     def sample(self, t_s):
         """(N, 4) position, velocity, acceleration, jerk (SI) at ``t_s``."""
-        return T.eval_table(self._spline, t_s, self.offset_m)
+        return trajectories.eval_table(self._spline, t_s, self.offset_m)
 
 
 def read_table_columns(path: Path, time_column: str, position_column: str) -> tuple[np.ndarray, np.ndarray]:
@@ -272,8 +271,8 @@ def read_table_columns(path: Path, time_column: str, position_column: str) -> tu
             raise ValueError(f"table {name}: column {c!r} has a missing or non-finite value at row {bad[0] + 1}")
         cols.append(arr)
     t, x = cols
-    if len(t) < T.TABLE_SPLINE_DEGREE + 1:
-        raise ValueError(f"table {name}: needs at least {T.TABLE_SPLINE_DEGREE + 1} rows, got {len(t)}")
+    if len(t) < trajectories.TABLE_SPLINE_DEGREE + 1:
+        raise ValueError(f"table {name}: needs at least {trajectories.TABLE_SPLINE_DEGREE + 1} rows, got {len(t)}")
     d = np.diff(t)
     bad = np.flatnonzero(d <= 0)
     if len(bad):
@@ -293,7 +292,7 @@ Reference = Annotated[
 REFERENCE_KINDS = ("sinusoid", "smoothed_step", "chirp", "multisine", "trapezoid", "table")
 
 
-class _Window(_Strict):
+class _Window(StrictModel):
     start_s: float = Field(ge=0.0)
     end_s: float = Field(gt=0.0)
 
@@ -340,7 +339,7 @@ class ForceSine(_Window):
     offset_n: float = Field(0.0, ge=-5e3, le=5e3)
 
 
-class Spring(_Strict):
+class Spring(StrictModel):
     """A linear spring on the piston: F = −preload_n − stiffness_n_m·(x − x_ref_m) (N, positive towards +x), for
     start_s <= t < end_s (default: the whole run). A positive preload pushes the piston back (a return spring)."""
 
@@ -364,7 +363,7 @@ LOAD_DISTURBANCES = ("force_step", "force_sine", "spring")
 Disturbance = Annotated[Union[SensorStep, SensorSine, ForceStep, ForceSine, Spring], Field(discriminator="kind")]
 
 
-class PlantSection(_Strict):
+class PlantSection(StrictModel):
     preset: str = "faithful"
     payload_kg: float = Field(0.0, ge=0.0, le=1000.0)
     params: dict[str, Any] = Field(default_factory=dict)
@@ -378,7 +377,7 @@ class PlantSection(_Strict):
         return v
 
 
-class ControllerSection(_Strict):
+class ControllerSection(StrictModel):
     name: str = "baseline"
     params: dict[str, dict[str, Any]] = Field(
         default_factory=dict, description="gain overrides keyed by controller name"
@@ -388,7 +387,7 @@ class ControllerSection(_Strict):
     )
 
 
-class MetricsSection(_Strict):
+class MetricsSection(StrictModel):
     window_s: float = Field(12.0, gt=0.0, description="the paper's metric window: the last 12 s")
     convergence_window_s: Optional[float] = Field(
         None,
@@ -398,7 +397,7 @@ class MetricsSection(_Strict):
     )
 
 
-class Limits(_Strict):
+class Limits(StrictModel):
     min: Optional[float] = None
     max: Optional[float] = None
 
@@ -411,7 +410,7 @@ class Limits(_Strict):
         return self
 
 
-class SafetySection(_Strict):
+class SafetySection(StrictModel):
     """Interlocks checked every tick; any trip ends the run in the safe state with outcome ERROR."""
 
     x_limit_m: float = Field(
@@ -434,7 +433,7 @@ class SafetySection(_Strict):
         return self
 
 
-class ProfileSpec(_Strict):
+class ProfileSpec(StrictModel):
     schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     description: str = ""

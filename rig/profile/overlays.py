@@ -10,14 +10,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import (
-    ValidationError,
-)
+from pydantic import ValidationError
 
 from rig.core.errors import ProfileError
-from rig.core.yamlio import load_yaml_file
 from rig.plant.params import PlantParams
 from rig.profile.messages import validation_message
+from rig.profile.specfile import read_spec
 
 #: top-level keys of a plant overlay file: the overlay, and the provenance rig identify writes beside it (ignored)
 OVERLAY_KEYS = ("plant", "identified")
@@ -67,8 +65,8 @@ def load_plant_overlay(path: str | Path) -> PlantOverlay:
     path = Path(path)
     if not path.is_file():
         raise ProfileError(f"{path}: no such plant overlay file")
-    data = load_yaml_file(path)
-    if not isinstance(data, dict) or "plant" not in data:
+    data = read_spec(path)
+    if "plant" not in data:
         raise ProfileError(f"{path}: expected a plant overlay with a top-level plant: section (rig identify's output)")
     unknown = sorted(set(data) - set(OVERLAY_KEYS))
     if unknown:

@@ -6,15 +6,12 @@ import copy
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import (
-    Field,
-    ValidationError,
-)
+from pydantic import Field
 
 from rig.core.errors import ProfileError
-from rig.core.yamlio import load_yaml_file, load_yaml_text, short_repr
-from rig.profile.messages import validation_message
-from rig.profile.models import _Strict
+from rig.core.yamlio import load_yaml_text, short_repr
+from rig.profile.models import StrictModel
+from rig.profile.specfile import load_spec
 
 
 def parse_override(text: str) -> tuple[list[str], Any]:
@@ -83,7 +80,7 @@ def set_path(data: Any, path: list[str], value: Any) -> None:
             raise ProfileError(f"--set {where}: cannot set a field inside a {type(node).__name__}")
 
 
-class OverridesFile(_Strict):
+class OverridesFile(StrictModel):
     """An overrides file (``--set-file``): the ``--set`` overrides of a suite's ``overrides:``, kept apart from
     the profiles (``rig tune`` writes its best gains as one)."""
 
@@ -96,15 +93,7 @@ def load_overrides_file(path: str | Path) -> tuple[str, ...]:
     """The overrides of an overrides file, each checked for KEY.PATH=VALUE syntax; raises :class:`ProfileError`
     with one line naming the file and the item."""
     path = Path(path)
-    data = load_yaml_file(path)
-    if not isinstance(data, dict):
-        raise ProfileError(f"{path}: expected a mapping with an overrides: list, got {type(data).__name__}")
-    try:
-        spec = OverridesFile(**data)
-    except ValidationError as e:
-        raise ProfileError(validation_message(e, str(path), model=OverridesFile)) from None
-    except TypeError as e:
-        raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
+    spec, _ = load_spec(path, OverridesFile, version_required=False)
     for i, text in enumerate(spec.overrides):
         try:
             parse_override(text)

@@ -11,20 +11,35 @@ anything, the plant overlay field by field.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, Optional
 
 import numpy as np
 
 from rig.core.errors import InputError
-from rig.core.yamlio import load_yaml_file
+from rig.core.yamlio import short_repr
 from rig.drivers import backend_class
 from rig.drivers.base import RunSetup
 from rig.plant.params import PlantParams
+from rig.profile.models import StrictModel
 from rig.profile.overlays import plant_overlay_from_data
+from rig.profile.specfile import read_spec, validate_spec
+
+DEFAULT_BACKEND = "socketcan"
+
+
+class StationSpec(StrictModel):
+    """A station file's top level; the backend options are checked by the backend they name, the plant overlay
+    field by field (:func:`check_station`)."""
+
+    schema_version: Literal[1] = 1
+    name: str = ""
+    description: str = ""
+    backend: Optional[dict[str, Any]] = None
+    plant: Any = None
+
 
 #: the top-level keys of a station file
-STATION_KEYS = frozenset({"schema_version", "name", "description", "backend", "plant"})
-DEFAULT_BACKEND = "socketcan"
+STATION_KEYS = frozenset(StationSpec.model_fields)
 
 
 def is_station(data: object) -> bool:
@@ -33,25 +48,15 @@ def is_station(data: object) -> bool:
 
 
 def read_station(path: Path) -> dict[str, Any]:
-    """A station file, its top level checked (``backend`` a mapping if present); raises InputError naming it."""
-    data = load_yaml_file(Path(path))
-    if not isinstance(data, dict) or not (isinstance(data.get("backend"), dict) or "plant" in data):
+    """A station file's data, its top level validated (:class:`StationSpec`, ``schema_version`` optional); raises
+    :class:`~rig.core.errors.ProfileError` (an InputError) with one line naming the file."""
+    data = read_spec(path)
+    if not (isinstance(data.get("backend"), dict) or "plant" in data):
         raise InputError(f"{path}: expected a station file with a backend: mapping (and/or a plant: overlay)")
-    unknown = sorted(str(k) for k in set(data) - STATION_KEYS)
-    if unknown:
-        raise InputError(
-            f"{path}: {unknown[0]}: unknown field of a station file; valid fields: {', '.join(sorted(STATION_KEYS))}"
-        )
-    if data.get("schema_version", 1) != 1:
-        raise InputError(f"{path}: schema_version: expected 1, got {data['schema_version']!r}")
-    for key in ("name", "description"):
-        if key in data and not isinstance(data[key], str):
-            raise InputError(f"{path}: {key}: expected text, got {data[key]!r}")
-    if "backend" in data and not isinstance(data["backend"], dict):
-        raise InputError(f"{path}: backend: expected a mapping of backend options, got {data['backend']!r}")
-    backend = data.get("backend") or {}
-    if "name" in backend and not isinstance(backend["name"], str):
-        raise InputError(f"{path}: backend.name: expected a backend name, got {backend['name']!r}")
+    spec = validate_spec(StationSpec, data, str(path), version_required=False)
+    name = (spec.backend or {}).get("name", DEFAULT_BACKEND)
+    if not isinstance(name, str):
+        raise InputError(f"{path}: backend.name: expected a backend name, got {short_repr(name)}")
     return data
 
 
