@@ -5,24 +5,34 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from rig.cli.common import EPILOG_EXIT
 from rig.core.errors import InputError
-from rig.identify import report as R
-from rig.identify.base import base_from
+from rig.core.naming import safe_name, stamped_dir
+from rig.identify.base import Base, base_from
 from rig.identify.fit import FitResult, fit
 from rig.identify.params import (
     DEFAULT_PARAMS,
     SIGNALS,
     START_SPEED_MPS,
-    _stderr,
     field_bounds,
     fittable_params,
     parse_params,
+    say_stderr,
 )
-from rig.identify.recordings import load_recording, prepare
+from rig.identify.recordings import Recording, load_recording, prepare
+from rig.identify.report import (
+    FIT_FILE,
+    JSON_FILE,
+    REPORT_FILE,
+    figure,
+    fmt,
+    report_markdown,
+    write_json,
+    write_plant_fit,
+)
 from rig.identify.validate import check_base, closed_loop, default_threads, open_loop_rms, recorded_metrics
-from rig.record.files import utc_stamp
 
 
 def register(sub) -> None:
@@ -141,37 +151,16 @@ def list_params() -> int:
     return 0
 
 
-def cmd_identify(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
+def cmd_identify(a: argparse.Namespace) -> int:
     if a.list_params:
         return list_params()
-    if not a.runs:
-        raise InputError("rig identify: give at least one RUN_DIR (or --list-params)")
-    for name, v in (("--segment-s", a.segment_s), ("--smooth-ms", a.smooth_ms), ("--p-smooth-ms", a.p_smooth_ms)):
-        if v is not None and not v > 0:
-            raise InputError(f"{name}: must be > 0, got {v}")
-    if a.threads is not None and a.threads < 1:
-        raise InputError(f"--threads: must be >= 1, got {a.threads}")
-    if a.max_evals < 2:
-        raise InputError(f"--max-evals: must be >= 2, got {a.max_evals}")
-    if a.scan_rounds < 0:
-        raise InputError(f"--scan-rounds: must be >= 0, got {a.scan_rounds}")
-    names = parse_params(a.params)
-    signals = _signals(a.signals)
-    fit_paths = [Path(r) for r in a.runs]
-    if set(map(Path.resolve, fit_paths)) & set(map(Path.resolve, a.validate)):
-        raise InputError("--validate: a held-out run must not also be fitted")
-    recs = [load_recording(r, signals) for r in fit_paths]
-    held = [load_recording(r, signals) for r in a.validate]
-    periods = {r.period_s for r in recs + held}
-    if len(periods) > 1:
-        raise InputError(f"runs: the control periods differ ({', '.join(f'{p:g} s' for p in sorted(periods))})")
-    for r in recs + held:
-        prepare(r, a.segment_s, a.smooth_ms, a.p_smooth_ms)
+    names, signals = _check_args(a)
+    recs, held = _recordings(a, signals)
     base = base_from(a.base, recs)
     check_base(base)
     threads = a.threads or default_threads()
-    out = a.out or Path("logs") / f"{utc_stamp()}_identify"
-    if out.exists() and any(out.iterdir()) and not (out / R.REPORT_FILE).exists():
+    out = a.out or stamped_dir("identify")
+    if out.exists() and any(out.iterdir()) and not (out / REPORT_FILE).exists():
         raise InputError(f"--out {out}: exists, is not empty and holds no earlier identify.md; choose a new directory")
     out.mkdir(parents=True, exist_ok=True)
     settings = {
@@ -194,64 +183,102 @@ def cmd_identify(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to spl
         max_iter=a.max_evals,
         scan_rounds=a.scan_rounds,
     )
-    values = res.overlay_params()
-    figures: list[str] = []
-    prob = res.problem
-    if not a.no_figures:
-        for i, r in enumerate(recs):
-            name = f"fit_{_safe(r.name)}.png"
-            R.figure(
-                out / name,
-                r,
-                prob.predict(res.theta, i),
-                prob.predict(res.theta_base, i),
-                prob.offsets(res.theta, i),
-                f"{r.name}: measured and re-simulated (segments of {a.segment_s:g} s)",
-            )
-            figures.append(name)
-    validation = []
-    for r in held:
-        _stderr(f"validating on {r.name}: open loop per segment")
-        fit_rms, th_fit, pfit = open_loop_rms(r, base, values)
-        base_rms, th_base, pbase = open_loop_rms(r, base, {})
-        v: dict = {"name": r.name, "open_loop": {"fit": fit_rms, "base": base_rms}, "seed_offset": a.seed_offset}
-        if not a.no_figures:
-            name = f"validate_{_safe(r.name)}.png"
-            R.figure(
-                out / name,
-                r,
-                pfit.predict(th_fit, 0),
-                pbase.predict(th_base, 0),
-                pfit.offsets(th_fit, 0),
-                f"{r.name} (held out): measured and re-simulated",
-            )
-            figures.append(name)
-        if r.record and (r.record.get("profile") or {}).get("loaded"):
-            _stderr(f"validating on {r.name}: closed loop on the calibrated and on the base-plant sim")
-            cal = closed_loop(r, base, values, out / f"closed_loop_{_safe(r.name)}_calibrated", a.seed_offset)
-            unc = closed_loop(r, base, {}, out / f"closed_loop_{_safe(r.name)}_base", a.seed_offset)
-            v["closed_loop"] = {
-                "recorded": recorded_metrics(r),
-                "calibrated": cal,
-                "base": unc,
-                "controller": cal["controller"],
-                "seed": cal["seed"],
-            }
-        else:
-            v["closed_loop_note"] = "No closed-loop check: the run has no record.json with its profile."
-        validation.append(v)
-    R.write_plant_fit(out / R.FIT_FILE, res, base, recs)
-    R.write_json(out / R.JSON_FILE, res, base, settings, validation)
-    (out / R.REPORT_FILE).write_text(R.report_markdown(res, base, recs, settings, validation, figures))
+    figures = [] if a.no_figures else _fit_figures(res, recs, out, a.segment_s)
+    validation = [_validate(r, res, base, out, a.seed_offset, figures, not a.no_figures) for r in held]
+    write_plant_fit(out / FIT_FILE, res, base, recs)
+    write_json(out / JSON_FILE, res, base, settings, validation)
+    (out / REPORT_FILE).write_text(report_markdown(res, base, recs, settings, validation, figures))
     if a.json:
-        print((out / R.JSON_FILE).read_text())
+        print((out / JSON_FILE).read_text())
         return 0
     _summary(res, validation, out)
     return 0
 
 
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+def _check_args(a: argparse.Namespace) -> tuple[list[str], tuple[str, ...] | None]:
+    """The parameters to fit and the signals of the residuals; raises InputError for a bad option."""
+    if not a.runs:
+        raise InputError("rig identify: give at least one RUN_DIR (or --list-params)")
+    for name, v in (("--segment-s", a.segment_s), ("--smooth-ms", a.smooth_ms), ("--p-smooth-ms", a.p_smooth_ms)):
+        if v is not None and not v > 0:
+            raise InputError(f"{name}: must be > 0, got {v}")
+    for name, v, least in (
+        ("--threads", a.threads, 1),
+        ("--max-evals", a.max_evals, 2),
+        ("--scan-rounds", a.scan_rounds, 0),
+    ):
+        if v is not None and v < least:
+            raise InputError(f"{name}: must be >= {least}, got {v}")
+    return parse_params(a.params), _signals(a.signals)
+
+
+def _recordings(a: argparse.Namespace, signals: tuple[str, ...] | None) -> tuple[list[Recording], list[Recording]]:
+    """The recordings to fit and the held-out ones, checked, cut into segments; raises InputError."""
+    fit_paths = [Path(r) for r in a.runs]
+    if set(map(Path.resolve, fit_paths)) & set(map(Path.resolve, a.validate)):
+        raise InputError("--validate: a held-out run must not also be fitted")
+    recs = [load_recording(r, signals) for r in fit_paths]
+    held = [load_recording(r, signals) for r in a.validate]
+    periods = {r.period_s for r in recs + held}
+    if len(periods) > 1:
+        raise InputError(f"runs: the control periods differ ({', '.join(f'{p:g} s' for p in sorted(periods))})")
+    for r in recs + held:
+        prepare(r, a.segment_s, a.smooth_ms, a.p_smooth_ms)
+    return recs, held
+
+
+def _fit_figures(res: FitResult, recs: list[Recording], out: Path, segment_s: float) -> list[str]:
+    names = []
+    prob = res.problem
+    for i, r in enumerate(recs):
+        name = f"fit_{safe_name(r.name)}.png"
+        figure(
+            out / name,
+            r,
+            prob.predict(res.theta, i),
+            prob.predict(res.theta_base, i),
+            prob.offsets(res.theta, i),
+            f"{r.name}: measured and re-simulated (segments of {segment_s:g} s)",
+        )
+        names.append(name)
+    return names
+
+
+def _validate(
+    r: Recording, res: FitResult, base: Base, out: Path, seed_offset: int, figures: list[str], with_figure: bool
+) -> dict[str, Any]:
+    """A held-out recording re-simulated open loop with the fitted and the base plant, and closed loop (its profile
+    and controller on the calibrated and on the base-plant sim) when its record holds the profile."""
+    values = res.overlay_params()
+    say_stderr(f"validating on {r.name}: open loop per segment")
+    fit_rms, th_fit, pfit = open_loop_rms(r, base, values)
+    base_rms, th_base, pbase = open_loop_rms(r, base, {})
+    v: dict[str, Any] = {"name": r.name, "open_loop": {"fit": fit_rms, "base": base_rms}, "seed_offset": seed_offset}
+    if with_figure:
+        name = f"validate_{safe_name(r.name)}.png"
+        figure(
+            out / name,
+            r,
+            pfit.predict(th_fit, 0),
+            pbase.predict(th_base, 0),
+            pfit.offsets(th_fit, 0),
+            f"{r.name} (held out): measured and re-simulated",
+        )
+        figures.append(name)
+    if not (r.record and (r.record.get("profile") or {}).get("loaded")):
+        v["closed_loop_note"] = "No closed-loop check: the run has no record.json with its profile."
+        return v
+    say_stderr(f"validating on {r.name}: closed loop on the calibrated and on the base-plant sim")
+    cal = closed_loop(r, base, values, out / f"closed_loop_{safe_name(r.name)}_calibrated", seed_offset)
+    unc = closed_loop(r, base, {}, out / f"closed_loop_{safe_name(r.name)}_base", seed_offset)
+    v["closed_loop"] = {
+        "recorded": recorded_metrics(r),
+        "calibrated": cal,
+        "base": unc,
+        "controller": cal["controller"],
+        "seed": cal["seed"],
+    }
+    return v
 
 
 def _summary(res: FitResult, validation: list[dict], out: Path) -> None:
@@ -261,7 +288,7 @@ def _summary(res: FitResult, validation: list[dict], out: Path) -> None:
             print(f"  {p.name:22s} not determined: {p.reason}")
         else:
             note = "  (rugged cost: ± from the smoothed cost)" if p.note else ""
-            print(f"  {p.name:22s} {R.fmt(p.value):>12s} ± {R.fmt(p.se):<10s} (base {R.fmt(p.base)}){note}")
+            print(f"  {p.name:22s} {fmt(p.value):>12s} ± {fmt(p.se):<10s} (base {fmt(p.base)}){note}")
     w = res.rms_sigma
     print(f"weighted residual rms (1 = sensor noise): base plant {w['base']:.4g}, fitted {w['fit']:.4g}")
     for name, d in res.rms.items():
@@ -291,4 +318,4 @@ def _summary(res: FitResult, validation: list[dict], out: Path) -> None:
                         f"  {m}: recorded {rec[m]:.4g}, calibrated sim {cal[m]:.4g} ({e_cal:+.1f} %), "
                         f"base-plant sim {unc[m]:.4g} ({e_unc:+.1f} %)"
                     )
-    print(f"written: {out / R.FIT_FILE}, {out / R.REPORT_FILE}, {out / R.JSON_FILE}", file=sys.stdout)
+    print(f"written: {out / FIT_FILE}, {out / REPORT_FILE}, {out / JSON_FILE}", file=sys.stdout)

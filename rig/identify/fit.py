@@ -12,10 +12,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from rig.identify.base import Base
-from rig.identify.params import UNDETERMINED_REL_SE, Say, _stderr
+from rig.identify.params import UNDETERMINED_REL_SE, Say, say_stderr
 from rig.identify.problem import Problem
 from rig.identify.recordings import Recording
-from rig.identify.stats import ParamResult, _fmt, rugged_se, statistics, undetermined
+from rig.identify.stats import ParamResult, fmt_value, rugged_se, statistics, undetermined
 from rig.plant import resim
 
 
@@ -117,7 +117,7 @@ def _scan(prob: Problem, theta: np.ndarray, width: float, points: int, say: Say)
         k = int(np.argmin(costs))
         if costs[k] < best * (1 - 1e-4):
             say(
-                f"  scan {prob.labels[j]}: {_fmt(theta[j])} -> {_fmt(grid[k])} lowers the weighted rms "
+                f"  scan {prob.labels[j]}: {fmt_value(theta[j])} -> {fmt_value(grid[k])} lowers the weighted rms "
                 f"{math.sqrt(best / len(r)):.5g} -> {math.sqrt(costs[k] / len(r)):.5g}"
             )
             theta = trials[k]
@@ -126,14 +126,25 @@ def _scan(prob: Problem, theta: np.ndarray, width: float, points: int, say: Say)
     return improved, theta
 
 
-def fit(  # noqa: C901 - issue 17: to split
+@dataclass
+class _Pass:
+    """One pass of the fit over the parameters still active: the problem, the solution and its statistics."""
+
+    prob: Problem
+    theta: np.ndarray
+    stats: dict[str, Any]
+    message: str
+    iterations: int
+
+
+def fit(
     recordings: list[Recording],
     base: Base,
     names: list[str],
     fit_offsets: bool = True,
     threads: int = 1,
     max_iter: int = 50,
-    say: Say = _stderr,
+    say: Say = say_stderr,
     ftol: float = 1e-6,
     start: dict[str, float] | None = None,
     offsets_start: np.ndarray | None = None,
@@ -145,64 +156,102 @@ def fit(  # noqa: C901 - issue 17: to split
 
     A local least-squares fit, then coordinate scans (``scan_rounds`` at most; 0: none) that restart it from any
     better point (:func:`_scan`). Parameters found undetermined are then fixed at their base values and the rest
-    fitted again, so they cannot bias the others."""
+    fitted again (three passes at most), so they cannot bias the others."""
     t_start = time.perf_counter()
     resim.warm_up()
     dropped: dict[str, str] = {}
     active = list(names)
     start = dict(start or {})
     iterations = 0
-    message = ""
-    stats = None
     for _pass in range(3):
-        prob = Problem(recordings, base, active, fit_offsets, threads)
-        x0 = prob.x0.copy()
-        for k, n in enumerate(active):
-            if n in start:
-                x0[k] = start[n]
-        if offsets_start is not None:
-            x0[prob.n_plant :] = offsets_start
-        r0 = prob.residuals(x0)
-        say(
-            f"fitting {', '.join(active)}"
-            + (f" and {len(prob.labels) - prob.n_plant} sensor offsets" if len(prob.labels) > prob.n_plant else "")
-            + f" to {len(recordings)} recording(s), {prob.n_rows} residuals; start: weighted rms {_wrms(r0):.4g}"
-        )
-        theta, message, its = _local_fit(prob, x0, max_iter, ftol, say)
-        iterations += its
-        for rnd in range(scan_rounds):
-            say(f"  local fit: {message} weighted rms {_wrms(prob.residuals(theta)):.5g}; scan {rnd + 1}")
-            improved, theta2 = _scan(prob, theta, scan_width, scan_points, say)
-            if not improved:
-                break
-            theta, message, its = _local_fit(prob, theta2, max_iter, ftol, say)
-            iterations += its
-        r = prob.residuals(theta)
-        say(f"  converged: {message} weighted rms {_wrms(r):.5g}; final Jacobian (central differences)")
-        J = prob.jacobian(theta, central=True)
-        stats = statistics(prob, theta, J, r)
-        und = undetermined(prob, stats)
-        if not und or len(und) == len(active):
-            for i, why in und.items():
-                dropped[active[i]] = why
-            break
+        p = _fit_pass(recordings, base, active, fit_offsets, threads, start, offsets_start,
+                      dict(max_iter=max_iter, ftol=ftol, say=say), (scan_rounds, scan_width, scan_points))  # fmt: skip
+        iterations += p.iterations
+        und = undetermined(p.prob, p.stats)
         for i, why in und.items():
             dropped[active[i]] = why
+        if not und or len(und) == len(active):
+            break
+        for i, why in und.items():
             say(f"  {active[i]}: not determined ({why}); fixed at its base value and fitted again without it")
-        start = {n: float(theta[k]) for k, n in enumerate(active) if k not in und}
-        offsets_start = theta[prob.n_plant :].copy()
+        start = {n: float(p.theta[k]) for k, n in enumerate(active) if k not in und}
+        offsets_start = p.theta[p.prob.n_plant :].copy()
         active = [n for k, n in enumerate(active) if k not in und]
-    assert stats is not None
     say("  standard errors: the cost along each parameter, against a rugged cost")
-    se_eff, rugged = rugged_se(prob, theta, stats)
+    rugged = _widen_for_rugged_cost(p, active, dropped)
+    return _result(recordings, base, names, active, dropped, rugged, p, iterations, time.perf_counter() - t_start)
+
+
+def _fit_pass(
+    recordings: list[Recording],
+    base: Base,
+    active: list[str],
+    fit_offsets: bool,
+    threads: int,
+    start: dict[str, float],
+    offsets_start: np.ndarray | None,
+    local: dict[str, Any],
+    scans: tuple[int, float, int],
+) -> _Pass:
+    """The local fit from the start values, the scans that restart it, and the statistics at the solution."""
+    say = local["say"]
+    prob = Problem(recordings, base, active, fit_offsets, threads)
+    x0 = prob.x0.copy()
+    for k, n in enumerate(active):
+        if n in start:
+            x0[k] = start[n]
+    if offsets_start is not None:
+        x0[prob.n_plant :] = offsets_start
+    r0 = prob.residuals(x0)
+    n_offsets = len(prob.labels) - prob.n_plant
+    say(
+        f"fitting {', '.join(active)}"
+        + (f" and {n_offsets} sensor offsets" if n_offsets > 0 else "")
+        + f" to {len(recordings)} recording(s), {prob.n_rows} residuals; start: weighted rms {_wrms(r0):.4g}"
+    )
+    theta, message, iterations = _local_fit(prob, x0, local["max_iter"], local["ftol"], say)
+    rounds, width, points = scans
+    for rnd in range(rounds):
+        say(f"  local fit: {message} weighted rms {_wrms(prob.residuals(theta)):.5g}; scan {rnd + 1}")
+        improved, theta2 = _scan(prob, theta, width, points, say)
+        if not improved:
+            break
+        theta, message, its = _local_fit(prob, theta2, local["max_iter"], local["ftol"], say)
+        iterations += its
+    r = prob.residuals(theta)
+    say(f"  converged: {message} weighted rms {_wrms(r):.5g}; final Jacobian (central differences)")
+    J = prob.jacobian(theta, central=True)
+    return _Pass(prob, theta, statistics(prob, theta, J, r), message, iterations)
+
+
+def _widen_for_rugged_cost(p: _Pass, active: list[str], dropped: dict[str, str]) -> dict[int, str]:
+    """Standard errors that cover a rugged cost (:func:`rugged_se`) into ``p.stats["se"]`` (the Jacobian's kept
+    as ``se_jacobian``); a parameter whose widened error is too large is dropped. Returns the notes per index."""
+    prob, stats = p.prob, p.stats
+    se_eff, rugged = rugged_se(prob, p.theta, stats)
     stats["se_jacobian"] = stats["se"]
     stats["se"] = np.concatenate([se_eff, stats["se"][prob.n_plant :]])
     for k in range(prob.n_plant):
         if se_eff[k] > UNDETERMINED_REL_SE * prob.scale[k] and k in rugged:
             dropped[active[k]] = (
-                f"the cost along it is too rugged: its standard error {_fmt(se_eff[k])} exceeds "
-                f"{UNDETERMINED_REL_SE:.0%} of its scale {_fmt(prob.scale[k])}"
+                f"the cost along it is too rugged: its standard error {fmt_value(se_eff[k])} exceeds "
+                f"{UNDETERMINED_REL_SE:.0%} of its scale {fmt_value(prob.scale[k])}"
             )
+    return rugged
+
+
+def _result(
+    recordings: list[Recording],
+    base: Base,
+    names: list[str],
+    active: list[str],
+    dropped: dict[str, str],
+    rugged: dict[int, str],
+    p: _Pass,
+    iterations: int,
+    wall_s: float,
+) -> FitResult:
+    prob, theta, stats = p.prob, p.theta, p.stats
     plist = []
     base_plant = base.plant()
     for n in names:
@@ -221,11 +270,9 @@ def fit(  # noqa: C901 - issue 17: to split
             offs[rr.name] = (float(theta[a]), float(stats["se"][a]), float(theta[b_]), float(stats["se"][b_]))
     theta_base = prob.x0.copy()
     theta_base[prob.n_plant :] = theta[prob.n_plant :]  # the base plant with the fitted offsets: a fair comparison
-    rms = {}
     fit_rms = per_signal_rms(prob, theta)
     base_rms = per_signal_rms(prob, theta_base)
-    for rr in recordings:
-        rms[rr.name] = {"base": base_rms[rr.name], "fit": fit_rms[rr.name]}
+    rms = {rr.name: {"base": base_rms[rr.name], "fit": fit_rms[rr.name]} for rr in recordings}
     evals = sorted(prob.eval_s)
     return FitResult(
         names=list(names),
@@ -236,11 +283,11 @@ def fit(  # noqa: C901 - issue 17: to split
         stats=stats,
         rms=rms,
         rms_sigma={"base": _wrms(prob.residuals(theta_base)), "fit": _wrms(prob.residuals(theta))},
-        wall_s=time.perf_counter() - t_start,
+        wall_s=wall_s,
         evals=prob.evals,
         eval_ms_median=1e3 * evals[len(evals) // 2] if evals else math.nan,
         iterations=iterations,
-        message=message,
+        message=p.message,
         problem=prob,
         dropped=dropped,
         theta_base=theta_base,

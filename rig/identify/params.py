@@ -59,12 +59,14 @@ UNDETERMINED_REL_SE = 0.5
 #: singular values below this fraction of the largest (scaled Jacobian) are a rank deficiency
 RCOND = 1e-9
 SIGNALS = ("x", "pa", "pb")
-_COLUMNS = {"x": "y_x_m", "pa": "y_pa_pa", "pb": "y_pb_pa"}
+#: the signals.parquet column of each signal
+SIGNAL_COLUMNS = {"x": "y_x_m", "pa": "y_pa_pa", "pb": "y_pb_pa"}
 
 Say = Callable[[str], None]
 
 
-def _stderr(msg: str) -> None:
+def say_stderr(msg: str) -> None:
+    """How ``rig identify`` reports progress: ``rig identify: MSG`` on stderr, at once."""
     print(f"rig identify: {msg}", file=sys.stderr, flush=True)
 
 

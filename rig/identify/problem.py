@@ -12,8 +12,8 @@ import numpy as np
 from rig.identify.base import Base, noise_sigmas
 from rig.identify.params import OFFSET_BOUND_PA, OFFSET_SCALE_PA, TYPICAL_SCALE, field_bounds
 from rig.identify.recordings import Recording
-from rig.plant import kernels as K
 from rig.plant import resim
+from rig.plant.kernels import initial_state
 from rig.plant.params import PlantParams, pack
 
 
@@ -92,7 +92,7 @@ class Problem:
         init = r.init.copy()
         init[:, resim.R_PA] -= oa
         init[:, resim.R_PB] -= ob
-        first = K.initial_state(P, float(init[0, resim.R_X]), p.pb0_over_ps)
+        first = initial_state(P, float(init[0, resim.R_X]), p.pb0_over_ps)
         pred = np.empty((r.n, 3))
         pred[0] = r.y[0]
         resim.simulate_segments(

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 from scipy.signal import savgol_filter
 
 from rig.core.errors import InputError
-from rig.identify.params import _COLUMNS, SIGNALS, START_SPEED_MPS
+from rig.identify.params import SIGNAL_COLUMNS, SIGNALS, START_SPEED_MPS
 from rig.plant import resim
 from rig.plant.params import PlantParams, preset_overrides
 from rig.record import files as records
@@ -56,48 +56,14 @@ def _bad(path: Path, msg: str) -> InputError:
     return InputError(f"{path}: {msg}")
 
 
-def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Recording:  # noqa: C901 - issue 17: to split
+def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Recording:
     """Read and check a run directory; raises InputError (one line) for a recording identification cannot use."""
     run_dir = Path(run_dir)
-    sig_path = run_dir / records.SIGNALS_FILE
-    if not run_dir.is_dir():
-        raise _bad(run_dir, "no such run directory")
-    if not sig_path.is_file():
-        raise _bad(run_dir, f"no {records.SIGNALS_FILE} (not a run directory, or the run wrote no signals)")
-    try:
-        table = pq.read_table(sig_path)
-    except (pa.ArrowException, OSError) as e:
-        raise _bad(sig_path, f"cannot read it: {' '.join(str(e).split())}") from None
+    table, sig_path = _signals_table(run_dir)
     cols = set(table.column_names)
-    for c in ("tick", "u_v", "y_x_m"):
-        if c not in cols:
-            what = "the recorded valve command" if c == "u_v" else "the measured position" if c == "y_x_m" else "ticks"
-            raise _bad(sig_path, f"no {c} column ({what}): identification needs tick, u_v and y_x_m")
     ticks = table.column("tick").to_numpy()
-    if len(ticks) >= 2:
-        gaps = np.flatnonzero(np.diff(ticks) != 1)
-        if len(gaps):
-            i = int(gaps[0])
-            raise _bad(
-                sig_path,
-                f"tick: gap after tick {ticks[i]} (next {ticks[i + 1]}); re-simulation needs every tick "
-                "(a --realtime run that missed ticks: record it again in lockstep or without misses)",
-            )
-    record = None
-    rec_path = run_dir / records.RECORD_FILE
-    if rec_path.is_file():
-        try:
-            record = records.read_record(run_dir)
-        except (OSError, ValueError) as e:
-            raise _bad(rec_path, f"not a readable record ({e})") from None
-    period = None
-    if record:
-        period = ((record.get("profile") or {}).get("loaded") or {}).get("period_s")
-    if period is None and "t_s" in cols and len(ticks) >= 2:
-        t = table.column("t_s").to_numpy()
-        period = float(np.median(np.diff(t)))
-    if not period or period <= 0:
-        raise _bad(run_dir, "no period: neither record.json nor a t_s column gives the control period")
+    record = _record(run_dir)
+    period = _period(run_dir, record, table, ticks)
     have_p = "y_pa_pa" in cols and "y_pb_pa" in cols
     if signals is None:
         signals = SIGNALS if have_p else ("x",)
@@ -107,7 +73,7 @@ def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Rec
     y = np.full((n, 3), np.nan)
     for j, s in enumerate(SIGNALS):
         if s == "x" or (have_p and s in signals):
-            y[:, j] = table.column(_COLUMNS[s]).to_numpy().astype(np.float64)
+            y[:, j] = table.column(SIGNAL_COLUMNS[s]).to_numpy().astype(np.float64)
     u = table.column("u_v").to_numpy().astype(np.float64)
     for name, arr in (("u_v", u), ("y_x_m", y[:, 0])):
         bad = np.flatnonzero(~np.isfinite(arr))
@@ -118,19 +84,72 @@ def load_recording(run_dir: Path, signals: tuple[str, ...] | None = None) -> Rec
         if c in cols:
             load[:, j] = table.column(c).to_numpy()
     plant = ((((record or {}).get("profile") or {}).get("loaded") or {}).get("plant")) or {}
+    quiet_x, quiet_p = _quiet_sensors(plant)
     payload = float(plant.get("payload_kg", 0.0))
-    quiet_x = quiet_p = False
-    if plant:
-        try:
-            declared = PlantParams(
-                **{**preset_overrides(plant.get("preset", "faithful")), **(plant.get("params") or {})}
-            )
-            quiet_x = declared.x_noise_m == 0 and declared.x_quant_m == 0
-            quiet_p = declared.p_noise_pa == 0 and declared.p_quant_pa == 0
-        except (KeyError, ValueError, TypeError):
-            pass  # a record from another version: assume real sensors
-    return Recording(
-        run_dir.name, run_dir, record, float(period), u, y, load, payload, tuple(signals), quiet_x, quiet_p
+    return Recording(run_dir.name, run_dir, record, period, u, y, load, payload, tuple(signals), quiet_x, quiet_p)
+
+
+def _signals_table(run_dir: Path) -> tuple[pa.Table, Path]:
+    """The run's signals with the columns identification needs, every tick present; raises InputError."""
+    sig_path = run_dir / records.SIGNALS_FILE
+    if not run_dir.is_dir():
+        raise _bad(run_dir, "no such run directory")
+    if not sig_path.is_file():
+        raise _bad(run_dir, f"no {records.SIGNALS_FILE} (not a run directory, or the run wrote no signals)")
+    try:
+        table = pq.read_table(sig_path)
+    except (pa.ArrowException, OSError) as e:
+        raise _bad(sig_path, f"cannot read it: {' '.join(str(e).split())}") from None
+    for c in ("tick", "u_v", "y_x_m"):
+        if c not in table.column_names:
+            what = "the recorded valve command" if c == "u_v" else "the measured position" if c == "y_x_m" else "ticks"
+            raise _bad(sig_path, f"no {c} column ({what}): identification needs tick, u_v and y_x_m")
+    ticks = table.column("tick").to_numpy()
+    gaps = np.flatnonzero(np.diff(ticks) != 1) if len(ticks) >= 2 else []
+    if len(gaps):
+        i = int(gaps[0])
+        raise _bad(
+            sig_path,
+            f"tick: gap after tick {ticks[i]} (next {ticks[i + 1]}); re-simulation needs every tick "
+            "(a --realtime run that missed ticks: record it again in lockstep or without misses)",
+        )
+    return table, sig_path
+
+
+def _record(run_dir: Path) -> dict | None:
+    """The run's record.json, None when it has none; raises InputError for one that cannot be read."""
+    rec_path = run_dir / records.RECORD_FILE
+    if not rec_path.is_file():
+        return None
+    try:
+        return records.read_record(run_dir)
+    except (OSError, ValueError) as e:
+        raise _bad(rec_path, f"not a readable record ({e})") from None
+
+
+def _period(run_dir: Path, record: dict | None, table: pa.Table, ticks: np.ndarray) -> float:
+    """The control period (s): the record's profile's, else the median step of t_s; raises InputError."""
+    period = None
+    if record:
+        period = ((record.get("profile") or {}).get("loaded") or {}).get("period_s")
+    if period is None and "t_s" in table.column_names and len(ticks) >= 2:
+        period = float(np.median(np.diff(table.column("t_s").to_numpy())))
+    if not period or period <= 0:
+        raise _bad(run_dir, "no period: neither record.json nor a t_s column gives the control period")
+    return float(period)
+
+
+def _quiet_sensors(plant: dict) -> tuple[bool, bool]:
+    """Whether the recording's profile declares a noise-free, unquantised position sensor, and pressure sensors."""
+    if not plant:
+        return False, False
+    try:
+        declared = PlantParams(**{**preset_overrides(plant.get("preset", "faithful")), **(plant.get("params") or {})})
+    except (KeyError, ValueError, TypeError):
+        return False, False  # a record from another version: assume real sensors
+    return (
+        declared.x_noise_m == 0 and declared.x_quant_m == 0,
+        declared.p_noise_pa == 0 and declared.p_quant_pa == 0,
     )
 
 

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rig.core.formats import fmt_number
 from rig.identify.base import Base
 from rig.identify.fit import FitResult
 from rig.identify.recordings import Recording
@@ -23,12 +24,9 @@ _SIGNALS = (("x", 0, "position", 1e3, "mm"), ("pa", 1, "pa", 1e-3, "kPa"), ("pb"
 
 
 def fmt(v: float | None) -> str:
-    if v is None:
-        return "–"
-    if v == 0:
-        return "0"
-    a = abs(v)
-    return f"{v:.4g}" if 1e-3 <= a < 1e5 else f"{v:.4e}"
+    """A parameter's value or standard error in the report: 4 significant digits, scientific outside
+    [1e-3, 1e5)."""
+    return fmt_number(v, significant=4, exponent_outside=(1e-3, 1e5))
 
 
 def write_plant_fit(path: Path, res: FitResult, base: Base, recordings: list[Recording]) -> None:
@@ -98,9 +96,23 @@ def report_markdown(
     validation: list[dict[str, Any]],
     figures: list[str],
 ) -> str:
-    prob = res.problem
-    L = ["# Plant identification", ""]
-    L += [
+    """``identify.md``: the recordings, the method, the parameters, the residuals, the conditioning, the cost, the
+    validation on held-out recordings and the figures."""
+    lines = _recordings(recordings, base) + _method(res, settings) + _parameters(res)
+    lines += _residuals_and_conditioning(res) + _cost(res, recordings, settings)
+    if validation:
+        lines += ["", "## Validation on held-out recordings", ""]
+        for v in validation:
+            lines += _validation(v)
+    if figures:
+        lines += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
+    return "\n".join(lines) + "\n"
+
+
+def _recordings(recordings: list[Recording], base: Base) -> list[str]:
+    lines = [
+        "# Plant identification",
+        "",
         f"Written by `rig identify` on {records.utc_now()}. Fitted values are in [{FIT_FILE}]({FIT_FILE}) "
         "(only those the data determine); `rig run PROFILE --plant-fit plant_fit.yaml` runs a profile on the "
         "calibrated sim.",
@@ -112,24 +124,24 @@ def report_markdown(
     ]
     for r in recordings:
         rec = r.record or {}
-        L.append(
+        lines.append(
             f"| {r.name} | {r.duration_s:.3g} s | {(rec.get('controller') or {}).get('name', '?')} | "
             f"{(rec.get('backend') or {}).get('name', '?')} | {', '.join(r.signals)} | {len(r.starts) - 1} |"
         )
-    L += [
-        "",
-        f"Base plant: {base.source}, preset `{base.preset}`"
-        + (f", params `{base.params}`" if base.params else "")
-        + ".",
-        "",
+    params = f", params `{base.params}`" if base.params else ""
+    return lines + ["", f"Base plant: {base.source}, preset `{base.preset}`{params}.", ""]
+
+
+def _method(res: FitResult, settings: dict[str, Any]) -> list[str]:
+    prob = res.problem
+    smoothing = ", ".join(f"{k}: {v[0]:g} and {v[1]:g} ms" for k, v in settings["smooth_ms"].items())
+    return [
         "## Method",
         "",
         f"Output error on the recorded command: the truth kernels re-simulate each recording driven by its `u_v`, in "
         f"segments of about {settings['segment_s']:g} s (multiple shooting), each started from the measured state. "
         "Position and velocity at a segment start come from a cubic Savitzky–Golay fit of the measured position, "
-        "the pressures from one of the measured pressures ("
-        + ", ".join(f"{k}: {v[0]:g} and {v[1]:g} ms" for k, v in settings["smooth_ms"].items())
-        + "); the states "
+        f"the pressures from one of the measured pressures ({smoothing}); the states "
         "no sensor measures (chamber temperatures, LuGre bristle deflection, spool position and rate) carry over from "
         "the end of the previous segment's simulation, and start the first at the rig's initial state. Segment "
         "boundaries sit where the piston moves fastest (at least "
@@ -139,6 +151,13 @@ def report_markdown(
         "scans that restart it from any better point. Standard errors: the larger of the Gauss–Newton and the "
         "cluster-robust (segments as clusters) estimate from the Jacobian at the solution (central differences).",
         "",
+    ]
+
+
+def _parameters(res: FitResult) -> list[str]:
+    """Each parameter's base and fitted value ± its standard error (notes on a rugged cost below), then the
+    pressure sensors' offsets."""
+    lines = [
         "## Parameters",
         "",
         "| parameter | base | fitted | ± standard error | change | status |",
@@ -147,27 +166,31 @@ def report_markdown(
     notes = []
     for p in res.params:
         if p.value is None:
-            L.append(f"| `{p.name}` | {fmt(p.base)} | not determined | – | – | {p.reason} |")
-        else:
-            ch = (p.value - p.base) / p.base * 100 if p.base else math.nan
-            mark = ""
-            if p.note:
-                notes.append(f"`{p.name}`: {p.note}.")
-                mark = f" [{len(notes)}]"
-            L.append(
-                f"| `{p.name}` | {fmt(p.base)} | {fmt(p.value)} | {fmt(p.se)} | "
-                f"{'' if math.isnan(ch) else f'{ch:+.1f} %'} | determined{mark} |"
-            )
+            lines.append(f"| `{p.name}` | {fmt(p.base)} | not determined | – | – | {p.reason} |")
+            continue
+        ch = (p.value - p.base) / p.base * 100 if p.base else math.nan
+        mark = ""
+        if p.note:
+            notes.append(f"`{p.name}`: {p.note}.")
+            mark = f" [{len(notes)}]"
+        lines.append(
+            f"| `{p.name}` | {fmt(p.base)} | {fmt(p.value)} | {fmt(p.se)} | "
+            f"{'' if math.isnan(ch) else f'{ch:+.1f} %'} | determined{mark} |"
+        )
     for i, n in enumerate(notes, 1):
-        L += ["", f"[{i}] {n}"]
+        lines += ["", f"[{i}] {n}"]
     if res.offsets:
-        L += ["", "Pressure-sensor offsets (fitted per recording, not part of the plant):", ""]
-        L += ["| recording | pa offset | pb offset |", "|---|---|---|"]
+        lines += ["", "Pressure-sensor offsets (fitted per recording, not part of the plant):", ""]
+        lines += ["| recording | pa offset | pb offset |", "|---|---|---|"]
         for name, (oa, sa, ob, sb) in res.offsets.items():
-            L.append(f"| {name} | {oa:.0f} ± {sa:.0f} Pa | {ob:.0f} ± {sb:.0f} Pa |")
+            lines.append(f"| {name} | {oa:.0f} ± {sa:.0f} Pa | {ob:.0f} ± {sb:.0f} Pa |")
+    return lines
+
+
+def _residuals_and_conditioning(res: FitResult) -> list[str]:
     st = res.stats
-    sv = np.asarray(st["singular_values"])
-    L += [
+    n = len(res.labels)
+    return [
         "",
         "## Residuals",
         "",
@@ -178,9 +201,9 @@ def report_markdown(
         "",
         "## Conditioning",
         "",
-        f"Scaled Jacobian ({prob.n_rows} residuals × {len(res.labels)} parameters): rank {st['rank']} of "
-        f"{len(res.labels)}, condition number {st['condition']:.3g}; singular values "
-        + ", ".join(f"{v:.3g}" for v in sv)
+        f"Scaled Jacobian ({res.problem.n_rows} residuals × {n} parameters): rank {st['rank']} of {n}, condition "
+        f"number {st['condition']:.3g}; singular values "
+        + ", ".join(f"{v:.3g}" for v in np.asarray(st["singular_values"]))
         + ".",
         "",
         "Most correlated pairs:",
@@ -188,6 +211,11 @@ def report_markdown(
         "| parameter | parameter | correlation |",
         "|---|---|---|",
         *[f"| `{a}` | `{b}` | {c:+.3f} |" for a, b, c in _corr_pairs(res)],
+    ]
+
+
+def _cost(res: FitResult, recordings: list[Recording], settings: dict[str, Any]) -> list[str]:
+    return [
         "",
         "## Cost",
         "",
@@ -195,39 +223,38 @@ def report_markdown(
         f"({sum(r.n for r in recordings)} ticks re-simulated per evaluation), {res.iterations} iterations, "
         f"{res.wall_s:.1f} s in all, {settings['threads']} thread(s).",
     ]
-    if validation:
-        L += ["", "## Validation on held-out recordings", ""]
-        for v in validation:
-            L += [f"### {v['name']}", ""]
-            L += [
-                "Open loop, per segment (the sensors' offsets fitted, the plant fixed):",
-                "",
-                *_rms_table({v["name"]: v["open_loop"]}, ("base", "fit"), ("base plant", "calibrated")),
-            ]
-            cl = v.get("closed_loop")
-            if cl:
-                L += [
-                    "",
-                    f"Closed loop: the recorded profile and controller ({cl['controller']}) on the simulated plant, "
-                    f"seed {cl['seed']} (the recording's + {v['seed_offset']}):",
-                    "",
-                    "| metric | recorded | calibrated sim | error | base-plant sim | error |",
-                    "|---|---|---|---|---|---|",
-                ]
-                for m in ("s1rms_mm", "s1m_mm"):
-                    rec_v = cl["recorded"].get(m)
-                    row = [f"| {m} | {fmt(rec_v)}"]
-                    for key in ("calibrated", "base"):
-                        got = cl[key].get(m)
-                        err = (got - rec_v) / rec_v * 100 if (got is not None and rec_v) else None
-                        row.append(f"{fmt(got)} | {'–' if err is None else f'{err:+.1f} %'}")
-                    L.append(" | ".join(row) + " |")
-            elif v.get("closed_loop_note"):
-                L += ["", v["closed_loop_note"]]
-            L.append("")
-    if figures:
-        L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figures]
-    return "\n".join(L) + "\n"
+
+
+def _validation(v: dict[str, Any]) -> list[str]:
+    """One held-out recording: open loop per segment, and closed loop against what was recorded."""
+    lines = [
+        f"### {v['name']}",
+        "",
+        "Open loop, per segment (the sensors' offsets fitted, the plant fixed):",
+        "",
+        *_rms_table({v["name"]: v["open_loop"]}, ("base", "fit"), ("base plant", "calibrated")),
+    ]
+    cl = v.get("closed_loop")
+    if cl:
+        lines += [
+            "",
+            f"Closed loop: the recorded profile and controller ({cl['controller']}) on the simulated plant, "
+            f"seed {cl['seed']} (the recording's + {v['seed_offset']}):",
+            "",
+            "| metric | recorded | calibrated sim | error | base-plant sim | error |",
+            "|---|---|---|---|---|---|",
+        ]
+        for m in ("s1rms_mm", "s1m_mm"):
+            rec_v = cl["recorded"].get(m)
+            row = [f"| {m} | {fmt(rec_v)}"]
+            for key in ("calibrated", "base"):
+                got = cl[key].get(m)
+                err = (got - rec_v) / rec_v * 100 if (got is not None and rec_v) else None
+                row.append(f"{fmt(got)} | {'–' if err is None else f'{err:+.1f} %'}")
+            lines.append(" | ".join(row) + " |")
+    elif v.get("closed_loop_note"):
+        lines += ["", v["closed_loop_note"]]
+    return lines + [""]
 
 
 def write_json(path: Path, res: FitResult, base: Base, settings: dict, validation: list[dict]) -> None:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from rig.core.formats import fmt_number
 from rig.identify.params import RCOND, UNDETERMINED_REL_SE
 from rig.identify.problem import Problem
 from rig.plant import resim
@@ -111,9 +112,9 @@ def rugged_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[
         width = math.sqrt(scatter / a) if a > 0 else w
         if width > se[j]:
             notes[j] = (
-                f"the cost along it is rugged (rms scatter {scatter:.3g} about a quadratic over ±{_fmt(w)}): its "
-                f"standard error includes the width {_fmt(width)} of the region the fit could have stopped in "
-                f"(the Jacobian alone gives {_fmt(se[j])})"
+                f"the cost along it is rugged (rms scatter {scatter:.3g} about a quadratic over ±{fmt_value(w)}): its "
+                f"standard error includes the width {fmt_value(width)} of the region the fit could have stopped in "
+                f"(the Jacobian alone gives {fmt_value(se[j])})"
             )
             se[j] = math.hypot(se[j], width)
     return se, notes
@@ -144,11 +145,12 @@ def undetermined(prob: Problem, stats: dict[str, Any]) -> dict[int, str]:
             j = int(np.argmax(np.abs(corr)))
             partner = f"; correlation {corr[j]:+.3f} with {prob.labels[j]}" if abs(corr[j]) > 0.9 else ""
             out[i] = (
-                f"standard error {_fmt(se, prob.names[i])} exceeds {UNDETERMINED_REL_SE:.0%} of its scale "
-                f"{_fmt(prob.scale[i], prob.names[i])}{partner}"
+                f"standard error {fmt_value(se)} exceeds {UNDETERMINED_REL_SE:.0%} of its scale "
+                f"{fmt_value(prob.scale[i])}{partner}"
             )
     return out
 
 
-def _fmt(v: float, name: str = "") -> str:
-    return f"{v:.4g}"
+def fmt_value(v: float) -> str:
+    """A parameter's value or standard error in a message: 4 significant digits."""
+    return fmt_number(float(v), significant=4)

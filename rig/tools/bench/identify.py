@@ -23,7 +23,7 @@ from typing import Any
 
 from rig.identify.base import Base
 from rig.identify.fit import fit
-from rig.identify.params import _stderr
+from rig.identify.params import say_stderr
 from rig.identify.recordings import load_recording, prepare
 from rig.identify.validate import default_threads
 from rig.profile.catalog import shipped, shipped_name
@@ -49,7 +49,7 @@ HELD_OUT = (
 NULL_CENTRE_V = 5.0
 
 
-def _say(msg: str, quiet: bool) -> None:
+def say(msg: str, quiet: bool) -> None:
     if not quiet:
         print(f"bench: identify: {msg}", file=sys.stderr, flush=True)
 
@@ -80,13 +80,13 @@ def identify_goals(threads: int | None = None, seeds: int = 1, quiet: bool = Fal
         tmpd = Path(tmp)
         for s in range(seeds):
             seed = 11 + s
-            _say(f"seed {seed}: recording {EXCITATION.name} (60 s) on the true plant", quiet)
+            say(f"seed {seed}: recording {EXCITATION.name} (60 s) on the true plant", quiet)
             rec_dir = _record(EXCITATION, "baseline", tmpd / f"chirp_{seed}", seed, _truth_sets())
             rec = load_recording(rec_dir)
             prepare(rec, 0.5)
-            _say(f"seed {seed}: fitting {len(TRUTH)} parameters from the default plant", quiet)
+            say(f"seed {seed}: fitting {len(TRUTH)} parameters from the default plant", quiet)
             t0 = time.perf_counter()
-            res = fit([rec], base, list(TRUTH), threads=threads, say=(lambda m: None) if quiet else _stderr)
+            res = fit([rec], base, list(TRUTH), threads=threads, say=(lambda m: None) if quiet else say_stderr)
             wall = time.perf_counter() - t0
             rows = []
             for p in res.params:
@@ -137,7 +137,7 @@ def _predictions(values: dict[str, float], tmpd: Path, quiet: bool) -> list[dict
         "uncalibrated": [],
     }
     for prof, ctl in HELD_OUT:
-        _say(
+        say(
             f"held out {prof.name} × {ctl}: true plant, calibrated and uncalibrated sim, seeds {PREDICTION_SEEDS}",
             quiet,
         )
