@@ -21,8 +21,9 @@ MISSING = "–"
 # a string written plain must be one YAML reads back as itself in a block and in a flow context, and also look
 # like text to a YAML 1.1 reader: a letter, '_' or '$' first, then nothing with a meaning in YAML
 _PLAIN = re.compile(r"^[A-Za-z_$][A-Za-z0-9_$./+-]*$")
-# PyYAML reads only these characters (yaml.reader.Reader.NON_PRINTABLE); the others are escaped
-_PRINTABLE = re.compile("[\x09\x0a\x0d\x20-\x7e\x85\xa0-\ud7ff\ue000-\ufffd\U00010000-\U0010ffff]")
+# written as they are inside double quotes: what PyYAML reads (yaml.reader.Reader.NON_PRINTABLE) less the line
+# breaks YAML folds (NEL, LS, PS) and the byte-order mark; every other character is escaped
+_PRINTABLE = re.compile("[\x09\x20-\x7e\xa0-\u2027\u202a-\ud7ff\ue000-\ufefe\uff00-\ufffd\U00010000-\U0010ffff]")
 _ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r"}
 
 
