@@ -18,11 +18,13 @@ import pytest
 from helpers import REPO, rig, rig_popen
 
 from rig.batch.campaign.runner import run_campaign
-from rig.batch.campaign.spec import JOURNAL, METRIC_COLUMNS, PARQUET, SweepSpec
+from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG, SweepSpec
 from rig.batch.campaign.sweep import expand_sweep, load_campaign, run_key
-from rig.batch.campaign.worker import run_point, warm_up
+from rig.batch.campaign.worker import load_kernels, run_point
 from rig.core.errors import ProfileError
 from rig.profile.load import load_profile
+from rig.profile.overrides import apply_overrides
+from rig.profile.specfile import read_spec
 
 TESTS = Path(__file__).resolve().parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
@@ -139,6 +141,24 @@ def test_an_invalid_point_stops_the_campaign_naming_its_values(tmp_path):
     assert "plant.params.fc_ext_n: Input should be greater than or equal to 0, got -5" in msg
 
 
+def test_a_runs_recorded_overrides_reproduce_its_point(tmp_path):
+    """The overrides a run records are --set text that gives back its profile data exactly: a sampled value keeps
+    every digit (not 6 significant ones), a factor's product too."""
+    p = write(
+        tmp_path,
+        TINY.replace(
+            "  grid:\n    plant.params.fc_ext_n: [30, 50]",
+            "  lhs:\n    n: 3\n    seed: 4\n    params:\n      plant.params.vs_mps: {loguniform: [0.005, 0.02]}\n"
+            "      friction: {uniform: [0.5, 1.5], scales: [plant.params.fc_ext_n]}\n"
+            "      controller.params.arc.td_h0_s: {choice: [0.004, 1.0e-05]}",
+        ),
+    )
+    c = load_campaign(p)
+    base = read_spec(REPO / "profiles" / "paper" / "sine_025hz.yaml")
+    for t in c.tasks:
+        assert apply_overrides(base, t["overrides"]) == t["data"], t["overrides"]
+
+
 def test_factor_scales_the_resolved_values_and_every_value_is_a_column(tmp_path):
     p = write(
         tmp_path,
@@ -223,7 +243,7 @@ def test_run_key_is_the_resolved_run():
 
 
 def test_run_point_never_raises(tmp_path):
-    warm_up(["baseline", "arc"], ["sim"])  # as every worker does first: on a cold numba cache this compiles
+    load_kernels(["baseline", "arc"], ["sim"])  # as every worker does first: on a cold numba cache this compiles
     c = load_campaign(write(tmp_path, TINY))
     task = dict(c.tasks[0])
     ok = run_point(task)
@@ -239,7 +259,7 @@ def test_run_point_never_raises(tmp_path):
 
 
 def test_local_cluster_runs_every_point_keeps_errors_and_resumes(tmp_path):
-    warm_up(["baseline", "arc"], ["sim"])  # the numba cache is warm: no worker may compile
+    load_kernels(["baseline", "arc"], ["sim"])  # the numba cache is warm: no worker may compile
     text = TINY.replace("controllers: [baseline, arc]", "controllers: [baseline, arc, 'campaign_plugins:Exploding']")
     text = text.replace("[30, 50]", "[30, 50]\n    controller.params.exploding.explode_at_s: [null, 0.5]")
     # a plugin's gains go under its name once it is the profile's controller
@@ -268,9 +288,9 @@ def test_local_cluster_runs_every_point_keeps_errors_and_resumes(tmp_path):
     assert not (out / "fig_s1rms_mm_heatmap.png").exists()  # one numeric grid axis only
 
     # lose five finished rows, as if the campaign had stopped early: --resume runs exactly those
-    lines = (out / JOURNAL).read_text().splitlines()
+    lines = (out / ROWS_LOG).read_text().splitlines()
     lost = {json.loads(x)["key"] for x in lines[-5:]}
-    (out / JOURNAL).write_text("\n".join(lines[:-5]) + "\n")
+    (out / ROWS_LOG).write_text("\n".join(lines[:-5]) + "\n")
     (out / PARQUET).unlink()
     before = {x["key"]: x for x in r}
     # ... and keeps their records and signals when asked (--keep signals)
@@ -445,7 +465,7 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and p.poll() is None:
-            j = out / JOURNAL
+            j = out / ROWS_LOG
             if j.exists() and len(j.read_text().splitlines()) >= 3:
                 break
             time.sleep(0.05)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rig.core import metrics as M
+from rig.core import metrics
 from rig.profile.models import SinusoidRef, SmoothedStepRef
 from rig.profile.reference import disturbance_x_m, evaluate
 
@@ -62,7 +62,7 @@ def test_disturbances():
 def test_tracking_metrics_on_a_known_signal():
     t = np.arange(0, 40001) * 1e-3
     e = 0.001 * np.sin(2 * math.pi * t)  # 1 mm amplitude: rms 1/sqrt(2) mm
-    m = M.tracking_metrics(t, e, 12.0, 0.09, 40.0)
+    m = metrics.tracking_metrics(t, e, 12.0, 0.09, 40.0)
     assert m["s1rms_mm"] == pytest.approx(1 / math.sqrt(2), rel=1e-3)
     assert m["s1m_mm"] == pytest.approx(1.0, rel=1e-4)
     assert m["s1r_pct"] == pytest.approx(100 / math.sqrt(2) / 90, rel=1e-3)
@@ -70,15 +70,15 @@ def test_tracking_metrics_on_a_known_signal():
 
 def test_metrics_are_none_when_the_run_stopped_early():
     t = np.arange(0, 20001) * 1e-3
-    m = M.tracking_metrics(t, np.zeros_like(t), 12.0, 0.09, 40.0)
+    m = metrics.tracking_metrics(t, np.zeros_like(t), 12.0, 0.09, 40.0)
     assert all(v is None for v in m.values())
 
 
 def test_convergence_time():
     t = np.arange(0, 40001) * 1e-3
     e = np.where(t < 10.0, 0.005, 0.001) * np.sin(2 * math.pi * t)  # big error for 10 s, then small
-    m = M.tracking_metrics(t, e, 12.0, 0.09, 40.0)
+    m = metrics.tracking_metrics(t, e, 12.0, 0.09, 40.0)
     # the trailing 2 s window is clean at most 2 s after the change (a little sooner: sin² is small near t = 10)
     assert 11.5 < m["convergence_s"] <= 12.0
-    steady = M.tracking_metrics(t, 0.001 * np.sin(2 * math.pi * t), 12.0, 0.09, 40.0)
+    steady = metrics.tracking_metrics(t, 0.001 * np.sin(2 * math.pi * t), 12.0, 0.09, 40.0)
     assert steady["convergence_s"] < 2.1

@@ -47,6 +47,13 @@ def suite_reports(tmp: Path) -> dict[str, str]:
         "suite_table.txt": summary_table(summary),
         "suite_junit.xml": junit,
         "table3.md": table3_markdown(summary),
+        "table3_arc_and_plus.md": table3_markdown(
+            dict(
+                summary,
+                controllers=["arc", "arnnc_plus"],
+                runs=[r for r in summary["runs"] if r["controller"] in ("arc", "arnnc_plus")],
+            )
+        ),
         "table3_without_arnnc_plus.md": table3_markdown(
             dict(
                 summary,
@@ -161,7 +168,7 @@ def tune_reports(tmp: Path) -> dict[str, str]:
         overrides=("plant.preset=realistic", "controller.params.arc.k2=200", "controller.params.drc.k2=5"),
         source=Path("profiles/campaigns/tune.yaml"),
     )
-    report._write_best(tune, summary["controllers"], tmp, summary)
+    report.write_best(tune, summary["controllers"], tmp, summary)
     return {
         "tune_summary.md": report.summary_markdown(summary),
         "tune_best.yaml": (tmp / "best.yaml").read_text(),
@@ -377,6 +384,7 @@ def _all(tmp: Path, monkeypatch) -> dict[str, str]:
 
 REPORTS = (
     ["suite_summary.md", "suite_summary_interrupted.md", "suite_table.txt", "suite_junit.xml", "table3.md"]
+    + ["table3_arc_and_plus.md"]
     + ["table3_without_arnnc_plus.md", "campaign_summary.md", "campaign_summary_errors.md", "campaign_stats.txt"]
     + ["campaign_stats.json", "tune_summary.md", "tune_best.yaml", "study_plan.txt", "study_readings.md"]
     + ["study_analysis.json", "identify.md", "identify_no_validation.md", "identify_plant_fit.yaml"]

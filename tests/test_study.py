@@ -13,7 +13,7 @@ from helpers import rig
 from rig.batch.study.ranking import case_findings, rank_key, reading_stats
 from rig.batch.study.runner import plan, run_study
 from rig.batch.study.signature import physical_reason
-from rig.batch.study.spec import Study, load_study, reading_overrides
+from rig.batch.study.spec import GeneralCase, Study, general_overrides, load_study, reading_overrides
 from rig.core.errors import ProfileError
 
 CASE = """
@@ -62,6 +62,23 @@ def test_a_reading_is_applied_on_a_clean_base(tmp_path):
     assert "controller.params.arnnc.declared_payload_kg=5.0" in pay  # the case's declared payload
     assert "controller.params.arnnc.friction_at_reference=false" in pay
     assert reading_overrides(st, st.spec.readings[0], load) == []  # shipped: nothing
+
+
+def test_a_generalisation_override_keeps_its_text_and_resolves_the_payload(tmp_path):
+    _toy(tmp_path, "- {name: defaults}\n")  # the case files
+    case = GeneralCase(
+        name="heavy",
+        profile="sine_025hz.yaml",
+        overrides=[
+            "plant.payload_kg=3",
+            "controller.params.{c}.k2=200",
+            "controller.params.{c}.declared_payload_kg=$plant.payload_kg",
+        ],
+    )
+    over = general_overrides(["arc", "baseline"], case, tmp_path / "sine_025hz.yaml")
+    assert "controller.params.arc.k2=200" in over  # as written: a number, not the text '200'
+    assert "controller.params.arc.declared_payload_kg=3.0" in over
+    assert not any("baseline" in o for o in over)  # only the controllers that have the field
 
 
 def test_a_bad_reading_is_one_line_naming_it(tmp_path):

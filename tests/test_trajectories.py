@@ -10,7 +10,7 @@ import pytest
 
 from rig.controllers.backstepping.laws import rbf_centres
 from rig.core.errors import ProfileError
-from rig.profile import trajectories as T
+from rig.profile import trajectories
 from rig.profile.load import load_profile, load_profile_text
 from rig.profile.reference import amplitude_m, evaluate, period_s, trajectory
 from rig.run.plan import RunRequest
@@ -135,15 +135,15 @@ def test_a_changed_table_is_refused(tmp_path):
 
 def test_schroeder_phases_and_crest_factor():
     n = 8
-    ph = T.schroeder_phases(np.ones(n))
+    ph = trajectories.schroeder_phases(np.ones(n))
     k = np.arange(1, n + 1)
     assert np.allclose(np.mod(ph - (-math.pi * k * (k - 1) / n), 2 * math.pi), 0, atol=1e-12) or np.allclose(
         np.cos(ph), np.cos(-math.pi * k * (k - 1) / n)
     )
     f = 0.1 * k
     t = np.linspace(0, 10, 20001)  # one period of the 0.1 Hz base
-    zero = T.multisine(t, f, np.ones(n), np.zeros(n), 0.0, 0.0)[:, 0]
-    schr = T.multisine(t, f, np.ones(n), ph, 0.0, 0.0)[:, 0]
+    zero = trajectories.multisine(t, f, np.ones(n), np.zeros(n), 0.0, 0.0)[:, 0]
+    schr = trajectories.multisine(t, f, np.ones(n), ph, 0.0, 0.0)[:, 0]
     crest = lambda y: np.max(np.abs(y)) / np.sqrt(np.mean(y * y))  # noqa: E731
     assert crest(schr) < 2.0 < 0.7 * crest(zero)
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from rig.analysis.plots import suite_figures
+from rig.core.formats import fmt_number
 from rig.record.files import write_text
 
 # Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes: docs/experiments.md#table-3.
@@ -103,11 +104,15 @@ def applies(summary: dict) -> bool:
 
 
 def _f(v: Any, nd: int = 4) -> str:
-    return "–" if v is None else f"{v:.{nd}f}"
+    return fmt_number(v, decimals=nd)
 
 
 def _ratio(a: Any, b: Any) -> str:
     return "–" if a is None or b in (None, 0) else f"{a / b:.2f}"
+
+
+def _yes(v: bool | None) -> str:
+    return "–" if v is None else ("yes" if v else "no")
 
 
 def _params(run: dict) -> dict | None:
@@ -160,9 +165,27 @@ def readings_in_force(summary: dict) -> list[str]:
 def table3_markdown(summary: dict) -> str:
     """Table 3 with the simulated values beside the paper's, the ARNNC ratios and the goal checks."""
     runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
-    ctls = [c for c in summary["controllers"]]
+    ctls = list(summary["controllers"])
     cases = [c for c in PAPER_TABLE3 if any((c, k) in runs for k in ctls)]
-    lines = [
+    # per case: the s1rms of the paper's three controllers (None where a run is missing), and the paper's values
+    checks = [
+        (case, {c: (runs.get((case, c)) or {}).get("metrics", {}).get("s1rms_mm") for c in PAPER_CONTROLLERS})
+        for case in cases
+    ]
+    lines = _intro(summary) + _table(runs, ctls, cases)
+    lines += _arnnc_ratios(checks if all(c in ctls for c in PAPER_CONTROLLERS) else [])
+    if PLUS in ctls:
+        lines += _plus_against_paper(runs, checks)
+    bad = [r for r in summary["runs"] if r["outcome"] not in ("PASS", "FAIL")]
+    if bad:
+        lines += ["", "## Runs that did not complete", ""]
+        lines += [f"- `{r['profile']}` × `{r['controller']}`: {r['outcome']} — {r['reason']}" for r in bad]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _intro(summary: dict) -> list[str]:
+    return [
         f"# Table 3 on the simulated rig — suite `{summary['suite']}`",
         "",
         f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
@@ -173,20 +196,24 @@ def table3_markdown(summary: dict) -> str:
         "",
         *readings_in_force(summary),
         "",
+    ]
+
+
+def _table(runs: dict, ctls: list[str], cases: list[str]) -> list[str]:
+    """The table itself: per case and controller the simulated metrics beside the paper's, with its footnotes."""
+    lines = [
         "| case | controller | outcome | s1rms sim | s1rms paper | sim/paper | s1m sim | s1m paper | "
         "s1r % sim | s1r % paper |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     used_notes: set[str] = set()
-    checks = []
     for case in cases:
-        paper = PAPER_TABLE3[case]
         for c in ctls:
             r = runs.get((case, c))
             if r is None:
                 continue
             m = r.get("metrics") or {}
-            pv = paper.get(c) or (paper.get("arnnc") if c == PLUS else None)
+            pv = PAPER_TABLE3[case].get(c) or (PAPER_TABLE3[case].get("arnnc") if c == PLUS else None)
             notes = {k: FOOTNOTES.get((case, c, k), "") for k in ("s1m", "s1r")}
             used_notes.update(n for n in notes.values() if n)
             s1r_sim = m.get("s1r_pct") if case != "step" else None
@@ -196,12 +223,13 @@ def table3_markdown(summary: dict) -> str:
                 f"{_f(m.get('s1m_mm'))} | {(_f(pv[1]) + notes['s1m']) if pv else ''} | {_f(s1r_sim, 3)} | "
                 f"{(_f(pv[2], 3) + notes['s1r']) if pv and pv[2] is not None else ('–' if pv else '')} |"
             )
-        sim = {c: (runs.get((case, c)) or {}).get("metrics", {}).get("s1rms_mm") for c in PAPER_CONTROLLERS}
-        checks.append((case, sim, paper))
-    lines.append("")
-    for n in sorted(used_notes):
-        lines.append(f"{n} {FOOTNOTE_TEXT[n]}.  ")
-    lines += [
+    return lines + [""] + [f"{n} {FOOTNOTE_TEXT[n]}.  " for n in sorted(used_notes)]
+
+
+def _arnnc_ratios(checks: list[tuple[str, dict]]) -> list[str]:
+    """ARNNC against ARC and DRC, simulated and the paper's, and whether the ordering and the paper's ARNNC hold
+    (the table is empty unless the suite ran all three)."""
+    lines = [
         "",
         "## ARNNC ratios (s1rms)",
         "",
@@ -209,64 +237,63 @@ def table3_markdown(summary: dict) -> str:
         "ARNNC ≤ paper |",
         "|---|---|---|---|---|---|---|",
     ]
-    held_order = held_paper = counted = 0
-    for case, sim, paper in checks:
-        if not all(c in ctls for c in PAPER_CONTROLLERS):
-            break
+    held_order = held_paper = 0
+    for case, sim in checks:
+        paper = PAPER_TABLE3[case]
         a, r_, d = sim["arnnc"], sim["arc"], sim["drc"]
         order = None if None in (a, r_, d) else (a < r_ < d)
         below = None if a is None else a <= paper["arnnc"][0]
-        counted += 1
         held_order += bool(order)
         held_paper += bool(below)
         lines.append(
             f"| {CASE_TITLES[case]} | {_ratio(a, r_)} | {_ratio(paper['arnnc'][0], paper['arc'][0])} | "
-            f"{_ratio(a, d)} | {_ratio(paper['arnnc'][0], paper['drc'][0])} | "
-            f"{'–' if order is None else ('yes' if order else 'no')} | "
-            f"{'–' if below is None else ('yes' if below else 'no')} |"
+            f"{_ratio(a, d)} | {_ratio(paper['arnnc'][0], paper['drc'][0])} | {_yes(order)} | {_yes(below)} |"
         )
-    if counted:
+    if checks:
         lines += [
             "",
-            f"Ordering ARNNC < ARC < DRC holds in {held_order} of {counted} cases; ARNNC's s1rms is at or "
-            f"below the paper's in {held_paper} of {counted}.",
+            f"Ordering ARNNC < ARC < DRC holds in {held_order} of {len(checks)} cases; ARNNC's s1rms is at or "
+            f"below the paper's in {held_paper} of {len(checks)}.",
         ]
-    if PLUS in ctls:
+    return lines
+
+
+def _plus_against_paper(runs: dict, checks: list[tuple[str, dict]]) -> list[str]:
+    """arnnc_plus against the paper's ARNNC and against this rig's ARC and ARNNC."""
+    lines = [
+        "",
+        f"## `{PLUS}` against the paper's ARNNC (s1rms)",
+        "",
+        f"| case | {PLUS} | paper ARNNC | ratio | ≤ paper | < ARC (sim) | ≤ 1.1 × ARNNC (sim) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    met = [0, 0, 0]
+    n = 0
+    for case, sim in checks:
+        paper_arnnc = PAPER_TABLE3[case]["arnnc"][0]
+        x = ((runs.get((case, PLUS)) or {}).get("metrics") or {}).get("s1rms_mm")
+        if x is None:
+            lines.append(f"| {CASE_TITLES[case]} | – | {_f(paper_arnnc)} | – | – | – | – |")
+            continue
+        n += 1
+        goals = [
+            x <= paper_arnnc,
+            sim["arc"] is not None and x < sim["arc"],
+            sim["arnnc"] is not None and x <= 1.1 * sim["arnnc"],
+        ]
+        met = [m + bool(g) for m, g in zip(met, goals, strict=True)]
+        lines.append(
+            f"| {CASE_TITLES[case]} | {_f(x)} | {_f(paper_arnnc)} | {_ratio(x, paper_arnnc)} | "
+            + " | ".join(_yes(g) for g in goals)
+            + " |"
+        )
+    if n:
         lines += [
             "",
-            f"## `{PLUS}` against the paper's ARNNC (s1rms)",
-            "",
-            f"| case | {PLUS} | paper ARNNC | ratio | ≤ paper | < ARC (sim) | ≤ 1.1 × ARNNC (sim) |",
-            "|---|---|---|---|---|---|---|",
+            f"`{PLUS}` is at or below the paper's ARNNC in {met[0]} of {n} cases, below this rig's ARC in "
+            f"{met[1]} of {n}, and within 10 % of this rig's ARNNC in {met[2]} of {n}.",
         ]
-        met = [0, 0, 0]
-        n = 0
-        for case, sim, paper in checks:
-            x = ((runs.get((case, PLUS)) or {}).get("metrics") or {}).get("s1rms_mm")
-            if x is None:
-                lines.append(f"| {CASE_TITLES[case]} | – | {_f(paper['arnnc'][0])} | – | – | – | – |")
-                continue
-            n += 1
-            goals = [x <= paper["arnnc"][0], sim["arc"] is not None and x < sim["arc"]]
-            goals.append(sim["arnnc"] is not None and x <= 1.1 * sim["arnnc"])
-            met = [m + bool(g) for m, g in zip(met, goals, strict=True)]
-            lines.append(
-                f"| {CASE_TITLES[case]} | {_f(x)} | {_f(paper['arnnc'][0])} | {_ratio(x, paper['arnnc'][0])} | "
-                + " | ".join("yes" if g else "no" for g in goals)
-                + " |"
-            )
-        if n:
-            lines += [
-                "",
-                f"`{PLUS}` is at or below the paper's ARNNC in {met[0]} of {n} cases, below this rig's ARC in "
-                f"{met[1]} of {n}, and within 10 % of this rig's ARNNC in {met[2]} of {n}.",
-            ]
-    bad = [r for r in summary["runs"] if r["outcome"] not in ("PASS", "FAIL")]
-    if bad:
-        lines += ["", "## Runs that did not complete", ""]
-        lines += [f"- `{r['profile']}` × `{r['controller']}`: {r['outcome']} — {r['reason']}" for r in bad]
-    lines.append("")
-    return "\n".join(lines)
+    return lines
 
 
 def controller_label(c: str) -> str:

@@ -6,11 +6,12 @@ import argparse
 from pathlib import Path
 
 from rig.batch.campaign.report import stats_table
-from rig.batch.campaign.runner import campaign_exit_status, default_out_dir, run_campaign
+from rig.batch.campaign.runner import campaign_exit_status, run_campaign
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.common import EPILOG_EXIT, add_set_args
 from rig.core.errors import InputError
+from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 
 
@@ -107,7 +108,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         for note in campaign.notes:
             print(f"  note: {note}")
         return 0
-    out = a.resume or a.out or default_out_dir(campaign.spec.name)
+    out = a.resume or a.out or stamped_dir("campaign", campaign.spec.name)
     summary = run_campaign(
         campaign,
         out,

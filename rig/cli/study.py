@@ -5,14 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.batch.study.runner import plan, report_again, run_study
+from rig.batch.study.runner import ALL_SECTIONS, plan, report_again, run_study
 from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
 from rig.cli.common import EPILOG_EXIT
 from rig.core.errors import InputError
+from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
-from rig.record.files import utc_stamp
-
-SECTIONS = ("readings", "variants", "generalisation", "warm_start")
 
 
 def register(sub) -> None:
@@ -33,8 +31,8 @@ def register(sub) -> None:
     p.add_argument(
         "--sections",
         metavar="A,B",
-        default=",".join(SECTIONS),
-        help=f"which sections to run (default all: {','.join(SECTIONS)})",
+        default=",".join(ALL_SECTIONS),
+        help=f"which sections to run (default all: {','.join(ALL_SECTIONS)})",
     )
     p.add_argument("--keep-signals", action="store_true", help="keep every run's signals.parquet (~7 MB a run)")
     p.add_argument("--dry-run", action="store_true", help="check the study and print how many runs it plans")
@@ -52,9 +50,9 @@ def cmd_study(a: argparse.Namespace) -> int:
     if a.jobs < 1:
         raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
     sections = tuple(s.strip() for s in a.sections.split(",") if s.strip())
-    bad = [s for s in sections if s not in SECTIONS]
+    bad = [s for s in sections if s not in ALL_SECTIONS]
     if bad or not sections:
-        raise InputError(f"--sections: expected some of {', '.join(SECTIONS)}, got {a.sections!r}")
+        raise InputError(f"--sections: expected some of {', '.join(ALL_SECTIONS)}, got {a.sections!r}")
     study = load_study(a.study)
     tasks = plan(study, sections)
     if a.dry_run:
@@ -64,7 +62,7 @@ def cmd_study(a: argparse.Namespace) -> int:
         res = report_again(study, a.report)
         out = a.report
     else:
-        out = a.out or Path("logs") / f"{utc_stamp()}_study_{study.spec.name}"
+        out = a.out or stamped_dir("study", study.spec.name)
         res = run_study(study, out, jobs=a.jobs, sections=sections, keep_signals=a.keep_signals, progress=not a.quiet)
     an = res["analysis"]
     errors = sum(1 for r in res["runs"] if r["outcome"] not in ("PASS", "FAIL"))

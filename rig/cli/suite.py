@@ -5,13 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.batch.suite import SUMMARY_JSON, load_suite, run_suite, suite_exit_status, summary_table, write_junit
+from rig.batch.suite import (
+    SUMMARY_JSON,
+    Suite,
+    load_suite,
+    run_suite,
+    suite_exit_status,
+    summary_table,
+    write_junit,
+)
 from rig.cli.common import EPILOG_EXIT, add_run_args, command_line_overrides, plant_overlay
 from rig.controllers import controller_class
 from rig.core.errors import InputError
+from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
-from rig.record.files import utc_stamp
 
 
 def register(sub) -> None:
@@ -47,7 +55,26 @@ def _megabytes(path: Path) -> float:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) / 1e6
 
 
-def cmd_suite(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
+def cmd_suite(a: argparse.Namespace) -> int:
+    _check_args(a)
+    suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
+    ctls = _controllers(a, suite)
+    out = a.out or stamped_dir("suite", suite.spec.name)
+    _check_out(out, a.overwrite)
+    summary = run_suite(
+        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
+    )
+    _print_summary(summary)
+    if a.junit:
+        write_junit(summary, a.junit)
+        print(f"junit: {a.junit}")
+    print(f"records: {out}/  (summary.json, summary.md; {_megabytes(out):.0f} MB written)")
+    if "table3.md" in summary.get("report", []):
+        print(f"Table 3: {out / 'table3.md'}  ({len(summary['report']) - 1} figures beside it)")
+    return suite_exit_status(summary)
+
+
+def _check_args(a: argparse.Namespace) -> None:
     if a.jobs < 1:
         raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
     if a.seed is not None and a.seed < 0:
@@ -58,33 +85,39 @@ def cmd_suite(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
         parent = next((p for p in a.junit.absolute().parents if p.exists()), None)
         if parent is None or not parent.is_dir():
             raise InputError(f"--junit {a.junit}: its directory cannot be created ({parent} is not a directory)")
-    suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
+
+
+def _controllers(a: argparse.Namespace, suite: Suite) -> list[str]:
+    """--controllers (or the suite's); a --set for a controller the suite does not run would be silently ignored,
+    so it is refused (an overrides file may name several)."""
     ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
+    names = set(ctls)
     for c in ctls:
         try:
-            controller_class(c)
+            names.add(controller_class(c).name)
         except InputError as e:
             raise InputError(f"--controllers: {e}") from None
-    # a --set for a controller this suite does not run would be silently ignored (an overrides file may name several)
-    names = set(ctls) | {controller_class(c).name for c in ctls}
     ignored = overrides_for_other_controllers(command_line_overrides(a), names)
     if ignored:
         raise InputError(
             f"--set {ignored[0].split('=', 1)[0]}: this suite runs {', '.join(ctls)}, so these parameters would be "
             "ignored; add the controller with --controllers or drop the --set"
         )
-    out = a.out or Path("logs") / f"{utc_stamp()}_suite_{suite.spec.name}"
+    return ctls
+
+
+def _check_out(out: Path, overwrite: bool) -> None:
     if out.is_file():
         raise InputError(f"--out {out}: exists and is not a directory")
-    if (out / SUMMARY_JSON).exists() and not a.overwrite:
+    if (out / SUMMARY_JSON).exists() and not overwrite:
         raise InputError(f"--out {out}: holds an earlier suite; choose a new directory, or --overwrite to replace it")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise InputError(f"--out {out}: cannot create it ({e.strerror or e})") from None
-    summary = run_suite(
-        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
-    )
+
+
+def _print_summary(summary: dict) -> None:
     print(summary_table(summary))
     c = summary["counts"]
     print(
@@ -95,10 +128,3 @@ def cmd_suite(a: argparse.Namespace) -> int:  # noqa: C901 - issue 17: to split
     for r in summary["runs"]:
         if r["outcome"] != "PASS":
             print(f"  {r['outcome']} {r['profile']} × {r['controller']}: {r['reason']}")
-    if a.junit:
-        write_junit(summary, a.junit)
-        print(f"junit: {a.junit}")
-    print(f"records: {out}/  (summary.json, summary.md; {_megabytes(out):.0f} MB written)")
-    if "table3.md" in summary.get("report", []):
-        print(f"Table 3: {out / 'table3.md'}  ({len(summary['report']) - 1} figures beside it)")
-    return suite_exit_status(summary)

@@ -7,10 +7,11 @@ from pathlib import Path
 
 from rig.batch.tune.report import tune_exit_status
 from rig.batch.tune.runner import run_tune
-from rig.batch.tune.spec import BEST_FILE, default_out_dir, load_tune
+from rig.batch.tune.spec import BEST_FILE, load_tune
 from rig.cli.campaign import add_cluster_args, cluster_choice
 from rig.cli.common import EPILOG_EXIT, add_set_args
 from rig.core.errors import InputError
+from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 
 
@@ -55,7 +56,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
         f"tune {tune.spec.name}: {', '.join(f'{c} ({n} parameters)' for c, n in dims.items())}; "
         f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
     )
-    out = a.resume or a.out or default_out_dir(tune.spec.name)
+    out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
     summary = run_tune(
         tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
     )

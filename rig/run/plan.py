@@ -22,6 +22,7 @@ import numpy as np
 from rig.controllers import controller_class
 from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory
 from rig.core.errors import InputError
+from rig.core.naming import stamped_dir
 from rig.core.provenance import git_state
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
@@ -141,8 +142,7 @@ def _package_versions() -> tuple[tuple[str, Any], ...]:
 
 
 def default_run_dir(logs_root: Path, profile: str, controller: str) -> Path:
-    safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in controller)
-    return Path(logs_root) / f"{records.utc_stamp()}_{profile}_{safe}"
+    return stamped_dir(profile, controller, root=logs_root)
 
 
 #: the files the supervisor and its writers may leave in a run directory; an --overwrite removes these and the files

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
-from rig.batch.campaign.worker import IgnoreInterrupt, WarmUp, warm_report
+from rig.batch.campaign.worker import IgnoreInterrupt, KernelsFromCache, kernel_report
 from rig.core.errors import InputError, RigError
 
 
@@ -81,13 +81,13 @@ def open_client(
 def prepare_workers(
     client: Any, controllers: list[str], backends: list[str], local: bool = False
 ) -> list[dict[str, Any]]:
-    """Register :class:`WarmUp` (every worker, now and as it joins; and :class:`IgnoreInterrupt` on the embedded
-    cluster's) and return each worker's report."""
+    """Register :class:`KernelsFromCache` (every worker, now and as it joins; and :class:`IgnoreInterrupt` on the
+    embedded cluster's) and return what loading the kernels took on each worker."""
     try:
         if local:
             client.register_plugin(IgnoreInterrupt(), name=IgnoreInterrupt.name)
-        client.register_plugin(WarmUp(controllers, backends), name=WarmUp.name)
-        reports = client.run(warm_report)
+        client.register_plugin(KernelsFromCache(controllers, backends), name=KernelsFromCache.name)
+        reports = client.run(kernel_report)
     except Exception as e:  # noqa: BLE001 - e.g. a worker without the rig installed
         raise RigError(f"the Dask workers cannot run the rig: {type(e).__name__}: {e}") from None
     return [{"worker": w, **r} for w, r in sorted(reports.items())]

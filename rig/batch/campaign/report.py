@@ -7,14 +7,15 @@ Works on the campaign's rows (plain dicts: one per run, as in ``campaign.parquet
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tabulate import tabulate
 
+from rig.core.formats import fmt_number
 from rig.core.metrics import finite_or_none as _num
+from rig.core.naming import safe_name
 from rig.record.files import write_text
 
 SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
@@ -54,9 +55,12 @@ def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> li
 
 
 def _f(v: float | None) -> str:
-    if v is None:
-        return "–"
-    return f"{v:.4f}" if abs(v) < 100 else f"{v:.1f}"
+    return fmt_number(v)
+
+
+def _value(v: Any) -> str:
+    """A swept value: 4 significant digits ("None" for a row without it)."""
+    return "None" if v is None else fmt_number(v, significant=4)
 
 
 def stats_table(stats: list[dict[str, Any]], fmt: str = "github") -> str:
@@ -82,7 +86,6 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
     profiles = sorted({r.get("profile") for r in rows if r.get("profile")})
     per_profile = controller_stats(rows, by_profile=True) if len(profiles) > 1 else []
     c = meta["counts"]
-    swept = meta.get("swept_columns", [])
     lines = [
         f"# Campaign `{meta['campaign']}`",
         "",
@@ -98,39 +101,39 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
     ]
     if per_profile:
         lines += ["## Per profile", "", stats_table(per_profile), ""]
+    lines += _worst_runs(rows, stats, meta.get("swept_columns", []))
+    lines += _errors(rows)
+    write_text(out_dir / "summary.md", "\n".join(lines))
+    return {"controllers": stats, "per_profile": per_profile}
+
+
+def _worst_runs(rows: list[dict[str, Any]], stats: list[dict[str, Any]], swept: list[str]) -> list[str]:
+    """The three runs of each controller with the largest s1rms, with their swept values."""
     worst = []
     for s in stats:
         rs = [r for r in rows if r["controller"] == s["controller"] and _num(r.get("s1rms_mm")) is not None]
         rs.sort(key=lambda r: -float(r["s1rms_mm"]))
         for r in rs[:3]:
-            vals = ", ".join(f"{k}={_fmt_val(r.get(k))}" for k in swept)
+            vals = ", ".join(f"{k}={_value(r.get(k))}" for k in swept)
             worst.append(
                 f"- `{r['controller']}` {r['profile']} seed {r['seed']}: s1rms {_f(r['s1rms_mm'])} mm, s1m "
                 f"{_f(r.get('s1m_mm'))} mm, {r['outcome']}" + (f" — {vals}" if vals else "") + f" (key `{r['key']}`)"
             )
-    if worst:
-        lines += ["## Worst runs (by s1rms)", "", *worst, ""]
+    return ["## Worst runs (by s1rms)", "", *worst, ""] if worst else []
+
+
+def _errors(rows: list[dict[str, Any]], listed: int = 20) -> list[str]:
     bad = [r for r in rows if r.get("outcome") in ("ERROR", "ABORTED")]
-    if bad:
-        lines += ["## Errors", ""]
-        lines += [
-            f"- `{r['controller']}` {r['profile']} seed {r['seed']} (key `{r['key']}`): {r['outcome']} — "
-            f"{r.get('reason')}"
-            for r in bad[:20]
-        ]
-        if len(bad) > 20:
-            lines.append(f"- … and {len(bad) - 20} more (campaign.parquet, outcome = 'ERROR')")
-        lines.append("")
-    write_text(out_dir / "summary.md", "\n".join(lines))
-    return {"controllers": stats, "per_profile": per_profile}
-
-
-def _fmt_val(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
-
-
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_")
+    if not bad:
+        return []
+    lines = ["## Errors", ""]
+    lines += [
+        f"- `{r['controller']}` {r['profile']} seed {r['seed']} (key `{r['key']}`): {r['outcome']} — {r.get('reason')}"
+        for r in bad[:listed]
+    ]
+    if len(bad) > listed:
+        lines.append(f"- … and {len(bad) - listed} more (campaign.parquet, outcome = 'ERROR')")
+    return lines + [""]
 
 
 def write_figures(
@@ -201,7 +204,7 @@ def write_figures(
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         fig.tight_layout()
-        name = f"fig_{metric}_vs_{_safe(col)}.png"
+        name = f"fig_{metric}_vs_{safe_name(col)}.png"
         fig.savefig(out_dir / name, dpi=110)
         plt.close(fig)
         written.append(name)

@@ -10,20 +10,20 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from rig.batch.campaign.spec import JOURNAL, METRIC_COLUMNS, PARQUET
+from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG
 
 
 def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
-    """The rows already in ``out_dir`` by run key: the journal (``rows.jsonl``, one row per finished run), and the
-    Parquet table for rows the journal lacks. A torn last journal line (a killed process) is ignored."""
+    """The rows already in ``out_dir`` by run key: the row log (``rows.jsonl``, one row per finished run), and the
+    Parquet table for rows the log lacks. A torn last line (a killed process) is ignored."""
     out: dict[str, dict[str, Any]] = {}
     pq_path = out_dir / PARQUET
     if pq_path.is_file():
         for r in pq.read_table(pq_path).to_pylist():
             out[r["key"]] = r
-    jpath = out_dir / JOURNAL
-    if jpath.is_file():
-        with open(jpath, encoding="utf-8") as f:
+    log = out_dir / ROWS_LOG
+    if log.is_file():
+        with open(log, encoding="utf-8") as f:
             for line in f:
                 try:
                     r = json.loads(line)
@@ -77,8 +77,9 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-class Journal:
-    """``rows.jsonl``: each finished row appended and flushed at once, so a killed campaign loses none."""
+class RowLog:
+    """``rows.jsonl`` (a tune's ``runs.jsonl``): each finished row appended and flushed at once, so a killed
+    campaign loses none."""
 
     def __init__(self, path: Path) -> None:
         self.path = path

@@ -8,6 +8,7 @@ import sys
 import time
 import uuid
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
@@ -15,17 +16,17 @@ from tqdm import tqdm
 
 from rig.batch.campaign.cluster import ClusterInfo, describe_workers, open_client, prepare_workers
 from rig.batch.campaign.report import write_figures, write_summary
-from rig.batch.campaign.rows import Journal, read_rows, rows_table
-from rig.batch.campaign.spec import DONE, JOURNAL, PARQUET, PLAN_JSON, RUNS_DIR
+from rig.batch.campaign.rows import RowLog, read_rows, rows_table
+from rig.batch.campaign.spec import DONE, PARQUET, PLAN_JSON, ROWS_LOG, RUNS_DIR
 from rig.batch.campaign.sweep import Campaign
-from rig.batch.campaign.worker import _row_base, run_point
+from rig.batch.campaign.worker import run_point
+from rig.batch.jobs import announce_stderr, task_row
 from rig.core.errors import Aborted, InputError
 from rig.record import files as records
 from rig.run.interrupts import interruptible
 
-
-def default_out_dir(name: str) -> Path:
-    return Path("logs") / f"{records.utc_stamp()}_campaign_{name}"
+Announce = Callable[[str], None]
+OUTCOMES = ("PASS", "FAIL", "ERROR", "ABORTED")
 
 
 def check_campaign_dir(out_dir: Path, resume: bool) -> None:
@@ -33,13 +34,13 @@ def check_campaign_dir(out_dir: Path, resume: bool) -> None:
     if resume:
         if not out_dir.is_dir():
             raise InputError(f"--resume {out_dir}: no such directory")
-        if not ((out_dir / PLAN_JSON).is_file() or (out_dir / PARQUET).is_file() or (out_dir / JOURNAL).is_file()):
-            raise InputError(f"--resume {out_dir}: holds no campaign ({PLAN_JSON}, {PARQUET} or {JOURNAL})")
+        if not any((out_dir / f).is_file() for f in (PLAN_JSON, PARQUET, ROWS_LOG)):
+            raise InputError(f"--resume {out_dir}: holds no campaign ({PLAN_JSON}, {PARQUET} or {ROWS_LOG})")
         return
     if out_dir.exists():
         if not out_dir.is_dir():
             raise InputError(f"--out {out_dir}: exists and is not a directory")
-        if (out_dir / PLAN_JSON).exists() or (out_dir / JOURNAL).exists():
+        if (out_dir / PLAN_JSON).exists() or (out_dir / ROWS_LOG).exists():
             raise InputError(f"--out {out_dir}: holds a campaign already; continue it with --resume {out_dir}")
         if any(out_dir.iterdir()):
             raise InputError(f"--out {out_dir}: exists and is not empty; choose a new directory")
@@ -54,6 +55,18 @@ def campaign_controllers(campaign: Campaign) -> list[str]:
     return sorted({t["controller"] for t in campaign.tasks})
 
 
+@dataclass
+class _Progress:
+    """What a campaign has done so far: the rows by key (the earlier ones of a resume first), and the cluster's."""
+
+    finished_before: int
+    rows: dict[str, dict[str, Any]]
+    interrupted: bool = False
+    run_wall_s: float = 0.0
+    cluster: Optional[ClusterInfo] = None
+    workers: list[dict[str, Any]] = field(default_factory=list)
+
+
 def run_campaign(
     campaign: Campaign,
     out_dir: Path,
@@ -65,28 +78,56 @@ def run_campaign(
     retry_errors: bool = False,
     progress: bool = True,
     figures: bool = True,
-    announce: Callable[[str], None] = lambda m: print(f"rig: {m}", file=sys.stderr, flush=True),
+    announce: Announce = announce_stderr,
     checkpoint_s: float = 30.0,
 ) -> dict[str, Any]:
     """Run every task not yet done in ``out_dir`` on Dask; write ``campaign.parquet``, ``summary.md``,
     ``summary.json`` and the figures; return the summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps
-    what finished (the summary says ``interrupted``)."""
+    what finished (the summary says ``interrupted``). Raises :class:`InputError` for an output directory that
+    does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached."""
     out_dir = Path(out_dir)
     check_campaign_dir(out_dir, resume)
     out_dir.mkdir(parents=True, exist_ok=True)
+    finished, todo = _todo(campaign, out_dir, resume, retry_errors, announce)
+    started = records.utc_now()
+    if not resume:
+        shutil.copyfile(campaign.source, out_dir / "campaign.yaml")
+    records.write_json(out_dir / PLAN_JSON, _plan_meta(campaign, todo, started))
+    for n in campaign.notes:
+        announce(n)
+    done = _Progress(len(finished), dict(finished))
+    t0 = time.perf_counter()
+    if todo:
+        _run_on_cluster(campaign, todo, done, out_dir, progress, checkpoint_s, announce,
+                        dict(workers=workers, scheduler=scheduler, scheduler_file=scheduler_file,
+                             connect_timeout_s=connect_timeout_s, wait_workers_s=connect_timeout_s))  # fmt: skip
+    return _write_outputs(campaign, out_dir, done, started, time.perf_counter() - t0, figures, announce)
+
+
+def _todo(
+    campaign: Campaign, out_dir: Path, resume: bool, retry_errors: bool, announce: Announce
+) -> tuple[dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    """The rows a resumed campaign keeps (by key) and the tasks still to run (with their run directories when
+    per-run files are kept)."""
     earlier = read_rows(out_dir) if resume else {}
     plan_keys = {t["key"] for t in campaign.tasks}
     done_outcomes = DONE if retry_errors else (*DONE, "ERROR")
     finished = {k: r for k, r in earlier.items() if k in plan_keys and r.get("outcome") in done_outcomes}
-    stale = sum(1 for k in earlier if k not in plan_keys)
     todo = [t for t in campaign.tasks if t["key"] not in finished]
     if campaign.spec.keep != "metrics" or any(t["keep"] != "metrics" for t in todo):
         for t in todo:
             t["run_dir"] = str((out_dir / RUNS_DIR / t["key"]).resolve())
-    started = records.utc_now()
-    if not resume:
-        shutil.copyfile(campaign.source, out_dir / "campaign.yaml")
-    plan_meta = {
+    if resume:
+        stale = sum(1 for k in earlier if k not in plan_keys)
+        announce(
+            f"resuming {out_dir}: {len(finished)} of {len(campaign.tasks)} runs done, {len(todo)} to run"
+            + (f"; {stale} earlier rows are not in this plan and are left out of {PARQUET}" if stale else "")
+        )
+    return finished, todo
+
+
+def _plan_meta(campaign: Campaign, todo: list[dict[str, Any]], started: str) -> dict[str, Any]:
+    return {
         "campaign": campaign.spec.name,
         "source": str(campaign.source),
         "overrides": list(campaign.overrides),
@@ -97,61 +138,69 @@ def run_campaign(
         "keep": todo[0]["keep"] if todo else campaign.spec.keep,
         "started_utc": started,
     }
-    records.write_json(out_dir / PLAN_JSON, plan_meta)
-    for n in campaign.notes:
-        announce(n)
-    if resume:
-        announce(
-            f"resuming {out_dir}: {len(finished)} of {len(campaign.tasks)} runs done, {len(todo)} to run"
-            + (f"; {stale} earlier rows are not in this plan and are left out of {PARQUET}" if stale else "")
-        )
-    rows: dict[str, dict[str, Any]] = dict(finished)
-    interrupted = False
-    t0 = time.perf_counter()
-    cluster_info: Optional[ClusterInfo] = None
-    worker_reports: list[dict[str, Any]] = []
-    run_wall_s = 0.0
-    if todo:
-        journal = Journal(out_dir / JOURNAL)
-        try:
-            with interruptible():
-                with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
-                    client,
-                    info,
-                ):
-                    cluster_info = info
-                    where = "LocalCluster" if info.kind == "local" else "scheduler"
-                    announce(f"Dask {where} {info.address}, {info.workers} workers; dashboard {info.dashboard}")
-                    worker_reports = prepare_workers(
-                        client, campaign_controllers(campaign), campaign_backends(campaign), info.kind == "local"
-                    )
-                    announce(describe_workers(worker_reports))
-                    interrupted, run_wall_s = _execute(
-                        client, campaign, todo, rows, journal, progress, checkpoint_s, out_dir, announce
-                    )
-        except (KeyboardInterrupt, Aborted):
-            interrupted = True
-        finally:
-            journal.close()
-    wall_s = time.perf_counter() - t0
+
+
+def _run_on_cluster(
+    campaign: Campaign,
+    todo: list[dict[str, Any]],
+    done: _Progress,
+    out_dir: Path,
+    progress: bool,
+    checkpoint_s: float,
+    announce: Announce,
+    cluster: dict[str, Any],
+) -> None:
+    """Open the cluster, load every worker's kernels, run ``todo``; every row goes to ``rows.jsonl`` as it comes.
+    Ctrl-C or SIGTERM at any moment ends it with ``done.interrupted``."""
+    log = RowLog(out_dir / ROWS_LOG)
+    try:
+        with interruptible(), open_client(**cluster) as (client, info):
+            done.cluster = info
+            where = "LocalCluster" if info.kind == "local" else "scheduler"
+            announce(f"Dask {where} {info.address}, {info.workers} workers; dashboard {info.dashboard}")
+            done.workers = prepare_workers(
+                client, campaign_controllers(campaign), campaign_backends(campaign), info.kind == "local"
+            )
+            announce(describe_workers(done.workers))
+            _execute(client, campaign, todo, done, log, progress, checkpoint_s, out_dir, announce)
+    except (KeyboardInterrupt, Aborted):
+        done.interrupted = True
+    finally:
+        log.close()
+
+
+def _ordered(campaign: Campaign, rows: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows in plan order (rows of an earlier plan last)."""
     index = {t["key"]: t["index"] for t in campaign.tasks}
-    ordered = sorted(rows.values(), key=lambda r: index.get(r["key"], 1 << 60))
+    return sorted(rows.values(), key=lambda r: index.get(r["key"], 1 << 60))
+
+
+def _write_table(campaign: Campaign, out_dir: Path, rows: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    ordered = _ordered(campaign, rows)
     records.write_table(out_dir / PARQUET, rows_table(campaign.columns, ordered))
+    return ordered
+
+
+def _write_outputs(
+    campaign: Campaign, out_dir: Path, done: _Progress, started: str, wall_s: float, figures: bool, announce: Announce
+) -> dict[str, Any]:
+    """campaign.parquet, summary.md, the figures and summary.json; returns the summary."""
+    ordered = _write_table(campaign, out_dir, done.rows)
     summary = {
         "campaign": campaign.spec.name,
         "source": str(campaign.source),
         "out_dir": str(out_dir),
         "started_utc": started,
         "wall_s": wall_s,
-        "run_wall_s": run_wall_s,
-        "interrupted": interrupted,
+        "run_wall_s": done.run_wall_s,
+        "interrupted": done.interrupted,
         "runs_planned": len(campaign.tasks),
-        "runs_done_before": len(finished),
-        "runs_this_time": len(rows) - len(finished),
+        "runs_done_before": done.finished_before,
+        "runs_this_time": len(done.rows) - done.finished_before,
         "swept_columns": campaign.columns,
-        "cluster": None if cluster_info is None else cluster_info.__dict__,
-        "workers": worker_reports,
-        "counts": {k: sum(1 for r in ordered if r.get("outcome") == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")},
+        "cluster": None if done.cluster is None else done.cluster.__dict__,
+        "workers": done.workers,
+        "counts": {k: sum(1 for r in ordered if r.get("outcome") == k) for k in OUTCOMES},
     }
     summary.update(write_summary(ordered, summary, out_dir))
     if figures:
@@ -166,67 +215,61 @@ def run_campaign(
     return summary
 
 
+def lost_row(task: dict[str, Any], error: BaseException) -> dict[str, Any]:
+    """The ERROR row of a task whose worker died or that could not run (what Dask returned instead of a row)."""
+    row = task_row(task)
+    row.update({"outcome": "ERROR", "reason": f"{type(error).__name__}: {error}", "worker": None})
+    row["finished_utc"] = records.utc_now()
+    return row
+
+
 def _execute(
     client: Any,
     campaign: Campaign,
     todo: list[dict[str, Any]],
-    rows: dict[str, dict[str, Any]],
-    journal: Journal,
+    done: _Progress,
+    log: RowLog,
     progress: bool,
     checkpoint_s: float,
     out_dir: Path,
-    announce: Callable[[str], None],
-) -> tuple[bool, float]:
-    """Submit every task, collect rows as they finish; returns (interrupted, wall time of the runs)."""
+    announce: Announce,
+) -> None:
+    """Submit every task, collect rows as they finish (the table rewritten every ``checkpoint_s``); sets
+    ``done.run_wall_s``, and ``done.interrupted`` on Ctrl-C or SIGTERM (what is queued or running is cancelled)."""
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
-    by_key = {}
     t_run = time.perf_counter()
     futures = client.map(run_point, todo, key=[f"rig-run-{t['key']}-{token}" for t in todo], pure=False, retries=0)
-    for f, t in zip(futures, todo, strict=True):
-        by_key[f.key] = t
-    counts = {"PASS": 0, "FAIL": 0, "ERROR": 0, "ABORTED": 0}
-    bar = tqdm(
-        total=len(todo),
-        desc=f"campaign {campaign.spec.name}",
-        unit="run",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-        smoothing=0.1,
-    )
+    by_key = {f.key: t for f, t in zip(futures, todo, strict=True)}
+    counts = dict.fromkeys(OUTCOMES, 0)
+    bar = tqdm(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True, smoothing=0.1)  # fmt: skip
     last_checkpoint = time.monotonic()
     pending = set(futures)
     try:
         for fut, result in as_completed(futures, loop=client.loop, with_results=True, raise_errors=False):
             pending.discard(fut)
-            task = by_key[fut.key]
-            if isinstance(result, dict):
-                row = result
-            else:  # the worker died or the task could not run: an ERROR row with the reason
-                row = _row_base(task)
-                row.update({"outcome": "ERROR", "reason": f"{type(result).__name__}: {result}", "worker": None})
-                row["finished_utc"] = records.utc_now()
-            rows[row["key"]] = row
-            journal.add(row)
+            row = result if isinstance(result, dict) else lost_row(by_key[fut.key], result)
+            done.rows[row["key"]] = row
+            log.add(row)
             counts[row["outcome"]] = counts.get(row["outcome"], 0) + 1
             bar.set_postfix_str(" ".join(f"{k} {v}" for k, v in counts.items() if v), refresh=False)
             bar.update(1)
             if time.monotonic() - last_checkpoint > checkpoint_s:
-                index = {t["key"]: t["index"] for t in campaign.tasks}
-                ordered = sorted(rows.values(), key=lambda r: index.get(r["key"], 1 << 60))
-                records.write_table(out_dir / PARQUET, rows_table(campaign.columns, ordered))
+                _write_table(campaign, out_dir, done.rows)
                 last_checkpoint = time.monotonic()
-        return False, time.perf_counter() - t_run
     except (KeyboardInterrupt, Aborted):
         bar.close()
-        announce(f"interrupted: cancelling {len(pending)} queued or running runs; the {len(rows)} finished are kept")
+        announce(
+            f"interrupted: cancelling {len(pending)} queued or running runs; the {len(done.rows)} finished are kept"
+        )
         with contextlib.suppress(Exception):
             client.cancel(list(pending), force=True)
-        return True, time.perf_counter() - t_run
+        done.interrupted = True
     finally:
         bar.close()
+        done.run_wall_s = time.perf_counter() - t_run
 
 
 def campaign_exit_status(summary: dict[str, Any]) -> int:

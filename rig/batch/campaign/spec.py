@@ -6,12 +6,13 @@ import math
 from typing import Any, Literal, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from rig.core.metrics import TRACKING_METRICS
+from rig.profile.specfile import SpecModel
 
 PARQUET = "campaign.parquet"
-JOURNAL = "rows.jsonl"
+ROWS_LOG = "rows.jsonl"
 PLAN_JSON = "campaign.json"
 RUNS_DIR = "runs"
 KEEP = ("metrics", "signals", "all")
@@ -23,15 +24,9 @@ METRIC_COLUMNS = (
     "du_rms_v",
     "convergence_window_s",
 )
-_PATH = r"^[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*$"
-_FACTOR = r"^[A-Za-z_][A-Za-z0-9_]*$"
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class RangeAxis(_Strict):
+class RangeAxis(SpecModel):
     """``{start, stop, num}`` (evenly spaced, both ends included; ``log: true`` spaces them geometrically) or
     ``{start, stop, step}`` (start, start + step, … up to stop inclusive); or ``{values: [...]}``."""
 
@@ -91,7 +86,7 @@ class RangeAxis(_Strict):
 Axis = RangeAxis  # a list is its values
 
 
-class NormalDist(_Strict):
+class NormalDist(SpecModel):
     mean: float
     sd: float = Field(gt=0.0)
     min: Optional[float] = None
@@ -109,7 +104,7 @@ class NormalDist(_Strict):
         return self
 
 
-class Variable(_Strict):
+class Variable(SpecModel):
     """One sampled variable: exactly one distribution."""
 
     uniform: Optional[tuple[float, float]] = None
@@ -169,14 +164,14 @@ class Variable(_Strict):
         return [int(round(float(v))) for v in out] if self.integer else [float(v) for v in out]
 
 
-class SamplerSpec(_Strict):
+class SamplerSpec(SpecModel):
     n: int = Field(ge=1, le=1_000_000, description="number of points")
     seed: int = Field(0, ge=0, description="seed of the sampler (not of the runs)")
     scramble: bool = Field(True, description="sobol: Owen scrambling")
     params: dict[str, Variable] = Field(min_length=1)
 
 
-class SweepSpec(_Strict):
+class SweepSpec(SpecModel):
     grid: Optional[dict[str, Axis]] = Field(None, min_length=1)
     zip: Optional[dict[str, Axis]] = Field(None, min_length=1)
     random: Optional[SamplerSpec] = None
@@ -191,7 +186,7 @@ class SweepSpec(_Strict):
         return self
 
 
-class CampaignSpec(_Strict):
+class CampaignSpec(SpecModel):
     schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     description: str = ""

@@ -5,22 +5,27 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
-from pydantic import ValidationError
 
-from rig.batch.campaign.spec import _FACTOR, _PATH, CampaignSpec, SamplerSpec, SweepSpec
+from rig.batch.campaign.spec import Axis, CampaignSpec, SamplerSpec, SweepSpec
 from rig.controllers import controller_class
 from rig.core.errors import InputError, ProfileError
-from rig.core.yamlio import load_yaml_file
+from rig.core.formats import set_text
+from rig.core.yamlio import short_repr
 from rig.profile.load import Profile, profile_from_data
-from rig.profile.messages import validation_message
 from rig.profile.overrides import apply_overrides, set_path
+from rig.profile.specfile import check_controllers, file_in_spec, load_spec, read_spec
 from rig.run.plan import RunRequest, plan_run
+
+#: a swept profile path (``plant.params.fc_ext_n``), and a factor's plain name (``friction_factor``)
+PROFILE_PATH = re.compile(r"^[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*$")
+FACTOR_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 @dataclass(frozen=True)
@@ -33,70 +38,86 @@ class Var:
 
 
 def _check_name(name: str, where: str, factor: bool) -> None:
-    import re
-
     if factor:
-        if not re.match(_FACTOR, name):
+        if not FACTOR_NAME.match(name):
             raise ValueError(f"{where}: a factor (with scales) needs a plain name such as friction_factor")
-    elif not re.match(_PATH, name):
+    elif not PROFILE_PATH.match(name):
         raise ValueError(f"{where}: expected a profile path such as plant.params.fc_ext_n")
 
 
-def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, Any]]]:  # noqa: C901 - issue 17: to split
-    """The swept variables and the points (one dict per point: variable name -> value), in plan order."""
+def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, Any]]]:
+    """The swept variables and the points (one dict per point: variable name -> value), in plan order: the
+    product of the grid's points, the zip's rows and the sampler's points. Raises ValueError naming the field."""
     if sweep is None:
         return [], [{}]
     blocks: list[list[dict[str, Any]]] = []
     variables: list[Var] = []
     for kind in ("grid", "zip"):
         axes = getattr(sweep, kind)
-        if not axes:
-            continue
-        names, columns = [], []
-        for name, ax in axes.items():
-            where = f"sweep.{kind}.{name}"
-            scales = tuple(ax.scales or ())
-            _check_name(name, where, bool(scales))
-            vals = ax.expand()
-            if not vals:
-                raise ValueError(f"{where}: no values")
-            variables.append(Var(name, where, scales))
-            names.append(name)
-            columns.append(vals)
-        if kind == "grid":
-            blocks.append([dict(zip(names, combo, strict=True)) for combo in itertools.product(*columns)])
-        else:
-            lengths = {len(c) for c in columns}
-            if len(lengths) > 1:
-                detail = ", ".join(f"{n}: {len(c)}" for n, c in zip(names, columns, strict=True))
-                raise ValueError(f"sweep.zip: every list must have the same length ({detail})")
-            blocks.append([dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)])
+        if axes:
+            blocks.append(_axes_block(kind, axes, variables))
     for kind in ("random", "lhs", "sobol"):
-        spec: Optional[SamplerSpec] = getattr(sweep, kind)
-        if spec is None:
-            continue
-        names = list(spec.params)
-        d = len(names)
-        if kind == "random":
-            u = np.random.default_rng(spec.seed).random((spec.n, d))
-        else:
-            from scipy.stats import qmc
+        sampler: Optional[SamplerSpec] = getattr(sweep, kind)
+        if sampler is not None:
+            blocks.append(_sampler_block(kind, sampler, variables))
+    _check_swept_once(variables)
+    return variables, [
+        dict(itertools.chain.from_iterable(b.items() for b in combo)) for combo in itertools.product(*blocks)
+    ]
 
-            if kind == "lhs":
-                u = qmc.LatinHypercube(d=d, rng=np.random.default_rng(spec.seed)).random(spec.n)
-            else:
-                sampler = qmc.Sobol(d=d, scramble=spec.scramble, rng=np.random.default_rng(spec.seed))
-                with warnings.catch_warnings():  # balance needs 2^m points; said in the docs, not per run
-                    warnings.simplefilter("ignore", UserWarning)
-                    u = sampler.random(spec.n)
-        cols = {}
-        for j, name in enumerate(names):
-            var = spec.params[name]
-            where = f"sweep.{kind}.params.{name}"
-            _check_name(name, where, bool(var.scales))
-            variables.append(Var(name, where, tuple(var.scales or ())))
-            cols[name] = var.from_unit(u[:, j])
-        blocks.append([{n: cols[n][i] for n in names} for i in range(spec.n)])
+
+def _axes_block(kind: str, axes: dict[str, Axis], variables: list[Var]) -> list[dict[str, Any]]:
+    """The points of the grid (every combination) or of the zip (row by row); adds the axes to ``variables``."""
+    names, columns = [], []
+    for name, ax in axes.items():
+        where = f"sweep.{kind}.{name}"
+        scales = tuple(ax.scales or ())
+        _check_name(name, where, bool(scales))
+        vals = ax.expand()
+        if not vals:
+            raise ValueError(f"{where}: no values")
+        variables.append(Var(name, where, scales))
+        names.append(name)
+        columns.append(vals)
+    if kind == "grid":
+        return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*columns)]
+    lengths = {len(c) for c in columns}
+    if len(lengths) > 1:
+        detail = ", ".join(f"{n}: {len(c)}" for n, c in zip(names, columns, strict=True))
+        raise ValueError(f"sweep.zip: every list must have the same length ({detail})")
+    return [dict(zip(names, row, strict=True)) for row in zip(*columns, strict=True)]
+
+
+def _unit_points(kind: str, sampler: SamplerSpec, d: int) -> np.ndarray:
+    """``sampler.n`` points of the unit cube of ``d`` dimensions: random, a Latin hypercube or Sobol', seeded."""
+    rng = np.random.default_rng(sampler.seed)
+    if kind == "random":
+        return rng.random((sampler.n, d))
+    from scipy.stats import qmc
+
+    if kind == "lhs":
+        return qmc.LatinHypercube(d=d, rng=rng).random(sampler.n)
+    sobol = qmc.Sobol(d=d, scramble=sampler.scramble, rng=rng)
+    with warnings.catch_warnings():  # balance needs 2^m points; said in the docs, not per run
+        warnings.simplefilter("ignore", UserWarning)
+        return sobol.random(sampler.n)
+
+
+def _sampler_block(kind: str, sampler: SamplerSpec, variables: list[Var]) -> list[dict[str, Any]]:
+    """The sampler's points, each variable through its distribution; adds the variables to ``variables``."""
+    names = list(sampler.params)
+    u = _unit_points(kind, sampler, len(names))
+    cols = {}
+    for j, name in enumerate(names):
+        var = sampler.params[name]
+        where = f"sweep.{kind}.params.{name}"
+        _check_name(name, where, bool(var.scales))
+        variables.append(Var(name, where, tuple(var.scales or ())))
+        cols[name] = var.from_unit(u[:, j])
+    return [{n: cols[n][i] for n in names} for i in range(sampler.n)]
+
+
+def _check_swept_once(variables: list[Var]) -> None:
     seen: set[str] = set()
     for v in variables:
         if v.name in seen:
@@ -107,8 +128,6 @@ def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, 
             if p in seen:
                 raise ValueError(f"{v.where}: scales {p}, which is also swept on its own")
             seen.add(p)
-    points = [dict(itertools.chain.from_iterable(b.items() for b in combo)) for combo in itertools.product(*blocks)]
-    return variables, points
 
 
 def base_value(profile: Profile, path: str) -> Any:
@@ -131,13 +150,7 @@ def base_value(profile: Profile, path: str) -> Any:
 
 
 def _plain(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-def fmt_value(v: Any) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else repr(v) if isinstance(v, str) else str(v)
+    return v.item() if isinstance(v, np.generic) else v
 
 
 def run_key(profile: Profile, controller: str, seed: int) -> str:
@@ -179,7 +192,7 @@ def resolve_point(
     pdata = json.loads(json.dumps(base_data)) if settings else base_data
     for p, value in settings.items():
         set_path(pdata, p.split("."), value)
-    point_overrides = tuple(overrides) + tuple(f"{p}={fmt_value(x)}" for p, x in settings.items())
+    point_overrides = tuple(overrides) + tuple(f"{p}={set_text(x)}" for p, x in settings.items())
     return profile_from_data(pdata, source, sha256, point_overrides), pdata, point_overrides
 
 
@@ -212,17 +225,13 @@ def make_task(
 
 def load_base(path: Path, overrides: tuple[str, ...]) -> tuple[dict[str, Any], Profile, str]:
     """A profile file's data with ``overrides`` applied, the validated profile and the file's sha256."""
-    raw = load_yaml_file(path)
+    raw = read_spec(path)
     sha = hashlib.sha256(path.read_bytes()).hexdigest()
     data = apply_overrides(raw, list(overrides)) if overrides else raw
     return data, profile_from_data(data, str(path), sha, overrides), sha
 
 
-def _resolve_path(path: Path, rel: str) -> Path:
-    return Path(rel) if Path(rel).is_absolute() else path.parent / rel
-
-
-def load_campaign(  # noqa: C901 - issue 17: to split
+def load_campaign(
     path: str | Path,
     overrides: tuple[str, ...] = (),
     keep: Optional[str] = None,
@@ -232,97 +241,114 @@ def load_campaign(  # noqa: C901 - issue 17: to split
     bad file or an invalid point, naming the point's values. ``overrides`` (the command line's) come after the
     file's own."""
     path = Path(path)
-    data = load_yaml_file(path)
-    if not isinstance(data, dict):
-        raise ProfileError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
-    try:
-        spec = CampaignSpec(**data)
-    except ValidationError as e:
-        raise ProfileError(validation_message(e, str(path), model=CampaignSpec)) from None
-    except TypeError as e:
-        raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
+    spec, _ = load_spec(path, CampaignSpec)
     try:
         variables, points = expand_sweep(spec.sweep)
     except ValueError as e:
         raise ProfileError(f"{path}: {e}") from None
-    for i, c in enumerate(spec.controllers or ()):
-        try:
-            controller_class(c)
-        except InputError as e:
-            raise ProfileError(f"{path}: controllers.{i}: {e}") from None
+    check_controllers(path, "controllers", spec.controllers or ())
     all_overrides = tuple(spec.overrides) + tuple(overrides)
-    keep = keep or spec.keep
+    plan = _Plan(spec, keep or spec.keep, variables, all_overrides)
+    names: dict[str, str] = {}
+    for pi, rel in enumerate(spec.profiles):
+        ppath = file_in_spec(path, f"profiles.{pi}", rel)
+        base = load_base(ppath, all_overrides)
+        name = base[1].name
+        if names.setdefault(name, str(ppath)) != str(ppath):
+            raise ProfileError(f"{path}: profiles.{pi}: two profiles share the name {short_repr(name)}")
+        for point_i, point in enumerate(points):
+            plan.add_point(ppath, base, point_i, point)
+    if plan.invalid:
+        listed = plan.invalid[:max_invalid_listed]
+        more = f"; and {len(plan.invalid) - len(listed)} more invalid points" if len(plan.invalid) > len(listed) else ""
+        raise ProfileError(
+            f"{path}: {len(plan.invalid)} of {len(points) * len(spec.profiles)} points invalid, nothing was run: "
+            + "; ".join(listed)
+            + more
+        )
+    grid = list(spec.sweep.grid) if spec.sweep and spec.sweep.grid else []
+    return Campaign(
+        spec, path, all_overrides, variables, _columns(variables), plan.tasks, len(points), plan.duplicates,
+        _notes(spec, plan.duplicates), grid,
+    )  # fmt: skip
+
+
+def _columns(variables: list[Var]) -> list[str]:
+    """The swept columns in order: each variable, then the paths its factor scales."""
     columns: list[str] = []
     for v in variables:
         columns.append(v.name)
         columns += [p for p in v.scales if p not in columns]
-    tasks: list[dict[str, Any]] = []
-    keys: set[str] = set()
-    invalid: list[str] = []
-    n_invalid = 0
-    duplicates = 0
-    names: dict[str, str] = {}
-    checked_plans: set[tuple[str, str]] = set()
-    for pi, rel in enumerate(spec.profiles):
-        ppath = _resolve_path(path, rel)
-        if not ppath.is_file():
-            raise ProfileError(f"{path}: profiles.{pi}: no such profile file {rel!r} (looked for {ppath})")
-        base_data, base, sha = load_base(ppath, all_overrides)
-        if base.name in names and names[base.name] != str(ppath):
-            raise ProfileError(f"{path}: profiles.{pi}: two profiles share the name {base.name!r}")
-        names[base.name] = str(ppath)
-        for point_i, point in enumerate(points):
-            settings: dict[str, Any] = {}
-            cols: dict[str, Any] = {}
-            try:
-                for v in variables:
-                    value = _plain(point[v.name])
-                    cols[v.name] = value
-                    if not v.scales:
-                        settings[v.name] = value
-                        continue
-                    for p in v.scales:
-                        try:
-                            b = base_value(base, p)
-                        except (KeyError, AttributeError):
-                            raise ProfileError(f"{v.where}.scales: {p} is not a field of profile {base.name}") from None
-                        if isinstance(b, bool) or not isinstance(b, (int, float)):
-                            raise ProfileError(
-                                f"{v.where}.scales: {p} is {b!r} in profile {base.name}; a factor scales numbers"
-                            )
-                        settings[p] = cols[p] = float(b) * float(value)
-                prof, pdata, point_overrides = resolve_point(base_data, str(ppath), sha, all_overrides, settings)
-                ctls = list(spec.controllers or [prof.spec.controller.name])
-                seeds = list(spec.seeds or [prof.spec.seed])
-                for c in ctls:
-                    plan_key = (json.dumps(pdata, sort_keys=True, default=str), c)
-                    if plan_key not in checked_plans:  # what only a run's plan checks: backend options, warm start
-                        plan_run(RunRequest(prof, controller=c, seed=seeds[0], out_dir=Path("/nonexistent/rig-plan")))
-                        checked_plans.add(plan_key)
-                    for s in seeds:
-                        task = make_task(prof, pdata, point_overrides, c, s, keep, point=point_i, columns=cols)
-                        if task["key"] in keys:
-                            duplicates += 1
-                            continue
-                        keys.add(task["key"])
-                        task["index"] = len(tasks)
-                        tasks.append(task)
-            except InputError as e:
-                n_invalid += 1
-                if len(invalid) < max_invalid_listed:
-                    values = ", ".join(f"{k}={fmt_value(x)}" for k, x in cols.items() or point.items())
-                    invalid.append(f"point {point_i} ({values or 'no swept values'}) of {base.name}: {e}")
-    if invalid:
-        more = f"; and {n_invalid - len(invalid)} more invalid points" if n_invalid > len(invalid) else ""
-        raise ProfileError(
-            f"{path}: {n_invalid} of {len(points) * len(spec.profiles)} points invalid, nothing was run: "
-            + "; ".join(invalid)
-            + more
-        )
+    return columns
+
+
+def _notes(spec: CampaignSpec, duplicates: int) -> list[str]:
     notes = []
     if duplicates:
         notes.append(f"{duplicates} runs repeat an earlier one (same resolved profile, controller and seed): run once")
     if spec.sweep and spec.sweep.sobol and (spec.sweep.sobol.n & (spec.sweep.sobol.n - 1)):
         notes.append(f"sobol: n = {spec.sweep.sobol.n} is not a power of 2; the sequence is balanced only at 2^m")
-    grid = list(spec.sweep.grid) if spec.sweep and spec.sweep.grid else []
-    return Campaign(spec, path, all_overrides, variables, columns, tasks, len(points), duplicates, notes, grid)
+    return notes
+
+
+def point_settings(variables: list[Var], point: dict[str, Any], base: Profile, cols: dict[str, Any]) -> dict[str, Any]:
+    """A point's settings (profile path -> value: a factor multiplies each path it scales, as the base profile
+    resolves it), filling ``cols`` with its columns as it goes (each variable's value, each scaled path's); raises
+    :class:`ProfileError` for a factor on a path that is not a number of the profile."""
+    settings: dict[str, Any] = {}
+    for v in variables:
+        value = cols[v.name] = _plain(point[v.name])
+        if not v.scales:
+            settings[v.name] = value
+        for p in v.scales:
+            try:
+                b = base_value(base, p)
+            except (KeyError, AttributeError):
+                raise ProfileError(f"{v.where}.scales: {p} is not a field of profile {base.name}") from None
+            if isinstance(b, bool) or not isinstance(b, (int, float)):
+                raise ProfileError(f"{v.where}.scales: {p} is {b!r} in profile {base.name}; a factor scales numbers")
+            settings[p] = cols[p] = float(b) * float(value)
+    return settings
+
+
+class _Plan:
+    """The tasks of a campaign as its points are added: each point resolved and validated (its plan checked once per
+    profile data and controller), runs that repeat an earlier one counted and dropped, invalid points listed."""
+
+    def __init__(self, spec: CampaignSpec, keep: str, variables: list[Var], overrides: tuple[str, ...]) -> None:
+        self.spec, self.keep, self.variables, self.overrides = spec, keep, variables, overrides
+        self.tasks: list[dict[str, Any]] = []
+        self.keys: set[str] = set()
+        self.invalid: list[str] = []
+        self.duplicates = 0
+        self.checked_plans: set[tuple[str, str]] = set()
+
+    def add_point(self, ppath: Path, base: tuple[dict[str, Any], Profile, str], point_i: int, point: dict) -> None:
+        base_data, base_prof, sha = base
+        cols: dict[str, Any] = {}
+        try:
+            settings = point_settings(self.variables, point, base_prof, cols)
+            prof, pdata, point_overrides = resolve_point(base_data, str(ppath), sha, self.overrides, settings)
+            seeds = list(self.spec.seeds or [prof.spec.seed])
+            for c in self.spec.controllers or [prof.spec.controller.name]:
+                self._check_plan(prof, pdata, c, seeds[0])
+                for s in seeds:
+                    self._add(make_task(prof, pdata, point_overrides, c, s, self.keep, point=point_i, columns=cols))
+        except InputError as e:
+            values = ", ".join(f"{k}={set_text(x)}" for k, x in cols.items() or point.items())
+            self.invalid.append(f"point {point_i} ({values or 'no swept values'}) of {base_prof.name}: {e}")
+
+    def _check_plan(self, prof: Profile, pdata: dict[str, Any], controller: str, seed: int) -> None:
+        """What only a run's plan checks (backend options, warm start), once per profile data and controller."""
+        key = (json.dumps(pdata, sort_keys=True, default=str), controller)
+        if key not in self.checked_plans:
+            plan_run(RunRequest(prof, controller=controller, seed=seed, out_dir=Path("/nonexistent/rig-plan")))
+            self.checked_plans.add(key)
+
+    def _add(self, task: dict[str, Any]) -> None:
+        if task["key"] in self.keys:
+            self.duplicates += 1
+            return
+        self.keys.add(task["key"])
+        task["index"] = len(self.tasks)
+        self.tasks.append(task)

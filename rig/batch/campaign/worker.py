@@ -1,4 +1,4 @@
-"""On a Dask worker: the numba kernels warmed from the cache, one point run, one flat row returned."""
+"""On a Dask worker: the numba kernels loaded from the cache when it starts, one point run, one flat row returned."""
 
 from __future__ import annotations
 
@@ -11,14 +11,16 @@ import time
 from pathlib import Path
 from typing import Any, Optional
 
+from rig import __version__
+from rig.batch.jobs import execute, flat_row, task_row
 from rig.controllers import controller_class
+from rig.drivers import backend_class
 from rig.profile.load import profile_from_data
 from rig.record import files as records
-from rig.run.plan import RunRequest
-from rig.run.supervisor import run
 
 _WORKER_RUNS = 0
-_WARM: dict[str, Any] = {}
+#: what :func:`load_kernels` did in this process (empty until it ran)
+_KERNELS_LOADED: dict[str, Any] = {}
 
 
 _DISPATCHERS: tuple[int, list[Any]] = (-1, [])
@@ -52,7 +54,7 @@ def _dispatchers() -> list[Any]:
     return _DISPATCHERS[1]
 
 
-def jit_counts() -> tuple[int, int]:
+def kernel_counts() -> tuple[int, int]:
     """(kernels loaded from the numba cache, kernels compiled) in this process so far."""
     hits = misses = 0
     for d in _dispatchers():
@@ -61,13 +63,12 @@ def jit_counts() -> tuple[int, int]:
     return hits, misses
 
 
-def warm_up(controllers: list[str], backends: list[str]) -> dict[str, Any]:
-    """Load (or compile, on a cold cache) the kernels of these controllers and backends in this process, once;
-    returns what it took. Runs on every worker as it starts (:class:`WarmUp`), so no run pays for it."""
-    from rig.drivers import backend_class
-
+def load_kernels(controllers: list[str], backends: list[str]) -> dict[str, Any]:
+    """Load (or compile, on a cold cache) the numba kernels of these controllers and backends in this process, once
+    (their classes' ``warm_up``); returns what it took. Runs on every worker as it starts
+    (:class:`KernelsFromCache`), so no run pays for it."""
     t0 = time.perf_counter()
-    h0, m0 = jit_counts()
+    h0, m0 = kernel_counts()
     errors = []
     for c in controllers:
         try:
@@ -79,10 +80,8 @@ def warm_up(controllers: list[str], backends: list[str]) -> dict[str, Any]:
             backend_class(b).warm_up()
         except Exception as e:  # noqa: BLE001
             errors.append(f"{b}: {type(e).__name__}: {e}")
-    h1, m1 = jit_counts()
-    import rig
-
-    _WARM.update(
+    h1, m1 = kernel_counts()
+    _KERNELS_LOADED.update(
         {
             "warm_up_s": time.perf_counter() - t0,
             "loaded": h1 - h0,
@@ -90,15 +89,15 @@ def warm_up(controllers: list[str], backends: list[str]) -> dict[str, Any]:
             "errors": errors,
             "pid": os.getpid(),
             "host": socket.gethostname(),
-            "rig": getattr(rig, "__version__", "?"),
+            "rig": __version__,
         }
     )
-    return dict(_WARM)
+    return dict(_KERNELS_LOADED)
 
 
-def warm_report() -> dict[str, Any]:
-    """What :func:`warm_up` did in this worker (empty if it has not run)."""
-    return dict(_WARM)
+def kernel_report() -> dict[str, Any]:
+    """What :func:`load_kernels` did in this worker (empty if it has not run)."""
+    return dict(_KERNELS_LOADED)
 
 
 try:
@@ -107,17 +106,17 @@ except ImportError:  # pragma: no cover - distributed is a dependency
     _WorkerPlugin = object  # type: ignore[assignment,misc]
 
 
-class WarmUp(_WorkerPlugin):  # type: ignore[misc,valid-type]
-    """A Dask worker plugin: :func:`warm_up` on every worker when it starts or joins, before its first run."""
+class KernelsFromCache(_WorkerPlugin):  # type: ignore[misc,valid-type]
+    """A Dask worker plugin: :func:`load_kernels` on every worker when it starts or joins, before its first run."""
 
-    name = "rig-warm-up"
+    name = "rig-load-kernels"
 
     def __init__(self, controllers: list[str], backends: list[str]) -> None:
         self.controllers = list(controllers)
         self.backends = list(backends)
 
     def setup(self, worker: Any) -> None:
-        warm_up(self.controllers, self.backends)
+        load_kernels(self.controllers, self.backends)
 
 
 class IgnoreInterrupt(_WorkerPlugin):  # type: ignore[misc,valid-type]
@@ -143,60 +142,39 @@ def _worker_name() -> str:
         return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def _row_base(task: dict[str, Any]) -> dict[str, Any]:
-    row = {k: task[k] for k in ("key", "point", "profile")}
-    row.update(task.get("columns", {}))
-    row.update({"controller": task["controller"], "seed": task["seed"]})
-    return row
-
-
 def run_point(task: dict[str, Any]) -> dict[str, Any]:
     """Run one point of a campaign (on a Dask worker or in-process) and return its flat row; never raises.
 
     The row: key, point, profile, the swept values, controller, seed, outcome and reason, every metric of the
     record, ticks, missed ticks, speed factor, wall time (s), the worker, its nth run, and the kernels compiled
-    during the run (0 when the numba cache is warm and :func:`warm_up` ran). Anything that raises becomes an ERROR
-    row with its reason; ``keep`` metrics runs in a temporary directory removed afterwards.
+    during the run (0 when the numba cache is warm and :func:`load_kernels` ran). Anything that raises becomes an
+    ERROR row with its reason; ``keep`` metrics runs in a temporary directory removed afterwards.
     """
     global _WORKER_RUNS
     _WORKER_RUNS += 1
     t0 = time.perf_counter()
-    row = _row_base(task)
+    row = task_row(task)
     row.update({"outcome": "ERROR", "reason": "", "worker": _worker_name(), "worker_seq": _WORKER_RUNS})
+    keep = task.get("keep", "metrics")
     tmp: Optional[str] = None
     try:
-        _, m0 = jit_counts()
-        keep = task.get("keep", "metrics")
-        prof = profile_from_data(task["data"], task["source"], task.get("sha256", ""), tuple(task["overrides"]))
+        _, compiled_before = kernel_counts()
         if keep == "metrics":
             tmp = tempfile.mkdtemp(prefix="rig-campaign-")
             out = Path(tmp) / "run"
         else:
             out = Path(task["run_dir"])
-        res = run(
-            RunRequest(
-                prof,
-                controller=task["controller"],
-                seed=task["seed"],
-                out_dir=out,
-                rerun="save" if keep == "all" else "off",
-                announce=lambda m: None,
-            )
-        )
-        rec = res.record
-        row["outcome"], row["reason"] = res.outcome, res.reason
-        for k, v in (rec.get("metrics") or {}).items():
-            row[k] = v if isinstance(v, (int, float)) or v is None else None
-        lp = rec.get("loop") or {}
-        row["ticks"] = lp.get("ticks")
-        row["missed_ticks"] = lp.get("missed")
-        row["speed_factor"] = lp.get("speed_factor")
-        row["jit_compiles"] = jit_counts()[1] - m0
-        if keep != "metrics":
-            row["run_dir"] = str(out)
-    except KeyboardInterrupt:
-        row["outcome"], row["reason"] = "ABORTED", "interrupted"
-    except Exception as e:  # noqa: BLE001 - one point must not stop the campaign
+        ran = execute(
+            lambda: profile_from_data(task["data"], task["source"], task.get("sha256", ""), tuple(task["overrides"])),
+            task["controller"], task["seed"], out, rerun="save" if keep == "all" else "off",
+            announce=lambda m: None, not_started="interrupted",
+        )  # fmt: skip
+        flat_row(row, ran)
+        if ran.started:
+            row["jit_compiles"] = kernel_counts()[1] - compiled_before
+            if keep != "metrics":
+                row["run_dir"] = str(out)
+    except Exception as e:  # noqa: BLE001 - no run directory: one point must not stop the campaign
         row["outcome"], row["reason"] = "ERROR", f"{type(e).__name__}: {e}"
     finally:
         if tmp is not None:

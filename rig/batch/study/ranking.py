@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from rig.batch.study.signature import physical_reason
-from rig.batch.study.spec import ReadingSpec, Study, StudySpec, WarmStartSpec, _yaml, reading_overrides
+from rig.batch.study.spec import ReadingSpec, Study, StudySpec, WarmStartSpec, reading_overrides
 from rig.batch.table3 import PAPER_CONTROLLERS, PAPER_TABLE3
+from rig.core.formats import set_text
 from rig.profile.load import load_profile
 
 
@@ -254,7 +255,7 @@ def shipped_differences(study: Study, reading: ReadingSpec) -> list[str]:
             b = shipped.params_for(c).model_dump()
             for k in sorted(a):
                 if a[k] != b[k]:
-                    diffs.append(f"{prof.name}: {c}.{k} is {_yaml(b[k])}, the reading has {_yaml(a[k])}")
+                    diffs.append(f"{prof.name}: {c}.{k} is {set_text(b[k])}, the reading has {set_text(a[k])}")
     return diffs
 
 

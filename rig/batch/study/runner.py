@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import sys
 import time
@@ -12,12 +14,20 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from rig.batch import suite as suite_mod
+from rig.batch.jobs import suite_job
+from rig.batch.pool import run_jobs
 from rig.batch.study.ranking import analyse
 from rig.batch.study.report import readings_markdown
-from rig.batch.study.signature import _study_job
-from rig.batch.study.spec import READINGS_MD, STUDY_JSON, Study, _yaml, general_overrides, reading_overrides
-from rig.batch.suite import _run_in_workers, _stop_on_signals
+from rig.batch.study.signature import signature
+from rig.batch.study.spec import (
+    READINGS_MD,
+    STUDY_JSON,
+    Study,
+    case_path,
+    general_overrides,
+    reading_overrides,
+    variant_overrides,
+)
 from rig.core.errors import InputError
 from rig.record import files as records
 
@@ -43,54 +53,118 @@ class Task:
 ALL_SECTIONS = ("readings", "variants", "generalisation", "warm_start")
 
 
-def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:  # noqa: C901 - issue 17: to split
-    spec = study.spec
+def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:
+    """The study's runs, section by section in ``sections`` order of :data:`ALL_SECTIONS`: each reading on every
+    case × controller × seed, each variant (and the shipped controllers it is compared with, and the extra cases),
+    each generalisation case, and per warm-start case a training, a cold and a warm run."""
     tasks: list[Task] = []
-    if "readings" in sections:
-        for r in spec.readings:
-            for prof in study.cases:
-                over = tuple(reading_overrides(study, r, prof))
-                for c in spec.controllers:
-                    for s in spec.seeds:
-                        tasks.append(Task("readings", r.name, prof.name, c, s, prof.source, over))
-    if "variants" in sections and spec.variants:
-        v = spec.variants
-        for item in v.items:
-            over = tuple(f"controller.params.{v.controller}.{k}={_yaml(val)}" for k, val in item.set.items())
-            for prof in study.cases:
-                for s in spec.seeds:
-                    tasks.append(Task("variants", item.name, prof.name, v.controller, s, prof.source, over))
-        for prof in study.cases:
-            for c in v.compare:
-                for s in spec.seeds:
-                    tasks.append(Task("variants", "compare", prof.name, c, s, prof.source, ()))
-        for case in v.extra_cases:
-            src = study.source.parent / case.profile
-            base = general_overrides([v.controller], case, src)
-            for item in v.items:
-                over = base + tuple(f"controller.params.{v.controller}.{k}={_yaml(x)}" for k, x in item.set.items())
-                for s in v.extra_seeds:
-                    tasks.append(Task("variants_extra", item.name, case.name, v.controller, s, str(src), over))
-    if "generalisation" in sections and spec.generalisation:
-        g = spec.generalisation
-        for case in g.cases:
-            src = study.source.parent / case.profile
-            over = general_overrides(g.controllers, case, src)
-            for c in g.controllers:
-                for s in g.seeds:
-                    tasks.append(Task("generalisation", case.name, case.name, c, s, str(src), over))
-    if "warm_start" in sections and spec.warm_start:
-        w = spec.warm_start
-        by_name = {p.name: p for p in study.cases}
-        for name in w.cases:
-            prof = by_name[name]
-            for c in w.controllers:
-                for s in w.seeds:
-                    train = Task("warm_start", "warm_start", name, c, s + w.train_seed_offset, prof.source, (), "train")
-                    cold = Task("warm_start", "warm_start", name, c, s, prof.source, (), "cold")
-                    warm = Task("warm_start", "warm_start", name, c, s, prof.source, (), "warm", train.key)
-                    tasks += [train, cold, warm]
+    for section, make in (
+        ("readings", _readings_tasks),
+        ("variants", _variants_tasks),
+        ("generalisation", _generalisation_tasks),
+        ("warm_start", _warm_start_tasks),
+    ):
+        if section in sections:
+            tasks += make(study)
     return tasks
+
+
+def _readings_tasks(study: Study) -> list[Task]:
+    spec = study.spec
+    return [
+        Task("readings", r.name, prof.name, c, s, prof.source, tuple(reading_overrides(study, r, prof)))
+        for r in spec.readings
+        for prof in study.cases
+        for c in spec.controllers
+        for s in spec.seeds
+    ]
+
+
+def _variants_tasks(study: Study) -> list[Task]:
+    v = study.spec.variants
+    if v is None:
+        return []
+    tasks = [
+        Task("variants", item.name, prof.name, v.controller, s, prof.source, variant_overrides(v, item))
+        for item in v.items
+        for prof in study.cases
+        for s in study.spec.seeds
+    ]
+    tasks += [
+        Task("variants", "compare", prof.name, c, s, prof.source, ())
+        for prof in study.cases
+        for c in v.compare
+        for s in study.spec.seeds
+    ]
+    for case in v.extra_cases:
+        src = case_path(study.source, case)
+        base = general_overrides([v.controller], case, src)
+        tasks += [
+            Task("variants_extra", item.name, case.name, v.controller, s, str(src), base + variant_overrides(v, item))
+            for item in v.items
+            for s in v.extra_seeds
+        ]
+    return tasks
+
+
+def _generalisation_tasks(study: Study) -> list[Task]:
+    g = study.spec.generalisation
+    if g is None:
+        return []
+    tasks = []
+    for case in g.cases:
+        src = case_path(study.source, case)
+        over = general_overrides(g.controllers, case, src)
+        tasks += [
+            Task("generalisation", case.name, case.name, c, s, str(src), over) for c in g.controllers for s in g.seeds
+        ]
+    return tasks
+
+
+def _warm_start_tasks(study: Study) -> list[Task]:
+    w = study.spec.warm_start
+    if w is None:
+        return []
+    by_name = {p.name: p for p in study.cases}
+    tasks = []
+    for name in w.cases:
+        prof = by_name[name]
+        for c in w.controllers:
+            for s in w.seeds:
+                train = Task("warm_start", "warm_start", name, c, s + w.train_seed_offset, prof.source, (), "train")
+                cold = Task("warm_start", "warm_start", name, c, s, prof.source, (), "cold")
+                warm = Task("warm_start", "warm_start", name, c, s, prof.source, (), "warm", train.key)
+                tasks += [train, cold, warm]
+    return tasks
+
+
+def study_job(
+    profile_path: str,
+    overrides: tuple[str, ...],
+    controller: str,
+    seed: int,
+    out_dir: str,
+    keep_signals: bool,
+) -> dict[str, Any]:
+    """One run of a study (in a worker of :mod:`rig.batch.pool`): its suite row plus its signature; the signals are
+    dropped unless kept. Never raises."""
+    row = suite_job(profile_path, overrides, controller, seed, out_dir, rerun="off")
+    od = Path(out_dir)
+    rec_path = od / "record.json"
+    sig: dict[str, Any] = {}
+    if rec_path.exists():
+        try:
+            sig = signature(od, json.loads(rec_path.read_text()))
+        except Exception as e:  # noqa: BLE001 - a signature is evidence, never a reason to lose the run
+            sig = {"error": f"{type(e).__name__}: {e}"}
+    row["signature"] = sig
+    row["seed"] = seed
+    row.pop("measurements", None)
+    if not keep_signals:
+        for name in ("signals.parquet", "timing.parquet"):
+            with contextlib.suppress(OSError):
+                (od / name).unlink()
+    return row
 
 
 def run_study(
@@ -128,25 +202,11 @@ def run_study(
 
     # warm runs start from a training run's learned state: they go in a second wave
     waves = [[t for t in tasks if not t.warm_from], [t for t in tasks if t.warm_from]]
-    suite_mod._STOPPING = False
     try:
         for wave in waves:
-            if interrupted or not wave:
-                continue
-            if jobs <= 1:
-                with _stop_on_signals():
-                    for t in wave:
-                        try:
-                            add(_study_job(*args_of(t)))
-                        except KeyboardInterrupt:  # between two runs
-                            interrupted = True
-                            break
-                        if suite_mod._STOPPING:
-                            interrupted = True
-                            break
-            else:
-                # the suite's own worker path: owned workers, Ctrl-C/SIGTERM end every run under way with its record
-                interrupted = _run_in_workers([args_of(t) for t in wave], jobs, add, fn=_study_job)
+            if wave and not interrupted:
+                # the suite's workers: Ctrl-C/SIGTERM end every run under way with its record
+                interrupted = run_jobs(study_job, [args_of(t) for t in wave], jobs, add)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -175,8 +235,6 @@ def run_study(
 def report_again(study: Study, out_dir: Path) -> dict[str, Any]:
     """Analyse an earlier study's ``study.json`` again (e.g. after editing the rule) and rewrite ``readings.md``;
     raises :class:`InputError` if there is none."""
-    import json
-
     path = Path(out_dir) / STUDY_JSON
     if not path.is_file():
         raise InputError(f"--report {out_dir}: no {STUDY_JSON} there")

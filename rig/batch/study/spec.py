@@ -4,19 +4,22 @@ on a clean base (docs/readings.md).
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
 from rig.batch.suite import load_suite
 from rig.batch.table3 import PAPER_CONTROLLERS
 from rig.controllers import controller_class
-from rig.core.errors import InputError, ProfileError
-from rig.core.yamlio import load_yaml_file
+from rig.core.errors import ProfileError
+from rig.core.formats import set_text
+from rig.core.yamlio import path_in_file, short_repr
 from rig.profile.load import Profile, load_profile
-from rig.profile.messages import validation_message
+from rig.profile.specfile import SpecModel, check_controllers, file_in_spec, load_spec
 
 STUDY_JSON = "study.json"
 READINGS_MD = "readings.md"
@@ -31,11 +34,7 @@ RULE_TEXT = {
 }
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ReadingSpec(_Strict):
+class ReadingSpec(SpecModel):
     name: str = Field(pattern=r"^[A-Za-z0-9_.+-]{1,64}$")
     label: str = Field("", description="the readings.md entry it belongs to (A7, A24, ...)")
     description: str = ""
@@ -58,13 +57,13 @@ class ReadingSpec(_Strict):
         return self
 
 
-class VariantSpec(_Strict):
+class VariantSpec(SpecModel):
     name: str = Field(pattern=r"^[A-Za-z0-9_.+-]{1,64}$")
     description: str = ""
     set: dict[str, Any] = Field(default_factory=dict)
 
 
-class GeneralCase(_Strict):
+class GeneralCase(SpecModel):
     name: str = Field(pattern=r"^[A-Za-z0-9_.+-]{1,64}$")
     profile: str
     description: str = ""
@@ -75,7 +74,7 @@ class GeneralCase(_Strict):
     )
 
 
-class VariantsSpec(_Strict):
+class VariantsSpec(SpecModel):
     controller: str = "arnnc_plus"
     compare: list[str] = Field(default_factory=lambda: ["arc", "arnnc"])
     items: list[VariantSpec] = Field(default_factory=list)
@@ -85,13 +84,13 @@ class VariantsSpec(_Strict):
     extra_seeds: list[int] = Field(default_factory=lambda: [1])
 
 
-class GeneralisationSpec(_Strict):
+class GeneralisationSpec(SpecModel):
     controllers: list[str] = Field(default_factory=lambda: ["arc", "arnnc", "arnnc_plus"])
     seeds: list[int] = Field(default_factory=lambda: [1])
     cases: list[GeneralCase] = Field(default_factory=list)
 
 
-class WarmStartSpec(_Strict):
+class WarmStartSpec(SpecModel):
     """Warm start against cold: per case, controller and seed a training run (seed + ``train_seed_offset``) leaves
     its learned state; a cold run and a run warm-started from that state (both with the seed) are compared over the
     first reference period, over 0–10 s and over the final metric window."""
@@ -104,8 +103,8 @@ class WarmStartSpec(_Strict):
     final_tolerance: float = Field(0.02, ge=0.0, description="warm's final-window s1rms may exceed cold's by this")
 
 
-class StudySpec(_Strict):
-    schema_version: int = Field(ge=1, le=1)
+class StudySpec(SpecModel):
+    schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     description: str = ""
     suite: str = Field(description="the suite file whose profiles are the cases (relative to the study file)")
@@ -139,72 +138,72 @@ class Study:
     cases: tuple[Profile, ...]
 
 
-def load_study(path: str | Path) -> Study:  # noqa: C901 - issue 17: to split
+def load_study(path: str | Path) -> Study:
     """Load and check a study file: the suite, every controller and every parameter a reading sets (validated by
     the controller's own ``Params`` on every case). Raises :class:`ProfileError` with one line."""
     path = Path(path)
-    data = load_yaml_file(path)
-    if not isinstance(data, dict):
-        raise ProfileError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
-    try:
-        spec = StudySpec(**data)
-    except ValidationError as e:
-        raise ProfileError(validation_message(e, str(path), model=StudySpec)) from None
-    suite_path = path.parent / spec.suite
-    if not suite_path.is_file():
-        raise ProfileError(f"{path}: suite: no such suite file {spec.suite!r} (looked for {suite_path})")
-    suite = load_suite(suite_path)
-    ctls = list(spec.controllers)
-    if spec.variants:
-        ctls += [spec.variants.controller, *spec.variants.compare]
-    if spec.generalisation:
-        ctls += spec.generalisation.controllers
-    if spec.warm_start:
-        ctls += spec.warm_start.controllers
-    for c in ctls:
-        try:
-            controller_class(c)
-        except InputError as e:
-            raise ProfileError(f"{path}: controllers: {e}") from None
+    spec, _ = load_spec(path, StudySpec)
+    suite = load_suite(file_in_spec(path, "suite", spec.suite, "suite file"))
+    _check_controllers(path, spec)
     study = Study(spec, path, suite.profiles)
     if spec.warm_start:
         known = {p.name for p in study.cases}
         for c in spec.warm_start.cases:
             if c not in known:
-                raise ProfileError(f"{path}: warm_start.cases: {c!r} is not a case of {spec.suite}")
+                raise ProfileError(f"{path}: warm_start.cases: {short_repr(c)} is not a case of {spec.suite}")
     # every reading on every case must validate now, not in run 600
     for r in spec.readings:
         for prof in study.cases:
-            try:
+            with _naming(path, f"readings.{r.name}"):
                 load_profile(prof.source, reading_overrides(study, r, prof))
-            except ProfileError as e:
-                raise ProfileError(f"{path}: readings.{r.name}: {e}") from None
     if spec.variants:
         for v in spec.variants.items:
-            over = [f"controller.params.{spec.variants.controller}.{k}={_yaml(val)}" for k, val in v.set.items()]
-            try:
-                load_profile(study.cases[0].source, over)
-            except ProfileError as e:
-                raise ProfileError(f"{path}: variants.{v.name}: {e}") from None
+            with _naming(path, f"variants.{v.name}"):
+                load_profile(study.cases[0].source, variant_overrides(spec.variants, v))
+        for case in spec.variants.extra_cases:
+            _check_case(path, f"variants.extra_cases.{case.name}", case, [spec.variants.controller])
     if spec.generalisation:
         for g in spec.generalisation.cases:
-            p = path.parent / g.profile
-            if not p.is_file():
-                raise ProfileError(f"{path}: generalisation.{g.name}: no such profile {g.profile!r}")
-            try:
-                general_overrides(spec.generalisation.controllers, g, p)
-            except ProfileError as e:
-                raise ProfileError(f"{path}: generalisation.{g.name}: {e}") from None
+            _check_case(path, f"generalisation.{g.name}", g, spec.generalisation.controllers)
     return study
 
 
-def _yaml(v: Any) -> str:
-    """A value as the YAML text of a ``--set`` override."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_yaml(x) for x in v) + "]"
-    return str(v)
+def _check_controllers(path: Path, spec: StudySpec) -> None:
+    """Every controller any section names is registered."""
+    check_controllers(path, "controllers", spec.controllers)
+    if spec.variants:
+        check_controllers(path, "variants.controller", [spec.variants.controller])
+        check_controllers(path, "variants.compare", spec.variants.compare)
+    if spec.generalisation:
+        check_controllers(path, "generalisation.controllers", spec.generalisation.controllers)
+    if spec.warm_start:
+        check_controllers(path, "warm_start.controllers", spec.warm_start.controllers)
+
+
+@contextlib.contextmanager
+def _naming(path: Path, where: str) -> Iterator[None]:
+    """A ProfileError inside names the study file and the entry it comes from."""
+    try:
+        yield
+    except ProfileError as e:
+        raise ProfileError(f"{path}: {where}: {e}") from None
+
+
+def _check_case(path: Path, where: str, case: GeneralCase, controllers: list[str]) -> None:
+    """A case beyond the suite's: its profile file exists, its overrides validate on it."""
+    p = file_in_spec(path, where, case.profile)
+    with _naming(path, where):
+        general_overrides(controllers, case, p)
+
+
+def case_path(study_file: Path, case: GeneralCase) -> Path:
+    """The profile file of a case beyond the suite's (relative to the study file)."""
+    return path_in_file(Path(study_file).parent, case.profile)
+
+
+def variant_overrides(variants: VariantsSpec, item: VariantSpec) -> tuple[str, ...]:
+    """The ``--set`` overrides of one variant of the variants' controller."""
+    return tuple(f"controller.params.{variants.controller}.{k}={set_text(v)}" for k, v in item.set.items())
 
 
 def _resolve(value: Any, prof: Profile) -> Any:
@@ -213,6 +212,12 @@ def _resolve(value: Any, prof: Profile) -> Any:
             return prof.spec.plant.payload_kg
         raise ProfileError(f"unknown reference {value!r}; only $plant.payload_kg (the payload the case declares)")
     return value
+
+
+def _override_text(text: str, prof: Profile) -> str:
+    """An override's value as written (YAML text), a ``$plant.payload_kg`` replaced by the case's payload."""
+    text = text.strip()
+    return set_text(_resolve(text, prof)) if text.startswith("$") else text
 
 
 def general_overrides(controllers: list[str], case: GeneralCase, profile_path: Path) -> tuple[str, ...]:
@@ -224,7 +229,7 @@ def general_overrides(controllers: list[str], case: GeneralCase, profile_path: P
     for o in case.overrides:
         if "{c}" not in o and "=$" in o:
             key, _, value = o.partition("=")
-            out.append(f"{key}={_yaml(_resolve(value.strip(), prof))}")
+            out.append(f"{key}={_override_text(value, prof)}")
     for o in case.overrides:
         if "{c}" not in o:
             continue
@@ -232,7 +237,7 @@ def general_overrides(controllers: list[str], case: GeneralCase, profile_path: P
         field = key.rsplit(".", 1)[-1]
         for c in controllers:
             if field in controller_class(c).Params.model_fields:
-                out.append(f"{key.replace('{c}', c)}={_yaml(_resolve(value.strip(), prof))}")
+                out.append(f"{key.replace('{c}', c)}={_override_text(value, prof)}")
     load_profile(profile_path, out)
     return tuple(out)
 
@@ -254,9 +259,9 @@ def reading_overrides(study: Study, reading: ReadingSpec, prof: Profile) -> list
         own = {**reading.set, **reading.set_for.get(c, {})}
         for key in sorted(touched):
             if key in own:
-                out.append(f"controller.params.{c}.{key}={_yaml(_resolve(own[key], prof))}")
+                out.append(f"controller.params.{c}.{key}={set_text(_resolve(own[key], prof))}")
             elif key in defaults:
-                out.append(f"controller.params.{c}.{key}={_yaml(defaults[key])}")
+                out.append(f"controller.params.{c}.{key}={set_text(defaults[key])}")
     for c in reading.set_for:
         if c not in study.spec.controllers:
             raise ProfileError(f"readings.{reading.name}.set_for.{c}: not a controller of the study")

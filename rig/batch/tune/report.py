@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 from rig.batch.tune.spec import BEST_FILE, Tune, best_overrides
+from rig.core.formats import fmt_number
 from rig.record import files as records
 
 
-def _write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dict[str, Any]) -> None:
+def write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dict[str, Any]) -> None:
     lines = []
     desc = []
     for ctl, res in results.items():
@@ -39,12 +41,12 @@ def _write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dic
 
 
 def _yaml_str(s: str) -> str:
-    import json
-
     return json.dumps(s)  # a JSON string is a YAML string
 
 
 def summary_markdown(summary: dict[str, Any]) -> str:
+    """``tune_summary.md``: the objective and the study, then per controller its best trial against the base gains
+    and, when asked for, the validation on other seeds."""
     obj = summary["objective"]
     lines = [
         f"# Tune `{summary['tune']}`",
@@ -56,45 +58,51 @@ def summary_markdown(summary: dict[str, Any]) -> str:
         "",
     ]
     for ctl, res in summary["controllers"].items():
-        lines += [f"## {ctl}", ""]
-        if "best" not in res:
-            lines += ["No complete trial.", ""]
-            continue
-        b = res.get("base")
-        lines.append(
-            f"Best: trial {res['best']['trial']} of {res['trials_complete']}, objective {res['best']['value']:.4g}"
-            + (f" (base gains: {b['value']:.4g}, trial {b['trial']})" if b else "")
-        )
-        lines += ["", "| parameter | base | best |", "|---|---|---|"]
-        for k, v in res["best"]["params"].items():
-            bv = (b or {}).get("params", {}).get(k, "–")
-            lines.append(f"| `{k}` | {_v(bv)} | {_v(v)} |")
-        val = res.get("validation")
-        if val:
-            lines += [
-                "",
-                f"Validation, seeds {val['seeds']} — mean {val['base']['metric']} per profile:",
-                "",
-                "| profile | base | best | change |",
-                "|---|---|---|---|",
-            ]
-            for p, bv in val["base"]["per_profile"].items():
-                tv = val["best"]["per_profile"].get(p)
-                ch = f"{(tv - bv) / bv * 100:+.1f} %" if tv is not None and bv else "–"
-                lines.append(f"| {p} | {bv:.4f} | {_v(tv)} | {ch} |")
-            lines.append(
-                f"| **all** | **{val['base']['mean']:.4f}** | **{val['best']['mean']:.4f}** | "
-                f"**{val['change_pct']:+.1f} %** |"
-            )
-        figs = res.get("figures", [])
-        if figs:
-            lines += ["", *[f"![{f}]({f})" for f in figs]]
-        lines.append("")
+        lines += _controller_section(ctl, res)
     return "\n".join(lines)
 
 
+def _controller_section(ctl: str, res: dict[str, Any]) -> list[str]:
+    lines = [f"## {ctl}", ""]
+    if "best" not in res:
+        return lines + ["No complete trial.", ""]
+    b = res.get("base")
+    lines.append(
+        f"Best: trial {res['best']['trial']} of {res['trials_complete']}, objective {res['best']['value']:.4g}"
+        + (f" (base gains: {b['value']:.4g}, trial {b['trial']})" if b else "")
+    )
+    lines += ["", "| parameter | base | best |", "|---|---|---|"]
+    for k, v in res["best"]["params"].items():
+        lines.append(f"| `{k}` | {_v((b or {}).get('params', {}).get(k, '–'))} | {_v(v)} |")
+    if res.get("validation"):
+        lines += _validation(res["validation"])
+    figs = res.get("figures", [])
+    if figs:
+        lines += ["", *[f"![{f}]({f})" for f in figs]]
+    return lines + [""]
+
+
+def _validation(val: dict[str, Any]) -> list[str]:
+    """The base gains and the best on the validation seeds: the metric's mean per profile, and overall."""
+    lines = [
+        "",
+        f"Validation, seeds {val['seeds']} — mean {val['base']['metric']} per profile:",
+        "",
+        "| profile | base | best | change |",
+        "|---|---|---|---|",
+    ]
+    for p, bv in val["base"]["per_profile"].items():
+        tv = val["best"]["per_profile"].get(p)
+        ch = f"{(tv - bv) / bv * 100:+.1f} %" if tv is not None and bv else "–"
+        lines.append(f"| {p} | {bv:.4f} | {_v(tv)} | {ch} |")
+    lines.append(
+        f"| **all** | **{val['base']['mean']:.4f}** | **{val['best']['mean']:.4f}** | **{val['change_pct']:+.1f} %** |"
+    )
+    return lines
+
+
 def _v(v: Any) -> str:
-    return f"{v:.4g}" if isinstance(v, float) else str(v)
+    return "None" if v is None else fmt_number(v, significant=4)  # a profile the best gains left without a value
 
 
 def tune_exit_status(summary: dict[str, Any]) -> int:

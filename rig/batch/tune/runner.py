@@ -40,11 +40,13 @@ import pyarrow as pa
 from tqdm import tqdm
 
 from rig.batch.campaign.cluster import open_client, prepare_workers
-from rig.batch.campaign.rows import Journal
-from rig.batch.campaign.worker import _row_base, run_point
-from rig.batch.tune.report import _write_best, summary_markdown
-from rig.batch.tune.spec import STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, safe_name, trial_tasks
+from rig.batch.campaign.rows import RowLog
+from rig.batch.campaign.worker import run_point
+from rig.batch.jobs import announce_stderr, task_row
+from rig.batch.tune.report import summary_markdown, write_best
+from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, trial_tasks
 from rig.core.errors import Aborted, InputError
+from rig.core.naming import safe_name
 from rig.record import files as records
 from rig.run.interrupts import interruptible
 
@@ -71,9 +73,10 @@ def run_tune(
     resume: bool = False,
     trials: Optional[int] = None,
     progress: bool = True,
-    announce: Callable[[str], None] = lambda m: print(f"rig: {m}", file=sys.stderr, flush=True),
+    announce: Callable[[str], None] = announce_stderr,
 ) -> dict[str, Any]:
-    """Run one study per controller on Dask; write best.yaml, trials.parquet, the plots and the summaries."""
+    """Run one study per controller on Dask; write best.yaml, trials.parquet, the plots and the summaries. Raises
+    :class:`InputError` for an output directory that does not fit or a cluster that cannot be reached."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -91,7 +94,7 @@ def run_tune(
     t0 = time.perf_counter()
     results: dict[str, Any] = {}
     interrupted = False
-    journal = Journal(out_dir / "runs.jsonl")
+    log = RowLog(out_dir / RUNS_LOG)
     try:
         with interruptible():
             with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
@@ -103,30 +106,18 @@ def run_tune(
                 prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
                 batch = spec.batch or max(2, 2 * info.workers)
                 for ci, ctl in enumerate(spec.controllers):
-                    study = optuna.create_study(
-                        study_name=f"{spec.name}-{ctl}",
-                        storage=storage_url,
-                        direction="minimize",
-                        sampler=_sampler(spec.sampler, ci),
-                        load_if_exists=True,
-                    )
-                    if local_storage:  # trials a killed tune left RUNNING: failed, and asked again
-                        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-                            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
-                    base = base_params(tune, ctl)
-                    if not study.trials and base:
-                        study.enqueue_trial(base, user_attrs={"base": True})
-                    interrupted = _optimise(client, study, tune, ctl, n_trials, batch, journal, progress, announce)
+                    study = _open_study(tune, ctl, ci, storage_url, local_storage)
+                    interrupted = _optimise(client, study, tune, ctl, n_trials, batch, log, progress, announce)
                     results[ctl] = _study_outputs(study, tune, ctl, out_dir)
                     if interrupted:
                         break
                 if spec.validate_ and not interrupted:
                     for ctl in results:
-                        results[ctl]["validation"] = _validate(client, tune, ctl, results[ctl], journal, progress)
+                        results[ctl]["validation"] = _validate(client, tune, ctl, results[ctl], log, progress)
     except (KeyboardInterrupt, Aborted):
         interrupted = True
     finally:
-        journal.close()
+        log.close()
     summary = {
         "tune": spec.name,
         "source": str(tune.source),
@@ -140,10 +131,31 @@ def run_tune(
         "controllers": results,
     }
     if results:
-        _write_best(tune, results, out_dir, summary)
+        write_best(tune, results, out_dir, summary)
     records.write_json(out_dir / "tune_summary.json", summary)
     records.write_text(out_dir / "tune_summary.md", summary_markdown(summary))
     return summary
+
+
+def _open_study(tune: Tune, ctl: str, index: int, storage_url: str, local_storage: bool) -> Any:
+    """The controller's study, created or loaded; a new one gets the base gains as its first trial. Trials a killed
+    tune left RUNNING in a local storage are failed (and asked again)."""
+    import optuna
+
+    study = optuna.create_study(
+        study_name=f"{tune.spec.name}-{ctl}",
+        storage=storage_url,
+        direction="minimize",
+        sampler=_sampler(tune.spec.sampler, index),
+        load_if_exists=True,
+    )
+    if local_storage:
+        for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+            study.tell(t.number, state=optuna.trial.TrialState.FAIL)
+    base = base_params(tune, ctl)
+    if not study.trials and base:
+        study.enqueue_trial(base, user_attrs={"base": True})
+    return study
 
 
 def campaign_backends_of(tune: Tune) -> list[str]:
@@ -158,7 +170,7 @@ def _optimise(
     ctl: str,
     n_trials: int,
     batch: int,
-    journal: Journal,
+    log: RowLog,
     progress: bool,
     announce: Callable[[str], None],
 ) -> bool:
@@ -202,12 +214,12 @@ def _optimise(
             number = by_key.pop(fut.key)
             slot = flight[number]
             if not isinstance(result, dict):
-                task_row = {"key": fut.key, "point": number, "profile": "?", "controller": ctl, "seed": -1}
-                row = _row_base(task_row) | {"outcome": "ERROR", "reason": f"{type(result).__name__}: {result}"}
+                lost = {"key": fut.key, "point": number, "profile": "?", "controller": ctl, "seed": -1}
+                row = task_row(lost) | {"outcome": "ERROR", "reason": f"{type(result).__name__}: {result}"}
             else:
                 row = result
             row["trial"] = number
-            journal.add(row)
+            log.add(row)
             slot["rows"].append(row)
             slot["left"] -= 1
             if slot["left"]:
@@ -315,9 +327,7 @@ def _plots(study: Any, ctl: str, out_dir: Path) -> list[str]:
     return written
 
 
-def _validate(
-    client: Any, tune: Tune, ctl: str, res: dict[str, Any], journal: Journal, progress: bool
-) -> dict[str, Any]:
+def _validate(client: Any, tune: Tune, ctl: str, res: dict[str, Any], log: RowLog, progress: bool) -> dict[str, Any]:
     """The base gains and the best on the validation seeds: per profile the metric's mean, and overall."""
     from distributed import as_completed
 
@@ -334,7 +344,7 @@ def _validate(
         for _, r in as_completed(futs, loop=client.loop, with_results=True, raise_errors=False):
             if isinstance(r, dict):
                 r["validation"] = label
-                journal.add(r)
+                log.add(r)
                 rows.append(r)
         vals = [run_value(r, tune.spec.objective) for r in rows]
         per = {}

@@ -9,27 +9,24 @@ from pathlib import Path
 from typing import Any, Literal, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
-from rig.batch.campaign.sweep import _resolve_path, load_base, make_task, resolve_point
+from rig.batch.campaign.sweep import load_base, make_task, resolve_point
 from rig.controllers import controller_class
-from rig.core.errors import InputError, ProfileError
+from rig.core.errors import ProfileError
+from rig.core.formats import set_text
 from rig.core.metrics import METRIC_NAMES
-from rig.core.yamlio import load_yaml_file
 from rig.profile.load import Profile
-from rig.profile.messages import validation_message
-from rig.record import files as records
+from rig.profile.specfile import SpecModel, check_controllers, file_in_spec, load_spec
 
 BEST_FILE = "best.yaml"
 STUDY_DB = "study.db"
+#: every run of every trial, one row a line (a campaign's rows)
+RUNS_LOG = "runs.jsonl"
 AGGREGATES = ("mean_log", "mean", "median", "max", "p95")
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-class ParamSpec(_Strict):
+class ParamSpec(SpecModel):
     """``{low, high}`` (``log: true`` for a log scale, ``step`` for a grid, ``int: true`` for integers) or
     ``{choice: [...]}``."""
 
@@ -40,7 +37,7 @@ class ParamSpec(_Strict):
     int_: bool = Field(False, alias="int")
     choice: Optional[list[Any]] = Field(None, min_length=1)
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
+    model_config = ConfigDict(populate_by_name=True)  # `int` and `validate` in the file
 
     @model_validator(mode="after")
     def _form(self) -> ParamSpec:
@@ -69,7 +66,7 @@ class ParamSpec(_Strict):
         return d.FloatDistribution(self.low, self.high, log=self.log, step=self.step)
 
 
-class Objective(_Strict):
+class Objective(SpecModel):
     metric: str = "s1rms_mm"
     aggregate: Literal["mean_log", "mean", "median", "max", "p95"] = Field(
         "mean_log", description="over profiles × seeds; mean_log weighs every case by its relative change"
@@ -85,17 +82,17 @@ class Objective(_Strict):
         return self
 
 
-class SamplerSpec(_Strict):
+class SamplerSpec(SpecModel):
     name: Literal["tpe", "random"] = "tpe"
     seed: int = Field(0, ge=0)
     n_startup_trials: int = Field(10, ge=0, description="tpe: random trials before the model takes over")
 
 
-class ValidateSpec(_Strict):
+class ValidateSpec(SpecModel):
     seeds: list[int] = Field(min_length=1)
 
 
-class TuneSpec(_Strict):
+class TuneSpec(SpecModel):
     schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     description: str = ""
@@ -110,7 +107,7 @@ class TuneSpec(_Strict):
     sampler: SamplerSpec = Field(default_factory=SamplerSpec)
     validate_: Optional[ValidateSpec] = Field(None, alias="validate")
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
+    model_config = ConfigDict(populate_by_name=True)  # `int` and `validate` in the file
 
 
 _SPACE_PATH = re.compile(r"^controller\.params\.([A-Za-z0-9_\-{}]+)\.([A-Za-z0-9_]+)$")
@@ -126,25 +123,23 @@ class Tune:
     notes: list[str] = field(default_factory=list)
 
 
-def load_tune(path: str | Path, overrides: tuple[str, ...] = ()) -> Tune:  # noqa: C901 - issue 17: to split
+def load_tune(path: str | Path, overrides: tuple[str, ...] = ()) -> Tune:
     """Load and validate a tune file: the space, the profiles with the overrides, and one trial's runs of each
     controller (its base gains) and each space bound; raises :class:`ProfileError` with one line."""
     path = Path(path)
-    data = load_yaml_file(path)
-    if not isinstance(data, dict):
-        raise ProfileError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
-    try:
-        spec = TuneSpec(**data)
-    except ValidationError as e:
-        raise ProfileError(validation_message(e, str(path), model=TuneSpec)) from None
-    except TypeError as e:
-        raise ProfileError(f"{path}: (top level): field names must be strings ({e})") from None
-    ctl_names = {}
-    for i, c in enumerate(spec.controllers):
-        try:
-            ctl_names[c] = controller_class(c).name
-        except InputError as e:
-            raise ProfileError(f"{path}: controllers.{i}: {e}") from None
+    spec, _ = load_spec(path, TuneSpec)
+    classes = check_controllers(path, "controllers", spec.controllers)
+    spaces = _spaces(path, spec, {c: cls.name for c, cls in zip(spec.controllers, classes, strict=True)})
+    all_overrides = tuple(spec.overrides) + tuple(overrides)
+    bases = [load_base(file_in_spec(path, f"profiles.{i}", rel), all_overrides) for i, rel in enumerate(spec.profiles)]
+    _check_bounds(path, spaces, bases, all_overrides)
+    return Tune(spec, path, all_overrides, bases, spaces, [])
+
+
+def _spaces(path: Path, spec: TuneSpec, class_names: dict[str, str]) -> dict[str, dict[str, ParamSpec]]:
+    """Per tuned controller, its space: path -> parameter, under the controller class's own name (a plugin's
+    module path has dots); ``{controller}`` stands for each. Raises :class:`ProfileError` for a path that is not
+    a controller gain or names no tuned controller."""
     spaces: dict[str, dict[str, ParamSpec]] = {c: {} for c in spec.controllers}
     for key, ps in spec.space.items():
         m = _SPACE_PATH.match(key)
@@ -154,33 +149,30 @@ def load_tune(path: str | Path, overrides: tuple[str, ...] = ()) -> Tune:  # noq
                 "{controller}); plant and profile fields stay as the profiles say"
             )
         who = m.group(1)
-        targets = (
-            spec.controllers if who == "{controller}" else [c for c in spec.controllers if who in (c, ctl_names[c])]
-        )
+        targets = [c for c in spec.controllers if who in ("{controller}", c, class_names[c])]
         if not targets:
             raise ProfileError(f"{path}: space.{key}: {who} is not one of the controllers tuned ({spec.controllers})")
-        for c in targets:  # gains live under the controller class's own name (a plugin's module path has dots)
-            spaces[c][f"controller.params.{ctl_names[c]}.{m.group(2)}"] = ps
-    all_overrides = tuple(spec.overrides) + tuple(overrides)
-    bases = []
-    for i, rel in enumerate(spec.profiles):
-        p = _resolve_path(path, rel)
-        if not p.is_file():
-            raise ProfileError(f"{path}: profiles.{i}: no such profile file {rel!r} (looked for {p})")
-        bases.append(load_base(p, all_overrides))
-    notes = []
-    # every bound of every parameter must give a valid profile: a trial is never invalid input
+        for c in targets:
+            spaces[c][f"controller.params.{class_names[c]}.{m.group(2)}"] = ps
+    return spaces
+
+
+def _check_bounds(
+    path: Path,
+    spaces: dict[str, dict[str, ParamSpec]],
+    bases: list[tuple[dict[str, Any], Profile, str]],
+    overrides: tuple[str, ...],
+) -> None:
+    """Every bound (or choice) of every parameter gives a valid profile: a trial is never invalid input."""
     for sp in spaces.values():
         for key, ps in sp.items():
-            values = ps.choice if ps.choice is not None else [ps.low, ps.high]
-            for v in values:
+            for v in ps.choice if ps.choice is not None else [ps.low, ps.high]:
                 v = int(v) if ps.int_ and v is not None else v
                 for data, prof, sha in bases:
                     try:
-                        resolve_point(data, prof.source, sha, all_overrides, {key: v})
+                        resolve_point(data, prof.source, sha, overrides, {key: v})
                     except ProfileError as e:
                         raise ProfileError(f"{path}: space.{key}: the value {v!r} is invalid: {e}") from None
-    return Tune(spec, path, all_overrides, bases, spaces, notes)
 
 
 def base_params(tune: Tune, controller: str) -> dict[str, Any]:
@@ -229,30 +221,9 @@ def trial_tasks(tune: Tune, controller: str, params: dict[str, Any], seeds: list
     return tasks
 
 
-def _fmt_yaml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        text = repr(v)
-        if "e" in text and "." not in text.split("e")[0]:
-            m, e = text.split("e")
-            text = f"{m}.0e{e}"  # YAML 1.1 reads 1e-05 as text; 1.0e-05 is a float
-        return text
-    return str(v)
-
-
 def best_overrides(tune: Tune, controller: str, params: dict[str, Any]) -> list[str]:
     """The tuned controller's fixed overrides from the tune file, then its best gains."""
     names = {controller, controller_class(controller).name}
     prefix = tuple(f"controller.params.{n}." for n in names)
     fixed = [o for o in tune.overrides if o.startswith(prefix) and o.split("=", 1)[0] not in params]
-    return fixed + [f"{k}={_fmt_yaml_value(v)}" for k, v in params.items()]
-
-
-def safe_name(name: str) -> str:
-    """A controller name (a plugin's may be package.module:Class) as part of a file name."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
-
-
-def default_out_dir(name: str) -> Path:
-    return Path("logs") / f"{records.utc_stamp()}_tune_{name}"
+    return fixed + [f"{k}={set_text(v)}" for k, v in params.items()]

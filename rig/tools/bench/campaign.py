@@ -14,7 +14,7 @@ from typing import Any
 from rig.profile.catalog import shipped
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, _say
+from rig.tools.bench.common import BENCH_PROFILE, say
 
 CAMPAIGN_BENCH = """
 schema_version: 1
@@ -43,12 +43,12 @@ def _bare_one(task: dict, out_dir: str) -> float:
     return time.perf_counter() - t0
 
 
-def _warm(_: int) -> int:
+def _load_kernels_in_pool(_: int) -> int:
     import os
 
-    from rig.batch.campaign.worker import warm_up
+    from rig.batch.campaign.worker import load_kernels
 
-    warm_up(["arc", "arnnc"], ["sim"])
+    load_kernels(["arc", "arnnc"], ["sim"])
     time.sleep(0.5)  # long enough that every process of the pool takes one
     return os.getpid()
 
@@ -70,13 +70,13 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
 
     from rig.batch.campaign.runner import run_campaign
     from rig.batch.campaign.sweep import load_campaign
-    from rig.batch.campaign.worker import warm_up
+    from rig.batch.campaign.worker import load_kernels
 
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmpd:
         tmp = Path(tmpd)
         camp = _bench_campaign(tmp, "metrics", "c")
-        warm_up(["arc", "arnnc"], ["sim"])  # the numba cache is warm (the claim is about a warm cache)
+        load_kernels(["arc", "arnnc"], ["sim"])  # the numba cache is warm (the claim is about a warm cache)
         from rig.profile.load import profile_from_data
 
         def bare(tag: str) -> float:
@@ -119,7 +119,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             import multiprocessing as mp
 
             with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-                list(ex.map(_warm, range(workers)))
+                list(ex.map(_load_kernels_in_pool, range(workers)))
                 t0 = time.perf_counter()
                 futs = [ex.submit(_bare_one, t, str(tmp / tag / str(i))) for i, t in enumerate(camp.tasks)]
                 for f in futs:
@@ -137,7 +137,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
         samples: dict[str, list] = {k: [] for k in configs}
         for rep in range(repeats):  # interleaved, so a busy spell of the machine hits every configuration alike
             for name, cfg in configs.items():
-                _say(f"bench: repeat {rep + 1}/{repeats}: 40 runs, {name}", quiet)
+                say(f"bench: repeat {rep + 1}/{repeats}: 40 runs, {name}", quiet)
                 if cfg is None:
                     samples[name].append(bare(f"bare{rep}"))
                 elif isinstance(cfg, int):
@@ -170,7 +170,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
         out["repeats"] = repeats
         # `rig run` processes: interpreter start, imports and the numba cache load every time
         n_proc = 4
-        _say(f"bench: {n_proc} `rig run` processes (rerun off)", quiet)
+        say(f"bench: {n_proc} `rig run` processes (rerun off)", quiet)
         t0 = time.perf_counter()
         for i, t in enumerate(camp.tasks[:n_proc]):
             subprocess.run(
@@ -196,10 +196,10 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
         out["rig_run_process_s"] = (time.perf_counter() - t0) / n_proc
         out["runs"] = len(camp.tasks)
         if robustness:
-            _say("bench: the robustness campaign (1800 runs), LocalCluster with one worker per core", quiet)
+            say("bench: the robustness campaign (1800 runs), LocalCluster with one worker per core", quiet)
             rc = load_campaign(shipped("campaigns/robustness"))
             t0 = time.perf_counter()
-            s = run_campaign(rc, tmp / "robustness", progress=not quiet, announce=lambda m: _say(f"bench: {m}", quiet))
+            s = run_campaign(rc, tmp / "robustness", progress=not quiet, announce=lambda m: say(f"bench: {m}", quiet))
             import pyarrow.parquet as pq3
 
             rows = pq3.read_table(tmp / "robustness" / "campaign.parquet").to_pylist()

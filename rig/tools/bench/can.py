@@ -8,14 +8,14 @@ from pathlib import Path
 from rig.profile.load import load_profile
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, _say
+from rig.tools.bench.common import BENCH_PROFILE, say
 
 
 def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
     """``seconds`` of --realtime over python-can's virtual bus with the DAQ emulator in this process."""
 
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
-    _say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
+    say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         res = run(
             RunRequest(
@@ -24,7 +24,7 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
                 backend="socketcan",
                 realtime=True,
                 out_dir=Path(tmp) / "run",
-                announce=lambda m: _say(f"bench: realtime: {m}", quiet),
+                announce=lambda m: say(f"bench: realtime: {m}", quiet),
                 backend_options={"interface": "virtual", "channel": "rig-bench", "emulator": True},
             )
         )

@@ -27,7 +27,7 @@ from rig.profile.load import load_profile
 from rig.profile.reference import evaluate, trajectory
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, _say
+from rig.tools.bench.common import BENCH_PROFILE, say
 
 
 def run_ours(profile, controller: str = "baseline") -> dict:
@@ -136,20 +136,20 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     if not BENCH_PROFILE.is_file():
         raise FileNotFoundError(f"bench profile {BENCH_PROFILE} is missing")
     profile = load_profile(BENCH_PROFILE)
-    _say("bench: compiling / loading kernels", quiet)
+    say("bench: compiling / loading kernels", quiet)
     SimBackend.warm_up()
     controller_class("baseline").warm_up()
     ours, peer = [], []
     for i in range(repeats):
-        _say(f"bench: repeat {i + 1}/{repeats}: rig loop, {profile.spec.duration_s:g} s simulated", quiet)
+        say(f"bench: repeat {i + 1}/{repeats}: rig loop, {profile.spec.duration_s:g} s simulated", quiet)
         ours.append(run_ours(profile))
-        _say(f"bench: repeat {i + 1}/{repeats}: solve_ivp peer, {peer_s:g} s simulated", quiet)
+        say(f"bench: repeat {i + 1}/{repeats}: solve_ivp peer, {peer_s:g} s simulated", quiet)
         peer.append(run_peer(profile, peer_s))
     sf = statistics.median(r["speed_factor"] for r in ours)
     e2e = statistics.median(r["end_to_end_factor"] for r in ours)
     work = statistics.median(r["work_p50_us"] for r in ours)
     peer_sf = statistics.median(r["speed_factor"] for r in peer)
-    _say("bench: controller cost per tick", quiet)
+    say("bench: controller cost per tick", quiet)
     cost = controller_cost(profile)
     return {
         "speed_factor": sf,

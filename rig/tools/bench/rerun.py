@@ -12,7 +12,7 @@ from rig.profile.catalog import shipped
 from rig.profile.load import load_profile
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, _say
+from rig.tools.bench.common import BENCH_PROFILE, say
 
 
 def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
@@ -22,7 +22,7 @@ def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         for mode in ("off", "save"):
-            _say(f"bench: {seconds:g} s --realtime, ARNNC, --rerun {mode}", quiet)
+            say(f"bench: {seconds:g} s --realtime, ARNNC, --rerun {mode}", quiet)
             res = run(
                 RunRequest(
                     profile,
@@ -47,7 +47,7 @@ def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
             }
         suite = load_suite(shipped("paper/suite"))
         for mode in ("off", "save"):
-            _say(f"bench: paper suite, lockstep, --rerun {mode}", quiet)
+            say(f"bench: paper suite, lockstep, --rerun {mode}", quiet)
             t0 = time.perf_counter()
             run_suite(
                 suite, list(suite.spec.controllers), Path(tmp) / f"suite_{mode}", jobs=1, progress=False, rerun=mode

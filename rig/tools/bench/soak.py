@@ -12,7 +12,7 @@ from pathlib import Path
 from rig.profile.load import load_profile
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, _say
+from rig.tools.bench.common import BENCH_PROFILE, say
 
 
 def _rss_sampler(pid: int, interval_s: float, out_q, stop_evt, total_s: float = 0.0, report_s: float = 0.0) -> None:
@@ -60,7 +60,7 @@ def soak(
         daemon=True,
     )
     sampler.start()
-    _say(f"bench: soak, {seconds:g} s --realtime, {controller}, --rerun {rerun}", quiet)
+    say(f"bench: soak, {seconds:g} s --realtime, {controller}, --rerun {rerun}", quiet)
     t0 = time.monotonic()
     try:
         res = run(
@@ -70,7 +70,7 @@ def soak(
                 realtime=True,
                 rerun=rerun,
                 out_dir=out_dir,
-                announce=lambda m: _say(f"bench: realtime: {m}", quiet),
+                announce=lambda m: say(f"bench: realtime: {m}", quiet),
             )
         )
     finally:

@@ -9,7 +9,7 @@ from typing import Any
 
 from rig.batch.suite import load_suite
 from rig.profile.catalog import shipped
-from rig.tools.bench.common import _say
+from rig.tools.bench.common import say
 
 
 def tuned_comparison(best_file: Path, seeds: tuple[int, ...] = (1, 2, 3), quiet: bool = False) -> dict:
@@ -37,7 +37,7 @@ def tuned_comparison(best_file: Path, seeds: tuple[int, ...] = (1, 2, 3), quiet:
             }
             p = tmp / f"{label}.yaml"
             p.write_text(yaml.safe_dump(spec))
-            _say(f"bench: {label} gains, {len(ctls)} controllers × 8 cases × seeds {list(seeds)}", quiet)
+            say(f"bench: {label} gains, {len(ctls)} controllers × 8 cases × seeds {list(seeds)}", quiet)
             s = run_campaign(load_campaign(p), tmp / label, progress=False, figures=False, announce=lambda m: None)
             import pyarrow.parquet as pq4
 

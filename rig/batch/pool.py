@@ -1,0 +1,155 @@
+"""The worker processes of a suite (and of a study, which runs on them): ``--jobs N`` processes of the machine the
+suite runs on, or this process for one job.
+
+Why not the campaign's Dask cluster: a suite is one machine by definition, and on it this pool starts faster and
+ends better — Ctrl-C or SIGTERM reaches every run under way, which ends ABORTED with a complete record, where a
+cancelled Dask task is lost (README, "How it is built": the figures of ``rig bench --pools``).
+
+A job is a function of plain arguments returning its row (:func:`rig.batch.jobs.suite_job`); it runs inside
+:func:`in_job` and starts nothing once :func:`stopping` is true: after a signal reached its process, or a run it
+started ended ABORTED.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import multiprocessing as mp
+import os
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from rig.run.interrupts import held
+
+Row = dict[str, Any]
+Job = Callable[..., Row]
+
+#: set in a process once SIGINT or SIGTERM reached it, or a run ended ABORTED: it starts no further run
+_STOPPING = False
+#: whether this worker is inside a job (a signal then stops the run, whose record ends ABORTED) or idle
+_IN_JOB = False
+
+
+def stopping() -> bool:
+    """Whether this process starts no further run."""
+    return _STOPPING
+
+
+def stop() -> None:
+    """This process starts no further run (a signal reached it, or a run it started ended ABORTED)."""
+    global _STOPPING
+    _STOPPING = True
+
+
+@contextlib.contextmanager
+def in_job() -> Iterator[None]:
+    """Marks this process busy with a job: a signal now stops the run under way instead of ending the process."""
+    global _IN_JOB
+    _IN_JOB = True
+    try:
+        yield
+    finally:
+        _IN_JOB = False
+
+
+def _worker_init() -> None:
+    """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one; an
+    idle worker has nothing to save and simply exits."""
+
+    def on_signal(signum, frame):
+        stop()
+        if not _IN_JOB:
+            os._exit(128 + signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """In the suite's own process, SIGTERM means what Ctrl-C means: KeyboardInterrupt (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_signal(signum, frame):
+        raise KeyboardInterrupt
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def run_jobs(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row], None]) -> bool:
+    """``fn(*a)`` for each ``a`` of ``args``, in this process (``jobs`` 1) or in ``jobs`` worker processes, each
+    row handed to ``on_row`` as it comes; returns True if interrupted (Ctrl-C, SIGTERM, a run ended ABORTED)."""
+    global _STOPPING
+    _STOPPING = False
+    if jobs <= 1:
+        return _run_here(fn, args, on_row)
+    return run_in_workers(fn, args, jobs, on_row)
+
+
+def _run_here(fn: Job, args: list[tuple], on_row: Callable[[Row], None]) -> bool:
+    with stop_on_signals():
+        for a in args:
+            try:
+                row = fn(*a)
+            except KeyboardInterrupt:  # between two runs
+                return True
+            on_row(row)
+            if _STOPPING:
+                return True
+    return False
+
+
+def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row], None], grace_s: float = 60.0) -> bool:
+    """``fn(*a)`` for each ``a`` of ``args`` in ``jobs`` worker processes the caller owns; returns True if
+    interrupted.
+
+    On Ctrl-C or SIGTERM: queued jobs are cancelled, the signal is passed on to every worker (its run ends ABORTED
+    with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the
+    caller.
+    """
+    ctx = mp.get_context("spawn")
+    pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
+    futures = [pool.submit(fn, *a) for a in args]
+    interrupted = False
+    try:
+        with stop_on_signals():
+            for fut in cf.as_completed(futures):
+                on_row(fut.result())
+    except KeyboardInterrupt:
+        interrupted = True
+    except BrokenProcessPool as e:
+        interrupted = True
+        print(f"rig: suite: a worker process died ({e}); the runs it held end without a summary row", file=sys.stderr)
+    if interrupted:
+        _stop_workers(futures, on_row, grace_s)
+    pool.shutdown(wait=True, cancel_futures=True)
+    return interrupted
+
+
+def _stop_workers(futures: list[cf.Future], on_row: Callable[[Row], None], grace_s: float) -> None:
+    with held():  # the shutdown must not itself be cut short
+        for f in futures:
+            f.cancel()
+        workers = mp.active_children()  # the pool's processes, started (or still starting) by this one
+        for w in workers:
+            with contextlib.suppress(ProcessLookupError, OSError):
+                os.kill(w.pid, signal.SIGTERM)
+        done, _ = cf.wait([f for f in futures if not f.cancelled()], timeout=grace_s)
+        for f in done:
+            if not f.cancelled() and f.exception() is None:
+                on_row(f.result())
+        for w in mp.active_children():  # whatever did not stop in time
+            w.kill()
+            w.join(5)
