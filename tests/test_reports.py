@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from test_study import CASE  # the study's toy case profile
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 PAPER_SUITE = GOLDEN / "paper_suite_summary.json"
@@ -175,16 +176,6 @@ def tune_reports(tmp: Path) -> dict[str, str]:
     }
 
 
-STUDY_CASE = """
-schema_version: 1
-name: {name}
-duration_s: 2
-seed: 1
-reference: {{kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}}
-plant: {{payload_kg: {payload}}}
-metrics: {{window_s: 1}}
-"""
-
 STUDY = """
 schema_version: 1
 name: golden_study
@@ -235,8 +226,8 @@ def study_reports(tmp: Path) -> dict[str, str]:
     from rig.batch.study.runner import plan
     from rig.batch.study.spec import load_study
 
-    (tmp / "sine_025hz.yaml").write_text(STUDY_CASE.format(name="sine_025hz", payload=0))
-    (tmp / "load_5kg.yaml").write_text(STUDY_CASE.format(name="load_5kg", payload=5))
+    (tmp / "sine_025hz.yaml").write_text(CASE.format(name="sine_025hz", payload=0))
+    (tmp / "load_5kg.yaml").write_text(CASE.format(name="load_5kg", payload=5))
     (tmp / "suite.yaml").write_text(
         "schema_version: 1\nname: toy\ncontrollers: [drc]\nprofiles: [sine_025hz.yaml, load_5kg.yaml]\n"
     )

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 import time
 from dataclasses import dataclass
@@ -103,17 +102,7 @@ def _scan(prob: Problem, theta: np.ndarray, width: float, points: int, say: Say)
             t = theta.copy()
             t[j] = g
             trials.append(t)
-
-        def cost(t):
-            rr = prob._residuals(t, resim.new_work())
-            return float(rr @ rr)
-
-        if prob.threads > 1:
-            with cf.ThreadPoolExecutor(max_workers=prob.threads) as pool:
-                costs = list(pool.map(cost, trials))
-        else:
-            costs = [cost(t) for t in trials]
-        prob.evals += len(trials)
+        costs = prob.costs(trials)
         k = int(np.argmin(costs))
         if costs[k] < best * (1 - 1e-4):
             say(

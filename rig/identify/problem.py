@@ -130,6 +130,22 @@ class Problem:
             [self.residuals_of(theta, i, self.predict(theta, i, work)) for i in range(len(self.recs))]
         )
 
+    def costs(self, thetas: list[np.ndarray]) -> list[float]:
+        """The cost (sum of squared weighted residuals) at each of ``thetas``, in parallel threads (the kernel
+        releases the GIL); each counts as an evaluation, none is cached."""
+
+        def cost(theta: np.ndarray) -> float:
+            r = self._residuals(theta, resim.new_work())
+            return float(r @ r)
+
+        if self.threads > 1:
+            with cf.ThreadPoolExecutor(max_workers=self.threads) as pool:
+                out = list(pool.map(cost, thetas))
+        else:
+            out = [cost(t) for t in thetas]
+        self.evals += len(thetas)
+        return out
+
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """The weighted residual vector (cached for the last ``theta``); counts and times each evaluation."""
         key = np.asarray(theta, dtype=np.float64).tobytes()

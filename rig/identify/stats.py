@@ -4,7 +4,6 @@ the data cannot determine, named with the reason.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -14,7 +13,6 @@ import numpy as np
 from rig.core.formats import fmt_number
 from rig.identify.params import RCOND, UNDETERMINED_REL_SE
 from rig.identify.problem import Problem
-from rig.plant import resim
 
 
 @dataclass
@@ -92,17 +90,7 @@ def rugged_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[
             t = theta.copy()
             t[j] = min(max(theta[j] + f * w, prob.lb[j]), prob.ub[j])
             pts.append(t)
-
-        def cost(t):
-            rr = prob._residuals(t, resim.new_work())
-            return float(rr @ rr)
-
-        if prob.threads > 1:
-            with cf.ThreadPoolExecutor(max_workers=prob.threads) as pool:
-                costs = list(pool.map(cost, pts))
-        else:
-            costs = [cost(t) for t in pts]
-        prob.evals += len(pts)
+        costs = prob.costs(pts)
         d = np.array([t[j] - theta[j] for t in pts] + [0.0])
         c = np.array(costs + [c0])
         A = np.column_stack([np.ones_like(d), d, d * d])
