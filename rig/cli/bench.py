@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from rig.tools.bench.main import main
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, campaign, identify",
+        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, campaign, pools, identify",
         description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
         "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
         "medians and their ratio.",
@@ -63,6 +64,12 @@ def register(sub) -> None:
         "supervisor.run and `rig run` processes; a fresh worker's first run)",
     )
     p.add_argument(
+        "--pools",
+        action="store_true",
+        help="instead: a suite's runs on its own worker processes against the campaign's Dask LocalCluster (the "
+        "paper suite's 40 runs and a 2-run suite, 1 and 2 workers, start-up included)",
+    )
+    p.add_argument(
         "--robustness",
         action="store_true",
         help="with --campaign: also run the shipped 1800-run robustness campaign and estimate it on N workers",
@@ -89,7 +96,7 @@ def register(sub) -> None:
     p.set_defaults(handler=cmd_bench)
 
 
-def cmd_bench(a: argparse.Namespace) -> int:
+def _check_args(a: argparse.Namespace) -> None:
     if a.repeats < 1:
         raise InputError(f"--repeats: must be >= 1, got {a.repeats}")
     for opt, value, most in (
@@ -106,33 +113,43 @@ def cmd_bench(a: argparse.Namespace) -> int:
         raise InputError(f"--identify: must be >= 1, got {a.identify_seeds}")
     if a.threads is not None and a.threads < 1:
         raise InputError(f"--threads: must be >= 1, got {a.threads}")
-    if a.identify_seeds:
-        import json
 
+
+def cmd_bench(a: argparse.Namespace) -> int:
+    _check_args(a)
+    if a.pools:
+        from rig.tools.bench.pool import format_pools, pool_bench
+
+        r = pool_bench(repeats=a.repeats)
+        print(json.dumps(r, indent=2) if a.json else format_pools(r))
+        return 0
+    if a.identify_seeds:
         from rig.tools.bench.identify import format_goals, identify_goals
 
         r = identify_goals(threads=a.threads, seeds=a.identify_seeds)
         print(json.dumps(r, indent=2) if a.json else format_goals(r))
         return 0
     if a.campaign or a.tuned:
-        import json
-
-        from rig.tools.bench.campaign import campaign_bench, format_campaign
-        from rig.tools.bench.tuned import format_tuned, tuned_comparison
-
-        if a.tuned is not None:
-            load_overrides_file(a.tuned)  # a bad file is one line before anything runs
-        r = {}
-        if a.campaign:
-            r["campaign"] = campaign_bench(robustness=a.robustness, repeats=a.repeats)
-        if a.tuned is not None:
-            r["tuned"] = tuned_comparison(a.tuned)
-        if a.json:
-            print(json.dumps(r, indent=2))
-        else:
-            if "campaign" in r:
-                print(format_campaign(r["campaign"]))
-            if "tuned" in r:
-                print(format_tuned(r["tuned"]))
-        return 0
+        return _campaign_and_tuned(a)
     return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s)
+
+
+def _campaign_and_tuned(a: argparse.Namespace) -> int:
+    from rig.tools.bench.campaign import campaign_bench, format_campaign
+    from rig.tools.bench.tuned import format_tuned, tuned_comparison
+
+    if a.tuned is not None:
+        load_overrides_file(a.tuned)  # a bad file is one line before anything runs
+    r = {}
+    if a.campaign:
+        r["campaign"] = campaign_bench(robustness=a.robustness, repeats=a.repeats)
+    if a.tuned is not None:
+        r["tuned"] = tuned_comparison(a.tuned)
+    if a.json:
+        print(json.dumps(r, indent=2))
+    else:
+        if "campaign" in r:
+            print(format_campaign(r["campaign"]))
+        if "tuned" in r:
+            print(format_tuned(r["tuned"]))
+    return 0
