@@ -1,9 +1,10 @@
 """One run of a batch — a suite's case, a study's, a campaign's point, a tune's trial run — as every batch command
 runs it: the profile made, the run, and the outcome, never raising; and the rows the commands keep of it.
 
-:func:`execute` is the only place a batch catches what a run raises and the only place it reads a run's record
-(:attr:`Ran.metrics`, :attr:`Ran.loop`). The rows differ by command because their files do: a suite's row (in
-``summary.json``) nests the record's sections, a campaign's (``campaign.parquet``) is flat.
+:func:`execute` is the only place a batch catches what a run raises, and this module the only place a batch reads
+what the run's record says (:attr:`Ran.metrics`, :attr:`Ran.loop`, the measurements). The rows differ by command
+because their files do: a suite's row (in ``summary.json``) nests the record's sections, a campaign's
+(``campaign.parquet``) is flat.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ class Ran:
     outcome: str
     reason: str
     wall_s: float
-    profile: str = ""  # the profile's name; empty when it could not be made
+    profile: str = ""  # the profile's name when the run returned; empty when it raised or never began
     record: dict[str, Any] = field(default_factory=dict)
     out_dir: Optional[Path] = None
     held_signals: list[str] = field(default_factory=list)

@@ -19,6 +19,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -57,17 +58,32 @@ def in_job() -> Iterator[None]:
 
 
 def _worker_init() -> None:
-    """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one; an
-    idle worker has nothing to save and simply exits."""
+    """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one. An
+    idle worker stays: it starts nothing more and leaves when the pool shuts down (a worker that exits by itself
+    would break the pool, and the pool's break would end the others' runs without their records)."""
 
     def on_signal(signum, frame):
         stop()
-        if not _IN_JOB:
-            os._exit(128 + signum)
-        raise KeyboardInterrupt
+        if _IN_JOB:
+            raise KeyboardInterrupt
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked since the worker started: now handled
+
+
+_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+@contextlib.contextmanager
+def _stop_signals_blocked() -> Iterator[None]:
+    """SIGINT and SIGTERM held back while worker processes start: they inherit the mask, so a signal that reaches
+    one before :func:`_worker_init` ran waits for its handler instead of killing it (which would break the pool)."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 @contextlib.contextmanager
@@ -117,11 +133,13 @@ def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row]
 
     On Ctrl-C or SIGTERM: queued jobs are cancelled, the signal is passed on to every worker (its run ends ABORTED
     with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the
-    caller.
+    caller. A worker that died (or was killed while it started) breaks the pool: the rows still under way are lost,
+    but every run's record is still completed before its worker goes.
     """
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
-    futures = [pool.submit(fn, *a) for a in args]
+    with _stop_signals_blocked():  # the workers start on the first submits
+        futures = [pool.submit(fn, *a) for a in args]
     interrupted = False
     try:
         with stop_on_signals():
@@ -133,23 +151,28 @@ def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row]
         interrupted = True
         print(f"rig: suite: a worker process died ({e}); the runs it held end without a summary row", file=sys.stderr)
     if interrupted:
-        _stop_workers(futures, on_row, grace_s)
+        _stop_workers(pool, futures, on_row, grace_s)
     pool.shutdown(wait=True, cancel_futures=True)
     return interrupted
 
 
-def _stop_workers(futures: list[cf.Future], on_row: Callable[[Row], None], grace_s: float) -> None:
+def _stop_workers(
+    pool: cf.ProcessPoolExecutor, futures: list[cf.Future], on_row: Callable[[Row], None], grace_s: float
+) -> None:
     with held():  # the shutdown must not itself be cut short
+        deadline = time.monotonic() + grace_s
         for f in futures:
             f.cancel()
-        workers = mp.active_children()  # the pool's processes, started (or still starting) by this one
-        for w in workers:
+        for w in mp.active_children():  # the pool's processes, started (or still starting) by this one
             with contextlib.suppress(ProcessLookupError, OSError):
                 os.kill(w.pid, signal.SIGTERM)
         done, _ = cf.wait([f for f in futures if not f.cancelled()], timeout=grace_s)
         for f in done:
             if not f.cancelled() and f.exception() is None:
                 on_row(f.result())
-        for w in mp.active_children():  # whatever did not stop in time
-            w.kill()
-            w.join(5)
+        pool.shutdown(wait=False, cancel_futures=True)  # the idle workers leave
+        for w in mp.active_children():  # a worker of a broken pool may still be completing its run's record
+            w.join(max(0.0, deadline - time.monotonic()))
+            if w.is_alive():  # whatever did not stop in time
+                w.kill()
+                w.join(5)

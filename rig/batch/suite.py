@@ -20,9 +20,9 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Literal, Optional
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 from tabulate import tabulate
 from tqdm import tqdm
 
@@ -34,6 +34,7 @@ from rig.core.formats import fmt_number
 from rig.core.naming import safe_name
 from rig.core.yamlio import short_repr
 from rig.profile.load import Profile, load_profile
+from rig.profile.models import StrictModel
 from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
@@ -43,10 +44,8 @@ SUMMARY_MD = "summary.md"
 TABLE_METRICS = ("s1rms_mm", "s1m_mm", "s1r_pct", "true_s1rms_mm", "convergence_s")
 
 
-class SuiteSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
-
-    schema_version: int = Field(ge=1, le=1)
+class SuiteSpec(StrictModel):
+    schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
     description: str = ""
     controllers: list[str] = Field(default_factory=lambda: ["baseline"], min_length=1)
