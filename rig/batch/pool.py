@@ -1,9 +1,10 @@
 """The worker processes of a suite (and of a study, which runs on them): ``--jobs N`` processes of the machine the
 suite runs on, or this process for one job.
 
-Why not the campaign's Dask cluster: a suite is one machine by definition, and on it this pool starts faster and
-ends better — Ctrl-C or SIGTERM reaches every run under way, which ends ABORTED with a complete record, where a
-cancelled Dask task is lost (README, "How it is built": the figures of ``rig bench --pools``).
+Why not the campaign's Dask cluster: a suite is one machine by definition; on it the throughput is the same and
+one job runs in this process without any start-up (``rig bench --pools``: README, "How it is built"), and this
+pool ends better — Ctrl-C or SIGTERM reaches every run under way, which ends ABORTED with a complete record, where
+a Dask task runs in a worker thread no signal reaches and a cancelled one loses its run.
 
 A job is a function of plain arguments returning its row (:func:`rig.batch.jobs.suite_job`); it runs inside
 :func:`in_job` and starts nothing once :func:`stopping` is true: after a signal reached its process, or a run it
