@@ -12,8 +12,8 @@ import numpy as np
 from rig.identify.base import Base, noise_sigmas
 from rig.identify.params import OFFSET_BOUND_PA, OFFSET_SCALE_PA, TYPICAL_SCALE, field_bounds
 from rig.identify.recordings import Recording
-from rig.plant import kernels as K
 from rig.plant import resim
+from rig.plant.kernels import initial_state
 from rig.plant.params import PlantParams, pack
 
 
@@ -92,7 +92,7 @@ class Problem:
         init = r.init.copy()
         init[:, resim.R_PA] -= oa
         init[:, resim.R_PB] -= ob
-        first = K.initial_state(P, float(init[0, resim.R_X]), p.pb0_over_ps)
+        first = initial_state(P, float(init[0, resim.R_X]), p.pb0_over_ps)
         pred = np.empty((r.n, 3))
         pred[0] = r.y[0]
         resim.simulate_segments(
@@ -129,6 +129,22 @@ class Problem:
         return np.concatenate(
             [self.residuals_of(theta, i, self.predict(theta, i, work)) for i in range(len(self.recs))]
         )
+
+    def costs(self, thetas: list[np.ndarray]) -> list[float]:
+        """The cost (sum of squared weighted residuals) at each of ``thetas``, in parallel threads (the kernel
+        releases the GIL); each counts as an evaluation, none is cached."""
+
+        def cost(theta: np.ndarray) -> float:
+            r = self._residuals(theta, resim.new_work())
+            return float(r @ r)
+
+        if self.threads > 1:
+            with cf.ThreadPoolExecutor(max_workers=self.threads) as pool:
+                out = list(pool.map(cost, thetas))
+        else:
+            out = [cost(t) for t in thetas]
+        self.evals += len(thetas)
+        return out
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """The weighted residual vector (cached for the last ``theta``); counts and times each evaluation."""

@@ -4,16 +4,15 @@ the data cannot determine, named with the reason.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from rig.core.formats import fmt_number
 from rig.identify.params import RCOND, UNDETERMINED_REL_SE
 from rig.identify.problem import Problem
-from rig.plant import resim
 
 
 @dataclass
@@ -91,17 +90,7 @@ def rugged_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[
             t = theta.copy()
             t[j] = min(max(theta[j] + f * w, prob.lb[j]), prob.ub[j])
             pts.append(t)
-
-        def cost(t):
-            rr = prob._residuals(t, resim.new_work())
-            return float(rr @ rr)
-
-        if prob.threads > 1:
-            with cf.ThreadPoolExecutor(max_workers=prob.threads) as pool:
-                costs = list(pool.map(cost, pts))
-        else:
-            costs = [cost(t) for t in pts]
-        prob.evals += len(pts)
+        costs = prob.costs(pts)
         d = np.array([t[j] - theta[j] for t in pts] + [0.0])
         c = np.array(costs + [c0])
         A = np.column_stack([np.ones_like(d), d, d * d])
@@ -111,9 +100,9 @@ def rugged_se(prob: Problem, theta: np.ndarray, stats: dict[str, Any]) -> tuple[
         width = math.sqrt(scatter / a) if a > 0 else w
         if width > se[j]:
             notes[j] = (
-                f"the cost along it is rugged (rms scatter {scatter:.3g} about a quadratic over ±{_fmt(w)}): its "
-                f"standard error includes the width {_fmt(width)} of the region the fit could have stopped in "
-                f"(the Jacobian alone gives {_fmt(se[j])})"
+                f"the cost along it is rugged (rms scatter {scatter:.3g} about a quadratic over ±{fmt_value(w)}): its "
+                f"standard error includes the width {fmt_value(width)} of the region the fit could have stopped in "
+                f"(the Jacobian alone gives {fmt_value(se[j])})"
             )
             se[j] = math.hypot(se[j], width)
     return se, notes
@@ -144,11 +133,12 @@ def undetermined(prob: Problem, stats: dict[str, Any]) -> dict[int, str]:
             j = int(np.argmax(np.abs(corr)))
             partner = f"; correlation {corr[j]:+.3f} with {prob.labels[j]}" if abs(corr[j]) > 0.9 else ""
             out[i] = (
-                f"standard error {_fmt(se, prob.names[i])} exceeds {UNDETERMINED_REL_SE:.0%} of its scale "
-                f"{_fmt(prob.scale[i], prob.names[i])}{partner}"
+                f"standard error {fmt_value(se)} exceeds {UNDETERMINED_REL_SE:.0%} of its scale "
+                f"{fmt_value(prob.scale[i])}{partner}"
             )
     return out
 
 
-def _fmt(v: float, name: str = "") -> str:
-    return f"{v:.4g}"
+def fmt_value(v: float) -> str:
+    """A parameter's value or standard error in a message: 4 significant digits."""
+    return fmt_number(float(v), significant=4)
