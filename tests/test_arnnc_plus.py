@@ -26,14 +26,11 @@ from rig.controllers.backstepping.layout import (
 )
 from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, ARNNCPlusParams, BacksteppingParams, pack_params
 from rig.controllers.base import sinusoid_trajectory
+from rig.core.formats import set_text
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
 ALL_OFF = {k: v for sw in ARNNC_PLUS_SWITCHES.values() for k, v in sw.items()}
-
-
-def _yaml(v):
-    return ("true" if v else "false") if isinstance(v, bool) else str(v)
 
 
 def test_arnnc_plus_is_registered_on_the_backstepping_core():
@@ -74,7 +71,7 @@ def _packed(params) -> dict[str, float]:
 
 
 def test_with_every_switch_off_arnnc_plus_is_arnnc_bit_for_bit(tmp_path):
-    over = [f"controller.params.arnnc_plus.{k}={_yaml(v)}" for k, v in ALL_OFF.items()]
+    over = [f"controller.params.arnnc_plus.{k}={set_text(v)}" for k, v in ALL_OFF.items()]
     a = run(RunRequest(make_profile(SHORT_PROFILE), controller="arnnc", seed=3, logs_root=tmp_path))
     b = run(RunRequest(make_profile(SHORT_PROFILE, over), controller="arnnc_plus", seed=3, logs_root=tmp_path))
     sa, sb = read_signals(a.out_dir), read_signals(b.out_dir)

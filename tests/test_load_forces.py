@@ -105,13 +105,13 @@ def test_load_force_arrays():
 def test_load_forces_on_the_can_path(tmp_path):
     prof = _hold("disturbances: [{kind: force_step, force_n: 50, start_s: 0.5, end_s: 2}]\n", ["duration_s=2"])
     with pytest.raises(InputError, match="on a bench the load is physical") as e:
-        plan_run(RunRequest(prof, backend="socketcan", backend_options={"interface": "virtual", "channel": "lf0"}))
+        plan_run(RunRequest(prof, backend="can", backend_options={"interface": "virtual", "channel": "lf0"}))
     assert "\n" not in str(e.value)
     # the emulator is the simulated plant behind the bus: it applies the load, as the sim backend does
     can = run(
         RunRequest(
             prof,
-            backend="socketcan",
+            backend="can",
             out_dir=tmp_path / "can",
             rerun="off",
             backend_options={"interface": "virtual", "channel": "lf1", "emulator": True},

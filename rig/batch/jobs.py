@@ -19,6 +19,7 @@ from typing import Any, Optional
 from rig.batch import pool
 from rig.profile.load import Profile, load_profile
 from rig.profile.overlays import PlantOverlay
+from rig.record.schema import Outcome
 from rig.run.plan import Announce, RunRequest
 from rig.run.supervisor import run
 
@@ -79,9 +80,9 @@ def execute(
             )
         )  # fmt: skip
     except KeyboardInterrupt:
-        return Ran("ABORTED", not_started, time.perf_counter() - t0)
+        return Ran(Outcome.ABORTED, not_started, time.perf_counter() - t0)
     except Exception as e:  # noqa: BLE001 - one run must not stop the batch
-        return Ran("ERROR", f"{type(e).__name__}: {e}", time.perf_counter() - t0)
+        return Ran(Outcome.ERROR, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
     return Ran(
         res.outcome, res.reason, time.perf_counter() - t0, prof.name, res.record, res.out_dir, list(res.held_signals)
     )
@@ -122,12 +123,12 @@ def suite_job(
     process is stopping; a run that ends ABORTED, or with signals held, stops the process's later ones."""
     with pool.in_job():
         if pool.stopping():
-            return suite_row(Path(profile_path).stem, controller, Ran("ABORTED", NOT_STARTED, 0.0), out_dir)
+            return suite_row(Path(profile_path).stem, controller, Ran(Outcome.ABORTED, NOT_STARTED, 0.0), out_dir)
         ran = execute(
             lambda: load_profile(profile_path, overrides, plant_overlay=plant_overlay),
             controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite,
         )  # fmt: skip
-        if ran.outcome == "ABORTED" or ran.held_signals:
+        if ran.outcome == Outcome.ABORTED or ran.held_signals:
             pool.stop()
         return suite_row(Path(profile_path).stem, controller, ran, out_dir)
 

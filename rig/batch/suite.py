@@ -38,6 +38,7 @@ from rig.profile.models import StrictModel
 from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
+from rig.record.schema import ENDED, Outcome, counts_exit_status
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -141,7 +142,7 @@ def run_suite(
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
         "cases_planned": len(cases),
-        "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")},
+        "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
     }
     summary["report"] = [str(p.name) for p in write_paper_report(summary, out_dir)]
@@ -191,7 +192,7 @@ def summary_markdown(summary: dict) -> str:
         tabulate(body, headers=head, tablefmt="github", disable_numparse=True),
         "",
     ]
-    bad = [r for r in summary["runs"] if r["outcome"] != "PASS"]
+    bad = [r for r in summary["runs"] if r["outcome"] != Outcome.PASS]
     if bad:
         lines += ["## Not passed", ""]
         lines += [f"- `{r['profile']}` × `{r['controller']}`: **{r['outcome']}** — {r['reason']}" for r in bad]
@@ -207,17 +208,17 @@ def write_junit(summary: dict, path: Path) -> None:
         "testsuite",
         name=f"rig.{summary['suite']}",
         tests=str(len(runs)),
-        failures=str(c["FAIL"]),
-        errors=str(c["ERROR"] + c["ABORTED"]),
+        failures=str(c[Outcome.FAIL]),
+        errors=str(c[Outcome.ERROR] + c[Outcome.ABORTED]),
         time=f"{summary['wall_s']:.3f}",
     )
     for r in runs:
         case = ET.SubElement(
             suite, "testcase", classname=r["profile"], name=r["controller"], time=f"{r.get('wall_s', 0.0):.3f}"
         )
-        if r["outcome"] == "FAIL":
+        if r["outcome"] == Outcome.FAIL:
             ET.SubElement(case, "failure", message=r["reason"]).text = r["reason"]
-        elif r["outcome"] in ("ERROR", "ABORTED"):
+        elif r["outcome"] in (Outcome.ERROR, Outcome.ABORTED):
             ET.SubElement(case, "error", message=f"{r['outcome']}: {r['reason']}").text = r["reason"]
         ET.SubElement(case, "system-out").text = f"record: {r['out_dir']}"
     path = Path(path)
@@ -226,9 +227,5 @@ def write_junit(summary: dict, path: Path) -> None:
 
 
 def suite_exit_status(summary: dict) -> int:
-    c = summary["counts"]
-    if c["ERROR"] or c["ABORTED"] or summary["interrupted"]:
-        return 3
-    if c["FAIL"]:
-        return 1
-    return 0
+    """The suite's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
+    return counts_exit_status(summary["counts"], summary["interrupted"])

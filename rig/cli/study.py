@@ -11,6 +11,7 @@ from rig.cli.common import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
+from rig.record.schema import FINISHED
 
 
 def register(sub) -> None:
@@ -65,7 +66,7 @@ def cmd_study(a: argparse.Namespace) -> int:
         out = a.out or stamped_dir("study", study.spec.name)
         res = run_study(study, out, jobs=a.jobs, sections=sections, keep_signals=a.keep_signals, progress=not a.quiet)
     an = res["analysis"]
-    errors = sum(1 for r in res["runs"] if r["outcome"] not in ("PASS", "FAIL"))
+    errors = sum(1 for r in res["runs"] if r["outcome"] not in FINISHED)
     n = len(res["runs"])
     print(
         f"study {study.spec.name}: {n}/{res['runs_planned']} runs in {res['wall_s']:.1f} s wall with {a.jobs} "

@@ -20,6 +20,7 @@ from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
+from rig.record.schema import Outcome
 
 
 def register(sub) -> None:
@@ -126,5 +127,5 @@ def _print_summary(summary: dict) -> None:
         + (" (interrupted)" if summary["interrupted"] else "")
     )
     for r in summary["runs"]:
-        if r["outcome"] != "PASS":
+        if r["outcome"] != Outcome.PASS:
             print(f"  {r['outcome']} {r['profile']} × {r['controller']}: {r['reason']}")

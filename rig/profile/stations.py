@@ -4,7 +4,7 @@
 A station file holds ``schema_version: 1`` (optional), ``name``, ``description``, a ``backend:`` mapping with the
 keys a profile's ``backend:`` section takes (interface, channel, bitrate, emulator, ...) and/or a ``plant:`` overlay
 (``plant: {params: {...}}``, as ``rig identify`` writes for this bench's cylinder). ``rig validate`` checks one like a
-profile: the backend options by the backend they name (``socketcan`` unless said otherwise) without opening
+profile: the backend options by the backend they name (``can`` unless said otherwise) without opening
 anything, the plant overlay field by field.
 """
 
@@ -24,7 +24,7 @@ from rig.profile.models import StrictModel
 from rig.profile.overlays import plant_overlay_from_data
 from rig.profile.specfile import read_spec, validate_spec
 
-DEFAULT_BACKEND = "socketcan"
+DEFAULT_BACKEND = "can"
 
 
 class StationSpec(StrictModel):

@@ -26,11 +26,6 @@ def utc_now() -> str:
     return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
-def utc_stamp() -> str:
-    """A UTC time usable in a directory name."""
-    return datetime.now(UTC).strftime("%Y%m%dT%H%M%S_%fZ")
-
-
 def _jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}

@@ -44,6 +44,8 @@ class Verdict(StrEnum):
 
 #: the outcomes of a run that ran to its end: its criteria decided
 FINISHED = (Outcome.PASS, Outcome.FAIL)
+#: the outcomes a run ends with (every one but RUNNING)
+ENDED = (Outcome.PASS, Outcome.FAIL, Outcome.ERROR, Outcome.ABORTED)
 
 #: The exit status of every command, in one table (a later change of the contract is a change here only).
 #:

@@ -17,6 +17,7 @@ from rig.core.formats import fmt_number
 from rig.core.metrics import finite_or_none as _num
 from rig.core.naming import safe_name
 from rig.record.files import write_text
+from rig.record.schema import ENDED, Outcome
 
 SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
 #: at most this many "metric against a parameter" figures
@@ -43,8 +44,13 @@ def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> li
         groups.setdefault(g, []).append(r)
     out = []
     for g, rs in groups.items():
-        counts = {k: sum(1 for r in rs if r.get("outcome") == k) for k in ("PASS", "FAIL", "ERROR", "ABORTED")}
-        entry: dict[str, Any] = {"controller": g[-1], "n": len(rs), **counts, "pass_fraction": counts["PASS"] / len(rs)}
+        counts = {k: sum(1 for r in rs if r.get("outcome") == k) for k in ENDED}
+        entry: dict[str, Any] = {
+            "controller": g[-1],
+            "n": len(rs),
+            **counts,
+            "pass_fraction": counts[Outcome.PASS] / len(rs),
+        }
         if by_profile:
             entry["profile"] = g[0]
         for m in SUMMARY_METRICS:
@@ -123,7 +129,7 @@ def _worst_runs(rows: list[dict[str, Any]], stats: list[dict[str, Any]], swept: 
 
 
 def _errors(rows: list[dict[str, Any]], listed: int = 20) -> list[str]:
-    bad = [r for r in rows if r.get("outcome") in ("ERROR", "ABORTED")]
+    bad = [r for r in rows if r.get("outcome") in (Outcome.ERROR, Outcome.ABORTED)]
     if not bad:
         return []
     lines = ["## Errors", ""]

@@ -23,10 +23,11 @@ from rig.batch.campaign.worker import run_point
 from rig.batch.jobs import announce_stderr, task_row
 from rig.core.errors import Aborted, InputError
 from rig.record import files as records
+from rig.record.schema import ENDED, Outcome, counts_exit_status
 from rig.run.interrupts import interruptible
 
 Announce = Callable[[str], None]
-OUTCOMES = ("PASS", "FAIL", "ERROR", "ABORTED")
+OUTCOMES = ENDED
 
 
 def check_campaign_dir(out_dir: Path, resume: bool) -> None:
@@ -111,7 +112,7 @@ def _todo(
     per-run files are kept)."""
     earlier = read_rows(out_dir) if resume else {}
     plan_keys = {t["key"] for t in campaign.tasks}
-    done_outcomes = DONE if retry_errors else (*DONE, "ERROR")
+    done_outcomes = DONE if retry_errors else (*DONE, Outcome.ERROR)
     finished = {k: r for k, r in earlier.items() if k in plan_keys and r.get("outcome") in done_outcomes}
     todo = [t for t in campaign.tasks if t["key"] not in finished]
     if campaign.spec.keep != "metrics" or any(t["keep"] != "metrics" for t in todo):
@@ -218,7 +219,7 @@ def _write_outputs(
 def lost_row(task: dict[str, Any], error: BaseException) -> dict[str, Any]:
     """The ERROR row of a task whose worker died or that could not run (what Dask returned instead of a row)."""
     row = task_row(task)
-    row.update({"outcome": "ERROR", "reason": f"{type(error).__name__}: {error}", "worker": None})
+    row.update({"outcome": Outcome.ERROR, "reason": f"{type(error).__name__}: {error}", "worker": None})
     row["finished_utc"] = records.utc_now()
     return row
 
@@ -273,9 +274,5 @@ def _execute(
 
 
 def campaign_exit_status(summary: dict[str, Any]) -> int:
-    c = summary["counts"]
-    if summary["interrupted"] or c["ERROR"] or c["ABORTED"]:
-        return 3
-    if c["FAIL"]:
-        return 1
-    return 0
+    """The campaign's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
+    return counts_exit_status(summary["counts"], summary["interrupted"])

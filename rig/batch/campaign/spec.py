@@ -10,6 +10,7 @@ from pydantic import Field, field_validator, model_validator
 
 from rig.core.metrics import TRACKING_METRICS
 from rig.profile.specfile import SpecModel
+from rig.record.schema import FINISHED
 
 PARQUET = "campaign.parquet"
 ROWS_LOG = "rows.jsonl"
@@ -17,7 +18,7 @@ PLAN_JSON = "campaign.json"
 RUNS_DIR = "runs"
 KEEP = ("metrics", "signals", "all")
 #: outcomes that count as done when resuming (ERROR too, unless --retry-errors)
-DONE = ("PASS", "FAIL")
+DONE = FINISHED
 METRIC_COLUMNS = (
     *TRACKING_METRICS,
     *(f"true_{m}" for m in TRACKING_METRICS),

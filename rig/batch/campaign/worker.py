@@ -17,6 +17,7 @@ from rig.controllers import controller_class
 from rig.drivers import backend_class
 from rig.profile.load import profile_from_data
 from rig.record import files as records
+from rig.record.schema import Outcome
 
 _WORKER_RUNS = 0
 #: what :func:`load_kernels` did in this process (empty until it ran)
@@ -154,7 +155,7 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     _WORKER_RUNS += 1
     t0 = time.perf_counter()
     row = task_row(task)
-    row.update({"outcome": "ERROR", "reason": "", "worker": _worker_name(), "worker_seq": _WORKER_RUNS})
+    row.update({"outcome": Outcome.ERROR, "reason": "", "worker": _worker_name(), "worker_seq": _WORKER_RUNS})
     keep = task.get("keep", "metrics")
     tmp: Optional[str] = None
     try:
@@ -175,7 +176,7 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
             if keep != "metrics":
                 row["run_dir"] = str(out)
     except Exception as e:  # noqa: BLE001 - no run directory: one point must not stop the campaign
-        row["outcome"], row["reason"] = "ERROR", f"{type(e).__name__}: {e}"
+        row["outcome"], row["reason"] = Outcome.ERROR, f"{type(e).__name__}: {e}"
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -14,6 +14,7 @@ from rig.batch.study.spec import ReadingSpec, Study, StudySpec, WarmStartSpec, r
 from rig.batch.table3 import PAPER_CONTROLLERS, PAPER_TABLE3
 from rig.core.formats import set_text
 from rig.profile.load import load_profile
+from rig.record.schema import FINISHED
 
 
 def _paper(case: str, c: str) -> float | None:
@@ -22,7 +23,7 @@ def _paper(case: str, c: str) -> float | None:
 
 
 def _s1(row: dict[str, Any] | None) -> float | None:
-    if row is None or row["outcome"] not in ("PASS", "FAIL"):
+    if row is None or row["outcome"] not in FINISHED:
         return None
     return (row.get("metrics") or {}).get("s1rms_mm")
 
@@ -48,7 +49,7 @@ def reading_stats(rows: list[dict[str, Any]], cases: list[str], seeds: list[int]
                 if r is None:
                     continue
                 total += 1
-                if r["outcome"] not in ("PASS", "FAIL"):
+                if r["outcome"] not in FINISHED:
                     errors += 1
                     fails.setdefault(case, []).append(f"{c} s{s} {r['outcome']}")
                     log_ratio += math.log(1e3)
@@ -92,7 +93,7 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
             if r is None:
                 continue
             p = _paper(case, c)
-            if r["outcome"] not in ("PASS", "FAIL"):
+            if r["outcome"] not in FINISHED:
                 failed.append(f"{c.upper()} ERROR (s{s})")
                 worst = (math.inf, r) if worst is None or worst[0] < math.inf else worst
                 continue
@@ -194,7 +195,7 @@ def analyse(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                     f"{r['controller']} s{r['seed']}: "
                     + physical_reason(r.get("signature", {}), r["outcome"], r["reason"])
                     for r in gr
-                    if r["group"] == g.name and r["outcome"] not in ("PASS", "FAIL")
+                    if r["group"] == g.name and r["outcome"] not in FINISHED
                 ]
             }
             for g in spec.generalisation.cases

@@ -14,6 +14,7 @@ import numpy as np
 from rig.batch.study.spec import ON_STOP_M
 from rig.controllers import controller_class
 from rig.core.metrics import in_window
+from rig.record.schema import Outcome
 
 
 def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
@@ -217,7 +218,7 @@ def _theta_bounds(record: dict[str, Any]) -> tuple[list[float], list[float]] | N
 
 def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:
     """One line on what the run's signals show, most telling first (the rule of thumb is stated, not tuned)."""
-    if outcome == "ERROR":
+    if outcome == Outcome.ERROR:
         return f"ended ERROR: {reason.split(' at t = ')[0]}" + (
             f" at t = {reason.split(' at t = ')[1]}" if " at t = " in reason else ""
         )

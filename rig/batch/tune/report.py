@@ -9,6 +9,7 @@ from typing import Any
 from rig.batch.tune.spec import BEST_FILE, Tune, best_overrides
 from rig.core.formats import fmt_number
 from rig.record import files as records
+from rig.record.schema import Outcome, aggregate_exit_status
 
 
 def write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dict[str, Any]) -> None:
@@ -106,8 +107,6 @@ def _v(v: Any) -> str:
 
 
 def tune_exit_status(summary: dict[str, Any]) -> int:
-    if summary["interrupted"]:
-        return 3
-    if not summary["controllers"] or any("best" not in r for r in summary["controllers"].values()):
-        return 3
-    return 0
+    """The tuning's exit status from the one table: a study that found no best trial counts as an error of the run."""
+    no_best = not summary["controllers"] or any("best" not in r for r in summary["controllers"].values())
+    return aggregate_exit_status([Outcome.ERROR] if no_best else [], summary["interrupted"])

@@ -48,6 +48,7 @@ from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate
 from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
 from rig.record import files as records
+from rig.record.schema import FINISHED, Outcome
 from rig.run.interrupts import interruptible
 
 
@@ -215,7 +216,7 @@ def _optimise(
             slot = flight[number]
             if not isinstance(result, dict):
                 lost = {"key": fut.key, "point": number, "profile": "?", "controller": ctl, "seed": -1}
-                row = task_row(lost) | {"outcome": "ERROR", "reason": f"{type(result).__name__}: {result}"}
+                row = task_row(lost) | {"outcome": Outcome.ERROR, "reason": f"{type(result).__name__}: {result}"}
             else:
                 row = result
             row["trial"] = number
@@ -227,7 +228,7 @@ def _optimise(
             trial = slot["trial"]
             values = [run_value(r, spec.objective) for r in slot["rows"]]
             value = aggregate(values, spec.objective.aggregate)
-            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in ("PASS", "FAIL"))
+            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in FINISHED)
             trial.set_user_attr("n_errors", errors)
             trial.set_user_attr("metric_mean", float(np.mean(values)))
             trial.set_user_attr(
@@ -354,7 +355,7 @@ def _validate(client: Any, tune: Tune, ctl: str, res: dict[str, Any], log: RowLo
             "mean": float(np.mean(vals)) if vals else None,
             "aggregate": aggregate(vals, tune.spec.objective.aggregate) if vals else None,
             "per_profile": {k: float(np.mean(v)) for k, v in per.items()},
-            "errors": sum(1 for r in rows if r.get("outcome") not in ("PASS", "FAIL")),
+            "errors": sum(1 for r in rows if r.get("outcome") not in FINISHED),
             "metric": metric,
         }
     b, t = out["base"]["mean"], out["best"]["mean"]

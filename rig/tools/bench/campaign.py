@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from rig.profile.catalog import shipped
+from rig.record.schema import Outcome
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -105,7 +106,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             return {
                 "run_wall_s": s["run_wall_s"],
                 "total_s": total,
-                "pass": s["counts"]["PASS"],
+                "pass": s["counts"][Outcome.PASS],
                 "first_runs_s": [r["wall_s"] for r in rows if r["worker_seq"] == 1],
                 "later_runs_s": [r["wall_s"] for r in rows if r["worker_seq"] > 1],
                 "first_run_jit_compiles": sum(r["jit_compiles"] or 0 for r in rows if r["worker_seq"] == 1),

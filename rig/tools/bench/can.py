@@ -21,7 +21,7 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
             RunRequest(
                 profile,
                 controller="arnnc",
-                backend="socketcan",
+                backend="can",
                 realtime=True,
                 out_dir=Path(tmp) / "run",
                 announce=lambda m: say(f"bench: realtime: {m}", quiet),

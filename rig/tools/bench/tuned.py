@@ -9,6 +9,7 @@ from typing import Any
 
 from rig.batch.suite import load_suite
 from rig.profile.catalog import shipped
+from rig.record.schema import FINISHED
 from rig.tools.bench.common import say
 
 
@@ -47,7 +48,7 @@ def tuned_comparison(best_file: Path, seeds: tuple[int, ...] = (1, 2, 3), quiet:
                     "mean_s1rms_mm": statistics.fmean(
                         r["s1rms_mm"] for r in rows if r["controller"] == c and r["s1rms_mm"] is not None
                     ),
-                    "errors": sum(1 for r in rows if r["controller"] == c and r["outcome"] not in ("PASS", "FAIL")),
+                    "errors": sum(1 for r in rows if r["controller"] == c and r["outcome"] not in FINISHED),
                     "per_case": {
                         prof.name: statistics.fmean(
                             r["s1rms_mm"]
