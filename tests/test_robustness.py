@@ -23,7 +23,7 @@ from rig.core.errors import InputError
 from rig.record import files as records
 from rig.run import plan as run_plan
 from rig.run import supervisor
-from rig.run import writers as W
+from rig.run import writers
 from rig.run.journal import JOURNAL_FILE, read_journal
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
@@ -199,13 +199,13 @@ def test_a_failure_computing_the_metrics_is_an_error_record_not_a_running_one(sh
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_while_the_record_is_written_is_held_until_it_is_complete(short_profile, tmp_path, monkeypatch, sig):
-    real = W.SignalsWriter.finish
+    real = writers.SignalsWriter.finish
 
     def interrupted(self, ctx):
         os.kill(os.getpid(), sig)  # arrives in the middle of writing the record's files
         return real(self, ctx)
 
-    monkeypatch.setattr(W.SignalsWriter, "finish", interrupted)
+    monkeypatch.setattr(writers.SignalsWriter, "finish", interrupted)
     res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off"))
     assert res.held_signals == [signal.Signals(sig).name]
     assert res.outcome == "PASS"  # the loop had finished: the run is complete, and says so
