@@ -22,8 +22,7 @@ from rig.cli import main
 from rig.core.errors import InputError
 from rig.record import files as records
 from rig.run import plan as run_plan
-from rig.run import supervisor
-from rig.run import writers
+from rig.run import supervisor, writers
 from rig.run.journal import JOURNAL_FILE, read_journal
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
