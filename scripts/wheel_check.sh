@@ -11,9 +11,12 @@ cd "$REPO"
 "$PY" -m build --outdir "$WORK/dist" . > "$WORK/build.log" 2>&1 || { cat "$WORK/build.log"; exit 1; }
 WHEEL="$(ls "$WORK"/dist/rig-*.whl)"
 SDIST="$(ls "$WORK"/dist/rig-*.tar.gz)"
-echo "built $(basename "$SDIST") and $(basename "$WHEEL") ($(unzip -l "$WHEEL" | tail -1 | awk '{print $2}') files)"
+# The listing is read once into a file: `unzip -l | grep -q` under pipefail fails whenever grep stops reading
+# before unzip has written everything (SIGPIPE), which is a race that a loaded CI box loses.
+unzip -l "$WHEEL" > "$WORK/listing.txt"
+echo "built $(basename "$SDIST") and $(basename "$WHEEL") ($(tail -1 "$WORK/listing.txt" | awk '{print $2}') files)"
 for must in rig/cli/__init__.py rig/drivers/can/daq.dbc rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml; do
-    unzip -l "$WHEEL" | grep -q " $must\$" || { echo "the wheel lacks $must"; exit 1; }
+    grep -q " $must\$" "$WORK/listing.txt" || { echo "the wheel lacks $must"; exit 1; }
 done
 "$PY" -m venv "$WORK/venv"
 "$WORK/venv/bin/python" -m pip install --quiet --disable-pip-version-check "$WHEEL"
@@ -22,7 +25,8 @@ cd "$WORK/elsewhere"
 export PATH="$WORK/venv/bin:$PATH"
 set -x
 rig --version
-rig list | grep -q "paper/sine_025hz "
+rig list > "$WORK/list.txt"
+grep -q "paper/sine_025hz " "$WORK/list.txt"
 rc=0; rig run paper/sine_025hz --set duration_s=4 --set metrics.window_s=2 --rerun off --out "$WORK/run" || rc=$?
 test "$rc" -le 1 && test -f "$WORK/run/record.json"
 rig check controller arnnc > /dev/null
