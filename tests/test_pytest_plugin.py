@@ -92,3 +92,13 @@ def test_an_interrupted_run_stops_the_session_with_its_record(tmp_path):
     rec = json.loads((tmp_path / "out/t/short_plug_Interrupts/record.json").read_text())
     assert rec["outcome"] == "ABORTED"
     assert not (tmp_path / "out/t/short_baseline").exists()  # nothing started after it
+
+
+def test_xdist_workers_share_one_record_directory(tmp_path):
+    suite = _suite(tmp_path, "baseline")
+    p = _pytest(tmp_path, "--rig-suite", str(suite), "-n", "2", "--junitxml", "j.xml")
+    assert p.returncode == 1, p.stdout + p.stderr  # strict fails
+    (root,) = (tmp_path / "logs").iterdir()  # the controlling process chose it, the workers wrote into it
+    assert sorted(d.name for d in (root / "t").iterdir()) == ["short_baseline", "strict_baseline"]
+    cases = [c for s in JUnitXml.fromfile(str(tmp_path / "j.xml")) for c in s]
+    assert len(cases) == 2 and all(c.child(Properties) is not None for c in cases)

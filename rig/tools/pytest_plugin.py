@@ -180,7 +180,7 @@ class RunItem(pytest.Item):
         self.row = suite_job(*args)
         self.user_properties += [
             ("record", self.row["out_dir"]),
-            ("outcome", self.row["outcome"]),
+            ("outcome", str(self.row["outcome"])),  # plain text: xdist sends the properties between processes
             ("seed", "" if seed is None else str(seed)),
             ("controller", self.controller),
             ("profile", self.profile.name),
