@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import re
 import subprocess
 import xml.etree.ElementTree as ET
 
@@ -132,7 +133,16 @@ def test_suite_with_jobs_and_junit(tmp_path, short_file):
     assert (tmp_path / "out" / "short_baseline" / "record.json").exists()
     assert "| short " in (tmp_path / "out" / "summary.md").read_text()
     junit = ET.parse(tmp_path / "j.xml").getroot()
-    assert junit.get("tests") == "2" and junit.get("failures") == "1"
+    assert junit.tag == "testsuites" and junit.get("tests") == "2" and junit.get("failures") == "1"
+    (ts,) = junit
+    assert ts.get("hostname") and re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", ts.get("timestamp"))
+    assert [(c.get("classname"), c.get("name")) for c in ts.iter("testcase")] == [
+        ("rig.t.short", "baseline"),
+        ("rig.t.short2", "baseline"),
+    ]
+    props = {p.get("name"): p.get("value") for p in ts.find("properties")}
+    assert props["controllers"] == "baseline" and props["rig.version"]
+    assert ts.find("testcase[@classname='rig.t.short2']/failure").get("message").startswith("s1rms_mm = ")
     assert "short2" in r.stdout and "FAIL" in r.stdout
     assert "MB written" in r.stdout  # how much it wrote
     assert not (tmp_path / "out" / "short_baseline" / "run.rrd").exists()  # suites record Rerun only on request

@@ -9,6 +9,7 @@ byte fails; a change meant to change a report regenerates its golden file with `
 from __future__ import annotations
 
 import json
+import re
 import sys
 import textwrap
 from pathlib import Path
@@ -33,13 +34,21 @@ def _paper_suite(tmp: Path) -> dict:
     return summary
 
 
+def _machine_free(xml: str) -> str:
+    """A JUnit file without what differs between machines and commits: host name and versions."""
+    xml = re.sub(r'hostname="[^"]*"', 'hostname="HOST"', xml)
+    xml = re.sub(r'\n *<property name="rig\.commit" value="[^"]*" />', "", xml)  # absent outside a checkout
+    return re.sub(r'(<property name="[a-z-]+\.(version|commit)" value=)"[^"]*"', r'\1"V"', xml)
+
+
 def suite_reports(tmp: Path) -> dict[str, str]:
     from rig.batch.suite import summary_markdown, summary_table, write_junit
     from rig.batch.table3 import table3_markdown
 
     summary = _paper_suite(tmp)
+    summary.setdefault("started_utc", "2026-01-01T12:00:00.000000Z")  # the recorded summary predates the field
     write_junit(summary, tmp / "junit.xml")
-    junit = (tmp / "junit.xml").read_text().replace(str(tmp), "TMP")
+    junit = _machine_free((tmp / "junit.xml").read_text().replace(str(tmp), "TMP"))
     interrupted = dict(summary, interrupted=True, runs=summary["runs"][:7])
     interrupted["runs"][3] = dict(interrupted["runs"][3], outcome="ABORTED", reason="interrupted")
     return {

@@ -19,6 +19,8 @@ from tabulate import tabulate
 from rig.core.errors import InputError
 from rig.core.metrics import TRACKING_METRICS
 from rig.core.metrics import finite_or_none as _num
+from rig.core.naming import safe_name
+from rig.record.junit import JUnitCase
 from rig.record.read import RunDir, flatten
 
 DEFAULT_METRICS = ("s1rms_mm", "s1m_mm")
@@ -177,6 +179,22 @@ def _fmt(v: Any) -> str:
         return f"{v:.6g}"
     s = str(v)
     return s if len(s) <= 60 else s[:57] + "…"
+
+
+def junit_cases(c: Comparison) -> list[JUnitCase]:
+    """The gated metrics of ``c`` as JUnit cases (classname ``rig.compare.<B's label as a name>``, e.g.
+    ``rig.compare.sine_025hz_drc_seed_1``; name the metric): a
+    regression a failure; every case carries A, B, B/A and the tolerance as properties."""
+    cases = []
+    for m in c.metrics:
+        if not m.gated:
+            continue
+        case = JUnitCase(f"rig.compare.{safe_name(c.b.label)}", m.name)
+        case.properties = {"a": m.a, "b": m.b, "ratio": m.ratio, "tolerance": c.tolerance, "verdict": m.verdict}
+        if m in c.regressed:
+            case.failure = f"{m.name} {m.verdict}: A {_fmt(m.a)} -> B {_fmt(m.b)} (tolerance {c.tolerance:g})"
+        cases.append(case)
+    return cases
 
 
 def comparison_text(c: Comparison) -> str:

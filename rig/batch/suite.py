@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import sys
 import time
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
@@ -38,6 +37,7 @@ from rig.profile.models import StrictModel
 from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
+from rig.record.junit import JUnitCase, junit_document, write_junit_file
 from rig.record.schema import ENDED, Outcome, counts_exit_status
 
 SUMMARY_JSON = "summary.json"
@@ -142,6 +142,7 @@ def run_suite(
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
         "cases_planned": len(cases),
+        "planned": [[p.name, c] for p, c in cases],
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
     }
@@ -201,29 +202,38 @@ def summary_markdown(summary: dict) -> str:
 
 
 def write_junit(summary: dict, path: Path) -> None:
-    """JUnit XML: one testcase per run (classname = profile, name = controller)."""
-    runs = summary["runs"]
-    c = summary["counts"]
-    suite = ET.Element(
-        "testsuite",
-        name=f"rig.{summary['suite']}",
-        tests=str(len(runs)),
-        failures=str(c[Outcome.FAIL]),
-        errors=str(c[Outcome.ERROR] + c[Outcome.ABORTED]),
-        time=f"{summary['wall_s']:.3f}",
-    )
-    for r in runs:
-        case = ET.SubElement(
-            suite, "testcase", classname=r["profile"], name=r["controller"], time=f"{r.get('wall_s', 0.0):.3f}"
-        )
+    """JUnit XML (:mod:`rig.record.junit`): one testcase per planned run, classname ``rig.SUITE.PROFILE``, name the
+    controller; FAIL a failure, ERROR an error, a run an interrupt stopped or never started skipped; properties
+    of the suite (seed, controllers, overrides, versions, commit) and of each run (outcome, record, metrics)."""
+    runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
+    planned = [tuple(pc) for pc in summary.get("planned", [])] or list(runs)
+    cases = []
+    for profile, controller in planned:
+        case = JUnitCase(f"rig.{summary['suite']}.{profile}", controller)
+        r = runs.get((profile, controller))
+        if r is None:
+            case.skipped = "not run: the suite was interrupted before this run started"
+            cases.append(case)
+            continue
+        case.time_s = r.get("wall_s", 0.0)
+        case.properties = {"outcome": r["outcome"], "record": r["out_dir"], "seed": summary["seed"]}
+        case.properties |= {f"metric.{k}": v for k, v in sorted((r.get("metrics") or {}).items())}
+        case.system_out = f"record: {r['out_dir']}"
         if r["outcome"] == Outcome.FAIL:
-            ET.SubElement(case, "failure", message=r["reason"]).text = r["reason"]
-        elif r["outcome"] in (Outcome.ERROR, Outcome.ABORTED):
-            ET.SubElement(case, "error", message=f"{r['outcome']}: {r['reason']}").text = r["reason"]
-        ET.SubElement(case, "system-out").text = f"record: {r['out_dir']}"
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    ET.ElementTree(suite).write(path, encoding="utf-8", xml_declaration=True)
+            case.failure = r["reason"]
+        elif r["outcome"] == Outcome.ERROR:
+            case.error = r["reason"]
+        elif r["outcome"] == Outcome.ABORTED:
+            case.skipped = f"interrupted: {r['reason']}"
+        cases.append(case)
+    props = {"suite.source": summary["source"], "seed": summary["seed"]}
+    props |= {"controllers": ",".join(summary["controllers"]), "overrides": " ".join(summary["overrides"])}
+    props["interrupted"] = summary["interrupted"]
+    doc = junit_document(
+        f"rig.{summary['suite']}", cases, time_s=summary["wall_s"], started_utc=summary.get("started_utc"),
+        properties=props,
+    )  # fmt: skip
+    write_junit_file(path, doc)
 
 
 def suite_exit_status(summary: dict) -> int:

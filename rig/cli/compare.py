@@ -6,9 +6,11 @@ import argparse
 import json
 from pathlib import Path
 
-from rig.analysis.compare import DEFAULT_METRICS, compare_runs, comparison_text
+from rig.analysis.compare import DEFAULT_METRICS, compare_runs, comparison_text, junit_cases
 from rig.analysis.plots import run_figure
+from rig.cli.junit import add_junit_arg
 from rig.core.errors import InputError
+from rig.record.junit import junit_document, write_junit_file
 from rig.record.read import open_run
 
 
@@ -42,6 +44,7 @@ def register(sub) -> None:
         help="allowed relative worsening (default 0.05 = 5 %%; 0: any worsening fails)",
     )
     p.add_argument("--json", action="store_true", help="the comparison as JSON")
+    add_junit_arg(p, "one case per gated metric; a regression a failure")
     p.add_argument("--plot", metavar="FILE.png", type=Path, help="the overlaid figure (default RUN_B/compare.png)")
     p.add_argument("--no-plot", action="store_true", help="no figure")
     p.set_defaults(handler=cmd_compare)
@@ -56,6 +59,10 @@ def cmd_compare(a: argparse.Namespace) -> int:
         if fig.suffix.lower() != ".png" or not fig.parent.is_dir():
             raise InputError(f"--plot {fig}: expected a .png file in an existing directory")
         run_figure([ra, rb], fig, title=f"A: {ra.label}  vs  B: {rb.label}")
+    if a.junit:
+        props = {"a.run_dir": ra.path, "b.run_dir": rb.path, "a.outcome": ra.outcome, "b.outcome": rb.outcome}
+        doc = junit_document("rig.compare", junit_cases(c), time_s=0.0, properties=props)
+        write_junit_file(a.junit, doc)
     if a.json:
         d = c.as_dict()
         d["figure"] = str(fig) if fig else None

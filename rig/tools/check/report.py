@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from rig.record.junit import JUnitCase
+
 PASS, FAIL, SKIP = "PASS", "FAIL", "SKIP"
 
 
@@ -52,6 +54,22 @@ class Report:
             "figures": self.figures,
             "checks": [c.__dict__ for c in self.checks],
         }
+
+
+def junit_cases(reports: list[Report]) -> list[JUnitCase]:
+    """The checks of ``reports`` as JUnit cases: classname ``rig.check.KIND.TARGET``, one case per check; FAIL a
+    failure, SKIP skipped, the detail the message; each report's figures as properties of its cases."""
+    cases = []
+    for r in reports:
+        props = {f"figure.{k}": v for k, v in sorted(r.figures.items()) if not isinstance(v, (dict, list))}
+        for c in r.checks:
+            case = JUnitCase(f"rig.check.{r.kind}.{r.target}", c.name, properties=props)
+            if c.status == FAIL:
+                case.failure = c.detail or "failed"
+            elif c.status == SKIP:
+                case.skipped = c.detail or "not checked"
+            cases.append(case)
+    return cases
 
 
 def exception_text(e: BaseException) -> str:

@@ -1,0 +1,23 @@
+"""``--junit FILE``, as every command that can gate a CI takes it: checked when the arguments are parsed, before
+anything runs, so a bad path never costs a run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def junit_path(text: str) -> Path:
+    """An argparse ``type``: the JUnit file's path; raises :class:`argparse.ArgumentTypeError` for a directory or a
+    path whose directory cannot be created."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a directory; give a file name such as {path / 'junit.xml'}")
+    parent = next((p for p in path.absolute().parents if p.exists()), None)
+    if parent is None or not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: its directory cannot be created ({parent} is not a directory)")
+    return path
+
+
+def add_junit_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--junit", metavar="FILE", type=junit_path, help=f"also write a JUnit XML report ({what})")

@@ -1,0 +1,126 @@
+"""JUnit XML as CI servers read it — one writer for every command that gates a CI (``rig suite``, ``rig check``,
+``rig compare``, ``rig replay``).
+
+The document follows the Ant/Jenkins form: a ``<testsuites>`` root with the totals, one ``<testsuite>`` with
+``name``, ``tests``, ``failures``, ``errors``, ``skipped``, ``time``, ``timestamp`` (UTC, ``YYYY-MM-DDTHH:MM:SS``,
+without a zone as the Ant schema has it) and ``hostname``; its ``<properties>`` (rig and library versions, the
+commit, and what the command adds), the ``<testcase>`` elements (``classname`` dotted, ``rig.<suite>.<profile>``
+for a suite, so Jenkins groups them as packages and classes), and empty ``<system-out>``/``<system-err>``, which
+the strict schema requires. A case holds at most one of ``<failure>`` (a verdict on the unit under test),
+``<error>`` (the tool or the bench failed) and ``<skipped>`` (never judged: an interrupt cut it off).
+"""
+
+from __future__ import annotations
+
+import platform
+import socket
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+
+from rig.core.provenance import git_state, rig_version
+
+
+@dataclass
+class JUnitCase:
+    """One test case. ``failure``, ``error`` and ``skipped`` are messages (at most one is set; none: passed);
+    ``time_s`` its duration (s); ``properties`` name → value, written as text."""
+
+    classname: str
+    name: str
+    time_s: float = 0.0
+    failure: str | None = None
+    error: str | None = None
+    skipped: str | None = None
+    properties: Mapping[str, object] = field(default_factory=dict)
+    system_out: str = ""
+
+
+def versions() -> dict[str, str]:
+    """The properties every rig JUnit file carries: rig, Python and key library versions, and the commit. The
+    versions are read from the installed metadata: nothing is imported (analysis must not import numba)."""
+    out = {"rig.version": rig_version(), "python.version": platform.python_version()}
+    for dist in ("numpy", "numba", "python-can"):
+        try:
+            out[f"{dist}.version"] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    g = git_state()
+    if g is not None:
+        out["rig.commit"] = str(g["commit"]) + ("-dirty" if g["dirty"] else "")
+    return out
+
+
+def junit_timestamp(utc_iso: str | None = None) -> str:
+    """``utc_iso`` (an ISO 8601 time, e.g. a record's ``started_utc``; now when None) in the Ant schema's form."""
+    t = datetime.fromisoformat(utc_iso.replace("Z", "+00:00")) if utc_iso else datetime.now(UTC)
+    if t.tzinfo is not None:
+        t = t.astimezone(UTC)
+    return t.strftime("%Y-%m-%dT%H:%M:%S")
+
+
+def _text(v: object) -> str:
+    return "" if v is None else str(v)
+
+
+def _properties(parent: ET.Element, props: Mapping[str, object]) -> None:
+    el = ET.SubElement(parent, "properties")
+    for k, v in props.items():
+        ET.SubElement(el, "property", name=str(k), value=_text(v))
+
+
+def junit_document(
+    name: str,
+    cases: Iterable[JUnitCase],
+    *,
+    time_s: float,
+    started_utc: str | None = None,
+    properties: Mapping[str, object] | None = None,
+) -> ET.ElementTree:
+    """The document of one test suite ``name`` (see the module); ``properties`` are added after :func:`versions`."""
+    cases = list(cases)
+    counts = {
+        "tests": len(cases),
+        "failures": sum(c.failure is not None for c in cases),
+        "errors": sum(c.error is not None for c in cases),
+        "skipped": sum(c.skipped is not None for c in cases),
+    }
+    totals = {k: str(v) for k, v in counts.items()}
+    root = ET.Element("testsuites", name=name, time=f"{time_s:.3f}", **totals)
+    suite = ET.SubElement(
+        root,
+        "testsuite",
+        name=name,
+        time=f"{time_s:.3f}",
+        timestamp=junit_timestamp(started_utc),
+        hostname=socket.gethostname(),
+        id="0",
+        **totals,
+    )
+    _properties(suite, {**versions(), **(properties or {})})
+    for c in cases:
+        case = ET.SubElement(suite, "testcase", classname=c.classname, name=c.name, time=f"{c.time_s:.3f}")
+        if c.properties:
+            _properties(case, c.properties)
+        for tag, msg in (("failure", c.failure), ("error", c.error), ("skipped", c.skipped)):
+            if msg is not None:
+                el = ET.SubElement(case, tag, message=msg.splitlines()[0] if msg else "")
+                if tag != "skipped":
+                    el.text = msg
+        if c.system_out:
+            ET.SubElement(case, "system-out").text = c.system_out
+    ET.SubElement(suite, "system-out")
+    ET.SubElement(suite, "system-err")
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def write_junit_file(path: Path | str, document: ET.ElementTree) -> Path:
+    """Write ``document`` to ``path`` (its directory created); returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    document.write(path, encoding="utf-8", xml_declaration=True)
+    return path

@@ -1,0 +1,95 @@
+"""JUnit files as CI servers read them (rig/record/junit.py): a suite cut off by an interrupt, rig check and
+rig compare; read back with junitparser, the way Jenkins-style tools read them."""
+
+from __future__ import annotations
+
+import json
+import re
+import xml.etree.ElementTree as ET
+
+from helpers import SHORT_PROFILE, rig
+from junitparser import Failure, JUnitXml, Skipped
+
+from rig.batch.suite import write_junit
+
+
+def _summary(tmp_path):
+    runs = [
+        {"profile": "step", "controller": "arc", "outcome": "PASS", "reason": "ok", "metrics": {"s1rms_mm": 0.5},
+         "out_dir": str(tmp_path / "step_arc"), "wall_s": 1.5},
+        {"profile": "step", "controller": "drc", "outcome": "ABORTED", "reason": "interrupted (Ctrl-C)",
+         "metrics": {}, "out_dir": str(tmp_path / "step_drc"), "wall_s": 0.7},
+    ]  # fmt: skip
+    return {
+        "suite": "paper", "source": "s.yaml", "controllers": ["arc", "drc"], "seed": 2, "overrides": [],
+        "started_utc": "2026-12-16T10:00:00.123456Z", "wall_s": 3.0, "interrupted": True, "cases_planned": 4,
+        "planned": [["step", "arc"], ["step", "drc"], ["sine", "arc"], ["sine", "drc"]], "runs": runs,
+        "counts": {"PASS": 1, "FAIL": 0, "ERROR": 0, "ABORTED": 1},
+    }  # fmt: skip
+
+
+def test_an_interrupted_suite_lists_what_it_did_not_judge_as_skipped(tmp_path):
+    write_junit(_summary(tmp_path), tmp_path / "j.xml")
+    xml = JUnitXml.fromfile(str(tmp_path / "j.xml"))
+    (suite,) = list(xml)
+    assert (suite.tests, suite.failures, suite.errors, suite.skipped) == (4, 0, 0, 3)
+    assert suite.timestamp == "2026-12-16T10:00:00" and suite.hostname
+    cases = {(c.classname, c.name): c for c in suite}
+    assert list(cases) == [("rig.paper.step", "arc"), ("rig.paper.step", "drc"), ("rig.paper.sine", "arc"),
+                           ("rig.paper.sine", "drc")]  # fmt: skip
+    assert cases["rig.paper.step", "arc"].is_passed
+    assert isinstance(cases["rig.paper.step", "drc"].result[0], Skipped)
+    assert "interrupted" in cases["rig.paper.step", "drc"].result[0].message
+    assert "not run" in cases["rig.paper.sine", "arc"].result[0].message
+    root = ET.parse(tmp_path / "j.xml").getroot()
+    assert root.tag == "testsuites" and root.get("skipped") == "3"
+    props = {p.get("name"): p.get("value") for p in root.find("testsuite/properties")}
+    assert props["seed"] == "2" and props["interrupted"] == "True" and props["rig.version"]
+    case_props = root.find("testsuite/testcase[@name='arc']/properties")
+    assert {p.get("name"): p.get("value") for p in case_props}["metric.s1rms_mm"] == "0.5"
+
+
+def test_rig_check_writes_junit_one_case_per_check(tmp_path):
+    r = rig(
+        "check", "controller", "baseline", "broken_plugins:OutOfRange", "--ticks", "200", "--junit", tmp_path / "c.xml"
+    )
+    assert r.returncode == 1, r.stderr  # OutOfRange does not conform
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "c.xml")))
+    cases = list(suite)
+    assert {c.classname for c in cases} == {
+        "rig.check.controller.baseline",
+        "rig.check.controller.broken_plugins:OutOfRange",
+    }
+    failed = [c for c in cases if c.result and isinstance(c.result[0], Failure)]
+    assert failed and all(c.classname.endswith("OutOfRange") for c in failed)
+    assert suite.failures == len(failed) and suite.tests == len(cases)
+
+
+def test_rig_compare_writes_junit_a_regression_a_failure(tmp_path):
+    (tmp_path / "p.yaml").write_text(SHORT_PROFILE)
+    for ctl, d in (("baseline", "a"), ("drc", "b")):
+        assert (
+            rig("run", tmp_path / "p.yaml", "--controller", ctl, "--seed", "1", "--out", tmp_path / d).returncode == 0
+        )
+    r = rig("compare", tmp_path / "a", tmp_path / "a", "--junit", tmp_path / "same.xml", "--no-plot")
+    assert r.returncode == 0, r.stderr
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "same.xml")))
+    assert suite.tests >= 1 and suite.failures == 0
+    a = json.loads((tmp_path / "a/record.json").read_text())["metrics"]["s1rms_mm"]
+    b = json.loads((tmp_path / "b/record.json").read_text())["metrics"]["s1rms_mm"]
+    worse, better = ("a", "b") if a > b else ("b", "a")
+    r = rig("compare", tmp_path / better, tmp_path / worse, "--junit", tmp_path / "worse.xml", "--no-plot")
+    assert r.returncode == 1, r.stdout + r.stderr
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "worse.xml")))
+    (case,) = [c for c in suite if c.name == "s1rms_mm"]
+    assert re.fullmatch(r"rig\.compare\.short_\w+_seed_1", case.classname)
+    assert isinstance(case.result[0], Failure) and "s1rms_mm regressed" in case.result[0].message
+
+
+def test_a_junit_path_that_cannot_be_written_is_refused_before_anything_runs(tmp_path):
+    (tmp_path / "f").write_text("x")
+    for cmd in (("check", "controller", "baseline"), ("compare", tmp_path, tmp_path)):
+        r = rig(*cmd, "--junit", tmp_path / "f" / "j.xml")
+        assert r.returncode == 2 and "--junit" in r.stderr and "cannot be created" in r.stderr, r.stderr
+        r = rig(*cmd, "--junit", tmp_path)
+        assert r.returncode == 2 and "is a directory" in r.stderr, r.stderr
