@@ -29,6 +29,7 @@ from rig.cli import (
     identify,
     plot,
     recover,
+    report,
     run,
     show,
     study,
@@ -43,8 +44,8 @@ from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
 
 #: the command modules, in --help order
 COMMANDS = (
-    run, suite, study, campaign, tune, identify, show, plot, compare, export, catalog, check, recover, view, emulator,
-    bench,
+    run, suite, study, campaign, tune, identify, show, plot, compare, export, report, catalog, check, recover, view,
+    emulator, bench,
 )  # fmt: skip
 
 
