@@ -23,7 +23,8 @@ import pyarrow.csv as pacsv
 
 from rig.core.errors import InputError, RigError
 from rig.record import files as records
-from rig.record.read import RunDir, matlab_name, unit_of
+from rig.record.read import RunDir, matlab_name
+from rig.record.units import unit_of
 
 FORMATS = ("csv", "mat", "parquet")
 

@@ -10,8 +10,9 @@ from typing import Any
 from tabulate import tabulate
 
 from rig.core.metrics import TRACKING_METRICS
-from rig.record.read import RunDir, open_run, unit_of
+from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
+from rig.record.units import unit_of
 
 #: metrics in the order a reader looks for them
 METRIC_ORDER = (*TRACKING_METRICS, "du_rms_v")

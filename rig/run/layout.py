@@ -3,7 +3,7 @@
 One :class:`SignalLayout` is built by the plan (:func:`rig.run.plan.plan_run`) and passed whole to everything that
 turns the loop's buffers into named columns: the supervisor at the end of the run, the writers, and the journal and
 telemetry processes (which get it as plain data, :meth:`SignalLayout.to_plain`). The units of a column are in its
-name (``y_pa_pa``: Pa); :func:`rig.record.read.unit_of` reads them back.
+name (``y_pa_pa``: Pa); :func:`rig.record.units.unit_of` reads them back.
 """
 
 from __future__ import annotations
