@@ -3,8 +3,10 @@ version and provenance of a record, and the paper-style figures of a suite (issu
 
 from __future__ import annotations
 
+import html
 import json
 import os
+import re
 import subprocess
 import sys
 from importlib import metadata
@@ -184,15 +186,19 @@ def test_compare_a_changed_gain_is_exit_1_and_names_it(baseline_runs, capsys):
 # -- rig export ------------------------------------------------------------------------------------------------------
 
 
-def test_export_csv_mat_parquet_read_back_equal(sim_run, tmp_path):
+def test_export_csv_mat_parquet_mf4_read_back_equal(sim_run, tmp_path):
+    import pyarrow.csv as pacsv
     import pyarrow.parquet as pq
+    from asammdf import MDF
 
     r = open_run(sim_run.out_dir)
     sig = read_signals(sim_run.out_dir)
     path, n_cols, n_rows = export_run(r, "csv", tmp_path / "s.csv")
     assert (n_cols, n_rows) == (len(sig), len(sig["tick"]))
     header = path.read_text().splitlines()[0]
-    assert '"y_x_m [m]"' in header and '"y_pa_pa [Pa]"' in header and '"u_v [V]"' in header
+    assert header.split(",")[:3] == ['"tick"', '"t_s"', '"ref_x_m"'] and "[" not in header  # the unit is in the name
+    types = {f.name: f.type for f in pacsv.read_csv(path).schema}
+    assert all(types[k] == "double" for k in sig if sig[k].dtype.kind == "f"), types  # floats stay floats
     back = read_csv(path)
     assert list(back) == list(sig)
     for k in sig:
@@ -209,6 +215,14 @@ def test_export_csv_mat_parquet_read_back_equal(sim_run, tmp_path):
     assert json.loads(t.schema.metadata[b"rig.record"])["seed"] == 4
     for k in sig:
         assert np.array_equal(t.column(k).to_numpy(), sig[k]), k
+    path, _, _ = export_run(r, "mf4", tmp_path / "s.mf4")
+    with MDF(path) as mdf:
+        for k in ("y_x_m", "y_pa_pa", "u_v", "ctrl_theta1"):
+            ch = mdf.get(k)
+            assert ch.unit == unit_of(k) and np.array_equal(ch.samples, sig[k]), k
+            assert np.array_equal(ch.timestamps, sig["t_s"])
+        text = html.unescape(re.search(r"<TX>(.*)</TX>", mdf.header.comment, re.S).group(1))  # MDF 4's XML comment
+        assert json.loads(text)["controller"] == "arnnc"
 
 
 def test_export_cli_columns_and_bad_input(sim_run, tmp_path, capsys):

@@ -1,8 +1,10 @@
-"""A run's signals for people who analyse elsewhere: CSV (units in the header), MATLAB ``.mat``, one Parquet file.
+"""A run's signals for people who analyse elsewhere: CSV, MATLAB ``.mat``, one Parquet file, ASAM MDF 4 (``.mf4``).
 
-* **CSV**: one header row ``name [unit]`` per column (``y_x_m [m]``, ``u_v [V]``; counts and dimensionless values
-  bare), then one row per tick; floats
-  are written in their shortest round-trip form, so reading the file back gives the same numbers bit for bit.
+* **CSV**: a header row of the column names (units are in them: ``y_x_m`` in m, ``u_v`` in V), then one row per
+  tick; floats are written in their shortest round-trip form, always with a decimal point or an exponent, so
+  reading the file back gives float columns and the same numbers bit for bit.
+* **MF4** (asammdf, MDF 4.10, the format measurement tools read): one channel per signal with its unit, on the
+  run's time base.
 * **MAT** (``scipy.io.savemat``, MATLAB 5 format, compressed): one variable per signal (a column vector named as
   the column), ``units`` (a struct: signal -> unit), ``record`` (the record's metadata as a struct: profile,
   controller, seed, outcome, metrics, …) and ``record_json`` (the whole record as text, for what a struct cannot
@@ -26,7 +28,7 @@ from rig.record import files as records
 from rig.record.read import RunDir, matlab_name
 from rig.record.units import unit_of
 
-FORMATS = ("csv", "mat", "parquet")
+FORMATS = ("csv", "mat", "parquet", "mf4")
 
 
 def select_columns(run: RunDir, columns: list[str] | None, timing: bool) -> dict[str, np.ndarray]:
@@ -51,9 +53,20 @@ def _jsonable_record(rec: dict) -> dict:
     return json.loads(json.dumps(rec, default=str))
 
 
+def _float_text(v: np.ndarray) -> pa.Array:
+    """Float values as CSV text that reads back as floats, bit for bit: the shortest round-trip form, with ``.0``
+    added where that form is an integer (``0`` would read back as an int64 column)."""
+    import pyarrow.compute as pc
+
+    text = pc.cast(pa.array(v), pa.string())
+    integral = pc.match_substring_regex(text, r"^-?[0-9]+$")
+    return pc.if_else(integral, pc.binary_join_element_wise(text, ".0", ""), text)
+
+
 def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
-    header = [f"{k} [{unit_of(k)}]" if unit_of(k) not in ("", "1") else k for k in cols]
-    table = pa.table({h: pa.array(v) for h, v in zip(header, cols.values(), strict=True)})
+    """The columns as CSV: the header is the column names (their units are in them: ``y_x_m`` is in m), every
+    float column written so that it reads back as float (:func:`_float_text`)."""
+    table = pa.table({k: _float_text(v) if np.asarray(v).dtype.kind == "f" else pa.array(v) for k, v in cols.items()})
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         pacsv.write_csv(table, tmp, pacsv.WriteOptions(quoting_style="needed"))
@@ -64,7 +77,8 @@ def write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
-    """A CSV written by :func:`write_csv`, back as columns named without their units (for tests and scripts)."""
+    """A CSV written by :func:`write_csv`, back as columns (a header of rig 0.2's ``name [unit]`` form too: the
+    unit is dropped, for tests and scripts)."""
     table = pacsv.read_csv(path)
     return {name.split(" [", 1)[0]: table.column(name).to_numpy() for name in table.column_names}
 
@@ -128,6 +142,37 @@ def write_parquet(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     )
 
 
+def write_mf4(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
+    """ASAM MDF 4.10 (asammdf): one channel per signal on the run's time base ``t_s``, each with its unit, and the
+    record's identity (profile, controller, seed, outcome, versions) in the file comment; raises :class:`InputError`
+    when asammdf is not installed (``pip install 'rig[mdf]'``)."""
+    try:
+        from asammdf import MDF, Signal
+    except ImportError:
+        raise InputError("--format mf4 needs asammdf: pip install 'rig[mdf]' (or pip install asammdf)") from None
+    t_s = np.asarray(cols.get("t_s", np.arange(len(next(iter(cols.values()), ())), dtype=float) * 1e-3))
+    mdf = MDF(version="4.10")
+    signals = [
+        Signal(samples=np.asarray(v), timestamps=t_s, name=k, unit=unit_of(k), comment=k)
+        for k, v in cols.items()
+        if k != "t_s"
+    ]
+    ident = {k: rec.get(k) for k in ("outcome", "outcome_reason", "seed", "started_utc", "versions")}
+    ident["profile"] = (rec.get("profile") or {}).get("name")
+    ident["controller"] = (rec.get("controller") or {}).get("name")
+    mdf.header.comment = json.dumps(ident, default=str)
+    if signals:
+        mdf.append(signals, comment="rig signals", common_timebase=True)
+    tmp = path.with_name(f".{path.stem}.tmp.mf4")
+    try:
+        mdf.save(tmp, overwrite=True, compression=2)
+        tmp.replace(path)
+    finally:
+        mdf.close()
+        if tmp.exists():
+            tmp.unlink()
+
+
 def default_path(run: RunDir, fmt: str) -> Path:
     return run.path / f"{run.name}.{fmt}"
 
@@ -151,6 +196,8 @@ def export_run(
             write_csv(path, cols)
         elif fmt == "mat":
             write_mat(path, cols, run.raw)
+        elif fmt == "mf4":
+            write_mf4(path, cols, run.raw)
         else:
             write_parquet(path, cols, run.raw)
     except (PermissionError, FileNotFoundError, IsADirectoryError, NotADirectoryError) as e:
