@@ -24,6 +24,7 @@ from rig.cli import (
     catalog,
     check,
     compare,
+    completion,
     emulator,
     export,
     identify,
@@ -45,7 +46,7 @@ from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
 #: the command modules, in --help order
 COMMANDS = (
     run, suite, study, campaign, tune, identify, show, plot, compare, export, report, catalog, check, recover, view,
-    emulator, bench,
+    emulator, bench, completion,
 )  # fmt: skip
 
 

@@ -21,6 +21,7 @@ from importlib import metadata
 from typing import Any
 
 from rig.core.errors import InputError, UnknownNameError
+from rig.core.suggest import did_you_mean
 
 _PATH = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
@@ -77,7 +78,7 @@ class Registry:
     def _unknown(self, name: str) -> UnknownNameError:
         return UnknownNameError(
             f"unknown {self.kind} {name!r}; valid {self.kind}s: {', '.join(self.names())} "
-            f"(or an installed plugin, or package.module:Class)"
+            f"(or an installed plugin, or package.module:Class){did_you_mean(name, self.names())}"
         )
 
     def get(self, name: str) -> type:

@@ -10,6 +10,7 @@ from typing import Any
 import yaml
 
 from rig.core.errors import ProfileError
+from rig.core.suggest import did_you_mean_file
 
 
 def short_repr(value: Any, limit: int = 60) -> str:
@@ -90,7 +91,7 @@ def load_yaml_file(path: Path) -> Any:
         if path.is_dir():
             raise ProfileError(f"{path}: is a directory, expected a YAML file")
         if not path.exists():
-            raise ProfileError(f"{path}: no such file")
+            raise ProfileError(f"{path}: no such file{did_you_mean_file(path)}")
         if not path.is_file():
             raise ProfileError(f"{path}: not a regular file, expected a YAML file")
         with open(path, "rb") as f:

@@ -10,6 +10,8 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
+from rig.core.suggest import FILE_NAME_SOURCES
+
 
 def shipped_root() -> Path:
     """The directory of the shipped files: the installed package's data, or ``profiles/`` of a checkout."""
@@ -41,6 +43,13 @@ def shipped(name: str) -> Path:
     if rel.is_absolute() or ".." in rel.parts or not candidate.is_file():
         raise FileNotFoundError(name)
     return candidate
+
+
+def _shipped_names() -> list[str]:
+    return [n for n in map(shipped_name, shipped_files()) if n]
+
+
+FILE_NAME_SOURCES.append(_shipped_names)  # a misspelt shipped name gets a suggestion from the loader's one line
 
 
 def spec_path(text: str | Path) -> Path:
