@@ -178,6 +178,9 @@ def test_validation_on_a_held_out_run_open_and_closed_loop(recording, tmp_path):
     assert abs(cl["calibrated"]["s1rms_mm"] - rec_rms) < abs(cl["base"]["s1rms_mm"] - rec_rms)
     assert (out / "fit_chirp.png").stat().st_size > 10_000 and (out / "validate_held.png").is_file()
     assert "Validation on held-out recordings" in (out / "identify.md").read_text()
+    # the chirp's frequency response, measured against the same run on the calibrated sim (the sine has none)
+    assert (out / "bode_chirp.png").stat().st_size > 10_000 and not (out / "bode_held.png").exists()
+    assert "![bode_chirp.png](bode_chirp.png)" in (out / "identify.md").read_text()
 
 
 def test_plant_overlays_from_a_file_and_a_station(tmp_path, capsys):

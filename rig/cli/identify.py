@@ -7,10 +7,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from rig.cli.common import EPILOG_EXIT
 from rig.core.errors import InputError
+from rig.core.formats import fmt_number
 from rig.core.naming import safe_name, stamped_dir
 from rig.identify.base import Base, base_from
+from rig.identify.bode import bode_figure, excitation_kind, mismatch_db, response
 from rig.identify.fit import FitResult, fit
 from rig.identify.params import (
     DEFAULT_PARAMS,
@@ -185,6 +189,7 @@ def cmd_identify(a: argparse.Namespace) -> int:
     )
     figures = [] if a.no_figures else _fit_figures(res, recs, out, a.segment_s)
     validation = [_validate(r, res, base, out, a.seed_offset, figures, not a.no_figures) for r in held]
+    bode = [] if a.no_figures else _bode(recs + held, res, base, out, a.seed_offset, figures)
     write_plant_fit(out / FIT_FILE, res, base, recs)
     write_json(out / JSON_FILE, res, base, settings, validation)
     (out / REPORT_FILE).write_text(report_markdown(res, base, recs, settings, validation, figures))
@@ -192,6 +197,9 @@ def cmd_identify(a: argparse.Namespace) -> int:
         print((out / JSON_FILE).read_text())
         return 0
     _summary(res, validation, out)
+    for b in bode:
+        print(f"frequency response of {b['name']}: {b['figure']} (model against measured: median "
+              f"{fmt_number(b['mismatch_db'])} dB over {b['points']} frequencies)")  # fmt: skip
     return 0
 
 
@@ -279,6 +287,38 @@ def _validate(
         "seed": cal["seed"],
     }
     return v
+
+
+def _bode(
+    recs: list[Recording], res: FitResult, base: Base, out: Path, seed_offset: int, figures: list[str]
+) -> list[dict[str, Any]]:
+    """``bode_<recording>.png`` for each chirp or multisine recording whose record holds its profile: the measured
+    response against that of the same profile run on the calibrated sim (rig/identify/bode.py)."""
+    done = []
+    for r in recs:
+        loaded = ((r.record or {}).get("profile") or {}).get("loaded") or {}
+        reference = loaded.get("reference") or {}
+        if excitation_kind(reference) is None:
+            continue
+        say_stderr(f"frequency response of {r.name}: measured, and the same run on the calibrated sim")
+        measured = response(read_signals(r.path), reference, r.period_s, str(r.path))
+        sim_dir = out / f"bode_{safe_name(r.name)}_calibrated"
+        closed_loop(r, base, res.overlay_params(), sim_dir, seed_offset)
+        model = response(read_signals(sim_dir), reference, r.period_s, str(sim_dir))
+        name = f"bode_{safe_name(r.name)}.png"
+        bode_figure(out / name, measured, model, f"{r.name}: position per valve volt, measured and calibrated model")
+        figures.append(name)
+        done.append({"name": r.name, "figure": str(out / name), "points": len(measured.f_hz),
+                     "mismatch_db": mismatch_db(measured, model)})  # fmt: skip
+    return done
+
+
+def read_signals(run_dir: Path) -> dict[str, np.ndarray]:
+    """The columns a frequency response needs, from a run directory's ``signals.parquet``."""
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(Path(run_dir) / "signals.parquet", columns=["ref_x_m", "u_v", "y_x_m"])
+    return {k: table.column(k).to_numpy() for k in table.column_names}
 
 
 def _summary(res: FitResult, validation: list[dict], out: Path) -> None:
