@@ -1,0 +1,66 @@
+"""The README's command blocks parse: every ``rig …`` line of a ``sh`` block is a command line the CLI accepts, and a
+``rig run`` of a shipped profile passes the checks made before a run (its profile, its --set overrides, its
+controller's parameters). A README that drifts from the CLI fails here."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+from helpers import REPO
+
+from rig.cli import build_parser
+from rig.cli.common import command_line_overrides, plant_overlay
+from rig.cli.run import _refuse_ignored_overrides
+from rig.profile.load import load_profile
+
+#: placeholders a reader fills in (``logs/<run>``, ``…``) and optional-argument syntax (``[--json]``)
+_PLACEHOLDER = re.compile(r"<[^>]*>|…|\[-")
+
+
+def readme_commands() -> list[str]:
+    text = (REPO / "README.md").read_text()
+    out = []
+    for block in re.findall(r"```sh\n(.*?)```", text, re.S):
+        for line in block.replace("\\\n", " ").splitlines():
+            for part in line.split(";"):
+                words = shlex.split(part, comments=True)
+                if words[:1] == ["rig"] and not _PLACEHOLDER.search(part.split("#", 1)[0]):
+                    out.append(shlex.join(words))
+    return out
+
+
+COMMANDS = readme_commands()
+
+
+def test_the_readme_has_command_blocks():
+    assert len(COMMANDS) > 20 and any(c.startswith("rig run ") for c in COMMANDS)
+
+
+@pytest.fixture(scope="module")
+def walkthrough(tmp_path_factory) -> Path:
+    """The checkout's shipped folders, and the files the README's earlier steps (or the reader) would have made: a
+    tuned overrides file, an identified plant overlay, a station file of one's own."""
+    d = tmp_path_factory.mktemp("readme")
+    for name in ("profiles", "examples"):
+        (d / name).symlink_to(REPO / name)
+    (d / "logs/tune").mkdir(parents=True)
+    (d / "logs/tune/best.yaml").write_text("overrides: [controller.params.arnnc.k1_per_s=30]\n")
+    (d / "logs/calibration").mkdir(parents=True)
+    (d / "logs/calibration/plant_fit.yaml").write_text("plant:\n  params: {fc_ext_n: 45.0}\n")
+    (d / "bench.yaml").write_text((REPO / "profiles/stations/virtual_demo.yaml").read_text())
+    return d
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_a_readme_command_line_is_one_the_cli_accepts(command, walkthrough, monkeypatch):
+    monkeypatch.chdir(walkthrough)
+    try:
+        a = build_parser().parse_args(shlex.split(command)[1:])
+    except SystemExit as e:
+        pytest.fail(f"README: {command!r} does not parse (exit {e.code})")
+    if a.command == "run" and Path(a.profile).is_file():
+        prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
+        _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
