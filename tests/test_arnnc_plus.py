@@ -75,7 +75,9 @@ def test_with_every_switch_off_arnnc_plus_is_arnnc_bit_for_bit(tmp_path):
     a = run(RunRequest(make_profile(SHORT_PROFILE), controller="arnnc", seed=3, logs_root=tmp_path))
     b = run(RunRequest(make_profile(SHORT_PROFILE, over), controller="arnnc_plus", seed=3, logs_root=tmp_path))
     sa, sb = read_signals(a.out_dir), read_signals(b.out_dir)
-    assert sa.keys() == sb.keys()
+    # arnnc_plus shows its two estimates too; switched off they are the nominal supply and friction throughout
+    assert set(sb) - set(sa) == {"ctrl_ps_est_pa", "ctrl_friction_af_n"} and set(sa) <= set(sb)
+    assert np.all(sb["ctrl_ps_est_pa"] == 6.0e5) and np.all(sb["ctrl_friction_af_n"] == 35.0)
     for k in sa:
         assert np.array_equal(sa[k], sb[k], equal_nan=True), k
     # and with its modifications on it is a different controller
@@ -152,16 +154,18 @@ def test_the_freeze_holds_on_an_exhausted_chamber_and_after_a_saturated_command(
 
 
 def test_the_gain_schedule_scales_k1_and_k3_with_the_declared_mass():
-    p0 = ARNNCPlusParams()
-    p8 = ARNNCPlusParams(declared_payload_kg=8.0)
+    """An option of arnnc_plus (off by default since issue 21: with the re-tuned gains it costs the loaded cases)."""
+    kw = dict(gain_schedule="mass", k1_per_s=50.0, k3_per_s=200.0)
+    p0 = ARNNCPlusParams(**kw)
+    p8 = ARNNCPlusParams(declared_payload_kg=8.0, **kw)
     a, b = pack_params(p0, 1e-3, True, True), pack_params(p8, 1e-3, True, True)
     f = math.sqrt((1 / 0.66) / (1 / 0.66 + 8.0))
     assert a[K1] == 50.0 and a[K3] == 200.0  # no payload: the gains as given
     assert b[K1] == pytest.approx(50.0 * f) and b[K3] == pytest.approx(200.0 * f)
-    off = pack_params(ARNNCPlusParams(declared_payload_kg=8.0, gain_schedule="none"), 1e-3, True, True)
-    assert off[K1] == 50.0 and off[K3] == 200.0
-    # load-aware bounds keep k2/θ1min at Table 2's
-    assert b[K2] / b[TH1MIN] == pytest.approx(1000 / 0.41)
+    off = pack_params(ARNNCPlusParams(declared_payload_kg=8.0, k1_per_s=50.0), 1e-3, True, True)
+    assert off[K1] == 50.0 and off[K3] == ARNNCPlusParams().k3_per_s  # the default: no schedule
+    # load-aware bounds keep k2/θ1min
+    assert b[K2] / b[TH1MIN] == pytest.approx(ARNNCPlusParams().k2 / 0.41)
 
 
 def test_arnnc_plus_fields_are_validated():

@@ -92,7 +92,8 @@ def test_the_layouts_are_dense_and_named_once():
         consts = sorted(v for k, v in vars(layout).items() if k.startswith(prefix) and isinstance(v, int))
         assert consts == list(range(len(lay))) and len(set(lay.names)) == len(lay), lay.what
     assert (layout.ST_TDX, layout.ST_TDV, layout.ST_INIT) == (0, 1, 2)
-    assert N_ST == len(ST_LAYOUT) and N_NN == len(NN_LAYOUT) and DIAG == DIAG_LAYOUT.names
+    assert N_ST == len(ST_LAYOUT) and N_NN == len(NN_LAYOUT) and layout.DIAG_PLUS == DIAG_LAYOUT.names
+    assert DIAG == DIAG_LAYOUT.names[: len(DIAG)]  # the paper's controllers show the first slots
     assert len(set(PR_LAYOUT.names)) == len(PR_LAYOUT)
     lay = layout.Layout("test")
     lay.slot("a")

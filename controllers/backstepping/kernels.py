@@ -12,11 +12,15 @@ from rig.controllers.backstepping.layout import (
     ACCCLAMP,
     ACCSRC,
     ADAPT,
+    AFGAM,
+    AFMAX,
+    AFMIN,
     AWAE,
     AWBE,
     BCRIT,
     C1,
     D_ACC,
+    D_AF,
     D_BAD,
     D_FROZEN,
     D_NNP,
@@ -24,6 +28,7 @@ from rig.controllers.backstepping.layout import (
     D_P,
     D_PCLIP,
     D_PDC,
+    D_PS,
     D_Q,
     D_S1,
     D_S2,
@@ -70,6 +75,7 @@ from rig.controllers.backstepping.layout import (
     PERIM,
     PLIM,
     PS,
+    PSTAU,
     QLIM,
     RBFD,
     RLAM,
@@ -81,7 +87,10 @@ from rig.controllers.backstepping.layout import (
     SIG2,
     SIG3,
     SIG4,
+    SPA,
+    ST_AF,
     ST_BAD,
+    ST_PS,
     ST_SAT,
     ST_TD2INIT,
     ST_TD2X,
@@ -90,6 +99,7 @@ from rig.controllers.backstepping.layout import (
     ST_TH2,
     ST_TH3,
     ST_TH4,
+    ST_XI,
     STROKE,
     TDH0,
     TDR,
@@ -124,11 +134,16 @@ def kq(pu, pd, tu, c1, b, r_lam):
 @njit(cache=True)
 def valve_gains(pa, pb, va, vb, ta, tb, pr):
     """Gp, Gm (bar/s per m² of effective area) for charging A (u > 5) or B (u < 5): docs/controllers.md#valve-model."""
+    return valve_gains_ps(pa, pb, va, vb, ta, tb, pr[PS], pr)
+
+
+@njit(cache=True)
+def valve_gains_ps(pa, pb, va, vb, ta, tb, ps, pr):
+    """:func:`valve_gains` for a supply pressure ``ps`` (Pa) other than the nominal one (arnnc_plus's estimate)."""
     c = GAMMA * R_J_KGK / PA_PER_BAR
     c1 = pr[C1]
     b = pr[BCRIT]
     rl = pr[RLAM]
-    ps = pr[PS]
     p0 = pr[P0]
     tr = pr[TR]
     k = pr[KR]
@@ -171,22 +186,34 @@ def valve_u_unsaturated(q, gp, gm, pr):
 @njit(cache=True)
 def friction(x2, v1r, pr):
     """Nominal friction F (N, incl. the p0 rod-area force) and dF/dx2 (A26; option: Coulomb term at ẋ1r)."""
+    return friction_af(x2, v1r, pr[FAF], pr)
+
+
+@njit(cache=True)
+def friction_af(x2, v1r, af, pr):
+    """:func:`friction` with the Coulomb amplitude ``af`` (N): the nominal one, or arnnc_plus's estimate."""
     vf = pr[FVF]
     base = pr[FB] * x2 + pr[P0] * (pr[SA] - pr[SB])
     if pr[FATREF] != 0.0:
-        return base + pr[FAF] * math.tanh(v1r / vf), pr[FB]
+        return base + af * math.tanh(v1r / vf), pr[FB]
     th = math.tanh(x2 / vf)
-    return base + pr[FAF] * th, pr[FB] + pr[FAF] / vf * (1.0 - th * th)
+    return base + af * th, pr[FB] + af / vf * (1.0 - th * th)
 
 
 @njit(cache=True)
 def virtual_p(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr):
     """The virtual load pressure p (bar) and N for a state, reference and estimates (docs/controllers.md)."""
+    return virtual_p_af(x1, x2, x1r, v1r, a1r, th1, th2, nnp, pr[FAF], pr)
+
+
+@njit(cache=True)
+def virtual_p_af(x1, x2, x1r, v1r, a1r, th1, th2, nnp, af, pr):
+    """:func:`virtual_p` with the Coulomb amplitude ``af`` (N)."""
     k1 = pr[K1]
     s1 = x1 - x1r
     s2 = x2 - v1r + k1 * s1
     ar = a1r - k1 * (x2 - v1r)
-    f, _ = friction(x2, v1r, pr)
+    f, _ = friction_af(x2, v1r, af, pr)
     n = ar - th2 - nnp
     sab = pr[SABAR]
     return n / (th1 * sab) + f / sab - pr[K2] * s2 / (pr[TH1MIN] * sab), n
@@ -198,17 +225,23 @@ def p_partials(x2, v1r, a1r, j1r, th1, n, pr):
 
     docs/controllers.md#pressure-layer
     """
+    return p_partials_af(x2, v1r, a1r, j1r, th1, n, pr[FAF], pr)
+
+
+@njit(cache=True)
+def p_partials_af(x2, v1r, a1r, j1r, th1, n, af, pr):
+    """:func:`p_partials` with the Coulomb amplitude ``af`` (N)."""
     k1 = pr[K1]
     k2 = pr[K2]
     sab = pr[SABAR]
     t1m = pr[TH1MIN]
-    _, fd = friction(x2, v1r, pr)
+    _, fd = friction_af(x2, v1r, af, pr)
     dpx1 = -k1 * k2 / (t1m * sab)
     dpx2 = -k1 / (th1 * sab) + fd / sab - k2 / (t1m * sab)
     dpt = (j1r + k1 * a1r) / (th1 * sab) + k2 * (a1r + k1 * v1r) / (t1m * sab)
     if pr[FATREF] != 0.0:
         th = math.tanh(v1r / pr[FVF])
-        dpt += pr[FAF] / pr[FVF] * (1.0 - th * th) * a1r / sab  # d/dt of the Coulomb term at ẋ1r
+        dpt += af / pr[FVF] * (1.0 - th * th) * a1r / sab  # d/dt of the Coulomb term at ẋ1r
     dpth1 = -n / (th1 * th1 * sab)
     dpth2 = -1.0 / (th1 * sab)
     return dpx1, dpx2, dpt, dpth1, dpth2
@@ -248,6 +281,43 @@ def _dot(a, b):
 
 
 @njit(cache=True)
+def supply_estimate(st, pr, ypa, ypb, dt):
+    """arnnc_plus's supply pressure (Pa), updated in ``st``: the rig measures none. A four-way valve keeps the
+    chambers about its centre equilibrium p_eb = (peb/ps)·ps on average (both exhaust to p0 and charge from ps through
+    like edges), so the mean of the two measured pressures over a few seconds, divided by that ratio, is the supply
+    the bench has (docs/controllers.md#arnnc_plus)."""
+    ratio = pr[PEB] / pr[PS]
+    ps = st[ST_PS] + (dt / pr[PSTAU]) * (0.5 * (ypa + ypb) / ratio - st[ST_PS])
+    ps = min(2.0 * pr[PS], max(max(ypa, ypb), ps))
+    st[ST_PS] = ps
+    return ps
+
+
+@njit(cache=True)
+def friction_rate(af, pr, x2, v1r, s2, frozen):
+    """arnnc_plus's friction estimate: its rate Âf' (N/s) and the regressor Sf. ṡ2 ⊃ θ1·(Âf − Af)·Sf, so
+    V ⊃ θ1(Âf − Af)²/(2γ) gives Âf' = −γ·w2·Sf·s2 (the unknown θ1 > 0 cancels): moving up too fast (Sf, s2 > 0)
+    means less friction than assumed."""
+    sf = math.tanh((v1r if pr[FATREF] != 0.0 else x2) / pr[FVF])
+    r_af = 0.0
+    if pr[ADAPT] != 0.0 and not frozen:
+        r_af = project(af, -pr[AFGAM] * pr[W2] * sf * s2, pr[AFMIN], pr[AFMAX])
+    return r_af, sf
+
+
+@njit(cache=True)
+def spool_lead(st, spa, u):
+    """arnnc_plus's spool-lag inversion: the command (V) for the wanted one ``u``. The spool follows the command as
+    ξ' = (v − ξ)/τ, so an opening asked for now arrives late and the pressure loop loses phase; command the v that
+    brings the modelled spool ξ̂ to the wanted opening at the next tick, ξ̂+ = a·ξ̂ + (1 − a)·v, a = exp(−T/τ)."""
+    xi = st[ST_XI]
+    v = ((u - 5.0) * 0.2 - spa * xi) / (1.0 - spa)
+    v = min(1.0, max(-1.0, v))
+    st[ST_XI] = spa * xi + (1.0 - spa) * v
+    return 5.0 + 5.0 * v
+
+
+@njit(cache=True)
 def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kernel: one tick, straight-line for speed (README)
     """One tick of the backstepping core; updates ``st``, ``nn`` and ``diag`` in place; returns u (V) in [0, 10]."""
     dt = pr[DT]
@@ -275,8 +345,13 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
     vb = max(pr[V0B] + pr[SB] * (half - y), 0.2 * pr[V0B])
     expo = (pr[NPOLY] - 1.0) / pr[NPOLY]
     tr = pr[TR]
-    ta = tr * (ypa / pr[PEB]) ** expo
-    tb = tr * (ypb / pr[PEB]) ** expo
+    ps = pr[PS]
+    peb = pr[PEB]
+    if pr[PSTAU] > 0.0:
+        ps = supply_estimate(st, pr, ypa, ypb, dt)
+        peb = (pr[PEB] / pr[PS]) * ps
+    ta = tr * (ypa / peb) ** expo
+    tb = tr * (ypb / peb) ** expo
     qa = 0.0
     qb = 0.0
     if pr[HNOM] > 0.0:
@@ -301,9 +376,11 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
         rbf(x1r, v1r, a1r, centres, pr[RBFD], g, gd)
         nnp = _dot(wp, g)
         nnq = _dot(wq, g)
-    # 6 virtual control p and s3
-    f, _ = friction(x2, v1r, pr)
-    p, n = virtual_p(y, x2, x1r, v1r, a1r, th1, th2, nnp, pr)
+    # 6 virtual control p and s3 (arnnc_plus may use its estimate of the Coulomb friction)
+    af_on = pr[AFGAM] > 0.0
+    af = st[ST_AF] if af_on else pr[FAF]
+    f, _ = friction_af(x2, v1r, af, pr)
+    p, n = virtual_p_af(y, x2, x1r, v1r, a1r, th1, th2, nnp, af, pr)
     plim = pr[PLIM]
     clipped = p > plim or p < -plim
     if clipped:
@@ -318,7 +395,7 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
         dpth1 = 0.0
         dpth2 = 0.0
     else:
-        dpx1, dpx2, dpt, dpth1, dpth2 = p_partials(x2, v1r, a1r, j1r, th1, n, pr)
+        dpx1, dpx2, dpt, dpth1, dpth2 = p_partials_af(x2, v1r, a1r, j1r, th1, n, af, pr)
     fpl = sab * pl - f
     acc_model = th1 * fpl + th2  # x̂̇2, the model acceleration
     psi2_1 = (ar - th2) / th1
@@ -351,7 +428,7 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
     if pr[FREEZESAT] != 0.0 and st[ST_SAT] != 0.0:
         frozen = True  # the valve could not deliver last tick's q: adapting on that error winds the estimates up
     fpm = pr[FREEZEP]
-    if fpm > 0.0 and (min(ypa, ypb) <= p0 + fpm or max(ypa, ypb) >= pr[PS] - fpm):
+    if fpm > 0.0 and (min(ypa, ypb) <= p0 + fpm or max(ypa, ypb) >= ps - fpm):
         frozen = True  # a chamber at atmosphere or supply: the valve has no authority left in that direction
     r1 = 0.0
     r2 = 0.0
@@ -368,8 +445,14 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
         r2 = project(st[ST_TH2], t2, pr[TH2MIN], pr[TH2MAX])
         r3 = project(st[ST_TH3], t3, pr[TH3MIN], pr[TH3MAX])
         r4 = project(st[ST_TH4], t4, pr[TH4MIN], pr[TH4MAX])
+    r_af = 0.0
+    sf = 0.0
+    if af_on:
+        r_af, sf = friction_rate(af, pr, x2, v1r, s2, frozen)
     # 9 calculable part of p-dot (the same tick's rates; NN: -(Ẇp·g + Wp·ġ)/(θ̂1·S̄a))
     pdc0 = dpx1 * x2 + dpt + dpth1 * r1 + dpth2 * r2
+    if af_on and not clipped:
+        pdc0 += sf * r_af / sab  # ∂p/∂Âf·Âf'
     ks1 = pr[KAPPA] * s1
     learn = use_nn and not frozen
     lw = pr[LEAKW]  # σ-modification of the weights
@@ -429,7 +512,7 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
     q_sat = q >= qlim or q <= -qlim
     q = min(qlim, max(-qlim, q))
     # 11 valve inversion through the nominal model
-    gp, gm = valve_gains(ypa, ypb, va, vb, ta, tb, pr)
+    gp, gm = valve_gains_ps(ypa, ypb, va, vb, ta, tb, ps, pr)
     u = valve_u_of_q(q, gp, gm, pr)
     u_want = valve_u_unsaturated(q, gp, gm, pr)
     limited = u_want >= 10.0 or u_want <= 0.0
@@ -442,12 +525,16 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
         u_want = math.nan
     elif not limited:
         u_want = u  # within the valve's range the inversion's command is u itself
+    if pr[SPA] > 0.0 and not math.isnan(u):
+        u = spool_lead(st, pr[SPA], u)
     # 12 updates
     if pr[ADAPT] != 0.0 and not frozen:
         st[ST_TH1] = min(pr[TH1MAX], max(pr[TH1MIN], st[ST_TH1] + dt * r1))
         st[ST_TH2] = min(pr[TH2MAX], max(pr[TH2MIN], st[ST_TH2] + dt * r2))
         st[ST_TH3] = min(pr[TH3MAX], max(pr[TH3MIN], st[ST_TH3] + dt * r3))
         st[ST_TH4] = min(pr[TH4MAX], max(pr[TH4MIN], st[ST_TH4] + dt * r4))
+        if af_on:
+            st[ST_AF] = min(pr[AFMAX], max(pr[AFMIN], af + dt * r_af))
     wpn = 0.0
     wqn = 0.0
     if use_nn:
@@ -498,4 +585,7 @@ def bs_step(st, pr, meas, ref, centres, nn, diag):  # noqa: C901 - a numba kerne
     diag[D_ACC] = acc
     diag[D_PCLIP] = 1.0 if clipped else 0.0
     diag[D_FROZEN] = 1.0 if frozen else 0.0
+    if diag.shape[0] > D_AF:  # arnnc_plus's estimates: the paper's controllers' arrays end before them
+        diag[D_PS] = ps
+        diag[D_AF] = st[ST_AF] if af_on else af
     return u

@@ -7,7 +7,18 @@ from typing import Any, ClassVar
 import numpy as np
 
 from rig.controllers.backstepping.kernels import bs_step
-from rig.controllers.backstepping.layout import DIAG, N_NN, N_ST, NN_WP, NN_WQ, ST_TH1, ST_TH4
+from rig.controllers.backstepping.layout import (
+    DIAG,
+    DIAG_PLUS,
+    N_NN,
+    N_ST,
+    NN_WP,
+    NN_WQ,
+    ST_AF,
+    ST_PS,
+    ST_TH1,
+    ST_TH4,
+)
 from rig.controllers.backstepping.params import ARNNCPlusParams, BacksteppingParams, pack_params
 from rig.controllers.base import Controller, Trajectory, sinusoid_trajectory
 
@@ -53,12 +64,17 @@ class Backstepping(Controller):
         self.centres = rbf_centres(trajectory, n, params.rbf_centres) if self.use_nn else np.zeros((n, 2))
         self._nn = np.zeros((N_NN, n))
         self._st = np.zeros(N_ST)
-        self._diag = np.zeros(len(DIAG))
+        # the kernel writes every diagnostic slot; a controller shows its own (a view, made once: no allocation in
+        # the tick)
+        self._diag = np.zeros(len(DIAG_PLUS))
+        self._shown = self._diag[: len(self.diagnostic_names)]
         self.reset()
 
     def reset(self) -> None:
         self._st[:] = 0.0
         self._st[ST_TH1 : ST_TH4 + 1] = self.params.theta_design()[0]
+        self._st[ST_PS] = self.params.ps_pa  # arnnc_plus's supply estimate starts from the nominal supply
+        self._st[ST_AF] = self.params.friction_af_n  # and its friction estimate from the nominal friction
         self._nn[:] = 0.0
         self._diag[:] = 0.0
 
@@ -66,7 +82,7 @@ class Backstepping(Controller):
         return bs_step(self._st, self._pr, meas, ref, self.centres, self._nn, self._diag)
 
     def diagnostics(self) -> np.ndarray:
-        return self._diag
+        return self._shown
 
     # learned state, for warm starts ----------------------------------------------------------------------------------
     def learned_state(self) -> dict[str, Any] | None:
@@ -128,9 +144,10 @@ class ARNNC(Backstepping):
 class ARNNCPlus(Backstepping):
     name = "arnnc_plus"
     description = (
-        "ARNNC with a practitioner's modifications (stiffer loops, faster TD, load-aware bounds and gains, valve dead "
-        "band, leakage, freeze on a cushion or saturation), each a switch"
+        "ARNNC with a practitioner's modifications (stiffer loops, faster TD, load-aware bounds, valve dead band, "
+        "leakage, freeze on a cushion or saturation, supply and friction estimates, spool-lag inversion), each a switch"
     )
     adapt = True
     use_nn = True
     Params = ARNNCPlusParams
+    diagnostic_names = DIAG_PLUS

@@ -92,6 +92,11 @@ class Layout:
         return dict(zip(self._names, (float(v) for v in array), strict=True))
 
 
+def _with_friction_estimate(d: PackInputs, field: str) -> float:
+    """A field of arnnc_plus's friction estimate, 0 while it is off: switched off, the array is arnnc's."""
+    return getattr(d.p, field) if getattr(d.p, "friction_adapt_n_per_m", 0.0) > 0.0 else 0.0
+
+
 # ---- parameter array: index constant = PR_LAYOUT.slot(name, how pack_params computes it) ----------------------------
 PR_LAYOUT = Layout("parameter")
 # gains and adaptation rates (Table 2)
@@ -163,6 +168,12 @@ LEAKW = PR_LAYOUT.slot("leak_w", lambda d: getattr(d.p, "w_leakage_per_s", 0.0))
 FREEZEX = PR_LAYOUT.slot("freeze_x", lambda d: getattr(d.p, "freeze_margin_m", 0.0))
 FREEZESAT = PR_LAYOUT.slot("freeze_sat", lambda d: getattr(d.p, "freeze_on_saturation", False))
 FREEZEP = PR_LAYOUT.slot("freeze_p", lambda d: getattr(d.p, "freeze_pressure_margin_pa", 0.0))
+# spool lag: the first-order spool model's decay over one tick, exp(-T/τ); 0 = no spool model
+SPA = PR_LAYOUT.slot("sp_a", lambda d: math.exp(-d.dt_s / d.p.tau_spool_s) if getattr(d.p, "tau_spool_s", 0.0) else 0.0)
+PSTAU = PR_LAYOUT.slot("ps_tau", lambda d: getattr(d.p, "ps_est_tau_s", 0.0))  # supply estimate's time constant, s
+AFGAM = PR_LAYOUT.slot("af_gam", lambda d: getattr(d.p, "friction_adapt_n_per_m", 0.0))  # friction estimate's γ, N/m
+AFMIN = PR_LAYOUT.slot("af_min", lambda d: _with_friction_estimate(d, "friction_af_min_n"))  # its bounds, N
+AFMAX = PR_LAYOUT.slot("af_max", lambda d: _with_friction_estimate(d, "friction_af_max_n"))
 
 # ---- state array ---------------------------------------------------------------------------------------------------
 ST_LAYOUT = Layout("state")
@@ -180,6 +191,12 @@ ST_TD2X = ST_LAYOUT.slot("td2_x_mps")
 ST_TD2V = ST_LAYOUT.slot("td2_v_mps2")
 ST_TD2INIT = ST_LAYOUT.slot("td2_started")
 ST_SAT = ST_LAYOUT.slot("saturated")  # the last command saturated the valve
+# arnnc_plus: the opening of the controller's first-order spool model, normalised to [-1, 1]; the supply pressure
+# the controller works with (Pa: the nominal one, or its estimate); the Coulomb friction amplitude (N: the nominal
+# one, or its estimate)
+ST_XI = ST_LAYOUT.slot("spool_model_opening")
+ST_PS = ST_LAYOUT.slot("supply_pa")
+ST_AF = ST_LAYOUT.slot("friction_af_n")
 N_ST = len(ST_LAYOUT)
 
 # ---- network array: its rows -----------------------------------------------------------------------------------------
@@ -213,4 +230,9 @@ D_BAD = DIAG_LAYOUT.slot("nonfinite_ticks")
 D_ACC = DIAG_LAYOUT.slot("acc_mps2")
 D_PCLIP = DIAG_LAYOUT.slot("p_clipped")
 D_FROZEN = DIAG_LAYOUT.slot("adapt_frozen")
+#: the paper's controllers' diagnostics end here; arnnc_plus has the slots below too (its estimates), so the signals
+#: of DRC, ARC and ARNNC keep their columns
 DIAG = DIAG_LAYOUT.names
+D_PS = DIAG_LAYOUT.slot("ps_est_pa")
+D_AF = DIAG_LAYOUT.slot("friction_af_n")
+DIAG_PLUS = DIAG_LAYOUT.names

@@ -168,12 +168,17 @@ ARNNC_PLUS_SWITCHES: dict[str, dict[str, Any]] = {
     "stiff_position_loop": {"k1_per_s": 25.0},
     "stiff_pressure_loop": {"k3_per_s": 100.0},
     "fast_td": {"td_h0_s": 0.01},
-    "gain_schedule": {"gain_schedule": "none"},
+    "soft_velocity_loop": {"k2": 1000.0},
+    "fast_learning": {"lambda_p": 0.5, "lambda_q": 50.0},
+    "coulomb_at_reference": {"friction_at_reference": False},
     "load_aware_bounds": {"k2_scaling": "none"},
     "valve_deadband": {"u_db_v": 0.0},
     "leakage": {"w_leakage_per_s": 0.0},
     "freeze": {"freeze_on_saturation": False, "freeze_pressure_margin_pa": 0.0, "freeze_margin_m": 0.0},
     "networks_take_offsets": {"sigma": [0.015, 5.0, 150.0, 150.0]},
+    "supply_estimate": {"ps_est_tau_s": 0.0},
+    "spool_lag": {"tau_spool_s": 0.0},
+    "friction_estimate": {"friction_adapt_n_per_m": 0.0},
 }
 
 
@@ -181,7 +186,11 @@ class ARNNCPlusParams(BacksteppingParams):
     """ARNNC's parameters with the modifications of ``arnnc_plus`` switched on (docs/controllers.md#arnnc_plus).
 
     Each modification is a switch (:data:`ARNNC_PLUS_SWITCHES` lists the values that switch it off); with every
-    switch off and no declared payload, ``arnnc_plus`` is bit-identical to ``arnnc``.
+    switch off and no declared payload, ``arnnc_plus`` is bit-identical to ``arnnc``. The gains were chosen by a
+    search over the robustness campaign's tolerances (a Latin hypercube, seed 7) and six load and step cases that
+    are not the paper's, under a stability rule: the linearised pressure loop keeps a 6 dB valve-gain margin with
+    the slowest spool of the range, 250 Hz (docs/controllers.md#arnnc_plus). The mass schedule (``gain_schedule``)
+    is an option, off: with these gains it costs the loaded cases accuracy.
     """
 
     # the networks, not θ̂2..θ̂4, take the offsets (on: Σ2 = Σ3 = Σ4 = 0; off: Table 2's 5, 150, 150)
@@ -192,27 +201,40 @@ class ARNNCPlusParams(BacksteppingParams):
         description="adaptation rates Σ: θ̂2..θ̂4 adapt on s3, which the q-network creates on purpose to move the "
         "piston, so offsets learned twice drift against each other to their bounds in long or warm-started runs",
     )
-    # stiffer loops with a faster velocity estimate (on: 50 / 200 / 5 ms; off: Table 2's 25 / 100 and 10 ms)
-    k1_per_s: float = Field(50.0, gt=0.0, le=1e4)
-    k3_per_s: float = Field(200.0, gt=0.0, le=1e6)
-    td_h0_s: float = Field(0.005, gt=0.0, le=1.0, description="TD filter factor: 5 ms (arnnc: 10 ms)")
+    # a stiff position loop, a soft velocity loop and a fast velocity estimate (on: 230 / 150 / 130 and 1.6 ms;
+    # off: Table 2's 25 / 1000 / 100 and 10 ms). Table 2's k2 puts the pressure loop's gain at ≈ 1800 1/s, which
+    # a 250-400 Hz spool and the 1 kHz hold cannot follow: it limit-cycles at ≈ 200 Hz with the valve slamming
+    k1_per_s: float = Field(230.0, gt=0.0, le=1e4)
+    k2: float = Field(150.0, gt=0.0, le=1e6)
+    k3_per_s: float = Field(130.0, gt=0.0, le=1e6)
+    td_h0_s: float = Field(0.0016, gt=0.0, le=1.0, description="TD filter factor: 1.6 ms (arnnc: 10 ms)")
+    # the networks learn faster (on: 0.55 / 120; off: Table 2's 0.5 / 50): with a soft velocity loop they carry the
+    # repetitive part of the error (friction at the reversals, the valve's flow shape, the thermal error)
+    lambda_p: float = Field(0.55, ge=0.0, le=1e6)
+    lambda_q: float = Field(120.0, ge=0.0, le=1e6)
+    friction_at_reference: bool = Field(
+        True,
+        description="A26: the Coulomb term at ẋ1r, F' = b. At the measured velocity its slope makes ∂p/∂x2 > 0 near "
+        "rest, a positive pressure feedback",
+    )
     gain_schedule: Literal["none", "mass"] = Field(
-        "mass",
+        "none",
         description="mass: k1 and k3 scaled by √(M/(M + declared payload)), M = 1/θ1(0): the pneumatic spring's "
-        "natural frequency falls as 1/√M, so the loops keep the same fraction of it",
+        "natural frequency falls as 1/√M, so the loops keep the same fraction of it (off: with these gains it costs "
+        "the loaded cases accuracy)",
     )
     k2_scaling: Literal["none", "theta1min"] = Field(
         "theta1min", description="load-aware θ1 bounds keep the robust gain k2/θ1min (see BacksteppingParams)"
     )
     u_db_v: float = Field(
-        0.1, ge=0.0, lt=5.0, description="valve dead band jumped by the inversion (V): 2/3 of a 0.15 V overlap"
+        0.14, ge=0.0, lt=5.0, description="valve dead band jumped by the inversion (V): just under a 0.15 V overlap"
     )
     w_leakage_per_s: float = Field(
-        0.02,
+        0.22,
         ge=0.0,
         le=1e3,
         description="σ-modification of both weight laws, −σ·Ŵ (1/s; 0: off): what a disturbance taught is "
-        "forgotten once it stops",
+        "forgotten once it stops (in 4.5 s)",
     )
     freeze_margin_m: float = Field(
         0.002, ge=0.0, le=1.0, description="hold θ̂ and Ŵ while |y| >= stroke/2 − margin, on a cushion (m; 0: off)"
@@ -227,9 +249,36 @@ class ARNNCPlusParams(BacksteppingParams):
     freeze_on_saturation: bool = Field(
         True, description="hold θ̂ and Ŵ for the tick after the valve could not deliver q (anti-windup)"
     )
+    ps_est_tau_s: float = Field(
+        2.0,
+        ge=0.0,
+        le=1e3,
+        description="estimate the supply pressure as the mean of the two chamber pressures over the valve's centre "
+        "equilibrium ratio peb_over_ps, low-pass filtered with this time constant, starting from ps_pa (s; 0: off, "
+        "the nominal ps_pa). The rig measures no supply pressure",
+    )
+    friction_adapt_n_per_m: float = Field(
+        16000.0,
+        ge=0.0,
+        le=1e8,
+        description="adapt the Coulomb amplitude of the friction model, Âf' = −γ·w2·Sf·s2 within "
+        "[friction_af_min_n, friction_af_max_n], starting from friction_af_n; Sf = tanh(ẋ1r/vf) with A26, else "
+        "tanh(x̂2/vf) (γ in N/m; 0: off, the nominal Af)",
+    )
+    friction_af_min_n: float = Field(10.0, ge=0.0, le=1e5, description="lower bound of the friction estimate (N)")
+    friction_af_max_n: float = Field(90.0, ge=0.0, le=1e5, description="upper bound of the friction estimate (N)")
+    tau_spool_s: float = Field(
+        0.0007,
+        ge=0.0,
+        le=0.1,
+        description="time constant of a first-order spool model whose lag the command inverts over one tick "
+        "(s; 0: off, the paper's ideal valve): 0.7 ms, a 250-500 Hz spool's lag plus half the 1 ms hold",
+    )
 
     @model_validator(mode="after")
     def _schedule(self):
         if self.gain_schedule == "mass" and self.theta0[0] <= 0:
             raise ValueError("gain_schedule: mass needs theta0[0] > 0")
+        if self.friction_af_min_n > self.friction_af_max_n:
+            raise ValueError("friction_af_min_n must be <= friction_af_max_n")
         return self

@@ -138,17 +138,24 @@ variants:
     - {name: no_stiff_position_loop, set: {k1_per_s: 25}}
     - {name: no_stiff_pressure_loop, set: {k3_per_s: 100}}
     - {name: no_fast_td, set: {td_h0_s: 0.01}}
-    - {name: no_gain_schedule, set: {gain_schedule: none}}
+    - {name: no_soft_velocity_loop, set: {k2: 1000}}
+    - {name: no_fast_learning, set: {lambda_p: 0.5, lambda_q: 50}}
+    - {name: no_coulomb_at_reference, set: {friction_at_reference: false}}
     - {name: no_load_aware_bounds, set: {k2_scaling: none}}
     - {name: no_valve_deadband, set: {u_db_v: 0}}
     - {name: no_leakage, set: {w_leakage_per_s: 0}}
     - {name: no_freeze, set: {freeze_on_saturation: false, freeze_pressure_margin_pa: 0, freeze_margin_m: 0}}
     - {name: no_networks_take_offsets, set: {sigma: [0.015, 5, 150, 150]}}
+    - {name: no_supply_estimate, set: {ps_est_tau_s: 0}}
+    - {name: no_spool_lag, set: {tau_spool_s: 0}}
+    - {name: no_friction_estimate, set: {friction_adapt_n_per_m: 0}}
     - name: all_off
       description: "every switch off and no declared payload: arnnc with its parameter defaults"
-      set: {k1_per_s: 25, k3_per_s: 100, td_h0_s: 0.01, gain_schedule: none, k2_scaling: none, u_db_v: 0,
-            w_leakage_per_s: 0, freeze_on_saturation: false, freeze_pressure_margin_pa: 0, freeze_margin_m: 0,
-            sigma: [0.015, 5, 150, 150], declared_payload_kg: 0}
+      set: {k1_per_s: 25, k3_per_s: 100, td_h0_s: 0.01, k2: 1000, lambda_p: 0.5, lambda_q: 50,
+            friction_at_reference: false, k2_scaling: none, u_db_v: 0, w_leakage_per_s: 0,
+            freeze_on_saturation: false, freeze_pressure_margin_pa: 0, freeze_margin_m: 0,
+            sigma: [0.015, 5, 150, 150], ps_est_tau_s: 0, tau_spool_s: 0, friction_adapt_n_per_m: 0,
+            declared_payload_kg: 0}
 
 # Cases the defaults were not chosen on. `{c}` in an override is each controller of this section that has the
 # field; "$plant.payload_kg" is the case's payload. As in profiles/paper/load_*.yaml, a payload is declared to
