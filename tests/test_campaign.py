@@ -18,13 +18,13 @@ import pytest
 from helpers import REPO, rig, rig_popen
 
 from rig.batch.campaign.runner import run_campaign
-from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG, SweepSpec
+from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG, CampaignSpec, SweepSpec
 from rig.batch.campaign.sweep import expand_sweep, load_campaign, run_key
 from rig.batch.campaign.worker import load_kernels, run_point
 from rig.core.errors import ProfileError
 from rig.profile.load import load_profile
 from rig.profile.overrides import apply_overrides
-from rig.profile.specfile import read_spec
+from rig.profile.specfile import load_spec, read_spec
 
 TESTS = Path(__file__).resolve().parent
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
@@ -228,6 +228,58 @@ def test_figures_over_one_and_two_swept_parameters(tmp_path):
     assert arc["s1rms_mm"]["p95"] == pytest.approx(np.percentile(vals, 95))
     assert arc["pass_fraction"] == sum(v < 1.5 for v in vals) / 12
     assert "## Worst runs" in (tmp_path / "summary.md").read_text()
+
+
+def test_the_summary_compares_each_controller_with_the_pid_plant_by_plant(tmp_path):
+    """Per plant (a point of a profile) the mean s1rms over the seeds against the baseline's on the same plant: how
+    many plants at or below it and the worst ratio, in summary.json, summary.md and the terminal's table. A run
+    without s1rms makes its plant infinitely worse; a controller without a plant in common says so."""
+    from rig.batch.campaign.report import controller_stats, stats_table, write_summary
+
+    pid = {0: (0.5, 0.7), 1: (0.4, 0.4), 2: (0.6, 0.6)}  # point: the baseline's s1rms on seeds 1, 2
+    plus = {0: (0.3, 0.5), 1: (0.5, 0.5), 2: (0.2, None)}  # at or below on point 0 (mean 0.4 < 0.6), not on 1, 2
+    rows_ = [
+        {
+            "key": f"{c}{p}{s}",
+            "profile": "sine",
+            "point": p,
+            "controller": c,
+            "seed": s,
+            "outcome": "PASS",
+            "s1rms_mm": v[s - 1],
+            "s1m_mm": 1.0,
+        }
+        for c, table in (("baseline", pid), ("arnnc_plus", plus))
+        for p, v in table.items()
+        for s in (1, 2)
+    ]
+    rows_ += [{**rows_[0], "controller": "arc", "point": 9, "key": "arc9"}]
+    stats = {s["controller"]: s for s in controller_stats(rows_)}
+    v = stats["arnnc_plus"]["vs_reference"]
+    assert (v["plants"], v["at_or_below"], v["worst_ratio"], v["worst_point"]) == (3, 1, float("inf"), 2)
+    assert "vs_reference" not in stats["baseline"] and stats["arc"]["vs_reference"] is None
+    rows_[-2]["s1rms_mm"] = 0.1  # point 2 now 0.15/0.6: the worst is point 1, 1.25
+    v = {s["controller"]: s for s in controller_stats(rows_)}["arnnc_plus"]["vs_reference"]
+    assert (v["at_or_below"], v["worst_ratio"], v["worst_point"]) == (2, pytest.approx(1.25), 1)
+    table = stats_table(controller_stats(rows_), fmt="simple")
+    assert "plants <= baseline" in table and "2 of 3" in table and "1.25 (point 1)" in table
+    assert "no plant in common" in table
+    meta = {
+        "campaign": "t",
+        "counts": {"PASS": 13, "FAIL": 0, "ERROR": 0, "ABORTED": 0},
+        "runs_planned": 13,
+        "interrupted": False,
+        "wall_s": 1.0,
+        "runs_this_time": 13,
+        "runs_done_before": 0,
+    }
+    write_summary(rows_, meta, tmp_path)
+    assert "2 of 3" in (tmp_path / "summary.md").read_text()
+
+
+def test_the_shipped_robustness_campaign_runs_arnnc_plus_and_the_pid_beside_the_papers_controllers():
+    spec, _ = load_spec(REPO / "profiles" / "campaigns" / "robustness.yaml", CampaignSpec)
+    assert set(spec.controllers) == {"drc", "arc", "arnnc", "arnnc_plus", "baseline"}
 
 
 def test_run_key_is_the_resolved_run():

@@ -1,12 +1,14 @@
 """What a campaign shows people: ``summary.md`` (per controller: n, pass fraction, mean / median / p95 of s1rms and
-s1m; the worst runs with their swept values) and PNG figures (Agg backend, headless): the distribution per
-controller, each metric against one swept parameter, and a heat map over two grid axes.
+s1m, and plant by plant against the PID baseline; the worst runs with their swept values) and PNG figures (Agg
+backend, headless): the distribution per controller, each metric against one swept parameter, and a heat map over
+two grid axes.
 
 Works on the campaign's rows (plain dicts: one per run, as in ``campaign.parquet``).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +24,8 @@ from rig.record.schema import ENDED, Outcome
 SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
 #: at most this many "metric against a parameter" figures
 MAX_PARAM_FIGURES = 8
+#: the controller every other one is compared with plant by plant, when the campaign runs it
+REFERENCE_CONTROLLER = "baseline"
 
 
 def _stats(values: list[float]) -> dict[str, float | None]:
@@ -36,8 +40,41 @@ def _stats(values: list[float]) -> dict[str, float | None]:
     }
 
 
+def _plant_means(rows: list[dict[str, Any]]) -> dict[tuple, tuple[float, set]]:
+    """s1rms (mm) per plant — a campaign point of a profile — averaged over its seeds, with the seeds; ``inf`` for a
+    plant with a run that has no s1rms (it ended before its metric window)."""
+    runs: dict[tuple, dict[Any, float]] = {}
+    for r in rows:
+        v = _num(r.get("s1rms_mm"))
+        runs.setdefault((r.get("profile"), r.get("point")), {})[r.get("seed")] = math.inf if v is None else v
+    return {k: (float(np.mean(list(v.values()))), set(v)) for k, v in runs.items()}
+
+
+def versus_reference(rows: list[dict[str, Any]], ref_rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Plant by plant, ``rows``' mean s1rms over the seeds against the reference controller's on the same plant
+    and seeds: how many plants are at or below it, and the worst ratio (with its point). None without a plant in
+    common. A plant where the reference has no s1rms is not compared."""
+    mine, ref = _plant_means(rows), _plant_means(ref_rows)
+    ratios = {}
+    for plant, (v, seeds) in mine.items():
+        if plant not in ref or ref[plant][1] != seeds or not math.isfinite(ref[plant][0]):
+            continue
+        ratios[plant] = v / ref[plant][0] if ref[plant][0] > 0.0 else (1.0 if v == 0.0 else math.inf)
+    if not ratios:
+        return None
+    worst = max(ratios, key=lambda k: ratios[k])
+    return {
+        "plants": len(ratios),
+        "at_or_below": sum(1 for r in ratios.values() if r <= 1.0),
+        "worst_ratio": ratios[worst],
+        "worst_profile": worst[0],
+        "worst_point": worst[1],
+    }
+
+
 def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> list[dict[str, Any]]:
-    """Per controller (and profile): n, outcome counts, pass fraction, and statistics of s1rms and s1m."""
+    """Per controller (and profile): n, outcome counts, pass fraction, statistics of s1rms and s1m, and (when the
+    campaign runs :data:`REFERENCE_CONTROLLER`) the plant-by-plant comparison with it (``vs_reference``)."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         g = (r.get("profile"), r["controller"]) if by_profile else (r["controller"],)
@@ -56,6 +93,9 @@ def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> li
         for m in SUMMARY_METRICS:
             vals = [v for v in (_num(r.get(m)) for r in rs) if v is not None]
             entry[m] = _stats(vals)
+        ref = [r for r in rows if r["controller"] == REFERENCE_CONTROLLER]
+        if ref and g[-1] != REFERENCE_CONTROLLER:
+            entry["vs_reference"] = versus_reference(rs, ref)
         out.append(entry)
     return out
 
@@ -75,6 +115,9 @@ def stats_table(stats: list[dict[str, Any]], fmt: str = "github") -> str:
         head = ["profile", *head]
     for m in SUMMARY_METRICS:
         head += [f"{m} mean", f"{m} median", f"{m} p95"]
+    compared = any("vs_reference" in s for s in stats)
+    if compared:
+        head += [f"plants <= {REFERENCE_CONTROLLER}", f"worst / {REFERENCE_CONTROLLER}"]
     body = []
     for s in stats:
         line = [s["controller"], s["n"], f"{s['pass_fraction']:.1%}", s["PASS"], s["FAIL"], s["ERROR"] + s["ABORTED"]]
@@ -82,8 +125,21 @@ def stats_table(stats: list[dict[str, Any]], fmt: str = "github") -> str:
             line = [s["profile"], *line]
         for m in SUMMARY_METRICS:
             line += [_f(s[m]["mean"]), _f(s[m]["median"]), _f(s[m]["p95"])]
+        if compared:
+            line += _versus_cells(s.get("vs_reference"), "vs_reference" in s)
         body.append(line)
     return tabulate(body, headers=head, tablefmt=fmt, disable_numparse=True)
+
+
+def _versus_cells(v: dict[str, Any] | None, applies: bool) -> list[str]:
+    if not applies:
+        return ["–", "–"]  # the reference itself
+    if v is None:
+        return ["no plant in common", "–"]
+    return [
+        f"{v['at_or_below']} of {v['plants']}",
+        f"{fmt_number(v['worst_ratio'], significant=3)} (point {v['worst_point']})",
+    ]
 
 
 def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> dict[str, Any]:
@@ -100,7 +156,14 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
         f" ({meta['runs_this_time']} run now, {meta['runs_done_before']} done before).",
         "",
         "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
-        "profile's metric window (mm).",
+        "profile's metric window (mm)."
+        + (
+            f" Plants <= {REFERENCE_CONTROLLER}: the campaign points (of each profile) where the controller's s1rms, "
+            f"averaged over the seeds, is at or below {REFERENCE_CONTROLLER}'s on the same plant and seeds; worst: the "
+            "largest such ratio (a run without s1rms counts as infinite)."
+            if any("vs_reference" in s for s in stats)
+            else ""
+        ),
         "",
         stats_table(stats),
         "",

@@ -65,8 +65,8 @@ def _bench_campaign(tmp: Path, keep: str, tag: str):
 def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int = 3) -> dict:
     """The 40-run campaign (sine_025hz 40 s, ARC and ARNNC, 10 friction values × 2 seeds) on 1 and 2 LocalCluster
     workers; the same 40 runs as a bare in-process loop of supervisor.run and as `rig run` processes (a few); the
-    first run of each fresh worker against its later runs. With ``robustness`` also the shipped 1800-run
-    robustness campaign."""
+    first run of each fresh worker against its later runs. With ``robustness`` also the shipped
+    robustness campaign (3000 runs)."""
     import subprocess
 
     from rig.batch.campaign.runner import run_campaign
@@ -197,8 +197,8 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
         out["rig_run_process_s"] = (time.perf_counter() - t0) / n_proc
         out["runs"] = len(camp.tasks)
         if robustness:
-            say("bench: the robustness campaign (1800 runs), LocalCluster with one worker per core", quiet)
             rc = load_campaign(shipped("campaigns/robustness"))
+            say(f"bench: the robustness campaign ({len(rc.tasks)} runs), LocalCluster with one worker per core", quiet)
             t0 = time.perf_counter()
             s = run_campaign(rc, tmp / "robustness", progress=not quiet, announce=lambda m: say(f"bench: {m}", quiet))
             import pyarrow.parquet as pq3
