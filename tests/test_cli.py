@@ -144,7 +144,7 @@ def test_bench_json_runs():
     d = json.loads(r.stdout)  # the figures are printed, never judged here (speed belongs to rig bench)
     for k in ("speed_factor", "end_to_end_factor", "peer_speed_factor", "peer_ratio", "work_p50_us"):
         assert isinstance(d[k], float) and math.isfinite(d[k]) and d[k] > 0
-    assert set(d["controller_cost_us"]) == {"baseline", "drc", "arc", "arnnc"}
+    assert set(d["controller_cost_us"]) == {"baseline", "drc", "arc", "arnnc", "arnnc_plus"}
 
 
 def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):

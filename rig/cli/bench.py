@@ -72,7 +72,7 @@ def register(sub) -> None:
     p.add_argument(
         "--robustness",
         action="store_true",
-        help="with --campaign: also run the shipped 1800-run robustness campaign and estimate it on N workers",
+        help="with --campaign: also run the shipped robustness campaign (3000 runs) and estimate it on N workers",
     )
     p.add_argument(
         "--tuned",

@@ -86,7 +86,7 @@ def run_peer(profile, sim_s: float) -> dict:
     return {"speed_factor": n * period / wall, "sim_s": n * period, "final_x_m": float(X[0])}
 
 
-def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc"), ticks: int = 20000) -> dict:
+def controller_cost(profile, names=("baseline", "drc", "arc", "arnnc", "arnnc_plus"), ticks: int = 20000) -> dict:
     """Per-tick cost of each controller's ``step`` (µs, p50/p99/max), fed the measurements of a recorded run.
 
     Inputs come from one baseline run of the profile, so every controller sees realistic, identical signals;
