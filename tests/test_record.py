@@ -101,8 +101,10 @@ def test_a_damaged_section_is_one_line_naming_it(tmp_path, damage, words):
 
 def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     """The fixture's run again (same profile, controller and seed): the same keys in the same order, and the same
-    values but for when, where and how fast it ran."""
+    values but for when, where and how fast it ran — and but for what issue 19 changed on purpose: the four
+    ``true_true_*`` metrics (always null) are gone."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
+    old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
     res = run(RunRequest(prof, controller="arnnc", seed=4, out_dir=tmp_path / "r", rerun="off"))
     new = json.loads((tmp_path / "r" / "record.json").read_text())

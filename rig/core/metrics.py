@@ -34,13 +34,9 @@ def tracking_metrics(
 
     ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling ``rolling_s``
     RMS of the error stays within 1.2× the window's RMS. Values are None when the run stopped before the end of
-    its window.
+    its window, and when they are not finite. The keys are :data:`ERROR_METRICS` with ``prefix``.
     """
-    # Known flaw, kept while issue 17 changes no record: this iterates the record's eight names, not the four of one
-    # signal, so every record holds true_true_* keys (always null) from the true-position call. Fixing it (iterate
-    # ERROR_METRICS) drops those four keys from record.json and campaign.parquet: a change of the record, for its own
-    # issue.
-    out: dict[str, float | None] = {f"{prefix}{k}": None for k in TRACKING_METRICS}
+    out: dict[str, float | None] = {f"{prefix}{k}": None for k in ERROR_METRICS}
     if len(t_s) == 0:
         return out
     sel = in_window(t_s, duration_s, window_s)
@@ -53,7 +49,8 @@ def tracking_metrics(
     # a reference that holds one position has no amplitude to be relative to
     out[f"{prefix}s1r_pct"] = rms / (amplitude_m * 1e3) * 100.0 if amplitude_m > 0 else None
     out[f"{prefix}convergence_s"] = convergence_time(t_s, err_m * 1e3, rms, rolling_s)
-    return out
+    # a figure that overflowed (s1r against an amplitude of 1e-320 m) has no honest value: null, never "inf"
+    return {k: finite_or_none(v) for k, v in out.items()}
 
 
 def in_window(t_s: np.ndarray, duration_s: float, window_s: float) -> np.ndarray:

@@ -19,12 +19,8 @@ RUNS_DIR = "runs"
 KEEP = ("metrics", "signals", "all")
 #: outcomes that count as done when resuming (ERROR too, unless --retry-errors)
 DONE = FINISHED
-METRIC_COLUMNS = (
-    *TRACKING_METRICS,
-    *(f"true_{m}" for m in TRACKING_METRICS),
-    "du_rms_v",
-    "convergence_window_s",
-)
+#: the record's metrics as campaign.parquet's columns (TRACKING_METRICS has the ``true_`` ones already)
+METRIC_COLUMNS = (*TRACKING_METRICS, "du_rms_v", "convergence_window_s")
 
 
 class RangeAxis(SpecModel):
