@@ -5,14 +5,26 @@ found on main, as a test that failed there. The numbers in the section titles ar
 from __future__ import annotations
 
 import json
+import resource
+import time
 
 import numpy as np
-from helpers import SHORT_PROFILE, make_profile
+import pytest
+from helpers import REPO, SHORT_PROFILE, make_profile, rig
 
-from rig.batch.campaign.spec import METRIC_COLUMNS
+from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
+from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
+
+def _one_line(r, status: int) -> str:
+    """The one stderr line of a command that exited ``status`` (no traceback)."""
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == status, r.stdout + r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
 
 # ---------------------------------------------------------------------------------------------------------------
 # 10. every metric once, its prefix once
@@ -44,3 +56,52 @@ def test_a_relative_error_that_overflows_is_null_not_the_string_inf(tmp_path):
     assert m["s1r_pct"] is None and m["true_s1r_pct"] is None
     assert m["s1rms_mm"] is not None
     assert not [k for k, v in m.items() if isinstance(v, str)]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 1. a campaign's size is counted before it is built
+
+
+def _limited_memory(limit_bytes: int):
+    """A subprocess's address space capped: the unbounded grid of main fails with a MemoryError there instead of
+    taking the machine's memory (23.6 GB and the OOM killer)."""
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+
+    return limit
+
+
+HUGE_GRID = """
+schema_version: 1
+name: huge
+profiles: [{profile}]
+sweep:
+  grid:
+    plant.payload_kg: {{start: 0, stop: 1, num: 100000}}
+    plant.params.ps_pa: {{start: 5.0e+5, stop: 7.0e+5, num: 100000}}
+"""
+
+
+@pytest.mark.parametrize("extra", [["--dry-run"], []], ids=["dry-run", "run"])
+def test_a_campaign_too_large_to_plan_is_refused_with_its_count_before_anything_is_built(tmp_path, extra):
+    f = tmp_path / "huge.yaml"
+    f.write_text(HUGE_GRID.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
+    t0 = time.monotonic()
+    r = rig("campaign", f, "--out", tmp_path / "out", *extra, timeout=120, preexec_fn=_limited_memory(2 << 30))
+    line = _one_line(r, 2)
+    assert line.startswith(f"rig: error: {f}: sweep: 10000000000 points × 1 profiles × 1 controllers × 1 seeds")
+    assert "= 10000000000 runs" in line and "is available" in line
+    assert time.monotonic() - t0 < 60 and not (tmp_path / "out").exists()
+
+
+def test_the_count_of_a_sweep_is_the_product_of_its_blocks():
+    spec = SweepSpec.model_validate(
+        {
+            "grid": {"a": [1, 2, 3], "b": {"start": 0, "stop": 1, "num": 5}},
+            "zip": {"c": [1, 2], "d": [3, 4]},
+            "lhs": {"n": 7, "params": {"e": {"uniform": [0, 1]}}},
+        }
+    )
+    assert count_points(spec) == 3 * 5 * 2 * 7 == len(expand_sweep(spec)[1])
+    assert count_points(None) == 1

@@ -350,11 +350,11 @@ def test_loose_coercions_are_refused(short_file, value):
 
 
 def test_a_run_that_would_not_fit_in_memory_or_on_disk_is_refused_up_front(short_profile, tmp_path, monkeypatch):
-    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: 10_000_000)
+    monkeypatch.setattr(run_plan, "available_memory_bytes", lambda: 10_000_000)
     big = make_profile(SHORT_PROFILE, ["duration_s=600"])
     with pytest.raises(InputError, match=r"need about \d+ MB of memory, 10 MB is available"):
         run(RunRequest(big, out_dir=tmp_path / "m"))
-    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: None)
+    monkeypatch.setattr(run_plan, "available_memory_bytes", lambda: None)
 
     class Tiny:
         free = 1_000_000

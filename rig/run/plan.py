@@ -263,7 +263,8 @@ def load_warm_start(
 RRD_BYTES_PER_TICK = 600
 
 
-def _available_memory_bytes() -> int | None:
+def available_memory_bytes() -> int | None:
+    """The memory available to a new process (bytes: MemAvailable), None where the system does not say."""
     try:
         for line in Path("/proc/meminfo").read_text().splitlines():
             if line.startswith("MemAvailable:"):
@@ -294,7 +295,7 @@ def _mb(n: float) -> str:
 def check_resources(plan: RunPlan) -> None:
     """Refuse (InputError) a run that cannot fit in memory or on the disk of its run directory."""
     memory, disk = estimate_resources(plan.layout, plan.telemetry.name != "off", plan.backend_cls.disk_bytes_per_tick)
-    avail = _available_memory_bytes()
+    avail = available_memory_bytes()
     hint = "shorten duration_s or split the run"
     if avail is not None and memory > 0.8 * avail:
         raise InputError(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from rig.core.yamlio import short_repr
 from rig.profile.load import Profile, profile_from_data
 from rig.profile.overrides import apply_overrides, set_path
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec, read_spec
-from rig.run.plan import RunRequest, plan_run
+from rig.run.plan import RunRequest, available_memory_bytes, plan_run
 
 #: a swept profile path (``plant.params.fc_ext_n``), and a factor's plain name (``friction_factor``)
 PROFILE_PATH = re.compile(r"^[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*$")
@@ -43,6 +44,67 @@ def _check_name(name: str, where: str, factor: bool) -> None:
             raise ValueError(f"{where}: a factor (with scales) needs a plain name such as friction_factor")
     elif not PROFILE_PATH.match(name):
         raise ValueError(f"{where}: expected a profile path such as plant.params.fc_ext_n")
+
+
+#: what one planned run holds in memory while a campaign is planned (its task, its share of the point's validated
+#: profile): tracemalloc on a 400-run grid (sine_025hz, 2 controllers × 2 seeds) kept 2.0 kB a run, 9.8 kB at the
+#: peak; 16 kB leaves room for larger profiles
+PLAN_BYTES_PER_RUN = 16 * 1024
+#: the most runs planned when the available memory is unknown
+MAX_RUNS_UNKNOWN_MEMORY = 1_000_000
+
+
+def count_points(sweep: Optional[SweepSpec]) -> int:
+    """The number of points :func:`expand_sweep` would build, counted without building them: the grid's axes
+    multiplied, the zip's rows, the sampler's ``n``. Raises ValueError naming an axis with no values."""
+    if sweep is None:
+        return 1
+    n = 1
+    for kind in ("grid", "zip"):
+        axes = getattr(sweep, kind) or {}
+        lengths = []
+        for name, ax in axes.items():
+            k = len(ax.expand())  # one axis holds at most 100 000 values (the spec's bound)
+            if not k:
+                raise ValueError(f"sweep.{kind}.{name}: no values")
+            lengths.append(k)
+        if lengths:
+            n *= math.prod(lengths) if kind == "grid" else min(lengths)
+    for kind in ("random", "lhs", "sobol"):
+        sampler: Optional[SamplerSpec] = getattr(sweep, kind)
+        if sampler is not None:
+            n *= sampler.n
+    return n
+
+
+def check_plan_size(path: Path, spec: CampaignSpec) -> None:
+    """Refuse (ProfileError, one line with the count) a campaign whose plan would not fit in memory: the runs are
+    counted before a single point is built, and each planned run holds :data:`PLAN_BYTES_PER_RUN`."""
+    try:
+        points = count_points(spec.sweep)
+    except ValueError as e:
+        raise ProfileError(f"{path}: {e}") from None
+    n_ctl = len(spec.controllers) if spec.controllers else 1
+    n_seeds = len(spec.seeds) if spec.seeds else 1
+    runs = points * len(spec.profiles) * n_ctl * n_seeds
+    avail = available_memory_bytes()
+    need = runs * PLAN_BYTES_PER_RUN
+    if avail is None:
+        fits, budget = runs <= MAX_RUNS_UNKNOWN_MEMORY, f"at most {MAX_RUNS_UNKNOWN_MEMORY} runs are planned"
+    else:
+        fits, budget = need <= 0.5 * avail, f"planning them needs about {_bytes(need)}, {_bytes(avail)} is available"
+    if not fits:
+        raise ProfileError(
+            f"{path}: sweep: {points} points × {len(spec.profiles)} profiles × {n_ctl} controllers × {n_seeds} seeds "
+            f"= {runs} runs; {budget}: sweep fewer values or split the campaign"
+        )
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
 
 
 def expand_sweep(sweep: Optional[SweepSpec]) -> tuple[list[Var], list[dict[str, Any]]]:
@@ -242,6 +304,7 @@ def load_campaign(
     file's own."""
     path = Path(path)
     spec, _ = load_spec(path, CampaignSpec)
+    check_plan_size(path, spec)
     try:
         variables, points = expand_sweep(spec.sweep)
     except ValueError as e:
