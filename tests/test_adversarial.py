@@ -7,8 +7,10 @@ from __future__ import annotations
 import json
 import resource
 import time
+from pathlib import Path
 
 import numpy as np
+import yaml
 import pytest
 from helpers import REPO, SHORT_PROFILE, make_profile, rig
 
@@ -105,3 +107,66 @@ def test_the_count_of_a_sweep_is_the_product_of_its_blocks():
     )
     assert count_points(spec) == 3 * 5 * 2 * 7 == len(expand_sweep(spec)[1])
     assert count_points(None) == 1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 2. a run that ends at tick 0 costs no report
+
+
+def _case_file(tmp_path, name: str, sets: dict) -> Path:
+    data = yaml.safe_load((REPO / "profiles" / "paper" / f"{name}.yaml").read_text())
+    data.update(duration_s=1, metrics={"window_s": 0.5})
+    for key, value in sets.items():
+        data.setdefault(key, {}).update(value)
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_a_suite_whose_run_ends_at_tick_0_still_writes_its_summaries_junit_and_the_other_figures(tmp_path):
+    step = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})  # -90 mm at t = 0: trips before a command
+    sine = _case_file(tmp_path, "sine_025hz", {})
+    (tmp_path / "s.yaml").write_text(
+        f"schema_version: 1\nname: s\ncontrollers: [arc]\nprofiles: [{step.name}, {sine.name}]\n"
+    )
+    out = tmp_path / "out"
+    r = rig("suite", tmp_path / "s.yaml", "--out", out, "--junit", tmp_path / "j.xml", "--quiet")
+    assert r.returncode == 3, r.stdout + r.stderr  # the tick-0 trip is the bench's (see the exit-status tests)
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [x["outcome"] for x in summary["runs"]] == ["ERROR", "PASS"]
+    assert (out / "summary.md").is_file() and (tmp_path / "j.xml").is_file()
+    assert {"table3.md", "fig_sine_025hz_error.png", "fig_sine_025hz_command.png"} <= set(summary["report"])
+    assert "fig_step_error.png" not in summary["report"] and not summary.get("report_errors")
+
+
+def test_a_figure_that_fails_is_a_stage_error_and_the_summaries_are_written_first(tmp_path, monkeypatch):
+    from rig.analysis import plots
+    from rig.batch import suite as suites
+
+    def broken(*a, **kw):
+        assert (tmp_path / "out" / "summary.json").is_file() and (tmp_path / "j.xml").is_file()
+        raise RuntimeError("a figure that cannot be drawn")
+
+    monkeypatch.setattr(plots, "case_error_figure", broken)
+    sine = _case_file(tmp_path, "sine_025hz", {})
+    (tmp_path / "s.yaml").write_text(f"schema_version: 1\nname: s\ncontrollers: [arc]\nprofiles: [{sine.name}]\n")
+    summary = suites.run_suite(
+        suites.load_suite(tmp_path / "s.yaml"), ["arc"], tmp_path / "out", progress=False, rerun="off",
+        junit=tmp_path / "j.xml",
+    )  # fmt: skip
+    assert summary["report_errors"] == [
+        {"stage": "fig_sine_025hz_error.png", "error": "RuntimeError: a figure that cannot be drawn"}
+    ]
+    assert "table3.md" in summary["report"] and "fig_sine_025hz_command.png" in summary["report"]
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk["report_errors"] == summary["report_errors"]
+    assert "fig_sine_025hz_error.png: RuntimeError" in (tmp_path / "out" / "summary.md").read_text()
+    assert suites.suite_exit_status(summary) == 3  # the runs passed; the tool did not finish its report
+
+
+def test_plot_of_a_run_without_ticks_is_one_line(tmp_path):
+    p = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})
+    assert rig("run", p, "--rerun", "off", "--out", tmp_path / "r").returncode == 3
+    line = _one_line(rig("plot", tmp_path / "r"), 2)
+    assert line.startswith(f"rig: error: {tmp_path / 'r'}: the run has no ticks to plot (it ended ERROR at tick 0")

@@ -41,7 +41,7 @@ def test_table3_is_not_written_for_other_suites(tmp_path):
     s = _fake_summary(tmp_path)
     for r in s["runs"]:
         r["profile"] = "my_case"
-    assert write_paper_report(s, tmp_path) == []
+    assert write_paper_report(s, tmp_path) == ([], [])
 
 
 @pytest.mark.slow

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -197,6 +198,11 @@ def _panel_specs(have: set[str]) -> list[tuple[str, str, list[tuple[str, str, fl
     return out
 
 
+def _no_ticks(run: RunDir) -> str:
+    """Why a run has no rows, from its record: how it ended, and its reason."""
+    return f"it ended {run.outcome} at tick 0: {run.record.outcome_reason}"[:300]
+
+
 def run_labels(runs: Sequence[RunDir]) -> list[str]:
     """The shortest names that tell the runs apart: the controller when only it differs, the profile when only it
     does, the seed, else ``profile × controller (seed)``, else the directory names."""
@@ -227,6 +233,9 @@ def run_figure(
     :meth:`RunDir.signals`) for a run without signals.
     """
     sigs = [r.signals() for r in runs]
+    for r, s in zip(runs, sigs, strict=True):
+        if not len(s["t_s"]):
+            raise InputError(f"{r.path}: the run has no ticks to plot ({_no_ticks(r)})")
     # a diagnostic that is zero throughout (ARC's networks, say) is not there to see
     have = {k for s in sigs for k, v in s.items() if not (k.startswith("ctrl_") and not np.any(v))}
     specs = _panel_specs(have)
@@ -443,10 +452,23 @@ def suite_figures(
     titles: dict[str, str],
     label: Callable[[str], str] = str,
     command_case: Sequence[str] = ("sine_025hz",),
+    errors: list[dict[str, str]] | None = None,
 ) -> dict[Path, list[Panel]]:
     """The figures of a suite's summary rows (``profile``, ``controller``, ``out_dir``) for ``cases``:
     ``fig_<case>_error.png`` per case, ``fig_step_tracking.png`` for the step, and ``fig_<case>_command.png`` for the
-    first of ``command_case`` that ran (else the first case). Runs without signals are left out."""
+    first of ``command_case`` that ran (else the first case). Runs without signals, or without a tick, are left out.
+
+    With ``errors`` given, a figure that raises is left out and listed there (``{"stage": file name, "error":
+    "Type: message"}``) and the others are still drawn; without it, the exception propagates."""
+    def draw(p: Path, fn: Callable[..., list[Panel]], *args: Any) -> None:
+        if errors is None:
+            written[p] = fn(*args)
+            return
+        try:
+            written[p] = fn(*args)
+        except Exception as e:  # noqa: BLE001 - one figure must not cost the others (listed by the caller)
+            errors.append({"stage": p.name, "error": f"{type(e).__name__}: {e}"})
+
     by: dict[tuple[str, str], RunDir] = {}
     for r in runs:
         d = Path(r.get("out_dir", ""))
@@ -466,13 +488,13 @@ def suite_figures(
         present.append(case)
         title = titles.get(case, case)
         p = out_dir / f"fig_{case}_error.png"
-        written[p] = case_error_figure(case_runs, p, title, label)
+        draw(p, case_error_figure, case_runs, p, title, label)
         if case == "step":
             p = out_dir / "fig_step_tracking.png"
-            written[p] = step_tracking_figure(case_runs, p, f"{title} — reference and measured position", label)
+            draw(p, step_tracking_figure, case_runs, p, f"{title} — reference and measured position", label)
     chosen = next((c for c in command_case if c in present), present[0] if present else None)
     if chosen is not None:
         case_runs = {c: by[(chosen, c)] for c in controllers if (chosen, c) in by}
         p = out_dir / f"fig_{chosen}_command.png"
-        written[p] = case_command_figure(case_runs, p, titles.get(chosen, chosen), label)
+        draw(p, case_command_figure, case_runs, p, titles.get(chosen, chosen), label)
     return written

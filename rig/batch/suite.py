@@ -38,7 +38,7 @@ from rig.profile.models import StrictModel
 from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
-from rig.record.schema import ENDED, Outcome, counts_exit_status
+from rig.record.schema import ENDED, Outcome, counts_exit_status, exit_status
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -101,9 +101,11 @@ def run_suite(
     progress: bool = True,
     rerun: str = "save",
     overwrite: bool = False,
+    junit: Optional[Path] = None,
 ) -> dict[str, Any]:
-    """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
-    ``table3.md`` and figures) into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what finished."""
+    """Run every profile × controller; write ``summary.json``, ``summary.md`` and the ``junit`` file, then (for the
+    paper's cases) ``table3.md`` and figures into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what
+    finished. A report stage that fails (a figure) is listed in ``report_errors``; it never costs the summaries."""
     out_dir = Path(out_dir)
     overrides = suite.overrides
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -145,10 +147,22 @@ def run_suite(
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
     }
-    summary["report"] = [str(p.name) for p in write_paper_report(summary, out_dir)]
+    summary["report"] = []
+    _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
+    report, errors = write_paper_report(summary, out_dir)
+    if report or errors:
+        summary["report"] = [str(p.name) for p in report]
+        if errors:
+            summary["report_errors"] = errors
+        _write_summaries(summary, out_dir, None)
+    return summary
+
+
+def _write_summaries(summary: dict, out_dir: Path, junit: Optional[Path]) -> None:
     records.write_json(out_dir / SUMMARY_JSON, summary)
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
-    return summary
+    if junit is not None:
+        write_junit(summary, junit)
 
 
 def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
@@ -197,6 +211,10 @@ def summary_markdown(summary: dict) -> str:
         lines += ["## Not passed", ""]
         lines += [f"- `{r['profile']}` × `{r['controller']}`: **{r['outcome']}** — {r['reason']}" for r in bad]
         lines.append("")
+    if summary.get("report_errors"):
+        lines += ["## Report stages that failed", ""]
+        lines += [f"- {e['stage']}: {e['error']}" for e in summary["report_errors"]]
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -228,4 +246,5 @@ def write_junit(summary: dict, path: Path) -> None:
 
 def suite_exit_status(summary: dict) -> int:
     """The suite's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
-    return counts_exit_status(summary["counts"], summary["interrupted"])
+    status = counts_exit_status(summary["counts"], summary["interrupted"])
+    return max(status, exit_status(Outcome.ERROR)) if summary.get("report_errors") else status

@@ -301,20 +301,29 @@ def controller_label(c: str) -> str:
     return c.upper() if c in PAPER_CONTROLLERS else c
 
 
-def write_figures(summary: dict, out_dir: Path) -> list[Path]:
+def write_figures(summary: dict, out_dir: Path, errors: list[dict[str, str]] | None = None) -> list[Path]:
     """Paper-style PNGs (rig/analysis/plots.py): per case the tracking error of each controller on its own axes with the
     paper's 0–10 s and 30–40 s zooms (Figs. 4–11), the metric window and disturbances shaded, end-stop contact and
-    trips marked; the step's reference and positions; the command u and θ̂ for one case."""
+    trips marked; the step's reference and positions; the command u and θ̂ for one case. With ``errors``, a figure
+    that fails is listed there and the others are drawn."""
     written = suite_figures(
-        summary["runs"], summary["controllers"], Path(out_dir), list(PAPER_TABLE3), CASE_TITLES, controller_label
-    )
+        summary["runs"], summary["controllers"], Path(out_dir), list(PAPER_TABLE3), CASE_TITLES, controller_label,
+        errors=errors,
+    )  # fmt: skip
     return list(written)
 
 
-def write_paper_report(summary: dict, out_dir: Path) -> list[Path]:
-    """Write ``table3.md`` and the figures; returns the paths written (nothing if the suite is not the paper's)."""
+def write_paper_report(summary: dict, out_dir: Path) -> tuple[list[Path], list[dict[str, str]]]:
+    """Write ``table3.md`` and the figures (nothing if the suite is not the paper's); returns the paths written and
+    the stages that failed (``{"stage", "error"}``): a stage that fails costs neither the others nor the suite."""
     if not applies(summary):
-        return []
+        return [], []
     out_dir = Path(out_dir)
-    write_text(out_dir / "table3.md", table3_markdown(summary))
-    return [out_dir / "table3.md", *write_figures(summary, out_dir)]
+    errors: list[dict[str, str]] = []
+    written = []
+    try:
+        write_text(out_dir / "table3.md", table3_markdown(summary))
+        written.append(out_dir / "table3.md")
+    except Exception as e:  # noqa: BLE001 - listed in the summary, and the figures are still drawn
+        errors.append({"stage": "table3.md", "error": f"{type(e).__name__}: {e}"})
+    return written + write_figures(summary, out_dir, errors), errors

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rig.batch.suite import (
@@ -12,7 +13,6 @@ from rig.batch.suite import (
     run_suite,
     suite_exit_status,
     summary_table,
-    write_junit,
 )
 from rig.cli.common import EPILOG_EXIT, add_run_args, command_line_overrides, plant_overlay
 from rig.controllers import controller_class
@@ -63,11 +63,13 @@ def cmd_suite(a: argparse.Namespace) -> int:
     out = a.out or stamped_dir("suite", suite.spec.name)
     _check_out(out, a.overwrite)
     summary = run_suite(
-        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
-    )
+        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite,
+        junit=a.junit,
+    )  # fmt: skip
     _print_summary(summary)
+    for e in summary.get("report_errors", []):
+        print(f"rig: suite: the report's {e['stage']} was not written: {e['error']}"[:500], file=sys.stderr)
     if a.junit:
-        write_junit(summary, a.junit)
         print(f"junit: {a.junit}")
     print(f"records: {out}/  (summary.json, summary.md; {_megabytes(out):.0f} MB written)")
     if "table3.md" in summary.get("report", []):

@@ -139,7 +139,17 @@ class RunDir:
         return out
 
     def has_signals(self) -> bool:
-        return (self.path / records.SIGNALS_FILE).is_file()
+        """Whether the run has signals to draw: a readable ``signals.parquet`` with at least one tick (a run that
+        ended at tick 0 has an empty one)."""
+        path = self.path / records.SIGNALS_FILE
+        if not path.is_file():
+            return False
+        if self._signals is not None:
+            return len(next(iter(self._signals.values()), ())) > 0
+        try:
+            return pq.ParquetFile(path).metadata.num_rows > 0
+        except Exception:  # noqa: BLE001 - a damaged file has nothing to draw (signals() says why)
+            return False
 
     def signals(self, columns: list[str] | None = None) -> dict[str, np.ndarray]:
         """The columns of ``signals.parquet`` (all by default); raises InputError if there is none."""
