@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 import pytest
+import yaml
 from helpers import REPO, SHORT_PROFILE, make_profile, rig
 
 from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
@@ -19,6 +19,7 @@ from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
+
 
 def _one_line(r, status: int) -> str:
     """The one stderr line of a command that exited ``status`` (no traceback)."""

@@ -198,9 +198,13 @@ def _panel_specs(have: set[str]) -> list[tuple[str, str, list[tuple[str, str, fl
     return out
 
 
-def _no_ticks(run: RunDir) -> str:
-    """Why a run has no rows, from its record: how it ended, and its reason."""
-    return f"it ended {run.outcome} at tick 0: {run.record.outcome_reason}"[:300]
+def _signals_with_ticks(run: RunDir) -> dict[str, np.ndarray]:
+    """The run's signals; raises InputError (one line: how the run ended) when they hold no tick."""
+    sig = run.signals()
+    if not len(sig["t_s"]):
+        why = f"it ended {run.outcome} at tick 0: {run.record.outcome_reason}"
+        raise InputError(f"{run.path}: the run has no ticks to plot ({why})"[:400])
+    return sig
 
 
 def run_labels(runs: Sequence[RunDir]) -> list[str]:
@@ -232,10 +236,7 @@ def run_figure(
     The θ̂ panel is split into one axes per estimate (their units differ). Raises InputError (through
     :meth:`RunDir.signals`) for a run without signals.
     """
-    sigs = [r.signals() for r in runs]
-    for r, s in zip(runs, sigs, strict=True):
-        if not len(s["t_s"]):
-            raise InputError(f"{r.path}: the run has no ticks to plot ({_no_ticks(r)})")
+    sigs = [_signals_with_ticks(r) for r in runs]
     # a diagnostic that is zero throughout (ARC's networks, say) is not there to see
     have = {k for s in sigs for k, v in s.items() if not (k.startswith("ctrl_") and not np.any(v))}
     specs = _panel_specs(have)
@@ -460,6 +461,7 @@ def suite_figures(
 
     With ``errors`` given, a figure that raises is left out and listed there (``{"stage": file name, "error":
     "Type: message"}``) and the others are still drawn; without it, the exception propagates."""
+
     def draw(p: Path, fn: Callable[..., list[Panel]], *args: Any) -> None:
         if errors is None:
             written[p] = fn(*args)
