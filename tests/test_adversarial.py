@@ -4,6 +4,7 @@ found on main, as a test that failed there. The numbers in the section titles ar
 
 from __future__ import annotations
 
+import errno
 import json
 import resource
 import time
@@ -12,11 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers import REPO, SHORT_PROFILE, make_profile, rig
+from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
 from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
+from rig.record import files as records
+from rig.run.journal import JOURNAL_FILE
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -171,3 +174,37 @@ def test_plot_of_a_run_without_ticks_is_one_line(tmp_path):
     assert rig("run", p, "--rerun", "off", "--out", tmp_path / "r").returncode == 3
     line = _one_line(rig("plot", tmp_path / "r"), 2)
     assert line.startswith(f"rig: error: {tmp_path / 'r'}: the run has no ticks to plot (it ended ERROR at tick 0")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. a journal's rows come back whatever the outcome
+
+RT_SETS = ["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5", "safety.max_missed_ticks=400"]
+
+
+def test_after_a_disk_filled_the_journals_rows_are_recovered_and_the_outcome_kept(tmp_path, monkeypatch):
+    real = records.write_parquet
+
+    def full_for_signals(path, columns, metadata=None):
+        if Path(path).name == records.SIGNALS_FILE:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, columns, metadata)
+
+    monkeypatch.setattr(records, "write_parquet", full_for_signals)
+    d = tmp_path / "r"
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT_SETS), realtime=True, out_dir=d, rerun="off",
+                         announce=lambda m: None))  # fmt: skip
+    monkeypatch.setattr(records, "write_parquet", real)  # the disk has room again
+    assert res.outcome == "ERROR" and "No space left on device" in res.reason
+    assert (d / JOURNAL_FILE).is_file() and not (d / records.SIGNALS_FILE).exists()
+    ticks = res.record["loop"]["ticks"]
+    line = _one_line(rig("plot", d), 2)
+    assert f"the record counts {ticks} ticks" in line and f"rig recover {d}" in line, line
+    r = rig("recover", d)
+    assert r.returncode == 0 and f"{d}: ERROR — " in r.stdout and f"{ticks} rows recovered" in r.stdout, r.stdout
+    rec = json.loads((d / "record.json").read_text())
+    assert rec["outcome"] == "ERROR" and rec["outcome_reason"] == res.reason  # the run's own verdict stays
+    assert rec["recovered"]["journal_rows"] == ticks and records.SIGNALS_FILE in rec["artifacts"]
+    assert len(read_signals(d)["tick"]) == ticks and not (d / JOURNAL_FILE).exists()
+    assert rig("export", d).returncode == 0
+    assert "nothing to recover" in rig("recover", d).stdout

@@ -18,8 +18,9 @@ def register(sub) -> None:
         description="A run directory whose record.json still says RUNNING belongs to a process that died. This "
         "writes signals.parquet and timing.parquet from the journal that real-time runs keep (every row finished "
         "up to a fraction of a second before the process died) and completes the record with outcome ABORTED. "
-        "Directories whose run finished are left alone. Commands that meet such a directory (rig run --out, "
-        "rig replay) recover it first.",
+        "A finished run whose signals.parquet could not be written (a full disk) gets its journal's rows back, its "
+        "outcome kept. Other directories whose run finished are left alone. Commands that meet such a directory "
+        "(rig run --out, rig replay) recover it first.",
     )
     p.add_argument("runs", metavar="RUN_DIR", nargs="+", type=Path, help="run directories")
     p.set_defaults(handler=cmd_recover)
@@ -37,5 +38,5 @@ def cmd_recover(a: argparse.Namespace) -> int:
         if rec is None:
             print(f"{d}: nothing to recover (outcome {read_record(d).get('outcome')})")
         else:
-            print(f"{d}: {rec.outcome} — {rec.outcome_reason}")
+            print(f"{d}: {rec.outcome} — {(rec.recovered or {}).get('note') or rec.outcome_reason}")
     return EXIT_BAD_INPUT if bad else 0

@@ -20,6 +20,8 @@ from rig.core.errors import InputError
 RECORD_FILE = "record.json"
 SIGNALS_FILE = "signals.parquet"
 TIMING_FILE = "timing.parquet"
+#: a real-time run's rows while it goes (rig.run.journal), kept when signals.parquet could not be written
+JOURNAL_FILE = "signals.journal.arrows"
 
 
 def utc_now() -> str:

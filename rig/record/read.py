@@ -155,12 +155,7 @@ class RunDir:
         """The columns of ``signals.parquet`` (all by default); raises InputError if there is none."""
         path = self.path / records.SIGNALS_FILE
         if not path.is_file():
-            why = (
-                "the run is still going, or its process died: rig recover completes it from its journal"
-                if self.outcome == Outcome.RUNNING
-                else "the run ended before its first tick?"
-            )
-            raise InputError(f"{self.path}: no {records.SIGNALS_FILE} ({why})")
+            raise InputError(f"{self.path}: no {records.SIGNALS_FILE} ({self._why_no_signals()})"[:500])
         if self._signals is None:
             try:
                 table = pq.read_table(path)
@@ -173,6 +168,21 @@ class RunDir:
         if missing:
             raise InputError(f"{path}: no column {missing[0]!r}; the columns are: {', '.join(self._signals)}"[:400])
         return {c: self._signals[c] for c in columns}
+
+    def _why_no_signals(self) -> str:
+        """Why a run directory has no signals file, from its record, and what gets them back."""
+        if self.outcome == Outcome.RUNNING:
+            return "the run is still going, or its process died: rig recover completes it from its journal"
+        ticks = self.record.loop.get("ticks")
+        journal = (self.path / records.JOURNAL_FILE).is_file()
+        if isinstance(ticks, int) and ticks > 0:
+            why = f"the record counts {ticks} ticks, but the file was not written: {self.record.outcome_reason}"
+            if journal:
+                return f"its journal holds the rows: rig recover {self.path} writes them; {why}"
+            return why
+        if journal:
+            return f"its journal holds rows: rig recover {self.path} writes them"
+        return f"the run ended {self.outcome} before its first tick: {self.record.outcome_reason}"
 
     def timing(self) -> dict[str, np.ndarray] | None:
         path = self.path / records.TIMING_FILE

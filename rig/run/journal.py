@@ -36,7 +36,7 @@ from rig.run.buffers import Buffers
 from rig.run.children import start_child
 from rig.run.layout import SignalLayout
 
-JOURNAL_FILE = "signals.journal.arrows"
+JOURNAL_FILE = records.JOURNAL_FILE
 INTERVAL_S = 0.25
 FSYNC_EVERY_S = 2.0
 TIMING_COLUMNS = ("late_us", "work_us")
@@ -222,14 +222,16 @@ def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
 
 def recover(run_dir: Path) -> RunRecord | None:
     """Complete the record of a run whose process died (outcome ``RUNNING``): signals and timing from the journal
-    if there is one, outcome ABORTED. Returns the new record, or None when there was nothing to recover.
+    if there is one, outcome ABORTED. A finished run whose ``signals.parquet`` could not be written (a full disk)
+    but whose journal holds rows gets them back, its outcome kept (:func:`_recover_finished`). Returns the new
+    record, or None when there was nothing to recover.
 
     Raises InputError when ``run_dir`` holds no readable record, or when its run is still going.
     """
     run_dir = Path(run_dir)
     raw = records.read_record(run_dir)
-    if raw.get("outcome") != Outcome.RUNNING:  # a finished run (or not a run at all): not recover's to judge
-        return None
+    if raw.get("outcome") != Outcome.RUNNING:  # a finished run: its verdict is not recover's to change
+        return _recover_finished(run_dir, raw)
     rec = RunRecord.from_json_dict(raw, run_dir / records.RECORD_FILE)
     if still_running(rec.process):
         raise InputError(f"{run_dir}: the run is still going (process {rec.process['pid']}); nothing to recover")
@@ -267,6 +269,37 @@ def recover(run_dir: Path) -> RunRecord | None:
     records.write_json(run_dir / records.RECORD_FILE, rec.to_json_dict())
     if rows:
         journal.unlink()
+    return rec
+
+
+def _recover_finished(run_dir: Path, raw: dict[str, Any]) -> RunRecord | None:
+    """The rows of a finished run's journal, written as its signals when ``signals.parquet`` is missing (the disk
+    filled before it was written, and the journal stayed); the outcome, the reason, the metrics and the loop's
+    figures (computed from the whole run in memory) stay the run's own. None when there is nothing to recover."""
+    journal = run_dir / JOURNAL_FILE
+    if not journal.is_file() or (run_dir / records.SIGNALS_FILE).exists():
+        return None
+    rec = RunRecord.from_json_dict(raw, run_dir / records.RECORD_FILE)
+    cols, n_batches = read_journal(journal)
+    rows = len(cols.get("tick", ()))
+    if not rows:
+        return None
+    timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
+    records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
+    records.write_parquet(run_dir / records.TIMING_FILE, timing)
+    ticks = rec.loop.get("ticks")
+    of = f" of the run's {ticks}" if isinstance(ticks, int) and ticks != rows else ""
+    note = (
+        f"{rows}{of} rows recovered from the journal into {records.SIGNALS_FILE} ({n_batches} batches); the "
+        "outcome is the run's own"
+    )
+    rec.recovered = {"at_utc": records.utc_now(), "journal_rows": rows, "note": note}
+    rec.events = [*rec.events, Event(t_s=None, state="done", message=f"recovered: {note}")]
+    kept = [a for a in rec.artifacts if a not in (JOURNAL_FILE, records.RECORD_FILE)]
+    new = [a for a in (records.SIGNALS_FILE, records.TIMING_FILE) if a not in kept]
+    rec.artifacts = kept + new + [records.RECORD_FILE]
+    records.write_json(run_dir / records.RECORD_FILE, rec.to_json_dict())
+    journal.unlink()
     return rec
 
 
