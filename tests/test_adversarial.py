@@ -15,6 +15,7 @@ import pytest
 import yaml
 from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
 
+from rig.batch.campaign.rows import RowLog
 from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
 from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
@@ -208,3 +209,25 @@ def test_after_a_disk_filled_the_journals_rows_are_recovered_and_the_outcome_kep
     assert len(read_signals(d)["tick"]) == ticks and not (d / JOURNAL_FILE).exists()
     assert rig("export", d).returncode == 0
     assert "nothing to recover" in rig("recover", d).stdout
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 9. a torn last row is mended before the next one is appended
+
+
+def test_a_row_log_torn_by_a_kill_is_valid_jsonl_again_after_the_next_append(tmp_path):
+    log = tmp_path / "rows.jsonl"
+    log.write_text('{"key": "a", "outcome": "PASS"}\n{"key": "b", "outcome": "PASS"}\n{"key": "c", "outc')
+    rows = RowLog(log)
+    rows.add({"key": "d", "outcome": "FAIL"})
+    rows.close()
+    assert [json.loads(line)["key"] for line in log.read_text().splitlines()] == ["a", "b", "d"]
+
+
+def test_a_complete_last_row_without_its_newline_is_kept(tmp_path):
+    log = tmp_path / "rows.jsonl"
+    log.write_text('{"key": "a", "outcome": "PASS"}\n{"key": "b", "outcome": "PASS"}')
+    rows = RowLog(log)
+    rows.add({"key": "c", "outcome": "FAIL"})
+    rows.close()
+    assert [json.loads(line)["key"] for line in log.read_text().splitlines()] == ["a", "b", "c"]

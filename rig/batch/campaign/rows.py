@@ -79,10 +79,11 @@ def _json_default(obj: Any) -> Any:
 
 class RowLog:
     """``rows.jsonl`` (a tune's ``runs.jsonl``): each finished row appended and flushed at once, so a killed
-    campaign loses none."""
+    campaign loses none. A last line torn by a kill is mended first, so the file stays valid JSON Lines."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        _mend_last_line(path)
         self.f = open(path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
 
     def add(self, row: dict[str, Any]) -> None:
@@ -91,3 +92,34 @@ class RowLog:
 
     def close(self) -> None:
         self.f.close()
+
+
+def _mend_last_line(path: Path) -> None:
+    """End the file with a whole line: a last line without its newline is a row cut short by a kill (dropped:
+    :func:`read_rows` never counted it) or, if it parses, a whole row whose newline was lost (the newline added)."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, 2)
+            size = f.tell()
+            if size == 0:
+                return
+            f.seek(max(0, size - (1 << 20)))  # a row is a few kB: its start is within the last MB
+            tail = f.read()
+            if b"\n" not in tail and len(tail) < size:  # a longer one: its start is further back
+                f.seek(0)
+                tail = f.read()
+    except FileNotFoundError:
+        return
+    if tail.endswith(b"\n"):
+        return
+    cut = tail.rfind(b"\n") + 1  # 0 when the whole tail is one line
+    try:
+        whole = isinstance(json.loads(tail[cut:]), dict)
+    except ValueError:
+        whole = False
+    with open(path, "r+b") as f:
+        if whole:
+            f.seek(0, 2)
+            f.write(b"\n")
+        else:
+            f.truncate(size - (len(tail) - cut))
