@@ -20,7 +20,12 @@ from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
 from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
 from rig.record import files as records
+from rig.run import session as session_module
+from rig.run.buffers import Buffers
 from rig.run.journal import JOURNAL_FILE
+from rig.run.layout import SignalLayout
+from rig.run.loop import Interlocks, run_loop
+from rig.run.pacing import Realtime
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -231,3 +236,109 @@ def test_a_complete_last_row_without_its_newline_is_kept(tmp_path):
     rows.add({"key": "c", "outcome": "FAIL"})
     rows.close()
     assert [json.loads(line)["key"] for line in log.read_text().splitlines()] == ["a", "b", "c"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 8. a late tick is skipped and counted, on a fake clock
+
+PERIOD_NS = 1_000_000
+
+
+class _FakeClock:
+    """The loop's clock and sleep without time passing: 1 µs per reading, a sleep takes what it asks — and, for the
+    first sleep that reaches a stall's start, the stall's length too (a SIGSTOP or a preemption: the sleep
+    overshoots)."""
+
+    def __init__(self, stalls: list[tuple[int, int]] = ()) -> None:
+        self.t_ns = 0
+        self.stalls = sorted(stalls)  # (start, length) in ns after tick 0's deadline
+
+    def now(self) -> int:
+        self.t_ns += 1000
+        return self.t_ns
+
+    def sleep(self, s: float) -> None:
+        self.t_ns += int(s * 1e9)
+        if self.stalls and self.t_ns - self.t0_ns >= self.stalls[0][0]:
+            self.t_ns += self.stalls.pop(0)[1]
+
+
+def _fake_realtime(clock: _FakeClock):
+    def make(period_s: float) -> Realtime:
+        pacer = Realtime(period_s)
+        pacer.clock_ns, pacer.sleep_s = clock.now, clock.sleep
+        start = pacer.start
+
+        def started() -> None:
+            start()
+            clock.t0_ns = pacer.t0_ns
+
+        pacer.start = started
+        return pacer
+
+    return make
+
+
+class _Rig:
+    """A backend for the loop alone: a piston at rest mid-stroke, every read's tick and (fake) time kept."""
+
+    def __init__(self, clock: _FakeClock) -> None:
+        self.clock, self.reads = clock, []
+
+    def read(self, k):
+        self.reads.append((k, self.clock.t_ns))
+        return np.array([0.0, 3e5, 3e5])
+
+    def write(self, u):
+        pass
+
+    def truth(self):
+        return None
+
+    def disarm(self):
+        pass
+
+
+class _Hold:
+    def step(self, t_s, meas, ref):
+        return 5.0
+
+    def diagnostics(self):
+        return np.zeros(0)
+
+
+def _loop(clock: _FakeClock, n_ticks: int = 1000, max_late_s: float = 0.5):
+    layout = SignalLayout(1e-3, np.zeros((n_ticks, 4)), np.zeros(n_ticks), ())
+    buf = Buffers.allocate(layout)
+    limits = Interlocks(0.1, 2e4, 6.9e5, 400, max_late_s)
+    backend = _Rig(clock)
+    res = run_loop(backend, _Hold(), layout.refs, None, n_ticks, 1e-3, _fake_realtime(clock)(1e-3), limits, buf)
+    return res, buf, backend
+
+
+def test_a_sleep_that_overshoots_a_period_skips_to_the_current_tick_and_counts_what_was_skipped():
+    clock = _FakeClock([(int((100 * i + 50.5) * PERIOD_NS), 50 * PERIOD_NS) for i in range(1, 6)])
+    res, buf, backend = _loop(clock)
+    assert res.error is None, res.error
+    for k, t in backend.reads:  # every tick ran within its own period, never as an earlier one late
+        assert 0 <= t - (clock.t0_ns + k * PERIOD_NS) < PERIOD_NS, (k, t)
+    # each 50 ms stall came in the sleep towards tick 100·i + 51: the loop woke 49.8 ms after that deadline
+    assert res.missed == 5 * 49 and res.rows + res.missed == 1000
+    late_us = buf.late_ns[: res.rows] / 1e3
+    assert sorted(late_us)[-5:] == pytest.approx([49801] * 5, abs=5)  # lateness counts from the tick that was due
+    assert np.count_nonzero(late_us > 1000) == 5
+
+
+def test_the_tick_that_trips_the_lateness_limit_is_in_the_record(tmp_path, monkeypatch):
+    clock = _FakeClock([(int(300.5 * PERIOD_NS), 50 * PERIOD_NS)])
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", "safety.max_missed_ticks=400"])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    assert res.outcome == "ERROR"
+    assert res.reason == (
+        "loop overrun: no tick started for 49802 µs after tick 301's deadline (limit 10000 µs); 49 ticks skipped to "
+        "tick 350"
+    )
+    loop = res.record["loop"]
+    assert loop["missed"] == 49 and loop["ticks"] == 301
+    assert loop["late_max_us"] == pytest.approx(49802, abs=1)

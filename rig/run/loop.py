@@ -9,7 +9,6 @@ as data (:class:`LoopResult.error`), so the caller always gets the rows up to th
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,20 +38,32 @@ class LoopResult:
     missed: int = 0
     error: BaseException | None = None
     trip_tick: int | None = None
+    #: how late the tick that tripped the lateness limit started (ns): it has no row, but it is in the figures
+    trip_late_ns: int | None = None
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
 class _Deadlines:
-    """The absolute deadlines of a real-time loop (t0 + k·period on ``perf_counter_ns``): waits for a tick's, and
-    when a whole period is already gone skips to the current tick instead of bursting to catch up."""
+    """The absolute deadlines of a real-time loop (t0 + k·period on the pacer's clock): waits for a tick's, and
+    whenever a whole period is gone — before the wait (the tick before overran) or after it (the sleep overshot: a
+    preemption, a SIGSTOP) — skips to the current tick and counts the ticks skipped as missed, instead of running
+    a tick late or bursting to catch up.
+
+    A tick's lateness is how long after the deadline of the tick that was due it started: on time, its own; after a
+    skip, the stall (its own deadline is then less than a period ago). More than ``max_late_s`` trips, and so do
+    more than ``max_missed_ticks`` skipped in all; the tick that trips is counted in :attr:`missed` and
+    :attr:`late_ns` before the trip is raised.
+    """
 
     __slots__ = ("t0_ns", "period_ns", "spin_ns", "max_late_ns", "max_missed", "n_ticks", "tick", "missed",
-                 "start_ns", "late_ns")  # fmt: skip
+                 "start_ns", "late_ns", "clock", "sleep")  # fmt: skip
 
     def __init__(self, pacer: Pacer, limits: Interlocks, n_ticks: int) -> None:
         self.t0_ns = pacer.t0_ns
         self.period_ns = pacer.period_ns
         self.spin_ns = pacer.spin_ns
+        self.clock = pacer.clock_ns
+        self.sleep = pacer.sleep_s
         self.max_late_ns = int(limits.max_late_s * 1e9)
         self.max_missed = limits.max_missed_ticks
         self.n_ticks = n_ticks
@@ -64,32 +75,38 @@ class _Deadlines:
     def wait(self, k: int) -> bool:
         """Wait for tick ``k``'s deadline, or skip to the current tick (:attr:`tick`); False when no tick is left.
         Raises SafetyTrip when the skipped ticks exceed the budget or the tick starts too late."""
-        clock = time.perf_counter_ns
-        deadline = self.t0_ns + k * self.period_ns
+        clock = self.clock
+        k_due = k
+        due = deadline = self.t0_ns + k * self.period_ns  # the tick that is due: lateness counts from its deadline
         now = clock()
-        if now - deadline >= self.period_ns:
+        if now - deadline < self.period_ns:
+            rest = deadline - now - self.spin_ns
+            if rest > 0:
+                self.sleep(rest * 1e-9)
+            while (now := clock()) < deadline:
+                pass
+        if now - deadline >= self.period_ns:  # a whole period gone, before the wait or during it: skip to now
             k_now = (now - self.t0_ns) // self.period_ns
             self.missed += k_now - k
-            self.tick = k = k_now
+            k = k_now
             if self.missed > self.max_missed:
+                self.tick = k
                 raise SafetyTrip(
                     f"loop overrun: {self.missed} missed ticks exceed the budget of {self.max_missed} (at tick {k})"
                 )
             if k >= self.n_ticks:
+                self.tick = k
                 return False
-            deadline = self.t0_ns + k * self.period_ns
-        else:
-            self.tick = k
-            rest = deadline - now - self.spin_ns
-            if rest > 0:
-                time.sleep(rest * 1e-9)
-            while clock() < deadline:
-                pass
+        self.tick = k
         self.start_ns = start = clock()
-        self.late_ns = late = start - deadline
+        self.late_ns = late = start - due
         if late > self.max_late_ns:
+            limit = f"(limit {self.max_late_ns / 1e3:.0f} µs)"
+            if k == k_due:
+                raise SafetyTrip(f"loop overrun: tick {k} started {late / 1e3:.0f} µs late {limit}")
             raise SafetyTrip(
-                f"loop overrun: tick {k} started {late / 1e3:.0f} µs late (limit {self.max_late_ns / 1e3:.0f} µs)"
+                f"loop overrun: no tick started for {late / 1e3:.0f} µs after tick {k_due}'s deadline {limit}; "
+                f"{k - k_due} ticks skipped to tick {k}"
             )
         return True
 
@@ -130,7 +147,7 @@ def run_loop(
     step = controller.step
     diagnostics = controller.diagnostics
     truth = backend.truth
-    clock = time.perf_counter_ns
+    clock = pacer.clock_ns
     xl = limits.x_limit_m
     pmin = limits.p_min_pa
     pmax = limits.p_max_pa
@@ -180,6 +197,8 @@ def run_loop(
     except BaseException as e:  # noqa: BLE001 - every way out of the loop ends in the safe state
         if deadlines is not None:
             k = max(k, deadlines.tick)  # a trip while skipping ticks names the tick it skipped to
+            if isinstance(e, SafetyTrip) and deadlines.late_ns > deadlines.max_late_ns:
+                res.trip_late_ns = deadlines.late_ns
         res.error = e
         res.trip_tick = k
         try:

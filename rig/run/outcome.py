@@ -99,7 +99,7 @@ def compute_metrics(
         "late_p50_us": percentile_us(late_ns, 50),
         "late_p99_us": percentile_us(late_ns, 99),
         "late_p999_us": percentile_us(late_ns, 99.9),
-        "late_max_us": (float(np.max(late_ns)) / 1e3) if rows else None,
+        "late_max_us": _late_max_us(late_ns, result),
         "work_p50_us": percentile_us(work_ns, 50),
         "work_p99_us": percentile_us(work_ns, 99),
         "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
@@ -113,3 +113,13 @@ def compute_metrics(
     values["late_p99_us"] = loop["late_p99_us"]
     values["work_p99_us"] = loop["work_p99_us"]
     return {"tracking": tracking, "loop": loop, "all": values}
+
+
+def _late_max_us(late_ns: np.ndarray, result: LoopResult | None) -> float | None:
+    """The latest start of the run (µs): of the ticks that ran, and of the one that tripped the lateness limit (it
+    has no row, but its lateness is why the run ended)."""
+    trip = result.trip_late_ns if result is not None else None
+    late = [float(np.max(late_ns))] if len(late_ns) else []
+    if trip is not None:
+        late.append(float(trip))
+    return max(late) / 1e3 if late else None

@@ -2,9 +2,10 @@
 
 ``Lockstep`` advances simulated time instantly (as fast as the machine goes). ``Realtime`` keeps absolute
 deadlines ``t0 + k·period`` on the monotonic clock: it sleeps to ``spin_s`` before the deadline, spins the rest,
-and when a whole period has already gone it skips those ticks and counts them instead of bursting to catch up
-(ros2_control's policy). :func:`realtime_setup` asks for SCHED_FIFO, CPU affinity and 1 ns timer slack and says
-once, clearly, what it could not get.
+and whenever a whole period has already gone — the tick before overran, or the sleep itself overshot — it skips to
+the current tick and counts the ticks skipped instead of bursting to catch up (ros2_control's policy; the loop's
+:class:`~rig.run.loop._Deadlines` applies it). :func:`realtime_setup` asks for SCHED_FIFO, CPU affinity and 1 ns
+timer slack and says once, clearly, what it could not get.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import gc
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -22,14 +24,18 @@ PR_SET_TIMERSLACK = 29
 
 
 class Pacer(Protocol):
-    """What the loop needs of a pacing policy: whether to wait, the period, and the first deadline."""
+    """What the loop needs of a pacing policy: whether to wait, the period, the first deadline, and the clock."""
 
     realtime: bool
     period_ns: int
     #: spin (busy-wait) this long before each deadline instead of sleeping (ns)
     spin_ns: int
-    #: the deadline of tick 0 on ``time.perf_counter_ns``, set by :meth:`start`
+    #: the deadline of tick 0 on :attr:`clock_ns`, set by :meth:`start`
     t0_ns: int
+    #: the clock of the deadlines and of each tick's timing (ns; ``time.perf_counter_ns``, a fake one in tests)
+    clock_ns: Callable[[], int]
+    #: how the loop sleeps towards a deadline (s; ``time.sleep``)
+    sleep_s: Callable[[float], None]
 
     def start(self) -> None:
         """Called once, just before tick 0."""
@@ -44,6 +50,8 @@ class Lockstep:
 
     def __init__(self, period_s: float) -> None:
         self.period_ns = int(round(period_s * 1e9))
+        self.clock_ns: Callable[[], int] = time.perf_counter_ns
+        self.sleep_s: Callable[[float], None] = time.sleep
 
     def start(self) -> None:
         return None
@@ -59,9 +67,11 @@ class Realtime:
         self.spin_ns = int(spin_s * 1e9)
         self.lead_ns = int(lead_s * 1e9)
         self.t0_ns = 0
+        self.clock_ns: Callable[[], int] = time.perf_counter_ns
+        self.sleep_s: Callable[[float], None] = time.sleep
 
     def start(self) -> None:
-        self.t0_ns = time.perf_counter_ns() + self.lead_ns
+        self.t0_ns = self.clock_ns() + self.lead_ns
 
 
 @dataclass
