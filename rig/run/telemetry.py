@@ -11,7 +11,8 @@ that is absent, refuses the connection or goes away does not stop, slow or fail 
 rerun (and its blueprint module) is imported inside the functions that use it, not at the top: it costs ~0.3 s that
 ``rig validate``, ``rig list`` and ``--help`` need not pay.
 
-Modes (``--rerun``): ``off``; ``save`` (the default: ``run.rrd``); ``spawn`` (a local viewer, and save);
+Modes (``--rerun``): ``off``; ``save`` (the default: ``run.rrd``); ``spawn`` (a local viewer bound to 127.0.0.1, and
+save);
 ``connect[=URL]`` (stream to a running viewer over gRPC, and save); ``serve[=IP]`` (a gRPC server on 127.0.0.1, or
 on the address given, that viewers connect to; and save); ``serve-web[=IP]`` (the same plus rerun's web viewer, which
 rerun-sdk 0.41 always binds to every interface: an explicit choice, announced).
@@ -20,7 +21,10 @@ rerun-sdk 0.41 always binds to every interface: an explicit choice, announced).
 from __future__ import annotations
 
 import ipaddress
+import os
 import socket
+import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +39,9 @@ from rig.record.schema import Event
 RRD_FILE = "run.rrd"
 APP_ID = "rig"
 DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"
+#: where a viewer the rig starts (--rerun spawn, rig view) listens: loopback only, and rerun's usual port
+VIEWER_BIND_IP = "127.0.0.1"
+VIEWER_PORT = 9876
 MODES = ("off", "save", "spawn", "connect", "serve", "serve-web")
 SERVE_MODES = ("serve", "serve-web")
 BATCH_ROWS = 5000
@@ -207,9 +214,11 @@ def open_recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: li
         else:
             sinks.append(rr.GrpcSink(mode.url))
     elif mode.name == "spawn":
-        rr.spawn(port=9876, connect=False)
-        sinks.append(rr.GrpcSink(DEFAULT_CONNECT_URL))
-        address = DEFAULT_CONNECT_URL
+        address = spawn_viewer()
+        if address is None:
+            notes.append(f"the viewer did not start listening (no display?); recording to {rrd.name} only")
+        else:
+            sinks.append(rr.GrpcSink(address))
     elif mode.serves:
         ip = mode.url or "127.0.0.1"
         port = _free_port(ip)
@@ -226,6 +235,35 @@ def open_recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: li
     rec.set_sinks(*sinks, default_blueprint=blueprint())
     rec.set_log_time_enabled(False)  # the rig's own timelines only: 6–20 % smaller files
     return rec, address
+
+
+def viewer_command(*args: str) -> list[str]:
+    """The command that starts a Rerun viewer (``python -m rerun``) bound to loopback, with ``args`` (files, a
+    port): rerun's own default is every interface (``--bind 0.0.0.0``)."""
+    return [sys.executable, "-m", "rerun", "--bind", VIEWER_BIND_IP, *args]
+
+
+def spawn_viewer(port: int = VIEWER_PORT, timeout_s: float = 10.0) -> str | None:
+    """A local viewer listening on 127.0.0.1:``port`` — one already there, or one started now, detached as
+    ``rr.spawn`` starts it (it outlives the run) but bound to loopback: ``rr.spawn`` takes no bind address and its
+    viewer listens on every interface. Returns the viewer's URL, or None if none listened within ``timeout_s``."""
+    url = f"rerun+http://{VIEWER_BIND_IP}:{port}/proxy"
+    if viewer_reachable(url):
+        return url
+    subprocess.Popen(
+        viewer_command("--port", str(port)),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # detached: a Ctrl-C to the rig does not close the viewer someone is looking at
+        env={**os.environ, "RERUN_APP_ONLY": "true"},  # what rr.spawn tells its viewer: an app, no analytics prompt
+    )
+    deadline = time.monotonic() + timeout_s
+    while not viewer_reachable(url):
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(0.05)
+    return url
 
 
 def _free_port(ip: str = "127.0.0.1") -> int:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.core.errors import InputError
-from rig.run.telemetry import RRD_FILE, is_serving, stop_serving
+from rig.run.telemetry import RRD_FILE, is_serving, stop_serving, viewer_command
 
 
 def hold_open(announce=print) -> None:
@@ -34,7 +34,8 @@ def hold_open(announce=print) -> None:
 
 
 def view_command(run_dirs: list[Path]) -> list[str]:
-    """The command that opens the recordings of ``run_dirs`` in one viewer; raises InputError if one is missing."""
+    """The command that opens the recordings of ``run_dirs`` in one viewer, its server bound to 127.0.0.1; raises
+    InputError if one is missing."""
     files = []
     for d in run_dirs:
         p = Path(d)
@@ -42,7 +43,7 @@ def view_command(run_dirs: list[Path]) -> list[str]:
         if not rrd.is_file():
             raise InputError(f"{d}: no {RRD_FILE} (was the run made with --rerun off?)")
         files.append(str(rrd))
-    return [sys.executable, "-m", "rerun", *files]
+    return viewer_command(*files)
 
 
 def open_viewer(run_dirs: list[Path]) -> int:
