@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import resource
+import socket
 import time
 from pathlib import Path
 
@@ -16,9 +17,11 @@ import yaml
 from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.batch.campaign.rows import RowLog
+from rig.batch.campaign.runner import removed_on_bad_input
 from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
 from rig.batch.campaign.sweep import count_points, expand_sweep
 from rig.core import metrics
+from rig.core.errors import InputError
 from rig.record import files as records
 from rig.run import session as session_module
 from rig.run.buffers import Buffers
@@ -378,3 +381,74 @@ def test_rerun_spawn_starts_a_viewer_bound_to_loopback_not_rr_spawn(tmp_path, mo
     ((cmd, kw),) = started
     assert cmd[1:] == ["-m", "rerun", "--bind", "127.0.0.1", "--port", "9876"] and kw["start_new_session"]
     assert address == "rerun+http://127.0.0.1:9876/proxy" and not notes
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 5. a bad Dask or Optuna address is one line before anything is written (nothing here leaves loopback)
+
+
+def _refused_port() -> int:
+    with socket.socket() as s:  # bound, never listening: a connection to it is refused at once
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    "content, args, words",
+    [
+        ("{}", ["--scheduler-file", "{f}"], "not a Dask scheduler file (no address"),
+        ("{not json", ["--scheduler-file", "{f}"], "not a Dask scheduler file (JSONDecodeError"),
+        (None, ["--scheduler", "not a url"], "expected a Dask scheduler address such as tcp://HOST:8786"),
+        (None, ["--scheduler", "tcp://127.0.0.1:{port}"], "no Dask scheduler answers at tcp://127.0.0.1:"),
+    ],
+    ids=["empty-file", "bad-json", "not-a-url", "refused"],
+)
+def test_a_bad_scheduler_is_one_line_and_leaves_no_directory(tmp_path, content, args, words):
+    f = tmp_path / "sched.json"
+    if content is not None:
+        f.write_text(content)
+    args = [x.format(f=f, port=_refused_port()) for x in args]
+    r = rig("campaign", REPO / "smoke.yaml", *args, "--out", tmp_path / "out", "--quiet", timeout=120)
+    assert words in _one_line(r, 2)
+    assert not (tmp_path / "out").exists()
+    r = rig("campaign", REPO / "smoke.yaml", *args, "--out", tmp_path / "out", "--quiet", timeout=120)
+    assert "holds a campaign already" not in r.stderr and words in _one_line(r, 2)  # the same answer again
+
+
+TUNE = """
+schema_version: 1
+name: t
+profiles: [{profile}]
+controllers: [arc]
+seeds: [1]
+overrides: [duration_s=1, metrics.window_s=0.5]
+space:
+  controller.params.{{controller}}.k1_per_s: {{low: 5, high: 100, log: true}}
+trials: 2
+"""
+
+
+@pytest.mark.parametrize("url", ["nosuchdb://x", "sqlite:///{text}", "sqlite:///{dir}"], ids=["driver", "text", "dir"])
+def test_a_bad_optuna_storage_is_one_line_and_leaves_no_directory(tmp_path, url):
+    (tmp_path / "t.yaml").write_text(TUNE.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
+    (tmp_path / "not-a-db").write_text("a text file")
+    url = url.format(text=tmp_path / "not-a-db", dir=tmp_path)
+    r = rig("tune", tmp_path / "t.yaml", "--storage", url, "--out", tmp_path / "out", "--quiet", "--workers", "1")
+    assert f"--storage {url}: cannot open it as an Optuna database" in _one_line(r, 2)
+    assert not (tmp_path / "out").exists() and (tmp_path / "not-a-db").read_text() == "a text file"
+
+
+def test_what_a_command_wrote_before_bad_input_is_removed_and_nothing_else(tmp_path):
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "mine.txt").write_text("x")
+    for d, resume in ((tmp_path / "new", False), (tmp_path / "kept", False), (tmp_path / "resumed", True)):
+        d.mkdir(exist_ok=True)
+        if resume:
+            (d / "rows.jsonl").write_text("")
+        with pytest.raises(InputError), removed_on_bad_input(d if d.name != "new" else d / "sub", resume):
+            (d / "sub").mkdir()
+            (d / "sub" / "campaign.json").write_text("{}")
+            raise InputError("the scheduler has no worker")
+    assert not (tmp_path / "new" / "sub").exists()
+    assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["mine.txt"]
+    assert (tmp_path / "resumed" / "rows.jsonl").exists()

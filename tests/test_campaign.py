@@ -437,7 +437,8 @@ def test_bad_cluster_arguments_are_one_line(tmp_path):
         "--out",
         str(tmp_path / "x"),
     )
-    assert r.returncode == 2 and "cannot connect to a Dask scheduler" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "no Dask scheduler answers at tcp://127.0.0.1:9" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "x").exists()
     r = rig("campaign", "smoke.yaml", "--scheduler-file", str(tmp_path / "none.json"), "--out", str(tmp_path / "y"))
     assert r.returncode == 2 and "--scheduler-file" in r.stderr and "no such file" in r.stderr
     r = rig("campaign", "smoke.yaml", "--dry-run")

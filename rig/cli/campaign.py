@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.batch.campaign.cluster import scheduler_address
 from rig.batch.campaign.report import stats_table
-from rig.batch.campaign.runner import campaign_exit_status, run_campaign
+from rig.batch.campaign.runner import campaign_exit_status, removed_on_bad_input, run_campaign
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.common import EPILOG_EXIT, add_set_args
@@ -48,8 +49,10 @@ def cluster_choice(a: argparse.Namespace) -> dict:
         raise InputError(f"--workers: must be >= 1, got {a.workers}")
     if a.scheduler is not None and not a.scheduler.strip():
         raise InputError("--scheduler: empty address")
-    if not a.connect_timeout > 0:
+    if not 0 < a.connect_timeout < float("inf"):
         raise InputError(f"--connect-timeout: must be > 0, got {a.connect_timeout}")
+    if a.scheduler is not None or a.scheduler_file is not None:  # before anything is written
+        scheduler_address(a.scheduler, a.scheduler_file, a.connect_timeout)
     return {
         "workers": a.workers,
         "scheduler": a.scheduler,
@@ -109,15 +112,16 @@ def cmd_campaign(a: argparse.Namespace) -> int:
             print(f"  note: {note}")
         return 0
     out = a.resume or a.out or stamped_dir("campaign", campaign.spec.name)
-    summary = run_campaign(
-        campaign,
-        out,
-        resume=a.resume is not None,
-        retry_errors=a.retry_errors,
-        progress=not a.quiet,
-        figures=not a.no_figures,
-        **cluster,
-    )
+    with removed_on_bad_input(out, a.resume is not None):
+        summary = run_campaign(
+            campaign,
+            out,
+            resume=a.resume is not None,
+            retry_errors=a.retry_errors,
+            progress=not a.quiet,
+            figures=not a.no_figures,
+            **cluster,
+        )
     print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")
     c = summary["counts"]
     print(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.batch.campaign.runner import removed_on_bad_input
 from rig.batch.tune.report import tune_exit_status
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, load_tune
@@ -57,9 +58,10 @@ def cmd_tune(a: argparse.Namespace) -> int:
         f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
     )
     out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
-    summary = run_tune(
-        tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
-    )
+    with removed_on_bad_input(out, a.resume is not None):
+        summary = run_tune(
+            tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
+        )
     for ctl, res in summary["controllers"].items():
         if "best" not in res:
             print(f"{ctl}: no complete trial")

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
+import socket
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +22,48 @@ class ClusterInfo:
     address: str
     dashboard: Optional[str]
     workers: int
+
+
+#: the schemes of a Dask scheduler address (distributed.comm); an address without one is tcp://
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+
+
+def scheduler_address(scheduler: Optional[str], scheduler_file: Optional[Path], connect_timeout_s: float) -> str:
+    """The address of the scheduler named by ``--scheduler`` or in ``--scheduler-file`` (the JSON that ``dask
+    scheduler --scheduler-file`` writes), checked before anything is written: its form, and that something accepts
+    a connection there (refused: at once; no answer: after ``connect_timeout_s``). Raises InputError (one line)."""
+    if scheduler_file is not None:
+        what = f"--scheduler-file {scheduler_file}"
+        address = _address_in_file(Path(scheduler_file), what)
+    else:
+        assert scheduler is not None
+        what, address = f"--scheduler {scheduler}", scheduler.strip()
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    host, _, port_text = rest.rpartition(":")
+    host = host.strip("[]")
+    if scheme not in SCHEDULER_SCHEMES or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise InputError(f"{what}: expected a Dask scheduler address such as tcp://HOST:8786, got {address!r}"[:300])
+    try:
+        with socket.create_connection((host, int(port_text)), timeout=connect_timeout_s):
+            pass
+    except OSError as e:
+        raise InputError(f"{what}: no Dask scheduler answers at {address} ({e.strerror or e})") from None
+    return f"{scheme}://{rest}"
+
+
+def _address_in_file(path: Path, what: str) -> str:
+    if not path.is_file():
+        raise InputError(f"{what}: no such file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8")[: 1 << 20])
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise InputError(f"{what}: not a Dask scheduler file ({type(e).__name__}: {e})"[:300]) from None
+    address = data.get("address") if isinstance(data, dict) else None
+    if not isinstance(address, str) or not address.strip():
+        raise InputError(f"{what}: not a Dask scheduler file (no address; `dask scheduler --scheduler-file` writes it)")
+    return address.strip()
 
 
 @contextlib.contextmanager
@@ -38,15 +82,11 @@ def open_client(
     cluster = None
     if scheduler or scheduler_file:
         what = f"--scheduler {scheduler}" if scheduler else f"--scheduler-file {scheduler_file}"
-        if scheduler_file is not None and not Path(scheduler_file).is_file():
-            raise InputError(f"{what}: no such file")
+        # checked first (form and a connection): a Client made on a bad address stalls 20 s and then its __del__
+        # prints a traceback
+        address = scheduler_address(scheduler, scheduler_file, connect_timeout_s)
         try:
-            client = Client(
-                address=scheduler,
-                scheduler_file=str(scheduler_file) if scheduler_file else None,
-                timeout=f"{connect_timeout_s}s",
-                set_as_default=False,
-            )
+            client = Client(address=address, timeout=f"{connect_timeout_s}s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as e:
             raise InputError(f"{what}: cannot connect to a Dask scheduler: {e}") from None
         try:

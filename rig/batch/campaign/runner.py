@@ -7,7 +7,7 @@ import shutil
 import sys
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
@@ -276,3 +276,25 @@ def _execute(
 def campaign_exit_status(summary: dict[str, Any]) -> int:
     """The campaign's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
     return counts_exit_status(summary["counts"], summary["interrupted"])
+
+
+@contextlib.contextmanager
+def removed_on_bad_input(out_dir: Path, resume: bool) -> Iterator[None]:
+    """A new output directory (or what the block put into an empty one) is removed again when bad input
+    (InputError: a scheduler that cannot be reached, a storage that cannot be opened) escapes the block: bad input
+    never leaves a directory that the next try refuses as holding a campaign (or a tune) already."""
+    out_dir = Path(out_dir)
+    existed = out_dir.exists()
+    before = set(out_dir.iterdir()) if existed and out_dir.is_dir() else set()
+    try:
+        yield
+    except InputError:
+        if not resume and not existed:
+            shutil.rmtree(out_dir, ignore_errors=True)
+        elif not resume and out_dir.is_dir():
+            for p in set(out_dir.iterdir()) - before:
+                if p.is_dir():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    p.unlink(missing_ok=True)
+        raise

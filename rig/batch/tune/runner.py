@@ -87,6 +87,7 @@ def run_tune(
             raise InputError(f"--resume {out_dir}: holds no {STUDY_DB} (and no --storage given)")
     elif out_dir.exists() and any(out_dir.iterdir()):
         raise InputError(f"--out {out_dir}: exists and is not empty; continue a tune with --resume {out_dir}")
+    shared = open_storage(storage) if storage is not None else None  # before anything is written
     out_dir.mkdir(parents=True, exist_ok=True)
     local_storage = storage is None
     storage_url = storage or f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
@@ -107,7 +108,7 @@ def run_tune(
                 prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
                 batch = spec.batch or max(2, 2 * info.workers)
                 for ci, ctl in enumerate(spec.controllers):
-                    study = _open_study(tune, ctl, ci, storage_url, local_storage)
+                    study = _open_study(tune, ctl, ci, shared or storage_url, local_storage)
                     interrupted = _optimise(client, study, tune, ctl, n_trials, batch, log, progress, announce)
                     results[ctl] = _study_outputs(study, tune, ctl, out_dir)
                     if interrupted:
@@ -138,7 +139,20 @@ def run_tune(
     return summary
 
 
-def _open_study(tune: Tune, ctl: str, index: int, storage_url: str, local_storage: bool) -> Any:
+def open_storage(url: str) -> Any:
+    """The Optuna storage at ``url`` (``--storage``), opened — its tables made — before anything is written; raises
+    InputError (one line) for a URL no database driver takes, or a database that cannot be opened."""
+    import optuna
+
+    try:
+        return optuna.storages.RDBStorage(url)
+    except Exception as e:  # noqa: BLE001 - SQLAlchemy's and Optuna's many error types, ValueError for a bad URL
+        why = " ".join(str(e).split()).split(" (Background on this error")[0]
+        msg = f"--storage {url}: cannot open it as an Optuna database ({type(e).__name__}: {why})"
+        raise InputError(msg[:400]) from None
+
+
+def _open_study(tune: Tune, ctl: str, index: int, storage_url: Any, local_storage: bool) -> Any:
     """The controller's study, created or loaded; a new one gets the base gains as its first trial. Trials a killed
     tune left RUNNING in a local storage are failed (and asked again)."""
     import optuna
