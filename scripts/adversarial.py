@@ -338,7 +338,7 @@ def suite_sigterm(tmp: Path) -> list[tuple[str, bool, str]]:
     time.sleep(0.5)
     alive = [k for k in kids if _alive(k)]
     left = [f for f in shm if Path(f).exists()]
-    ok = not alive and not left and p.returncode == 3
+    ok = not alive and not left and p.returncode == 143  # stopped by SIGTERM
     return [("SIGTERM to rig suite --jobs 2", ok, f"exit {p.returncode}, alive {alive}, /dev/shm left {left}")]
 
 

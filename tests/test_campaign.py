@@ -477,7 +477,8 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait()
-    assert p.returncode == 3, err
+    assert p.returncode == 130, err  # stopped by Ctrl-C, as a shell reports it
+    assert "Traceback" not in err, err
     s = json.loads((out / "summary.json").read_text())
     r = rows(out)
     assert s["interrupted"] and 3 <= len(r) < 160 and all(x["outcome"] == "PASS" for x in r)

@@ -242,7 +242,7 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
     p.send_signal(signal.SIGINT)
     p.communicate(timeout=120)
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
-    assert p.returncode == 3 and summary["interrupted"]
+    assert p.returncode == 130 and summary["interrupted"] and summary["interrupted_by"] == "SIGINT"
     assert [r for r in summary["runs"] if r["outcome"] in ("PASS", "FAIL")], "no finished run in the summary"
     assert 0 < len(summary["runs"]) < summary["cases_planned"]
     # every run that began has a complete record; a case Ctrl-C caught before its run began has none

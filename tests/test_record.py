@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from helpers import SHORT_PROFILE, make_profile, rig
 
-from rig.core.errors import InputError, RigError
+from rig.core.errors import Aborted, InputError, RigError
 from rig.record.read import open_run
 from rig.record.schema import (
     EXIT_BAD_INPUT,
@@ -102,9 +102,11 @@ def test_a_damaged_section_is_one_line_naming_it(tmp_path, damage, words):
 def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     """The fixture's run again (same profile, controller and seed): the same keys in the same order, and the same
     values but for when, where and how fast it ran — and but for what issue 19 changed on purpose: the four
-    ``true_true_*`` metrics (always null) are gone."""
+    ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
     old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
+    keys = list(old)
+    old = {k: old[k] for k in keys[:2]} | {"ended_by": "criteria"} | {k: old[k] for k in keys[2:]}
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
     res = run(RunRequest(prof, controller="arnnc", seed=4, out_dir=tmp_path / "r", rerun="off"))
     new = json.loads((tmp_path / "r" / "record.json").read_text())
@@ -139,31 +141,37 @@ def test_a_running_record_is_recovered_through_the_model(tmp_path):
 
 def test_one_run_exits_with_its_outcomes_status():
     table = {o.value: s for o, s in EXIT_STATUS.items()}
-    assert table == {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 3, "RUNNING": 3}
-    assert exit_status("FAIL") == 1 and exit_status(Outcome.ABORTED) == 3 and exit_status("no such outcome") == 3
+    assert table == {"PASS": 0, "FAIL": 1, "ERROR": 3, "ABORTED": 130, "RUNNING": 3}
+    assert exit_status("FAIL") == 1 and exit_status(Outcome.ABORTED) == 130 and exit_status("no such outcome") == 3
+    assert exit_status("ABORTED", "SIGTERM") == 143 and exit_status("ABORTED", "SIGINT") == 130
+    assert exit_status("ABORTED", "killed") == 3  # its process died: rig recover completed it
+    assert exit_status("FAIL", "interlock") == 1
 
 
 @pytest.mark.parametrize(
-    "outcomes, interrupted, status",
+    "outcomes, interrupted, signal_name, status",
     [
-        ([], False, 0),
-        (["PASS", "PASS"], False, 0),
-        (["PASS", "FAIL"], False, 1),
-        (["FAIL", "ERROR", "PASS"], False, 3),
-        (["ABORTED"], False, 3),
-        (["PASS"], True, 3),
+        ([], False, None, 0),
+        (["PASS", "PASS"], False, None, 0),
+        (["PASS", "FAIL"], False, None, 1),
+        (["FAIL", "ERROR", "PASS"], False, None, 3),
+        (["ABORTED"], False, None, 3),  # a run stopped from outside while the batch went on: the tool's failure
+        (["PASS"], True, None, 3),  # stopped early by itself (a worker died)
+        (["PASS", "ABORTED"], True, "SIGINT", 130),
+        (["FAIL", "ERROR"], True, "SIGTERM", 143),
     ],
 )
-def test_many_runs_exit_with_the_worst_status(outcomes, interrupted, status):
-    assert aggregate_exit_status(outcomes, interrupted) == status
+def test_many_runs_exit_with_the_worst_status_or_the_signals(outcomes, interrupted, signal_name, status):
+    assert aggregate_exit_status(outcomes, interrupted, signal_name) == status
     counts = {o: outcomes.count(o) for o in ("PASS", "FAIL", "ERROR", "ABORTED")}
-    assert counts_exit_status(counts, interrupted) == status
+    assert counts_exit_status(counts, interrupted, signal_name) == status
 
 
-def test_errors_exit_2_for_bad_input_and_3_otherwise():
+def test_errors_exit_2_for_bad_input_3_otherwise_and_a_signals_status_for_an_interrupt():
     assert error_exit_status(InputError("x")) == EXIT_BAD_INPUT == 2
-    assert error_exit_status(RigError("x")) == 3
-    assert error_exit_status(KeyboardInterrupt()) == 3 and error_exit_status(ZeroDivisionError()) == 3
+    assert error_exit_status(RigError("x")) == 3 and error_exit_status(ZeroDivisionError()) == 3
+    assert error_exit_status(KeyboardInterrupt()) == 130 and error_exit_status(KeyboardInterrupt(), "SIGTERM") == 143
+    assert error_exit_status(Aborted("stopped by signal SIGTERM", signal="SIGTERM")) == 143
 
 
 def test_an_outcome_is_its_text_wherever_it_goes():

@@ -262,7 +262,7 @@ def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 3
+    assert p.returncode == 143  # stopped by SIGTERM, as a shell reports it
     end = time.monotonic() + 10
     while (
         any(Path(f"/proc/{k}").exists() and "Z" not in Path(f"/proc/{k}/stat").read_text().split()[2] for k in kids)

@@ -124,22 +124,22 @@ def test_backend_failure_mid_run_ends_error_with_signals_up_to_it(short_profile,
 
 
 @pytest.mark.parametrize(
-    "fault, outcome, words",
+    "fault, outcome, words, ended_by, status",
     [
-        ("nan", "ERROR", "non-finite command"),
-        ("interrupt", "ABORTED", "interrupted"),
-        ("bug", "ERROR", "ZeroDivisionError: controller bug"),
+        ("nan", "FAIL", "non-finite command", "interlock", 1),  # the unit under test's verdict
+        ("interrupt", "ABORTED", "interrupted", "SIGINT", 130),
+        ("bug", "ERROR", "ZeroDivisionError: controller bug", "rig", 3),
     ],
 )
 def test_controller_faults_end_safe_with_a_record(
-    short_profile, tmp_path, recording_backend, monkeypatch, fault, outcome, words
+    short_profile, tmp_path, recording_backend, monkeypatch, fault, outcome, words, ended_by, status
 ):
     monkeypatch.setattr(FaultyController, "fault", fault)
     res = run(
         RunRequest(short_profile, controller="helpers:FaultyController", backend=RECORDING, out_dir=tmp_path / "r")
     )
     assert res.outcome == outcome and words in res.reason
-    assert res.exit_status == 3
+    assert res.record["ended_by"] == ended_by and res.exit_status == status
     assert res.record["loop"]["ticks"] == 500
     rec = json.loads((res.out_dir / "record.json").read_text())
     assert rec["outcome"] == outcome
@@ -147,19 +147,35 @@ def test_controller_faults_end_safe_with_a_record(
     _last_command_safe(recording_backend)
 
 
-def test_position_interlock_trips(tmp_path, recording_backend):
-    prof = make_profile(SHORT_PROFILE + "safety: {x_limit_m: 0.03}\n")
+#: the short profile's sinusoid from mid-stroke (sin, not −cos): the piston starts at 0 and moves out to 50 mm
+FROM_MID = SHORT_PROFILE.replace("frequency_hz: 0.5}", "frequency_hz: 0.5, phase_rad: 0}")
+
+
+def test_position_interlock_trips_and_the_unit_under_test_fails(tmp_path, recording_backend):
+    prof = make_profile(FROM_MID + "safety: {x_limit_m: 0.04}\n")
     res = run(RunRequest(prof, backend=RECORDING, out_dir=tmp_path / "r"))
-    assert res.outcome == "ERROR" and "soft stroke limit ±30.0 mm" in res.reason
+    assert res.outcome == "FAIL" and "soft stroke limit ±40.0 mm at t = 0.298 s" in res.reason  # the controller's
+    assert res.record["ended_by"] == "interlock" and res.exit_status == 1
     sig = read_signals(res.out_dir)
-    assert np.all(np.abs(sig["y_x_m"]) <= 0.03)
+    assert np.all(np.abs(sig["y_x_m"]) <= 0.04) and len(sig["tick"]) == 298
     _last_command_safe(recording_backend)
 
 
-def test_pressure_interlock_trips(tmp_path, recording_backend):
-    prof = make_profile(SHORT_PROFILE + "safety: {p_max_pa: 4.0e5}\n")
+def test_pressure_interlock_trips_and_the_unit_under_test_fails(tmp_path, recording_backend):
+    prof = make_profile(SHORT_PROFILE + "safety: {p_max_pa: 5.0e5}\n")
     res = run(RunRequest(prof, backend=RECORDING, out_dir=tmp_path / "r"))
-    assert res.outcome == "ERROR" and "chamber pressure" in res.reason
+    assert res.outcome == "FAIL" and "chamber pressure" in res.reason and res.record["ended_by"] == "interlock"
+    _last_command_safe(recording_backend)
+
+
+@pytest.mark.parametrize("safety", ["{x_limit_m: 0.03}", "{p_max_pa: 4.0e5}"])
+def test_an_interlock_before_the_first_command_is_the_benchs(tmp_path, recording_backend, safety):
+    """At tick 0 the controller has not commanded anything: the rig started beyond its limits (or the profile's
+    limits do not fit the start): an ERROR of the bench, not a verdict on the controller."""
+    prof = make_profile(SHORT_PROFILE + f"safety: {safety}\n")
+    res = run(RunRequest(prof, backend=RECORDING, out_dir=tmp_path / "r"))
+    assert res.outcome == "ERROR" and res.reason.endswith("at t = 0.000 s, before the controller's first command")
+    assert res.record["ended_by"] == "bench" and res.exit_status == 3
     _last_command_safe(recording_backend)
 
 

@@ -89,14 +89,15 @@ def execute(
 
 
 def suite_row(profile: str, controller: str, ran: Ran, out_dir: str) -> dict[str, Any]:
-    """A suite's (and a study's) row of one run: ``profile``, ``controller``, ``outcome``, ``reason``, the record's
-    ``metrics``, ``measurements`` and ``loop``, the run directory, the wall time (s) and, for a run that began, the
-    signals held while its record was written."""
+    """A suite's (and a study's) row of one run: ``profile``, ``controller``, ``outcome``, ``reason``, ``ended_by``,
+    the record's ``metrics``, ``measurements`` and ``loop``, the run directory, the wall time (s) and, for a run that
+    began, the signals held while its record was written."""
     row: dict[str, Any] = {
         "profile": ran.profile or profile,
         "controller": controller,
         "outcome": ran.outcome,
         "reason": ran.reason,
+        "ended_by": ran.record.get("ended_by"),
         "metrics": ran.metrics,
         "measurements": ran.record.get("measurements", []),
         "loop": ran.loop,
@@ -143,9 +144,10 @@ def task_row(task: dict[str, Any]) -> dict[str, Any]:
 
 
 def flat_row(row: dict[str, Any], ran: Ran) -> dict[str, Any]:
-    """``row`` with the run's outcome and reason, every numeric metric of its record (others as None), ticks,
-    missed ticks and speed factor: a campaign's flat row."""
+    """``row`` with the run's outcome, reason and what ended it, every numeric metric of its record (others as
+    None), ticks, missed ticks and speed factor: a campaign's flat row."""
     row["outcome"], row["reason"] = ran.outcome, ran.reason
+    row["ended_by"] = ran.record.get("ended_by")
     if ran.started:
         for k, v in ran.metrics.items():
             row[k] = v if isinstance(v, (int, float)) or v is None else None

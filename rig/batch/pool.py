@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from rig.run.interrupts import held
+from rig.run.interrupts import held, note_signal
 
 Row = dict[str, Any]
 Job = Callable[..., Row]
@@ -64,6 +64,7 @@ def _worker_init() -> None:
     would break the pool, and the pool's break would end the others' runs without their records)."""
 
     def on_signal(signum, frame):
+        note_signal(signum)
         stop()
         if _IN_JOB:
             raise KeyboardInterrupt
@@ -95,6 +96,7 @@ def stop_on_signals() -> Iterator[None]:
         return
 
     def on_signal(signum, frame):
+        note_signal(signum)  # the suite exits with its status (130, 143)
         raise KeyboardInterrupt
 
     old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -39,6 +39,7 @@ from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status, exit_status
+from rig.run.interrupts import first_signal_since, signals_seen
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -128,6 +129,7 @@ def run_suite(
         bar.update(1)
 
     args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite) for p, c in cases]
+    mark = signals_seen()
     try:
         interrupted = run_jobs(suite_job, args, jobs, on_row)
     finally:
@@ -143,6 +145,7 @@ def run_suite(
         "started_utc": started,
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
+        "interrupted_by": first_signal_since(mark) if interrupted else None,  # None: a worker died
         "cases_planned": len(cases),
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
@@ -246,5 +249,5 @@ def write_junit(summary: dict, path: Path) -> None:
 
 def suite_exit_status(summary: dict) -> int:
     """The suite's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
-    status = counts_exit_status(summary["counts"], summary["interrupted"])
+    status = counts_exit_status(summary["counts"], summary["interrupted"], summary.get("interrupted_by"))
     return max(status, exit_status(Outcome.ERROR)) if summary.get("report_errors") else status

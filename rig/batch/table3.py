@@ -13,7 +13,7 @@ from typing import Any
 from rig.analysis.plots import suite_figures
 from rig.core.formats import fmt_number
 from rig.record.files import write_text
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 
 # Table 3 [P]: (s1rms_mm, s1m_mm, s1r_pct); None where the paper gives none. Footnotes: docs/experiments.md#table-3.
 PAPER_TABLE3: dict[str, dict[str, tuple[float, float, float | None]]] = {
@@ -177,7 +177,7 @@ def table3_markdown(summary: dict) -> str:
     lines += _arnnc_ratios(checks if all(c in ctls for c in PAPER_CONTROLLERS) else [])
     if PLUS in ctls:
         lines += _plus_against_paper(runs, checks)
-    bad = [r for r in summary["runs"] if r["outcome"] not in FINISHED]
+    bad = [r for r in summary["runs"] if not ran_to_end(r["outcome"], r.get("ended_by"))]
     if bad:
         lines += ["", "## Runs that did not complete", ""]
         lines += [f"- `{r['profile']}` × `{r['controller']}`: {r['outcome']} — {r['reason']}" for r in bad]

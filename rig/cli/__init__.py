@@ -4,9 +4,10 @@ Each command lives in its own module under ``rig/cli/`` with a ``register(subpar
 lists them in the order ``rig --help`` shows them. A command's handler gets the parsed arguments and returns the
 exit status.
 
-Exit status (the one table: :data:`rig.record.schema.EXIT_STATUS`): 0 every criterion passed, 1 a criterion failed,
-2 bad input (profile, suite, argument), 3 error or abort (interlock trip, backend fault, exception, Ctrl-C). Bad
-input is one line on stderr.
+Exit status (the one table: :data:`rig.record.schema.EXIT_STATUS`): 0 every criterion passed, 1 the unit under test
+failed (a criterion, an interlock it drove the rig into), 2 bad input (profile, suite, argument), 3 the tool or the
+bench failed (backend, bus, disk, loop overrun, a bug), 130 / 143 stopped by Ctrl-C / SIGTERM. Bad input and errors
+are one line on stderr.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from rig.cli.common import EPILOG_EXIT, Parser
 from rig.core.errors import RigError
 from rig.core.provenance import rig_version, version_line
 from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
+from rig.run.interrupts import first_signal, forget_signals, note_signal
 
 #: the command modules, in --help order
 COMMANDS = (
@@ -78,15 +80,18 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _sigterm_is_ctrl_c(signum, frame) -> None:
+def _stop(signum, frame) -> None:
+    note_signal(signum)  # the command exits with this signal's status (130, 143)
     raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
+    forget_signals()
     if threading.current_thread() is threading.main_thread():
         # SIGTERM means what Ctrl-C means, for the whole life of every command (a run, a suite and its workers,
         # serving, the emulator): the commands' own handlers refine it where a record is being written
-        signal.signal(signal.SIGTERM, _sigterm_is_ctrl_c)
+        signal.signal(signal.SIGTERM, _stop)
+        signal.signal(signal.SIGINT, _stop)
     ap = build_parser()
     a = ap.parse_args(argv)
     if not a.command:
@@ -96,10 +101,10 @@ def main(argv: list[str] | None = None) -> int:
         return int(a.handler(a))
     except RigError as e:
         print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
-        return error_exit_status(e)
+        return error_exit_status(e, first_signal())
     except KeyboardInterrupt as e:
-        print("rig: interrupted", file=sys.stderr)
-        return error_exit_status(e)
+        print(f"rig: interrupted ({first_signal() or 'SIGINT'})", file=sys.stderr)
+        return error_exit_status(e, first_signal())
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error of the run
         sys.stderr.close()
         return 0

@@ -11,13 +11,15 @@ from rig.profile.catalog import spec_path
 from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import read_station
-from rig.record.schema import EXIT_BAD_INPUT, EXIT_STATUS, Outcome
+from rig.record.schema import EXIT_BAD_INPUT, EXIT_STATUS, SIGNAL_EXIT_STATUS, Outcome
 from rig.run.plan import RunResult
 
 #: a run command's --help epilog, from the one exit-status table
 EPILOG_EXIT = (
-    f"exit status: {EXIT_STATUS[Outcome.PASS]} pass, {EXIT_STATUS[Outcome.FAIL]} a criterion failed, "
-    f"{EXIT_BAD_INPUT} bad input, {EXIT_STATUS[Outcome.ERROR]} error or abort"
+    f"exit status: {EXIT_STATUS[Outcome.PASS]} pass, {EXIT_STATUS[Outcome.FAIL]} the unit under test failed (a "
+    f"criterion, an interlock), {EXIT_BAD_INPUT} bad input, {EXIT_STATUS[Outcome.ERROR]} the tool or the bench "
+    f"failed (backend, bus, disk, loop overrun, a bug), {SIGNAL_EXIT_STATUS['SIGINT']} / "
+    f"{SIGNAL_EXIT_STATUS['SIGTERM']} stopped by Ctrl-C / SIGTERM"
 )
 
 

@@ -174,7 +174,8 @@ def _finish(a: argparse.Namespace, res, realtime: bool = False) -> int:
     if res.held_signals or res.outcome == Outcome.ABORTED:
         if res.held_signals:
             print(
-                f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete",
+                f"rig: {', '.join(res.held_signals)} arrived while the record was written; the record is complete "
+                f"({res.outcome}), and the command exits {res.exit_status} as interrupted",
                 file=sys.stderr,
             )
         stop_serving()  # a serve run ends with its run when a signal stopped it

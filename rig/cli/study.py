@@ -11,7 +11,7 @@ from rig.cli.common import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
-from rig.record.schema import FINISHED
+from rig.record.schema import aggregate_exit_status, ran_to_end
 
 
 def register(sub) -> None:
@@ -66,13 +66,13 @@ def cmd_study(a: argparse.Namespace) -> int:
         out = a.out or stamped_dir("study", study.spec.name)
         res = run_study(study, out, jobs=a.jobs, sections=sections, keep_signals=a.keep_signals, progress=not a.quiet)
     an = res["analysis"]
-    errors = sum(1 for r in res["runs"] if r["outcome"] not in FINISHED)
+    errors = sum(1 for r in res["runs"] if not ran_to_end(r["outcome"], r.get("ended_by")))
     n = len(res["runs"])
     print(
         f"study {study.spec.name}: {n}/{res['runs_planned']} runs in {res['wall_s']:.1f} s wall with {a.jobs} "
         f"jobs ({n / max(res['wall_s'], 1e-9):.2f} runs/s; the runs' own wall times add up to "
         f"{res.get('run_wall_sum_s', 0.0):.0f} s, median {res.get('run_wall_median_s', 0.0):.2f} s a run); "
-        f"{errors} ended ERROR" + (" (interrupted)" if res["interrupted"] else "")
+        f"{errors} stopped early (ERROR or an interlock)" + (" (interrupted)" if res["interrupted"] else "")
     )
     if an.get("winner"):
         s = an["readings"][an["winner"]]
@@ -86,4 +86,5 @@ def cmd_study(a: argparse.Namespace) -> int:
             )
         )
     print(f"readings: {out / READINGS_MD}  (all runs: {out / STUDY_JSON})")
-    return 3 if res["interrupted"] else 0
+    # a study's runs are its data (a reading whose runs fail is a finding): its status says whether it ran to the end
+    return aggregate_exit_status([], res["interrupted"], res.get("interrupted_by"))

@@ -44,8 +44,19 @@ class BackendIOError(BackendError):
 
 
 class SafetyTrip(RigError):
-    """An interlock tripped: the loop stops, the safe command is written, and the run ends ``ERROR``."""
+    """A safety limit of the bench tripped — a stale sensor, the DAQ's watchdog, a loop overrun, a measurement
+    where the piston cannot be: the loop stops, the safe command is written, and the run ends ``ERROR`` (exit 3)."""
+
+
+class InterlockTrip(SafetyTrip):
+    """The unit under test drove the rig into an interlock — the measured position beyond the soft stroke limit, a
+    chamber pressure out of range — or gave a non-finite command: the loop stops in the safe state, and the run
+    ends ``FAIL`` (exit 1), a verdict on the controller, not a failure of the rig."""
 
 
 class Aborted(RigError):
-    """The run was stopped from outside (Ctrl-C, SIGTERM); it ends ``ABORTED``."""
+    """The run was stopped from outside (Ctrl-C, SIGTERM); it ends ``ABORTED``. ``signal`` names the signal."""
+
+    def __init__(self, message: str = "", signal: str | None = None) -> None:
+        super().__init__(message)
+        self.signal = signal

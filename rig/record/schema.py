@@ -12,6 +12,7 @@ the plain text.
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterable, Mapping
 from enum import Enum, StrEnum
 from pathlib import Path
@@ -20,7 +21,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, PlainValidator, StrictBool, StrictInt, StrictStr, ValidationError
 from pydantic_core import PydanticCustomError
 
-from rig.core.errors import InputError
+from rig.core.errors import Aborted, InputError
 
 
 class Outcome(StrEnum):
@@ -47,51 +48,108 @@ FINISHED = (Outcome.PASS, Outcome.FAIL)
 #: the outcomes a run ends with (every one but RUNNING)
 ENDED = (Outcome.PASS, Outcome.FAIL, Outcome.ERROR, Outcome.ABORTED)
 
-#: The exit status of every command, in one table (a later change of the contract is a change here only).
+
+class EndedBy(StrEnum):
+    """What ended a run (``record.json`` → ``ended_by``): whose verdict its outcome is."""
+
+    #: the loop ran to its end and the criteria decided: PASS or FAIL, a verdict on the unit under test
+    CRITERIA = "criteria"
+    #: the unit under test drove the rig into an interlock (position, pressure) or gave a non-finite command: FAIL
+    INTERLOCK = "interlock"
+    #: the bench failed: the backend, the bus, the DAQ, a sensor, the machine's timing (a loop overrun), the disk,
+    #: or the rig was not in a state to start (an interlock before the first command): ERROR
+    BENCH = "bench"
+    #: a bug in the rig or in a plugin (an exception that is not one of the rig's own errors): ERROR
+    RIG = "rig"
+    #: Ctrl-C or SIGTERM stopped it: ABORTED (``outcome_reason`` names the signal)
+    SIGINT = "SIGINT"
+    SIGTERM = "SIGTERM"
+    #: its process died (kill -9, a crash, a power cut); ``rig recover`` completed the record: ABORTED
+    KILLED = "killed"
+
+
+def ran_to_end(outcome: str, ended_by: str | None = None) -> bool:
+    """Whether a run ran to its end and its criteria decided (PASS, or FAIL by a criterion): not a FAIL by an
+    interlock (the run stopped early: its metrics are missing), an ERROR or an ABORTED run. ``ended_by`` is
+    missing from records and rows written before issue 19 (an interlock was then an ERROR)."""
+    return outcome in FINISHED and ended_by != EndedBy.INTERLOCK
+
+
+#: The exit status of every command, in one table — the code's (here) and the README's ("Exit status"); a change of
+#: the contract is a change here only. Three things are kept apart: the verdict on the unit under test, a failure of
+#: the tool or the bench, and an interrupt.
 #:
-#: * one run (``rig run``, ``rig replay``): its outcome's status: 0 PASS, 1 FAIL (a criterion failed: a result, not a
-#:   broken command), 3 ERROR (interlock trip, backend fault, a bug) or ABORTED (Ctrl-C, SIGTERM); a record left
-#:   RUNNING counts as an error;
-#: * many runs (suite, campaign: :func:`aggregate_exit_status`): the worst of their statuses, 0 when there are none;
-#:   3 when the batch itself was interrupted;
-#: * bad input (a profile, a suite file, an argument, a damaged record): :data:`EXIT_BAD_INPUT`, before anything runs;
-#:   any other error of the rig, an interrupted command and a bug: the status of ERROR.
+#: * 0 (PASS): every criterion passed; a command that is not a run did what it was asked;
+#: * 1 (FAIL): the unit under test failed — a criterion, or the controller drove the rig into an interlock or gave
+#:   a non-finite command (``ended_by`` says which); ``rig replay``: commands differ from the recorded ones;
+#:   ``rig compare``: a regression; ``rig check``: a check failed;
+#: * 2 (:data:`EXIT_BAD_INPUT`): bad input — a profile, a suite or campaign file, an argument, an address, a damaged
+#:   record — one line on stderr, before anything is written;
+#: * 3 (ERROR): the tool or the bench failed — the backend, the bus, the DAQ, the disk, a loop overrun, a bug in
+#:   the rig (``rig: internal error``) — one line, and a complete record once a run directory exists;
+#: * 128 + N: stopped by signal N, as a shell reports it: **130** Ctrl-C (SIGINT), **143** SIGTERM
+#:   (:func:`signal_exit_status`); the run's record ends ABORTED. A signal that arrives while the record of a run
+#:   that had finished is written is held until the record is complete: the record keeps its outcome (PASS stays
+#:   PASS), and the command still exits 130 or 143, so that a script or a CI job sees that it was stopped.
+#:
+#: Many runs (suite, study, campaign, tune: :func:`aggregate_exit_status`): the batch's own signal if one stopped
+#: it, else the worst of its runs' statuses (a run ABORTED while the batch went on counts as an ERROR of the
+#: tool), 0 for none; a batch that stopped early without a signal (a worker process died) is at least 3.
 EXIT_STATUS: Mapping[Outcome, int] = {
     Outcome.PASS: 0,
     Outcome.FAIL: 1,
     Outcome.ERROR: 3,
-    Outcome.ABORTED: 3,
+    Outcome.ABORTED: 128 + signal.SIGINT,
     Outcome.RUNNING: 3,
 }
 #: bad input: one line on stderr naming the file and field (``InputError``)
 EXIT_BAD_INPUT = 2
+#: the stop signals and the exit status each gives (128 + its number, as shells report a process it ended)
+SIGNAL_EXIT_STATUS: Mapping[str, int] = {"SIGINT": 128 + signal.SIGINT, "SIGTERM": 128 + signal.SIGTERM}
 
 
-def exit_status(outcome: str) -> int:
-    """The exit status of one run that ended ``outcome`` (:data:`EXIT_STATUS`; a text no run ends with: ERROR's)."""
+def signal_exit_status(name: str | None) -> int:
+    """The exit status of a command stopped by signal ``name`` (``SIGTERM`` → 143); Ctrl-C's (130) when unknown."""
+    return SIGNAL_EXIT_STATUS.get(name or "SIGINT", SIGNAL_EXIT_STATUS["SIGINT"])
+
+
+def exit_status(outcome: str, ended_by: str | None = None) -> int:
+    """The exit status of one run that ended ``outcome`` (:data:`EXIT_STATUS`): ABORTED by its signal
+    (``ended_by``: 130 or 143; a run whose process died: ERROR's); a text no run ends with: ERROR's."""
     try:
-        return EXIT_STATUS[Outcome(outcome)]
+        o = Outcome(outcome)
     except ValueError:
         return EXIT_STATUS[Outcome.ERROR]
+    if o is Outcome.ABORTED:
+        return EXIT_STATUS[Outcome.ERROR] if ended_by == EndedBy.KILLED else signal_exit_status(ended_by)
+    return EXIT_STATUS[o]
 
 
-def aggregate_exit_status(outcomes: Iterable[str], interrupted: bool = False) -> int:
-    """The exit status of many runs: the worst of theirs (0 for none), ABORTED's if the batch was interrupted."""
-    worst = max((exit_status(o) for o in outcomes), default=EXIT_STATUS[Outcome.PASS])
-    return max(worst, EXIT_STATUS[Outcome.ABORTED]) if interrupted else worst
+def aggregate_exit_status(outcomes: Iterable[str], interrupted: bool = False, signal_name: str | None = None) -> int:
+    """The exit status of many runs: the signal's that stopped the batch (``signal_name``); else the worst of the
+    runs' (0 for none), an ABORTED run counting as an ERROR of the tool (the batch went on); a batch stopped early
+    for a reason of its own (``interrupted`` without a signal: a worker died) is at least ERROR's."""
+    if signal_name is not None:
+        return signal_exit_status(signal_name)
+    worst = max(
+        (EXIT_STATUS[Outcome.ERROR] if o == Outcome.ABORTED else exit_status(o) for o in outcomes),
+        default=EXIT_STATUS[Outcome.PASS],
+    )
+    return max(worst, EXIT_STATUS[Outcome.ERROR]) if interrupted else worst
 
 
-def counts_exit_status(counts: Mapping[str, int], interrupted: bool = False) -> int:
+def counts_exit_status(counts: Mapping[str, int], interrupted: bool = False, signal_name: str | None = None) -> int:
     """:func:`aggregate_exit_status` of a summary's outcome counts (``{"PASS": 3, "FAIL": 1, ...}``)."""
-    return aggregate_exit_status((o for o, n in counts.items() if n), interrupted)
+    return aggregate_exit_status((o for o, n in counts.items() if n), interrupted, signal_name)
 
 
-def error_exit_status(error: BaseException) -> int:
-    """The exit status of a command that raised ``error``: bad input, else ABORTED's for Ctrl-C, else ERROR's."""
+def error_exit_status(error: BaseException, signal_name: str | None = None) -> int:
+    """The exit status of a command that raised ``error``: bad input; else, for Ctrl-C or SIGTERM, the status of
+    ``signal_name`` (the signal the process received; Ctrl-C's when unknown); else ERROR's."""
     if isinstance(error, InputError):
         return EXIT_BAD_INPUT
-    if isinstance(error, KeyboardInterrupt):
-        return EXIT_STATUS[Outcome.ABORTED]
+    if isinstance(error, (KeyboardInterrupt, Aborted)):
+        return signal_exit_status(getattr(error, "signal", None) or signal_name)
     return EXIT_STATUS[Outcome.ERROR]
 
 
@@ -143,6 +201,7 @@ class Event(_Section):
 _HEAD = (
     "outcome",
     "outcome_reason",
+    "ended_by",
     "profile",
     "controller",
     "backend",
@@ -171,6 +230,8 @@ class RunRecord(_Section):
 
     outcome: Outcome
     outcome_reason: StrictStr = ""
+    #: what ended the run (:class:`EndedBy`); records written before issue 19 lack it
+    ended_by: EndedBy | None = None
     profile: JsonObject = Field(default_factory=dict)  # name, source, sha256, overrides, loaded (the resolved profile)
     controller: JsonObject = Field(default_factory=dict)  # name, params, and warm_start {from, theta}
     backend: JsonObject = Field(default_factory=dict)  # name, and the backend's parameters and counters

@@ -20,15 +20,46 @@ from rig.core.errors import Aborted
 
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 
+#: the stop signals (SIGINT, SIGTERM) this process received, by name, in order: a command that stops because of one
+#: exits with its status (128 + its number: rig.record.schema.signal_exit_status)
+_RECEIVED: list[str] = []
+
+
+def note_signal(signum: int) -> None:
+    """Remember that this process received ``signum`` (every handler of the rig's calls this)."""
+    _RECEIVED.append(signal.Signals(signum).name)
+
+
+def first_signal() -> str | None:
+    """The first stop signal this process received since :func:`forget_signals` (its name), or None."""
+    return _RECEIVED[0] if _RECEIVED else None
+
+
+def signals_seen() -> int:
+    """How many stop signals this process has received: a mark for :func:`first_signal_since`."""
+    return len(_RECEIVED)
+
+
+def first_signal_since(mark: int) -> str | None:
+    """The first stop signal received after ``mark`` (:func:`signals_seen`), or None: what stopped a batch."""
+    return _RECEIVED[mark] if len(_RECEIVED) > mark else None
+
+
+def forget_signals() -> None:
+    """Start a command afresh (a process that runs several, such as the tests', in turn)."""
+    _RECEIVED.clear()
+
 
 def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
+    note_signal(signum)
     if signum == signal.SIGINT:
         raise KeyboardInterrupt
-    raise Aborted(f"stopped by signal {signal.Signals(signum).name}")
+    name = signal.Signals(signum).name
+    raise Aborted(f"stopped by signal {name}", signal=name)
 
 
 @contextlib.contextmanager
@@ -56,6 +87,7 @@ class Held:
         return bool(self.names)
 
     def note(self, signum: int, frame: FrameType | None) -> None:
+        note_signal(signum)
         self.names.append(signal.Signals(signum).name)
 
 

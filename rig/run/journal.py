@@ -31,7 +31,7 @@ import pyarrow as pa
 from rig.core.errors import InputError
 from rig.core.metrics import percentile_us
 from rig.record import files as records
-from rig.record.schema import Event, Outcome, RunRecord
+from rig.record.schema import EndedBy, Event, Outcome, RunRecord
 from rig.run.buffers import Buffers
 from rig.run.children import start_child
 from rig.run.layout import SignalLayout
@@ -260,6 +260,7 @@ def recover(run_dir: Path) -> RunRecord | None:
         rec.loop = {"ticks": 0}
     rec.outcome = Outcome.ABORTED
     rec.outcome_reason = reason
+    rec.ended_by = EndedBy.KILLED
     rec.ended_utc = None
     rec.recovered = {"at_utc": records.utc_now(), "journal_rows": rows, "process_died_by_utc": died + "Z"}
     rec.metrics = rec.metrics  # kept as they were, or {}: every finished record has these sections

@@ -15,7 +15,7 @@ import numpy as np
 
 from rig.controllers.base import Controller
 from rig.core.contract import U_MAX_V, U_MIN_V
-from rig.core.errors import SafetyTrip
+from rig.core.errors import InterlockTrip, SafetyTrip
 from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
 from rig.run.pacing import Pacer
@@ -30,6 +30,8 @@ class Interlocks:
     p_max_pa: float
     max_missed_ticks: int
     max_late_s: float
+    #: the cylinder's stroke (m): a measured position beyond its end is a sensor fault, not the controller's doing
+    stroke_m: float | None = None
 
 
 @dataclass
@@ -111,18 +113,30 @@ class _Deadlines:
         return True
 
 
-def _interlock_trip(y: float, pa: float, pb: float, t_s: float, limits: Interlocks) -> SafetyTrip:
-    """The trip of a measurement beyond the interlocks (a position beyond the soft stroke limit first)."""
+def _interlock_trip(y: float, pa: float, pb: float, k: int, period_s: float, limits: Interlocks) -> SafetyTrip:
+    """The trip of a measurement beyond the interlocks (a position beyond the soft stroke limit first).
+
+    It is the unit under test's (:class:`InterlockTrip`: the run FAILs) once the controller has commanded the valve;
+    before its first command (tick 0: the rig as it started, or the profile's limits), and for a position beyond the
+    stroke end (where the piston cannot be: a sensor fault), it is the bench's (:class:`SafetyTrip`: ERROR).
+    """
     xl, pmin, pmax = limits.x_limit_m, limits.p_min_pa, limits.p_max_pa
+    t_s = k * period_s
     if not (-xl <= y <= xl):
-        return SafetyTrip(
+        msg = (
             f"interlock: measured position {y * 1e3:.2f} mm beyond the soft stroke limit "
             f"±{xl * 1e3:.1f} mm at t = {t_s:.3f} s"
         )
-    return SafetyTrip(
-        f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
-        f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {t_s:.3f} s"
-    )
+        if limits.stroke_m is not None and abs(y) > limits.stroke_m / 2:
+            return SafetyTrip(f"{msg}: beyond the stroke end (±{limits.stroke_m * 500:.1f} mm), a sensor fault")
+    else:
+        msg = (
+            f"interlock: chamber pressure pa = {pa / 1e3:.1f} kPa, pb = {pb / 1e3:.1f} kPa "
+            f"outside [{pmin / 1e3:.0f}, {pmax / 1e3:.0f}] kPa at t = {t_s:.3f} s"
+        )
+    if k == 0:
+        return SafetyTrip(f"{msg}, before the controller's first command")
+    return InterlockTrip(msg)
 
 
 def run_loop(
@@ -177,10 +191,12 @@ def run_loop(
             pa = meas[1]
             pb = meas[2]
             if not (-xl <= y <= xl and pmin <= pa <= pmax and pmin <= pb <= pmax):
-                raise _interlock_trip(y, pa, pb, k * period_s, limits)
+                raise _interlock_trip(y, pa, pb, k, period_s, limits)
             u = step(k * period_s, meas, refs[k])
             if not math.isfinite(u):
-                raise SafetyTrip(f"interlock: non-finite command {u!r} from the controller at t = {k * period_s:.3f} s")
+                raise InterlockTrip(
+                    f"interlock: non-finite command {u!r} from the controller at t = {k * period_s:.3f} s"
+                )
             uc = U_MIN_V if u < U_MIN_V else (U_MAX_V if u > U_MAX_V else u)
             write(uc)
             b_tick[i] = k

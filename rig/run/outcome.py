@@ -6,28 +6,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from rig.core.errors import Aborted, RigError
+from rig.core.errors import Aborted, InterlockTrip, RigError
 from rig.core.metrics import ROLLING_WINDOW_S, in_window, percentile_us, tracking_metrics
 from rig.profile.reference import amplitude_m
 from rig.profile.reference import period_s as ref_period_s
-from rig.record.schema import Measurement, Outcome, Verdict
+from rig.record.schema import EndedBy, Measurement, Outcome, Verdict
 from rig.run.loop import LoopResult
 from rig.run.plan import RunPlan
 
 
-def classify(err: BaseException | None) -> tuple[Outcome | None, str, str]:
-    """How a run ended: (outcome or None when the criteria decide, reason, the event's state).
+def classify(err: BaseException | None) -> tuple[Outcome | None, str, str, EndedBy]:
+    """How a run ended: (outcome or None when the criteria decide, reason, the event's state, what ended it).
 
-    None: the loop ran to its end (PASS or FAIL by the criteria). A safety trip or any error of the rig: ERROR with
-    its message. Ctrl-C or a signal: ABORTED. Anything else is a bug somewhere: ERROR with the exception's type.
+    None: the loop ran to its end (PASS or FAIL by the criteria). An interlock the controller drove the rig into, or
+    its non-finite command: FAIL, the unit under test's verdict. Any other trip or error of the rig (a backend, the
+    bus, a loop overrun): ERROR, the bench's. Ctrl-C or a signal: ABORTED. Anything else is a bug somewhere: ERROR
+    with the exception's type. The one mapping; the exit statuses follow from it (rig.record.schema.EXIT_STATUS).
     """
     if err is None:
-        return None, "loop finished; safe command written", "safe-stop"
-    if isinstance(err, (KeyboardInterrupt, Aborted)):
-        return Outcome.ABORTED, str(err) or "interrupted (Ctrl-C)", "fault"
+        return None, "loop finished; safe command written", "safe-stop", EndedBy.CRITERIA
+    if isinstance(err, KeyboardInterrupt):
+        return Outcome.ABORTED, str(err) or "interrupted (Ctrl-C)", "fault", EndedBy.SIGINT
+    if isinstance(err, Aborted):
+        by = EndedBy.SIGINT if err.signal == "SIGINT" else EndedBy.SIGTERM
+        return Outcome.ABORTED, str(err) or f"stopped by signal {by}", "fault", by
+    if isinstance(err, InterlockTrip):
+        return Outcome.FAIL, str(err), "fault", EndedBy.INTERLOCK
     if isinstance(err, RigError):
-        return Outcome.ERROR, str(err), "fault"
-    return Outcome.ERROR, f"{type(err).__name__}: {err}", "fault"
+        return Outcome.ERROR, str(err), "fault", EndedBy.BENCH
+    return Outcome.ERROR, f"{type(err).__name__}: {err}", "fault", EndedBy.RIG
 
 
 def evaluate_criteria(criteria: dict, values: dict) -> list[Measurement]:

@@ -29,7 +29,7 @@ from rig.drivers.base import Backend, RunSetup
 from rig.profile.load import Profile
 from rig.profile.reference import disturbance_x_m, evaluate, load_force, trajectory
 from rig.record import files as records
-from rig.record.schema import Outcome, RunRecord, exit_status
+from rig.record.schema import Outcome, RunRecord, exit_status, signal_exit_status
 from rig.run.buffers import Buffers
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
@@ -131,13 +131,17 @@ class RunResult:
     #: the record as record.json holds it (a JSON object: plain strings, numbers, lists and dicts)
     record: dict[str, Any]
     #: SIGINT / SIGTERM that arrived while the safe state was reached or the record written: the run's record is
-    #: complete, and the caller should stop as if interrupted now (a suite stops, the CLI exits 3)
+    #: complete (its outcome its own), and the caller stops as if interrupted now (a suite stops, the CLI exits with
+    #: the signal's status)
     held_signals: list[str] = field(default_factory=list)
 
     @property
     def exit_status(self) -> int:
-        """The exit status of this run (:data:`rig.record.schema.EXIT_STATUS`)."""
-        return exit_status(self.outcome)
+        """The exit status of this run (:data:`rig.record.schema.EXIT_STATUS`): its outcome's, or the status of a
+        signal held while its record was written (130, 143)."""
+        if self.held_signals:
+            return signal_exit_status(self.held_signals[0])
+        return exit_status(self.outcome, self.run_record.ended_by)
 
 
 def package_versions() -> dict[str, Any]:

@@ -69,8 +69,9 @@ class Session:
         ctx.event("armed", "backend armed")
         safety = plan.spec.safety
         limits = Interlocks(
-            safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks, safety.max_late_s
-        )
+            safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks, safety.max_late_s,
+            stroke_m=plan.profile.plant.stroke_m,
+        )  # fmt: skip
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:
             self._rt = rt = realtime_setup(announce=plan.announce)

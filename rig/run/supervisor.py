@@ -30,7 +30,7 @@ from typing import Any
 from rig.core.errors import Aborted, InputError, RigError, SafetyTrip
 from rig.drivers.base import Backend
 from rig.record import files as records
-from rig.record.schema import FINISHED, Measurement, Outcome, RunRecord
+from rig.record.schema import FINISHED, EndedBy, Measurement, Outcome, RunRecord
 from rig.run.interrupts import held, interruptible
 from rig.run.journal import process_identity
 from rig.run.loop import LoopResult
@@ -81,7 +81,7 @@ def run(req: RunRequest | RunPlan) -> RunResult:
         try:
             if before_start:  # stopped before it began: the record says so
                 first = before_start[0]
-                raise KeyboardInterrupt if first == "SIGINT" else Aborted(f"stopped by signal {first}")
+                raise KeyboardInterrupt if first == "SIGINT" else Aborted(f"stopped by signal {first}", signal=first)
             with interruptible(), Session(ctx) as session:
                 result = session.run()
         except BaseException as e:  # noqa: BLE001 - setup failures and aborts end in the record too
@@ -125,11 +125,13 @@ class _Stages:
     def __init__(self, record: RunRecord) -> None:
         self.record = record
         self.errors: list[str] = []
+        self.os_error = False  # a step failed on the disk or the OS (the bench's), not by a bug (the rig's)
 
     def run(self, what: str, fn: Callable[[], Any], default: Any = None) -> Any:
         try:
             return fn()
         except Exception as e:  # noqa: BLE001 - recorded below, never lost
+            self.os_error = self.os_error or isinstance(e, OSError)
             self.errors.append(f"{what}: {type(e).__name__}: {e}")
             if self.record.finish_errors is None:
                 self.record.finish_errors = []
@@ -167,6 +169,8 @@ def _finish(ctx: RunContext) -> RunResult:
     artifacts = _write_files(ctx, stages)
     outcome, reason = _with_stage_errors(outcome, reason, stages.errors)
     record = ctx.record
+    if stages.errors and outcome == Outcome.ERROR and record.ended_by in (EndedBy.CRITERIA, EndedBy.INTERLOCK):
+        record.ended_by = EndedBy.BENCH if stages.os_error else EndedBy.RIG  # the record could not be completed
     record.outcome = outcome
     record.outcome_reason = reason
     record.ended_utc = records.utc_now()
@@ -198,7 +202,7 @@ def _judge(ctx: RunContext, stages: _Stages, last_t: float | None) -> tuple[Outc
     plan, record, result = ctx.plan, ctx.record, ctx.result
     assert result is not None
     err = result.error
-    outcome, reason, state = classify(err)
+    outcome, reason, state, record.ended_by = classify(err)
     ctx.event(
         state, reason if err is None else (f"aborted: {reason}" if outcome == Outcome.ABORTED else reason), last_t
     )
@@ -263,6 +267,8 @@ def _write_final_record(ctx: RunContext) -> RunResult:
                 raise
             # the disk filled during the run: the outcome says so, written over the room the RUNNING record kept
             outcome, reason = _with_stage_errors(record.outcome, record.outcome_reason, [f"write the record: {e}"])
+            if outcome != record.outcome:
+                record.ended_by = EndedBy.BENCH
             record.outcome, record.outcome_reason = outcome, reason
             records.write_json_over(path, record.to_json_dict())
     except OSError as e:

@@ -35,11 +35,11 @@ def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
 
 
 _INT_COLUMNS = ("point", "seed", "ticks", "missed_ticks", "worker_seq", "jit_compiles")
-_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "worker", "run_dir", "finished_utc")
+_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "ended_by", "worker", "run_dir", "finished_utc")
 
 
 def column_order(swept: list[str], rows: list[dict[str, Any]]) -> list[str]:
-    head = ["key", "point", "profile", *swept, "controller", "seed", "outcome", "reason", *METRIC_COLUMNS]
+    head = ["key", "point", "profile", *swept, "controller", "seed", "outcome", "reason", "ended_by", *METRIC_COLUMNS]
     tail = ["ticks", "missed_ticks", "speed_factor", "wall_s", "worker", "worker_seq", "jit_compiles"]
     extra = []
     for r in rows:

@@ -24,7 +24,7 @@ from rig.batch.jobs import announce_stderr, task_row
 from rig.core.errors import Aborted, InputError
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status
-from rig.run.interrupts import interruptible
+from rig.run.interrupts import first_signal_since, interruptible, signals_seen
 
 Announce = Callable[[str], None]
 OUTCOMES = ENDED
@@ -63,6 +63,7 @@ class _Progress:
     finished_before: int
     rows: dict[str, dict[str, Any]]
     interrupted: bool = False
+    interrupted_by: Optional[str] = None  # the signal that stopped it (SIGINT, SIGTERM)
     run_wall_s: float = 0.0
     cluster: Optional[ClusterInfo] = None
     workers: list[dict[str, Any]] = field(default_factory=list)
@@ -154,6 +155,7 @@ def _run_on_cluster(
     """Open the cluster, load every worker's kernels, run ``todo``; every row goes to ``rows.jsonl`` as it comes.
     Ctrl-C or SIGTERM at any moment ends it with ``done.interrupted``."""
     log = RowLog(out_dir / ROWS_LOG)
+    mark = signals_seen()
     try:
         with interruptible(), open_client(**cluster) as (client, info):
             done.cluster = info
@@ -168,6 +170,7 @@ def _run_on_cluster(
         done.interrupted = True
     finally:
         log.close()
+        done.interrupted_by = first_signal_since(mark) if done.interrupted else None
 
 
 def _ordered(campaign: Campaign, rows: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
@@ -195,6 +198,7 @@ def _write_outputs(
         "wall_s": wall_s,
         "run_wall_s": done.run_wall_s,
         "interrupted": done.interrupted,
+        "interrupted_by": done.interrupted_by,
         "runs_planned": len(campaign.tasks),
         "runs_done_before": done.finished_before,
         "runs_this_time": len(done.rows) - done.finished_before,
@@ -275,7 +279,7 @@ def _execute(
 
 def campaign_exit_status(summary: dict[str, Any]) -> int:
     """The campaign's exit status: the one table's rule for many runs (:func:`rig.record.schema.counts_exit_status`)."""
-    return counts_exit_status(summary["counts"], summary["interrupted"])
+    return counts_exit_status(summary["counts"], summary["interrupted"], summary.get("interrupted_by"))
 
 
 @contextlib.contextmanager

@@ -14,7 +14,7 @@ from rig.batch.study.spec import ReadingSpec, Study, StudySpec, WarmStartSpec, r
 from rig.batch.table3 import PAPER_CONTROLLERS, PAPER_TABLE3
 from rig.core.formats import set_text
 from rig.profile.load import load_profile
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 
 
 def _paper(case: str, c: str) -> float | None:
@@ -23,7 +23,7 @@ def _paper(case: str, c: str) -> float | None:
 
 
 def _s1(row: dict[str, Any] | None) -> float | None:
-    if row is None or row["outcome"] not in FINISHED:
+    if row is None or not ran_to_end(row["outcome"], row.get("ended_by")):
         return None
     return (row.get("metrics") or {}).get("s1rms_mm")
 
@@ -49,7 +49,7 @@ def reading_stats(rows: list[dict[str, Any]], cases: list[str], seeds: list[int]
                 if r is None:
                     continue
                 total += 1
-                if r["outcome"] not in FINISHED:
+                if not ran_to_end(r["outcome"], r.get("ended_by")):
                     errors += 1
                     fails.setdefault(case, []).append(f"{c} s{s} {r['outcome']}")
                     log_ratio += math.log(1e3)
@@ -93,7 +93,7 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
             if r is None:
                 continue
             p = _paper(case, c)
-            if r["outcome"] not in FINISHED:
+            if not ran_to_end(r["outcome"], r.get("ended_by")):
                 failed.append(f"{c.upper()} ERROR (s{s})")
                 worst = (math.inf, r) if worst is None or worst[0] < math.inf else worst
                 continue
@@ -118,7 +118,7 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
     if not failed:
         return None
     r = worst[1] if worst else None
-    why = physical_reason(r.get("signature", {}), r["outcome"], r.get("reason", "")) if r else ""
+    why = physical_reason(r.get("signature", {}), r["outcome"], r.get("reason", ""), r.get("ended_by")) if r else ""
     return {
         "failed": _compress(failed),
         "run": f"{r['controller']} s{r['seed']}" if r else "",
@@ -193,9 +193,9 @@ def analyse(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
             | {
                 "errors": [
                     f"{r['controller']} s{r['seed']}: "
-                    + physical_reason(r.get("signature", {}), r["outcome"], r["reason"])
+                    + physical_reason(r.get("signature", {}), r["outcome"], r["reason"], r.get("ended_by"))
                     for r in gr
-                    if r["group"] == g.name and r["outcome"] not in FINISHED
+                    if r["group"] == g.name and not ran_to_end(r["outcome"], r.get("ended_by"))
                 ]
             }
             for g in spec.generalisation.cases

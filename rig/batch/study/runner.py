@@ -30,6 +30,7 @@ from rig.batch.study.spec import (
 )
 from rig.core.errors import InputError
 from rig.record import files as records
+from rig.run.interrupts import first_signal_since, signals_seen
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,7 @@ def run_study(
 
     # warm runs start from a training run's learned state: they go in a second wave
     waves = [[t for t in tasks if not t.warm_from], [t for t in tasks if t.warm_from]]
+    mark = signals_seen()
     try:
         for wave in waves:
             if wave and not interrupted:
@@ -223,6 +225,7 @@ def run_study(
         "run_wall_sum_s": float(sum(r.get("wall_s", 0.0) for r in rows)),
         "run_wall_median_s": float(np.median([r.get("wall_s", 0.0) for r in rows])) if rows else 0.0,
         "interrupted": interrupted,
+        "interrupted_by": first_signal_since(mark) if interrupted else None,
         "started_utc": records.utc_now(),
         "host_cpus": os.cpu_count(),
     }

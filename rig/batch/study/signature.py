@@ -14,7 +14,7 @@ import numpy as np
 from rig.batch.study.spec import ON_STOP_M
 from rig.controllers import controller_class
 from rig.core.metrics import in_window
-from rig.record.schema import Outcome
+from rig.record.schema import EndedBy, Outcome
 
 
 def signature(out_dir: Path, record: dict[str, Any]) -> dict[str, Any]:
@@ -216,10 +216,11 @@ def _theta_bounds(record: dict[str, Any]) -> tuple[list[float], list[float]] | N
     return lo, hi
 
 
-def physical_reason(sig: dict[str, Any], outcome: str, reason: str) -> str:
-    """One line on what the run's signals show, most telling first (the rule of thumb is stated, not tuned)."""
-    if outcome == Outcome.ERROR:
-        return f"ended ERROR: {reason.split(' at t = ')[0]}" + (
+def physical_reason(sig: dict[str, Any], outcome: str, reason: str, ended_by: str | None = None) -> str:
+    """One line on what the run's signals show, most telling first (the rule of thumb is stated, not tuned); for a
+    run that stopped early (ERROR, an interlock trip), how it ended."""
+    if outcome == Outcome.ERROR or ended_by == EndedBy.INTERLOCK:
+        return f"ended {outcome}: {reason.split(' at t = ')[0]}" + (
             f" at t = {reason.split(' at t = ')[1]}" if " at t = " in reason else ""
         )
     if not sig:

@@ -109,4 +109,5 @@ def _v(v: Any) -> str:
 def tune_exit_status(summary: dict[str, Any]) -> int:
     """The tuning's exit status from the one table: a study that found no best trial counts as an error of the run."""
     no_best = not summary["controllers"] or any("best" not in r for r in summary["controllers"].values())
-    return aggregate_exit_status([Outcome.ERROR] if no_best else [], summary["interrupted"])
+    outcomes = [Outcome.ERROR] if no_best else []
+    return aggregate_exit_status(outcomes, summary["interrupted"], summary.get("interrupted_by"))

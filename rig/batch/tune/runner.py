@@ -48,8 +48,8 @@ from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate
 from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
 from rig.record import files as records
-from rig.record.schema import FINISHED, Outcome
-from rig.run.interrupts import interruptible
+from rig.record.schema import Outcome, ran_to_end
+from rig.run.interrupts import first_signal_since, interruptible, signals_seen
 
 
 def _sampler(spec: SamplerSpec, salt: int):
@@ -97,6 +97,7 @@ def run_tune(
     results: dict[str, Any] = {}
     interrupted = False
     log = RowLog(out_dir / RUNS_LOG)
+    mark = signals_seen()
     try:
         with interruptible():
             with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
@@ -129,6 +130,7 @@ def run_tune(
         "seeds": list(spec.seeds),
         "trials_per_controller": n_trials,
         "interrupted": interrupted,
+        "interrupted_by": first_signal_since(mark) if interrupted else None,
         "wall_s": time.perf_counter() - t0,
         "controllers": results,
     }
@@ -242,7 +244,7 @@ def _optimise(
             trial = slot["trial"]
             values = [run_value(r, spec.objective) for r in slot["rows"]]
             value = aggregate(values, spec.objective.aggregate)
-            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in FINISHED)
+            errors = sum(1 for r in slot["rows"] if not ran_to_end(r.get("outcome", ""), r.get("ended_by")))
             trial.set_user_attr("n_errors", errors)
             trial.set_user_attr("metric_mean", float(np.mean(values)))
             trial.set_user_attr(
@@ -369,7 +371,7 @@ def _validate(client: Any, tune: Tune, ctl: str, res: dict[str, Any], log: RowLo
             "mean": float(np.mean(vals)) if vals else None,
             "aggregate": aggregate(vals, tune.spec.objective.aggregate) if vals else None,
             "per_profile": {k: float(np.mean(v)) for k, v in per.items()},
-            "errors": sum(1 for r in rows if r.get("outcome") not in FINISHED),
+            "errors": sum(1 for r in rows if not ran_to_end(r.get("outcome", ""), r.get("ended_by"))),
             "metric": metric,
         }
     b, t = out["base"]["mean"], out["best"]["mean"]

@@ -18,7 +18,7 @@ from rig.core.formats import set_text
 from rig.core.metrics import METRIC_NAMES
 from rig.profile.load import Profile
 from rig.profile.specfile import SpecModel, check_controllers, file_in_spec, load_spec
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 
 BEST_FILE = "best.yaml"
 STUDY_DB = "study.db"
@@ -206,9 +206,12 @@ def aggregate(values: list[float], how: str) -> float:
 
 
 def run_value(row: dict[str, Any], objective: Objective) -> float:
-    """The metric of one run for the objective; ERROR, ABORTED or a missing metric is the penalty."""
+    """The metric of one run for the objective; ERROR, ABORTED, an interlock trip or a missing metric is the
+    penalty."""
     v = row.get(objective.metric)
-    if row.get("outcome") not in FINISHED or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if not ran_to_end(row.get("outcome", ""), row.get("ended_by")):
+        return objective.error_penalty
+    if not isinstance(v, (int, float)) or not math.isfinite(v):
         return objective.error_penalty
     return float(v)
 

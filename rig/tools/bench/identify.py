@@ -28,7 +28,7 @@ from rig.identify.recordings import load_recording, prepare
 from rig.identify.validate import default_threads
 from rig.profile.catalog import shipped, shipped_name
 from rig.profile.load import load_profile
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -61,7 +61,7 @@ def _truth_sets(extra: dict[str, float] | None = None) -> list[str]:
 
 def _record(profile: Path, controller: str, out: Path, seed: int | None, sets: list[str]) -> Path:
     res = run(RunRequest(load_profile(profile, sets), controller=controller, seed=seed, out_dir=out, rerun="off"))
-    if res.outcome not in FINISHED:
+    if not ran_to_end(res.outcome, res.run_record.ended_by):
         raise RuntimeError(f"recording {profile.name} ended {res.outcome}: {res.reason}")
     return out
 

@@ -25,7 +25,7 @@ from rig.plant.params import pack
 from rig.profile.catalog import shipped_name
 from rig.profile.load import load_profile
 from rig.profile.reference import evaluate, trajectory
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -39,7 +39,7 @@ def run_ours(profile, controller: str = "baseline") -> dict:
         res = run(RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run", rerun="off"))
         total = time.perf_counter() - t0
     loop = res.record["loop"]
-    if res.outcome not in FINISHED:
+    if not ran_to_end(res.outcome, res.run_record.ended_by):
         raise RuntimeError(f"bench run ended {res.outcome}: {res.reason}")
     sim_s = loop["ticks"] * loop["period_s"]
     return {

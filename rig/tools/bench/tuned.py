@@ -9,7 +9,7 @@ from typing import Any
 
 from rig.batch.suite import load_suite
 from rig.profile.catalog import shipped
-from rig.record.schema import FINISHED
+from rig.record.schema import ran_to_end
 from rig.tools.bench.common import say
 
 
@@ -48,7 +48,9 @@ def tuned_comparison(best_file: Path, seeds: tuple[int, ...] = (1, 2, 3), quiet:
                     "mean_s1rms_mm": statistics.fmean(
                         r["s1rms_mm"] for r in rows if r["controller"] == c and r["s1rms_mm"] is not None
                     ),
-                    "errors": sum(1 for r in rows if r["controller"] == c and r["outcome"] not in FINISHED),
+                    "errors": sum(
+                        1 for r in rows if r["controller"] == c and not ran_to_end(r["outcome"], r.get("ended_by"))
+                    ),
                     "per_case": {
                         prof.name: statistics.fmean(
                             r["s1rms_mm"]
