@@ -208,6 +208,7 @@ def test_a_signal_while_the_record_is_written_is_held_until_it_is_complete(short
     res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off"))
     assert res.held_signals == [signal.Signals(sig).name]
     assert res.outcome == "PASS"  # the loop had finished: the run is complete, and says so
+    assert res.exit_status == 128 + sig  # and the command says it was stopped (130, 143): the stated answer
     rec = json.loads((tmp_path / "r" / "record.json").read_text())
     assert rec["outcome"] == "PASS" and "signals.parquet" in rec["artifacts"]
     assert len(read_signals(tmp_path / "r")["tick"]) == 3001
