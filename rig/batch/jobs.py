@@ -20,6 +20,7 @@ from rig.batch import pool
 from rig.profile.load import Profile, load_profile
 from rig.profile.overlays import PlantOverlay
 from rig.record.schema import Outcome
+from rig.run.interrupts import held
 from rig.run.plan import Announce, RunRequest
 from rig.run.supervisor import run
 
@@ -68,24 +69,30 @@ def execute(
     announce: Optional[Announce] = None,
     not_started: str = NOT_STARTED,
 ) -> Ran:
-    """Make the profile and run it; never raises. A Ctrl-C that escapes the run (it came before the loop began)
-    is ABORTED with ``not_started`` as the reason; anything raised is ERROR with its type and message."""
+    """Make the profile and run it; never raises. A signal while the profile is made stops it before it begins
+    (ABORTED with ``not_started`` as the reason, no record); anything raised is ERROR with its type and message. A
+    signal after the run's record was complete, before this returns, is in :attr:`Ran.held_signals`: it cannot
+    turn a finished run into one that never started (main thread: signals are held throughout)."""
     t0 = time.perf_counter()
-    try:
-        prof = make_profile()
-        res = run(
-            RunRequest(
-                prof, controller=controller, seed=seed, out_dir=out_dir, rerun=rerun, overwrite=overwrite,
-                announce=announce,
-            )
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        return Ran(Outcome.ABORTED, not_started, time.perf_counter() - t0)
-    except Exception as e:  # noqa: BLE001 - one run must not stop the batch
-        return Ran(Outcome.ERROR, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
-    return Ran(
-        res.outcome, res.reason, time.perf_counter() - t0, prof.name, res.record, res.out_dir, list(res.held_signals)
-    )
+    with held() as stop:
+        try:
+            prof = make_profile()
+            if stop:  # it came while the profile was made: nothing began
+                return Ran(Outcome.ABORTED, not_started, time.perf_counter() - t0)
+            res = run(
+                RunRequest(
+                    prof, controller=controller, seed=seed, out_dir=out_dir, rerun=rerun, overwrite=overwrite,
+                    announce=announce,
+                )
+            )  # fmt: skip
+        except KeyboardInterrupt:  # off the main thread no signal is held, and none raises there either: a safeguard
+            return Ran(Outcome.ABORTED, not_started, time.perf_counter() - t0)
+        except Exception as e:  # noqa: BLE001 - one run must not stop the batch
+            return Ran(Outcome.ERROR, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
+        wall_s = time.perf_counter() - t0
+        ran = Ran(res.outcome, res.reason, wall_s, prof.name, res.record, res.out_dir, list(res.held_signals))
+    ran.held_signals += stop.since_nested()
+    return ran
 
 
 def suite_row(profile: str, controller: str, ran: Ran, out_dir: str) -> dict[str, Any]:
@@ -121,14 +128,16 @@ def suite_job(
 ) -> dict[str, Any]:
     """One case of a suite (in a worker of :mod:`rig.batch.pool`, or in this process): the profile file loaded
     with the overrides, run into ``out_dir``; returns its :func:`suite_row`, never raises. Starts nothing once the
-    process is stopping; a run that ends ABORTED, or with signals held, stops the process's later ones."""
-    with pool.in_job():
+    process is stopping; a run that ends ABORTED, or with signals held, stops the process's later ones. Signals are
+    held from the job's start to its return: none can cost a finished run its row."""
+    with held() as late, pool.in_job():
         if pool.stopping():
             return suite_row(Path(profile_path).stem, controller, Ran(Outcome.ABORTED, NOT_STARTED, 0.0), out_dir)
         ran = execute(
             lambda: load_profile(profile_path, overrides, plant_overlay=plant_overlay),
             controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite,
         )  # fmt: skip
+        ran.held_signals += late.since_nested()
         if ran.outcome == Outcome.ABORTED or ran.held_signals:
             pool.stop()
         return suite_row(Path(profile_path).stem, controller, ran, out_dir)

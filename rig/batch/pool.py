@@ -25,7 +25,8 @@ from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from rig.run.interrupts import held, note_signal
+from rig.run.children import signals_ignored_by_children
+from rig.run.interrupts import held, note_signal, take_held
 
 Row = dict[str, Any]
 Job = Callable[..., Row]
@@ -61,7 +62,9 @@ def in_job() -> Iterator[None]:
 def _worker_init() -> None:
     """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one. An
     idle worker stays: it starts nothing more and leaves when the pool shuts down (a worker that exits by itself
-    would break the pool, and the pool's break would end the others' runs without their records)."""
+    would break the pool, and the pool's break would end the others' runs without their records). Until this runs
+    both are ignored (:func:`~rig.run.children.signals_ignored_by_children`); :func:`_stop_workers` signals a worker
+    once this has run."""
 
     def on_signal(signum, frame):
         note_signal(signum)
@@ -71,21 +74,6 @@ def _worker_init() -> None:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)  # blocked since the worker started: now handled
-
-
-_STOP_SIGNALS = {signal.SIGINT, signal.SIGTERM}
-
-
-@contextlib.contextmanager
-def _stop_signals_blocked() -> Iterator[None]:
-    """SIGINT and SIGTERM held back while worker processes start: they inherit the mask, so a signal that reaches
-    one before :func:`_worker_init` ran waits for its handler instead of killing it (which would break the pool)."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 @contextlib.contextmanager
@@ -99,8 +87,11 @@ def stop_on_signals() -> Iterator[None]:
         note_signal(signum)  # the suite exits with its status (130, 143)
         raise KeyboardInterrupt
 
+    pending = take_held()  # noted by an enclosing hold before this began: acted on now, not after the suite
     old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
+        if pending:
+            raise KeyboardInterrupt
         yield
     finally:
         for sig, handler in old.items():
@@ -118,15 +109,15 @@ def run_jobs(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row], None
 
 
 def _run_here(fn: Job, args: list[tuple], on_row: Callable[[Row], None]) -> bool:
-    with stop_on_signals():
-        for a in args:
-            try:
-                row = fn(*a)
-            except KeyboardInterrupt:  # between two runs
-                return True
-            on_row(row)
-            if _STOPPING:
-                return True
+    try:
+        with stop_on_signals():
+            for a in args:
+                with held() as late:  # from the job's start to its row in the summary: no signal falls between
+                    on_row(fn(*a))
+                if late or _STOPPING:
+                    return True
+    except KeyboardInterrupt:  # between two runs
+        return True
     return False
 
 
@@ -136,44 +127,78 @@ def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row]
 
     On Ctrl-C or SIGTERM: queued jobs are cancelled, the signal is passed on to every worker (its run ends ABORTED
     with a complete record), the workers are awaited for up to ``grace_s`` and then killed — none outlives the
-    caller. A worker that died (or was killed while it started) breaks the pool: the rows still under way are lost,
-    but every run's record is still completed before its worker goes.
+    caller. A worker that died breaks the pool: the rows still under way are lost, but every run's record is still
+    completed before its worker goes. Each row reaches ``on_row`` once.
     """
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
-    with _stop_signals_blocked():  # the workers start on the first submits
+    with signals_ignored_by_children():  # the workers start on the first submits
         futures = [pool.submit(fn, *a) for a in args]
+    delivered: set[cf.Future] = set()
     interrupted = False
     try:
         with stop_on_signals():
             for fut in cf.as_completed(futures):
-                on_row(fut.result())
+                with held() as late:  # a finished run's row is in the summary before a signal is acted on
+                    row = fut.result()
+                    delivered.add(fut)
+                    on_row(row)
+                if late:
+                    raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
     except BrokenProcessPool as e:
         interrupted = True
         print(f"rig: suite: a worker process died ({e}); the runs it held end without a summary row", file=sys.stderr)
     if interrupted:
-        _stop_workers(pool, futures, on_row, grace_s)
+        _stop_workers(pool, futures, delivered, on_row, grace_s)
     pool.shutdown(wait=True, cancel_futures=True)
     return interrupted
 
 
+def _handles_sigterm(pid: int) -> bool:
+    """Whether process ``pid`` has its own SIGTERM handler yet (``SigCgt`` in /proc): a pool worker has once
+    :func:`_worker_init` ran; before, it ignores the signal. True when that cannot be read (the process is gone)."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except (OSError, ValueError):
+        pass
+    return True
+
+
 def _stop_workers(
-    pool: cf.ProcessPoolExecutor, futures: list[cf.Future], on_row: Callable[[Row], None], grace_s: float
+    pool: cf.ProcessPoolExecutor,
+    futures: list[cf.Future],
+    delivered: set[cf.Future],
+    on_row: Callable[[Row], None],
+    grace_s: float,
 ) -> None:
+    """Cancel what is queued, pass SIGTERM on to every worker — each as soon as it handles it (a worker still
+    starting ignores it, and would then run a job to its end) —, collect the rows of the runs that end, and leave
+    no worker behind after ``grace_s``."""
     with held():  # the shutdown must not itself be cut short
         deadline = time.monotonic() + grace_s
+        # the pool's own thread cancels what is queued: a future cancelled from here races with it (a worker that
+        # dies meanwhile has that thread set the cancelled future's exception: InvalidStateError, and no pool left)
+        pool.shutdown(wait=False, cancel_futures=True)
+        told: set[int] = set()
+        pending = {f for f in futures if f not in delivered}
+        while True:
+            for w in mp.active_children():  # the pool's processes, started (or still starting) by this one
+                if w.pid is not None and w.pid not in told and _handles_sigterm(w.pid):
+                    with contextlib.suppress(ProcessLookupError, OSError):
+                        os.kill(w.pid, signal.SIGTERM)
+                    told.add(w.pid)
+            _, pending = cf.wait(pending, timeout=0.1)
+            if not pending or time.monotonic() > deadline:
+                break
         for f in futures:
-            f.cancel()
-        for w in mp.active_children():  # the pool's processes, started (or still starting) by this one
-            with contextlib.suppress(ProcessLookupError, OSError):
-                os.kill(w.pid, signal.SIGTERM)
-        done, _ = cf.wait([f for f in futures if not f.cancelled()], timeout=grace_s)
-        for f in done:
-            if not f.cancelled() and f.exception() is None:
+            if f.done() and f not in delivered and not f.cancelled() and f.exception() is None:
+                delivered.add(f)
                 on_row(f.result())
-        pool.shutdown(wait=False, cancel_futures=True)  # the idle workers leave
         for w in mp.active_children():  # a worker of a broken pool may still be completing its run's record
             w.join(max(0.0, deadline - time.monotonic()))
             if w.is_alive():  # whatever did not stop in time

@@ -39,7 +39,7 @@ from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status, exit_status
-from rig.run.interrupts import first_signal_since, signals_seen
+from rig.run.interrupts import first_signal_since, held, signals_seen
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -108,50 +108,42 @@ def run_suite(
     paper's cases) ``table3.md`` and figures into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what
     finished. A report stage that fails (a figure) is listed in ``report_errors``; it never costs the summaries."""
     out_dir = Path(out_dir)
-    overrides = suite.overrides
-    out_dir.mkdir(parents=True, exist_ok=True)
-    cases = [(p, c) for p in suite.profiles for c in controllers]
-    rows: list[dict] = []
-    t0 = time.perf_counter()
-    started = records.utc_now()
-    bar = tqdm(
-        total=len(cases),
-        desc=f"suite {suite.spec.name}",
-        unit="run",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-    )
-
-    def on_row(row: dict) -> None:
-        rows.append(row)
-        bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
-        bar.update(1)
-
-    args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite) for p, c in cases]
     mark = signals_seen()
-    try:
-        interrupted = run_jobs(suite_job, args, jobs, on_row)
-    finally:
-        bar.close()
-    order = {(p.name, c): i for i, (p, c) in enumerate(cases)}
-    rows.sort(key=lambda r: order.get((r["profile"], r["controller"]), len(order)))
-    summary = {
-        "suite": suite.spec.name,
-        "source": str(suite.source),
-        "controllers": controllers,
-        "seed": seed,
-        "overrides": list(overrides),
-        "started_utc": started,
-        "wall_s": time.perf_counter() - t0,
-        "interrupted": interrupted,
-        "interrupted_by": first_signal_since(mark) if interrupted else None,  # None: a worker died
-        "cases_planned": len(cases),
-        "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
-        "runs": rows,
-    }
-    summary["report"] = []
-    _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
+    # from the moment the suite's directory exists until its summaries are written a signal is noted (and acted on
+    # at the next run's start, or after the runs): it cannot cost the summaries
+    with held() as late:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        cases = [(p, c) for p in suite.profiles for c in controllers]
+        rows: list[dict] = []
+        t0 = time.perf_counter()
+        started = records.utc_now()
+        bar = tqdm(
+            total=len(cases),
+            desc=f"suite {suite.spec.name}",
+            unit="run",
+            file=sys.stderr,
+            disable=not progress,
+            dynamic_ncols=True,
+        )
+
+        def on_row(row: dict) -> None:
+            rows.append(row)
+            bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
+            bar.update(1)
+
+        args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite) for p, c in cases]
+        try:
+            interrupted = run_jobs(suite_job, args, jobs, on_row)
+        finally:
+            bar.close()
+        by = first_signal_since(mark) if interrupted else None  # None: a worker died
+        summary = _summary(suite, controllers, seed, started, t0, cases, rows, interrupted, by)
+        _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
+    if late and summary["interrupted_by"] is None:  # it came after every run had ended: the suite stops here
+        summary["interrupted_by"] = first_signal_since(mark)
+        _write_summaries(summary, out_dir, None)
+    if summary["interrupted_by"] is not None and not interrupted:
+        return summary  # stopped after its runs: no report
     report, errors = write_paper_report(summary, out_dir)
     if report or errors:
         summary["report"] = [str(p.name) for p in report]
@@ -159,6 +151,37 @@ def run_suite(
             summary["report_errors"] = errors
         _write_summaries(summary, out_dir, None)
     return summary
+
+
+def _summary(
+    suite: Suite,
+    controllers: list[str],
+    seed: Optional[int],
+    started: str,
+    t0: float,
+    cases: list,
+    rows: list[dict],
+    interrupted: bool,
+    interrupted_by: Optional[str],
+) -> dict[str, Any]:
+    """The suite's summary of ``rows`` (sorted into the order of ``cases``)."""
+    order = {(p.name, c): i for i, (p, c) in enumerate(cases)}
+    rows.sort(key=lambda r: order.get((r["profile"], r["controller"]), len(order)))
+    return {
+        "suite": suite.spec.name,
+        "source": str(suite.source),
+        "controllers": controllers,
+        "seed": seed,
+        "overrides": list(suite.overrides),
+        "started_utc": started,
+        "wall_s": time.perf_counter() - t0,
+        "interrupted": interrupted,
+        "interrupted_by": interrupted_by,  # the signal that stopped the runs, or the suite after them
+        "cases_planned": len(cases),
+        "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
+        "runs": rows,
+        "report": [],
+    }
 
 
 def _write_summaries(summary: dict, out_dir: Path, junit: Optional[Path]) -> None:

@@ -85,6 +85,16 @@ def _stop(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _settle(argv: list[str] | None) -> None:
+    """The command's status is decided: as the process's own command (``argv`` None, the console script), later
+    stop signals are ignored — one during the interpreter's exit (joining threads, a pool, children) would print a
+    traceback from an exit handler or end the process by the signal instead of the status (a second SIGTERM right
+    after the first). In-process callers (``main([...])``, the tests) keep their handlers."""
+    if argv is None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def main(argv: list[str] | None = None) -> int:
     forget_signals()
     if threading.current_thread() is threading.main_thread():
@@ -92,6 +102,16 @@ def main(argv: list[str] | None = None) -> int:
         # serving, the emulator): the commands' own handlers refine it where a record is being written
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
+    try:
+        return _command(argv)
+    except KeyboardInterrupt as e:  # a second signal while the first one's line was printed: the first decides
+        _settle(argv)
+        return error_exit_status(e, first_signal())
+    finally:
+        _settle(argv)
+
+
+def _command(argv: list[str] | None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     if not a.command:
@@ -100,9 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(a.handler(a))
     except RigError as e:
+        _settle(argv)
         print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
         return error_exit_status(e, first_signal())
     except KeyboardInterrupt as e:
+        _settle(argv)
         print(f"rig: interrupted ({first_signal() or 'SIGINT'})", file=sys.stderr)
         return error_exit_status(e, first_signal())
     except BrokenPipeError:  # stdout closed early (e.g. piped into head): not an error of the run

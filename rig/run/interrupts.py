@@ -56,35 +56,61 @@ def _main_thread() -> bool:
 
 def _raise(signum: int, frame: FrameType | None) -> None:
     note_signal(signum)
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    name = signal.Signals(signum).name
-    raise Aborted(f"stopped by signal {name}", signal=name)
+    _raise_noted(signal.Signals(signum).name)
 
 
 @contextlib.contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block Ctrl-C raises KeyboardInterrupt and SIGTERM :class:`~rig.core.errors.Aborted` (also when the
-    block sits inside :func:`held`, which it then suspends)."""
+    block sits inside :func:`held`, which it then suspends). A signal the enclosing :func:`held` noted and no block
+    took over yet is raised at once, on entry: it cannot wait, unseen, until the block has ended."""
     if not _main_thread():
         yield
         return
+    pending = take_held()
     old = {s: signal.signal(s, _raise) for s in HANDLED}
     try:
+        if pending:
+            _raise_noted(pending[0])
         yield
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
 
 
-class Held:
-    """The signals that arrived while held (``names``), in order."""
+def _raise_noted(name: str) -> None:
+    """Raise what the signal ``name`` (noted already) raises inside :func:`interruptible`."""
+    if name == "SIGINT":
+        raise KeyboardInterrupt
+    raise Aborted(f"stopped by signal {name}", signal=name)
 
-    def __init__(self) -> None:
-        self.names: list[str] = []
+
+def take_held() -> list[str]:
+    """The signals the :func:`held` block this one sits in has noted and not handed on yet (they are this block's
+    now: it acts on them), or [] when it sits in none."""
+    outer = getattr(signal.getsignal(signal.SIGINT), "__self__", None)
+    if not isinstance(outer, Held):
+        return []
+    taken = outer.names[outer.handed_on :]
+    outer.handed_on = len(outer.names)
+    return taken
+
+
+class Held:
+    """The signals that arrived while held (``names``), in order; a block nested in this one (:func:`held`,
+    :func:`interruptible`) takes over those noted before it began, and ``handed_on`` counts them."""
+
+    def __init__(self, names: list[str] | None = None) -> None:
+        self.names: list[str] = list(names or [])
+        self.handed_on = 0
 
     def __bool__(self) -> bool:
         return bool(self.names)
+
+    def since_nested(self) -> list[str]:
+        """The signals noted here that no nested block took over: those that came after it ended (or before, when
+        there was none) — for a batch, the ones that arrived after a run's record was complete."""
+        return self.names[self.handed_on :]
 
     def note(self, signum: int, frame: FrameType | None) -> None:
         note_signal(signum)
@@ -93,11 +119,13 @@ class Held:
 
 @contextlib.contextmanager
 def held() -> Iterator[Held]:
-    """Within the block SIGINT and SIGTERM are noted in the yielded :class:`Held`, not raised."""
-    h = Held()
+    """Within the block SIGINT and SIGTERM are noted in the yielded :class:`Held`, not raised. Nested in another
+    :func:`held`, it starts with what that one noted and had not handed on: a signal that came while a batch made a
+    run's profile is the run's, which then stops before it begins."""
     if not _main_thread():
-        yield h
+        yield Held()
         return
+    h = Held(take_held())
     old = {s: signal.signal(s, h.note) for s in HANDLED}
     try:
         yield h
