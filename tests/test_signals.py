@@ -1,0 +1,128 @@
+"""Signals at the edges of a run and of a batch (issue 19, items 6 and 7): each test failed before its fix.
+
+Every signal here is sent by the test to its own process (or to a child it started), at a moment the test chooses:
+no timing is guessed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from helpers import SHORT_PROFILE, make_profile
+
+from rig.batch import jobs, pool
+from rig.core.errors import Aborted
+from rig.run.children import signals_ignored_by_children, start_child
+from rig.run.interrupts import held, interruptible
+
+
+def echo_job(i: int) -> dict:
+    """A pool job that returns at once (its row: ``{"i": i}``)."""
+    return {"i": i}
+
+
+def child_main(out: str) -> None:
+    """A helper process's first steps, then a file that says it got there."""
+    start_child()
+    Path(out).write_text("started")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 7. a signal right after a run's record: the run keeps its outcome, its row is not lost or doubled
+
+
+def test_a_signal_right_after_a_runs_record_keeps_its_outcome_in_the_row(tmp_path, monkeypatch):
+    real = jobs.run
+
+    def run_then_sigint(req):
+        res = real(req)
+        os.kill(os.getpid(), signal.SIGINT)  # the record is complete; the batch has no row yet
+        return res
+
+    monkeypatch.setattr(jobs, "run", run_then_sigint)
+    ran = jobs.execute(lambda: make_profile(SHORT_PROFILE), "baseline", 1, tmp_path / "r")
+    # it was "ABORTED: interrupted before the run started" for a run whose record says PASS
+    assert ran.outcome == "PASS" and ran.reason != jobs.NOT_STARTED and ran.held_signals == ["SIGINT"]
+    row = jobs.suite_row("short", "baseline", ran, str(tmp_path / "r"))
+    assert row["outcome"] == "PASS" and row["held_signals"] == ["SIGINT"]
+
+
+def test_a_signal_while_a_batch_makes_the_profile_stops_the_run_before_it_begins(tmp_path):
+    def profile_then_sigterm():
+        prof = make_profile(SHORT_PROFILE)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return prof
+
+    ran = jobs.execute(profile_then_sigterm, "baseline", 1, tmp_path / "r")
+    assert ran.outcome == "ABORTED" and ran.reason == jobs.NOT_STARTED and not (tmp_path / "r").exists()
+
+
+def test_a_signal_noted_just_before_the_loop_is_raised_when_the_loop_begins():
+    """Between a run's last check for held signals and its loop, a signal was noted and left until the run's end."""
+    with held() as outer:
+        os.kill(os.getpid(), signal.SIGTERM)
+        with pytest.raises(Aborted, match="SIGTERM"), interruptible():
+            pytest.fail("the noted SIGTERM waited for the end of the block")
+    assert outer.names == ["SIGTERM"] and outer.since_nested() == []
+
+
+def test_a_hold_nested_in_a_hold_takes_over_what_the_outer_one_noted():
+    with held() as outer:
+        os.kill(os.getpid(), signal.SIGINT)
+        with held() as inner:
+            pass
+        os.kill(os.getpid(), signal.SIGTERM)
+    assert inner.names == ["SIGINT"] and outer.since_nested() == ["SIGTERM"]
+
+
+def test_each_row_reaches_the_batch_once_when_a_signal_lands_in_its_hand_over():
+    rows: list[int] = []
+
+    def on_row(row: dict) -> None:
+        if len(rows) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # in the middle of handing over the second row
+        rows.append(row["i"])
+
+    interrupted = pool.run_in_workers(echo_job, [(i,) for i in range(8)], 2, on_row, grace_s=60)
+    # the second row was lost to the KeyboardInterrupt, and the first handed over again by the shutdown
+    assert interrupted and len(rows) >= 2 and len(rows) == len(set(rows)), rows
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 6. signals while a child process starts, and after a command has decided its status
+
+
+def test_a_child_the_rig_spawns_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
+    """A Ctrl-C to the process group while a spawned child still imports printed its KeyboardInterrupt traceback
+    (and the child died): the journal and the telemetry sender of a --realtime run, a suite's workers."""
+    out = tmp_path / "started"
+    with signals_ignored_by_children():
+        child = mp.get_context("spawn").Process(target=child_main, args=(str(out),))
+        child.start()
+    os.kill(child.pid, signal.SIGINT)  # it is still importing (a spawned interpreter takes far longer than this)
+    os.kill(child.pid, signal.SIGTERM)
+    child.join(120)
+    assert child.exitcode == 0 and out.read_text() == "started"
+    assert "KeyboardInterrupt" not in capfd.readouterr().err
+
+
+def test_a_signal_after_the_command_decided_its_status_does_not_change_it():
+    """A second SIGTERM that arrived while the interpreter exited (joining a pool, its threads) raised in an exit
+    handler or ended the process by the signal (-15) instead of the command's status."""
+    code = (
+        "import os, signal, sys\n"
+        "from rig.cli import main\n"
+        "sys.argv = ['rig', 'list']\n"
+        "status = main()\n"
+        "os.kill(os.getpid(), signal.SIGTERM)\n"
+        "print('exit', status)\n"
+        "sys.exit(status)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "exit 0" in r.stdout and "Traceback" not in r.stderr, r.stderr
