@@ -452,3 +452,31 @@ def test_what_a_command_wrote_before_bad_input_is_removed_and_nothing_else(tmp_p
     assert not (tmp_path / "new" / "sub").exists()
     assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["mine.txt"]
     assert (tmp_path / "resumed" / "rows.jsonl").exists()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 11. minor: what the one-line messages say
+
+
+def test_identify_on_a_run_without_ticks_says_so_not_a_negative_duration(tmp_path):
+    step = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})  # trips at tick 0
+    assert rig("run", step, "--rerun", "off", "--out", tmp_path / "r").returncode == 3
+    r = rig("identify", tmp_path / "r", "--out", tmp_path / "id", "--no-figures")
+    line = _one_line(r, 2)
+    assert "no ticks: the run ended before its first tick" in line and "-0.001" not in line, line
+
+
+def test_a_station_files_unknown_backend_is_reported_with_the_files_name(tmp_path):
+    st = tmp_path / "bench.yaml"
+    st.write_text("backend: {name: nosuch, channel: x}\n")
+    for args in (["validate", st], ["run", "paper/sine_025hz", "--station", st, "--out", tmp_path / "r"]):
+        line = _one_line(rig(*args), 2)
+        assert f"{st}: backend.name: unknown backend 'nosuch'" in line, line
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_best_trial_is_named_by_its_number_and_the_count_of_complete_trials_apart():
+    from rig.batch.tune.report import best_trial_text
+
+    text = best_trial_text({"best": {"trial": 10}, "trials": 12, "trials_complete": 7})  # it said "trial 10 of 7"
+    assert text == "trial #10 (numbered from 0; 7 of 12 trials complete)"

@@ -561,8 +561,12 @@ def _sync_index(lines, counter):
             "SYNC counter jumps from 39 to 42 after tick 39: 2 ticks missing",
         ),
         (lambda ls: ls[:300] + ["(1.0) x 080#0102 T\n"] + ls[300:], "a SYNC (0x080) with 2 data bytes"),
+        (  # ticks 50-59 twice: it said "246 ticks missing" (issue 19 item 11)
+            lambda ls: ls[: _sync_index(ls, 60)] + ls[_sync_index(ls, 50) :],
+            "SYNC counter goes back from 59 to 50 after tick 59: a repeated or reordered block",
+        ),
     ],
-    ids=["fewer-ticks", "foreign-sync", "repeated-sync", "tick-gap", "foreign-dlc"],
+    ids=["fewer-ticks", "foreign-sync", "repeated-sync", "tick-gap", "foreign-dlc", "repeated-block"],
 )
 def test_a_log_the_replay_cannot_follow_is_exit_2_before_any_run_directory(tmp_path, arnnc_can_run, edit, words):
     log = _edit_log(arnnc_can_run.out_dir, tmp_path, edit)

@@ -171,6 +171,12 @@ class _TickSplitter:
                     f"{path}: frame {count}: SYNC counter {c} repeats after tick {tick}: a foreign SYNC or "
                     "two logs merged; replay needs exactly one SYNC per tick"
                 )
+            if step > 0x80:  # an 8-bit counter: a step back reads as a long jump ahead
+                raise InputError(
+                    f"{path}: frame {count}: SYNC counter goes back from {self.last_sync} to {c} after tick {tick}: "
+                    f"a repeated or reordered block of the log (or {step - 1} ticks missing); replay needs one SYNC "
+                    "per tick"
+                )
             if step != 1:
                 raise InputError(
                     f"{path}: frame {count}: SYNC counter jumps from {self.last_sync} to {c} after tick {tick}: "

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from rig.batch.campaign.runner import removed_on_bad_input
-from rig.batch.tune.report import tune_exit_status
+from rig.batch.tune.report import best_trial_text, tune_exit_status
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, load_tune
 from rig.cli.campaign import add_cluster_args, cluster_choice
@@ -68,7 +68,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
             continue
         base = res.get("base")
         print(
-            f"{ctl}: best trial {res['best']['trial']} of {res['trials_complete']}: objective "
+            f"{ctl}: best {best_trial_text(res)}: objective "
             f"{res['best']['value']:.4g}" + (f" (base gains {base['value']:.4g})" if base else "")
         )
         for k, v in res["best"]["params"].items():

@@ -49,7 +49,8 @@ class Recording:
 
     @property
     def duration_s(self) -> float:
-        return (self.n - 1) * self.period_s
+        """From the first tick to the last (s); 0 without ticks."""
+        return max(self.n - 1, 0) * self.period_s
 
 
 def _bad(path: Path, msg: str) -> InputError:
@@ -204,7 +205,8 @@ def prepare(rec: Recording, segment_s: float, smooth_ms: float | None = None, p_
     if rec.n - 1 < 2 * L:
         raise _bad(
             rec.path,
-            f"too short: {rec.duration_s:.3g} s; identification needs at least two segments of {segment_s:g} s "
+            ("no ticks: the run ended before its first tick" if rec.n == 0 else f"too short: {rec.duration_s:.3g} s")
+            + f"; identification needs at least two segments of {segment_s:g} s "
             f"({2 * segment_s:g} s)",
         )
     w = max(5, 2 * int(round(smooth_ms / 1e3 / rec.period_s / 2)) + 1)

@@ -15,7 +15,7 @@ from typing import Any, Literal, Optional
 
 import numpy as np
 
-from rig.core.errors import InputError
+from rig.core.errors import BackendUnavailableError, InputError
 from rig.core.yamlio import short_repr
 from rig.drivers import backend_class
 from rig.drivers.base import RunSetup
@@ -57,6 +57,12 @@ def read_station(path: Path) -> dict[str, Any]:
     name = (spec.backend or {}).get("name", DEFAULT_BACKEND)
     if not isinstance(name, str):
         raise InputError(f"{path}: backend.name: expected a backend name, got {short_repr(name)}")
+    try:
+        backend_class(name)  # an unknown name was reported later, without the file it came from
+    except InputError as e:
+        raise InputError(f"{path}: backend.name: {e}") from None
+    except BackendUnavailableError:
+        pass  # a known backend this machine cannot load: the command that opens it says so
     return data
 
 

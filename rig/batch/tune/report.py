@@ -20,7 +20,7 @@ def write_best(tune: Tune, results: dict[str, Any], out_dir: Path, summary: dict
             continue
         lines += best_overrides(tune, ctl, res["best"]["params"])
         desc.append(
-            f"{ctl}: trial {res['best']['trial']} of {res['trials_complete']}, "
+            f"{ctl}: {best_trial_text(res)}, "
             f"{tune.spec.objective.aggregate} {tune.spec.objective.metric} = {res['best']['value']:.4g}"
         )
     if not lines:
@@ -69,7 +69,7 @@ def _controller_section(ctl: str, res: dict[str, Any]) -> list[str]:
         return lines + ["No complete trial.", ""]
     b = res.get("base")
     lines.append(
-        f"Best: trial {res['best']['trial']} of {res['trials_complete']}, objective {res['best']['value']:.4g}"
+        f"Best: {best_trial_text(res)}, objective {res['best']['value']:.4g}"
         + (f" (base gains: {b['value']:.4g}, trial {b['trial']})" if b else "")
     )
     lines += ["", "| parameter | base | best |", "|---|---|---|"]
@@ -104,6 +104,13 @@ def _validation(val: dict[str, Any]) -> list[str]:
 
 def _v(v: Any) -> str:
     return "None" if v is None else fmt_number(v, significant=4)  # a profile the best gains left without a value
+
+
+def best_trial_text(res: dict[str, Any]) -> str:
+    """Which trial was best, by Optuna's number (from 0, over every trial: failed ones too), and how many trials
+    completed — "trial 10 of 7" read as the tenth of seven."""
+    n = res.get("trials", res["trials_complete"])  # summaries written before issue 19 lack "trials"
+    return f"trial #{res['best']['trial']} (numbered from 0; {res['trials_complete']} of {n} trials complete)"
 
 
 def tune_exit_status(summary: dict[str, Any]) -> int:

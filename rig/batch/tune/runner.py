@@ -276,7 +276,9 @@ def _study_outputs(study: Any, tune: Tune, ctl: str, out_dir: Path) -> dict[str,
     import optuna
 
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    out: dict[str, Any] = {"study": study.study_name, "trials_complete": len(complete), "figures": []}
+    out: dict[str, Any] = {
+        "study": study.study_name, "trials": len(study.trials), "trials_complete": len(complete), "figures": [],
+    }  # fmt: skip
     rows = []
     for t in study.trials:
         r = {
