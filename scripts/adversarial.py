@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""The adversarial checks of issue 12, re-run on demand: fuzzed input, kill -9, signals to suites, listeners, load.
+"""The adversarial checks of issues 12 and 19, re-run on demand: fuzzed input, kill -9, signals to suites,
+listeners, the faults of issue 19, load.
 
     .venv/bin/python scripts/adversarial.py [--seed N] [--profiles 1000] [--sets 200] [--cli 100] [--kills 20]
-                                            [--make-test 3] [--only fuzz,kill,suite,listen,load]
+                                            [--trials 3] [--make-test 3] [--only fuzz,kill,suite,listen,faults,load]
 
 Prints one line per check and a summary; exit 0 when every check holds. Everything runs on this machine: runs go to
 a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops are ended on the way out.
@@ -13,7 +14,13 @@ a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops
   reach within 1 s of the moment of the kill, and the record must end ABORTED;
 * suite: SIGTERM to ``rig suite --jobs 2``: no process and none of its /dev/shm files may outlive it;
 * listen: every default server (``--rerun serve``, real time and lockstep) listens on loopback only;
+* faults: issue 19's items 1-9 (``scripts/adversarial_faults.py``): a grid too large to plan, a suite with a tick-0
+  run, a full disk then ``rig recover``, bad scheduler addresses, SIGSTOP stalls of a real-time run, a torn row log,
+  and ``--trials`` signal trials each: Ctrl-C to the process group of a starting ``--realtime --rerun save`` run,
+  two SIGTERMs to a starting ``suite --jobs 2``, Ctrl-C to a suite at a random moment;
 * load: ``make test`` N times in a row with two busy loops on both cores.
+
+``make test-slow`` runs a bounded set (``tests/test_adversarial.py``, marked slow).
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import time
 from pathlib import Path
 
 import yaml
+from adversarial_faults import faults  # scripts/, this script's directory, is on sys.path
 
 from rig.cli import main as rig_main
 from rig.run.journal import JOURNAL_FILE, read_journal
@@ -433,8 +441,9 @@ def main() -> int:
     ap.add_argument("--sets", type=int, default=200)
     ap.add_argument("--cli", type=int, default=100)
     ap.add_argument("--kills", type=int, default=20)
+    ap.add_argument("--trials", type=int, default=3, help="signal trials of each kind in the faults checks")
     ap.add_argument("--make-test", type=int, default=3, metavar="N")
-    ap.add_argument("--only", default="fuzz,kill,suite,listen,load")
+    ap.add_argument("--only", default="fuzz,kill,suite,listen,faults,load")
     a = ap.parse_args()
     rng = random.Random(a.seed)
     only = set(a.only.split(","))
@@ -450,6 +459,8 @@ def main() -> int:
             results += suite_sigterm(tmp)
         if "listen" in only:
             results += listeners(tmp)
+        if "faults" in only:
+            results += faults(rng, a.trials, tmp / "faults")
         if "load" in only and a.make_test:
             results += load(a.make_test)
     for name, ok, detail in results:

@@ -8,6 +8,8 @@ import errno
 import json
 import resource
 import socket
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -480,3 +482,17 @@ def test_the_best_trial_is_named_by_its_number_and_the_count_of_complete_trials_
 
     text = best_trial_text({"best": {"trial": 10}, "trials": 12, "trials_complete": 7})  # it said "trial 10 of 7"
     assert text == "trial #10 (numbered from 0; 7 of 12 trials complete)"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# items 1-9 as a user meets them: scripts/adversarial.py, bounded and seeded (make test-slow)
+
+
+@pytest.mark.slow
+def test_the_adversarial_checks_hold():
+    args = ["--seed", "19", "--profiles", "40", "--sets", "20", "--cli", "20", "--kills", "3", "--trials", "2"]
+    r = subprocess.run(
+        [sys.executable, REPO / "scripts" / "adversarial.py", *args, "--only", "fuzz,kill,suite,listen,faults"],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]

@@ -106,7 +106,6 @@ def test_a_child_the_rig_spawns_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
         child = mp.get_context("spawn").Process(target=child_main, args=(str(out),))
         child.start()
     os.kill(child.pid, signal.SIGINT)  # it is still importing (a spawned interpreter takes far longer than this)
-    os.kill(child.pid, signal.SIGTERM)
     child.join(120)
     assert child.exitcode == 0 and out.read_text() == "started"
     assert "KeyboardInterrupt" not in capfd.readouterr().err

@@ -63,8 +63,8 @@ def _worker_init() -> None:
     """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one. An
     idle worker stays: it starts nothing more and leaves when the pool shuts down (a worker that exits by itself
     would break the pool, and the pool's break would end the others' runs without their records). Until this runs
-    both are ignored (:func:`~rig.run.children.signals_ignored_by_children`); :func:`_stop_workers` signals a worker
-    once this has run."""
+    Ctrl-C is ignored (:func:`~rig.run.children.signals_ignored_by_children`), and :func:`_stop_workers` sends
+    SIGTERM only once this has run."""
 
     def on_signal(signum, frame):
         note_signal(signum)
@@ -158,7 +158,8 @@ def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row]
 
 def _handles_sigterm(pid: int) -> bool:
     """Whether process ``pid`` has its own SIGTERM handler yet (``SigCgt`` in /proc): a pool worker has once
-    :func:`_worker_init` ran; before, it ignores the signal. True when that cannot be read (the process is gone)."""
+    :func:`_worker_init` ran; before, the signal would kill it (and break the pool). True when that cannot be read
+    (the process is gone)."""
     try:
         with open(f"/proc/{pid}/status", encoding="ascii") as f:
             for line in f:
@@ -176,9 +177,9 @@ def _stop_workers(
     on_row: Callable[[Row], None],
     grace_s: float,
 ) -> None:
-    """Cancel what is queued, pass SIGTERM on to every worker — each as soon as it handles it (a worker still
-    starting ignores it, and would then run a job to its end) —, collect the rows of the runs that end, and leave
-    no worker behind after ``grace_s``."""
+    """Cancel what is queued, pass SIGTERM on to every worker — each as soon as it handles it (one still starting
+    would die of it and break the pool) —, collect the rows of the runs that end, and leave no worker behind after
+    ``grace_s``."""
     with held():  # the shutdown must not itself be cut short
         deadline = time.monotonic() + grace_s
         # the pool's own thread cancels what is queued: a future cancelled from here races with it (a worker that

@@ -39,35 +39,59 @@ _STOP = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def signals_ignored_by_children() -> Iterator[None]:
-    """Processes started within the block (spawned: a new interpreter) begin with SIGINT and SIGTERM ignored,
-    until their first steps say how they handle them (:func:`start_child`, a pool worker's initializer).
+    """Processes started within the block (spawned: a new interpreter) begin with Ctrl-C (SIGINT) ignored, until
+    their first steps say how they handle it (:func:`start_child`, a pool worker's initializer); this process
+    defers SIGINT and SIGTERM until the block ends, then acts on the first.
 
     Why: a handler does not survive exec, an ignored signal does, and a spawned child imports for seconds before
-    its own code runs; a Ctrl-C to the process group meanwhile printed its KeyboardInterrupt traceback, and a
-    SIGTERM killed it (a pool worker: the pool broke). Blocking the signals does not help: the spawned interpreter
-    starts with none blocked. This process blocks both in its main thread meanwhile, so that one meant for it
-    waits for its handler; only one that another of its threads takes in these few milliseconds is lost.
-    Main thread only (elsewhere handlers cannot change): a no-op there.
+    its own code runs; a Ctrl-C to the process group meanwhile printed its KeyboardInterrupt traceback and ended
+    the child (a pool worker: the pool broke). Blocking the signal does not help: the spawned interpreter starts
+    with none blocked. SIGTERM is not ignored: multiprocessing ends a child with it (``terminate()``, a daemon at
+    exit), and one that ignored it would be waited for forever. SIGINT is ignored in this process only for each
+    child's fork and exec (multiprocessing's ``spawnv_passfds``, about a millisecond, the main thread blocking it
+    meanwhile), not while the child reads its start data (seconds on a busy machine, when another thread of this
+    process would take a Ctrl-C and drop it); and both are deferred, not raised, until the block ends, so that a
+    signal cannot cut the start data short (the child's "pickle data was truncated" traceback). Main thread only:
+    a no-op elsewhere.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)
-    old = {s: signal.signal(s, signal.SIG_IGN) for s in _STOP}
+    from multiprocessing import util
+
+    real = util.spawnv_passfds
+    deferred: list[int] = []
+
+    def defer(signum: int, frame: object) -> None:
+        deferred.append(signum)
+
+    def spawn_ignoring(path, args, passfds):
+        if threading.current_thread() is not threading.main_thread():
+            return real(path, args, passfds)
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            return real(path, args, passfds)
+        finally:
+            signal.signal(signal.SIGINT, defer)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+    old = {s: signal.signal(s, defer) for s in _STOP}
+    util.spawnv_passfds = spawn_ignoring
     try:
         yield
     finally:
+        util.spawnv_passfds = real
         for s, handler in old.items():
             signal.signal(s, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        if deferred:  # acted on now by this process's own handling (a run stops, a suite notes it)
+            signal.raise_signal(deferred[0])
 
 
 def start_child() -> None:
     """A helper process's first steps: Ctrl-C at the terminal is the rig's to handle (it tells this process when to
-    stop), SIGTERM ends it (unless it handles it already; it began ignored: :func:`signals_ignored_by_children`),
-    the kernel ends this process if the rig dies outright, and it keeps off the loop's CPU."""
+    stop; it began ignored: :func:`signals_ignored_by_children`), the kernel ends this process if the rig dies
+    outright, and it keeps off the loop's CPU."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if signal.getsignal(signal.SIGTERM) == signal.SIG_IGN:
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     die_with_parent()
     keep_off_loop_cpu()
