@@ -210,7 +210,7 @@ def suite_interrupts(rng: random.Random, n: int, tmp: Path) -> list[Check]:
 
 
 def late_ticks(tmp: Path) -> list[Check]:
-    """8: three 60 ms SIGSTOP stalls of a --realtime run are skipped ticks, not late ones."""
+    """8: three 60 ms SIGSTOP stalls of a --realtime run are skipped ticks, counted, and in the lateness figures."""
     out = tmp / "stall"
     from rig.run.journal import JOURNAL_FILE
 
@@ -224,9 +224,11 @@ def late_ticks(tmp: Path) -> list[Check]:
         time.sleep(0.5)
     _, err = p.communicate(timeout=120)
     loop = _records(tmp).get(out.name, {}).get("loop") or {}
-    ok = loop.get("missed", 0) >= 150 and loop.get("late_max_us", 1e9) < 30_000
+    # the README's rule: a 60 ms stall is one tick about 60 ms late (from the deadline of the tick that was due) and
+    # some 59 skipped and counted
+    ok = loop.get("missed", 0) >= 150 and 40_000 < loop.get("late_max_us", 0) < 1_000_000
     detail = f"missed {loop.get('missed')}, late_max_us {loop.get('late_max_us')}" if loop else err.strip()[-200:]
-    return [("8  three 60 ms stalls: ≥ 150 ticks skipped and counted, none run 60 ms late", ok, detail)]
+    return [("8  three 60 ms stalls: ≥ 150 ticks skipped and counted, the stall in late_max_us", ok, detail)]
 
 
 def torn_rows(tmp: Path) -> list[Check]:
