@@ -208,6 +208,7 @@ def test_a_signal_while_the_record_is_written_is_held_until_it_is_complete(short
     res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off"))
     assert res.held_signals == [signal.Signals(sig).name]
     assert res.outcome == "PASS"  # the loop had finished: the run is complete, and says so
+    assert res.exit_status == 128 + sig  # and the command says it was stopped (130, 143): the stated answer
     rec = json.loads((tmp_path / "r" / "record.json").read_text())
     assert rec["outcome"] == "PASS" and "signals.parquet" in rec["artifacts"]
     assert len(read_signals(tmp_path / "r")["tick"]) == 3001
@@ -262,7 +263,7 @@ def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 3
+    assert p.returncode == 143  # stopped by SIGTERM, as a shell reports it
     end = time.monotonic() + 10
     while (
         any(Path(f"/proc/{k}").exists() and "Z" not in Path(f"/proc/{k}/stat").read_text().split()[2] for k in kids)
@@ -350,11 +351,11 @@ def test_loose_coercions_are_refused(short_file, value):
 
 
 def test_a_run_that_would_not_fit_in_memory_or_on_disk_is_refused_up_front(short_profile, tmp_path, monkeypatch):
-    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: 10_000_000)
+    monkeypatch.setattr(run_plan, "available_memory_bytes", lambda: 10_000_000)
     big = make_profile(SHORT_PROFILE, ["duration_s=600"])
     with pytest.raises(InputError, match=r"need about \d+ MB of memory, 10 MB is available"):
         run(RunRequest(big, out_dir=tmp_path / "m"))
-    monkeypatch.setattr(run_plan, "_available_memory_bytes", lambda: None)
+    monkeypatch.setattr(run_plan, "available_memory_bytes", lambda: None)
 
     class Tiny:
         free = 1_000_000

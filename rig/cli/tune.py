@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.batch.tune.report import tune_exit_status
+from rig.batch.campaign.runner import removed_on_bad_input
+from rig.batch.tune.report import best_trial_text, tune_exit_status
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, load_tune
 from rig.cli.campaign import add_cluster_args, cluster_choice
@@ -57,16 +58,17 @@ def cmd_tune(a: argparse.Namespace) -> int:
         f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
     )
     out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
-    summary = run_tune(
-        tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
-    )
+    with removed_on_bad_input(out, a.resume is not None):
+        summary = run_tune(
+            tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
+        )
     for ctl, res in summary["controllers"].items():
         if "best" not in res:
             print(f"{ctl}: no complete trial")
             continue
         base = res.get("base")
         print(
-            f"{ctl}: best trial {res['best']['trial']} of {res['trials_complete']}: objective "
+            f"{ctl}: best {best_trial_text(res)}: objective "
             f"{res['best']['value']:.4g}" + (f" (base gains {base['value']:.4g})" if base else "")
         )
         for k, v in res["best"]["params"].items():

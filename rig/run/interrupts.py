@@ -20,52 +20,112 @@ from rig.core.errors import Aborted
 
 HANDLED = (signal.SIGINT, signal.SIGTERM)
 
+#: the stop signals (SIGINT, SIGTERM) this process received, by name, in order: a command that stops because of one
+#: exits with its status (128 + its number: rig.record.schema.signal_exit_status)
+_RECEIVED: list[str] = []
+
+
+def note_signal(signum: int) -> None:
+    """Remember that this process received ``signum`` (every handler of the rig's calls this)."""
+    _RECEIVED.append(signal.Signals(signum).name)
+
+
+def first_signal() -> str | None:
+    """The first stop signal this process received since :func:`forget_signals` (its name), or None."""
+    return _RECEIVED[0] if _RECEIVED else None
+
+
+def signals_seen() -> int:
+    """How many stop signals this process has received: a mark for :func:`first_signal_since`."""
+    return len(_RECEIVED)
+
+
+def first_signal_since(mark: int) -> str | None:
+    """The first stop signal received after ``mark`` (:func:`signals_seen`), or None: what stopped a batch."""
+    return _RECEIVED[mark] if len(_RECEIVED) > mark else None
+
+
+def forget_signals() -> None:
+    """Start a command afresh (a process that runs several, such as the tests', in turn)."""
+    _RECEIVED.clear()
+
 
 def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
 def _raise(signum: int, frame: FrameType | None) -> None:
-    if signum == signal.SIGINT:
-        raise KeyboardInterrupt
-    raise Aborted(f"stopped by signal {signal.Signals(signum).name}")
+    note_signal(signum)
+    _raise_noted(signal.Signals(signum).name)
 
 
 @contextlib.contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block Ctrl-C raises KeyboardInterrupt and SIGTERM :class:`~rig.core.errors.Aborted` (also when the
-    block sits inside :func:`held`, which it then suspends)."""
+    block sits inside :func:`held`, which it then suspends). A signal the enclosing :func:`held` noted and no block
+    took over yet is raised at once, on entry: it cannot wait, unseen, until the block has ended."""
     if not _main_thread():
         yield
         return
+    pending = take_held()
     old = {s: signal.signal(s, _raise) for s in HANDLED}
     try:
+        if pending:
+            _raise_noted(pending[0])
         yield
     finally:
         for s, handler in old.items():
             signal.signal(s, handler)
 
 
-class Held:
-    """The signals that arrived while held (``names``), in order."""
+def _raise_noted(name: str) -> None:
+    """Raise what the signal ``name`` (noted already) raises inside :func:`interruptible`."""
+    if name == "SIGINT":
+        raise KeyboardInterrupt
+    raise Aborted(f"stopped by signal {name}", signal=name)
 
-    def __init__(self) -> None:
-        self.names: list[str] = []
+
+def take_held() -> list[str]:
+    """The signals the :func:`held` block this one sits in has noted and not handed on yet (they are this block's
+    now: it acts on them), or [] when it sits in none."""
+    outer = getattr(signal.getsignal(signal.SIGINT), "__self__", None)
+    if not isinstance(outer, Held):
+        return []
+    taken = outer.names[outer.handed_on :]
+    outer.handed_on = len(outer.names)
+    return taken
+
+
+class Held:
+    """The signals that arrived while held (``names``), in order; a block nested in this one (:func:`held`,
+    :func:`interruptible`) takes over those noted before it began, and ``handed_on`` counts them."""
+
+    def __init__(self, names: list[str] | None = None) -> None:
+        self.names: list[str] = list(names or [])
+        self.handed_on = 0
 
     def __bool__(self) -> bool:
         return bool(self.names)
 
+    def since_nested(self) -> list[str]:
+        """The signals noted here that no nested block took over: those that came after it ended (or before, when
+        there was none) — for a batch, the ones that arrived after a run's record was complete."""
+        return self.names[self.handed_on :]
+
     def note(self, signum: int, frame: FrameType | None) -> None:
+        note_signal(signum)
         self.names.append(signal.Signals(signum).name)
 
 
 @contextlib.contextmanager
 def held() -> Iterator[Held]:
-    """Within the block SIGINT and SIGTERM are noted in the yielded :class:`Held`, not raised."""
-    h = Held()
+    """Within the block SIGINT and SIGTERM are noted in the yielded :class:`Held`, not raised. Nested in another
+    :func:`held`, it starts with what that one noted and had not handed on: a signal that came while a batch made a
+    run's profile is the run's, which then stops before it begins."""
     if not _main_thread():
-        yield h
+        yield Held()
         return
+    h = Held(take_held())
     old = {s: signal.signal(s, h.note) for s in HANDLED}
     try:
         yield h

@@ -29,7 +29,7 @@ from rig.drivers.base import Backend, RunSetup
 from rig.profile.load import Profile
 from rig.profile.reference import disturbance_x_m, evaluate, load_force, trajectory
 from rig.record import files as records
-from rig.record.schema import Outcome, RunRecord, exit_status
+from rig.record.schema import Outcome, RunRecord, exit_status, signal_exit_status
 from rig.run.buffers import Buffers
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
@@ -131,13 +131,17 @@ class RunResult:
     #: the record as record.json holds it (a JSON object: plain strings, numbers, lists and dicts)
     record: dict[str, Any]
     #: SIGINT / SIGTERM that arrived while the safe state was reached or the record written: the run's record is
-    #: complete, and the caller should stop as if interrupted now (a suite stops, the CLI exits 3)
+    #: complete (its outcome its own), and the caller stops as if interrupted now (a suite stops, the CLI exits with
+    #: the signal's status)
     held_signals: list[str] = field(default_factory=list)
 
     @property
     def exit_status(self) -> int:
-        """The exit status of this run (:data:`rig.record.schema.EXIT_STATUS`)."""
-        return exit_status(self.outcome)
+        """The exit status of this run (:data:`rig.record.schema.EXIT_STATUS`): its outcome's, or the status of a
+        signal held while its record was written (130, 143)."""
+        if self.held_signals:
+            return signal_exit_status(self.held_signals[0])
+        return exit_status(self.outcome, self.run_record.ended_by)
 
 
 def package_versions() -> dict[str, Any]:
@@ -263,7 +267,8 @@ def load_warm_start(
 RRD_BYTES_PER_TICK = 600
 
 
-def _available_memory_bytes() -> int | None:
+def available_memory_bytes() -> int | None:
+    """The memory available to a new process (bytes: MemAvailable), None where the system does not say."""
     try:
         for line in Path("/proc/meminfo").read_text().splitlines():
             if line.startswith("MemAvailable:"):
@@ -294,7 +299,7 @@ def _mb(n: float) -> str:
 def check_resources(plan: RunPlan) -> None:
     """Refuse (InputError) a run that cannot fit in memory or on the disk of its run directory."""
     memory, disk = estimate_resources(plan.layout, plan.telemetry.name != "off", plan.backend_cls.disk_bytes_per_tick)
-    avail = _available_memory_bytes()
+    avail = available_memory_bytes()
     hint = "shorten duration_s or split the run"
     if avail is not None and memory > 0.8 * avail:
         raise InputError(

@@ -48,8 +48,8 @@ from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate
 from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
 from rig.record import files as records
-from rig.record.schema import FINISHED, Outcome
-from rig.run.interrupts import interruptible
+from rig.record.schema import Outcome, ran_to_end
+from rig.run.interrupts import first_signal_since, interruptible, signals_seen
 
 
 def _sampler(spec: SamplerSpec, salt: int):
@@ -87,6 +87,7 @@ def run_tune(
             raise InputError(f"--resume {out_dir}: holds no {STUDY_DB} (and no --storage given)")
     elif out_dir.exists() and any(out_dir.iterdir()):
         raise InputError(f"--out {out_dir}: exists and is not empty; continue a tune with --resume {out_dir}")
+    shared = open_storage(storage) if storage is not None else None  # before anything is written
     out_dir.mkdir(parents=True, exist_ok=True)
     local_storage = storage is None
     storage_url = storage or f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
@@ -96,6 +97,7 @@ def run_tune(
     results: dict[str, Any] = {}
     interrupted = False
     log = RowLog(out_dir / RUNS_LOG)
+    mark = signals_seen()
     try:
         with interruptible():
             with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
@@ -107,7 +109,7 @@ def run_tune(
                 prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
                 batch = spec.batch or max(2, 2 * info.workers)
                 for ci, ctl in enumerate(spec.controllers):
-                    study = _open_study(tune, ctl, ci, storage_url, local_storage)
+                    study = _open_study(tune, ctl, ci, shared or storage_url, local_storage)
                     interrupted = _optimise(client, study, tune, ctl, n_trials, batch, log, progress, announce)
                     results[ctl] = _study_outputs(study, tune, ctl, out_dir)
                     if interrupted:
@@ -128,6 +130,7 @@ def run_tune(
         "seeds": list(spec.seeds),
         "trials_per_controller": n_trials,
         "interrupted": interrupted,
+        "interrupted_by": first_signal_since(mark) if interrupted else None,
         "wall_s": time.perf_counter() - t0,
         "controllers": results,
     }
@@ -138,7 +141,20 @@ def run_tune(
     return summary
 
 
-def _open_study(tune: Tune, ctl: str, index: int, storage_url: str, local_storage: bool) -> Any:
+def open_storage(url: str) -> Any:
+    """The Optuna storage at ``url`` (``--storage``), opened — its tables made — before anything is written; raises
+    InputError (one line) for a URL no database driver takes, or a database that cannot be opened."""
+    import optuna
+
+    try:
+        return optuna.storages.RDBStorage(url)
+    except Exception as e:  # noqa: BLE001 - SQLAlchemy's and Optuna's many error types, ValueError for a bad URL
+        why = " ".join(str(e).split()).split(" (Background on this error")[0]
+        msg = f"--storage {url}: cannot open it as an Optuna database ({type(e).__name__}: {why})"
+        raise InputError(msg[:400]) from None
+
+
+def _open_study(tune: Tune, ctl: str, index: int, storage_url: Any, local_storage: bool) -> Any:
     """The controller's study, created or loaded; a new one gets the base gains as its first trial. Trials a killed
     tune left RUNNING in a local storage are failed (and asked again)."""
     import optuna
@@ -228,7 +244,7 @@ def _optimise(
             trial = slot["trial"]
             values = [run_value(r, spec.objective) for r in slot["rows"]]
             value = aggregate(values, spec.objective.aggregate)
-            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in FINISHED)
+            errors = sum(1 for r in slot["rows"] if not ran_to_end(r.get("outcome", ""), r.get("ended_by")))
             trial.set_user_attr("n_errors", errors)
             trial.set_user_attr("metric_mean", float(np.mean(values)))
             trial.set_user_attr(
@@ -260,7 +276,9 @@ def _study_outputs(study: Any, tune: Tune, ctl: str, out_dir: Path) -> dict[str,
     import optuna
 
     complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    out: dict[str, Any] = {"study": study.study_name, "trials_complete": len(complete), "figures": []}
+    out: dict[str, Any] = {
+        "study": study.study_name, "trials": len(study.trials), "trials_complete": len(complete), "figures": [],
+    }  # fmt: skip
     rows = []
     for t in study.trials:
         r = {
@@ -355,7 +373,7 @@ def _validate(client: Any, tune: Tune, ctl: str, res: dict[str, Any], log: RowLo
             "mean": float(np.mean(vals)) if vals else None,
             "aggregate": aggregate(vals, tune.spec.objective.aggregate) if vals else None,
             "per_profile": {k: float(np.mean(v)) for k, v in per.items()},
-            "errors": sum(1 for r in rows if r.get("outcome") not in FINISHED),
+            "errors": sum(1 for r in rows if not ran_to_end(r.get("outcome", ""), r.get("ended_by"))),
             "metric": metric,
         }
     b, t = out["base"]["mean"], out["best"]["mean"]

@@ -1,0 +1,498 @@
+"""Nothing lost under load and faults, round two (issue 19): each defect the second adversarial run and a loaded CI
+found on main, as a test that failed there. The numbers in the section titles are the issue's.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import resource
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
+
+from rig.batch.campaign.rows import RowLog
+from rig.batch.campaign.runner import removed_on_bad_input
+from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
+from rig.batch.campaign.sweep import count_points, expand_sweep
+from rig.core import metrics
+from rig.core.errors import InputError
+from rig.record import files as records
+from rig.run import session as session_module
+from rig.run.buffers import Buffers
+from rig.run.journal import JOURNAL_FILE
+from rig.run.layout import SignalLayout
+from rig.run.loop import Interlocks, run_loop
+from rig.run.pacing import Realtime
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
+
+
+def _one_line(r, status: int) -> str:
+    """The one stderr line of a command that exited ``status`` (no traceback)."""
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == status, r.stdout + r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 10. every metric once, its prefix once
+
+
+def test_a_record_names_each_metric_once_and_the_true_prefix_once(short_profile, tmp_path):
+    res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off"))
+    names = set(json.loads((tmp_path / "r" / "record.json").read_text())["metrics"])
+    assert names == {*metrics.TRACKING_METRICS, "du_rms_v", "convergence_window_s"}
+    assert not [n for n in names if n.startswith("true_true_")]
+    assert all(res.record["metrics"][n] is not None for n in metrics.TRACKING_METRICS)  # a sim run has every one
+    assert len(METRIC_COLUMNS) == len(set(METRIC_COLUMNS)) and set(METRIC_COLUMNS) == names
+
+
+def test_tracking_metrics_of_one_signal_are_its_four_names_with_the_prefix():
+    t = np.arange(3001) * 1e-3
+    out = metrics.tracking_metrics(t, np.full_like(t, 1e-3), 1.0, 0.05, 3.0, prefix="true_")
+    assert set(out) == {f"true_{m}" for m in metrics.ERROR_METRICS}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 11. minor: a metric is a number or null, never a string
+
+
+def test_a_relative_error_that_overflows_is_null_not_the_string_inf(tmp_path):
+    prof = make_profile(SHORT_PROFILE, ["reference.amplitude_m=1e-320"])
+    run(RunRequest(prof, out_dir=tmp_path / "r", rerun="off"))
+    m = json.loads((tmp_path / "r" / "record.json").read_text())["metrics"]
+    assert m["s1r_pct"] is None and m["true_s1r_pct"] is None
+    assert m["s1rms_mm"] is not None
+    assert not [k for k, v in m.items() if isinstance(v, str)]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 1. a campaign's size is counted before it is built
+
+
+def _limited_memory(limit_bytes: int):
+    """A subprocess's address space capped: the unbounded grid of main fails with a MemoryError there instead of
+    taking the machine's memory (23.6 GB and the OOM killer)."""
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit_bytes, limit_bytes))
+
+    return limit
+
+
+HUGE_GRID = """
+schema_version: 1
+name: huge
+profiles: [{profile}]
+sweep:
+  grid:
+    plant.payload_kg: {{start: 0, stop: 1, num: 100000}}
+    plant.params.ps_pa: {{start: 5.0e+5, stop: 7.0e+5, num: 100000}}
+"""
+
+
+@pytest.mark.parametrize("extra", [["--dry-run"], []], ids=["dry-run", "run"])
+def test_a_campaign_too_large_to_plan_is_refused_with_its_count_before_anything_is_built(tmp_path, extra):
+    f = tmp_path / "huge.yaml"
+    f.write_text(HUGE_GRID.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
+    t0 = time.monotonic()
+    r = rig("campaign", f, "--out", tmp_path / "out", *extra, timeout=120, preexec_fn=_limited_memory(2 << 30))
+    line = _one_line(r, 2)
+    assert line.startswith(f"rig: error: {f}: sweep: 10000000000 points × 1 profiles × 1 controllers × 1 seeds")
+    assert "= 10000000000 runs" in line and "is available" in line
+    assert time.monotonic() - t0 < 60 and not (tmp_path / "out").exists()
+
+
+def test_the_count_of_a_sweep_is_the_product_of_its_blocks():
+    spec = SweepSpec.model_validate(
+        {
+            "grid": {"a": [1, 2, 3], "b": {"start": 0, "stop": 1, "num": 5}},
+            "zip": {"c": [1, 2], "d": [3, 4]},
+            "lhs": {"n": 7, "params": {"e": {"uniform": [0, 1]}}},
+        }
+    )
+    assert count_points(spec) == 3 * 5 * 2 * 7 == len(expand_sweep(spec)[1])
+    assert count_points(None) == 1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 2. a run that ends at tick 0 costs no report
+
+
+def _case_file(tmp_path, name: str, sets: dict) -> Path:
+    data = yaml.safe_load((REPO / "profiles" / "paper" / f"{name}.yaml").read_text())
+    data.update(duration_s=1, metrics={"window_s": 0.5})
+    for key, value in sets.items():
+        data.setdefault(key, {}).update(value)
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_a_suite_whose_run_ends_at_tick_0_still_writes_its_summaries_junit_and_the_other_figures(tmp_path):
+    step = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})  # -90 mm at t = 0: trips before a command
+    sine = _case_file(tmp_path, "sine_025hz", {})
+    (tmp_path / "s.yaml").write_text(
+        f"schema_version: 1\nname: s\ncontrollers: [arc]\nprofiles: [{step.name}, {sine.name}]\n"
+    )
+    out = tmp_path / "out"
+    r = rig("suite", tmp_path / "s.yaml", "--out", out, "--junit", tmp_path / "j.xml", "--quiet")
+    assert r.returncode == 3, r.stdout + r.stderr  # the tick-0 trip is the bench's (see the exit-status tests)
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert [x["outcome"] for x in summary["runs"]] == ["ERROR", "PASS"]
+    assert (out / "summary.md").is_file() and (tmp_path / "j.xml").is_file()
+    assert {"table3.md", "fig_sine_025hz_error.png", "fig_sine_025hz_command.png"} <= set(summary["report"])
+    assert "fig_step_error.png" not in summary["report"] and not summary.get("report_errors")
+
+
+def test_a_figure_that_fails_is_a_stage_error_and_the_summaries_are_written_first(tmp_path, monkeypatch):
+    from rig.analysis import plots
+    from rig.batch import suite as suites
+
+    def broken(*a, **kw):
+        assert (tmp_path / "out" / "summary.json").is_file() and (tmp_path / "j.xml").is_file()
+        raise RuntimeError("a figure that cannot be drawn")
+
+    monkeypatch.setattr(plots, "case_error_figure", broken)
+    sine = _case_file(tmp_path, "sine_025hz", {})
+    (tmp_path / "s.yaml").write_text(f"schema_version: 1\nname: s\ncontrollers: [arc]\nprofiles: [{sine.name}]\n")
+    summary = suites.run_suite(
+        suites.load_suite(tmp_path / "s.yaml"), ["arc"], tmp_path / "out", progress=False, rerun="off",
+        junit=tmp_path / "j.xml",
+    )  # fmt: skip
+    assert summary["report_errors"] == [
+        {"stage": "fig_sine_025hz_error.png", "error": "RuntimeError: a figure that cannot be drawn"}
+    ]
+    assert "table3.md" in summary["report"] and "fig_sine_025hz_command.png" in summary["report"]
+    on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert on_disk["report_errors"] == summary["report_errors"]
+    assert "fig_sine_025hz_error.png: RuntimeError" in (tmp_path / "out" / "summary.md").read_text()
+    assert suites.suite_exit_status(summary) == 3  # the runs passed; the tool did not finish its report
+
+
+def test_plot_of_a_run_without_ticks_is_one_line(tmp_path):
+    p = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})
+    assert rig("run", p, "--rerun", "off", "--out", tmp_path / "r").returncode == 3
+    line = _one_line(rig("plot", tmp_path / "r"), 2)
+    assert line.startswith(f"rig: error: {tmp_path / 'r'}: the run has no ticks to plot (it ended ERROR at tick 0")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. a journal's rows come back whatever the outcome
+
+RT_SETS = ["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5", "safety.max_missed_ticks=400"]
+
+
+def test_after_a_disk_filled_the_journals_rows_are_recovered_and_the_outcome_kept(tmp_path, monkeypatch):
+    real = records.write_parquet
+
+    def full_for_signals(path, columns, metadata=None):
+        if Path(path).name == records.SIGNALS_FILE:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, columns, metadata)
+
+    monkeypatch.setattr(records, "write_parquet", full_for_signals)
+    d = tmp_path / "r"
+    res = run(RunRequest(make_profile(SHORT_PROFILE, RT_SETS), realtime=True, out_dir=d, rerun="off",
+                         announce=lambda m: None))  # fmt: skip
+    monkeypatch.setattr(records, "write_parquet", real)  # the disk has room again
+    assert res.outcome == "ERROR" and "No space left on device" in res.reason
+    assert (d / JOURNAL_FILE).is_file() and not (d / records.SIGNALS_FILE).exists()
+    ticks = res.record["loop"]["ticks"]
+    line = _one_line(rig("plot", d), 2)
+    assert f"the record counts {ticks} ticks" in line and f"rig recover {d}" in line, line
+    r = rig("recover", d)
+    assert r.returncode == 0 and f"{d}: ERROR — " in r.stdout and f"{ticks} rows recovered" in r.stdout, r.stdout
+    rec = json.loads((d / "record.json").read_text())
+    assert rec["outcome"] == "ERROR" and rec["outcome_reason"] == res.reason  # the run's own verdict stays
+    assert rec["recovered"]["journal_rows"] == ticks and records.SIGNALS_FILE in rec["artifacts"]
+    assert len(read_signals(d)["tick"]) == ticks and not (d / JOURNAL_FILE).exists()
+    assert rig("export", d).returncode == 0
+    assert "nothing to recover" in rig("recover", d).stdout
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 9. a torn last row is mended before the next one is appended
+
+
+def test_a_row_log_torn_by_a_kill_is_valid_jsonl_again_after_the_next_append(tmp_path):
+    log = tmp_path / "rows.jsonl"
+    log.write_text('{"key": "a", "outcome": "PASS"}\n{"key": "b", "outcome": "PASS"}\n{"key": "c", "outc')
+    rows = RowLog(log)
+    rows.add({"key": "d", "outcome": "FAIL"})
+    rows.close()
+    assert [json.loads(line)["key"] for line in log.read_text().splitlines()] == ["a", "b", "d"]
+
+
+def test_a_complete_last_row_without_its_newline_is_kept(tmp_path):
+    log = tmp_path / "rows.jsonl"
+    log.write_text('{"key": "a", "outcome": "PASS"}\n{"key": "b", "outcome": "PASS"}')
+    rows = RowLog(log)
+    rows.add({"key": "c", "outcome": "FAIL"})
+    rows.close()
+    assert [json.loads(line)["key"] for line in log.read_text().splitlines()] == ["a", "b", "c"]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 8. a late tick is skipped and counted, on a fake clock
+
+PERIOD_NS = 1_000_000
+
+
+class _FakeClock:
+    """The loop's clock and sleep without time passing: 1 µs per reading, a sleep takes what it asks — and, for the
+    first sleep that reaches a stall's start, the stall's length too (a SIGSTOP or a preemption: the sleep
+    overshoots)."""
+
+    def __init__(self, stalls: list[tuple[int, int]] = ()) -> None:
+        self.t_ns = 0
+        self.stalls = sorted(stalls)  # (start, length) in ns after tick 0's deadline
+
+    def now(self) -> int:
+        self.t_ns += 1000
+        return self.t_ns
+
+    def sleep(self, s: float) -> None:
+        self.t_ns += int(s * 1e9)
+        if self.stalls and self.t_ns - self.t0_ns >= self.stalls[0][0]:
+            self.t_ns += self.stalls.pop(0)[1]
+
+
+def _fake_realtime(clock: _FakeClock):
+    def make(period_s: float) -> Realtime:
+        pacer = Realtime(period_s)
+        pacer.clock_ns, pacer.sleep_s = clock.now, clock.sleep
+        start = pacer.start
+
+        def started() -> None:
+            start()
+            clock.t0_ns = pacer.t0_ns
+
+        pacer.start = started
+        return pacer
+
+    return make
+
+
+class _Rig:
+    """A backend for the loop alone: a piston at rest mid-stroke, every read's tick and (fake) time kept."""
+
+    def __init__(self, clock: _FakeClock) -> None:
+        self.clock, self.reads = clock, []
+
+    def read(self, k):
+        self.reads.append((k, self.clock.t_ns))
+        return np.array([0.0, 3e5, 3e5])
+
+    def write(self, u):
+        pass
+
+    def truth(self):
+        return None
+
+    def disarm(self):
+        pass
+
+
+class _Hold:
+    def step(self, t_s, meas, ref):
+        return 5.0
+
+    def diagnostics(self):
+        return np.zeros(0)
+
+
+def _loop(clock: _FakeClock, n_ticks: int = 1000, max_late_s: float = 0.5):
+    layout = SignalLayout(1e-3, np.zeros((n_ticks, 4)), np.zeros(n_ticks), ())
+    buf = Buffers.allocate(layout)
+    limits = Interlocks(0.1, 2e4, 6.9e5, 400, max_late_s)
+    backend = _Rig(clock)
+    res = run_loop(backend, _Hold(), layout.refs, None, n_ticks, 1e-3, _fake_realtime(clock)(1e-3), limits, buf)
+    return res, buf, backend
+
+
+def test_a_sleep_that_overshoots_a_period_skips_to_the_current_tick_and_counts_what_was_skipped():
+    clock = _FakeClock([(int((100 * i + 50.5) * PERIOD_NS), 50 * PERIOD_NS) for i in range(1, 6)])
+    res, buf, backend = _loop(clock)
+    assert res.error is None, res.error
+    for k, t in backend.reads:  # every tick ran within its own period, never as an earlier one late
+        assert 0 <= t - (clock.t0_ns + k * PERIOD_NS) < PERIOD_NS, (k, t)
+    # each 50 ms stall came in the sleep towards tick 100·i + 51: the loop woke 49.8 ms after that deadline
+    assert res.missed == 5 * 49 and res.rows + res.missed == 1000
+    late_us = buf.late_ns[: res.rows] / 1e3
+    assert sorted(late_us)[-5:] == pytest.approx([49801] * 5, abs=5)  # lateness counts from the tick that was due
+    assert np.count_nonzero(late_us > 1000) == 5
+
+
+def test_the_tick_that_trips_the_lateness_limit_is_in_the_record(tmp_path, monkeypatch):
+    clock = _FakeClock([(int(300.5 * PERIOD_NS), 50 * PERIOD_NS)])
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", "safety.max_missed_ticks=400"])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    assert res.outcome == "ERROR"
+    assert res.reason == (
+        "loop overrun: no tick started for 49802 µs after tick 301's deadline (limit 10000 µs); 49 ticks skipped to "
+        "tick 350"
+    )
+    loop = res.record["loop"]
+    assert loop["missed"] == 49 and loop["ticks"] == 301
+    assert loop["late_max_us"] == pytest.approx(49802, abs=1)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 4. a viewer the rig starts listens on loopback only (no viewer is started here: there is no display)
+
+
+def test_rig_view_starts_the_viewer_bound_to_loopback(tmp_path):
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "run.rrd").write_bytes(b"")
+    r = rig("view", tmp_path / "r", "--print")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[1:] == ["-m", "rerun", "--bind", "127.0.0.1", str(tmp_path / "r" / "run.rrd")]
+
+
+def test_rerun_spawn_starts_a_viewer_bound_to_loopback_not_rr_spawn(tmp_path, monkeypatch):
+    import subprocess
+
+    import rerun as rr
+
+    from rig.run import telemetry
+
+    started = []
+
+    def rr_spawn(**kw):
+        raise AssertionError("rr.spawn takes no bind address: its viewer listens on 0.0.0.0:9876")
+
+    monkeypatch.setattr(rr, "spawn", rr_spawn)
+    monkeypatch.setattr(subprocess, "Popen", lambda cmd, **kw: started.append((cmd, kw)))
+    monkeypatch.setattr(telemetry, "viewer_reachable", lambda url, timeout_s=0.2: bool(started))
+    monkeypatch.setattr(rr, "GrpcSink", lambda url: rr.FileSink(str(tmp_path / "grpc.rrd")))  # no viewer to reach
+    notes: list[str] = []
+    rec, address = telemetry.open_recording("t", tmp_path / "run.rrd", telemetry.Mode.parse("spawn"), print, notes)
+    rec.disconnect()
+    ((cmd, kw),) = started
+    assert cmd[1:] == ["-m", "rerun", "--bind", "127.0.0.1", "--port", "9876"] and kw["start_new_session"]
+    assert address == "rerun+http://127.0.0.1:9876/proxy" and not notes
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 5. a bad Dask or Optuna address is one line before anything is written (nothing here leaves loopback)
+
+
+def _refused_port() -> int:
+    with socket.socket() as s:  # bound, never listening: a connection to it is refused at once
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    "content, args, words",
+    [
+        ("{}", ["--scheduler-file", "{f}"], "not a Dask scheduler file (no address"),
+        ("{not json", ["--scheduler-file", "{f}"], "not a Dask scheduler file (JSONDecodeError"),
+        (None, ["--scheduler", "not a url"], "expected a Dask scheduler address such as tcp://HOST:8786"),
+        (None, ["--scheduler", "tcp://127.0.0.1:{port}"], "no Dask scheduler answers at tcp://127.0.0.1:"),
+    ],
+    ids=["empty-file", "bad-json", "not-a-url", "refused"],
+)
+def test_a_bad_scheduler_is_one_line_and_leaves_no_directory(tmp_path, content, args, words):
+    f = tmp_path / "sched.json"
+    if content is not None:
+        f.write_text(content)
+    args = [x.format(f=f, port=_refused_port()) for x in args]
+    r = rig("campaign", REPO / "smoke.yaml", *args, "--out", tmp_path / "out", "--quiet", timeout=120)
+    assert words in _one_line(r, 2)
+    assert not (tmp_path / "out").exists()
+    r = rig("campaign", REPO / "smoke.yaml", *args, "--out", tmp_path / "out", "--quiet", timeout=120)
+    assert "holds a campaign already" not in r.stderr and words in _one_line(r, 2)  # the same answer again
+
+
+TUNE = """
+schema_version: 1
+name: t
+profiles: [{profile}]
+controllers: [arc]
+seeds: [1]
+overrides: [duration_s=1, metrics.window_s=0.5]
+space:
+  controller.params.{{controller}}.k1_per_s: {{low: 5, high: 100, log: true}}
+trials: 2
+"""
+
+
+@pytest.mark.parametrize("url", ["nosuchdb://x", "sqlite:///{text}", "sqlite:///{dir}"], ids=["driver", "text", "dir"])
+def test_a_bad_optuna_storage_is_one_line_and_leaves_no_directory(tmp_path, url):
+    (tmp_path / "t.yaml").write_text(TUNE.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
+    (tmp_path / "not-a-db").write_text("a text file")
+    url = url.format(text=tmp_path / "not-a-db", dir=tmp_path)
+    r = rig("tune", tmp_path / "t.yaml", "--storage", url, "--out", tmp_path / "out", "--quiet", "--workers", "1")
+    assert f"--storage {url}: cannot open it as an Optuna database" in _one_line(r, 2)
+    assert not (tmp_path / "out").exists() and (tmp_path / "not-a-db").read_text() == "a text file"
+
+
+def test_what_a_command_wrote_before_bad_input_is_removed_and_nothing_else(tmp_path):
+    (tmp_path / "kept").mkdir()
+    (tmp_path / "kept" / "mine.txt").write_text("x")
+    for d, resume in ((tmp_path / "new", False), (tmp_path / "kept", False), (tmp_path / "resumed", True)):
+        d.mkdir(exist_ok=True)
+        if resume:
+            (d / "rows.jsonl").write_text("")
+        with pytest.raises(InputError), removed_on_bad_input(d if d.name != "new" else d / "sub", resume):
+            (d / "sub").mkdir()
+            (d / "sub" / "campaign.json").write_text("{}")
+            raise InputError("the scheduler has no worker")
+    assert not (tmp_path / "new" / "sub").exists()
+    assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["mine.txt"]
+    assert (tmp_path / "resumed" / "rows.jsonl").exists()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 11. minor: what the one-line messages say
+
+
+def test_identify_on_a_run_without_ticks_says_so_not_a_negative_duration(tmp_path):
+    step = _case_file(tmp_path, "step", {"safety": {"x_limit_m": 0.05}})  # trips at tick 0
+    assert rig("run", step, "--rerun", "off", "--out", tmp_path / "r").returncode == 3
+    r = rig("identify", tmp_path / "r", "--out", tmp_path / "id", "--no-figures")
+    line = _one_line(r, 2)
+    assert "no ticks: the run ended before its first tick" in line and "-0.001" not in line, line
+
+
+def test_a_station_files_unknown_backend_is_reported_with_the_files_name(tmp_path):
+    st = tmp_path / "bench.yaml"
+    st.write_text("backend: {name: nosuch, channel: x}\n")
+    for args in (["validate", st], ["run", "paper/sine_025hz", "--station", st, "--out", tmp_path / "r"]):
+        line = _one_line(rig(*args), 2)
+        assert f"{st}: backend.name: unknown backend 'nosuch'" in line, line
+    assert not (tmp_path / "r").exists()
+
+
+def test_the_best_trial_is_named_by_its_number_and_the_count_of_complete_trials_apart():
+    from rig.batch.tune.report import best_trial_text
+
+    text = best_trial_text({"best": {"trial": 10}, "trials": 12, "trials_complete": 7})  # it said "trial 10 of 7"
+    assert text == "trial #10 (numbered from 0; 7 of 12 trials complete)"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# items 1-9 as a user meets them: scripts/adversarial.py, bounded and seeded (make test-slow)
+
+
+@pytest.mark.slow
+def test_the_adversarial_checks_hold():
+    args = ["--seed", "19", "--profiles", "40", "--sets", "20", "--cli", "20", "--kills", "3", "--trials", "2"]
+    r = subprocess.run(
+        [sys.executable, REPO / "scripts" / "adversarial.py", *args, "--only", "fuzz,kill,suite,listen,faults"],
+        cwd=REPO, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
