@@ -12,6 +12,7 @@
       <property name="controllers" value="drc,arc,arnnc,arnnc_plus,baseline" />
       <property name="overrides" value="" />
       <property name="interrupted" value="False" />
+      <property name="interrupted_by" value="" />
     </properties>
     <testcase classname="rig.paper.step" name="drc" time="20.654">
       <properties>
