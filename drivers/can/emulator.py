@@ -149,7 +149,9 @@ class DaqEmulator:
             if self._stuck_x is None:
                 self._stuck_x = x
             x = self._stuck_x
-        ctr = tick + (5 if self._active("counter", tick) else 0)
+        # the DBC's rule: the SYNC counter mod 16 (not this emulator's own tick count, which starts at whatever
+        # counter the first SYNC it ever saw carried: a rig that restarts, or pings, mid-count)
+        ctr = counter + (5 if self._active("counter", tick) else 0)
         frame = self.codec.sensor_msg(
             x, meas[1], meas[2], ctr, watchdog=self.watchdog, corrupt=bool(self._active("checksum", tick))
         )

@@ -8,6 +8,10 @@ inside the tick: the command computed from tick k's samples is applied during ti
 
 from __future__ import annotations
 
+import contextlib
+import logging
+import socket
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -168,17 +172,75 @@ def staleness_ticks(period_s: float, cycles: int = 3) -> int:
     return max(1, round(cycles * cycle_s / period_s))
 
 
+#: the receive buffer the rig asks for on a SocketCAN socket (bytes): the kernel's default (~212 kB, ~277 frames)
+#: drops frames silently while a socket is not read (a heartbeat awaited, a bench utility between samples)
+RCVBUF_BYTES = 8 << 20
+_SO_RCVBUFFORCE = 33  # Linux: SO_RCVBUF beyond net.core.rmem_max, for a process with CAP_NET_ADMIN
+
+
+class _Captured(logging.Handler):
+    """python-can's log records while a bus opens: they say why it failed, and belong in the rig's one line."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.lines: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.levelno >= logging.WARNING:
+            self.lines.append(" ".join(record.getMessage().split()))
+
+
+@contextlib.contextmanager
+def _python_can_log() -> Iterator[_Captured]:
+    """Hold python-can's own log lines (``can`` logger) back from stderr within the block."""
+    logger = logging.getLogger("can")
+    handler = _Captured()
+    old = logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield handler
+    finally:
+        logger.removeHandler(handler)
+        logger.propagate = old
+
+
+def _enlarge_receive_buffer(bus: can.BusABC) -> None:
+    """Ask for :data:`RCVBUF_BYTES` on a SocketCAN socket (forced where permitted, else up to rmem_max); never
+    raises — a smaller buffer only matters while nothing reads the socket."""
+    sock = getattr(bus, "socket", None)
+    if sock is None or not hasattr(sock, "setsockopt"):
+        return
+    for opt in (_SO_RCVBUFFORCE, socket.SO_RCVBUF):
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, RCVBUF_BYTES)
+            return
+        except OSError:
+            continue
+
+
 def open_bus(cfg: dict[str, Any]) -> can.BusABC:
     """A python-can bus from validated CAN options (``interface``, ``channel`` and python-can's keywords).
 
     Raises BackendUnavailableError naming the interface and channel when it cannot be opened here (no such
-    interface, no AF_CAN in the kernel, no such channel, options the interface refuses).
+    interface, no AF_CAN in the kernel, no such channel, options the interface refuses); what python-can logged
+    about it is part of that one line, never a line of its own before it.
     """
     where = f"{cfg['interface']}/{cfg['channel']}"
     kw = {k: v for k, v in cfg.items() if k not in ("interface", "channel")}
-    try:
-        return can.Bus(interface=cfg["interface"], channel=cfg["channel"], **kw)
-    except can.CanInterfaceNotImplementedError as e:
-        raise BackendUnavailableError(f"{where}: interface not available here: {e}") from e
-    except (can.CanError, OSError, ValueError, TypeError) as e:
-        raise BackendUnavailableError(f"{where}: cannot open the bus: {e}") from e
+    with _python_can_log() as logged:
+        try:
+            bus = can.Bus(interface=cfg["interface"], channel=cfg["channel"], **kw)
+        except can.CanInterfaceNotImplementedError as e:
+            raise BackendUnavailableError(f"{where}: interface not available here: {_with(e, logged)}") from e
+        except (can.CanError, OSError, ValueError, TypeError) as e:
+            raise BackendUnavailableError(f"{where}: cannot open the bus: {_with(e, logged)}") from e
+    _enlarge_receive_buffer(bus)
+    return bus
+
+
+def _with(error: BaseException, logged: _Captured) -> str:
+    """The exception's text and what python-can logged that it does not already say, in one line."""
+    text = " ".join(str(error).split())
+    extra = [ln for ln in logged.lines if ln and ln not in text]
+    return "; ".join([text, *extra[:2]])
