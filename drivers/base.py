@@ -19,7 +19,12 @@ from rig.core.contract import MEASUREMENT_NAMES, SAFE_COMMAND_V, U_MAX_V, U_MIN_
 from rig.core.errors import BackendStateError
 from rig.plant.params import PlantParams
 
-__all__ = ["Backend", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
+__all__ = ["Backend", "LIVE_STALE_TICKS", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
+
+#: the slots of :meth:`Backend.bind_live_counters`' array: ticks without a fresh measurement
+LIVE_STALE_TICKS = 0
+#: how many slots the array has
+LIVE_COUNTERS = 4
 
 
 @dataclass(frozen=True)
@@ -61,12 +66,34 @@ class Backend(ABC):
     #: plant can, hardware cannot (its load is physical); the supervisor refuses a run with loads on the others
     applies_load_forces = False
 
+    @classmethod
+    def real_plant(cls, options: dict[str, Any]) -> bool:
+        """Whether, with these options, the backend may drive a real cylinder: such a run is refused without
+        ``--realtime`` and asks to be armed (a station file may declare its plant simulated). Default False: a
+        backend of real hardware says so. Raises InputError for options it cannot judge."""
+        return False
+
+    @classmethod
+    def external_plant(cls, options: dict[str, Any]) -> bool:
+        """Whether the plant (real or simulated) lives outside the run — it is where the last run left it, and one
+        run at a time may drive it: such runs start from the station's declared start and a batch serialises
+        them. Default False (each run builds its own plant, as the sim backend does)."""
+        return False
+
     def __init__(self) -> None:
         self.state = "closed"
         self.last_command_v = SAFE_COMMAND_V
         self._safe_pending = False  # a disarm began but its safe command may not have gone out
         #: whether the safe command went out through ``_write`` when the backend was last disarmed
         self.safe_command_sent = False
+        #: counters another process reads while the run goes (the live readout), :meth:`bind_live_counters`
+        self.live_counters: np.ndarray | None = None
+
+    def bind_live_counters(self, counters: np.ndarray) -> None:
+        """An int64 array in shared memory that the backend keeps up to date with its counters while the run goes:
+        slot :data:`LIVE_STALE_TICKS` the ticks without a fresh measurement. Backends that count nothing ignore
+        it."""
+        self.live_counters = counters
 
     # lifecycle -------------------------------------------------------------------------------------------------
     def open(self) -> None:

@@ -23,8 +23,8 @@ from typing import Any
 import can
 import numpy as np
 
-from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
-from rig.drivers.base import Backend, RunSetup
+from rig.core.errors import BackendIOError, BackendStateError, BackendUnavailableError, InputError, SafetyTrip
+from rig.drivers.base import LIVE_STALE_TICKS, Backend, RunSetup
 from rig.drivers.can import protocol
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.drivers.sim import SimBackend
@@ -37,8 +37,14 @@ _check_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
 # python-can keys a profile's or station file's backend section may carry besides ours
 BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
-OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config", "bus_log")
+OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config", "bus_log", "sensor_offsets")
 MAX_SENSOR_TIMEOUT_S = 10.0
+#: the sensor offsets a station's zero gives (``rig daq zero``): subtracted from the decoded readings (m, Pa, Pa)
+OFFSET_KEYS = ("position_m", "pa_pa", "pb_pa")
+#: bounds of each offset: beyond them the sensor needs a calibration, not an offset
+OFFSET_LIMITS = {"position_m": 0.05, "pa_pa": 1e5, "pb_pa": 1e5}
+#: Linux's limit on an interface name (IFNAMSIZ, 16 bytes with the terminating NUL)
+IFNAME_MAX = 15
 _WHOLE_BPS = "expected a whole number of bit/s > 0"
 _NO_INTERFACE = (
     "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a station file or a python-can config"
@@ -165,8 +171,32 @@ def _check_name_types(options: dict[str, Any]) -> None:
         )
 
 
+def sensor_offsets(options: dict[str, Any]) -> tuple[float, float, float]:
+    """The ``sensor_offsets`` option as (position m, pa Pa, pb Pa), zeros when absent; raises InputError for one
+    that is not a mapping of those keys to numbers within their bounds."""
+    raw = options.get("sensor_offsets")
+    if raw is None:
+        return 0.0, 0.0, 0.0
+    if not isinstance(raw, dict) or set(raw) - set(OFFSET_KEYS) - {"measured_utc", "note"}:
+        raise InputError(
+            f"backend.sensor_offsets: expected a mapping of {', '.join(OFFSET_KEYS)} (rig daq zero writes it), got "
+            f"{_shown(raw)}"
+        )
+    out = []
+    for key in OFFSET_KEYS:
+        v = raw.get(key, 0.0)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or abs(v) > OFFSET_LIMITS[key]:
+            raise InputError(
+                f"backend.sensor_offsets.{key}: expected a number within ±{OFFSET_LIMITS[key]:g}, got {_shown(v)}"
+            )
+        out.append(float(v))
+    return out[0], out[1], out[2]
+
+
 def _check_rig_options(options: dict[str, Any]) -> None:
-    """The rig's own keys: emulator, faults, sensor_timeout_s."""
+    """The rig's own keys: emulator, faults, sensor_timeout_s, sensor_offsets."""
+    sensor_offsets(options)
     if "emulator" in options and not isinstance(options["emulator"], bool):
         raise InputError(f"backend.emulator: expected true or false, got {_shown(options['emulator'])}")
     faults = options.get("faults")
@@ -182,6 +212,20 @@ def _check_rig_options(options: dict[str, Any]) -> None:
             )
 
 
+def _check_ifname(name: str) -> None:
+    """A SocketCAN channel is a Linux network interface: at most 15 characters, none of them ``/``, ``:`` or white
+    space (the kernel refuses the rest, and python-can would only log why)."""
+    if len(name) > IFNAME_MAX:
+        raise InputError(
+            f"-c/--channel {_shown(name)} (backend.channel): {len(name)} characters; a Linux interface name has at "
+            f"most {IFNAME_MAX}"
+        )
+    if not name or any(c in name for c in "/:") or any(c.isspace() for c in name):
+        raise InputError(
+            f"-c/--channel {_shown(name)} (backend.channel): not a Linux interface name (no '/', ':' or spaces)"
+        )
+
+
 def _check_bus(cfg: dict[str, Any]) -> None:
     """The bus python-can's lookup resolved: an interface, a channel, a whole bitrate (default 1 Mbit/s, set in
     ``cfg``) at which the DBC's cyclic frames stay within the bus load limit."""
@@ -193,6 +237,8 @@ def _check_bus(cfg: dict[str, Any]) -> None:
     if not isinstance(channel, (str, int)) or isinstance(channel, bool):
         shown = _shown(channel)
         raise InputError(f"-c/--channel (backend.channel): expected a name such as can0 or vcan0, got {shown}")
+    if cfg["interface"] == "socketcan":
+        _check_ifname(str(channel))
     bitrate = cfg.get("bitrate")
     if bitrate is None:
         bitrate = protocol.DEFAULT_BITRATE
@@ -239,6 +285,7 @@ class CANBackend(Backend):
         timeout = self.options.get("sensor_timeout_s")
         self.timeout_s = float(default_timeout if timeout is None else timeout)
         self.bus_log = bus_log_name(self.options)
+        self.offsets = sensor_offsets(self.options)
         self.emulator_factory = emulator_factory
         self.emulator = None
         self.bus: can.BusABC | None = None
@@ -246,6 +293,9 @@ class CANBackend(Backend):
         self._log_written = False
         self._meas = np.zeros(3)
         self._ever_fresh = False
+        # a DAQ centres the valve and raises its watchdog bit after 10 ms without a command, and clears it on the
+        # first one: before this backend has sent a command the bit says nothing about this run
+        self._commanded = False
         self._cmd_counter = 0
         self._hb_counter = 0
         self._last_sensor_counter: int | None = None
@@ -266,6 +316,7 @@ class CANBackend(Backend):
             "foreign_frames": 0,
         }
         self.daq_status: dict[str, Any] = {}
+        self.last_sensor: dict[str, Any] = {}  # the last fresh SENSOR frame, decoded (status bits, counter)
 
     @classmethod
     def create(cls, setup: RunSetup) -> CANBackend:
@@ -303,6 +354,17 @@ class CANBackend(Backend):
             if not setup.options.get("emulator"):
                 raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
             parse_faults(setup.options["faults"])
+
+    @classmethod
+    def real_plant(cls, options: dict[str, Any]) -> bool:
+        """Every interface but python-can's ``virtual`` may carry a real DAQ (with ``--emulator`` too: a real DAQ
+        on the same bus would act on the commands); on the virtual bus every node lives in this process."""
+        return validate_options(options, 1e-3)["interface"] != "virtual"
+
+    @classmethod
+    def external_plant(cls, options: dict[str, Any]) -> bool:
+        """The DAQ (real, or ``rig daq-emulator``) outlives the run, unless it is the emulator in this process."""
+        return not options.get("emulator")
 
     @classmethod
     def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
@@ -412,14 +474,16 @@ class CANBackend(Backend):
             return self._hold_stale(tick)
         self._consecutive_stale = 0
         self._ever_fresh = True
-        if fresh["status_watchdog"]:
+        self.last_sensor = fresh
+        if fresh["status_watchdog"] and self._commanded:
             raise SafetyTrip(
                 f"DAQ watchdog: SENSOR (0x{self.codec.sensor.frame_id:03X}) on {self.where} reports the valve "
                 f"centred after missing commands, at tick {tick}"
             )
-        self._meas[0] = fresh["position_mm"] * 1e-3
-        self._meas[1] = fresh["pa_kpa"] * 1e3
-        self._meas[2] = fresh["pb_kpa"] * 1e3
+        off = self.offsets
+        self._meas[0] = fresh["position_mm"] * 1e-3 - off[0]
+        self._meas[1] = fresh["pa_kpa"] * 1e3 - off[1]
+        self._meas[2] = fresh["pb_kpa"] * 1e3 - off[2]
         return self._meas
 
     def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
@@ -489,6 +553,8 @@ class CANBackend(Backend):
                 f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
             )
         self.counts["stale_ticks"] += 1
+        if self.live_counters is not None:
+            self.live_counters[LIVE_STALE_TICKS] = self.counts["stale_ticks"]
         self._consecutive_stale += 1
         if self._consecutive_stale >= self.stale_limit:
             raise SafetyTrip(
@@ -507,9 +573,20 @@ class CANBackend(Backend):
     def _write(self, u_v: float) -> None:
         self._cmd_counter = (self._cmd_counter + 1) & 0xF
         self._send(self.codec.cmd_msg(u_v, self._cmd_counter))
+        self._commanded = True
         if self._tick % 100 == 0:
             self._hb_counter = (self._hb_counter + 1) & 0xF
             self._send(self.codec.rig_hb_msg(2 if self.state == "armed" else 1, self._hb_counter))
+
+    def hold_disabled(self) -> None:
+        """Send VALVE_CMD with the valve centred (5.0 V) and *disabled*, allowed while open and not armed: it keeps
+        the DAQ's command watchdog satisfied while nothing may move (``rig daq ping``, ``rig daq zero``). The DAQ
+        applies its safe centre, whatever the command's value."""
+        if self.state == "closed":
+            raise BackendStateError(f"{self.name}: hold_disabled() while closed")
+        self._cmd_counter = (self._cmd_counter + 1) & 0xF
+        self._send(self.codec.cmd_msg(self.safe_command(), self._cmd_counter, enable=False))
+        self._commanded = True
 
     def artifacts(self) -> list[str]:
         return [self.bus_log] if self._log_written else []
@@ -537,6 +614,8 @@ class CANBackend(Backend):
             "counts": dict(self.counts),
             "daq_status": dict(self.daq_status),
         }
+        if any(self.offsets):
+            d["sensor_offsets"] = dict(zip(OFFSET_KEYS, self.offsets, strict=True))
         if self.emulator is not None:
             d["emulator"] = self.emulator.describe()
         return d

@@ -273,6 +273,15 @@ class ReplayBackend(CANBackend):
         return cls(log, setup.period_s, setup.n_ticks, setup.run_dir, opts, tol, private)
 
     @classmethod
+    def real_plant(cls, options: dict[str, Any]) -> bool:
+        """A replay drives no plant: it plays a log, and refuses a channel with a live DAQ on it."""
+        return False
+
+    @classmethod
+    def external_plant(cls, options: dict[str, Any]) -> bool:
+        return False
+
+    @classmethod
     def check_options(cls, setup: RunSetup) -> None:  # not the CAN backend's: a replay applies no load
         log_path, _, opts, _ = _replay_options(setup.options)
         if setup.realtime:

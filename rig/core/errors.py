@@ -43,6 +43,12 @@ class BackendIOError(BackendError):
     """A read or write to the hardware (or its stand-in) failed."""
 
 
+class BenchError(BackendError):
+    """The bench could not do what a run needs of it before the controller is judged — the cylinder did not come
+    to rest for the declared start, a homing move did not arrive: an error of the bench, not a verdict on the
+    controller (the run ends ``ERROR``)."""
+
+
 class SafetyTrip(RigError):
     """An interlock tripped: the loop stops, the safe command is written, and the run ends ``ERROR``."""
 
