@@ -3,17 +3,29 @@
 
 A station file holds ``schema_version: 1`` (optional), ``name``, ``description``, a ``backend:`` mapping with the
 keys a profile's ``backend:`` section takes (interface, channel, bitrate, emulator, ...) and/or a ``plant:`` overlay
-(``plant: {params: {...}}``, as ``rig identify`` writes for this bench's cylinder). ``rig validate`` checks one like a
-profile: the backend options by the backend they name (``can`` unless said otherwise) without opening
-anything, the plant overlay field by field.
+(``plant: {params: {...}}``, as ``rig identify`` writes for this bench's cylinder), and what the bench is:
+
+* ``simulated_plant``: whether the plant behind the bus is simulated. Default: only on python-can's in-process
+  ``virtual`` bus (every node on it lives in the rig's process); any other interface drives a real cylinder unless
+  the station says ``simulated_plant: true`` (an external ``rig daq-emulator`` on ``vcan0``). Declaring a plant real
+  (``false``) is always allowed: the bench procedures then run on the emulator exactly as on the cylinder.
+* ``realtime``: ``required`` (a run without ``--realtime`` is refused) or ``optional``; a real plant always requires
+  it.
+* ``start``: the declared start of every run whose plant outlives the run (:class:`StartSpec`).
+* ``zero``: the sensor offsets ``rig daq zero`` measured (:class:`ZeroSpec`), subtracted from every reading.
+
+``rig validate`` checks one like a profile: the backend options by the backend they name (``can`` unless said
+otherwise) without opening anything, the plant overlay field by field.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Optional
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from rig.core.errors import InputError
 from rig.core.yamlio import short_repr
@@ -27,6 +39,42 @@ from rig.profile.specfile import read_spec, validate_spec
 DEFAULT_BACKEND = "can"
 
 
+class StartSpec(StrictModel):
+    """The declared start of a run on a bench whose cylinder outlives the run (a real one, or an external emulator):
+    before the loop the valve is centred and the rig waits until the position and both pressures have settled —
+    the means of ten slices of the last ``hold_s`` within ``position_tol_m`` and ``pressure_tol_pa`` of each other
+    — giving up after ``timeout_s`` (the run then ends ERROR, an error of the bench). ``kind: home`` first moves the
+    piston to ``home_m`` (default: where the run's reference starts) under the baseline controller and every
+    interlock, on a jerk-limited trajectory at ``speed_mps``, then settles; ``none`` starts at once."""
+
+    kind: Literal["settle", "home", "none"] = "settle"
+    hold_s: float = Field(0.5, gt=0.0, le=60.0, description="how long the plant must stay settled (s)")
+    timeout_s: float = Field(10.0, gt=0.0, le=600.0, description="give up settling after this long (s)")
+    position_tol_m: float = Field(2e-4, gt=0.0, le=0.05, description="spread of the position's slice means (m)")
+    pressure_tol_pa: float = Field(2000.0, gt=0.0, le=1e5, description="spread of each pressure's slice means (Pa)")
+    home_m: Optional[float] = Field(
+        None, ge=-1.0, le=1.0, description="kind home: where to (m); default: where the reference starts"
+    )
+    speed_mps: float = Field(0.02, gt=0.0, le=0.2, description="kind home: the move's top speed (m/s)")
+
+    @model_validator(mode="after")
+    def _hold_within_timeout(self) -> StartSpec:
+        if self.hold_s > self.timeout_s:
+            raise ValueError(f"hold_s ({self.hold_s:g}) must be <= timeout_s ({self.timeout_s:g})")
+        return self
+
+
+class ZeroSpec(StrictModel):
+    """Sensor offsets measured at rest with the valve centred (``rig daq zero``): subtracted from every reading of
+    the position (m) and of each chamber pressure (Pa) by later runs, which record them."""
+
+    position_m: float = Field(0.0, ge=-0.05, le=0.05)
+    pa_pa: float = Field(0.0, ge=-1e5, le=1e5)
+    pb_pa: float = Field(0.0, ge=-1e5, le=1e5)
+    measured_utc: str = ""
+    note: str = ""
+
+
 class StationSpec(StrictModel):
     """A station file's top level; the backend options are checked by the backend they name, the plant overlay
     field by field (:func:`check_station`)."""
@@ -36,6 +84,34 @@ class StationSpec(StrictModel):
     description: str = ""
     backend: Optional[dict[str, Any]] = None
     plant: Any = None
+    simulated_plant: Optional[bool] = None
+    realtime: Optional[Literal["required", "optional"]] = None
+    start: StartSpec = Field(default_factory=StartSpec)
+    zero: Optional[ZeroSpec] = None
+
+
+@dataclass(frozen=True)
+class Station:
+    """A station file, validated: where it is, its name and what it declares about its bench."""
+
+    path: str
+    name: str
+    backend: dict[str, Any]  # the backend: section as written (with name when it names one)
+    simulated_plant: bool | None
+    realtime: str | None
+    start: StartSpec
+    zero: ZeroSpec | None
+
+    def describe(self) -> dict[str, Any]:
+        """The station as a run's record names it."""
+        return {
+            "file": self.path,
+            "name": self.name,
+            "simulated_plant": self.simulated_plant,
+            "realtime": self.realtime,
+            "start": self.start.model_dump(),
+            "zero": None if self.zero is None else self.zero.model_dump(),
+        }
 
 
 #: the top-level keys of a station file
@@ -58,6 +134,21 @@ def read_station(path: Path) -> dict[str, Any]:
     if not isinstance(name, str):
         raise InputError(f"{path}: backend.name: expected a backend name, got {short_repr(name)}")
     return data
+
+
+def station_of(path: Path) -> Station:
+    """The station file at ``path``, validated (:func:`read_station`); raises InputError naming the file."""
+    data = read_station(path)
+    spec = validate_spec(StationSpec, data, str(path), version_required=False)
+    return Station(
+        path=str(path),
+        name=spec.name or Path(path).stem,
+        backend=dict(data.get("backend") or {}),
+        simulated_plant=spec.simulated_plant,
+        realtime=spec.realtime,
+        start=spec.start,
+        zero=spec.zero,
+    )
 
 
 def load_station(path: Path) -> dict[str, Any]:

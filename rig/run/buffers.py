@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from rig.drivers.base import LIVE_COUNTERS
 from rig.run.layout import SignalLayout
 
 
@@ -34,6 +35,8 @@ class Buffers:
     truth: np.ndarray | None
     late_ns: np.ndarray
     work_ns: np.ndarray
+    #: the backend's live counters (:meth:`rig.drivers.base.Backend.bind_live_counters`), read by the live readout
+    counters: np.ndarray
     shm: shared_memory.SharedMemory | None = None
 
     @staticmethod
@@ -47,6 +50,7 @@ class Buffers:
             ("truth", (n, n_truth), np.float64),
             ("late_ns", (n,), np.int64),
             ("work_ns", (n,), np.int64),
+            ("counters", (LIVE_COUNTERS,), np.int64),
         )
 
     @staticmethod
@@ -82,7 +86,7 @@ class Buffers:
         else:
             b = cls._carve(bytearray(size), n, n_diag, n_truth)
         # touch every page now so the first pass through the loop does not fault them in
-        for a in (b.tick, b.meas, b.u_ctrl_v, b.u_v, b.diag, b.truth, b.late_ns, b.work_ns):
+        for a in (b.tick, b.meas, b.u_ctrl_v, b.u_v, b.diag, b.truth, b.late_ns, b.work_ns, b.counters):
             if a is not None:
                 a.fill(0)
         return b
@@ -109,7 +113,7 @@ class Buffers:
         """Drop the arrays and close (and, for the owner, unlink) the shared block."""
         if self.shm is None:
             return
-        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns"):
+        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns", "counters"):
             setattr(self, name, None)
         self.shm.close()
         if unlink:

@@ -12,7 +12,7 @@ import platform
 import shutil
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -28,11 +28,13 @@ from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.profile.load import Profile
 from rig.profile.reference import disturbance_x_m, evaluate, load_force, trajectory
+from rig.profile.stations import Station
 from rig.record import files as records
 from rig.record.schema import Outcome, RunRecord, exit_status
 from rig.run.buffers import Buffers
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
+from rig.run.station import StationPlan, resolve_station, station_options
 from rig.run.telemetry import RRD_FILE, Mode
 from rig.run.writers import CONTROLLER_STATE_FILE
 
@@ -74,6 +76,13 @@ class RunRequest:
     rerun: str = "save"  # telemetry mode: off, save, spawn, connect[=URL], serve (rig.run.telemetry)
     telemetry_debug: dict[str, Any] = field(default_factory=dict)  # tests: e.g. a slow sender
     overwrite: bool = False  # replace an earlier run in out_dir (its files are removed first)
+    #: the station file the run is on: its backend options beneath ``backend_options``, what it declares about its
+    #: plant (real or simulated, real time required), its declared start and its sensor offsets
+    station: Station | None = None
+    #: the live readout during a real-time run: "off", or "auto" (rewritten line on a terminal, else one a second)
+    readout: str = "off"
+    #: skip the station's declared start (``rig jog``: the jog is itself the move)
+    skip_start: bool = False
 
 
 @dataclass(frozen=True)
@@ -99,6 +108,8 @@ class RunPlan:
     realtime: bool
     announce: Announce
     telemetry_debug: dict[str, Any]
+    bench: StationPlan | None = None
+    readout: str = "off"
 
     @property
     def spec(self):
@@ -312,11 +323,37 @@ def check_resources(plan: RunPlan) -> None:
 
 
 def resolve_backend_name(req: RunRequest) -> str:
-    """--backend, else the profile's ``backend.name``, else ``can`` when CAN options are given, else ``sim``."""
-    named = req.backend or req.profile.spec.backend.get("name")
+    """--backend, else the station's ``backend.name``, else the profile's, else ``can`` when CAN options are given
+    (on the command line or by the station), else ``sim``."""
+    station_backend = req.station.backend if req.station is not None else {}
+    named = req.backend or station_backend.get("name") or req.profile.spec.backend.get("name")
     if named:
         return str(named)
-    return "can" if req.backend_options else "sim"
+    return "can" if (req.backend_options or station_options(req.station)) else "sim"
+
+
+def backend_options(req: RunRequest) -> dict[str, Any]:
+    """The backend's options: the profile's ``backend:`` section, the station's over it, the command line's over
+    both (``name`` chooses the backend, it is not an option)."""
+    opts = {k: v for k, v in req.profile.spec.backend.items() if k != "name"}
+    opts.update(station_options(req.station))
+    opts.update(req.backend_options)
+    opts.pop("name", None)
+    return opts
+
+
+def plan_station(req: RunRequest) -> StationPlan:
+    """The bench of the run ``req`` asks for (:func:`rig.run.station.resolve_station`), its backend options checked
+    first; raises InputError before anything opens (a real plant without --realtime, bad options)."""
+    be_name = resolve_backend_name(req)
+    be_cls = backend_class(be_name)
+    opts = backend_options(req)
+    spec = req.profile.spec
+    n_ticks = int(round(spec.duration_s / spec.period_s)) + 1
+    setup = RunSetup(plant=req.profile.plant, period_s=spec.period_s, n_ticks=n_ticks, seed=0, x0_m=0.0,
+                     dist_x_m=np.zeros(1), options=opts, realtime=bool(req.realtime))  # fmt: skip
+    be_cls.check_options(setup)
+    return resolve_station(be_name, be_cls, opts, req.station, bool(req.realtime))
 
 
 def plan_run(req: RunRequest) -> RunPlan:
@@ -330,8 +367,7 @@ def plan_run(req: RunRequest) -> RunPlan:
     ctl_cls = controller_class(ctl_name)
     be_name = resolve_backend_name(req)
     be_cls = backend_class(be_name)
-    be_options = {k: v for k, v in spec.backend.items() if k != "name"}
-    be_options.update(req.backend_options)
+    be_options = backend_options(req)
     if req.seed is not None and req.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {req.seed}")
     seed = spec.seed if req.seed is None else int(req.seed)
@@ -360,6 +396,11 @@ def plan_run(req: RunRequest) -> RunPlan:
             "they need a simulated plant (sim, or can with --emulator)"
         )
     be_cls.check_options(setup)
+    bench = resolve_station(be_name, be_cls, be_options, req.station, bool(req.realtime))
+    if req.skip_start and bench.start is not None:
+        bench = replace(bench, start=None)
+    if req.readout not in ("off", "auto"):
+        raise InputError(f"readout: expected off or auto, got {req.readout!r}")
     params = prof.params_for(ctl_name, ctl_cls)
     traj = trajectory(spec.reference, spec.duration_s)
     tmode = Mode.parse(req.rerun)
@@ -393,6 +434,8 @@ def plan_run(req: RunRequest) -> RunPlan:
         realtime=bool(req.realtime),
         announce=req.announce or _stderr,
         telemetry_debug=dict(req.telemetry_debug),
+        bench=bench,
+        readout=req.readout if req.realtime else "off",
     )
     check_resources(plan)
     return plan

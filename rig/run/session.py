@@ -6,12 +6,14 @@ import time
 from dataclasses import replace
 
 from rig.controllers.base import Controller, LearningController
+from rig.core.errors import BackendError, SafetyTrip
 from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
 from rig.run.interrupts import held
-from rig.run.loop import Interlocks, LoopResult, run_loop
+from rig.run.loop import LoopResult, run_loop
 from rig.run.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.run.plan import RunPlan
+from rig.run.rest import declared_start, interlocks_of, start_failed, start_setup
 from rig.run.writers import RunContext
 
 
@@ -49,7 +51,44 @@ class Session:
             # an instance that names other columns than its class declares: its own names size and name the buffers
             ctx.layout = replace(ctx.layout, diagnostic_names=names[0], truth_names=names[1])
         ctx.buffers = Buffers.allocate(ctx.layout, shared=ctx.wants_shared_buffers())
+        backend.bind_live_counters(ctx.buffers.counters)
         return self
+
+    def _declared_start(self) -> None:
+        """Bring the bench to the station's declared start with a backend of the phase's own (closed, safe command
+        sent, before the run's opens); its figures go into the record's ``bench.start``. Raises BenchError or
+        SafetyTrip naming the bench."""
+        ctx, plan = self.ctx, self.plan
+        bench = plan.bench
+        assert bench is not None and bench.start is not None
+        what = f"station {bench.station_name} ({bench.where})"
+        section = ctx.record.section("bench")
+        ctx.event("configured", f"declared start ({bench.start.kind}) on {what}")
+        phase = plan.backend_cls.create(start_setup(plan.setup))
+        try:
+            phase.open()
+            phase.arm()
+            figures = declared_start(
+                phase, bench.start, interlocks_of(plan.spec.safety), plan.period_s, plan.realtime,
+                float(plan.refs[0, 0]), what,
+            )  # fmt: skip
+        except (BackendError, SafetyTrip) as e:
+            if isinstance(section, dict):
+                section["start"] = {"kind": bench.start.kind, "settled": False, "error": str(e)}
+            raise start_failed(what, e) from e
+        except BaseException:
+            if isinstance(section, dict):
+                section["start"] = {"kind": bench.start.kind, "settled": False, "error": "stopped"}
+            raise
+        finally:
+            phase.close()
+        if isinstance(section, dict):
+            section["start"] = figures
+        ctx.event(
+            "configured",
+            f"at rest after {figures['duration_s']:.2f} s: x = {figures['position_m'] * 1e3:.3f} mm, "
+            f"pa = {figures['pa_pa'] / 1e3:.1f} kPa, pb = {figures['pb_pa'] / 1e3:.1f} kPa",
+        )
 
     def run(self) -> LoopResult:
         """Open, arm, start the writers, run the loop; returns how the loop ended."""
@@ -58,6 +97,8 @@ class Session:
         assert backend is not None and controller is not None and ctx.buffers is not None
         for w in ctx.writers:
             w.start(ctx)
+        if plan.bench is not None and plan.bench.start is not None:
+            self._declared_start()
         backend.open()
         controller.reset()
         if plan.warm_state is not None:
@@ -67,10 +108,7 @@ class Session:
             ctx.event("configured", f"warm start from {plan.warm_dir}")
         backend.arm()
         ctx.event("armed", "backend armed")
-        safety = plan.spec.safety
-        limits = Interlocks(
-            safety.x_limit_m, safety.p_min_pa, safety.p_max_pa, safety.max_missed_ticks, safety.max_late_s
-        )
+        limits = interlocks_of(plan.spec.safety)
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:
             self._rt = rt = realtime_setup(announce=plan.announce)

@@ -42,7 +42,7 @@ from rig.run.writers import WRITERS, RunContext
 
 def _initial_record(plan: RunPlan) -> RunRecord:
     prof, spec = plan.profile, plan.spec
-    return RunRecord(
+    rec = RunRecord(
         outcome=Outcome.RUNNING,
         outcome_reason="the run has not finished (a record left like this means the process was killed)",
         profile={
@@ -64,6 +64,11 @@ def _initial_record(plan: RunPlan) -> RunRecord:
         # who is running it: rig recover must not take a live run for a dead one
         process=process_identity(),
     )
+    if plan.bench is not None and (
+        plan.bench.station is not None or plan.bench.real_plant or plan.bench.external_plant
+    ):
+        rec.add_sections({"bench": plan.bench.describe()})
+    return rec
 
 
 def run(req: RunRequest | RunPlan) -> RunResult:

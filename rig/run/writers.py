@@ -26,6 +26,7 @@ from rig.run.journal import JOURNAL_FILE, Journal
 from rig.run.layout import SignalLayout
 from rig.run.live_sender import LiveSender
 from rig.run.loop import LoopResult
+from rig.run.readout import Readout
 from rig.run.telemetry import RRD_FILE, Mode, write_recording
 
 if TYPE_CHECKING:
@@ -100,6 +101,34 @@ class _Base:
         return None
 
     def finish(self, ctx: RunContext) -> list[str]:
+        return []
+
+
+class ReadoutWriter(_Base):
+    """No file: the live readout of a real-time run (:mod:`rig.run.readout`), from before the loop until just after
+    it, so that its last line comes before the run's report."""
+
+    def __init__(self) -> None:
+        self.readout: Readout | None = None
+
+    def needs_shared_buffers(self, ctx: RunContext) -> bool:
+        return ctx.plan.realtime and ctx.plan.readout != "off"
+
+    def start(self, ctx: RunContext) -> None:
+        if not self.needs_shared_buffers(ctx):
+            return
+        assert ctx.buffers is not None
+        try:
+            self.readout = Readout.start(ctx.buffers, ctx.layout)
+        except RuntimeError as e:  # the run goes on; only its readout is lost
+            ctx.plan.announce(f"live readout: {e}")
+
+    def finish(self, ctx: RunContext) -> list[str]:
+        if self.readout is not None:
+            failed = self.readout.stop()
+            self.readout = None
+            if failed:
+                ctx.plan.announce(f"live readout: {failed}")
         return []
 
 
@@ -247,4 +276,4 @@ def _disk_full(path: Path, min_free_bytes: int = 1 << 20) -> bool:
 
 
 #: the writers of every run, in the order they write
-WRITERS: tuple[type[_Base], ...] = (ControllerStateWriter, SignalsWriter, JournalWriter, TelemetryWriter)
+WRITERS: tuple[type[_Base], ...] = (ReadoutWriter, ControllerStateWriter, SignalsWriter, JournalWriter, TelemetryWriter)
