@@ -67,16 +67,19 @@ def execute(
     overwrite: bool = False,
     announce: Optional[Announce] = None,
     not_started: str = NOT_STARTED,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> Ran:
     """Make the profile and run it; never raises. A Ctrl-C that escapes the run (it came before the loop began)
-    is ABORTED with ``not_started`` as the reason; anything raised is ERROR with its type and message."""
+    is ABORTED with ``not_started`` as the reason; anything raised is ERROR with its type and message.
+    ``run_options``: where the run goes (:class:`~rig.run.plan.RunRequest`'s backend, backend_options, station,
+    realtime, readout), as the command line chose it for every run of the batch."""
     t0 = time.perf_counter()
     try:
         prof = make_profile()
         res = run(
             RunRequest(
                 prof, controller=controller, seed=seed, out_dir=out_dir, rerun=rerun, overwrite=overwrite,
-                announce=announce,
+                announce=announce, **(run_options or {}),
             )
         )  # fmt: skip
     except KeyboardInterrupt:
@@ -117,6 +120,7 @@ def suite_job(
     rerun: str = "save",
     overwrite: bool = False,
     plant_overlay: PlantOverlay | None = None,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """One case of a suite (in a worker of :mod:`rig.batch.pool`, or in this process): the profile file loaded
     with the overrides, run into ``out_dir``; returns its :func:`suite_row`, never raises. Starts nothing once the
@@ -126,7 +130,7 @@ def suite_job(
             return suite_row(Path(profile_path).stem, controller, Ran(Outcome.ABORTED, NOT_STARTED, 0.0), out_dir)
         ran = execute(
             lambda: load_profile(profile_path, overrides, plant_overlay=plant_overlay),
-            controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite,
+            controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite, run_options=run_options,
         )  # fmt: skip
         if ran.outcome == Outcome.ABORTED or ran.held_signals:
             pool.stop()

@@ -85,11 +85,13 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = (), plant_overlay:
 
 
 def case_args(
-    suite: Suite, profile: Profile, controller: str, out_dir: Path, seed: Optional[int], rerun: str, overwrite: bool
-) -> tuple:
+    suite: Suite, profile: Profile, controller: str, out_dir: Path, seed: Optional[int], rerun: str, overwrite: bool,
+    run_options: Optional[dict[str, Any]] = None,
+) -> tuple:  # fmt: skip
     """The arguments of :func:`~rig.batch.jobs.suite_job` for one case, whose run goes to ``out_dir/PROFILE_CTL``."""
     run_dir = out_dir / f"{profile.name}_{safe_name(controller)}"
-    return (profile.source, suite.overrides, controller, seed, str(run_dir), rerun, overwrite, suite.plant_overlay)
+    return (profile.source, suite.overrides, controller, seed, str(run_dir), rerun, overwrite, suite.plant_overlay,
+            run_options)  # fmt: skip
 
 
 def run_suite(
@@ -101,9 +103,11 @@ def run_suite(
     progress: bool = True,
     rerun: str = "save",
     overwrite: bool = False,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` (and, for the paper's cases,
-    ``table3.md`` and figures) into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what finished."""
+    ``table3.md`` and figures) into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what finished.
+    ``run_options``: where every run goes (a station, CAN options, real time: :func:`~rig.batch.jobs.execute`)."""
     out_dir = Path(out_dir)
     overrides = suite.overrides
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -125,7 +129,7 @@ def run_suite(
         bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
         bar.update(1)
 
-    args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite) for p, c in cases]
+    args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite, run_options) for p, c in cases]
     try:
         interrupted = run_jobs(suite_job, args, jobs, on_row)
     finally:
@@ -138,6 +142,7 @@ def run_suite(
         "controllers": controllers,
         "seed": seed,
         "overrides": list(overrides),
+        **_where(run_options),
         "started_utc": started,
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
@@ -149,6 +154,14 @@ def run_suite(
     records.write_json(out_dir / SUMMARY_JSON, summary)
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
     return summary
+
+
+def _where(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
+    """The summary's word on where the runs went: the station file and real time, when a command line chose them."""
+    if not run_options:
+        return {}
+    st = run_options.get("station")
+    return {"station": None if st is None else st.path, "realtime": bool(run_options.get("realtime"))}
 
 
 def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:

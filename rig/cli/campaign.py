@@ -9,10 +9,14 @@ from rig.batch.campaign.report import stats_table
 from rig.batch.campaign.runner import campaign_exit_status, run_campaign
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
-from rig.cli.common import EPILOG_EXIT, add_set_args
+from rig.cli.arming import bench_of_batch, serialised_jobs
+from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args, run_options
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
+from rig.profile.load import profile_from_data
+from rig.run.plan import RunRequest
+from rig.run.station import StationPlan
 
 
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
@@ -58,6 +62,28 @@ def cluster_choice(a: argparse.Namespace) -> dict:
     }
 
 
+def on_bench(a: argparse.Namespace, command: str, tasks: list[dict], cluster: dict) -> tuple[StationPlan, dict]:
+    """The bench of a campaign's (or a tune's) runs from the command line's options, checked (a real plant without
+    --realtime is refused) and armed before anything starts, and the run options every task takes (empty: the
+    profiles' own choice). On a bench with one plant outside the runs they go one after another in this process
+    (said once when workers were asked for)."""
+    ro = run_options(a)
+    first: dict[str, dict] = {}
+    for t in tasks:
+        first.setdefault(str(t["source"]), t)
+    requests = [
+        RunRequest(profile_from_data(t["data"], t["source"], t.get("sha256", ""), tuple(t["overrides"])), **ro)
+        for t in first.values()
+    ]
+    bench = bench_of_batch(command, requests, sorted({t["controller"] for t in tasks}), a.yes)
+    if bench.serialised:
+        asked = cluster.get("workers") or (2 if cluster.get("scheduler") or cluster.get("scheduler_file") else None)
+        serialised_jobs(bench, asked, "--workers" if cluster.get("workers") else "--scheduler")
+    else:
+        ro["readout"] = "off"  # runs on Dask workers: no terminal of theirs to show it on
+    return bench, (ro if any(v for k, v in ro.items() if k != "readout") else {})
+
+
 def register(sub) -> None:
     p = sub.add_parser(
         "campaign",
@@ -86,10 +112,11 @@ def register(sub) -> None:
         "(DIR/runs/KEY/ with record.json, signals.parquet, timing.parquet), all (also run.rrd)",
     )
     p.add_argument("--dry-run", action="store_true", help="validate and print the plan; run nothing")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_set_args(p)
     add_cluster_args(p)
+    add_bench_args(p)
     p.set_defaults(handler=cmd_campaign)
 
 
@@ -104,6 +131,10 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         f"{n_ctl} controllers, {len(campaign.tasks)} runs"
         + (f" (swept: {', '.join(campaign.columns)})" if campaign.columns else "")
     )
+    bench, ro = on_bench(a, f"rig campaign {campaign.spec.name}", campaign.tasks, cluster)
+    for t in campaign.tasks:
+        if ro:
+            t["run_options"] = ro
     if a.dry_run:
         for note in campaign.notes:
             print(f"  note: {note}")
@@ -116,6 +147,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         retry_errors=a.retry_errors,
         progress=not a.quiet,
         figures=not a.no_figures,
+        serial=bench.serialised,
         **cluster,
     )
     print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")

@@ -10,7 +10,7 @@ from rig.core.errors import InputError
 from rig.profile.catalog import spec_path
 from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.profile.overrides import load_overrides_file
-from rig.profile.stations import read_station
+from rig.profile.stations import Station, read_station, station_of
 from rig.record.schema import EXIT_BAD_INPUT, EXIT_STATUS, Outcome
 from rig.run.plan import RunResult
 
@@ -154,12 +154,40 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: boo
         )
 
 
-def can_options(a: argparse.Namespace) -> dict:
-    """Backend options from a station file and the command line (the command line wins)."""
+def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: bool = True) -> None:
+    """The options that choose where runs go, the same on ``rig run``, ``rig suite``, ``rig campaign``, ``rig tune``
+    and ``rig jog``: ``--backend``, the CAN options with ``--station``, ``--realtime`` and ``--yes`` (arming)."""
+    p.add_argument(
+        "--backend",
+        metavar="NAME",
+        default=None,
+        help="I/O backend: sim, can (alias socketcan), replay, a plugin or package.module:Class (default: the "
+        "station's backend.name, else the profile's, else can when CAN options are given, else sim)",
+    )
+    add_can_args(p, emulator=emulator, bus_log=bus_log)
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); required on a real "
+        "plant (any CAN interface but python-can's in-process virtual bus, unless the station declares "
+        "simulated_plant: true); without it the sim backend runs in lockstep, as fast as the machine goes",
+    )
+    p.add_argument(
+        "--yes",
+        action="store_true",
+        help="arm a real cylinder without asking (needed where there is no terminal to ask on; on a simulated "
+        "plant it changes nothing)",
+    )
+
+
+def station_arg(a: argparse.Namespace) -> Station | None:
+    """The ``--station`` file, validated (None without one); raises InputError naming the file."""
+    return station_of(a.station) if getattr(a, "station", None) else None
+
+
+def cli_can_options(a: argparse.Namespace) -> dict:
+    """The CAN options typed on the command line (a station file's come beneath them, in the plan)."""
     opts: dict = {}
-    station = _station(a)
-    if station and isinstance(station.get("backend"), dict):
-        opts.update(station["backend"])
     for key, attr in (
         ("interface", "interface"),
         ("channel", "channel"),
@@ -175,6 +203,29 @@ def can_options(a: argparse.Namespace) -> dict:
         opts["emulator"] = True
     if getattr(a, "faults", None):
         opts["faults"] = list(a.faults)
+    return opts
+
+
+def run_options(a: argparse.Namespace) -> dict:
+    """What a run's request takes from these options (:func:`add_bench_args`): backend, backend options, station,
+    real time and the live readout (off with ``--quiet``). The precedence, for every command that runs: the command
+    line over the station file over the profile."""
+    return {
+        "backend": getattr(a, "backend", None),
+        "backend_options": cli_can_options(a),
+        "station": station_arg(a),
+        "realtime": bool(getattr(a, "realtime", False)),
+        "readout": "off" if getattr(a, "quiet", False) else "auto",
+    }
+
+
+def can_options(a: argparse.Namespace) -> dict:
+    """Backend options from a station file's backend: section and the command line (the command line wins)."""
+    opts: dict = {}
+    station = _station(a)
+    if station and isinstance(station.get("backend"), dict):
+        opts.update(station["backend"])
+    opts.update(cli_can_options(a))
     return opts
 
 

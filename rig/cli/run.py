@@ -7,9 +7,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from rig.cli.arming import Motion, arm
 from rig.cli.catalog import file_kind
 from rig.cli.common import (
     EPILOG_EXIT,
+    add_bench_args,
     add_can_args,
     add_rerun_arg,
     add_run_args,
@@ -17,6 +19,7 @@ from rig.cli.common import (
     command_line_overrides,
     plant_overlay,
     report,
+    run_options,
 )
 from rig.controllers import controller_class
 from rig.core.errors import InputError
@@ -27,7 +30,7 @@ from rig.profile.overrides import apply_overrides, overrides_for_other_controlle
 from rig.record.files import read_record
 from rig.record.schema import Outcome
 from rig.run.journal import recover
-from rig.run.plan import RunRequest
+from rig.run.plan import RunRequest, plan_run
 from rig.run.supervisor import run
 from rig.run.telemetry import stop_serving
 from rig.run.viewer import hold_open
@@ -53,22 +56,15 @@ def register(sub) -> None:
         metavar="NAME",
         help="controller: a name from rig list, an installed plugin, or package.module:Class (default: the profile's)",
     )
-    p.add_argument(
-        "--backend",
-        metavar="NAME",
-        default=None,
-        help="I/O backend: sim, can (alias socketcan), replay, a plugin or package.module:Class (default: the "
-        "profile's backend.name, else can when CAN options are given, else sim)",
-    )
-    add_can_args(p, bus_log=True)
+    add_bench_args(p)
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
-    p.add_argument(
-        "--realtime",
-        action="store_true",
-        help="pace the loop to the wall clock (absolute deadlines, SCHED_FIFO when permitted); "
-        "without it the sim backend runs in lockstep, as fast as the machine goes",
-    )
     p.add_argument("--json", action="store_true", help="print the record's outcome and metrics as JSON")
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no live readout during a --realtime run (by default a line rewritten a few times a second on a "
+        "terminal, a line a second otherwise, on stderr)",
+    )
     p.add_argument(
         "--overwrite",
         action="store_true",
@@ -147,24 +143,18 @@ def _refuse_other_kinds(path: Path) -> None:
 
 def cmd_run(a: argparse.Namespace) -> int:
     _refuse_other_kinds(Path(a.profile))
+    ro = run_options(a)
     prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
     _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
-    options = can_options(a)
-    station_backend = options.pop("name", None)
-    res = run(
+    plan = plan_run(
         RunRequest(
-            prof,
-            controller=a.controller,
-            backend=a.backend or station_backend,
-            seed=a.seed,
-            out_dir=a.out,
-            realtime=a.realtime,
-            warm_start=a.warm_start,
-            backend_options=options,
-            rerun=a.rerun,
-            overwrite=a.overwrite,
+            prof, controller=a.controller, seed=a.seed, out_dir=a.out, warm_start=a.warm_start, rerun=a.rerun,
+            overwrite=a.overwrite, **ro,
         )
-    )
+    )  # fmt: skip
+    assert plan.bench is not None
+    arm(Motion("rig run", plan.bench, [prof.name], [plan.controller_name], [plan.spec.safety]), a.yes)
+    res = run(plan)
     return _finish(a, res, realtime=a.realtime)
 
 
@@ -199,6 +189,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
         raise InputError("--plant-fit: a replay plays recorded frames; there is no simulated plant to calibrate")
     src = a.source
     warm = None
+    offsets = None
     if src.is_dir():
         recover(src)  # a run whose process died: complete its record first
         rec = read_record(src, need=("profile.loaded", "controller.name"))
@@ -214,6 +205,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
         seed = rec.get("seed") if a.seed is None else a.seed
         if not (seed is None or (isinstance(seed, int) and not isinstance(seed, bool))):
             raise InputError(f"{src}/record.json: seed: expected a whole number, got {seed!r}; give --seed")
+        offsets = (rec.get("backend") or {}).get("sensor_offsets")
         ws = (rec.get("controller") or {}).get("warm_start")
         warm = Path(ws["from"]) if isinstance(ws, dict) and isinstance(ws.get("from"), str) else None
     else:
@@ -229,6 +221,8 @@ def cmd_replay(a: argparse.Namespace) -> int:
     for key in ("name", "emulator", "faults"):  # a station's: the replay is the backend, and the log is the DAQ
         options.pop(key, None)
     options.update({"log": str(log), "tolerance_v": a.tolerance_v})
+    if isinstance(offsets, dict):  # the recorded run subtracted them from what it decoded: so does its replay
+        options["sensor_offsets"] = offsets
     res = run(
         RunRequest(
             prof,

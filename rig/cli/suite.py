@@ -14,13 +14,15 @@ from rig.batch.suite import (
     summary_table,
     write_junit,
 )
-from rig.cli.common import EPILOG_EXIT, add_run_args, command_line_overrides, plant_overlay
+from rig.cli.arming import bench_of_batch, serialised_jobs
+from rig.cli.common import EPILOG_EXIT, add_bench_args, add_run_args, command_line_overrides, plant_overlay, run_options
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
 from rig.record.schema import Outcome
+from rig.run.plan import RunRequest
 
 
 def register(sub) -> None:
@@ -38,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier suite (and its runs) in --out")
     p.add_argument(
         "--rerun",
@@ -49,6 +51,7 @@ def register(sub) -> None:
         "then writes ~1.2 GB instead of ~290 MB)",
     )
     add_run_args(p)
+    add_bench_args(p)
     p.set_defaults(handler=cmd_suite)
 
 
@@ -58,13 +61,17 @@ def _megabytes(path: Path) -> float:
 
 def cmd_suite(a: argparse.Namespace) -> int:
     _check_args(a)
+    ro = run_options(a)
     suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
     ctls = _controllers(a, suite)
+    bench = bench_of_batch(f"rig suite {suite.spec.name}", [RunRequest(p, **ro) for p in suite.profiles], ctls, a.yes)
+    jobs = serialised_jobs(bench, a.jobs, "--jobs")
     out = a.out or stamped_dir("suite", suite.spec.name)
     _check_out(out, a.overwrite)
     summary = run_suite(
-        suite, ctls, out, jobs=a.jobs, seed=a.seed, progress=not a.quiet, rerun=a.rerun, overwrite=a.overwrite
-    )
+        suite, ctls, out, jobs=jobs, seed=a.seed, progress=not a.quiet and not (a.realtime and jobs == 1),
+        rerun=a.rerun, overwrite=a.overwrite, run_options=ro,
+    )  # fmt: skip
     _print_summary(summary)
     if a.junit:
         write_junit(summary, a.junit)

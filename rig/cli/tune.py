@@ -7,9 +7,9 @@ from pathlib import Path
 
 from rig.batch.tune.report import tune_exit_status
 from rig.batch.tune.runner import run_tune
-from rig.batch.tune.spec import BEST_FILE, load_tune
-from rig.cli.campaign import add_cluster_args, cluster_choice
-from rig.cli.common import EPILOG_EXIT, add_set_args
+from rig.batch.tune.spec import BEST_FILE, base_params, load_tune, trial_tasks
+from rig.cli.campaign import add_cluster_args, cluster_choice, on_bench
+from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
@@ -39,9 +39,10 @@ def register(sub) -> None:
         help="an Optuna storage URL shared by several tuners (e.g. postgresql://…, sqlite:///study.db); "
         "default sqlite:///DIR/study.db",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     add_set_args(p)
     add_cluster_args(p)
+    add_bench_args(p)
     p.set_defaults(handler=cmd_tune)
 
 
@@ -56,10 +57,15 @@ def cmd_tune(a: argparse.Namespace) -> int:
         f"tune {tune.spec.name}: {', '.join(f'{c} ({n} parameters)' for c, n in dims.items())}; "
         f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
     )
+    base_tasks = [
+        t for c in tune.spec.controllers for t in trial_tasks(tune, c, base_params(tune, c), [tune.spec.seeds[0]])
+    ]
+    bench, ro = on_bench(a, f"rig tune {tune.spec.name}", base_tasks, cluster)
     out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
     summary = run_tune(
-        tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet, **cluster
-    )
+        tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet,
+        serial=bench.serialised, run_options=ro or None, **cluster,
+    )  # fmt: skip
     for ctl, res in summary["controllers"].items():
         if "best" not in res:
             print(f"{ctl}: no complete trial")

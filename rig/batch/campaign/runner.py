@@ -81,10 +81,12 @@ def run_campaign(
     figures: bool = True,
     announce: Announce = announce_stderr,
     checkpoint_s: float = 30.0,
+    serial: bool = False,
 ) -> dict[str, Any]:
     """Run every task not yet done in ``out_dir`` on Dask; write ``campaign.parquet``, ``summary.md``,
     ``summary.json`` and the figures; return the summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps
-    what finished (the summary says ``interrupted``). Raises :class:`InputError` for an output directory that
+    what finished (the summary says ``interrupted``). ``serial``: one plant outside the runs (a bench): the runs
+    go one after another in this process, no cluster. Raises :class:`InputError` for an output directory that
     does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached."""
     out_dir = Path(out_dir)
     check_campaign_dir(out_dir, resume)
@@ -98,7 +100,9 @@ def run_campaign(
         announce(n)
     done = _Progress(len(finished), dict(finished))
     t0 = time.perf_counter()
-    if todo:
+    if todo and serial:
+        run_here(campaign, todo, done, out_dir, progress, checkpoint_s)
+    elif todo:
         _run_on_cluster(campaign, todo, done, out_dir, progress, checkpoint_s, announce,
                         dict(workers=workers, scheduler=scheduler, scheduler_file=scheduler_file,
                              connect_timeout_s=connect_timeout_s, wait_workers_s=connect_timeout_s))  # fmt: skip
@@ -270,6 +274,41 @@ def _execute(
         done.interrupted = True
     finally:
         bar.close()
+        done.run_wall_s = time.perf_counter() - t_run
+
+
+def run_here(
+    campaign: Campaign, todo: list[dict[str, Any]], done: _Progress, out_dir: Path, progress: bool, checkpoint_s: float
+) -> None:
+    """The runs one after another in this process (a bench: one plant, one run at a time), each row to
+    ``rows.jsonl`` as it comes; a run that ends ABORTED (Ctrl-C, SIGTERM) stops the campaign with
+    ``done.interrupted``."""
+    log = RowLog(out_dir / ROWS_LOG)
+    counts = dict.fromkeys(OUTCOMES, 0)
+    bar = tqdm(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)  # fmt: skip
+    t_run = time.perf_counter()
+    last_checkpoint = time.monotonic()
+    try:
+        with interruptible():
+            for task in todo:
+                row = run_point(task)
+                done.rows[row["key"]] = row
+                log.add(row)
+                counts[row["outcome"]] = counts.get(row["outcome"], 0) + 1
+                bar.set_postfix_str(" ".join(f"{k} {v}" for k, v in counts.items() if v), refresh=False)
+                bar.update(1)
+                if row["outcome"] == Outcome.ABORTED:
+                    done.interrupted = True
+                    break
+                if time.monotonic() - last_checkpoint > checkpoint_s:
+                    _write_table(campaign, out_dir, done.rows)
+                    last_checkpoint = time.monotonic()
+    except (KeyboardInterrupt, Aborted):
+        done.interrupted = True
+    finally:
+        bar.close()
+        log.close()
         done.run_wall_s = time.perf_counter() - t_run
 
 

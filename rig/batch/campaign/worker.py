@@ -168,7 +168,7 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
         ran = execute(
             lambda: profile_from_data(task["data"], task["source"], task.get("sha256", ""), tuple(task["overrides"])),
             task["controller"], task["seed"], out, rerun="save" if keep == "all" else "off",
-            announce=lambda m: None, not_started="interrupted",
+            announce=lambda m: None, not_started="interrupted", run_options=task.get("run_options"),
         )  # fmt: skip
         flat_row(row, ran)
         if ran.started:

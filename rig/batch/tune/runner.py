@@ -75,8 +75,12 @@ def run_tune(
     trials: Optional[int] = None,
     progress: bool = True,
     announce: Callable[[str], None] = announce_stderr,
+    serial: bool = False,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
-    """Run one study per controller on Dask; write best.yaml, trials.parquet, the plots and the summaries. Raises
+    """Run one study per controller on Dask; write best.yaml, trials.parquet, the plots and the summaries.
+    ``serial``: one plant outside the runs (a bench): one trial at a time, its runs one after another in this
+    process, no cluster. ``run_options``: where every run goes (:func:`rig.batch.jobs.execute`). Raises
     :class:`InputError` for an output directory that does not fit or a cluster that cannot be reached."""
     import optuna
 
@@ -98,23 +102,14 @@ def run_tune(
     log = RowLog(out_dir / RUNS_LOG)
     try:
         with interruptible():
-            with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (
-                client,
-                info,
-            ):
-                announce(f"Dask {info.kind} {info.address}, {info.workers} workers; dashboard {info.dashboard}")
-                backends = campaign_backends_of(tune)
-                prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
-                batch = spec.batch or max(2, 2 * info.workers)
-                for ci, ctl in enumerate(spec.controllers):
-                    study = _open_study(tune, ctl, ci, storage_url, local_storage)
-                    interrupted = _optimise(client, study, tune, ctl, n_trials, batch, log, progress, announce)
-                    results[ctl] = _study_outputs(study, tune, ctl, out_dir)
-                    if interrupted:
-                        break
-                if spec.validate_ and not interrupted:
-                    for ctl in results:
-                        results[ctl]["validation"] = _validate(client, tune, ctl, results[ctl], log, progress)
+            if serial:
+                interrupted = _studies_here(tune, n_trials, storage_url, local_storage, log, progress, announce,
+                                            results, out_dir, run_options)  # fmt: skip
+            else:
+                interrupted = _studies_on_cluster(
+                    tune, n_trials, storage_url, local_storage, log, progress, announce, results, out_dir,
+                    run_options, (workers, scheduler, scheduler_file, connect_timeout_s),
+                )  # fmt: skip
     except (KeyboardInterrupt, Aborted):
         interrupted = True
     finally:
@@ -136,6 +131,124 @@ def run_tune(
     records.write_json(out_dir / "tune_summary.json", summary)
     records.write_text(out_dir / "tune_summary.md", summary_markdown(summary))
     return summary
+
+
+def _studies_on_cluster(
+    tune: Tune, n_trials: int, storage_url: str, local_storage: bool, log: RowLog, progress: bool,
+    announce: Callable[[str], None], results: dict[str, Any], out_dir: Path, run_options: Optional[dict[str, Any]],
+    cluster: tuple,
+) -> bool:  # fmt: skip
+    """Every controller's study on Dask, then the validation; fills ``results``; returns True if interrupted."""
+    spec = tune.spec
+    interrupted = False
+    workers, scheduler, scheduler_file, connect_timeout_s = cluster
+    with open_client(workers, scheduler, scheduler_file, connect_timeout_s, connect_timeout_s) as (client, info):
+        announce(f"Dask {info.kind} {info.address}, {info.workers} workers; dashboard {info.dashboard}")
+        backends = campaign_backends_of(tune)
+        prepare_workers(client, list(spec.controllers), backends, info.kind == "local")
+        batch = spec.batch or max(2, 2 * info.workers)
+        for ci, ctl in enumerate(spec.controllers):
+            study = _open_study(tune, ctl, ci, storage_url, local_storage)
+            interrupted = _optimise(client, study, tune, ctl, n_trials, batch, log, progress, announce, run_options)
+            results[ctl] = _study_outputs(study, tune, ctl, out_dir)
+            if interrupted:
+                break
+        if spec.validate_ and not interrupted:
+            for ctl in results:
+                results[ctl]["validation"] = _validate(
+                    lambda tasks, label: _run_on(client, tasks, label), tune, ctl, results[ctl], log, run_options
+                )
+    return interrupted
+
+
+def _studies_here(
+    tune: Tune, n_trials: int, storage_url: str, local_storage: bool, log: RowLog, progress: bool,
+    announce: Callable[[str], None], results: dict[str, Any], out_dir: Path, run_options: Optional[dict[str, Any]],
+) -> bool:  # fmt: skip
+    """Every controller's study in this process, one trial and one run at a time (a bench), then the validation;
+    fills ``results``; returns True if interrupted."""
+    import optuna
+
+    spec = tune.spec
+    interrupted = False
+    for ci, ctl in enumerate(spec.controllers):
+        study = _open_study(tune, ctl, ci, storage_url, local_storage)
+        dists = {k: ps.distribution() for k, ps in tune.spaces[ctl].items()}
+        done = sum(1 for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
+        remaining = max(0, n_trials - done)
+        bar = tqdm(total=remaining, desc=f"tune {ctl}", unit="trial", file=sys.stderr, disable=not progress,
+                   dynamic_ncols=True)  # fmt: skip
+        try:
+            for _ in range(remaining):
+                trial = study.ask(dists)
+                rows = _run_here(
+                    _tasks(tune, ctl, dict(trial.params), list(spec.seeds), run_options), log, trial.number
+                )
+                if any(r.get("outcome") == Outcome.ABORTED for r in rows):
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                    interrupted = True
+                    break
+                _tell(study, trial, rows, spec)
+                bar.update(1)
+        finally:
+            bar.close()
+        results[ctl] = _study_outputs(study, tune, ctl, out_dir)
+        if interrupted:
+            announce("interrupted: the finished trials are in the study")
+            return True
+    if spec.validate_:
+        for ctl in results:
+            results[ctl]["validation"] = _validate(
+                lambda tasks, label: _run_here(tasks, None, None), tune, ctl, results[ctl], log, run_options
+            )
+    return False
+
+
+def _tasks(
+    tune: Tune, ctl: str, params: dict[str, Any], seeds: list[int], run_options: Optional[dict[str, Any]]
+) -> list[dict[str, Any]]:
+    """A trial's runs, each with where it goes."""
+    tasks = trial_tasks(tune, ctl, params, seeds)
+    if run_options:
+        for t in tasks:
+            t["run_options"] = run_options
+    return tasks
+
+
+def _run_here(tasks: list[dict[str, Any]], log: Optional[RowLog], trial: Optional[int]) -> list[dict[str, Any]]:
+    """The runs one after another in this process; stops after one that ends ABORTED."""
+    rows = []
+    for t in tasks:
+        row = run_point(t)
+        if trial is not None:
+            row["trial"] = trial
+        if log is not None:
+            log.add(row)
+        rows.append(row)
+        if row.get("outcome") == Outcome.ABORTED:
+            break
+    return rows
+
+
+def _run_on(client: Any, tasks: list[dict[str, Any]], label: str) -> list[dict[str, Any]]:
+    """The runs on the cluster, the rows as they come (a run a worker lost is left out)."""
+    from distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]
+    futs = client.map(run_point, tasks, key=[f"rig-val-{label}-{t['key']}-{token}" for t in tasks], pure=False)
+    return [r for _, r in as_completed(futs, loop=client.loop, with_results=True, raise_errors=False)
+            if isinstance(r, dict)]  # fmt: skip
+
+
+def _tell(study: Any, trial: Any, rows: list[dict[str, Any]], spec: Any) -> None:
+    """A trial's value from its runs' rows: the objective's aggregate, with its errors and runs as attributes."""
+    values = [run_value(r, spec.objective) for r in rows]
+    value = aggregate(values, spec.objective.aggregate)
+    errors = sum(1 for r in rows if r.get("outcome") not in FINISHED)
+    trial.set_user_attr("n_errors", errors)
+    trial.set_user_attr("metric_mean", float(np.mean(values)))
+    trial.set_user_attr("runs", {f"{r['profile']}/{r['seed']}": r.get(spec.objective.metric) for r in rows})
+    study.tell(trial, value)
 
 
 def _open_study(tune: Tune, ctl: str, index: int, storage_url: str, local_storage: bool) -> Any:
@@ -174,6 +287,7 @@ def _optimise(
     log: RowLog,
     progress: bool,
     announce: Callable[[str], None],
+    run_options: Optional[dict[str, Any]] = None,
 ) -> bool:
     """Ask/tell with ``batch`` trials in flight; returns True if interrupted."""
     import optuna
@@ -199,7 +313,7 @@ def _optimise(
         nonlocal asked
         trial = study.ask(dists)
         asked += 1
-        tasks = trial_tasks(tune, ctl, dict(trial.params), list(spec.seeds))
+        tasks = _tasks(tune, ctl, dict(trial.params), list(spec.seeds), run_options)
         futs = client.map(
             run_point, tasks, key=[f"rig-tune-{trial.number}-{t['key']}-{token}" for t in tasks], pure=False
         )
@@ -225,16 +339,7 @@ def _optimise(
             slot["left"] -= 1
             if slot["left"]:
                 continue
-            trial = slot["trial"]
-            values = [run_value(r, spec.objective) for r in slot["rows"]]
-            value = aggregate(values, spec.objective.aggregate)
-            errors = sum(1 for r in slot["rows"] if r.get("outcome") not in FINISHED)
-            trial.set_user_attr("n_errors", errors)
-            trial.set_user_attr("metric_mean", float(np.mean(values)))
-            trial.set_user_attr(
-                "runs", {f"{r['profile']}/{r['seed']}": r.get(spec.objective.metric) for r in slot["rows"]}
-            )
-            study.tell(trial, value)
+            _tell(study, slot["trial"], slot["rows"], spec)
             del flight[number]
             bar.update(1)
             with contextlib.suppress(ValueError):
@@ -328,25 +433,22 @@ def _plots(study: Any, ctl: str, out_dir: Path) -> list[str]:
     return written
 
 
-def _validate(client: Any, tune: Tune, ctl: str, res: dict[str, Any], log: RowLog, progress: bool) -> dict[str, Any]:
-    """The base gains and the best on the validation seeds: per profile the metric's mean, and overall."""
-    from distributed import as_completed
-
+def _validate(
+    run_tasks: Callable[[list[dict[str, Any]], str], list[dict[str, Any]]], tune: Tune, ctl: str, res: dict[str, Any],
+    log: RowLog, run_options: Optional[dict[str, Any]] = None,
+) -> dict[str, Any]:  # fmt: skip
+    """The base gains and the best on the validation seeds (``run_tasks`` runs them: on the cluster or here): per
+    profile the metric's mean, and overall."""
     assert tune.spec.validate_ is not None
     seeds = list(tune.spec.validate_.seeds)
     metric = tune.spec.objective.metric
     sets = {"base": {}, "best": res.get("best", {}).get("params", {})}
     out: dict[str, Any] = {"seeds": seeds}
-    token = uuid.uuid4().hex[:8]
     for label, params in sets.items():
-        tasks = trial_tasks(tune, ctl, dict(params), seeds)
-        futs = client.map(run_point, tasks, key=[f"rig-val-{label}-{t['key']}-{token}" for t in tasks], pure=False)
-        rows = []
-        for _, r in as_completed(futs, loop=client.loop, with_results=True, raise_errors=False):
-            if isinstance(r, dict):
-                r["validation"] = label
-                log.add(r)
-                rows.append(r)
+        rows = run_tasks(_tasks(tune, ctl, dict(params), seeds, run_options), label)
+        for r in rows:
+            r["validation"] = label
+            log.add(r)
         vals = [run_value(r, tune.spec.objective) for r in rows]
         per = {}
         for r in rows:
