@@ -93,6 +93,7 @@ class DaqEmulator:
         self._last_valid_cmd_tick = 0
         self._last_cmd_counter: int | None = None
         self.watchdog = False
+        self.valve_enabled = False  # the last valid command's enable bit (cleared by the watchdog): SENSOR's status
         self.watchdog_trips = 0
         self.rx_errors = 0
         self.cmd_counter_jumps = 0
@@ -137,6 +138,7 @@ class DaqEmulator:
             if not self.watchdog:
                 self.watchdog_trips += 1
             self.watchdog = True
+            self.valve_enabled = False
             self.u_v = self.sim.safe_command()
             self.sim.write(self.u_v)
         meas = self.sim.read(min(tick, self.sim.n_ticks))
@@ -153,8 +155,9 @@ class DaqEmulator:
         # counter the first SYNC it ever saw carried: a rig that restarts, or pings, mid-count)
         ctr = counter + (5 if self._active("counter", tick) else 0)
         frame = self.codec.sensor_msg(
-            x, meas[1], meas[2], ctr, watchdog=self.watchdog, corrupt=bool(self._active("checksum", tick))
-        )
+            x, meas[1], meas[2], ctr, watchdog=self.watchdog, valve_enabled=self.valve_enabled,
+            corrupt=bool(self._active("checksum", tick)),
+        )  # fmt: skip
         if not self._active("drop", tick):
             delay = self._active("delay", tick)
             if delay:
@@ -185,6 +188,7 @@ class DaqEmulator:
         self._last_cmd_counter = d["counter"]
         self._last_valid_cmd_tick = max(self.tick, 0)
         self.watchdog = False
+        self.valve_enabled = bool(d["enable"])
         self.u_v = d["u_v"] if d["enable"] else self.sim.safe_command()
         self.sim.write(self.u_v)
 

@@ -24,9 +24,11 @@ from rig.cli import (
     catalog,
     check,
     compare,
+    daq,
     emulator,
     export,
     identify,
+    jog,
     plot,
     recover,
     run,
@@ -44,7 +46,7 @@ from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
 #: the command modules, in --help order
 COMMANDS = (
     run, suite, study, campaign, tune, identify, show, plot, compare, export, catalog, check, recover, view, emulator,
-    bench,
+    daq, jog, bench,
 )  # fmt: skip
 
 
