@@ -5,11 +5,16 @@ from __future__ import annotations
 import argparse
 import json
 
-from rig.cli.common import add_can_args, can_options
+from rig.cli.arming import Motion as Arming
+from rig.cli.arming import arm
+from rig.cli.common import add_can_args, cli_can_options, station_arg
 from rig.controllers import controller_class, controller_names
 from rig.core.errors import InputError
 from rig.drivers import backend_class, backend_names
-from rig.tools.check.backend import check_backend
+from rig.profile.models import SafetySection
+from rig.run.rest import interlocks_of
+from rig.run.station import resolve_station, station_options
+from rig.tools.check.backend import MOTION_STEP_V, Motion, check_backend
 from rig.tools.check.controller import check_controller
 
 
@@ -31,7 +36,42 @@ def register(sub) -> None:
     p.add_argument("--ticks", type=int, default=3000, metavar="N", help="controller ticks per rollout (default 3000)")
     p.add_argument("--json", action="store_true", help="print the reports as JSON")
     add_can_args(p, emulator=True)
+    p.add_argument(
+        "--allow-motion",
+        action="store_true",
+        help=f"on a real plant, let the armed run move the piston: a command {MOTION_STEP_V:g} V from the valve's "
+        "centre, every reading within the default interlocks (without it every command is the safe 5.0 V); asks "
+        "to be armed, or --yes",
+    )
+    p.add_argument("--yes", action="store_true", help="with --allow-motion: arm a real cylinder without asking")
     p.set_defaults(handler=cmd_check)
+
+
+def _motion(a: argparse.Namespace, name: str, options: dict | None, station) -> Motion:
+    """How the armed run of backend ``name`` may drive its device: on a real plant nothing moves without
+    --allow-motion, and with it only after arming (a terminal's yes, or --yes)."""
+    if options is None:
+        return Motion()
+    cls = backend_class(name)
+    cls.check_options(_setup(options))
+    bench = resolve_station(name, cls, options, station, realtime=True)
+    if not bench.real_plant:
+        return Motion()
+    safety = SafetySection()
+    if a.allow_motion:
+        doing = f"the backend's conformance checks with a {MOTION_STEP_V:g} V command from the centre for 0.15 s"
+        arm(Arming(f"rig check backend {name}", bench, safety=[safety], doing=doing), a.yes)
+    return Motion(real=True, allowed=bool(a.allow_motion), limits=interlocks_of(safety))
+
+
+def _setup(options: dict):
+    import numpy as np
+
+    from rig.drivers.base import RunSetup
+    from rig.plant.params import PlantParams
+
+    return RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=1, seed=0, x0_m=0.0, dist_x_m=np.zeros(1),
+                    options=dict(options))  # fmt: skip
 
 
 def cmd_check(a: argparse.Namespace) -> int:
@@ -43,13 +83,14 @@ def cmd_check(a: argparse.Namespace) -> int:
     # a name that resolves to nothing is bad input (exit 2), not a plugin that fails its checks (exit 1)
     for name in names:
         (controller_class if a.kind == "controller" else backend_class)(name)
-    options = can_options(a) or None
+    station = station_arg(a)
+    options = {**station_options(station), **cli_can_options(a)} or None
     reports = []
     for name in names:
         if a.kind == "controller":
             reports.append(check_controller(name, ticks=a.ticks))
         else:
-            reports.append(check_backend(name, options=options))
+            reports.append(check_backend(name, options=options, motion=_motion(a, name, options, station)))
     if a.json:
         print(json.dumps([r.as_dict() for r in reports], indent=2))
     else:

@@ -4,6 +4,10 @@ The checks walk one backend through its lifecycle — refused calls before open,
 close, the record hooks — each step a ``check_*`` function of a :class:`BackendUnderTest`, run in the order of
 :data:`BACKEND_CHECKS` by :func:`~rig.tools.check.runner.run_checks`. A step the later ones depend on (open, the
 armed run, disarm) ends the checks when it raises.
+
+On a real plant (:class:`Motion`) the armed run moves nothing unless motion is allowed: every command is the safe
+5.0 V; with motion allowed it is a small command :data:`MOTION_STEP_V` from the valve's null, every reading checked
+against the interlocks (a trip ends the run at once, safe command sent), paced to the wall clock.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ from typing import Any
 import numpy as np
 
 from rig.core.contract import SAFE_COMMAND_V
-from rig.core.errors import BackendStateError
+from rig.core.errors import BackendStateError, SafetyTrip
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.plant.params import PlantParams
+from rig.run.loop import Interlocks
+from rig.run.rest import Pace, guard
 from rig.tools.check.report import Report, exception_text
 from rig.tools.check.runner import NamedCheck, Stop, Verdict, check, run_checks
 
@@ -32,6 +38,38 @@ LIFECYCLE = "open -> read -> arm -> write/read each tick"
 COMMAND_V = 7.0
 #: the command the refused writes try (V)
 REFUSED_V = 6.0
+#: on a real plant with motion allowed: the armed run's command is the safe command plus this (V), inside the range
+#: where a proportional valve barely opens (the sim's overlap is ±0.15 V about a +0.02 V null)
+MOTION_STEP_V = 0.2
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How the armed run may drive the device: ``real`` plant or not, ``allowed`` to move it, the interlocks every
+    reading is checked against, and whether to pace the ticks to the wall clock (period s)."""
+
+    real: bool = False
+    allowed: bool = False
+    limits: Interlocks | None = None
+    period_s: float = 1e-3
+
+    @property
+    def command_v(self) -> float:
+        """The armed run's command (V): 7 V on a simulated plant, the safe 5 V on a real one unless motion is
+        allowed, then 5.2 V."""
+        if not self.real:
+            return COMMAND_V
+        return SAFE_COMMAND_V + (MOTION_STEP_V if self.allowed else 0.0)
+
+    def describe(self) -> str:
+        if not self.real:
+            return f"simulated plant: armed run at {COMMAND_V:g} V"
+        if not self.allowed:
+            return f"real plant: nothing moves (every command the safe {SAFE_COMMAND_V:g} V; --allow-motion to move)"
+        return (
+            f"real plant, motion allowed: armed run at {self.command_v:g} V ({MOTION_STEP_V:g} V from the centre), "
+            "every reading within the interlocks, paced to the wall clock"
+        )
 
 
 @dataclass
@@ -41,6 +79,7 @@ class BackendUnderTest:
 
     backend: Backend
     ticks: int
+    motion: Motion = field(default_factory=Motion)
     hook_writes: list[float] = field(default_factory=list)  # every command (V) the hook was given
     truth_names: tuple[str, ...] = field(init=False)  # the backend's, as declared when the checks began
     shapes_ok: bool = True  # every read() so far as the contract declares it
@@ -55,10 +94,17 @@ class BackendUnderTest:
             orig_write(u_v)
 
         self.backend._write = spy  # type: ignore[method-assign]
+        self._pace = Pace(self.motion.period_s, realtime=True)
 
     def read_and_check_shape(self, tick: int) -> None:
-        """read(tick) and check what it gave (and truth()) against the contract; remembers the first misfit."""
-        ok, why = _shape_ok(self.backend.read(tick), self.backend, self.truth_names)
+        """read(tick) and check what it gave (and truth()) against the contract; remembers the first misfit. On a
+        real plant the reading is checked against the interlocks too (SafetyTrip), paced to the wall clock."""
+        if self.motion.real:
+            self._pace.wait(tick)
+        y = self.backend.read(tick)
+        if self.motion.real and self.motion.limits is not None:
+            guard(np.asarray(y, dtype=np.float64), self.motion.limits, tick * self.motion.period_s)
+        ok, why = _shape_ok(y, self.backend, self.truth_names)
         if not ok and self.shapes_ok:
             self.shapes_ok, self.shapes_detail = False, why if tick == 0 else f"tick {tick}: {why}"
 
@@ -152,18 +198,25 @@ def check_arm_after_open(s: BackendUnderTest) -> Verdict:
 
 @check("read(): float64 measurement of shape (3,), finite; truth() as declared")
 def check_reads_each_tick(s: BackendUnderTest) -> Verdict:
-    """Write :data:`COMMAND_V` and read, tick by tick, for half the ticks; every read as the contract declares."""
+    """Write the motion policy's command and read, tick by tick, for half the ticks; every read as the contract
+    declares (and, on a real plant, within the interlocks: a trip writes the safe command and ends the checks)."""
     k = 0
     try:
         for k in range(1, s.ticks // 2):
-            s.backend.write(COMMAND_V)
+            s.backend.write(s.motion.command_v)
             s.read_and_check_shape(k)
+    except SafetyTrip as e:
+        with contextlib.suppress(Exception):
+            s.backend.write(SAFE_COMMAND_V)
+        raise Stop(LIFECYCLE, f"tick {k}: {e}") from e
     except Exception as e:  # noqa: BLE001 - the checks after it need an armed run that went through
         raise Stop(LIFECYCLE, f"tick {k}: {exception_text(e)}") from e
     return s.shapes_ok, s.shapes_detail
 
 
-check_device_applies_the_commands = check("the device applies the commands written")(_device_applies(COMMAND_V))
+@check("the device applies the commands written")
+def check_device_applies_the_commands(s: BackendUnderTest) -> Verdict:
+    return _device_applies(s.motion.command_v)(s)
 
 
 @check(f"disarm() sends the safe command {SAFE_COMMAND_V:g} V through the backend's write hook")
@@ -230,14 +283,17 @@ def check_backend(
     ticks: int = 300,
     seed: int = 0,
     run_dir: Path | None = None,
+    motion: Motion | None = None,
 ) -> Report:
     """Check a backend against the contract of :mod:`rig.drivers.base`.
 
     ``options`` are the backend's options; None asks the backend for its own (``conformance_options``: e.g. the
     virtual bus with the emulator for ``can``). The safe command is observed on the device's side
-    (``observed_command_v``) and at the backend's own write hook, never through a field the base class sets. Never
-    raises for the backend's faults: each is a failed check.
+    (``observed_command_v``) and at the backend's own write hook, never through a field the base class sets.
+    ``motion``: how the armed run may drive a real plant (default: a simulated one, 7 V). Never raises for the
+    backend's faults: each is a failed check.
     """
+    motion = motion or Motion()
     name = target if isinstance(target, str) else f"{target.__module__}:{target.__qualname__}"
     rep = Report("backend", name)
     with contextlib.ExitStack() as stack:
@@ -249,8 +305,9 @@ def check_backend(
             rep.add(CREATE, False, exception_text(e))
             return rep
         rep.add(CREATE, True, f"options {sorted(options)}" if options else "no options")
+        rep.add("motion", True, motion.describe())
         try:
-            run_checks(rep, BackendUnderTest(backend, ticks), BACKEND_CHECKS)
+            run_checks(rep, BackendUnderTest(backend, ticks, motion), BACKEND_CHECKS)
         finally:
             try:
                 backend.close()
