@@ -17,7 +17,9 @@ from rig.drivers import REGISTRY as BACKENDS
 from rig.profile.catalog import shipped_files, shipped_name, shipped_root, spec_path
 from rig.profile.load import load_profile
 from rig.profile.overrides import load_overrides_file
-from rig.profile.stations import check_station, is_station
+from rig.drivers import backend_class
+from rig.profile.stations import check_station, is_station, station_of
+from rig.run.station import resolve_station, station_options
 
 
 def register(sub) -> None:
@@ -98,7 +100,11 @@ def cmd_validate(a: argparse.Namespace) -> int:
             elif kind == "station":
                 name, opts = check_station(Path(f))
                 where = f"{opts.get('interface', '?')}/{opts.get('channel', '?')}"
-                print(f"ok  {f}: station, backend {name} on {where}" + (", emulator" if opts.get("emulator") else ""))
+                print(
+                    f"ok  {f}: station, backend {name} on {where}"
+                    + (", emulator" if opts.get("emulator") else "")
+                    + f"; {station_summary(Path(f))}"
+                )
             elif kind == "suite":
                 s = load_suite(f, tuple(a.overrides))
                 print(
@@ -114,13 +120,38 @@ def cmd_validate(a: argparse.Namespace) -> int:
     return 2 if bad else 0
 
 
+def station_summary(path: Path) -> str:
+    """What a station's bench is, in a few words: real or simulated plant, real time, the declared start, a zero.
+    Raises InputError for a station that does not validate."""
+    st = station_of(path)
+    name, opts = check_station(path)
+    opts = {**station_options(st)}
+    bench = resolve_station(name, backend_class(name), opts, st, realtime=True)
+    parts = ["real plant" if bench.real_plant else "simulated plant"]
+    if st.simulated_plant is not None:
+        parts[0] += " (declared)"
+    parts.append("real time required" if bench.realtime_required else "lockstep or real time")
+    if bench.start is not None:
+        parts.append(f"start: {bench.start.kind}")
+    if st.zero is not None:
+        parts.append(f"zeroed {st.zero.measured_utc or ''}".rstrip())
+    return ", ".join(parts)
+
+
 def _describe(f: Path) -> tuple[str, str]:
     try:
         d = load_yaml_file(f)
     except InputError:
         return "invalid", "(does not parse; run rig validate)"
     desc = d.get("description", "") if isinstance(d, dict) else ""
-    return file_kind(d), " ".join(str(desc).split())
+    kind = file_kind(d)
+    desc = " ".join(str(desc).split())
+    if kind == "station":
+        try:
+            desc = f"{desc} [{station_summary(f)}]" if desc else f"[{station_summary(f)}]"
+        except InputError:
+            desc += " (invalid; run rig validate)"
+    return kind, desc
 
 
 def cmd_list(a: argparse.Namespace) -> int:
