@@ -22,6 +22,7 @@ from rig.drivers.can import protocol
 from rig.drivers.can.backend import CANBackend
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.plant.params import PlantParams
+from rig.profile.stations import station_of
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -363,15 +364,20 @@ def test_realtime_over_the_virtual_bus(tmp_path):
 def test_socketcan_channel_with_the_emulator(tmp_path):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
     prof = make_profile(SHORT_PROFILE, ONE_S)
+    # a SocketCAN channel may carry a real DAQ: lockstep only on a station that declares its plant simulated
+    st = tmp_path / "st.yaml"
+    st.write_text(f"name: kernel\nsimulated_plant: true\nbackend: {{interface: socketcan, channel: {ch}}}\n")
     res = run(
         RunRequest(
             prof,
             backend="can",
             out_dir=tmp_path / "r",
-            backend_options={"interface": "socketcan", "channel": ch, "emulator": True},
+            backend_options={"emulator": True},
+            station=station_of(st),
         )
     )
     assert res.outcome == "PASS", res.reason
+    assert res.record["backend"]["interface"] == "socketcan" and res.record["bench"]["plant"] == "simulated"
 
 
 # -- CAN options: checked before anything opens or any run directory exists (issue 12 item 7) --------------------
@@ -639,14 +645,22 @@ def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run)
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
 def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
+    # candump's way: read while the replay goes. A kernel socket that is read only afterwards holds what its
+    # receive buffer holds (~277 frames at Linux's default 212 kB) and drops the rest silently
     listener = can.Bus(interface="socketcan", channel=ch)
+    reader = can.BufferedReader()
+    notifier = can.Notifier(listener, [reader])
     try:
         out = _replay_cli(arnnc_can_run.out_dir, "-i", "socketcan", "-c", ch, "--out", tmp_path / "rep", "--rerun",
                           "off")  # fmt: skip
+        notifier.stop()
         seen = []
-        while (m := listener.recv(timeout=0.0)) is not None:
+        while (m := reader.get_message(0.0)) is not None:
+            seen.append(m.arbitration_id)
+        while (m := listener.recv(timeout=0.0)) is not None:  # what came after the notifier's last read
             seen.append(m.arbitration_id)
     finally:
+        notifier.stop()
         listener.shutdown()
     assert out.returncode == 0, out.stdout + out.stderr
     rec = json.loads((tmp_path / "rep" / "record.json").read_text())

@@ -94,10 +94,14 @@ def test_daq_emulator_arguments_are_checked(args, words):
 
 
 def test_a_bus_the_emulator_cannot_open_is_one_line_naming_it():
-    # no such interface on any machine (and no AF_CAN at all on some): a backend failure, exit 3, never a traceback
-    r = rig("daq-emulator", "-i", "socketcan", "-c", "rig-no-such-can0", "--duration-s", "1")
-    assert "socketcan/rig-no-such-can0: cannot open the bus" in _one_line(r, 3)
+    # no such interface on any machine (and no AF_CAN at all on some): a backend failure, exit 3, never a traceback;
+    # with AF_CAN, python-can logs why itself: that goes into the one line, not before it
+    r = rig("daq-emulator", "-i", "socketcan", "-c", "rig-nosuchcan0", "--duration-s", "1")
+    assert "socketcan/rig-nosuchcan0: cannot open the bus" in _one_line(r, 3)
     assert "internal error" not in r.stderr
+    # a name the kernel cannot hold (16 characters; Linux's limit is 15) is bad input, before anything opens
+    r = rig("daq-emulator", "-i", "socketcan", "-c", "rig-no-such-can0", "--duration-s", "1")
+    assert "16 characters; a Linux interface name has at most 15" in _one_line(r, 2)
 
 
 def test_bench_refuses_an_infinite_peer():
