@@ -129,8 +129,10 @@ def test_what_counts_as_a_real_plant(tmp_path):
 
     assert not bench(interface="virtual", channel="x", emulator=True).real_plant  # every node in this process
     # any other interface may carry a real DAQ, the in-process emulator or not
-    for opts in ({"interface": "socketcan", "channel": "vcan0", "emulator": True}, {"interface": "pcan",
-                                                                                     "channel": "PCAN_USBBUS1"}):
+    for opts in (
+        {"interface": "socketcan", "channel": "vcan0", "emulator": True},
+        {"interface": "pcan", "channel": "PCAN_USBBUS1"},
+    ):
         with pytest.raises(InputError, match="add --realtime"):
             bench(**opts)
         assert bench(realtime=True, **opts).real_plant
@@ -153,7 +155,9 @@ def test_what_counts_as_a_real_plant(tmp_path):
 def test_stations_are_schema_checked_and_say_what_their_bench_is(tmp_path):
     r = rig("validate", *sorted((REPO / "profiles/stations").glob("*.yaml")))
     assert r.returncode == 0, r.stderr
-    assert "can0.yaml: station, backend can on socketcan/can0; real plant, real time required, start: settle" in r.stdout
+    assert (
+        "can0.yaml: station, backend can on socketcan/can0; real plant, real time required, start: settle" in r.stdout
+    )
     assert "vcan0.yaml: station, backend can on socketcan/vcan0; simulated plant (declared)" in r.stdout
     assert "virtual_demo.yaml: station, backend can on virtual/demo, emulator; simulated plant" in r.stdout
     listed = rig("list").stdout
@@ -211,10 +215,14 @@ def test_arming_asks_on_a_terminal_and_shows_what_will_move(tmp_path, short_file
     status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--rerun", "off",
                             "--out", tmp_path / "yes"], "yes")  # fmt: skip
     assert status == 0, out
-    for words in ("rig run will drive a real cylinder: station real declares simulated_plant: false",
-                  f"station    real ({st})", f"interface virtual, channel {ch}, bitrate 1000000 bit/s",
-                  "profiles   short", "controller baseline",
-                  "interlocks position within ±101.0 mm, pa and pb within 20–690 kPa, at most 100 missed ticks"):
+    for words in (
+        "rig run will drive a real cylinder: station real declares simulated_plant: false",
+        f"station    real ({st})",
+        f"interface virtual, channel {ch}, bitrate 1000000 bit/s",
+        "profiles   short",
+        "controller baseline",
+        "interlocks position within ±101.0 mm, pa and pb within 20–690 kPa, at most 100 missed ticks",
+    ):
         assert words in out, out  # fmt: skip
     assert records.read_record(tmp_path / "yes")["outcome"] == "PASS"
     status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--out", tmp_path / "no"],
@@ -411,8 +419,8 @@ def test_daq_zero_writes_the_station_keeps_its_comments_and_later_runs_apply_it(
     assert "the pa offset would be" in capsys.readouterr().err and st.read_text() == text
     # a run on the station subtracts the offsets and records them; the same run without them reads them more
     prof = make_profile(SHORT_PROFILE, ["duration_s=0.5", "metrics.window_s=0.2"])
-    plain = run(RunRequest(prof, backend="can", backend_options={"interface": "virtual", "channel": ch + "x",
-                                                                 "emulator": True}, out_dir=tmp_path / "plain"))  # fmt: skip
+    plain_options = {"interface": "virtual", "channel": ch + "x", "emulator": True}
+    run(RunRequest(prof, backend="can", backend_options=plain_options, out_dir=tmp_path / "plain"))
     zeroed = run(RunRequest(prof, station=station_of(st), out_dir=tmp_path / "zeroed"))
     assert zeroed.record["backend"]["sensor_offsets"] == {"position_m": zero.position_m, "pa_pa": zero.pa_pa,
                                                            "pb_pa": zero.pb_pa}  # fmt: skip

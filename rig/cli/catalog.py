@@ -14,10 +14,10 @@ from rig.controllers import REGISTRY as CONTROLLERS
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file
 from rig.drivers import REGISTRY as BACKENDS
+from rig.drivers import backend_class
 from rig.profile.catalog import shipped_files, shipped_name, shipped_root, spec_path
 from rig.profile.load import load_profile
 from rig.profile.overrides import load_overrides_file
-from rig.drivers import backend_class
 from rig.profile.stations import check_station, is_station, station_of
 from rig.run.station import resolve_station, station_options
 

@@ -114,4 +114,3 @@ def format_pulse(r: dict[str, Any], where: str) -> str:
         f"{r['before_m'] * 1e3:+.3f} mm to {r['after_m'] * 1e3:+.3f} mm ({r['moved_m'] * 1e3:+.3f} mm; range "
         f"{r['range_m'][0] * 1e3:+.3f} … {r['range_m'][1] * 1e3:+.3f} mm)"
     )
-

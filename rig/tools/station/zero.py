@@ -24,10 +24,10 @@ from rig.core.errors import InputError
 from rig.core.formats import set_text
 from rig.core.yamlio import load_yaml_text
 from rig.profile.catalog import shipped_name
+from rig.profile.models import SafetySection
 from rig.profile.stations import StartSpec, ZeroSpec
 from rig.record import files as records
 from rig.run.rest import Pace, Ticks, interlocks_of, settle
-from rig.profile.models import SafetySection
 from rig.tools.station.session import PERIOD_S, Bench, opened
 
 #: the comment the rig writes above its zero: line (a line starting so is the rig's, replaced with it)
@@ -63,9 +63,8 @@ def offsets(
     if position_m is not None:
         said.append(f"x read {figures['position_m'] * 1e3:.4f} mm for {position_m * 1e3:g} mm")
     if pressure_pa is not None:
-        said.append(
-            f"pa read {figures['pa_pa'] / 1e3:.3f} kPa, pb {figures['pb_pa'] / 1e3:.3f} kPa for {pressure_pa / 1e3:g} kPa"
-        )
+        pa_kpa, pb_kpa = figures["pa_pa"] / 1e3, figures["pb_pa"] / 1e3
+        said.append(f"pa read {pa_kpa:.3f} kPa, pb {pb_kpa:.3f} kPa for {pressure_pa / 1e3:g} kPa")
     for key, limit, unit, scale in (("position_m", 0.05, "mm", 1e3), ("pa_pa", 1e5, "kPa", 1e-3),
                                     ("pb_pa", 1e5, "kPa", 1e-3)):  # fmt: skip
         if abs(values[key]) > limit:
