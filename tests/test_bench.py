@@ -525,6 +525,19 @@ def test_the_readout_line_names_the_missed_and_stale_ticks():
     assert "u  5.250 V" in line and "pa  400.0 pb  350.0 kPa" in line and "missed 2" in line and "stale 2" in line
 
 
+def test_rig_bench_readout_runs_the_same_run_with_the_readout_off_and_on(capfd):
+    from rig.tools.bench.readout import format_readout, readout_overhead
+
+    r = readout_overhead(seconds=2.5, repeats=2, quiet=True)
+    err = capfd.readouterr().err
+    # the readout ran: a line a second (stderr is not a terminal here)
+    assert sum(ln.startswith("rig: live: t ") for ln in err.splitlines()) >= 2, err
+    assert [len(r[m]["runs"]) for m in ("off", "on")] == [2, 2]
+    assert r["work_p99_ratio"] == r["on"]["work_p99_us"] / r["off"]["work_p99_us"]
+    assert "work p99 on / off" in format_readout(r)  # the figures are printed, never judged here
+    assert rig("bench", "--readout", "0").returncode == 2
+
+
 # -- the CAN path on its own -------------------------------------------------------------------------------------------
 
 

@@ -46,6 +46,17 @@ def register(sub) -> None:
         help="also S seconds (default 20) of --realtime with --rerun off and save, and the paper suite both ways",
     )
     p.add_argument(
+        "--readout",
+        dest="readout_s",
+        nargs="?",
+        type=float,
+        const=10.0,
+        default=None,
+        metavar="S",
+        help="also S seconds (default 10) of --realtime with the live readout off and on, --repeats pairs "
+        "interleaved: the loop's work p50/p99 side by side",
+    )
+    p.add_argument(
         "--soak",
         dest="soak_s",
         nargs="?",
@@ -103,6 +114,7 @@ def _check_args(a: argparse.Namespace) -> None:
         ("--peer-s", a.peer_s, 600.0),
         ("--can", a.can_s, 86400.0),
         ("--rerun", a.rerun_s, 86400.0),
+        ("--readout", a.readout_s, 86400.0),
         ("--soak", a.soak_s, 86400.0),
     ):
         if value is not None and not (math.isfinite(value) and 0 < value <= most):
@@ -131,7 +143,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
         return 0
     if a.campaign or a.tuned:
         return _campaign_and_tuned(a)
-    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s)
+    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s, a.readout_s)
 
 
 def _campaign_and_tuned(a: argparse.Namespace) -> int:

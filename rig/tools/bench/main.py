@@ -1,4 +1,4 @@
-"""``rig bench`` without a section flag: the loop figures, and the CAN, Rerun or soak sections asked for."""
+"""``rig bench`` without a section flag: the loop figures, and the CAN, Rerun, readout or soak sections asked for."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from typing import Any
 
 from rig.tools.bench.can import can_realtime, format_can
 from rig.tools.bench.loop import bench, format_report
+from rig.tools.bench.readout import format_readout, readout_overhead
 from rig.tools.bench.rerun import format_rerun, rerun_overhead
 from rig.tools.bench.soak import format_soak, soak
 
@@ -18,6 +19,7 @@ def main(
     can_s: float | None = None,
     rerun_s: float | None = None,
     soak_s: float | None = None,
+    readout_s: float | None = None,
 ) -> int:
     if soak_s:  # a long real-time run on its own: the other sections would only disturb it
         r: dict[str, Any] = {"soak": soak(soak_s)}
@@ -28,6 +30,8 @@ def main(
         r["can_realtime"] = can_realtime(can_s)
     if rerun_s:
         r["rerun"] = rerun_overhead(rerun_s)
+    if readout_s:
+        r["readout"] = readout_overhead(readout_s, repeats=repeats)
     if as_json:
         print(json.dumps(r, indent=2))
     else:
@@ -36,4 +40,6 @@ def main(
             print(format_can(r["can_realtime"]))
         if rerun_s:
             print(format_rerun(r["rerun"]))
+        if readout_s:
+            print(format_readout(r["readout"]))
     return 0
