@@ -190,7 +190,8 @@ def test_station_file_and_bad_can_options(short_file, tmp_path):
     assert r.returncode == 2 and "--fault 'boom@1'" in r.stderr
 
 
-def test_daq_emulator_starts_and_stops_on_ctrl_c():
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])  # Ctrl-C, and a script's or a service manager's stop
+def test_daq_emulator_starts_and_stops_on_ctrl_c_or_sigterm(signame):
     import signal
 
     p = rig_popen("daq-emulator", "-i", "virtual", "-c", "emu-cli", "--duration-s", "5", stderr=subprocess.PIPE)
@@ -198,13 +199,13 @@ def test_daq_emulator_starts_and_stops_on_ctrl_c():
         first = p.stderr.readline()  # blocks until the emulator has started (imports can be slow on a cold machine)
         assert "daq-emulator on virtual/emu-cli" in first
         # at once: a Ctrl-C that lands as serving begins must stop it too (no sleep: nothing to wait for)
-        p.send_signal(signal.SIGINT)
+        p.send_signal(getattr(signal, signame))
         try:
             _, err = p.communicate(timeout=60)
         except subprocess.TimeoutExpired:
             p.send_signal(signal.SIGABRT)
             _, err = p.communicate(timeout=30)
-            pytest.fail(f"the emulator did not stop on Ctrl-C within 60 s; its threads:\n{err}")
+            pytest.fail(f"the emulator did not stop on {signame} within 60 s; its threads:\n{err}")
         assert p.returncode == 0 and "stopped after" in err
     finally:
         if p.poll() is None:  # never leave it behind

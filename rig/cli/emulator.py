@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 
 from pydantic import ValidationError
@@ -34,6 +35,10 @@ def register(sub) -> None:
     p.set_defaults(handler=cmd_daq_emulator)
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def cmd_daq_emulator(a: argparse.Namespace) -> int:
     if a.preset not in preset_names():
         raise InputError(f"--preset: unknown plant preset {a.preset!r}; valid presets: {', '.join(preset_names())}")
@@ -49,7 +54,9 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     except ValidationError as e:
         raise InputError(validation_message(e, "rig daq-emulator", model=PlantParams)) from None
     emu = DaqEmulator(cfg, params, 0.001, int(a.duration_s * 1000), a.seed, a.x0_m, parse_faults(a.faults))
-    # a Ctrl-C at any point after the bus opened (even before serving began) stops the emulator and its bus
+    # a Ctrl-C at any point after the bus opened (even before serving began) stops the emulator and its bus; so does
+    # SIGTERM, a service manager's or a script's stop (a shell starts its background jobs with SIGINT ignored)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         emu.start()  # the bus is open before the user is told it serves (a bus that cannot open is one line)
         print(
