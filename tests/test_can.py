@@ -621,6 +621,30 @@ def test_replay_onto_a_named_channel_is_seen_by_a_listener(tmp_path, arnnc_can_r
     assert seen.count(0x080) == seen.count(0x100) == seen.count(0x200) - 1 == 1501  # + the safe command
 
 
+def test_the_emulator_heartbeats_while_other_frames_keep_arriving():
+    """Between runs a DAQ says it is there every 100 ms, whatever else is on the bus: a waiting rig's own heartbeat,
+    foreign traffic (cangen). The emulator once counted any frame as SYNC traffic and fell silent."""
+    import time
+
+    ch = f"emu-hb-{next(_ch)}"
+    emu = DaqEmulator({"interface": "virtual", "channel": ch}, PlantParams(), 1e-3, 100, 1, -0.05)
+    emu.start()
+    bus = can.Bus(interface="virtual", channel=ch)
+    codec = protocol.Codec.load()
+    heartbeats, foreign = 0, 0
+    try:
+        end = time.monotonic() + 5.0
+        while heartbeats < 3 and time.monotonic() < end:
+            bus.send(can.Message(arbitration_id=0x7FF, data=b"\x00" * 8, is_extended_id=False))  # every ~5 ms
+            foreign += 1
+            while (m := bus.recv(timeout=0.005)) is not None:
+                heartbeats += m.arbitration_id == codec.daq_hb.frame_id
+    finally:
+        bus.shutdown()
+        emu.stop()
+    assert heartbeats >= 3, f"{heartbeats} DAQ heartbeats in 5 s while {foreign} foreign frames arrived"
+
+
 def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run):
     ch = f"replay-live-{next(_ch)}"
     emu = DaqEmulator({"interface": "virtual", "channel": ch}, PlantParams(), 1e-3, 100, 1, -0.05)

@@ -213,26 +213,30 @@ class DaqEmulator:
                     os.sched_setaffinity(0, cpus - {max(cpus)})
             except (AttributeError, OSError):
                 pass
+        sync_id = self.codec.sync.frame_id
         try:
             while not self._stop.is_set():
                 msg = self.bus.recv(timeout=0.02)
                 now = time.monotonic()
                 if msg is None:
                     self._idle.set()
-                    if now - last_rx > 0.1 and now - last_hb > 0.1:  # no SYNC traffic: free-running heartbeat
-                        self.bus.send(
-                            self.codec.daq_hb_msg(
-                                0 if self.tick < 0 else 2 if self.watchdog else 1,
-                                int(now * 10),
-                                self.watchdog_trips,
-                                self.rx_errors,
-                            )
+                elif msg.arbitration_id == sync_id:
+                    last_rx = now
+                # no SYNC for 100 ms: a free-running heartbeat, whatever else is on the bus (a rig's own heartbeat
+                # waiting for this one, foreign traffic) — any frame counted here kept a waiting rig from seeing one
+                if (msg is None or msg.arbitration_id != sync_id) and now - last_rx > 0.1 and now - last_hb > 0.1:
+                    self.bus.send(
+                        self.codec.daq_hb_msg(
+                            0 if self.tick < 0 else 2 if self.watchdog else 1,
+                            int(now * 10),
+                            self.watchdog_trips,
+                            self.rx_errors,
                         )
-                        last_hb = now
-                    continue
-                last_rx = now
-                for out in self.handle(msg):
-                    self.bus.send(out)
+                    )
+                    last_hb = now
+                if msg is not None:
+                    for out in self.handle(msg):
+                        self.bus.send(out)
         except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's staleness trip
             self.error = e
 
