@@ -201,7 +201,7 @@ class CANBackend(Backend):
                 break
             if not self.realtime:
                 self._stamp(msg)
-            self._log_msg(msg)
+            self._log_received(msg)
             if msg.arbitration_id == hb and not msg.is_error_frame:
                 self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
                 return
@@ -247,6 +247,12 @@ class CANBackend(Backend):
     def _log_msg(self, msg: can.Message) -> None:
         if self._log is not None:
             self._log.on_message_received(msg)
+
+    def _log_received(self, msg: can.Message) -> None:
+        # "R" in bus.log: python-can's SocketCAN marks a frame from any socket of this host as sent (MSG_DONTROUTE),
+        # so on a vcan every frame of an external emulator would read as the rig's own
+        msg.is_rx = True
+        self._log_msg(msg)
 
     def _send(self, msg: can.Message) -> None:
         msg.is_rx = False  # "T" in bus.log
@@ -299,7 +305,7 @@ class CANBackend(Backend):
             self.counts["frames_rx"] += 1
             if not self.realtime:
                 self._stamp(msg)
-            self._log_msg(msg)
+            self._log_received(msg)
             if msg.is_error_frame:
                 self._on_error_frame(msg)
             elif msg.arbitration_id == sensor_id:
