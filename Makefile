@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
-.PHONY: install run test test-slow lint format bench example wheel-check clean
+.PHONY: install run test test-slow test-can lint format bench example wheel-check clean
 
 # The rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package `rig`), its test and lint
 # tools, and the example plugins (examples/), installed as a user installs a package (not editable).
@@ -32,6 +32,14 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/pytest -q -m slow
+
+# The tests that need a real kernel CAN stack (pytest -m kernel_can), in a QEMU guest of Debian's stock kernel with
+# vcan0 and vcan1: the rig and rig daq-emulator in two processes, candump/cangen/ip link interop. Installs
+# qemu-system-x86, busybox-static and can-utils from Debian's packages (root); kernel and initramfs cached in
+# ~/.cache/rig-kernel-can. Log: logs/test-can.log. Where the guest cannot be had (not Linux x86_64, no apt-get, not
+# root, no network for apt, no boot) it says why in one line and exits 0; otherwise it exits with the tests' status.
+test-can: $(STAMP)
+	scripts/kernel_can/run-test-can.sh
 
 # ruff (lint and format check), the design contracts (import-linter) and a type check of the contracts (mypy). The
 # last two run on the package as it installs (drivers/, controllers/ and profiles/ mapped into rig: no static tool

@@ -360,6 +360,7 @@ def test_realtime_over_the_virtual_bus(tmp_path):
     assert loop["work_p50_us"] < 2000  # a sanity bound only; the figures come from rig bench --can
 
 
+@pytest.mark.kernel_can
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
 def test_socketcan_channel_with_the_emulator(tmp_path):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
@@ -374,6 +375,7 @@ def test_socketcan_channel_with_the_emulator(tmp_path):
             out_dir=tmp_path / "r",
             backend_options={"emulator": True},
             station=station_of(st),
+            rerun="off",  # the recording is not what this checks (its sender costs minutes under emulation)
         )
     )
     assert res.outcome == "PASS", res.reason
@@ -666,12 +668,15 @@ def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run)
     assert rep.record["backend"]["counts"]["frames_tx"] == 0  # not one SYNC or command went out
 
 
+@pytest.mark.kernel_can
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
 def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
     # candump's way: read while the replay goes. A kernel socket that is read only afterwards holds what its
     # receive buffer holds (~277 frames at Linux's default 212 kB) and drops the rest silently
-    listener = can.Bus(interface="socketcan", channel=ch)
+    # (the listener's buffer enlarged as the rig's are: in a busy guest its notifier thread can fall more than the
+    # default's ~277 frames behind the replay for a moment, and what is counted here is what the replay put out)
+    listener = protocol.open_bus({"interface": "socketcan", "channel": ch})
     reader = can.BufferedReader()
     notifier = can.Notifier(listener, [reader])
     try:
