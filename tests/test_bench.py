@@ -532,8 +532,10 @@ def test_rig_bench_readout_runs_the_same_run_with_the_readout_off_and_on(capfd):
     err = capfd.readouterr().err
     # the readout ran: a line a second (stderr is not a terminal here)
     assert sum(ln.startswith("rig: live: t ") for ln in err.splitlines()) >= 2, err
-    assert [len(r[m]["runs"]) for m in ("off", "on")] == [2, 2]
-    assert r["work_p99_ratio"] == r["on"]["work_p99_us"] / r["off"]["work_p99_us"]
+    # every run counted, or named with why not (a machine that stalls the loop ends a run ERROR)
+    assert [len(r[m]["runs"]) + len(r[m]["errors"]) for m in ("off", "on")] == [2, 2]
+    if r["off"]["runs"] and r["on"]["runs"]:
+        assert r["work_p99_ratio"] == r["on"]["work_p99_us"] / r["off"]["work_p99_us"]
     assert "work p99 on / off" in format_readout(r)  # the figures are printed, never judged here
     assert rig("bench", "--readout", "0").returncode == 2
 

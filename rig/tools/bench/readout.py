@@ -27,10 +27,12 @@ FIGURES = ("work_p50_us", "work_p99_us", "late_p99_us", "missed")
 
 def readout_overhead(seconds: float = 10.0, repeats: int = 3, quiet: bool = False) -> dict[str, Any]:
     """``repeats`` pairs of ``seconds``-long ``--realtime`` runs with the readout off and on; per mode the medians
-    of :data:`FIGURES` and every repeat's, and ``work_p99_ratio`` (on / off). Raises RuntimeError if a run does
-    not finish (PASS or FAIL): its figures would describe something else."""
+    of :data:`FIGURES` over the runs that finished (PASS or FAIL) and every such run's figures, the reasons of those
+    that did not (``errors``: a machine that stalls the loop past its interlock ends a run ERROR, and its figures
+    would describe the stall), and ``work_p99_ratio`` (on / off; None without runs of both)."""
     profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in MODES}
+    errors: dict[str, list[str]] = {name: [] for name in MODES}
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         for i in range(repeats):
             order = list(MODES) if i % 2 == 0 else list(reversed(MODES))
@@ -48,15 +50,16 @@ def readout_overhead(seconds: float = 10.0, repeats: int = 3, quiet: bool = Fals
                     )
                 )
                 if res.outcome not in FINISHED:
-                    raise RuntimeError(f"bench run (readout {name}) ended {res.outcome}: {res.reason}")
+                    errors[name].append(f"{res.outcome}: {res.reason}")
+                    continue
                 lp = res.record["loop"]
                 runs[name].append({k: float(lp[k]) for k in FIGURES})
     out: dict[str, Any] = {"seconds": seconds, "repeats": repeats}
     for name, rows in runs.items():
-        out[name] = {k: statistics.median(r[k] for r in rows) for k in FIGURES}
-        out[name]["runs"] = rows
-    off_p99 = out["off"]["work_p99_us"]
-    out["work_p99_ratio"] = out["on"]["work_p99_us"] / off_p99 if off_p99 > 0 else None
+        out[name] = {k: statistics.median(r[k] for r in rows) if rows else None for k in FIGURES}
+        out[name].update(runs=rows, errors=errors[name])
+    off_p99, on_p99 = out["off"]["work_p99_us"], out["on"]["work_p99_us"]
+    out["work_p99_ratio"] = on_p99 / off_p99 if off_p99 and on_p99 is not None else None
     return out
 
 
@@ -67,11 +70,16 @@ def format_readout(r: dict[str, Any]) -> str:
     ]
     for name in MODES:
         m = r[name]
-        each = " / ".join(f"{x['work_p99_us']:.1f}" for x in m["runs"])
-        lines.append(
-            f"  {name:3s}  work p50 {m['work_p50_us']:.1f} µs  p99 {m['work_p99_us']:.1f} µs ({each})   "
-            f"late p99 {m['late_p99_us']:.1f} µs   missed {m['missed']:g}"
-        )
+        if m["runs"]:
+            each = " / ".join(f"{x['work_p99_us']:.1f}" for x in m["runs"])
+            lines.append(
+                f"  {name:3s}  work p50 {m['work_p50_us']:.1f} µs  p99 {m['work_p99_us']:.1f} µs ({each})   "
+                f"late p99 {m['late_p99_us']:.1f} µs   missed {m['missed']:g}"
+            )
+        else:
+            lines.append(f"  {name:3s}  no run finished")
+        for reason in m["errors"]:
+            lines.append(f"       not counted, ended {reason}")
     ratio = r["work_p99_ratio"]
     if ratio is not None:
         lines.append(f"  work p99 on / off: {ratio:.3f} ({(ratio - 1) * 100:+.1f} %; goal: within 5 %)")
