@@ -670,7 +670,9 @@ def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run)
 
 @pytest.mark.kernel_can
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
-def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
+def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run, capsys):
+    from rig.cli import main
+
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
     # candump's way: read while the replay goes. A kernel socket that is read only afterwards holds what its
     # receive buffer holds (~277 frames at Linux's default 212 kB) and drops the rest silently
@@ -680,8 +682,9 @@ def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
     reader = can.BufferedReader()
     notifier = can.Notifier(listener, [reader])
     try:
-        out = _replay_cli(arnnc_can_run.out_dir, "-i", "socketcan", "-c", ch, "--out", tmp_path / "rep", "--rerun",
-                          "off")  # fmt: skip
+        # in this process (a rig process of its own would spend a minute of an emulated CPU on its imports)
+        status = main(["replay", str(arnnc_can_run.out_dir), "-i", "socketcan", "-c", ch, "--out",
+                       str(tmp_path / "rep"), "--rerun", "off"])  # fmt: skip
         notifier.stop()
         seen = []
         while (m := reader.get_message(0.0)) is not None:
@@ -691,7 +694,7 @@ def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
     finally:
         notifier.stop()
         listener.shutdown()
-    assert out.returncode == 0, out.stdout + out.stderr
+    assert status == 0, capsys.readouterr()
     rec = json.loads((tmp_path / "rep" / "record.json").read_text())
     assert rec["backend"]["interface"] == "socketcan" and rec["replay"]["mismatches"] == 0
     assert seen.count(0x100) == 1501
