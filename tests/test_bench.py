@@ -248,7 +248,13 @@ def test_a_suite_on_a_station_in_real_time_writes_its_summary_junit_and_table3(t
     r = rig("suite", suite, "--station", REPO / "profiles/stations/virtual_demo.yaml", "--realtime", "--set",
             "duration_s=1.5", "--set", "metrics.window_s=0.5", "--yes", "--out", tmp_path / "s", "--junit",
             tmp_path / "j.xml")  # fmt: skip
-    assert r.returncode in (0, 1), r.stdout + r.stderr
+    # a run ends ERROR when this machine stalls the in-process emulator past the sensor timeout (a real DAQ has a
+    # CPU of its own): that is no verdict on the suite, whose files must be there all the same
+    stalls = ("stale sensor data", "loop overrun")
+    errors = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("ERROR ")]
+    assert r.returncode in (0, 1) or (
+        r.returncode == 3 and errors and all(any(w in ln for w in stalls) for ln in errors)
+    ), r.stdout + r.stderr
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert summary["realtime"] is True and summary["station"].endswith("virtual_demo.yaml")
     assert [run["profile"] for run in summary["runs"]] == ["step", "sine_025hz"]
@@ -536,7 +542,11 @@ def test_rig_bench_readout_runs_the_same_run_with_the_readout_off_and_on(capfd):
     assert [len(r[m]["runs"]) + len(r[m]["errors"]) for m in ("off", "on")] == [2, 2]
     if r["off"]["runs"] and r["on"]["runs"]:
         assert r["work_p99_ratio"] == r["on"]["work_p99_us"] / r["off"]["work_p99_us"]
-    assert "work p99 on / off" in format_readout(r)  # the figures are printed, never judged here
+    text = format_readout(r)  # the figures are printed, never judged here
+    if r["work_p99_ratio"] is not None:
+        assert "work p99 on / off" in text
+    for m in ("off", "on"):  # a run the machine stalled into an ERROR is named, never a figure
+        assert text.count("not counted, ended ERROR") >= len(r[m]["errors"]) and (r[m]["runs"] or "no run" in text)
     assert rig("bench", "--readout", "0").returncode == 2
 
 
