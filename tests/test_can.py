@@ -22,6 +22,7 @@ from rig.drivers.can import protocol
 from rig.drivers.can.backend import CANBackend
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.plant.params import PlantParams
+from rig.profile.stations import station_of
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
@@ -359,19 +360,26 @@ def test_realtime_over_the_virtual_bus(tmp_path):
     assert loop["work_p50_us"] < 2000  # a sanity bound only; the figures come from rig bench --can
 
 
+@pytest.mark.kernel_can
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
 def test_socketcan_channel_with_the_emulator(tmp_path):
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
     prof = make_profile(SHORT_PROFILE, ONE_S)
+    # a SocketCAN channel may carry a real DAQ: lockstep only on a station that declares its plant simulated
+    st = tmp_path / "st.yaml"
+    st.write_text(f"name: kernel\nsimulated_plant: true\nbackend: {{interface: socketcan, channel: {ch}}}\n")
     res = run(
         RunRequest(
             prof,
             backend="can",
             out_dir=tmp_path / "r",
-            backend_options={"interface": "socketcan", "channel": ch, "emulator": True},
+            backend_options={"emulator": True},
+            station=station_of(st),
+            rerun="off",  # the recording is not what this checks (its sender costs minutes under emulation)
         )
     )
     assert res.outcome == "PASS", res.reason
+    assert res.record["backend"]["interface"] == "socketcan" and res.record["bench"]["plant"] == "simulated"
 
 
 # -- CAN options: checked before anything opens or any run directory exists (issue 12 item 7) --------------------
@@ -619,6 +627,30 @@ def test_replay_onto_a_named_channel_is_seen_by_a_listener(tmp_path, arnnc_can_r
     assert seen.count(0x080) == seen.count(0x100) == seen.count(0x200) - 1 == 1501  # + the safe command
 
 
+def test_the_emulator_heartbeats_while_other_frames_keep_arriving():
+    """Between runs a DAQ says it is there every 100 ms, whatever else is on the bus: a waiting rig's own heartbeat,
+    foreign traffic (cangen). The emulator once counted any frame as SYNC traffic and fell silent."""
+    import time
+
+    ch = f"emu-hb-{next(_ch)}"
+    emu = DaqEmulator({"interface": "virtual", "channel": ch}, PlantParams(), 1e-3, 100, 1, -0.05)
+    emu.start()
+    bus = can.Bus(interface="virtual", channel=ch)
+    codec = protocol.Codec.load()
+    heartbeats, foreign = 0, 0
+    try:
+        end = time.monotonic() + 5.0
+        while heartbeats < 3 and time.monotonic() < end:
+            bus.send(can.Message(arbitration_id=0x7FF, data=b"\x00" * 8, is_extended_id=False))  # every ~5 ms
+            foreign += 1
+            while (m := bus.recv(timeout=0.005)) is not None:
+                heartbeats += m.arbitration_id == codec.daq_hb.frame_id
+    finally:
+        bus.shutdown()
+        emu.stop()
+    assert heartbeats >= 3, f"{heartbeats} DAQ heartbeats in 5 s while {foreign} foreign frames arrived"
+
+
 def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run):
     ch = f"replay-live-{next(_ch)}"
     emu = DaqEmulator({"interface": "virtual", "channel": ch}, PlantParams(), 1e-3, 100, 1, -0.05)
@@ -640,19 +672,33 @@ def test_replay_refuses_a_channel_with_a_live_daq_on_it(tmp_path, arnnc_can_run)
     assert rep.record["backend"]["counts"]["frames_tx"] == 0  # not one SYNC or command went out
 
 
+@pytest.mark.kernel_can
 @pytest.mark.skipif(not os.environ.get("RIG_TEST_CAN_CHANNEL"), reason="set RIG_TEST_CAN_CHANNEL=vcan0 to run")
-def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run):
+def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run, capsys):
+    from rig.cli import main
+
     ch = os.environ["RIG_TEST_CAN_CHANNEL"]
-    listener = can.Bus(interface="socketcan", channel=ch)
+    # candump's way: read while the replay goes. A kernel socket that is read only afterwards holds what its
+    # receive buffer holds (~277 frames at Linux's default 212 kB) and drops the rest silently
+    # (the listener's buffer enlarged as the rig's are: in a busy guest its notifier thread can fall more than the
+    # default's ~277 frames behind the replay for a moment, and what is counted here is what the replay put out)
+    listener = protocol.open_bus({"interface": "socketcan", "channel": ch})
+    reader = can.BufferedReader()
+    notifier = can.Notifier(listener, [reader])
     try:
-        out = _replay_cli(arnnc_can_run.out_dir, "-i", "socketcan", "-c", ch, "--out", tmp_path / "rep", "--rerun",
-                          "off")  # fmt: skip
+        # in this process (a rig process of its own would spend a minute of an emulated CPU on its imports)
+        status = main(["replay", str(arnnc_can_run.out_dir), "-i", "socketcan", "-c", ch, "--out",
+                       str(tmp_path / "rep"), "--rerun", "off"])  # fmt: skip
+        notifier.stop()
         seen = []
-        while (m := listener.recv(timeout=0.0)) is not None:
+        while (m := reader.get_message(0.0)) is not None:
+            seen.append(m.arbitration_id)
+        while (m := listener.recv(timeout=0.0)) is not None:  # what came after the notifier's last read
             seen.append(m.arbitration_id)
     finally:
+        notifier.stop()
         listener.shutdown()
-    assert out.returncode == 0, out.stdout + out.stderr
+    assert status == 0, capsys.readouterr()
     rec = json.loads((tmp_path / "rep" / "record.json").read_text())
     assert rec["backend"]["interface"] == "socketcan" and rec["replay"]["mismatches"] == 0
     assert seen.count(0x100) == 1501

@@ -13,9 +13,7 @@ without hardware on python-can's ``virtual`` interface.
 
 from __future__ import annotations
 
-import configparser
 import itertools
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -23,189 +21,33 @@ from typing import Any
 import can
 import numpy as np
 
-from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
-from rig.drivers.base import Backend, RunSetup
+from rig.core.errors import BackendIOError, BackendStateError, BackendUnavailableError, InputError, SafetyTrip
+from rig.drivers.base import LIVE_STALE_TICKS, Backend, RunSetup
 from rig.drivers.can import protocol
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
+from rig.drivers.can.options import (
+    BUS_LOG,
+    BUS_LOG_NAMES,
+    LOG_FORMATS,
+    OFFSET_KEYS,
+    bus_log_name,
+    open_log_writer,
+    sensor_offsets,
+    validate_options,
+)
 from rig.drivers.sim import SimBackend
 
-BUS_LOG = "bus.log"
-#: bus.log formats by extension, as ``python -m can.logger -f`` chooses them (all read back by ``can.LogReader``)
-LOG_FORMATS = {".log": "candump -L (can-utils)", ".asc": "Vector ASC", ".blf": "Vector BLF"}
-BUS_LOG_NAMES = tuple(f"bus{ext}" for ext in LOG_FORMATS)
+__all__ = [
+    "BUS_LOG",
+    "BUS_LOG_NAMES",
+    "CANBackend",
+    "LOG_FORMATS",
+    "bus_log_name",
+    "open_log_writer",
+    "validate_options",
+]
 _check_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
-# python-can keys a profile's or station file's backend section may carry besides ours
-BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
-OPTION_KEYS = BUS_KEYS + ("emulator", "faults", "sensor_timeout_s", "config", "bus_log")
-MAX_SENSOR_TIMEOUT_S = 10.0
-_WHOLE_BPS = "expected a whole number of bit/s > 0"
-_NO_INTERFACE = (
-    "can backend: no interface; give -i/--interface (e.g. socketcan, virtual), a station file or a python-can config"
-)
-
-
-def _shown(v: Any, limit: int = 60) -> str:
-    r = repr(v)
-    return r if len(r) <= limit else r[: limit - 5] + "…" + r[-4:]
-
-
-def _config_sections(path: Any) -> tuple[list[str], set[str]]:
-    """The python-can config files that exist (the given one, else python-can's default places) and their
-    sections; raises InputError for a file that is missing or does not parse."""
-    parser = configparser.ConfigParser()
-    if path is not None:
-        p = Path(str(path)).expanduser()
-        if not p.is_file():
-            raise InputError(f"--can-config {path}: no such file (a python-can config file, e.g. ~/.canrc)")
-        files = [str(p)]
-    else:
-        files = [str(Path(f).expanduser()) for f in can.util.CONFIG_FILES if Path(f).expanduser().is_file()]
-    try:
-        parser.read(files)
-    except (configparser.Error, UnicodeDecodeError, OSError) as e:
-        where = files[0] if len(files) == 1 else ", ".join(files)
-        why = " ".join(str(e).split())[:160]
-        raise InputError(f"--can-config {where}: not a python-can config file ({why})") from None
-    return files, set(parser.sections())
-
-
-def bus_kwargs(options: dict[str, Any]) -> dict[str, Any]:
-    """Arguments for ``can.Bus`` from the options, through python-can's own config lookup (files, env, context);
-    raises InputError for a config file that is missing or does not parse, or a context it does not hold."""
-    given = {k: v for k, v in options.items() if k in BUS_KEYS and v is not None}
-    given.pop("receive_own_messages", None)
-    path = options.get("config")
-    if path is not None and not isinstance(path, (str, Path)):
-        raise InputError(f"--can-config (backend.config): expected a file name, got {_shown(path)}")
-    files, sections = _config_sections(path)
-    context = given.get("context")
-    if context is not None:
-        if not isinstance(context, str) or not context:
-            raise InputError(f"--can-context (backend.context): expected a section name, got {_shown(context)}")
-        if not files:
-            raise InputError(
-                f"--can-context {context}: no python-can config file to find it in (give --can-config FILE; "
-                f"python-can looks in {', '.join(can.util.CONFIG_FILES)})"
-            )
-        if context not in sections:
-            held = f"its sections: {', '.join(sorted(sections))}" if sections else "it has no sections"
-            raise InputError(f"--can-context {context}: no [{context}] section in {', '.join(files)}; {held}")
-    try:
-        cfg = can.util.load_config(path=path, config=given, context=context)
-    except can.CanInterfaceNotImplementedError as e:
-        if not given.get("interface"):
-            raise InputError(_NO_INTERFACE) from None
-        raise InputError(f"-i/--interface {_shown(given['interface'])}: {e}") from None
-    except (ValueError, TypeError, OSError) as e:
-        raise InputError(f"CAN configuration: {e}") from None
-    cfg.pop("context", None)
-    return cfg
-
-
-def bus_log_name(options: dict[str, Any]) -> str:
-    """The bus log's file name in the run directory (``bus_log`` option, default ``bus.log``): ``bus.`` and the
-    extension that chooses the format (:data:`LOG_FORMATS`) — fixed names, so that replay, ``rig recover`` and
-    ``--overwrite`` know a run's log. Raises InputError for any other name."""
-    name = options.get("bus_log", BUS_LOG)
-    if not isinstance(name, str) or name not in BUS_LOG_NAMES:
-        formats = ", ".join(f"bus{k} ({v})" for k, v in LOG_FORMATS.items())
-        raise InputError(f"--bus-log (backend.bus_log): expected one of {formats}, got {_shown(name)}")
-    return name
-
-
-def open_log_writer(path: Path, channel: Any) -> can.Listener:
-    """python-can's writer for ``path``'s format (by extension, as ``can.Logger`` chooses)."""
-    suffix = Path(path).suffix.lower()
-    if suffix == ".asc":
-        return can.ASCWriter(path, channel=1)
-    if suffix == ".blf":
-        return can.BLFWriter(path, channel=1)
-    return can.CanutilsLogWriter(path, channel=str(channel))
-
-
-def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
-    """Check the CAN options before anything opens; returns the arguments for ``can.Bus`` (python-can's config
-    lookup applied, the bitrate filled in). Raises InputError with the key named and what was expected."""
-    _check_keys(options)
-    _check_name_types(options)
-    _check_rig_options(options)
-    bus_log_name(options)
-    cfg = bus_kwargs(options)
-    _check_bus(cfg)
-    if period_s != 0.001:
-        raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
-    return cfg
-
-
-def _check_keys(options: dict[str, Any]) -> None:
-    bad_keys = [k for k in options if not isinstance(k, str)]
-    if bad_keys:
-        raise InputError(f"backend options: keys must be names, got {_shown(bad_keys[0])}")
-    unknown = sorted(set(options) - set(OPTION_KEYS))
-    if unknown:
-        raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
-
-
-def _check_name_types(options: dict[str, Any]) -> None:
-    """interface, channel, bitrate and data_bitrate as the command line would give them: never a collection, a
-    float or a boolean (python-can's lookup checks the rest)."""
-    for key in ("interface", "channel", "bitrate", "data_bitrate"):
-        v = options.get(key)
-        if not isinstance(v, (list, dict, tuple, set, float, bool)):
-            continue
-        if key == "bitrate":
-            raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(v)}")
-        if key == "data_bitrate":
-            raise InputError(f"backend.data_bitrate: {_WHOLE_BPS}, got {_shown(v)}")
-        raise InputError(
-            f"-{key[0]}/--{key} (backend.{key}): expected a name "
-            f"({'socketcan, virtual, pcan, …' if key == 'interface' else 'can0, vcan0, a virtual bus name'}), "
-            f"got {_shown(v)}"
-        )
-
-
-def _check_rig_options(options: dict[str, Any]) -> None:
-    """The rig's own keys: emulator, faults, sensor_timeout_s."""
-    if "emulator" in options and not isinstance(options["emulator"], bool):
-        raise InputError(f"backend.emulator: expected true or false, got {_shown(options['emulator'])}")
-    faults = options.get("faults")
-    if faults is not None and (not isinstance(faults, list) or not all(isinstance(f, str) for f in faults)):
-        raise InputError(f"backend.faults: expected a list of KIND@TICK[:N], got {_shown(faults)}")
-    if "sensor_timeout_s" in options:
-        t = options["sensor_timeout_s"]
-        ok = isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t)
-        if not ok or not 0.0 < t <= MAX_SENSOR_TIMEOUT_S:
-            raise InputError(
-                f"backend.sensor_timeout_s: expected seconds > 0 and <= {MAX_SENSOR_TIMEOUT_S:g} (how long a tick "
-                f"waits for its SENSOR frame), got {_shown(t)}"
-            )
-
-
-def _check_bus(cfg: dict[str, Any]) -> None:
-    """The bus python-can's lookup resolved: an interface, a channel, a whole bitrate (default 1 Mbit/s, set in
-    ``cfg``) at which the DBC's cyclic frames stay within the bus load limit."""
-    if not cfg.get("interface"):
-        raise InputError(_NO_INTERFACE)
-    channel = cfg.get("channel")
-    if channel is None or channel == "":
-        raise InputError("can backend: no channel; give -c/--channel (e.g. can0, vcan0)")
-    if not isinstance(channel, (str, int)) or isinstance(channel, bool):
-        shown = _shown(channel)
-        raise InputError(f"-c/--channel (backend.channel): expected a name such as can0 or vcan0, got {shown}")
-    bitrate = cfg.get("bitrate")
-    if bitrate is None:
-        bitrate = protocol.DEFAULT_BITRATE
-    if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
-        raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(bitrate)}")
-    load, per = protocol.bus_load(bitrate)
-    if load > protocol.MAX_BUS_LOAD:
-        detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
-        raise InputError(
-            f"bus load {load:.0%} of {bitrate / 1e3:g} kbit/s exceeds {protocol.MAX_BUS_LOAD:.0%} "
-            f"({detail}); use a faster bitrate (1 Mbit/s: {protocol.bus_load(1_000_000)[0]:.0%})"
-        )
-    cfg["bitrate"] = bitrate
 
 
 class CANBackend(Backend):
@@ -239,6 +81,7 @@ class CANBackend(Backend):
         timeout = self.options.get("sensor_timeout_s")
         self.timeout_s = float(default_timeout if timeout is None else timeout)
         self.bus_log = bus_log_name(self.options)
+        self.offsets = sensor_offsets(self.options)
         self.emulator_factory = emulator_factory
         self.emulator = None
         self.bus: can.BusABC | None = None
@@ -246,6 +89,9 @@ class CANBackend(Backend):
         self._log_written = False
         self._meas = np.zeros(3)
         self._ever_fresh = False
+        # a DAQ centres the valve and raises its watchdog bit after 10 ms without a command, and clears it on the
+        # first one: before this backend has sent a command the bit says nothing about this run
+        self._commanded = False
         self._cmd_counter = 0
         self._hb_counter = 0
         self._last_sensor_counter: int | None = None
@@ -266,6 +112,7 @@ class CANBackend(Backend):
             "foreign_frames": 0,
         }
         self.daq_status: dict[str, Any] = {}
+        self.last_sensor: dict[str, Any] = {}  # the last fresh SENSOR frame, decoded (status bits, counter)
 
     @classmethod
     def create(cls, setup: RunSetup) -> CANBackend:
@@ -303,6 +150,17 @@ class CANBackend(Backend):
             if not setup.options.get("emulator"):
                 raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
             parse_faults(setup.options["faults"])
+
+    @classmethod
+    def real_plant(cls, options: dict[str, Any]) -> bool:
+        """Every interface but python-can's ``virtual`` may carry a real DAQ (with ``--emulator`` too: a real DAQ
+        on the same bus would act on the commands); on the virtual bus every node lives in this process."""
+        return validate_options(options, 1e-3)["interface"] != "virtual"
+
+    @classmethod
+    def external_plant(cls, options: dict[str, Any]) -> bool:
+        """The DAQ (real, or ``rig daq-emulator``) outlives the run, unless it is the emulator in this process."""
+        return not options.get("emulator")
 
     @classmethod
     def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
@@ -343,7 +201,7 @@ class CANBackend(Backend):
                 break
             if not self.realtime:
                 self._stamp(msg)
-            self._log_msg(msg)
+            self._log_received(msg)
             if msg.arbitration_id == hb and not msg.is_error_frame:
                 self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
                 return
@@ -390,6 +248,12 @@ class CANBackend(Backend):
         if self._log is not None:
             self._log.on_message_received(msg)
 
+    def _log_received(self, msg: can.Message) -> None:
+        # "R" in bus.log: python-can's SocketCAN marks a frame from any socket of this host as sent (MSG_DONTROUTE),
+        # so on a vcan every frame of an external emulator would read as the rig's own
+        msg.is_rx = True
+        self._log_msg(msg)
+
     def _send(self, msg: can.Message) -> None:
         msg.is_rx = False  # "T" in bus.log
         self._stamp(msg)  # before sending: the answers it provokes come later in the log
@@ -412,14 +276,16 @@ class CANBackend(Backend):
             return self._hold_stale(tick)
         self._consecutive_stale = 0
         self._ever_fresh = True
-        if fresh["status_watchdog"]:
+        self.last_sensor = fresh
+        if fresh["status_watchdog"] and self._commanded:
             raise SafetyTrip(
                 f"DAQ watchdog: SENSOR (0x{self.codec.sensor.frame_id:03X}) on {self.where} reports the valve "
                 f"centred after missing commands, at tick {tick}"
             )
-        self._meas[0] = fresh["position_mm"] * 1e-3
-        self._meas[1] = fresh["pa_kpa"] * 1e3
-        self._meas[2] = fresh["pb_kpa"] * 1e3
+        off = self.offsets
+        self._meas[0] = fresh["position_mm"] * 1e-3 - off[0]
+        self._meas[1] = fresh["pa_kpa"] * 1e3 - off[1]
+        self._meas[2] = fresh["pb_kpa"] * 1e3 - off[2]
         return self._meas
 
     def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
@@ -439,7 +305,7 @@ class CANBackend(Backend):
             self.counts["frames_rx"] += 1
             if not self.realtime:
                 self._stamp(msg)
-            self._log_msg(msg)
+            self._log_received(msg)
             if msg.is_error_frame:
                 self._on_error_frame(msg)
             elif msg.arbitration_id == sensor_id:
@@ -489,6 +355,8 @@ class CANBackend(Backend):
                 f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
             )
         self.counts["stale_ticks"] += 1
+        if self.live_counters is not None:
+            self.live_counters[LIVE_STALE_TICKS] = self.counts["stale_ticks"]
         self._consecutive_stale += 1
         if self._consecutive_stale >= self.stale_limit:
             raise SafetyTrip(
@@ -507,9 +375,20 @@ class CANBackend(Backend):
     def _write(self, u_v: float) -> None:
         self._cmd_counter = (self._cmd_counter + 1) & 0xF
         self._send(self.codec.cmd_msg(u_v, self._cmd_counter))
+        self._commanded = True
         if self._tick % 100 == 0:
             self._hb_counter = (self._hb_counter + 1) & 0xF
             self._send(self.codec.rig_hb_msg(2 if self.state == "armed" else 1, self._hb_counter))
+
+    def hold_disabled(self) -> None:
+        """Send VALVE_CMD with the valve centred (5.0 V) and *disabled*, allowed while open and not armed: it keeps
+        the DAQ's command watchdog satisfied while nothing may move (``rig daq ping``, ``rig daq zero``). The DAQ
+        applies its safe centre, whatever the command's value."""
+        if self.state == "closed":
+            raise BackendStateError(f"{self.name}: hold_disabled() while closed")
+        self._cmd_counter = (self._cmd_counter + 1) & 0xF
+        self._send(self.codec.cmd_msg(self.safe_command(), self._cmd_counter, enable=False))
+        self._commanded = True
 
     def artifacts(self) -> list[str]:
         return [self.bus_log] if self._log_written else []
@@ -537,6 +416,8 @@ class CANBackend(Backend):
             "counts": dict(self.counts),
             "daq_status": dict(self.daq_status),
         }
+        if any(self.offsets):
+            d["sensor_offsets"] = dict(zip(OFFSET_KEYS, self.offsets, strict=True))
         if self.emulator is not None:
             d["emulator"] = self.emulator.describe()
         return d

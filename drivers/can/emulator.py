@@ -93,6 +93,7 @@ class DaqEmulator:
         self._last_valid_cmd_tick = 0
         self._last_cmd_counter: int | None = None
         self.watchdog = False
+        self.valve_enabled = False  # the last valid command's enable bit (cleared by the watchdog): SENSOR's status
         self.watchdog_trips = 0
         self.rx_errors = 0
         self.cmd_counter_jumps = 0
@@ -137,6 +138,7 @@ class DaqEmulator:
             if not self.watchdog:
                 self.watchdog_trips += 1
             self.watchdog = True
+            self.valve_enabled = False
             self.u_v = self.sim.safe_command()
             self.sim.write(self.u_v)
         meas = self.sim.read(min(tick, self.sim.n_ticks))
@@ -149,10 +151,13 @@ class DaqEmulator:
             if self._stuck_x is None:
                 self._stuck_x = x
             x = self._stuck_x
-        ctr = tick + (5 if self._active("counter", tick) else 0)
+        # the DBC's rule: the SYNC counter mod 16 (not this emulator's own tick count, which starts at whatever
+        # counter the first SYNC it ever saw carried: a rig that restarts, or pings, mid-count)
+        ctr = counter + (5 if self._active("counter", tick) else 0)
         frame = self.codec.sensor_msg(
-            x, meas[1], meas[2], ctr, watchdog=self.watchdog, corrupt=bool(self._active("checksum", tick))
-        )
+            x, meas[1], meas[2], ctr, watchdog=self.watchdog, valve_enabled=self.valve_enabled,
+            corrupt=bool(self._active("checksum", tick)),
+        )  # fmt: skip
         if not self._active("drop", tick):
             delay = self._active("delay", tick)
             if delay:
@@ -183,6 +188,7 @@ class DaqEmulator:
         self._last_cmd_counter = d["counter"]
         self._last_valid_cmd_tick = max(self.tick, 0)
         self.watchdog = False
+        self.valve_enabled = bool(d["enable"])
         self.u_v = d["u_v"] if d["enable"] else self.sim.safe_command()
         self.sim.write(self.u_v)
 
@@ -207,26 +213,30 @@ class DaqEmulator:
                     os.sched_setaffinity(0, cpus - {max(cpus)})
             except (AttributeError, OSError):
                 pass
+        sync_id = self.codec.sync.frame_id
         try:
             while not self._stop.is_set():
                 msg = self.bus.recv(timeout=0.02)
                 now = time.monotonic()
                 if msg is None:
                     self._idle.set()
-                    if now - last_rx > 0.1 and now - last_hb > 0.1:  # no SYNC traffic: free-running heartbeat
-                        self.bus.send(
-                            self.codec.daq_hb_msg(
-                                0 if self.tick < 0 else 2 if self.watchdog else 1,
-                                int(now * 10),
-                                self.watchdog_trips,
-                                self.rx_errors,
-                            )
+                elif msg.arbitration_id == sync_id:
+                    last_rx = now
+                # no SYNC for 100 ms: a free-running heartbeat, whatever else is on the bus (a rig's own heartbeat
+                # waiting for this one, foreign traffic) — any frame counted here kept a waiting rig from seeing one
+                if (msg is None or msg.arbitration_id != sync_id) and now - last_rx > 0.1 and now - last_hb > 0.1:
+                    self.bus.send(
+                        self.codec.daq_hb_msg(
+                            0 if self.tick < 0 else 2 if self.watchdog else 1,
+                            int(now * 10),
+                            self.watchdog_trips,
+                            self.rx_errors,
                         )
-                        last_hb = now
-                    continue
-                last_rx = now
-                for out in self.handle(msg):
-                    self.bus.send(out)
+                    )
+                    last_hb = now
+                if msg is not None:
+                    for out in self.handle(msg):
+                        self.bus.send(out)
         except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's staleness trip
             self.error = e
 

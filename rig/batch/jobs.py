@@ -68,11 +68,14 @@ def execute(
     overwrite: bool = False,
     announce: Optional[Announce] = None,
     not_started: str = NOT_STARTED,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> Ran:
     """Make the profile and run it; never raises. A signal while the profile is made stops it before it begins
     (ABORTED with ``not_started`` as the reason, no record); anything raised is ERROR with its type and message. A
     signal after the run's record was complete, before this returns, is in :attr:`Ran.held_signals`: it cannot
-    turn a finished run into one that never started (main thread: signals are held throughout)."""
+    turn a finished run into one that never started (main thread: signals are held throughout).
+    ``run_options``: where the run goes (:class:`~rig.run.plan.RunRequest`'s backend, backend_options, station,
+    realtime, readout), as the command line chose it for every run of the batch."""
     t0 = time.perf_counter()
     with held() as stop:
         try:
@@ -82,7 +85,7 @@ def execute(
             res = run(
                 RunRequest(
                     prof, controller=controller, seed=seed, out_dir=out_dir, rerun=rerun, overwrite=overwrite,
-                    announce=announce,
+                    announce=announce, **(run_options or {}),
                 )
             )  # fmt: skip
         except KeyboardInterrupt:  # off the main thread no signal is held, and none raises there either: a safeguard
@@ -125,6 +128,7 @@ def suite_job(
     rerun: str = "save",
     overwrite: bool = False,
     plant_overlay: PlantOverlay | None = None,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """One case of a suite (in a worker of :mod:`rig.batch.pool`, or in this process): the profile file loaded
     with the overrides, run into ``out_dir``; returns its :func:`suite_row`, never raises. Starts nothing once the
@@ -135,7 +139,7 @@ def suite_job(
             return suite_row(Path(profile_path).stem, controller, Ran(Outcome.ABORTED, NOT_STARTED, 0.0), out_dir)
         ran = execute(
             lambda: load_profile(profile_path, overrides, plant_overlay=plant_overlay),
-            controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite,
+            controller, seed, Path(out_dir), rerun=rerun, overwrite=overwrite, run_options=run_options,
         )  # fmt: skip
         ran.held_signals += late.since_nested()
         if ran.outcome == Outcome.ABORTED or ran.held_signals:

@@ -86,11 +86,13 @@ def load_suite(path: str | Path, overrides: tuple[str, ...] = (), plant_overlay:
 
 
 def case_args(
-    suite: Suite, profile: Profile, controller: str, out_dir: Path, seed: Optional[int], rerun: str, overwrite: bool
-) -> tuple:
+    suite: Suite, profile: Profile, controller: str, out_dir: Path, seed: Optional[int], rerun: str, overwrite: bool,
+    run_options: Optional[dict[str, Any]] = None,
+) -> tuple:  # fmt: skip
     """The arguments of :func:`~rig.batch.jobs.suite_job` for one case, whose run goes to ``out_dir/PROFILE_CTL``."""
     run_dir = out_dir / f"{profile.name}_{safe_name(controller)}"
-    return (profile.source, suite.overrides, controller, seed, str(run_dir), rerun, overwrite, suite.plant_overlay)
+    return (profile.source, suite.overrides, controller, seed, str(run_dir), rerun, overwrite, suite.plant_overlay,
+            run_options)  # fmt: skip
 
 
 def run_suite(
@@ -103,10 +105,12 @@ def run_suite(
     rerun: str = "save",
     overwrite: bool = False,
     junit: Optional[Path] = None,
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` and the ``junit`` file, then (for the
     paper's cases) ``table3.md`` and figures into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what
-    finished. A report stage that fails (a figure) is listed in ``report_errors``; it never costs the summaries."""
+    finished. A report stage that fails (a figure) is listed in ``report_errors``; it never costs the summaries.
+    ``run_options``: where every run goes (a station, CAN options, real time: :func:`~rig.batch.jobs.execute`)."""
     out_dir = Path(out_dir)
     mark = signals_seen()
     # from the moment the suite's directory exists until its summaries are written a signal is noted (and acted on
@@ -131,13 +135,13 @@ def run_suite(
             bar.set_postfix_str(f"{row['profile']} × {row['controller']}: {row['outcome']}")
             bar.update(1)
 
-        args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite) for p, c in cases]
+        args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite, run_options) for p, c in cases]
         try:
             interrupted = run_jobs(suite_job, args, jobs, on_row)
         finally:
             bar.close()
         by = first_signal_since(mark) if interrupted else None  # None: a worker died
-        summary = _summary(suite, controllers, seed, started, t0, cases, rows, interrupted, by)
+        summary = _summary(suite, controllers, seed, started, t0, cases, rows, interrupted, by, run_options)
         _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
     if late and summary["interrupted_by"] is None:  # it came after every run had ended: the suite stops here
         summary["interrupted_by"] = first_signal_since(mark)
@@ -163,6 +167,7 @@ def _summary(
     rows: list[dict],
     interrupted: bool,
     interrupted_by: Optional[str],
+    run_options: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """The suite's summary of ``rows`` (sorted into the order of ``cases``)."""
     order = {(p.name, c): i for i, (p, c) in enumerate(cases)}
@@ -173,6 +178,7 @@ def _summary(
         "controllers": controllers,
         "seed": seed,
         "overrides": list(suite.overrides),
+        **_where(run_options),
         "started_utc": started,
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
@@ -190,6 +196,14 @@ def _write_summaries(summary: dict, out_dir: Path, junit: Optional[Path]) -> Non
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
     if junit is not None:
         write_junit(summary, junit)
+
+
+def _where(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
+    """The summary's word on where the runs went: the station file and real time, when a command line chose them."""
+    if not run_options:
+        return {}
+    st = run_options.get("station")
+    return {"station": None if st is None else st.path, "realtime": bool(run_options.get("realtime"))}
 
 
 def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:

@@ -26,9 +26,11 @@ from rig.cli import (
     check,
     compare,
     completion,
+    daq,
     emulator,
     export,
     identify,
+    jog,
     plot,
     recover,
     report,
@@ -48,7 +50,7 @@ from rig.run.interrupts import first_signal, forget_signals, note_signal
 #: the command modules, in --help order
 COMMANDS = (
     run, suite, study, campaign, tune, identify, show, plot, compare, export, report, catalog, check, recover, view,
-    emulator, bench, completion,
+    emulator, daq, jog, bench, completion,
 )  # fmt: skip
 
 
