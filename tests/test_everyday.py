@@ -130,7 +130,8 @@ def test_plot_of_a_can_run_has_no_truth_and_no_empty_network_panels(can_run, tmp
 def test_rig_plot_overlays_runs_and_marks_a_trip(sim_run, tmp_path, capsys):
     prof = make_profile(SHORT_PROFILE + "safety: {x_limit_m: 0.03}\n", [*QUICK, "reference.phase_rad=0"])
     trip = run(RunRequest(prof, controller="baseline", out_dir=tmp_path / "trip", rerun="off"))
-    assert trip.outcome == "ERROR" and trip.record["loop"]["ticks"] > 100  # trips part way
+    assert trip.outcome == "FAIL" and trip.record["ended_by"] == "interlock"  # the controller's trip (exit 1)
+    assert trip.record["loop"]["ticks"] > 100  # trips part way
     out = tmp_path / "o.png"
     assert main(["plot", str(sim_run.out_dir), str(trip.out_dir), "-o", str(out), "--range", "0:2"]) == 0
     assert out.exists() and "panels (position, error" in capsys.readouterr().out
@@ -379,7 +380,8 @@ def test_compare_against_a_run_that_stopped_early_is_a_regression(baseline_runs,
     a = baseline_runs[0]
     prof = make_profile(SHORT_PROFILE + "safety: {x_limit_m: 0.03}\n", [*QUICK, "reference.phase_rad=0"])
     trip = run(RunRequest(prof, controller="baseline", seed=5, out_dir=tmp_path / "trip", rerun="off"))
-    assert trip.outcome == "ERROR" and trip.record["metrics"]["s1rms_mm"] is None
+    assert trip.outcome == "FAIL" and trip.record["ended_by"] == "interlock"
+    assert trip.record["metrics"]["s1rms_mm"] is None
     assert main(["compare", str(a.out_dir), str(trip.out_dir), "--no-plot"]) == 1
     assert "missing in B" in capsys.readouterr().out
     assert main(["compare", str(trip.out_dir), str(a.out_dir), "--no-plot"]) == 2  # nothing to compare against
