@@ -145,6 +145,11 @@ def test_suite_with_jobs_and_junit(tmp_path, short_file):
     assert ts.find("testcase[@classname='rig.t.short2']/failure").get("message").startswith("s1rms_mm = ")
     assert "short2" in r.stdout and "FAIL" in r.stdout
     assert "MB written" in r.stdout  # how much it wrote
+    # stderr is not a terminal here: one plain line per finished run, no progress bar's carriage returns
+    assert "\r" not in r.stderr and "\x1b" not in r.stderr
+    done = [line for line in r.stderr.splitlines() if line.startswith("rig: suite t: ")]
+    assert [d.split(" (")[0] for d in done] == ["rig: suite t: 1/2 runs", "rig: suite t: 2/2 runs"], r.stderr
+    assert any("short2 × baseline: FAIL" in d for d in done)
     assert not (tmp_path / "out" / "short_baseline" / "run.rrd").exists()  # suites record Rerun only on request
 
 

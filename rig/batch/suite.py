@@ -23,10 +23,10 @@ from typing import Any, Literal, Optional
 
 from pydantic import Field
 from tabulate import tabulate
-from tqdm import tqdm
 
 from rig.batch.jobs import suite_job
 from rig.batch.pool import run_jobs
+from rig.batch.progress import progress_bar
 from rig.batch.table3 import write_paper_report
 from rig.core.errors import ProfileError
 from rig.core.formats import fmt_number
@@ -121,7 +121,7 @@ def run_suite(
         rows: list[dict] = []
         t0 = time.perf_counter()
         started = records.utc_now()
-        bar = tqdm(
+        bar = progress_bar(
             total=len(cases),
             desc=f"suite {suite.spec.name}",
             unit="run",

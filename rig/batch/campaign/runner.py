@@ -12,8 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-from tqdm import tqdm
-
 from rig.batch.campaign.cluster import ClusterInfo, describe_workers, open_client, prepare_workers
 from rig.batch.campaign.report import write_figures, write_summary
 from rig.batch.campaign.rows import RowLog, read_rows, rows_table
@@ -21,6 +19,7 @@ from rig.batch.campaign.spec import DONE, PARQUET, PLAN_JSON, ROWS_LOG, RUNS_DIR
 from rig.batch.campaign.sweep import Campaign
 from rig.batch.campaign.worker import run_point
 from rig.batch.jobs import announce_stderr, task_row
+from rig.batch.progress import progress_bar
 from rig.core.errors import Aborted, InputError
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status
@@ -252,7 +251,7 @@ def _execute(
     futures = client.map(run_point, todo, key=[f"rig-run-{t['key']}-{token}" for t in todo], pure=False, retries=0)
     by_key = {f.key: t for f, t in zip(futures, todo, strict=True)}
     counts = dict.fromkeys(OUTCOMES, 0)
-    bar = tqdm(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
+    bar = progress_bar(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True, smoothing=0.1)  # fmt: skip
     last_checkpoint = time.monotonic()
     pending = set(futures)
@@ -289,7 +288,7 @@ def run_here(
     ``done.interrupted``."""
     log = RowLog(out_dir / ROWS_LOG)
     counts = dict.fromkeys(OUTCOMES, 0)
-    bar = tqdm(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
+    bar = progress_bar(total=len(todo), desc=f"campaign {campaign.spec.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)  # fmt: skip
     t_run = time.perf_counter()
     last_checkpoint = time.monotonic()

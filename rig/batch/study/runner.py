@@ -12,10 +12,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from rig.batch.jobs import suite_job
 from rig.batch.pool import run_jobs
+from rig.batch.progress import progress_bar
 from rig.batch.study.ranking import analyse
 from rig.batch.study.report import readings_markdown
 from rig.batch.study.signature import signature
@@ -183,7 +183,9 @@ def run_study(
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []
     interrupted = False
-    bar = tqdm(total=len(tasks), desc=f"study {study.spec.name}", unit="run", file=sys.stderr, disable=not progress)
+    bar = progress_bar(
+        total=len(tasks), desc=f"study {study.spec.name}", unit="run", file=sys.stderr, disable=not progress
+    )
     runs_dir = out_dir / "runs"
 
     def args_of(t: Task) -> tuple:

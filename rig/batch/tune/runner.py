@@ -37,12 +37,12 @@ from typing import Any, Optional
 
 import numpy as np
 import pyarrow as pa
-from tqdm import tqdm
 
 from rig.batch.campaign.cluster import open_client, prepare_workers
 from rig.batch.campaign.rows import RowLog
 from rig.batch.campaign.worker import run_point
 from rig.batch.jobs import announce_stderr, task_row
+from rig.batch.progress import progress_bar
 from rig.batch.tune.report import summary_markdown, write_best
 from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, trial_tasks
 from rig.core.errors import Aborted, InputError
@@ -192,7 +192,7 @@ def _studies_here(
         dists = {k: ps.distribution() for k, ps in tune.spaces[ctl].items()}
         done = sum(1 for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE)
         remaining = max(0, n_trials - done)
-        bar = tqdm(total=remaining, desc=f"tune {ctl}", unit="trial", file=sys.stderr, disable=not progress,
+        bar = progress_bar(total=remaining, desc=f"tune {ctl}", unit="trial", file=sys.stderr, disable=not progress,
                    dynamic_ncols=True)  # fmt: skip
         try:
             for _ in range(remaining):
@@ -317,7 +317,7 @@ def _optimise(
         announce(f"{ctl}: the study has {done} complete trials already")
         return False
     token = uuid.uuid4().hex[:8]
-    bar = tqdm(
+    bar = progress_bar(
         total=remaining, desc=f"tune {ctl}", unit="trial", file=sys.stderr, disable=not progress, dynamic_ncols=True
     )
     flight: dict[int, dict[str, Any]] = {}
