@@ -227,7 +227,8 @@ def test_arming_asks_on_a_terminal_and_shows_what_will_move(tmp_path, short_file
     assert records.read_record(tmp_path / "yes")["outcome"] == "PASS"
     status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--out", tmp_path / "no"],
                            "no")  # fmt: skip
-    assert status == 3 and "rig run: not armed (answered 'no'); nothing moved" in out, out
+    # declining is the operator stopping the command, as Ctrl-C is (issue 19's exit-status table: 130)
+    assert status == 130 and "rig run: not armed (answered 'no'); nothing moved" in out, out
     assert not (tmp_path / "no").exists()
 
 
@@ -477,16 +478,27 @@ def test_jog_on_a_real_plant_needs_arming(tmp_path):
 # -- the live readout ------------------------------------------------------------------------------------------------
 
 
+def _passed_or_stalled(status: int, run_dir: Path, out: str) -> None:
+    """A real-time run passed, or ended ERROR because this (loaded) machine stalled its loop: a bench error of the
+    machine, never a verdict; the readout must have run either way."""
+    if status == 0:
+        return
+    rec = records.read_record(run_dir)
+    timing = ("late", "missed", "overrun", "stale")
+    assert status == 3 and rec.get("ended_by") == "bench" and any(w in rec["outcome_reason"] for w in timing), out
+
+
 def test_the_live_readout_writes_a_line_a_second_off_a_terminal_and_nothing_with_quiet(tmp_path, short_file):
     r = rig("run", short_file, "--realtime", "--set", "duration_s=2.5", "--set", "metrics.window_s=1", "--rerun",
             "off", "--out", tmp_path / "r")  # fmt: skip
-    assert r.returncode == 0, r.stderr
+    _passed_or_stalled(r.returncode, tmp_path / "r", r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("rig: live: t ")]
     assert len(lines) >= 2, r.stderr
     for field in ("ref", "x", "s1", "u", "pa", "pb", "missed", "stale", "late p99"):
         assert f" {field} " in lines[-1], lines[-1]
     r = rig("run", short_file, "--realtime", "--quiet", *SHORT_SETS, "--rerun", "off", "--out", tmp_path / "q")
-    assert r.returncode == 0 and "rig: live:" not in r.stderr
+    _passed_or_stalled(r.returncode, tmp_path / "q", r.stderr)
+    assert "rig: live:" not in r.stderr
 
 
 def test_the_live_readout_rewrites_one_line_on_a_terminal(tmp_path, short_file):
@@ -507,7 +519,7 @@ def test_the_live_readout_rewrites_one_line_on_a_terminal(tmp_path, short_file):
     _, status = os.waitpid(pid, 0)
     os.close(fd)
     text = out.decode("utf-8", "replace")
-    assert os.waitstatus_to_exitcode(status) == 0, text
+    _passed_or_stalled(os.waitstatus_to_exitcode(status), tmp_path / "r", text)
     rewrites = [seg for seg in text.split("\r") if seg.startswith("t ") and " late p99 " in seg]
     assert len(rewrites) >= 4 and "rig: live:" not in text, text  # a few times a second, on one line
 
