@@ -16,6 +16,7 @@ from rig.batch.suite import (
 )
 from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import EPILOG_EXIT, add_bench_args, add_run_args, command_line_overrides, plant_overlay, run_options
+from rig.cli.junit import add_junit_arg
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
@@ -39,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("--controllers", metavar="A,B,C", help="controllers to run (default: the suite's list)")
     p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
-    p.add_argument("--junit", metavar="FILE", type=Path, help="also write a JUnit XML report")
+    add_junit_arg(p, "a case per run; FAIL a failure, ERROR an error, what an interrupt cut off skipped")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier suite (and its runs) in --out")
     p.add_argument(
@@ -88,12 +89,6 @@ def _check_args(a: argparse.Namespace) -> None:
         raise InputError(f"--jobs: must be >= 1, got {a.jobs}")
     if a.seed is not None and a.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {a.seed}")
-    if a.junit is not None:
-        if a.junit.is_dir():
-            raise InputError(f"--junit {a.junit}: is a directory; give a file name such as {a.junit / 'junit.xml'}")
-        parent = next((p for p in a.junit.absolute().parents if p.exists()), None)
-        if parent is None or not parent.is_dir():
-            raise InputError(f"--junit {a.junit}: its directory cannot be created ({parent} is not a directory)")
 
 
 def _controllers(a: argparse.Namespace, suite: Suite) -> list[str]:

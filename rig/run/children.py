@@ -95,3 +95,12 @@ def start_child() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent()
     keep_off_loop_cpu()
+
+
+def report_failed(ready_q, error: BaseException) -> None:
+    """Tell the rig, over the child's start queue, that the child failed (``("failed", "Type: message")``); the rig
+    runs on without it. A queue that is gone already (the rig ended) is no error of the child's."""
+    try:
+        ready_q.put(("failed", f"{type(error).__name__}: {error}"))
+    except Exception:  # noqa: BLE001
+        pass

@@ -33,7 +33,7 @@ from rig.core.metrics import percentile_us
 from rig.record import files as records
 from rig.record.schema import EndedBy, Event, Outcome, RunRecord
 from rig.run.buffers import Buffers
-from rig.run.children import signals_ignored_by_children, start_child
+from rig.run.children import report_failed, signals_ignored_by_children, start_child
 from rig.run.layout import SignalLayout
 
 JOURNAL_FILE = records.JOURNAL_FILE
@@ -116,10 +116,7 @@ def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
         ready_q.put(("ready", None))
         stream.follow(stop_evt, final_rows)
     except Exception as e:  # noqa: BLE001 - reported to the rig, which keeps running without a journal
-        try:
-            ready_q.put(("failed", f"{type(e).__name__}: {e}"))
-        except Exception:  # noqa: BLE001
-            pass
+        report_failed(ready_q, e)
     finally:
         if stream is not None:
             stream.close()

@@ -23,7 +23,7 @@ import numpy as np
 
 from rig.drivers.base import LIVE_STALE_TICKS
 from rig.run.buffers import Buffers
-from rig.run.children import start_child
+from rig.run.children import report_failed, start_child
 from rig.run.layout import SignalLayout
 
 #: how often the line is rewritten on a terminal (s)
@@ -85,10 +85,7 @@ def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
         if tty:
             _write(fd, f"\r{format_row(buf, layout, buf.finished_rows(rows))}\x1b[K\n")
     except Exception as e:  # noqa: BLE001 - reported to the rig, which runs on without a readout
-        try:
-            ready_q.put(("failed", f"{type(e).__name__}: {e}"))
-        except Exception:  # noqa: BLE001
-            pass
+        report_failed(ready_q, e)
     finally:
         if buf is not None:
             buf.release()
