@@ -17,7 +17,8 @@ a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops
 * faults: issue 19's items 1-9 (``scripts/adversarial_faults.py``): a grid too large to plan, a suite with a tick-0
   run, a full disk then ``rig recover``, bad scheduler addresses, SIGSTOP stalls of a real-time run, a torn row log,
   and ``--trials`` signal trials each: Ctrl-C to the process group of a starting ``--realtime --rerun save`` run,
-  two SIGTERMs to a starting ``suite --jobs 2``, Ctrl-C to a suite at a random moment;
+  two SIGTERMs to a starting ``suite --jobs 2``, Ctrl-C to a suite at a random moment, SIGTERM then kill -9 to
+  a starting campaign;
 * load: ``make test`` N times in a row with two busy loops on both cores.
 
 ``make test-slow`` runs a bounded set (``tests/test_adversarial.py``, marked slow).

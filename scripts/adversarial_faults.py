@@ -148,7 +148,8 @@ def bad_addresses(tmp: Path) -> list[Check]:
 
 def startup_signals(rng: random.Random, n: int, tmp: Path) -> list[Check]:
     """6: Ctrl-C to the process group of a --realtime --rerun save run as it starts; SIGTERM (twice, 0.15 s apart)
-    to a suite whose workers start."""
+    to a suite whose workers start; SIGTERM to a campaign as its cluster starts (11: and kill -9 leaves no leaked
+    semaphore warning)."""
     fails = []
     for i in range(n):
         out = tmp / f"rt_{i}"
@@ -177,6 +178,24 @@ def startup_signals(rng: random.Random, n: int, tmp: Path) -> list[Check]:
         if p.returncode != 143 or not (out / "summary.json").exists() or running or not _no_traceback(err):
             fails.append(f"suite {i}: exit {p.returncode}, RUNNING {running}, {err.strip()[-200:]}")
     results.append((f"6  SIGTERM twice to {n} suites --jobs 2 as they start", not fails, "; ".join(fails)))
+    fails = []
+    for i in range(n):  # SIGTERM as the cluster starts, its workers load or its first runs go; then kill -9
+        out = tmp / f"ct_{i}"
+        p = _popen("campaign", REPO / "smoke.yaml", "--workers", "2", "--out", out)
+        _wait_for(lambda out=out: (out / "campaign.json").exists(), 120)
+        time.sleep(rng.uniform(0.0, 2.5))
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=180)
+        if p.returncode not in (0, 143) or not (out / "summary.json").exists() or not _no_traceback(err):
+            fails.append(f"campaign {i}: exit {p.returncode}, {err.strip()[-200:]}")
+        out = tmp / f"ck_{i}"
+        p = _popen("campaign", REPO / "smoke.yaml", "--workers", "2", "--out", out)
+        _wait_for(lambda out=out: (out / "rows.jsonl").exists() and (out / "rows.jsonl").stat().st_size > 0, 120)
+        p.send_signal(signal.SIGKILL)
+        _, err = p.communicate(timeout=180)
+        if "leaked semaphore" in err or not _no_traceback(err):
+            fails.append(f"campaign {i} after kill -9: {err.strip()[-200:]}")
+    results.append((f"6  SIGTERM, then kill -9, to {n} campaigns as they start", not fails, "; ".join(fails)))
     return results
 
 

@@ -484,6 +484,92 @@ def test_the_best_trial_is_named_by_its_number_and_the_count_of_complete_trials_
     assert text == "trial #10 (numbered from 0; 7 of 12 trials complete)"
 
 
+def test_recover_says_why_a_finished_run_has_nothing_to_recover(tmp_path):
+    d, f = tmp_path / "r", tmp_path / "short.yaml"
+    f.write_text(SHORT_PROFILE)
+    assert rig("run", f, "--rerun", "off", "--out", d).returncode == 0
+    assert "nothing to recover: the run finished (PASS) and its signals.parquet is there" in rig("recover", d).stdout
+    (d / records.SIGNALS_FILE).unlink()
+    (d / JOURNAL_FILE).write_bytes(b"")  # the disk filled before the journal's first write
+    out = rig("recover", d).stdout
+    assert "nothing to recover: the run finished (PASS); its journal holds no row" in out, out
+
+
+def test_rerun_sdk_sink_messages_are_errors_only_unless_the_user_sets_rust_log():
+    code = "import os, rig.run.telemetry; print(os.environ['RUST_LOG'])"
+    env = {k: v for k, v in __import__("os").environ.items() if k != "RUST_LOG"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True).stdout
+    assert out.strip() == "warn,re_sdk::log_sink=error"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**env, "RUST_LOG": "debug"}).stdout  # fmt: skip
+    assert out.strip() == "debug"
+
+
+def test_kill_9_of_a_campaign_leaves_no_leaked_semaphore_warning_and_nothing_in_dev_shm(tmp_path):
+    import os
+    import signal
+
+    shm_before = set(os.listdir("/dev/shm")) if os.path.isdir("/dev/shm") else set()
+    out = tmp_path / "c"
+    p = subprocess.Popen([sys.executable, "-m", "rig", "campaign", REPO / "smoke.yaml", "--workers", "2", "--out", out],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    end = time.monotonic() + 240
+    rows = out / "rows.jsonl"
+    while time.monotonic() < end and p.poll() is None:  # a row: the cluster is up, its workers hold their semaphores
+        if rows.exists() and rows.stat().st_size:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    _, err = p.communicate(timeout=120)  # returns once every child holding stderr (workers, tracker) is gone
+    assert p.returncode == -9
+    assert "leaked semaphore" not in err and "Traceback" not in err, err
+    if shm_before or os.path.isdir("/dev/shm"):
+        assert not {n for n in set(os.listdir("/dev/shm")) - shm_before if n.startswith("sem.")}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 6. a signal while a campaign's workers load is an interrupt, not "the workers cannot run the rig"
+
+
+def test_an_interrupt_while_the_workers_load_is_an_interrupt_not_a_worker_error():
+    from rig.batch.campaign.cluster import prepare_workers
+    from rig.core.errors import Aborted, RigError
+
+    class Client:
+        def __init__(self, exc):
+            self.exc = exc
+
+        def register_plugin(self, *a, **k):
+            raise self.exc
+
+    with pytest.raises(Aborted):
+        prepare_workers(Client(Aborted("stopped by signal SIGTERM")), ["arc"], ["sim"], local=True)
+    with pytest.raises(RigError, match="the Dask workers cannot run the rig: ImportError"):
+        prepare_workers(Client(ImportError("no module named rig")), ["arc"], ["sim"], local=True)
+
+
+def test_sigterm_to_a_campaign_at_random_moments_is_143_with_a_summary_and_no_traceback(tmp_path):
+    import random
+    import signal
+
+    rng = random.Random(6)
+    for i in range(3):
+        out = tmp_path / f"c{i}"
+        cmd = [sys.executable, "-m", "rig", "campaign", REPO / "smoke.yaml", "--workers", "2", "--out", out]
+        p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        end = time.monotonic() + 120
+        while not (out / "campaign.json").exists() and p.poll() is None and time.monotonic() < end:
+            time.sleep(0.02)
+        time.sleep(rng.uniform(0.0, 2.5))  # the cluster starting, the workers loading, the first runs
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=180)
+        if p.returncode == 0:  # it finished first: nothing to check of the interrupt
+            continue
+        assert p.returncode == 143, err
+        assert (out / "summary.json").is_file() and json.loads((out / "summary.json").read_text())["interrupted"]
+        assert not any(w in err for w in ("Traceback", "internal error", "cannot run the rig")), err
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # items 1-9 as a user meets them: scripts/adversarial.py, bounded and seeded (make test-slow)
 

@@ -133,7 +133,7 @@ def test_a_running_record_is_recovered_through_the_model(tmp_path):
     rec = json.loads((d / "record.json").read_text())
     assert rec["outcome"] == "ABORTED" and rec["loop"] == {"ticks": 0} and rec["metrics"] == {}
     assert rec["events"][-1]["state"] == "fault" and rec["artifacts"] == ["record.json"]
-    assert "nothing to recover (outcome ABORTED)" in rig("recover", d).stdout
+    assert "nothing to recover: the run finished (ABORTED) with no signals.parquet" in rig("recover", d).stdout
 
 
 # -- the exit-status table ------------------------------------------------------------------------------------------

@@ -6,9 +6,8 @@ import argparse
 from pathlib import Path
 
 from rig.core.errors import InputError
-from rig.record.files import read_record
 from rig.record.schema import EXIT_BAD_INPUT
-from rig.run.journal import recover
+from rig.run.journal import nothing_to_recover, recover
 
 
 def register(sub) -> None:
@@ -36,7 +35,7 @@ def cmd_recover(a: argparse.Namespace) -> int:
             bad += 1
             continue
         if rec is None:
-            print(f"{d}: nothing to recover (outcome {read_record(d).get('outcome')})")
+            print(f"{d}: nothing to recover: {nothing_to_recover(d)}")
         else:
             print(f"{d}: {rec.outcome} — {(rec.recovered or {}).get('note') or rec.outcome_reason}")
     return EXIT_BAD_INPUT if bad else 0

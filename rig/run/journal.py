@@ -271,6 +271,21 @@ def recover(run_dir: Path) -> RunRecord | None:
     return rec
 
 
+def nothing_to_recover(run_dir: Path) -> str:
+    """Why :func:`recover` had nothing to do for ``run_dir`` (a finished run), in a few words for the user."""
+    run_dir = Path(run_dir)
+    outcome = records.read_record(run_dir).get("outcome")
+    if (run_dir / records.SIGNALS_FILE).exists():
+        return f"the run finished ({outcome}) and its {records.SIGNALS_FILE} is there"
+    journal = run_dir / JOURNAL_FILE
+    if not journal.is_file():
+        return f"the run finished ({outcome}) with no {records.SIGNALS_FILE} and no journal to rebuild it from"
+    return (
+        f"the run finished ({outcome}); its journal holds no row (the disk filled, or the run ended, before the "
+        "journal's first write)"
+    )
+
+
 def _recover_finished(run_dir: Path, raw: dict[str, Any]) -> RunRecord | None:
     """The rows of a finished run's journal, written as its signals when ``signals.parquet`` is missing (the disk
     filled before it was written, and the journal stayed); the outcome, the reason, the metrics and the loop's

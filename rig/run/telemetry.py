@@ -36,6 +36,11 @@ import numpy as np
 from rig.core.errors import InputError
 from rig.record.schema import Event
 
+# rerun-sdk's Rust side logs to stderr on its own, in colour, past the rig's one line: on a full disk its file sink
+# says "Dropping data in MemorySink" beside the rig's own report of the failed write. Its sink messages are kept to
+# errors unless the user sets RUST_LOG; read when rerun is first imported (lazily, below), inherited by children.
+os.environ.setdefault("RUST_LOG", "warn,re_sdk::log_sink=error")
+
 RRD_FILE = "run.rrd"
 APP_ID = "rig"
 DEFAULT_CONNECT_URL = "rerun+http://127.0.0.1:9876/proxy"

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rig.batch.campaign.worker import IgnoreInterrupt, KernelsFromCache, kernel_report
-from rig.core.errors import InputError, RigError
+from rig.core.errors import Aborted, InputError, RigError
 
 
 @dataclass
@@ -66,6 +66,35 @@ def _address_in_file(path: Path, what: str) -> str:
     return address.strip()
 
 
+def quiet_distributed() -> None:
+    """Silence distributed's (and tornado's) loggers in this process from now on."""
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+#: the warning multiprocessing's resource tracker prints when it unlinks the semaphores of a process that was killed
+_TRACKER_WARNING = "ignore::UserWarning:multiprocessing.resource_tracker"
+
+
+def quiet_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (the embedded cluster's worker processes share it) with its leak
+    warning off. After kill -9 of the campaign, the tracker still unlinks the semaphores of the workers' queues and
+    locks — nothing stays in /dev/shm — but says "There appear to be 12 leaked semaphore objects" on the way, and that
+    is the only trace a killed campaign would leave on the terminal. The filter reaches the tracker through its
+    environment (it is a fresh interpreter); the variable is put back at once."""
+    from multiprocessing import resource_tracker
+
+    old = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = ",".join(w for w in (old, _TRACKER_WARNING) if w)
+    try:
+        resource_tracker.ensure_running()
+    finally:
+        if old is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = old
+
+
 @contextlib.contextmanager
 def open_client(
     workers: Optional[int] = None,
@@ -97,19 +126,28 @@ def open_client(
         info = ClusterInfo("scheduler", str(client.scheduler.address), client.dashboard_link, 0)
     else:
         n = workers or os.cpu_count() or 1
+        quiet_resource_tracker()
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
             dashboard_address="127.0.0.1:0",
-            silence_logs=logging.ERROR,
+            # CRITICAL, not ERROR: what the embedded cluster logs at ERROR is its own teardown racing an interrupt (a
+            # worker's heartbeat to a closing scheduler, a broadcast to a closing worker); a run's failure comes back
+            # as its ERROR row and a lost worker as the lost rows, each with its reason
+            silence_logs=logging.CRITICAL,
         )
         client = Client(cluster, set_as_default=False)
         info = ClusterInfo("local", str(cluster.scheduler_address), client.dashboard_link, n)
     try:
         info.workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
         yield client, info
+    except BaseException:
+        # an interrupt (or an error) tears down comms in flight: what distributed then logs of them (a broadcast to a
+        # closing worker, a gather cancelled) is noise beside the one line the rig prints of the cause
+        quiet_distributed()
+        raise
     finally:
         with contextlib.suppress(Exception):
             client.close(timeout=10)
@@ -128,6 +166,8 @@ def prepare_workers(
             client.register_plugin(IgnoreInterrupt(), name=IgnoreInterrupt.name)
         client.register_plugin(KernelsFromCache(controllers, backends), name=KernelsFromCache.name)
         reports = client.run(kernel_report)
+    except Aborted:  # Ctrl-C or SIGTERM while the workers load: an interrupt, not a worker that cannot run the rig
+        raise
     except Exception as e:  # noqa: BLE001 - e.g. a worker without the rig installed
         raise RigError(f"the Dask workers cannot run the rig: {type(e).__name__}: {e}") from None
     return [{"worker": w, **r} for w, r in sorted(reports.items())]
