@@ -82,3 +82,11 @@ def test_convergence_time():
     assert 11.5 < m["convergence_s"] <= 12.0
     steady = metrics.tracking_metrics(t, 0.001 * np.sin(2 * math.pi * t), 12.0, 0.09, 40.0)
     assert steady["convergence_s"] < 2.1
+
+
+def test_a_run_no_longer_than_its_rolling_window_has_no_convergence_time():
+    t = np.arange(0, 4001) * 1e-3  # 4 s; the rolling window is a 0.25 Hz reference's period, 4 s: the whole run
+    e = 0.002 * np.exp(-t) * np.sin(2 * math.pi * t)
+    m = metrics.tracking_metrics(t, e, 2.0, 0.09, 4.0, rolling_s=4.0)
+    assert m["s1rms_mm"] is not None and m["convergence_s"] is None  # it said 4.00 s: "converged" at the end
+    assert metrics.convergence_time(t, e * 1e3, 1e-9, 1.0) is None  # above the band to the end

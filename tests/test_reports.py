@@ -47,6 +47,7 @@ def suite_reports(tmp: Path) -> dict[str, str]:
 
     summary = _paper_suite(tmp)
     summary.setdefault("started_utc", "2026-01-01T12:00:00.000000Z")  # the recorded summary predates the field
+    summary.setdefault("metric_windows_s", [12.0])  # so do the windows (the paper's cases: 12 s)
     write_junit(summary, tmp / "junit.xml")
     junit = _machine_free((tmp / "junit.xml").read_text().replace(str(tmp), "TMP"))
     interrupted = dict(summary, interrupted=True, runs=summary["runs"][:7])
@@ -396,6 +397,26 @@ REPORTS = (
 def reports(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         return _all(tmp_path_factory.mktemp("reports"), mp)
+
+
+def test_table3_names_the_metric_window_the_overrides_left(tmp_path):
+    from rig.batch.table3 import table3_markdown
+
+    summary = _paper_suite(tmp_path)
+    text = table3_markdown(dict(summary, metric_windows_s=[2.0], overrides=["metrics.window_s=2"]))
+    assert "Metrics over the last 2 s from the measured position" in text and "the paper's is 12 s" in text
+    assert "last 12 s" not in text  # it said "the last 12 s" whatever the window
+
+
+def test_a_resume_with_nothing_left_says_so_not_zero_seconds_and_counts_take_their_plural():
+    from rig.batch.campaign.report import _this_time
+    from rig.core.formats import count_of
+
+    assert _this_time({"runs_this_time": 0, "runs_done_before": 8, "wall_s": 0.01}) == (
+        "all 8 runs done before (nothing left to run this time)"
+    )
+    assert _this_time({"runs_this_time": 1, "runs_done_before": 0, "wall_s": 2.0}) == "1 run this time in 2.0 s wall"
+    assert [count_of(n, "run") for n in (0, 1, 8)] == ["0 runs", "1 run", "8 runs"]
 
 
 def test_every_report_is_compared(reports):

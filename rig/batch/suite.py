@@ -185,6 +185,8 @@ def _summary(
         "interrupted_by": interrupted_by,  # the signal that stopped the runs, or the suite after them
         "cases_planned": len(cases),
         "planned": [[p.name, c] for p, c in cases],
+        # the metric windows in force (after the overrides): table3.md says which, never the paper's 12 s by rote
+        "metric_windows_s": sorted({float(p.metrics.window_s) for p, _ in cases}),
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
         "report": [],

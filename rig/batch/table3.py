@@ -185,13 +185,22 @@ def table3_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _windows_text(windows_s: list | None) -> str:
+    """Which metric windows the table's figures use: the paper's 12 s, or what the overrides made of it."""
+    where = "from the measured position (docs/experiments.md#metrics)"
+    if not windows_s:  # an older summary
+        return f"each profile's metric window {where}"
+    text = f"the last {' or '.join(f'{w:g} s' for w in windows_s)} {where}"
+    return text + (", as the paper's" if windows_s == [12.0] else "; the paper's is 12 s")
+
+
 def _intro(summary: dict) -> list[str]:
     return [
         f"# Table 3 on the simulated rig — suite `{summary['suite']}`",
         "",
         f"Seed {summary['seed'] if summary['seed'] is not None else 'from each profile'}; overrides: "
         f"{', '.join('`' + o + '`' for o in summary['overrides']) or 'none'}. "
-        "Metrics over the last 12 s from the measured position (docs/experiments.md#metrics), as the paper's. "
+        f"Metrics over {_windows_text(summary.get('metric_windows_s'))}. "
         "`sim/paper` is the ratio of the simulated s1rms to the paper's"
         + (f"; `{PLUS}` is compared with the paper's ARNNC." if PLUS in summary["controllers"] else "."),
         "",

@@ -13,6 +13,7 @@ from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args, run_options
 from rig.core.errors import InputError
+from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.load import profile_from_data
@@ -158,7 +159,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     c = summary["counts"]
     print(
         f"\n{sum(c.values())}/{summary['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED; {summary['runs_this_time']} run now in {summary['wall_s']:.1f} s"
+        f"{c['ABORTED']} ABORTED; {count_of(summary['runs_this_time'], 'run')} this time in {summary['wall_s']:.1f} s"
         + (" (interrupted)" if summary["interrupted"] else "")
     )
     if summary["interrupted"]:

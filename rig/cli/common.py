@@ -297,6 +297,11 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
             f"  converged after {m['convergence_s']:.2f} s (rolling {m['convergence_window_s']:g} s rms of s1 "
             "within 1.2× the window's)"
         )
+    elif m.get("s1rms_mm") is not None and m.get("convergence_window_s") is not None:
+        print(
+            f"  not converged by the end (the rolling {m['convergence_window_s']:g} s rms of s1 is not within 1.2× "
+            f"the window's for {m['convergence_window_s']:g} s before the run ends)"
+        )
     be = rec.get("backend") or {}
     if be.get("counts"):
         c = be["counts"]

@@ -76,7 +76,8 @@ def register(sub) -> None:
         "--warm-start",
         metavar="RUN_DIR",
         type=Path,
-        help="start θ̂ and the network weights (arc, arnnc) from an earlier run's controller_state.json",
+        help="start the adapted state (θ̂ of arc, arnnc and arnnc_plus; the network weights of arnnc and arnnc_plus) "
+        "from an earlier run's controller_state.json",
     )
     add_run_args(p)
     p.set_defaults(handler=cmd_run)

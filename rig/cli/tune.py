@@ -12,6 +12,7 @@ from rig.batch.tune.spec import BEST_FILE, base_params, load_tune, trial_tasks
 from rig.cli.campaign import add_cluster_args, cluster_choice, on_bench
 from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args
 from rig.core.errors import InputError
+from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 
@@ -56,7 +57,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     runs = len(tune.bases) * len(tune.spec.seeds)
     print(
         f"tune {tune.spec.name}: {', '.join(f'{c} ({n} parameters)' for c, n in dims.items())}; "
-        f"{a.trials or tune.spec.trials} trials each, {runs} runs per trial"
+        f"{count_of(a.trials or tune.spec.trials, 'trial')} each, {count_of(runs, 'run')} per trial"
     )
     base_tasks = [
         t for c in tune.spec.controllers for t in trial_tasks(tune, c, base_params(tune, c), [tune.spec.seeds[0]])

@@ -108,3 +108,8 @@ def fmt_number(
                 return f"{value:.{significant}e}"
         return f"{value:.{significant}g}"
     return f"{value:.4f}" if abs(value) < 100 else f"{value:.1f}"
+
+
+def count_of(n: int, noun: str, plural: str | None = None) -> str:
+    """``n`` and the noun in the number it takes: "1 run", "8 runs", "0 runs" (``plural`` where it is not noun + s)."""
+    return f"{n} {noun if n == 1 else plural or noun + 's'}"

@@ -61,7 +61,8 @@ def in_window(t_s: np.ndarray, duration_s: float, window_s: float) -> np.ndarray
 def convergence_time(
     t_s: np.ndarray, e_mm: np.ndarray, final_rms_mm: float, rolling_s: float = ROLLING_WINDOW_S
 ) -> float | None:
-    """First time after which the trailing ``rolling_s`` RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (s)."""
+    """First time after which the trailing ``rolling_s`` RMS of ``e_mm`` stays <= 1.2 × ``final_rms_mm`` (s); None
+    when that leaves less than one rolling window of the run after it (the run ended before it showed convergence)."""
     if len(t_s) < 2:
         return None
     dt = float(np.median(np.diff(t_s)))
@@ -71,12 +72,14 @@ def convergence_time(
     c = np.concatenate(([0.0], np.cumsum(e_mm.astype(np.float64) ** 2)))
     rolling = np.sqrt((c[n:] - c[:-n]) / n)  # rolling[i] covers samples i .. i+n-1
     above = np.nonzero(rolling > CONVERGENCE_BAND * final_rms_mm)[0]
-    if len(above) == 0:
-        return float(t_s[n - 1])
-    last = above[-1] + 1
-    if last >= len(rolling):
-        return float(t_s[-1])
-    return float(t_s[last + n - 1])
+    first = 0 if len(above) == 0 else above[-1] + 1
+    at = first + n - 1
+    # a claim needs one rolling window inside the band after it: without that (the band first held in the run's last
+    # rolling window, or never, or the first full window ends the run) the run ended before it showed convergence.
+    # This was "converged after <the run's duration>" for runs that never did.
+    if at + n > len(t_s) - 1:
+        return None
+    return float(t_s[at])
 
 
 def percentile_us(values_ns: np.ndarray, q: float) -> float | None:

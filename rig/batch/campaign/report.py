@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from tabulate import tabulate
 
-from rig.core.formats import fmt_number
+from rig.core.formats import count_of, fmt_number
 from rig.core.metrics import finite_or_none as _num
 from rig.core.naming import safe_name
 from rig.record.files import write_text
@@ -142,6 +142,16 @@ def _versus_cells(v: dict[str, Any] | None, applies: bool) -> list[str]:
     ]
 
 
+def _this_time(meta: dict[str, Any]) -> str:
+    """What this invocation ran and how long it took; a resume that had nothing left to run says so (it said "0.0 s
+    wall" as if the campaign had taken no time)."""
+    now, before = meta["runs_this_time"], meta["runs_done_before"]
+    if not now and before:
+        return f"all {count_of(before, 'run')} done before (nothing left to run this time)"
+    text = f"{count_of(now, 'run')} this time in {meta['wall_s']:.1f} s wall"
+    return text + (f", {before} done before" if before else "")
+
+
 def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> dict[str, Any]:
     """Write ``summary.md``; return the statistics for ``summary.json``."""
     stats = controller_stats(rows)
@@ -152,8 +162,7 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
         f"# Campaign `{meta['campaign']}`",
         "",
         f"{len(rows)} of {meta['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {meta['wall_s']:.1f} s wall"
-        f" ({meta['runs_this_time']} run now, {meta['runs_done_before']} done before).",
+        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {_this_time(meta)}.",
         "",
         "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
         "profile's metric window (mm)."
