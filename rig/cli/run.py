@@ -7,6 +7,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import yaml
+
 from rig.cli.arming import Motion, arm
 from rig.cli.catalog import file_kind
 from rig.cli.common import (
@@ -30,7 +32,7 @@ from rig.profile.overrides import apply_overrides, overrides_for_other_controlle
 from rig.record.files import read_record
 from rig.record.schema import Outcome
 from rig.run.journal import recover
-from rig.run.plan import RunRequest, plan_run
+from rig.run.plan import RunRequest, plan_run, resolved_profile
 from rig.run.supervisor import run
 from rig.run.telemetry import stop_serving
 from rig.run.viewer import hold_open
@@ -80,6 +82,14 @@ def register(sub) -> None:
         "from an earlier run's controller_state.json",
     )
     add_run_args(p)
+    p.add_argument(
+        "--print-config",
+        action="store_true",
+        help="print the profile as this run would use it, as YAML, and exit without running or writing anything: "
+        "every choice resolved into the profile's fields (the station's backend and plant, --plant-fit, --set, "
+        "--controller and all its parameters, --seed, the plant's every parameter after its preset); saved to a "
+        "file, it runs the same run (with the same --station, whose arming and start are not profile fields)",
+    )
     p.set_defaults(handler=cmd_run)
 
     p = sub.add_parser(
@@ -154,9 +164,27 @@ def cmd_run(a: argparse.Namespace) -> int:
         )
     )  # fmt: skip
     assert plan.bench is not None
+    if a.print_config:
+        print_config(plan, a)
+        return 0
     arm(Motion("rig run", plan.bench, [prof.name], [plan.controller_name], [plan.spec.safety]), a.yes)
     res = run(plan)
     return _finish(a, res, realtime=a.realtime)
+
+
+def print_config(plan, a: argparse.Namespace) -> None:
+    """The resolved profile (:func:`rig.run.plan.resolved_profile`) as YAML on stdout, with where it came from."""
+    prof = plan.profile
+    head = [f"# the profile as `rig run` would use it (rig run --print-config); from {prof.source}"]
+    if prof.overrides:
+        head.append("# overrides: " + " ".join(prof.overrides))
+    if prof.plant_overlay is not None:
+        head.append(f"# plant: {prof.plant_overlay.describe()}")
+    if getattr(a, "station", None):
+        head.append(f"# station: {a.station} (its backend and plant are below; its arming and start sequence are not "
+                    "profile fields: give --station again)")  # fmt: skip
+    body = yaml.safe_dump(resolved_profile(plan), sort_keys=False, allow_unicode=True, width=120)
+    print("\n".join(head) + "\n" + body, end="")
 
 
 def _finish(a: argparse.Namespace, res, realtime: bool = False) -> int:

@@ -361,6 +361,31 @@ def plan_station(req: RunRequest) -> StationPlan:
     return resolve_station(be_name, be_cls, opts, req.station, bool(req.realtime))
 
 
+def resolved_profile(plan: RunPlan) -> dict[str, Any]:
+    """The profile as the run of ``plan`` uses it, every choice written into its own fields: the controller and all
+    its parameters, the seed, the backend and its options (profile, station and command line merged), every plant
+    parameter after the preset, ``--plant-fit`` or a station's plant, and ``--set``. Run as a profile (with the same
+    station, whose arming and start sequence are no profile fields), it is the same run, bit for bit on the simulated
+    plant (``rig run --print-config`` prints it; tests/test_print_config.py runs it back).
+    """
+    d = plan.spec.model_dump(mode="json")
+    d["seed"] = plan.seed
+    plant = plan.setup.plant.model_dump(mode="json")
+    d["plant"] = {
+        "preset": d["plant"]["preset"],
+        "payload_kg": plant.pop("payload_kg"),
+        "params": {k: v for k, v in plant.items() if v is not None},  # None: "the model's default" (x0_m)
+    }
+    d["controller"] = {
+        "name": plan.controller_name,
+        "params": {plan.controller_name: plan.params.model_dump(mode="json")},
+        "warm_start": None if plan.warm_dir is None else str(plan.warm_dir),
+    }
+    # options as JSON would hold them (a path as its text): the printed YAML must load back
+    d["backend"] = {"name": plan.backend_name, **json.loads(json.dumps(plan.setup.options, default=str))}
+    return d
+
+
 def plan_run(req: RunRequest) -> RunPlan:
     """Resolve every choice of the run once; raises :class:`InputError` for choices that cannot start a run."""
     prof = req.profile
