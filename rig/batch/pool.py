@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import Any, Optional
 
 from rig.run.children import signals_ignored_by_children
 from rig.run.interrupts import held, note_signal, take_held
@@ -98,17 +98,28 @@ def stop_on_signals() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def run_jobs(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row], None]) -> bool:
+def run_jobs(
+    fn: Job,
+    args: list[tuple],
+    jobs: int,
+    on_row: Callable[[Row], None],
+    should_stop: Optional[Callable[[], bool]] = None,
+) -> bool:
     """``fn(*a)`` for each ``a`` of ``args``, in this process (``jobs`` 1) or in ``jobs`` worker processes, each
-    row handed to ``on_row`` as it comes; returns True if interrupted (Ctrl-C, SIGTERM, a run ended ABORTED)."""
+    row handed to ``on_row`` as it comes; returns True if interrupted (Ctrl-C, SIGTERM, a run ended ABORTED).
+
+    ``should_stop`` (``--maxfail``), asked after each row: once it says so no further job starts, and the jobs
+    under way finish and deliver their rows (not an interrupt: nothing is aborted)."""
     global _STOPPING
     _STOPPING = False
     if jobs <= 1:
-        return _run_here(fn, args, on_row)
-    return run_in_workers(fn, args, jobs, on_row)
+        return _run_here(fn, args, on_row, should_stop)
+    return run_in_workers(fn, args, jobs, on_row, should_stop=should_stop)
 
 
-def _run_here(fn: Job, args: list[tuple], on_row: Callable[[Row], None]) -> bool:
+def _run_here(
+    fn: Job, args: list[tuple], on_row: Callable[[Row], None], should_stop: Optional[Callable[[], bool]] = None
+) -> bool:
     try:
         with stop_on_signals():
             for a in args:
@@ -116,12 +127,21 @@ def _run_here(fn: Job, args: list[tuple], on_row: Callable[[Row], None]) -> bool
                     on_row(fn(*a))
                 if late or _STOPPING:
                     return True
+                if should_stop is not None and should_stop():
+                    return False
     except KeyboardInterrupt:  # between two runs
         return True
     return False
 
 
-def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row], None], grace_s: float = 60.0) -> bool:
+def run_in_workers(
+    fn: Job,
+    args: list[tuple],
+    jobs: int,
+    on_row: Callable[[Row], None],
+    grace_s: float = 60.0,
+    should_stop: Optional[Callable[[], bool]] = None,
+) -> bool:
     """``fn(*a)`` for each ``a`` of ``args`` in ``jobs`` worker processes the caller owns; returns True if
     interrupted.
 
@@ -132,19 +152,40 @@ def run_in_workers(fn: Job, args: list[tuple], jobs: int, on_row: Callable[[Row]
     """
     ctx = mp.get_context("spawn")
     pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init)
-    with signals_ignored_by_children():  # the workers start on the first submits
-        futures = [pool.submit(fn, *a) for a in args]
+    # with should_stop (--maxfail) only ``jobs`` runs are handed to the pool at a time: what is in its call queue
+    # cannot be cancelled, so submitting all at once would run up to 2 × jobs + 1 more after the stop; at most
+    # jobs − 1 runs now finish after it
+    window = jobs if should_stop is not None else len(args)
+    later = list(args[window:])
+    with signals_ignored_by_children():  # the workers start on the first submits (one each: none is idle yet)
+        futures = [pool.submit(fn, *a) for a in args[:window]]
     delivered: set[cf.Future] = set()
     interrupted = False
     try:
         with stop_on_signals():
-            for fut in cf.as_completed(futures):
-                with held() as late:  # a finished run's row is in the summary before a signal is acted on
-                    row = fut.result()
-                    delivered.add(fut)
-                    on_row(row)
-                if late:
-                    raise KeyboardInterrupt
+            pending = set(futures)
+            while pending:
+                # cf.wait with a timeout, not cf.as_completed: a future the pool cancels (should_stop, below) is
+                # never "done" to either, so the loop drops the cancelled ones itself
+                done, pending = cf.wait(pending, timeout=0.5, return_when=cf.FIRST_COMPLETED)
+                pending = {f for f in pending if not f.cancelled()}
+                for fut in sorted(done, key=futures.index):
+                    if fut.cancelled():
+                        continue
+                    with held() as late:  # a finished run's row is in the summary before a signal is acted on
+                        row = fut.result()
+                        delivered.add(fut)
+                        on_row(row)
+                    if late:
+                        raise KeyboardInterrupt
+                    if should_stop is not None and should_stop():
+                        should_stop, later = None, []
+                        # the pool's own thread cancels what is queued (see _stop_workers); the runs under way finish
+                        pool.shutdown(wait=False, cancel_futures=True)
+                    elif later:  # a worker is free: the next run
+                        nxt = pool.submit(fn, *later.pop(0))
+                        futures.append(nxt)
+                        pending.add(nxt)
     except KeyboardInterrupt:
         interrupted = True
     except BrokenProcessPool as e:

@@ -28,9 +28,10 @@ from rig.batch.jobs import suite_job
 from rig.batch.pool import run_jobs
 from rig.batch.progress import progress_bar
 from rig.batch.table3 import write_paper_report
-from rig.core.errors import ProfileError
+from rig.core.errors import InputError, ProfileError
 from rig.core.formats import fmt_number
 from rig.core.naming import safe_name
+from rig.core.selection import keyword_matcher, run_names
 from rig.core.yamlio import short_repr
 from rig.profile.load import Profile, load_profile
 from rig.profile.models import StrictModel
@@ -40,6 +41,9 @@ from rig.record import files as records
 from rig.record.junit import JUnitCase, junit_document, write_junit_file
 from rig.record.schema import ENDED, Outcome, counts_exit_status, exit_status
 from rig.run.interrupts import first_signal_since, held, signals_seen
+
+#: what ``--maxfail`` counts, as pytest does: failures and errors
+NOT_PASSED = (Outcome.FAIL, Outcome.ERROR)
 
 SUMMARY_JSON = "summary.json"
 SUMMARY_MD = "summary.md"
@@ -106,18 +110,23 @@ def run_suite(
     overwrite: bool = False,
     junit: Optional[Path] = None,
     run_options: Optional[dict[str, Any]] = None,
+    select: Optional[str] = None,
+    maxfail: Optional[int] = None,
 ) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` and the ``junit`` file, then (for the
     paper's cases) ``table3.md`` and figures into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what
     finished. A report stage that fails (a figure) is listed in ``report_errors``; it never costs the summaries.
-    ``run_options``: where every run goes (a station, CAN options, real time: :func:`~rig.batch.jobs.execute`)."""
+    ``run_options``: where every run goes (a station, CAN options, real time: :func:`~rig.batch.jobs.execute`).
+    ``select``: a ``-k`` expression (:mod:`rig.core.selection`), the runs it leaves out are deselected (not planned);
+    ``maxfail``: no run starts after that many runs did not pass (FAIL or ERROR); those are listed as not run.
+    Raises InputError for an expression that does not parse or selects nothing, before anything is written."""
     out_dir = Path(out_dir)
+    cases, deselected = selected_cases(suite, controllers, select, maxfail)
     mark = signals_seen()
     # from the moment the suite's directory exists until its summaries are written a signal is noted (and acted on
     # at the next run's start, or after the runs): it cannot cost the summaries
     with held() as late:
         out_dir.mkdir(parents=True, exist_ok=True)
-        cases = [(p, c) for p in suite.profiles for c in controllers]
         rows: list[dict] = []
         t0 = time.perf_counter()
         started = records.utc_now()
@@ -136,12 +145,19 @@ def run_suite(
             bar.update(1)
 
         args = [case_args(suite, p, c, out_dir, seed, rerun, overwrite, run_options) for p, c in cases]
+
+        def failed_enough() -> bool:
+            return maxfail is not None and sum(r["outcome"] in NOT_PASSED for r in rows) >= maxfail
+
         try:
-            interrupted = run_jobs(suite_job, args, jobs, on_row)
+            interrupted = run_jobs(suite_job, args, jobs, on_row, should_stop=failed_enough)
         finally:
             bar.close()
         by = first_signal_since(mark) if interrupted else None  # None: a worker died
         summary = _summary(suite, controllers, seed, started, t0, cases, rows, interrupted, by, run_options)
+        stopped = not interrupted and failed_enough() and len(rows) < len(cases)
+        summary["selection"] = {"k": select, "deselected": deselected, "maxfail": maxfail}
+        summary["selection"]["stopped_at_maxfail"] = stopped
         _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
     if late and summary["interrupted_by"] is None:  # it came after every run had ended: the suite stops here
         summary["interrupted_by"] = first_signal_since(mark)
@@ -155,6 +171,25 @@ def run_suite(
             summary["report_errors"] = errors
         _write_summaries(summary, out_dir, None)
     return summary
+
+
+def selected_cases(
+    suite: Suite, controllers: list[str], select: Optional[str] = None, maxfail: Optional[int] = None
+) -> tuple[list[tuple[Profile, str]], list[list[str]]]:
+    """The (profile, controller) runs ``-k select`` selects, in plan order, and the [profile, controller] it
+    deselects; raises InputError for an expression that does not parse or selects nothing, and a ``maxfail`` < 1."""
+    cases = [(p, c) for p in suite.profiles for c in controllers]
+    deselected: list[list[str]] = []
+    if select is not None:
+        matches = keyword_matcher(select)
+        deselected = [[p.name, c] for p, c in cases if not matches(run_names(p.name, c))]
+        cases = [(p, c) for p, c in cases if matches(run_names(p.name, c))]
+        if not cases:
+            shown = ", ".join(f"{p}[{c}]" for p, c in deselected[:4]) + (", …" if len(deselected) > 4 else "")
+            raise InputError(f"-k {select!r}: selects none of the suite's {len(deselected)} runs ({shown})")
+    if maxfail is not None and maxfail < 1:
+        raise InputError(f"--maxfail: must be >= 1, got {maxfail}")
+    return cases, deselected
 
 
 def _summary(
@@ -186,7 +221,7 @@ def _summary(
         "cases_planned": len(cases),
         "planned": [[p.name, c] for p, c in cases],
         # the metric windows in force (after the overrides): table3.md says which, never the paper's 12 s by rote
-        "metric_windows_s": sorted({float(p.metrics.window_s) for p, _ in cases}),
+        "metric_windows_s": sorted({float(p.spec.metrics.window_s) for p, _ in cases}),
         "counts": {k: sum(1 for r in rows if r["outcome"] == k) for k in ENDED},
         "runs": rows,
         "report": [],
@@ -241,6 +276,7 @@ def summary_markdown(summary: dict) -> str:
         f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
         + (" — interrupted" if summary["interrupted"] else "")
         + f"; {summary['wall_s']:.1f} s wall.",
+        *_selection_lines(summary),
         "",
         "Metrics over the profile's window (docs/experiments.md#metrics): s1 from the measured position; `true_` "
         "from the "
@@ -261,6 +297,19 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _selection_lines(summary: dict) -> list[str]:
+    """What ``-k`` left out and where ``--maxfail`` stopped the suite (nothing when neither was given)."""
+    sel = summary.get("selection") or {}
+    lines = []
+    if sel.get("k") is not None:
+        lines.append(f"Selected with `-k {sel['k']}`: {len(sel['deselected'])} runs deselected.")
+    if sel.get("stopped_at_maxfail"):
+        done = {(r["profile"], r["controller"]) for r in summary["runs"]}
+        left = [f"`{p}` × `{c}`" for p, c in summary["planned"] if (p, c) not in done]
+        lines.append(f"Stopped at `--maxfail {sel['maxfail']}`; not run: {', '.join(left)}.")
+    return ["", *lines] if lines else []
+
+
 def write_junit(summary: dict, path: Path) -> None:
     """JUnit XML (:mod:`rig.record.junit`): one testcase per planned run, classname ``rig.SUITE.PROFILE``, name the
     controller; FAIL a failure, ERROR an error, a run an interrupt stopped or never started skipped; properties
@@ -272,7 +321,12 @@ def write_junit(summary: dict, path: Path) -> None:
         case = JUnitCase(f"rig.{summary['suite']}.{profile}", controller)
         r = runs.get((profile, controller))
         if r is None:
-            case.skipped = "not run: the suite was interrupted before this run started"
+            sel = summary.get("selection") or {}
+            case.skipped = (
+                f"not run: --maxfail {sel['maxfail']} reached before this run started"
+                if sel.get("stopped_at_maxfail")
+                else "not run: the suite was interrupted before this run started"
+            )
             cases.append(case)
             continue
         case.time_s = r.get("wall_s", 0.0)

@@ -98,6 +98,24 @@ def add_set_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_selection_args(p: argparse.ArgumentParser, what: str) -> None:
+    """``-k EXPR`` and ``--maxfail N``, as pytest has them, on ``rig suite`` and ``rig campaign``."""
+    p.add_argument(
+        "-k",
+        metavar="EXPR",
+        help=f"run only the {what}'s runs whose names match EXPR, as pytest's -k: names joined by and, or, not and "
+        "parentheses, each a case-insensitive part of the run's profile, controller or profile[controller] "
+        "(e.g. -k 'sine and not arnnc'); the rest are deselected",
+    )
+    p.add_argument(
+        "--maxfail",
+        type=int,
+        metavar="N",
+        help="start no further run once N runs have not passed (FAIL or ERROR); those under way finish, the rest "
+        "are listed as not run (JUnit: skipped)",
+    )
+
+
 def add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seed",

@@ -11,14 +11,24 @@ from rig.batch.suite import (
     Suite,
     load_suite,
     run_suite,
+    selected_cases,
     suite_exit_status,
     summary_table,
 )
 from rig.cli.arming import bench_of_batch, serialised_jobs
-from rig.cli.common import EPILOG_EXIT, add_bench_args, add_run_args, command_line_overrides, plant_overlay, run_options
+from rig.cli.common import (
+    EPILOG_EXIT,
+    add_bench_args,
+    add_run_args,
+    add_selection_args,
+    command_line_overrides,
+    plant_overlay,
+    run_options,
+)
 from rig.cli.junit import add_junit_arg
 from rig.controllers import controller_class
 from rig.core.errors import InputError
+from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
@@ -39,7 +49,16 @@ def register(sub) -> None:
     )
     p.add_argument("--controllers", metavar="A,B,C", help="controllers to run (default: the suite's list)")
     p.add_argument("--out", metavar="DIR", type=Path, help="suite directory (default: a new one under logs/)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    p.add_argument(
+        "--jobs",
+        "--workers",
+        dest="jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="worker processes (default 1); --workers is the same option, the name rig campaign and rig tune use",
+    )
+    add_selection_args(p, "suite")
     add_junit_arg(p, "a case per run; FAIL a failure, ERROR an error, what an interrupt cut off skipped")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier suite (and its runs) in --out")
@@ -65,13 +84,14 @@ def cmd_suite(a: argparse.Namespace) -> int:
     ro = run_options(a)
     suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
     ctls = _controllers(a, suite)
+    selected_cases(suite, ctls, a.k, a.maxfail)  # bad -k or --maxfail: one line before anything is written
     bench = bench_of_batch(f"rig suite {suite.spec.name}", [RunRequest(p, **ro) for p in suite.profiles], ctls, a.yes)
     jobs = serialised_jobs(bench, a.jobs, "--jobs")
     out = a.out or stamped_dir("suite", suite.spec.name)
     _check_out(out, a.overwrite)
     summary = run_suite(
         suite, ctls, out, jobs=jobs, seed=a.seed, progress=not a.quiet and not (a.realtime and jobs == 1),
-        rerun=a.rerun, overwrite=a.overwrite, junit=a.junit, run_options=ro,
+        rerun=a.rerun, overwrite=a.overwrite, junit=a.junit, run_options=ro, select=a.k, maxfail=a.maxfail,
     )  # fmt: skip
     _print_summary(summary)
     for e in summary.get("report_errors", []):
@@ -129,6 +149,12 @@ def _print_summary(summary: dict) -> None:
         f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED in {summary['wall_s']:.1f} s"
         + (" (interrupted)" if summary["interrupted"] else "")
     )
+    sel = summary.get("selection") or {}
+    if sel.get("k") is not None:
+        print(f"  -k {sel['k']}: {len(sel['deselected'])} runs deselected")
+    if sel.get("stopped_at_maxfail"):
+        left = summary["cases_planned"] - len(summary["runs"])
+        print(f"  stopped at --maxfail {sel['maxfail']}: {count_of(left, 'run')} not run")
     for r in summary["runs"]:
         if r["outcome"] != Outcome.PASS:
             print(f"  {r['outcome']} {r['profile']} × {r['controller']}: {r['reason']}")

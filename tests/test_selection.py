@@ -1,0 +1,92 @@
+"""``-k EXPR`` and ``--maxfail N`` on suites (issue 20): pytest's words for which runs to run and when to stop."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+from helpers import rig
+
+from rig.core.errors import InputError
+from rig.core.selection import keyword_matcher, run_names
+
+SHORT = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5", "--set", "metrics.convergence_window_s=0.5"]
+NEVER = ["--set", "criteria={s1rms_mm: {max: 1.0e-6}}"]  # every run fails its criterion
+
+
+@pytest.mark.parametrize(
+    ("expr", "selected"),
+    [
+        ("sine", {"sine_025hz[arc]", "sine_025hz[arnnc]", "sine_025hz[arnnc_plus]"}),
+        ("sine and not arnnc", {"sine_025hz[arc]"}),
+        ("(step or load) and arc", {"step[arc]"}),
+        ("STEP[ARC]", {"step[arc]"}),
+        ("not (sine or step)", set()),
+    ],
+)
+def test_keyword_expressions_select_as_pytests_do(expr, selected):
+    runs = [(p, c) for p in ("sine_025hz", "step") for c in ("arc", "arnnc", "arnnc_plus")]
+    m = keyword_matcher(expr)
+    assert {f"{p}[{c}]" for p, c in runs if m(run_names(p, c))} == selected
+
+
+@pytest.mark.parametrize(("expr", "col"), [("and", 1), ("a or", 5), ("(a", 3), ("a b", 3), ("a )", 3), ("not", 4)])
+def test_an_expression_that_does_not_parse_names_its_column(expr, col):
+    with pytest.raises(InputError, match=rf"-k '{re.escape(expr)}': expected .* at column {col}$"):
+        keyword_matcher(expr)
+
+
+def test_k_runs_only_the_selected_runs_and_says_what_it_deselected(tmp_path):
+    out = tmp_path / "s"
+    r = rig("suite", "paper/suite", "-k", "sine_025 and not arnnc", "--controllers", "arc,arnnc", "--rerun", "off",
+            "--quiet", "--out", out, *SHORT)  # fmt: skip
+    assert r.returncode in (0, 1), r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert [(x["profile"], x["controller"]) for x in s["runs"]] == [("sine_025hz", "arc")]
+    assert s["cases_planned"] == 1 and len(s["selection"]["deselected"]) == 15
+    assert (
+        "15 runs deselected" in r.stdout
+        and "Selected with `-k sine_025 and not arnnc`" in (out / "summary.md").read_text()
+    )
+
+
+def test_k_that_selects_nothing_is_one_line_and_writes_nothing(tmp_path):
+    r = rig("suite", "paper/suite", "-k", "nosuchcase", "--out", tmp_path / "s", *SHORT)
+    lines = [x for x in r.stderr.splitlines() if x.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "selects none of the suite's 40 runs" in lines[0], r.stderr
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_maxfail_starts_no_run_after_n_failures_and_junit_skips_the_rest(tmp_path, jobs):
+    out = tmp_path / "s"
+    args = ["-k", "sine_025 or step", "--controllers", "drc,arc,arnnc", "--workers", jobs, "--maxfail", "1"]
+    r = rig(
+        "suite",
+        "paper/suite",
+        *args,
+        "--rerun",
+        "off",
+        "--quiet",
+        "--out",
+        out,
+        "--junit",
+        out / "j.xml",
+        *SHORT,
+        *NEVER,
+    )
+    assert r.returncode == 1, r.stdout + r.stderr  # the verdict on the runs that ran, not an interrupt
+    s = json.loads((out / "summary.json").read_text())
+    ran = len(s["runs"])
+    assert s["selection"]["stopped_at_maxfail"] and not s["interrupted"]
+    # in this process exactly one; with workers, the runs already under way finish (at most jobs − 1 more)
+    assert 1 <= ran <= int(jobs), ran
+    xml = (out / "j.xml").read_text()
+    assert xml.count("not run: --maxfail 1 reached before this run started") == s["cases_planned"] - ran > 0
+    assert "stopped at --maxfail 1" in r.stdout
+
+
+def test_maxfail_must_be_positive(tmp_path):
+    r = rig("suite", "paper/suite", "--maxfail", "0", "--out", tmp_path / "s")
+    assert r.returncode == 2 and "--maxfail: must be >= 1, got 0" in r.stderr and not (tmp_path / "s").exists()
