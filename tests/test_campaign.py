@@ -537,16 +537,44 @@ def test_ctrl_c_keeps_the_finished_rows(tmp_path):
     assert f"--resume {out}" in stdout
 
 
-def test_readme_duckdb_query_runs(tmp_path):
-    duckdb = pytest.importorskip("duckdb")
+def test_readme_duckdb_queries_and_the_printed_hint_run(tmp_path):
+    import duckdb
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from rig.batch.campaign.report import query_hint
+
     readme = (REPO / "README.md").read_text()
-    line = next(x for x in readme.splitlines() if x.startswith("duckdb -c ") and "campaign.parquet" in x)
-    query = line.split('"', 2)[1]
+    lines = [x for x in readme.splitlines() if x.startswith('python -c "import duckdb') and "campaign.parquet" in x]
+    assert len(lines) == 2
     out = tmp_path / "smoke"
     run_campaign(load_campaign(REPO / "smoke.yaml"), out, workers=1, progress=False, figures=False)
-    con = duckdb.connect()
-    got = con.sql(query.replace("logs/smoke/campaign.parquet", str(out / PARQUET))).fetchall()
-    assert {g[0] for g in got} == {"arc", "arnnc"} and all(g[1] > 0 for g in got)
+    for line in lines:  # the README's commands, as a shell runs them, on this campaign's table
+        cmd = line.replace("logs/smoke/campaign.parquet", str(out / PARQUET)).replace("python", sys.executable, 1)
+        r = subprocess.run(cmd, shell=True, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0 and "arc" in r.stdout and "arnnc" in r.stdout, r.stderr
+    hint = query_hint(out / PARQUET).replace("python", sys.executable, 1)
+    r = subprocess.run(hint, shell=True, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "arnnc" in r.stdout, r.stderr
+    got = duckdb.sql(f"select plant_params_fc_ext_n v from '{out / PARQUET}' group by v order by v").fetchall()
+    assert got == [(30.0,), (50.0,)]  # a swept column queried without quotes
+    t = pq.read_table(out / PARQUET)
+    assert t.schema.field("finished_utc").type == pa.timestamp("us", tz="UTC")
+    assert t.column_names[-1] == "plant.params.fc_ext_n"  # the old name, deprecated, last
+    assert t.column("plant.params.fc_ext_n").equals(t.column("plant_params_fc_ext_n"))
+
+
+def test_a_resume_reads_the_sql_named_table_back_as_the_rows_it_wrote(tmp_path):
+    from rig.batch.campaign.rows import read_rows
+
+    out = tmp_path / "smoke"
+    run_campaign(load_campaign(REPO / "smoke.yaml"), out, workers=1, progress=False, figures=False)
+    (out / "rows.jsonl").unlink()  # only the table is left
+    rows = read_rows(out)
+    assert len(rows) == 8 and all(
+        "plant_params_fc_ext_n" not in r and "plant.params.fc_ext_n" in r for r in rows.values()
+    )
+    assert all(isinstance(r["finished_utc"], str) and r["finished_utc"].endswith("Z") for r in rows.values())
 
 
 def test_set_file_is_validated_in_one_line(tmp_path):

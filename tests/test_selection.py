@@ -6,7 +6,7 @@ import json
 import re
 
 import pytest
-from helpers import rig
+from helpers import REPO, rig
 
 from rig.core.errors import InputError
 from rig.core.selection import keyword_matcher, run_names
@@ -90,3 +90,31 @@ def test_maxfail_starts_no_run_after_n_failures_and_junit_skips_the_rest(tmp_pat
 def test_maxfail_must_be_positive(tmp_path):
     r = rig("suite", "paper/suite", "--maxfail", "0", "--out", tmp_path / "s")
     assert r.returncode == 2 and "--maxfail: must be >= 1, got 0" in r.stderr and not (tmp_path / "s").exists()
+
+
+def test_campaign_k_runs_the_selection_and_resume_runs_the_rest(tmp_path):
+    out = tmp_path / "c"
+    r = rig("campaign", REPO / "smoke.yaml", "-k", "arnnc", "--workers", "1", "--quiet", "--no-figures", "--out", out)
+    assert r.returncode in (0, 1), r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["runs_this_time"] == 4 and s["runs_planned"] == 8 and s["selection"]["deselected"] == 4
+    assert {x["controller"] for x in s["controllers"]} == {"arnnc"} and f"--resume {out}" in r.stdout
+    r = rig("campaign", REPO / "smoke.yaml", "--resume", out, "--jobs", "1", "--quiet", "--no-figures")
+    s = json.loads((out / "summary.json").read_text())
+    assert r.returncode in (0, 1) and s["runs_this_time"] == 4 and sum(s["counts"].values()) == 8, r.stderr
+
+
+def test_campaign_maxfail_cancels_the_rest_and_the_verdict_is_the_runs(tmp_path):
+    out = tmp_path / "c"
+    r = rig("campaign", REPO / "smoke.yaml", "--maxfail", "1", "--workers", "1", "--quiet", "--no-figures",
+            "--out", out, "--set", "criteria={s1rms_mm: {max: 1.0e-6}}")  # fmt: skip
+    assert r.returncode == 1, r.stdout + r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["selection"]["stopped_at_maxfail"] and not s["interrupted"]
+    assert 1 <= s["runs_this_time"] < 8 and "stopped at --maxfail 1" in r.stdout
+
+
+def test_campaign_k_that_selects_nothing_is_one_line_and_writes_nothing(tmp_path):
+    r = rig("campaign", REPO / "smoke.yaml", "-k", "drc", "--out", tmp_path / "c")
+    assert r.returncode == 2 and "-k 'drc': selects none of the campaign's 8 runs" in r.stderr, r.stderr
+    assert not (tmp_path / "c").exists()

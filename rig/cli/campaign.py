@@ -6,12 +6,12 @@ import argparse
 from pathlib import Path
 
 from rig.batch.campaign.cluster import scheduler_address
-from rig.batch.campaign.report import stats_table
-from rig.batch.campaign.runner import campaign_exit_status, removed_on_bad_input, run_campaign
+from rig.batch.campaign.report import query_hint, stats_table
+from rig.batch.campaign.runner import campaign_exit_status, check_selection, removed_on_bad_input, run_campaign
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
-from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args, run_options
+from rig.cli.common import EPILOG_EXIT, add_bench_args, add_selection_args, add_set_args, run_options
 from rig.core.errors import InputError
 from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
@@ -24,7 +24,13 @@ from rig.run.station import StationPlan
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Dask (default: an embedded LocalCluster on 127.0.0.1, one worker per core)")
     g.add_argument(
-        "--workers", type=int, metavar="N", help="LocalCluster worker processes, one thread each (default: cores)"
+        "--workers",
+        "--jobs",
+        dest="workers",
+        type=int,
+        metavar="N",
+        help="LocalCluster worker processes, one thread each (default: cores); --jobs is the same option, the name "
+        "rig suite and rig study use",
     )
     g.add_argument(
         "--scheduler",
@@ -118,6 +124,7 @@ def register(sub) -> None:
     p.add_argument("--dry-run", action="store_true", help="validate and print the plan; run nothing")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    add_selection_args(p, "campaign")
     add_set_args(p)
     add_cluster_args(p)
     add_bench_args(p)
@@ -135,6 +142,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         f"{n_ctl} controllers, {len(campaign.tasks)} runs"
         + (f" (swept: {', '.join(campaign.columns)})" if campaign.columns else "")
     )
+    check_selection(campaign, a.k, a.maxfail)
     bench, ro = on_bench(a, f"rig campaign {campaign.spec.name}", campaign.tasks, cluster)
     for t in campaign.tasks:
         if ro:
@@ -153,6 +161,8 @@ def cmd_campaign(a: argparse.Namespace) -> int:
             progress=not a.quiet,
             figures=not a.no_figures,
             serial=bench.serialised,
+            select=a.k,
+            maxfail=a.maxfail,
             **cluster,
         )
     print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")
@@ -162,8 +172,11 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         f"{c['ABORTED']} ABORTED; {count_of(summary['runs_this_time'], 'run')} this time in {summary['wall_s']:.1f} s"
         + (" (interrupted)" if summary["interrupted"] else "")
     )
-    if summary["interrupted"]:
+    sel = summary.get("selection") or {}
+    if sel.get("stopped_at_maxfail"):
+        print(f"stopped at --maxfail {sel['maxfail']}")
+    if summary["interrupted"] or sel.get("stopped_at_maxfail") or sel.get("deselected"):
         print(f"the rest: rig campaign {a.campaign} --resume {out}")
     print(f"table: {out / PARQUET}   summary: {out / 'summary.md'}   figures: {len(summary.get('figures', []))}")
-    print(f"query: duckdb -c \"select controller, avg(s1rms_mm) from '{out / PARQUET}' group by controller\"")
+    print(f"query: {query_hint(out / PARQUET)}")
     return campaign_exit_status(summary)

@@ -142,6 +142,13 @@ def _versus_cells(v: dict[str, Any] | None, applies: bool) -> list[str]:
     ]
 
 
+def query_hint(parquet: Path) -> str:
+    """A command that queries ``campaign.parquet`` with DuckDB's Python package (a dependency: ``pip install duckdb``
+    brings no ``duckdb`` command), printed by ``rig campaign``; tests/test_campaign.py runs it."""
+    sql = f"select controller, count(*) runs, avg(s1rms_mm) mean_mm from '{parquet}' group by controller order by 1"
+    return f'python -c "import duckdb; duckdb.sql(\\"{sql}\\").show()"'
+
+
 def _this_time(meta: dict[str, Any]) -> str:
     """What this invocation ran and how long it took; a resume that had nothing left to run says so (it said "0.0 s
     wall" as if the campaign had taken no time)."""

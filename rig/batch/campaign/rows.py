@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Optional
 
@@ -19,7 +20,13 @@ def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     pq_path = out_dir / PARQUET
     if pq_path.is_file():
-        for r in pq.read_table(pq_path).to_pylist():
+        table = pq.read_table(pq_path)
+        aliases = json.loads((table.schema.metadata or {}).get(ALIASES_KEY, b"{}"))
+        for r in table.to_pylist():
+            for alias in aliases:  # the rows keep the swept paths as their names; the aliases are the table's
+                r.pop(alias, None)
+            if isinstance(r.get("finished_utc"), datetime):
+                r["finished_utc"] = r["finished_utc"].strftime("%Y-%m-%dT%H:%M:%S.%fZ")
             out[r["key"]] = r
     log = out_dir / ROWS_LOG
     if log.is_file():
@@ -34,8 +41,18 @@ def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
     return out
 
 
+#: the Parquet schema's metadata key of {SQL name: swept path} (campaign.parquet's columns named for SQL)
+ALIASES_KEY = b"rig.column_aliases"
+
+
+def sql_name(column: str) -> str:
+    """A swept column's name in ``campaign.parquet``, usable in SQL without quotes: ``plant.params.fc_ext_n`` is
+    ``plant_params_fc_ext_n``. (The dotted name stays as a second, deprecated column for one release.)"""
+    return column.replace(".", "_")
+
+
 _INT_COLUMNS = ("point", "seed", "ticks", "missed_ticks", "worker_seq", "jit_compiles")
-_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "ended_by", "worker", "run_dir", "finished_utc")
+_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "ended_by", "worker", "run_dir")
 
 
 def column_order(swept: list[str], rows: list[dict[str, Any]]) -> list[str]:
@@ -49,11 +66,26 @@ def column_order(swept: list[str], rows: list[dict[str, Any]]) -> list[str]:
     return head + extra + tail + ["run_dir", "finished_utc"]
 
 
+def _utc(v: Any) -> Optional[datetime]:
+    if not isinstance(v, str):
+        return None
+    try:
+        t = datetime.fromisoformat(v.replace("Z", "+00:00"))
+    except ValueError:
+        return None
+    return t if t.tzinfo else t.replace(tzinfo=UTC)
+
+
 def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
-    """The rows as an Arrow table with a fixed column order and types (metrics float64 even when all null)."""
+    """The rows as an Arrow table with a fixed column order and types (metrics float64 even when all null;
+    ``finished_utc`` a UTC timestamp). A swept path with dots is its :func:`sql_name` in its place, and the dotted
+    name again at the end (deprecated, for one release); the schema's metadata maps the one to the other."""
     cols = column_order(swept, rows)
     arrays = {}
     for c in cols:
+        if c == "finished_utc":
+            arrays[c] = pa.array([_utc(r.get(c)) for r in rows], type=pa.timestamp("us", tz="UTC"))
+            continue
         vals = [r.get(c) for r in rows]
         if c in _INT_COLUMNS:
             typ: Optional[pa.DataType] = pa.int64()
@@ -68,7 +100,10 @@ def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
             arrays[c] = pa.array(vals, type=typ)
         except (pa.ArrowInvalid, pa.ArrowTypeError):
             arrays[c] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
-    return pa.table(arrays)
+    aliases = {sql_name(c): c for c in swept if "." in c and sql_name(c) not in arrays}
+    named = {sql_name(c) if c in aliases.values() else c: a for c, a in arrays.items()}
+    named |= {c: arrays[c] for c in aliases.values()}  # the old names, last
+    return pa.table(named, metadata={ALIASES_KEY: json.dumps(aliases).encode()})
 
 
 def _json_default(obj: Any) -> Any:

@@ -21,6 +21,8 @@ from rig.batch.campaign.worker import run_point
 from rig.batch.jobs import announce_stderr, task_row
 from rig.batch.progress import progress_bar
 from rig.core.errors import Aborted, InputError
+from rig.core.formats import count_of
+from rig.core.selection import keyword_matcher, run_names
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status
 from rig.run.interrupts import first_signal_since, interruptible, signals_seen
@@ -66,6 +68,14 @@ class _Progress:
     run_wall_s: float = 0.0
     cluster: Optional[ClusterInfo] = None
     workers: list[dict[str, Any]] = field(default_factory=list)
+    maxfail: Optional[int] = None  # --maxfail: no run starts after this many did not pass
+    failed: int = 0  # runs of this invocation that did not pass (FAIL or ERROR)
+    stopped_at_maxfail: bool = False
+
+    def count(self, row: dict[str, Any]) -> bool:
+        """Count ``row``; True when ``--maxfail`` is reached by it (the campaign then starts no further run)."""
+        self.failed += row.get("outcome") in (Outcome.FAIL, Outcome.ERROR)
+        return self.maxfail is not None and self.failed >= self.maxfail
 
 
 def run_campaign(
@@ -82,8 +92,11 @@ def run_campaign(
     announce: Announce = announce_stderr,
     checkpoint_s: float = 30.0,
     serial: bool = False,
+    select: Optional[str] = None,
+    maxfail: Optional[int] = None,
 ) -> dict[str, Any]:
-    """Run every task not yet done in ``out_dir`` on Dask; write ``campaign.parquet``, ``summary.md``,
+    """Run every task not yet done in ``out_dir`` (and selected by ``-k select``) on Dask, none after ``maxfail``
+    runs did not pass; write ``campaign.parquet``, ``summary.md``,
     ``summary.json`` and the figures; return the summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps
     what finished (the summary says ``interrupted``). ``serial``: one plant outside the runs (a bench): the runs
     go one after another in this process, no cluster. Raises :class:`InputError` for an output directory that
@@ -92,13 +105,19 @@ def run_campaign(
     check_campaign_dir(out_dir, resume)
     out_dir.mkdir(parents=True, exist_ok=True)
     finished, todo = _todo(campaign, out_dir, resume, retry_errors, announce)
+    deselected = 0
+    if select is not None:  # left to a later --resume: the plan stays the campaign's
+        matches = keyword_matcher(select)
+        kept = [t for t in todo if matches(run_names(t["profile"], t["controller"]))]
+        deselected, todo = len(todo) - len(kept), kept
+        announce(f"-k {select}: {count_of(len(todo), 'run')} selected, {deselected} deselected")
     started = records.utc_now()
     if not resume:
         shutil.copyfile(campaign.source, out_dir / "campaign.yaml")
     records.write_json(out_dir / PLAN_JSON, _plan_meta(campaign, todo, started))
     for n in campaign.notes:
         announce(n)
-    done = _Progress(len(finished), dict(finished))
+    done = _Progress(len(finished), dict(finished), maxfail=maxfail)
     t0 = time.perf_counter()
     if todo and serial:
         run_here(campaign, todo, done, out_dir, progress, checkpoint_s)
@@ -106,7 +125,22 @@ def run_campaign(
         _run_on_cluster(campaign, todo, done, out_dir, progress, checkpoint_s, announce,
                         dict(workers=workers, scheduler=scheduler, scheduler_file=scheduler_file,
                              connect_timeout_s=connect_timeout_s, wait_workers_s=connect_timeout_s))  # fmt: skip
-    return _write_outputs(campaign, out_dir, done, started, time.perf_counter() - t0, figures, announce)
+    summary = _write_outputs(campaign, out_dir, done, started, time.perf_counter() - t0, figures, announce,
+                             {"k": select, "deselected": deselected, "maxfail": maxfail})  # fmt: skip
+    return summary
+
+
+def check_selection(campaign: Campaign, select: Optional[str], maxfail: Optional[int]) -> None:
+    """Refuse (InputError) a ``-k`` that does not parse or selects none of the campaign's runs, and a ``maxfail``
+    < 1: before anything is written."""
+    if select is not None:
+        matches = keyword_matcher(select)
+        if not any(matches(run_names(t["profile"], t["controller"])) for t in campaign.tasks):
+            names = sorted({f"{t['profile']}[{t['controller']}]" for t in campaign.tasks})
+            raise InputError(f"-k {select!r}: selects none of the campaign's {len(campaign.tasks)} runs "
+                             f"({', '.join(names[:4])}{', …' if len(names) > 4 else ''})")  # fmt: skip
+    if maxfail is not None and maxfail < 1:
+        raise InputError(f"--maxfail: must be >= 1, got {maxfail}")
 
 
 def _todo(
@@ -189,7 +223,14 @@ def _write_table(campaign: Campaign, out_dir: Path, rows: dict[str, dict[str, An
 
 
 def _write_outputs(
-    campaign: Campaign, out_dir: Path, done: _Progress, started: str, wall_s: float, figures: bool, announce: Announce
+    campaign: Campaign,
+    out_dir: Path,
+    done: _Progress,
+    started: str,
+    wall_s: float,
+    figures: bool,
+    announce: Announce,
+    selection: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """campaign.parquet, summary.md, the figures and summary.json; returns the summary."""
     ordered = _write_table(campaign, out_dir, done.rows)
@@ -209,6 +250,7 @@ def _write_outputs(
         "cluster": None if done.cluster is None else done.cluster.__dict__,
         "workers": done.workers,
         "counts": {k: sum(1 for r in ordered if r.get("outcome") == k) for k in OUTCOMES},
+        "selection": {**(selection or {}), "stopped_at_maxfail": done.stopped_at_maxfail},
     }
     summary.update(write_summary(ordered, summary, out_dir))
     if figures:
@@ -264,6 +306,14 @@ def _execute(
             counts[row["outcome"]] = counts.get(row["outcome"], 0) + 1
             bar.set_postfix_str(" ".join(f"{k} {v}" for k, v in counts.items() if v), refresh=False)
             bar.update(1)
+            if done.count(row):
+                done.stopped_at_maxfail = bool(pending)
+                if pending:
+                    announce(f"--maxfail {done.maxfail} reached: cancelling {count_of(len(pending), 'run')} queued "
+                             "or running; --resume runs them")  # fmt: skip
+                    with contextlib.suppress(Exception):
+                        client.cancel(list(pending), force=True)
+                break
             if time.monotonic() - last_checkpoint > checkpoint_s:
                 _write_table(campaign, out_dir, done.rows)
                 last_checkpoint = time.monotonic()
@@ -303,6 +353,9 @@ def run_here(
                 bar.update(1)
                 if row["outcome"] == Outcome.ABORTED:
                     done.interrupted = True
+                    break
+                if done.count(row):
+                    done.stopped_at_maxfail = len(done.rows) - done.finished_before < len(todo)
                     break
                 if time.monotonic() - last_checkpoint > checkpoint_s:
                     _write_table(campaign, out_dir, done.rows)
