@@ -25,6 +25,8 @@ def readme_commands() -> list[str]:
     out = []
     for block in re.findall(r"```sh\n(.*?)```", text, re.S):
         for line in block.replace("\\\n", " ").splitlines():
+            if not line.startswith("rig "):  # other tools' lines (python -c "…; …") are tested where they run
+                continue
             for part in line.split(";"):
                 words = shlex.split(part, comments=True)
                 if words[:1] == ["rig"] and not _PLACEHOLDER.search(part.split("#", 1)[0]):
