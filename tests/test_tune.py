@@ -76,6 +76,15 @@ def test_toy_study_finds_the_optimum_and_resumes(toy):
     assert s2["controllers"]["campaign_plugins:Toy"]["trials_complete"] == 45
     study = optuna.load_study(study_name="toy-campaign_plugins:Toy", storage=f"sqlite:///{out / 'study.db'}")
     assert sum(t.state.name == "COMPLETE" for t in study.trials) == 45
+    # what a dashboard shows: the objective's name, its unit and what the study ran (it was an unnamed value)
+    assert study.metric_names == [f"{load_tune(toy / 'tune.yaml').spec.objective.aggregate}(s1rms_mm)"]
+    attrs = study.user_attrs
+    assert attrs["metric"] == "s1rms_mm" and attrs["unit"] == "mm" and attrs["controller"] == "campaign_plugins:Toy"
+    assert (
+        attrs["tune_file"] == str(toy / "tune.yaml")
+        and attrs["profiles"]
+        and "over profiles × seeds" in attrs["objective"]
+    )
 
     # the best gains are an overrides file that rig run and rig suite accept, and give the best trial's value
     r = rig(

@@ -49,6 +49,7 @@ from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
 from rig.record import files as records
 from rig.record.schema import Outcome, ran_to_end
+from rig.record.units import unit_of
 from rig.run.interrupts import first_signal_since, interruptible, signals_seen
 
 
@@ -262,9 +263,50 @@ def _tell(study: Any, trial: Any, rows: list[dict[str, Any]], spec: Any) -> None
     value = aggregate(values, spec.objective.aggregate)
     errors = sum(1 for r in rows if not ran_to_end(r.get("outcome", ""), r.get("ended_by")))
     trial.set_user_attr("n_errors", errors)
-    trial.set_user_attr("metric_mean", float(np.mean(values)))
+    trial.set_user_attr("metric_mean", float(np.mean(values)))  # in the study's "unit"
     trial.set_user_attr("runs", {f"{r['profile']}/{r['seed']}": r.get(spec.objective.metric) for r in rows})
     study.tell(trial, value)
+
+
+#: what each aggregate makes of the metric's values over profiles × seeds (the objective's unit follows from it)
+_AGGREGATES = {
+    "mean_log": "the mean of ln(value / 1 {unit})",
+    "mean": "the mean ({unit})",
+    "median": "the median ({unit})",
+    "max": "the largest ({unit})",
+    "p95": "the 95th percentile ({unit})",
+}
+
+
+def objective_name(objective: Any) -> str:
+    """The study's metric name, as optuna-dashboard shows it: ``mean_log(s1rms_mm)``."""
+    return f"{objective.aggregate}({objective.metric})"
+
+
+def _describe_study(study: Any, tune: Tune, ctl: str) -> None:
+    """The objective's name and the study's attributes (what the value means, its unit, the profiles, the
+    controller, the tune file), so a dashboard shows "mean_log(s1rms_mm)" in millimetres, not an unnamed −1.558."""
+    import warnings
+
+    obj = tune.spec.objective
+    unit = unit_of(obj.metric) or "1"
+    with warnings.catch_warnings():  # set_metric_names is "experimental" since optuna 3.2, and stable in use
+        warnings.simplefilter("ignore")
+        study.set_metric_names([objective_name(obj)])
+    attrs = {
+        "objective": f"{_AGGREGATES[obj.aggregate].format(unit=unit)} of {obj.metric} over profiles × seeds; "
+        f"a run that ends ERROR or ABORTED counts {obj.error_penalty:g} {unit}; minimised",
+        "metric": obj.metric,
+        "unit": unit,
+        "aggregate": obj.aggregate,
+        "controller": ctl,
+        "profiles": [prof.name for _, prof, _ in tune.bases],
+        "seeds": list(tune.spec.seeds),
+        "tune_file": str(tune.source),
+        "overrides": list(tune.overrides),
+    }
+    for key, value in attrs.items():
+        study.set_user_attr(key, value)
 
 
 def _open_study(tune: Tune, ctl: str, index: int, storage_url: Any, local_storage: bool) -> Any:
@@ -279,6 +321,7 @@ def _open_study(tune: Tune, ctl: str, index: int, storage_url: Any, local_storag
         sampler=_sampler(tune.spec.sampler, index),
         load_if_exists=True,
     )
+    _describe_study(study, tune, ctl)
     if local_storage:
         for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
             study.tell(t.number, state=optuna.trial.TrialState.FAIL)
@@ -359,7 +402,7 @@ def _optimise(
             del flight[number]
             bar.update(1)
             with contextlib.suppress(ValueError):
-                bar.set_postfix_str(f"best {study.best_value:.4g}", refresh=False)
+                bar.set_postfix_str(f"best {objective_name(tune.spec.objective)} {study.best_value:.4g}", refresh=False)
             if asked < remaining:
                 ask()
         return False
