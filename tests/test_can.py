@@ -530,6 +530,18 @@ def test_a_replay_that_does_not_reproduce_the_commands_fails(tmp_path, arnnc_can
     assert gate and gate[0]["value"] == rec["replay"]["mismatches"] and gate[0]["max"] == 0
 
 
+def test_rig_replay_writes_junit_with_the_gate_as_a_case(tmp_path, arnnc_can_run):
+    from junitparser import Failure, JUnitXml
+
+    args = ["--out", tmp_path / "rep", "--rerun", "off", "--junit", tmp_path / "replay.xml"]
+    out = _replay_cli(arnnc_can_run.out_dir, *args, "--set", "controller.params.arnnc.k3_per_s=90")
+    assert out.returncode == 1, out.stdout + out.stderr
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "replay.xml")))
+    cases = {c.name: c for c in suite}
+    assert suite.name == "rig.replay" and "arnnc.replay_mismatches" in cases
+    assert isinstance(cases["arnnc.replay_mismatches"].result[0], Failure)
+
+
 def test_a_log_without_recorded_commands_cannot_pass(tmp_path, arnnc_can_run):
     log = tmp_path / "daq_only.log"
     lines = (arnnc_can_run.out_dir / "bus.log").read_text().splitlines(keepends=True)

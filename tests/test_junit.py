@@ -93,3 +93,19 @@ def test_a_junit_path_that_cannot_be_written_is_refused_before_anything_runs(tmp
         assert r.returncode == 2 and "--junit" in r.stderr and "cannot be created" in r.stderr, r.stderr
         r = rig(*cmd, "--junit", tmp_path)
         assert r.returncode == 2 and "is a directory" in r.stderr, r.stderr
+
+
+def test_rig_run_writes_junit_a_case_per_criterion_and_one_for_how_it_ended(tmp_path):
+    prof = tmp_path / "short.yaml"
+    prof.write_text(SHORT_PROFILE.replace("s1rms_mm: {max: 50}", "s1rms_mm: {max: 50}\n  s1m_mm: {max: 1.0e-6}"))
+    r = rig("run", prof, "--rerun", "off", "--out", tmp_path / "r", "--junit", tmp_path / "run.xml")
+    assert r.returncode == 1, r.stdout + r.stderr  # the s1m criterion cannot pass
+    (suite,) = list(JUnitXml.fromfile(str(tmp_path / "run.xml")))
+    cases = {c.name: c for c in suite}
+    assert set(cases) == {"baseline", "baseline.s1rms_mm", "baseline.s1m_mm"}
+    assert {c.classname for c in suite} == {"rig.run.short"} and suite.name == "rig.run"
+    assert not cases["baseline"].result and not cases["baseline.s1rms_mm"].result  # the criteria carry the verdict
+    assert isinstance(cases["baseline.s1m_mm"].result[0], Failure) and suite.failures == 1
+    root = ET.parse(tmp_path / "run.xml").getroot()
+    props = {p.get("name"): p.get("value") for p in root.find("testsuite/testcase[@name='baseline']/properties")}
+    assert props["outcome"] == "FAIL" and props["record"] == str(tmp_path / "r") and "metric.s1rms_mm" in props

@@ -23,6 +23,7 @@ from rig.cli.common import (
     report,
     run_options,
 )
+from rig.cli.junit import add_junit_arg
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file
@@ -30,6 +31,7 @@ from rig.profile.catalog import spec_path
 from rig.profile.load import load_profile, profile_from_data
 from rig.profile.overrides import apply_overrides, overrides_for_other_controllers
 from rig.record.files import read_record
+from rig.record.junit import junit_document, run_cases, write_junit_file
 from rig.record.schema import Outcome
 from rig.run.journal import recover
 from rig.run.plan import RunRequest, plan_run, resolved_profile
@@ -82,6 +84,7 @@ def register(sub) -> None:
         "from an earlier run's controller_state.json",
     )
     add_run_args(p)
+    add_junit_arg(p, "one case per criterion and one for how the run ended")
     p.add_argument(
         "--print-config",
         action="store_true",
@@ -121,6 +124,7 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", type=Path, help="run directory (default: a new one under logs/)")
     p.add_argument("--json", action="store_true", help="print the outcome and replay figures as JSON")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier run in --out")
+    add_junit_arg(p, "one case per criterion, the replay gate replay_mismatches among them, and one for how it ended")
     add_rerun_arg(p)
     add_can_args(p, emulator=False, bus_log=True)
     add_run_args(p)
@@ -187,8 +191,16 @@ def print_config(plan, a: argparse.Namespace) -> None:
     print("\n".join(head) + "\n" + body, end="")
 
 
-def _finish(a: argparse.Namespace, res, realtime: bool = False) -> int:
-    """Report the run; a serve mode then keeps serving until Ctrl-C, unless a signal already stopped the run."""
+def _finish(a: argparse.Namespace, res, realtime: bool = False, kind: str = "run") -> int:
+    """Report the run (and its JUnit file); a serve mode then keeps serving until Ctrl-C, unless a signal already
+    stopped the run."""
+    if getattr(a, "junit", None):
+        rec = res.record
+        wall_s = float((rec.get("loop") or {}).get("wall_s") or 0.0)
+        cases = run_cases(rec, res.out_dir, kind)
+        doc = junit_document(f"rig.{kind}", cases, time_s=wall_s, started_utc=rec.get("started_utc"),
+                             properties={"record": str(res.out_dir)})  # fmt: skip
+        write_junit_file(a.junit, doc)
     status = report(a, res, realtime=realtime)
     if res.held_signals or res.outcome == Outcome.ABORTED:
         if res.held_signals:
@@ -266,4 +278,4 @@ def cmd_replay(a: argparse.Namespace) -> int:
             overwrite=a.overwrite,
         )
     )
-    return _finish(a, res)
+    return _finish(a, res, kind="replay")

@@ -124,3 +124,38 @@ def write_junit_file(path: Path | str, document: ET.ElementTree) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     document.write(path, encoding="utf-8", xml_declaration=True)
     return path
+
+
+def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnitCase]:
+    """The cases of one run's record (``rig run --junit``, ``rig replay --junit``): one per measurement (each
+    criterion, and a replay's ``replay_mismatches`` gate), classname ``rig.KIND.PROFILE``, name
+    ``CONTROLLER.MEASUREMENT``, a FAIL a failure; and one case ``CONTROLLER`` for how the run ended — an error when
+    the bench or the rig failed (ERROR), skipped when a signal stopped it (ABORTED), a failure when the controller
+    drove the rig into an interlock, passed when the criteria decided (their cases carry the verdict)."""
+    profile = (rec.get("profile") or {}).get("name", "?")  # type: ignore[union-attr]
+    controller = str((rec.get("controller") or {}).get("name", "?"))  # type: ignore[union-attr]
+    classname = f"rig.{kind}.{profile}"
+    common = {"record": str(run_dir), "seed": rec.get("seed"), "outcome": rec.get("outcome")}
+    metrics = rec.get("metrics") if isinstance(rec.get("metrics"), dict) else {}
+    loop = rec.get("loop") if isinstance(rec.get("loop"), dict) else {}
+    run = JUnitCase(classname, controller, properties=common | {f"metric.{k}": v for k, v in sorted(metrics.items())})
+    run.properties = dict(run.properties) | {f"loop.{k}": v for k, v in sorted(loop.items()) if not isinstance(v, dict)}
+    run.system_out = f"record: {run_dir}"
+    outcome, reason, ended_by = rec.get("outcome"), str(rec.get("outcome_reason") or ""), rec.get("ended_by")
+    if outcome == "ERROR":
+        run.error = reason
+    elif outcome == "ABORTED":
+        run.skipped = f"interrupted: {reason}"
+    elif outcome == "FAIL" and ended_by != "criteria":
+        run.failure = reason
+    cases = [run]
+    for m in rec.get("measurements") or []:  # type: ignore[union-attr]
+        if not isinstance(m, dict):
+            continue
+        limits = ", ".join(f"{k} {m[k]:g}" for k in ("min", "max") if isinstance(m.get(k), (int, float)))
+        case = JUnitCase(classname, f"{controller}.{m.get('name')}", properties={"value": m.get("value"), **common})
+        case.system_out = f"{m.get('name')} = {m.get('value')} ({limits})"
+        if m.get("outcome") == "FAIL":
+            case.failure = f"{m.get('name')} = {m.get('value')}, expected {limits}"
+        cases.append(case)
+    return cases
