@@ -118,3 +118,23 @@ def test_campaign_k_that_selects_nothing_is_one_line_and_writes_nothing(tmp_path
     r = rig("campaign", REPO / "smoke.yaml", "-k", "drc", "--out", tmp_path / "c")
     assert r.returncode == 2 and "-k 'drc': selects none of the campaign's 8 runs" in r.stderr, r.stderr
     assert not (tmp_path / "c").exists()
+
+
+def test_suite_dry_run_lists_the_selected_runs_and_writes_nothing(tmp_path):
+    r = rig("suite", "paper/suite", "-k", "load and arc", "--dry-run", "--out", tmp_path / "s")
+    assert r.returncode == 0 and r.stdout.splitlines()[:2] == [
+        f"load_5kg[arc]  {REPO / 'profiles/paper/load_5kg.yaml'}  40 s",
+        f"load_8kg[arc]  {REPO / 'profiles/paper/load_8kg.yaml'}  40 s",
+    ]
+    assert not (tmp_path / "s").exists()
+
+
+def test_suite_and_campaign_json_is_the_summary_alone_on_stdout(tmp_path):
+    r = rig("suite", "paper/suite", "-k", "step[arc] and not disturbance", "--json", "--quiet", "--rerun", "off",
+            "--out", tmp_path / "s", *SHORT)  # fmt: skip
+    s = json.loads(r.stdout)
+    assert r.returncode in (0, 1) and [(x["profile"], x["controller"]) for x in s["runs"]] == [("step", "arc")]
+    r = rig("campaign", REPO / "smoke.yaml", "-k", "arnnc", "--json", "--quiet", "--no-figures", "--workers", "1",
+            "--out", tmp_path / "c")  # fmt: skip
+    c = json.loads(r.stdout)
+    assert r.returncode in (0, 1) and c["runs_this_time"] == 4 and c["selection"]["k"] == "arnnc", r.stderr

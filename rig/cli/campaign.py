@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
 from rig.batch.campaign.cluster import scheduler_address
@@ -122,6 +124,8 @@ def register(sub) -> None:
         "(DIR/runs/KEY/ with record.json, signals.parquet, timing.parquet), all (also run.rrd)",
     )
     p.add_argument("--dry-run", action="store_true", help="validate and print the plan; run nothing")
+    p.add_argument("--json", action="store_true", help="print the summary (counts, per-controller statistics, the "
+                   "cluster, the selection) as JSON instead of the table")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     add_selection_args(p, "campaign")
@@ -140,7 +144,8 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     print(
         f"campaign {campaign.spec.name}: {campaign.n_points} points × {len(campaign.spec.profiles)} profiles, "
         f"{n_ctl} controllers, {len(campaign.tasks)} runs"
-        + (f" (swept: {', '.join(campaign.columns)})" if campaign.columns else "")
+        + (f" (swept: {', '.join(campaign.columns)})" if campaign.columns else ""),
+        file=sys.stderr if a.json else sys.stdout,  # --json: stdout holds the JSON only
     )
     check_selection(campaign, a.k, a.maxfail)
     bench, ro = on_bench(a, f"rig campaign {campaign.spec.name}", campaign.tasks, cluster)
@@ -165,6 +170,9 @@ def cmd_campaign(a: argparse.Namespace) -> int:
             maxfail=a.maxfail,
             **cluster,
         )
+    if a.json:
+        print(json.dumps(summary, indent=2, default=str))
+        return campaign_exit_status(summary)
     print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")
     c = summary["counts"]
     print(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -61,6 +62,10 @@ def register(sub) -> None:
     add_selection_args(p, "suite")
     add_junit_arg(p, "a case per run; FAIL a failure, ERROR an error, what an interrupt cut off skipped")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
+    p.add_argument("--json", action="store_true", help="print the summary (counts, every run's outcome, reason, "
+                   "metrics and record) as JSON instead of the table")  # fmt: skip
+    p.add_argument("--dry-run", action="store_true", help="validate the suite and print the runs it would do "
+                   "(after -k); run and write nothing")  # fmt: skip
     p.add_argument("--overwrite", action="store_true", help="replace an earlier suite (and its runs) in --out")
     p.add_argument(
         "--rerun",
@@ -84,7 +89,12 @@ def cmd_suite(a: argparse.Namespace) -> int:
     ro = run_options(a)
     suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
     ctls = _controllers(a, suite)
-    selected_cases(suite, ctls, a.k, a.maxfail)  # bad -k or --maxfail: one line before anything is written
+    cases, _ = selected_cases(suite, ctls, a.k, a.maxfail)  # bad -k or --maxfail: one line before anything is written
+    if a.dry_run:
+        for prof, ctl in cases:
+            print(f"{prof.name}[{ctl}]  {prof.source}  {prof.spec.duration_s:g} s")
+        print(f"{len(cases)} runs of suite {suite.spec.name}; nothing run (--dry-run)")
+        return 0
     bench = bench_of_batch(f"rig suite {suite.spec.name}", [RunRequest(p, **ro) for p in suite.profiles], ctls, a.yes)
     jobs = serialised_jobs(bench, a.jobs, "--jobs")
     out = a.out or stamped_dir("suite", suite.spec.name)
@@ -93,6 +103,9 @@ def cmd_suite(a: argparse.Namespace) -> int:
         suite, ctls, out, jobs=jobs, seed=a.seed, progress=not a.quiet and not (a.realtime and jobs == 1),
         rerun=a.rerun, overwrite=a.overwrite, junit=a.junit, run_options=ro, select=a.k, maxfail=a.maxfail,
     )  # fmt: skip
+    if a.json:
+        print(json.dumps(summary, indent=2, default=str))
+        return suite_exit_status(summary)
     _print_summary(summary)
     for e in summary.get("report_errors", []):
         print(f"rig: suite: the report's {e['stage']} was not written: {e['error']}"[:500], file=sys.stderr)
