@@ -147,6 +147,57 @@ def test_rig_plot_overlays_runs_and_marks_a_trip(sim_run, tmp_path, capsys):
     assert "starts after the runs end" in capsys.readouterr().err
 
 
+def test_plot_writes_svg_and_pdf_and_refuses_other_formats(sim_run, tmp_path):
+    for suffix, magic in ((".svg", b"<?xml"), (".pdf", b"%PDF")):
+        out = tmp_path / f"p{suffix}"
+        assert rig("plot", sim_run.out_dir, "-o", out, "--panels", "position,error").returncode == 0
+        assert out.read_bytes()[:5].startswith(magic)
+    r = rig("plot", sim_run.out_dir, "-o", tmp_path / "p.jpg")
+    assert r.returncode == 2 and "expected a .png, .svg, .pdf file" in r.stderr
+
+
+def test_the_legend_names_only_the_shading_a_figure_draws_and_a_repeated_line_is_left_out(sim_run, tmp_path):
+    import matplotlib.figure
+
+    legends = []
+    real = matplotlib.figure.Figure.legend
+
+    def spy(self, *a, **k):
+        legends.append([h.get_label() for h in k.get("handles", [])])
+        return real(self, *a, **k)
+
+    run_dir = open_run(sim_run.out_dir)
+    assert not run_dir.disturbance_intervals()  # the short sinusoid: no disturbance, no end stop
+    matplotlib.figure.Figure.legend = spy
+    try:
+        panels = run_figure([run_dir], tmp_path / "p.png")
+    finally:
+        matplotlib.figure.Figure.legend = real
+    assert legends == [["metric window"]]  # it listed disturbance and end-stop contact too
+    sig = run_dir.signals()
+    if (sig["u_ctrl_v"] == sig["u_v"]).all():  # the clamp never acted: one line, not two on top of each other
+        assert {p.name: p for p in panels}["command"].series == ["u (applied)", "clamp 0 / 10 V"]
+
+
+def test_an_overlay_gives_each_run_its_own_line_style(sim_run, tmp_path):
+    import matplotlib.axes
+
+    styles = []
+    real = matplotlib.axes.Axes.plot
+
+    def spy(self, *a, **k):
+        if str(k.get("label", "")).startswith("u (applied)"):
+            styles.append(k.get("ls"))
+        return real(self, *a, **k)
+
+    matplotlib.axes.Axes.plot = spy
+    try:
+        run_figure([open_run(sim_run.out_dir), open_run(sim_run.out_dir)], tmp_path / "o.png", panels=["command"])
+    finally:
+        matplotlib.axes.Axes.plot = real
+    assert styles == ["-", "--"]  # the second run's command no longer hides under the first's
+
+
 # -- rig compare ------------------------------------------------------------------------------------------------------
 
 

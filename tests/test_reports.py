@@ -435,3 +435,11 @@ if __name__ == "__main__":  # regenerate the golden files (only when a report is
         for name, text in _all(Path(d), mp).items():
             (GOLDEN / name).write_text(text)
             print(f"wrote {GOLDEN / name}", file=sys.stderr)
+
+
+def test_campaign_figure_axes_name_the_field_and_its_unit():
+    from rig.batch.campaign.report import axis_label
+
+    assert axis_label("plant.params.fc_ext_n") == "plant.params.fc_ext_n (N)"
+    assert axis_label("plant.payload_kg") == "plant.payload_kg (kg)" and axis_label("s1rms_mm") == "s1rms_mm (mm)"
+    assert axis_label("friction") == "friction" and axis_label("controller.params.arc.k2") == "controller.params.arc.k2"

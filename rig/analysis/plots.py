@@ -152,14 +152,43 @@ def _margins(fig, left_in, right_in, top_in, bottom_in, hspace=0.2, wspace=0.2) 
                         hspace=hspace, wspace=wspace)  # fmt: skip
 
 
-def _legend_handles():
+def _legend_handles(kinds: set[str] | None = None):
+    """The shading's legend: every kind, or only ``kinds`` (of "window", "disturbance", "end stop") — a figure's
+    legend names only what it draws."""
     from matplotlib.patches import Patch
 
-    return [
-        Patch(color=WINDOW_COLOUR, alpha=0.2, label="metric window"),
-        Patch(facecolor="none", edgecolor=DISTURBANCE_COLOUR, hatch="///", label="disturbance"),
-        Patch(color=END_STOP_COLOUR, alpha=0.35, label="end-stop contact"),
-    ]
+    handles = {
+        "window": Patch(color=WINDOW_COLOUR, alpha=0.2, label="metric window"),
+        "disturbance": Patch(facecolor="none", edgecolor=DISTURBANCE_COLOUR, hatch="///", label="disturbance"),
+        "end stop": Patch(color=END_STOP_COLOUR, alpha=0.35, label="end-stop contact"),
+    }
+    return [h for k, h in handles.items() if kinds is None or k in kinds]
+
+
+def _shaded_kinds(shaded: list[str], window: Interval | None) -> set[str]:
+    """Which kinds of shading ``_shade`` drew, from its labels."""
+    kinds = set()
+    for label in shaded:
+        if window is not None and label == window.label:
+            kinds.add("window")
+        elif "end stop" in label:
+            kinds.add("end stop")
+        else:
+            kinds.add("disturbance")
+    return kinds
+
+
+#: the figure formats matplotlib's Agg and vector backends write without a display
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+#: the line style of the i-th run of an overlay, beside its colour: two runs' commands stay apart where they agree
+OVERLAY_STYLES = ("-", "--", ":", "-.")
+
+
+def _varies(y: np.ndarray) -> bool:
+    """Whether a signal is worth a line: finite somewhere and not the same value throughout."""
+    f = y[np.isfinite(y)]
+    return len(f) > 0 and bool(np.ptp(f) > 0)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -223,6 +252,37 @@ def run_labels(runs: Sequence[RunDir]) -> list[str]:
     return [f"{i + 1}: {r.name}" for i, r in enumerate(runs)]
 
 
+def _draw_series(ax, sigs: list[dict[str, np.ndarray]], series: list, names: list[str], xl: tuple[float, float]):
+    """One panel's lines for every run (one colour and line style per run in an overlay, one reference for all);
+    returns what was drawn (for the y limits) and the labels."""
+    multi = len(sigs) > 1
+    drawn: list[np.ndarray] = []
+    labels: list[str] = []
+    for i, sig in enumerate(sigs):
+        for j, (col, lab, scale, style) in enumerate(series):
+            if col not in sig or (col.startswith("ref_") and i > 0):
+                continue  # one reference for all runs
+            kw = dict(lw=0.7)
+            kw.update(style)
+            if multi and not col.startswith("ref_"):
+                kw["color"] = COLOURS[i % len(COLOURS)]
+                if "ls" not in style:  # the first series of a panel: the run's own line style
+                    kw["ls"] = OVERLAY_STYLES[i % len(OVERLAY_STYLES)]
+                kw["alpha"] = 0.85
+            elif "color" not in kw:  # measured is the first colour in every panel, whatever comes before it
+                k = j - sum(1 for s in series[:j] if s[0].startswith("ref_"))
+                kw["color"] = COLOURS[k % len(COLOURS)]
+            y = sig[col] * scale
+            if multi and col.startswith("true_"):
+                kw["alpha"] = 0.6
+            label = lab if not multi or col.startswith("ref_") else f"{lab} — {names[i]}"
+            _plot(ax, sig["t_s"], y, xl, label=label, **kw)
+            s = _slice(sig["t_s"], xl)
+            drawn.append(y[s])
+            labels.append(label)
+    return drawn, labels
+
+
 def run_figure(
     runs: Sequence[RunDir],
     path: Path,
@@ -237,9 +297,16 @@ def run_figure(
     :meth:`RunDir.signals`) for a run without signals.
     """
     sigs = [_signals_with_ticks(r) for r in runs]
-    # a diagnostic that is zero throughout (ARC's networks, say) is not there to see
+    # a diagnostic that is zero throughout (ARC's networks, say) is not there to see; nor is a second line that
+    # repeats the first of its panel in every run (the controller's u where the clamp never acted)
     have = {k for s in sigs for k, v in s.items() if not (k.startswith("ctrl_") and not np.any(v))}
+    if all(np.array_equal(s.get("u_ctrl_v", np.empty(0)), s.get("u_v", np.empty(1))) for s in sigs):
+        have.discard("u_ctrl_v")
     specs = _panel_specs(have)
+    # a panel whose every measured signal is constant in every run (a held estimate, an unused chamber) says nothing
+    specs = [
+        sp for sp in specs if any(_varies(s[c]) for s in sigs for c, *_ in sp[2] if c in s and not c.startswith("ref_"))
+    ]
     if panels:
         specs = [s for s in specs if s[0] in panels]
     rows: list[tuple[str, str, list]] = []
@@ -257,28 +324,9 @@ def run_figure(
     out: list[Panel] = []
     multi = len(runs) > 1
     names = run_labels(runs)
+    kinds: set[str] = set()
     for ax, (name, ylabel, series) in zip(axes, rows, strict=True):
-        drawn: list[np.ndarray] = []
-        labels: list[str] = []
-        for i, sig in enumerate(sigs):
-            for j, (col, lab, scale, style) in enumerate(series):
-                if col not in sig or (col.startswith("ref_") and i > 0):
-                    continue  # one reference for all runs
-                kw = dict(lw=0.7)
-                kw.update(style)
-                if multi and not col.startswith("ref_"):
-                    kw["color"] = COLOURS[i % len(COLOURS)]
-                elif "color" not in kw:  # measured is the first colour in every panel, whatever comes before it
-                    k = j - sum(1 for s in series[:j] if s[0].startswith("ref_"))
-                    kw["color"] = COLOURS[k % len(COLOURS)]
-                y = sig[col] * scale
-                if multi and col.startswith("true_"):
-                    kw["alpha"] = 0.6
-                label = lab if not multi or col.startswith("ref_") else f"{lab} — {names[i]}"
-                _plot(ax, sig["t_s"], y, xl, label=label, **kw)
-                s = _slice(sig["t_s"], xl)
-                drawn.append(y[s])
-                labels.append(label)
+        drawn, labels = _draw_series(ax, sigs, series, names, xl)
         if name == "command":
             for v in (0.0, 10.0):
                 ax.axhline(v, color="0.4", lw=0.8, ls="-.")
@@ -289,6 +337,7 @@ def run_figure(
         first = runs[0]
         stops = _contact(first, sigs[0]) if name in ("position", "error") else []
         shaded = _shade(ax, first.metric_window(), first.disturbance_intervals(), stops, xl)
+        kinds |= _shaded_kinds(shaded, first.metric_window())
         n_marks = sum(_mark(ax, r, xl, text=(ax is axes[0])) for r in runs)
         ax.set_ylabel(ylabel, fontsize=8)
         ax.grid(alpha=0.3)
@@ -297,10 +346,11 @@ def run_figure(
         out.append(Panel(name, xl, ylim, labels, shaded, n_marks))
     axes[0].set_xlim(*xl)
     axes[-1].set_xlabel("t (s)")
-    fig.legend(handles=_legend_handles(), loc="lower right", fontsize=7, ncol=3, frameon=False)
+    if kinds:
+        fig.legend(handles=_legend_handles(kinds), loc="lower right", fontsize=7, ncol=3, frameon=False)
     fig.suptitle(title or (runs[0].label if not multi else " vs ".join(r.label for r in runs)), fontsize=10)
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
-    fig.savefig(path)
+    fig.savefig(path)  # PNG, SVG or PDF by the file's suffix
     return out
 
 

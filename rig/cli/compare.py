@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from rig.analysis.compare import DEFAULT_METRICS, compare_runs, comparison_text, junit_cases
-from rig.analysis.plots import run_figure
+from rig.analysis.plots import FIGURE_SUFFIXES, run_figure
 from rig.cli.junit import add_junit_arg
 from rig.core.errors import InputError
 from rig.record.junit import junit_document, write_junit_file
@@ -56,8 +56,8 @@ def cmd_compare(a: argparse.Namespace) -> int:
     fig = None
     if not a.no_plot and ra.has_signals() and rb.has_signals():
         fig = a.plot or rb.path / "compare.png"
-        if fig.suffix.lower() != ".png" or not fig.parent.is_dir():
-            raise InputError(f"--plot {fig}: expected a .png file in an existing directory")
+        if fig.suffix.lower() not in FIGURE_SUFFIXES or not fig.parent.is_dir():
+            raise InputError(f"--plot {fig}: expected a {', '.join(FIGURE_SUFFIXES)} file in an existing directory")
         run_figure([ra, rb], fig, title=f"A: {ra.label}  vs  B: {rb.label}")
     if a.junit:
         props = {"a.run_dir": ra.path, "b.run_dir": rb.path, "a.outcome": ra.outcome, "b.outcome": rb.outcome}

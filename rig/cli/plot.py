@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rig.analysis.plots import PLOT_PANELS, run_figure
+from rig.analysis.plots import FIGURE_SUFFIXES, PLOT_PANELS, run_figure
 from rig.core.errors import InputError
 from rig.record.read import open_run
 
@@ -13,17 +13,19 @@ from rig.record.read import open_run
 def register(sub) -> None:
     p = sub.add_parser(
         "plot",
-        help="PNG figures of a run, or of several runs overlaid",
-        description="Draw a run's signals as a PNG, one panel per quantity: reference and measured (and, on sim, "
-        "true) position, tracking error, the valve command u with its 0/10 V clamp, chamber pressures, "
-        "velocity, θ̂ and the networks' diagnostics where the controller has them. The metric window and "
-        "disturbance intervals are shaded, end-stop contact banded, trips and faults marked. Several runs are "
-        "overlaid, one colour per run. Default file: RUN_DIR/plot.png (one run) or RUN_DIR/overlay.png (the "
-        "first of several).",
+        help="figures (PNG, SVG, PDF) of a run, or of several runs overlaid",
+        description="Draw a run's signals as a PNG (or SVG, PDF: by --out's suffix), one panel per quantity with "
+        "data (a signal constant throughout, a diagnostic the controller does not have, is left out): reference "
+        "and measured (and, on sim, true) position, tracking error, the valve command u with its 0/10 V clamp, "
+        "chamber pressures, velocity, θ̂ and the networks' diagnostics where the controller has them. The metric "
+        "window and disturbance intervals are shaded, end-stop contact banded, trips and faults marked; the legend "
+        "names only what is drawn. Several runs are overlaid, one colour and line style per run. Default file: "
+        "RUN_DIR/plot.png (one run) or RUN_DIR/overlay.png (the first of several).",
         epilog="exit status: 0 written, 2 bad input (not a run, no signals, bad --range)",
     )
     p.add_argument("runs", metavar="RUN_DIR", nargs="+", help="run directories")
-    p.add_argument("--out", "-o", metavar="FILE.png", type=Path, help="the PNG to write")
+    p.add_argument("--out", "-o", metavar="FILE", type=Path,
+                   help="the figure to write: .png, .svg or .pdf (vector, for reports and print)")  # fmt: skip
     p.add_argument("--range", dest="t_range", metavar="T0:T1", help="only this time span in s (e.g. 30:40)")
     p.add_argument(
         "--panels",
@@ -56,8 +58,8 @@ def cmd_plot(a: argparse.Namespace) -> int:
     if not 20 <= a.dpi <= 600:
         raise InputError(f"--dpi: expected 20 to 600, got {a.dpi}")
     out = a.out or runs[0].path / ("plot.png" if len(runs) == 1 else "overlay.png")
-    if out.suffix.lower() != ".png":
-        raise InputError(f"--out {out}: expected a .png file")
+    if out.suffix.lower() not in FIGURE_SUFFIXES:
+        raise InputError(f"--out {out}: expected a {', '.join(FIGURE_SUFFIXES)} file")
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: no such directory {out.parent}")
     t_range = parse_range(a.t_range)

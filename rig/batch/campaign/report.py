@@ -20,6 +20,7 @@ from rig.core.metrics import finite_or_none as _num
 from rig.core.naming import safe_name
 from rig.record.files import write_text
 from rig.record.schema import ENDED, Outcome
+from rig.record.units import unit_of
 
 SUMMARY_METRICS = ("s1rms_mm", "s1m_mm")
 #: at most this many "metric against a parameter" figures
@@ -221,6 +222,13 @@ def _errors(rows: list[dict[str, Any]], listed: int = 20) -> list[str]:
     return lines + [""]
 
 
+def axis_label(field: str) -> str:
+    """A figure axis's label: the field and its unit (from the name's suffix, as everywhere in the rig):
+    ``plant.params.fc_ext_n (N)``, ``s1rms_mm (mm)``; a factor or a count without a unit is its name alone."""
+    unit = unit_of(field.rsplit(".", 1)[-1])
+    return f"{field} ({unit})" if unit and unit != "1" else field
+
+
 def write_figures(
     rows: list[dict[str, Any]], swept: list[str], grid: list[str], out_dir: Path, metric: str = "s1rms_mm"
 ) -> list[str]:
@@ -247,7 +255,7 @@ def write_figures(
     flat = [v for d in data for v in d]
     if flat and min(flat) > 0 and max(flat) / min(flat) > 20:
         ax.set_yscale("log")
-    ax.set_ylabel(metric)
+    ax.set_ylabel(axis_label(metric))
     ax.set_title(f"{metric} per controller ({len(ok)} runs)")
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
@@ -282,8 +290,8 @@ def write_figures(
                         centres.append(0.5 * (a + b))
                         meds.append(float(np.median(y[sel])))
                 ax.plot(centres, meds, "-", color=colours[c], lw=2, label=f"{c} (binned median)")
-        ax.set_xlabel(col)
-        ax.set_ylabel(metric)
+        ax.set_xlabel(axis_label(col))
+        ax.set_ylabel(axis_label(metric))
         band = "band: min–max over seeds and other points" if discrete else "points: runs"
         ax.set_title(f"{metric} against {col}\n({band})", fontsize=10)
         ax.grid(True, alpha=0.3)
@@ -311,9 +319,9 @@ def write_figures(
             im = ax.imshow(grid_m, origin="lower", aspect="auto", cmap="viridis")
             ax.set_xticks(range(len(av)), [f"{v:.3g}" for v in av], rotation=45, fontsize=7)
             ax.set_yticks(range(len(bv)), [f"{v:.3g}" for v in bv], fontsize=7)
-            ax.set_xlabel(a, fontsize=8)
-            ax.set_ylabel(b, fontsize=8)
-            ax.set_title(f"{c}: mean {metric}", fontsize=9)
+            ax.set_xlabel(axis_label(a), fontsize=8)
+            ax.set_ylabel(axis_label(b), fontsize=8)
+            ax.set_title(f"{c}: mean {axis_label(metric)}", fontsize=9)
             fig.colorbar(im, ax=ax, fraction=0.046)
         fig.tight_layout()
         name = f"fig_{metric}_heatmap.png"
