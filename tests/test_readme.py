@@ -66,3 +66,37 @@ def test_a_readme_command_line_is_one_the_cli_accepts(command, walkthrough, monk
     if a.command == "run" and Path(a.profile).is_file():
         prof = load_profile(a.profile, a.overrides, plant_overlay=plant_overlay(a))
         _refuse_ignored_overrides(prof, a.controller, command_line_overrides(a))
+
+
+def readme_console_blocks() -> list[tuple[str, int | None, str]]:
+    """The README's ``console`` blocks: each ``$ rig …`` command, the exit status its comment states ("exit N"),
+    and the output shown under it (up to the next ``$``)."""
+    text = (REPO / "README.md").read_text()
+    out = []
+    for block in re.findall(r"```console\n(.*?)```", text, re.S):
+        for chunk in re.split(r"^\$ ", block, flags=re.M)[1:]:
+            command, _, shown = chunk.partition("\n")
+            status = re.search(r"#\s*exit (\d+)", command)
+            out.append((command.split("#", 1)[0].strip(), int(status.group(1)) if status else None, shown))
+    return out
+
+
+CONSOLE = readme_console_blocks()
+
+
+def test_the_readme_has_console_blocks():
+    assert len(CONSOLE) >= 2
+
+
+@pytest.mark.parametrize(("command", "status", "shown"), CONSOLE, ids=[c for c, _, _ in CONSOLE])
+def test_a_readme_console_block_shows_what_the_command_prints(command, status, shown, tmp_path):
+    import subprocess
+    import sys
+
+    rig_bin = str(Path(sys.executable).parent / "rig")
+    r = subprocess.run(command.replace("rig ", f"{rig_bin} ", 1), shell=True, cwd=REPO, capture_output=True,
+                       text=True, timeout=300, stdin=subprocess.DEVNULL)  # fmt: skip
+    if status is not None:
+        assert r.returncode == status, r.stdout + r.stderr
+    # the README folds long lines: compared word for word
+    assert (r.stdout + r.stderr).split() == shown.split(), r.stdout + r.stderr
