@@ -462,3 +462,10 @@ def test_compare_against_a_run_that_stopped_early_is_a_regression(baseline_runs,
     assert main(["compare", str(a.out_dir), str(trip.out_dir), "--no-plot"]) == 1
     assert "missing in B" in capsys.readouterr().out
     assert main(["compare", str(trip.out_dir), str(a.out_dir), "--no-plot"]) == 2  # nothing to compare against
+
+
+def test_plot_out_may_be_a_directory_as_for_run_and_export(sim_run, tmp_path):
+    d = tmp_path / "figs"
+    d.mkdir()
+    r = rig("plot", sim_run.out_dir, "--out", d, "--panels", "position")
+    assert r.returncode == 0 and (d / "plot.png").read_bytes()[:4] == b"\x89PNG", r.stderr

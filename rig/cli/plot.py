@@ -25,7 +25,8 @@ def register(sub) -> None:
     )
     p.add_argument("runs", metavar="RUN_DIR", nargs="+", help="run directories")
     p.add_argument("--out", "-o", metavar="FILE", type=Path,
-                   help="the figure to write: .png, .svg or .pdf (vector, for reports and print)")  # fmt: skip
+                   help="the figure to write: .png, .svg or .pdf (vector, for reports and print), or a directory for "
+                   "the default name")  # fmt: skip
     p.add_argument("--range", dest="t_range", metavar="T0:T1", help="only this time span in s (e.g. 30:40)")
     p.add_argument(
         "--panels",
@@ -57,7 +58,10 @@ def cmd_plot(a: argparse.Namespace) -> int:
             raise InputError(f"--panels: unknown panel {bad[0]!r}; valid: {', '.join(PLOT_PANELS)}")
     if not 20 <= a.dpi <= 600:
         raise InputError(f"--dpi: expected 20 to 600, got {a.dpi}")
-    out = a.out or runs[0].path / ("plot.png" if len(runs) == 1 else "overlay.png")
+    default = "plot.png" if len(runs) == 1 else "overlay.png"
+    out = a.out or runs[0].path / default
+    if out.is_dir():  # --out DIR, as rig run and rig export take it: the default name in it
+        out = out / default
     if out.suffix.lower() not in FIGURE_SUFFIXES:
         raise InputError(f"--out {out}: expected a {', '.join(FIGURE_SUFFIXES)} file")
     if not out.parent.is_dir():

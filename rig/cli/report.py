@@ -20,12 +20,20 @@ def register(sub) -> None:
         epilog="exit status: 0 written, 2 bad input (not a run, suite or campaign directory; no Chromium for --pdf)",
     )
     p.add_argument("dir", metavar="DIR", type=Path, help="a run, suite or campaign directory")
-    p.add_argument("--out", "-o", metavar="FILE.html", type=Path, help=f"the page to write (default DIR/{REPORT_HTML})")
+    p.add_argument(
+        "--out",
+        "-o",
+        metavar="FILE.html",
+        type=Path,
+        help=f"the page to write, or a directory for {REPORT_HTML} in it (default DIR/{REPORT_HTML})",
+    )
     p.add_argument("--pdf", action="store_true", help="also FILE.pdf beside the page, printed by headless Chromium")
     p.set_defaults(handler=cmd_report)
 
 
 def cmd_report(a: argparse.Namespace) -> int:
+    if a.out is not None and a.out.is_dir():  # --out DIR, as rig run and rig export take it
+        a.out = a.out / REPORT_HTML
     if a.out is not None and (a.out.suffix.lower() != ".html" or not a.out.absolute().parent.is_dir()):
         raise InputError(f"--out {a.out}: expected a .html file in an existing directory")
     if not a.dir.is_dir():
