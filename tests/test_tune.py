@@ -159,3 +159,11 @@ def test_bad_tune_file_is_one_line(toy, change, words):
     with pytest.raises(ProfileError) as e:
         load_tune(toy / "tune.yaml")
     assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_tune_dry_run_writes_nothing_and_json_is_the_summary_alone(toy):
+    r = rig("tune", toy / "tune.yaml", "--dry-run", "--out", toy / "dry")
+    assert r.returncode == 0 and "nothing run (--dry-run)" in r.stdout and not (toy / "dry").exists(), r.stderr
+    r = rig("tune", toy / "tune.yaml", "--trials", "3", "--workers", "1", "--json", "--quiet", "--out", toy / "j")
+    s = json.loads(r.stdout)
+    assert r.returncode == 0 and s["controllers"]["campaign_plugins:Toy"]["trials_complete"] == 3, r.stderr

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import json
+import sys
 from pathlib import Path
 
 from rig.batch.campaign.runner import removed_on_bad_input
@@ -42,6 +44,10 @@ def register(sub) -> None:
         "default sqlite:///DIR/study.db",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar, no live readout")
+    p.add_argument("--dry-run", action="store_true", help="validate the tune file (the space, the profiles, the "
+                   "base gains' runs) and print the plan; run nothing")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print the summary (per controller: the best and base "
+                   "trials, the validation) as JSON instead of the text")  # fmt: skip
     add_set_args(p)
     add_cluster_args(p)
     add_bench_args(p)
@@ -57,18 +63,27 @@ def cmd_tune(a: argparse.Namespace) -> int:
     runs = len(tune.bases) * len(tune.spec.seeds)
     print(
         f"tune {tune.spec.name}: {', '.join(f'{c} ({n} parameters)' for c, n in dims.items())}; "
-        f"{count_of(a.trials or tune.spec.trials, 'trial')} each, {count_of(runs, 'run')} per trial"
+        f"{count_of(a.trials or tune.spec.trials, 'trial')} each, {count_of(runs, 'run')} per trial",
+        file=sys.stderr if a.json else sys.stdout,  # --json: stdout holds the JSON only
     )
     base_tasks = [
         t for c in tune.spec.controllers for t in trial_tasks(tune, c, base_params(tune, c), [tune.spec.seeds[0]])
     ]
     bench, ro = on_bench(a, f"rig tune {tune.spec.name}", base_tasks, cluster)
+    if a.dry_run:
+        for note in tune.notes:
+            print(f"  note: {note}")
+        print("nothing run (--dry-run)")
+        return 0
     out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
     with removed_on_bad_input(out, a.resume is not None):
         summary = run_tune(
             tune, out, storage=a.storage, resume=a.resume is not None, trials=a.trials, progress=not a.quiet,
             serial=bench.serialised, run_options=ro or None, **cluster,
         )  # fmt: skip
+    if a.json:
+        print(json.dumps(summary, indent=2, default=str))
+        return tune_exit_status(summary)
     for ctl, res in summary["controllers"].items():
         if "best" not in res:
             print(f"{ctl}: no complete trial")
