@@ -28,7 +28,8 @@ def register(sub) -> None:
     )
     p.add_argument("study", metavar="STUDY", type=spec_path, help="study YAML file, or a shipped one (paper/study)")
     p.add_argument("--out", metavar="DIR", type=Path, help="study directory (default: a new one under logs/)")
-    p.add_argument("--jobs", type=int, default=2, metavar="N", help="worker processes (default 2)")
+    p.add_argument("--jobs", "--workers", dest="jobs", type=int, default=2, metavar="N",
+                   help="worker processes (default 2); --workers is the same option")  # fmt: skip
     p.add_argument(
         "--sections",
         metavar="A,B",
