@@ -1,4 +1,5 @@
-"""The README's command blocks parse: every ``rig …`` line of a ``sh`` block is a command line the CLI accepts, and a
+"""The README's command blocks: its first block runs as a reader walks it (short durations), its console blocks
+show what their commands print, and every ``rig …`` line of a ``sh`` block is a command line the CLI accepts, and a
 ``rig run`` of a shipped profile passes the checks made before a run (its profile, its --set overrides, its
 controller's parameters). A README that drifts from the CLI fails here."""
 
@@ -100,3 +101,44 @@ def test_a_readme_console_block_shows_what_the_command_prints(command, status, s
         assert r.returncode == status, r.stdout + r.stderr
     # the README folds long lines: compared word for word
     assert (r.stdout + r.stderr).split() == shown.split(), r.stdout + r.stderr
+
+
+#: what a README command gets to run in seconds: short runs, no recording
+SHORT_SETS = ["--set", "duration_s=1.5", "--set", "metrics.window_s=0.5", "--set", "metrics.convergence_window_s=0.5"]
+#: the first command block ("Using it") as a reader walks it, on the simulated plant; the rest of the README's
+#: commands need a bench, a long run or a cluster, and are parsed and checked above
+WALK = [
+    "rig run profiles/paper/sine_025hz.yaml --controller arnnc --seed 1 --out logs/my_run",
+    "rig run profiles/paper/load_5kg.yaml --controller arc --set plant.payload_kg=3 --set controller.params.arc.k2=500",
+    "rig run profiles/paper/load_5kg.yaml --controller arc --set plant.payload_kg=3 --print-config",
+    "rig run profiles/paper/sine_025hz.yaml --realtime",
+    "rig run profiles/paper/sine_025hz.yaml --controller arnnc --warm-start logs/my_run",
+    "rig list",
+    "rig check controller arnnc",
+    "rig show logs/my_run",
+    "rig plot logs/my_run",
+    "rig report logs/my_run",
+    "rig study profiles/paper/study.yaml --dry-run",
+]
+
+
+def test_the_walk_is_the_readmes():
+    assert set(WALK) <= set(COMMANDS)
+
+
+def test_the_readmes_first_block_runs_as_a_reader_walks_it(walkthrough, tmp_path):
+    import subprocess
+    import sys
+
+    rig_bin = str(Path(sys.executable).parent / "rig")
+    for command in WALK:
+        words = shlex.split(command)
+        if words[1] == "run":
+            words += [*SHORT_SETS, "--rerun", "off"]
+            if words[-1] != "--print-config" and "--out" not in words:
+                words += ["--out", str(tmp_path / f"run{WALK.index(command)}")]
+        r = subprocess.run([rig_bin, *words[1:]], cwd=walkthrough, capture_output=True, text=True, timeout=300)
+        # a 1.5 s run may fail the profile's criteria (exit 1): a verdict, not a broken command
+        assert r.returncode in (0, 1), f"{command}: exit {r.returncode}\n{r.stdout}{r.stderr}"
+        assert "Traceback" not in r.stderr and "internal error" not in r.stderr, f"{command}\n{r.stderr}"
+    assert (walkthrough / "logs/my_run/plot.png").is_file() and (walkthrough / "logs/my_run/report.html").is_file()
