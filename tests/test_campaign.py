@@ -462,7 +462,10 @@ def test_smoke_acceptance_local_resume_and_scheduler_bit_for_bit(tmp_path):
 
     r = rig("campaign", "smoke.yaml", "--resume", str(local), "--quiet")
     assert r.returncode == 0, r.stderr
-    assert "8 of 8 runs done, 0 to run" in r.stderr and "0 runs this time" in r.stdout
+    assert (
+        "8 of 8 runs done, 0 to run" in r.stderr
+        and "all 8 runs done before (nothing left to run this time)" in r.stdout
+    )
     assert pq.read_table(local / PARQUET).num_rows == 8
 
     with dask_cluster(tmp_path) as address:

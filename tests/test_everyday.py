@@ -469,3 +469,10 @@ def test_plot_out_may_be_a_directory_as_for_run_and_export(sim_run, tmp_path):
     d.mkdir()
     r = rig("plot", sim_run.out_dir, "--out", d, "--panels", "position")
     assert r.returncode == 0 and (d / "plot.png").read_bytes()[:4] == b"\x89PNG", r.stderr
+
+
+def test_plot_of_panels_the_run_has_none_of_is_one_line(tmp_path):
+    prof = make_profile(SHORT_PROFILE, QUICK)
+    res = run(RunRequest(prof, controller="baseline", out_dir=tmp_path / "b", rerun="off"))
+    r = rig("plot", res.out_dir, "--panels", "theta")  # the baseline has no θ̂: it was an internal error
+    assert r.returncode == 2 and "none of the asked-for panels has data" in r.stderr and "internal" not in r.stderr

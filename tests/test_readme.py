@@ -134,9 +134,11 @@ def test_the_readmes_first_block_runs_as_a_reader_walks_it(walkthrough, tmp_path
     for command in WALK:
         words = shlex.split(command)
         if words[1] == "run":
-            words += [*SHORT_SETS, "--rerun", "off"]
-            if words[-1] != "--print-config" and "--out" not in words:
+            if "--print-config" not in words and "--out" not in words:
                 words += ["--out", str(tmp_path / f"run{WALK.index(command)}")]
+            words += [*SHORT_SETS, "--rerun", "off"]
+            if "--realtime" in words:  # a loaded machine may start a tick late: not what this walk is about
+                words += ["--set", "safety.max_late_s=0.5", "--set", "safety.max_missed_ticks=400"]
         r = subprocess.run([rig_bin, *words[1:]], cwd=walkthrough, capture_output=True, text=True, timeout=300)
         # a 1.5 s run may fail the profile's criteria (exit 1): a verdict, not a broken command
         assert r.returncode in (0, 1), f"{command}: exit {r.returncode}\n{r.stdout}{r.stderr}"

@@ -409,13 +409,13 @@ def test_table3_names_the_metric_window_the_overrides_left(tmp_path):
 
 
 def test_a_resume_with_nothing_left_says_so_not_zero_seconds_and_counts_take_their_plural():
-    from rig.batch.campaign.report import _this_time
+    from rig.batch.campaign.report import this_time
     from rig.core.formats import count_of
 
-    assert _this_time({"runs_this_time": 0, "runs_done_before": 8, "wall_s": 0.01}) == (
+    assert this_time({"runs_this_time": 0, "runs_done_before": 8, "wall_s": 0.01}) == (
         "all 8 runs done before (nothing left to run this time)"
     )
-    assert _this_time({"runs_this_time": 1, "runs_done_before": 0, "wall_s": 2.0}) == "1 run this time in 2.0 s wall"
+    assert this_time({"runs_this_time": 1, "runs_done_before": 0, "wall_s": 2.0}) == "1 run this time in 2.0 s wall"
     assert [count_of(n, "run") for n in (0, 1, 8)] == ["0 runs", "1 run", "8 runs"]
 
 

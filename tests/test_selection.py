@@ -44,7 +44,7 @@ def test_k_runs_only_the_selected_runs_and_says_what_it_deselected(tmp_path):
     assert r.returncode in (0, 1), r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert [(x["profile"], x["controller"]) for x in s["runs"]] == [("sine_025hz", "arc")]
-    assert s["cases_planned"] == 1 and len(s["selection"]["deselected"]) == 15
+    assert s["cases_planned"] == 1 and s["selection"]["deselected"] == len(s["selection"]["deselected_runs"]) == 15
     assert (
         "15 runs deselected" in r.stdout
         and "Selected with `-k sine_025 and not arnnc`" in (out / "summary.md").read_text()

@@ -79,7 +79,9 @@ def test_toy_study_finds_the_optimum_and_resumes(toy):
     # what a dashboard shows: the objective's name, its unit and what the study ran (it was an unnamed value)
     assert study.metric_names == [f"{load_tune(toy / 'tune.yaml').spec.objective.aggregate}(s1rms_mm)"]
     attrs = study.user_attrs
-    assert attrs["metric"] == "s1rms_mm" and attrs["unit"] == "mm" and attrs["controller"] == "campaign_plugins:Toy"
+    assert (
+        attrs["metric"] == "s1rms_mm" and attrs["metric_unit"] == "mm" and attrs["controller"] == "campaign_plugins:Toy"
+    )
     assert (
         attrs["tune_file"] == str(toy / "tune.yaml")
         and attrs["profiles"]

@@ -181,8 +181,16 @@ def _shaded_kinds(shaded: list[str], window: Interval | None) -> set[str]:
 #: the figure formats matplotlib's Agg and vector backends write without a display
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
 
+#: the panels a run figure always has, whatever the data: what an engineer looks at first when something failed
+ALWAYS_DRAWN = ("position", "error", "command")
+
 #: the line style of the i-th run of an overlay, beside its colour: two runs' commands stay apart where they agree
 OVERLAY_STYLES = ("-", "--", ":", "-.")
+
+
+def _any_varies(sigs: list[dict[str, np.ndarray]], series: list) -> bool:
+    """Whether any measured (not reference) signal of a panel varies in any run."""
+    return any(_varies(s[c]) for s in sigs for c, *_ in series if c in s and not c.startswith("ref_"))
 
 
 def _varies(y: np.ndarray) -> bool:
@@ -303,10 +311,9 @@ def run_figure(
     if all(np.array_equal(s.get("u_ctrl_v", np.empty(0)), s.get("u_v", np.empty(1))) for s in sigs):
         have.discard("u_ctrl_v")
     specs = _panel_specs(have)
-    # a panel whose every measured signal is constant in every run (a held estimate, an unused chamber) says nothing
-    specs = [
-        sp for sp in specs if any(_varies(s[c]) for s in sigs for c, *_ in sp[2] if c in s and not c.startswith("ref_"))
-    ]
+    # a panel of pressures, velocities or diagnostics whose every signal is constant in every run (a held estimate)
+    # says nothing; position, error and command stay, constant or not (a piston stuck on a stop, u pinned at 10 V)
+    specs = [sp for sp in specs if sp[0] in ALWAYS_DRAWN or _any_varies(sigs, sp[2])]
     if panels:
         specs = [s for s in specs if s[0] in panels]
     rows: list[tuple[str, str, list]] = []
@@ -317,6 +324,8 @@ def run_figure(
                 rows.append((f"theta:{col}", f"{lab} ({unit})", [(col, lab, scale, style)]))
         else:
             rows.append((name, ylabel, series))
+    if not rows:  # none of the asked-for panels has data: the caller says so in one line
+        return []
     t_end = max(float(s["t_s"][-1]) for s in sigs if len(s["t_s"]))
     xl = xlim or (0.0, t_end)
     fig = _figure(11.5, 1.0 + 2.1 * len(rows), dpi)

@@ -183,9 +183,10 @@ def run_in_workers(
                         # the pool's own thread cancels what is queued (see _stop_workers); the runs under way finish
                         pool.shutdown(wait=False, cancel_futures=True)
                     elif later:  # a worker is free: the next run
-                        nxt = pool.submit(fn, *later.pop(0))
-                        futures.append(nxt)
-                        pending.add(nxt)
+                        with held():  # submitted and tracked, or neither: a signal must not fall between
+                            nxt = pool.submit(fn, *later.pop(0))
+                            futures.append(nxt)
+                            pending.add(nxt)
     except KeyboardInterrupt:
         interrupted = True
     except BrokenProcessPool as e:

@@ -29,7 +29,7 @@ from rig.batch.pool import run_jobs
 from rig.batch.progress import progress_bar
 from rig.batch.table3 import write_paper_report
 from rig.core.errors import InputError, ProfileError
-from rig.core.formats import fmt_number
+from rig.core.formats import count_of, fmt_number
 from rig.core.naming import safe_name
 from rig.core.selection import keyword_matcher, run_names
 from rig.core.yamlio import short_repr
@@ -150,13 +150,14 @@ def run_suite(
             return maxfail is not None and sum(r["outcome"] in NOT_PASSED for r in rows) >= maxfail
 
         try:
-            interrupted = run_jobs(suite_job, args, jobs, on_row, should_stop=failed_enough)
+            interrupted = run_jobs(suite_job, args, jobs, on_row, should_stop=failed_enough if maxfail else None)
         finally:
             bar.close()
         by = first_signal_since(mark) if interrupted else None  # None: a worker died
         summary = _summary(suite, controllers, seed, started, t0, cases, rows, interrupted, by, run_options)
         stopped = not interrupted and failed_enough() and len(rows) < len(cases)
-        summary["selection"] = {"k": select, "deselected": deselected, "maxfail": maxfail}
+        summary["selection"] = {"k": select, "deselected": len(deselected), "deselected_runs": deselected}
+        summary["selection"]["maxfail"] = maxfail
         summary["selection"]["stopped_at_maxfail"] = stopped
         _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
     if late and summary["interrupted_by"] is None:  # it came after every run had ended: the suite stops here
@@ -302,7 +303,7 @@ def _selection_lines(summary: dict) -> list[str]:
     sel = summary.get("selection") or {}
     lines = []
     if sel.get("k") is not None:
-        lines.append(f"Selected with `-k {sel['k']}`: {len(sel['deselected'])} runs deselected.")
+        lines.append(f"Selected with `-k {sel['k']}`: {count_of(sel['deselected'], 'run')} deselected.")
     if sel.get("stopped_at_maxfail"):
         done = {(r["profile"], r["controller"]) for r in summary["runs"]}
         left = [f"`{p}` × `{c}`" for p, c in summary["planned"] if (p, c) not in done]

@@ -8,14 +8,13 @@ import sys
 from pathlib import Path
 
 from rig.batch.campaign.cluster import scheduler_address
-from rig.batch.campaign.report import query_hint, stats_table
+from rig.batch.campaign.report import query_hint, stats_table, this_time
 from rig.batch.campaign.runner import campaign_exit_status, check_selection, removed_on_bad_input, run_campaign
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import EPILOG_EXIT, add_bench_args, add_selection_args, add_set_args, run_options
 from rig.core.errors import InputError
-from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.load import profile_from_data
@@ -148,14 +147,14 @@ def cmd_campaign(a: argparse.Namespace) -> int:
         file=sys.stderr if a.json else sys.stdout,  # --json: stdout holds the JSON only
     )
     check_selection(campaign, a.k, a.maxfail)
+    if a.dry_run:  # before the bench is armed: a dry run moves nothing and asks nothing
+        for note in campaign.notes:
+            print(f"  note: {note}")
+        return 0
     bench, ro = on_bench(a, f"rig campaign {campaign.spec.name}", campaign.tasks, cluster)
     for t in campaign.tasks:
         if ro:
             t["run_options"] = ro
-    if a.dry_run:
-        for note in campaign.notes:
-            print(f"  note: {note}")
-        return 0
     out = a.resume or a.out or stamped_dir("campaign", campaign.spec.name)
     with removed_on_bad_input(out, a.resume is not None):
         summary = run_campaign(
@@ -177,8 +176,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     c = summary["counts"]
     print(
         f"\n{sum(c.values())}/{summary['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED; {count_of(summary['runs_this_time'], 'run')} this time in {summary['wall_s']:.1f} s"
-        + (" (interrupted)" if summary["interrupted"] else "")
+        f"{c['ABORTED']} ABORTED; {this_time(summary)}" + (" (interrupted)" if summary["interrupted"] else "")
     )
     sel = summary.get("selection") or {}
     if sel.get("stopped_at_maxfail"):

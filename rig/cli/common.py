@@ -107,12 +107,16 @@ def add_selection_args(p: argparse.ArgumentParser, what: str) -> None:
         "parentheses, each a case-insensitive part of the run's profile, controller or profile[controller] "
         "(e.g. -k 'sine and not arnnc'); the rest are deselected",
     )
+    after = (
+        "the runs under way finish (at most --jobs - 1), the rest are listed as not run (JUnit: skipped)"
+        if what == "suite"
+        else "what is queued or running is cancelled and stays in the plan: --resume runs it"
+    )
     p.add_argument(
         "--maxfail",
         type=int,
         metavar="N",
-        help="start no further run once N runs have not passed (FAIL or ERROR); those under way finish, the rest "
-        "are listed as not run (JUnit: skipped)",
+        help=f"start no further run once N runs have not passed (FAIL or ERROR); {after}",
     )
 
 

@@ -15,7 +15,7 @@ def register(sub) -> None:
         "plot",
         help="figures (PNG, SVG, PDF) of a run, or of several runs overlaid",
         description="Draw a run's signals as a PNG (or SVG, PDF: by --out's suffix), one panel per quantity with "
-        "data (a signal constant throughout, a diagnostic the controller does not have, is left out): reference "
+        "data (a pressure, velocity or diagnostic panel whose signals are constant throughout is left out): reference "
         "and measured (and, on sim, true) position, tracking error, the valve command u with its 0/10 V clamp, "
         "chamber pressures, velocity, θ̂ and the networks' diagnostics where the controller has them. The metric "
         "window and disturbance intervals are shaded, end-stop contact banded, trips and faults marked; the legend "

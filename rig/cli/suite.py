@@ -93,7 +93,7 @@ def cmd_suite(a: argparse.Namespace) -> int:
     if a.dry_run:
         for prof, ctl in cases:
             print(f"{prof.name}[{ctl}]  {prof.source}  {prof.spec.duration_s:g} s")
-        print(f"{len(cases)} runs of suite {suite.spec.name}; nothing run (--dry-run)")
+        print(f"{count_of(len(cases), 'run')} of suite {suite.spec.name}; nothing run (--dry-run)")
         return 0
     bench = bench_of_batch(f"rig suite {suite.spec.name}", [RunRequest(p, **ro) for p in suite.profiles], ctls, a.yes)
     jobs = serialised_jobs(bench, a.jobs, "--jobs")
@@ -164,7 +164,7 @@ def _print_summary(summary: dict) -> None:
     )
     sel = summary.get("selection") or {}
     if sel.get("k") is not None:
-        print(f"  -k {sel['k']}: {len(sel['deselected'])} runs deselected")
+        print(f"  -k {sel['k']}: {count_of(sel['deselected'], 'run')} deselected")
     if sel.get("stopped_at_maxfail"):
         left = summary["cases_planned"] - len(summary["runs"])
         print(f"  stopped at --maxfail {sel['maxfail']}: {count_of(left, 'run')} not run")

@@ -69,12 +69,12 @@ def cmd_tune(a: argparse.Namespace) -> int:
     base_tasks = [
         t for c in tune.spec.controllers for t in trial_tasks(tune, c, base_params(tune, c), [tune.spec.seeds[0]])
     ]
-    bench, ro = on_bench(a, f"rig tune {tune.spec.name}", base_tasks, cluster)
-    if a.dry_run:
+    if a.dry_run:  # before the bench is armed: a dry run moves nothing and asks nothing
         for note in tune.notes:
             print(f"  note: {note}")
         print("nothing run (--dry-run)")
         return 0
+    bench, ro = on_bench(a, f"rig tune {tune.spec.name}", base_tasks, cluster)
     out = a.resume or a.out or stamped_dir("tune", tune.spec.name)
     with removed_on_bad_input(out, a.resume is not None):
         summary = run_tune(

@@ -66,10 +66,21 @@ def _address_in_file(path: Path, what: str) -> str:
     return address.strip()
 
 
-def quiet_distributed() -> None:
-    """Silence distributed's (and tornado's) loggers in this process from now on."""
-    for name in ("distributed", "tornado"):
+_NOISY = ("distributed", "tornado")
+
+
+def quiet_distributed() -> dict[str, int]:
+    """Silence distributed's (and tornado's) loggers in this process; returns their levels, for
+    :func:`restore_logging` once the cluster is closed."""
+    levels = {name: logging.getLogger(name).level for name in _NOISY}
+    for name in _NOISY:
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    return levels
+
+
+def restore_logging(levels: dict[str, int]) -> None:
+    for name, level in levels.items():
+        logging.getLogger(name).setLevel(level)
 
 
 #: the warning multiprocessing's resource tracker prints when it unlinks the semaphores of a process that was killed
@@ -140,13 +151,14 @@ def open_client(
         )
         client = Client(cluster, set_as_default=False)
         info = ClusterInfo("local", str(cluster.scheduler_address), client.dashboard_link, n)
+    levels: dict[str, int] = {}
     try:
         info.workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
         yield client, info
     except BaseException:
         # an interrupt (or an error) tears down comms in flight: what distributed then logs of them (a broadcast to a
         # closing worker, a gather cancelled) is noise beside the one line the rig prints of the cause
-        quiet_distributed()
+        levels = quiet_distributed()
         raise
     finally:
         with contextlib.suppress(Exception):
@@ -154,6 +166,8 @@ def open_client(
         if cluster is not None:
             with contextlib.suppress(Exception):
                 cluster.close(timeout=10)
+        if levels:  # the teardown is over: the process logs as it did (a later campaign in it, a test)
+            restore_logging(levels)
 
 
 def prepare_workers(

@@ -150,7 +150,7 @@ def query_hint(parquet: Path) -> str:
     return f'python -c "import duckdb; duckdb.sql(\\"{sql}\\").show()"'
 
 
-def _this_time(meta: dict[str, Any]) -> str:
+def this_time(meta: dict[str, Any]) -> str:
     """What this invocation ran and how long it took; a resume that had nothing left to run says so (it said "0.0 s
     wall" as if the campaign had taken no time)."""
     now, before = meta["runs_this_time"], meta["runs_done_before"]
@@ -170,7 +170,7 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
         f"# Campaign `{meta['campaign']}`",
         "",
         f"{len(rows)} of {meta['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {_this_time(meta)}.",
+        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {this_time(meta)}.",
         "",
         "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
         "profile's metric window (mm)."

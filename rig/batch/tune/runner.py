@@ -285,19 +285,22 @@ def objective_name(objective: Any) -> str:
 
 def _describe_study(study: Any, tune: Tune, ctl: str) -> None:
     """The objective's name and the study's attributes (what the value means, its unit, the profiles, the
-    controller, the tune file), so a dashboard shows "mean_log(s1rms_mm)" in millimetres, not an unnamed −1.558."""
+    controller, the tune file), so a dashboard shows "mean_log(s1rms_mm)" in ln(mm), not an unnamed −1.558."""
     import warnings
 
     obj = tune.spec.objective
     unit = unit_of(obj.metric) or "1"
+    value_unit = f"ln({unit})" if obj.aggregate == "mean_log" else unit  # the unit of the study's values
     with warnings.catch_warnings():  # set_metric_names is "experimental" since optuna 3.2, and stable in use
         warnings.simplefilter("ignore")
         study.set_metric_names([objective_name(obj)])
     attrs = {
         "objective": f"{_AGGREGATES[obj.aggregate].format(unit=unit)} of {obj.metric} over profiles × seeds; "
-        f"a run that ends ERROR or ABORTED counts {obj.error_penalty:g} {unit}; minimised",
+        f"a run that ends ERROR or ABORTED, trips an interlock or has no {obj.metric} counts {obj.error_penalty:g} "
+        f"{unit}; minimised",
         "metric": obj.metric,
-        "unit": unit,
+        "metric_unit": unit,
+        "unit": value_unit,
         "aggregate": obj.aggregate,
         "controller": ctl,
         "profiles": [prof.name for _, prof, _ in tune.bases],
