@@ -52,7 +52,8 @@ def test_a_record_names_each_metric_once_and_the_true_prefix_once(short_profile,
     names = set(json.loads((tmp_path / "r" / "record.json").read_text())["metrics"])
     assert names == {*metrics.TRACKING_METRICS, "du_rms_v", "convergence_window_s"}
     assert not [n for n in names if n.startswith("true_true_")]
-    assert all(res.record["metrics"][n] is not None for n in metrics.TRACKING_METRICS)  # a sim run has every one
+    # a sim run has every one (a 3 s run cannot show convergence in a 2 s rolling window: that one is null)
+    assert all(res.record["metrics"][n] is not None for n in metrics.TRACKING_METRICS if "convergence" not in n)
     assert len(METRIC_COLUMNS) == len(set(METRIC_COLUMNS)) and set(METRIC_COLUMNS) == names
 
 

@@ -102,9 +102,11 @@ def test_a_damaged_section_is_one_line_naming_it(tmp_path, damage, words):
 def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     """The fixture's run again (same profile, controller and seed): the same keys in the same order, and the same
     values but for when, where and how fast it ran — and but for what issue 19 changed on purpose: the four
-    ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason."""
+    ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason; and what issue 20 changed:
+    a 2 s run with a 2 s rolling window cannot show convergence, so ``convergence_s`` is null (it said 2.0)."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
     old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
+    old["metrics"] |= {"convergence_s": None, "true_convergence_s": None}
     keys = list(old)
     old = {k: old[k] for k in keys[:2]} | {"ended_by": "criteria"} | {k: old[k] for k in keys[2:]}
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
