@@ -65,9 +65,20 @@ def _write(fd: int, text: str) -> None:
         pass
 
 
+class _Stop(Exception):
+    """SIGTERM: the rig ended this process (or died: PR_SET_PDEATHSIG)."""
+
+
+def _stopped(signum: int, frame: object) -> None:
+    # not stop_evt.set(): the handler runs in the thread that sleeps in stop_evt.wait, and an Event's set() waits
+    # for its sleepers to wake — itself here: the process hung for ever, an orphan holding the run's shared memory
+    raise _Stop
+
+
 def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
-    """Attach the buffers and write the line until told to stop; then the last row's line, and a newline."""
-    signal.signal(signal.SIGTERM, lambda *a: stop_evt.set())
+    """Attach the buffers and write the line until told to stop; then the last row's line, and a newline. SIGTERM,
+    or the rig's death, ends it at once."""
+    signal.signal(signal.SIGTERM, _stopped)
     start_child()
     buf = None
     try:
@@ -84,6 +95,8 @@ def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
                 _write(fd, f"\r{line}\x1b[K" if tty else f"rig: live: {line}\n")
         if tty:
             _write(fd, f"\r{format_row(buf, layout, buf.finished_rows(rows))}\x1b[K\n")
+    except _Stop:
+        pass
     except Exception as e:  # noqa: BLE001 - reported to the rig, which runs on without a readout
         report_failed(ready_q, e)
     finally:
