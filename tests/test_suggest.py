@@ -16,7 +16,7 @@ from rig.core.suggest import did_you_mean
         (["run", "paper/sine_025hz", "--controler", "arnnc"], "did you mean '--controller'? (see rig run --help)"),
         (
             ["suite", "paper/suite", "--jbos=2"],
-            "rig suite: error: unrecognized arguments: --jbos=2; did you mean '--jobs'?",
+            "rig suite: error: unrecognized arguments: --jbos=2; did you mean '--jobs' or '--json'?",
         ),
         (["export", ".", "-f", "mf5"], "did you mean 'mf4'?"),
         (["run", "paper/sine_025hz", "--controller", "arx"], "valid controllers: arc, arnnc"),
