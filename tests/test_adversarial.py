@@ -558,7 +558,9 @@ def test_sigterm_to_a_campaign_at_random_moments_is_143_with_a_summary_and_no_tr
         end = time.monotonic() + 120
         while not (out / "campaign.json").exists() and p.poll() is None and time.monotonic() < end:
             time.sleep(0.02)
-        time.sleep(rng.uniform(0.0, 2.5))  # the cluster starting, the workers loading, the first runs
+        # the moment is the test's input (a seeded random one: the cluster starting, the workers loading, the first
+        # runs), not a wait for something to happen
+        time.sleep(rng.uniform(0.0, 2.5))
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=180)
         if p.returncode == 0:  # it finished first: nothing to check of the interrupt

@@ -53,17 +53,17 @@ class _Parser:
         return InputError(f"{self.option} {self.expr!r}: expected {what} at column {col}")
 
     def _or(self) -> Node:
-        left = self._and()
-        while self._peek() == "or":
-            self.i += 1
-            left = (lambda a, b: lambda n: a(n) or b(n))(left, self._and())
-        return left
+        return self._joined("or", self._and, lambda a, b: lambda n: a(n) or b(n))
 
     def _and(self) -> Node:
-        left = self._not()
-        while self._peek() == "and":
+        return self._joined("and", self._not, lambda a, b: lambda n: a(n) and b(n))
+
+    def _joined(self, word: str, operand: Callable[[], Node], combine: Callable[[Node, Node], Node]) -> Node:
+        """operand (word operand)*, left to right."""
+        left = operand()
+        while self._peek() == word:
             self.i += 1
-            left = (lambda a, b: lambda n: a(n) and b(n))(left, self._not())
+            left = combine(left, operand())
         return left
 
     def _not(self) -> Node:
