@@ -37,6 +37,20 @@ def test_an_expression_that_does_not_parse_names_its_column(expr, col):
         keyword_matcher(expr)
 
 
+def test_deep_nesting_is_one_line_and_long_chains_need_no_recursion():
+    # 1,200 nested 'not's used to overflow the parser's recursion: an internal error, not a line
+    with pytest.raises(InputError, match=r"nest deeper than 100 levels at column 401$"):
+        keyword_matcher("not " * 1200 + "sine")
+    with pytest.raises(InputError, match=r"nest deeper than 100 levels"):
+        keyword_matcher("(" * 500 + "sine" + ")" * 500)
+    hundred = keyword_matcher("not " * 100 + "sine")  # 100 levels are allowed: an even number of nots is 'sine'
+    assert hundred(["sine_025hz"]) and not hundred(["step"])
+    # a flat chain of thousands of names is not nesting, and neither building nor matching it recurses per name
+    chain = keyword_matcher(" or ".join(f"p{i}" for i in range(5000)) + " or sine")
+    assert chain(["sine_025hz"]) and not chain(["step"])
+    assert not keyword_matcher(" and ".join(["sine"] * 5000) + " and step")(["sine_025hz"])
+
+
 def test_k_runs_only_the_selected_runs_and_says_what_it_deselected(tmp_path):
     out = tmp_path / "s"
     r = rig("suite", "paper/suite", "-k", "sine_025 and not arnnc", "--controllers", "arc,arnnc", "--rerun", "off",

@@ -16,6 +16,9 @@ from rig.core.errors import InputError
 
 _TOKEN = re.compile(r"\s*(\(|\)|[^\s()]+)")
 _WORDS = ("and", "or", "not")
+# how deeply 'not' and parentheses may nest: far beyond a hand-written expression, well inside Python's recursion
+# limit (the parser and the matcher recurse once per level)
+MAX_DEPTH = 100
 
 Matcher = Callable[[Iterable[str]], bool]
 
@@ -34,7 +37,7 @@ class _Parser:
     """expr := and ('or' and)* ; and := not ('and' not)* ; not := 'not' not | '(' expr ')' | name"""
 
     def __init__(self, expr: str, option: str) -> None:
-        self.expr, self.option, self.i = expr, option, 0
+        self.expr, self.option, self.i, self.depth = expr, option, 0, 0
         self.tokens = [(m.start(1), m.group(1)) for m in _TOKEN.finditer(expr)]
         if not self.tokens:
             raise InputError(f"{option} {expr!r}: an empty expression; give names joined by and, or, not")
@@ -53,37 +56,50 @@ class _Parser:
         return InputError(f"{self.option} {self.expr!r}: expected {what} at column {col}")
 
     def _or(self) -> Node:
-        return self._joined("or", self._and, lambda a, b: lambda n: a(n) or b(n))
+        return self._joined("or", self._and, any)
 
     def _and(self) -> Node:
-        return self._joined("and", self._not, lambda a, b: lambda n: a(n) and b(n))
+        return self._joined("and", self._not, all)
 
-    def _joined(self, word: str, operand: Callable[[], Node], combine: Callable[[Node, Node], Node]) -> Node:
-        """operand (word operand)*, left to right."""
-        left = operand()
+    def _joined(self, word: str, operand: Callable[[], Node], fold: Callable[[Iterable[bool]], bool]) -> Node:
+        """operand (word operand)*, evaluated left to right with short-circuit; one flat node however long the
+        chain, so a long chain costs no recursion."""
+        operands = [operand()]
         while self._peek() == word:
             self.i += 1
-            left = combine(left, operand())
-        return left
+            operands.append(operand())
+        if len(operands) == 1:
+            return operands[0]
+        return lambda n: fold(op(n) for op in operands)
 
     def _not(self) -> Node:
         tok = self._peek()
-        if tok == "not":
-            self.i += 1
-            inner = self._not()
-            return lambda n: not inner(n)
-        if tok == "(":
-            self.i += 1
-            inner = self._or()
-            if self._peek() != ")":
-                raise self._fail("')'")
-            self.i += 1
+        if tok in ("not", "("):
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                col = self.tokens[self.i][0] + 1
+                raise InputError(
+                    f"{self.option} {self.expr!r}: 'not' and parentheses nest deeper than {MAX_DEPTH} levels at column {col}"
+                )
+            inner = self._nested(tok)
+            self.depth -= 1
             return inner
         if tok is None or tok == ")" or tok in _WORDS:
             raise self._fail("a name")
         self.i += 1
         word = tok.lower()
         return lambda n: any(word in name for name in n)
+
+    def _nested(self, tok: str) -> Node:
+        self.i += 1
+        if tok == "not":
+            inner = self._not()
+            return lambda n: not inner(n)
+        inner = self._or()
+        if self._peek() != ")":
+            raise self._fail("')'")
+        self.i += 1
+        return inner
 
 
 def run_names(profile: str, controller: str) -> tuple[str, str, str]:
