@@ -7,6 +7,7 @@ import json
 import math
 import re
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -268,3 +269,33 @@ def test_ctrl_c_stops_a_suite_with_a_summary_of_what_finished(tmp_path):
             json.loads((tmp_path / "s" / f"{r['profile']}_{r['controller']}" / "record.json").read_text())["outcome"]
             == "ABORTED"
         )
+
+
+@pytest.mark.parametrize(
+    ("argv", "modules"),
+    [
+        (["show", "logs/x"], ("show",)),
+        (["replay", "x.log"], ("run",)),
+        (["list"], ("catalog",)),
+        (["daq", "zero", "--help"], ("daq",)),
+        (["--version"], ()),
+    ],
+)
+def test_a_command_line_registers_only_its_commands_module(argv, modules):
+    from rig.cli import COMMANDS, command_modules
+
+    assert command_modules(argv) == modules
+    every = tuple(m for m, _ in COMMANDS)
+    assert command_modules([]) == command_modules(["-h"]) == command_modules(["rnu"]) == every
+
+
+def test_a_command_starts_without_the_other_commands_imports():
+    # every command's module used to be imported for any command line: 7-13 s of start-up on a loaded 2-core box
+    code = (
+        "import sys\nfrom rig.cli import main\n"
+        "try:\n    main(['show', '--help'])\nexcept SystemExit:\n    pass\n"
+        "print(sorted(m for m in ('rig.cli.campaign', 'rig.cli.bench', 'distributed', 'optuna') if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "[]"

@@ -13,45 +13,43 @@ are one line on stderr.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import signal
 import sys
 import threading
 import traceback
 
-from rig.cli import (
-    bench,
-    campaign,
-    catalog,
-    check,
-    compare,
-    completion,
-    daq,
-    emulator,
-    export,
-    identify,
-    jog,
-    plot,
-    recover,
-    report,
-    run,
-    show,
-    study,
-    suite,
-    tune,
-    view,
-)
 from rig.cli.common import EPILOG_EXIT, Parser
 from rig.core.errors import RigError
 from rig.core.provenance import rig_version, version_line
 from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
 from rig.run.interrupts import first_signal, forget_signals, note_signal
 
-#: the command modules, in --help order
-COMMANDS = (
-    run, suite, study, campaign, tune, identify, show, plot, compare, export, report, catalog, check, recover, view,
-    emulator, daq, jog, bench, completion,
+#: the command modules under ``rig.cli``, in --help order, each with the commands it registers. A command line
+#: imports only its own command's module (``rig show`` needs neither numba nor Dask, and each module imports what
+#: its commands need at its top); ``rig``, ``rig -h`` and a command that is not one import them all.
+COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("run", ("run", "replay")), ("suite", ("suite",)), ("study", ("study",)), ("campaign", ("campaign",)),
+    ("tune", ("tune",)), ("identify", ("identify",)), ("show", ("show",)), ("plot", ("plot",)),
+    ("compare", ("compare",)), ("export", ("export",)), ("report", ("report",)), ("catalog", ("validate", "list")),
+    ("check", ("check",)), ("recover", ("recover",)), ("view", ("view",)), ("emulator", ("daq-emulator",)),
+    ("daq", ("daq",)), ("jog", ("jog",)), ("bench", ("bench",)), ("completion", ("completion",)),
 )  # fmt: skip
+
+_MODULE_OF = {command: module for module, commands in COMMANDS for command in commands}
+
+
+def command_modules(argv: list[str] | None = None) -> tuple[str, ...]:
+    """The modules a command line needs registered: its command's alone, none for ``rig --version``, every one
+    otherwise (``argv`` None: every one)."""
+    for tok in argv if argv is not None else ():
+        if tok == "--version":
+            return ()
+        if not tok.startswith("-"):
+            return (_MODULE_OF[tok],) if tok in _MODULE_OF else tuple(m for m, _ in COMMANDS)
+        break
+    return tuple(m for m, _ in COMMANDS)
 
 
 def version() -> str:
@@ -69,7 +67,8 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The ``rig`` parser; given the command line, with only the command module it needs (:func:`command_modules`)."""
     ap = Parser(
         prog="rig",
         description="Hardware-in-the-loop test rig for servo-pneumatic motion control: "
@@ -79,8 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--version", action=_Version, help="the rig's version (and git commit, from a checkout), then exit")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for module in COMMANDS:
-        module.register(sub)
+    for name in command_modules(argv):
+        importlib.import_module(f"rig.cli.{name}").register(sub)
     return ap
 
 
@@ -116,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _command(argv: list[str] | None) -> int:
-    ap = build_parser()
-    a = ap.parse_args(argv)
+    args = sys.argv[1:] if argv is None else argv
+    ap = build_parser(args)
+    a = ap.parse_args(args)
     if not a.command:
         ap.print_help()
         return EXIT_BAD_INPUT
