@@ -163,6 +163,15 @@ def test_bench_json_runs():
     assert set(d["controller_cost_us"]) == {"baseline", "drc", "arc", "arnnc", "arnnc_plus"}
 
 
+def test_bench_startup_times_every_case():
+    r = rig("bench", "--startup", "--json", "--repeats", "1")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)  # figures only: how fast a command starts belongs to rig bench, not to a test
+    assert set(d["median_s"]) >= {"rig --version", "rig show --help", "rig run (0.5 s sim)", "every command module"}
+    assert all(math.isfinite(s) and s > 0 for s in d["median_s"].values()) and d["every_module_over_show_help"] > 0
+    assert "round 1 of 1" in r.stderr
+
+
 def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):
     """The same code runs as plain Python with NUMBA_DISABLE_JIT=1 (for debugging the kernels), bit for bit."""
     args = ("--set", "duration_s=1.0", "--set", "metrics.window_s=0.5")

@@ -21,7 +21,9 @@ def register(sub) -> None:
         "medians and their ratio.",
     )
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
-    p.add_argument("--repeats", type=int, default=3, metavar="N", help="interleaved repeats (default 3)")
+    p.add_argument(
+        "--repeats", type=int, default=None, metavar="N", help="interleaved repeats (default 3; --startup 5)"
+    )
     p.add_argument(
         "--peer-s", type=float, default=2.0, metavar="S", help="simulated seconds for the (slow) peer (default 2)"
     )
@@ -81,6 +83,12 @@ def register(sub) -> None:
         "paper suite's 40 runs and a 2-run suite, 1 and 2 workers, start-up included)",
     )
     p.add_argument(
+        "--startup",
+        action="store_true",
+        help="instead: how long commands take to start (rig --version, show --help, run --help, a 0.5 s run) "
+        "against importing every command's module, --repeats rounds interleaved (default here 5)",
+    )
+    p.add_argument(
         "--robustness",
         action="store_true",
         help="with --campaign: also run the shipped robustness campaign (3000 runs) and estimate it on N workers",
@@ -108,7 +116,7 @@ def register(sub) -> None:
 
 
 def _check_args(a: argparse.Namespace) -> None:
-    if a.repeats < 1:
+    if a.repeats is not None and a.repeats < 1:
         raise InputError(f"--repeats: must be >= 1, got {a.repeats}")
     for opt, value, most in (
         ("--peer-s", a.peer_s, 600.0),
@@ -129,6 +137,13 @@ def _check_args(a: argparse.Namespace) -> None:
 
 def cmd_bench(a: argparse.Namespace) -> int:
     _check_args(a)
+    if a.startup:
+        from rig.tools.bench.startup import format_startup, startup_bench
+
+        r = startup_bench(repeats=a.repeats or 5)
+        print(json.dumps(r, indent=2) if a.json else format_startup(r))
+        return 0
+    a.repeats = a.repeats or 3
     if a.pools:
         from rig.tools.bench.pool import format_pools, pool_bench
 
