@@ -20,7 +20,7 @@ import sys
 import threading
 import traceback
 
-from rig.cli.common import EPILOG_EXIT, Parser
+from rig.cli.parser import EPILOG_EXIT, Parser
 from rig.core.errors import RigError
 from rig.core.provenance import rig_version, version_line
 from rig.record.schema import EXIT_BAD_INPUT, error_exit_status

@@ -13,7 +13,8 @@ from rig.batch.campaign.runner import campaign_exit_status, check_selection, rem
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
-from rig.cli.common import EPILOG_EXIT, add_bench_args, add_selection_args, add_set_args, run_options
+from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options
+from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path

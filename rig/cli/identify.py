@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from rig.cli.common import EPILOG_EXIT
+from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import fmt_number
 from rig.core.naming import safe_name, stamped_dir

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from rig.cli.arming import Motion, arm
-from rig.cli.common import EPILOG_EXIT, add_bench_args, cli_can_options, report, run_options, station_arg
+from rig.cli.common import add_bench_args, cli_can_options, report, run_options, station_arg
+from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.profile.models import SafetySection
 from rig.run.plan import RunRequest, plan_run

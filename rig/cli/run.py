@@ -12,7 +12,6 @@ import yaml
 from rig.cli.arming import Motion, arm
 from rig.cli.catalog import file_kind
 from rig.cli.common import (
-    EPILOG_EXIT,
     add_bench_args,
     add_can_args,
     add_rerun_arg,
@@ -24,6 +23,7 @@ from rig.cli.common import (
     run_options,
 )
 from rig.cli.junit import add_junit_arg
+from rig.cli.parser import EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rig.batch.study.runner import ALL_SECTIONS, plan, report_again, run_study
 from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
-from rig.cli.common import EPILOG_EXIT
+from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path

@@ -18,7 +18,6 @@ from rig.batch.suite import (
 )
 from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import (
-    EPILOG_EXIT,
     add_bench_args,
     add_run_args,
     add_selection_args,
@@ -27,6 +26,7 @@ from rig.cli.common import (
     run_options,
 )
 from rig.cli.junit import add_junit_arg
+from rig.cli.parser import EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.formats import count_of

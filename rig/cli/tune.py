@@ -12,7 +12,8 @@ from rig.batch.tune.report import best_trial_text, tune_exit_status
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, base_params, load_tune, trial_tasks
 from rig.cli.campaign import add_cluster_args, cluster_choice, on_bench
-from rig.cli.common import EPILOG_EXIT, add_bench_args, add_set_args
+from rig.cli.common import add_bench_args, add_set_args
+from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import count_of
 from rig.core.naming import stamped_dir

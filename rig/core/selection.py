@@ -79,7 +79,8 @@ class _Parser:
             if self.depth > MAX_DEPTH:
                 col = self.tokens[self.i][0] + 1
                 raise InputError(
-                    f"{self.option} {self.expr!r}: 'not' and parentheses nest deeper than {MAX_DEPTH} levels at column {col}"
+                    f"{self.option} {self.expr!r}: 'not' and parentheses nest deeper than {MAX_DEPTH} levels "
+                    f"at column {col}"
                 )
             inner = self._nested(tok)
             self.depth -= 1
