@@ -163,6 +163,15 @@ def test_bench_json_runs():
     assert set(d["controller_cost_us"]) == {"baseline", "drc", "arc", "arnnc", "arnnc_plus"}
 
 
+def test_bench_rerun_names_the_suites_size_as_measured():
+    from rig.tools.bench.rerun import format_rerun
+
+    mode = {"missed": 0, "late_p99_us": 0.1, "work_p50_us": 5.0, "work_p99_us": 9.0, "cpu_s": 1.0}
+    r = {"off": mode, "save": {**mode, "samples_sent": 10, "rows_dropped": 0}, "cpu_per_sample_us": 0.1}
+    text = format_rerun(r | {"suite_runs": 40, "suite_off_s": 8.0, "suite_save_s": 9.2, "suite_ratio": 1.15})
+    assert "paper suite (40 runs, lockstep, 1 job): off 8.0 s, save 9.2 s (1.15×)" in text  # it said 32 for 40
+
+
 def test_bench_startup_times_every_case():
     r = rig("bench", "--startup", "--json", "--repeats", "1")
     assert r.returncode == 0, r.stderr

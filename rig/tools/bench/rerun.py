@@ -53,6 +53,7 @@ def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
                 suite, list(suite.spec.controllers), Path(tmp) / f"suite_{mode}", jobs=1, progress=False, rerun=mode
             )
             out[f"suite_{mode}_s"] = time.perf_counter() - t0
+        out["suite_runs"] = len(suite.profiles) * len(suite.spec.controllers)
     n = out["save"]["samples_sent"]
     out["cpu_per_sample_us"] = (out["save"]["cpu_s"] - out["off"]["cpu_s"]) / n * 1e6 if n else None
     out["suite_ratio"] = out["suite_save_s"] / out["suite_off_s"]
@@ -70,7 +71,7 @@ def format_rerun(r: dict) -> str:
         )
     lines.append(f"  control-process CPU per sample sent: {r['cpu_per_sample_us']:.3f} µs (amortised)")
     lines.append(
-        f"  paper suite (32 runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, "
+        f"  paper suite ({r['suite_runs']} runs, lockstep, 1 job): off {r['suite_off_s']:.1f} s, "
         f"save {r['suite_save_s']:.1f} s ({r['suite_ratio']:.2f}×)"
     )
     return "\n".join(lines)
