@@ -38,6 +38,7 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )  # fmt: skip
 
 _MODULE_OF = {command: module for module, commands in COMMANDS for command in commands}
+_EVERY_MODULE = tuple(module for module, _ in COMMANDS)
 
 
 def command_modules(argv: list[str] | None = None) -> tuple[str, ...]:
@@ -47,9 +48,9 @@ def command_modules(argv: list[str] | None = None) -> tuple[str, ...]:
         if tok == "--version":
             return ()
         if not tok.startswith("-"):
-            return (_MODULE_OF[tok],) if tok in _MODULE_OF else tuple(m for m, _ in COMMANDS)
+            return (_MODULE_OF[tok],) if tok in _MODULE_OF else _EVERY_MODULE
         break
-    return tuple(m for m, _ in COMMANDS)
+    return _EVERY_MODULE
 
 
 def version() -> str:

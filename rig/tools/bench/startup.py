@@ -16,9 +16,16 @@ from rig.core.errors import RigError
 from rig.tools.bench.common import say
 
 #: every command module imported, as any command line did before it imported only its own
-_EVERY_MODULE = (
+_IMPORT_EVERY_MODULE = (
     "import importlib\nfrom rig.cli import COMMANDS\nfor m, _ in COMMANDS:\n    importlib.import_module('rig.cli.' + m)"
 )
+
+
+#: a 0.5 s run of a shipped profile (its metric windows shortened to fit)
+_SHORT_RUN = (
+    "run", "paper/step", "--set", "duration_s=0.5", "--set", "metrics.window_s=0.25",
+    "--set", "metrics.convergence_window_s=0.25", "--rerun", "off",
+)  # fmt: skip
 
 
 def _cases(out: Path) -> dict[str, list[str]]:
@@ -30,22 +37,8 @@ def _cases(out: Path) -> dict[str, list[str]]:
         "rig --version": [*rig, "--version"],
         "rig show --help": [*rig, "show", "--help"],
         "rig run --help": [*rig, "run", "--help"],
-        "rig run (0.5 s sim)": [
-            *rig,
-            "run",
-            "paper/step",
-            "--set",
-            "duration_s=0.5",
-            "--set",
-            "metrics.window_s=0.25",
-            "--set",
-            "metrics.convergence_window_s=0.25",
-            "--rerun",
-            "off",
-            "--out",
-            str(out),
-        ],  # fmt: skip
-        "every command module": [sys.executable, "-c", _EVERY_MODULE],
+        "rig run (0.5 s sim)": [*rig, *_SHORT_RUN, "--out", str(out)],
+        "every command module": [sys.executable, "-c", _IMPORT_EVERY_MODULE],
     }
 
 
