@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 import yaml
-from adversarial_faults import faults  # scripts/, this script's directory, is on sys.path
+from adversarial_faults import RT_SETS, faults  # scripts/, this script's directory, is on sys.path
 
 from rig.cli import main as rig_main
 from rig.run.journal import JOURNAL_FILE, read_journal
@@ -239,10 +239,7 @@ def kills(rng: random.Random, n: int, tmp: Path) -> list[tuple[str, bool, str]]:
                 str(prof),
                 "--set",
                 "duration_s=40",
-                "--set",
-                "safety.max_late_s=0.5",  # margins a busy machine still meets: the run must outlive the kill
-                "--set",
-                "safety.max_missed_ticks=400",
+                *RT_SETS,  # margins a busy machine still meets: the run must outlive the kill
                 "--realtime",
                 "--rerun",
                 "off",

@@ -21,7 +21,10 @@ REPO = Path(__file__).resolve().parent.parent
 PY = sys.executable
 SUITE = REPO / "profiles" / "paper" / "suite.yaml"
 SINE = REPO / "profiles" / "paper" / "sine_025hz.yaml"
-RT_SETS = ["--set", "metrics.window_s=1", "--set", "safety.max_late_s=0.5", "--set", "safety.max_missed_ticks=400"]
+# margins for real-time runs whose subject is a fault, not the loop's timing: a loaded machine stalls a process for
+# hundreds of ms at a time (tests/helpers.py's RT_MARGINS says more)
+RT_MARGINS = ["safety.max_late_s=5", "safety.max_missed_ticks=1000000"]
+RT_SETS = ["--set", "metrics.window_s=1", *(w for s in RT_MARGINS for w in ("--set", s))]
 Check = tuple[str, bool, str]
 
 
@@ -110,8 +113,7 @@ def full_disk(tmp: Path) -> list[Check]:
     d = tmp / "full"
     records.write_parquet = full_for_signals
     try:
-        prof = load_profile(SINE, ["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5",
-                                   "safety.max_missed_ticks=400"])  # fmt: skip
+        prof = load_profile(SINE, ["duration_s=1", "metrics.window_s=0.5", *RT_MARGINS])
         res = run(RunRequest(prof, realtime=True, out_dir=d, rerun="off", announce=lambda m: None))
     finally:
         records.write_parquet = real

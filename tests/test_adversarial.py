@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig
+from helpers import REPO, RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.batch.campaign.rows import RowLog
 from rig.batch.campaign.runner import removed_on_bad_input
@@ -191,7 +191,7 @@ def test_plot_of_a_run_without_ticks_is_one_line(tmp_path):
 # ---------------------------------------------------------------------------------------------------------------
 # 3. a journal's rows come back whatever the outcome
 
-RT_SETS = ["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5", "safety.max_missed_ticks=400"]
+RT_SETS = ["duration_s=1", "metrics.window_s=0.5", *RT_MARGINS]
 
 
 def test_after_a_disk_filled_the_journals_rows_are_recovered_and_the_outcome_kept(tmp_path, monkeypatch):
@@ -348,6 +348,22 @@ def test_the_tick_that_trips_the_lateness_limit_is_in_the_record(tmp_path, monke
     loop = res.record["loop"]
     assert loop["missed"] == 49 and loop["ticks"] == 301
     assert loop["late_max_us"] == pytest.approx(49802, abs=1)
+
+
+def test_a_stall_over_the_last_ticks_ends_the_run_with_its_metrics_and_counts_only_the_ticks_it_had(
+    tmp_path, monkeypatch
+):
+    """A stall that outlasts the run's end (the last 5 ticks never ran): the loop ran to its end, so the run is
+    judged on the rows it has, as when ticks are missed mid-window — not FAIL "s1rms_mm not available" — and the
+    missed ticks are the run's 5, not the 50 periods the stall lasted."""
+    clock = _FakeClock([(int(995.5 * PERIOD_NS), 50 * PERIOD_NS)])
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5"])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    assert res.outcome == "PASS", res.reason
+    loop = res.record["loop"]
+    assert loop["ticks"] == 996 and loop["missed"] == 5 and loop["ticks_planned"] == 1001
+    assert res.record["metrics"]["s1rms_mm"] is not None
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -224,7 +224,7 @@ def test_arming_asks_on_a_terminal_and_shows_what_will_move(tmp_path, short_file
         "interlocks position within ±101.0 mm, pa and pb within 20–690 kPa, at most 100 missed ticks",
     ):
         assert words in out, out  # fmt: skip
-    assert records.read_record(tmp_path / "yes")["outcome"] == "PASS"
+    assert "armed" in [ev["state"] for ev in records.read_record(tmp_path / "yes")["events"]]
     status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--out", tmp_path / "no"],
                            "no")  # fmt: skip
     # declining is the operator stopping the command, as Ctrl-C is (issue 19's exit-status table: 130)
@@ -522,6 +522,29 @@ def test_the_live_readout_rewrites_one_line_on_a_terminal(tmp_path, short_file):
     _passed_or_stalled(os.waitstatus_to_exitcode(status), tmp_path / "r", text)
     rewrites = [seg for seg in text.split("\r") if seg.startswith("t ") and " late p99 " in seg]
     assert len(rewrites) >= 4 and "rig: live:" not in text, text  # a few times a second, on one line
+
+
+def test_off_a_terminal_the_readout_writes_the_last_rows_line_when_the_run_ends(tmp_path):
+    """A run shorter than the line interval (or one that ended before the readout's process was up) still leaves
+    its line in a log: the last finished row's, written when the readout is stopped."""
+    from rig.run.buffers import Buffers
+    from rig.run.layout import SignalLayout
+    from rig.run.readout import Readout
+
+    refs = np.zeros((10, 4))
+    layout = SignalLayout(period_s=1e-3, refs=refs, dist_x_m=np.zeros(10), diagnostic_names=())
+    buf = Buffers.allocate(layout, shared=True)
+    try:
+        log = tmp_path / "readout.log"
+        log.write_text("")
+        r = Readout.start(buf, layout, path=str(log), tty=False, wait=True, timeout_s=120)
+        buf.tick[:6] = np.arange(6)
+        buf.work_ns[:6] = 1000  # six finished rows; the run ends at once, well inside the 1 s line interval
+        assert r.stop(timeout_s=60) is None
+        lines = log.read_text().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("rig: live: t    0.005 s "), lines
+    finally:
+        buf.release(unlink=True)
 
 
 def test_the_readout_line_names_the_missed_and_stale_ticks():

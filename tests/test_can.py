@@ -14,7 +14,7 @@ import sys
 import can
 import numpy as np
 import pytest
-from helpers import SHORT_PROFILE, make_profile, read_signals, rig
+from helpers import RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.core.errors import BackendIOError, InputError
 from rig.drivers import backend_class, backend_names
@@ -347,7 +347,7 @@ def test_realtime_over_the_virtual_bus(tmp_path):
     res = can_run(
         tmp_path,
         realtime=True,
-        overrides=["duration_s=1", "metrics.window_s=0.5", "safety.max_late_s=0.5", "safety.max_missed_ticks=400"],
+        overrides=["duration_s=1", "metrics.window_s=0.5", *RT_MARGINS],
     )
     loop = res.record["loop"]
     late_ms = (loop.get("late_max_us") or 0) / 1e3

@@ -10,7 +10,7 @@ import shlex
 from pathlib import Path
 
 import pytest
-from helpers import REPO
+from helpers import REPO, RT_MARGIN_ARGS
 
 from rig.cli import build_parser
 from rig.cli.common import command_line_overrides, plant_overlay
@@ -138,7 +138,7 @@ def test_the_readmes_first_block_runs_as_a_reader_walks_it(walkthrough, tmp_path
                 words += ["--out", str(tmp_path / f"run{WALK.index(command)}")]
             words += [*SHORT_SETS, "--rerun", "off"]
             if "--realtime" in words:  # a loaded machine may start a tick late: not what this walk is about
-                words += ["--set", "safety.max_late_s=0.5", "--set", "safety.max_missed_ticks=400"]
+                words += RT_MARGIN_ARGS
         r = subprocess.run([rig_bin, *words[1:]], cwd=walkthrough, capture_output=True, text=True, timeout=300)
         # a 1.5 s run may fail the profile's criteria (exit 1): a verdict, not a broken command
         assert r.returncode in (0, 1), f"{command}: exit {r.returncode}\n{r.stdout}{r.stderr}"

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from helpers import REPO, SHORT_PROFILE, make_profile, read_signals, rig, rig_popen
+from helpers import REPO, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_popen
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -450,10 +450,7 @@ def test_kill_9_during_a_realtime_run_keeps_the_journal_and_recover_completes_th
         str(short_file),
         "--set",
         "duration_s=60",
-        "--set",
-        "safety.max_late_s=0.5",
-        "--set",
-        "safety.max_missed_ticks=400",
+        *RT_MARGIN_ARGS,
         "--realtime",
         "--rerun",
         "off",

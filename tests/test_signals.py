@@ -111,6 +111,28 @@ def test_a_child_the_rig_spawns_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
     assert "KeyboardInterrupt" not in capfd.readouterr().err
 
 
+def test_the_live_readout_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
+    """The readout is a spawned child too: a Ctrl-C to a --realtime run's process group while it imported printed
+    its KeyboardInterrupt traceback among the run's last lines, and the run had no readout."""
+    import numpy as np
+
+    from rig.run.buffers import Buffers
+    from rig.run.layout import SignalLayout
+    from rig.run.readout import Readout
+
+    layout = SignalLayout(period_s=1e-3, refs=np.zeros((10, 4)), dist_x_m=np.zeros(10), diagnostic_names=())
+    buf = Buffers.allocate(layout, shared=True)
+    try:
+        (tmp_path / "readout.log").write_text("")
+        r = Readout.start(buf, layout, path=str(tmp_path / "readout.log"), tty=False)
+        os.kill(r.proc.pid, signal.SIGINT)  # it is still importing (a spawned interpreter takes far longer than this)
+        assert r.ready_q.get(timeout=120) == ("ready", None)
+        assert r.stop(timeout_s=60) is None and r.proc.exitcode == 0
+    finally:
+        buf.release(unlink=True)
+    assert "KeyboardInterrupt" not in capfd.readouterr().err
+
+
 def test_a_signal_after_the_command_decided_its_status_does_not_change_it():
     """A second SIGTERM that arrived while the interpreter exited (joining a pool, its threads) raised in an exit
     handler or ended the process by the signal (-15) instead of the command's status."""

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import SHORT_PROFILE, make_profile, read_signals, rig
+from helpers import RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
 
 from rig.controllers.baseline import BaselineController
 from rig.core.errors import InputError
@@ -23,8 +23,6 @@ from rig.run.telemetry import Mode, entity_groups, save_blueprint, viewer_reacha
 from rig.run.viewer import read_rrd, view_command
 
 RT = ["duration_s=0.8", "metrics.window_s=0.4"]
-# margins a busy or throttled machine still meets in real time (the defaults: 10 ms late, 100 missed ticks)
-RT_MARGINS = ["safety.max_late_s=0.5", "safety.max_missed_ticks=400"]
 
 
 def _check_rrd_against_parquet(run_dir, dropped=0):

@@ -29,18 +29,22 @@ def tracking_metrics(
     duration_s: float,
     prefix: str = "",
     rolling_s: float = ROLLING_WINDOW_S,
+    ran_to_end: bool = False,
 ) -> dict[str, float | None]:
     """s1rms, s1m, s1r over the last ``window_s`` and the convergence time, for one error signal.
 
     ``s1r_pct`` = s1rms / amplitude × 100. ``convergence_s`` is the time after which the rolling ``rolling_s``
     RMS of the error stays within 1.2× the window's RMS. Values are None when the run stopped before the end of
-    its window, and when they are not finite. The keys are :data:`ERROR_METRICS` with ``prefix``.
+    its window, and when they are not finite. ``ran_to_end``: the loop reached its last tick even if the last
+    samples are missing (a real-time run that missed its last ticks is judged on the rows it has, as one that
+    missed ticks mid-window); otherwise the last sample must be at the end. The keys are :data:`ERROR_METRICS`
+    with ``prefix``.
     """
     out: dict[str, float | None] = {f"{prefix}{k}": None for k in ERROR_METRICS}
     if len(t_s) == 0:
         return out
     sel = in_window(t_s, duration_s, window_s)
-    if not np.any(sel) or t_s[-1] < duration_s - 2e-3 - 1e-9:
+    if not np.any(sel) or (not ran_to_end and t_s[-1] < duration_s - 2e-3 - 1e-9):
         return out  # the run did not reach the window's end: no honest figure
     e_mm = err_m[sel] * 1e3
     rms = float(math.sqrt(float(np.mean(e_mm * e_mm))))

@@ -1,5 +1,5 @@
-"""What the rig's helper processes (the journal, the telemetry sender) do first, so that none disturbs the loop or
-outlives the rig.
+"""What the rig's helper processes (the journal, the telemetry sender, the live readout) do first, so that none
+disturbs the loop or outlives the rig.
 """
 
 from __future__ import annotations

@@ -88,7 +88,8 @@ class _Deadlines:
             while (now := clock()) < deadline:
                 pass
         if now - deadline >= self.period_ns:  # a whole period gone, before the wait or during it: skip to now
-            k_now = (now - self.t0_ns) // self.period_ns
+            # a stall past the run's end misses the run's last ticks only, not the periods after it
+            k_now = min((now - self.t0_ns) // self.period_ns, self.n_ticks)
             self.missed += k_now - k
             k = k_now
             if self.missed > self.max_missed:

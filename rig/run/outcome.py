@@ -84,13 +84,17 @@ def compute_metrics(
     period = ref_period_s(spec.reference, spec.duration_s)  # None: aperiodic, the default window alone
     roll = spec.metrics.convergence_window_s or max(ROLLING_WINDOW_S, period or 0.0)
     roll = min(roll, spec.duration_s)  # a window longer than the run measures nothing
-    tracking = tracking_metrics(t, cols["s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, rolling_s=roll)
+    # the loop reached its last tick (in real time, maybe by skipping it): the rows it has are the run's
+    ended = result is not None and result.error is None
+    win_s = spec.metrics.window_s
+    tracking = tracking_metrics(t, cols["s1_mm"] / 1e3, win_s, amp, spec.duration_s, rolling_s=roll, ran_to_end=ended)
     if "true_s1_mm" in cols:
         tracking.update(
             tracking_metrics(
-                t, cols["true_s1_mm"] / 1e3, spec.metrics.window_s, amp, spec.duration_s, prefix="true_", rolling_s=roll
+                t, cols["true_s1_mm"] / 1e3, win_s, amp, spec.duration_s, prefix="true_", rolling_s=roll,
+                ran_to_end=ended,
             )
-        )
+        )  # fmt: skip
     tracking["convergence_window_s"] = roll
     late_ns = timing["late_us"] * 1e3
     work_ns = timing["work_us"] * 1e3

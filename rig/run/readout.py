@@ -5,8 +5,8 @@ rig) attaches to the loop's shared buffers and, a few times a second, formats th
 reference, the measured position, s1, the valve command, both chamber pressures — with the missed ticks (the
 row's tick against its index), the backend's stale ticks (its live counters) and the lateness p99 of the last
 second. On a terminal it rewrites one line (:data:`TTY_INTERVAL_S`); otherwise it writes a line a second
-(:data:`LINE_INTERVAL_S`), which a log file or a CI job keeps. Nothing of it runs inside a tick, and no Python
-thread of the rig's process competes with the loop for the GIL.
+(:data:`LINE_INTERVAL_S`), which a log file or a CI job keeps, and the last row's line when the run ends.
+Nothing of it runs inside a tick, and no Python thread of the rig's process competes with the loop for the GIL.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 
 from rig.drivers.base import LIVE_STALE_TICKS
 from rig.run.buffers import Buffers
-from rig.run.children import report_failed, start_child
+from rig.run.children import report_failed, signals_ignored_by_children, start_child
 from rig.run.layout import SignalLayout
 
 #: how often the line is rewritten on a terminal (s)
@@ -93,8 +93,13 @@ def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
             if rows or tty:  # a log gets no "waiting" lines while the run sets up
                 line = format_row(buf, layout, rows)
                 _write(fd, f"\r{line}\x1b[K" if tty else f"rig: live: {line}\n")
+        # where the run ended, on a terminal and in a log alike: a run shorter than a line's interval (or one that
+        # ended before this process was up) still leaves its line
+        rows = buf.finished_rows(rows)
         if tty:
-            _write(fd, f"\r{format_row(buf, layout, buf.finished_rows(rows))}\x1b[K\n")
+            _write(fd, f"\r{format_row(buf, layout, rows)}\x1b[K\n")
+        elif rows:
+            _write(fd, f"rig: live: {format_row(buf, layout, rows)}\n")
     except _Stop:
         pass
     except Exception as e:  # noqa: BLE001 - reported to the rig, which runs on without a readout
@@ -126,7 +131,8 @@ class Readout:
         ready_q, stop_evt = ctx.Queue(), ctx.Event()
         cfg = {"shm": buf.shared_name, "layout": layout.to_plain(), "tty": bool(tty), "path": path}
         proc = ctx.Process(target=_readout_main, name="rig-readout", daemon=True, args=(cfg, ready_q, stop_evt))
-        proc.start()
+        with signals_ignored_by_children():  # until its first steps: no traceback, no death on Ctrl-C
+            proc.start()
         if not wait:  # a display only: the run does not wait for it to come up
             return cls(proc, stop_evt, ready_q)
         r = cls(proc, stop_evt, ready_q)

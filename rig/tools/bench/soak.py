@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 from rig.profile.load import load_profile
+from rig.run.children import signals_ignored_by_children, start_child
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -17,7 +18,9 @@ from rig.tools.bench.common import BENCH_PROFILE, say
 
 def _rss_sampler(pid: int, interval_s: float, out_q, stop_evt, total_s: float = 0.0, report_s: float = 0.0) -> None:
     """In its own process (never a thread beside the loop): the RSS of ``pid`` every ``interval_s`` (kB); with
-    ``report_s`` also a progress line on stderr that often (a soak is an hour of silence otherwise)."""
+    ``report_s`` also a progress line on stderr that often (a soak is an hour of silence otherwise). A Ctrl-C is
+    the bench's to handle: it stops the run, whose end stops this."""
+    start_child()
     t0 = time.monotonic()
     last_report = t0
     while not stop_evt.wait(interval_s):
@@ -59,7 +62,8 @@ def soak(
         args=(os.getpid(), 10.0, q, stop, seconds, 0.0 if quiet else report_s),
         daemon=True,
     )
-    sampler.start()
+    with signals_ignored_by_children():  # until its first steps: no traceback on Ctrl-C
+        sampler.start()
     say(f"bench: soak, {seconds:g} s --realtime, {controller}, --rerun {rerun}", quiet)
     t0 = time.monotonic()
     try:
