@@ -21,7 +21,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from helpers import REPO, RIG, SHORT_PROFILE, make_profile, read_signals, rig, rig_env
+from helpers import REPO, RIG, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_env
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -490,13 +490,14 @@ def _passed_or_stalled(status: int, run_dir: Path, out: str) -> None:
 
 def test_the_live_readout_writes_a_line_a_second_off_a_terminal_and_nothing_with_quiet(tmp_path, short_file):
     r = rig("run", short_file, "--realtime", "--set", "duration_s=2.5", "--set", "metrics.window_s=1", "--rerun",
-            "off", "--out", tmp_path / "r")  # fmt: skip
+            "off", *RT_MARGIN_ARGS, "--out", tmp_path / "r")  # fmt: skip
     _passed_or_stalled(r.returncode, tmp_path / "r", r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("rig: live: t ")]
     assert len(lines) >= 2, r.stderr
     for field in ("ref", "x", "s1", "u", "pa", "pb", "missed", "stale", "late p99"):
         assert f" {field} " in lines[-1], lines[-1]
-    r = rig("run", short_file, "--realtime", "--quiet", *SHORT_SETS, "--rerun", "off", "--out", tmp_path / "q")
+    r = rig("run", short_file, "--realtime", "--quiet", *SHORT_SETS, *RT_MARGIN_ARGS, "--rerun", "off", "--out",
+            tmp_path / "q")  # fmt: skip
     _passed_or_stalled(r.returncode, tmp_path / "q", r.stderr)
     assert "rig: live:" not in r.stderr
 
@@ -505,7 +506,7 @@ def test_the_live_readout_rewrites_one_line_on_a_terminal(tmp_path, short_file):
     pid, fd = pty.fork()
     if pid == 0:
         args = ["run", short_file, "--realtime", "--set", "duration_s=2", "--set", "metrics.window_s=1", "--rerun",
-                "off", "--out", tmp_path / "r"]  # fmt: skip
+                "off", *RT_MARGIN_ARGS, "--out", tmp_path / "r"]  # fmt: skip
         os.execve(str(RIG), [str(RIG), *map(str, args)], rig_env())
     out = b""
     while True:
