@@ -364,6 +364,7 @@ def test_a_stall_over_the_last_ticks_ends_the_run_with_its_metrics_and_counts_on
     loop = res.record["loop"]
     assert loop["ticks"] == 996 and loop["missed"] == 5 and loop["ticks_planned"] == 1001
     assert res.record["metrics"]["s1rms_mm"] is not None
+    assert "a stall over the run's end skipped its last 5 ticks" in [ev["message"] for ev in res.record["events"]]
 
 
 # ---------------------------------------------------------------------------------------------------------------

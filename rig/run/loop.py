@@ -178,7 +178,10 @@ def run_loop(
     try:
         while k < n_ticks:
             if deadlines is not None:
-                if not deadlines.wait(k):
+                if not deadlines.wait(k):  # a stall outlasted the run: say why its last rows are missing
+                    res.events.append(
+                        (k * period_s, f"a stall over the run's end skipped its last {n_ticks - k} ticks")
+                    )
                     break
                 k, start, late = deadlines.tick, deadlines.start_ns, deadlines.late_ns
             else:
