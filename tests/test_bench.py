@@ -489,11 +489,12 @@ def _passed_or_stalled(status: int, run_dir: Path, out: str) -> None:
 
 
 def test_the_live_readout_writes_a_line_a_second_off_a_terminal_and_nothing_with_quiet(tmp_path, short_file):
-    r = rig("run", short_file, "--realtime", "--set", "duration_s=2.5", "--set", "metrics.window_s=1", "--rerun",
+    r = rig("run", short_file, "--realtime", "--set", "duration_s=4", "--set", "metrics.window_s=1", "--rerun",
             "off", *RT_MARGIN_ARGS, "--out", tmp_path / "r")  # fmt: skip
     _passed_or_stalled(r.returncode, tmp_path / "r", r.stderr)
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("rig: live: t ")]
-    assert len(lines) >= 2, r.stderr
+    # a line a second while it runs (its t before the end), besides the last row's line when it ends
+    assert sum(float(ln.split()[3]) < 3.9 for ln in lines) >= 2, r.stderr
     for field in ("ref", "x", "s1", "u", "pa", "pb", "missed", "stale", "late p99"):
         assert f" {field} " in lines[-1], lines[-1]
     r = rig("run", short_file, "--realtime", "--quiet", *SHORT_SETS, *RT_MARGIN_ARGS, "--rerun", "off", "--out",

@@ -18,7 +18,7 @@ from helpers import SHORT_PROFILE, make_profile
 
 from rig.batch import jobs, pool
 from rig.core.errors import Aborted
-from rig.run.children import signals_ignored_by_children, start_child
+from rig.run.children import signals_ignored_by_children, start_child, start_helper
 from rig.run.interrupts import held, interruptible
 
 
@@ -109,6 +109,34 @@ def test_a_child_the_rig_spawns_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
     child.join(120)
     assert child.exitcode == 0 and out.read_text() == "started"
     assert "KeyboardInterrupt" not in capfd.readouterr().err
+
+
+def test_a_ctrl_c_while_a_helper_starts_ends_the_helper_before_the_interrupt_goes_on():
+    """The Ctrl-C deferred while a helper process started is acted on as it ends; when that raises (Python's own
+    handler), the helper is ended first: its owner never learned of it, and would unlink the buffers under it."""
+
+    class _Proc:
+        pid = None
+        ended = False
+
+        def start(self):
+            os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C, while the child starts
+            self.pid = 1
+
+        def terminate(self):
+            self.ended = True
+
+        def join(self, timeout_s):
+            pass
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = _Proc()
+        with pytest.raises(KeyboardInterrupt):
+            start_helper(proc)
+        assert proc.ended
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def test_the_live_readout_ignores_ctrl_c_while_it_starts(tmp_path, capfd):

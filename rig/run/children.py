@@ -88,6 +88,20 @@ def signals_ignored_by_children() -> Iterator[None]:
             signal.raise_signal(deferred[0])
 
 
+def start_helper(proc) -> None:
+    """Start ``proc``, a spawned helper process, inside :func:`signals_ignored_by_children`. A Ctrl-C deferred
+    meanwhile is acted on as the block ends; if that raises (the default KeyboardInterrupt), the child is ended
+    first — its owner never learns of it, and would unlink the buffers under it — and the interrupt goes on."""
+    try:
+        with signals_ignored_by_children():  # until its first steps: no traceback, no death on Ctrl-C
+            proc.start()
+    except BaseException:
+        if proc.pid is not None:
+            proc.terminate()
+            proc.join(5.0)
+        raise
+
+
 def start_child() -> None:
     """A helper process's first steps: Ctrl-C at the terminal is the rig's to handle (it tells this process when to
     stop; it began ignored: :func:`signals_ignored_by_children`), the kernel ends this process if the rig dies

@@ -33,7 +33,7 @@ from rig.core.metrics import percentile_us
 from rig.record import files as records
 from rig.record.schema import EndedBy, Event, Outcome, RunRecord
 from rig.run.buffers import Buffers
-from rig.run.children import report_failed, signals_ignored_by_children, start_child
+from rig.run.children import report_failed, start_child, start_helper
 from rig.run.layout import SignalLayout
 
 JOURNAL_FILE = records.JOURNAL_FILE
@@ -143,8 +143,7 @@ class Journal:
         proc = ctx.Process(
             target=_journal_main, name="rig-journal", daemon=True, args=(cfg, ready_q, stop_evt, final_rows)
         )
-        with signals_ignored_by_children():  # until its first steps: no traceback, no death on Ctrl-C
-            proc.start()
+        start_helper(proc)
         j = cls(Path(path), proc, stop_evt, final_rows, ready_q)
         try:
             kind, msg = ready_q.get(timeout=timeout_s)

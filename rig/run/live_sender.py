@@ -13,7 +13,7 @@ from typing import Any
 
 from rig.record.schema import Event
 from rig.run.buffers import Buffers
-from rig.run.children import signals_ignored_by_children, start_child
+from rig.run.children import start_child, start_helper
 from rig.run.layout import SignalLayout
 from rig.run.telemetry import (
     BATCH_ROWS,
@@ -196,8 +196,7 @@ class LiveSender:
 
     def start(self, timeout_s: float = 30.0, announce=None) -> bool:
         """Start the process and wait until every entity is primed; False if it did not get ready."""
-        with signals_ignored_by_children():  # until its first steps: no traceback, no death on Ctrl-C
-            self.proc.start()
+        start_helper(self.proc)
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             try:

@@ -40,8 +40,9 @@ class LoopResult:
     missed: int = 0
     error: BaseException | None = None
     trip_tick: int | None = None
-    #: how late the tick that tripped the lateness limit started (ns): it has no row, but it is in the figures
-    trip_late_ns: int | None = None
+    #: how late the loop's last wait ended (ns) when no row came of it — the tick that tripped the lateness limit,
+    #: or a stall over the run's end: it has no row, but it is in the figures
+    late_without_row_ns: int | None = None
     events: list[tuple[float, str]] = field(default_factory=list)
 
 
@@ -54,7 +55,9 @@ class _Deadlines:
     A tick's lateness is how long after the deadline of the tick that was due it started: on time, its own; after a
     skip, the stall (its own deadline is then less than a period ago). More than ``max_late_s`` trips, and so do
     more than ``max_missed_ticks`` skipped in all; the tick that trips is counted in :attr:`missed` and
-    :attr:`late_ns` before the trip is raised.
+    :attr:`late_ns` before the trip is raised. A stall that outlasts the run misses the run's last ticks only (not
+    the periods after its end), and is held to ``max_late_s`` as one mid-run is: the valve kept its last command
+    all that time.
     """
 
     __slots__ = ("t0_ns", "period_ns", "spin_ns", "max_late_ns", "max_missed", "n_ticks", "tick", "missed",
@@ -99,6 +102,12 @@ class _Deadlines:
                 )
             if k >= self.n_ticks:
                 self.tick = k
+                self.late_ns = late = now - due
+                if late > self.max_late_ns:
+                    raise SafetyTrip(
+                        f"loop overrun: no tick started for {late / 1e3:.0f} µs after tick {k_due}'s deadline "
+                        f"(limit {self.max_late_ns / 1e3:.0f} µs); the run's last {k - k_due} ticks skipped"
+                    )
                 return False
         self.tick = k
         self.start_ns = start = clock()
@@ -179,9 +188,10 @@ def run_loop(
         while k < n_ticks:
             if deadlines is not None:
                 if not deadlines.wait(k):  # a stall outlasted the run: say why its last rows are missing
-                    res.events.append(
-                        (k * period_s, f"a stall over the run's end skipped its last {n_ticks - k} ticks")
-                    )
+                    res.late_without_row_ns = deadlines.late_ns
+                    stall = f"no tick started for {deadlines.late_ns / 1e3:.0f} µs after tick {k}'s deadline"
+                    res.events.append((k * period_s, f"a stall over the run's end skipped its last {n_ticks - k} "
+                                                     f"ticks ({stall})"))  # fmt: skip
                     break
                 k, start, late = deadlines.tick, deadlines.start_ns, deadlines.late_ns
             else:
@@ -218,7 +228,7 @@ def run_loop(
         if deadlines is not None:
             k = max(k, deadlines.tick)  # a trip while skipping ticks names the tick it skipped to
             if isinstance(e, SafetyTrip) and deadlines.late_ns > deadlines.max_late_ns:
-                res.trip_late_ns = deadlines.late_ns
+                res.late_without_row_ns = deadlines.late_ns
         res.error = e
         res.trip_tick = k
         try:

@@ -23,7 +23,7 @@ import numpy as np
 
 from rig.drivers.base import LIVE_STALE_TICKS
 from rig.run.buffers import Buffers
-from rig.run.children import report_failed, signals_ignored_by_children, start_child
+from rig.run.children import report_failed, start_child, start_helper
 from rig.run.layout import SignalLayout
 
 #: how often the line is rewritten on a terminal (s)
@@ -87,18 +87,20 @@ def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
         ready_q.put(("ready", None))
         tty = cfg["tty"]
         fd = os.open(cfg["path"], os.O_WRONLY | os.O_APPEND) if cfg["path"] else 2
-        rows = 0
+        rows = logged = 0
         while not stop_evt.wait(TTY_INTERVAL_S if tty else LINE_INTERVAL_S):
             rows = buf.finished_rows(rows)
-            if rows or tty:  # a log gets no "waiting" lines while the run sets up
-                line = format_row(buf, layout, rows)
-                _write(fd, f"\r{line}\x1b[K" if tty else f"rig: live: {line}\n")
+            if tty:
+                _write(fd, f"\r{format_row(buf, layout, rows)}\x1b[K")
+            elif rows:  # a log gets no "waiting" lines while the run sets up
+                _write(fd, f"rig: live: {format_row(buf, layout, rows)}\n")
+                logged = rows
         # where the run ended, on a terminal and in a log alike: a run shorter than a line's interval (or one that
-        # ended before this process was up) still leaves its line
+        # ended before this process was up) still leaves its line; a log gets no line twice
         rows = buf.finished_rows(rows)
         if tty:
             _write(fd, f"\r{format_row(buf, layout, rows)}\x1b[K\n")
-        elif rows:
+        elif rows != logged:
             _write(fd, f"rig: live: {format_row(buf, layout, rows)}\n")
     except _Stop:
         pass
@@ -131,8 +133,7 @@ class Readout:
         ready_q, stop_evt = ctx.Queue(), ctx.Event()
         cfg = {"shm": buf.shared_name, "layout": layout.to_plain(), "tty": bool(tty), "path": path}
         proc = ctx.Process(target=_readout_main, name="rig-readout", daemon=True, args=(cfg, ready_q, stop_evt))
-        with signals_ignored_by_children():  # until its first steps: no traceback, no death on Ctrl-C
-            proc.start()
+        start_helper(proc)
         if not wait:  # a display only: the run does not wait for it to come up
             return cls(proc, stop_evt, ready_q)
         r = cls(proc, stop_evt, ready_q)

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from rig.profile.load import load_profile
-from rig.run.children import signals_ignored_by_children, start_child
+from rig.run.children import start_child, start_helper
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -62,8 +62,7 @@ def soak(
         args=(os.getpid(), 10.0, q, stop, seconds, 0.0 if quiet else report_s),
         daemon=True,
     )
-    with signals_ignored_by_children():  # until its first steps: no traceback on Ctrl-C
-        sampler.start()
+    start_helper(sampler)
     say(f"bench: soak, {seconds:g} s --realtime, {controller}, --rerun {rerun}", quiet)
     t0 = time.monotonic()
     try:
