@@ -4,6 +4,7 @@ find it too (``PYTHONPATH`` in :func:`rig_env`), so ``helpers:RecordingSim`` nam
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
@@ -42,6 +43,21 @@ criteria:
 RT_MARGINS = ["safety.max_late_s=5", "safety.max_missed_ticks=1000000"]
 #: the same as ``rig`` arguments
 RT_MARGIN_ARGS = [w for s in RT_MARGINS for w in ("--set", s)]
+
+
+@contextlib.contextmanager
+def shared_buffers(n_ticks: int = 10):
+    """A run's shared buffers and layout (a 1 ms period, a reference at rest) for a helper process to attach to;
+    unlinked afterwards."""
+    from rig.run.buffers import Buffers
+    from rig.run.layout import SignalLayout
+
+    layout = SignalLayout(period_s=1e-3, refs=np.zeros((n_ticks, 4)), dist_x_m=np.zeros(n_ticks), diagnostic_names=())
+    buf = Buffers.allocate(layout, shared=True)
+    try:
+        yield buf, layout
+    finally:
+        buf.release(unlink=True)
 
 
 def make_profile(text: str = SHORT_PROFILE, overrides=()):

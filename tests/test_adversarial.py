@@ -350,32 +350,31 @@ def test_the_tick_that_trips_the_lateness_limit_is_in_the_record(tmp_path, monke
     assert loop["late_max_us"] == pytest.approx(49802, abs=1)
 
 
+@pytest.mark.parametrize("max_late_s", [0.5, 0.01])
 def test_a_stall_over_the_last_ticks_ends_the_run_with_its_metrics_and_counts_only_the_ticks_it_had(
-    tmp_path, monkeypatch
+    tmp_path, monkeypatch, max_late_s
 ):
     """A stall that outlasts the run's end (the last 5 ticks never ran): the loop ran to its end, so the run is
     judged on the rows it has, as when ticks are missed mid-window — not FAIL "s1rms_mm not available" — and the
     missed ticks are the run's 5, not the 50 periods the stall lasted. The stall is held to the lateness limit as
     one mid-run is: with the default 10 ms, it trips."""
-    for max_late_s in (0.5, 0.01):
-        clock = _FakeClock([(int(995.5 * PERIOD_NS), 50 * PERIOD_NS)])
-        monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
-        prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", f"safety.max_late_s={max_late_s}"])
-        out = tmp_path / f"late{max_late_s}"
-        res = run(RunRequest(prof, realtime=True, out_dir=out, rerun="off", announce=lambda m: None))
-        loop = res.record["loop"]
-        assert loop["ticks"] == 996 and loop["missed"] == 5 and loop["ticks_planned"] == 1001
-        assert loop["late_max_us"] == pytest.approx(49801, abs=2)  # the stall, although no row came of it
-        if max_late_s == 0.5:
-            assert res.outcome == "PASS", res.reason
-            assert res.record["metrics"]["s1rms_mm"] is not None
-            said = "a stall over the run's end skipped its last 5 ticks (no tick started for 49801 µs after tick 996's"
-            assert f"{said} deadline)" in [ev["message"] for ev in res.record["events"]]
-        else:
-            assert res.outcome == "ERROR" and res.reason == (
-                "loop overrun: no tick started for 49801 µs after tick 996's deadline (limit 10000 µs); the run's "
-                "last 5 ticks skipped"
-            )
+    clock = _FakeClock([(int(995.5 * PERIOD_NS), 50 * PERIOD_NS)])
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", f"safety.max_late_s={max_late_s}"])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    loop = res.record["loop"]
+    assert loop["ticks"] == 996 and loop["missed"] == 5 and loop["ticks_planned"] == 1001
+    assert loop["late_max_us"] == pytest.approx(49801, abs=2)  # the stall, although no row came of it
+    if max_late_s == 0.5:
+        assert res.outcome == "PASS", res.reason
+        assert res.record["metrics"]["s1rms_mm"] is not None
+        said = "a stall over the run's end skipped its last 5 ticks (no tick started for 49801 µs after tick 996's"
+        assert f"{said} deadline)" in [ev["message"] for ev in res.record["events"]]
+    else:
+        assert res.outcome == "ERROR" and res.reason == (
+            "loop overrun: no tick started for 49801 µs after tick 996's deadline (limit 10000 µs); the run's last 5 "
+            "ticks skipped"
+        )
 
 
 # ---------------------------------------------------------------------------------------------------------------

@@ -21,7 +21,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
-from helpers import REPO, RIG, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_env
+from helpers import REPO, RIG, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_env, shared_buffers
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -529,24 +529,17 @@ def test_the_live_readout_rewrites_one_line_on_a_terminal(tmp_path, short_file):
 def test_off_a_terminal_the_readout_writes_the_last_rows_line_when_the_run_ends(tmp_path):
     """A run shorter than the line interval (or one that ended before the readout's process was up) still leaves
     its line in a log: the last finished row's, written when the readout is stopped."""
-    from rig.run.buffers import Buffers
-    from rig.run.layout import SignalLayout
     from rig.run.readout import Readout
 
-    refs = np.zeros((10, 4))
-    layout = SignalLayout(period_s=1e-3, refs=refs, dist_x_m=np.zeros(10), diagnostic_names=())
-    buf = Buffers.allocate(layout, shared=True)
-    try:
-        log = tmp_path / "readout.log"
-        log.write_text("")
+    log = tmp_path / "readout.log"
+    log.write_text("")
+    with shared_buffers() as (buf, layout):
         r = Readout.start(buf, layout, path=str(log), tty=False, wait=True, timeout_s=120)
         buf.tick[:6] = np.arange(6)
         buf.work_ns[:6] = 1000  # six finished rows; the run ends at once, well inside the 1 s line interval
         assert r.stop(timeout_s=60) is None
-        lines = log.read_text().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("rig: live: t    0.005 s "), lines
-    finally:
-        buf.release(unlink=True)
+    lines = log.read_text().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rig: live: t    0.005 s "), lines
 
 
 def test_the_readout_line_names_the_missed_and_stale_ticks():

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import SHORT_PROFILE, make_profile
+from helpers import SHORT_PROFILE, make_profile, shared_buffers
 
 from rig.batch import jobs, pool
 from rig.core.errors import Aborted
@@ -142,22 +142,14 @@ def test_a_ctrl_c_while_a_helper_starts_ends_the_helper_before_the_interrupt_goe
 def test_the_live_readout_ignores_ctrl_c_while_it_starts(tmp_path, capfd):
     """The readout is a spawned child too: a Ctrl-C to a --realtime run's process group while it imported printed
     its KeyboardInterrupt traceback among the run's last lines, and the run had no readout."""
-    import numpy as np
-
-    from rig.run.buffers import Buffers
-    from rig.run.layout import SignalLayout
     from rig.run.readout import Readout
 
-    layout = SignalLayout(period_s=1e-3, refs=np.zeros((10, 4)), dist_x_m=np.zeros(10), diagnostic_names=())
-    buf = Buffers.allocate(layout, shared=True)
-    try:
-        (tmp_path / "readout.log").write_text("")
+    (tmp_path / "readout.log").write_text("")
+    with shared_buffers() as (buf, layout):
         r = Readout.start(buf, layout, path=str(tmp_path / "readout.log"), tty=False)
         os.kill(r.proc.pid, signal.SIGINT)  # it is still importing (a spawned interpreter takes far longer than this)
         assert r.ready_q.get(timeout=120) == ("ready", None)
         assert r.stop(timeout_s=60) is None and r.proc.exitcode == 0
-    finally:
-        buf.release(unlink=True)
     assert "KeyboardInterrupt" not in capfd.readouterr().err
 
 

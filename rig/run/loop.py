@@ -100,27 +100,33 @@ class _Deadlines:
                 raise SafetyTrip(
                     f"loop overrun: {self.missed} missed ticks exceed the budget of {self.max_missed} (at tick {k})"
                 )
-            if k >= self.n_ticks:
+            if k >= self.n_ticks:  # the stall outlasted the run
                 self.tick = k
                 self.late_ns = late = now - due
                 if late > self.max_late_ns:
-                    raise SafetyTrip(
-                        f"loop overrun: no tick started for {late / 1e3:.0f} µs after tick {k_due}'s deadline "
-                        f"(limit {self.max_late_ns / 1e3:.0f} µs); the run's last {k - k_due} ticks skipped"
-                    )
+                    self._trip_late(late, k_due, k)
                 return False
         self.tick = k
         self.start_ns = start = clock()
         self.late_ns = late = start - due
         if late > self.max_late_ns:
-            limit = f"(limit {self.max_late_ns / 1e3:.0f} µs)"
-            if k == k_due:
-                raise SafetyTrip(f"loop overrun: tick {k} started {late / 1e3:.0f} µs late {limit}")
-            raise SafetyTrip(
-                f"loop overrun: no tick started for {late / 1e3:.0f} µs after tick {k_due}'s deadline {limit}; "
-                f"{k - k_due} ticks skipped to tick {k}"
-            )
+            self._trip_late(late, k_due, k)
         return True
+
+    def _trip_late(self, late_ns: int, k_due: int, k: int) -> None:
+        """Raise the SafetyTrip of a start ``late_ns`` after tick ``k_due``'s deadline, now at tick ``k`` (the run's
+        end when a stall outlasted it). Off the per-tick path: called only to trip."""
+        limit = f"(limit {self.max_late_ns / 1e3:.0f} µs)"
+        if k == k_due:
+            raise SafetyTrip(f"loop overrun: tick {k} started {late_ns / 1e3:.0f} µs late {limit}")
+        skipped = (
+            f"the run's last {k - k_due} ticks skipped"
+            if k >= self.n_ticks
+            else f"{k - k_due} ticks skipped to tick {k}"
+        )
+        raise SafetyTrip(
+            f"loop overrun: no tick started for {late_ns / 1e3:.0f} µs after tick {k_due}'s deadline {limit}; {skipped}"
+        )
 
 
 def _interlock_trip(y: float, pa: float, pb: float, k: int, period_s: float, limits: Interlocks) -> SafetyTrip:
