@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -167,3 +168,96 @@ def test_a_signal_after_the_command_decided_its_status_does_not_change_it():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and "exit 0" in r.stdout and "Traceback" not in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# issue 28, items 1 and 2: a signal early in a batch is never lost, and its workers never outlive it
+
+
+def test_a_sigint_while_a_child_is_spawned_is_not_lost():
+    """The fork and exec of a spawned child happened with SIGINT ignored in this process, so a SIGINT sent then
+    was dropped: under load a suite sent one SIGINT in that window ran all its cases and exited 1."""
+    from multiprocessing import util
+
+    seen: list[int] = []
+    real = util.spawnv_passfds
+
+    def spawn_and_sigint(path, args, passfds):
+        os.kill(os.getpid(), signal.SIGINT)  # the signal arrives while the child is forked and exec'ed
+        return real(path, args, passfds)
+
+    old = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    util.spawnv_passfds = spawn_and_sigint
+    try:
+        with signals_ignored_by_children():
+            child = mp.get_context("spawn").Process(target=echo_job, args=(0,))
+            child.start()
+        child.join(120)
+    finally:
+        util.spawnv_passfds = real
+        signal.signal(signal.SIGINT, old)
+    assert seen == [signal.SIGINT] and child.exitcode == 0
+
+
+def test_a_pool_interrupted_with_runs_still_queued_waits_only_for_the_runs_under_way():
+    """A future the shutdown cancels never counts as done: the stop waited out its whole grace (60 s) for the
+    cancelled runs of every interrupted suite with more than 2 × jobs + 1 runs, then killed the workers."""
+    ctx = mp.get_context("spawn")
+    executor = pool.cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=pool._worker_init)
+    with signals_ignored_by_children():
+        futures = [executor.submit(echo_job, i) for i in range(12)]
+    rows: list[dict] = []
+    done = threading.Event()
+
+    def stop() -> None:
+        pool._stop_workers(executor, futures, set(), rows.append, grace_s=3600)
+        done.set()
+
+    threading.Thread(target=stop, daemon=True).start()
+    assert done.wait(300), "the stop waited for runs the shutdown had cancelled"
+    executor.shutdown(wait=True)
+    assert rows and all(f.cancelled() or f.done() for f in futures)
+    assert len(rows) == len({r["i"] for r in rows}) == sum(not f.cancelled() for f in futures)
+
+
+def wait_for_file_job(path: str) -> dict:
+    """A pool job that waits (in the pool's run state) until ``path`` exists."""
+    import time
+
+    with pool.in_job():
+        while not Path(path).exists():
+            time.sleep(0.02)
+    return {"path": path}
+
+
+def test_the_workers_of_a_batch_that_died_end_and_release_its_pipes(tmp_path):
+    """A suite killed outright left its pool workers running its queued cases, re-parented to init, for minutes;
+    idle ones waited on their call queue for ever and held the caller's pipes."""
+    flag = tmp_path / "go"
+    code = (
+        "import os, sys, time\n"
+        "sys.path.insert(0, sys.argv[1])\n"
+        "import multiprocessing as mp\n"
+        "from test_signals import wait_for_file_job\n"
+        "from rig.batch import pool\n"
+        "from rig.run.children import signals_ignored_by_children\n"
+        "if __name__ == '__main__':\n"
+        "    ex = pool.cf.ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context('spawn'),\n"
+        "                                     initializer=pool._worker_init)\n"
+        "    with signals_ignored_by_children():\n"
+        "        fs = [ex.submit(wait_for_file_job, sys.argv[2]) for _ in range(6)]\n"
+        "    ready = lambda: [w for w in mp.active_children() if pool._handles_sigterm(w.pid)]\n"
+        "    while len(ready()) < 2:\n"
+        "        time.sleep(0.05)\n"
+        "    print(' '.join(str(p.pid) for p in mp.active_children()), flush=True)\n"
+        "    os.kill(os.getpid(), 9)\n"
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-c", code, str(Path(__file__).parent), str(flag)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    out, err = p.communicate(timeout=300)  # returns once every holder of its pipes (the workers) has gone
+    workers = [int(w) for w in out.split()]
+    assert p.returncode == -9 and len(workers) == 2, err
+    for pid in workers:
+        assert not Path(f"/proc/{pid}").exists() or Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"

@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Optional
 
-from rig.run.children import signals_ignored_by_children
+from rig.run.children import die_with_parent, signals_ignored_by_children, take_ctrl_c
 from rig.run.interrupts import held, note_signal, take_held
 
 Row = dict[str, Any]
@@ -35,6 +35,8 @@ Job = Callable[..., Row]
 _STOPPING = False
 #: whether this worker is inside a job (a signal then stops the run, whose record ends ABORTED) or idle
 _IN_JOB = False
+#: the pid of the process that started this worker (set by :func:`_worker_init`), 0 outside a worker
+_PARENT_PID = 0
 
 
 def stopping() -> bool:
@@ -57,23 +59,45 @@ def in_job() -> Iterator[None]:
         yield
     finally:
         _IN_JOB = False
+        _leave_if_orphaned()
+
+
+def _orphaned() -> bool:
+    """Whether this is a pool worker whose batch process is gone (it was re-parented)."""
+    return _PARENT_PID != 0 and os.getppid() != _PARENT_PID
+
+
+def _leave_if_orphaned() -> None:
+    """A worker whose batch died (kill -9, a crash) ends once no run of its own is under way: nobody is left to
+    take its rows, and an idle worker of a dead batch would otherwise wait on its call queue for ever (it holds
+    the queue's write end itself), holding the caller's pipes (a CI job's, a ``$(…)``)."""
+    if _orphaned():
+        os._exit(128 + signal.SIGTERM)
 
 
 def _worker_init() -> None:
     """In each worker: SIGINT and SIGTERM stop the run under way (its record ends ABORTED) and any later one. An
     idle worker stays: it starts nothing more and leaves when the pool shuts down (a worker that exits by itself
     would break the pool, and the pool's break would end the others' runs without their records). Until this runs
-    Ctrl-C is ignored (:func:`~rig.run.children.signals_ignored_by_children`), and :func:`_stop_workers` sends
-    SIGTERM only once this has run."""
+    Ctrl-C is blocked (:func:`~rig.run.children.signals_ignored_by_children`), and :func:`_stop_workers` sends
+    SIGTERM only once this has run. If the batch dies outright the kernel sends this worker SIGTERM: its run ends
+    ABORTED with a complete record, and the worker then leaves (:func:`_leave_if_orphaned`)."""
+    global _PARENT_PID
+    parent = mp.parent_process()  # the batch that spawned this worker, even if it is gone already
+    _PARENT_PID = parent.pid if parent is not None and parent.pid else os.getppid()
 
     def on_signal(signum, frame):
         note_signal(signum)
         stop()
         if _IN_JOB:
             raise KeyboardInterrupt
+        _leave_if_orphaned()
 
-    signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    take_ctrl_c(on_signal)  # a Ctrl-C that reached this worker while it started is acted on now
+    die_with_parent()
+    if _orphaned():  # the batch died before the line above: no signal will come
+        os._exit(128 + signal.SIGTERM)
 
 
 @contextlib.contextmanager
@@ -228,7 +252,9 @@ def _stop_workers(
         # dies meanwhile has that thread set the cancelled future's exception: InvalidStateError, and no pool left)
         pool.shutdown(wait=False, cancel_futures=True)
         told: set[int] = set()
-        pending = {f for f in futures if f not in delivered}
+        # a future the shutdown cancelled is never "done" to cf.wait (its state stays CANCELLED): waiting for one
+        # spent the whole grace and then killed the workers still completing their runs' records
+        pending = {f for f in futures if f not in delivered and not f.cancelled()}
         while True:
             for w in mp.active_children():  # the pool's processes, started (or still starting) by this one
                 if w.pid is not None and w.pid not in told and _handles_sigterm(w.pid):
@@ -236,6 +262,7 @@ def _stop_workers(
                         os.kill(w.pid, signal.SIGTERM)
                     told.add(w.pid)
             _, pending = cf.wait(pending, timeout=0.1)
+            pending = {f for f in pending if not f.cancelled()}
             if not pending or time.monotonic() > deadline:
                 break
         for f in futures:

@@ -39,20 +39,22 @@ _STOP = (signal.SIGINT, signal.SIGTERM)
 
 @contextlib.contextmanager
 def signals_ignored_by_children() -> Iterator[None]:
-    """Processes started within the block (spawned: a new interpreter) begin with Ctrl-C (SIGINT) ignored, until
-    their first steps say how they handle it (:func:`start_child`, a pool worker's initializer); this process
-    defers SIGINT and SIGTERM until the block ends, then acts on the first.
+    """Processes started within the block (spawned: a new interpreter) begin with Ctrl-C (SIGINT) blocked, until
+    their first steps say how they handle it and unblock it (:func:`start_child`, :func:`take_ctrl_c`: a pool
+    worker's initializer); this process defers SIGINT and SIGTERM until the block ends, then acts on the first.
 
-    Why: a handler does not survive exec, an ignored signal does, and a spawned child imports for seconds before
-    its own code runs; a Ctrl-C to the process group meanwhile printed its KeyboardInterrupt traceback and ended
-    the child (a pool worker: the pool broke). Blocking the signal does not help: the spawned interpreter starts
-    with none blocked. SIGTERM is not ignored: multiprocessing ends a child with it (``terminate()``, a daemon at
-    exit), and one that ignored it would be waited for forever. SIGINT is ignored in this process only for each
-    child's fork and exec (multiprocessing's ``spawnv_passfds``, about a millisecond, the main thread blocking it
-    meanwhile), not while the child reads its start data (seconds on a busy machine, when another thread of this
-    process would take a Ctrl-C and drop it); and both are deferred, not raised, until the block ends, so that a
-    signal cannot cut the start data short (the child's "pickle data was truncated" traceback). Main thread only:
-    a no-op elsewhere.
+    Why: a handler does not survive exec, a blocked signal does (the signal mask is inherited through fork and
+    exec), and a spawned child imports for seconds before its own code runs; a Ctrl-C to the process group
+    meanwhile printed its KeyboardInterrupt traceback and ended the child (a pool worker: the pool broke). A Ctrl-C
+    that reaches a child while it is blocked waits there, and is acted on (a pool worker) or dropped (a helper, which
+    ignores it) once the child unblocks it. SIGINT is blocked in this process's main thread only for each child's
+    fork and exec (multiprocessing's ``spawnv_passfds``), and never ignored: a SIGINT sent to this process then is
+    taken by another of its threads, or waits until the main thread unblocks it, and is deferred like any other.
+    (It was ignored in that window once: under load the fork and exec of two pool workers took long enough for a
+    suite to lose the one SIGINT it was sent and run all its cases.) SIGTERM is neither blocked nor ignored:
+    multiprocessing ends a child with it (``terminate()``, a daemon at exit), and one that ignored it would be
+    waited for forever. Both are deferred, not raised, until the block ends, so that a signal cannot cut the start
+    data short (the child's "pickle data was truncated" traceback). Main thread only: a no-op elsewhere.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -69,11 +71,9 @@ def signals_ignored_by_children() -> Iterator[None]:
         if threading.current_thread() is not threading.main_thread():
             return real(path, args, passfds)
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             return real(path, args, passfds)
         finally:
-            signal.signal(signal.SIGINT, defer)
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
     old = {s: signal.signal(s, defer) for s in _STOP}
@@ -102,11 +102,19 @@ def start_helper(proc) -> None:
         raise
 
 
+def take_ctrl_c(handler) -> None:
+    """A spawned child's own handling of Ctrl-C (SIGINT): ``handler`` (or ``signal.SIG_IGN``) installed, then the
+    signal unblocked (it began blocked: :func:`signals_ignored_by_children`); a Ctrl-C that came meanwhile is acted
+    on now. Main thread only."""
+    signal.signal(signal.SIGINT, handler)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def start_child() -> None:
     """A helper process's first steps: Ctrl-C at the terminal is the rig's to handle (it tells this process when to
-    stop; it began ignored: :func:`signals_ignored_by_children`), the kernel ends this process if the rig dies
+    stop; it began blocked: :func:`signals_ignored_by_children`), the kernel ends this process if the rig dies
     outright, and it keeps off the loop's CPU."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    take_ctrl_c(signal.SIG_IGN)
     die_with_parent()
     keep_off_loop_cpu()
 
