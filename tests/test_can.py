@@ -714,3 +714,21 @@ def test_replay_onto_a_socketcan_channel(tmp_path, arnnc_can_run, capsys):
     rec = json.loads((tmp_path / "rep" / "record.json").read_text())
     assert rec["backend"]["interface"] == "socketcan" and rec["replay"]["mismatches"] == 0
     assert seen.count(0x100) == 1501
+
+
+def test_a_replay_does_not_depend_on_how_long_the_process_is_descheduled(tmp_path, arnnc_can_run):
+    """Under load, a stall of the replaying process longer than the sensor timeout (0.25 s in lockstep) made the
+    tick stale although its frames were queued already: the same directory replayed FAIL "626 of 2001 commands
+    differ" once and 0 mismatches the next time. A timeout shorter than any receive stands for that stall here."""
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"])
+    rep = run(
+        RunRequest(
+            prof,
+            controller="arnnc",
+            backend="replay",
+            out_dir=tmp_path / "rep",
+            backend_options={"log": str(arnnc_can_run.out_dir / "bus.log"), "sensor_timeout_s": 1e-9},
+        )
+    )
+    assert rep.record["outcome"] == "PASS", rep.record["outcome_reason"]
+    assert rep.record["replay"]["mismatches"] == 0 and rep.record["backend"]["counts"]["stale_ticks"] == 0

@@ -295,7 +295,16 @@ class CANBackend(Backend):
         deadline = time.perf_counter() + self.timeout_s
         sensor_id = self.codec.sensor.frame_id
         hb_id = self.codec.daq_hb.frame_id
-        while (remaining := deadline - time.perf_counter()) > 0:
+        # past the deadline, what is queued already is still read (up to a bound, in case of a flood): a stall of
+        # this process, not of the DAQ, then costs no tick. A replay queues each tick's frames before this is
+        # called, so under load it read a tick as stale whenever the process was descheduled longer than the
+        # timeout (0.25 s in lockstep) and its verdict depended on the machine's load
+        late_reads = 64
+        while late_reads > 0:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                remaining = 0.0
+                late_reads -= 1
             try:
                 msg = self.bus.recv(timeout=remaining)
             except can.CanError as e:
