@@ -143,3 +143,43 @@ def rig_popen(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, 
     return subprocess.Popen(
         [str(RIG), *map(str, args)], cwd=cwd, env=rig_env({"PYTHONFAULTHANDLER": "1", **(env or {})}), text=True, **kw
     )
+
+
+#: exit status of :func:`on_readonly_dir`'s shell when the read-only mount could not be made
+_NO_MOUNT = 97
+
+
+def on_readonly_dir(ro_dir: Path, argv: list, cwd: Path | str = REPO, timeout: float = 300):
+    """Run ``argv`` to completion with ``ro_dir`` (and what is in it) read-only: bind-mounted onto itself and
+    remounted read-only in a user and mount namespace of the process's own, so that it refuses root too, as a
+    read-only file system does (chmod does not: root ignores permission bits). Returns the CompletedProcess (text
+    stdout and stderr); skips the test where the namespaces are not permitted (no ``unshare``, a sandbox)."""
+    import pytest
+
+    script = f'mount --bind "$0" "$0" && mount -o remount,bind,ro "$0" || exit {_NO_MOUNT}; exec "$@"'
+    cmd = ["unshare", "--map-root-user", "--mount", "sh", "-c", script, str(ro_dir), *map(str, argv)]
+    try:
+        r = subprocess.run(cmd, cwd=cwd, env=rig_env(), capture_output=True, text=True, timeout=timeout)
+    except FileNotFoundError:
+        pytest.skip("no unshare here: cannot make a read-only directory that root cannot write")
+    if r.returncode == _NO_MOUNT or (r.returncode == 1 and "unshare:" in r.stderr):
+        pytest.skip(f"no user and mount namespaces here ({r.stderr.strip()}): cannot make a read-only directory")
+    return r
+
+
+#: ``python -c`` it, with a JSON list of argument lists: each ``rig.cli.main(ARGS)`` in this one process, printing
+#: a JSON list of [exit status, stderr] (a process boundary only where :func:`on_readonly_dir` needs one)
+MAIN_EACH = """
+import contextlib, io, json, sys
+from rig.cli import main
+out = []
+for argv in json.loads(sys.argv[1]):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            status = main(argv)
+        except SystemExit as e:  # argparse's usage errors
+            status = e.code
+    out.append([status, err.getvalue()])
+print(json.dumps(out))
+"""

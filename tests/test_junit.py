@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 import xml.etree.ElementTree as ET
 
-from helpers import SHORT_PROFILE, rig
+from helpers import MAIN_EACH, SHORT_PROFILE, on_readonly_dir, rig
 from junitparser import Failure, JUnitXml, Skipped
 
 from rig.batch.suite import write_junit
@@ -93,6 +94,31 @@ def test_a_junit_path_that_cannot_be_written_is_refused_before_anything_runs(tmp
         assert r.returncode == 2 and "--junit" in r.stderr and "cannot be created" in r.stderr, r.stderr
         r = rig(*cmd, "--junit", tmp_path)
         assert r.returncode == 2 and "is a directory" in r.stderr, r.stderr
+
+
+def test_a_junit_path_on_a_read_only_file_system_is_refused_before_anything_runs(tmp_path):
+    # the read-only directory: found only when the JUnit file was written, after the run (exit 3)
+    (tmp_path / "short.yaml").write_text(SHORT_PROFILE)
+    (tmp_path / "s.yaml").write_text("schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [short.yaml]\n")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    (ro / "old.xml").write_text("<testsuites/>")  # an existing file there cannot be written over either
+    commands = [
+        ["run", tmp_path / "short.yaml", "--rerun", "off", "--out", tmp_path / "out_run", "--junit", ro / "j.xml"],
+        ["run", tmp_path / "short.yaml", "--rerun", "off", "--out", tmp_path / "out_old", "--junit", ro / "old.xml"],
+        ["run", tmp_path / "short.yaml", "--rerun", "off", "--out", tmp_path / "out_sub", "--junit", ro / "d/j.xml"],
+        ["replay", tmp_path / "short.yaml", "--out", tmp_path / "out_replay", "--junit", ro / "j.xml"],
+        ["suite", tmp_path / "s.yaml", "--rerun", "off", "--out", tmp_path / "out_suite", "--junit", ro / "j.xml"],
+        ["compare", tmp_path, tmp_path, "--no-plot", "--junit", ro / "j.xml"],
+        ["check", "controller", "baseline", "--ticks", "200", "--junit", ro / "j.xml"],
+    ]
+    r = on_readonly_dir(ro, [sys.executable, "-c", MAIN_EACH, json.dumps([list(map(str, c)) for c in commands])])
+    assert r.returncode == 0, r.stderr
+    for cmd, (status, err) in zip(commands, json.loads(r.stdout), strict=True):
+        assert status == 2 and err.count("\n") == 1, (cmd, err)
+        assert "--junit" in err and "Read-only file system" in err and "Traceback" not in err, (cmd, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ro", "s.yaml", "short.yaml"]  # no run was written
+    assert [p.name for p in ro.iterdir()] == ["old.xml"] and (ro / "old.xml").read_text() == "<testsuites/>"
 
 
 def test_rig_run_writes_junit_a_case_per_criterion_and_one_for_how_it_ended(tmp_path):

@@ -6,16 +6,22 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.core.writable import cannot_write
+
 
 def junit_path(text: str) -> Path:
-    """An argparse ``type``: the JUnit file's path; raises :class:`argparse.ArgumentTypeError` for a directory or a
-    path whose directory cannot be created."""
+    """An argparse ``type``: the JUnit file's path; raises :class:`argparse.ArgumentTypeError` for a directory, a
+    path whose directory cannot be created, or one the rig cannot write (a read-only file system, no permission:
+    tried, :func:`~rig.core.writable.cannot_write`)."""
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: is a directory; give a file name such as {path / 'junit.xml'}")
     parent = next((p for p in path.absolute().parents if p.exists()), None)
     if parent is None or not parent.is_dir():
         raise argparse.ArgumentTypeError(f"{text}: its directory cannot be created ({parent} is not a directory)")
+    why = cannot_write(path)
+    if why is not None:
+        raise argparse.ArgumentTypeError(f"{text}: cannot write it ({why})")
     return path
 
 

@@ -1,0 +1,50 @@
+"""Whether a file can be written, found by trying before anything runs: a bad output path is bad input, refused at
+once, not found after a run (or a measurement) has been paid for.
+
+The answer comes from the file system, never from permission bits: root ignores those, while a read-only mount
+refuses root as well (``os.access`` says yes to root either way). Standard library only, so that an option's check
+costs no imports.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def cannot_write(path: Path | str, replace: bool = False) -> str | None:
+    """Why a file cannot be written at ``path``, as the OS says it (``Read-only file system``, ``Permission
+    denied``, ``not a directory``), or None when it can. Its missing directories count as creatable when the
+    nearest existing one takes a new file.
+
+    Trying leaves nothing behind: an existing file is opened for appending, nothing written (its content and
+    modification time are kept); a directory takes a temporary file, removed at once. ``replace``: the file is to
+    be replaced by renaming a new one over it (an atomic write), so its directory must take a new file even when
+    the file exists. Never raises."""
+    path = Path(path)
+    try:
+        if path.is_file():
+            with open(path, "ab"):
+                pass
+            if not replace:
+                return None
+            return _cannot_create_in(path.parent)
+        if path.exists():
+            return "not a regular file"
+        parent = next((p for p in path.absolute().parents if p.exists()), None)
+        if parent is None or not parent.is_dir():
+            return f"{parent} is not a directory"
+        return _cannot_create_in(parent)
+    except OSError as e:
+        return e.strerror or str(e)
+
+
+def _cannot_create_in(directory: Path) -> str | None:
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".rig-write-probe.", dir=directory)
+    except OSError as e:
+        return e.strerror or str(e)
+    os.close(fd)
+    os.unlink(tmp)
+    return None
