@@ -15,13 +15,26 @@ import os
 import pty
 import select
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import can
 import numpy as np
 import pytest
-from helpers import REPO, RIG, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_env, shared_buffers
+from helpers import (
+    MAIN_EACH,
+    REPO,
+    RIG,
+    RT_MARGIN_ARGS,
+    SHORT_PROFILE,
+    make_profile,
+    on_readonly_dir,
+    read_signals,
+    rig,
+    rig_env,
+    shared_buffers,
+)
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -449,6 +462,44 @@ def test_daq_zero_is_refused_when_the_piston_moves(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and "zero:" not in st.read_text()
     r = rig("daq", "zero", "--station", REPO / "profiles/stations/virtual_demo.yaml", "--position-m", "0")
     assert r.returncode == 2 and "a station shipped with the rig; copy it" in r.stderr, r.stderr
+
+
+def test_daq_zero_through_a_symlinked_station_writes_its_target_and_keeps_the_link(tmp_path, capsys):
+    # the issue: the link was replaced by a regular file holding the zero, the file it named left as it was
+    (tmp_path / "real").mkdir()
+    st = station(tmp_path / "real", "bench", interface="virtual", channel=_channel("link"), emulator=True)
+    original = st.read_text()
+    link = tmp_path / "bench.yaml"
+    link.symlink_to(Path("real") / st.name)
+    assert main(["daq", "zero", "--station", str(link), "--position-m", "0", "--hold-s", "0.2", "--timeout-s",
+                 "5"]) == 0  # fmt: skip
+    assert f"→ {link} (zero:)" in capsys.readouterr().out
+    assert link.is_symlink() and link.resolve() == st.resolve()
+    text = st.read_text()
+    assert text.startswith(original) and text.count("\nzero: {position_m: ") == 1
+    assert [p.name for p in st.parent.iterdir()] == [st.name]  # no temporary file left beside it
+
+
+def test_daq_zero_on_a_station_it_cannot_write_is_refused_before_measuring(tmp_path):
+    # no DAQ on the channel: measuring would end exit 3 (no heartbeat); refused first, it is bad input, exit 2
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    st = station(ro, "bench", interface="virtual", channel=_channel("rozero"))
+    (tmp_path / "link.yaml").symlink_to(st)  # the link's directory is writable, the file it names is not
+    commands = [["daq", "zero", "--station", str(p), "--position-m", "0"] for p in (st, tmp_path / "link.yaml")]
+    r = on_readonly_dir(ro, [sys.executable, "-c", MAIN_EACH, json.dumps(commands)])
+    assert r.returncode == 0, r.stderr
+    for status, err in json.loads(r.stdout):
+        assert status == 2 and err.count("\n") == 1, err
+        assert f"{st}: cannot write it (Read-only file system)" in err, err
+    assert "zero:" not in st.read_text()
+
+
+def test_daq_zero_on_a_shipped_station_is_refused_before_measuring(monkeypatch, capsys):
+    monkeypatch.setattr("rig.cli.daq.measure", lambda *a: pytest.fail("measured before refusing"))
+    shipped = REPO / "profiles/stations/virtual_demo.yaml"
+    assert main(["daq", "zero", "--station", str(shipped), "--position-m", "0"]) == 2
+    assert "a station shipped with the rig; copy it" in capsys.readouterr().err
 
 
 def test_jog_moves_under_the_baseline_and_a_pulse_is_bounded(tmp_path, capsys):

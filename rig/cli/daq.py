@@ -10,7 +10,7 @@ from rig.cli.common import add_can_args, cli_can_options, station_arg
 from rig.core.errors import InputError
 from rig.tools.station.ping import format_ping, ping
 from rig.tools.station.session import bench_for
-from rig.tools.station.zero import measure, now_utc, offsets, write_zero
+from rig.tools.station.zero import measure, now_utc, offsets, writable_station, write_zero
 
 
 def register(sub) -> None:
@@ -82,6 +82,8 @@ def cmd_zero(a: argparse.Namespace) -> int:
     station = station_arg(a)
     if station is None and not a.dry_run:
         raise InputError("rig daq zero: writes the offsets into a station file: give --station FILE (or --dry-run)")
+    if station is not None and not a.dry_run:
+        writable_station(station.path)  # settling takes up to --timeout-s: a file it cannot write is refused first
     bench = bench_for(station, cli_can_options(a), "rig daq zero", zero=False)
     figures = measure(bench, a.hold_s, a.timeout_s)
     zero = offsets(figures, a.position_m, a.pressure_pa, station.zero if station else None, now_utc())

@@ -22,6 +22,7 @@ from typing import Any
 
 from rig.core.errors import InputError
 from rig.core.formats import set_text
+from rig.core.writable import cannot_write
 from rig.core.yamlio import load_yaml_text
 from rig.profile.catalog import shipped_name
 from rig.profile.models import SafetySection
@@ -112,16 +113,30 @@ def replace_zero(text: str, zero: ZeroSpec) -> str:
     return "".join(lines[:start]) + zero_line(zero) + "".join(lines[end:])
 
 
-def write_zero(path: Path, zero: ZeroSpec) -> None:
-    """Write ``zero`` into the station file at ``path`` (:func:`replace_zero`), atomically, after checking that the
-    new text holds the same data but the zero. Raises InputError for a shipped station (copy it first) or a file
-    whose text the rig cannot edit safely."""
+def writable_station(path: Path | str) -> Path:
+    """The file a zero of the station at ``path`` is written to: ``path`` itself, or the file it links to (the
+    link is kept). Call it before measuring: raises InputError for a shipped station (copy it first) or a file
+    the rig cannot replace — the file, or a new one in its directory for the atomic rename (tried, so a read-only
+    file system refuses root too)."""
     path = Path(path)
     if shipped_name(path) is not None:
         raise InputError(
             f"{path}: a station shipped with the rig; copy it to a file of your own (cp {path} bench.yaml) and "
             "zero that"
         )
+    target = path.resolve()
+    why = cannot_write(target, replace=True)
+    if why is not None:
+        named = f"{path}" if target == path.absolute() else f"{path} → {target}"
+        raise InputError(f"--station {named}: cannot write it ({why})")
+    return target
+
+
+def write_zero(path: Path, zero: ZeroSpec) -> None:
+    """Write ``zero`` into the station file at ``path`` (:func:`replace_zero`), atomically, after checking that the
+    new text holds the same data but the zero; through a symbolic link, into the file it names (the link kept).
+    Raises InputError as :func:`writable_station` does, or for a file whose text the rig cannot edit safely."""
+    path = writable_station(path)
     text = path.read_text(encoding="utf-8")
     new = replace_zero(text, zero)
     before = load_yaml_text(text, str(path))
