@@ -502,6 +502,15 @@ def test_daq_zero_on_a_shipped_station_is_refused_before_measuring(monkeypatch, 
     assert "a station shipped with the rig; copy it" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("to_m", ["5", "-1.5"])
+def test_jog_to_a_position_beyond_any_stroke_is_bad_input_before_anything_opens(to_m, monkeypatch, capsys):
+    # the issue: the reference's own validation escaped as an internal error (exit 3)
+    monkeypatch.setattr("rig.cli.jog.position_now", lambda *a: pytest.fail("the bus was opened"))
+    assert main(["jog", "--to-m", to_m, "-i", "virtual", "-c", _channel("far"), "--emulator"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--to-m: must be within ±1 m" in err and f"got {float(to_m):g} m" in err, err
+
+
 def test_jog_moves_under_the_baseline_and_a_pulse_is_bounded(tmp_path, capsys):
     demo = str(REPO / "profiles/stations/virtual_demo.yaml")
     assert main(["jog", "--station", demo, "--to-m", "0.015", "--speed-mps", "0.02", "--out",

@@ -147,6 +147,10 @@ class MultisineRef(StrictModel):
         return trajectories.common_period_s([c.frequency_hz for c in self.components], duration_s)
 
 
+#: the farthest a trapezoid reference's position may be from the stroke's centre (m), whatever the plant's stroke
+POSITION_LIMIT_M = 1.0
+
+
 class TrapezoidRef(StrictModel):
     """Point-to-point moves: dwell at each of ``positions_m`` in turn, moving between them by jerk-limited
     (seven-segment S-curve) profiles within v_max, a_max, j_max; ``repeat`` moves back to the first and cycles."""
@@ -166,8 +170,8 @@ class TrapezoidRef(StrictModel):
     @classmethod
     def _finite_positions(cls, v: list[float]) -> list[float]:
         for i, x in enumerate(v):
-            if not -1.0 <= x <= 1.0:
-                raise ValueError(f"positions_m.{i}: must be within ±1 m, got {x}")
+            if not -POSITION_LIMIT_M <= x <= POSITION_LIMIT_M:
+                raise ValueError(f"positions_m.{i}: must be within ±{POSITION_LIMIT_M:g} m, got {x}")
         return v
 
     @model_validator(mode="after")

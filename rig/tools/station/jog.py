@@ -19,7 +19,7 @@ import numpy as np
 from rig.core.contract import SAFE_COMMAND_V
 from rig.core.errors import InputError
 from rig.profile.load import Profile, profile_from_data
-from rig.profile.models import SafetySection
+from rig.profile.models import POSITION_LIMIT_M, SafetySection
 from rig.run.rest import HOME_A_MAX_MPS2, HOME_J_MAX_MPS3, Pace, Ticks, interlocks_of, move_plan
 from rig.tools.station.session import PERIOD_S, Bench, opened
 
@@ -51,11 +51,13 @@ def position_now(bench: Bench, samples: int = 20) -> float:
 def jog_profile(from_m: float, to_m: float, speed_mps: float, tolerance_m: float, source: str = "rig jog") -> Profile:
     """The jog as a profile: from ``from_m`` to ``to_m`` (m) at up to ``speed_mps`` under the baseline controller,
     then :data:`JOG_DWELL_S` at the target, judged by s1m over the dwell. Raises InputError for a target beyond
-    the stroke or a speed out of range."""
+    ±:data:`~rig.profile.models.POSITION_LIMIT_M` or the stroke, or a speed out of range."""
     if not (math.isfinite(speed_mps) and 0 < speed_mps <= JOG_MAX_SPEED_MPS):
         raise InputError(f"--speed-mps: must be > 0 and at most {JOG_MAX_SPEED_MPS:g} m/s, got {speed_mps}")
     if not math.isfinite(to_m):
         raise InputError(f"--to-m: expected a position in m, got {to_m}")
+    if not -POSITION_LIMIT_M <= to_m <= POSITION_LIMIT_M:  # the reference's own bound (the stroke's is checked later)
+        raise InputError(f"--to-m: must be within ±{POSITION_LIMIT_M:g} m (and the plant's stroke), got {to_m:g} m")
     _, move_s = move_plan(from_m, to_m, speed_mps, dwell_s=JOG_DWELL_S)
     lead_s = 0.2
     duration_s = math.ceil((lead_s + move_s) / PERIOD_S) * PERIOD_S
