@@ -71,6 +71,39 @@ def test_bad_input_is_one_line_and_exit_2(short_file, args, words):
     assert "Traceback" not in r.stderr
 
 
+@pytest.mark.parametrize("empty", ["", ",", " , "])
+def test_an_empty_comma_list_is_refused_not_taken_for_every_one(empty, short_file, tmp_path, capsys):
+    # the issue: --controllers "" ran the whole suite (the suite's own list), while "," was refused
+    assert main(["run", str(short_file), "--rerun", "off", "--out", str(tmp_path / "r")]) == 0
+    (tmp_path / "s.yaml").write_text("schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [short.yaml]\n")
+    capsys.readouterr()
+    run_dir, out = str(tmp_path / "r"), tmp_path / "out"
+    for args in [
+        ["suite", str(tmp_path / "s.yaml"), "--controllers", empty, "--rerun", "off", "--out", str(out)],
+        ["plot", run_dir, "--panels", empty, "-o", str(out)],
+        ["export", run_dir, "--columns", empty, "-o", str(out)],
+        ["identify", str(tmp_path), "--params", empty, "--out", str(out)],
+        ["identify", str(tmp_path), "--signals", empty, "--out", str(out)],
+        ["study", "paper/study", "--sections", empty, "--out", str(out)],
+    ]:
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(f"rig: error: {args[2]}"), (args, err)
+        assert not out.exists(), args
+
+
+def test_list_of_a_profiles_dir_that_is_not_one_is_refused(tmp_path, capsys):
+    # the issue: "(none)" and exit 0, as for an empty directory
+    (tmp_path / "f.yaml").write_text("x")
+    for given, why in ((tmp_path / "nonexistent", "no such directory"), (tmp_path / "f.yaml", "not a directory")):
+        assert main(["list", "--profiles-dir", str(given)]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err == f"rig: error: --profiles-dir {given}: {why}\n"
+    (tmp_path / "empty").mkdir()
+    assert main(["list", "--profiles-dir", str(tmp_path / "empty")]) == 0  # a directory of no profiles is one
+    assert "(none)" in capsys.readouterr().out
+
+
 def test_validate_everything_shipped():
     files = [str(p) for p in sorted((REPO / "profiles").rglob("*.yaml"))]
     r = rig("validate", *files)

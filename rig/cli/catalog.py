@@ -157,8 +157,10 @@ def _describe(f: Path) -> tuple[str, str]:
 def cmd_list(a: argparse.Namespace) -> int:
     if a.profiles_dir is not None:
         root = a.profiles_dir
+        if not root.is_dir():  # a typo would list "(none)", as an empty directory does
+            raise InputError(f"--profiles-dir {root}: {'not a directory' if root.exists() else 'no such directory'}")
         print(f"profiles ({root}):")
-        entries = [(str(f), f) for f in sorted(root.rglob("*.yaml"))] if root.is_dir() else []
+        entries = [(str(f), f) for f in sorted(root.rglob("*.yaml"))]
     else:
         print(f"shipped profiles (run by name, e.g. rig run paper/sine_025hz; files in {shipped_root()}):")
         entries = [(shipped_name(f) or str(f), f) for f in shipped_files()]

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rig.analysis.export import FORMATS, export_run
+from rig.core.formats import comma_names
 from rig.record.read import open_run
 
 
@@ -34,7 +35,7 @@ def register(sub) -> None:
 
 def cmd_export(a: argparse.Namespace) -> int:
     run = open_run(a.run)
-    cols = [c.strip() for c in a.columns.split(",") if c.strip()] if a.columns else None
+    cols = comma_names(a.columns, "--columns", "column names (rig show --json lists them)")
     path, n_cols, n_rows = export_run(run, a.format, a.out, cols, a.timing)
     print(f"{path}: {n_cols} signals × {n_rows} ticks ({a.format}, {path.stat().st_size / 1e6:.1f} MB)")
     return 0

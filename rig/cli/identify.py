@@ -11,7 +11,7 @@ import numpy as np
 
 from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
-from rig.core.formats import fmt_number
+from rig.core.formats import comma_names, fmt_number
 from rig.core.naming import safe_name, stamped_dir
 from rig.identify.base import Base, base_from
 from rig.identify.bode import bode_figure, excitation_kind, mismatch_db, response
@@ -130,9 +130,9 @@ def register(sub) -> None:
 
 
 def _signals(text: str | None) -> tuple[str, ...] | None:
-    if not text:
+    sig = comma_names(text, "--signals", "some of x, pa, pb")
+    if sig is None:
         return None
-    sig = tuple(s.strip() for s in text.split(",") if s.strip())
     for s in sig:
         if s not in SIGNALS:
             raise InputError(f"--signals {s}: expected a list of x, pa, pb")

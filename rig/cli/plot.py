@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rig.analysis.plots import FIGURE_SUFFIXES, PLOT_PANELS, run_figure
 from rig.core.errors import InputError
+from rig.core.formats import comma_names
 from rig.record.read import open_run
 
 
@@ -51,7 +52,7 @@ def parse_range(text: str | None) -> tuple[float, float] | None:
 
 def cmd_plot(a: argparse.Namespace) -> int:
     runs = [open_run(r) for r in a.runs]
-    panels = [x.strip() for x in a.panels.split(",") if x.strip()] if a.panels else None
+    panels = comma_names(a.panels, "--panels", f"some of {', '.join(PLOT_PANELS)}")
     if panels:
         bad = [x for x in panels if x not in PLOT_PANELS]
         if bad:

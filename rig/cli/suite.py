@@ -29,7 +29,7 @@ from rig.cli.junit import add_junit_arg
 from rig.cli.parser import EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
-from rig.core.formats import count_of
+from rig.core.formats import comma_names, count_of
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
@@ -127,7 +127,7 @@ def _check_args(a: argparse.Namespace) -> None:
 def _controllers(a: argparse.Namespace, suite: Suite) -> list[str]:
     """--controllers (or the suite's); a --set for a controller the suite does not run would be silently ignored,
     so it is refused (an overrides file may name several)."""
-    ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
+    ctls = comma_names(a.controllers, "--controllers", "controller names") or list(suite.spec.controllers)
     names = set(ctls)
     for c in ctls:
         try:

@@ -1,4 +1,5 @@
-"""Values as text: the ``--set`` text of a value (:func:`set_text`) and a number in a report (:func:`fmt_number`).
+"""Values as text: the ``--set`` text of a value (:func:`set_text`), a number in a report (:func:`fmt_number`) and
+the names of a comma-separated option (:func:`comma_names`).
 
 :func:`set_text` is the inverse of how ``--set KEY=TEXT`` reads its value (strict YAML, :mod:`rig.core.yamlio`):
 ``parse(set_text(v)) == v``, of the same type, for None, bools, ints, floats (inf and nan too), strings (those that
@@ -13,6 +14,7 @@ import math
 import re
 from typing import Any
 
+from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_text
 
 #: what a report shows for a value that is not there
@@ -113,3 +115,15 @@ def fmt_number(
 def count_of(n: int, noun: str, plural: str | None = None) -> str:
     """``n`` and the noun in the number it takes: "1 run", "8 runs", "0 runs" (``plural`` where it is not noun + s)."""
     return f"{n} {noun if n == 1 else plural or noun + 's'}"
+
+
+def comma_names(text: str | None, option: str, what: str) -> list[str] | None:
+    """The names of a comma-separated option (``--controllers a,b``), the blanks around each dropped; None when
+    the option was not given. Raises InputError naming ``option`` and ``what`` it takes for one given with no name
+    in it (``""``, ``","``): an empty list typed is a slip (an unset variable in a script), never "every one"."""
+    if text is None:
+        return None
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise InputError(f"{option}: expected {what}, comma-separated, got {text!r}")
+    return names

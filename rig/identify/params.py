@@ -11,6 +11,7 @@ from collections.abc import Callable
 import annotated_types as at
 
 from rig.core.errors import InputError
+from rig.core.formats import comma_names
 from rig.plant.params import PlantParams
 
 #: the default group: friction per direction, viscous friction, dead volumes, valve null, overlap, A_max, spool
@@ -95,9 +96,9 @@ def field_bounds(name: str, exclusive_step: float = 1e-9) -> tuple[float, float]
 
 def parse_params(text: str | None) -> list[str]:
     """``--params a,b,c`` (or the default group); raises InputError naming a field that cannot be fitted."""
-    if not text or text.strip() == "default":
+    if text is None or text.strip() == "default":
         return list(DEFAULT_PARAMS)
-    names = [t.strip() for t in text.split(",") if t.strip()]
+    names = comma_names(text, "--params", "PlantParams fields (rig identify --list-params)")
     ok = fittable_params()
     for n in names:
         if n not in ok:
