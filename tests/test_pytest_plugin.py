@@ -78,10 +78,17 @@ def test_bad_input_is_one_usage_line(tmp_path):
         (("--rig-suite", "nosuch"), "--rig-suite nosuch: no such file, and no shipped suite of that name"),
         (("--rig-suite", str(suite), "--rig-controllers", "arx"), "--rig-controllers: unknown controller 'arx'"),
         (("--rig-suite", str(suite), "--rig-set", "duration_s=-1"), "duration_s"),
+        # the issue: an empty list ran each suite's own; a file for --rig-out errored every item at its setup
+        (("--rig-suite", str(suite), "--rig-controllers", ""), "--rig-controllers: expected controller names"),
+        (("--rig-suite", str(suite), "--rig-out", str(suite)), f"--rig-out {suite}: not a directory"),
+        (("--rig-suite", str(suite), "--rig-out", "/etc/passwd"), "--rig-out /etc/passwd: not a directory"),
+        (("--rig-suite", str(suite), "--rig-out", f"{suite}/out"), f"--rig-out {suite}/out: cannot create it"),
     ]:
         p = _pytest(tmp_path, *args)
         assert p.returncode == 4, p.stdout + p.stderr  # pytest's usage error
-        assert words in p.stderr and "Traceback" not in p.stderr + p.stdout
+        assert words in p.stderr and "Traceback" not in p.stderr + p.stdout, p.stdout + p.stderr
+        assert p.stderr.strip().count("\n") == 0, p.stderr  # one line
+    assert not (tmp_path / "logs").exists()
 
 
 def test_an_interrupted_run_stops_the_session_with_its_record(tmp_path):

@@ -40,6 +40,19 @@ def cannot_write(path: Path | str, replace: bool = False) -> str | None:
         return e.strerror or str(e)
 
 
+def cannot_write_in(directory: Path | str) -> str | None:
+    """Why files cannot be written in ``directory`` — created as needed, so the nearest existing one must take a
+    new file — or None when they can; tried as :func:`cannot_write` does. Never raises."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        return "not a directory"
+    parent = next((p for p in (directory.absolute(), *directory.absolute().parents) if p.exists()), None)
+    if parent is None or not parent.is_dir():
+        return f"cannot create it ({parent} is not a directory)"
+    why = _cannot_create_in(parent)
+    return None if why is None else f"cannot write in it ({why})"
+
+
 def _cannot_create_in(directory: Path) -> str | None:
     try:
         fd, tmp = tempfile.mkstemp(prefix=".rig-write-probe.", dir=directory)

@@ -71,12 +71,19 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def _load_suites(config: pytest.Config, given: list[str]) -> dict[Path, Any]:
-    """Every --rig-suite loaded (its profiles validated) and --rig-controllers checked, before anything is
+    """Every --rig-suite loaded (its profiles validated), --rig-controllers and --rig-out checked, before anything is
     collected; bad input is pytest's one-line usage error."""
     from rig.batch.suite import load_suite
     from rig.controllers import controller_class
     from rig.core.errors import RigError
+    from rig.core.formats import comma_names
+    from rig.core.writable import cannot_write_in
     from rig.profile.catalog import spec_path
+
+    out = config.getoption("rig_out")
+    why = cannot_write_in(out) if out is not None else None
+    if why is not None:  # else every item would error at its setup, the run records nowhere
+        raise pytest.UsageError(f"--rig-out {out}: {why}")
 
     suites = {}
     for text in given:
@@ -87,7 +94,11 @@ def _load_suites(config: pytest.Config, given: list[str]) -> dict[Path, Any]:
             suites[path.resolve()] = load_suite(path, tuple(config.getoption("rig_set")))
         except RigError as e:
             raise pytest.UsageError(str(e)) from None
-    for c in _controllers(config) or ():
+    try:
+        controllers = comma_names(config.getoption("rig_controllers"), "--rig-controllers", "controller names")
+    except RigError as e:
+        raise pytest.UsageError(str(e)) from None
+    for c in controllers or ():
         try:
             controller_class(c)
         except RigError as e:
@@ -96,8 +107,10 @@ def _load_suites(config: pytest.Config, given: list[str]) -> dict[Path, Any]:
 
 
 def _controllers(config: pytest.Config) -> list[str] | None:
-    given = config.getoption("rig_controllers")
-    return [c.strip() for c in given.split(",") if c.strip()] if given else None
+    """--rig-controllers' names (None: each suite's own); checked by :func:`_load_suites`."""
+    from rig.core.formats import comma_names
+
+    return comma_names(config.getoption("rig_controllers"), "--rig-controllers", "controller names")
 
 
 def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> pytest.Collector | None:
