@@ -104,6 +104,24 @@ def test_list_of_a_profiles_dir_that_is_not_one_is_refused(tmp_path, capsys):
     assert "(none)" in capsys.readouterr().out
 
 
+EXIT_GC = """
+import atexit, gc, sys
+from rig.cli import main
+atexit.register(lambda: print("frozen at exit:", gc.get_freeze_count() > 0, file=sys.stderr))
+sys.argv[1:] = sys.argv[2:] if sys.argv[1] == "--" else sys.argv[1:]
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("args", [["run", "nope.yaml"], ["run", "--seed", "minus", "x.yaml"]])
+def test_bad_input_exits_without_the_collections_of_the_interpreters_exit(args):
+    # the issue: the line, then seconds of CPU on a loaded machine before the process ended — the interpreter's
+    # exit collecting the ~100k objects the imports made (a cyclic GC pass each, ~0.1 s idle); nothing has run
+    r = subprocess.run([sys.executable, "-c", EXIT_GC, "--", *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("error:") == 1, r.stderr
+    assert r.stderr.endswith("frozen at exit: True\n"), r.stderr
+
+
 def test_validate_everything_shipped():
     files = [str(p) for p in sorted((REPO / "profiles").rglob("*.yaml"))]
     r = rig("validate", *files)

@@ -13,6 +13,7 @@ are one line on stderr.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import signal
@@ -99,6 +100,15 @@ def _settle(argv: list[str] | None) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
+def _exit_at_once(argv: list[str] | None, status: object) -> None:
+    """Bad input, as the process's own command (``argv`` None): nothing ran, was opened or was written, so the
+    interpreter's exit need not collect the ~100k objects the imports made — a cyclic GC pass over them each time
+    it collects (~0.3 s idle, seconds on a loaded machine, after the error line is out). They are frozen out of
+    the collector; the exit handlers still run. In-process callers (the tests) keep their collector."""
+    if argv is None and status == EXIT_BAD_INPUT:
+        gc.freeze()
+
+
 def main(argv: list[str] | None = None) -> int:
     forget_signals()
     if threading.current_thread() is threading.main_thread():
@@ -107,12 +117,17 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
     try:
-        return _command(argv)
+        status = _command(argv)
+    except SystemExit as e:  # argparse's usage error (2), or --help / --version (0)
+        _exit_at_once(argv, e.code)
+        raise
     except KeyboardInterrupt as e:  # a second signal while the first one's line was printed: the first decides
         _settle(argv)
         return error_exit_status(e, first_signal())
     finally:
         _settle(argv)
+    _exit_at_once(argv, status)
+    return status
 
 
 def _command(argv: list[str] | None) -> int:
