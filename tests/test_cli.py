@@ -11,7 +11,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
-from helpers import REPO, SHORT_PROFILE, rig, rig_popen
+from helpers import MAIN_EACH, REPO, SHORT_PROFILE, on_readonly_dir, rig, rig_popen
 
 from rig.cli import main
 
@@ -120,6 +120,28 @@ def test_bad_input_exits_without_the_collections_of_the_interpreters_exit(args):
     r = subprocess.run([sys.executable, "-c", EXIT_GC, "--", *args], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and r.stderr.count("error:") == 1, r.stderr
     assert r.stderr.endswith("frozen at exit: True\n"), r.stderr
+
+
+def test_an_output_on_a_read_only_file_system_is_bad_input_before_anything_runs(short_file, tmp_path, capsys):
+    # as --junit: the directory was made (or the figure written) as the first thing done, an OSError: exit 3
+    assert main(["run", str(short_file), "--rerun", "off", "--out", str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    commands = [
+        ["study", "paper/study", "--sections", "readings", "--quiet", "--out", ro / "study"],
+        ["identify", tmp_path / "r", "--no-figures", "--out", ro / "identify"],
+        ["campaign", "profiles/campaigns/gain_sweep.yaml", "--quiet", "--out", ro / "campaign"],
+        ["tune", "profiles/campaigns/tune_realistic.yaml", "--trials", "1", "--quiet", "--out", ro / "tune"],
+        ["suite", "profiles/paper/suite.yaml", "-k", "step and baseline", "--rerun", "off", "--out", ro],
+        ["plot", tmp_path / "r", "--out", ro / "p.png"],
+    ]
+    r = on_readonly_dir(ro, [sys.executable, "-c", MAIN_EACH, json.dumps([list(map(str, c)) for c in commands])])
+    assert r.returncode == 0, r.stderr
+    for cmd, (status, err) in zip(commands, json.loads(r.stdout), strict=True):
+        assert status == 2 and err.count("\n") == 1, (cmd, err)
+        assert f"--out {cmd[-1]}: " in err and "Read-only file system" in err, (cmd, err)
+    assert list(ro.iterdir()) == []
 
 
 def test_validate_everything_shipped():

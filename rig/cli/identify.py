@@ -13,6 +13,7 @@ from rig.cli.parser import EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import comma_names, fmt_number
 from rig.core.naming import safe_name, stamped_dir
+from rig.core.writable import make_out_dir
 from rig.identify.base import Base, base_from
 from rig.identify.bode import bode_figure, excitation_kind, mismatch_db, response
 from rig.identify.fit import FitResult, fit
@@ -166,7 +167,7 @@ def cmd_identify(a: argparse.Namespace) -> int:
     out = a.out or stamped_dir("identify")
     if out.exists() and any(out.iterdir()) and not (out / REPORT_FILE).exists():
         raise InputError(f"--out {out}: exists, is not empty and holds no earlier identify.md; choose a new directory")
-    out.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out)  # bad input, before the fit
     settings = {
         "params": names,
         "segment_s": a.segment_s,

@@ -8,6 +8,7 @@ from pathlib import Path
 from rig.analysis.plots import FIGURE_SUFFIXES, PLOT_PANELS, run_figure
 from rig.core.errors import InputError
 from rig.core.formats import comma_names
+from rig.core.writable import cannot_write
 from rig.record.read import open_run
 
 
@@ -67,6 +68,9 @@ def cmd_plot(a: argparse.Namespace) -> int:
         raise InputError(f"--out {out}: expected a {', '.join(FIGURE_SUFFIXES)} file")
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: no such directory {out.parent}")
+    why = cannot_write(out)
+    if why is not None:  # found before the figure is drawn
+        raise InputError(f"--out {out}: cannot write it ({why})")
     t_range = parse_range(a.t_range)
     if t_range is not None:
         loops = [r.record.loop for r in runs]

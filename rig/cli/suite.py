@@ -31,6 +31,7 @@ from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.formats import comma_names, count_of
 from rig.core.naming import stamped_dir
+from rig.core.writable import make_out_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
 from rig.record.schema import Outcome
@@ -148,10 +149,7 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise InputError(f"--out {out}: exists and is not a directory")
     if (out / SUMMARY_JSON).exists() and not overwrite:
         raise InputError(f"--out {out}: holds an earlier suite; choose a new directory, or --overwrite to replace it")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out {out}: cannot create it ({e.strerror or e})") from None
+    make_out_dir(out)
 
 
 def _print_summary(summary: dict) -> None:

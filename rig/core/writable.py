@@ -2,8 +2,8 @@
 once, not found after a run (or a measurement) has been paid for.
 
 The answer comes from the file system, never from permission bits: root ignores those, while a read-only mount
-refuses root as well (``os.access`` says yes to root either way). Standard library only, so that an option's check
-costs no imports.
+refuses root as well (``os.access`` says yes to root either way). Nothing but the standard library and the rig's
+errors, so that an option's check costs no imports.
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+
+from rig.core.errors import InputError
 
 
 def cannot_write(path: Path | str, replace: bool = False) -> str | None:
@@ -50,7 +52,25 @@ def cannot_write_in(directory: Path | str) -> str | None:
     if parent is None or not parent.is_dir():
         return f"cannot create it ({parent} is not a directory)"
     why = _cannot_create_in(parent)
-    return None if why is None else f"cannot write in it ({why})"
+    if why is None:
+        return None
+    return f"cannot write in it ({why})" if parent == directory.absolute() else f"cannot create it ({why})"
+
+
+def make_out_dir(directory: Path | str, option: str = "--out") -> Path:
+    """Create the output directory ``directory`` (and its parents), as a command does before its first run, and
+    try a file in it; returns it. Raises InputError naming ``option`` for one it cannot create or write in (a
+    read-only file system, a file in the way): bad input, not a failure of the rig."""
+    directory = Path(directory)
+    why = cannot_write_in(directory)
+    if why is None:
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            why = f"cannot create it ({e.strerror or e})"
+    if why is not None:
+        raise InputError(f"{option} {directory}: {why}")
+    return directory
 
 
 def _cannot_create_in(directory: Path) -> str | None:

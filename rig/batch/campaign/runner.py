@@ -23,6 +23,7 @@ from rig.batch.progress import progress_bar
 from rig.core.errors import Aborted, InputError
 from rig.core.formats import count_of
 from rig.core.selection import keyword_matcher, run_names
+from rig.core.writable import make_out_dir
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status
 from rig.run.interrupts import first_signal_since, interruptible, signals_seen
@@ -103,7 +104,7 @@ def run_campaign(
     does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached."""
     out_dir = Path(out_dir)
     check_campaign_dir(out_dir, resume)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out_dir, "--resume" if resume else "--out")  # bad input, before any run
     finished, todo = _todo(campaign, out_dir, resume, retry_errors, announce)
     deselected = 0
     if select is not None:  # left to a later --resume: the plan stays the campaign's

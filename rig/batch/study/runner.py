@@ -29,6 +29,7 @@ from rig.batch.study.spec import (
     variant_overrides,
 )
 from rig.core.errors import InputError
+from rig.core.writable import make_out_dir
 from rig.record import files as records
 from rig.run.interrupts import first_signal_since, signals_seen
 
@@ -177,8 +178,7 @@ def run_study(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run the study's tasks (``jobs`` worker processes) and write ``study.json`` and ``readings.md``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = make_out_dir(out_dir)  # bad input, before any run
     tasks = plan(study, sections)
     t0 = time.perf_counter()
     rows: list[dict[str, Any]] = []

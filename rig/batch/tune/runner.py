@@ -47,6 +47,7 @@ from rig.batch.tune.report import summary_markdown, write_best
 from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, trial_tasks
 from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
+from rig.core.writable import make_out_dir
 from rig.record import files as records
 from rig.record.schema import Outcome, ran_to_end
 from rig.record.units import unit_of
@@ -93,7 +94,7 @@ def run_tune(
     elif out_dir.exists() and any(out_dir.iterdir()):
         raise InputError(f"--out {out_dir}: exists and is not empty; continue a tune with --resume {out_dir}")
     shared = open_storage(storage) if storage is not None else None  # before anything is written
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out_dir, "--resume" if resume else "--out")  # bad input, before any trial
     local_storage = storage is None
     storage_url = storage or f"sqlite:///{(out_dir / STUDY_DB).resolve()}"
     n_trials = trials or tune.spec.trials
