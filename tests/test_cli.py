@@ -11,7 +11,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
-from helpers import REPO, SHORT_PROFILE, rig, rig_popen
+from helpers import MAIN_EACH, REPO, SHORT_PROFILE, on_readonly_dir, rig, rig_popen
 
 from rig.cli import main
 
@@ -69,6 +69,79 @@ def test_bad_input_is_one_line_and_exit_2(short_file, args, words):
     assert len(lines) == 1, r.stderr
     assert words in lines[0]
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("empty", ["", ",", " , "])
+def test_an_empty_comma_list_is_refused_not_taken_for_every_one(empty, short_file, tmp_path, capsys):
+    # the issue: --controllers "" ran the whole suite (the suite's own list), while "," was refused
+    assert main(["run", str(short_file), "--rerun", "off", "--out", str(tmp_path / "r")]) == 0
+    (tmp_path / "s.yaml").write_text("schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [short.yaml]\n")
+    capsys.readouterr()
+    run_dir, out = str(tmp_path / "r"), tmp_path / "out"
+    for args in [
+        ["suite", str(tmp_path / "s.yaml"), "--controllers", empty, "--rerun", "off", "--out", str(out)],
+        ["plot", run_dir, "--panels", empty, "-o", str(out)],
+        ["export", run_dir, "--columns", empty, "-o", str(out)],
+        ["identify", str(tmp_path), "--params", empty, "--out", str(out)],
+        ["identify", str(tmp_path), "--signals", empty, "--out", str(out)],
+        ["study", "paper/study", "--sections", empty, "--out", str(out)],
+    ]:
+        assert main(args) == 2, args
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(f"rig: error: {args[2]}"), (args, err)
+        assert not out.exists(), args
+
+
+def test_list_of_a_profiles_dir_that_is_not_one_is_refused(tmp_path, capsys):
+    # the issue: "(none)" and exit 0, as for an empty directory
+    (tmp_path / "f.yaml").write_text("x")
+    for given, why in ((tmp_path / "nonexistent", "no such directory"), (tmp_path / "f.yaml", "not a directory")):
+        assert main(["list", "--profiles-dir", str(given)]) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and err == f"rig: error: --profiles-dir {given}: {why}\n"
+    (tmp_path / "empty").mkdir()
+    assert main(["list", "--profiles-dir", str(tmp_path / "empty")]) == 0  # a directory of no profiles is one
+    assert "(none)" in capsys.readouterr().out
+
+
+EXIT_GC = """
+import atexit, gc, sys
+from rig.cli import main
+atexit.register(lambda: print("frozen at exit:", gc.get_freeze_count() > 0, file=sys.stderr))
+sys.argv[1:] = sys.argv[2:] if sys.argv[1] == "--" else sys.argv[1:]
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("args", [["run", "nope.yaml"], ["run", "--seed", "minus", "x.yaml"]])
+def test_bad_input_exits_without_the_collections_of_the_interpreters_exit(args):
+    # the issue: the line, then seconds of CPU on a loaded machine before the process ended — the interpreter's
+    # exit collecting the ~100k objects the imports made (a cyclic GC pass each, ~0.1 s idle); nothing has run
+    r = subprocess.run([sys.executable, "-c", EXIT_GC, "--", *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.count("error:") == 1, r.stderr
+    assert r.stderr.endswith("frozen at exit: True\n"), r.stderr
+
+
+def test_an_output_on_a_read_only_file_system_is_bad_input_before_anything_runs(short_file, tmp_path, capsys):
+    # as --junit: the directory was made (or the figure written) as the first thing done, an OSError: exit 3
+    assert main(["run", str(short_file), "--rerun", "off", "--out", str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    commands = [
+        ["study", "paper/study", "--sections", "readings", "--quiet", "--out", ro / "study"],
+        ["identify", tmp_path / "r", "--no-figures", "--out", ro / "identify"],
+        ["campaign", "profiles/campaigns/gain_sweep.yaml", "--quiet", "--out", ro / "campaign"],
+        ["tune", "profiles/campaigns/tune_realistic.yaml", "--trials", "1", "--quiet", "--out", ro / "tune"],
+        ["suite", "profiles/paper/suite.yaml", "-k", "step and baseline", "--rerun", "off", "--out", ro],
+        ["plot", tmp_path / "r", "--out", ro / "p.png"],
+    ]
+    r = on_readonly_dir(ro, [sys.executable, "-c", MAIN_EACH, json.dumps([list(map(str, c)) for c in commands])])
+    assert r.returncode == 0, r.stderr
+    for cmd, (status, err) in zip(commands, json.loads(r.stdout), strict=True):
+        assert status == 2 and err.count("\n") == 1, (cmd, err)
+        assert f"--out {cmd[-1]}: " in err and "Read-only file system" in err, (cmd, err)
+    assert list(ro.iterdir()) == []
 
 
 def test_validate_everything_shipped():

@@ -29,8 +29,9 @@ from rig.cli.junit import add_junit_arg
 from rig.cli.parser import EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
-from rig.core.formats import count_of
+from rig.core.formats import comma_names, count_of
 from rig.core.naming import stamped_dir
+from rig.core.writable import make_out_dir
 from rig.profile.catalog import spec_path
 from rig.profile.overrides import overrides_for_other_controllers
 from rig.record.schema import Outcome
@@ -127,7 +128,7 @@ def _check_args(a: argparse.Namespace) -> None:
 def _controllers(a: argparse.Namespace, suite: Suite) -> list[str]:
     """--controllers (or the suite's); a --set for a controller the suite does not run would be silently ignored,
     so it is refused (an overrides file may name several)."""
-    ctls = [c.strip() for c in a.controllers.split(",")] if a.controllers else list(suite.spec.controllers)
+    ctls = comma_names(a.controllers, "--controllers", "controller names") or list(suite.spec.controllers)
     names = set(ctls)
     for c in ctls:
         try:
@@ -148,10 +149,7 @@ def _check_out(out: Path, overwrite: bool) -> None:
         raise InputError(f"--out {out}: exists and is not a directory")
     if (out / SUMMARY_JSON).exists() and not overwrite:
         raise InputError(f"--out {out}: holds an earlier suite; choose a new directory, or --overwrite to replace it")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out {out}: cannot create it ({e.strerror or e})") from None
+    make_out_dir(out)
 
 
 def _print_summary(summary: dict) -> None:
