@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 import yaml
 from helpers import REPO, RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
@@ -22,6 +23,7 @@ from rig.batch.campaign.rows import RowLog
 from rig.batch.campaign.runner import removed_on_bad_input
 from rig.batch.campaign.spec import METRIC_COLUMNS, SweepSpec
 from rig.batch.campaign.sweep import count_points, expand_sweep
+from rig.cli import main
 from rig.core import metrics
 from rig.core.errors import InputError
 from rig.record import files as records
@@ -645,3 +647,137 @@ def test_the_readout_process_ends_when_the_rig_dies(tmp_path):
         os.kill(pid, signal.SIGKILL)
     # it hung for ever: its SIGTERM handler set an Event that waited for the handler's own thread to wake
     assert not alive, "the readout process outlived the rig"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# issue 28, 7. rig recover on a full disk: the record completed in the room kept for it, one line for what could
+# not be written, no empty journal left behind, and a reason that says what happened to a real-time run
+
+
+def _killed_realtime_run(d: Path, rows: int, reserve_bytes: int = records.RECORD_RESERVE_BYTES) -> Path:
+    """A real-time run's directory as a kill -9 leaves it: the RUNNING record padded to the room the supervisor keeps
+    for the final one, and a journal of ``rows`` rows in batches of 250 (0 rows: the empty file of a journal whose
+    first write the disk refused)."""
+    d.mkdir()
+    raw = json.loads((REPO / "tests" / "data" / "records" / "realtime" / records.RECORD_FILE).read_text())
+    for key in ("safe_stop", "metrics", "measurements", "loop", "telemetry", "events", "artifacts", "journal"):
+        raw.pop(key)
+    raw.update(outcome="RUNNING", outcome_reason="the run has not finished",
+               process={"node": "elsewhere", "pid": 1, "start_ticks": 1})  # fmt: skip
+    records.write_json(d / records.RECORD_FILE, raw, reserve_bytes=reserve_bytes)
+    with open(d / JOURNAL_FILE, "wb") as f:
+        if rows:
+            tick = np.arange(rows, dtype=np.int64)
+            cols = {"tick": tick, "t_s": tick * 1e-3, "y_x_m": np.sin(tick * 1e-3), "late_us": np.full(rows, 40.0),
+                    "work_us": np.full(rows, 12.0)}  # fmt: skip
+            batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
+            with pa.ipc.new_stream(f, batch.schema) as w:
+                for start in range(0, rows, 250):
+                    w.write_batch(batch.slice(start, 250))
+    return d
+
+
+def _fill_disk(monkeypatch) -> None:
+    """The disk takes no new block from now on: a new file (each record file is written to a new temporary one)
+    fails with ENOSPC; a file written over in place within its size (the record's reserve) still goes.
+    ``monkeypatch.undo()`` frees it."""
+
+    def refused(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(records, "write_parquet", refused)
+    monkeypatch.setattr(records, "write_text", refused)
+
+
+def _record(d: Path) -> dict:
+    return json.loads((d / records.RECORD_FILE).read_text())
+
+
+def test_recover_on_a_full_disk_completes_the_record_in_its_reserve_and_names_what_it_could_not_write(
+    tmp_path, monkeypatch, capsys
+):
+    d = _killed_realtime_run(tmp_path / "r", 1000)
+    _fill_disk(monkeypatch)
+    assert main(["recover", str(d)]) == 3  # it was: internal error: OSError [Errno 28], the record left RUNNING
+    out, err = capsys.readouterr()
+    assert err.splitlines() == [
+        f"rig: error: {d / records.SIGNALS_FILE}: cannot write it (No space left on device); the record is completed "
+        f"ABORTED and the journal {JOURNAL_FILE} kept: free space and run rig recover {d} again"
+    ], err
+    rec = _record(d)
+    assert rec["outcome"] == "ABORTED" and rec["ended_by"] == "killed" and rec["loop"]["ticks"] == 1000
+    reason = rec["outcome_reason"]
+    assert "after tick 999" in reason and f"1000 rows are in its journal {JOURNAL_FILE}" in reason, reason
+    assert "lockstep" not in reason and rec["events"][-1]["message"] == f"recovered: {reason}"
+    assert sorted(p.name for p in d.iterdir()) == [records.RECORD_FILE, JOURNAL_FILE]  # no temporary file left
+    assert rec["artifacts"] == [JOURNAL_FILE, records.RECORD_FILE]
+    monkeypatch.undo()  # room again: the rows go where they belong, and the reason says they did
+    assert main(["recover", str(d)]) == 0
+    rec = _record(d)
+    assert rec["outcome"] == "ABORTED" and "1000 rows recovered from the journal (4 batches)" in rec["outcome_reason"]
+    assert len(read_signals(d)["tick"]) == 1000 and not (d / JOURNAL_FILE).exists()
+    assert rec["artifacts"] == [records.SIGNALS_FILE, records.TIMING_FILE, records.RECORD_FILE]
+
+
+def test_recover_of_an_empty_journal_on_a_full_disk_completes_the_record_and_removes_the_empty_file(
+    tmp_path, monkeypatch, capsys
+):
+    d = _killed_realtime_run(tmp_path / "r", 0)
+    _fill_disk(monkeypatch)
+    assert main(["recover", str(d)]) == 0
+    out, err = capsys.readouterr()
+    rec = _record(d)
+    assert rec["outcome"] == "ABORTED" and rec["loop"] == {"ticks": 0} and not err, err
+    reason = rec["outcome_reason"]
+    assert out.splitlines() == [f"{d}: ABORTED — {reason}"]
+    assert reason.startswith(f"the rig process died before any row reached its journal ({JOURNAL_FILE} was empty")
+    assert "lockstep" not in reason  # it said: a lockstep run keeps its signals in memory
+    assert sorted(p.name for p in d.iterdir()) == [records.RECORD_FILE]
+
+
+def test_recover_that_cannot_write_the_record_says_so_in_one_line_and_keeps_the_run_running(
+    tmp_path, monkeypatch, capsys
+):
+    d = _killed_realtime_run(tmp_path / "r", 1000, reserve_bytes=0)  # no room kept (a record from an older rig)
+    _fill_disk(monkeypatch)
+    assert main(["recover", str(d)]) == 3
+    out, err = capsys.readouterr()
+    assert err.splitlines() == [
+        f"rig: error: {d / records.RECORD_FILE}: cannot write the record (No space left on device); the run stays "
+        f"RUNNING and its journal {JOURNAL_FILE} kept: free space and run rig recover {d} again"
+    ], err
+    assert _record(d)["outcome"] == "RUNNING" and (d / JOURNAL_FILE).stat().st_size
+    assert sorted(p.name for p in d.iterdir()) == [records.RECORD_FILE, JOURNAL_FILE]
+
+
+def test_recover_on_a_real_full_filesystem(tmp_path, capsys):
+    """The same on a tmpfs filled up to its last block (root only: it mounts one)."""
+    import os
+    import shutil
+
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small tmpfs needs root")
+    m = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if m.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {m.stderr.strip()}")
+    try:
+        d = _killed_realtime_run(mnt / "r", 3000)
+        with open(mnt / "filler", "wb", buffering=0) as f:  # every block the filesystem has left
+            try:
+                while True:
+                    f.write(b"\0" * 4096)
+            except OSError as e:
+                assert e.errno == errno.ENOSPC
+        assert main(["recover", str(d)]) == 3
+        out, err = capsys.readouterr()
+        assert err.startswith(f"rig: error: {d / records.SIGNALS_FILE}: cannot write it (No space left on device)")
+        assert len(err.splitlines()) == 1 and _record(d)["outcome"] == "ABORTED", err
+        assert sorted(p.name for p in d.iterdir()) == [records.RECORD_FILE, JOURNAL_FILE]
+        (mnt / "filler").unlink()
+        assert main(["recover", str(d)]) == 0
+        assert len(read_signals(d)["tick"]) == 3000 and not (d / JOURNAL_FILE).exists()
+        shutil.rmtree(d)
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)

@@ -123,15 +123,23 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     assert res.outcome is Outcome.PASS and res.outcome == "PASS" and res.exit_status == 0
 
 
-def test_a_running_record_is_recovered_through_the_model(tmp_path):
-    d = _fixture("realtime", tmp_path)
+@pytest.mark.parametrize(
+    "kind, reason",
+    [
+        # issue 28: a real-time run was told "a lockstep run keeps its signals in memory"
+        ("realtime", "the rig process died and left no journal (signals.journal.arrows: the journal process did not"),
+        ("sim", "the rig process died before any signal reached the disk (a lockstep run keeps its signals in memory"),
+    ],
+)
+def test_a_running_record_is_recovered_through_the_model(kind, reason, tmp_path):
+    d = _fixture(kind, tmp_path)
     raw = json.loads((d / "record.json").read_text())
     raw.update(outcome="RUNNING", process={"node": "elsewhere", "pid": 1, "start_ticks": 1})
     for key in ("safe_stop", "metrics", "measurements", "loop", "telemetry", "events", "artifacts"):
-        raw.pop(key)
+        raw.pop(key, None)
     (d / "record.json").write_text(json.dumps(raw))
     r = rig("recover", d)
-    assert r.returncode == 0 and f"{d}: ABORTED — the rig process died before any signal" in r.stdout
+    assert r.returncode == 0 and f"{d}: ABORTED — {reason}" in r.stdout, r.stdout
     rec = json.loads((d / "record.json").read_text())
     assert rec["outcome"] == "ABORTED" and rec["loop"] == {"ticks": 0} and rec["metrics"] == {}
     assert rec["events"][-1]["state"] == "fault" and rec["artifacts"] == ["record.json"]

@@ -470,7 +470,7 @@ def test_kill_9_during_a_realtime_run_keeps_the_journal_and_recover_completes_th
             time.sleep(0.1)
         assert seen >= 1000, "the journal did not grow"
         live = rig("recover", str(out))  # a live run is not taken for a dead one
-        assert live.returncode == 2 and "the run is still going" in live.stdout, live.stdout + live.stderr
+        assert live.returncode == 2 and "the run is still going" in live.stderr, live.stdout + live.stderr
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=30)
     finally:

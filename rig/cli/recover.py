@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
-from rig.core.errors import InputError
-from rig.record.schema import EXIT_BAD_INPUT
+from rig.core.errors import RigError
+from rig.record.schema import error_exit_status
 from rig.run.journal import nothing_to_recover, recover
 
 
@@ -26,16 +27,18 @@ def register(sub) -> None:
 
 
 def cmd_recover(a: argparse.Namespace) -> int:
-    bad = 0
+    """Each directory in turn, whatever the one before it did; the worst status: 2 for one that is not a dead run's
+    (or still going), 3 for one whose files could not be written (a full disk)."""
+    status = 0
     for d in a.runs:
         try:
             rec = recover(d)
-        except InputError as e:
-            print(f"rig: error: {e}")
-            bad += 1
+        except RigError as e:
+            print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
+            status = max(status, error_exit_status(e))
             continue
         if rec is None:
             print(f"{d}: nothing to recover: {nothing_to_recover(d)}")
         else:
             print(f"{d}: {rec.outcome} — {(rec.recovered or {}).get('note') or rec.outcome_reason}")
-    return EXIT_BAD_INPUT if bad else 0
+    return status

@@ -15,10 +15,12 @@ reproduced bit for bit by running it again.
 
 from __future__ import annotations
 
+import errno
 import multiprocessing as mp
 import os
 import platform
 import queue
+import re
 import signal
 import time
 from dataclasses import dataclass
@@ -28,7 +30,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from rig.core.errors import InputError
+from rig.core.errors import InputError, RigError
 from rig.core.metrics import percentile_us
 from rig.record import files as records
 from rig.record.schema import EndedBy, Event, Outcome, RunRecord
@@ -221,9 +223,13 @@ def recover(run_dir: Path) -> RunRecord | None:
     """Complete the record of a run whose process died (outcome ``RUNNING``): signals and timing from the journal
     if there is one, outcome ABORTED. A finished run whose ``signals.parquet`` could not be written (a full disk)
     but whose journal holds rows gets them back, its outcome kept (:func:`_recover_finished`). Returns the new
-    record, or None when there was nothing to recover.
+    record, or None when there was nothing to recover. On a full disk the record still goes, over the room the
+    RUNNING record kept (:data:`rig.record.files.RECORD_RESERVE_BYTES`), and the journal stays for a later
+    ``rig recover`` to write the signals from.
 
-    Raises InputError when ``run_dir`` holds no readable record, or when its run is still going.
+    Raises InputError when ``run_dir`` holds no readable record, or when its run is still going; RigError (one
+    line: which file, what happened, what to do) when the signals or the record cannot be written — the signals
+    after the record is completed ABORTED, the record with the run left RUNNING and its journal untouched.
     """
     run_dir = Path(run_dir)
     raw = records.read_record(run_dir)
@@ -235,37 +241,57 @@ def recover(run_dir: Path) -> RunRecord | None:
     journal = run_dir / JOURNAL_FILE
     cols: dict[str, np.ndarray] = {}
     n_batches = 0
-    if journal.is_file():
+    journal_bytes = journal.stat().st_size if journal.is_file() else None
+    if journal_bytes:
         cols, n_batches = read_journal(journal)
     died = time.strftime(
         "%Y-%m-%dT%H:%M:%S",
-        time.gmtime(os.path.getmtime(run_dir / records.RECORD_FILE if not journal.is_file() else journal)),
+        time.gmtime(os.path.getmtime(run_dir / records.RECORD_FILE if journal_bytes is None else journal)),
     )
     # whatever else the run wrote before it died (a recording, a backend's log) is listed as it is
     own = {records.RECORD_FILE, records.SIGNALS_FILE, records.TIMING_FILE, JOURNAL_FILE}
     artifacts = sorted(p.name for p in run_dir.iterdir() if p.is_file() and p.name not in own and p.name[0] != ".")
     rows = len(cols.get("tick", ()))
+    unwritten = None
     if rows:
         period_s = float(rec.loaded_profile.get("period_s") or 1e-3)
-        reason = _write_recovered_signals(run_dir, rec, cols, n_batches, period_s)
-        artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
+        timing = _split_timing(cols)
+        rec.loop = _loop_figures(timing)
+        unwritten = _write_recovered_signals(run_dir, cols, timing)
+        if unwritten is None:
+            reason = _died_reason(cols, n_batches, period_s)
+            artifacts += [records.SIGNALS_FILE, records.TIMING_FILE]
+        else:  # the journal stays the one copy of the rows, and the reason says what to do with it
+            reason = (
+                f"{_died_when(cols, period_s)}; its {rows} rows are in its journal {JOURNAL_FILE} ({n_batches} "
+                f"batches), not yet in {records.SIGNALS_FILE}: could not write it ({unwritten}); free space and run "
+                f"rig recover {run_dir} again"
+            )
+            artifacts += [JOURNAL_FILE]
     else:
-        reason = (
-            "the rig process died before any signal reached the disk (a lockstep run keeps its signals in "
-            "memory until the end: run it again, a seeded run is reproduced bit for bit)"
-        )
+        reason = _no_rows_reason(rec, journal_bytes)
         rec.loop = {"ticks": 0}
+        if journal_bytes:  # bytes but no complete batch: kept as it is, for whoever wants to look
+            artifacts += [JOURNAL_FILE]
     rec.outcome = Outcome.ABORTED
     rec.outcome_reason = reason
     rec.ended_by = EndedBy.KILLED
     rec.ended_utc = None
     rec.recovered = {"at_utc": records.utc_now(), "journal_rows": rows, "process_died_by_utc": died + "Z"}
+    if unwritten is not None:
+        rec.recovered["unwritten"] = f"{records.SIGNALS_FILE}: {unwritten}"
     rec.metrics = rec.metrics  # kept as they were, or {}: every finished record has these sections
     rec.measurements = rec.measurements
     rec.events = [*rec.events, Event(t_s=None, state="fault", message=f"recovered: {reason}")]
     rec.artifacts = artifacts + [records.RECORD_FILE]
-    records.write_json(run_dir / records.RECORD_FILE, rec.to_json_dict())
-    if rows:
+    kept = f" and its journal {JOURNAL_FILE} kept" if journal_bytes else ""
+    _write_record(run_dir, rec, f"the run stays RUNNING{kept}")
+    if unwritten is not None:
+        raise RigError(
+            f"{run_dir / records.SIGNALS_FILE}: cannot write it ({unwritten}); the record is completed ABORTED and "
+            f"the journal {JOURNAL_FILE} kept: free space and run rig recover {run_dir} again"
+        )
+    if rows or journal_bytes == 0:  # an empty journal holds nothing the record does not say
         journal.unlink()
     return rec
 
@@ -288,7 +314,9 @@ def nothing_to_recover(run_dir: Path) -> str:
 def _recover_finished(run_dir: Path, raw: dict[str, Any]) -> RunRecord | None:
     """The rows of a finished run's journal, written as its signals when ``signals.parquet`` is missing (the disk
     filled before it was written, and the journal stayed); the outcome, the reason, the metrics and the loop's
-    figures (computed from the whole run in memory) stay the run's own. None when there is nothing to recover."""
+    figures (computed from the whole run in memory) stay the run's own — but for a killed run whose recovery could
+    not write them (a full disk): its reason said the rows were not yet written, and now says they are. None when
+    there is nothing to recover. Raises RigError when the signals or the record cannot be written."""
     journal = run_dir / JOURNAL_FILE
     if not journal.is_file() or (run_dir / records.SIGNALS_FILE).exists():
         return None
@@ -297,44 +325,128 @@ def _recover_finished(run_dir: Path, raw: dict[str, Any]) -> RunRecord | None:
     rows = len(cols.get("tick", ()))
     if not rows:
         return None
-    timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
-    records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
-    records.write_parquet(run_dir / records.TIMING_FILE, timing)
+    earlier = dict(rec.recovered or {})
+    if earlier.get("unwritten"):
+        rec.outcome_reason = _died_reason(cols, n_batches, float(rec.loaded_profile.get("period_s") or 1e-3))
+    timing = _split_timing(cols)
+    unwritten = _write_recovered_signals(run_dir, cols, timing)
+    if unwritten is not None:
+        raise RigError(
+            f"{run_dir / records.SIGNALS_FILE}: cannot write it ({unwritten}); the record is unchanged and the "
+            f"journal {JOURNAL_FILE} kept: free space and run rig recover {run_dir} again"
+        )
     ticks = rec.loop.get("ticks")
     of = f" of the run's {ticks}" if isinstance(ticks, int) and ticks != rows else ""
     note = (
         f"{rows}{of} rows recovered from the journal into {records.SIGNALS_FILE} ({n_batches} batches); the "
         "outcome is the run's own"
     )
-    rec.recovered = {"at_utc": records.utc_now(), "journal_rows": rows, "note": note}
+    earlier.pop("unwritten", None)
+    rec.recovered = {**earlier, "at_utc": records.utc_now(), "journal_rows": rows, "note": note}
     rec.events = [*rec.events, Event(t_s=None, state="done", message=f"recovered: {note}")]
     kept = [a for a in rec.artifacts if a not in (JOURNAL_FILE, records.RECORD_FILE)]
     new = [a for a in (records.SIGNALS_FILE, records.TIMING_FILE) if a not in kept]
     rec.artifacts = kept + new + [records.RECORD_FILE]
-    records.write_json(run_dir / records.RECORD_FILE, rec.to_json_dict())
+    _write_record(run_dir, rec, f"the record is as it was and the journal {JOURNAL_FILE} kept")
     journal.unlink()
     return rec
 
 
-def _write_recovered_signals(
-    run_dir: Path, rec: RunRecord, cols: dict[str, np.ndarray], n_batches: int, period_s: float
-) -> str:
-    """signals.parquet and timing.parquet from the journal's columns, and the loop's figures into ``rec``;
-    returns the outcome's reason."""
-    rows = len(cols["tick"])
-    timing = {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
-    records.write_parquet(run_dir / records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE})
-    records.write_parquet(run_dir / records.TIMING_FILE, timing)
-    last_t = float(cols["tick"][-1]) * period_s
+def _os_reason(e: OSError) -> str:
+    """What the OS said, in its words (``No space left on device``): Arrow's errors carry the errno in their
+    text only."""
+    code = e.errno
+    if code is None:
+        m = re.search(r"\[errno (\d+)\]", str(e))
+        code = int(m.group(1)) if m else None
+    return os.strerror(code) if code else (e.strerror or str(e))
+
+
+def _write_record(run_dir: Path, rec: RunRecord, otherwise: str) -> None:
+    """``rec`` as the run's record.json: a new file, or on a full disk written over the room the RUNNING record
+    kept. Raises RigError (what it could not write and ``otherwise``: the state it leaves) if neither goes."""
+    path = run_dir / records.RECORD_FILE
+    data = rec.to_json_dict()
+    try:
+        records.write_json(path, data)
+    except OSError as e:
+        try:
+            if e.errno != errno.ENOSPC:
+                raise
+            records.write_json_over(path, data)
+        except OSError:
+            raise RigError(
+                f"{path}: cannot write the record ({_os_reason(e)}); {otherwise}: free space and run rig recover "
+                f"{run_dir} again"
+            ) from None
+
+
+def _split_timing(cols: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The journal's timing columns, taken out of ``cols`` (what remains are the signals), with the tick."""
+    return {"tick": cols["tick"], **{k: cols.pop(k) for k in TIMING_COLUMNS if k in cols}}
+
+
+def _write_recovered_signals(run_dir: Path, cols: dict[str, np.ndarray], timing: dict[str, np.ndarray]) -> str | None:
+    """signals.parquet and timing.parquet from the journal's columns; None, or what the OS said when they could
+    not be written (a full disk) — then neither is left, so that the journal is the one copy a later recovery
+    writes both from."""
+    written = []
+    try:
+        for name, columns, meta in (
+            (records.SIGNALS_FILE, cols, {"rig.recovered_from": JOURNAL_FILE}),
+            (records.TIMING_FILE, timing, None),
+        ):
+            records.write_parquet(run_dir / name, columns, meta)
+            written.append(name)
+    except OSError as e:
+        for name in written:
+            (run_dir / name).unlink(missing_ok=True)
+        return _os_reason(e)
+    return None
+
+
+def _loop_figures(timing: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The record's ``loop`` section from the journal's timing columns (µs)."""
     late = timing.get("late_us", np.zeros(0)) * 1e3
     work = timing.get("work_us", np.zeros(0)) * 1e3
-    rec.loop = {
-        "ticks": rows,
+    return {
+        "ticks": len(timing["tick"]),
         "late_p99_us": percentile_us(late, 99),
         "work_p99_us": percentile_us(work, 99),
         "late_max_us": float(np.max(late)) / 1e3 if len(late) else None,
     }
+
+
+def _died_when(cols: dict[str, np.ndarray], period_s: float) -> str:
+    """When a killed run's process died, by the journal's last row (``period_s``: the tick's)."""
+    last = int(cols["tick"][-1])
+    return f"the rig process died during the run, after tick {last} (t = {last * period_s:.3f} s)"
+
+
+def _died_reason(cols: dict[str, np.ndarray], n_batches: int, period_s: float) -> str:
+    """The outcome's reason of a killed run whose journal's rows were recovered."""
+    return f"{_died_when(cols, period_s)}; {len(cols['tick'])} rows recovered from the journal ({n_batches} batches)"
+
+
+def _no_rows_reason(rec: RunRecord, journal_bytes: int | None) -> str:
+    """The outcome's reason of a killed run with no row to recover: a lockstep run keeps its signals in memory; a
+    real-time run's journal was empty, cut short before its first batch, or never there."""
+    if not rec.realtime:
+        return (
+            "the rig process died before any signal reached the disk (a lockstep run keeps its signals in "
+            "memory until the end: run it again, a seeded run is reproduced bit for bit)"
+        )
+    if journal_bytes == 0:
+        return (
+            f"the rig process died before any row reached its journal ({JOURNAL_FILE} was empty: the process "
+            "died, or the disk filled, before the journal's first write); the run's signals are lost"
+        )
+    if journal_bytes is not None:
+        return (
+            f"the rig process died before a complete batch of rows reached its journal ({JOURNAL_FILE} holds "
+            "none: its first write was cut short); the run's signals are lost"
+        )
     return (
-        f"the rig process died during the run, after tick {int(cols['tick'][-1])} (t = {last_t:.3f} s); "
-        f"{rows} rows recovered from the journal ({n_batches} batches)"
+        f"the rig process died and left no journal ({JOURNAL_FILE}: the journal process did not start, or the "
+        "process died before it did); the run's signals are lost"
     )
