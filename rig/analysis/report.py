@@ -20,7 +20,9 @@ import yaml
 
 from rig.core.errors import InputError
 from rig.core.formats import fmt_number
+from rig.record import files as records
 from rig.record.read import RunDir, open_run
+from rig.record.schema import Outcome
 
 REPORT_HTML = "report.html"
 
@@ -33,6 +35,7 @@ th { background: #f3f4f6; text-align: left; } td { font-variant-numeric: tabular
 .PASS { color: #116329; font-weight: 600; } .FAIL { color: #b35900; font-weight: 600; }
 .ERROR, .ABORTED, .RUNNING { color: #b00020; font-weight: 600; }
 .verdict { font-size: 1.3em; margin: .3em 0 1em; } .meta { color: #57606a; }
+.damaged { color: #b00020; font-weight: 600; border-left: 4px solid #b00020; padding: .4em .8em; }
 img { max-width: 100%; border: 1px solid #eee; margin: .4em 0; }
 pre { background: #f6f8fa; padding: .8em; overflow-x: auto; font-size: 12px; }
 footer { margin-top: 3em; color: #57606a; font-size: 12px; }
@@ -75,7 +78,8 @@ def _versions_section(versions: dict[str, Any]) -> str:
 
 
 def _run_png(run: RunDir) -> bytes | None:
-    """The run's signal figure as PNG bytes (None without signals)."""
+    """The run's signal figure as PNG bytes (None without signals); raises InputError (through
+    :meth:`RunDir.signals`) for signals it cannot draw."""
     if not run.has_signals():
         return None
     import tempfile
@@ -88,8 +92,63 @@ def _run_png(run: RunDir) -> bytes | None:
         return path.read_bytes()
 
 
-def run_report(run: RunDir) -> str:
-    """The page of one run: verdict, criteria, metrics, loop, figure, profile, backend, versions."""
+def _expects_signals(run: RunDir) -> bool:
+    """Whether the run should have a ``signals.parquet``: it had ticks, lists the file, or left a journal or a
+    RUNNING record (only a run that ended before its first tick has none to have)."""
+    rec = run.record
+    ticks = rec.loop.get("ticks")
+    return (
+        (isinstance(ticks, int) and ticks > 0)
+        or records.SIGNALS_FILE in rec.artifacts
+        or rec.outcome == Outcome.RUNNING
+        or (run.path / records.JOURNAL_FILE).is_file()
+    )
+
+
+def signals_problem(run: RunDir, read: bool = True) -> str | None:
+    """What is wrong with the run's ``signals.parquet``, one line that names it: missing although the run should
+    have one (deleted, or never written: with what gets it back), or not a readable Parquet file (truncated,
+    overwritten). None when it reads — all of it, or with ``read`` False its footer only, as a suite's figures
+    check it (:meth:`RunDir.has_signals`) — or when the run ended before its first tick."""
+    path = run.path / records.SIGNALS_FILE
+    if not path.is_file() and not _expects_signals(run):
+        return None
+    try:
+        if read or not path.is_file():
+            run.signals()
+        else:
+            import pyarrow.parquet as pq
+
+            try:
+                pq.read_metadata(path)
+            except Exception as e:  # noqa: BLE001 - pyarrow raises assorted types on a damaged file
+                raise InputError(f"{path}: not a readable Parquet file ({' '.join(str(e).split())[:160]})") from None
+    except InputError as e:
+        return str(e)
+    return None
+
+
+def _signals_section(run: RunDir) -> tuple[list[str], str | None]:
+    """The page's Signals section — the figure, or a note where it would be saying why there is none — and the
+    problem with the run's signals (:func:`signals_problem`), None when there is none."""
+    problem = signals_problem(run)
+    if problem is None:
+        try:
+            png = _run_png(run)
+        except InputError as e:  # it reads, but lacks what the figure draws (a column)
+            problem = str(e)
+        else:
+            if png is not None:
+                return ["<h2>Signals</h2>", _img(png, run.label)], None
+            rec = run.record
+            why = f"the run has no tick to draw (it ended {rec.outcome} before its first tick: {rec.outcome_reason})"
+            return ["<h2>Signals</h2>", f'<p class="meta">No figure: {_esc(why)}</p>'], None
+    return ["<h2>Signals</h2>", f'<p class="damaged">No figure: {_esc(problem)}</p>'], problem
+
+
+def run_report(run: RunDir) -> tuple[str, list[str]]:
+    """The page of one run — verdict, criteria, metrics, loop, figure, profile, backend, versions — and the problems
+    it notes on it (a damaged ``signals.parquet``: :func:`signals_problem`)."""
     rec = run.record
     body = [
         f"<h1>{_esc(run.label)}</h1>",
@@ -107,14 +166,13 @@ def run_report(run: RunDir) -> str:
         body += ["<h2>Metrics</h2>", _table(["metric", "value"], [[k, fmt_number(v)] for k, v in rec.metrics.items()])]
     if rec.loop:
         body += ["<h2>Loop</h2>", _table(["", "value"], [[k, fmt_number(v)] for k, v in rec.loop.items()])]
-    png = _run_png(run)
-    if png is not None:
-        body += ["<h2>Signals</h2>", _img(png, run.label)]
+    section, problem = _signals_section(run)
+    body += section
     body += ["<h2>Profile (resolved)</h2>", f"<pre>{_esc(yaml.safe_dump(run.loaded_profile, sort_keys=False))}</pre>"]
     backend = {k: v for k, v in rec.backend.items() if k not in ("counts",)}
     body += ["<h2>Backend and station</h2>", f"<pre>{_esc(yaml.safe_dump(backend, sort_keys=False))}</pre>"]
     body.append(_versions_section(rec.versions))
-    return _page(f"rig report: {run.label}", body, rec.versions)
+    return _page(f"rig report: {run.label}", body, rec.versions), [problem] if problem else []
 
 
 def _figures(directory: Path) -> list[str]:
@@ -131,8 +189,24 @@ def _first_versions(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return {}
 
 
-def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> str:
-    """The page of a suite or a campaign: its ``summary.md`` (and ``table3.md``) rendered, its figures embedded."""
+def _damaged_signals(runs: list[dict[str, Any]]) -> list[str]:
+    """The problems of the batch's runs' signals (:func:`signals_problem`, footer only: what decides whether a
+    suite's figure draws a run); a run whose record does not open is not a signals problem."""
+    problems = []
+    for r in runs:
+        try:
+            run = open_run(r["out_dir"])
+        except (InputError, KeyError, TypeError, OSError):
+            continue
+        problem = signals_problem(run, read=False)
+        if problem:
+            problems.append(problem)
+    return problems
+
+
+def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> tuple[str, list[str]]:
+    """The page of a suite or a campaign — its ``summary.md`` (and ``table3.md``) rendered, its figures embedded —
+    and the problems it notes on it: runs whose ``signals.parquet`` is damaged (a campaign keeps no run's)."""
     name = summary.get(kind, directory.name)
     body = [] if (directory / "summary.md").is_file() else [f"<h1>{_esc(kind.capitalize())} {_esc(name)}</h1>"]
     body.append(f'<p class="meta">{_esc(directory)} · started {_esc(summary.get("started_utc"))}</p>')
@@ -140,18 +214,28 @@ def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> str:
         path = directory / md
         if path.is_file():
             body.append(_md(path.read_text()))
+    runs = summary.get("runs") or []
+    problems = _damaged_signals(runs) if isinstance(runs, list) else []
+    if problems:
+        whose = f"{len(problems)} run's" if len(problems) == 1 else f"{len(problems)} runs'"
+        body += [
+            "<h2>Damaged signals</h2>",
+            f'<p class="damaged">{_esc(whose)} {records.SIGNALS_FILE} cannot be read: a figure drawn from the runs '
+            "leaves them out</p>",
+            "<ul>" + "".join(f"<li>{_esc(p)}</li>" for p in problems) + "</ul>",
+        ]
     figures = _figures(directory)
     if figures:
         body += ["<h2>Figures</h2>", *figures]
-    runs = summary.get("runs") or []
     versions = _first_versions(runs) if runs else {}
     if versions:
         body.append(_versions_section(versions))
-    return _page(f"rig report: {kind} {name}", body, versions)
+    return _page(f"rig report: {kind} {name}", body, versions), problems
 
 
-def build_report(directory: Path | str) -> str:
-    """The report page of ``directory`` (a run, a suite or a campaign); raises :class:`InputError` when it is none."""
+def build_report(directory: Path | str) -> tuple[str, list[str]]:
+    """The report page of ``directory`` (a run, a suite or a campaign) and the problems noted on it (one line each:
+    a damaged ``signals.parquet``); raises :class:`InputError` when it is none of them."""
     directory = Path(directory)
     if (directory / "record.json").is_file():
         return run_report(open_run(directory))
@@ -168,12 +252,13 @@ def build_report(directory: Path | str) -> str:
     raise InputError(f"{directory}: not a run, suite or campaign directory (no record.json or summary.json)")
 
 
-def write_report(directory: Path | str, out: Path | str | None = None) -> Path:
-    """Write the report of ``directory`` to ``out`` (default ``DIRECTORY/report.html``); returns its path."""
-    page = build_report(directory)
+def write_report(directory: Path | str, out: Path | str | None = None) -> tuple[Path, list[str]]:
+    """Write the report of ``directory`` to ``out`` (default ``DIRECTORY/report.html``); returns its path and the
+    problems noted on it (:func:`build_report`)."""
+    page, problems = build_report(directory)
     path = Path(out) if out is not None else Path(directory) / REPORT_HTML
     path.write_text(page, encoding="utf-8")
-    return path
+    return path, problems
 
 
 #: Chromium's names on Debian, Ubuntu and elsewhere; RIG_CHROMIUM overrides

@@ -84,7 +84,8 @@ def ran_to_end(outcome: str, ended_by: str | None = None) -> bool:
 #:   a non-finite command (``ended_by`` says which); ``rig replay``: commands differ from the recorded ones;
 #:   ``rig compare``: a regression; ``rig check``: a check failed;
 #: * 2 (:data:`EXIT_BAD_INPUT`): bad input — a profile, a suite or campaign file, an argument, an address, a damaged
-#:   record — one line on stderr, before anything is written;
+#:   record — one line on stderr, before anything is written (``rig report`` still writes the page of a run whose
+#:   ``signals.parquet`` is damaged, saying so on it: the rest of the record is worth reading);
 #: * 3 (ERROR): the tool or the bench failed — the backend, the bus, the DAQ, the disk, a loop overrun, a bug in
 #:   the rig (``rig: internal error``) — one line, and a complete record once a run directory exists;
 #: * 128 + N: stopped by signal N, as a shell reports it: **130** Ctrl-C (SIGINT), **143** SIGTERM
