@@ -781,3 +781,22 @@ def test_recover_on_a_real_full_filesystem(tmp_path, capsys):
         shutil.rmtree(d)
     finally:
         subprocess.run(["umount", str(mnt)], check=False)
+
+
+@pytest.mark.parametrize("cut", ["in its schema", "in its first batch"])
+def test_recover_of_a_journal_cut_short_before_its_first_batch_keeps_it_and_says_so(cut, tmp_path, capsys):
+    d = _killed_realtime_run(tmp_path / "r", 0)
+    stream = pa.BufferOutputStream()
+    batch = pa.record_batch({"tick": pa.array(np.arange(250)), "late_us": pa.array(np.full(250, 40.0))})
+    with pa.ipc.new_stream(stream, batch.schema) as w:
+        w.write_batch(batch)
+    data = stream.getvalue().to_pybytes()
+    schema_bytes = len(batch.schema.serialize())
+    # the first write, cut short by the kill (or by a disk that took only part of it)
+    (d / JOURNAL_FILE).write_bytes(data[: 10 if cut == "in its schema" else schema_bytes + 10])
+    assert main(["recover", str(d)]) == 0  # it was: exit 2, "not a readable journal", the record left RUNNING
+    rec = _record(d)
+    assert rec["outcome"] == "ABORTED" and rec["outcome_reason"].startswith(
+        f"the rig process died before a complete batch of rows reached its journal ({JOURNAL_FILE} holds none"
+    ), rec["outcome_reason"]
+    assert rec["artifacts"] == [JOURNAL_FILE, records.RECORD_FILE] and (d / JOURNAL_FILE).stat().st_size

@@ -195,9 +195,14 @@ def still_running(process: dict[str, Any] | None) -> bool:
     return start is not None and start == proc.get("start_ticks")
 
 
+#: what every message of an Arrow IPC stream starts with (its continuation marker)
+_STREAM_MARK = b"\xff\xff\xff\xff"
+
+
 def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
-    """The columns of every complete batch of a journal (a batch cut short by a crash is dropped) and the count of
-    batches read. Raises InputError if the file is not a journal at all."""
+    """The columns of every complete batch of a journal (a batch cut short by a crash is dropped, and so is the
+    schema that the writer writes with the first batch) and the count of batches read. Raises InputError if the
+    file is not a journal at all."""
     batches = []
     if Path(path).stat().st_size == 0:  # the process died before the first batch
         return {}, 0
@@ -212,6 +217,10 @@ def read_journal(path: Path) -> tuple[dict[str, np.ndarray], int]:
                 except (pa.ArrowInvalid, OSError):  # the last batch, cut short by the crash
                     break
     except (pa.ArrowInvalid, OSError) as e:
+        with open(path, "rb") as f:
+            head = f.read(len(_STREAM_MARK))
+        if _STREAM_MARK.startswith(head):  # the stream's first message, cut short by the crash: no batch
+            return {}, 0
         raise InputError(f"{path}: not a readable journal ({e})") from None
     if not batches:
         return {}, 0
