@@ -38,9 +38,15 @@ criteria:
 #: safety margins for real-time runs whose subject is not the loop's timing (telemetry, journals, kill -9,
 #: channels): a loaded 2-core machine stalls a process for hundreds of ms at a time, and the bench's defaults
 #: (10 ms late, 100 missed ticks) or even 0.5 s / 400 ticks then end the run ERROR before it shows what the test is
-#: about. The loop's own timing is tested with its own budgets (test_realtime.py, the fake clock of
+#: about; nor would the timing budget's strict defaults (one period, no missed tick). The loop's own timing is tested
+#: with its own budgets (test_realtime.py, the fake clock of
 #: test_adversarial.py), and a run that misses ticks is still judged on the rows it has.
-RT_MARGINS = ["safety.max_late_s=5", "safety.max_missed_ticks=1000000"]
+RT_MARGINS = [
+    "safety.max_late_s=5",
+    "safety.max_missed_ticks=1000000",
+    "timing_budget.late_max_us=5000000",
+    "timing_budget.missed_ticks=1000000",
+]
 #: the same as ``rig`` arguments
 RT_MARGIN_ARGS = [w for s in RT_MARGINS for w in ("--set", s)]
 

@@ -352,6 +352,53 @@ def test_the_tick_that_trips_the_lateness_limit_is_in_the_record(tmp_path, monke
     assert loop["late_max_us"] == pytest.approx(49802, abs=1)
 
 
+def test_the_stall_that_trips_the_missed_ticks_budget_is_the_runs_worst_lateness(tmp_path, monkeypatch):
+    """A stall that tripped the missed-ticks budget never reached late_max_us: a run recorded 167 missed ticks with
+    late_max_us 1.1 µs (issue 26)."""
+    clock = _FakeClock([(int(300.5 * PERIOD_NS), 50 * PERIOD_NS)])
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", "safety.max_missed_ticks=10",
+                                        "safety.max_late_s=0.5"])  # fmt: skip
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    assert res.outcome == "ERROR"
+    assert res.reason == "loop overrun: 49 missed ticks exceed the budget of 10 (at tick 350)"
+    assert res.record["loop"]["late_max_us"] == pytest.approx(49802, abs=2)
+
+
+@pytest.mark.parametrize(
+    "budget, outcome",
+    [
+        ([], "ERROR"),
+        (["timing_budget.late_max_us=2500", "timing_budget.missed_ticks=1"], "PASS"),
+        (["timing_budget.missed_ticks=1"], "ERROR"),
+        (["timing_budget.late_max_us=2500"], "ERROR"),
+    ],
+)
+def test_a_2_ms_stall_is_over_the_default_timing_budget_and_shown_where_the_run_is(tmp_path, monkeypatch, budget,
+                                                                                   outcome):  # fmt: skip
+    """A real-time run with a 2 ms stall PASSed under the default limits while its headline read 'late p99 1.5 µs'
+    (issue 26): the stall is now its worst tick, counted, in the histogram, and over the default budget (one
+    period, no missed tick) the run is ERROR — the bench's timing, not the controller — with what the criteria
+    said. A budget that declares the stall makes it a PASS that still shows it."""
+    clock = _FakeClock([(int(500.3 * PERIOD_NS), 2 * PERIOD_NS)])  # in the sleep towards tick 501: 2 ms late
+    monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", *budget])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    loop, timing = res.record["loop"], res.record["timing"]
+    assert loop["late_max_us"] == pytest.approx(1802, abs=3) and loop["missed"] == 1  # 1.8 ms after tick 501
+    assert loop["late_over_50us"] == loop["late_over_200us"] == loop["late_over_period"] == 1
+    assert loop["late_plus_work_max_us"] >= loop["late_max_us"]
+    hist = timing["late_histogram"]
+    assert sum(hist["counts"]) == loop["ticks"] and hist["counts"][hist["edges_us"].index(1000)] == 1
+    assert res.outcome == outcome and timing["within_budget"] == (outcome == "PASS")
+    if outcome == "ERROR":
+        assert res.record["ended_by"] == "bench"
+        assert res.reason.startswith("timing over budget: ")
+        assert res.reason.endswith("— by its criteria alone the run would be PASS: all 1 criteria passed")
+        if not budget:
+            assert "worst tick started 1802 µs late (budget 1000 µs); 1 missed tick (budget 0)" in res.reason
+
+
 @pytest.mark.parametrize("max_late_s", [0.5, 0.01])
 def test_a_stall_over_the_last_ticks_ends_the_run_with_its_metrics_and_counts_only_the_ticks_it_had(
     tmp_path, monkeypatch, max_late_s
@@ -362,7 +409,9 @@ def test_a_stall_over_the_last_ticks_ends_the_run_with_its_metrics_and_counts_on
     one mid-run is: with the default 10 ms, it trips."""
     clock = _FakeClock([(int(995.5 * PERIOD_NS), 50 * PERIOD_NS)])
     monkeypatch.setattr(session_module, "Realtime", _fake_realtime(clock))
-    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", f"safety.max_late_s={max_late_s}"])
+    budget = ["timing_budget.late_max_us=60000", "timing_budget.missed_ticks=5"]  # the subject is the stall's end
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1", "metrics.window_s=0.5", f"safety.max_late_s={max_late_s}",
+                                        *budget])  # fmt: skip
     res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
     loop = res.record["loop"]
     assert loop["ticks"] == 996 and loop["missed"] == 5 and loop["ticks_planned"] == 1001

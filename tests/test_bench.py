@@ -47,7 +47,10 @@ from rig.run.plan import RunRequest, plan_run
 from rig.run.supervisor import run
 
 _ch = itertools.count()
-SHORT_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
+#: the station tests' subject is the bench path, not the timing: they declare a timing budget this (loaded) machine
+#: meets (the safety limits stay the defaults, which the arming text shows)
+SHORT_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5", "--set", "timing_budget.late_max_us=100000",
+              "--set", "timing_budget.missed_ticks=100"]  # fmt: skip
 
 
 def _channel(stem: str) -> str:
@@ -260,11 +263,11 @@ def test_a_suite_on_a_station_in_real_time_writes_its_summary_junit_and_table3(t
     suite.write_text(f"schema_version: 1\nname: two\ncontrollers: [arnnc]\nprofiles: [{paper}/step.yaml, "
                      f"{paper}/sine_025hz.yaml]\n")  # fmt: skip
     r = rig("suite", suite, "--station", REPO / "profiles/stations/virtual_demo.yaml", "--realtime", "--set",
-            "duration_s=1.5", "--set", "metrics.window_s=0.5", "--yes", "--out", tmp_path / "s", "--junit",
-            tmp_path / "j.xml")  # fmt: skip
+            "duration_s=1.5", *SHORT_SETS[2:], "--set", "metrics.window_s=0.5", "--yes", "--out", tmp_path / "s",
+            "--junit", tmp_path / "j.xml")  # fmt: skip
     # a run ends ERROR when this machine stalls the in-process emulator past the sensor timeout (a real DAQ has a
     # CPU of its own): that is no verdict on the suite, whose files must be there all the same
-    stalls = ("stale sensor data", "loop overrun")
+    stalls = ("stale sensor data", "loop overrun", "timing over budget")
     errors = [ln for ln in r.stdout.splitlines() if ln.strip().startswith("ERROR ")]
     assert r.returncode in (0, 1) or (
         r.returncode == 3 and errors and all(any(w in ln for w in stalls) for ln in errors)
@@ -614,9 +617,10 @@ def test_the_readout_line_names_the_missed_and_stale_ticks():
     buf.tick[:3] = [0, 1, 4]  # ticks 2 and 3 were missed
     buf.meas[2] = [0.0105, 4.0e5, 3.5e5]
     buf.u_v[2] = 5.25
-    buf.late_ns[:3] = [1000, 2000, 3000]
+    buf.late_ns[:3] = [1000, 2_800_000, 3000]  # tick 4 started 2.8 ms late, and last: the p99 hides nothing here
     buf.counters[0] = 2
     line = format_row(buf, layout, 3)
+    assert "worst late  2800.0 µs  > period 1" in line
     assert "t    0.004 s" in line and "ref  +10.000 mm" in line and "x  +10.500 mm" in line and "s1  +0.500" in line
     assert "u  5.250 V" in line and "pa  400.0 pb  350.0 kPa" in line and "missed 2" in line and "stale 2" in line
 
@@ -659,3 +663,4 @@ def test_a_second_run_on_the_same_daq_starts_although_its_watchdog_tripped_in_be
         res = run(RunRequest(prof, backend="can", backend_options={"interface": "virtual", "channel": ch},
                              out_dir=tmp_path / name, rerun="off"))  # fmt: skip
         assert res.outcome == "PASS", res.reason
+

@@ -15,8 +15,11 @@ from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 
 # A busy or throttled machine can stall a process for tens of milliseconds: real-time tests check behaviour with
-# margins such a machine still meets (the bench's own limits stay the defaults: 10 ms late, 100 missed ticks)
-RT_SAFETY = "safety: {max_late_s: 0.5, max_missed_ticks: 400}\n"
+# margins such a machine still meets, and declare the timing budget they need (the bench's own limits stay the
+# defaults: 10 ms late, 100 missed ticks; the budget's one period, no missed tick)
+RT_SAFETY = (
+    "safety: {max_late_s: 0.5, max_missed_ticks: 400}\ntiming_budget: {late_max_us: 500000, missed_ticks: 400}\n"
+)
 RT_PROFILE = (
     SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2") + RT_SAFETY
 )

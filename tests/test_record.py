@@ -103,10 +103,13 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     """The fixture's run again (same profile, controller and seed): the same keys in the same order, and the same
     values but for when, where and how fast it ran — and but for what issue 19 changed on purpose: the four
     ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason; and what issue 20 changed:
-    a 2 s run with a 2 s rolling window cannot show convergence, so ``convergence_s`` is null (it said 2.0)."""
+    a 2 s run with a 2 s rolling window cannot show convergence, so ``convergence_s`` is null (it said 2.0); and what
+    issue 26 added: the resolved profile's ``timing_budget``."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
     old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
     old["metrics"] |= {"convergence_s": None, "true_convergence_s": None}
+    # issue 26: every resolved profile has its timing budget (the defaults here: one period, no missed tick)
+    old["profile"]["loaded"]["timing_budget"] = {"late_max_us": None, "missed_ticks": 0}
     keys = list(old)
     old = {k: old[k] for k in keys[:2]} | {"ended_by": "criteria"} | {k: old[k] for k in keys[2:]}
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])

@@ -25,7 +25,10 @@ from rig.record.read import RunDir, flatten
 
 DEFAULT_METRICS = ("s1rms_mm", "s1m_mm")
 #: metrics where a larger value is worse (a regression is an increase)
-LOWER_IS_BETTER = {*TRACKING_METRICS, "missed_ticks", "late_p99_us", "work_p99_us"}
+#: a real-time run's loop figures compared, the tail first: a percentile hides a stall
+REALTIME_FIGURES = ("late_max_us", "late_over_200us", "late_over_period", "missed_ticks", "late_p99_us",
+                    "work_p99_us")  # fmt: skip
+LOWER_IS_BETTER = {*TRACKING_METRICS, *REALTIME_FIGURES}
 #: record fields that differ between any two runs and say nothing about what was asked for
 _VOLATILE = ("backend.counts.", "backend.daq_status.", "backend.replay.", "backend.emulator.")
 _VOLATILE_EXACT = {"profile.source", "backend.replay", "backend.sensor_timeout_s"}
@@ -99,9 +102,8 @@ def values(run: RunDir) -> dict[str, Any]:
     out = dict(run.record.metrics)
     lp = run.record.loop
     if run.record.realtime:
-        out["missed_ticks"] = lp.get("missed")
-        out["late_p99_us"] = lp.get("late_p99_us")
-        out["work_p99_us"] = lp.get("work_p99_us")
+        for name in REALTIME_FIGURES:
+            out[name] = lp.get("missed" if name == "missed_ticks" else name)
     return out
 
 

@@ -23,6 +23,7 @@ from rig.core.formats import fmt_number
 from rig.record import files as records
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Outcome
+from rig.record.timing import timing_tail, timing_verdict_text
 
 REPORT_HTML = "report.html"
 
@@ -146,6 +147,26 @@ def _signals_section(run: RunDir) -> tuple[list[str], str | None]:
     return ["<h2>Signals</h2>", f'<p class="damaged">No figure: {_esc(problem)}</p>'], problem
 
 
+def _timing_section(timing: dict[str, Any], loop: dict[str, Any]) -> list[str]:
+    """A real-time run's timing: the budget's verdict, the tail in words and the ticks by lateness."""
+    cls = "PASS" if timing.get("within_budget") else "ERROR"
+    hist = timing.get("late_histogram") or {}
+    edges, counts = hist.get("edges_us") or [], hist.get("counts") or []
+    rows = [
+        [f"{lo:g} – {edges[i + 1]:g}" if i + 1 < len(edges) else f"≥ {lo:g}", n]
+        for i, (lo, n) in enumerate(zip(edges, counts, strict=False))
+    ]
+    out = [
+        "<h2>Timing</h2>",
+        f'<div class="verdict"><span class="{cls}">{_esc(timing_verdict_text(timing))}</span></div>',
+    ]
+    if loop.get("late_max_us") is not None:
+        out.append(f'<p class="meta">{_esc(timing_tail(loop))}</p>')
+    if rows:
+        out.append(_table(["lateness (µs)", "ticks"], rows))
+    return out
+
+
 def run_report(run: RunDir) -> tuple[str, list[str]]:
     """The page of one run — verdict, criteria, metrics, loop, figure, profile, backend, versions — and the problems
     it notes on it (a damaged ``signals.parquet``: :func:`signals_problem`)."""
@@ -164,6 +185,8 @@ def run_report(run: RunDir) -> tuple[str, list[str]]:
         body += ["<h2>Criteria</h2>", _table(["criterion", "value", "min", "max", "verdict"], rows)]
     if rec.metrics:
         body += ["<h2>Metrics</h2>", _table(["metric", "value"], [[k, fmt_number(v)] for k, v in rec.metrics.items()])]
+    if rec.timing:
+        body += _timing_section(rec.timing, rec.loop)
     if rec.loop:
         body += ["<h2>Loop</h2>", _table(["", "value"], [[k, fmt_number(v)] for k, v in rec.loop.items()])]
     section, problem = _signals_section(run)

@@ -245,19 +245,21 @@ def _where(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
 
 
 def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
-    head = ["profile", "controller", "outcome", *TABLE_METRICS, "speed ×"]
+    """The table's head and rows: a run per row, its metrics, and its speed — or, when a run of the suite ran in
+    real time, each run's worst tick (µs late), its ticks later than a period and its missed ticks."""
+    realtime = any(r.get("loop", {}).get("late_over_period") is not None for r in summary["runs"])
+    timing = ["worst late µs", "late > period", "missed"] if realtime else ["speed ×"]
+    head = ["profile", "controller", "outcome", *TABLE_METRICS, *timing]
     body = []
     for r in summary["runs"]:
-        m = r.get("metrics", {})
+        m, lp = r.get("metrics", {}), r.get("loop", {})
+        figures = [lp.get("late_max_us"), lp.get("late_over_period"), lp.get("missed")] if realtime else [
+            lp.get("speed_factor")
+        ]  # fmt: skip
         body.append(
-            [
-                r["profile"],
-                r["controller"],
-                r["outcome"],
-                *[fmt_number(m.get(k)) for k in TABLE_METRICS],
-                fmt_number(r.get("loop", {}).get("speed_factor")),
-            ]
-        )
+            [r["profile"], r["controller"], r["outcome"], *[fmt_number(m.get(k)) for k in TABLE_METRICS],
+             *[fmt_number(v) for v in figures]]
+        )  # fmt: skip
     return head, body
 
 

@@ -11,6 +11,7 @@ from rig.profile.catalog import spec_path
 from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import Station, read_station, station_of
+from rig.record.timing import timing_tail, timing_verdict_text
 from rig.run.plan import RunResult
 
 
@@ -249,6 +250,7 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
                     "out_dir": str(res.out_dir),
                     "metrics": rec.get("metrics"),
                     "loop": rec.get("loop"),
+                    "timing": rec.get("timing"),
                     "replay": rec.get("replay"),
                 },
                 indent=2,
@@ -266,11 +268,13 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
         )
     if lp:
         line = f"  loop: {lp.get('ticks')} ticks, {lp.get('missed', 0)} missed"
-        if realtime and lp.get("late_p99_us") is not None:
-            line += f", late p99 {lp['late_p99_us']:.1f} µs, work p99 {lp['work_p99_us']:.1f} µs"
+        if realtime and lp.get("late_max_us") is not None:
+            line += f", {timing_tail(lp)}, work p99 {lp['work_p99_us']:.1f} µs"
         elif lp.get("speed_factor"):
             line += f", {lp['speed_factor']:.0f}× real time"
         print(line)
+    if rec.get("timing"):
+        print(f"  timing: {timing_verdict_text(rec['timing'])}")
     for ms in rec.get("measurements", []):
         value = "n/a" if ms["value"] is None else f"{ms['value']:.4g}"
         limits = ", ".join(f"{k} {ms[k]:g}" for k in ("min", "max") if ms[k] is not None)

@@ -21,7 +21,8 @@ def register(sub) -> None:
         description="Compare run B with reference run A: every field of the resolved profile, controller "
         "parameters, backend, plant, seed and versions that differs, then every metric with B/A and B−A. "
         "Exit 1 when a --metric regressed beyond --tolerance: for metrics where lower is better (s1rms_mm, "
-        "s1m_mm, s1r_pct, convergence_s, true_*, and a real-time run's missed_ticks, late_p99_us, work_p99_us) "
+        "s1m_mm, s1r_pct, convergence_s, true_*, and a real-time run's late_max_us, late_over_200us, late_over_period, "
+        "missed_ticks, late_p99_us, work_p99_us) "
         "when B > A·(1 + tolerance), for others when |B − A| > tolerance·|A|; a metric B lacks counts as "
         "regressed. Also writes an overlaid figure of both runs.",
         epilog="exit status: 0 no regression, 1 a named metric regressed, 2 bad input (not a run, unknown "

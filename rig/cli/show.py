@@ -12,6 +12,7 @@ from tabulate import tabulate
 from rig.core.metrics import TRACKING_METRICS
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
+from rig.record.timing import timing_verdict_text
 from rig.record.units import unit_of
 
 #: metrics in the order a reader looks for them
@@ -72,6 +73,7 @@ def show_text(run: RunDir, max_events: int = 20) -> str:
         _criteria(rec.measurements),
         _metrics(rec.metrics),
         _loop(rec.loop, rec.realtime),
+        _timing(rec.timing),
         _backend(rec.backend),
         _replay(rec.section("replay")),
         _telemetry(rec.telemetry),
@@ -134,12 +136,36 @@ def _loop(lp: dict[str, Any], realtime: bool) -> list[str]:
     if lp.get("cpu_s") is not None:
         t += f", {lp['cpu_s']:.2f} s CPU"
     lines = ["loop", t]
-    if realtime and lp.get("late_p50_us") is not None:  # lockstep has no deadlines to be late for
+    if realtime and lp.get("late_max_us") is not None:  # lockstep has no deadlines to be late for
+        lines.append(f"  worst tick {_us(lp.get('late_max_us'))} µs late")
+        if lp.get("late_over_period") is not None:
+            lines.append(
+                f"  ticks later than 50 µs / 200 µs / a period: {lp['late_over_50us']} / {lp['late_over_200us']} / "
+                f"{lp['late_over_period']}; late + work (command out, row written) p99.9 / max "
+                f"{_us(lp.get('late_plus_work_p999_us'))} / {_us(lp.get('late_plus_work_max_us'))} µs"
+            )
         late = (lp.get(k) for k in ("late_p50_us", "late_p99_us", "late_p999_us", "late_max_us"))
         lines.append("  lateness p50 / p99 / p99.9 / max " + " / ".join(map(_us, late)) + " µs")
     if lp.get("work_p50_us") is not None:
         work = (lp.get(k) for k in ("work_p50_us", "work_p99_us", "work_max_us"))
         lines.append("  work per tick p50 / p99 / max " + " / ".join(map(_us, work)) + " µs")
+    return lines
+
+
+def _timing(timing: dict[str, Any] | None) -> list[str]:
+    """A real-time run's timing verdict and its lateness histogram (µs; the last bin open)."""
+    if not timing:
+        return []
+    lines = ["timing", f"  {timing_verdict_text(timing)}"]
+    hist = timing.get("late_histogram") or {}
+    edges, counts = hist.get("edges_us") or [], hist.get("counts") or []
+    bins = [
+        f"{lo:g}–{edges[i + 1]:g}: {n}" if i + 1 < len(edges) else f"≥ {lo:g}: {n}"
+        for i, (lo, n) in enumerate(zip(edges, counts, strict=False))
+        if n
+    ]
+    if bins:
+        lines.append("  ticks by lateness (µs)  " + ", ".join(bins))
     return lines
 
 

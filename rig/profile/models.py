@@ -437,6 +437,19 @@ class SafetySection(StrictModel):
         return self
 
 
+class TimingBudget(StrictModel):
+    """How well a real-time run must hold its period for its verdict to count (``--realtime`` only). A run over its
+    budget ends ERROR — the bench's timing, not the unit under test, decided it — with what its criteria alone
+    said in the reason. The defaults are what a real plant needs: no tick later than one period, none missed. The
+    safety limits (``safety.max_late_s``, ``safety.max_missed_ticks``) stop a run at once; the budget judges one
+    that ran."""
+
+    late_max_us: Optional[float] = Field(
+        None, gt=0.0, description="the latest a tick may start after its deadline (µs); default one period"
+    )
+    missed_ticks: int = Field(0, ge=0, description="ticks the loop may skip in the run")
+
+
 class ProfileSpec(StrictModel):
     schema_version: Literal[1]
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$")
@@ -451,6 +464,7 @@ class ProfileSpec(StrictModel):
     metrics: MetricsSection = Field(default_factory=MetricsSection)
     criteria: dict[str, Limits] = Field(default_factory=dict)
     safety: SafetySection = Field(default_factory=SafetySection)
+    timing_budget: TimingBudget = Field(default_factory=TimingBudget)
     backend: dict[str, Any] = Field(
         default_factory=dict,
         description="backend name and options (interface, channel, bitrate, ...); a "

@@ -22,6 +22,7 @@ from importlib import metadata
 from pathlib import Path
 
 from rig.core.provenance import git_state, rig_version
+from rig.record.timing import timing_tail, timing_verdict_text
 
 
 @dataclass
@@ -149,6 +150,18 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     elif outcome == "FAIL" and ended_by != "criteria":
         run.failure = reason
     cases = [run]
+    timing = rec.get("timing")
+    if isinstance(timing, dict):  # a real-time run's timing budget: the bench's, an error when it was not held
+        budget = timing.get("budget") if isinstance(timing.get("budget"), dict) else {}
+        case = JUnitCase(classname, f"{controller}.timing", properties={
+            "late_max_us": loop.get("late_max_us"), "missed_ticks": loop.get("missed"),
+            "budget.late_max_us": budget.get("late_max_us"), "budget.missed_ticks": budget.get("missed_ticks"),
+            **common,
+        })  # fmt: skip
+        case.system_out = f"timing: {timing_verdict_text(timing)}; {timing_tail(loop)}"
+        if not timing.get("within_budget", True):
+            case.error = f"timing over budget: {'; '.join(timing.get('over_budget') or [])}"
+        cases.append(case)
     for m in rec.get("measurements") or []:  # type: ignore[union-attr]
         if not isinstance(m, dict):
             continue

@@ -219,7 +219,10 @@ _HEAD = (
     "recovered",
 )
 #: the sections the end of the run adds, after the backend's
-_TAIL = ("safe_stop", "error", "metrics", "measurements", "loop", "finish_errors", "telemetry", "events", "artifacts")
+_TAIL = (
+    "safe_stop", "error", "metrics", "measurements", "loop", "timing", "finish_errors", "telemetry", "events",
+    "artifacts",
+)  # fmt: skip
 
 
 class RunRecord(_Section):
@@ -252,6 +255,8 @@ class RunRecord(_Section):
     metrics: dict[str, Number] = Field(default_factory=dict)  # tracking metrics (units in the names)
     measurements: list[Measurement] = Field(default_factory=list)
     loop: dict[str, Number] = Field(default_factory=dict)  # ticks, timing (µs), wall_s, cpu_s
+    #: a real-time run's timing verdict: budget, within_budget, over_budget (words), late_histogram (edges_us, counts)
+    timing: JsonObject | None = None
     finish_errors: list[JsonObject] | None = None
     telemetry: JsonObject | None = None
     events: list[Event] = Field(default_factory=list)

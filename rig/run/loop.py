@@ -61,7 +61,7 @@ class _Deadlines:
     """
 
     __slots__ = ("t0_ns", "period_ns", "spin_ns", "max_late_ns", "max_missed", "n_ticks", "tick", "missed",
-                 "start_ns", "late_ns", "clock", "sleep")  # fmt: skip
+                 "start_ns", "late_ns", "clock", "sleep", "tripped")  # fmt: skip
 
     def __init__(self, pacer: Pacer, limits: Interlocks, n_ticks: int) -> None:
         self.t0_ns = pacer.t0_ns
@@ -76,6 +76,8 @@ class _Deadlines:
         self.missed = 0
         self.start_ns = 0  # when the tick started, and how late (ns)
         self.late_ns = 0
+        #: a budget of this class's tripped (missed ticks, lateness): :attr:`late_ns` is then the wait that tripped
+        self.tripped = False
 
     def wait(self, k: int) -> bool:
         """Wait for tick ``k``'s deadline, or skip to the current tick (:attr:`tick`); False when no tick is left.
@@ -97,6 +99,9 @@ class _Deadlines:
             k = k_now
             if self.missed > self.max_missed:
                 self.tick = k
+                # the stall that tripped the budget is the run's worst start, though no row comes of it
+                self.late_ns = now - due
+                self.tripped = True
                 raise SafetyTrip(
                     f"loop overrun: {self.missed} missed ticks exceed the budget of {self.max_missed} (at tick {k})"
                 )
@@ -116,6 +121,7 @@ class _Deadlines:
     def _trip_late(self, late_ns: int, k_due: int, k: int) -> None:
         """Raise the SafetyTrip of a start ``late_ns`` after tick ``k_due``'s deadline, now at tick ``k`` (the run's
         end when a stall outlasted it). Off the per-tick path: called only to trip."""
+        self.tripped = True
         limit = f"(limit {self.max_late_ns / 1e3:.0f} µs)"
         if k == k_due:
             raise SafetyTrip(f"loop overrun: tick {k} started {late_ns / 1e3:.0f} µs late {limit}")
@@ -233,7 +239,7 @@ def run_loop(
     except BaseException as e:  # noqa: BLE001 - every way out of the loop ends in the safe state
         if deadlines is not None:
             k = max(k, deadlines.tick)  # a trip while skipping ticks names the tick it skipped to
-            if isinstance(e, SafetyTrip) and deadlines.late_ns > deadlines.max_late_ns:
+            if isinstance(e, SafetyTrip) and deadlines.tripped:  # the wait that tripped: no row came of it
                 res.late_without_row_ns = deadlines.late_ns
         res.error = e
         res.trip_tick = k

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from rig.core.errors import Aborted, InterlockTrip, RigError
+from rig.core.formats import count_of
 from rig.core.metrics import ROLLING_WINDOW_S, in_window, percentile_us, tracking_metrics
 from rig.profile.reference import amplitude_m
 from rig.profile.reference import period_s as ref_period_s
@@ -111,6 +112,7 @@ def compute_metrics(
         "late_p99_us": percentile_us(late_ns, 99),
         "late_p999_us": percentile_us(late_ns, 99.9),
         "late_max_us": _late_max_us(late_ns, result),
+        **(_tail_counts(late_ns, work_ns, result, period_s) if plan.realtime else {}),
         "work_p50_us": percentile_us(work_ns, 50),
         "work_p99_us": percentile_us(work_ns, 99),
         "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
@@ -123,7 +125,70 @@ def compute_metrics(
     values["missed_ticks"] = loop["missed"]
     values["late_p99_us"] = loop["late_p99_us"]
     values["work_p99_us"] = loop["work_p99_us"]
-    return {"tracking": tracking, "loop": loop, "all": values}
+    out = {"tracking": tracking, "loop": loop, "all": values}
+    if plan.realtime:
+        out["timing"] = timing_section(late_ns, result, loop, plan)
+    return out
+
+
+#: the lateness the counts of a real-time run's loop section are taken at (µs), beside one period
+LATE_COUNT_US = (50.0, 200.0)
+#: the edges of the lateness histogram of a real-time run's ``timing`` section (µs); the last bin is open
+LATE_HISTOGRAM_EDGES_US = (0, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10_000, 20_000, 50_000, 100_000)
+
+
+def _lateness_with_rowless(late_ns: np.ndarray, result: LoopResult | None) -> np.ndarray:
+    """Every start's lateness (ns): the ticks that ran, and the wait that ended with no row (a trip, a stall over
+    the run's end) — that one is the run's worst and must be counted."""
+    rowless = result.late_without_row_ns if result is not None else None
+    return late_ns if rowless is None else np.append(late_ns, float(rowless))
+
+
+def _tail_counts(late_ns: np.ndarray, work_ns: np.ndarray, result: LoopResult | None, period_s: float) -> dict:
+    """The tail of a real-time run's timing, which no percentile shows: how many ticks started later than 50 µs,
+    200 µs and one period, and when each tick's command was out and its row written (late + work, µs)."""
+    late = _lateness_with_rowless(late_ns, result)
+    out = {f"late_over_{t:.0f}us": int(np.count_nonzero(late > t * 1e3)) for t in LATE_COUNT_US}
+    out["late_over_period"] = int(np.count_nonzero(late > period_s * 1e9))
+    done_ns = late_ns + work_ns
+    out["late_plus_work_p999_us"] = percentile_us(done_ns, 99.9)
+    out["late_plus_work_max_us"] = (float(np.max(done_ns)) / 1e3) if len(done_ns) else None
+    return out
+
+
+def timing_section(late_ns: np.ndarray, result: LoopResult | None, loop: dict, plan: RunPlan) -> dict:
+    """A real-time run's ``timing``: its budget (:class:`~rig.profile.models.TimingBudget`), whether it held it
+    (``within_budget``, and ``over_budget``: each excess in words) and the histogram of every start's lateness
+    (``late_histogram``: ``edges_us``, the last bin open, and ``counts``)."""
+    budget = plan.spec.timing_budget
+    late_max_budget_us = budget.late_max_us if budget.late_max_us is not None else plan.period_s * 1e6
+    over = []
+    worst = loop.get("late_max_us")
+    if worst is not None and worst > late_max_budget_us:
+        over.append(f"worst tick started {worst:.0f} µs late (budget {late_max_budget_us:.0f} µs)")
+    missed = int(loop.get("missed") or 0)
+    if missed > budget.missed_ticks:
+        over.append(f"{count_of(missed, 'missed tick')} (budget {budget.missed_ticks})")
+    late_us = _lateness_with_rowless(late_ns, result) / 1e3
+    edges = np.array([*LATE_HISTOGRAM_EDGES_US, np.inf])
+    counts, _ = np.histogram(late_us, bins=edges)
+    return {
+        "budget": {"late_max_us": late_max_budget_us, "missed_ticks": budget.missed_ticks},
+        "within_budget": not over,
+        "over_budget": over,
+        "late_histogram": {"edges_us": list(LATE_HISTOGRAM_EDGES_US), "counts": [int(c) for c in counts]},
+    }
+
+
+def timing_outcome(outcome: Outcome, reason: str, timing: dict) -> tuple[Outcome, str]:
+    """A run that ran to its end (PASS or FAIL by its criteria) over its timing budget is ERROR: the bench's timing
+    decided it, and what the criteria alone said stays in the reason. An ERROR or ABORTED run keeps its own."""
+    if timing.get("within_budget", True) or outcome not in (Outcome.PASS, Outcome.FAIL):
+        return outcome, reason
+    return Outcome.ERROR, (
+        f"timing over budget: {'; '.join(timing['over_budget'])} — by its criteria alone the run would be "
+        f"{outcome}: {reason}"
+    )
 
 
 def _late_max_us(late_ns: np.ndarray, result: LoopResult | None) -> float | None:

@@ -34,20 +34,43 @@ LINE_INTERVAL_S = 1.0
 LATE_WINDOW_ROWS = 1000
 
 
-def format_row(buf: Buffers, layout: SignalLayout, rows: int) -> str:
-    """The readout line of the last of ``rows`` finished rows (units in the text)."""
+class LateTail:
+    """The worst start lateness (ns) and the count of starts later than one period over every finished row so far,
+    taken incrementally (a line a second must not rescan an hour of rows)."""
+
+    def __init__(self, period_s: float) -> None:
+        self.period_ns = period_s * 1e9
+        self.rows = 0
+        self.max_ns = 0.0
+        self.over_period = 0
+
+    def update(self, buf: Buffers, rows: int) -> LateTail:
+        if rows > self.rows:
+            late = buf.late_ns[self.rows : rows]
+            self.max_ns = max(self.max_ns, float(np.max(late)))
+            self.over_period += int(np.count_nonzero(late > self.period_ns))
+            self.rows = rows
+        return self
+
+
+def format_row(buf: Buffers, layout: SignalLayout, rows: int, tail: LateTail | None = None) -> str:
+    """The readout line of the last of ``rows`` finished rows (units in the text): it leads the timing with the
+    run's worst tick and the ticks later than a period (``tail``, kept across lines; a new one when None), then the
+    last second's p99, which hides a stall."""
     if rows <= 0:
         return "waiting for the first tick"
     i = rows - 1
     k = int(buf.tick[i])
     ref_m = float(layout.refs[k, 0])
     x_m, pa, pb = (float(v) for v in buf.meas[i])
+    tail = (tail or LateTail(layout.period_s)).update(buf, rows)
     late = buf.late_ns[max(0, rows - LATE_WINDOW_ROWS) : rows]
     late_p99_us = float(np.percentile(late, 99)) / 1e3 if len(late) else 0.0
     return (
         f"t {k * layout.period_s:8.3f} s  ref {ref_m * 1e3:+8.3f} mm  x {x_m * 1e3:+8.3f} mm  "
         f"s1 {(x_m - ref_m) * 1e3:+7.3f} mm  u {float(buf.u_v[i]):6.3f} V  pa {pa / 1e3:6.1f} pb {pb / 1e3:6.1f} kPa  "
-        f"missed {k - i}  stale {int(buf.counters[LIVE_STALE_TICKS])}  late p99 {late_p99_us:6.1f} µs"
+        f"missed {k - i}  stale {int(buf.counters[LIVE_STALE_TICKS])}  worst late {tail.max_ns / 1e3:7.1f} µs  "
+        f"> period {tail.over_period}  late p99 {late_p99_us:6.1f} µs"
     )
 
 
@@ -88,20 +111,21 @@ def _readout_main(cfg: dict[str, Any], ready_q, stop_evt) -> None:
         tty = cfg["tty"]
         fd = os.open(cfg["path"], os.O_WRONLY | os.O_APPEND) if cfg["path"] else 2
         rows = logged = 0
+        tail = LateTail(layout.period_s)
         while not stop_evt.wait(TTY_INTERVAL_S if tty else LINE_INTERVAL_S):
             rows = buf.finished_rows(rows)
             if tty:
-                _write(fd, f"\r{format_row(buf, layout, rows)}\x1b[K")
+                _write(fd, f"\r{format_row(buf, layout, rows, tail)}\x1b[K")
             elif rows:  # a log gets no "waiting" lines while the run sets up
-                _write(fd, f"rig: live: {format_row(buf, layout, rows)}\n")
+                _write(fd, f"rig: live: {format_row(buf, layout, rows, tail)}\n")
                 logged = rows
         # where the run ended, on a terminal and in a log alike: a run shorter than a line's interval (or one that
         # ended before this process was up) still leaves its line; a log gets no line twice
         rows = buf.finished_rows(rows)
         if tty:
-            _write(fd, f"\r{format_row(buf, layout, rows)}\x1b[K\n")
+            _write(fd, f"\r{format_row(buf, layout, rows, tail)}\x1b[K\n")
         elif rows != logged:
-            _write(fd, f"rig: live: {format_row(buf, layout, rows)}\n")
+            _write(fd, f"rig: live: {format_row(buf, layout, rows, tail)}\n")
     except _Stop:
         pass
     except Exception as e:  # noqa: BLE001 - reported to the rig, which runs on without a readout

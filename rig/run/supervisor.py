@@ -34,7 +34,7 @@ from rig.record.schema import FINISHED, EndedBy, Measurement, Outcome, RunRecord
 from rig.run.interrupts import held, interruptible
 from rig.run.journal import process_identity
 from rig.run.loop import LoopResult
-from rig.run.outcome import classify, compute_metrics, criteria_outcome, evaluate_criteria
+from rig.run.outcome import classify, compute_metrics, criteria_outcome, evaluate_criteria, timing_outcome
 from rig.run.plan import RunPlan, RunRequest, RunResult, clear_earlier_run, package_versions, plan_run
 from rig.run.session import Session
 from rig.run.writers import WRITERS, RunContext
@@ -229,6 +229,12 @@ def _judge(ctx: RunContext, stages: _Stages, last_t: float | None) -> tuple[Outc
         )
     if outcome is None:
         outcome, reason = criteria_outcome(measurements)
+    timing = values.get("timing")
+    if timing is not None:
+        judged = outcome
+        outcome, reason = timing_outcome(outcome, reason, timing)
+        if outcome != judged:
+            record.ended_by = EndedBy.BENCH  # the machine's timing decided it, not the unit under test
     if err is not None and not isinstance(err, (SafetyTrip, KeyboardInterrupt, Aborted)):
         record.error = {
             "type": type(err).__name__,
@@ -239,6 +245,8 @@ def _judge(ctx: RunContext, stages: _Stages, last_t: float | None) -> tuple[Outc
     record.measurements = measurements
     record.loop = values.get("loop", {"ticks": rows, "ticks_planned": plan.n_ticks})
     record.loop["cpu_s"] = ctx.cpu_s  # CPU time of the control process (all its threads) during the loop
+    if timing is not None:  # real time only: a lockstep run has no deadlines, and its record no timing section
+        record.timing = timing
     return outcome, reason
 
 
