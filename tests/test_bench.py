@@ -664,3 +664,31 @@ def test_a_second_run_on_the_same_daq_starts_although_its_watchdog_tripped_in_be
                              out_dir=tmp_path / name, rerun="off"))  # fmt: skip
         assert res.outcome == "PASS", res.reason
 
+
+def test_rig_bench_campaign_stops_on_the_first_signal_and_reports_the_repeats_that_ended():
+    """Ctrl-C stopped only the sub-campaign under way and the bench went on; a SIGTERM then ended it with
+    "internal error: ValueError: max() arg is an empty sequence" (issue 28 item 14)."""
+    from rig.core.errors import Aborted
+    from rig.tools.bench import campaign as bench_campaign
+
+    calls = []
+
+    def on_cluster(workers, keep, tag):
+        calls.append(tag)
+        if tag == "w1_metrics1":  # the second repeat's campaign is interrupted: run_campaign returns its summary
+            bench_campaign._stop_if_interrupted({"interrupted": True, "interrupted_by": "SIGTERM"})
+        return {"run_wall_s": 1.0}
+
+    configs = {"bare": None, "w1_metrics": (1, "metrics"), "pool1": 1}
+    samples, done, by = bench_campaign._interleaved(
+        configs, 3, lambda tag: 1.0, lambda w, tag: 1.0, on_cluster, quiet=True
+    )
+    assert by == "SIGTERM" and done == 1 and calls == ["w1_metrics0", "w1_metrics1"]  # nothing ran after it
+    assert {k: len(v) for k, v in samples.items()} == {"bare": 1, "w1_metrics": 1, "pool1": 1}
+    with pytest.raises(KeyboardInterrupt):
+        bench_campaign._stop_if_interrupted({"interrupted": True, "interrupted_by": "SIGINT"})
+    with pytest.raises(Aborted):
+        bench_campaign._stop_if_interrupted({"interrupted": True, "interrupted_by": "SIGTERM"})
+    bench_campaign._stop_if_interrupted({"interrupted": False})
+    text = bench_campaign.format_campaign({"interrupted_by": "SIGINT", "repeats": 0, "repeats_planned": 3})
+    assert text == "campaign bench: stopped by SIGINT before its first repeat ended: no figures"

@@ -623,3 +623,27 @@ def test_a_gains_file_for_several_controllers_serves_each(tmp_path):
         str(tmp_path / "b"),
     )
     assert r.returncode == 2 and "would be ignored" in r.stderr
+
+
+def test_a_ctrl_c_while_the_cluster_starts_is_acted_on_with_the_cluster_up_and_closed(monkeypatch):
+    """SIGINT ~3 s into a campaign (its LocalCluster still starting) raised half-way through the cluster's start:
+    nothing could close it and distributed's teardown printed "AssertionError: Status.init" (issue 28 item 10). The
+    signal is now noted while the cluster starts and raised once it is up, inside the block that closes it."""
+    import distributed
+
+    from rig.batch.campaign import cluster as cluster_module
+    from rig.run.interrupts import interruptible
+
+    started = []
+    real = distributed.LocalCluster
+
+    def starting(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C, while the cluster starts
+        c = real(*args, **kwargs)
+        started.append(c)
+        return c
+
+    monkeypatch.setattr(distributed, "LocalCluster", starting)
+    with pytest.raises(KeyboardInterrupt), interruptible(), cluster_module.open_client(workers=1):
+        pytest.fail("the block ran although the Ctrl-C came first")
+    assert len(started) == 1 and started[0].status.name == "closed"

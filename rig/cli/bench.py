@@ -9,6 +9,7 @@ from pathlib import Path
 
 from rig.core.errors import InputError
 from rig.profile.overrides import load_overrides_file
+from rig.record.schema import signal_exit_status
 from rig.tools.bench.main import main
 
 
@@ -170,7 +171,7 @@ def _campaign_and_tuned(a: argparse.Namespace) -> int:
     r = {}
     if a.campaign:
         r["campaign"] = campaign_bench(robustness=a.robustness, repeats=a.repeats)
-    if a.tuned is not None:
+    if a.tuned is not None and not r.get("campaign", {}).get("interrupted_by"):
         r["tuned"] = tuned_comparison(a.tuned)
     if a.json:
         print(json.dumps(r, indent=2))
@@ -179,4 +180,5 @@ def _campaign_and_tuned(a: argparse.Namespace) -> int:
             print(format_campaign(r["campaign"]))
         if "tuned" in r:
             print(format_tuned(r["tuned"]))
-    return 0
+    stopped = r.get("campaign", {}).get("interrupted_by")
+    return signal_exit_status(stopped) if stopped else 0

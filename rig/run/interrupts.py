@@ -112,6 +112,13 @@ class Held:
         there was none) — for a batch, the ones that arrived after a run's record was complete."""
         return self.names[self.handed_on :]
 
+    def raise_first(self) -> None:
+        """Raise what the first signal noted here raises inside :func:`interruptible` (KeyboardInterrupt for SIGINT,
+        :class:`~rig.core.errors.Aborted` for SIGTERM); nothing when none came. For a block that must not be cut
+        short but whose caller acts on a signal as soon as it is over."""
+        if self.names:
+            _raise_noted(self.names[0])
+
     def note(self, signum: int, frame: FrameType | None) -> None:
         note_signal(signum)
         self.names.append(signal.Signals(signum).name)

@@ -14,6 +14,7 @@ from typing import Any, Optional
 
 from rig.batch.campaign.worker import IgnoreInterrupt, KernelsFromCache, kernel_report
 from rig.core.errors import Aborted, InputError, RigError
+from rig.run.interrupts import Held, held
 
 
 @dataclass
@@ -120,6 +121,7 @@ def open_client(
     from distributed import Client, LocalCluster
 
     cluster = None
+    starting = Held()
     if scheduler or scheduler_file:
         what = f"--scheduler {scheduler}" if scheduler else f"--scheduler-file {scheduler_file}"
         # checked first (form and a connection): a Client made on a bad address stalls 20 s and then its __del__
@@ -138,21 +140,25 @@ def open_client(
     else:
         n = workers or os.cpu_count() or 1
         quiet_resource_tracker()
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address="127.0.0.1:0",
-            # CRITICAL, not ERROR: what the embedded cluster logs at ERROR is its own teardown racing an interrupt (a
-            # worker's heartbeat to a closing scheduler, a broadcast to a closing worker); a run's failure comes back
-            # as its ERROR row and a lost worker as the lost rows, each with its reason
-            silence_logs=logging.CRITICAL,
-        )
-        client = Client(cluster, set_as_default=False)
+        # a signal while the cluster starts is noted and acted on once it is up: raised half-way through its start
+        # it left a cluster nothing could close, and distributed's teardown printed "AssertionError: Status.init"
+        with held() as starting:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address="127.0.0.1:0",
+                # CRITICAL, not ERROR: what the embedded cluster logs at ERROR is its own teardown racing an interrupt
+                # (a worker's heartbeat to a closing scheduler, a broadcast to a closing worker); a run's failure
+                # comes back as its ERROR row and a lost worker as the lost rows, each with its reason
+                silence_logs=logging.CRITICAL,
+            )
+            client = Client(cluster, set_as_default=False)
         info = ClusterInfo("local", str(cluster.scheduler_address), client.dashboard_link, n)
     levels: dict[str, int] = {}
     try:
+        starting.raise_first()
         info.workers = len(client.scheduler_info(n_workers=-1).get("workers", {}))
         yield client, info
     except BaseException:
@@ -161,11 +167,12 @@ def open_client(
         levels = quiet_distributed()
         raise
     finally:
-        with contextlib.suppress(Exception):
-            client.close(timeout=10)
-        if cluster is not None:
+        with held():  # a second Ctrl-C must not cut the teardown short (workers left, the same traceback)
             with contextlib.suppress(Exception):
-                cluster.close(timeout=10)
+                client.close(timeout=10)
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close(timeout=10)
         if levels:  # the teardown is over: the process logs as it did (a later campaign in it, a test)
             restore_logging(levels)
 

@@ -4,6 +4,7 @@ first run.
 
 from __future__ import annotations
 
+import signal
 import statistics
 import sys
 import tempfile
@@ -11,8 +12,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from rig.core.errors import Aborted
 from rig.profile.catalog import shipped
 from rig.record.schema import Outcome
+from rig.run.children import signals_ignored_by_children, take_ctrl_c
+from rig.run.interrupts import first_signal
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -100,6 +104,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             c = _bench_campaign(tmp, keep, tag)
             t0 = time.perf_counter()
             s = run_campaign(c, tmp / tag, workers=workers, progress=False, figures=False, announce=lambda m: None)
+            _stop_if_interrupted(s)
             total = time.perf_counter() - t0
             rows = pq2.read_table(tmp / tag / "campaign.parquet").to_pylist()
             shutil_rm(tmp / tag)
@@ -119,13 +124,20 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             import concurrent.futures as cf
             import multiprocessing as mp
 
-            with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-                list(ex.map(_load_kernels_in_pool, range(workers)))
+            ctx = mp.get_context("spawn")
+            ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_quiet_worker)
+            try:
+                with signals_ignored_by_children():  # the workers start on the first submits
+                    warm = [ex.submit(_load_kernels_in_pool, i) for i in range(workers)]
+                for f in warm:
+                    f.result()
                 t0 = time.perf_counter()
                 futs = [ex.submit(_bare_one, t, str(tmp / tag / str(i))) for i, t in enumerate(camp.tasks)]
                 for f in futs:
                     f.result()
                 return time.perf_counter() - t0
+            finally:  # on a Ctrl-C: the queued runs are dropped, the runs under way end, and no worker is left
+                ex.shutdown(wait=True, cancel_futures=True)
 
         configs: dict[str, Any] = {
             "bare": None,
@@ -135,16 +147,11 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             "pool1": 1,
             "pool2": 2,
         }
-        samples: dict[str, list] = {k: [] for k in configs}
-        for rep in range(repeats):  # interleaved, so a busy spell of the machine hits every configuration alike
-            for name, cfg in configs.items():
-                say(f"bench: repeat {rep + 1}/{repeats}: 40 runs, {name}", quiet)
-                if cfg is None:
-                    samples[name].append(bare(f"bare{rep}"))
-                elif isinstance(cfg, int):
-                    samples[name].append(pool(cfg, f"{name}{rep}"))
-                else:
-                    samples[name].append(on_cluster(cfg[0], cfg[1], f"{name}{rep}"))
+        out["repeats_planned"] = repeats
+        samples, repeats, out["interrupted_by"] = _interleaved(configs, repeats, bare, pool, on_cluster, quiet)
+        if not repeats:
+            out["repeats"] = 0
+            return out
         for name in ("pool1", "pool2"):
             out[name] = {"run_wall_s": statistics.median(samples[name]), "run_wall_samples_s": samples[name]}
         out["bare_loop_s"] = statistics.median(samples["bare"])
@@ -169,6 +176,9 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
                 ),
             }
         out["repeats"] = repeats
+        if out.get("interrupted_by"):
+            out["runs"] = len(camp.tasks)
+            return out
         # `rig run` processes: interpreter start, imports and the numba cache load every time
         n_proc = 4
         say(f"bench: {n_proc} `rig run` processes (rerun off)", quiet)
@@ -201,6 +211,7 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
             say(f"bench: the robustness campaign ({len(rc.tasks)} runs), LocalCluster with one worker per core", quiet)
             t0 = time.perf_counter()
             s = run_campaign(rc, tmp / "robustness", progress=not quiet, announce=lambda m: say(f"bench: {m}", quiet))
+            _stop_if_interrupted(s)
             import pyarrow.parquet as pq3
 
             rows = pq3.read_table(tmp / "robustness" / "campaign.parquet").to_pylist()
@@ -218,6 +229,41 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
     return out
 
 
+def _interleaved(configs: dict[str, Any], repeats: int, bare, pool, on_cluster, quiet: bool):
+    """Each configuration once per repeat, interleaved (a busy spell of the machine hits every one alike); returns
+    the samples of the repeats that ended, their count and the signal that stopped the bench (None: none did). The
+    first signal stops it: a stopped campaign raises here too (:func:`_stop_if_interrupted`)."""
+    samples: dict[str, list] = {k: [] for k in configs}
+    try:
+        for rep in range(repeats):
+            for name, cfg in configs.items():
+                say(f"bench: repeat {rep + 1}/{repeats}: 40 runs, {name}", quiet)
+                if cfg is None:
+                    samples[name].append(bare(f"bare{rep}"))
+                elif isinstance(cfg, int):
+                    samples[name].append(pool(cfg, f"{name}{rep}"))
+                else:
+                    samples[name].append(on_cluster(cfg[0], cfg[1], f"{name}{rep}"))
+    except (KeyboardInterrupt, Aborted) as e:
+        done = min(len(v) for v in samples.values())
+        return {k: v[:done] for k, v in samples.items()}, done, getattr(e, "signal", None) or first_signal() or "SIGINT"
+    return samples, repeats, None
+
+
+def _quiet_worker() -> None:
+    """A bench pool worker leaves Ctrl-C to the bench (it began blocked while the worker started)."""
+    take_ctrl_c(signal.SIG_IGN)
+
+
+def _stop_if_interrupted(summary: dict) -> None:
+    """A campaign a signal stopped stops the bench too (it went on with the next configuration)."""
+    if summary.get("interrupted"):
+        by = summary.get("interrupted_by") or "SIGINT"
+        if by == "SIGINT":
+            raise KeyboardInterrupt
+        raise Aborted(f"stopped by signal {by}", signal=by)
+
+
 def workers_of(config: str) -> int:
     return int(config[1]) if config.startswith("w") else 1
 
@@ -229,11 +275,15 @@ def shutil_rm(p: Path) -> None:
 
 
 def format_campaign(r: dict) -> str:
+    if r.get("interrupted_by") and not r.get("repeats"):
+        return f"campaign bench: stopped by {r['interrupted_by']} before its first repeat ended: no figures"
     w1, w2, sig = r["w1_metrics"], r["w2_metrics"], r["w1_signals"]
     n = r["runs"]
     lines = [
         f"campaign, {n} runs (sine_025hz 40 s, ARC/ARNNC, 10 friction values × 2 seeds), LocalCluster; medians of "
-        f"{r['repeats']} interleaved repeats:",
+        f"{r['repeats']} interleaved repeats"
+        + (f" (of {r['repeats_planned']}: stopped by {r['interrupted_by']})" if r.get("interrupted_by") else "")
+        + ":",
         f"  1 worker   {w1['run_wall_s']:6.2f} s for the runs ({n / w1['run_wall_s']:.2f} runs/s), "
         f"{w1['total_s']:.2f} s with cluster start and writing",
         f"  2 workers  {w2['run_wall_s']:6.2f} s for the runs ({n / w2['run_wall_s']:.2f} runs/s), "
@@ -251,8 +301,14 @@ def format_campaign(r: dict) -> str:
         f"  the campaign's own time per run (runs' wall × workers − time inside run_point, per run): "
         f"{w1.get('dispatch_per_run_s', float('nan')) * 1e3:.1f} ms on 1 worker, "
         f"{w2.get('dispatch_per_run_s', float('nan')) * 1e3:.1f} ms on 2",
-        f"  one `rig run` process per run: {r['rig_run_process_s']:.2f} s/run "
-        f"({r['rig_run_process_s'] / (r['bare_loop_s'] / n):.1f}× the in-process run)",
+        *(
+            [
+                f"  one `rig run` process per run: {r['rig_run_process_s']:.2f} s/run "
+                f"({r['rig_run_process_s'] / (r['bare_loop_s'] / n):.1f}× the in-process run)"
+            ]
+            if "rig_run_process_s" in r
+            else []
+        ),
         "fresh workers (warm numba cache, warm-up plugin at worker start; medians over all repeats):",
     ]
     for tag, x in (("1 worker", w1), ("2 workers", w2)):
