@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from helpers import REPO, RT_MARGIN_ARGS, SHORT_PROFILE, make_profile, read_signals, rig, rig_popen
+from helpers import REPO, RT_MARGIN_ARGS, RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig, rig_popen
 
 from rig.cli import main
 from rig.core.errors import InputError
@@ -485,3 +485,28 @@ def test_kill_9_during_a_realtime_run_keeps_the_journal_and_recover_completes_th
     assert len(ticks) >= seen and ticks[0] == 0
     assert not (out / JOURNAL_FILE).exists()
     assert "nothing to recover" in rig("recover", str(out)).stdout
+
+
+def test_the_journal_is_on_disk_before_the_loop_starts_and_the_record_says_what_bound_it_held(tmp_path):
+    """Under load the journal stayed 0 bytes 4-16 s into a real-time run: its first batch paid pyarrow's one-time
+    costs (issue 28 item 11). Its schema now reaches the disk before the rig is told it is ready, and what it held
+    (the longest gaps between its appends and its fsyncs) goes into the record beside what it promises."""
+    from helpers import shared_buffers
+
+    from rig.run.journal import Journal
+
+    path = tmp_path / JOURNAL_FILE
+    with shared_buffers(n_ticks=10) as (buf, layout):
+        j = Journal.start(path, buf, layout)
+        try:
+            assert path.stat().st_size > 0  # no row is finished yet: before, the file was empty until one was
+            cols, _ = read_journal(path)
+            assert len(cols.get("tick", ())) == 0
+        finally:
+            held = j.stop(0)
+    assert set(held) == {"max_append_gap_s", "max_fsync_gap_s"} and all(v >= 0 for v in held.values())
+    prof = make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=1", *RT_MARGINS])
+    res = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "r", rerun="off", announce=lambda m: None))
+    journal = res.record["journal"]
+    assert journal["interval_s"] == 0.25 and journal["fsync_every_s"] == 2.0
+    assert journal["max_append_gap_s"] > 0 and journal["max_fsync_gap_s"] >= 0

@@ -42,6 +42,10 @@ JOURNAL_FILE = records.JOURNAL_FILE
 INTERVAL_S = 0.25
 FSYNC_EVERY_S = 2.0
 TIMING_COLUMNS = ("late_us", "work_us")
+#: what the journal process measures of itself, in a shared array the rig reads at the run's end (s): the longest
+#: gap between two visits (rows reach the page cache: a crash of any process keeps them) and between two fsyncs
+#: (rows reach the disk: a power cut keeps them)
+STATS = ("max_append_gap_s", "max_fsync_gap_s")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -59,29 +63,41 @@ def _parent_died(signum, frame):
 class _JournalStream:
     """The journal file: one Arrow record batch per append of the rows finished since the last one."""
 
-    def __init__(self, path: Path, buf: Buffers, layout: SignalLayout) -> None:
+    def __init__(self, path: Path, buf: Buffers, layout: SignalLayout, stats: Any = None) -> None:
         self.buf, self.layout = buf, layout
         self.f = open(path, "wb")
-        self.writer: Any = None
         self.written = 0
-        self.last_sync_s = time.monotonic()
+        # the schema and a first, empty batch go out before the rig is told the journal is ready: under load the
+        # first batch's one-time costs (pyarrow's writer, its kernels) kept the file empty for 4-16 s into the loop
+        self.writer: Any = pa.ipc.new_stream(self.f, self._batch(0, 0).schema)
+        self.writer.write_batch(self._batch(0, 0))
+        self.f.flush()
+        os.fsync(self.f.fileno())
+        self.last_sync_s = self.last_append_s = time.monotonic()
+        #: what the journal held (shared with the rig: :data:`STATS`): its longest gaps between appends and fsyncs
+        self.stats = stats if stats is not None else [0.0] * len(STATS)
+
+    def _batch(self, a: int, b: int) -> pa.RecordBatch:
+        cols, timing = self.layout.columns(self.buf, a, b)
+        cols.update({k: timing[k] for k in TIMING_COLUMNS})
+        return pa.record_batch({k: pa.array(v) for k, v in cols.items()})
 
     def append(self, upto: int) -> None:
         """Rows [written, upto) onto the file, flushed into the page cache (survives the death of any process)
         and now and then fsync'ed onto the disk (survives a power cut too)."""
+        now = time.monotonic()
+        self.stats[0] = max(self.stats[0], now - self.last_append_s)
+        self.last_append_s = now
         if upto <= self.written:
             return
-        cols, timing = self.layout.columns(self.buf, self.written, upto)
-        cols.update({k: timing[k] for k in TIMING_COLUMNS})
-        batch = pa.record_batch({k: pa.array(v) for k, v in cols.items()})
-        if self.writer is None:
-            self.writer = pa.ipc.new_stream(self.f, batch.schema)
-        self.writer.write_batch(batch)
+        self.writer.write_batch(self._batch(self.written, upto))
         self.f.flush()
         self.written = upto
-        if time.monotonic() - self.last_sync_s > FSYNC_EVERY_S:
+        if now - self.last_sync_s > FSYNC_EVERY_S:
             os.fsync(self.f.fileno())
-            self.last_sync_s = time.monotonic()
+            done = time.monotonic()
+            self.stats[1] = max(self.stats[1], done - self.last_sync_s)
+            self.last_sync_s = done
 
     def follow(self, stop_evt, final_rows) -> None:
         """Append the finished rows every INTERVAL_S until told to stop, then up to the run's last row; if the rig
@@ -105,7 +121,7 @@ class _JournalStream:
             pass
 
 
-def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
+def _journal_main(cfg: dict, ready_q, stop_evt, final_rows, stats=None) -> None:
     """Attach the shared buffers, then append the finished rows every INTERVAL_S until told to stop."""
     signal.signal(signal.SIGTERM, _parent_died)
     start_child()
@@ -114,7 +130,7 @@ def _journal_main(cfg: dict, ready_q, stop_evt, final_rows) -> None:
     try:
         layout = SignalLayout.from_plain(cfg["layout"])
         buf = Buffers.attach(cfg["shm"], layout)
-        stream = _JournalStream(Path(cfg["path"]), buf, layout)
+        stream = _JournalStream(Path(cfg["path"]), buf, layout, stats)
         ready_q.put(("ready", None))
         stream.follow(stop_evt, final_rows)
     except Exception as e:  # noqa: BLE001 - reported to the rig, which keeps running without a journal
@@ -135,18 +151,20 @@ class Journal:
     stop_evt: Any
     final_rows: Any
     ready_q: Any
+    stats: Any = None
 
     @classmethod
     def start(cls, path: Path, buf: Buffers, layout: SignalLayout, timeout_s: float = 30.0) -> Journal:
         """Start the journal process and wait until it has the buffers; raises RuntimeError if it cannot."""
         ctx = mp.get_context("spawn")
         ready_q, stop_evt, final_rows = ctx.Queue(), ctx.Event(), ctx.Value("q", 0)
+        stats = ctx.Array("d", len(STATS), lock=False)  # written by the journal alone, read once it has stopped
         cfg = {"shm": buf.shared_name, "layout": layout.to_plain(), "path": str(path)}
         proc = ctx.Process(
-            target=_journal_main, name="rig-journal", daemon=True, args=(cfg, ready_q, stop_evt, final_rows)
+            target=_journal_main, name="rig-journal", daemon=True, args=(cfg, ready_q, stop_evt, final_rows, stats)
         )
         start_helper(proc)
-        j = cls(Path(path), proc, stop_evt, final_rows, ready_q)
+        j = cls(Path(path), proc, stop_evt, final_rows, ready_q, stats)
         try:
             kind, msg = ready_q.get(timeout=timeout_s)
         except queue.Empty:
@@ -157,14 +175,16 @@ class Journal:
             raise RuntimeError(f"the journal process failed: {msg}")
         return j
 
-    def stop(self, rows: int, timeout_s: float = 30.0) -> None:
-        """Tell it the run ended with ``rows`` rows, and wait for it to write them."""
+    def stop(self, rows: int, timeout_s: float = 30.0) -> dict[str, float]:
+        """Tell it the run ended with ``rows`` rows, and wait for it to write them; returns what it held
+        (:data:`STATS`, s)."""
         self.final_rows.value = rows
         self.stop_evt.set()
         self.proc.join(timeout_s)
         if self.proc.is_alive():
             self.proc.terminate()
             self.proc.join(2.0)
+        return {k: round(float(v), 6) for k, v in zip(STATS, self.stats or [], strict=False)}
 
 
 # ---------------------------------------------------------------------------------------------------------------

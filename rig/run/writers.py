@@ -21,6 +21,7 @@ from rig.drivers.base import Backend
 from rig.record import files as records
 from rig.record.schema import Event, Outcome, RunRecord
 from rig.run.buffers import Buffers
+from rig.run.journal import FSYNC_EVERY_S as JOURNAL_FSYNC_EVERY_S
 from rig.run.journal import INTERVAL_S as JOURNAL_INTERVAL_S
 from rig.run.journal import JOURNAL_FILE, Journal
 from rig.run.layout import SignalLayout
@@ -179,7 +180,8 @@ class JournalWriter(_Base):
         assert ctx.buffers is not None
         try:
             self.journal = Journal.start(ctx.out_dir / JOURNAL_FILE, ctx.buffers, ctx.layout)
-            ctx.record.journal = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S}
+            ctx.record.journal = {"file": JOURNAL_FILE, "interval_s": JOURNAL_INTERVAL_S,
+                                  "fsync_every_s": JOURNAL_FSYNC_EVERY_S}  # fmt: skip
         except RuntimeError as e:  # the run goes on; only its crash safety is lost, and the record says so
             ctx.record.journal = {"error": str(e)}
             plan.announce(f"journal: {e}; this run's signals reach the disk only at its end")
@@ -187,7 +189,9 @@ class JournalWriter(_Base):
     def finish(self, ctx: RunContext) -> list[str]:
         if self.journal is None:
             return []
-        self.journal.stop(ctx.result.rows if ctx.result else 0)
+        held = self.journal.stop(ctx.result.rows if ctx.result else 0)
+        if isinstance(ctx.record.journal, dict):  # the bound it held, beside the one it promises (interval_s)
+            ctx.record.journal.update(held)
         path = ctx.out_dir / JOURNAL_FILE
         if (ctx.out_dir / records.SIGNALS_FILE).exists():
             path.unlink(missing_ok=True)
