@@ -48,6 +48,9 @@ from rig.run.supervisor import run
 
 _ch = itertools.count()
 SHORT_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
+#: a real plant on a machine that is not fit for one (SCHED_FIFO refused, a kernel that is not preemptible: most CI
+#: machines and VMs) is refused without it; that refusal is test_platform.py's subject
+UNFIT = ["--allow-unfit-platform"]
 
 
 def _channel(stem: str) -> str:
@@ -128,7 +131,7 @@ def test_a_real_plant_without_realtime_is_refused_before_the_bus_opens_naming_re
     assert not (tmp_path / "r").exists()
     # with --realtime, but no terminal to ask on and no --yes: refused naming --yes, still before anything opens
     r = rig("run", REPO / "profiles/paper/sine_025hz.yaml", "-i", "socketcan", "-c", "can0", "--realtime", "--out",
-            tmp_path / "r", stdin=subprocess.DEVNULL)  # fmt: skip
+            tmp_path / "r", *UNFIT, stdin=subprocess.DEVNULL)  # fmt: skip
     assert r.returncode == 2 and "give --yes to arm it (nothing was opened)" in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "r").exists()
 
@@ -137,8 +140,9 @@ def test_what_counts_as_a_real_plant(tmp_path):
     prof = make_profile(SHORT_PROFILE)
 
     def bench(realtime=False, st=None, **opts):
+        # the machine's fitness for a real plant is test_platform.py's subject, not what counts as one
         return plan_run(RunRequest(prof, backend="can", backend_options=opts, station=st, realtime=realtime,
-                                   out_dir=tmp_path / "never")).bench  # fmt: skip
+                                   out_dir=tmp_path / "never", allow_unfit_platform=True)).bench  # fmt: skip
 
     assert not bench(interface="virtual", channel="x", emulator=True).real_plant  # every node in this process
     # any other interface may carry a real DAQ, the in-process emulator or not
@@ -226,7 +230,7 @@ def _pty_run(args: list, answer: str, timeout_s: float = 240.0) -> tuple[int, st
 def test_arming_asks_on_a_terminal_and_shows_what_will_move(tmp_path, short_file):
     st, ch = real_station(tmp_path)
     status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--rerun", "off",
-                            "--out", tmp_path / "yes"], "yes")  # fmt: skip
+                            *UNFIT, "--out", tmp_path / "yes"], "yes")  # fmt: skip
     _passed_or_stalled(status, tmp_path / "yes", out)  # armed and run; a loaded machine may stall it (stale data)
     for words in (
         "rig run will drive a real cylinder: station real declares simulated_plant: false",
@@ -238,8 +242,8 @@ def test_arming_asks_on_a_terminal_and_shows_what_will_move(tmp_path, short_file
     ):
         assert words in out, out  # fmt: skip
     assert "armed" in [ev["state"] for ev in records.read_record(tmp_path / "yes")["events"]]
-    status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, "--out", tmp_path / "no"],
-                           "no")  # fmt: skip
+    status, out = _pty_run(["run", short_file, "--station", st, "--realtime", *SHORT_SETS, *UNFIT, "--out",
+                            tmp_path / "no"], "no")  # fmt: skip
     # declining is the operator stopping the command, as Ctrl-C is (issue 19's exit-status table: 130)
     assert status == 130 and "rig run: not armed (answered 'no'); nothing moved" in out, out
     assert not (tmp_path / "no").exists()

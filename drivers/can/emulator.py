@@ -207,10 +207,12 @@ class DaqEmulator:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
             except (AttributeError, OSError):
                 pass
-            try:  # and never on the CPU the rig's loop pins itself to (the last one), as a separate DAQ would be
+            try:  # and never on the CPU the rig's loop pins itself to (RIG_LOOP_CPU, else the last), as a DAQ would be
                 cpus = os.sched_getaffinity(0)
-                if len(cpus) > 1:
-                    os.sched_setaffinity(0, cpus - {max(cpus)})
+                named = os.environ.get("RIG_LOOP_CPU", "")
+                loop = int(named) if named.isdigit() else max(cpus)
+                if cpus - {loop}:
+                    os.sched_setaffinity(0, cpus - {loop})
             except (AttributeError, OSError):
                 pass
         sync_id = self.codec.sync.frame_id

@@ -181,6 +181,12 @@ def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: b
         "simulated_plant: true); without it the sim backend runs in lockstep, as fast as the machine goes",
     )
     p.add_argument(
+        "--allow-unfit-platform",
+        action="store_true",
+        help="run a real plant even where SCHED_FIFO is refused or the kernel is not preemptible (refused without "
+        "it, exit 2; rig doctor checks the machine)",
+    )
+    p.add_argument(
         "--yes",
         action="store_true",
         help="arm a real cylinder without asking (needed where there is no terminal to ask on; on a simulated "
@@ -224,6 +230,7 @@ def run_options(a: argparse.Namespace) -> dict:
         "station": station_arg(a),
         "realtime": bool(getattr(a, "realtime", False)),
         "readout": "off" if getattr(a, "quiet", False) else "auto",
+        "allow_unfit_platform": bool(getattr(a, "allow_unfit_platform", False)),
     }
 
 

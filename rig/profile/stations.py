@@ -12,6 +12,7 @@ keys a profile's ``backend:`` section takes (interface, channel, bitrate, emulat
 * ``realtime``: ``required`` (a run without ``--realtime`` is refused) or ``optional``; a real plant always requires
   it.
 * ``start``: the declared start of every run whose plant outlives the run (:class:`StartSpec`).
+* ``scheduling``: the loop thread's CPU, real-time priority and policy (:class:`SchedulingSpec`).
 * ``zero``: the sensor offsets ``rig daq zero`` measured (:class:`ZeroSpec`), subtracted from every reading.
 
 ``rig validate`` checks one like a profile: the backend options by the backend they name (``can`` unless said
@@ -75,6 +76,16 @@ class ZeroSpec(StrictModel):
     note: str = ""
 
 
+class SchedulingSpec(StrictModel):
+    """How the loop thread of a real-time run on this bench is scheduled: its CPU (default: chosen away from IRQs
+    and other real-time tasks, an isolated one first), its real-time priority (default: an outside chrt's, else 50;
+    99 is left to the kernel's migration and watchdog threads) and policy (fifo or rr)."""
+
+    cpu: Optional[int] = Field(None, ge=0, le=4095, description="the loop's CPU")
+    priority: Optional[int] = Field(None, ge=1, le=98, description="the loop's real-time priority")
+    policy: Optional[Literal["fifo", "rr"]] = None
+
+
 class StationSpec(StrictModel):
     """A station file's top level; the backend options are checked by the backend they name, the plant overlay
     field by field (:func:`check_station`)."""
@@ -88,6 +99,7 @@ class StationSpec(StrictModel):
     realtime: Optional[Literal["required", "optional"]] = None
     start: StartSpec = Field(default_factory=StartSpec)
     zero: Optional[ZeroSpec] = None
+    scheduling: Optional[SchedulingSpec] = None
 
 
 @dataclass(frozen=True)
@@ -101,6 +113,7 @@ class Station:
     realtime: str | None
     start: StartSpec
     zero: ZeroSpec | None
+    scheduling: SchedulingSpec | None = None
 
     def describe(self) -> dict[str, Any]:
         """The station as a run's record names it."""
@@ -111,6 +124,7 @@ class Station:
             "realtime": self.realtime,
             "start": self.start.model_dump(),
             "zero": None if self.zero is None else self.zero.model_dump(),
+            **({} if self.scheduling is None else {"scheduling": self.scheduling.model_dump()}),
         }
 
 
@@ -154,6 +168,7 @@ def station_of(path: Path) -> Station:
         realtime=spec.realtime,
         start=spec.start,
         zero=spec.zero,
+        scheduling=spec.scheduling,
     )
 
 

@@ -103,6 +103,16 @@ class Buffers:
         assert self.shm is not None, "buffers allocated with shared=False"
         return self.shm.name
 
+    def prefault(self, page_bytes: int = 4096) -> None:
+        """Touch (write) one byte of every page of the loop's rows before the loop: locked on fault
+        (mlockall MCL_ONFAULT), they then take no page fault inside a tick. Each byte is written back unchanged
+        (rows are not written yet; the live counters, which the backend updates, are left alone)."""
+        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns"):
+            a = getattr(self, name)
+            if a is not None and a.size and a.flags.c_contiguous:
+                b = a.reshape(-1).view(np.uint8)[::page_bytes]
+                np.bitwise_or(b, 0, out=b)
+
     def finished_rows(self, start: int = 0) -> int:
         """Rows finished so far (for a reader in another process)."""
         w = self.work_ns[start:]

@@ -25,12 +25,25 @@ def die_with_parent() -> None:
 
 
 def keep_off_loop_cpu() -> None:
-    """Leave the CPU the real-time loop pins itself to (the last one), when there is another."""
+    """Leave the real-time loop's CPU and priority: SCHED_OTHER (a process started from the loop thread, or under
+    an outside ``chrt``, would be real-time), and every CPU this process may use but the loop's (``RIG_LOOP_CPU``,
+    set by the run; else the last one). Computed from the machine's CPUs, not this process's inherited affinity,
+    which is the loop's CPU alone when it was started from the pinned loop thread (or under ``taskset``)."""
+    from rig.core import host
+
+    with contextlib.suppress(AttributeError, OSError):
+        if os.sched_getscheduler(0) in (os.SCHED_FIFO, os.SCHED_RR):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     try:
         cpus = os.sched_getaffinity(0)
-        if len(cpus) > 1:
-            os.sched_setaffinity(0, cpus - {max(cpus)})
-    except (AttributeError, OSError):
+        named = os.environ.get("RIG_LOOP_CPU", "")
+        loop = int(named) if named.isdigit() else max(cpus)
+        for pool in (host.default_cpus(), host.allowed_cpus(), cpus):
+            if pool - {loop}:
+                if pool - {loop} != cpus:
+                    os.sched_setaffinity(0, pool - {loop})
+                return
+    except (AttributeError, OSError, ValueError):
         pass
 
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from rig.controllers import controller_class
 from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory
+from rig.core import host
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.core.provenance import git_state
@@ -32,6 +33,7 @@ from rig.profile.stations import Station
 from rig.record import files as records
 from rig.record.schema import Outcome, RunRecord, exit_status, signal_exit_status
 from rig.run.buffers import Buffers
+from rig.run.cpus import LoopSched
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
 from rig.run.station import StationPlan, resolve_station, station_options
@@ -83,6 +85,8 @@ class RunRequest:
     readout: str = "off"
     #: skip the station's declared start (``rig jog``: the jog is itself the move)
     skip_start: bool = False
+    #: run a real plant even where SCHED_FIFO is refused or the kernel is not preemptible (--allow-unfit-platform)
+    allow_unfit_platform: bool = False
 
 
 @dataclass(frozen=True)
@@ -110,6 +114,10 @@ class RunPlan:
     telemetry_debug: dict[str, Any]
     bench: StationPlan | None = None
     readout: str = "off"
+    #: the loop thread's CPU, priority and policy as the station names them (None: chosen at the start)
+    loop_sched: LoopSched | None = None
+    #: what this machine lacks for a real plant, said when the run starts (:func:`check_platform`)
+    platform_warnings: tuple[str, ...] = ()
 
     @property
     def spec(self):
@@ -361,6 +369,37 @@ def plan_station(req: RunRequest) -> StationPlan:
     return resolve_station(be_name, be_cls, opts, req.station, bool(req.realtime))
 
 
+#: the one flag that runs a real plant on a machine that cannot keep its timing
+UNFIT_FLAG = "--allow-unfit-platform"
+
+
+def check_platform(req: RunRequest, bench: StationPlan) -> tuple[LoopSched | None, tuple[str, ...]]:
+    """The station's scheduling of the loop thread, checked against this machine; on a real plant, this machine
+    checked too. Raises InputError (one line) for a station CPU this process may not use, and — on a real plant,
+    without ``allow_unfit_platform`` — where SCHED_FIFO is refused or the kernel is not preemptible, naming
+    --allow-unfit-platform; with it, or for the other findings (VM, no isolation, IRQs, ...), a warning, returned
+    with the scheduling (said when the run starts, not before a refusal that comes later: arming)."""
+    station = bench.station
+    sched = station.scheduling if station is not None else None
+    want = LoopSched(sched.cpu, sched.priority, sched.policy) if sched is not None else None
+    if want is not None and want.cpu is not None and want.cpu not in host.allowed_cpus():
+        raise InputError(
+            f"{station.path}: scheduling.cpu: expected one of the CPUs this process may use "  # type: ignore[union-attr]
+            f"({host.format_cpu_list(host.allowed_cpus())}), got {want.cpu}"
+        )
+    if not bench.real_plant:
+        return want, ()
+    facts = host.static_facts(want.cpu if want is not None else None)
+    refusals, warnings = host.assess(facts, (want.priority if want is not None else None) or 50)
+    if refusals and not req.allow_unfit_platform:
+        raise InputError(
+            f"{bench.where}: a real plant needs a real-time platform: {'; '.join(refusals)}; {UNFIT_FLAG} runs it "
+            "anyway (rig doctor checks this machine)"
+        )
+    lines = [f"platform: {line} ({UNFIT_FLAG})" for line in refusals] + [f"platform: {line}" for line in warnings]
+    return want, tuple(lines)
+
+
 def resolved_profile(plan: RunPlan) -> dict[str, Any]:
     """The profile as the run of ``plan`` uses it, every choice written into its own fields: the controller and all
     its parameters, the seed, the backend and its options (profile, station and command line merged), every plant
@@ -431,6 +470,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         bench = replace(bench, start=None)
     if req.readout not in ("off", "auto"):
         raise InputError(f"readout: expected off or auto, got {req.readout!r}")
+    loop_sched, platform_warnings = check_platform(req, bench) if req.realtime else (None, ())
     params = prof.params_for(ctl_name, ctl_cls)
     traj = trajectory(spec.reference, spec.duration_s)
     tmode = Mode.parse(req.rerun)
@@ -466,6 +506,8 @@ def plan_run(req: RunRequest) -> RunPlan:
         telemetry_debug=dict(req.telemetry_debug),
         bench=bench,
         readout=req.readout if req.realtime else "off",
+        loop_sched=loop_sched,
+        platform_warnings=platform_warnings,
     )
     check_resources(plan)
     return plan

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import resource
+import threading
 import time
 from dataclasses import replace
 
 from rig.controllers.base import Controller, LearningController
+from rig.core import host
 from rig.core.errors import BackendError, SafetyTrip
 from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
+from rig.run.cpus import LoopSched, ProcessSetup, helpers_sched, prepare_process, restore_process
 from rig.run.interrupts import held
 from rig.run.loop import LoopResult, run_loop
 from rig.run.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
@@ -31,9 +35,19 @@ class Session:
         self.backend: Backend | None = None
         self.controller: Controller | None = None
         self._rt: RealtimeSettings | None = None
+        self._proc: ProcessSetup | None = None
 
     def __enter__(self) -> Session:
         ctx, plan = self.ctx, self.plan
+        if plan.realtime and threading.current_thread() is threading.main_thread():
+            # before any helper, thread or shared memory (its resource tracker) starts: what starts later inherits
+            # this process's policy and CPUs, which must not be the loop's (an outside chrt/taskset included)
+            self._proc = prepare_process(plan.loop_sched or LoopSched())
+            for line in plan.platform_warnings:
+                plan.announce(line)
+            for note in self._proc.notes:
+                plan.announce(f"realtime: {note}")
+            ctx.record.add_sections({"platform": host.static_facts(self._proc.cpu)})
         plan.controller_cls.warm_up()  # compile or load the kernels now, not in the first tick
         plan.backend_cls.warm_up()
         backend = plan.backend_cls.create(plan.setup)
@@ -111,16 +125,36 @@ class Session:
         limits = interlocks_of(plan.spec.safety, stroke_m=plan.profile.plant.stroke_m)
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:
-            self._rt = rt = realtime_setup(announce=plan.announce)
+            proc = self._proc
+            caps = host.capabilities()
+            unlimited = host.limits()["memlock_bytes"]["soft"] is None
+            if proc is None:  # not the main thread (a tool's worker thread): the loop's own thread only
+                rt = realtime_setup(announce=plan.announce, may_lock=False)
+            else:
+                rt = realtime_setup(
+                    proc.priority, plan.announce, cpu=proc.cpu if proc.take_rt else None, policy=proc.policy,
+                    may_lock=caps["cap_ipc_lock"] or unlimited,
+                )  # fmt: skip
+            self._rt = rt
+            if rt.mlockall is not None:
+                ctx.buffers.prefault()
             ctx.record.realtime_settings = {
                 "sched_fifo": rt.sched_fifo,
+                "policy": rt.policy,
+                "priority": rt.priority,
                 "affinity_cpu": rt.affinity_cpu,
                 "timer_slack_ns": rt.timer_slack_ns,
-                "notes": rt.notes,
+                "mlockall": rt.mlockall,
+                "cpu_dma_latency_us": rt.cpu_dma_latency_us,
+                "notes": ([f"{n}" for n in proc.notes] if proc else []) + rt.notes,
+                **(proc.describe() if proc else {}),
+                # the evidence: no other thread or child runs at real-time priority or on the loop's CPU
+                "others": helpers_sched(exclude_tid=threading.get_native_id()),
             }
         ctx.event("running", "loop started", 0.0)
         w0 = time.perf_counter()
         c0 = time.process_time()
+        u0 = resource.getrusage(resource.RUSAGE_THREAD) if plan.realtime else None
         try:
             return run_loop(
                 backend,
@@ -136,12 +170,23 @@ class Session:
         finally:
             ctx.wall_s = time.perf_counter() - w0
             ctx.cpu_s = time.process_time() - c0
+            if u0 is not None and ctx.record.realtime_settings is not None:
+                u1 = resource.getrusage(resource.RUSAGE_THREAD)  # the loop thread's own, over the loop
+                ctx.record.realtime_settings["loop_thread"] = {
+                    "minor_page_faults": u1.ru_minflt - u0.ru_minflt,
+                    "major_page_faults": u1.ru_majflt - u0.ru_majflt,
+                    "involuntary_context_switches": u1.ru_nivcsw - u0.ru_nivcsw,
+                    "voluntary_context_switches": u1.ru_nvcsw - u0.ru_nvcsw,
+                }
             self._teardown_realtime()
 
     def _teardown_realtime(self) -> None:
         if self._rt is not None:
             realtime_teardown(self._rt)
             self._rt = None
+        if self._proc is not None:
+            restore_process(self._proc)
+            self._proc = None
 
     def __exit__(self, *exc: object) -> None:
         with held() as h:  # a second Ctrl-C must not cut the safe command short
