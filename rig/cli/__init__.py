@@ -34,8 +34,9 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("run", ("run", "replay")), ("suite", ("suite",)), ("study", ("study",)), ("campaign", ("campaign",)),
     ("tune", ("tune",)), ("identify", ("identify",)), ("show", ("show",)), ("plot", ("plot",)),
     ("compare", ("compare",)), ("export", ("export",)), ("report", ("report",)), ("catalog", ("validate", "list")),
-    ("check", ("check",)), ("recover", ("recover",)), ("view", ("view",)), ("emulator", ("daq-emulator",)),
-    ("daq", ("daq",)), ("jog", ("jog",)), ("bench", ("bench",)), ("completion", ("completion",)),
+    ("check", ("check",)), ("doctor", ("doctor",)), ("recover", ("recover",)), ("view", ("view",)),
+    ("emulator", ("daq-emulator",)), ("daq", ("daq",)), ("jog", ("jog",)), ("bench", ("bench",)),
+    ("completion", ("completion",)),
 )  # fmt: skip
 
 _MODULE_OF = {command: module for module, commands in COMMANDS for command in commands}

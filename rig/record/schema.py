@@ -216,6 +216,7 @@ _HEAD = (
     "journal",
     "telemetry_notes",
     "realtime_settings",
+    "platform",
     "recovered",
 )
 #: the sections the end of the run adds, after the backend's
@@ -246,6 +247,9 @@ class RunRecord(_Section):
     journal: JsonObject | None = None
     telemetry_notes: list[Any] | None = None
     realtime_settings: JsonObject | None = None
+    #: a real-time run's machine: kernel and preemption, hypervisor, isolation, the loop CPU's IRQs, limits
+    #: (rig.core.host.static_facts; the latency probe is rig doctor's, never a run's)
+    platform: JsonObject | None = None
     recovered: JsonObject | None = None
     safe_stop: JsonObject | None = None  # command_v, sent, after_tick, device_applies_v
     error: JsonObject | None = None  # type, message, traceback of an error that was not a trip or an abort
