@@ -28,7 +28,8 @@ def diagnose(cpu: int | None = None, priority: int | None = None, probe_s: float
     report: dict[str, Any] = {"facts": facts, "loop_cpu": cpu, "loop_cpu_why": why, "priority": prio,
                               "competitors": competitors, "refusals": refusals, "warnings": warnings}  # fmt: skip
     floor: dict[str, Any] | None = None
-    if probe_s > 0 and cpu is not None and not competitors:
+    # the probe at FIFO on a CPU where another real-time task spins would never run: only on a free one
+    if probe_s > 0 and cpu is not None and not any(cpu in c["cpus"] for c in competitors):
         before = host.cpu_times()
         try:
             floor = measure_floor(cpu, prio, probe_s, use_cyclictest)
