@@ -8,13 +8,14 @@ from pathlib import Path
 from rig.profile.load import load_profile
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, say
+from rig.tools.bench.common import BENCH_PROFILE, BENCH_RT_SETS, say
 
 
 def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
     """``seconds`` of --realtime over python-can's virtual bus with the DAQ emulator in this process."""
 
-    profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
+    sets = [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}", *BENCH_RT_SETS]
+    profile = load_profile(BENCH_PROFILE, sets)
     say(f"bench: {seconds:g} s real time over the virtual CAN bus, emulator in-process", quiet)
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         res = run(

@@ -18,7 +18,7 @@ from rig.profile.load import load_profile
 from rig.record.schema import FINISHED
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, say
+from rig.tools.bench.common import BENCH_PROFILE, BENCH_RT_SETS, say
 
 #: the readout modes compared, as RunRequest.readout takes them, and the names they are reported by
 MODES = {"off": "off", "on": "auto"}
@@ -30,7 +30,8 @@ def readout_overhead(seconds: float = 10.0, repeats: int = 3, quiet: bool = Fals
     of :data:`FIGURES` over the runs that finished (PASS or FAIL) and every such run's figures, the reasons of those
     that did not (``errors``: a machine that stalls the loop past its interlock ends a run ERROR, and its figures
     would describe the stall), and ``work_p99_ratio`` (on / off; None without runs of both)."""
-    profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
+    sets = [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}", *BENCH_RT_SETS]
+    profile = load_profile(BENCH_PROFILE, sets)
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in MODES}
     errors: dict[str, list[str]] = {name: [] for name in MODES}
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:

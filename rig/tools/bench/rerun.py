@@ -12,13 +12,14 @@ from rig.profile.catalog import shipped
 from rig.profile.load import load_profile
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
-from rig.tools.bench.common import BENCH_PROFILE, say
+from rig.tools.bench.common import BENCH_PROFILE, BENCH_RT_SETS, say
 
 
 def rerun_overhead(seconds: float = 20.0, quiet: bool = False) -> dict:
     """The same --realtime run with --rerun off and --rerun save, and the paper suite both ways (lockstep)."""
 
-    profile = load_profile(BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}"])
+    sets = [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}", *BENCH_RT_SETS]
+    profile = load_profile(BENCH_PROFILE, sets)
     out: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         for mode in ("off", "save"):
