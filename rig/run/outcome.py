@@ -148,7 +148,9 @@ def _tail_counts(late_ns: np.ndarray, work_ns: np.ndarray, result: LoopResult | 
     """The tail of a real-time run's timing, which no percentile shows: how many ticks started later than 50 µs,
     200 µs and one period, and when each tick's command was out and its row written (late + work, µs)."""
     late = _lateness_with_rowless(late_ns, result)
-    out = {f"late_over_{t:.0f}us": int(np.count_nonzero(late > t * 1e3)) for t in LATE_COUNT_US}
+    out: dict[str, float | int | None] = {
+        f"late_over_{t:.0f}us": int(np.count_nonzero(late > t * 1e3)) for t in LATE_COUNT_US
+    }
     out["late_over_period"] = int(np.count_nonzero(late > period_s * 1e9))
     done_ns = late_ns + work_ns
     out["late_plus_work_p999_us"] = percentile_us(done_ns, 99.9)
