@@ -22,8 +22,10 @@ PY = sys.executable
 SUITE = REPO / "profiles" / "paper" / "suite.yaml"
 SINE = REPO / "profiles" / "paper" / "sine_025hz.yaml"
 # margins for real-time runs whose subject is a fault, not the loop's timing: a loaded machine stalls a process for
-# hundreds of ms at a time (tests/helpers.py's RT_MARGINS says more)
-RT_MARGINS = ["safety.max_late_s=5", "safety.max_missed_ticks=1000000"]
+# hundreds of ms at a time, and the timing budget's strict defaults (one period late, no missed tick) would end such
+# a run ERROR "timing over budget" before it shows the fault (tests/helpers.py's RT_MARGINS says more)
+RT_MARGINS = ["safety.max_late_s=5", "safety.max_missed_ticks=1000000", "timing_budget.late_max_us=5000000",
+              "timing_budget.missed_ticks=1000000"]  # fmt: skip
 RT_SETS = ["--set", "metrics.window_s=1", *(w for s in RT_MARGINS for w in ("--set", s))]
 Check = tuple[str, bool, str]
 
@@ -126,7 +128,98 @@ def full_disk(tmp: Path) -> list[Check]:
         and rec.get("recovered", {}).get("journal_rows") == res.record["loop"]["ticks"]
         and (d / records.SIGNALS_FILE).is_file()
     )
-    return [("3  disk full for signals.parquet: rig recover gets the rows back, ERROR kept", ok, r.stdout.strip())]
+    return [("3  disk full for signals.parquet: rig recover gets the rows back, ERROR kept", ok, r.stdout.strip()),
+            *full_filesystem(tmp)]  # fmt: skip
+
+
+#: run inside a user and mount namespace of its own (``python -c FULL_FS MNT``): a 16 MB tmpfs on MNT (room for
+#: two 10 s runs, which the rig checks before it starts one), a real-time
+#: run on it killed with kill -9 once its journal holds rows, the tmpfs filled to its last block, then ``rig
+#: recover``; then the same with the journal a refused first write leaves (empty); freed, ``rig recover`` again.
+#: Prints one JSON object of what each step saw (the namespace, and the tmpfs with it, ends with the process).
+FULL_FS = """
+import json, subprocess, sys, time
+from pathlib import Path
+from rig.run.journal import JOURNAL_FILE, read_journal
+mnt, rt_sets = Path(sys.argv[1]), json.loads(sys.argv[2])
+subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(mnt)], check=True)
+rig = [sys.executable, "-m", "rig"]
+def killed(d):
+    p = subprocess.Popen([*rig, "run", sys.argv[3], "--set", "duration_s=10", *rt_sets, "--realtime", "--rerun",
+                          "off", "--out", str(d)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and p.poll() is None:
+        j = d / JOURNAL_FILE
+        if j.exists() and j.stat().st_size and len(read_journal(j)[0].get("tick", ())) >= 1000:
+            break
+        time.sleep(0.05)
+    p.kill()
+    p.wait(30)
+    return len(read_journal(d / JOURNAL_FILE)[0].get("tick", ())) if (d / JOURNAL_FILE).exists() else 0
+def recover(d):
+    r = subprocess.run([*rig, "recover", str(d)], capture_output=True, text=True, timeout=300)
+    rec = json.loads((d / "record.json").read_text()) if (d / "record.json").exists() else {}
+    return {"status": r.returncode, "stderr": r.stderr, "stdout": r.stdout, "outcome": rec.get("outcome"),
+            "reason": rec.get("outcome_reason", ""), "files": sorted(x.name for x in d.iterdir()) if d.is_dir() else []}
+seen = {"rows": killed(mnt / "r"), "rows_empty": killed(mnt / "e")}
+if (mnt / "e").is_dir():
+    (mnt / "e" / JOURNAL_FILE).write_bytes(b"")  # as a disk that refused the journal's first write leaves it
+with open(mnt / "filler", "wb", buffering=0) as f:  # every block the filesystem has left
+    try:
+        while True:
+            f.write(b"\\0" * 4096)
+    except OSError:
+        pass
+seen["full"] = recover(mnt / "r")
+seen["empty"] = recover(mnt / "e")
+(mnt / "filler").unlink()
+seen["freed"] = recover(mnt / "r")
+print(json.dumps(seen))
+"""
+
+
+def full_filesystem(tmp: Path) -> list[Check]:
+    """Issue 28, 7: a real-time run killed with kill -9, then ``rig recover`` on a filesystem full to its last block
+    (a tmpfs in a user and mount namespace: no root needed, nothing mounted outside): exit 3 and one line naming
+    the file it could not write, the record completed ABORTED (not left RUNNING), no internal error; a journal the
+    full disk left empty is removed and the reason does not call a real-time run a lockstep one; once freed,
+    ``rig recover`` gets every row back."""
+    name = "3  kill -9 of a real-time run, rig recover on a real full filesystem: exit 3, one line, ABORTED"
+    mnt = tmp / "fullfs"
+    mnt.mkdir(exist_ok=True)
+    cmd = ["unshare", "--map-root-user", "--mount", PY, "-c", FULL_FS, mnt, json.dumps(RT_SETS), SINE]
+    try:
+        r = subprocess.run(list(map(str, cmd)), cwd=REPO, capture_output=True, text=True, timeout=600)
+    except FileNotFoundError:
+        return [(name, True, "SKIPPED: no unshare here, cannot mount a small tmpfs to fill")]
+    if r.returncode and ("unshare:" in r.stderr or "'mount'" in r.stderr) and not r.stdout.strip():
+        return [(name, True, f"SKIPPED: no user and mount namespaces here ({r.stderr.strip()[-200:]})")]
+    try:
+        seen = json.loads(r.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return [(name, False, f"exit {r.returncode}: {r.stderr.strip()[-300:]}")]
+    full, empty, freed = seen["full"], seen["empty"], seen["freed"]
+    d = mnt / "r"
+    problems = []
+    if seen["rows"] < 1000:
+        problems.append(f"the run journalled {seen['rows']} rows before the kill, not 1000")
+    if not (_one_line(subprocess.CompletedProcess([], full["status"], "", full["stderr"]), 3)
+            and f"{d / 'signals.parquet'}: cannot write it (No space left on device)" in full["stderr"]):  # fmt: skip
+        problems.append(f"full: exit {full['status']}, {full['stderr'].strip()[-300:]!r}")
+    if full["outcome"] != "ABORTED" or full["files"] != ["record.json", "signals.journal.arrows"]:
+        problems.append(f"full: outcome {full['outcome']}, files {full['files']}")
+    if empty["status"] != 0 or empty["outcome"] != "ABORTED" or empty["files"] != ["record.json"]:
+        problems.append(f"empty journal: exit {empty['status']}, outcome {empty['outcome']}, files {empty['files']}, "
+                        f"{empty['stderr'].strip()[-200:]!r}")  # fmt: skip
+    if "lockstep" in empty["reason"] or "lockstep" in full["reason"]:
+        problems.append(f"a real-time run's reason says lockstep: {empty['reason'] or full['reason']!r}")
+    if freed["status"] != 0 or "signals.parquet" not in freed["files"] or "signals.journal.arrows" in freed["files"]:
+        problems.append(f"freed: exit {freed['status']}, files {freed['files']}, {freed['stderr'].strip()[-200:]!r}")
+    elif f"{seen['rows']} rows recovered" not in freed["reason"]:
+        problems.append(f"freed: {freed['reason']!r}")
+    if not all(_no_traceback(x["stderr"]) for x in (full, empty, freed)):
+        problems.append("a traceback or internal error: " + " | ".join(x["stderr"][-200:] for x in (full, empty)))
+    return [(name, not problems, "; ".join(problems) or f"{seen['rows']} rows; {full['stderr'].strip()}")]
 
 
 def bad_addresses(tmp: Path) -> list[Check]:
