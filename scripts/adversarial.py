@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""The adversarial checks of issues 12 and 19, re-run on demand: fuzzed input, kill -9, signals to suites,
-listeners, the faults of issue 19, load.
+"""The adversarial checks of issues 12, 19 and 28, re-run on demand: fuzzed input, kill -9, signals to suites,
+listeners, the faults of issue 19, the list of issue 28, load.
 
     .venv/bin/python scripts/adversarial.py [--seed N] [--profiles 1000] [--sets 200] [--cli 100] [--kills 20]
-                                            [--trials 3] [--make-test 3] [--only fuzz,kill,suite,listen,faults,load]
+                                            [--trials 3] [--make-test 3]
+                                            [--only fuzz,kill,suite,listen,faults,round3,load]
 
 Prints one line per check and a summary; exit 0 when every check holds. Everything runs on this machine: runs go to
 a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops are ended on the way out.
@@ -19,6 +20,12 @@ a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops
   and ``--trials`` signal trials each: Ctrl-C to the process group of a starting ``--realtime --rerun save`` run,
   two SIGTERMs to a starting ``suite --jobs 2``, Ctrl-C to a suite at a random moment, SIGTERM then kill -9 to
   a starting campaign;
+* round3: issue 28's list (``scripts/adversarial_round3.py``), each reproduction as a check: ``--trials`` SIGINT or
+  SIGTERM trials each to ``suite --jobs 2`` and SIGINT to ``campaign --workers 2`` at seeded moments, half beside two
+  busy loops (``scripts/signal_harness.py``'s rules); a run on the emulator replayed 5× idle and loaded; ``--junit``
+  and ``rig daq zero`` on a read-only file system; ``daq zero`` through a symlink; ``rig recover`` on a full
+  filesystem; ``rig report`` of damaged signals; the pytest plugin's bad ``--rig-out``; bad ``jog``, ``suite`` and
+  ``list`` input; and how long bad input takes from its error line to its exit;
 * load: ``make test`` N times in a row with two busy loops on both cores.
 
 ``make test-slow`` runs a bounded set (``tests/test_adversarial.py``, marked slow).
@@ -42,6 +49,7 @@ from pathlib import Path
 
 import yaml
 from adversarial_faults import RT_SETS, faults  # scripts/, this script's directory, is on sys.path
+from adversarial_round3 import round_three
 
 from rig.cli import main as rig_main
 from rig.run.journal import JOURNAL_FILE, read_journal
@@ -439,9 +447,9 @@ def main() -> int:
     ap.add_argument("--sets", type=int, default=200)
     ap.add_argument("--cli", type=int, default=100)
     ap.add_argument("--kills", type=int, default=20)
-    ap.add_argument("--trials", type=int, default=3, help="signal trials of each kind in the faults checks")
+    ap.add_argument("--trials", type=int, default=3, help="signal trials of each kind in the faults and round3 checks")
     ap.add_argument("--make-test", type=int, default=3, metavar="N")
-    ap.add_argument("--only", default="fuzz,kill,suite,listen,faults,load")
+    ap.add_argument("--only", default="fuzz,kill,suite,listen,faults,round3,load")
     a = ap.parse_args()
     rng = random.Random(a.seed)
     only = set(a.only.split(","))
@@ -459,6 +467,8 @@ def main() -> int:
             results += listeners(tmp)
         if "faults" in only:
             results += faults(rng, a.trials, tmp / "faults")
+        if "round3" in only:
+            results += round_three(rng, a.trials, tmp / "round3")
         if "load" in only and a.make_test:
             results += load(a.make_test)
     for name, ok, detail in results:

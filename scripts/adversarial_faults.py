@@ -128,8 +128,7 @@ def full_disk(tmp: Path) -> list[Check]:
         and rec.get("recovered", {}).get("journal_rows") == res.record["loop"]["ticks"]
         and (d / records.SIGNALS_FILE).is_file()
     )
-    return [("3  disk full for signals.parquet: rig recover gets the rows back, ERROR kept", ok, r.stdout.strip()),
-            *full_filesystem(tmp)]  # fmt: skip
+    return [("3  disk full for signals.parquet: rig recover gets the rows back, ERROR kept", ok, r.stdout.strip())]
 
 
 #: run inside a user and mount namespace of its own (``python -c FULL_FS MNT``): a 16 MB tmpfs on MNT (room for
@@ -179,11 +178,12 @@ print(json.dumps(seen))
 
 
 def full_filesystem(tmp: Path) -> list[Check]:
-    """Issue 28, 7: a real-time run killed with kill -9, then ``rig recover`` on a filesystem full to its last block
-    (a tmpfs in a user and mount namespace: no root needed, nothing mounted outside): exit 3 and one line naming
-    the file it could not write, the record completed ABORTED (not left RUNNING), no internal error; a journal the
-    full disk left empty is removed and the reason does not call a real-time run a lockstep one; once freed,
-    ``rig recover`` gets every row back."""
+    """Issue 28, 7 (``--only round3``, scripts/adversarial_round3.py, runs it; it is here beside :func:`full_disk`,
+    whose helpers it shares): a real-time run killed with kill -9, then ``rig recover`` on a filesystem full to its
+    last block (a tmpfs in a user and mount namespace: no root needed, nothing mounted outside): exit 3 and one
+    line naming the file it could not write, the record completed ABORTED (not left RUNNING), no internal error; a
+    journal the full disk left empty is removed and the reason does not call a real-time run a lockstep one; once
+    freed, ``rig recover`` gets every row back."""
     name = "3  kill -9 of a real-time run, rig recover on a real full filesystem: exit 3, one line, ABORTED"
     mnt = tmp / "fullfs"
     mnt.mkdir(exist_ok=True)

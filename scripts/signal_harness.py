@@ -16,7 +16,7 @@ holds when:
   the signal came first (a signal that reached the command is never lost), and the JUnit file beside it;
 * the caller's pipes close (no process of the batch holds them) and no process of the command's session is alive
   10 s after it exited;
-* stderr has no traceback and no "leaked semaphore" or "leaked shared_memory" warning.
+* stderr has no traceback, no "AssertionError" and no "leaked semaphore" or "leaked shared_memory" warning.
 
 Prints one line per failing trial and a summary per command; exit 0 when every trial holds. Everything runs on this
 machine (the campaign's and tune's Dask clusters bind to 127.0.0.1), in a temporary directory unless ``--keep``.
@@ -149,7 +149,11 @@ def trial(command: str, signum: int, delay_s: float, out: Path, timeout_s: float
     text = "".join(err)
     if "Traceback" in text:
         problems.append("a traceback on stderr: " + text[text.index("Traceback") :][-300:].replace("\n", " | "))
-    problems += [f"'{w}' on stderr" for w in ("leaked semaphore", "leaked shared_memory") if w in text]
+    # distributed's teardown of a cluster a signal met as it started printed "AssertionError: Status.init" without
+    # a traceback (issue 28 item 10)
+    problems += [
+        f"'{w}' on stderr" for w in ("leaked semaphore", "leaked shared_memory", "AssertionError") if w in text
+    ]
     seen = f"{command} {signal.Signals(signum).name} at {delay_s:.2f} s: exit {status} after {exited - t0:.1f} s"
     return not problems, seen + ("; " + "; ".join(problems) if problems else "")
 
