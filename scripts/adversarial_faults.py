@@ -184,7 +184,7 @@ def full_filesystem(tmp: Path) -> list[Check]:
     line naming the file it could not write, the record completed ABORTED (not left RUNNING), no internal error; a
     journal the full disk left empty is removed and the reason does not call a real-time run a lockstep one; once
     freed, ``rig recover`` gets every row back."""
-    name = "3  kill -9 of a real-time run, rig recover on a real full filesystem: exit 3, one line, ABORTED"
+    name = "7  kill -9 of a real-time run, rig recover on a real full filesystem: exit 3, one line, ABORTED"
     mnt = tmp / "fullfs"
     mnt.mkdir(exist_ok=True)
     cmd = ["unshare", "--map-root-user", "--mount", PY, "-c", FULL_FS, mnt, json.dumps(RT_SETS), SINE]
