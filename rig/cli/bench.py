@@ -16,7 +16,8 @@ from rig.tools.bench.main import main
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, campaign, pools, identify",
+        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, real time against the platform "
+        "probe, campaign, pools, identify",
         description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
         "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
         "medians and their ratio.",
@@ -58,6 +59,19 @@ def register(sub) -> None:
         metavar="S",
         help="also S seconds (default 10) of --realtime with the live readout off and on, --repeats pairs "
         "interleaved: the loop's work p50/p99 side by side",
+    )
+    p.add_argument(
+        "--realtime",
+        dest="realtime_s",
+        nargs="?",
+        type=float,
+        const=5.0,
+        default=None,
+        metavar="S",
+        help="only the real-time tail: --repeats rounds (default 3), interleaved, of S seconds (default 5) each of the "
+        "platform latency probe (rig doctor's, on the loop's CPU at its priority) and --realtime ARNNC runs on the sim "
+        "and the virtual-CAN paths; prints each one's lateness p99.9 and max, the ratios rig / probe, and the runs' "
+        "work per tick p99.9 and max",
     )
     p.add_argument(
         "--soak",
@@ -125,9 +139,12 @@ def _check_args(a: argparse.Namespace) -> None:
         ("--rerun", a.rerun_s, 86400.0),
         ("--readout", a.readout_s, 86400.0),
         ("--soak", a.soak_s, 86400.0),
+        ("--realtime", a.realtime_s, 3600.0),
     ):
         if value is not None and not (math.isfinite(value) and 0 < value <= most):
             raise InputError(f"{opt}: must be > 0 and at most {most:g} seconds, got {value}")
+    if a.realtime_s is not None and a.soak_s is not None:
+        raise InputError("--realtime: not with --soak (each is a real-time run on its own)")
     if a.robustness and not a.campaign:
         raise InputError("--robustness: only with --campaign")
     if a.identify_seeds < 0:
@@ -159,7 +176,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
         return 0
     if a.campaign or a.tuned:
         return _campaign_and_tuned(a)
-    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s, a.readout_s)
+    return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s, a.readout_s, a.realtime_s)
 
 
 def _campaign_and_tuned(a: argparse.Namespace) -> int:

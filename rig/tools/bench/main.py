@@ -8,6 +8,7 @@ from typing import Any
 from rig.tools.bench.can import can_realtime, format_can
 from rig.tools.bench.loop import bench, format_report
 from rig.tools.bench.readout import format_readout, readout_overhead
+from rig.tools.bench.realtime import format_realtime, realtime_bench
 from rig.tools.bench.rerun import format_rerun, rerun_overhead
 from rig.tools.bench.soak import format_soak, soak
 
@@ -20,10 +21,15 @@ def main(
     rerun_s: float | None = None,
     soak_s: float | None = None,
     readout_s: float | None = None,
+    realtime_s: float | None = None,
 ) -> int:
     if soak_s:  # a long real-time run on its own: the other sections would only disturb it
         r: dict[str, Any] = {"soak": soak(soak_s)}
         print(json.dumps(r, indent=2) if as_json else format_soak(r["soak"]))
+        return 0
+    if realtime_s:  # the tail against the machine's floor, on its own: the lockstep figures would only disturb it
+        r = {"realtime": realtime_bench(realtime_s, repeats=repeats)}
+        print(json.dumps(r, indent=2) if as_json else format_realtime(r["realtime"]))
         return 0
     r = bench(repeats=repeats, peer_s=peer_s, quiet=False)
     if can_s:
