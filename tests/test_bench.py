@@ -696,3 +696,21 @@ def test_rig_bench_campaign_stops_on_the_first_signal_and_reports_the_repeats_th
     bench_campaign._stop_if_interrupted({"interrupted": False})
     text = bench_campaign.format_campaign({"interrupted_by": "SIGINT", "repeats": 0, "repeats_planned": 3})
     assert text == "campaign bench: stopped by SIGINT before its first repeat ended: no figures"
+
+
+def test_rig_bench_realtime_runs_the_probe_and_both_loops_interleaved_and_prints_their_ratios(capfd):
+    from rig.tools.bench.realtime import LATE, RUN_PATHS, WORK, format_realtime, realtime_bench
+
+    r = realtime_bench(seconds=0.5, repeats=2, quiet=True)
+    assert r["sources"][0] == "probe" and set(RUN_PATHS) <= set(r["sources"])
+    for src in r["sources"]:  # every round of every source, a figure or why not
+        assert len(r["rounds"][src]) == 2
+        keys = (*LATE, *WORK) if src in RUN_PATHS else LATE
+        assert set(keys) <= set(r["medians"][src])
+    for path in RUN_PATHS:  # the probe ran where the loop did
+        for run_ in r["rounds"][path]:
+            assert "error" in run_ or run_["late_max_us"] is not None and run_["work_p999_us"] is not None
+        assert set(r["ratios"][path]["vs_probe"]) == set(LATE)
+    text = format_realtime(r)  # the figures are printed, never judged here
+    assert "rig loop, sim / probe: late p99.9" in text and "rig loop, virtual CAN" in text and "work p99.9" in text
+    assert rig("bench", "--realtime", "0").returncode == 2
