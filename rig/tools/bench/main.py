@@ -1,4 +1,5 @@
-"""``rig bench`` without a section flag: the loop figures, and the CAN, Rerun, readout or soak sections asked for."""
+"""``rig bench`` without a section flag: the loop figures, and the CAN, Rerun, readout, soak or real-time sections asked
+for."""
 
 from __future__ import annotations
 

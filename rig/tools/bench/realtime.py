@@ -112,11 +112,23 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return a / b if a is not None and b else None
 
 
+def _paired(runs: list[dict[str, Any]], probes: list[dict[str, Any]], key: str) -> float | None:
+    """The median over the rounds of the run's figure over the probe's of the same round (a round's sources run
+    back to back: the pair saw the same load, where the medians of each may come from different rounds)."""
+    vals = [
+        q
+        for a, b in zip(runs, probes, strict=True)
+        if "error" not in a and "error" not in b and (q := _ratio(a.get(key), b.get(key))) is not None
+    ]
+    return statistics.median(vals) if vals else None
+
+
 def realtime_bench(seconds: float = 5.0, repeats: int = 3, quiet: bool = False) -> dict[str, Any]:
     """``repeats`` rounds of the probe, the sim run and the CAN run, ``seconds`` each, interleaved: per source
     every round's figures (``rounds``), the medians of :data:`LATE` (and for the runs :data:`WORK`) over the
     rounds without an error (µs), and ``ratios``: each run path's median lateness p99.9 and max over the probe's
-    (``vs_probe``) and its max over cyclictest's (``vs_cyclictest``, when cyclictest is installed)."""
+    (``vs_probe``), the median of the same ratios taken round by round (``vs_probe_paired``) and its max over
+    cyclictest's (``vs_cyclictest``, when cyclictest is installed)."""
     sources = ["probe", *(["cyclictest"] if shutil.which("cyclictest") else []), *RUN_PATHS]
     profile = load_profile(
         BENCH_PROFILE, [f"duration_s={seconds:g}", f"metrics.window_s={min(12.0, seconds):g}", *MARGINS]
@@ -146,7 +158,10 @@ def realtime_bench(seconds: float = 5.0, repeats: int = 3, quiet: bool = False) 
                rounds.items()}  # fmt: skip
     ratios: dict[str, Any] = {}
     for path in RUN_PATHS:
-        ratios[path] = {"vs_probe": {k: _ratio(medians[path][k], medians["probe"][k]) for k in LATE}}
+        ratios[path] = {
+            "vs_probe": {k: _ratio(medians[path][k], medians["probe"][k]) for k in LATE},
+            "vs_probe_paired": {k: _paired(rounds[path], rounds["probe"], k) for k in LATE},
+        }
         if "cyclictest" in medians:
             ratios[path]["vs_cyclictest"] = {
                 "late_max_us": _ratio(medians[path]["late_max_us"], medians["cyclictest"]["late_max_us"])
@@ -203,7 +218,11 @@ def format_realtime(r: dict[str, Any]) -> str:
                 lines.append(f"  {'':<26} not counted: {x['error']}")
     for path, rr in r["ratios"].items():
         vp = rr["vs_probe"]
-        text = f"  {NAMES[path]} / probe: late p99.9 {_x(vp['late_p999_us'])}, max {_x(vp['late_max_us'])}"
+        pp = rr["vs_probe_paired"]
+        text = (
+            f"  {NAMES[path]} / probe: late p99.9 {_x(vp['late_p999_us'])}, max {_x(vp['late_max_us'])}"
+            f" (round by round, median: {_x(pp['late_p999_us'])}, {_x(pp['late_max_us'])})"
+        )
         if "vs_cyclictest" in rr:
             text += f"; max / cyclictest's {_x(rr['vs_cyclictest']['late_max_us'])}"
         lines.append(text + f" (goal ≤ {r['goal_ratio']:g}× the probe's)")
