@@ -647,3 +647,22 @@ def test_a_ctrl_c_while_the_cluster_starts_is_acted_on_with_the_cluster_up_and_c
     with pytest.raises(KeyboardInterrupt), interruptible(), cluster_module.open_client(workers=1):
         pytest.fail("the block ran although the Ctrl-C came first")
     assert len(started) == 1 and started[0].status.name == "closed"
+
+
+def test_what_an_interrupted_clusters_teardown_leaves_unretrieved_prints_nothing(capfd):
+    """A Ctrl-C to a campaign at 9.77 s printed asyncio's "Future exception was never retrieved" and a traceback of
+    distributed's CommClosedError after the command's last line (scripts/adversarial.py --only round3)."""
+    import asyncio
+
+    from rig.batch.campaign import cluster as cluster_module
+
+    levels = cluster_module.quiet_distributed()
+    loop = asyncio.new_event_loop()
+    try:
+        fut = loop.create_future()
+        fut.set_exception(ConnectionError("Stream is closed"))  # as the scheduler's broadcast leaves one
+        del fut
+        cluster_module.settle_teardown(levels)
+    finally:
+        loop.close()
+    assert "never retrieved" not in capfd.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import json
 import logging
 import os
@@ -67,7 +68,9 @@ def _address_in_file(path: Path, what: str) -> str:
     return address.strip()
 
 
-_NOISY = ("distributed", "tornado")
+#: asyncio too: a comm future that distributed's scheduler leaves unretrieved when an interrupt closes it is logged
+#: "Future exception was never retrieved" with its traceback (CommClosedError) when it is collected
+_NOISY = ("distributed", "tornado", "asyncio")
 
 
 def quiet_distributed() -> dict[str, int]:
@@ -77,6 +80,14 @@ def quiet_distributed() -> dict[str, int]:
     for name in _NOISY:
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     return levels
+
+
+def settle_teardown(levels: dict[str, int]) -> None:
+    """After an interrupted cluster's teardown: what it left unretrieved is collected while its loggers are still
+    quiet (collected later, at the interpreter's exit, it printed a traceback after the command's last line), then
+    the loggers are as they were."""
+    gc.collect()
+    restore_logging(levels)
 
 
 def restore_logging(levels: dict[str, int]) -> None:
@@ -174,7 +185,7 @@ def open_client(
                 with contextlib.suppress(Exception):
                     cluster.close(timeout=10)
         if levels:  # the teardown is over: the process logs as it did (a later campaign in it, a test)
-            restore_logging(levels)
+            settle_teardown(levels)
 
 
 def prepare_workers(
