@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import errno
 import json
+import os
 import resource
+import signal
 import socket
 import subprocess
 import sys
@@ -156,6 +158,32 @@ def test_a_suite_whose_run_ends_at_tick_0_still_writes_its_summaries_junit_and_t
     assert (out / "summary.md").is_file() and (tmp_path / "j.xml").is_file()
     assert {"table3.md", "fig_sine_025hz_error.png", "fig_sine_025hz_command.png"} <= set(summary["report"])
     assert "fig_step_error.png" not in summary["report"] and not summary.get("report_errors")
+
+
+def test_a_signal_while_the_suites_report_is_drawn_finishes_the_report_and_the_summary_says_so(tmp_path, monkeypatch):
+    """A SIGINT while the paper report's figures were drawn (after every run) raised half-way through a figure: the
+    suite exited 130 with a summary that said it was not interrupted and no table3.md (signal_harness.py, suite
+    SIGINT at 4.85 s under load). The report is finished, and the summary names the signal that stopped the suite
+    after its runs."""
+    from rig.analysis import plots
+    from rig.batch import suite as suites
+
+    real = plots.case_error_figure
+
+    def sigint_then_draw(*a, **kw):
+        os.kill(os.getpid(), signal.SIGINT)  # the Ctrl-C, while a figure is drawn
+        return real(*a, **kw)
+
+    monkeypatch.setattr(plots, "case_error_figure", sigint_then_draw)
+    sine = _case_file(tmp_path, "sine_025hz", {})
+    (tmp_path / "s.yaml").write_text(f"schema_version: 1\nname: s\ncontrollers: [arc]\nprofiles: [{sine.name}]\n")
+    summary = suites.run_suite(
+        suites.load_suite(tmp_path / "s.yaml"), ["arc"], tmp_path / "out", progress=False, rerun="off",
+    )  # fmt: skip
+    assert summary["interrupted_by"] == "SIGINT" and not summary["interrupted"]  # every run had ended
+    assert "table3.md" in summary["report"] and "fig_sine_025hz_error.png" in summary["report"]
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["interrupted_by"] == "SIGINT"
+    assert suites.suite_exit_status(summary) == 130
 
 
 def test_a_figure_that_fails_is_a_stage_error_and_the_summaries_are_written_first(tmp_path, monkeypatch):

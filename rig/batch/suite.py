@@ -165,8 +165,13 @@ def run_suite(
         _write_summaries(summary, out_dir, None)
     if summary["interrupted_by"] is not None and not interrupted:
         return summary  # stopped after its runs: no report
-    report, errors = write_paper_report(summary, out_dir)
-    if report or errors:
+    # a signal while the report is drawn is noted too: the report is finished, and the summary then says the suite
+    # was stopped after its runs (it raised half-way through a figure, the exit said 130 and the summary nothing)
+    with held() as during_report:
+        report, errors = write_paper_report(summary, out_dir)
+    if during_report and summary["interrupted_by"] is None:
+        summary["interrupted_by"] = first_signal_since(mark)
+    if report or errors or during_report:
         summary["report"] = [str(p.name) for p in report]
         if errors:
             summary["report_errors"] = errors
