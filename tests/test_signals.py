@@ -261,3 +261,23 @@ def test_the_workers_of_a_batch_that_died_end_and_release_its_pipes(tmp_path):
     assert p.returncode == -9 and len(workers) == 2, err
     for pid in workers:
         assert not Path(f"/proc/{pid}").exists() or Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+
+
+def test_a_signal_whose_exception_python_swallows_is_raised_as_the_interruptible_block_ends(capfd):
+    """A handler that raises inside a gc callback (distributed's scheduler installs some in the rig's process) has
+    its exception printed and dropped: a tune sent SIGTERM at 2.99 s ran all its trials and exited 0, with
+    distributed's gc timer asserting after it (scripts/signal_harness.py, seed 28)."""
+    import gc
+
+    def sigterm_in_a_gc_callback(phase, info):
+        if phase == "start":
+            gc.callbacks.remove(sigterm_in_a_gc_callback)
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(100):  # the handler runs here, inside the callback, and its exception is swallowed
+                pass
+
+    with pytest.raises(Aborted, match="SIGTERM"), interruptible():
+        gc.callbacks.append(sigterm_in_a_gc_callback)
+        gc.collect()
+        ran_on = True  # the block went on: Python had swallowed the exception
+    assert ran_on and "Exception ignored" not in capfd.readouterr().err

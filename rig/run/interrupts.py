@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from types import FrameType
@@ -48,6 +49,7 @@ def first_signal_since(mark: int) -> str | None:
 def forget_signals() -> None:
     """Start a command afresh (a process that runs several, such as the tests', in turn)."""
     _RECEIVED.clear()
+    _SWALLOWED.clear()
 
 
 def _main_thread() -> bool:
@@ -59,21 +61,59 @@ def _raise(signum: int, frame: FrameType | None) -> None:
     _raise_noted(signal.Signals(signum).name)
 
 
+#: the stop signals whose exception Python swallowed (raised inside a gc callback, a __del__, a weakref callback:
+#: "Exception ignored in ..."), by name, in order: :func:`interruptible` raises the first again as its block ends
+_SWALLOWED: list[str] = []
+
+
+def _unraisable(hook):
+    """An ``sys.unraisablehook`` that keeps a stop signal Python would swallow, and the noise it leaves behind."""
+
+    def keep(u) -> None:
+        if isinstance(u.exc_value, KeyboardInterrupt):
+            _SWALLOWED.append("SIGINT")
+        elif isinstance(u.exc_value, Aborted):
+            _SWALLOWED.append(u.exc_value.signal or "SIGTERM")
+        elif _SWALLOWED and isinstance(u.exc_value, AssertionError) and "distributed/gc.py" in _where(u):
+            pass  # distributed's gc timer, left half-started by the swallowed interrupt, asserts at the next collection
+        else:
+            hook(u)
+
+    return keep
+
+
+def _where(u) -> str:
+    tb, files = u.exc_traceback, []
+    while tb is not None:
+        files.append(tb.tb_frame.f_code.co_filename)
+        tb = tb.tb_next
+    return " ".join(files)
+
+
 @contextlib.contextmanager
 def interruptible() -> Iterator[None]:
     """Within the block Ctrl-C raises KeyboardInterrupt and SIGTERM :class:`~rig.core.errors.Aborted` (also when the
     block sits inside :func:`held`, which it then suspends). A signal the enclosing :func:`held` noted and no block
-    took over yet is raised at once, on entry: it cannot wait, unseen, until the block has ended."""
+    took over yet is raised at once, on entry: it cannot wait, unseen, until the block has ended. One whose
+    exception Python swallowed — the handler ran inside a gc callback (distributed's scheduler installs some) or a
+    ``__del__``, where an exception is only printed — is raised as the block ends: a tune sent SIGTERM at 3 s ran
+    all its trials and exited 0."""
     if not _main_thread():
         yield
         return
     pending = take_held()
     old = {s: signal.signal(s, _raise) for s in HANDLED}
+    old_hook = sys.unraisablehook
+    sys.unraisablehook = _unraisable(old_hook)
+    mark = len(_SWALLOWED)
     try:
         if pending:
             _raise_noted(pending[0])
         yield
+        if len(_SWALLOWED) > mark:
+            _raise_noted(_SWALLOWED[mark])
     finally:
+        sys.unraisablehook = old_hook
         for s, handler in old.items():
             signal.signal(s, handler)
 
