@@ -11,9 +11,11 @@ command's process (as ``kill`` or a CI runner's cancel does) after a delay drawn
 holds when:
 
 * the exit status is the signal's (130 for SIGINT, 143 for SIGTERM), or a normal status (0, 1) when the command had
-  finished before the signal came;
-* once the command wrote anything in its output directory, its summary is there, with ``interrupted`` true when
-  the signal came first (a signal that reached the command is never lost), and the JUnit file beside it;
+  written its summary for the last time before the signal came (its status was decided: a signal during the
+  interpreter's exit changes nothing, by design);
+* once the command wrote anything in its output directory, its summary is there, with ``interrupted`` true (or
+  ``interrupted_by``: stopped after its runs) when the signal came before that (a signal that reached the command
+  is never lost), and the JUnit file beside it;
 * the caller's pipes close (no process of the batch holds them) and no process of the command's session is alive
   10 s after it exited;
 * stderr has no traceback, no "AssertionError" and no "leaked semaphore" or "leaked shared_memory" warning.
@@ -99,9 +101,16 @@ def _after_exit(sid: int, exited: float, closed: list[threading.Event]) -> list[
     return problems
 
 
-def _outputs(out: Path, summary_name: str, junit: bool, finished_first: bool) -> list[str]:
-    """What is wrong with the output directory: a started batch has its summary (interrupted, if the signal came
-    first) and its JUnit file."""
+def _decided_before(out: Path, summary_name: str, sent_at: float | None) -> bool:
+    """Whether the batch had written its summary for the last time before the signal was sent (``sent_at``, wall
+    clock): its status was decided, and a signal during the interpreter's exit rightly changes nothing."""
+    summary = out / summary_name
+    return sent_at is None or (summary.exists() and summary.stat().st_mtime <= sent_at)
+
+
+def _outputs(out: Path, summary_name: str, junit: bool, decided: bool) -> list[str]:
+    """What is wrong with the output directory: a started batch has its summary (saying it was interrupted, or
+    stopped after its runs, when the signal came before it was decided) and its JUnit file."""
     if not (out.exists() and any(out.iterdir())):
         return []
     summary = out / summary_name
@@ -110,7 +119,7 @@ def _outputs(out: Path, summary_name: str, junit: bool, finished_first: bool) ->
     problems = []
     with contextlib.suppress(ValueError, OSError):
         s = json.loads(summary.read_text())
-        if not finished_first and not s.get("interrupted"):
+        if not decided and not (s.get("interrupted") or s.get("interrupted_by")):
             problems.append(f"{summary_name}: interrupted is {s.get('interrupted')!r} after the signal")
     if junit and not (out / "junit.xml").exists():
         problems.append("no JUnit file beside the summary")
@@ -129,11 +138,11 @@ def trial(command: str, signum: int, delay_s: float, out: Path, timeout_s: float
     closed = [threading.Event(), threading.Event()]
     for stream, sink, ev in ((p.stdout, outl, closed[0]), (p.stderr, err, closed[1])):
         threading.Thread(target=_drain, args=(stream, sink, ev), daemon=True).start()
-    finished_first = False
+    sent_at = None
     try:
         p.wait(delay_s)
-        finished_first = True
     except subprocess.TimeoutExpired:
+        sent_at = time.time()
         p.send_signal(signum)
     try:
         status = p.wait(timeout_s)
@@ -143,9 +152,10 @@ def trial(command: str, signum: int, delay_s: float, out: Path, timeout_s: float
     problems = [] if status is not None else [f"no exit within {timeout_s:.0f} s"]
     problems += _after_exit(p.pid, exited, closed)
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[signum]
-    if status is not None and status != expected and not (finished_first and status in (0, 1)):
+    decided = _decided_before(out, summary_name, sent_at)
+    if status is not None and status != expected and not (decided and status in (0, 1)):
         problems.append(f"exit {status}, expected {expected}")
-    problems += _outputs(out, summary_name, "--junit" in argv, finished_first)
+    problems += _outputs(out, summary_name, "--junit" in argv, decided)
     text = "".join(err)
     if "Traceback" in text:
         problems.append("a traceback on stderr: " + text[text.index("Traceback") :][-300:].replace("\n", " | "))
