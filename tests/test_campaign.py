@@ -666,3 +666,23 @@ def test_what_an_interrupted_clusters_teardown_leaves_unretrieved_prints_nothing
     finally:
         loop.close()
     assert "never retrieved" not in capfd.readouterr().err
+
+
+def test_a_signal_while_the_cluster_closes_is_acted_on_once_it_is_closed(monkeypatch):
+    """A SIGTERM while a finished campaign closed its cluster was held for the teardown and then dropped: the
+    campaign exited 1 with a summary that said it was not interrupted (signal_harness.py, seed 28, at 7.1-7.9 s)."""
+    from distributed import Client
+
+    from rig.batch.campaign import cluster as cluster_module
+    from rig.core.errors import Aborted
+    from rig.run.interrupts import interruptible
+
+    real_close = Client.close
+
+    def close_with_sigterm(self, *a, **kw):
+        os.kill(os.getpid(), signal.SIGTERM)  # the signal, while the client closes
+        return real_close(self, *a, **kw)
+
+    monkeypatch.setattr(Client, "close", close_with_sigterm)
+    with pytest.raises(Aborted, match="SIGTERM"), interruptible(), cluster_module.open_client(workers=1):
+        pass

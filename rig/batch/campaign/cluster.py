@@ -178,7 +178,7 @@ def open_client(
         levels = quiet_distributed()
         raise
     finally:
-        with held():  # a second Ctrl-C must not cut the teardown short (workers left, the same traceback)
+        with held() as closing:  # a Ctrl-C must not cut the teardown short (workers left, the same traceback)
             with contextlib.suppress(Exception):
                 client.close(timeout=10)
             if cluster is not None:
@@ -186,6 +186,9 @@ def open_client(
                     cluster.close(timeout=10)
         if levels:  # the teardown is over: the process logs as it did (a later campaign in it, a test)
             settle_teardown(levels)
+        # acted on once the cluster is closed: a SIGTERM while a finished campaign closed it was noted and dropped,
+        # and the campaign exited 1 with a summary that said it was not interrupted (signal_harness, seed 28)
+        closing.raise_first()
 
 
 def prepare_workers(
