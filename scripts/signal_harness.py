@@ -12,7 +12,8 @@ holds when:
 
 * the exit status is the signal's (130 for SIGINT, 143 for SIGTERM), or a normal status (0, 1) when the command had
   written its summary for the last time before the signal came (its status was decided: a signal during the
-  interpreter's exit changes nothing, by design);
+  interpreter's exit changes nothing, by design), or the signal itself (-n) when it came within the interpreter's
+  own start-up, before any of the rig's code ran and with nothing written;
 * once the command wrote anything in its output directory, its summary is there, with ``interrupted`` true (or
   ``interrupted_by``: stopped after its runs) when the signal came before that (a signal that reached the command
   is never lost), and the JUnit file beside it;
@@ -153,7 +154,10 @@ def trial(command: str, signum: int, delay_s: float, out: Path, timeout_s: float
     problems += _after_exit(p.pid, exited, closed)
     expected = {signal.SIGINT: 130, signal.SIGTERM: 143}[signum]
     decided = _decided_before(out, summary_name, sent_at)
-    if status is not None and status != expected and not (decided and status in (0, 1)):
+    # a signal within the interpreter's own start-up, before any of the rig's code ran, ends it by the signal (the
+    # shell reports 128 + n): right, as long as nothing was started or written
+    unborn = status == -signum and not out.exists()
+    if status is not None and status != expected and not (decided and status in (0, 1)) and not unborn:
         problems.append(f"exit {status}, expected {expected}")
     problems += _outputs(out, summary_name, "--junit" in argv, decided)
     text = "".join(err)
