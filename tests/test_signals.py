@@ -313,3 +313,24 @@ def test_a_stop_signal_while_the_command_imports_ends_it_at_once_with_its_status
     for name, status in (("SIGINT", 130), ("SIGTERM", 143)):
         r = subprocess.run([sys.executable, "-c", code, name], capture_output=True, text=True, timeout=300)
         assert r.returncode == status and "Traceback" not in r.stderr and r.stdout == "", (name, r)
+
+
+def test_a_batch_block_raises_a_stop_signal_that_code_inside_it_caught_as_it_ends():
+    """An Aborted is an Exception: a library's ``except Exception`` inside a tune took one, and the tune sent
+    SIGTERM at 7.67 s under load ran to its end and exited 0 (signal_harness.py, seed 28). A batch's block raises it
+    as it ends; a run's own block (which catches the signal itself and ends ABORTED) does not."""
+    for stop_at_end in (True, False):
+        ran_on = False
+        try:
+            with interruptible(stop_at_end=stop_at_end):
+                try:
+                    os.kill(os.getpid(), signal.SIGTERM)
+                    for _ in range(1000):
+                        pass
+                except Exception:  # noqa: BLE001 - the library's catch-all
+                    pass
+                ran_on = True
+        except Aborted:
+            assert stop_at_end and ran_on
+        else:
+            assert not stop_at_end and ran_on

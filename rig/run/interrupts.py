@@ -91,13 +91,18 @@ def _where(u) -> str:
 
 
 @contextlib.contextmanager
-def interruptible() -> Iterator[None]:
+def interruptible(stop_at_end: bool = False) -> Iterator[None]:
     """Within the block Ctrl-C raises KeyboardInterrupt and SIGTERM :class:`~rig.core.errors.Aborted` (also when the
     block sits inside :func:`held`, which it then suspends). A signal the enclosing :func:`held` noted and no block
     took over yet is raised at once, on entry: it cannot wait, unseen, until the block has ended. One whose
     exception Python swallowed — the handler ran inside a gc callback (distributed's scheduler installs some) or a
     ``__del__``, where an exception is only printed — is raised as the block ends: a tune sent SIGTERM at 3 s ran
-    all its trials and exited 0."""
+    all its trials and exited 0.
+
+    ``stop_at_end`` (a batch, for which any stop signal means stop): a signal that came during the block is raised
+    as it ends even when code inside caught its exception — an Aborted is an Exception, and a library's ``except
+    Exception`` took one: a tune sent SIGTERM at 7.67 s under load ran to its end and exited 0. Not for a run's
+    loop, which catches the signal itself and ends ABORTED."""
     if not _main_thread():
         yield
         return
@@ -105,13 +110,15 @@ def interruptible() -> Iterator[None]:
     old = {s: signal.signal(s, _raise) for s in HANDLED}
     old_hook = sys.unraisablehook
     sys.unraisablehook = _unraisable(old_hook)
-    mark = len(_SWALLOWED)
+    mark, received = len(_SWALLOWED), len(_RECEIVED)
     try:
         if pending:
             _raise_noted(pending[0])
         yield
         if len(_SWALLOWED) > mark:
             _raise_noted(_SWALLOWED[mark])
+        if stop_at_end and len(_RECEIVED) > received:
+            _raise_noted(_RECEIVED[received])
     finally:
         sys.unraisablehook = old_hook
         for s, handler in old.items():

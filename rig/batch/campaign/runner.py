@@ -195,7 +195,7 @@ def _run_on_cluster(
     log = RowLog(out_dir / ROWS_LOG)
     mark = signals_seen()
     try:
-        with interruptible(), open_client(**cluster) as (client, info):
+        with interruptible(stop_at_end=True), open_client(**cluster) as (client, info):
             done.cluster = info
             where = "LocalCluster" if info.kind == "local" else "scheduler"
             announce(f"Dask {where} {info.address}, {info.workers} workers; dashboard {info.dashboard}")

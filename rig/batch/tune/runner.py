@@ -105,7 +105,7 @@ def run_tune(
     log = RowLog(out_dir / RUNS_LOG)
     mark = signals_seen()
     try:
-        with interruptible():
+        with interruptible(stop_at_end=True):
             if serial:
                 interrupted = _studies_here(tune, n_trials, shared or storage_url, local_storage, log, progress,
                                             announce, results, out_dir, run_options)  # fmt: skip
