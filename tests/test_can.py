@@ -287,32 +287,22 @@ def test_socketcan_names_the_can_backend_in_a_profile_a_station_file_and_rig_lis
 # -- replay -----------------------------------------------------------------------------------------------------------
 
 
+def _replay(prof, log, out_dir, **options):
+    """The replay of bus log ``log`` by ARNNC with ``prof``, in this process (``options``: more backend options)."""
+    return run(RunRequest(prof, controller="arnnc", backend="replay", out_dir=out_dir,
+                          backend_options={"log": str(log), **options}))  # fmt: skip
+
+
 def test_replay_reproduces_every_recorded_command(tmp_path):
     src = can_run(tmp_path, "src", controller="arnnc", overrides=["duration_s=2", "metrics.window_s=1"])
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
-    rep = run(
-        RunRequest(
-            prof,
-            controller="arnnc",
-            backend="replay",
-            out_dir=tmp_path / "rep",
-            backend_options={"log": str(src.out_dir / "bus.log")},
-        )
-    )
+    rep = _replay(prof, src.out_dir / "bus.log", tmp_path / "rep")
     r = rep.record["replay"]
     assert r["ticks_compared"] == 2001 and r["mismatches"] == 0 and r["max_abs_du_v"] == 0.0
     a, b = read_signals(src.out_dir), read_signals(rep.out_dir)
     assert np.array_equal(a["u_v"], b["u_v"])
     changed = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1", "controller.params.arnnc.k3_per_s=90"])
-    rep2 = run(
-        RunRequest(
-            changed,
-            controller="arnnc",
-            backend="replay",
-            out_dir=tmp_path / "rep2",
-            backend_options={"log": str(src.out_dir / "bus.log")},
-        )
-    )
+    rep2 = _replay(changed, src.out_dir / "bus.log", tmp_path / "rep2")
     assert rep2.record["replay"]["mismatches"] > 1000 and rep2.record["replay"]["max_abs_du_v"] > 1e-3
 
 
@@ -721,14 +711,6 @@ def test_a_replay_does_not_depend_on_how_long_the_process_is_descheduled(tmp_pat
     tick stale although its frames were queued already: the same directory replayed FAIL "626 of 2001 commands
     differ" once and 0 mismatches the next time. A timeout shorter than any receive stands for that stall here."""
     prof = make_profile(SHORT_PROFILE, ["duration_s=1.5", "metrics.window_s=0.5"])
-    rep = run(
-        RunRequest(
-            prof,
-            controller="arnnc",
-            backend="replay",
-            out_dir=tmp_path / "rep",
-            backend_options={"log": str(arnnc_can_run.out_dir / "bus.log"), "sensor_timeout_s": 1e-9},
-        )
-    )
+    rep = _replay(prof, arnnc_can_run.out_dir / "bus.log", tmp_path / "rep", sensor_timeout_s=1e-9)
     assert rep.record["outcome"] == "PASS", rep.record["outcome_reason"]
     assert rep.record["replay"]["mismatches"] == 0 and rep.record["backend"]["counts"]["stale_ticks"] == 0

@@ -220,12 +220,14 @@ def test_a_pool_interrupted_with_runs_still_queued_waits_only_for_the_runs_under
     assert len(rows) == len({r["i"] for r in rows}) == sum(not f.cancelled() for f in futures)
 
 
-def wait_for_file_job(path: str) -> dict:
-    """A pool job that waits (in the pool's run state) until ``path`` exists."""
+def wait_for_file_job(path: str, deadline_s: float = 600.0) -> dict:
+    """A pool job that waits (in the pool's run state) until ``path`` exists, ``deadline_s`` at most: a worker the
+    rig failed to end must not spin on for ever after its test."""
     import time
 
+    end = time.monotonic() + deadline_s
     with pool.in_job():
-        while not Path(path).exists():
+        while not Path(path).exists() and time.monotonic() < end:
             time.sleep(0.02)
     return {"path": path}
 
@@ -247,7 +249,8 @@ def test_the_workers_of_a_batch_that_died_end_and_release_its_pipes(tmp_path):
         "    with signals_ignored_by_children():\n"
         "        fs = [ex.submit(wait_for_file_job, sys.argv[2]) for _ in range(6)]\n"
         "    ready = lambda: [w for w in mp.active_children() if pool._handles_sigterm(w.pid)]\n"
-        "    while len(ready()) < 2:\n"
+        "    end = time.monotonic() + 240\n"
+        "    while len(ready()) < 2 and time.monotonic() < end:\n"
         "        time.sleep(0.05)\n"
         "    print(' '.join(str(p.pid) for p in mp.active_children()), flush=True)\n"
         "    os.kill(os.getpid(), 9)\n"

@@ -69,8 +69,9 @@ class _JournalStream:
         self.written = 0
         # the schema and a first, empty batch go out before the rig is told the journal is ready: under load the
         # first batch's one-time costs (pyarrow's writer, its kernels) kept the file empty for 4-16 s into the loop
-        self.writer: Any = pa.ipc.new_stream(self.f, self._batch(0, 0).schema)
-        self.writer.write_batch(self._batch(0, 0))
+        empty = self._batch(0, 0)
+        self.writer: Any = pa.ipc.new_stream(self.f, empty.schema)
+        self.writer.write_batch(empty)
         self.f.flush()
         os.fsync(self.f.fileno())
         self.last_sync_s = self.last_append_s = time.monotonic()

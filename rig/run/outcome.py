@@ -196,8 +196,5 @@ def timing_outcome(outcome: Outcome, reason: str, timing: dict) -> tuple[Outcome
 def _late_max_us(late_ns: np.ndarray, result: LoopResult | None) -> float | None:
     """The latest start of the run (µs): of the ticks that ran, and of the wait that ended with no row (the tick
     that tripped the lateness limit, or a stall over the run's end: no row, but it is the run's worst)."""
-    rowless = result.late_without_row_ns if result is not None else None
-    late = [float(np.max(late_ns))] if len(late_ns) else []
-    if rowless is not None:
-        late.append(float(rowless))
-    return max(late) / 1e3 if late else None
+    late = _lateness_with_rowless(late_ns, result)
+    return float(np.max(late)) / 1e3 if len(late) else None
