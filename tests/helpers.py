@@ -134,8 +134,80 @@ def rig_env(env: dict[str, str] | None = None) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": path, **(env or {})}
 
 
-def rig(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, timeout: float = 300, **kw):
-    """Run ``rig ARGS`` to completion; returns the CompletedProcess (text stdout and stderr)."""
+class _Captured:
+    """fd 1 and 2 sent to a file for the length of an in-process command: what its child processes (the journal,
+    a pool's workers) and C code write there is part of what a user would see."""
+
+    def __enter__(self):
+        import tempfile
+
+        sys.stdout.flush(), sys.stderr.flush()
+        self.file = tempfile.TemporaryFile(mode="w+b")
+        self.saved = [os.dup(1), os.dup(2)]
+        for fd in (1, 2):
+            os.dup2(self.file.fileno(), fd)
+        return self
+
+    def __exit__(self, *exc):
+        for fd, saved in zip((1, 2), self.saved, strict=True):
+            os.dup2(saved, fd)
+            os.close(saved)
+        self.file.seek(0)
+        self.text = self.file.read().decode(errors="replace")
+        self.file.close()
+
+
+#: environment variables read as the interpreter or a library starts, which an in-process command cannot be given
+_READ_AT_START = ("NUMBA_", "PYTHON", "RUST_LOG", "OMP_", "MPLBACKEND")
+
+
+def rig(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, input: str | None = None,
+        timeout: float | None = None, stdin: int | None = None):
+    """``rig ARGS`` run to completion in this process through :func:`rig.cli.main`, as the console script runs it
+    but without the ~2 s of a new interpreter and its imports: a CompletedProcess (``returncode``, text ``stdout``
+    and ``stderr``). ``cwd`` and ``env`` hold for the call only; ``input`` is its stdin (empty, not a terminal, by
+    default). What a process of its own would keep apart is put back afterwards: the signal handlers, the working
+    directory, the environment, the CPU affinity, the unraisable hook. Where a process boundary is the subject
+    (signals, kill -9, stdin a terminal, what the interpreter reads at start-up) use :func:`rig_process`."""
+    import io
+    import signal
+
+    from rig.cli import main
+
+    if stdin not in (None, subprocess.DEVNULL):
+        raise TypeError("rig(): a stdin other than DEVNULL needs a process: use rig_process")
+    at_start = sorted(k for k in env or () if k.startswith(_READ_AT_START))
+    if at_start:  # set now, they would change nothing and the test would pass without its subject
+        raise TypeError(f"rig(): {at_start} are read as an interpreter starts: use rig_process")
+    argv = [str(a) for a in args]
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    old_cwd, old_env, old_stdin = os.getcwd(), dict(os.environ), sys.stdin
+    old_affinity, old_hook = os.sched_getaffinity(0), sys.unraisablehook
+    out, err = io.StringIO(), io.StringIO()
+    os.environ.update(rig_env(env))
+    os.chdir(cwd)
+    sys.stdin = io.StringIO(input or "")
+    try:
+        with _Captured() as fds, contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                status = main(argv)
+            except SystemExit as e:  # argparse's usage errors (2), --help and --version (0)
+                status = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    finally:
+        sys.stdin = old_stdin
+        os.chdir(old_cwd)
+        os.environ.clear()
+        os.environ.update(old_env)
+        os.sched_setaffinity(0, old_affinity)
+        sys.unraisablehook = old_hook
+        for s, h in handlers.items():
+            signal.signal(s, h)
+    return subprocess.CompletedProcess(["rig", *argv], status, out.getvalue(), err.getvalue() + fds.text)
+
+
+def rig_process(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, timeout: float = 300, **kw):
+    """Run the ``rig`` console script with ARGS to completion in a process of its own; returns the CompletedProcess
+    (text stdout and stderr)."""
     return subprocess.run(
         [str(RIG), *map(str, args)], cwd=cwd, env=rig_env(env), capture_output=True, text=True, timeout=timeout, **kw
     )

@@ -19,7 +19,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import yaml
-from helpers import REPO, RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
+from helpers import REPO, RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig, rig_process
 
 from rig.batch.campaign.rows import RowLog
 from rig.batch.campaign.runner import removed_on_bad_input
@@ -110,7 +110,7 @@ def test_a_campaign_too_large_to_plan_is_refused_with_its_count_before_anything_
     f = tmp_path / "huge.yaml"
     f.write_text(HUGE_GRID.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
     t0 = time.monotonic()
-    r = rig("campaign", f, "--out", tmp_path / "out", *extra, timeout=120, preexec_fn=_limited_memory(2 << 30))
+    r = rig_process("campaign", f, "--out", tmp_path / "out", *extra, timeout=120, preexec_fn=_limited_memory(2 << 30))
     line = _one_line(r, 2)
     assert line.startswith(f"rig: error: {f}: sweep: 10000000000 points × 1 profiles × 1 controllers × 1 seeds")
     assert "= 10000000000 runs" in line and "is available" in line

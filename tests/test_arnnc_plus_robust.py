@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import SHORT_PROFILE, make_profile, read_signals, rig
+from helpers import SHORT_PROFILE, make_profile, read_signals, rig, rig_process
 
 from rig.controllers.backstepping.laws import ARNNCPlus
 from rig.controllers.backstepping.layout import PR_LAYOUT, ST_XI
@@ -180,7 +180,7 @@ def test_the_new_switches_give_the_same_bits_without_jit(tmp_path):
     args += ["--set", "metrics.window_s=0.5", "--set", "plant.params.ps_pa=6.6e5", "--set", "plant.payload_kg=2"]
     outs = []
     for name, env in (("plain", {"NUMBA_DISABLE_JIT": "1"}), ("jit", {})):
-        r = rig(*args, "--out", tmp_path / name, env=env)
+        r = (rig_process if env else rig)(*args, "--out", tmp_path / name, env=env)  # numba reads it as it starts
         assert r.returncode in (0, 1), r.stderr
         outs.append(read_signals(tmp_path / name))
     assert outs[0].keys() == outs[1].keys()

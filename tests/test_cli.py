@@ -11,7 +11,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 import pytest
-from helpers import MAIN_EACH, REPO, SHORT_PROFILE, on_readonly_dir, rig, rig_popen
+from helpers import MAIN_EACH, REPO, SHORT_PROFILE, on_readonly_dir, rig, rig_popen, rig_process
 
 from rig.cli import main
 
@@ -257,7 +257,8 @@ def test_bench_startup_times_every_case():
 def test_runs_without_jit_and_gives_the_same_bits(short_file, tmp_path):
     """The same code runs as plain Python with NUMBA_DISABLE_JIT=1 (for debugging the kernels), bit for bit."""
     args = ("--set", "duration_s=1.0", "--set", "metrics.window_s=0.5")
-    r = rig("run", str(short_file), "--out", str(tmp_path / "plain"), *args, env={"NUMBA_DISABLE_JIT": "1"})
+    # a process of its own: numba reads the variable as it is imported
+    r = rig_process("run", str(short_file), "--out", str(tmp_path / "plain"), *args, env={"NUMBA_DISABLE_JIT": "1"})
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("PASS")
     assert rig("run", str(short_file), "--out", str(tmp_path / "jit"), *args).returncode == 0
