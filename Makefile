@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
-.PHONY: install run test test-slow test-can lint format bench example wheel-check clean
+.PHONY: install run test test-fast test-slow test-can lint format bench example wheel-check clean
 
 # The rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package `rig`), its test and lint
 # tools, and the example plugins (examples/), installed as a user installs a package (not editable).
@@ -27,8 +27,16 @@ RERUN ?= off
 run: $(STAMP)
 	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 --rerun $(RERUN) || test $$? -eq 1
 
+# Every test but the slow ones, on every CPU (pytest-xdist); the real-time and signal tests one at a time on one
+# worker (conftest.py). test-fast leaves out the tests whose subject is a process boundary or the wall clock
+# (@pytest.mark.system): the loop a developer runs. TEST_WORKERS=0 runs them in this one process.
+TEST_WORKERS ?= auto
+XDIST := -n $(TEST_WORKERS) --dist loadgroup
 test: $(STAMP)
-	$(BIN)/pytest -q -m "not slow"
+	$(BIN)/pytest -q -m "not slow" $(XDIST)
+
+test-fast: $(STAMP)
+	$(BIN)/pytest -q -m "not slow and not system" $(XDIST)
 
 test-slow: $(STAMP)
 	$(BIN)/pytest -q -m slow

@@ -28,7 +28,7 @@ a temporary directory, servers bind to 127.0.0.1, and the load test's busy loops
   ``list`` input; and how long bad input takes from its error line to its exit;
 * load: ``make test`` N times in a row with two busy loops on both cores.
 
-``make test-slow`` runs a bounded set (``tests/test_adversarial.py``, marked slow).
+``make test-slow`` runs a bounded set (``tests/test_scripts.py``, marked slow).
 """
 
 from __future__ import annotations

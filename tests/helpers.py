@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from rig.controllers.baseline import BaselineController
 from rig.core.errors import BackendIOError
@@ -34,6 +35,11 @@ metrics: {window_s: 1}
 criteria:
   s1rms_mm: {max: 50}
 """
+
+#: ``rig`` arguments of a 1 s run judged on its last half second
+ONE_S_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
+#: ``--set`` words of a 2 s run judged on its last second
+QUICK = ["duration_s=2", "metrics.window_s=1"]
 
 #: safety margins for real-time runs whose subject is not the loop's timing (telemetry, journals, kill -9,
 #: channels): a loaded 2-core machine stalls a process for hundreds of ms at a time, and the bench's defaults
@@ -64,6 +70,14 @@ def shared_buffers(n_ticks: int = 10):
         yield buf, layout
     finally:
         buf.release(unlink=True)
+
+
+def one_line(r, status: int) -> str:
+    """The one stderr line of a command (:func:`rig`) that exited ``status``, with no traceback."""
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == status, r.stdout + r.stderr
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
 
 
 def make_profile(text: str = SHORT_PROFILE, overrides=()):
@@ -161,8 +175,14 @@ class _Captured:
 _READ_AT_START = ("NUMBA_", "PYTHON", "RUST_LOG", "OMP_", "MPLBACKEND")
 
 
-def rig(*args, cwd: Path | str = REPO, env: dict[str, str] | None = None, input: str | None = None,
-        timeout: float | None = None, stdin: int | None = None):
+def rig(
+    *args,
+    cwd: Path | str = REPO,
+    env: dict[str, str] | None = None,
+    input: str | None = None,
+    timeout: float | None = None,
+    stdin: int | None = None,
+):
     """``rig ARGS`` run to completion in this process through :func:`rig.cli.main`, as the console script runs it
     but without the ~2 s of a new interpreter and its imports: a CompletedProcess (``returncode``, text ``stdout``
     and ``stderr``). ``cwd`` and ``env`` hold for the call only; ``input`` is its stdin (empty, not a terminal, by
@@ -261,3 +281,33 @@ for argv in json.loads(sys.argv[1]):
     out.append([status, err.getvalue()])
 print(json.dumps(out))
 """
+
+
+def case_file(tmp_path, name: str, sets: dict) -> Path:
+    """The paper case ``name`` cut to 1 s, with ``sets`` merged into its sections, as a file in ``tmp_path``."""
+    data = yaml.safe_load((REPO / "profiles" / "paper" / f"{name}.yaml").read_text())
+    data.update(duration_s=1, metrics={"window_s": 0.5})
+    for key, value in sets.items():
+        data.setdefault(key, {}).update(value)
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def echo_job(i: int) -> dict:
+    """A pool job that returns at once (its row: ``{"i": i}``)."""
+    return {"i": i}
+
+
+def wait_for_file_job(path: str, deadline_s: float = 600.0) -> dict:
+    """A pool job that waits (in the pool's run state) until ``path`` exists, ``deadline_s`` at most: a worker the
+    rig failed to end must not spin on for ever after its test."""
+    import time
+
+    from rig.batch import pool
+
+    end = time.monotonic() + deadline_s
+    with pool.in_job():
+        while not Path(path).exists() and time.monotonic() < end:
+            time.sleep(0.02)
+    return {"path": path}

@@ -58,6 +58,7 @@ def test_no_symlinks_in_the_package_folders():
     assert links == []
 
 
+@pytest.mark.system
 def test_the_repository_root_is_not_importable():
     # run from the repository root, as a user in a checkout would: only `rig` is a package
     for name in ("drivers", "controllers", "profiles", "tests", "scripts", "examples"):

@@ -89,6 +89,7 @@ def test_the_readme_has_console_blocks():
     assert len(CONSOLE) >= 2
 
 
+@pytest.mark.system
 @pytest.mark.parametrize(("command", "status", "shown"), CONSOLE, ids=[c for c, _, _ in CONSOLE])
 def test_a_readme_console_block_shows_what_the_command_prints(command, status, shown, tmp_path):
     import subprocess
@@ -126,6 +127,7 @@ def test_the_walk_is_the_readmes():
     assert set(WALK) <= set(COMMANDS)
 
 
+@pytest.mark.system(serial=True)
 def test_the_readmes_first_block_runs_as_a_reader_walks_it(walkthrough, tmp_path):
     import subprocess
     import sys

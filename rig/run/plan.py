@@ -405,7 +405,7 @@ def resolved_profile(plan: RunPlan) -> dict[str, Any]:
     its parameters, the seed, the backend and its options (profile, station and command line merged), every plant
     parameter after the preset, ``--plant-fit`` or a station's plant, and ``--set``. Run as a profile (with the same
     station, whose arming and start sequence are no profile fields), it is the same run, bit for bit on the simulated
-    plant (``rig run --print-config`` prints it; tests/test_print_config.py runs it back).
+    plant (``rig run --print-config`` prints it; tests/cli/test_print_config.py runs it back).
     """
     d = plan.spec.model_dump(mode="json")
     d["seed"] = plan.seed

@@ -145,7 +145,7 @@ def _versus_cells(v: dict[str, Any] | None, applies: bool) -> list[str]:
 
 def query_hint(parquet: Path) -> str:
     """A command that queries ``campaign.parquet`` with DuckDB's Python package (a dependency: ``pip install duckdb``
-    brings no ``duckdb`` command), printed by ``rig campaign``; tests/test_campaign.py runs it."""
+    brings no ``duckdb`` command), printed by ``rig campaign``; tests/batch/campaign/test_campaign.py runs it."""
     sql = f"select controller, count(*) runs, avg(s1rms_mm) mean_mm from '{parquet}' group by controller order by 1"
     return f'python -c "import duckdb; duckdb.sql(\\"{sql}\\").show()"'
 

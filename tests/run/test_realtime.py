@@ -1,0 +1,113 @@
+"""--realtime: the loop keeps to the wall clock, counts missed ticks, and trips on an overrun budget.
+
+Timing figures belong to `rig bench`; these tests only check behaviour with relaxed bounds.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from helpers import SHORT_PROFILE, make_profile
+
+from rig.controllers.baseline import BaselineController
+from rig.run.plan import RunRequest
+from rig.run.supervisor import run
+
+# A busy or throttled machine can stall a process for tens of milliseconds: real-time tests check behaviour with
+# margins such a machine still meets, and declare the timing budget they need (the bench's own limits stay the
+# defaults: 10 ms late, 100 missed ticks; the budget's one period, no missed tick)
+RT_SAFETY = (
+    "safety: {max_late_s: 0.5, max_missed_ticks: 400}\ntiming_budget: {late_max_us: 500000, missed_ticks: 400}\n"
+)
+RT_PROFILE = (
+    SHORT_PROFILE.replace("duration_s: 3", "duration_s: 0.5").replace("window_s: 1", "window_s: 0.2") + RT_SAFETY
+)
+
+
+@pytest.mark.system(serial=True)
+def test_realtime_run_takes_wall_time(tmp_path):
+    notes = []
+    t0 = time.perf_counter()
+    res = run(RunRequest(make_profile(RT_PROFILE), realtime=True, out_dir=tmp_path / "r", announce=notes.append))
+    wall = time.perf_counter() - t0
+    assert res.outcome == "PASS", res.reason
+    loop = res.record["loop"]
+    assert loop["ticks"] + loop["missed"] == 501
+    # paced to the wall clock: 500 periods cannot pass in less than 0.5 s, however fast the machine (an upper bound
+    # would measure the machine's load, not the rig)
+    assert loop["wall_s"] >= 0.5 - 1e-3 and wall >= 0.5
+    assert loop["late_p50_us"] is not None and loop["late_p50_us"] < 1000
+    # the pace, whatever the machine's load: no tick starts before its deadline (never faster than the clock), and
+    # every tick that did not run is a counted skip in the sequence of those that did
+    timing = pq.read_table(tmp_path / "r" / "timing.parquet")
+    ticks, late_us = timing.column("tick").to_numpy(), timing.column("late_us").to_numpy()
+    assert late_us.min() >= 0, late_us.min()
+    assert ticks[0] == 0 and (np.diff(ticks) >= 1).all() and int((np.diff(ticks) - 1).sum()) == loop["missed"]
+    assert (ticks[-1] + 1) * 1e-3 <= loop["wall_s"] + 1e-3  # the last tick's deadline was reached: 1 kHz at most
+    assert "realtime_settings" in res.record
+
+
+class _Slow(BaselineController):
+    name = "slow"
+
+    def step(self, t_s, meas, ref):
+        if round(t_s / self.period_s) in (100, 200, 300):
+            time.sleep(0.0035)  # each of these ticks overruns by ~2.5 periods: 2 or 3 ticks are skipped
+        return super().step(t_s, meas, ref)
+
+
+@pytest.mark.system(serial=True)
+def test_missed_ticks_are_skipped_and_counted(tmp_path):
+    res = run(
+        RunRequest(
+            make_profile(RT_PROFILE),
+            controller="test_realtime:_Slow",
+            realtime=True,
+            out_dir=tmp_path / "r",
+            announce=lambda m: None,
+        )
+    )
+    loop = res.record["loop"]
+    assert loop["missed"] >= 5
+    assert loop["ticks"] + loop["missed"] == 501
+    assert res.outcome == "PASS"
+
+
+@pytest.mark.system(serial=True)
+def test_overrun_budget_trips(tmp_path):
+    prof = make_profile(RT_PROFILE.replace(RT_SAFETY, "safety: {max_late_s: 0.5, max_missed_ticks: 2}\n"))
+    res = run(
+        RunRequest(
+            prof, controller="test_realtime:_Slow", realtime=True, out_dir=tmp_path / "r", announce=lambda m: None
+        )
+    )
+    assert res.outcome == "ERROR" and "loop overrun" in res.reason
+
+
+@pytest.mark.system(serial=True)
+def test_lockstep_and_realtime_agree_when_nothing_is_missed(tmp_path):
+    """Same seed, no missed ticks: the same signals whichever pacing (the plant does not see the wall clock)."""
+    prof = make_profile(RT_PROFILE)
+    a = run(RunRequest(prof, out_dir=tmp_path / "lock"))
+    b = run(RunRequest(prof, realtime=True, out_dir=tmp_path / "rt", announce=lambda m: None))
+    assert b.record["realtime"] and "realtime_settings" in b.record
+    if b.record["loop"]["missed"]:
+        pytest.skip("the machine missed ticks; agreement holds only without them")
+    assert (a.out_dir / "signals.parquet").read_bytes() == (b.out_dir / "signals.parquet").read_bytes()
+
+
+@pytest.mark.system(serial=True)
+def test_a_short_soak_reports_and_keeps_its_record(tmp_path):
+    """`rig bench --soak`'s own path, 2 s of it: the report is printed whatever the outcome, the record kept."""
+    from rig.tools.bench.soak import format_soak, soak
+
+    r = soak(2.0, quiet=True, out_dir=tmp_path / "soak")
+    text = format_soak(r)
+    assert text.startswith("soak: 2 s --realtime, sim, arnnc") and f"outcome {r['outcome']}" in text
+    assert r["ticks"] and r["ticks"] > 0 and "RSS not sampled" in text  # one sample every 10 s: none in 2 s
+    assert f"record: {tmp_path / 'soak'}" in text and (tmp_path / "soak" / "record.json").exists()
+    # a run that ended before its first tick still gives a report, not a KeyError
+    assert "p99 -" in format_soak({**r, "late_p99_us": None, "rss_start_mb": None})
