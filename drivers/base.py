@@ -8,6 +8,7 @@ hooks each backend overrides.
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,12 +20,27 @@ from rig.core.contract import MEASUREMENT_NAMES, SAFE_COMMAND_V, U_MAX_V, U_MIN_
 from rig.core.errors import BackendStateError
 from rig.plant.params import PlantParams
 
-__all__ = ["Backend", "LIVE_STALE_TICKS", "MEASUREMENT_NAMES", "RunSetup", "SAFE_COMMAND_V", "U_MAX_V", "U_MIN_V"]
+__all__ = [
+    "Backend",
+    "IO_CMD_TX",
+    "IO_INSTANT_NAMES",
+    "IO_SENSOR_RX",
+    "IO_SYNC_TX",
+    "LIVE_STALE_TICKS",
+    "MEASUREMENT_NAMES",
+    "RunSetup",
+    "SAFE_COMMAND_V",
+    "U_MAX_V",
+    "U_MIN_V",
+]
 
 #: the slots of :meth:`Backend.bind_live_counters`' array: ticks without a fresh measurement
 LIVE_STALE_TICKS = 0
 #: how many slots the array has
 LIVE_COUNTERS = 4
+#: the slots of :attr:`Backend.io_ns`: when this tick's SYNC went out, its sample was received, its command went out
+IO_SYNC_TX, IO_SENSOR_RX, IO_CMD_TX = 0, 1, 2
+IO_INSTANT_NAMES = ("sync_tx", "sensor_rx", "cmd_tx")
 
 
 @dataclass(frozen=True)
@@ -62,6 +78,12 @@ class Backend(ABC):
     injects_sensor_disturbance = False
     #: what the backend writes into the run directory per tick at most (bytes; the supervisor's disk estimate)
     disk_bytes_per_tick: int = 0
+    #: True if the backend stamps :attr:`io_ns` itself (a socket's receive timestamp, none on a tick without a fresh
+    #: sample; a frame's send, not the logging after it); else :meth:`read` and :meth:`write` stamp the sample and
+    #: the command when ``_read`` and ``_write`` return
+    stamps_io = False
+    #: what the sensor instant of :attr:`io_ns` is, in the record's words
+    sensor_rx_clock = "when read() returned"
     #: True if the backend can put the profile's load forces (``RunSetup.load_force_n``) on the piston: a simulated
     #: plant can, hardware cannot (its load is physical); the supervisor refuses a run with loads on the others
     applies_load_forces = False
@@ -88,6 +110,14 @@ class Backend(ABC):
         self.safe_command_sent = False
         #: counters another process reads while the run goes (the live readout), :meth:`bind_live_counters`
         self.live_counters: np.ndarray | None = None
+        #: this tick's I/O instants (``time.perf_counter_ns``, −1: none), slots :data:`IO_SYNC_TX`,
+        #: :data:`IO_SENSOR_RX`, :data:`IO_CMD_TX`; None (nothing stamped) unless :meth:`enable_io_instants`
+        self.io_ns: np.ndarray | None = None
+
+    def enable_io_instants(self) -> None:
+        """Stamp each tick's I/O instants into :attr:`io_ns` from now on (a real-time run: the loop copies them into
+        its rows; lockstep runs have no wall clock to stamp)."""
+        self.io_ns = np.full(len(IO_INSTANT_NAMES), -1, dtype=np.int64)
 
     def bind_live_counters(self, counters: np.ndarray) -> None:
         """An int64 array in shared memory that the backend keeps up to date with its counters while the run goes:
@@ -145,13 +175,22 @@ class Backend(ABC):
         """Measurement at control tick ``tick``: ``[y_x_m, y_pa_pa, y_pb_pa]`` (a view reused every tick)."""
         if self.state == "closed":
             raise BackendStateError(f"{self.name}: read() while closed")
-        return self._read(tick)
+        io = self.io_ns
+        if io is None:
+            return self._read(tick)
+        io.fill(-1)
+        meas = self._read(tick)
+        if not self.stamps_io:
+            io[IO_SENSOR_RX] = time.perf_counter_ns()
+        return meas
 
     def write(self, u_v: float) -> None:
         """Apply valve command ``u_v`` (V) until the next write. Raises BackendStateError unless armed."""
         if self.state != "armed":
             raise BackendStateError(f"{self.name}: write() while {self.state}; arm() first")
         self._write(u_v)
+        if self.io_ns is not None and not self.stamps_io:
+            self.io_ns[IO_CMD_TX] = time.perf_counter_ns()  # the command is out: applied to the plant, or sent
         self.last_command_v = u_v
 
     @classmethod

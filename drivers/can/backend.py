@@ -22,7 +22,7 @@ import can
 import numpy as np
 
 from rig.core.errors import BackendIOError, BackendStateError, BackendUnavailableError, InputError, SafetyTrip
-from rig.drivers.base import LIVE_STALE_TICKS, Backend, RunSetup
+from rig.drivers.base import IO_CMD_TX, IO_SENSOR_RX, IO_SYNC_TX, LIVE_STALE_TICKS, Backend, RunSetup
 from rig.drivers.can import protocol
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.drivers.can.options import (
@@ -57,6 +57,7 @@ class CANBackend(Backend):
     # Load forces are physical on a bench: only the in-process DAQ emulator (the simulated plant behind the bus)
     # can apply a profile's load; check_options refuses them for a real DAQ.
     applies_load_forces = True
+    stamps_io = True
 
     def __init__(
         self,
@@ -113,6 +114,15 @@ class CANBackend(Backend):
         }
         self.daq_status: dict[str, Any] = {}
         self.last_sensor: dict[str, Any] = {}  # the last fresh SENSOR frame, decoded (status bits, counter)
+        # A received frame's timestamp is the kernel's receive time on SocketCAN (SO_TIMESTAMP) and the time it went
+        # on the bus on python-can's virtual one, both on the wall clock; other interfaces may stamp with their
+        # device's clock, so there the instant is taken when recv() returns.
+        self._bus_timestamps = self.cfg["interface"] in ("socketcan", "virtual")
+        self.sensor_rx_clock = {
+            "socketcan": "socket timestamp (the kernel's receive time)",
+            "virtual": "bus timestamp (python-can's virtual bus: when the frame was sent)",
+        }.get(self.cfg["interface"], "when recv() returned")
+        self._wall_minus_perf_ns = 0
 
     @classmethod
     def create(cls, setup: RunSetup) -> CANBackend:
@@ -185,6 +195,9 @@ class CANBackend(Backend):
                 self._log_written = True
             self._t0_wall = time.time()
             self._t0_us = int(self._t0_wall * 1e6)
+            # the wall clock's offset from perf_counter's, the clock of the loop's deadlines: the closest of a few
+            # readings (a preemption between the two reads only ever widens one)
+            self._wall_minus_perf_ns = min(time.time_ns() - time.perf_counter_ns() for _ in range(5))
             self._tick = -1  # frames before the first SYNC (the DAQ heartbeat awaited now) belong to tick -1
             self._await_daq()
         except BaseException:
@@ -254,13 +267,17 @@ class CANBackend(Backend):
         msg.is_rx = True
         self._log_msg(msg)
 
-    def _send(self, msg: can.Message) -> None:
+    def _send(self, msg: can.Message, io_slot: int | None = None) -> None:
+        """Send ``msg``, count and log it; with ``io_slot``, stamp that slot of :attr:`io_ns` as it leaves (before
+        the logging: the DAQ may answer meanwhile)."""
         msg.is_rx = False  # "T" in bus.log
         self._stamp(msg)  # before sending: the answers it provokes come later in the log
         try:
             self.bus.send(msg)
         except can.CanError as e:
             raise BackendIOError(f"{self.where}: send of frame 0x{msg.arbitration_id:03X} failed: {e}") from e
+        if io_slot is not None and self.io_ns is not None:
+            self.io_ns[io_slot] = time.perf_counter_ns()
         self.counts["frames_tx"] += 1
         self._log_msg(msg)
 
@@ -269,7 +286,7 @@ class CANBackend(Backend):
         self._tick = tick
         self._seq = 0
         self._before_sync(tick)
-        self._send(self.codec.sync_msg(tick))
+        self._send(self.codec.sync_msg(tick), IO_SYNC_TX)
         self._after_sync(tick)
         fresh = self._receive_sensor(tick)
         if fresh is None:
@@ -320,6 +337,8 @@ class CANBackend(Backend):
             elif msg.arbitration_id == sensor_id:
                 fresh = self._decode_sensor(msg, tick)
                 if fresh is not None:
+                    if self.io_ns is not None:
+                        self.io_ns[IO_SENSOR_RX] = self._rx_instant_ns(msg)
                     return fresh
             elif msg.arbitration_id == hb_id:
                 try:
@@ -329,6 +348,20 @@ class CANBackend(Backend):
             else:
                 self.counts["foreign_frames"] += 1
         return None
+
+    def _rx_instant_ns(self, msg: can.Message) -> int:
+        """When ``msg`` was received, on perf_counter's clock (ns): its bus timestamp where the interface gives one
+        on the wall clock (:attr:`sensor_rx_clock`), else now. A timestamp more than a second from now is not on
+        the wall clock after all: now, and the bus's timestamps are not used again."""
+        now = time.perf_counter_ns()
+        if not (self._bus_timestamps and msg.timestamp):
+            return now
+        ns = round(msg.timestamp * 1e9) - self._wall_minus_perf_ns
+        if abs(ns - now) > 1_000_000_000:
+            self._bus_timestamps = False
+            self.sensor_rx_clock = "when recv() returned (the bus's timestamps were not on the wall clock)"
+            return now
+        return ns
 
     def _on_error_frame(self, msg: can.Message) -> None:
         self.counts["error_frames"] += 1
@@ -383,7 +416,7 @@ class CANBackend(Backend):
 
     def _write(self, u_v: float) -> None:
         self._cmd_counter = (self._cmd_counter + 1) & 0xF
-        self._send(self.codec.cmd_msg(u_v, self._cmd_counter))
+        self._send(self.codec.cmd_msg(u_v, self._cmd_counter), IO_CMD_TX)
         self._commanded = True
         if self._tick % 100 == 0:
             self._hb_counter = (self._hb_counter + 1) & 0xF
@@ -418,6 +451,7 @@ class CANBackend(Backend):
             "dbc": protocol.DBC_PATH.name,
             "clock": "rig sends SYNC every tick; the DAQ samples on SYNC",
             "staleness_ticks": self.stale_limit,
+            "sensor_rx_clock": self.sensor_rx_clock,
             "sensor_timeout_s": self.timeout_s,
             "bus_log": self.bus_log if self.run_dir else None,
             "bus_log_format": LOG_FORMATS[Path(self.bus_log).suffix.lower()],

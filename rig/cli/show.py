@@ -12,7 +12,7 @@ from tabulate import tabulate
 from rig.core.metrics import TRACKING_METRICS
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
-from rig.record.timing import timing_verdict_text
+from rig.record.timing import io_lines, timing_verdict_text
 from rig.record.units import unit_of
 
 #: metrics in the order a reader looks for them
@@ -166,6 +166,7 @@ def _timing(timing: dict[str, Any] | None) -> list[str]:
     ]
     if bins:
         lines.append("  ticks by lateness (µs)  " + ", ".join(bins))
+    lines += [f"  {ln}" for ln in io_lines(timing.get("io"))]
     return lines
 
 

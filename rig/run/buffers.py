@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from rig.drivers.base import LIVE_COUNTERS
+from rig.drivers.base import IO_INSTANT_NAMES, LIVE_COUNTERS
 from rig.run.layout import SignalLayout
 
 
@@ -35,6 +35,10 @@ class Buffers:
     truth: np.ndarray | None
     late_ns: np.ndarray
     work_ns: np.ndarray
+    #: a real-time run's: when each tick started, and its I/O instants (the backend's ``io_ns``), on the loop's
+    #: clock (ns; −1: none); zero in lockstep
+    start_ns: np.ndarray
+    io_ns: np.ndarray
     #: the backend's live counters (:meth:`rig.drivers.base.Backend.bind_live_counters`), read by the live readout
     counters: np.ndarray
     shm: shared_memory.SharedMemory | None = None
@@ -50,6 +54,8 @@ class Buffers:
             ("truth", (n, n_truth), np.float64),
             ("late_ns", (n,), np.int64),
             ("work_ns", (n,), np.int64),
+            ("start_ns", (n,), np.int64),
+            ("io_ns", (n, len(IO_INSTANT_NAMES)), np.int64),
             ("counters", (LIVE_COUNTERS,), np.int64),
         )
 
@@ -86,7 +92,8 @@ class Buffers:
         else:
             b = cls._carve(bytearray(size), n, n_diag, n_truth)
         # touch every page now so the first pass through the loop does not fault them in
-        for a in (b.tick, b.meas, b.u_ctrl_v, b.u_v, b.diag, b.truth, b.late_ns, b.work_ns, b.counters):
+        for a in (b.tick, b.meas, b.u_ctrl_v, b.u_v, b.diag, b.truth, b.late_ns, b.work_ns, b.start_ns, b.io_ns,
+                  b.counters):  # fmt: skip
             if a is not None:
                 a.fill(0)
         return b
@@ -107,7 +114,7 @@ class Buffers:
         """Touch (write) one byte of every page of the loop's rows before the loop: locked on fault
         (mlockall MCL_ONFAULT), they then take no page fault inside a tick. Each byte is written back unchanged
         (rows are not written yet; the live counters, which the backend updates, are left alone)."""
-        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns"):
+        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns", "start_ns", "io_ns"):
             a = getattr(self, name)
             if a is not None and a.size and a.flags.c_contiguous:
                 b = a.reshape(-1).view(np.uint8)[::page_bytes]
@@ -123,7 +130,8 @@ class Buffers:
         """Drop the arrays and close (and, for the owner, unlink) the shared block."""
         if self.shm is None:
             return
-        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns", "counters"):
+        for name in ("tick", "meas", "u_ctrl_v", "u_v", "diag", "truth", "late_ns", "work_ns", "start_ns", "io_ns",
+                     "counters"):  # fmt: skip
             setattr(self, name, None)
         self.shm.close()
         if unlink:

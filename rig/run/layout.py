@@ -20,6 +20,9 @@ if TYPE_CHECKING:
 
 #: the columns of ``timing.parquet``: the tick, how late it started and how long its work took (µs)
 TIMING_NAMES = ("tick", "late_us", "work_us")
+#: and a real-time run's (:attr:`SignalLayout.io_instants`): when the tick started after the first one did, and
+#: its I/O instants after its start (µs; NaN: none that tick): SYNC sent, the sample received, the command sent
+IO_TIMING_NAMES = ("start_us", "sync_tx_us", "sensor_rx_us", "cmd_tx_us")
 #: the load columns, when the profile applies load forces: force (N) and spring stiffness (N/m) per tick
 LOAD_NAMES = ("load_force_n", "load_stiffness_n_m")
 
@@ -40,6 +43,8 @@ class SignalLayout:
     diagnostic_names: tuple[str, ...]
     truth_names: tuple[str, ...] = ()
     load: np.ndarray | None = None
+    #: a real-time run's: ``timing.parquet`` has the ticks' starts and I/O instants (:data:`IO_TIMING_NAMES`)
+    io_instants: bool = False
 
     @property
     def n_ticks(self) -> int:
@@ -93,6 +98,12 @@ class SignalLayout:
         for j, name in enumerate(self.diagnostic_names):
             cols[f"ctrl_{name}"] = buf.diag[a:b, j].copy()
         timing = {"tick": ticks, "late_us": buf.late_ns[a:b] / 1e3, "work_us": buf.work_ns[a:b] / 1e3}
+        if self.io_instants:
+            start = buf.start_ns[a:b]
+            timing["start_us"] = (start - buf.start_ns[0]) / 1e3
+            io = buf.io_ns[a:b]
+            for j, name in enumerate(IO_TIMING_NAMES[1:]):
+                timing[name] = np.where(io[:, j] >= 0, (io[:, j] - start) / 1e3, np.nan)
         return cols, timing
 
     def to_plain(self) -> dict[str, Any]:
@@ -104,6 +115,7 @@ class SignalLayout:
             "diagnostic_names": tuple(self.diagnostic_names),
             "truth_names": tuple(self.truth_names),
             "load": self.load,
+            "io_instants": self.io_instants,
         }
 
     @classmethod
@@ -116,4 +128,5 @@ class SignalLayout:
             diagnostic_names=tuple(data["diagnostic_names"]),
             truth_names=tuple(data["truth_names"]),
             load=data["load"],
+            io_instants=bool(data.get("io_instants", False)),
         )

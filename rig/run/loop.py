@@ -189,6 +189,7 @@ def run_loop(
     pmax = limits.p_max_pa
     b_tick, b_meas, b_uc, b_u, b_diag, b_truth = buf.tick, buf.meas, buf.u_ctrl_v, buf.u_v, buf.diag, buf.truth
     b_late, b_work = buf.late_ns, buf.work_ns
+    b_start, b_io = buf.start_ns, buf.io_ns
     injected = np.empty(3)  # the measurement with a software-injected disturbance; reused, never allocated per tick
     i = 0
     k = 0
@@ -196,6 +197,7 @@ def run_loop(
     pacer.start()
     # real time only: lockstep ticks run at once, and none is late or missed
     deadlines = _Deadlines(pacer, limits, n_ticks) if pacer.realtime else None
+    io = getattr(backend, "io_ns", None) if deadlines is not None else None  # real time only: the I/O instants
     try:
         while k < n_ticks:
             if deadlines is not None:
@@ -233,7 +235,10 @@ def run_loop(
             if b_truth is not None:
                 b_truth[i] = truth()
             b_late[i] = late
-            b_work[i] = clock() - start
+            if io is not None:
+                b_start[i] = start
+                b_io[i] = io
+            b_work[i] = clock() - start  # last: a row is finished once its work is non-zero (Buffers)
             i += 1
             k += 1
     except BaseException as e:  # noqa: BLE001 - every way out of the loop ends in the safe state

@@ -128,7 +128,38 @@ def compute_metrics(
     out = {"tracking": tracking, "loop": loop, "all": values}
     if plan.realtime:
         out["timing"] = timing_section(late_ns, result, loop, plan)
+        out["timing"]["io"] = io_figures(timing, period_s)
     return out
+
+
+def _distribution_us(values_us: np.ndarray) -> dict[str, float | int] | None:
+    """A distribution's n, min, p50, p99, p99.9 and max (µs; the tail in full: p99.9 and max beside the median);
+    None when nothing was measured."""
+    v = values_us[np.isfinite(values_us)]
+    if not len(v):
+        return None
+    p50, p99, p999 = (float(x) for x in np.percentile(v, [50, 99, 99.9]))
+    return {"n": int(len(v)), "min": float(v.min()), "p50": p50, "p99": p99, "p999": p999, "max": float(v.max())}
+
+
+def io_figures(timing: dict, period_s: float) -> dict[str, dict | None]:
+    """A real-time run's I/O instants as distributions (µs; None where the backend stamped none): the SYNC→SYNC
+    period between consecutive ticks (the DAQ's sampling clock on the bus), SYNC to the sample's receipt (the DAQ's
+    answer), and sample to actuation (the sample received to the command out: what a controller's phase margin
+    pays). The instants themselves are in ``timing.parquet`` (:data:`~rig.run.layout.IO_TIMING_NAMES`)."""
+    if "start_us" not in timing:
+        return {"sync_period_us": None, "sync_to_sensor_us": None, "sample_to_actuation_us": None}
+    tick = np.asarray(timing["tick"])
+    sync_abs_us = np.asarray(timing["start_us"]) + np.asarray(timing["sync_tx_us"])
+    consecutive = np.diff(tick) == 1  # a skipped tick sent no SYNC: its gap is no period
+    period = np.diff(sync_abs_us)[consecutive]
+    return {
+        "sync_period_us": _distribution_us(period),
+        "sync_to_sensor_us": _distribution_us(np.asarray(timing["sensor_rx_us"]) - np.asarray(timing["sync_tx_us"])),
+        "sample_to_actuation_us": _distribution_us(
+            np.asarray(timing["cmd_tx_us"]) - np.asarray(timing["sensor_rx_us"])
+        ),
+    }
 
 
 #: the lateness the counts of a real-time run's loop section are taken at (µs), beside one period

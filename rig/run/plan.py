@@ -495,6 +495,7 @@ def plan_run(req: RunRequest) -> RunPlan:
             diagnostic_names=tuple(ctl_cls.diagnostic_names),
             truth_names=tuple(be_cls.truth_names),
             load=None if load is None else np.column_stack(load),
+            io_instants=bool(req.realtime),
         ),
         trajectory=traj,
         telemetry=tmode,

@@ -122,6 +122,8 @@ class Session:
             ctx.event("configured", f"warm start from {plan.warm_dir}")
         backend.arm()
         ctx.event("armed", "backend armed")
+        if plan.realtime:
+            backend.enable_io_instants()
         limits = interlocks_of(plan.spec.safety, stroke_m=plan.profile.plant.stroke_m)
         pacer = Realtime(plan.period_s) if plan.realtime else Lockstep(plan.period_s)
         if plan.realtime:

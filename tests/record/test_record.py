@@ -231,7 +231,7 @@ def test_a_layout_with_load_forces_names_the_load_columns():
 def test_the_layout_as_plain_data_builds_the_same_columns():
     layout, buf = _layout_and_buffers()
     plain = layout.to_plain()
-    assert {type(v) for v in plain.values()} <= {float, tuple, np.ndarray, type(None)}
+    assert {type(v) for v in plain.values()} <= {float, bool, tuple, np.ndarray, type(None)}
     again = SignalLayout.from_plain(plain)
     a, b = layout.columns(buf, 2, 7)[0], again.columns(buf, 2, 7)[0]
     assert list(a) == list(b) and all(np.array_equal(a[k], b[k]) for k in a)

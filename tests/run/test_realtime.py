@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from helpers import SHORT_PROFILE, make_profile
+from helpers import SHORT_PROFILE, make_profile, rig
 
 from rig.controllers.baseline import BaselineController
 from rig.run.plan import RunRequest
@@ -111,3 +111,43 @@ def test_a_short_soak_reports_and_keeps_its_record(tmp_path):
     assert f"record: {tmp_path / 'soak'}" in text and (tmp_path / "soak" / "record.json").exists()
     # a run that ended before its first tick still gives a report, not a KeyError
     assert "p99 -" in format_soak({**r, "late_p99_us": None, "rss_start_mb": None})
+
+
+@pytest.mark.system(serial=True)
+def test_a_realtime_run_records_each_ticks_io_instants_and_a_lockstep_run_none(tmp_path):
+    res = run(RunRequest(make_profile(RT_PROFILE), realtime=True, out_dir=tmp_path / "rt", announce=lambda m: None))
+    t = pq.read_table(tmp_path / "rt" / "timing.parquet").to_pydict()
+    start, sync, rx, tx = (np.array(t[n]) for n in ("start_us", "sync_tx_us", "sensor_rx_us", "cmd_tx_us"))
+    # the sim has no SYNC; its sample is taken in read() and its command applied in write(), in that order
+    assert np.isnan(sync).all() and (0 <= rx).all() and (rx < tx).all()
+    assert start[0] == 0 and (np.diff(start) > 0).all()
+    io = res.record["timing"]["io"]
+    assert io["sync_period_us"] is None and io["sync_to_sensor_us"] is None
+    assert io["sample_to_actuation_us"]["n"] == res.record["loop"]["ticks"]
+    assert io["sample_to_actuation_us"]["max"] == pytest.approx(float(np.max(tx - rx)))
+    shown = rig("show", tmp_path / "rt").stdout
+    assert f"sample→command out (µs)  p50 {io['sample_to_actuation_us']['p50']:.1f}" in shown, shown
+    assert "SYNC→SYNC" not in shown  # the sim sends none
+    lock = run(RunRequest(make_profile(RT_PROFILE), out_dir=tmp_path / "ls", rerun="off"))
+    assert set(pq.read_schema(tmp_path / "ls" / "timing.parquet").names) == {"tick", "late_us", "work_us"}
+    assert "timing" not in lock.record or lock.record["timing"] is None
+
+
+def test_io_figures_take_the_sync_period_between_consecutive_ticks_only():
+    from rig.run.outcome import io_figures
+
+    timing = {
+        "tick": np.array([0, 1, 2, 5, 6]),  # ticks 3 and 4 were skipped: no SYNC, no period across the gap
+        "start_us": np.array([0.0, 1000.0, 2004.0, 5000.0, 6000.0]),
+        "sync_tx_us": np.array([10.0, 12.0, 10.0, 30.0, 10.0]),
+        "sensor_rx_us": np.array([50.0, np.nan, 60.0, 70.0, 55.0]),  # tick 1 had no fresh sample
+        "cmd_tx_us": np.array([80.0, 90.0, 100.0, 120.0, 85.0]),
+    }
+    io = io_figures(timing, 1e-3)
+    assert io["sync_period_us"]["n"] == 3 and io["sync_period_us"]["min"] == 980.0
+    assert io["sync_period_us"]["max"] == 1002.0
+    s2s = io["sync_to_sensor_us"]  # 40, 50, 40, 45: the tick without a sample is left out
+    assert (s2s["n"], s2s["min"], s2s["p50"], s2s["max"]) == (4, 40.0, 42.5, 50.0)
+    s2a = io["sample_to_actuation_us"]  # 30, 40, 50, 30
+    assert (s2a["n"], s2a["min"], s2a["max"]) == (4, 30.0, 50.0)
+    assert io_figures({"tick": np.array([0]), "late_us": np.array([0.0])}, 1e-3)["sample_to_actuation_us"] is None

@@ -13,6 +13,7 @@ import sys
 
 import can
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from helpers import RT_MARGINS, SHORT_PROFILE, make_profile, read_signals, rig
 
@@ -216,10 +217,10 @@ def test_send_failures_become_rig_errors_naming_the_channel(tmp_path, monkeypatc
 
     real = CANBackend._send
 
-    def flaky(self, msg):
+    def flaky(self, msg, *io_slot):
         if self._tick == 300 and msg.arbitration_id == 0x200 and self.state == "armed":
             raise BackendIOError(f"{self.where}: send of frame 0x200 failed: simulated")
-        real(self, msg)
+        real(self, msg, *io_slot)
 
     monkeypatch.setattr(CANBackend, "_send", flaky)
     res = can_run(tmp_path)
@@ -350,6 +351,18 @@ def test_realtime_over_the_virtual_bus(tmp_path):
     assert res.outcome == "PASS", (res.reason, loop)
     assert loop["ticks"] + loop["missed"] == 1001
     assert loop["work_p50_us"] < 2000  # a sanity bound only; the figures come from rig bench --can
+    # the I/O instants of every tick: SYNC out, then its SENSOR answer (the bus's timestamp), then the command
+    t = pq.read_table(res.out_dir / "timing.parquet").to_pydict()
+    sync, rx, tx = (np.array(t[n]) for n in ("sync_tx_us", "sensor_rx_us", "cmd_tx_us"))
+    fresh = np.isfinite(rx)
+    assert np.isfinite(sync).all() and np.isfinite(tx).all() and fresh.sum() >= loop["ticks"] - res.record[
+        "backend"]["counts"]["stale_ticks"]  # fmt: skip
+    assert (sync >= 0).all() and (tx[fresh] > sync[fresh]).all()
+    io = res.record["timing"]["io"]
+    assert res.record["backend"]["sensor_rx_clock"].startswith("bus timestamp")
+    # SYNC goes out first thing in a tick: its period is the loop's, whatever the load (the median, not the tail)
+    assert 900 < io["sync_period_us"]["p50"] < 1100, io
+    assert io["sync_to_sensor_us"]["p50"] > 0 and io["sample_to_actuation_us"]["n"] == fresh.sum()
 
 
 @pytest.mark.kernel_can
