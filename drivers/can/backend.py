@@ -14,6 +14,7 @@ without hardware on python-can's ``virtual`` interface.
 from __future__ import annotations
 
 import itertools
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ import numpy as np
 from rig.core.errors import BackendIOError, BackendStateError, BackendUnavailableError, InputError, SafetyTrip
 from rig.drivers.base import IO_CMD_TX, IO_SENSOR_RX, IO_SYNC_TX, LIVE_STALE_TICKS, Backend, RunSetup
 from rig.drivers.can import protocol
-from rig.drivers.can.emulator import DaqEmulator, parse_faults
+from rig.drivers.can.emulator import DaqEmulator, EmulatorProcess, parse_faults
 from rig.drivers.can.options import (
     BUS_LOG,
     BUS_LOG_NAMES,
@@ -47,6 +48,7 @@ __all__ = [
     "validate_options",
 ]
 _check_channels = itertools.count()
+_private_channels = itertools.count()
 CAN_ERR_BUSOFF = 0x40
 
 
@@ -71,6 +73,10 @@ class CANBackend(Backend):
         super().__init__()
         self.options = dict(options)
         self.cfg = validate_options(self.options, period_s)
+        if self.options.get("emulator") == "process":
+            # this run's emulator and no other node: a channel of the run's own, which the emulator's process
+            # listens on before this backend connects (two runs on one machine never meet on it)
+            self.cfg["channel"] = f"{self.cfg['channel']}.{os.getpid()}.{next(_private_channels)}"
         self.where = f"{self.cfg['interface']}/{self.cfg['channel']}"
         self.period_s = period_s
         self.n_ticks = n_ticks
@@ -129,28 +135,27 @@ class CANBackend(Backend):
         options = dict(setup.options)
         factory = None
         if options.get("emulator"):
-            faults = parse_faults(options.get("faults") or [])
+            kw = {
+                "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
+                "x0_m": setup.x0_m, "faults": parse_faults(options.get("faults") or []), "realtime": setup.realtime,
+                "load_force_n": setup.load_force_n, "load_stiffness_n_m": setup.load_stiffness_n_m,
+            }  # fmt: skip
+            own_process = options["emulator"] == "process"
 
             def factory(cfg):
-                return DaqEmulator(
-                    cfg,
-                    setup.plant,
-                    setup.period_s,
-                    setup.n_ticks + 16,
-                    setup.seed,
-                    setup.x0_m,
-                    faults,
-                    realtime=setup.realtime,
-                    load_force_n=setup.load_force_n,
-                    load_stiffness_n_m=setup.load_stiffness_n_m,
-                )
+                return EmulatorProcess(cfg, **kw) if own_process else DaqEmulator(cfg, **kw)
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
         return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
 
     @classmethod
     def check_options(cls, setup: RunSetup) -> None:
-        validate_options(setup.options, setup.period_s)
+        cfg = validate_options(setup.options, setup.period_s)
+        if setup.options.get("emulator") == "process" and cfg["interface"] != "rig_ipc":
+            raise InputError(
+                f"backend.emulator: process runs the DAQ emulator in a process of its own, which needs interface "
+                f"rig_ipc (python-can's virtual bus lives in one process), got interface {cfg['interface']}"
+            )
         if setup.has_load and not setup.options.get("emulator"):
             raise InputError(
                 "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
@@ -164,8 +169,9 @@ class CANBackend(Backend):
     @classmethod
     def real_plant(cls, options: dict[str, Any]) -> bool:
         """Every interface but python-can's ``virtual`` may carry a real DAQ (with ``--emulator`` too: a real DAQ
-        on the same bus would act on the commands); on the virtual bus every node lives in this process."""
-        return validate_options(options, 1e-3)["interface"] != "virtual"
+        on the same bus would act on the commands); on the virtual bus every node lives in this process, and on
+        rig_ipc in a process of this machine (the rig's own emulator, or ``rig daq-emulator -i rig_ipc``)."""
+        return validate_options(options, 1e-3)["interface"] not in ("virtual", "rig_ipc")
 
     @classmethod
     def external_plant(cls, options: dict[str, Any]) -> bool:
@@ -179,6 +185,8 @@ class CANBackend(Backend):
 
     # lifecycle --------------------------------------------------------------------------------------------------
     def _open_bus(self) -> can.BusABC:
+        if self.options.get("emulator") == "process":  # join the emulator's process, which listens already
+            return protocol.open_bus({**self.cfg, "role": "connect"})
         return protocol.open_bus(self.cfg)
 
     def _open(self) -> None:

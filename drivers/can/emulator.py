@@ -32,7 +32,7 @@ from typing import Any
 
 import can
 
-from rig.core.errors import InputError
+from rig.core.errors import BackendUnavailableError, InputError
 from rig.drivers.can import protocol
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
@@ -280,3 +280,117 @@ class DaqEmulator:
             "faults": [f"{f.kind}@{f.tick}:{f.n}" for f in self.faults],
             "error": repr(self.error) if self.error else None,
         }
+
+
+class EmulatorProcess:
+    """A :class:`DaqEmulator` in a process of its own (``emulator: process``), on a ``rig_ipc`` channel: there the
+    rig's spinning loop cannot starve it (in this process it shares the interpreter with the loop, which holds it),
+    and in real time it takes its own CPU and priority as a DAQ has its own. The same face as DaqEmulator for the CAN
+    backend: :meth:`start`, :meth:`stop`, :meth:`describe`, :meth:`applied_command_v`."""
+
+    #: how long the process may take to start (imports, the plant's kernels from the cache) on a loaded machine
+    START_TIMEOUT_S = 120.0
+
+    def __init__(self, cfg: dict[str, Any], **emulator_kw: Any) -> None:
+        self.cfg = {**cfg, "role": "listen"}
+        self.kw = emulator_kw
+        self._proc: Any = None
+        self._conn: Any = None
+        self._described: dict[str, Any] = {"process": None}
+
+    def start(self) -> None:
+        """Start the process and wait until it listens on the channel; raises BackendUnavailableError naming the
+        channel when it does not start."""
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(self.cfg, self.kw, child), name="rig-daq-emulator", daemon=True)
+        self._proc.start()
+        child.close()
+        where = f"{self.cfg['interface']}/{self.cfg['channel']}"
+        ready = self._conn.poll(self.START_TIMEOUT_S)
+        answer = self._conn.recv() if ready else None
+        if not (isinstance(answer, tuple) and answer[0] == "ready"):
+            self._end()
+            why = answer[1] if isinstance(answer, tuple) else f"no answer within {self.START_TIMEOUT_S:g} s"
+            raise BackendUnavailableError(f"{where}: the DAQ emulator's process did not start: {why}")
+        self._described["process"] = answer[1]
+
+    def _ask(self, what: str, timeout_s: float) -> Any:
+        if self._proc is None or not self._proc.is_alive():
+            return None
+        try:
+            self._conn.send(what)
+            return self._conn.recv() if self._conn.poll(timeout_s) else None
+        except (OSError, EOFError):
+            return None
+
+    def applied_command_v(self, settle_s: float = 1.0) -> float | None:
+        """The command the emulated valve applies, as its process answers (None if it does not)."""
+        return self._ask("applied", settle_s + 5.0)
+
+    def stop(self) -> None:
+        """Stop the process, keeping what it counted for :meth:`describe`; idempotent."""
+        if self._proc is None:
+            return
+        counted = self._ask("stop", 10.0)
+        if isinstance(counted, dict):
+            self._described.update(counted)
+        self._end()
+
+    def _end(self) -> None:
+        if self._proc is not None:
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join(5.0)
+            self._proc = None
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    def describe(self) -> dict[str, Any]:
+        return dict(self._described)
+
+
+def _die_with_parent() -> None:
+    """Linux: this process gets SIGTERM when the rig that started it dies (kill -9 included)."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (AttributeError, OSError):
+        pass
+
+
+def _serve(cfg: dict[str, Any], kw: dict[str, Any], conn: Any) -> None:
+    """The emulator process: listen on the channel, say ready, answer the rig's requests until told to stop. Ctrl-C
+    at a terminal reaches the whole process group: the rig decides when its DAQ goes, not the signal."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+    try:
+        SimBackend.warm_up()  # the plant's kernels loaded now: the first SYNC is answered within its timeout
+        em = DaqEmulator(cfg, **kw)
+        em.start()
+    except BaseException as e:  # noqa: BLE001 - reported to the rig, which names the channel
+        conn.send(("error", " ".join(str(e).split()) or type(e).__name__))
+        return
+    conn.send(("ready", {"pid": os.getpid()}))
+    try:
+        while True:
+            try:
+                what = conn.recv()
+            except (EOFError, OSError):  # the rig has gone
+                break
+            if what == "applied":
+                conn.send(em.applied_command_v())
+            elif what == "stop":
+                em.stop()
+                conn.send({**em.describe(), "process": {"pid": os.getpid()}})
+                break
+    finally:
+        em.stop()

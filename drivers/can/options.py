@@ -180,8 +180,11 @@ def sensor_offsets(options: dict[str, Any]) -> tuple[float, float, float]:
 def _check_rig_options(options: dict[str, Any]) -> None:
     """The rig's own keys: emulator, faults, sensor_timeout_s, sensor_offsets."""
     sensor_offsets(options)
-    if "emulator" in options and not isinstance(options["emulator"], bool):
-        raise InputError(f"backend.emulator: expected true or false, got {_shown(options['emulator'])}")
+    if "emulator" in options and not (isinstance(options["emulator"], bool) or options["emulator"] == "process"):
+        raise InputError(
+            f"backend.emulator: expected true (in the rig's process), process (a process of its own) or false, got "
+            f"{_shown(options['emulator'])}"
+        )
     faults = options.get("faults")
     if faults is not None and (not isinstance(faults, list) or not all(isinstance(f, str) for f in faults)):
         raise InputError(f"backend.faults: expected a list of KIND@TICK[:N], got {_shown(faults)}")
