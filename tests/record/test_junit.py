@@ -1,18 +1,22 @@
 """JUnit files as CI servers read them (rig/record/junit.py): a suite cut off by an interrupt, rig check and
-rig compare; read back with junitparser, the way Jenkins-style tools read them."""
+rig compare; read back with junitparser, the way Jenkins-style tools read them. The module's own functions too: the
+document's counts and messages, its timestamp, and the cases of one run's record."""
 
 from __future__ import annotations
 
 import json
+import platform
 import re
 import sys
 import xml.etree.ElementTree as ET
+from importlib import metadata
 
 import pytest
 from helpers import MAIN_EACH, SHORT_PROFILE, on_readonly_dir, rig
 from junitparser import Failure, JUnitXml, Skipped
 
 from rig.batch.suite import write_junit
+from rig.record import junit
 
 
 def _summary(tmp_path):
@@ -137,3 +141,114 @@ def test_rig_run_writes_junit_a_case_per_criterion_and_one_for_how_it_ended(tmp_
     root = ET.parse(tmp_path / "run.xml").getroot()
     props = {p.get("name"): p.get("value") for p in root.find("testsuite/testcase[@name='baseline']/properties")}
     assert props["outcome"] == "FAIL" and props["record"] == str(tmp_path / "r") and "metric.s1rms_mm" in props
+
+
+# -- the module itself: the document, its times and its cases, without a command ------------------------------------
+
+
+@pytest.mark.parametrize(
+    "utc_iso, expected",
+    [
+        ("2026-12-16T10:00:00.123456Z", "2026-12-16T10:00:00"),
+        ("2026-12-16T12:30:05+02:00", "2026-12-16T10:30:05"),  # in UTC, then without a zone (the Ant schema)
+        ("2026-12-16T10:00:00", "2026-12-16T10:00:00"),
+    ],
+)
+def test_a_timestamp_is_utc_without_a_zone(utc_iso, expected):
+    assert junit.junit_timestamp(utc_iso) == expected
+
+
+def test_a_timestamp_of_now_has_the_ant_form():
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d", junit.junit_timestamp())
+
+
+def test_the_versions_name_the_commit_and_a_dirty_checkout(monkeypatch):
+    monkeypatch.setattr(junit, "git_state", lambda: {"commit": "1a2b3c", "dirty": True})
+    v = junit.versions()
+    assert v["rig.version"] == junit.rig_version() and v["python.version"] == platform.python_version()
+    assert v["rig.commit"] == "1a2b3c-dirty" and v["numpy.version"] == metadata.version("numpy")
+    monkeypatch.setattr(junit, "git_state", lambda: None)  # an installed copy: no commit to name
+    assert "rig.commit" not in junit.versions()
+
+
+def test_the_document_counts_each_kind_of_result_and_keeps_each_message(tmp_path):
+    cases = [
+        junit.JUnitCase("rig.t.a", "passed", time_s=1.25, properties={"value": 3, "none": None}),
+        junit.JUnitCase("rig.t.a", "failed", failure="s1m_mm = 2\nsecond line"),
+        junit.JUnitCase("rig.t.b", "errored", error="bus gone", system_out="record: r"),
+        junit.JUnitCase("rig.t.b", "skipped", skipped="interrupted: Ctrl-C"),
+    ]
+    doc = junit.junit_document("rig.t", cases, time_s=2.5, started_utc="2026-01-02T03:04:05Z", properties={"k": 1})
+    path = junit.write_junit_file(tmp_path / "new" / "dir" / "j.xml", doc)
+    assert path == tmp_path / "new" / "dir" / "j.xml" and path.read_bytes().startswith(b"<?xml version='1.0'")
+    root = ET.parse(path).getroot()
+    want = {"tests": "4", "failures": "1", "errors": "1", "skipped": "1", "time": "2.500"}
+    assert root.tag == "testsuites" and {k: root.get(k) for k in want} == want
+    (suite,) = root
+    assert {k: suite.get(k) for k in want} == want and suite.get("timestamp") == "2026-01-02T03:04:05"
+    props = [p.get("name") for p in suite.find("properties")]
+    assert props[0] == "rig.version" and props[-1] == "k"  # the command's own after the versions
+    assert [c.tag for c in suite][-2:] == ["system-out", "system-err"]  # empty, as the strict schema requires
+    by_name = {c.get("name"): c for c in suite.iter("testcase")}
+    assert by_name["passed"].get("time") == "1.250" and len(by_name["passed"]) == 1  # properties, no result
+    assert {p.get("name"): p.get("value") for p in by_name["passed"].find("properties")} == {"value": "3", "none": ""}
+    failure = by_name["failed"].find("failure")
+    assert failure.get("message") == "s1m_mm = 2" and failure.text == "s1m_mm = 2\nsecond line"
+    assert by_name["errored"].find("error").text == "bus gone"
+    assert by_name["errored"].find("system-out").text == "record: r"
+    skipped = by_name["skipped"].find("skipped")
+    assert skipped.get("message") == "interrupted: Ctrl-C" and skipped.text is None
+
+
+def _record(outcome, ended_by=None, **more):
+    return {
+        "outcome": outcome, "outcome_reason": f"why {outcome}", "ended_by": ended_by, "seed": 4,
+        "profile": {"name": "short"}, "controller": {"name": "arc"}, "metrics": {"s1rms_mm": 0.5},
+        "loop": {"ticks": 2001, "late_max_us": 12.0, "late_p99_us": 1.0, "missed": 0, "timing": {"nested": 1}},
+        **more,
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "outcome, ended_by, result",
+    [
+        ("PASS", "criteria", None),
+        ("FAIL", "criteria", None),  # the criteria's own cases carry the verdict
+        ("FAIL", "interlock", ("failure", "why FAIL")),
+        ("ERROR", "error", ("error", "why ERROR")),
+        ("ABORTED", "signal", ("skipped", "interrupted: why ABORTED")),
+    ],
+)
+def test_a_runs_case_says_how_it_ended(outcome, ended_by, result, tmp_path):
+    (run,) = junit.run_cases(_record(outcome, ended_by), tmp_path, "run")
+    assert (run.classname, run.name) == ("rig.run.short", "arc")
+    got = [(k, getattr(run, k)) for k in ("failure", "error", "skipped") if getattr(run, k) is not None]
+    assert got == ([result] if result else [])
+    assert run.properties["metric.s1rms_mm"] == 0.5 and run.properties["loop.ticks"] == 2001
+    assert "loop.timing" not in run.properties and run.properties["record"] == str(tmp_path)
+    assert run.system_out == f"record: {tmp_path}"
+
+
+def test_each_measurement_is_a_case_and_a_fail_a_failure_naming_its_limits(tmp_path):
+    rec = _record("FAIL", "criteria", measurements=[
+        {"name": "s1rms_mm", "value": 0.5, "min": None, "max": 50, "outcome": "PASS"},
+        {"name": "s1m_mm", "value": 2.5, "min": 0.1, "max": 1.0, "outcome": "FAIL"},
+        "not a measurement",
+    ])  # fmt: skip
+    _, ok, bad = junit.run_cases(rec, tmp_path, "replay")
+    assert (ok.classname, ok.name, ok.failure) == ("rig.replay.short", "arc.s1rms_mm", None)
+    assert ok.system_out == "s1rms_mm = 0.5 (max 50)" and ok.properties["value"] == 0.5
+    assert bad.failure == "s1m_mm = 2.5, expected min 0.1, max 1"
+
+
+def test_a_realtime_runs_timing_budget_is_a_case_an_error_when_it_was_not_held(tmp_path):
+    held = {"budget": {"late_max_us": 1000.0, "missed_ticks": 0}, "within_budget": True, "over_budget": []}
+    _, case = junit.run_cases(_record("PASS", "criteria", timing=held), tmp_path, "run")
+    assert case.name == "arc.timing" and case.error is None
+    assert case.system_out == (
+        "timing: within budget (no tick later than 1000 µs, at most 0 missed); worst tick 12 µs late, late p99 1.0 µs"
+    )
+    assert case.properties["budget.late_max_us"] == 1000.0 and case.properties["missed_ticks"] == 0
+    over = {**held, "within_budget": False, "over_budget": ["3 missed ticks (budget 0)"]}
+    _, case = junit.run_cases(_record("ERROR", "error", timing=over), tmp_path, "run")
+    assert case.error == "timing over budget: 3 missed ticks (budget 0)"
