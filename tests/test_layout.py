@@ -121,3 +121,37 @@ def test_no_module_above_the_size_the_readme_promises():
         if (n := len(p.read_text().splitlines())) > MAX_LINES and str(p.relative_to(REPO)) not in LONG_MODULES
     }
     assert long == {}
+
+
+def _module_names() -> dict[str, Path]:
+    """Every module of the package by its import name (a package by its ``__init__``)."""
+    names = {}
+    for package, folder in _package_dirs().items():
+        for p in folder.glob("*.py"):
+            names[package if p.stem == "__init__" else f"{package}.{p.stem}"] = p
+    return names
+
+
+def _imported_by_tests() -> set[str]:
+    """What the test modules import by name, statically (``import a.b``, ``from a.b import c``: ``a.b`` and
+    ``a.b.c``), in functions too."""
+    seen: set[str] = set()
+    for path in (REPO / "tests").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                seen |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                seen |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    return seen
+
+
+def test_every_module_has_a_test_module_that_imports_it():
+    # a package counts through its modules; rig.__main__ runs the command when imported, and its test runs it
+    imported = _imported_by_tests()
+    ours = {m for m, p in _module_names().items() if p.relative_to(REPO).parts[0] in ("rig", "drivers", "controllers")}
+    untested = sorted(
+        m
+        for m in ours
+        if m not in imported and not any(i.startswith(m + ".") for i in imported) and m != "rig.__main__"
+    )
+    assert untested == [], f"modules no test module imports: {', '.join(untested)}"

@@ -25,6 +25,8 @@ def cannot_write(path: Path | str, replace: bool = False) -> str | None:
     be replaced by renaming a new one over it (an atomic write), so its directory must take a new file even when
     the file exists. Never raises."""
     path = Path(path)
+    if "\0" in str(path):  # the OS takes no such name (Python raises ValueError before asking it)
+        return "a NUL byte in the path"
     try:
         if path.is_file():
             with open(path, "ab"):
@@ -46,6 +48,8 @@ def cannot_write_in(directory: Path | str) -> str | None:
     """Why files cannot be written in ``directory`` — created as needed, so the nearest existing one must take a
     new file — or None when they can; tried as :func:`cannot_write` does. Never raises."""
     directory = Path(directory)
+    if "\0" in str(directory):
+        return "a NUL byte in the path"
     if directory.exists() and not directory.is_dir():
         return "not a directory"
     parent = next((p for p in (directory.absolute(), *directory.absolute().parents) if p.exists()), None)

@@ -50,6 +50,20 @@ _StrictLoader.add_implicit_resolver(
 )
 
 
+def _node_text(node: yaml.Node, limit: int = 60) -> str:
+    """A node as it was written, roughly (``[1, 2]``, ``{a: 1}``): a key that is not constructed yet has no value to
+    show (PyYAML fills a collection after the mapping that holds it)."""
+    if isinstance(node, yaml.ScalarNode):
+        text = str(node.value)
+    elif isinstance(node, yaml.SequenceNode):
+        text = "[" + ", ".join(_node_text(n, limit) for n in node.value) + "]"
+    elif isinstance(node, yaml.MappingNode):
+        text = "{" + ", ".join(f"{_node_text(k, limit)}: {_node_text(v, limit)}" for k, v in node.value) + "}"
+    else:
+        text = "?"
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
 def _mapping_no_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
     seen = {}
     for key_node, _ in node.value:
@@ -58,7 +72,7 @@ def _mapping_no_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode, deep
             hash(key)
         except TypeError:
             raise yaml.constructor.ConstructorError(
-                None, None, f"unhashable key {short_repr(key)}", key_node.start_mark
+                None, None, f"unhashable key {_node_text(key_node)}", key_node.start_mark
             ) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(

@@ -114,6 +114,9 @@ def validation_message(
     errors = e.errors(include_url=False)
     first = _fmt_error(errors[0], model)
     if prefix:
-        first = f"{prefix}.{first}" if not first.startswith("(top level)") else f"{prefix}: {first.split(': ', 1)[1]}"
+        if _fmt_loc(errors[0].get("loc", ())) != "(top level)":
+            first = f"{prefix}.{first}"
+        else:  # an error of the section as a whole (between its fields): the section, then the words
+            first = f"{prefix}: {first.split(': ', 1)[1] if first.startswith('(top level)') else first}"
     more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
     return f"{source}: {first}{more}".replace("\r", "\\r").replace("\n", "\\n")

@@ -85,9 +85,8 @@ def test_make_out_dir_creates_the_directory_or_refuses_naming_the_option(tmp_pat
         writable.make_out_dir("/proc/rig-test")
 
 
-@pytest.mark.xfail(strict=True, reason="a path with a NUL byte is called writable, and make_out_dir raises ValueError")
 def test_a_path_with_a_nul_byte_cannot_be_written(tmp_path):
     # not from a command line (argv holds no NUL), but from a caller of the module: "never raises" and InputError
-    assert writable.cannot_write(tmp_path / "a\0b") is not None
-    with pytest.raises(InputError):
+    assert writable.cannot_write(tmp_path / "a\0b") == "a NUL byte in the path"
+    with pytest.raises(InputError, match="a NUL byte in the path"):
         writable.make_out_dir(tmp_path / "a\0b")

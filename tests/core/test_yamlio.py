@@ -57,7 +57,6 @@ def test_an_unhashable_key_is_an_error_not_a_crash():
         load_yaml_text("? [1, 2]\n: x\n", "p.yaml")
 
 
-@pytest.mark.xfail(strict=True, reason="an unhashable key is named as [] (not yet constructed), not as written")
 def test_an_unhashable_key_is_named_as_written():
     with pytest.raises(ProfileError, match=r"unhashable key \[1, 2\]"):
         load_yaml_text("? [1, 2]\n: x\n", "p.yaml")

@@ -64,9 +64,8 @@ def test_a_sections_error_carries_its_prefix():
     )
 
 
-@pytest.mark.xfail(strict=True, reason="a section's model-level error reads 'plant.params.rod_m (0.1) must be…'")
 def test_a_sections_error_between_its_fields_names_the_section_then_the_problem():
-    # rig validate prints "plant.params.rod_m (0.1) must be smaller than bore_m (0.05)": as if rod_m were the field
+    # rig validate printed "plant.params.rod_m (0.1) must be smaller than bore_m (0.05)": as if rod_m were the field
     # and "(0.1) must be ..." what it expected
     assert _message({"bore_m": 0.05, "rod_m": 0.1}, PlantParams, prefix="plant.params") == (
         "p.yaml: plant.params: rod_m (0.1) must be smaller than bore_m (0.05)"
