@@ -16,8 +16,9 @@ import subprocess
 import sys
 
 import pytest
-from helpers import RT_MARGIN_ARGS
+from helpers import RT_MARGIN_ARGS, rig_env
 
+import rig.tools.platform as platform_package
 from rig.cli import main
 from rig.core import host
 from rig.run import cpus
@@ -230,3 +231,17 @@ def test_a_helper_started_from_the_pinned_loop_thread_leaves_its_cpu_and_priorit
                        capture_output=True, timeout=120, env={**os.environ, cpus.LOOP_CPU_ENV: str(LAST)})  # fmt: skip
     cpus_left, policy = r.stdout.rsplit("]", 1)
     assert LAST not in json.loads(cpus_left + "]") and int(policy) == os.SCHED_OTHER, r.stdout + r.stderr
+
+
+@pytest.mark.system
+def test_the_package_brings_nothing_into_the_probe_process(tmp_path):
+    """The latency probe runs as ``python -m rig.tools.platform.probe`` at SCHED_FIFO: its process imports the
+    package (rig/tools/platform/__init__.py) first, which must bring in nothing — not the doctor, not the host's
+    facts, not numpy — before it measures."""
+    code = "import json, sys, rig.tools.platform as p; print(json.dumps([p.__file__, sorted(sys.modules)]))"
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=rig_env(), capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    package_file, modules = json.loads(r.stdout)
+    assert package_file == platform_package.__file__  # the package this process imports
+    assert not {"rig.tools.platform.doctor", "rig.tools.platform.probe", "rig.core.host", "numpy"} & set(modules)

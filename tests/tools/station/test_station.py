@@ -36,6 +36,7 @@ from helpers import (
     shared_buffers,
 )
 
+import rig.tools.station as station_package
 from rig.cli import main
 from rig.core.errors import InputError
 from rig.drivers.can import protocol
@@ -723,3 +724,20 @@ def test_rig_bench_realtime_runs_the_probe_and_both_loops_interleaved_and_prints
     text = format_realtime(r)  # the figures are printed, never judged here
     assert "rig loop, sim / probe: late p99.9" in text and "rig loop, virtual CAN" in text and "work p99.9" in text
     assert rig("bench", "--realtime", "0").returncode == 2
+
+
+# -- the package ------------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.system
+def test_the_package_imports_no_utility_until_one_is_used(tmp_path):
+    """rig/tools/station/__init__.py names the utilities and imports none of them: the CAN stack (python-can, the
+    DBC codec) and numpy come with the utility a command uses (rig daq, rig jog), never with the package."""
+    code = "import json, sys, rig.tools.station as p; print(json.dumps([p.__file__, sorted(sys.modules)]))"
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=rig_env(), capture_output=True, text=True,
+                       timeout=120)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    package_file, modules = json.loads(r.stdout)
+    assert package_file == station_package.__file__
+    utilities = {f"rig.tools.station.{m}" for m in ("jog", "ping", "session", "zero")}
+    assert not (utilities | {"can", "numpy", "rig.drivers.can.protocol"}) & set(modules)
