@@ -65,7 +65,9 @@ def guard(meas: np.ndarray, limits: Interlocks, t_s: float) -> None:
     y, pa, pb = float(meas[0]), float(meas[1]), float(meas[2])
     xl, pmin, pmax = limits.x_limit_m, limits.p_min_pa, limits.p_max_pa
     if not (-xl <= y <= xl and pmin <= pa <= pmax and pmin <= pb <= pmax):
-        raise _interlock_trip(y, pa, pb, t_s, limits)
+        # the loop's words at t_s (tick 1 of a period t_s); the bench's trip whatever the loop would call it: no
+        # controller under test drives the valve here
+        raise SafetyTrip(str(_interlock_trip(y, pa, pb, 1, t_s, limits)))
 
 
 class SettleWindow:

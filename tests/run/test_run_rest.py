@@ -101,12 +101,6 @@ def test_a_reading_within_the_interlocks_passes():
     guard(np.array([0.1, 2.0e4, 6.9e5]), LIMITS, 0.5)  # on every limit: still within
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="rest.guard calls loop._interlock_trip(y, pa, pb, t_s, limits) but it takes "
-    "(y, pa, pb, k, period_s, limits): a TypeError instead of the SafetyTrip",
-)
 @pytest.mark.parametrize(
     ("meas", "words"),
     [
@@ -119,12 +113,6 @@ def test_a_reading_beyond_the_interlocks_is_a_safety_trip_in_the_loops_words(mea
         guard(np.array(meas), LIMITS, 0.25)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=TypeError,
-    reason="rest.guard's wrong call of loop._interlock_trip: a declared start that meets "
-    "an interlock ends in a TypeError (a rig bug), not a SafetyTrip of the bench",
-)
 def test_a_declared_start_that_meets_an_interlock_is_a_safety_trip():
     beyond = Scripted(lambda k: (-0.2, 3e5, 3e5))  # the piston 200 mm out: beyond the ±101 mm interlock
     with pytest.raises(SafetyTrip):

@@ -20,7 +20,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from rig.core.errors import InputError
+from rig.core.errors import InputError, ProfileError
 from rig.core.formats import set_text
 from rig.core.writable import cannot_write
 from rig.core.yamlio import load_yaml_text
@@ -140,7 +140,10 @@ def write_zero(path: Path, zero: ZeroSpec) -> None:
     text = path.read_text(encoding="utf-8")
     new = replace_zero(text, zero)
     before = load_yaml_text(text, str(path))
-    after = load_yaml_text(new, str(path))
+    try:
+        after = load_yaml_text(new, str(path))
+    except ProfileError:  # the edit broke the file (an anchor on the old zero, say): the rig's text, not the user's
+        after = None
     expected = {k: v for k, v in before.items() if k != "zero"} | {"zero": zero.model_dump()}
     got = dict(after) if isinstance(after, dict) else None
     if got != expected:

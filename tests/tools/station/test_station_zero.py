@@ -132,12 +132,6 @@ def test_a_zero_the_rig_cannot_replace_line_by_line_is_refused_and_the_file_left
     assert st.read_text() == text
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="write_zero reports a YAML error of its own edited text as the user's file's "
-    "(a line of the file that is well-formed)",
-)
 def test_a_zero_block_the_rig_cannot_replace_is_named_as_such_not_as_malformed_yaml(tmp_path):
     st = tmp_path / "anchored.yaml"
     text = (
@@ -148,7 +142,7 @@ def test_a_zero_block_the_rig_cannot_replace_is_named_as_such_not_as_malformed_y
     with pytest.raises(InputError) as e:
         write_zero(st, _zero())
     assert st.read_text() == text  # holds: nothing written
-    assert "cannot replace line by line" in str(e.value)  # says "line 6 ...: malformed YAML: undefined alias 'z'"
+    assert "cannot replace line by line" in str(e.value)  # it said "line 6 ...: malformed YAML: undefined alias 'z'"
 
 
 def test_a_zero_through_a_symlink_goes_into_the_file_it_names(tmp_path):
