@@ -403,7 +403,10 @@ def test_socketcan_channel_with_the_emulator(tmp_path):
         ({"channel": ["x"]}, "-c/--channel (backend.channel): expected a name"),
         ({"config": "/nonexistent.ini"}, "--can-config /nonexistent.ini: no such file"),
         ({"config": 5}, "--can-config (backend.config): expected a file name"),
-        ({"emulator": "no"}, "backend.emulator: expected true or false"),
+        (
+            {"emulator": "no"},
+            "backend.emulator: expected true (in the rig's process), process (a process of its own) or false",
+        ),
         ({"bus_log": "bus.txt"}, "--bus-log (backend.bus_log): expected one of bus.log (candump -L (can-utils))"),
         ({"bus_log": "../bus.log"}, "expected one of bus.log"),
     ],
