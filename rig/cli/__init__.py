@@ -21,7 +21,7 @@ import sys
 import threading
 import traceback
 
-from rig.cli.parser import EPILOG_EXIT, Parser
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT, Parser
 from rig.core.errors import RigError
 from rig.core.provenance import rig_version, version_line
 from rig.record.schema import EXIT_BAD_INPUT, error_exit_status
@@ -45,7 +45,7 @@ _EVERY_MODULE = tuple(module for module, _ in COMMANDS)
 
 def command_modules(argv: list[str] | None = None) -> tuple[str, ...]:
     """The modules a command line needs registered: its command's alone, none for ``rig --version``, every one
-    otherwise (``argv`` None: every one)."""
+    otherwise (``argv`` None: every one; :func:`build_parser` then registers the commands' names and lines alone)."""
     for tok in argv if argv is not None else ():
         if tok == "--version":
             return ()
@@ -81,7 +81,14 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     )
     ap.add_argument("--version", action=_Version, help="the rig's version (and git commit, from a checkout), then exit")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for name in command_modules(argv):
+    modules = command_modules(argv)
+    if argv is not None and modules == _EVERY_MODULE:
+        # no command (rig, rig -h) or one that is not (did you mean …?): the list of commands is all there is to
+        # show, and its words are in COMMAND_HELP — no command module is imported (rig --help took 2.5 CPU-s)
+        for name in COMMAND_HELP:
+            sub.add_parser(name, help=COMMAND_HELP[name])
+        return ap
+    for name in modules:
         importlib.import_module(f"rig.cli.{name}").register(sub)
     return ap
 

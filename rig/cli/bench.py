@@ -7,6 +7,7 @@ import json
 import math
 from pathlib import Path
 
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.profile.overrides import load_overrides_file
 from rig.record.schema import signal_exit_status
@@ -16,8 +17,7 @@ from rig.tools.bench.main import main
 def register(sub) -> None:
     p = sub.add_parser(
         "bench",
-        help="speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, real time against the platform "
-        "probe, campaign, pools, identify",
+        help=COMMAND_HELP["bench"],
         description="Run the 40 s sine_025hz profile with the baseline controller in lockstep and "
         "the same plant integrated by scipy's solve_ivp once per tick, interleaved, and print the "
         "medians and their ratio.",

@@ -14,7 +14,7 @@ from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
@@ -99,7 +99,7 @@ def on_bench(a: argparse.Namespace, command: str, tasks: list[dict], cluster: di
 def register(sub) -> None:
     p = sub.add_parser(
         "campaign",
-        help="run a sweep of profile fields × controllers × seeds on Dask",
+        help=COMMAND_HELP["campaign"],
         description="Expand the campaign's sweep (grid, zip, random / lhs / sobol over any profile field), "
         "validate every run, run them on Dask (an embedded LocalCluster, or --scheduler) with a progress bar, "
         "and write campaign.parquet (one row per run: key, swept values, controller, seed, outcome, metrics, "

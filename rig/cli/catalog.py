@@ -6,18 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from rig.batch.study.runner import plan
-from rig.batch.study.spec import load_study
-from rig.batch.suite import load_suite
 from rig.cli.common import add_set_args
+from rig.cli.parser import COMMAND_HELP
 from rig.controllers import REGISTRY as CONTROLLERS
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file
 from rig.drivers import REGISTRY as BACKENDS
 from rig.drivers import backend_class
 from rig.profile.catalog import shipped_files, shipped_name, shipped_root, spec_path
-from rig.profile.load import load_profile
-from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import check_station, is_station, station_of
 from rig.run.station import resolve_station, station_options
 
@@ -25,7 +21,7 @@ from rig.run.station import resolve_station, station_options
 def register(sub) -> None:
     p = sub.add_parser(
         "validate",
-        help="check profiles, suites, studies, campaigns and station files without running them",
+        help=COMMAND_HELP["validate"],
         description="Validate profile, suite, study, campaign, tune and station files (profiles/stations/: a "
         "backend: section only, checked by the backend it names without opening anything); prints one line per "
         "file. Exit 2 if any file is invalid.",
@@ -42,7 +38,7 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "list",
-        help="list profiles, controllers and backends",
+        help=COMMAND_HELP["list"],
         description="List the shipped profiles and suites, and every controller and backend: "
         "built in, or installed as a plugin (entry-point groups rig.controllers, rig.backends).",
     )
@@ -77,8 +73,14 @@ def file_kind(data: object) -> str:
 
 
 def cmd_validate(a: argparse.Namespace) -> int:
+    # here, not at the top: rig list needs none of them (they bring numba, Dask and scipy)
     from rig.batch.campaign.sweep import load_campaign
+    from rig.batch.study.runner import plan
+    from rig.batch.study.spec import load_study
+    from rig.batch.suite import load_suite
     from rig.batch.tune.spec import load_tune
+    from rig.profile.load import load_profile
+    from rig.profile.overrides import load_overrides_file
 
     bad = 0
     for f in a.files:

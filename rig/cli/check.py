@@ -10,6 +10,7 @@ from rig.cli.arming import Motion as Arming
 from rig.cli.arming import arm
 from rig.cli.common import add_can_args, cli_can_options, station_arg
 from rig.cli.junit import add_junit_arg
+from rig.cli.parser import COMMAND_HELP
 from rig.controllers import controller_class, controller_names
 from rig.core.errors import InputError
 from rig.drivers import backend_class, backend_names
@@ -25,7 +26,7 @@ from rig.tools.check.report import junit_cases
 def register(sub) -> None:
     p = sub.add_parser(
         "check",
-        help="check a controller or a backend against the rig's contracts",
+        help=COMMAND_HELP["check"],
         description="Run the conformance checks a controller or backend must pass before it runs "
         "on a bench: for a controller, bit-identical output after reset(), no clock reads, stable "
         "diagnostics, a finite command in [0, 10] V for random valid inputs, step() cost within the "

@@ -9,6 +9,7 @@ from pathlib import Path
 from rig.analysis.compare import DEFAULT_METRICS, compare_runs, comparison_text, junit_cases
 from rig.analysis.plots import FIGURE_SUFFIXES, run_figure
 from rig.cli.junit import add_junit_arg
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.record.junit import junit_document, write_junit_file
 from rig.record.read import open_run
@@ -17,7 +18,7 @@ from rig.record.read import open_run
 def register(sub) -> None:
     p = sub.add_parser(
         "compare",
-        help="compare a run with a reference run: parameters, metrics with ratios, a regression gate",
+        help=COMMAND_HELP["compare"],
         description="Compare run B with reference run A: every field of the resolved profile, controller "
         "parameters, backend, plant, seed and versions that differs, then every metric with B/A and B−A. "
         "Exit 1 when a --metric regressed beyond --tolerance: for metrics where lower is better (s1rms_mm, "

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import argparse
 
+from rig.cli.parser import COMMAND_HELP
+
 SHELLS = ("bash", "zsh", "tcsh")
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "completion",
-        help="print the shell completion script (bash, zsh, tcsh)",
+        help=COMMAND_HELP["completion"],
         description="Print a script that completes rig's commands, options and choices in your shell. Bash: "
         "rig completion bash > ~/.local/share/bash-completion/completions/rig (or source <(rig completion bash) "
         'in ~/.bashrc). Zsh: rig completion zsh > "${fpath[1]}/_rig". Generated from the same parser as --help, '

@@ -7,6 +7,7 @@ import json
 import math
 
 from rig.cli.common import add_can_args, cli_can_options, station_arg
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.tools.station.ping import format_ping, ping
 from rig.tools.station.session import bench_for
@@ -16,7 +17,7 @@ from rig.tools.station.zero import measure, now_utc, offsets, writable_station, 
 def register(sub) -> None:
     p = sub.add_parser(
         "daq",
-        help="the DAQ on its bus: ping it, zero its sensors (nothing moves)",
+        help=COMMAND_HELP["daq"],
         description="Bench utilities that never enable the valve: every VALVE_CMD they send is the centre (5.0 V) "
         "with the enable bit clear.",
     )

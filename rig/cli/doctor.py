@@ -7,6 +7,7 @@ import json
 import math
 
 from rig.cli.common import station_arg
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.core.host import allowed_cpus, format_cpu_list
 
@@ -14,7 +15,7 @@ from rig.core.host import allowed_cpus, format_cpu_list
 def register(sub) -> None:
     p = sub.add_parser(
         "doctor",
-        help="check this machine for real-time runs: kernel, isolation, IRQs, limits, and the latency floor",
+        help=COMMAND_HELP["doctor"],
         description="What this machine offers the 1 kHz loop: the kernel's preemption model (PREEMPT_RT?), a "
         "hypervisor and its steal time, isolated / nohz_full CPUs, the device IRQs routed to the loop's CPU, RT "
         "throttling, the frequency governor, SMT siblings, memlock and rtprio limits, CAP_SYS_NICE, and a latency "

@@ -10,6 +10,7 @@ import sys
 from pydantic import ValidationError
 
 from rig.cli.common import add_can_args, can_options
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.drivers.can.backend import validate_options
 from rig.drivers.can.emulator import DaqEmulator, parse_faults
@@ -20,7 +21,7 @@ from rig.profile.messages import validation_message
 def register(sub) -> None:
     p = sub.add_parser(
         "daq-emulator",
-        help="run the DAQ emulator (simulated plant behind a CAN bus)",
+        help=COMMAND_HELP["daq-emulator"],
         description="The simulated plant behind the bus, behaving like the DAQ: answers SYNC with "
         "SENSOR, applies VALVE_CMD, centres the valve after 10 ms without a valid command. Runs "
         "until Ctrl-C. python-can's virtual bus is in-process only: for it use rig run --emulator.",

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rig.analysis.export import FORMATS, export_run
+from rig.cli.parser import COMMAND_HELP
 from rig.core.formats import comma_names
 from rig.record.read import open_run
 
@@ -13,7 +14,7 @@ from rig.record.read import open_run
 def register(sub) -> None:
     p = sub.add_parser(
         "export",
-        help="write a run's signals as CSV, MATLAB .mat, Parquet or ASAM MDF 4",
+        help=COMMAND_HELP["export"],
         description="Write a run's signals (every tick) for analysis elsewhere. csv: a header row of the column "
         "names (the unit is in each name), then one row per tick, numbers in shortest round-trip form (floats "
         "always with a point or an exponent, so they read back as floats). mat (scipy.io.savemat): one column "

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import comma_names, fmt_number
 from rig.core.naming import safe_name, stamped_dir
@@ -43,7 +43,7 @@ from rig.identify.validate import check_base, closed_loop, default_threads, open
 def register(sub) -> None:
     p = sub.add_parser(
         "identify",
-        help="fit the simulated plant's parameters to recorded runs (plant_fit.yaml, identify.md)",
+        help=COMMAND_HELP["identify"],
         description="Fit chosen PlantParams fields to one or more recorded runs: the truth kernels re-simulate "
         "each recording driven by its recorded command, in short segments each started from the measured state "
         "(multiple shooting), and least squares adjusts the parameters so that position and both pressures match, "

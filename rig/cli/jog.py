@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rig.cli.arming import Motion, arm
 from rig.cli.common import add_bench_args, cli_can_options, report, run_options, station_arg
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.profile.models import SafetySection
 from rig.run.plan import RunRequest, plan_run
@@ -27,7 +27,7 @@ from rig.tools.station.session import bench_for
 def register(sub) -> None:
     p = sub.add_parser(
         "jog",
-        help="move the piston under guard: to a position (baseline controller), or a bounded valve pulse",
+        help=COMMAND_HELP["jog"],
         description="--to-m X: read where the piston is, then a run of its own (record under logs/, every "
         "interlock, safe stop; real time on a real plant) follows a slow jerk-limited trajectory to X under the "
         "baseline controller and dwells there; PASS when it holds X within --tolerance-m. --pulse-v DV: the valve "

@@ -44,3 +44,36 @@ class Parser(argparse.ArgumentParser):
             if isinstance(action, argparse._SubParsersAction) and command in action.choices:
                 return action.choices[command]
         return None
+
+
+#: each command's line in ``rig --help``, in the order it shows them: the command modules register their parsers with
+#: these words, and ``rig --help`` prints them without importing any command module (each imports what its command
+#: needs: numba, Dask, scipy, python-can)
+COMMAND_HELP: dict[str, str] = {
+    "run": "run one profile and write its record",
+    "replay": "replay a recorded run's bus log through a controller, open loop: a gate on its commands",
+    "suite": "run every profile × controller of a suite",
+    "study": "run a readings study and write readings.md",
+    "campaign": "run a sweep of profile fields × controllers × seeds on Dask",
+    "tune": "tune controller gains with Optuna, trials in parallel on Dask",
+    "identify": "fit the simulated plant's parameters to recorded runs (plant_fit.yaml, identify.md)",
+    "show": "summarise a finished run in the terminal",
+    "plot": "figures (PNG, SVG, PDF) of a run, or of several runs overlaid",
+    "compare": "compare a run with a reference run: parameters, metrics with ratios, a regression gate",
+    "export": "write a run's signals as CSV, MATLAB .mat, Parquet or ASAM MDF 4",
+    "report": "one self-contained HTML page of a run, a suite or a campaign",
+    "validate": "check profiles, suites, studies, campaigns and station files without running them",
+    "list": "list profiles, controllers and backends",
+    "check": "check a controller or a backend against the rig's contracts",
+    "doctor": "check this machine for real-time runs: kernel, isolation, IRQs, limits, and the latency floor",
+    "recover": "complete the record of a run whose process died",
+    "view": "open saved recordings in the Rerun viewer",
+    "daq-emulator": "run the DAQ emulator (simulated plant behind a CAN bus)",
+    "daq": "the DAQ on its bus: ping it, zero its sensors (nothing moves)",
+    "jog": "move the piston under guard: to a position (baseline controller), or a bounded valve pulse",
+    "bench": (
+        "speed figures: the loop against a solve_ivp peer; also CAN, Rerun, soak, real "
+        "time against the platform probe, campaign, pools, identify"
+    ),
+    "completion": "print the shell completion script (bash, zsh, tcsh)",
+}

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from rig.analysis.plots import FIGURE_SUFFIXES, PLOT_PANELS, run_figure
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.core.formats import comma_names
 from rig.core.writable import cannot_write
@@ -15,7 +16,7 @@ from rig.record.read import open_run
 def register(sub) -> None:
     p = sub.add_parser(
         "plot",
-        help="figures (PNG, SVG, PDF) of a run, or of several runs overlaid",
+        help=COMMAND_HELP["plot"],
         description="Draw a run's signals as a PNG (or SVG, PDF: by --out's suffix), one panel per quantity with "
         "data (a pressure, velocity or diagnostic panel whose signals are constant throughout is left out): reference "
         "and measured (and, on sim, true) position, tracking error, the valve command u with its 0/10 V clamp, "

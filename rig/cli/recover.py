@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import RigError
 from rig.record.schema import error_exit_status
 from rig.run.journal import nothing_to_recover, recover
@@ -14,7 +15,7 @@ from rig.run.journal import nothing_to_recover, recover
 def register(sub) -> None:
     p = sub.add_parser(
         "recover",
-        help="complete the record of a run whose process died",
+        help=COMMAND_HELP["recover"],
         description="A run directory whose record.json still says RUNNING belongs to a process that died. This "
         "writes signals.parquet and timing.parquet from the journal that real-time runs keep (every row finished "
         "up to a fraction of a second before the process died) and completes the record with outcome ABORTED. "

@@ -6,13 +6,14 @@ import argparse
 from pathlib import Path
 
 from rig.analysis.report import REPORT_HTML, headless_chromium, write_report
+from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "report",
-        help="one self-contained HTML page of a run, a suite or a campaign",
+        help=COMMAND_HELP["report"],
         description="Write DIR/report.html: for a run its verdict, criteria, metrics, loop figures, signals figure, "
         "resolved profile, backend (station) and versions; for a suite or a campaign its summary (and Table 3) "
         "with every figure of the directory and the versions. Figures are embedded; the page loads nothing from "

@@ -23,7 +23,7 @@ from rig.cli.common import (
     run_options,
 )
 from rig.cli.junit import add_junit_arg
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file
@@ -43,7 +43,7 @@ from rig.run.viewer import hold_open
 def register(sub) -> None:
     p = sub.add_parser(
         "run",
-        help="run one profile and write its record",
+        help=COMMAND_HELP["run"],
         description="Run one test profile at 1 kHz and write its record (record.json, "
         "signals.parquet, timing.parquet, run.rrd) to logs/<UTC time>_<profile>_<controller>/ or "
         "--out.",
@@ -97,7 +97,7 @@ def register(sub) -> None:
 
     p = sub.add_parser(
         "replay",
-        help="replay a recorded run's bus log through a controller, open loop: a gate on its commands",
+        help=COMMAND_HELP["replay"],
         description="Play a recorded CAN log tick by tick onto a channel (a private virtual one by default; "
         "-i/-c name a real one, e.g. -i socketcan -c vcan0, so candump and cantools monitor see it), run the "
         "controller on it and compare its commands with the recorded ones after the frames' 0.2 mV "

@@ -9,6 +9,7 @@ from typing import Any
 
 from tabulate import tabulate
 
+from rig.cli.parser import COMMAND_HELP
 from rig.core.metrics import TRACKING_METRICS
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
@@ -22,7 +23,7 @@ METRIC_ORDER = (*TRACKING_METRICS, "du_rms_v")
 def register(sub) -> None:
     p = sub.add_parser(
         "show",
-        help="summarise a finished run in the terminal",
+        help=COMMAND_HELP["show"],
         description="Show a run's outcome and reason, each criterion (value, limit, PASS/FAIL), the metrics, the "
         "loop's timing, the events, the backend's counters (CAN, replay) and the files with their sizes. "
         "--json prints the record itself, with the run directory and the file sizes added.",

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rig.batch.study.runner import ALL_SECTIONS, plan, report_again, run_study
 from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
@@ -17,7 +17,7 @@ from rig.record.schema import aggregate_exit_status, ran_to_end
 def register(sub) -> None:
     p = sub.add_parser(
         "study",
-        help="run a readings study and write readings.md",
+        help=COMMAND_HELP["study"],
         description="Run every reading of a study file (profiles/paper/study.yaml) over its cases × controllers × "
         "seeds in worker processes, then write readings.md (per reading: ordering ARNNC < ARC < DRC per seed, "
         "ARNNC at or below the paper, runs within 2x of the paper, ERROR runs, a physical reason per failing "

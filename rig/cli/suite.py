@@ -26,7 +26,7 @@ from rig.cli.common import (
     run_options,
 )
 from rig.cli.junit import add_junit_arg
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
 from rig.core.formats import comma_names, count_of
@@ -41,7 +41,7 @@ from rig.run.plan import RunRequest
 def register(sub) -> None:
     p = sub.add_parser(
         "suite",
-        help="run every profile × controller of a suite",
+        help=COMMAND_HELP["suite"],
         description="Run every profile of a suite with every controller, show progress, then a "
         "table, and write summary.json and summary.md (and --junit) beside the run records.",
         epilog=EPILOG_EXIT,

@@ -13,7 +13,7 @@ from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, base_params, load_tune, trial_tasks
 from rig.cli.campaign import add_cluster_args, cluster_choice, on_bench
 from rig.cli.common import add_bench_args, add_set_args
-from rig.cli.parser import EPILOG_EXIT
+from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import count_of
 from rig.core.naming import stamped_dir
@@ -23,7 +23,7 @@ from rig.profile.catalog import spec_path
 def register(sub) -> None:
     p = sub.add_parser(
         "tune",
-        help="tune controller gains with Optuna, trials in parallel on Dask",
+        help=COMMAND_HELP["tune"],
         description="One Optuna study per controller of the tune file: each trial runs the file's profiles × seeds "
         "with gains from the declared space, its value the objective's aggregate of the metric (an ERROR run counts "
         "as the penalty). The study is stored in SQLite under the output directory (resumable with --resume) or in "

@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from rig.cli.parser import COMMAND_HELP
 from rig.run.viewer import open_viewer, view_command
 
 
 def register(sub) -> None:
     p = sub.add_parser(
         "view",
-        help="open saved recordings in the Rerun viewer",
+        help=COMMAND_HELP["view"],
         description="Open the run.rrd of one run, or of several side by side (e.g. ARC against ARNNC "
         "on the same profile), in the Rerun viewer with the rig's layout. Needs a display.",
     )

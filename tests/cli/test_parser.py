@@ -100,3 +100,36 @@ def test_rigs_own_parser_says_the_same_in_one_line():
     line = one_line(rig("show", "x", "--evnets", "3"), 2)
     assert line.startswith("rig show: error: unrecognized arguments: --evnets 3; did you mean '--events'?")
     assert line.endswith("(see rig show --help)")
+
+
+def test_every_command_is_registered_with_its_line_of_rig_help_in_its_order():
+    import argparse
+
+    from rig.cli import COMMANDS, build_parser
+    from rig.cli.parser import COMMAND_HELP
+
+    full = build_parser(None)  # every command module registered
+    sub = next(a for a in full._actions if isinstance(a, argparse._SubParsersAction))
+    registered = {ca.dest: ca.help for ca in sub._choices_actions}
+    assert registered == COMMAND_HELP
+    assert list(COMMAND_HELP) == [c for _, commands in COMMANDS for c in commands]
+
+
+@pytest.mark.system
+def test_rig_help_and_a_misspelt_command_import_no_command_module():
+    import subprocess
+    import sys
+
+    code = (
+        "import contextlib, io, sys\n"
+        "from rig.cli import main\n"
+        "for argv in (['--help'], ['sho']):\n"
+        "    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):\n"
+        "        try: main(argv)\n"
+        "        except SystemExit: pass\n"
+        "print(' '.join(sorted(m for m in sys.modules if m.startswith('rig.cli.') or m.split('.')[0] in "
+        "('numba', 'dask', 'distributed', 'can', 'scipy', 'optuna', 'matplotlib'))))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["rig.cli.parser"], r.stdout
