@@ -15,6 +15,7 @@ $(STAMP): pyproject.toml examples/pyproject.toml $(wildcard examples/rig_example
 	$(PIP) --upgrade pip
 	$(PIP) -e '.[test,lint]'
 	$(PIP) --force-reinstall --no-deps ./examples
+	$(BIN)/python -m rig.run.warm  # the numba kernels compiled now: the first run compiles nothing
 	touch $(STAMP)
 
 install: $(STAMP)

@@ -8,7 +8,7 @@ import time
 from dataclasses import replace
 
 from rig.controllers.base import Controller, LearningController
-from rig.core import host
+from rig.core import host, kernel_cache
 from rig.core.errors import BackendError, SafetyTrip
 from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
@@ -18,6 +18,7 @@ from rig.run.loop import LoopResult, run_loop
 from rig.run.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.run.plan import RunPlan
 from rig.run.rest import declared_start, interlocks_of, start_failed, start_setup
+from rig.run.warm import warm_all
 from rig.run.writers import RunContext
 
 
@@ -48,6 +49,10 @@ class Session:
             for note in self._proc.notes:
                 plan.announce(f"realtime: {note}")
             ctx.record.add_sections({"platform": host.static_facts(self._proc.cpu)})
+        cold = kernel_cache.missing()
+        if cold:  # a first run after pip install (make install compiles them): say so, not a silent minute
+            plan.announce(f"compiling the rig's numba kernels into their cache ({len(cold)} modules, once)…")
+            plan.announce(f"kernels compiled in {warm_all():.1f} s; later runs load them")
         plan.controller_cls.warm_up()  # compile or load the kernels now, not in the first tick
         plan.backend_cls.warm_up()
         backend = plan.backend_cls.create(plan.setup)
