@@ -311,3 +311,13 @@ def wait_for_file_job(path: str, deadline_s: float = 600.0) -> dict:
         while not Path(path).exists() and time.monotonic() < end:
             time.sleep(0.02)
     return {"path": path}
+
+
+def running(pid: int) -> bool:
+    """Whether process ``pid`` runs (exists and is not a zombie); False once it is gone, read in one go (a process
+    reaped between a check and a read of /proc is gone, not an error)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"

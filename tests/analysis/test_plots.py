@@ -85,8 +85,8 @@ def test_the_legend_names_only_the_shading_a_figure_draws_and_a_repeated_line_is
         matplotlib.figure.Figure.legend = real
     assert legends == [["metric window"]]  # it listed disturbance and end-stop contact too
     sig = run_dir.signals()
-    if (sig["u_ctrl_v"] == sig["u_v"]).all():  # the clamp never acted: one line, not two on top of each other
-        assert {p.name: p for p in panels}["command"].series == ["u (applied)", "clamp 0 / 10 V"]
+    assert (sig["u_ctrl_v"] == sig["u_v"]).all()  # this run's premise: the clamp never acted
+    assert {p.name: p for p in panels}["command"].series == ["u (applied)", "clamp 0 / 10 V"]  # one line, not two
 
 
 def test_an_overlay_gives_each_run_its_own_line_style(sim_run, tmp_path):

@@ -14,12 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import (
-    REPO,
-    TESTS,
-    echo_job,
-    rig_popen,
-)
+from helpers import REPO, TESTS, echo_job, rig_popen, running
 
 from rig.batch import pool
 from rig.run.children import signals_ignored_by_children
@@ -61,6 +56,7 @@ def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(
         end = time.monotonic() + 120
         while not list((tmp_path / "s").glob("*/record.json")) and time.monotonic() < end:
             time.sleep(0.05)  # until the first run is under way
+        assert list((tmp_path / "s").glob("*/record.json")), "no run started within 120 s"
         kids = [
             int(x)
             for x in subprocess.run(
@@ -76,12 +72,9 @@ def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(
             p.kill()
     assert p.returncode == 143  # stopped by SIGTERM, as a shell reports it
     end = time.monotonic() + 10
-    while (
-        any(Path(f"/proc/{k}").exists() and "Z" not in Path(f"/proc/{k}/stat").read_text().split()[2] for k in kids)
-        and time.monotonic() < end
-    ):
+    while any(running(k) for k in kids) and time.monotonic() < end:
         time.sleep(0.05)
-    alive = [k for k in kids if Path(f"/proc/{k}").exists() and Path(f"/proc/{k}/stat").read_text().split()[2] != "Z"]
+    alive = [k for k in kids if running(k)]
     assert not alive, f"workers outlived the suite: {alive}"
     assert shm and not [f for f in shm if Path(f).exists()], shm  # the suite's semaphores are gone with it
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
@@ -90,6 +83,7 @@ def test_sigterm_to_a_suite_with_workers_leaves_no_process_and_no_shared_memory(
         assert json.loads(rec.read_text())["outcome"] != "RUNNING", rec
 
 
+@pytest.mark.system(serial=True)
 def test_a_pool_interrupted_with_runs_still_queued_waits_only_for_the_runs_under_way():
     """A future the shutdown cancels never counts as done: the stop waited out its whole grace (60 s) for the
     cancelled runs of every interrupted suite with more than 2 × jobs + 1 runs, then killed the workers."""
@@ -143,4 +137,4 @@ def test_the_workers_of_a_batch_that_died_end_and_release_its_pipes(tmp_path):
     workers = [int(w) for w in out.split()]
     assert p.returncode == -9 and len(workers) == 2, err
     for pid in workers:
-        assert not Path(f"/proc/{pid}").exists() or Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+        assert not running(pid), pid

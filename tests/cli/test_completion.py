@@ -29,6 +29,7 @@ def test_the_script_names_every_command(shell):
     assert missing == []
 
 
+@pytest.mark.system  # bash -n, a process of its own
 def test_the_bash_script_completes_a_commands_options_and_choices_and_is_valid_bash():
     r = rig("completion", "bash")
     script = r.stdout

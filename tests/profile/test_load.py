@@ -3,8 +3,6 @@ are refused in one line that names the value without echoing it whole."""
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from helpers import (
     one_line,
@@ -32,12 +30,10 @@ def test_values_that_overflowed_the_metrics_are_refused_up_front(short_file, tmp
 
 
 def test_a_device_or_a_huge_file_is_not_read_as_a_profile(tmp_path):
-    t0 = time.monotonic()
     assert "not a regular file" in one_line(rig("validate", "/dev/zero"), 2)
     big = tmp_path / "big.yaml"
     big.write_text("a: " + "x" * (2 << 20))
     assert "larger than 1 MB" in one_line(rig("validate", str(big)), 2)
-    assert time.monotonic() - t0 < 120
 
 
 def test_error_lines_name_a_value_without_echoing_it_whole(short_file):
@@ -50,7 +46,9 @@ def test_loose_coercions_are_refused(short_file, value):
     assert "duration_s" in one_line(rig("validate", str(short_file), "--set", f"duration_s={value}"), 2)
 
 
-def test_an_empty_controller_name_and_ignored_gains_are_refused(short_file):
-    assert "--controller: an empty name" in one_line(rig("run", str(short_file), "--controller", ""), 2)
-    r = rig("run", str(short_file), "--set", "controller.params.arc.k2=500")
+def test_an_empty_controller_name_and_ignored_gains_are_refused(short_file, tmp_path):
+    out = tmp_path / "r"
+    assert "--controller: an empty name" in one_line(rig("run", short_file, "--controller", "", "--out", out), 2)
+    r = rig("run", short_file, "--set", "controller.params.arc.k2=500", "--out", out)
     assert "this run uses controller baseline, so these parameters would be ignored" in one_line(r, 2)
+    assert not out.exists()

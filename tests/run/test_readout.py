@@ -5,9 +5,9 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
+from helpers import running
 
 ORPHAN = """
 import os, sys
@@ -34,9 +34,9 @@ def test_the_readout_process_ends_when_the_rig_dies(tmp_path):
                    timeout=300)  # fmt: skip
     pid = int((tmp_path / "pid").read_text())
     end = time.monotonic() + 60
-    while Path(f"/proc/{pid}").exists() and time.monotonic() < end:  # the kernel's SIGTERM (PR_SET_PDEATHSIG)
+    while running(pid) and time.monotonic() < end:  # the kernel's SIGTERM (PR_SET_PDEATHSIG)
         time.sleep(0.05)
-    alive = Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text()
+    alive = running(pid)
     if alive:
         import os
         import signal

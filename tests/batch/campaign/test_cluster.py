@@ -89,7 +89,12 @@ def test_sigterm_to_a_campaign_at_random_moments_is_143_with_a_summary_and_no_tr
         # runs), not a wait for something to happen
         time.sleep(rng.uniform(0.0, 2.5))
         p.send_signal(signal.SIGTERM)
-        _, err = p.communicate(timeout=180)
+        try:
+            _, err = p.communicate(timeout=180)
+        finally:
+            if p.poll() is None:  # it ignored the signal: never leave a campaign and its cluster behind
+                p.kill()
+                p.communicate()
         assert p.returncode == 143, err
         assert (out / "summary.json").is_file() and json.loads((out / "summary.json").read_text())["interrupted"]
         assert not any(w in err for w in ("Traceback", "internal error", "cannot run the rig")), err

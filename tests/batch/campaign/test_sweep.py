@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import resource
-import time
 
 import pytest
 from helpers import REPO, one_line, rig_process
@@ -41,12 +40,11 @@ sweep:
 def test_a_campaign_too_large_to_plan_is_refused_with_its_count_before_anything_is_built(tmp_path, extra):
     f = tmp_path / "huge.yaml"
     f.write_text(HUGE_GRID.format(profile=REPO / "profiles" / "paper" / "sine_025hz.yaml"))
-    t0 = time.monotonic()
     r = rig_process("campaign", f, "--out", tmp_path / "out", *extra, timeout=120, preexec_fn=_limited_memory(2 << 30))
     line = one_line(r, 2)
     assert line.startswith(f"rig: error: {f}: sweep: 10000000000 points × 1 profiles × 1 controllers × 1 seeds")
     assert "= 10000000000 runs" in line and "is available" in line
-    assert time.monotonic() - t0 < 60 and not (tmp_path / "out").exists()
+    assert not (tmp_path / "out").exists()  # refused by its count: the memory cap and the timeout catch a grid built
 
 
 def test_the_count_of_a_sweep_is_the_product_of_its_blocks():
