@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from rig.core.physics import C1_SQRTK_S_M
+from rig.core.constants import C1_SQRTK_S_M
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 
