@@ -16,6 +16,7 @@ from rig.tools.station.jog import (
     JOG_TOLERANCE_M,
     PULSE_MAX_MS,
     PULSE_MAX_V,
+    check_pulse,
     format_pulse,
     jog_profile,
     position_now,
@@ -54,6 +55,8 @@ def register(sub) -> None:
 
 def cmd_jog(a: argparse.Namespace) -> int:
     station = station_arg(a)
+    if a.pulse_v is not None:
+        check_pulse(a.pulse_v, a.pulse_ms)  # a pulse out of bounds is refused before anyone is asked to arm
     bench = bench_for(station, cli_can_options(a), "rig jog")
     if a.pulse_v is not None:
         doing = f"a valve pulse of {a.pulse_v:+g} V from the centre for {a.pulse_ms:g} ms"

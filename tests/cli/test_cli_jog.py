@@ -94,3 +94,14 @@ def test_on_a_real_plant_a_pulse_without_a_terminal_needs_yes(tmp_path, monkeypa
     line = one_line(r, 2)
     assert line.startswith("rig: error: rig jog: ") and "give --yes to arm it (nothing was opened)" in line
     assert r.stdout == ""
+
+
+def test_a_pulse_out_of_bounds_is_refused_before_anyone_is_asked_to_arm(tmp_path, monkeypatch):
+    # it printed the arming lines and "armed by --yes", and only then refused the pulse
+    monkeypatch.setattr(cli_jog, "arm", lambda *a, **kw: pytest.fail("asked to arm for a pulse it then refused"))
+    st = tmp_path / "real.yaml"
+    st.write_text(f"schema_version: 1\nname: real\nsimulated_plant: false\n"
+                  f"backend: {{interface: virtual, channel: cli-jog-oob-{os.getpid()}, emulator: true}}\n")  # fmt: skip
+    r = rig("jog", "--station", st, "--pulse-v", "2", "--yes")
+    assert "--pulse-v: must be non-zero and within ±1 V of the centre, got 2.0" in one_line(r, 2)
+    assert r.stdout == ""

@@ -81,14 +81,19 @@ def jog_profile(from_m: float, to_m: float, speed_mps: float, tolerance_m: float
     return profile_from_data(data, source)
 
 
-def pulse(bench: Bench, dv_v: float, ms: float) -> dict[str, Any]:
-    """The valve at 5 V + ``dv_v`` for ``ms`` between holds at the centre, under the interlocks, on an armed
-    backend; returns the positions (m) before and after. Raises InputError for a pulse beyond its bounds,
-    SafetyTrip for an interlock (the safe command is sent as the backend closes)."""
+def check_pulse(dv_v: float, ms: float) -> None:
+    """Raise InputError for a pulse beyond its bounds (before anyone is asked to arm for it)."""
     if not (math.isfinite(dv_v) and 0 < abs(dv_v) <= PULSE_MAX_V):
         raise InputError(f"--pulse-v: must be non-zero and within ±{PULSE_MAX_V:g} V of the centre, got {dv_v}")
     if not (math.isfinite(ms) and 1 <= ms <= PULSE_MAX_MS):
         raise InputError(f"--pulse-ms: must be >= 1 and at most {PULSE_MAX_MS:g} ms, got {ms}")
+
+
+def pulse(bench: Bench, dv_v: float, ms: float) -> dict[str, Any]:
+    """The valve at 5 V + ``dv_v`` for ``ms`` between holds at the centre, under the interlocks, on an armed
+    backend; returns the positions (m) before and after. Raises InputError for a pulse beyond its bounds,
+    SafetyTrip for an interlock (the safe command is sent as the backend closes)."""
+    check_pulse(dv_v, ms)
     n_hold, n_pulse, n_after = (int(round(t / PERIOD_S)) for t in (PULSE_HOLD_S, ms / 1e3, PULSE_AFTER_S))
     limits = interlocks_of(SafetySection())
     xs: list[float] = []
