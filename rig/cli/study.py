@@ -58,7 +58,10 @@ def cmd_study(a: argparse.Namespace) -> int:
     study = load_study(a.study)
     tasks = plan(study, sections)
     if a.dry_run:
-        print(f"study {study.spec.name}: {len(tasks)} runs planned ({', '.join(sections)})")
+        # the sections this study has runs in: one it does not define plans nothing and is not named
+        counts = {s: len(plan(study, (s,))) for s in sections}
+        held = ", ".join(f"{s} {n}" for s, n in counts.items() if n) or "none"
+        print(f"study {study.spec.name}: {len(tasks)} runs planned ({held})")
         return 0
     if a.report:
         res = report_again(study, a.report)
@@ -70,7 +73,8 @@ def cmd_study(a: argparse.Namespace) -> int:
     errors = sum(1 for r in res["runs"] if not ran_to_end(r["outcome"], r.get("ended_by")))
     n = len(res["runs"])
     print(
-        f"study {study.spec.name}: {n}/{res['runs_planned']} runs in {res['wall_s']:.1f} s wall with {a.jobs} "
+        f"study {study.spec.name}: {n}/{res['runs_planned']} runs in {res['wall_s']:.1f} s wall with "
+        f"{res.get('jobs', a.jobs)} "  # the jobs it ran with: --report shows an earlier run, not this command's
         f"jobs ({n / max(res['wall_s'], 1e-9):.2f} runs/s; the runs' own wall times add up to "
         f"{res.get('run_wall_sum_s', 0.0):.0f} s, median {res.get('run_wall_median_s', 0.0):.2f} s a run); "
         f"{errors} stopped early (ERROR or an interlock)" + (" (interrupted)" if res["interrupted"] else "")

@@ -65,9 +65,10 @@ def test_a_report_of_a_damaged_study_json_is_refused(toy, tmp_path):
 def test_a_dry_run_counts_the_runs_of_the_sections_asked_for(toy, tmp_path):
     r = rig("study", toy, "--dry-run", "--sections", "readings", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert r.stdout == "study toy_study: 6 runs planned (readings)\n"  # 2 cases × 3 controllers × 1 seed
+    assert r.stdout == "study toy_study: 6 runs planned (readings 6)\n"  # 2 cases × 3 controllers × 1 seed
     r = rig("study", toy, "--dry-run", "--sections", " readings , warm_start", cwd=tmp_path)
-    assert r.returncode == 0 and r.stdout == "study toy_study: 6 runs planned (readings, warm_start)\n"
+    # the toy defines no warm-start cases: that section plans nothing and is not named
+    assert r.returncode == 0 and r.stdout == "study toy_study: 6 runs planned (readings 6)\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         ["study.yaml", "suite.yaml", "sine_025hz.yaml", "load_5kg.yaml"])  # fmt: skip
 
@@ -84,8 +85,9 @@ def test_a_toy_study_prints_its_winner_and_writes_readings_md_and_report_rewrite
     runs = json.loads((out / "study.json").read_text())["runs"]
     assert len(runs) == 6 and {r_["controller"] for r_ in runs} == {"drc", "arc", "arnnc"}
     (out / "readings.md").unlink()
-    r = rig("study", toy, "--report", out)
+    r = rig("study", toy, "--report", out)  # its --jobs default is 2: the line is the earlier run's, with 1
     assert r.returncode == 0, r.stderr
+    assert " wall with 1 jobs (" in r.stdout.splitlines()[0]
     assert r.stdout.splitlines()[1] == winner and (out / "readings.md").is_file()
 
 
