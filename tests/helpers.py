@@ -36,6 +36,17 @@ criteria:
   s1rms_mm: {max: 50}
 """
 
+#: a readings study's toy case (format with ``name`` and ``payload``, kg): 2 s, judged on its last second
+STUDY_CASE = """
+schema_version: 1
+name: {name}
+duration_s: 2
+seed: 1
+reference: {{kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}}
+plant: {{payload_kg: {payload}}}
+metrics: {{window_s: 1}}
+"""
+
 #: ``rig`` arguments of a 1 s run judged on its last half second
 ONE_S_SETS = ["--set", "duration_s=1", "--set", "metrics.window_s=0.5"]
 #: ``--set`` words of a 2 s run judged on its last second

@@ -99,12 +99,14 @@ def execute(
 
 
 def suite_row(profile: str, controller: str, ran: Ran, out_dir: str) -> dict[str, Any]:
-    """A suite's (and a study's) row of one run: ``profile``, ``controller``, ``outcome``, ``reason``, ``ended_by``,
-    the record's ``metrics``, ``measurements`` and ``loop``, the run directory, the wall time (s) and, for a run that
-    began, the signals held while its record was written."""
+    """A suite's (and a study's) row of one run: ``profile``, ``controller``, the ``seed`` it ran with (the batch's,
+    else its profile's; None for a run that never began), ``outcome``, ``reason``, ``ended_by``, the record's
+    ``metrics``, ``measurements`` and ``loop``, the run directory, the wall time (s) and, for a run that began, the
+    signals held while its record was written."""
     row: dict[str, Any] = {
         "profile": ran.profile or profile,
         "controller": controller,
+        "seed": ran.record.get("seed"),
         "outcome": ran.outcome,
         "reason": ran.reason,
         "ended_by": ran.record.get("ended_by"),

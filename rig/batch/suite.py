@@ -112,6 +112,7 @@ def run_suite(
     run_options: Optional[dict[str, Any]] = None,
     select: Optional[str] = None,
     maxfail: Optional[int] = None,
+    junit_properties: bool = False,
 ) -> dict[str, Any]:
     """Run every profile × controller; write ``summary.json``, ``summary.md`` and the ``junit`` file, then (for the
     paper's cases) ``table3.md`` and figures into ``out_dir``. Ctrl-C or SIGTERM stops it with a summary of what
@@ -159,7 +160,8 @@ def run_suite(
         summary["selection"] = {"k": select, "deselected": len(deselected), "deselected_runs": deselected}
         summary["selection"]["maxfail"] = maxfail
         summary["selection"]["stopped_at_maxfail"] = stopped
-        _write_summaries(summary, out_dir, junit)  # before any figure: a figure that fails must not cost them
+        # before any figure: a figure that fails must not cost them
+        _write_summaries(summary, out_dir, junit, junit_properties)
     if late and summary["interrupted_by"] is None:  # it came after every run had ended: the suite stops here
         summary["interrupted_by"] = first_signal_since(mark)
         _write_summaries(summary, out_dir, None)
@@ -234,11 +236,11 @@ def _summary(
     }
 
 
-def _write_summaries(summary: dict, out_dir: Path, junit: Optional[Path]) -> None:
+def _write_summaries(summary: dict, out_dir: Path, junit: Optional[Path], junit_properties: bool = False) -> None:
     records.write_json(out_dir / SUMMARY_JSON, summary)
     records.write_text(out_dir / SUMMARY_MD, summary_markdown(summary))
     if junit is not None:
-        write_junit(summary, junit)
+        write_junit(summary, junit, case_properties=junit_properties)
 
 
 def _where(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
@@ -318,7 +320,7 @@ def _selection_lines(summary: dict) -> list[str]:
     return ["", *lines] if lines else []
 
 
-def write_junit(summary: dict, path: Path) -> None:
+def write_junit(summary: dict, path: Path, case_properties: bool = False) -> None:
     """JUnit XML (:mod:`rig.record.junit`): one testcase per planned run, classname ``rig.SUITE.PROFILE``, name the
     controller; FAIL a failure, ERROR an error, a run an interrupt stopped or never started skipped; properties
     of the suite (seed, controllers, overrides, versions, commit) and of each run (outcome, record, metrics)."""
@@ -338,7 +340,8 @@ def write_junit(summary: dict, path: Path) -> None:
             cases.append(case)
             continue
         case.time_s = r.get("wall_s", 0.0)
-        case.properties = {"outcome": r["outcome"], "record": r["out_dir"], "seed": summary["seed"]}
+        # the run's own seed: the suite's --seed when given, else its profile's (the suite's is None then)
+        case.properties = {"outcome": r["outcome"], "record": r["out_dir"], "seed": r.get("seed", summary["seed"])}
         case.properties |= {f"metric.{k}": v for k, v in sorted((r.get("metrics") or {}).items())}
         case.system_out = f"record: {r['out_dir']}"
         if r["outcome"] == Outcome.FAIL:
@@ -354,7 +357,7 @@ def write_junit(summary: dict, path: Path) -> None:
     props["interrupted_by"] = summary.get("interrupted_by")
     doc = junit_document(
         f"rig.{summary['suite']}", cases, time_s=summary["wall_s"], started_utc=summary.get("started_utc"),
-        properties=props,
+        properties=props, case_properties=case_properties,
     )  # fmt: skip
     write_junit_file(path, doc)
 

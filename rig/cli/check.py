@@ -101,7 +101,7 @@ def cmd_check(a: argparse.Namespace) -> int:
     if a.junit:
         doc = junit_document(
             f"rig.check.{a.kind}", junit_cases(reports), time_s=time.perf_counter() - t0,
-            properties={"kind": a.kind, "names": ",".join(names)},
+            properties={"kind": a.kind, "names": ",".join(names)}, case_properties=a.junit_properties,
         )  # fmt: skip
         write_junit_file(a.junit, doc)
     if a.json:

@@ -63,7 +63,9 @@ def cmd_compare(a: argparse.Namespace) -> int:
         run_figure([ra, rb], fig, title=f"A: {ra.label}  vs  B: {rb.label}")
     if a.junit:
         props = {"a.run_dir": ra.path, "b.run_dir": rb.path, "a.outcome": ra.outcome, "b.outcome": rb.outcome}
-        doc = junit_document("rig.compare", junit_cases(c), time_s=0.0, properties=props)
+        doc = junit_document(
+            "rig.compare", junit_cases(c), time_s=0.0, properties=props, case_properties=a.junit_properties
+        )
         write_junit_file(a.junit, doc)
     if a.json:
         d = c.as_dict()

@@ -27,3 +27,10 @@ def junit_path(text: str) -> Path:
 
 def add_junit_arg(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--junit", metavar="FILE", type=junit_path, help=f"also write a JUnit XML report ({what})")
+    p.add_argument(
+        "--junit-properties",
+        action="store_true",
+        help="in the JUnit report, each case's properties (record, seed, outcome, metrics) in a <properties> element "
+        "of its own too, as pytest and GitLab read them; without it the file is valid against the Jenkins JUnit "
+        "schema and they are lines of the case's system-out",
+    )

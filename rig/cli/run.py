@@ -199,7 +199,7 @@ def _finish(a: argparse.Namespace, res, realtime: bool = False, kind: str = "run
         wall_s = float((rec.get("loop") or {}).get("wall_s") or 0.0)
         cases = run_cases(rec, res.out_dir, kind)
         doc = junit_document(f"rig.{kind}", cases, time_s=wall_s, started_utc=rec.get("started_utc"),
-                             properties={"record": str(res.out_dir)})  # fmt: skip
+                             properties={"record": str(res.out_dir)}, case_properties=a.junit_properties)  # fmt: skip
         write_junit_file(a.junit, doc)
     status = report(a, res, realtime=realtime)
     if res.held_signals or res.outcome == Outcome.ABORTED:

@@ -102,7 +102,8 @@ def cmd_suite(a: argparse.Namespace) -> int:
     _check_out(out, a.overwrite)
     summary = run_suite(
         suite, ctls, out, jobs=jobs, seed=a.seed, progress=not a.quiet and not (a.realtime and jobs == 1),
-        rerun=a.rerun, overwrite=a.overwrite, junit=a.junit, run_options=ro, select=a.k, maxfail=a.maxfail,
+        rerun=a.rerun, overwrite=a.overwrite, junit=a.junit, junit_properties=a.junit_properties, run_options=ro,
+        select=a.k, maxfail=a.maxfail,
     )  # fmt: skip
     if a.json:
         print(json.dumps(summary, indent=2, default=str))

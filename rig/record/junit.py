@@ -1,13 +1,18 @@
 """JUnit XML as CI servers read it — one writer for every command that gates a CI (``rig suite``, ``rig check``,
 ``rig compare``, ``rig replay``).
 
-The document follows the Ant/Jenkins form: a ``<testsuites>`` root with the totals, one ``<testsuite>`` with
-``name``, ``tests``, ``failures``, ``errors``, ``skipped``, ``time``, ``timestamp`` (UTC, ``YYYY-MM-DDTHH:MM:SS``,
-without a zone as the Ant schema has it) and ``hostname``; its ``<properties>`` (rig and library versions, the
-commit, and what the command adds), the ``<testcase>`` elements (``classname`` dotted, ``rig.<suite>.<profile>``
-for a suite, so Jenkins groups them as packages and classes), and empty ``<system-out>``/``<system-err>``, which
-the strict schema requires. A case holds at most one of ``<failure>`` (a verdict on the unit under test),
-``<error>`` (the tool or the bench failed) and ``<skipped>`` (never judged: an interrupt cut it off).
+The document is valid against the Jenkins JUnit schema (``tests/data/jenkins-junit.xsd``, checked for every command
+that writes one): a ``<testsuites>`` root with the totals (``tests``, ``failures``, ``errors``, ``time``: the schema
+has no ``skipped`` there), one ``<testsuite>`` with ``name``, ``tests``, ``failures``, ``errors``, ``skipped``,
+``time``, ``timestamp`` (UTC, ``YYYY-MM-DDTHH:MM:SS``, without a zone as the Ant schema has it) and ``hostname``;
+its ``<properties>`` (rig and library versions, the commit, and what the command adds), the ``<testcase>``
+elements (``classname`` dotted, ``rig.<suite>.<profile>`` for a suite, so Jenkins groups them as packages and
+classes), and ``<system-out>``/``<system-err>``. A case holds at most one of ``<skipped>`` (never judged: an
+interrupt cut it off; its reason as text, the schema gives it no attribute), ``<error type="ERROR">`` (the tool or
+the bench failed) and ``<failure type="FAIL">`` (a verdict on the unit under test). A case's own properties (its
+record, seed, outcome, metrics) are lines ``NAME = VALUE`` of its ``<system-out>``: the schema has no
+``<properties>`` in a case; ``case_properties`` (``--junit-properties``) adds that element as well, for the tools
+that read it (pytest's, GitLab's), at the cost of the schema.
 """
 
 from __future__ import annotations
@@ -80,8 +85,10 @@ def junit_document(
     time_s: float,
     started_utc: str | None = None,
     properties: Mapping[str, object] | None = None,
+    case_properties: bool = False,
 ) -> ET.ElementTree:
-    """The document of one test suite ``name`` (see the module); ``properties`` are added after :func:`versions`."""
+    """The document of one test suite ``name`` (see the module); ``properties`` are added after :func:`versions`;
+    ``case_properties``: each case's properties in a ``<properties>`` element of its own too (outside the schema)."""
     cases = list(cases)
     counts = {
         "tests": len(cases),
@@ -90,7 +97,9 @@ def junit_document(
         "skipped": sum(c.skipped is not None for c in cases),
     }
     totals = {k: str(v) for k, v in counts.items()}
-    root = ET.Element("testsuites", name=name, time=f"{time_s:.3f}", **totals)
+    root = ET.Element(
+        "testsuites", name=name, time=f"{time_s:.3f}", **{k: totals[k] for k in ("tests", "failures", "errors")}
+    )
     suite = ET.SubElement(
         root,
         "testsuite",
@@ -104,15 +113,18 @@ def junit_document(
     _properties(suite, {**versions(), **(properties or {})})
     for c in cases:
         case = ET.SubElement(suite, "testcase", classname=c.classname, name=c.name, time=f"{c.time_s:.3f}")
-        if c.properties:
+        if c.properties and case_properties:
             _properties(case, c.properties)
-        for tag, msg in (("failure", c.failure), ("error", c.error), ("skipped", c.skipped)):
+        if c.skipped is not None:  # the schema's order: skipped, error, failure, system-out
+            ET.SubElement(case, "skipped").text = c.skipped
+        for tag, msg, kind in (("error", c.error, "ERROR"), ("failure", c.failure, "FAIL")):
             if msg is not None:
-                el = ET.SubElement(case, tag, message=msg.splitlines()[0] if msg else "")
-                if tag != "skipped":
-                    el.text = msg
-        if c.system_out:
-            ET.SubElement(case, "system-out").text = c.system_out
+                el = ET.SubElement(case, tag, type=kind, message=msg.splitlines()[0] if msg else "")
+                el.text = msg
+        out = [c.system_out] if c.system_out else []
+        out += [f"{k} = {_text(v)}" for k, v in c.properties.items()]
+        if out:
+            ET.SubElement(case, "system-out").text = "\n".join(out)
     ET.SubElement(suite, "system-out")
     ET.SubElement(suite, "system-err")
     ET.indent(root)
@@ -142,6 +154,7 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     run = JUnitCase(classname, controller, properties=common | {f"metric.{k}": v for k, v in sorted(metrics.items())})
     run.properties = dict(run.properties) | {f"loop.{k}": v for k, v in sorted(loop.items()) if not isinstance(v, dict)}
     run.system_out = f"record: {run_dir}"
+    run.time_s = float(loop.get("wall_s") or 0.0)  # the loop's wall time: the run's own
     outcome, reason, ended_by = rec.get("outcome"), str(rec.get("outcome_reason") or ""), rec.get("ended_by")
     if outcome == "ERROR":
         run.error = reason

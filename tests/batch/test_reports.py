@@ -18,8 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import TESTS
-from test_study import CASE  # the study's toy case profile
+from helpers import STUDY_CASE, TESTS
 
 GOLDEN = TESTS / "golden"
 PAPER_SUITE = GOLDEN / "paper_suite_summary.json"
@@ -238,8 +237,8 @@ def study_reports(tmp: Path) -> dict[str, str]:
     from rig.batch.study.runner import plan
     from rig.batch.study.spec import load_study
 
-    (tmp / "sine_025hz.yaml").write_text(CASE.format(name="sine_025hz", payload=0))
-    (tmp / "load_5kg.yaml").write_text(CASE.format(name="load_5kg", payload=5))
+    (tmp / "sine_025hz.yaml").write_text(STUDY_CASE.format(name="sine_025hz", payload=0))
+    (tmp / "load_5kg.yaml").write_text(STUDY_CASE.format(name="load_5kg", payload=5))
     (tmp / "suite.yaml").write_text(
         "schema_version: 1\nname: toy\ncontrollers: [drc]\nprofiles: [sine_025hz.yaml, load_5kg.yaml]\n"
     )

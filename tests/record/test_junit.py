@@ -45,13 +45,18 @@ def test_an_interrupted_suite_lists_what_it_did_not_judge_as_skipped(tmp_path):
                            ("rig.paper.sine", "drc")]  # fmt: skip
     assert cases["rig.paper.step", "arc"].is_passed
     assert isinstance(cases["rig.paper.step", "drc"].result[0], Skipped)
-    assert "interrupted" in cases["rig.paper.step", "drc"].result[0].message
-    assert "not run" in cases["rig.paper.sine", "arc"].result[0].message
+    # the reason is the text of <skipped>: the Jenkins schema gives it no message attribute
+    assert "interrupted" in cases["rig.paper.step", "drc"].result[0].text
+    assert "not run" in cases["rig.paper.sine", "arc"].result[0].text
     root = ET.parse(tmp_path / "j.xml").getroot()
-    assert root.tag == "testsuites" and root.get("skipped") == "3"
+    # skipped counted on <testsuite>, where the schema has it (not on <testsuites>)
+    assert root.tag == "testsuites" and root.get("skipped") is None and root[0].get("skipped") == "3"
     props = {p.get("name"): p.get("value") for p in root.find("testsuite/properties")}
     assert props["seed"] == "2" and props["interrupted"] == "True" and props["rig.version"]
-    case_props = root.find("testsuite/testcase[@name='arc']/properties")
+    case_out = root.find("testsuite/testcase[@name='arc']/system-out").text.splitlines()
+    assert "metric.s1rms_mm = 0.5" in case_out
+    write_junit(_summary(tmp_path), tmp_path / "p.xml", case_properties=True)  # --junit-properties
+    case_props = ET.parse(tmp_path / "p.xml").getroot().find("testsuite/testcase[@name='arc']/properties")
     assert {p.get("name"): p.get("value") for p in case_props}["metric.s1rms_mm"] == "0.5"
 
 
@@ -139,8 +144,11 @@ def test_rig_run_writes_junit_a_case_per_criterion_and_one_for_how_it_ended(tmp_
     assert not cases["baseline"].result and not cases["baseline.s1rms_mm"].result  # the criteria carry the verdict
     assert isinstance(cases["baseline.s1m_mm"].result[0], Failure) and suite.failures == 1
     root = ET.parse(tmp_path / "run.xml").getroot()
-    props = {p.get("name"): p.get("value") for p in root.find("testsuite/testcase[@name='baseline']/properties")}
-    assert props["outcome"] == "FAIL" and props["record"] == str(tmp_path / "r") and "metric.s1rms_mm" in props
+    # the case's properties are lines of its system-out (the Jenkins schema has no <properties> in a case)
+    out = root.find("testsuite/testcase[@name='baseline']/system-out").text.splitlines()
+    assert "outcome = FAIL" in out and f"record = {tmp_path / 'r'}" in out and any(ln.startswith("metric.s1rms_mm = ")
+                                                                                  for ln in out)  # fmt: skip
+    assert root.find("testsuite/testcase[@name='baseline']/properties") is None
 
 
 # -- the module itself: the document, its times and its cases, without a command ------------------------------------
@@ -183,21 +191,23 @@ def test_the_document_counts_each_kind_of_result_and_keeps_each_message(tmp_path
     assert path == tmp_path / "new" / "dir" / "j.xml" and path.read_bytes().startswith(b"<?xml version='1.0'")
     root = ET.parse(path).getroot()
     want = {"tests": "4", "failures": "1", "errors": "1", "skipped": "1", "time": "2.500"}
-    assert root.tag == "testsuites" and {k: root.get(k) for k in want} == want
+    root_want = {k: v for k, v in want.items() if k != "skipped"}  # the schema has no skipped on <testsuites>
+    assert root.tag == "testsuites" and {k: root.get(k) for k in [*want]} == {**root_want, "skipped": None}
     (suite,) = root
     assert {k: suite.get(k) for k in want} == want and suite.get("timestamp") == "2026-01-02T03:04:05"
     props = [p.get("name") for p in suite.find("properties")]
     assert props[0] == "rig.version" and props[-1] == "k"  # the command's own after the versions
     assert [c.tag for c in suite][-2:] == ["system-out", "system-err"]  # empty, as the strict schema requires
     by_name = {c.get("name"): c for c in suite.iter("testcase")}
-    assert by_name["passed"].get("time") == "1.250" and len(by_name["passed"]) == 1  # properties, no result
-    assert {p.get("name"): p.get("value") for p in by_name["passed"].find("properties")} == {"value": "3", "none": ""}
+    assert by_name["passed"].get("time") == "1.250" and len(by_name["passed"]) == 1  # its system-out, no result
+    assert by_name["passed"].find("system-out").text == "value = 3\nnone = "
     failure = by_name["failed"].find("failure")
     assert failure.get("message") == "s1m_mm = 2" and failure.text == "s1m_mm = 2\nsecond line"
+    assert failure.get("type") == "FAIL" and by_name["errored"].find("error").get("type") == "ERROR"
     assert by_name["errored"].find("error").text == "bus gone"
     assert by_name["errored"].find("system-out").text == "record: r"
     skipped = by_name["skipped"].find("skipped")
-    assert skipped.get("message") == "interrupted: Ctrl-C" and skipped.text is None
+    assert skipped.text == "interrupted: Ctrl-C" and not skipped.attrib
 
 
 def _record(outcome, ended_by=None, **more):

@@ -8,7 +8,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from helpers import rig
+from helpers import STUDY_CASE, rig
 
 from rig.batch.study.ranking import case_findings, rank_key, reading_stats
 from rig.batch.study.runner import plan, run_study
@@ -16,21 +16,11 @@ from rig.batch.study.signature import physical_reason
 from rig.batch.study.spec import GeneralCase, Study, general_overrides, load_study, reading_overrides
 from rig.core.errors import ProfileError
 
-CASE = """
-schema_version: 1
-name: {name}
-duration_s: 2
-seed: 1
-reference: {{kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}}
-plant: {{payload_kg: {payload}}}
-metrics: {{window_s: 1}}
-"""
-
 
 def _toy(tmp_path, readings: str, extra: str = "") -> Study:
     """A study over two short cases named like the paper's (so the paper's Table 3 applies)."""
-    (tmp_path / "sine_025hz.yaml").write_text(CASE.format(name="sine_025hz", payload=0))
-    (tmp_path / "load_5kg.yaml").write_text(CASE.format(name="load_5kg", payload=5))
+    (tmp_path / "sine_025hz.yaml").write_text(STUDY_CASE.format(name="sine_025hz", payload=0))
+    (tmp_path / "load_5kg.yaml").write_text(STUDY_CASE.format(name="load_5kg", payload=5))
     (tmp_path / "suite.yaml").write_text(
         "schema_version: 1\nname: toy\ncontrollers: [drc]\nprofiles: [sine_025hz.yaml, load_5kg.yaml]\n"
     )
