@@ -337,17 +337,16 @@ def test_bad_logs_are_exit_2_with_one_line(tmp_path, content, words):
 
 @pytest.mark.system(serial=True)
 def test_realtime_over_the_virtual_bus(tmp_path):
+    # the emulator in this process stands in for a DAQ with a CPU of its own, which a real bench has: a loaded machine
+    # stalls its thread past the 0.6 ms a tick waits (stale data, ERROR), which is no verdict on the CAN path; with
+    # room for that the run must PASS, on any machine
     res = can_run(
         tmp_path,
         realtime=True,
         overrides=["duration_s=1", "metrics.window_s=0.5", *RT_MARGINS],
+        sensor_timeout_s=10,
     )
     loop = res.record["loop"]
-    late_ms = (loop.get("late_max_us") or 0) / 1e3
-    if res.outcome == "ERROR" and "stale sensor" in res.reason and (loop["missed"] or late_ms > 1.0):
-        # the machine stalled the process for longer than a tick (a throttled or overloaded box): the emulator
-        # in this process stands in for a DAQ with a CPU of its own, which a real bench has
-        pytest.skip(f"the machine stalled the loop ({loop['missed']} missed ticks, {late_ms:.1f} ms late)")
     assert res.outcome == "PASS", (res.reason, loop)
     assert loop["ticks"] + loop["missed"] == 1001
     assert loop["work_p50_us"] < 2000  # a sanity bound only; the figures come from rig bench --can
