@@ -493,8 +493,13 @@ class ProfileSpec(StrictModel):
     @model_validator(mode="after")
     def _consistent(self) -> ProfileSpec:
         cw = self.metrics.convergence_window_s
+        # a run shortened with --set duration_s keeps its profile's windows: the line names the --set that fixes it
+        half = f"{self.duration_s / 2:g}"
         if cw is not None and cw > self.duration_s:
-            raise ValueError(f"metrics.convergence_window_s: must be <= duration_s ({self.duration_s:g}), got {cw:g}")
+            raise ValueError(
+                f"metrics.convergence_window_s: must be <= duration_s ({self.duration_s:g}), got {cw:g}; a shorter "
+                f"run needs a shorter window too, e.g. --set metrics.convergence_window_s={half}"
+            )
         if isinstance(self.reference, TableRef) and self.reference.t_last_s < self.duration_s - 1e-9:
             raise ValueError(
                 f"reference.file: the table ends at t = {self.reference.t_last_s:g} s, before duration_s "
@@ -502,7 +507,9 @@ class ProfileSpec(StrictModel):
             )
         if self.metrics.window_s > self.duration_s:
             raise ValueError(
-                f"metrics.window_s: must be <= duration_s ({self.duration_s:g}), got {self.metrics.window_s:g}"
+                f"metrics.window_s: must be <= duration_s ({self.duration_s:g}), got {self.metrics.window_s:g}; a "
+                f"shorter run needs a shorter window too, e.g. --set metrics.window_s={half} (the metrics are taken "
+                f"over the run's last window_s)"
             )
         ticks = self.duration_s / self.period_s
         if abs(ticks - round(ticks)) > 1e-6:

@@ -52,3 +52,11 @@ def test_an_empty_controller_name_and_ignored_gains_are_refused(short_file, tmp_
     r = rig("run", short_file, "--set", "controller.params.arc.k2=500", "--out", out)
     assert "this run uses controller baseline, so these parameters would be ignored" in one_line(r, 2)
     assert not out.exists()
+
+
+def test_a_shortened_run_is_told_the_set_that_fixes_its_window_and_that_set_does(tmp_path):
+    # issue 31: rig run paper/sine_025hz --set duration_s=3 was refused with no hint (its window is 12 s)
+    line = one_line(rig("validate", "paper/sine_025hz", "--set", "duration_s=3"), 2)
+    fix = line.split("e.g. ", 1)[1].split()[:2]
+    assert fix == ["--set", "metrics.window_s=1.5"], line
+    assert rig("validate", "paper/sine_025hz", "--set", "duration_s=3", *fix).returncode == 0
