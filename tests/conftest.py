@@ -29,6 +29,16 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture
+def keep_signal_handlers():
+    """SIGINT's and SIGTERM's handlers put back after a test that runs code installing its own (the console script's
+    entry, ``python -m rig``), as a process of its own would have kept them to itself."""
+    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for s, h in saved.items():
+        signal.signal(s, h)
+
+
+@pytest.fixture
 def short_profile():
     return load_profile_text(SHORT_PROFILE, "short.yaml")
 

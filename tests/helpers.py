@@ -145,6 +145,22 @@ class FaultyController(BaselineController):
         return super().step(t_s, meas, ref)
 
 
+def open_loop(plant, u_v: np.ndarray, period_s: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """The sim's measurements and true state (len(u_v) × 3, × 9) under the valve commands ``u_v`` (V), seed 0, from
+    rest at x = 0: the exact recording identification works on."""
+    n = len(u_v)
+    b = SimBackend(plant, period_s, n, seed=0, x0_m=0.0)
+    y, truth = np.zeros((n, 3)), np.zeros((n, 9))
+    with b:
+        b.open()
+        b.arm()
+        for k in range(n):
+            y[k] = b.read(k)
+            truth[k] = b.truth()
+            b.write(float(u_v[k]))
+    return y, truth
+
+
 def read_signals(run_dir: Path) -> dict[str, np.ndarray]:
     import pyarrow.parquet as pq
 

@@ -49,14 +49,6 @@ def test_a_stop_signal_while_the_command_imports_ends_it_at_once_with_its_status
         assert r.returncode == status and "Traceback" not in r.stderr and r.stdout == "", (name, r)
 
 
-@pytest.fixture
-def keep_signal_handlers():
-    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for s, h in saved.items():
-        signal.signal(s, h)
-
-
 def test_main_puts_the_quiet_handlers_in_place_before_the_command_and_returns_its_status(
     monkeypatch, keep_signal_handlers
 ):

@@ -18,15 +18,6 @@ from rig import _entry
 from rig.core.provenance import version_line
 
 
-@pytest.fixture
-def keep_signal_handlers():
-    """The entry installs its own SIGINT and SIGTERM handlers, as a process of its own would: put back after."""
-    saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    yield
-    for s, h in saved.items():
-        signal.signal(s, h)
-
-
 def _run_as_main(monkeypatch, *argv):
     monkeypatch.setattr(sys, "argv", ["rig", *argv])
     with pytest.raises(SystemExit) as e:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import open_loop
 
-from rig.drivers.sim import SimBackend
 from rig.identify.base import Base, noise_sigmas
 from rig.identify.params import OFFSET_BOUND_PA, OFFSET_SCALE_PA, TYPICAL_SCALE, field_bounds
 from rig.identify.problem import Problem
@@ -29,15 +29,7 @@ OA_PA, OB_PA = 2000.0, -1500.0
 def _recording(name="r1", signals=("x", "pa", "pb"), oa_pa=OA_PA, ob_pa=OB_PA, starts=(0, 150, N - 1)):
     """The sim's run under :data:`U_V`, its pressure sensors reading ``oa_pa``/``ob_pa`` high, cut into segments at
     ``starts`` with each segment's exact start state (as measured: the offsets included)."""
-    b = SimBackend(BASE.plant(), PERIOD_S, N, seed=0, x0_m=0.0)
-    y, truth = np.zeros((N, 3)), np.zeros((N, 9))
-    with b:
-        b.open()
-        b.arm()
-        for k in range(N):
-            y[k] = b.read(k)
-            truth[k] = b.truth()
-            b.write(float(U_V[k]))
+    y, truth = open_loop(BASE.plant(), U_V, PERIOD_S)
     y[:, 1] += oa_pa
     y[:, 2] += ob_pa
     rec = Recording(name, Path(name), None, PERIOD_S, U_V.copy(), y, np.zeros((N, 2)), 0.0, tuple(signals))

@@ -10,10 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import SHORT_PROFILE, make_profile
+from helpers import SHORT_PROFILE, make_profile, open_loop
 
 from rig.core.errors import InputError, ProfileError
-from rig.drivers.sim import SimBackend
 from rig.identify.base import Base, base_from
 from rig.identify.recordings import Recording, load_recording
 from rig.identify.validate import (
@@ -42,15 +41,7 @@ def held_out():
     """The sim's run (plant: base + TRUE) with pressure sensors reading OA_PA / OB_PA high; two segments with
     their exact start states as measured."""
     u_v = 5.0 + 1.5 * np.sin(2 * np.pi * 6 * np.arange(N) * PERIOD_S)
-    b = SimBackend(BASE.plant(**TRUE), PERIOD_S, N, seed=0, x0_m=0.0)
-    y, truth = np.zeros((N, 3)), np.zeros((N, 9))
-    with b:
-        b.open()
-        b.arm()
-        for k in range(N):
-            y[k] = b.read(k)
-            truth[k] = b.truth()
-            b.write(float(u_v[k]))
+    y, truth = open_loop(BASE.plant(**TRUE), u_v, PERIOD_S)
     y[:, 1:] += [OA_PA, OB_PA]
     rec = Recording("held", Path("held"), None, PERIOD_S, u_v, y, np.zeros((N, 2)), 0.0, ("x", "pa", "pb"))
     rec.starts = np.array([0, 150, N - 1])
