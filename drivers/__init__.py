@@ -19,6 +19,11 @@ BUILTIN: dict[str, tuple[str, str, str]] = {
         "CANBackend",
         "the CAN DAQ through any python-can interface (-i socketcan -c can0; -i virtual --emulator)",
     ),
+    "canopen": (
+        "rig.drivers.canopen.backend",
+        "CANopenBackend",
+        "a CANopen (CiA 301/401) DAQ node through any python-can interface; the station names its channels",
+    ),
     "replay": (
         "rig.drivers.can.replay",
         "ReplayBackend",

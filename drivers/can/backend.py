@@ -72,7 +72,7 @@ class CANBackend(Backend):
     ) -> None:
         super().__init__()
         self.options = dict(options)
-        self.cfg = validate_options(self.options, period_s)
+        self.cfg = self.validated(self.options, period_s)
         if self.options.get("emulator") == "process":
             # this run's emulator and no other node: a channel of the run's own, which the emulator's process
             # listens on before this backend connects (two runs on one machine never meet on it)
@@ -84,6 +84,7 @@ class CANBackend(Backend):
         self.run_dir = Path(run_dir) if run_dir else None
         self.codec = protocol.Codec.load()
         self.stale_limit = protocol.staleness_ticks(period_s)
+        self.stale_rule = "3 × its DBC cycle time"
         default_timeout = 0.6 * period_s if realtime else 0.25
         timeout = self.options.get("sensor_timeout_s")
         self.timeout_s = float(default_timeout if timeout is None else timeout)
@@ -129,6 +130,16 @@ class CANBackend(Backend):
             "virtual": "bus timestamp (python-can's virtual bus: when the frame was sent)",
         }.get(self.cfg["interface"], "when recv() returned")
         self._wall_minus_perf_ns = 0
+
+    @classmethod
+    def validated(cls, options: dict[str, Any], period_s: float) -> dict[str, Any]:
+        """The bus arguments from checked options (:func:`validate_options`); raises InputError."""
+        return validate_options(options, period_s)
+
+    @property
+    def sample_what(self) -> str:
+        """The frame that carries a tick's sample, in the words of an error."""
+        return f"SENSOR frame (0x{self.codec.sensor.frame_id:03X})"
 
     @classmethod
     def create(cls, setup: RunSetup) -> CANBackend:
@@ -398,10 +409,9 @@ class CANBackend(Backend):
     def _hold_stale(self, tick: int) -> np.ndarray:
         """No fresh SENSOR frame this tick: the last good sample, for up to ``stale_limit`` ticks in a row; raises
         SafetyTrip beyond that, or when not even the first SYNC was answered."""
-        sensor_id = self.codec.sensor.frame_id
         if not self._ever_fresh:
             raise SafetyTrip(
-                f"no SENSOR frame (0x{sensor_id:03X}) on {self.where} answered the first SYNC "
+                f"no {self.sample_what} on {self.where} answered the first SYNC "
                 f"(tick {tick}) within {self.timeout_s * 1e3:.1f} ms: no measurement to start from"
             )
         self.counts["stale_ticks"] += 1
@@ -410,9 +420,8 @@ class CANBackend(Backend):
         self._consecutive_stale += 1
         if self._consecutive_stale >= self.stale_limit:
             raise SafetyTrip(
-                f"stale sensor data: no fresh SENSOR frame (0x{sensor_id:03X}) on {self.where} "
-                f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, 3 × its DBC "
-                f"cycle time) at tick {tick}"
+                f"stale sensor data: no fresh {self.sample_what} on {self.where} "
+                f"for {self._consecutive_stale} ticks (limit {self.stale_limit}, {self.stale_rule}) at tick {tick}"
             )
         return self._meas
 

@@ -113,27 +113,32 @@ def open_log_writer(path: Path, channel: Any) -> can.Listener:
     return can.CanutilsLogWriter(path, channel=str(channel))
 
 
-def validate_options(options: dict[str, Any], period_s: float) -> dict[str, Any]:
+def validate_options(
+    options: dict[str, Any], period_s: float, extra_keys: tuple[str, ...] = (), bus_load=None
+) -> dict[str, Any]:
     """Check the CAN options before anything opens; returns the arguments for ``can.Bus`` (python-can's config
-    lookup applied, the bitrate filled in). Raises InputError with the key named and what was expected."""
-    _check_keys(options)
+    lookup applied, the bitrate filled in). ``extra_keys``: a protocol's own keys on top (checked by it);
+    ``bus_load(bitrate) -> (fraction, bits/s per frame)``: its cyclic traffic (default the DAQ protocol's). Raises
+    InputError with the key named and what was expected."""
+    _check_keys(options, extra_keys)
     _check_name_types(options)
     _check_rig_options(options)
     bus_log_name(options)
     cfg = bus_kwargs(options)
-    _check_bus(cfg)
+    _check_bus(cfg, bus_load or protocol.bus_load)
     if period_s != 0.001:
         raise InputError(f"the DAQ protocol's cycle times are 1 ms; period_s {period_s} is not supported")
     return cfg
 
 
-def _check_keys(options: dict[str, Any]) -> None:
+def _check_keys(options: dict[str, Any], extra_keys: tuple[str, ...] = ()) -> None:
     bad_keys = [k for k in options if not isinstance(k, str)]
     if bad_keys:
         raise InputError(f"backend options: keys must be names, got {_shown(bad_keys[0])}")
-    unknown = sorted(set(options) - set(OPTION_KEYS))
+    valid = OPTION_KEYS + tuple(extra_keys)
+    unknown = sorted(set(options) - set(valid))
     if unknown:
-        raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(OPTION_KEYS)}")
+        raise InputError(f"backend options: unknown {', '.join(unknown)}; valid: {', '.join(valid)}")
 
 
 def _check_name_types(options: dict[str, Any]) -> None:
@@ -212,9 +217,9 @@ def _check_ifname(name: str) -> None:
         )
 
 
-def _check_bus(cfg: dict[str, Any]) -> None:
+def _check_bus(cfg: dict[str, Any], bus_load) -> None:
     """The bus python-can's lookup resolved: an interface, a channel, a whole bitrate (default 1 Mbit/s, set in
-    ``cfg``) at which the DBC's cyclic frames stay within the bus load limit."""
+    ``cfg``) at which the protocol's cyclic frames (``bus_load``) stay within the bus load limit."""
     if not cfg.get("interface"):
         raise InputError(_NO_INTERFACE)
     channel = cfg.get("channel")
@@ -230,11 +235,11 @@ def _check_bus(cfg: dict[str, Any]) -> None:
         bitrate = protocol.DEFAULT_BITRATE
     if isinstance(bitrate, bool) or not isinstance(bitrate, int) or bitrate <= 0:
         raise InputError(f"-b/--bitrate (backend.bitrate): {_WHOLE_BPS}, got {_shown(bitrate)}")
-    load, per = protocol.bus_load(bitrate)
+    load, per = bus_load(bitrate)
     if load > protocol.MAX_BUS_LOAD:
         detail = ", ".join(f"{k} {v / 1e3:.0f} kbit/s" for k, v in per.items())
         raise InputError(
             f"bus load {load:.0%} of {bitrate / 1e3:g} kbit/s exceeds {protocol.MAX_BUS_LOAD:.0%} "
-            f"({detail}); use a faster bitrate (1 Mbit/s: {protocol.bus_load(1_000_000)[0]:.0%})"
+            f"({detail}); use a faster bitrate (1 Mbit/s: {bus_load(1_000_000)[0]:.0%})"
         )
     cfg["bitrate"] = bitrate

@@ -1,0 +1,606 @@
+"""The ``canopen`` backend: the rig as CANopen master (CiA 301) of a CiA 401 analog I/O module, on the ``canopen``
+package, over any python-can interface.
+
+At open: wait for the node's heartbeat (else reset its communication and wait for its boot-up), put it in
+PRE-OPERATIONAL, read its device type (0x1000) and identity (0x1018) and check them against the station's, set its
+heartbeat (0x1017) and cycle period (0x1006), map the PDOs by SDO (``pdo: configure``: TPDO1 = the input channels'
+objects on every SYNC, RPDO1 = the valve's; the others disabled) or read the node's own (``pdo: device``), set the
+valve output's error value to the safe command (0x6443/0x6444, where the EDS has them: the module centres the valve
+itself if it leaves OPERATIONAL), then NMT start and wait for a heartbeat that says OPERATIONAL.
+
+Per tick the rig owns the clock: what queued since the last tick is read first (heartbeats, EMCY, NMT commands; a
+TPDO there is late), then SYNC, then the TPDO(s) carrying this tick's inputs, decoded by the station's calibration.
+Staleness, late frames and error frames are counted as on the ``can`` backend; 3 ticks without the inputs trip.
+The node's heartbeat is the watchdog: one older than ``heartbeat_timeout_ms``, or one that says anything but
+OPERATIONAL, ends the run ERROR, as do an EMCY (its error code and register named), an NMT command for the node
+from another master, and an input at its raw limits (a sensor fault). On every end the valve gets its safe command
+by RPDO, then the node the NMT command ``on_end`` declares (default pre-operational).
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import can
+import canopen
+import numpy as np
+from canopen.nmt import NmtError
+from canopen.sdo.exceptions import SdoError
+
+from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
+from rig.drivers.base import IO_CMD_TX, IO_SENSOR_RX, IO_SYNC_TX, RunSetup
+from rig.drivers.can.backend import CANBackend
+from rig.drivers.can.options import validate_options
+from rig.drivers.canopen import emulator as co_emulator
+from rig.drivers.canopen.options import CANOPEN_KEYS, ON_END, CANopenConfig, Source, canopen_config
+
+NMT_STATES = {0x00: "BOOT-UP", 0x04: "STOPPED", 0x05: "OPERATIONAL", 0x7F: "PRE-OPERATIONAL"}
+NMT_COMMANDS = {
+    0x01: "start", 0x02: "stop", 0x80: "enter pre-operational", 0x81: "reset node", 0x82: "reset communication"
+}  # fmt: skip
+#: struct codes of the CiA 301 data types a channel may have
+_STRUCT = {0x02: "b", 0x03: "h", 0x04: "i", 0x05: "B", 0x06: "H", 0x07: "I", 0x08: "f"}
+
+
+def demo_channels(stroke_m: float = 0.2) -> dict[str, Any]:
+    """The channels of the rig's CANopen emulator as a station declares them (its module's wiring,
+    :mod:`rig.drivers.canopen.emulator`): what ``profiles/stations/canopen_demo.yaml`` holds for the default
+    cylinder."""
+    full = co_emulator.RAW_FULL
+    pa_per_raw = co_emulator.PA_PER_V * co_emulator.FULL_SCALE_V / full
+
+    def pressure(sub: int) -> dict[str, Any]:
+        cal = {"gain": pa_per_raw, "offset": 0.0}
+        return {"source": f"0x6401:{sub}", "calibration": cal, "limits_raw": [1, full - 1]}
+
+    return {
+        "x_m": {"source": "0x6401:1", "calibration": {"gain": stroke_m / full, "offset": -stroke_m / 2},
+                "limits_raw": [1, full - 1]},
+        "pa_pa": pressure(2), "pb_pa": pressure(3), "ps_pa": pressure(4),
+        "u_v": {"source": "0x6411:1", "range": "0-10V", "raw": [0, full]},
+    }  # fmt: skip
+
+
+class _Network(canopen.Network):
+    """What the ``canopen`` package needs of a network, with every frame the rig's: sent through the backend (logged,
+    stamped), received through a notifier while the node is set up and through the loop's own reads after."""
+
+    def __init__(self, backend: CANopenBackend) -> None:
+        super().__init__(backend.bus)
+        self.backend = backend
+
+    def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+        msg = can.Message(arbitration_id=can_id, data=bytes(data or b""), is_extended_id=can_id > 0x7FF,
+                          is_remote_frame=remote)  # fmt: skip
+        self.backend._send(msg)
+
+
+class _Logged(can.Listener):
+    """The set-up phase's received frames into bus.log (the notifier's thread)."""
+
+    def __init__(self, backend: CANopenBackend) -> None:
+        self.backend = backend
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.backend.counts["frames_rx"] += 1
+        if not self.backend.realtime:
+            self.backend._stamp(msg)
+        self.backend._log_received(msg)
+
+
+class CANopenBackend(CANBackend):
+    """The CANopen master of a CiA 401 DAQ (see the module's docstring)."""
+
+    name = "canopen"
+    disk_bytes_per_tick = 200  # bus.log: SYNC, TPDO, RPDO and the heartbeats in candump -L lines
+
+    @classmethod
+    def validated(cls, options: dict[str, Any], period_s: float) -> dict[str, Any]:
+        co = canopen_config(options)
+        return validate_options(options, period_s, CANOPEN_KEYS, co.bus_load)
+
+    def __init__(self, options: dict[str, Any], period_s: float, n_ticks: int, run_dir: Path | None = None,
+                 realtime: bool = False, emulator_factory=None) -> None:  # fmt: skip
+        super().__init__(options, period_s, n_ticks, run_dir, realtime, emulator_factory)
+        self.co: CANopenConfig = canopen_config(self.options)
+        self.stale_rule = "3 SYNC periods"
+        self.network: Any = None
+        self.node: Any = None
+        self._notifier: can.Notifier | None = None
+        self._log_lock = threading.Lock()
+        self.identity: dict[str, Any] = {}
+        self.device_type: int | None = None
+        self.device_name: str | None = None
+        self.mapping: dict[str, Any] = {}
+        self._tpdos: dict[int, tuple[struct.Struct, list[tuple[int, int]]]] = {}  # cob -> (struct, [(slot, pos)])
+        self._pending: set[int] = set()
+        self._raw = np.zeros(len(self.co.input_sources))
+        self._rpdo: tuple[int, struct.Struct, list[Any], int] | None = None  # cob, struct, values, valve position
+        self._hb_tick = -1
+        self._hb_state: int | None = None
+        self._setup_done = False
+        self._emcy: Any = None
+        self._foreign_nmt: tuple[int, int] | None = None
+        self.emcy_log: list[dict[str, Any]] = []
+        self.end_state: str | None = None
+        self.counts["heartbeats"] = 0
+        self.counts["emcy_frames"] = 0
+        self.counts["sdo_frames"] = 0
+        self.counts["nmt_frames"] = 0
+        self.last_inputs: dict[str, float] = {}
+
+    @property
+    def sample_what(self) -> str:
+        ids = ", ".join(f"0x{c:03X}" for c in self._tpdos) or "none mapped yet"
+        return f"TPDO ({ids}) of node {self.co.node_id}"
+
+    @classmethod
+    def create(cls, setup: RunSetup) -> CANopenBackend:
+        options = dict(setup.options)
+        factory = None
+        if options.get("emulator"):
+            co = canopen_config(options)
+            kw = {
+                "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
+                "x0_m": setup.x0_m, "faults": co_emulator.parse_faults(options.get("faults") or []),
+                "realtime": setup.realtime, "load_force_n": setup.load_force_n,
+                "load_stiffness_n_m": setup.load_stiffness_n_m, "node_id": co.node_id,
+            }  # fmt: skip
+
+            def factory(cfg):
+                return co_emulator.CANopenEmulator(cfg, **kw)
+        elif options.get("faults"):
+            raise InputError("--fault needs --emulator (faults are injected by the CANopen emulator)")
+        return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
+
+    @classmethod
+    def check_options(cls, setup: RunSetup) -> None:
+        cls.validated(setup.options, setup.period_s)
+        if setup.options.get("emulator") == "process":
+            raise InputError("backend.emulator: the CANopen emulator runs in the rig's process (true) or not (false)")
+        if setup.has_load and not setup.options.get("emulator"):
+            raise InputError(
+                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
+                "bench the load is physical: remove them from the profile, or run --emulator"
+            )
+        if setup.options.get("faults"):
+            if not setup.options.get("emulator"):
+                raise InputError("--fault needs --emulator (faults are injected by the CANopen emulator)")
+            co_emulator.parse_faults(setup.options["faults"])
+
+    @classmethod
+    def real_plant(cls, options: dict[str, Any]) -> bool:
+        return validate_options({k: v for k, v in options.items() if k not in CANOPEN_KEYS}, 1e-3)["interface"] not in (
+            "virtual",
+            "rig_ipc",
+        )
+
+    @classmethod
+    def conformance_options(cls, work_dir: Path) -> dict[str, Any]:
+        """python-can's in-process virtual bus with the CANopen emulator on it, its channels as the demo declares."""
+        from rig.drivers.can.backend import _check_channels
+
+        return {"interface": "virtual", "channel": f"rig-co-check-{next(_check_channels)}", "emulator": True,
+                "node_id": co_emulator.DEFAULT_NODE_ID, "channels": demo_channels()}  # fmt: skip
+
+    @classmethod
+    def warm_up(cls) -> None:
+        super().warm_up()
+
+    # logging (two threads while the node is set up) ----------------------------------------------------------------
+    def _log_msg(self, msg: can.Message) -> None:
+        if self._log is not None:
+            if self._notifier is None:
+                self._log.on_message_received(msg)
+            else:
+                with self._log_lock:
+                    self._log.on_message_received(msg)
+
+    # lifecycle --------------------------------------------------------------------------------------------------
+    def _open(self) -> None:
+        try:
+            if self.emulator_factory is not None:
+                self.emulator = self.emulator_factory(self.cfg)
+                self.emulator.start()
+            self.bus = self._open_bus()
+            if self.run_dir is not None:
+                self.run_dir.mkdir(parents=True, exist_ok=True)
+                from rig.drivers.can.options import open_log_writer
+
+                self._log = open_log_writer(self.run_dir / self.bus_log, self.cfg["channel"])
+                self._log_written = True
+            self._t0_wall = time.time()
+            self._t0_us = int(self._t0_wall * 1e6)
+            self._wall_minus_perf_ns = min(time.time_ns() - time.perf_counter_ns() for _ in range(5))
+            self._tick = -1
+            self._set_up_node()
+        except BaseException:
+            self._stop_notifier()
+            self._close()
+            raise
+
+    def _stop_notifier(self) -> None:
+        if self._notifier is not None:
+            self._notifier.stop(2.0)
+            self._notifier = None
+
+    def _set_up_node(self) -> None:
+        co = self.co
+        self.network = _Network(self)
+        self.node = canopen.RemoteNode(co.node_id, co.od)
+        self.network.add_node(self.node)
+        self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
+        self.node.emcy.add_callback(self._on_emcy)
+        self._notifier = can.Notifier(self.bus, [self.network.listeners[0], _Logged(self)], timeout=0.02)
+        where = f"node {co.node_id} on {self.where}"
+        try:
+            self._await_node(where, NmtError)
+            self.node.nmt.state = "PRE-OPERATIONAL"
+            self._read_identity(where)
+            self._write_optional(0x1017, 0, co.heartbeat_ms)
+            self._write_optional(0x1006, 0, round(self.period_s * 1e6))
+            if co.pdo == "configure":
+                self._configure_pdos()
+            else:
+                self.node.tpdo.read()
+                self.node.rpdo.read()
+            self._bind_pdos(where)
+            self._set_error_value()
+            self._hb_state = None
+            self.node.nmt.state = "OPERATIONAL"
+            self._await_operational(where)
+        except SdoError as e:
+            raise BackendUnavailableError(f"{where}: SDO failed while setting it up: {e}") from e
+        finally:
+            self._stop_notifier()
+        self._hb_tick = -1
+        self._setup_done = True
+
+    def _await_node(self, where: str, nmt_error: type) -> None:
+        """A heartbeat within 1.5 heartbeat periods, else reset the node's communication and wait for its boot-up."""
+        try:
+            self.node.nmt.wait_for_heartbeat(min(self.co.boot_timeout_s, 1.5 * self.co.heartbeat_ms / 1e3))
+            return
+        except nmt_error:
+            pass
+        self.node.nmt.send_command(0x82)
+        try:
+            self.node.nmt.wait_for_bootup(self.co.boot_timeout_s)
+        except nmt_error:
+            raise BackendUnavailableError(
+                f"{where}: no heartbeat and no boot-up after an NMT reset within {self.co.boot_timeout_s:g} s: is the "
+                f"DAQ powered, on this channel, at this node id? (without hardware: --emulator)"
+            ) from None
+
+    def _read_identity(self, where: str) -> None:
+        sdo = self.node.sdo
+        self.device_type = int.from_bytes(sdo.upload(0x1000, 0), "little")
+        ident = {}
+        for sub, key in enumerate(("vendor_id", "product_code", "revision", "serial"), start=1):
+            try:
+                ident[key] = int.from_bytes(sdo.upload(0x1018, sub), "little")
+            except Exception:  # noqa: BLE001 - sub 2..4 are optional in CiA 301
+                if sub == 1:
+                    raise
+        self.identity = ident
+        try:
+            self.device_name = sdo.upload(0x1008, 0).decode("ascii", "replace").rstrip("\0")
+        except Exception:  # noqa: BLE001 - optional object
+            self.device_name = None
+        for key, want in self.co.identity.items():
+            if ident.get(key) != want:
+                got = "absent" if key not in ident else f"0x{ident[key]:08X}"
+                raise BackendUnavailableError(
+                    f"{where}: identity 0x1018 {key} is {got}, the station expects 0x{want:08X}: another device?"
+                )
+
+    def _write_optional(self, index: int, sub: int, value: int) -> None:
+        """Write an object the EDS may not have (skipped then)."""
+        od = self.co.od
+        if index not in od:
+            return
+        var = od[index] if not hasattr(od[index], "subindices") else od[index][sub]
+        if var.writable:
+            self.node.sdo.download(index, sub, var.encode_raw(value))
+
+    def _configure_pdos(self) -> None:
+        co = self.co
+        self.node.tpdo.read(from_od=True)
+        self.node.rpdo.read(from_od=True)
+        for pdo in (*self.node.tpdo.map.values(), *self.node.rpdo.map.values()):
+            # neither a synchronous TPDO nor an RPDO uses these: left as the node has them (not every node has them)
+            pdo.inhibit_time = pdo.event_timer = pdo.sync_start_value = None
+        for num, pdo in self.node.tpdo.map.items():
+            pdo.clear()
+            if num == 1:
+                for s in co.input_sources:
+                    pdo.add_variable(s.index, s.subindex)
+                pdo.trans_type = 1
+                pdo.enabled = True
+                pdo.cob_id = 0x180 + co.node_id
+            else:
+                pdo.enabled = False
+            pdo.save()
+        for num, pdo in self.node.rpdo.map.items():
+            pdo.clear()
+            if num == 1:
+                out = co.channels.output.source
+                pdo.add_variable(out.index, out.subindex)
+                pdo.trans_type = co.rpdo_transmission
+                pdo.enabled = True
+                pdo.cob_id = 0x200 + co.node_id
+            else:
+                pdo.enabled = False
+            pdo.save()
+
+    def _bind_pdos(self, where: str) -> None:
+        """The decoders of the TPDOs that carry the inputs and the encoder of the RPDO with the valve, from the
+        mapping now on the node; raises BackendUnavailableError when a channel's object is in no enabled PDO."""
+        want = {(s.index, s.subindex): slot for slot, s in enumerate(self.co.input_sources)}
+        found: set[tuple[int, int]] = set()
+        self._tpdos, self.mapping = {}, {"tpdo": {}, "rpdo": {}}
+        for num, pdo in self.node.tpdo.map.items():
+            if not pdo.enabled or not len(pdo.map):
+                continue
+            fmt, slots = "<", []
+            for pos, var in enumerate(pdo.map):
+                fmt += _STRUCT.get(var.od.data_type, f"{var.length // 8}x")
+                key = (var.index, var.subindex)
+                if key in want:
+                    slots.append((want[key], pos))
+                    found.add(key)
+            self.mapping["tpdo"][num] = {"cob_id": pdo.cob_id, "trans_type": pdo.trans_type,
+                                         "objects": [f"0x{v.index:04X}:{v.subindex}" for v in pdo.map]}  # fmt: skip
+            if slots:
+                self._tpdos[pdo.cob_id] = (struct.Struct(fmt), slots)
+        missing = [str(s) for s in self.co.input_sources if (s.index, s.subindex) not in found]
+        if missing:
+            raise BackendUnavailableError(f"{where}: no enabled TPDO carries {', '.join(missing)} (pdo: device)")
+        out: Source = self.co.channels.output.source
+        for num, pdo in self.node.rpdo.map.items():
+            if not pdo.enabled or not len(pdo.map):
+                continue
+            self.mapping["rpdo"][num] = {"cob_id": pdo.cob_id, "trans_type": pdo.trans_type,
+                                         "objects": [f"0x{v.index:04X}:{v.subindex}" for v in pdo.map]}  # fmt: skip
+            keys = [(v.index, v.subindex) for v in pdo.map]
+            if (out.index, out.subindex) in keys and self._rpdo is None:
+                fmt = "<" + "".join(_STRUCT[v.od.data_type] for v in pdo.map)
+                values = [self._current(v) for v in pdo.map]
+                self._rpdo = (pdo.cob_id, struct.Struct(fmt), values, keys.index((out.index, out.subindex)))
+        if self._rpdo is None:
+            raise BackendUnavailableError(f"{where}: no enabled RPDO carries the valve's {out} (pdo: device)")
+
+    def _current(self, var: Any) -> Any:
+        """An RPDO entry's present value on the node (the entries beside the valve's keep theirs)."""
+        try:
+            return var.od.decode_raw(self.node.sdo.upload(var.index, var.subindex))
+        except Exception:  # noqa: BLE001 - unreadable output objects are sent as 0
+            return 0
+
+    def _set_error_value(self) -> None:
+        """The module's own safe state: its valve output's error value the safe command, error mode on."""
+        out = self.co.channels.output
+        sub = out.source.subindex
+        if out.source.index == co_emulator.AO_INDEX and 0x6444 in self.co.od and 0x6443 in self.co.od:
+            self._write_optional(0x6444, sub, out.to_raw(self.safe_command()))
+            self._write_optional(0x6443, sub, 1)
+
+    def _await_operational(self, where: str) -> None:
+        end = time.monotonic() + self.co.heartbeat_timeout_ms / 1e3
+        while time.monotonic() < end:
+            if self._hb_state == 0x05:
+                return
+            time.sleep(0.002)
+        state = NMT_STATES.get(self._hb_state, "none") if self._hb_state is not None else "no heartbeat"
+        raise BackendUnavailableError(
+            f"{where}: not OPERATIONAL within {self.co.heartbeat_timeout_ms:g} ms of the NMT start (heartbeat: {state})"
+        )
+
+    def _close(self) -> None:
+        try:
+            if self.bus is not None and self._setup_done:
+                code = ON_END[self.co.on_end]
+                if code is not None:
+                    try:
+                        nmt = bytes((code, self.co.node_id))
+                        self._send(can.Message(arbitration_id=0, data=nmt, is_extended_id=False))
+                        self.end_state = self.co.on_end
+                    except BackendIOError:
+                        self.end_state = "NMT command not sent"
+        finally:
+            super()._close()
+
+    # node events ------------------------------------------------------------------------------------------------
+    def _on_heartbeat(self, state: int) -> None:
+        self.counts["heartbeats"] += 1
+        self._hb_tick = self._tick
+        self._hb_state = state
+
+    def _on_emcy(self, entry: Any) -> None:
+        self.counts["emcy_frames"] += 1
+        self.emcy_log.append({"tick": self._tick, "code": f"0x{entry.code:04X}", "register": f"0x{entry.register:02X}",
+                              "description": entry.get_desc()})  # fmt: skip
+        if entry.code & 0xFF00 and self._emcy is None:
+            self._emcy = entry
+
+    def _on_frame(self, msg: can.Message, before_sync: bool) -> bool:
+        """Count and dispatch one received frame; True when it completed this tick's inputs."""
+        self.counts["frames_rx"] += 1
+        if not self.realtime:
+            self._stamp(msg)
+        self._log_received(msg)
+        if msg.is_error_frame:
+            self._on_error_frame(msg)
+            return False
+        cob = msg.arbitration_id
+        tpdo = self._tpdos.get(cob)
+        if tpdo is not None:
+            if before_sync or cob not in self._pending:
+                self.counts["late_frames"] += 1
+                return False
+            codec, slots = tpdo
+            try:
+                values = codec.unpack(bytes(msg.data))
+            except struct.error:
+                self.counts["foreign_frames"] += 1
+                return False
+            for slot, pos in slots:
+                self._raw[slot] = values[pos]
+            self._pending.discard(cob)
+            if not self._pending:
+                if self.io_ns is not None:
+                    self.io_ns[IO_SENSOR_RX] = self._rx_instant_ns(msg)
+                return True
+            return False
+        if cob == 0 and len(msg.data) == 2 and msg.data[1] in (0, self.co.node_id):
+            self.counts["nmt_frames"] += 1
+            if self._foreign_nmt is None:
+                self._foreign_nmt = (msg.data[0], self._tick)
+            return False
+        if cob in self.network.subscribers:
+            if cob == 0x580 + self.co.node_id:
+                self.counts["sdo_frames"] += 1
+            self.network.notify(cob, bytes(msg.data), msg.timestamp)
+            return False
+        self.counts["foreign_frames"] += 1
+        return False
+
+    def _check_node(self, tick: int) -> None:
+        """The node's events so far: an EMCY, a foreign NMT command, a heartbeat that is not OPERATIONAL or too
+        old; raises SafetyTrip naming it."""
+        n, where = self.co.node_id, self.where
+        if self._emcy is not None:
+            e = self._emcy
+            what = e.get_desc() or "no description"
+            raise SafetyTrip(
+                f"EMCY from node {n} on {where} at tick {tick}: error code 0x{e.code:04X} ({what}), error register "
+                f"0x{e.register:02X}"
+            )
+        if self._foreign_nmt is not None:
+            code, at = self._foreign_nmt
+            raise SafetyTrip(
+                f"NMT command 0x{code:02X} ({NMT_COMMANDS.get(code, 'unknown')}) for node {n} from another master on "
+                f"{where} at tick {at}"
+            )
+        if self._hb_state is not None and self._hb_state != 0x05:
+            state = NMT_STATES.get(self._hb_state, f"0x{self._hb_state:02X}")
+            raise SafetyTrip(f"node {n} on {where} left OPERATIONAL: its heartbeat says {state} at tick {tick}")
+        age_ms = (tick - self._hb_tick) * self.period_s * 1e3
+        if age_ms > self.co.heartbeat_timeout_ms:
+            raise SafetyTrip(
+                f"heartbeat lost: none from node {n} (0x{0x700 + n:03X}) on {where} for {age_ms:.0f} ms (limit "
+                f"{self.co.heartbeat_timeout_ms:g} ms, producer time {self.co.heartbeat_ms} ms) at tick {tick}"
+            )
+
+    # per tick ----------------------------------------------------------------------------------------------------
+    def _drain(self) -> None:
+        """Read what queued since the last tick, without waiting."""
+        for _ in range(256):
+            try:
+                msg = self.bus.recv(timeout=0.0)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+            if msg is None:
+                return
+            self._on_frame(msg, before_sync=True)
+
+    def _read(self, tick: int) -> np.ndarray:
+        self._tick = tick
+        self._seq = 0
+        self._drain()
+        self._pending = set(self._tpdos)
+        self._send(self._sync_msg(tick), IO_SYNC_TX)
+        fresh = self._receive_inputs()
+        self._check_node(tick)
+        if not fresh:
+            return self._hold_stale(tick)
+        self._consecutive_stale = 0
+        self._ever_fresh = True
+        ch = self.co.channels
+        for slot, c in enumerate((*ch.inputs, *ch.extra)):
+            raw = self._raw[slot]
+            if not c.in_limits(raw):
+                raise SafetyTrip(
+                    f"sensor fault: {c.name} reads raw {raw:g} from {c.source} of node {self.co.node_id} at tick "
+                    f"{tick}, beyond its limits_raw {list(c.limits_raw)} (a sensor at its rail, or unplugged)"
+                )
+            if slot < 3:
+                self._meas[slot] = c.to_si(raw) - self.offsets[slot]
+        if ch.extra:
+            self.last_inputs = {c.name: c.to_si(self._raw[3 + i]) for i, c in enumerate(ch.extra)}
+        return self._meas
+
+    def _sync_msg(self, tick: int) -> can.Message:
+        return can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
+
+    def _receive_inputs(self) -> bool:
+        """This tick's TPDOs within ``timeout_s`` (what is queued past it still read, as on the ``can`` backend)."""
+        deadline = time.perf_counter() + self.timeout_s
+        late_reads = 64
+        while late_reads > 0:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                remaining = 0.0
+                late_reads -= 1
+            try:
+                msg = self.bus.recv(timeout=remaining)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+            if msg is None:
+                return False
+            if self._on_frame(msg, before_sync=False):
+                return True
+        return False
+
+    def _write(self, u_v: float) -> None:
+        cob, codec, values, pos = self._rpdo
+        values[pos] = self.co.channels.output.to_raw(u_v)
+        self._send(can.Message(arbitration_id=cob, data=codec.pack(*values), is_extended_id=False), IO_CMD_TX)
+        self._commanded = True
+
+    def hold_disabled(self) -> None:
+        """The valve's safe command by RPDO, allowed while open and not armed (``rig daq ping``, ``rig daq zero``)."""
+        if self._rpdo is not None and self.bus is not None:
+            self._write(self.safe_command())
+
+    def describe(self) -> dict[str, Any]:
+        d = super().describe()
+        for key in ("dbc", "daq_status", "bus_load"):
+            d.pop(key, None)
+        co = self.co
+        d.update(
+            {
+                "name": self.name,
+                "bus_load": co.bus_load(int(self.cfg["bitrate"]))[0],
+                "clock": "rig sends SYNC every tick; the node samples on SYNC and sends its TPDO(s)",
+                "canopen": {
+                    "node_id": co.node_id,
+                    "eds": co.eds.name,
+                    "device_type": None if self.device_type is None else f"0x{self.device_type:08X}",
+                    "device_name": self.device_name,
+                    "identity": {k: f"0x{v:08X}" for k, v in self.identity.items()},
+                    "pdo": co.pdo,
+                    "mapping": self.mapping,
+                    "heartbeat_ms": co.heartbeat_ms,
+                    "heartbeat_timeout_ms": co.heartbeat_timeout_ms,
+                    "last_heartbeat_state": NMT_STATES.get(self._hb_state) if self._hb_state is not None else None,
+                    "emcy": self.emcy_log[:20],
+                    "on_end": co.on_end,
+                    "end_state": self.end_state,
+                },
+                "channels": co.channels.describe(),
+                "daq_identity": self.daq_identity(),
+            }
+        )
+        if self.last_inputs:
+            d["last_inputs"] = dict(self.last_inputs)
+        return d
+
+    def daq_identity(self) -> dict[str, Any]:
+        """The DAQ as the record names it: what the node said of itself (0x1018, 0x1008)."""
+        return {"protocol": "CANopen CiA 301/401", "node_id": self.co.node_id, "name": self.device_name,
+                **{k: f"0x{v:08X}" for k, v in self.identity.items()}}  # fmt: skip
