@@ -61,6 +61,22 @@ def parse_faults(specs: list[str]) -> list[Fault]:
     return out
 
 
+def wait_idle(emulator: Any, settle_s: float) -> None:
+    """Wait up to ``settle_s`` until ``emulator``'s thread has handled every frame sent before this call: until a
+    receive that *began* after it found the bus empty (one that began before may have returned empty just before
+    the caller's frame arrived)."""
+    called = time.monotonic()
+    end = called + settle_s
+    while emulator._thread is not None and emulator._thread.is_alive() and emulator._idle_since <= called:
+        remaining = end - time.monotonic()
+        if remaining <= 0:
+            return
+        emulator._idle.clear()
+        if emulator._idle_since > called:
+            return
+        emulator._idle.wait(remaining)
+
+
 class DaqEmulator:
     """The DAQ node on a bus; :meth:`start` runs it in a thread, :meth:`handle` processes one frame (tests)."""
 
@@ -103,6 +119,7 @@ class DaqEmulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._idle = threading.Event()  # set by the thread whenever the bus had nothing more for it
+        self._idle_since = 0.0  # when the receive began that found the bus empty (time.monotonic)
         self.error: BaseException | None = None
 
     # faults ------------------------------------------------------------------------------------------------------
@@ -218,9 +235,11 @@ class DaqEmulator:
         sync_id = self.codec.sync.frame_id
         try:
             while not self._stop.is_set():
+                asked = time.monotonic()
                 msg = self.bus.recv(timeout=0.02)
                 now = time.monotonic()
                 if msg is None:
+                    self._idle_since = asked  # the bus was empty from then on
                     self._idle.set()
                 elif msg.arbitration_id == sync_id:
                     last_rx = now
@@ -266,9 +285,7 @@ class DaqEmulator:
     def applied_command_v(self, settle_s: float = 1.0) -> float:
         """The command the emulated valve applies, once the frames sent so far have been handled (waits up to
         ``settle_s`` for the emulator's thread to drain the bus)."""
-        if self._thread is not None and self._thread.is_alive():
-            self._idle.clear()  # set again only after a receive that found the bus empty: after what we sent
-            self._idle.wait(settle_s)
+        wait_idle(self, settle_s)
         return self.u_v
 
     def describe(self) -> dict[str, Any]:

@@ -42,6 +42,33 @@ NMT_STATES = {0x00: "BOOT-UP", 0x04: "STOPPED", 0x05: "OPERATIONAL", 0x7F: "PRE-
 NMT_COMMANDS = {
     0x01: "start", 0x02: "stop", 0x80: "enter pre-operational", 0x81: "reset node", 0x82: "reset communication"
 }  # fmt: skip
+#: CiA 301 emergency error codes by class (most specific first): the words of an EMCY's trip
+EMCY_CLASSES = (
+    (0x8110, 0xFFFF, "CAN overrun (objects lost)"), (0x8120, 0xFFFF, "CAN in error passive mode"),
+    (0x8130, 0xFFFF, "life guard or heartbeat error"), (0x8140, 0xFFFF, "recovered from bus-off"),
+    (0x8210, 0xFFFF, "PDO not processed: length error"), (0x8220, 0xFFFF, "PDO length exceeded"),
+    (0x2100, 0xFF00, "current, device input side"), (0x2200, 0xFF00, "current inside the device"),
+    (0x2300, 0xFF00, "current, device output side"), (0x3100, 0xFF00, "mains voltage"),
+    (0x3200, 0xFF00, "voltage inside the device"), (0x3300, 0xFF00, "output voltage"),
+    (0x4100, 0xFF00, "ambient temperature"), (0x4200, 0xFF00, "device temperature"),
+    (0x5000, 0xFF00, "device hardware"), (0x6100, 0xFF00, "internal software"), (0x6200, 0xFF00, "user software"),
+    (0x6300, 0xFF00, "data set"), (0x7000, 0xFF00, "additional modules"), (0x7100, 0xFF00, "monitoring: a module"),
+    (0x7300, 0xFF00, "sensor"), (0x8100, 0xFF00, "communication"), (0x8200, 0xFF00, "protocol error"),
+    (0x9000, 0xFF00, "external error"), (0xF000, 0xFF00, "additional functions"),
+    (0xFF00, 0xFF00, "device specific"), (0x1000, 0xFF00, "generic error"),
+)  # fmt: skip
+#: the error register's bits (0x1001)
+ERROR_REGISTER_BITS = ("generic", "current", "voltage", "temperature", "communication", "device profile", "reserved",
+                       "manufacturer specific")  # fmt: skip
+
+
+def emcy_words(code: int, register: int) -> tuple[str, str]:
+    """An EMCY's error code and error register in words (CiA 301)."""
+    what = next((d for c, m, d in EMCY_CLASSES if code & m == c), "no class known")
+    bits = [name for i, name in enumerate(ERROR_REGISTER_BITS) if register >> i & 1]
+    return what, ", ".join(bits) or "none"
+
+
 #: struct codes of the CiA 301 data types a channel may have
 _STRUCT = {0x02: "b", 0x03: "h", 0x04: "i", 0x05: "B", 0x06: "H", 0x07: "I", 0x08: "f"}
 
@@ -423,7 +450,7 @@ class CANopenBackend(CANBackend):
     def _on_emcy(self, entry: Any) -> None:
         self.counts["emcy_frames"] += 1
         self.emcy_log.append({"tick": self._tick, "code": f"0x{entry.code:04X}", "register": f"0x{entry.register:02X}",
-                              "description": entry.get_desc()})  # fmt: skip
+                              "description": emcy_words(entry.code, entry.register)[0]})  # fmt: skip
         if entry.code & 0xFF00 and self._emcy is None:
             self._emcy = entry
 
@@ -475,10 +502,10 @@ class CANopenBackend(CANBackend):
         n, where = self.co.node_id, self.where
         if self._emcy is not None:
             e = self._emcy
-            what = e.get_desc() or "no description"
+            what, bits = emcy_words(e.code, e.register)
             raise SafetyTrip(
                 f"EMCY from node {n} on {where} at tick {tick}: error code 0x{e.code:04X} ({what}), error register "
-                f"0x{e.register:02X}"
+                f"0x{e.register:02X} ({bits})"
             )
         if self._foreign_nmt is not None:
             code, at = self._foreign_nmt

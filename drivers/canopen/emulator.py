@@ -34,6 +34,8 @@ fault         what the module does                                          outc
 from __future__ import annotations
 
 import collections
+import heapq
+import itertools
 import threading
 import time
 from dataclasses import dataclass
@@ -45,11 +47,12 @@ from durand import DatatypeEnum as DT
 from durand import Variable
 from durand.network import NetworkABC
 from durand.object_dictionary import Array
-from durand.scheduler import AbstractScheduler, VirtualScheduler
+from durand.scheduler import AbstractScheduler
 from durand.services.nmt import StateEnum
 
 from rig.core.errors import InputError
 from rig.drivers.can import protocol
+from rig.drivers.can.emulator import _FAULT_RE, wait_idle
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
 
@@ -83,8 +86,6 @@ class Fault:
 
 def parse_faults(specs: list[str]) -> list[Fault]:
     """Parse ``KIND@TICK[:N]`` CANopen fault specs; raises InputError naming the bad one and the valid kinds."""
-    from rig.drivers.can.emulator import _FAULT_RE
-
     out = []
     for s in specs:
         m = _FAULT_RE.match(str(s).strip())
@@ -113,6 +114,43 @@ def output_volts(raw: int) -> float:
     return max(0.0, min(FULL_SCALE_V, raw * FULL_SCALE_V / RAW_FULL))
 
 
+class _Clock(AbstractScheduler):
+    """The module's own clock: callbacks due by simulated time, advanced by the emulator (durand's VirtualScheduler
+    dates an entry added by a callback from the start of the advance, not from when the callback ran, and so never
+    ends an advance longer than a heartbeat period)."""
+
+    def __init__(self) -> None:
+        self.now_s = 0.0
+        self._heap: list[tuple[float, int, Any, tuple, dict]] = []
+        self._seq = itertools.count()
+        self._cancelled: set[int] = set()
+        self._lock = threading.Lock()
+
+    def add(self, delay, callback, args=(), kwargs=None) -> int:
+        n = next(self._seq)
+        heapq.heappush(self._heap, (self.now_s + delay, n, callback, tuple(args), dict(kwargs or {})))
+        return n
+
+    def cancel(self, entry: int) -> None:
+        self._cancelled.add(entry)
+
+    def advance(self, dt_s: float) -> None:
+        """Run what falls due within the next ``dt_s`` seconds, each at its own time."""
+        end = self.now_s + dt_s
+        while self._heap and self._heap[0][0] <= end:
+            t, n, callback, args, kwargs = heapq.heappop(self._heap)
+            if n in self._cancelled:
+                self._cancelled.discard(n)
+                continue
+            self.now_s = t
+            callback(*args, **kwargs)
+        self.now_s = end
+
+    @property
+    def lock(self):
+        return self._lock
+
+
 class _Schedulers(AbstractScheduler):
     """durand keeps one scheduler per process; this one hands each emulator's callbacks to that emulator's own clock
     (the thread that calls is the emulator's), so two emulators in one process keep their own time."""
@@ -121,10 +159,10 @@ class _Schedulers(AbstractScheduler):
         self._local = threading.local()
         self._lock = threading.Lock()
 
-    def bind(self, scheduler: VirtualScheduler | None) -> None:
+    def bind(self, scheduler: _Clock | None) -> None:
         self._local.scheduler = scheduler
 
-    def _own(self) -> VirtualScheduler:
+    def _own(self) -> _Clock:
         s = getattr(self._local, "scheduler", None)
         if s is None:
             raise RuntimeError("durand scheduler used outside an emulator's thread")
@@ -201,7 +239,7 @@ class CANopenEmulator:
         self.ps_pa = float(params.ps_pa)
         self.faults = list(faults or [])
         self.bus: can.BusABC | None = None
-        self.clock = VirtualScheduler()
+        self.clock = _Clock()
         self.network = _Network(self)
         self.node: durand.Node | None = None
         self.tick = -1
@@ -214,6 +252,7 @@ class CANopenEmulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._idle = threading.Event()
+        self._idle_since = 0.0
         self._built = threading.Event()
         self.error: BaseException | None = None
         self.counts = {"syncs": 0, "tpdos_sent": 0, "rpdos_applied": 0, "heartbeats_sent": 0, "emcys_sent": 0}
@@ -338,7 +377,7 @@ class CANopenEmulator:
         od = self.node.object_dictionary
         for sub, value in enumerate(raw, start=1):
             od.write(AI_INDEX, sub, value)
-        self.clock.run(self.period_s)
+        self.clock.advance(self.period_s)
         if self._active("emcy", tick):
             self.node.emcy.set(EMCY_CODE, EMCY_REGISTER, b"rig")
         if self._active("nmtstop", tick):
@@ -379,15 +418,18 @@ class CANopenEmulator:
         last_sync = last_tick = time.monotonic()
         try:
             while not self._stop.is_set():
+                asked = time.monotonic()
                 msg = self.bus.recv(timeout=0.02)
                 now = time.monotonic()
                 if msg is None:
+                    self._idle_since = asked  # the bus was empty from then on
                     self._idle.set()
                 elif msg.arbitration_id == self.node.sync.cob_id:
                     last_sync = now
-                # no SYNC for 50 ms: the module's clock follows the wall clock (heartbeats while the rig sets up)
+                # no SYNC for 50 ms: the module's clock follows the wall clock (heartbeats while the rig sets up),
+                # by at most 0.1 s a step: after a stall of this process its heartbeats go on, not in a burst
                 if now - last_sync > 0.05:
-                    self.clock.run(now - last_tick)
+                    self.clock.advance(min(0.1, now - last_tick))
                 last_tick = now
                 if msg is not None:
                     self.handle(msg)
@@ -419,9 +461,7 @@ class CANopenEmulator:
 
     def applied_command_v(self, settle_s: float = 1.0) -> float:
         """The valve's voltage, once the frames sent so far have been handled (waits up to ``settle_s``)."""
-        if self._thread is not None and self._thread.is_alive():
-            self._idle.clear()
-            self._idle.wait(settle_s)
+        wait_idle(self, settle_s)
         return self.u_v
 
     def nmt_state(self) -> str:

@@ -156,6 +156,23 @@ def read_station(path: Path) -> dict[str, Any]:
     return data
 
 
+#: backend options that name a file: a relative name is the station file's neighbour when one is there
+FILE_OPTIONS = ("eds", "dbc")
+
+
+def _backend_section(data: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The backend section with its file options resolved against the station file's folder (a station and its EDS
+    or DBC travel together), else left as written (the working directory, or a file the rig ships)."""
+    backend = dict(data.get("backend") or {})
+    for key in FILE_OPTIONS:
+        value = backend.get(key)
+        if isinstance(value, str) and value and "\0" not in value and not Path(value).expanduser().is_absolute():
+            beside = Path(path).parent / value
+            if beside.is_file():
+                backend[key] = str(beside)
+    return backend
+
+
 def station_of(path: Path) -> Station:
     """The station file at ``path``, validated (:func:`read_station`); raises InputError naming the file."""
     data = read_station(path)
@@ -163,7 +180,7 @@ def station_of(path: Path) -> Station:
     return Station(
         path=str(path),
         name=spec.name or Path(path).stem,
-        backend=dict(data.get("backend") or {}),
+        backend=_backend_section(data, path),
         simulated_plant=spec.simulated_plant,
         realtime=spec.realtime,
         start=spec.start,
@@ -174,7 +191,7 @@ def station_of(path: Path) -> Station:
 
 def load_station(path: Path) -> dict[str, Any]:
     """A station file's ``backend:`` options (with ``name`` if it names a backend; empty when it has none)."""
-    return dict(read_station(path).get("backend") or {})
+    return _backend_section(read_station(path), path)
 
 
 def check_station(path: Path) -> tuple[str, dict[str, Any]]:
@@ -183,7 +200,7 @@ def check_station(path: Path) -> tuple[str, dict[str, Any]]:
     data = read_station(path)
     if "plant" in data:
         plant_overlay_from_data(data["plant"], str(path))
-    options = dict(data.get("backend") or {})
+    options = _backend_section(data, path)
     name = str(options.pop("name", DEFAULT_BACKEND))
     if not data.get("backend"):
         return name, options
