@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from rig.core.errors import InputError
+from rig.core.uut import UUT_TEXT_EXPECTED, uut_text_problem
 from rig.profile.catalog import spec_path
 from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlays, plant_overlay_from_data
 from rig.profile.overrides import load_overrides_file
@@ -163,9 +164,36 @@ def add_can_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: boo
         )
 
 
+def _uut_text(text: str) -> str:
+    """An argparse ``type`` for ``--dut`` and ``--operator``: raises :class:`argparse.ArgumentTypeError` (argparse
+    names the option) for a value that is not a valid serial or name (:func:`rig.core.uut.uut_text_problem`)."""
+    problem = uut_text_problem(text)
+    if problem is not None:
+        raise argparse.ArgumentTypeError(problem)
+    return text
+
+
+def add_uut_args(p: argparse.ArgumentParser) -> None:
+    """``--dut SERIAL`` and ``--operator NAME``: who and what every run's record is for (:mod:`rig.core.uut`)."""
+    g = p.add_argument_group("unit under test (recorded in record.json's uut, the summaries, JUnit properties)")
+    g.add_argument(
+        "--dut",
+        metavar="SERIAL",
+        type=_uut_text,
+        help=f"the serial of the unit under test (default: the station file's dut:, else none); {UUT_TEXT_EXPECTED}",
+    )
+    g.add_argument(
+        "--operator",
+        metavar="NAME",
+        type=_uut_text,
+        help="who runs it (default: none recorded; never guessed from the login); the same rule as --dut",
+    )
+
+
 def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: bool = True) -> None:
     """The options that choose where runs go, the same on ``rig run``, ``rig suite``, ``rig campaign``, ``rig tune``
-    and ``rig jog``: ``--backend``, the CAN options with ``--station``, ``--realtime`` and ``--yes`` (arming)."""
+    and ``rig jog``: ``--backend``, the CAN options with ``--station``, ``--realtime``, ``--yes`` (arming), and
+    ``--dut`` and ``--operator`` (:func:`add_uut_args`)."""
     p.add_argument(
         "--backend",
         metavar="NAME",
@@ -193,6 +221,7 @@ def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: b
         help="arm a real cylinder without asking (needed where there is no terminal to ask on; on a simulated "
         "plant it changes nothing)",
     )
+    add_uut_args(p)
 
 
 def station_arg(a: argparse.Namespace) -> Station | None:
@@ -223,8 +252,8 @@ def cli_can_options(a: argparse.Namespace) -> dict:
 
 def run_options(a: argparse.Namespace) -> dict:
     """What a run's request takes from these options (:func:`add_bench_args`): backend, backend options, station,
-    real time and the live readout (off with ``--quiet``). The precedence, for every command that runs: the command
-    line over the station file over the profile."""
+    real time, the live readout (off with ``--quiet``), the DUT and the operator. The precedence, for every command
+    that runs: the command line over the station file over the profile."""
     return {
         "backend": getattr(a, "backend", None),
         "backend_options": cli_can_options(a),
@@ -232,6 +261,8 @@ def run_options(a: argparse.Namespace) -> dict:
         "realtime": bool(getattr(a, "realtime", False)),
         "readout": "off" if getattr(a, "quiet", False) else "auto",
         "allow_unfit_platform": bool(getattr(a, "allow_unfit_platform", False)),
+        "dut": getattr(a, "dut", None),
+        "operator": getattr(a, "operator", None),
     }
 
 

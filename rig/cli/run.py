@@ -16,6 +16,7 @@ from rig.cli.common import (
     add_can_args,
     add_rerun_arg,
     add_run_args,
+    add_uut_args,
     can_options,
     command_line_overrides,
     plant_overlay,
@@ -26,12 +27,13 @@ from rig.cli.junit import add_junit_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
+from rig.core.uut import check_uut_text, uut_of
 from rig.core.yamlio import load_yaml_file
 from rig.profile.catalog import spec_path
 from rig.profile.load import load_profile, profile_from_data
 from rig.profile.overrides import apply_overrides, overrides_for_other_controllers
 from rig.record.files import read_record
-from rig.record.junit import junit_document, run_cases, write_junit_file
+from rig.record.junit import junit_document, run_cases, uut_properties, write_junit_file
 from rig.record.schema import Outcome
 from rig.run.journal import recover
 from rig.run.plan import RunRequest, plan_run, resolved_profile
@@ -128,6 +130,7 @@ def register(sub) -> None:
     add_rerun_arg(p)
     add_can_args(p, emulator=False, bus_log=True)
     add_run_args(p)
+    add_uut_args(p)
     p.set_defaults(handler=cmd_replay)
 
 
@@ -199,7 +202,8 @@ def _finish(a: argparse.Namespace, res, realtime: bool = False, kind: str = "run
         wall_s = float((rec.get("loop") or {}).get("wall_s") or 0.0)
         cases = run_cases(rec, res.out_dir, kind)
         doc = junit_document(f"rig.{kind}", cases, time_s=wall_s, started_utc=rec.get("started_utc"),
-                             properties={"record": str(res.out_dir)}, case_properties=a.junit_properties)  # fmt: skip
+                             properties={"record": str(res.out_dir), **uut_properties(rec)},
+                             case_properties=a.junit_properties)  # fmt: skip
         write_junit_file(a.junit, doc)
     status = report(a, res, realtime=realtime)
     if res.held_signals or res.outcome == Outcome.ABORTED:
@@ -232,6 +236,7 @@ def cmd_replay(a: argparse.Namespace) -> int:
     src = a.source
     warm = None
     offsets = None
+    dut = a.dut
     if src.is_dir():
         recover(src)  # a run whose process died: complete its record first
         rec = read_record(src, need=("profile.loaded", "controller.name"))
@@ -248,6 +253,10 @@ def cmd_replay(a: argparse.Namespace) -> int:
         if not (seed is None or (isinstance(seed, int) and not isinstance(seed, bool))):
             raise InputError(f"{src}/record.json: seed: expected a whole number, got {seed!r}; give --seed")
         offsets = (rec.get("backend") or {}).get("sensor_offsets")
+        recorded = uut_of(rec)
+        if dut is None and recorded is not None and recorded["dut"] is not None:
+            # the replay is of the recorded unit's run; the operator is who replays it
+            dut = check_uut_text(recorded["dut"], f"{src}/record.json: uut.dut")
         ws = (rec.get("controller") or {}).get("warm_start")
         warm = Path(ws["from"]) if isinstance(ws, dict) and isinstance(ws.get("from"), str) else None
     else:
@@ -276,6 +285,8 @@ def cmd_replay(a: argparse.Namespace) -> int:
             warm_start=warm,
             rerun=a.rerun,
             overwrite=a.overwrite,
+            dut=dut,
+            operator=a.operator,
         )
     )
     return _finish(a, res, kind="replay")

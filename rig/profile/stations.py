@@ -14,6 +14,8 @@ keys a profile's ``backend:`` section takes (interface, channel, bitrate, emulat
 * ``start``: the declared start of every run whose plant outlives the run (:class:`StartSpec`).
 * ``scheduling``: the loop thread's CPU, real-time priority and policy (:class:`SchedulingSpec`).
 * ``zero``: the sensor offsets ``rig daq zero`` measured (:class:`ZeroSpec`), subtracted from every reading.
+* ``dut``: the serial of the unit under test mounted on the bench, recorded in every run's ``uut`` section
+  (``--dut`` wins); the station's ``name`` (default: the file's stem) is the bench's id there.
 
 ``rig validate`` checks one like a profile: the backend options by the backend they name (``can`` unless said
 otherwise) without opening anything, the plant overlay field by field.
@@ -23,12 +25,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Annotated, Any, Literal, Optional
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import BeforeValidator, Field, model_validator
 
 from rig.core.errors import BackendUnavailableError, InputError
+from rig.core.uut import uut_text_problem
 from rig.core.yamlio import short_repr
 from rig.drivers import backend_class
 from rig.drivers.base import RunSetup
@@ -86,6 +89,20 @@ class SchedulingSpec(StrictModel):
     policy: Optional[Literal["fifo", "rr"]] = None
 
 
+def _uut_text(value: Any) -> str:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        # YAML reads dut: 1234 as a number: a serial is text, and a number's leading zeros would be lost
+        raise ValueError(f'expected a string, got the number {value!r}; quote a serial of digits: dut: "{value}"')
+    problem = uut_text_problem(value)
+    if problem is not None:
+        raise ValueError(problem)
+    return value
+
+
+#: a DUT serial as a station file gives it (:func:`rig.core.uut.uut_text_problem`)
+UutText = Annotated[str, BeforeValidator(_uut_text)]
+
+
 class StationSpec(StrictModel):
     """A station file's top level; the backend options are checked by the backend they name, the plant overlay
     field by field (:func:`check_station`)."""
@@ -100,6 +117,7 @@ class StationSpec(StrictModel):
     start: StartSpec = Field(default_factory=StartSpec)
     zero: Optional[ZeroSpec] = None
     scheduling: Optional[SchedulingSpec] = None
+    dut: Optional[UutText] = None
 
 
 @dataclass(frozen=True)
@@ -114,6 +132,8 @@ class Station:
     start: StartSpec
     zero: ZeroSpec | None
     scheduling: SchedulingSpec | None = None
+    #: the serial of the unit under test on this bench (``dut:``), None when the file names none
+    dut: str | None = None
 
     def describe(self) -> dict[str, Any]:
         """The station as a run's record names it."""
@@ -169,6 +189,7 @@ def station_of(path: Path) -> Station:
         start=spec.start,
         zero=spec.zero,
         scheduling=spec.scheduling,
+        dut=spec.dut,
     )
 
 

@@ -10,9 +10,10 @@ elements (``classname`` dotted, ``rig.<suite>.<profile>`` for a suite, so Jenkin
 classes), and ``<system-out>``/``<system-err>``. A case holds at most one of ``<skipped>`` (never judged: an
 interrupt cut it off; its reason as text, the schema gives it no attribute), ``<error type="ERROR">`` (the tool or
 the bench failed) and ``<failure type="FAIL">`` (a verdict on the unit under test). A case's own properties (its
-record, seed, outcome, metrics) are lines ``NAME = VALUE`` of its ``<system-out>``: the schema has no
-``<properties>`` in a case; ``case_properties`` (``--junit-properties``) adds that element as well, for the tools
-that read it (pytest's, GitLab's), at the cost of the schema.
+record, seed, outcome, the unit under test's ``dut``, ``operator`` and ``station``, metrics) are lines ``NAME =
+VALUE`` of its ``<system-out>``: the schema has no ``<properties>`` in a case; ``case_properties``
+(``--junit-properties``) adds that element as well, for the tools that read it (pytest's, GitLab's), at the cost of
+the schema. The suite's ``<properties>`` carry ``dut``, ``operator`` and ``station`` too, where the schema has them.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from importlib import metadata
 from pathlib import Path
 
 from rig.core.provenance import git_state, rig_version
+from rig.core.uut import uut_of
 from rig.record.timing import timing_tail, timing_verdict_text
 
 
@@ -139,6 +141,13 @@ def write_junit_file(path: Path | str, document: ET.ElementTree) -> Path:
     return path
 
 
+def uut_properties(data: Mapping[str, object]) -> dict[str, object]:
+    """The properties ``dut``, ``operator`` and ``station`` of a record's or a summary's ``uut`` section (an empty
+    value where none was given); none for one written before the section existed."""
+    uut = uut_of(data)
+    return {} if uut is None else dict(uut)
+
+
 def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnitCase]:
     """The cases of one run's record (``rig run --junit``, ``rig replay --junit``): one per measurement (each
     criterion, and a replay's ``replay_mismatches`` gate), classname ``rig.KIND.PROFILE``, name
@@ -148,7 +157,7 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     profile = (rec.get("profile") or {}).get("name", "?")  # type: ignore[union-attr]
     controller = str((rec.get("controller") or {}).get("name", "?"))  # type: ignore[union-attr]
     classname = f"rig.{kind}.{profile}"
-    common = {"record": str(run_dir), "seed": rec.get("seed"), "outcome": rec.get("outcome")}
+    common = {"record": str(run_dir), "seed": rec.get("seed"), "outcome": rec.get("outcome"), **uut_properties(rec)}
     metrics = rec.get("metrics") if isinstance(rec.get("metrics"), dict) else {}
     loop = rec.get("loop") if isinstance(rec.get("loop"), dict) else {}
     run = JUnitCase(classname, controller, properties=common | {f"metric.{k}": v for k, v in sorted(metrics.items())})

@@ -207,6 +207,7 @@ _HEAD = (
     "controller",
     "backend",
     "seed",
+    "uut",
     "started_utc",
     "ended_utc",
     "realtime",
@@ -241,6 +242,8 @@ class RunRecord(_Section):
     controller: JsonObject = Field(default_factory=dict)  # name, params, and warm_start {from, theta}
     backend: JsonObject = Field(default_factory=dict)  # name, and the backend's parameters and counters
     seed: StrictInt | None = None
+    #: the unit under test's serial, the operator and the station (rig.core.uut); records written before it lack it
+    uut: JsonObject | None = None
     started_utc: StrictStr | None = None
     ended_utc: StrictStr | None = None
     realtime: StrictBool = False

@@ -25,6 +25,7 @@ from rig.core import host
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.core.provenance import git_state
+from rig.core.uut import check_uut_text, uut_section
 from rig.drivers import backend_class
 from rig.drivers.base import Backend, RunSetup
 from rig.profile.load import Profile
@@ -87,6 +88,9 @@ class RunRequest:
     skip_start: bool = False
     #: run a real plant even where SCHED_FIFO is refused or the kernel is not preemptible (--allow-unfit-platform)
     allow_unfit_platform: bool = False
+    #: the unit under test's serial (--dut; None: the station's dut:, else none) and who runs it (--operator)
+    dut: str | None = None
+    operator: str | None = None
 
 
 @dataclass(frozen=True)
@@ -118,6 +122,8 @@ class RunPlan:
     loop_sched: LoopSched | None = None
     #: what this machine lacks for a real plant, said when the run starts (:func:`check_platform`)
     platform_warnings: tuple[str, ...] = ()
+    #: the record's ``uut`` section: DUT serial, operator, station (:func:`resolve_uut`; every key, None if unnamed)
+    uut: dict[str, Any] = field(default_factory=uut_section)
 
     @property
     def spec(self):
@@ -425,6 +431,22 @@ def resolved_profile(plan: RunPlan) -> dict[str, Any]:
     return d
 
 
+def resolve_uut(dut: str | None, operator: str | None, station: Station | None) -> dict[str, Any]:
+    """The run's ``uut`` section: the DUT from ``--dut``, else the station file's ``dut:``; the operator from
+    ``--operator`` only (never guessed from the login: a record must not name someone who did not say it was them);
+    the station's name (its id; None without a station file). Raises InputError naming the option for a value that
+    is not a valid serial or name (:func:`rig.core.uut.check_uut_text`)."""
+    if dut is not None:
+        dut = check_uut_text(dut, "--dut")
+    elif station is not None:
+        dut = station.dut  # validated with its file
+    return uut_section(
+        dut=dut,
+        operator=None if operator is None else check_uut_text(operator, "--operator"),
+        station=None if station is None else station.name,
+    )
+
+
 def plan_run(req: RunRequest) -> RunPlan:
     """Resolve every choice of the run once; raises :class:`InputError` for choices that cannot start a run."""
     prof = req.profile
@@ -439,6 +461,7 @@ def plan_run(req: RunRequest) -> RunPlan:
     be_options = backend_options(req)
     if req.seed is not None and req.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {req.seed}")
+    uut = resolve_uut(req.dut, req.operator, req.station)
     seed = spec.seed if req.seed is None else int(req.seed)
     period_s = spec.period_s
     n_ticks = int(round(spec.duration_s / period_s)) + 1  # t = 0 .. duration_s inclusive
@@ -509,6 +532,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         readout=req.readout if req.realtime else "off",
         loop_sched=loop_sched,
         platform_warnings=platform_warnings,
+        uut=uut,
     )
     check_resources(plan)
     return plan

@@ -56,6 +56,7 @@ def _initial_record(plan: RunPlan) -> RunRecord:
         controller={"name": plan.controller_name, "params": plan.params.model_dump()},
         backend={"name": plan.backend_name},
         seed=plan.seed,
+        uut=dict(plan.uut),
         started_utc=records.utc_now(),
         ended_utc=None,
         realtime=plan.realtime,

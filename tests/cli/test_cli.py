@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import re
 import signal
 import subprocess
@@ -17,6 +18,7 @@ from helpers import (
     REPO,
     SHORT_PROFILE,
     on_readonly_dir,
+    one_line,
     rig,
     rig_popen,
     rig_process,
@@ -424,3 +426,59 @@ def test_rig_run_given_a_suite_or_a_station_says_what_to_do():
     assert r.returncode == 2 and "run it with: rig suite" in r.stderr
     r = rig("run", REPO / "profiles/stations/can0.yaml")
     assert r.returncode == 2 and "give it as --station" in r.stderr
+
+
+# -- the unit under test (issue 27 item 6) -------------------------------------------------------------------------
+
+#: every command that writes a run's record, and what it needs besides the option to get as far as parsing it
+RECORDING_COMMANDS = {
+    "run": ["p.yaml"], "replay": ["r"], "suite": ["s.yaml"], "campaign": ["c.yaml"], "tune": ["t.yaml"],
+    "jog": ["--to-m", "0"],
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("command", RECORDING_COMMANDS)
+@pytest.mark.parametrize(
+    "option, value, got",
+    [
+        ("--dut", "", "got ''"),
+        ("--operator", "ab\x1b[2J", "got 'ab\\x1b[2J'"),
+        ("--dut", "x" * 65, "got 65 characters"),
+    ],
+)
+def test_every_command_that_records_a_run_refuses_a_bad_dut_or_operator_in_one_line(command, option, value, got):
+    line = one_line(rig(command, option, value, *RECORDING_COMMANDS[command]), 2)
+    assert line.startswith(f"rig {command}: error: argument {option}: expected a non-empty printable string of at "
+                           "most 64 characters, no control characters") and f", {got} (see " in line  # fmt: skip
+
+
+def test_a_run_records_its_dut_operator_and_station_the_command_line_over_the_station_file(short_file, tmp_path):
+    st = tmp_path / "bench.yaml"
+    st.write_text("name: bench-7\ndut: CYL-0042\nbackend: {name: sim}\n")
+    run = ["run", short_file, "--set", "duration_s=1", "--set", "metrics.window_s=0.5", "--rerun", "off"]
+    for out, args, want in (
+        ("a", ["--station", st, "--operator", "Zoë Müller"], {"dut": "CYL-0042", "operator": "Zoë Müller"}),
+        ("b", ["--station", st, "--dut", "SN-1"], {"dut": "SN-1", "operator": None}),  # --dut wins; no operator
+        ("c", ["--dut", "SN-2", "--operator", "bob"], {"dut": "SN-2", "operator": "bob", "station": None}),
+        ("d", [], {"dut": None, "operator": None, "station": None}),  # nothing named: nothing guessed
+    ):
+        r = rig(*run, "--out", tmp_path / out, *args)
+        assert r.returncode == 0, r.stderr
+        uut = json.loads((tmp_path / out / "record.json").read_text())["uut"]
+        assert uut == {"station": "bench-7", **want}, out
+    shown = rig("show", tmp_path / "a")
+    assert shown.returncode == 0 and "\nunit     DUT CYL-0042 · operator Zoë Müller · station bench-7\n" in shown.stdout
+    assert "\nunit     DUT not given · operator not given · station none (no station file)\n" in rig(
+        "show", tmp_path / "d").stdout  # fmt: skip
+
+
+def test_a_replay_keeps_the_recorded_runs_dut_and_records_who_replayed_it(short_file, tmp_path):
+    can = ["-i", "virtual", "-c", f"uut-{os.getpid()}", "--emulator"]
+    r = rig("run", short_file, "--set", "duration_s=1", "--set", "metrics.window_s=0.5", *can, "--rerun", "off",
+            "--out", tmp_path / "c", "--dut", "SN-9", "--operator", "alice")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    r = rig("replay", tmp_path / "c", "--out", tmp_path / "rep", "--rerun", "off", "--operator", "bob")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "rep" / "record.json").read_text())["uut"] == {
+        "dut": "SN-9", "operator": "bob", "station": None
+    }  # fmt: skip

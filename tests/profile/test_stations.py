@@ -38,3 +38,24 @@ def test_station_files_validate_and_bad_ones_are_named(tmp_path):
     bad.write_text("backend: {interface: socketcan, channel: can0, bitrate: 250000}\n")
     r = rig("validate", bad)
     assert r.returncode == 2 and "bad.yaml: backend: bus load" in r.stderr
+
+
+def test_a_station_names_its_unit_under_test_and_a_bad_serial_is_one_line_naming_the_field(tmp_path):
+    from rig.profile.stations import station_of
+
+    st = tmp_path / "bench.yaml"
+    st.write_text("name: bench-7\ndut: CYL-0042\nbackend: {name: sim}\n")
+    assert (station_of(st).name, station_of(st).dut) == ("bench-7", "CYL-0042")
+    st.write_text("backend: {name: sim}\n")
+    assert (station_of(st).name, station_of(st).dut) == ("bench", None)  # the file's stem is its id
+    for dut, words in (
+        ('" CYL-1"', "dut: expected a non-empty printable string of at most 64 characters, no control characters"),
+        ('"CYL\\x07"', "dut: expected a non-empty printable string"),
+        ("0042x" * 13, "dut: expected a non-empty printable string of at most 64 characters, no control"),
+        ("1234", 'dut: expected a string, got the number 1234; quote a serial of digits: dut: "1234"'),
+    ):
+        st.write_text(f"dut: {dut}\nbackend: {{name: sim}}\n")
+        for args in (["validate", st], ["run", "paper/sine_025hz", "--station", st, "--out", tmp_path / "r"]):
+            line = one_line(rig(*args), 2)
+            assert f"{st}: {words}" in line, line
+    assert not (tmp_path / "r").exists()

@@ -65,6 +65,20 @@ def test_a_record_written_before_the_model_opens_and_reads_back_key_for_key(kind
     assert list(dumped) == list(raw) and json.dumps(dumped, indent=2) == json.dumps(raw, indent=2)
 
 
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_record_from_before_the_uut_section_has_none_and_one_with_it_keeps_it_in_its_place(kind, tmp_path):
+    d = _fixture(kind, tmp_path)
+    raw = json.loads((d / "record.json").read_text())
+    assert "uut" not in raw and open_run(d).record.uut is None  # issue 27 came after these were written
+    keys = list(raw)
+    at = keys.index("seed") + 1
+    uut = {"dut": "SN-1", "operator": "alice", "station": None}
+    with_uut = {k: raw[k] for k in keys[:at]} | {"uut": uut} | {k: raw[k] for k in keys[at:]}
+    (d / "record.json").write_text(json.dumps(with_uut))
+    rec = open_run(d).record
+    assert rec.uut == uut and list(rec.to_json_dict()) == list(with_uut)
+
+
 def test_a_backends_and_a_plugins_own_sections_are_kept(tmp_path):
     d = _fixture("replay", tmp_path)
     raw = json.loads((d / "record.json").read_text())
@@ -87,6 +101,7 @@ def test_a_backends_and_a_plugins_own_sections_are_kept(tmp_path):
         ({"artifacts": ["record.json", 3]}, "artifacts[1]: expected a JSON str, got int"),
         ({"seed": True}, "seed: expected a JSON int, got bool"),
         ({"measurements": [{"name": "x", "outcome": "GOOD"}]}, "measurements[0].outcome: expected one of"),
+        ({"uut": "SN-1"}, "uut: expected a JSON dict, got str"),
     ],
 )
 def test_a_damaged_section_is_one_line_naming_it(tmp_path, damage, words):
@@ -104,7 +119,8 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     values but for when, where and how fast it ran — and but for what issue 19 changed on purpose: the four
     ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason; and what issue 20 changed:
     a 2 s run with a 2 s rolling window cannot show convergence, so ``convergence_s`` is null (it said 2.0); and what
-    issue 26 added: the resolved profile's ``timing_budget``."""
+    issue 26 added: the resolved profile's ``timing_budget``; and what issue 27 added: the ``uut`` section after the
+    seed (nothing named here: every key null)."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
     old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
     old["metrics"] |= {"convergence_s": None, "true_convergence_s": None}
@@ -112,6 +128,13 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     old["profile"]["loaded"]["timing_budget"] = {"late_max_us": None, "missed_ticks": 0}
     keys = list(old)
     old = {k: old[k] for k in keys[:2]} | {"ended_by": "criteria"} | {k: old[k] for k in keys[2:]}
+    keys = list(old)
+    at = keys.index("seed") + 1  # issue 27: who and what the run was for
+    old = (
+        {k: old[k] for k in keys[:at]}
+        | {"uut": {"dut": None, "operator": None, "station": None}}
+        | {k: old[k] for k in keys[at:]}
+    )
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
     res = run(RunRequest(prof, controller="arnnc", seed=4, out_dir=tmp_path / "r", rerun="off"))
     new = json.loads((tmp_path / "r" / "record.json").read_text())
