@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 from rig.batch import pool
+from rig.core.uut import uut_of
 from rig.profile.load import Profile, load_profile
 from rig.profile.overlays import PlantOverlay
 from rig.record.schema import Outcome
@@ -151,10 +152,14 @@ def suite_job(
 
 def task_row(task: dict[str, Any]) -> dict[str, Any]:
     """The head of a campaign's (and a tune's) row of one task: key, point, profile, the swept values, controller
-    and seed; the rest is the run's (:func:`flat_row`), or an ERROR of a worker that died."""
+    and seed, and — when the command line named them (``task["uut"]``) — ``dut``, ``operator`` and ``station``; the
+    rest is the run's (:func:`flat_row`), or an ERROR of a worker that died."""
     row = {k: task[k] for k in ("key", "point", "profile")}
     row.update(task.get("columns", {}))
     row.update({"controller": task["controller"], "seed": task["seed"]})
+    uut = uut_of(task)
+    if uut is not None:
+        row.update(uut)
     return row
 
 

@@ -32,15 +32,17 @@ from rig.core.errors import InputError, ProfileError
 from rig.core.formats import count_of, fmt_number
 from rig.core.naming import safe_name
 from rig.core.selection import keyword_matcher, run_names
+from rig.core.uut import uut_of, uut_words
 from rig.core.yamlio import short_repr
 from rig.profile.load import Profile, load_profile
 from rig.profile.models import StrictModel
 from rig.profile.overlays import PlantOverlay
 from rig.profile.specfile import check_controllers, file_in_spec, load_spec
 from rig.record import files as records
-from rig.record.junit import JUnitCase, junit_document, write_junit_file
+from rig.record.junit import JUnitCase, junit_document, uut_properties, write_junit_file
 from rig.record.schema import ENDED, Outcome, counts_exit_status, exit_status
 from rig.run.interrupts import first_signal_since, held, signals_seen
+from rig.run.plan import resolve_uut
 
 #: what ``--maxfail`` counts, as pytest does: failures and errors
 NOT_PASSED = (Outcome.FAIL, Outcome.ERROR)
@@ -222,6 +224,7 @@ def _summary(
         "seed": seed,
         "overrides": list(suite.overrides),
         **_where(run_options),
+        "uut": _uut(run_options),
         "started_utc": started,
         "wall_s": time.perf_counter() - t0,
         "interrupted": interrupted,
@@ -249,6 +252,12 @@ def _where(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
         return {}
     st = run_options.get("station")
     return {"station": None if st is None else st.path, "realtime": bool(run_options.get("realtime"))}
+
+
+def _uut(run_options: Optional[dict[str, Any]]) -> dict[str, Any]:
+    """The suite's ``uut``: the DUT, operator and station every run of it was for (as each run's record has it)."""
+    ro = run_options or {}
+    return resolve_uut(ro.get("dut"), ro.get("operator"), ro.get("station"))
 
 
 def table_rows(summary: dict) -> tuple[list[str], list[list[str]]]:
@@ -286,6 +295,7 @@ def summary_markdown(summary: dict) -> str:
         f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
         + (" — interrupted" if summary["interrupted"] else "")
         + f"; {summary['wall_s']:.1f} s wall.",
+        *_uut_lines(summary),
         *_selection_lines(summary),
         "",
         "Metrics over the profile's window (docs/experiments.md#metrics): s1 from the measured position; `true_` "
@@ -307,6 +317,12 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _uut_lines(summary: dict) -> list[str]:
+    """The unit under test, the operator and the station (nothing for a summary written before they were kept)."""
+    uut = uut_of(summary)
+    return [] if uut is None else ["", f"Unit under test: {uut_words(uut)}."]
+
+
 def _selection_lines(summary: dict) -> list[str]:
     """What ``-k`` left out and where ``--maxfail`` stopped the suite (nothing when neither was given)."""
     sel = summary.get("selection") or {}
@@ -323,7 +339,8 @@ def _selection_lines(summary: dict) -> list[str]:
 def write_junit(summary: dict, path: Path, case_properties: bool = False) -> None:
     """JUnit XML (:mod:`rig.record.junit`): one testcase per planned run, classname ``rig.SUITE.PROFILE``, name the
     controller; FAIL a failure, ERROR an error, a run an interrupt stopped or never started skipped; properties
-    of the suite (seed, controllers, overrides, versions, commit) and of each run (outcome, record, metrics)."""
+    of the suite (seed, controllers, overrides, versions, commit, dut, operator, station) and of each run (outcome,
+    record, seed, dut, operator, station, metrics)."""
     runs = {(r["profile"], r["controller"]): r for r in summary["runs"]}
     planned = [tuple(pc) for pc in summary.get("planned", [])] or list(runs)
     cases = []
@@ -342,6 +359,7 @@ def write_junit(summary: dict, path: Path, case_properties: bool = False) -> Non
         case.time_s = r.get("wall_s", 0.0)
         # the run's own seed: the suite's --seed when given, else its profile's (the suite's is None then)
         case.properties = {"outcome": r["outcome"], "record": r["out_dir"], "seed": r.get("seed", summary["seed"])}
+        case.properties |= uut_properties(summary)
         case.properties |= {f"metric.{k}": v for k, v in sorted((r.get("metrics") or {}).items())}
         case.system_out = f"record: {r['out_dir']}"
         if r["outcome"] == Outcome.FAIL:
@@ -355,6 +373,7 @@ def write_junit(summary: dict, path: Path, case_properties: bool = False) -> Non
     props |= {"controllers": ",".join(summary["controllers"]), "overrides": " ".join(summary["overrides"])}
     props["interrupted"] = summary["interrupted"]
     props["interrupted_by"] = summary.get("interrupted_by")
+    props |= uut_properties(summary)
     doc = junit_document(
         f"rig.{summary['suite']}", cases, time_s=summary["wall_s"], started_utc=summary.get("started_utc"),
         properties=props, case_properties=case_properties,

@@ -13,13 +13,13 @@ from rig.batch.campaign.runner import campaign_exit_status, check_selection, rem
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
-from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options
+from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options, station_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.load import profile_from_data
-from rig.run.plan import RunRequest
+from rig.run.plan import RunRequest, resolve_uut
 from rig.run.station import StationPlan
 
 
@@ -153,9 +153,11 @@ def cmd_campaign(a: argparse.Namespace) -> int:
             print(f"  note: {note}")
         return 0
     bench, ro = on_bench(a, f"rig campaign {campaign.spec.name}", campaign.tasks, cluster)
+    uut = resolve_uut(a.dut, a.operator, station_arg(a))
     for t in campaign.tasks:
         if ro:
             t["run_options"] = ro
+        t["uut"] = uut  # every row says whose run it was, one that never started too
     out = a.resume or a.out or stamped_dir("campaign", campaign.spec.name)
     with removed_on_bad_input(out, a.resume is not None):
         summary = run_campaign(
@@ -168,6 +170,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
             serial=bench.serialised,
             select=a.k,
             maxfail=a.maxfail,
+            uut=uut,
             **cluster,
         )
     if a.json:

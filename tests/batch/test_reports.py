@@ -49,6 +49,7 @@ def suite_reports(tmp: Path) -> dict[str, str]:
     summary = _paper_suite(tmp)
     summary.setdefault("started_utc", "2026-01-01T12:00:00.000000Z")  # the recorded summary predates the field
     summary.setdefault("metric_windows_s", [12.0])  # so do the windows (the paper's cases: 12 s)
+    summary.setdefault("uut", {"dut": "SN-0042", "operator": "alice", "station": None})  # and the unit (issue 27)
     write_junit(summary, tmp / "junit.xml")
     junit = _machine_free((tmp / "junit.xml").read_text().replace(str(tmp), "TMP"))
     interrupted = dict(summary, interrupted=True, runs=summary["runs"][:7])
@@ -97,6 +98,10 @@ def _campaign_rows() -> list[dict]:
                 "reason": "boom at 1.000 s" if outcome == "ERROR" else "",
                 "s1rms_mm": None if outcome == "ERROR" else v,
                 "s1m_mm": None if outcome == "ERROR" else 2.5 * v,
+                # a campaign resumed with another --dut: the summary names both, with their counts
+                "dut": "SN-A" if i < 40 else "SN-B",
+                "operator": "alice",
+                "station": "bench-7",
             }
         )
     return rows
@@ -444,3 +449,18 @@ def test_campaign_figure_axes_name_the_field_and_its_unit():
     assert axis_label("plant.params.fc_ext_n") == "plant.params.fc_ext_n (N)"
     assert axis_label("plant.payload_kg") == "plant.payload_kg (kg)" and axis_label("s1rms_mm") == "s1rms_mm (mm)"
     assert axis_label("friction") == "friction" and axis_label("controller.params.arc.k2") == "controller.params.arc.k2"
+
+
+def test_a_summary_from_before_the_unit_under_test_was_kept_has_no_line_for_it(tmp_path):
+    from rig.batch.campaign.report import write_summary
+    from rig.batch.suite import summary_markdown
+
+    summary = json.loads(PAPER_SUITE.read_text())  # recorded before issue 27: no uut
+    summary.setdefault("started_utc", "2026-01-01T12:00:00.000000Z")
+    assert "uut" not in summary and "Unit under test" not in summary_markdown(summary)
+    rows = [{k: v for k, v in r.items() if k not in ("dut", "operator", "station")} for r in _campaign_rows()]
+    meta = {"campaign": "old", "counts": {k: sum(r["outcome"] == k for r in rows) for k in ("PASS", "FAIL", "ERROR",
+            "ABORTED")}, "runs_planned": 60, "interrupted": False, "wall_s": 1.0, "runs_this_time": 60,
+            "runs_done_before": 0}  # fmt: skip
+    write_summary(rows, meta, tmp_path)
+    assert "Unit under test" not in (tmp_path / "summary.md").read_text()

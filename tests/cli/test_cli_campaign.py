@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+from pathlib import Path
 
 import pytest
 from helpers import SHORT_PROFILE, one_line, rig
@@ -150,3 +151,36 @@ def test_a_campaign_on_a_plant_outside_the_run_prints_its_table_and_writes_its_f
     rows = [json.loads(ln) for ln in (out / "rows.jsonl").read_text().splitlines()]
     assert sorted((r["profile"], r["seed"], r["outcome"]) for r in rows) == [("alpha", 1, "PASS"), ("alpha", 2, "PASS")]
     assert (out / "summary.md").is_file() and (out / "campaign.parquet").is_file()
+
+
+def test_a_campaigns_rows_summary_and_records_name_the_unit_under_test(camp, tmp_path, outside_plant, capsys):
+    import pyarrow.parquet as pq
+
+    st = tmp_path / "st.yaml"
+    st.write_text(f"schema_version: 1\nname: ext\ndut: CYL-0042\nsimulated_plant: true\nstart: {{kind: none}}\n"
+                  f"backend: {{interface: virtual, channel: {outside_plant}}}\n")  # fmt: skip
+    out = tmp_path / "co"
+    status = cli_campaign.cmd_campaign(_args(camp, "--station", st, "-k", "alpha", "--out", out, "--quiet",
+                                             "--no-figures", "--keep", "signals", "--operator", "alice"))  # fmt: skip
+    assert status == 0, capsys.readouterr().err
+    want = {"dut": "CYL-0042", "operator": "alice", "station": "ext"}
+    table = pq.read_table(out / "campaign.parquet")
+    assert all(str(table.schema.field(k).type) == "string" for k in want)
+    rows = table.to_pylist()
+    assert len(rows) == 2 and all({k: r[k] for k in want} == want for r in rows)
+    assert all(json.loads((Path(r["run_dir"]) / "record.json").read_text())["uut"] == want for r in rows)
+    assert json.loads((out / "summary.json").read_text())["uut"] == want
+    assert "\nUnit under test: DUT CYL-0042 · operator alice · station ext.\n" in (out / "summary.md").read_text()
+    # the rest, resumed with another --dut: each row keeps its own, and the summary says both
+    status = cli_campaign.cmd_campaign(_args(camp, "--station", st, "--resume", out, "--quiet", "--no-figures",
+                                             "--dut", "SN-2"))  # fmt: skip
+    assert status == 0, capsys.readouterr().err
+    rows = pq.read_table(out / "campaign.parquet").to_pylist()
+    assert sorted((r["profile"], r["dut"], r["operator"]) for r in rows) == [
+        ("alpha", "CYL-0042", "alice"), ("alpha", "CYL-0042", "alice"), ("omega", "SN-2", None), ("omega", "SN-2", None)
+    ]  # fmt: skip
+    md = (out / "summary.md").read_text()
+    assert (
+        "\nUnit under test: DUT CYL-0042 (2 runs), SN-2 (2 runs) · operator alice (2 runs), not given (2 runs) · "
+        "station ext.\n"
+    ) in md

@@ -122,3 +122,22 @@ def test_the_options_and_their_defaults():
     assert (a.controllers, a.out, a.jobs, a.k, a.maxfail, a.junit, a.rerun, a.overwrite, a.dry_run) == (
         None, None, 1, None, None, None, "off", False, False)  # fmt: skip
     assert a.handler is cli_suite.cmd_suite
+
+
+def test_a_suite_records_its_unit_under_test_in_every_run_and_in_its_summaries(suite, tmp_path):
+    st = tmp_path / "bench.yaml"
+    st.write_text("name: bench-7\ndut: CYL-0042\nbackend: {name: sim}\n")
+    out = tmp_path / "out"
+    r = rig("suite", suite, *ONE_S, "--out", out, "--quiet", "--station", st, "--operator", "alice")
+    assert r.returncode == 1, r.stderr  # bad fails its criterion
+    want = {"dut": "CYL-0042", "operator": "alice", "station": "bench-7"}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["uut"] == want
+    for run in ("ok_baseline", "bad_baseline"):
+        assert json.loads((out / run / "record.json").read_text())["uut"] == want, run
+    assert "\nUnit under test: DUT CYL-0042 · operator alice · station bench-7.\n" in (out / "summary.md").read_text()
+    r = rig("suite", suite, *ONE_S, "-k", "ok", "--out", tmp_path / "none", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "none" / "summary.json").read_text())["uut"] == dict.fromkeys(want)
+    md = (tmp_path / "none" / "summary.md").read_text()
+    assert "\nUnit under test: DUT not given · operator not given · station none (no station file).\n" in md

@@ -104,3 +104,32 @@ def test_rig_check_and_rig_compare_write_valid_junit(tmp_path, short_file):
 
 def test_the_golden_suite_junit_is_valid():
     _valid(TESTS / "golden" / "suite_junit.xml")  # the byte-for-byte reference of tests/batch/test_reports.py
+
+
+def test_the_unit_under_test_is_a_property_of_the_suite_and_of_each_case_and_the_file_stays_valid(tmp_path, short_file):
+    st = tmp_path / "bench.yaml"
+    st.write_text("name: bench-7\ndut: CYL-0042\nbackend: {name: sim}\n")
+    # a run, its DUT from the station file; a suite, its DUT from --dut over the station's
+    assert rig("run", short_file, *ONE_S_SETS, "--rerun", "off", "--out", tmp_path / "r", "--station", st,
+               "--operator", "Zoë Müller", "--junit", tmp_path / "run.xml").returncode == 0  # fmt: skip
+    suite = tmp_path / "s.yaml"
+    suite.write_text(f"schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [{short_file}]\n")
+    r = rig("suite", suite, *ONE_S_SETS, "--rerun", "off", "--out", tmp_path / "o", "--station", st, "--dut", "SN-1",
+            "--junit", tmp_path / "s.xml", "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    for xml, want in (
+        ("run.xml", {"dut": "CYL-0042", "operator": "Zoë Müller", "station": "bench-7"}),
+        ("s.xml", {"dut": "SN-1", "operator": "", "station": "bench-7"}),  # no --operator: none (an empty value)
+    ):
+        root = _valid(tmp_path / xml)
+        props = {p.get("name"): p.get("value") for p in root.find("testsuite/properties")}
+        assert {k: props.get(k) for k in want} == want, xml
+        for case in root.iter("testcase"):
+            lines = case.find("system-out").text.splitlines()
+            assert all(f"{k} = {v}" in lines for k, v in want.items()), (xml, lines)
+    r = rig("suite", suite, *ONE_S_SETS, "--rerun", "off", "--out", tmp_path / "p", "--dut", "SN-2",
+            "--junit", tmp_path / "p.xml", "--junit-properties", "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    case = ET.parse(tmp_path / "p.xml").getroot().find("testsuite/testcase")
+    props = {p.get("name"): p.get("value") for p in case.find("properties")}
+    assert (props["dut"], props["operator"], props["station"]) == ("SN-2", "", "")

@@ -18,6 +18,7 @@ from tabulate import tabulate
 from rig.core.formats import count_of, fmt_number
 from rig.core.metrics import finite_or_none as _num
 from rig.core.naming import safe_name
+from rig.core.uut import UUT_KEYS
 from rig.record.files import write_text
 from rig.record.schema import ENDED, Outcome
 from rig.record.units import unit_of
@@ -171,6 +172,7 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
         "",
         f"{len(rows)} of {meta['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
         f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {this_time(meta)}.",
+        *_uut_lines(rows),
         "",
         "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
         "profile's metric window (mm)."
@@ -191,6 +193,22 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
     lines += _errors(rows)
     write_text(out_dir / "summary.md", "\n".join(lines))
     return {"controllers": stats, "per_profile": per_profile}
+
+
+def _uut_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """The runs' unit under test, operator and station, each value with its count of runs when the rows differ (a
+    --resume with another --dut); nothing when no row has them (rows written before the rig recorded them)."""
+    if not any(k in r for r in rows for k in UUT_KEYS):
+        return []
+    words = []
+    for k in UUT_KEYS:
+        counts: dict[str, int] = {}
+        for r in rows:
+            v = r.get(k) or "not given"
+            counts[v] = counts.get(v, 0) + 1
+        shown = list(counts) if len(counts) == 1 else [f"{v} ({count_of(n, 'run')})" for v, n in counts.items()]
+        words.append(f"{'DUT' if k == 'dut' else k} {', '.join(shown)}")
+    return ["", f"Unit under test: {' · '.join(words)}."]
 
 
 def _worst_runs(rows: list[dict[str, Any]], stats: list[dict[str, Any]], swept: list[str]) -> list[str]:

@@ -12,6 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG
+from rig.core.uut import UUT_KEYS
 
 
 def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
@@ -52,12 +53,14 @@ def sql_name(column: str) -> str:
 
 
 _INT_COLUMNS = ("point", "seed", "ticks", "missed_ticks", "worker_seq", "jit_compiles")
-_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "ended_by", "worker", "run_dir")
+_STR_COLUMNS = ("key", "profile", "controller", "outcome", "reason", "ended_by", "worker", "run_dir", *UUT_KEYS)
 
 
 def column_order(swept: list[str], rows: list[dict[str, Any]]) -> list[str]:
     head = ["key", "point", "profile", *swept, "controller", "seed", "outcome", "reason", "ended_by", *METRIC_COLUMNS]
     tail = ["ticks", "missed_ticks", "speed_factor", "wall_s", "worker", "worker_seq", "jit_compiles"]
+    if any(k in r for r in rows for k in UUT_KEYS):  # rows of a campaign run before the rig recorded them lack them
+        tail += list(UUT_KEYS)
     extra = []
     for r in rows:
         for k in r:

@@ -95,13 +95,16 @@ def run_campaign(
     serial: bool = False,
     select: Optional[str] = None,
     maxfail: Optional[int] = None,
+    uut: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """Run every task not yet done in ``out_dir`` (and selected by ``-k select``) on Dask, none after ``maxfail``
     runs did not pass; write ``campaign.parquet``, ``summary.md``,
     ``summary.json`` and the figures; return the summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps
     what finished (the summary says ``interrupted``). ``serial``: one plant outside the runs (a bench): the runs
     go one after another in this process, no cluster. Raises :class:`InputError` for an output directory that
-    does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached."""
+    does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached. ``uut``: the DUT, operator and
+    station of this command's runs (:func:`rig.run.plan.resolve_uut`), in ``summary.json``; each row has its own.
+    """
     out_dir = Path(out_dir)
     check_campaign_dir(out_dir, resume)
     make_out_dir(out_dir, "--resume" if resume else "--out")  # bad input, before any run
@@ -127,7 +130,7 @@ def run_campaign(
                         dict(workers=workers, scheduler=scheduler, scheduler_file=scheduler_file,
                              connect_timeout_s=connect_timeout_s, wait_workers_s=connect_timeout_s))  # fmt: skip
     summary = _write_outputs(campaign, out_dir, done, started, time.perf_counter() - t0, figures, announce,
-                             {"k": select, "deselected": deselected, "maxfail": maxfail})  # fmt: skip
+                             {"k": select, "deselected": deselected, "maxfail": maxfail}, uut)  # fmt: skip
     return summary
 
 
@@ -232,6 +235,7 @@ def _write_outputs(
     figures: bool,
     announce: Announce,
     selection: Optional[dict[str, Any]] = None,
+    uut: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """campaign.parquet, summary.md, the figures and summary.json; returns the summary."""
     ordered = _write_table(campaign, out_dir, done.rows)
@@ -252,6 +256,7 @@ def _write_outputs(
         "workers": done.workers,
         "counts": {k: sum(1 for r in ordered if r.get("outcome") == k) for k in OUTCOMES},
         "selection": {**(selection or {}), "stopped_at_maxfail": done.stopped_at_maxfail},
+        **({} if uut is None else {"uut": dict(uut)}),
     }
     summary.update(write_summary(ordered, summary, out_dir))
     if figures:
