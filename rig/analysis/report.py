@@ -20,6 +20,7 @@ import yaml
 
 from rig.core.errors import InputError
 from rig.core.formats import fmt_number
+from rig.core.uut import UUT_KEYS, uut_of, uut_words
 from rig.record import files as records
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Outcome
@@ -167,9 +168,17 @@ def _timing_section(timing: dict[str, Any], loop: dict[str, Any]) -> list[str]:
     return out
 
 
+def _uut_section(uut: dict[str, Any] | None) -> list[str]:
+    """The unit under test, the operator and the station; a line saying so for a record from before they were kept."""
+    if uut is None:
+        return ["<h2>Unit under test</h2>", f'<p class="meta">{_esc(uut_words(None))}</p>']
+    rows = [["DUT" if k == "dut" else k, uut[k] or "not given"] for k in UUT_KEYS]
+    return ["<h2>Unit under test</h2>", _table(["", ""], rows)]
+
+
 def run_report(run: RunDir) -> tuple[str, list[str]]:
-    """The page of one run — verdict, criteria, metrics, loop, figure, profile, backend, versions — and the problems
-    it notes on it (a damaged ``signals.parquet``: :func:`signals_problem`)."""
+    """The page of one run — verdict, unit under test, criteria, metrics, loop, figure, profile, backend, versions —
+    and the problems it notes on it (a damaged ``signals.parquet``: :func:`signals_problem`)."""
     rec = run.record
     body = [
         f"<h1>{_esc(run.label)}</h1>",
@@ -177,6 +186,7 @@ def run_report(run: RunDir) -> tuple[str, list[str]]:
         f"{_esc(rec.outcome_reason)}</div>",
         f'<p class="meta">{_esc(run.path)} · started {_esc(rec.started_utc)} · ended {_esc(rec.ended_utc)} · '
         f"{'real time' if rec.realtime else 'lockstep'} · backend {_esc(run.backend_name)}</p>",
+        *_uut_section(uut_of(run.raw)),
     ]
     if rec.measurements:
         rows = [

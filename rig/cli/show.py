@@ -11,6 +11,7 @@ from tabulate import tabulate
 
 from rig.cli.parser import COMMAND_HELP
 from rig.core.metrics import TRACKING_METRICS
+from rig.core.uut import uut_of, uut_words
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
 from rig.record.timing import io_lines, timing_verdict_text
@@ -24,8 +25,9 @@ def register(sub) -> None:
     p = sub.add_parser(
         "show",
         help=COMMAND_HELP["show"],
-        description="Show a run's outcome and reason, each criterion (value, limit, PASS/FAIL), the metrics, the "
-        "loop's timing, the events, the backend's counters (CAN, replay) and the files with their sizes. "
+        description="Show a run's unit under test (DUT, operator, station), outcome and reason, each criterion "
+        "(value, limit, PASS/FAIL), the metrics, the loop's timing, the events, the backend's counters (CAN, "
+        "replay) and the files with their sizes. "
         "--json prints the record itself, with the run directory and the file sizes added.",
         epilog="exit status: 0 shown, 2 not a run directory",
     )
@@ -102,6 +104,7 @@ def _head(run: RunDir) -> list[str]:
             "         (still running, or its process died: then `rig recover DIR` completes the record from its "
             "journal)"
         )
+    lines.append(f"unit     {uut_words(uut_of(run.raw))}")
     return lines
 
 

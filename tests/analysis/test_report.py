@@ -150,3 +150,28 @@ def test_a_suite_report_names_the_runs_whose_signals_are_damaged_and_exits_2(sui
     page = (suite / "report.html").read_text()
     note = re.search(r'<p class="damaged">([^<]*)</p>\s*<ul><li>([^<]*)</li></ul>', page)
     assert note and note.group(2).startswith(html.escape(f"{signals}: not a readable Parquet file")), page[-3000:]
+
+
+def test_a_run_report_names_the_unit_under_test_and_a_record_from_before_says_it_was_not_recorded(suite_dir, tmp_path):
+    from rig.analysis.report import build_report
+
+    suite_page, _ = build_report(suite_dir)  # the suite ran without --dut or a station: its summary says so
+    assert "Unit under test: DUT not given · operator not given · station none (no station file)." in suite_page
+    run = tmp_path / "run"
+    shutil.copytree(suite_dir / "strict_baseline", run)
+    rec = json.loads((run / "record.json").read_text())
+    assert rec["uut"] == {"dut": None, "operator": None, "station": None}
+    rec["uut"] = {"dut": "SN-<1>", "operator": "Zoë", "station": "bench-7"}
+    (run / "record.json").write_text(json.dumps(rec))
+    page, _ = build_report(run)
+    assert "<h2>Unit under test</h2>" in page
+    for row in (
+        "<td>DUT</td><td>SN-&lt;1&gt;</td>",
+        "<td>operator</td><td>Zoë</td>",
+        "<td>station</td><td>bench-7</td>",
+    ):
+        assert row in page, row
+    del rec["uut"]
+    (run / "record.json").write_text(json.dumps(rec))
+    page, _ = build_report(run)
+    assert '<h2>Unit under test</h2>\n<p class="meta">not recorded (written before the rig recorded it)</p>' in page

@@ -184,3 +184,18 @@ def test_a_running_run_says_how_to_recover_it(sim_run, tmp_path):
 def test_the_options_and_their_defaults():
     a = build_parser(["show"]).parse_args(["show", "R"])
     assert (a.run, a.json, a.events) == ("R", False, 20) and a.handler is show.cmd_show
+
+
+def test_the_head_names_the_unit_under_test_after_the_outcome(sim_run, tmp_path):
+    d = tmp_path / "r"
+    d.mkdir()
+    rec = dict(sim_run.record, uut={"dut": "SN-1", "operator": "alice", "station": None})
+    (d / "record.json").write_text(json.dumps(rec))
+    head = show._head(open_run(d))
+    assert (
+        head[3].startswith("outcome  PASS")
+        and head[4] == "unit     DUT SN-1 · operator alice · station none (no station file)"
+    )
+    del rec["uut"]  # a record written before the rig kept it
+    (d / "record.json").write_text(json.dumps(rec))
+    assert show._head(open_run(d))[4] == "unit     not recorded (written before the rig recorded it)"
