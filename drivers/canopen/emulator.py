@@ -114,6 +114,25 @@ def output_volts(raw: int) -> float:
     return max(0.0, min(FULL_SCALE_V, raw * FULL_SCALE_V / RAW_FULL))
 
 
+def demo_channels(stroke_m: float = 0.2) -> dict[str, Any]:
+    """The channels of the rig's CANopen emulator as a station declares them (its module's wiring,
+    :mod:`rig.drivers.canopen.emulator`): what ``profiles/stations/canopen_demo.yaml`` holds for the default
+    cylinder."""
+    full = RAW_FULL
+    pa_per_raw = PA_PER_V * FULL_SCALE_V / full
+
+    def pressure(sub: int) -> dict[str, Any]:
+        cal = {"gain": pa_per_raw, "offset": 0.0}
+        return {"source": f"0x6401:{sub}", "calibration": cal, "limits_raw": [1, full - 1]}
+
+    return {
+        "x_m": {"source": "0x6401:1", "calibration": {"gain": stroke_m / full, "offset": -stroke_m / 2},
+                "limits_raw": [1, full - 1]},
+        "pa_pa": pressure(2), "pb_pa": pressure(3), "ps_pa": pressure(4),
+        "u_v": {"source": "0x6411:1", "range": "0-10V", "raw": [0, full]},
+    }  # fmt: skip
+
+
 class _Clock(AbstractScheduler):
     """The module's own clock: callbacks due by simulated time, advanced by the emulator (durand's VirtualScheduler
     dates an entry added by a callback from the start of the advance, not from when the callback ran, and so never

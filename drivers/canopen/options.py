@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -102,7 +103,9 @@ def load_eds(path: str, node_id: int, mtime_ns: int) -> Any:
 
     logging.getLogger("canopen").setLevel(logging.ERROR)  # its parser warns per odd entry; the rig says it in one line
     try:
-        od = canopen.import_od(path, node_id)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # canopen 2.4's parser calls logger.warn
+            od = canopen.import_od(path, node_id)
     except Exception as e:  # noqa: BLE001 - configparser, KeyError, ValueError...: the file is not a usable EDS
         why = " ".join(str(e).split())[:160] or type(e).__name__
         raise InputError(f"backend.eds {path}: not a usable EDS/DCF file ({type(e).__name__}: {why})") from None
