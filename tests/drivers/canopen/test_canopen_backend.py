@@ -15,8 +15,7 @@ from helpers import REPO, one_line, read_signals, rig
 
 from rig.drivers.canopen.backend import CANopenBackend
 from rig.drivers.canopen.cia301 import emcy_words
-from rig.drivers.canopen.emulator import demo_channels
-from rig.drivers.canopen.emulator import RAW_FULL
+from rig.drivers.canopen.emulator import RAW_FULL, demo_channels
 from rig.drivers.canopen.options import canopen_config
 
 DEMO = REPO / "profiles/stations/canopen_demo.yaml"
