@@ -16,6 +16,7 @@ from __future__ import annotations
 import itertools
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -324,13 +325,11 @@ class CANBackend(Backend):
         self._meas[2] = fresh["pb_kpa"] * 1e3 - off[2]
         return self._meas
 
-    def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
-        """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``. Every
-        frame received is stamped, logged and counted (error frames, late or corrupt SENSOR frames, heartbeats,
-        foreign frames). Raises BackendIOError for a failed receive or bus-off."""
+    def _receive_until(self, on_frame: Callable[[can.Message], bool]) -> bool:
+        """Receive for up to ``timeout_s``, each frame stamped, logged and counted, then handed to ``on_frame``
+        until it returns True (this tick's sample is complete); False when none completed it in time. Raises
+        BackendIOError for a failed receive."""
         deadline = time.perf_counter() + self.timeout_s
-        sensor_id = self.codec.sensor.frame_id
-        hb_id = self.codec.daq_hb.frame_id
         # past the deadline, what is queued already is still read (up to a bound, in case of a flood): a stall of
         # this process, not of the DAQ, then costs no tick. A replay queues each tick's frames before this is
         # called, so under load it read a tick as stale whenever the process was descheduled longer than the
@@ -346,11 +345,24 @@ class CANBackend(Backend):
             except can.CanError as e:
                 raise BackendIOError(f"{self.where}: receive failed: {e}") from e
             if msg is None:
-                return None
+                return False
             self.counts["frames_rx"] += 1
             if not self.realtime:
                 self._stamp(msg)
             self._log_received(msg)
+            if on_frame(msg):
+                return True
+        return False
+
+    def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
+        """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``. Every
+        frame received is counted (error frames, late or corrupt SENSOR frames, heartbeats, foreign frames). Raises
+        BackendIOError for a failed receive or bus-off."""
+        sensor_id = self.codec.sensor.frame_id
+        hb_id = self.codec.daq_hb.frame_id
+        got: list[dict[str, Any]] = []
+
+        def on_frame(msg: can.Message) -> bool:
             if msg.is_error_frame:
                 self._on_error_frame(msg)
             elif msg.arbitration_id == sensor_id:
@@ -358,7 +370,8 @@ class CANBackend(Backend):
                 if fresh is not None:
                     if self.io_ns is not None:
                         self.io_ns[IO_SENSOR_RX] = self._rx_instant_ns(msg)
-                    return fresh
+                    got.append(fresh)
+                    return True
             elif msg.arbitration_id == hb_id:
                 try:
                     self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
@@ -366,7 +379,9 @@ class CANBackend(Backend):
                     self.counts["foreign_frames"] += 1
             else:
                 self.counts["foreign_frames"] += 1
-        return None
+            return False
+
+        return got[0] if self._receive_until(on_frame) else None
 
     def _rx_instant_ns(self, msg: can.Message) -> int:
         """When ``msg`` was received, on perf_counter's clock (ns): its bus timestamp where the interface gives one

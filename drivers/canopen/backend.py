@@ -408,12 +408,12 @@ class CANopenBackend(CANBackend):
         if entry.code & 0xFF00 and self._emcy is None:
             self._emcy = entry
 
+    def _on_tick_frame(self, msg: can.Message) -> bool:
+        return self._on_frame(msg, before_sync=False)
+
     def _on_frame(self, msg: can.Message, before_sync: bool) -> bool:
-        """Count and dispatch one received frame; True when it completed this tick's inputs."""
-        self.counts["frames_rx"] += 1
-        if not self.realtime:
-            self._stamp(msg)
-        self._log_received(msg)
+        """Dispatch one received frame (counted, stamped and logged already); True when it completed this tick's
+        inputs."""
         if msg.is_error_frame:
             self._on_error_frame(msg)
             return False
@@ -487,6 +487,10 @@ class CANopenBackend(CANBackend):
                 raise BackendIOError(f"{self.where}: receive failed: {e}") from e
             if msg is None:
                 return
+            self.counts["frames_rx"] += 1
+            if not self.realtime:
+                self._stamp(msg)
+            self._log_received(msg)
             self._on_frame(msg, before_sync=True)
 
     def _read(self, tick: int) -> np.ndarray:
@@ -495,7 +499,7 @@ class CANopenBackend(CANBackend):
         self._drain()
         self._pending = set(self._tpdos)
         self._send(self._sync_msg(tick), IO_SYNC_TX)
-        fresh = self._receive_inputs()
+        fresh = self._receive_until(self._on_tick_frame)
         self._check_node(tick)
         if not fresh:
             return self._hold_stale(tick)
@@ -517,25 +521,6 @@ class CANopenBackend(CANBackend):
 
     def _sync_msg(self, tick: int) -> can.Message:
         return can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
-
-    def _receive_inputs(self) -> bool:
-        """This tick's TPDOs within ``timeout_s`` (what is queued past it still read, as on the ``can`` backend)."""
-        deadline = time.perf_counter() + self.timeout_s
-        late_reads = 64
-        while late_reads > 0:
-            remaining = deadline - time.perf_counter()
-            if remaining <= 0:
-                remaining = 0.0
-                late_reads -= 1
-            try:
-                msg = self.bus.recv(timeout=remaining)
-            except can.CanError as e:
-                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
-            if msg is None:
-                return False
-            if self._on_frame(msg, before_sync=False):
-                return True
-        return False
 
     def _write(self, u_v: float) -> None:
         cob, codec, values, pos = self._rpdo
