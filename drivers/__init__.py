@@ -24,6 +24,11 @@ BUILTIN: dict[str, tuple[str, str, str]] = {
         "CANopenBackend",
         "a CANopen (CiA 301/401) DAQ node through any python-can interface; the station names its channels",
     ),
+    "dbc": (
+        "rig.drivers.can.dbc_backend",
+        "DbcBackend",
+        "a DAQ that speaks its own DBC (any python-can interface); the station maps its signals to channels",
+    ),
     "replay": (
         "rig.drivers.can.replay",
         "ReplayBackend",

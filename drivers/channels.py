@@ -96,10 +96,15 @@ class OutputChannel:
     raw_at_max: float = 32767.0
     name: str = OUTPUT_NAME
 
-    def to_raw(self, u_v: float) -> int:
-        """The raw value for ``u_v`` (V), the command clipped to 0–10 V first."""
+    def to_value(self, u_v: float) -> float:
+        """The device's value for ``u_v`` (V), the command clipped to 0–10 V first (a DBC signal's physical value)."""
         u = min(U_SPAN_V[1], max(U_SPAN_V[0], u_v))
-        return round(self.raw_at_min + (self.raw_at_max - self.raw_at_min) * u / U_SPAN_V[1])
+        # the factor first: a span of 10 is then a factor of exactly 1 and u_v passes unchanged
+        return self.raw_at_min + u * ((self.raw_at_max - self.raw_at_min) / U_SPAN_V[1])
+
+    def to_raw(self, u_v: float) -> int:
+        """The integer raw value for ``u_v`` (V), clipped as :meth:`to_value` (a CANopen object's value)."""
+        return round(self.to_value(u_v))
 
     def to_v(self, raw: float) -> float:
         """The command a raw value stands for (V): what the device was told."""
@@ -116,6 +121,26 @@ class Channels:
     inputs: tuple[InputChannel, ...]
     output: OutputChannel
     extra: tuple[InputChannel, ...] = field(default=())
+
+    def calibrate(self, raw: Any, meas: Any, offsets: tuple[float, float, float]) -> int:
+        """The measurement (``meas[0:3]``: x_m, pa_pa, pb_pa, less ``offsets``) from ``raw`` (the inputs' values in
+        channel order, the extra ones after); returns the index of the first channel beyond its raw limits (a
+        sensor fault), else -1."""
+        chans = (*self.inputs, *self.extra)
+        for i, c in enumerate(chans):
+            if not c.in_limits(raw[i]):
+                return i
+        for i in range(3):
+            meas[i] = chans[i].to_si(raw[i]) - offsets[i]
+        return -1
+
+    def limit_fault(self, index: int, raw: float, where: str, tick: int) -> str:
+        """The words of a sensor fault found by :meth:`calibrate`."""
+        c = (*self.inputs, *self.extra)[index]
+        return (
+            f"sensor fault: {c.name} reads raw {raw:g} from {c.source}{where} at tick {tick}, beyond its limits_raw "
+            f"{[float(v) for v in c.limits_raw or ()]} (a sensor at its rail, or unplugged)"
+        )
 
     def describe(self) -> dict[str, Any]:
         """The calibration used, as the record stores it."""

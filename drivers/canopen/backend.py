@@ -506,15 +506,9 @@ class CANopenBackend(CANBackend):
         self._consecutive_stale = 0
         self._ever_fresh = True
         ch = self.co.channels
-        for slot, c in enumerate((*ch.inputs, *ch.extra)):
-            raw = self._raw[slot]
-            if not c.in_limits(raw):
-                raise SafetyTrip(
-                    f"sensor fault: {c.name} reads raw {raw:g} from {c.source} of node {self.co.node_id} at tick "
-                    f"{tick}, beyond its limits_raw {list(c.limits_raw)} (a sensor at its rail, or unplugged)"
-                )
-            if slot < 3:
-                self._meas[slot] = c.to_si(raw) - self.offsets[slot]
+        bad = ch.calibrate(self._raw, self._meas, self.offsets)
+        if bad >= 0:
+            raise SafetyTrip(ch.limit_fault(bad, self._raw[bad], f" of node {self.co.node_id}", tick))
         if ch.extra:
             self.last_inputs = {c.name: c.to_si(self._raw[3 + i]) for i, c in enumerate(ch.extra)}
         return self._meas
