@@ -28,7 +28,7 @@ import cantools
 
 from rig.core.errors import InputError
 from rig.drivers.can import protocol
-from rig.drivers.can.emulator import _FAULT_RE, wait_idle
+from rig.drivers.can.emulator import _FAULT_RE, as_a_device, wait_idle
 from rig.drivers.can.mapping import checksum_of
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
@@ -86,6 +86,7 @@ class DemoIoEmulator:
                  x0_m: float, faults: list[Fault] | None = None, realtime: bool = False, load_force_n=None,
                  load_stiffness_n_m=None, trigger: str = "sync") -> None:  # fmt: skip
         self.cfg = dict(cfg)
+        self.realtime = realtime
         self.trigger = trigger
         self.db = cantools.database.load_file(str(DEMO_DBC))
         self.trig = self.db.get_message_by_name("IO_TRIGGER")
@@ -187,6 +188,8 @@ class DemoIoEmulator:
         self._thread.start()
 
     def _run(self) -> None:
+        if self.realtime:
+            as_a_device()
         last_rx = last_status = time.monotonic()
         commanded = False
         try:

@@ -61,6 +61,25 @@ def parse_faults(specs: list[str]) -> list[Fault]:
     return out
 
 
+def as_a_device() -> None:
+    """The calling thread scheduled as an in-process emulator of a real-time run must be: it stands in for a DAQ
+    with its own CPU, so under a SCHED_FIFO rig loop it must not wait behind ordinary processes, or its answers miss
+    the 0.6 ms the rig allows (priority 49: below the loop's), and it stays off the CPU the loop pins itself to
+    (RIG_LOOP_CPU, else the last). Never raises: without the rights, it runs as it is."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
+    except (AttributeError, OSError):
+        pass
+    try:
+        cpus = os.sched_getaffinity(0)
+        named = os.environ.get("RIG_LOOP_CPU", "")
+        loop = int(named) if named.isdigit() else max(cpus)
+        if cpus - {loop}:
+            os.sched_setaffinity(0, cpus - {loop})
+    except (AttributeError, OSError):
+        pass
+
+
 def wait_idle(emulator: Any, settle_s: float) -> None:
     """Wait up to ``settle_s`` until ``emulator``'s thread has handled every frame sent before this call: until a
     receive that *began* after it found the bus empty (one that began before may have returned empty just before
@@ -218,20 +237,7 @@ class DaqEmulator:
     def _run(self) -> None:
         last_rx = last_hb = 0.0
         if self.realtime:
-            # In-process, the emulator stands in for a DAQ with its own CPU: under a SCHED_FIFO rig loop it must not
-            # wait behind ordinary processes, or its answers miss the 0.6 ms the rig allows. 49: below the loop.
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(49))
-            except (AttributeError, OSError):
-                pass
-            try:  # and never on the CPU the rig's loop pins itself to (RIG_LOOP_CPU, else the last), as a DAQ would be
-                cpus = os.sched_getaffinity(0)
-                named = os.environ.get("RIG_LOOP_CPU", "")
-                loop = int(named) if named.isdigit() else max(cpus)
-                if cpus - {loop}:
-                    os.sched_setaffinity(0, cpus - {loop})
-            except (AttributeError, OSError):
-                pass
+            as_a_device()
         sync_id = self.codec.sync.frame_id
         try:
             while not self._stop.is_set():

@@ -52,7 +52,7 @@ from durand.services.nmt import StateEnum
 
 from rig.core.errors import InputError
 from rig.drivers.can import protocol
-from rig.drivers.can.emulator import _FAULT_RE, wait_idle
+from rig.drivers.can.emulator import _FAULT_RE, as_a_device, wait_idle
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
 
@@ -427,6 +427,8 @@ class CANopenEmulator:
 
     def _run(self) -> None:
         _SCHEDULERS.bind(self.clock)
+        if self.realtime:
+            as_a_device()
         try:
             self.node = self._build_node()
         except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's missing heartbeat
