@@ -464,6 +464,11 @@ class CANBackend(Backend):
         self._send(self.codec.cmd_msg(self.safe_command(), self._cmd_counter, enable=False))
         self._commanded = True
 
+    def ping_details(self) -> dict[str, Any] | None:
+        """What ``rig daq ping`` shows of the device beyond the rig's protocol's heartbeat and SENSOR status (None
+        here: the protocol's own words serve)."""
+        return None
+
     def artifacts(self) -> list[str]:
         return [self.bus_log] if self._log_written else []
 

@@ -290,6 +290,18 @@ class DbcBackend(CANBackend):
             self._send(self._command_msg(self.safe_command()))
             self._commanded = True
 
+    def ping_details(self) -> dict[str, Any]:
+        """The device as ``rig daq ping`` shows it: its DBC, trigger and last status frame."""
+        m = self.mapping
+        return {
+            "what": f"DBC-mapped device ({m.path.name}, trigger {m.trigger})",
+            "nmt_state": None,
+            "identity": {},
+            "lines": [f"status {m.heartbeat.name}: {self.last_status}" if m.heartbeat is not None else "no status "
+                      "message declared", f"inputs {', '.join(m.inputs)}; command {m.command.message.name}"],
+            "command_frame": m.command.message.name,
+        }  # fmt: skip
+
     def describe(self) -> dict[str, Any]:
         d = super().describe()
         d.pop("daq_status", None)

@@ -560,6 +560,22 @@ class CANopenBackend(CANBackend):
             d["last_inputs"] = dict(self.last_inputs)
         return d
 
+    def ping_details(self) -> dict[str, Any]:
+        """The node as ``rig daq ping`` shows it: identity, NMT state, heartbeat, the PDO mapping in use."""
+        maps = [f"{kind.upper()}{n} 0x{m['cob_id']:03X} (type {m['trans_type']}): {', '.join(m['objects'])}"
+                for kind in ("tpdo", "rpdo") for n, m in self.mapping.get(kind, {}).items()]  # fmt: skip
+        return {
+            "what": f"CANopen node {self.co.node_id} ({self.device_name or 'no name'}, device type "
+            f"0x{self.device_type or 0:08X})",
+            "nmt_state": NMT_STATES.get(self._hb_state) if self._hb_state is not None else None,
+            "identity": {k: f"0x{v:08X}" for k, v in self.identity.items()},
+            "heartbeat_ms": self.co.heartbeat_ms,
+            "mapping": self.mapping,
+            "lines": [f"heartbeat every {self.co.heartbeat_ms} ms ({self.counts['heartbeats']} heard), "
+                      f"EMCYs {len(self.emcy_log)}", *maps],
+            "command_frame": f"RPDO 0x{self._rpdo[0]:03X}" if self._rpdo else "RPDO",
+        }  # fmt: skip
+
     def daq_identity(self) -> dict[str, Any]:
         """The DAQ as the record names it: what the node said of itself (0x1018, 0x1008)."""
         return {"protocol": "CANopen CiA 301/401", "node_id": self.co.node_id, "name": self.device_name,

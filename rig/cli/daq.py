@@ -10,6 +10,7 @@ from rig.cli.common import add_can_args, cli_can_options, station_arg
 from rig.cli.parser import COMMAND_HELP
 from rig.core.errors import InputError
 from rig.tools.station.ping import format_ping, ping
+from rig.tools.station.scan import format_scan, scan
 from rig.tools.station.session import bench_for
 from rig.tools.station.zero import measure, now_utc, offsets, writable_station, write_zero
 
@@ -19,7 +20,7 @@ def register(sub) -> None:
         "daq",
         help=COMMAND_HELP["daq"],
         description="Bench utilities that never enable the valve: every VALVE_CMD they send is the centre (5.0 V) "
-        "with the enable bit clear.",
+        "with the enable bit clear (on CANopen and DBC-mapped devices: every valve command is the safe 5.0 V).",
     )
     dsub = p.add_subparsers(dest="daq_command", metavar="COMMAND", parser_class=type(p))
     q = dsub.add_parser(
@@ -51,6 +52,19 @@ def register(sub) -> None:
     z.add_argument("--dry-run", action="store_true", help="measure and print; write nothing")
     z.add_argument("--json", action="store_true", help="print the zero as JSON")
     z.set_defaults(handler=cmd_zero)
+    sc = dsub.add_parser(
+        "scan",
+        help="the CANopen nodes on the bus: NMT state from their heartbeats, identity and device type by SDO",
+        description="Listen --listen-s for boot-up and heartbeat frames, read 0x1018 of every node id 1..127 by "
+        "SDO (unless --no-probe), then read each found node's device type (0x1000), identity (0x1018) and name "
+        "(0x1008). Nothing is started, stopped or configured. A station with emulator: true puts the CANopen "
+        "emulator on the bus first. Exit 0 when a node answered, 3 when none did.",
+    )
+    add_can_args(sc, emulator=True)
+    sc.add_argument("--listen-s", type=float, default=1.0, metavar="S", help="listen this long (default 1 s)")
+    sc.add_argument("--no-probe", action="store_true", help="only listen: send no SDO probe to unknown node ids")
+    sc.add_argument("--json", action="store_true", help="print the nodes as JSON")
+    sc.set_defaults(handler=cmd_scan)
     p.set_defaults(handler=lambda a: _no_subcommand(p))
 
 
@@ -66,6 +80,15 @@ def cmd_ping(a: argparse.Namespace) -> int:
     r = ping(bench, a.count)
     print(json.dumps(r, indent=2) if a.json else format_ping(r))
     return 0
+
+
+def cmd_scan(a: argparse.Namespace) -> int:
+    if not (math.isfinite(a.listen_s) and 0 < a.listen_s <= 60):
+        raise InputError(f"--listen-s: expected seconds in (0, 60], got {a.listen_s}")
+    bench = bench_for(station_arg(a), cli_can_options(a), "rig daq scan")
+    r = scan(bench, a.listen_s, probe=not a.no_probe)
+    print(json.dumps(r, indent=2) if a.json else format_scan(r))
+    return 0 if r["nodes"] else 3
 
 
 def cmd_zero(a: argparse.Namespace) -> int:

@@ -55,6 +55,7 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
         lp = res.record["loop"]
         row = {k: lp.get(k) for k in _KEYS}
         row["outcome"] = res.outcome
+        row["outcome_reason"] = res.record.get("outcome_reason")
         row["sched_fifo"] = (res.record.get("realtime_settings") or {}).get("sched_fifo")
         out[name] = row
     base = out["can"]
@@ -72,7 +73,8 @@ def format_can(c: dict) -> str:
         r = c[name]
         lines += [
             f"CAN real time, {name} path (virtual bus, emulator in-process, ARNNC, SCHED_FIFO {r['sched_fifo']}): "
-            f"{r['ticks']} ticks, {r['missed']} missed, outcome {r['outcome']}",
+            f"{r['ticks']} ticks, {r['missed']} missed, outcome {r['outcome']}"
+            + (f" ({r['outcome_reason']})" if r.get("outcome_reason") and r["outcome"] != "PASS" else ""),
             f"  lateness µs  p50 {r['late_p50_us']:.1f}  p99 {r['late_p99_us']:.1f}  p99.9 {r['late_p999_us']:.1f}  "
             f"max {r['late_max_us']:.1f}",
             f"  work µs      p50 {r['work_p50_us']:.1f}  p99 {r['work_p99_us']:.1f}  max {r['work_max_us']:.1f}",

@@ -40,6 +40,7 @@ def ping(bench: Bench, count: int = 20) -> dict[str, Any]:
             b.hold_disabled()
             sample = dict(b.last_sensor)
         counts = dict(b.counts)
+        node = b.ping_details()
         bus = bus_state(b.cfg)
         status_after = dict(b.daq_status)
         offsets = dict(zip(("position_m", "pa_pa", "pb_pa"), b.offsets, strict=True))
@@ -68,7 +69,10 @@ def ping(bench: Bench, count: int = 20) -> dict[str, Any]:
         },
         "counts": counts,
         "bus": bus,
-        "valve": "never enabled: every VALVE_CMD centred (5.0 V) with enable 0",
+        "valve": "never enabled: every VALVE_CMD centred (5.0 V) with enable 0"
+        if node is None
+        else f"held at the safe command: every {node['command_frame']} centred (5.0 V)",
+        "node": node,
     }
 
 
@@ -112,15 +116,29 @@ def format_ping(r: dict[str, Any]) -> str:
     rt = r["round_trip_us"]
     bus = r["bus"]
     state = bus.get("can_state") or bus.get("operstate") or bus.get("state")
-    return "\n".join(
-        [
+    node = r.get("node")
+    if node is None:
+        head = [
             f"DAQ on {r['where']} ({r['station']}): heartbeat {r['heartbeat_state']} (counter {hb.get('counter')}, "
             f"watchdog trips {hb.get('watchdog_trips')}, rx errors {hb.get('rx_errors')})",
             f"  SENSOR   x {s['position_mm']:+.3f} mm, pa {s['pa_kpa']:.2f} kPa, pb {s['pb_kpa']:.2f} kPa, counter "
             f"{s['counter']}; status watchdog {s['status_watchdog']}, sensor fault {s['status_sensor_fault']}, "
             f"valve enabled {s['status_valve_enabled']}",
-            f"  SYNC → SENSOR round trip over {r['syncs']} SYNCs: min {rt['min']:.0f} µs, median "
-            f"{rt['median']:.0f} µs, max {rt['max']:.0f} µs",
+        ]
+    else:
+        ident = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in (node.get("identity") or {}).items())
+        head = [
+            f"DAQ on {r['where']} ({r['station']}): {node['what']}"
+            + (f", NMT state {node['nmt_state']}" if node.get("nmt_state") else ""),
+            *([f"  identity {ident}"] if ident else []),
+            *[f"  {line}" for line in node.get("lines", [])],
+            f"  sample   x {s['position_mm']:+.3f} mm, pa {s['pa_kpa']:.2f} kPa, pb {s['pb_kpa']:.2f} kPa",
+        ]
+    return "\n".join(
+        [
+            *head,
+            f"  SYNC → {'SENSOR' if node is None else 'sample'} round trip over {r['syncs']} SYNCs: min "
+            f"{rt['min']:.0f} µs, median {rt['median']:.0f} µs, max {rt['max']:.0f} µs",
             f"  counters frames sent {c['frames_tx']}, received {c['frames_rx']}; stale {c['stale_ticks']}, late "
             f"{c['late_frames']}, counter jumps {c['counter_jumps']}, checksum failures {c['checksum_failures']}, "
             f"error frames {c['error_frames']}, foreign frames {c['foreign_frames']}",

@@ -52,6 +52,7 @@ def test_can_realtime_runs_arnnc_in_real_time_on_each_protocol_path_with_its_emu
     assert out["can"] == {
         **{k: v for k, v in LOOP.items() if k not in ("speed_factor", "period_s")},
         "outcome": "PASS",
+        "outcome_reason": None,
         "sched_fifo": True,
     }
     assert out["ratios"] == {"canopen": {"p50": 1.0, "p99": 1.0}, "dbc": {"p50": 1.0, "p99": 1.0}}
