@@ -99,7 +99,7 @@ def test_the_emulator_serves_until_ctrl_c_and_says_how_long(served):
             "--x0-m", "0.01", "--duration-s", "2.5", "--fault", "drop@100:3")  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert r.stderr.splitlines() == [
-        f"daq-emulator on virtual/{ch}: preset realistic, seed 3; Ctrl-C stops",
+        f"daq-emulator on virtual/{ch}: DAQ (daq.dbc), preset realistic, seed 3; Ctrl-C stops",
         "daq-emulator: stopped after 2 ticks",
     ]
     assert served["bus_open"] and served["sigterm"] is cli_emulator._interrupt  # SIGTERM stops it as Ctrl-C does
@@ -122,3 +122,45 @@ def test_a_stations_backend_name_is_not_an_option_of_the_emulator(served, tmp_pa
 def test_sigterm_is_a_ctrl_c_to_the_emulator():
     with pytest.raises(KeyboardInterrupt):
         cli_emulator._interrupt(signal.SIGTERM, None)
+
+
+@pytest.fixture
+def served_canopen(monkeypatch):
+    """The CANopen emulator's serving replaced by a look at the node it built, then a Ctrl-C."""
+    seen: dict = {}
+
+    def serve_forever(self):
+        self.start()
+        seen.update(node_id=self.node_id, serial=self.serial, state=self.nmt_state(), faults=self.faults)
+        seen["serial_in_od"] = self.node.object_dictionary.read(0x1018, 4)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli_emulator.CANopenEmulator, "serve_forever", serve_forever)
+    return seen
+
+
+def test_the_canopen_emulator_takes_its_node_id_from_the_station_or_the_command_line(served_canopen, tmp_path):
+    st = tmp_path / "co.yaml"
+    st.write_text(f"name: co\nbackend: {{name: canopen, interface: virtual, channel: co-{os.getpid()}, node_id: 9, "
+                  "channels: {}}\n")  # fmt: skip
+    r = rig("daq-emulator", "--station", st, "--fault", "hbloss@10")
+    assert r.returncode == 0, r.stderr
+    assert f"virtual/co-{os.getpid()}: CANopen CiA 401 node 9, preset faithful" in r.stderr
+    assert served_canopen["node_id"] == 9 and served_canopen["state"] == "PRE_OPERATIONAL"
+    assert [f.kind for f in served_canopen["faults"]] == ["hbloss"]
+    r = rig("daq-emulator", "--canopen", "-i", "virtual", "-c", f"co2-{os.getpid()}", "--node-id", "12",
+            "--serial", "0xBEEF")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert served_canopen["node_id"] == 12 and served_canopen["serial_in_od"] == 0xBEEF
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--canopen", "--node-id", "0"], "--node-id: expected a CANopen node id (1..127), got 0"),
+        (["--canopen", "--fault", "nocmd@3"], "--fault 'nocmd@3': expected KIND@TICK[:N] with KIND one of drop"),
+        (["--demo-io", "--fault", "emcy@3"], "(the demo device's)"),
+    ],
+)
+def test_the_other_devices_arguments_are_checked(args, words):
+    assert words in one_line(rig("daq-emulator", "-i", "virtual", "-c", "x", *args), 2)
