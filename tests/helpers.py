@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
+import can
 import numpy as np
+import pytest
 import yaml
 
 from rig.controllers.baseline import BaselineController
@@ -348,3 +352,40 @@ def running(pid: int) -> bool:
     except (FileNotFoundError, ProcessLookupError):
         return False
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+class Capture:
+    """``candump -L CHANNEL`` into a file while a block runs; it is listening before the block starts (a marker
+    frame it wrote proves it)."""
+
+    MARKER = can.Message(arbitration_id=0x7A5, data=b"rigmark!", is_extended_id=False)
+
+    def __init__(self, channel: str, path: Path) -> None:
+        self.channel, self.path = channel, path
+
+    def __enter__(self) -> Capture:
+        self.out = open(self.path, "w")
+        self.proc = subprocess.Popen(["candump", "-L", self.channel], stdout=self.out, stderr=subprocess.PIPE)
+        with can.Bus(interface="socketcan", channel=self.channel) as bus:
+            while "7A5#" not in self.path.read_text():
+                bus.send(self.MARKER)
+                if self.proc.poll() is not None:
+                    pytest.fail(f"candump ended: {self.proc.stderr.read()}")
+                threading.Event().wait(0.05)  # candump writes as it receives: wait for the marker to show
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.proc.send_signal(signal.SIGINT)
+        self.proc.wait(30)
+        self.out.close()
+
+    def frames(self) -> list[tuple[int, bytes]]:
+        """(id, data) of every frame captured but the markers, in order."""
+        out = []
+        for line in self.path.read_text().splitlines():
+            parts = line.split()
+            if len(parts) >= 3 and "#" in parts[2]:
+                ident, data = parts[2].split("#", 1)
+                if ident != "7A5":
+                    out.append((int(ident, 16), bytes.fromhex(data)))
+        return out

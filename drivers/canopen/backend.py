@@ -213,6 +213,7 @@ class CANopenBackend(CANBackend):
         co = self.co
         self.network = _Network(self)
         self.node = canopen.RemoteNode(co.node_id, co.od)
+        self.node.sdo.RESPONSE_TIMEOUT = co.sdo_timeout_s
         self.network.add_node(self.node)
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
         self.node.emcy.add_callback(self._on_emcy)

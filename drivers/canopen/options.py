@@ -24,6 +24,7 @@ CANOPEN_KEYS = (
     "heartbeat_ms",
     "heartbeat_timeout_ms",
     "boot_timeout_s",
+    "sdo_timeout_s",
     "channels",
     "identity",
     "on_end",
@@ -74,6 +75,7 @@ class CANopenConfig:
     heartbeat_ms: int
     heartbeat_timeout_ms: float
     boot_timeout_s: float
+    sdo_timeout_s: float
     channels: Channels
     identity: dict[str, int]
     on_end: str
@@ -179,6 +181,9 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     boot = options.get("boot_timeout_s", 2.0)
     if not isinstance(boot, (int, float)) or isinstance(boot, bool) or not 0 < boot <= 60:
         raise InputError(f"backend.boot_timeout_s: expected seconds in (0, 60], got {_shown(boot)}")
+    sdo = options.get("sdo_timeout_s", 0.3)
+    if not isinstance(sdo, (int, float)) or isinstance(sdo, bool) or not 0.001 <= sdo <= 60:
+        raise InputError(f"backend.sdo_timeout_s: expected seconds in [0.001, 60] (an SDO answer's wait), got {sdo!r}")
     on_end = options.get("on_end", "pre-operational")
     if on_end not in ON_END:
         raise InputError(f"backend.on_end: expected one of {', '.join(ON_END)}, got {_shown(on_end)}")
@@ -214,5 +219,16 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     if options.get("pdo", "configure") == "configure" and sum(s.bits for s in srcs) > 64:
         raise InputError(f"backend.channels: the inputs take {sum(s.bits for s in srcs)} bits; one TPDO holds 64")
     return CANopenConfig(
-        node_id, eds, od, pdo, hb, float(hb_timeout), float(boot), channels, dict(identity), on_end, int(rpdo_tt)
+        node_id,
+        eds,
+        od,
+        pdo,
+        hb,
+        float(hb_timeout),
+        float(boot),
+        float(sdo),
+        channels,
+        dict(identity),
+        on_end,
+        int(rpdo_tt),
     )

@@ -31,7 +31,7 @@ say "pytest -m kernel_can: the tests that need a real channel"
 # (without hypothesis's plugin: these tests use none, and every import is ~25× slower under emulation)
 RIG_TEST_CAN_CHANNEL=vcan0 RIG_TEST_DAQ_CHANNEL=vcan1 RIG_TEST_DAQ_LOG="$OUT/emulator.log" \
     "$VENV/bin/python" -m pytest -v -rA -p no:cacheprovider -p no:hypothesispytest -m kernel_can --durations=0 \
-    tests/drivers/can/test_can.py tests/drivers/can/test_kernel_can.py
+    tests/drivers/can/test_can.py tests/drivers/can/test_kernel_can.py tests/drivers/canopen/test_canopen_kernel.py
 status=$?
 
 # SIGTERM: this shell started the emulator with SIGINT ignored (as every shell starts its background jobs)
