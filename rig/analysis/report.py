@@ -20,7 +20,7 @@ import yaml
 
 from rig.core.errors import InputError
 from rig.core.formats import fmt_number
-from rig.core.uut import UUT_KEYS, uut_of, uut_words
+from rig.core.uut import UUT_KEYS, daq_words, uut_of, uut_words
 from rig.record import files as records
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Outcome
@@ -168,11 +168,14 @@ def _timing_section(timing: dict[str, Any], loop: dict[str, Any]) -> list[str]:
     return out
 
 
-def _uut_section(uut: dict[str, Any] | None) -> list[str]:
-    """The unit under test, the operator and the station; a line saying so for a record from before they were kept."""
+def _uut_section(uut: dict[str, Any] | None, daq: str | None = None) -> list[str]:
+    """The unit under test, the operator, the station and the DAQ the device named; a line saying so for a record
+    from before they were kept."""
     if uut is None:
         return ["<h2>Unit under test</h2>", f'<p class="meta">{_esc(uut_words(None))}</p>']
     rows = [["DUT" if k == "dut" else k, uut[k] or "not given"] for k in UUT_KEYS]
+    if daq is not None:
+        rows.append(["DAQ", daq])
     return ["<h2>Unit under test</h2>", _table(["", ""], rows)]
 
 
@@ -186,7 +189,7 @@ def run_report(run: RunDir) -> tuple[str, list[str]]:
         f"{_esc(rec.outcome_reason)}</div>",
         f'<p class="meta">{_esc(run.path)} · started {_esc(rec.started_utc)} · ended {_esc(rec.ended_utc)} · '
         f"{'real time' if rec.realtime else 'lockstep'} · backend {_esc(run.backend_name)}</p>",
-        *_uut_section(uut_of(run.raw)),
+        *_uut_section(uut_of(run.raw), daq_words(run.raw)),
     ]
     if rec.measurements:
         rows = [

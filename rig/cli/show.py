@@ -11,7 +11,7 @@ from tabulate import tabulate
 
 from rig.cli.parser import COMMAND_HELP
 from rig.core.metrics import TRACKING_METRICS
-from rig.core.uut import uut_of, uut_words
+from rig.core.uut import daq_words, uut_of, uut_words
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Event, Measurement, Outcome
 from rig.record.timing import io_lines, timing_verdict_text
@@ -105,20 +105,10 @@ def _head(run: RunDir) -> list[str]:
             "journal)"
         )
     lines.append(f"unit     {uut_words(uut_of(run.raw))}")
-    daq = (run.raw.get("backend") or {}).get("daq_identity") if isinstance(run.raw.get("backend"), dict) else None
-    if isinstance(daq, dict):
-        lines.append(f"daq      {_daq_words(daq)}")
+    daq = daq_words(run.raw)
+    if daq:
+        lines.append(f"daq      {daq}")
     return lines
-
-
-def _daq_words(daq: dict[str, Any]) -> str:
-    """The DAQ's identity as the device gave it (a CANopen node's 0x1018 and 0x1008)."""
-    head = " ".join(str(daq[k]) for k in ("protocol",) if daq.get(k))
-    node = f" node {daq['node_id']}" if daq.get("node_id") is not None else ""
-    name = f": {daq['name']}" if daq.get("name") else ""
-    rest = ", ".join(f"{k.replace('_id', '').replace('_', ' ')} {daq[k]}" for k in
-                     ("vendor_id", "product_code", "revision", "serial") if daq.get(k))  # fmt: skip
-    return f"{head}{node}{name}" + (f" ({rest})" if rest else "")
 
 
 def _table(rows: list[list[Any]], **kw: Any) -> str:

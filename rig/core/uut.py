@@ -74,3 +74,18 @@ def uut_words(uut: dict[str, Any] | None) -> str:
 
 #: what a report says for a key nothing named
 _NONE = {"dut": "not given", "operator": "not given", "station": "none (no station file)"}
+
+
+def daq_words(record: Any) -> str | None:
+    """The DAQ's identity as the device gave it (a CANopen node's 0x1018 and 0x1008; a DBC-mapped device's DBC), from
+    a record's ``backend.daq_identity``; None when the record has none (the sim, the rig's own protocol)."""
+    backend = record.get("backend") if isinstance(record, dict) else None
+    daq = backend.get("daq_identity") if isinstance(backend, dict) else None
+    if not isinstance(daq, dict):
+        return None
+    head = " ".join(str(daq[k]) for k in ("protocol",) if daq.get(k))
+    node = f" node {daq['node_id']}" if daq.get("node_id") is not None else ""
+    name = f": {daq['name']}" if daq.get("name") else ""
+    rest = ", ".join(f"{k.replace('_id', '').replace('_', ' ')} {daq[k]}" for k in
+                     ("vendor_id", "product_code", "revision", "serial") if daq.get(k))  # fmt: skip
+    return f"{head}{node}{name}" + (f" ({rest})" if rest else "")

@@ -28,7 +28,7 @@ from importlib import metadata
 from pathlib import Path
 
 from rig.core.provenance import git_state, rig_version
-from rig.core.uut import uut_of
+from rig.core.uut import daq_words, uut_of
 from rig.record.timing import timing_tail, timing_verdict_text
 
 
@@ -158,6 +158,8 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     controller = str((rec.get("controller") or {}).get("name", "?"))  # type: ignore[union-attr]
     classname = f"rig.{kind}.{profile}"
     common = {"record": str(run_dir), "seed": rec.get("seed"), "outcome": rec.get("outcome"), **uut_properties(rec)}
+    if daq_words(rec):
+        common["daq"] = daq_words(rec)
     metrics = rec.get("metrics") if isinstance(rec.get("metrics"), dict) else {}
     loop = rec.get("loop") if isinstance(rec.get("loop"), dict) else {}
     run = JUnitCase(classname, controller, properties=common | {f"metric.{k}": v for k, v in sorted(metrics.items())})

@@ -48,3 +48,12 @@ def test_the_section_has_every_key_and_its_words_say_what_was_not_given():
 def test_a_record_or_summary_without_the_section_has_none():
     assert uut_of({"seed": 1}) is None and uut_of({"uut": "SN-1"}) is None and uut_of([1]) is None
     assert uut_of({"uut": {"dut": "SN-1"}}) == {"dut": "SN-1", "operator": None, "station": None}
+
+
+def test_daq_words_name_the_device_as_it_named_itself():
+    from rig.core.uut import daq_words
+
+    rec = {"backend": {"daq_identity": {"protocol": "CANopen CiA 301/401", "node_id": 5, "name": "IO-4",
+                                        "vendor_id": "0x00000001", "serial": "0x00000401"}}}  # fmt: skip
+    assert daq_words(rec) == "CANopen CiA 301/401 node 5: IO-4 (vendor 0x00000001, serial 0x00000401)"
+    assert daq_words({"backend": {"name": "sim"}}) is None and daq_words({}) is None and daq_words(None) is None

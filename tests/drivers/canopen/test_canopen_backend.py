@@ -64,7 +64,9 @@ def test_the_same_run_over_canopen_as_over_the_rigs_protocol_and_bit_reproducibl
 
 
 def test_the_record_names_the_node_its_mapping_calibration_dut_and_operator(tmp_path):
-    r, out = _run(tmp_path, _station(tmp_path), "--dut", "SN-7", "--operator", "alice")
+    r, out = _run(
+        tmp_path, _station(tmp_path), "--dut", "SN-7", "--operator", "alice", "--junit", str(tmp_path / "j.xml")
+    )
     assert r.returncode == 0, r.stderr
     rec = json.loads((out / "record.json").read_text())
     co = rec["backend"]["canopen"]
@@ -77,6 +79,10 @@ def test_the_record_names_the_node_its_mapping_calibration_dut_and_operator(tmp_
     assert rec["backend"]["counts"]["stale_ticks"] == 0 and co["end_state"] == "pre-operational"
     shown = rig("show", str(out)).stdout
     assert "DUT SN-7" in shown and "node 5: rig CiA 401 DAQ emulator" in shown
+    junit = (tmp_path / "j.xml").read_text()
+    assert "daq = CANopen CiA 301/401 node 5: rig CiA 401 DAQ emulator (vendor 0x00000000" in junit
+    assert rig("report", str(out), "--out", str(tmp_path / "page.html")).returncode == 0
+    assert "<td>DAQ</td><td>CANopen CiA 301/401 node 5" in (tmp_path / "page.html").read_text()
 
 
 @pytest.mark.parametrize(
