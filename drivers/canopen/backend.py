@@ -373,10 +373,12 @@ class CANopenBackend(CANBackend):
 
     def _await_operational(self, where: str) -> None:
         end = time.monotonic() + self.co.heartbeat_timeout_ms / 1e3
-        while time.monotonic() < end:
-            if self._hb_state == 0x05:
-                return
-            time.sleep(0.002)
+        update = self.node.nmt.state_update  # notified by canopen on every heartbeat
+        with update:
+            while self._hb_state != 0x05 and time.monotonic() < end:
+                update.wait(max(0.0, end - time.monotonic()))
+        if self._hb_state == 0x05:
+            return
         state = NMT_STATES.get(self._hb_state, "none") if self._hb_state is not None else "no heartbeat"
         raise BackendUnavailableError(
             f"{where}: not OPERATIONAL within {self.co.heartbeat_timeout_ms:g} ms of the NMT start (heartbeat: {state})"

@@ -20,6 +20,7 @@ from rig.drivers.can.emulator import DaqEmulator, parse_faults
 from rig.drivers.can.options import BUS_KEYS
 from rig.drivers.canopen.emulator import CANopenEmulator
 from rig.drivers.canopen.emulator import parse_faults as co_faults
+from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams, preset_names, preset_overrides
 from rig.profile.messages import validation_message
 
@@ -101,6 +102,7 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     # SIGTERM, a service manager's or a script's stop (a shell starts its background jobs with SIGINT ignored)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
+        SimBackend.warm_up()  # the plant's kernels loaded before it says it serves: its first answer is in time
         emu.start()  # the bus is open before the user is told it serves (a bus that cannot open is one line)
         print(
             f"daq-emulator on {cfg['interface']}/{cfg['channel']}: {what}, preset {a.preset}, seed {a.seed}; Ctrl-C "

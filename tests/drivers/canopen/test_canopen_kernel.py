@@ -59,8 +59,8 @@ def test_a_canopen_run_on_socketcan_and_what_candump_sees_of_it(tmp_path, capsys
     assert (0x000, bytes((0x01, 5))) in frames  # NMT start
     assert 0x605 in ids and 0x585 in ids  # SDO: the identity read, the PDOs mapped
     assert any(i == 0x705 and d == b"\x05" for i, d in frames)  # an OPERATIONAL heartbeat
-    n_sync = ids.count(0x080)
-    assert n_sync == 300 and ids.count(0x185) == 300 and ids.count(0x205) >= 300
+    n_ticks = 301  # 0.3 s: ticks 0 .. 300
+    assert ids.count(0x080) == n_ticks and ids.count(0x185) == n_ticks and ids.count(0x205) >= n_ticks
     assert int.from_bytes([d for i, d in frames if i == 0x205][-1], "little") == 16384  # the safe 5.0 V last
     assert frames[-1] == (0x000, bytes((0x80, 5)))  # then pre-operational
     rec = json.loads((out / "record.json").read_text())
