@@ -147,11 +147,7 @@ class CANBackend(Backend):
         options = dict(setup.options)
         factory = None
         if options.get("emulator"):
-            kw = {
-                "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
-                "x0_m": setup.x0_m, "faults": parse_faults(options.get("faults") or []), "realtime": setup.realtime,
-                "load_force_n": setup.load_force_n, "load_stiffness_n_m": setup.load_stiffness_n_m,
-            }  # fmt: skip
+            kw = cls.emulator_kw(setup, parse_faults)
             own_process = options["emulator"] == "process"
 
             def factory(cfg):
@@ -159,6 +155,31 @@ class CANBackend(Backend):
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
         return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
+
+    @staticmethod
+    def emulator_kw(setup: RunSetup, parse) -> dict[str, Any]:
+        """An in-process emulator's arguments for the run ``setup`` describes: its plant, period, ticks (a few more
+        than the run's), seed, start, load and faults (``parse``: the emulator's fault parser)."""
+        return {
+            "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
+            "x0_m": setup.x0_m, "faults": parse(setup.options.get("faults") or []), "realtime": setup.realtime,
+            "load_force_n": setup.load_force_n, "load_stiffness_n_m": setup.load_stiffness_n_m,
+        }  # fmt: skip
+
+    @staticmethod
+    def check_emulated(setup: RunSetup, parse, whose: str = "the DAQ emulator") -> None:
+        """What only an emulator can do: load forces (a bench's load is physical) and faults (``parse``: its fault
+        parser); raises InputError for them without one."""
+        emulated = bool(setup.options.get("emulator"))
+        if setup.has_load and not emulated:
+            raise InputError(
+                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
+                "bench the load is physical: remove them from the profile, or run --emulator"
+            )
+        if setup.options.get("faults"):
+            if not emulated:
+                raise InputError(f"--fault needs --emulator (faults are injected by {whose})")
+            parse(setup.options["faults"])
 
     @classmethod
     def check_options(cls, setup: RunSetup) -> None:
@@ -168,15 +189,7 @@ class CANBackend(Backend):
                 f"backend.emulator: process runs the DAQ emulator in a process of its own, which needs interface "
                 f"rig_ipc (python-can's virtual bus lives in one process), got interface {cfg['interface']}"
             )
-        if setup.has_load and not setup.options.get("emulator"):
-            raise InputError(
-                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
-                "bench the load is physical: remove them from the profile, or run --emulator"
-            )
-        if setup.options.get("faults"):
-            if not setup.options.get("emulator"):
-                raise InputError("--fault needs --emulator (faults are injected by the DAQ emulator)")
-            parse_faults(setup.options["faults"])
+        cls.check_emulated(setup, parse_faults)
 
     @classmethod
     def real_plant(cls, options: dict[str, Any]) -> bool:
@@ -227,6 +240,17 @@ class CANBackend(Backend):
     def _await_daq(self, timeout_s: float = 2.0) -> None:
         """Wait for the DAQ's heartbeat before the first SYNC: a clear error now instead of a stale trip later."""
         hb = self.codec.daq_hb.frame_id
+        msg = self._await_frame(hb, timeout_s)
+        if msg is None:
+            raise BackendUnavailableError(
+                f"{self.where}: no DAQ heartbeat (DAQ_HEARTBEAT 0x{hb:03X}) within "
+                f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
+                "hardware: --emulator)"
+            )
+        self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+
+    def _await_frame(self, frame_id: int, timeout_s: float) -> can.Message | None:
+        """The first frame ``frame_id`` within ``timeout_s`` (every frame before it stamped and logged), else None."""
         end = time.perf_counter() + timeout_s
         while time.perf_counter() < end:
             msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
@@ -235,14 +259,9 @@ class CANBackend(Backend):
             if not self.realtime:
                 self._stamp(msg)
             self._log_received(msg)
-            if msg.arbitration_id == hb and not msg.is_error_frame:
-                self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
-                return
-        raise BackendUnavailableError(
-            f"{self.where}: no DAQ heartbeat (DAQ_HEARTBEAT 0x{hb:03X}) within "
-            f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
-            "hardware: --emulator)"
-        )
+            if msg.arbitration_id == frame_id and not msg.is_error_frame:
+                return msg
+        return None
 
     @classmethod
     def warm_up(cls) -> None:

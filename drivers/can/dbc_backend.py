@@ -14,7 +14,6 @@ path, ``profiles/stations/dbc_daq.yaml`` the same device through this backend, w
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -96,21 +95,16 @@ class DbcBackend(CANBackend):
         factory = None
         if options.get("emulator"):
             mapping = dbc_mapping(options)
-            kw = {
-                "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
-                "x0_m": setup.x0_m, "realtime": setup.realtime, "load_force_n": setup.load_force_n,
-                "load_stiffness_n_m": setup.load_stiffness_n_m,
-            }  # fmt: skip
             if mapping.path == DBC_PATH:
-                kw["faults"] = parse_faults(options.get("faults") or [])
+                kw = cls.emulator_kw(setup, parse_faults)
 
                 def factory(cfg):
                     return DaqEmulator(cfg, **kw)
             else:
-                kw["faults"] = device_emulator.parse_faults(options.get("faults") or [])
+                kw = {**cls.emulator_kw(setup, device_emulator.parse_faults), "trigger": mapping.trigger}
 
                 def factory(cfg):
-                    return device_emulator.DemoIoEmulator(cfg, trigger=mapping.trigger, **kw)
+                    return device_emulator.DemoIoEmulator(cfg, **kw)
         elif options.get("faults"):
             raise InputError("--fault needs --emulator (faults are injected by the emulator)")
         return cls(options, setup.period_s, setup.n_ticks, setup.run_dir, setup.realtime, factory)
@@ -121,6 +115,7 @@ class DbcBackend(CANBackend):
         opts = setup.options
         if opts.get("emulator") == "process":
             raise InputError("backend.emulator: a DBC device's emulator runs in the rig's process (true) or not at all")
+        parse = parse_faults
         if opts.get("emulator"):
             mapping = dbc_mapping(opts)
             if mapping.path not in (DBC_PATH, device_emulator.DEMO_DBC):
@@ -128,15 +123,8 @@ class DbcBackend(CANBackend):
                     f"backend.emulator: the rig emulates the devices of {DBC_PATH.name} and "
                     f"{device_emulator.DEMO_DBC.name} only, not {mapping.path.name}'s"
                 )
-            faults = opts.get("faults") or []
-            (parse_faults if mapping.path == DBC_PATH else device_emulator.parse_faults)(faults)
-        if setup.has_load and not opts.get("emulator"):
-            raise InputError(
-                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
-                "bench the load is physical: remove them from the profile, or run --emulator"
-            )
-        if opts.get("faults") and not opts.get("emulator"):
-            raise InputError("--fault needs --emulator (faults are injected by the emulator)")
+            parse = parse_faults if mapping.path == DBC_PATH else device_emulator.parse_faults
+        cls.check_emulated(setup, parse, "the emulator")
 
     @classmethod
     def real_plant(cls, options: dict[str, Any]) -> bool:
@@ -156,21 +144,13 @@ class DbcBackend(CANBackend):
         hb = self.mapping.heartbeat
         if hb is None:
             return
-        end = time.perf_counter() + timeout_s
-        while time.perf_counter() < end:
-            msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
-            if msg is None:
-                break
-            if not self.realtime:
-                self._stamp(msg)
-            self._log_received(msg)
-            if msg.arbitration_id == hb.frame_id and not msg.is_error_frame:
-                self._status(msg)
-                return
-        raise BackendUnavailableError(
-            f"{self.where}: no {hb.name} (0x{hb.frame_id:03X}) from the device within {timeout_s:g} s: is it powered "
-            "and on this channel? (without hardware: --emulator)"
-        )
+        msg = self._await_frame(hb.frame_id, timeout_s)
+        if msg is None:
+            raise BackendUnavailableError(
+                f"{self.where}: no {hb.name} (0x{hb.frame_id:03X}) from the device within {timeout_s:g} s: is it "
+                "powered and on this channel? (without hardware: --emulator)"
+            )
+        self._status(msg)
 
     def _status(self, msg: can.Message) -> None:
         try:

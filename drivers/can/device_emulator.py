@@ -19,16 +19,14 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import can
 import cantools
 
-from rig.core.errors import InputError
 from rig.drivers.can import protocol
-from rig.drivers.can.emulator import _FAULT_RE, as_a_device, wait_idle
+from rig.drivers.can.emulator import Fault, ThreadedEmulator, as_a_device, parse_fault_specs
 from rig.drivers.can.mapping import checksum_of
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
@@ -40,24 +38,9 @@ PA_PER_V = 1e5  # 0–10 bar absolute over 0–10 V
 WATCHDOG_TICKS = 10
 
 
-@dataclass(frozen=True)
-class Fault:
-    kind: str
-    tick: int
-    n: int
-
-
 def parse_faults(specs: list[str]) -> list[Fault]:
-    """``KIND@TICK[:N]`` faults of the demo device; raises InputError naming the bad one and the valid kinds."""
-    out = []
-    for s in specs:
-        m = _FAULT_RE.match(str(s).strip())
-        if not m or m["kind"] not in FAULT_KINDS:
-            raise InputError(
-                f"--fault {s!r}: expected KIND@TICK[:N] with KIND one of {', '.join(FAULT_KINDS)} (the demo device's)"
-            )
-        out.append(Fault(m["kind"], int(m["tick"]), int(m["n"]) if m["n"] else 1))
-    return out
+    """Parse ``KIND@TICK[:N]`` fault specs of this emulator; raises InputError naming the bad one and the kinds."""
+    return parse_fault_specs(specs, FAULT_KINDS, " (the demo device's)")
 
 
 def demo_options(stroke_m: float = 0.2, trigger: str = "sync") -> dict[str, Any]:
@@ -78,7 +61,7 @@ def demo_options(stroke_m: float = 0.2, trigger: str = "sync") -> dict[str, Any]
     }  # fmt: skip
 
 
-class DemoIoEmulator:
+class DemoIoEmulator(ThreadedEmulator):
     """The demo I/O box on a bus; the same face as the rig's DAQ emulator (:meth:`start`, :meth:`stop`,
     :meth:`describe`, :meth:`applied_command_v`)."""
 
@@ -108,11 +91,7 @@ class DemoIoEmulator:
         self.timed_out = False
         self.rx_errors = 0
         self.frames_sent = 0
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._idle = threading.Event()
-        self._idle_since = 0.0
-        self.error: BaseException | None = None
+        self._init_thread()
 
     def _active(self, kind: str, tick: int) -> bool:
         for f in self.faults:
@@ -212,19 +191,6 @@ class DemoIoEmulator:
                     last_status = now
         except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's staleness trip
             self.error = e
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-        if self.bus is not None:
-            self.bus.shutdown()
-            self.bus = None
-        self.sim.close()
-
-    def applied_command_v(self, settle_s: float = 1.0) -> float:
-        wait_idle(self, settle_s)
-        return self.u_v
 
     def describe(self) -> dict[str, Any]:
         return {"device": "demo I/O box (demo_io.dbc)", "trigger": self.trigger, "samples": self.tick + 1,

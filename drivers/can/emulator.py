@@ -49,16 +49,22 @@ class Fault:
     n: int
 
 
-def parse_faults(specs: list[str]) -> list[Fault]:
-    """Parse ``KIND@TICK[:N]`` fault specs; raises InputError naming the bad one and the valid kinds."""
+def parse_fault_specs(specs: list[str], kinds: tuple[str, ...], whose: str = "", default_n=None) -> list[Fault]:
+    """Parse ``KIND@TICK[:N]`` fault specs of an emulator whose faults are ``kinds`` (``default_n(kind)``: N when
+    not given, else 1); raises InputError naming the bad one and the valid kinds (``whose``: the emulator's words)."""
     out = []
     for s in specs:
         m = _FAULT_RE.match(str(s).strip())
-        if not m or m["kind"] not in FAULT_KINDS:
-            raise InputError(f"--fault {s!r}: expected KIND@TICK[:N] with KIND one of {', '.join(FAULT_KINDS)}")
-        n = int(m["n"]) if m["n"] else (20 if m["kind"] == "nocmd" else 1)
+        if not m or m["kind"] not in kinds:
+            raise InputError(f"--fault {s!r}: expected KIND@TICK[:N] with KIND one of {', '.join(kinds)}{whose}")
+        n = int(m["n"]) if m["n"] else (default_n(m["kind"]) if default_n else 1)
         out.append(Fault(m["kind"], int(m["tick"]), n))
     return out
+
+
+def parse_faults(specs: list[str]) -> list[Fault]:
+    """Parse the DAQ emulator's ``KIND@TICK[:N]`` fault specs; raises InputError naming the bad one and the kinds."""
+    return parse_fault_specs(specs, FAULT_KINDS, default_n=lambda kind: 20 if kind == "nocmd" else 1)
 
 
 def as_a_device() -> None:
@@ -80,23 +86,65 @@ def as_a_device() -> None:
         pass
 
 
-def wait_idle(emulator: Any, settle_s: float) -> None:
-    """Wait up to ``settle_s`` until ``emulator``'s thread has handled every frame sent before this call: until a
-    receive that *began* after it found the bus empty (one that began before may have returned empty just before
-    the caller's frame arrived)."""
-    called = time.monotonic()
-    end = called + settle_s
-    while emulator._thread is not None and emulator._thread.is_alive() and emulator._idle_since <= called:
-        remaining = end - time.monotonic()
-        if remaining <= 0:
-            return
-        emulator._idle.clear()
-        if emulator._idle_since > called:
-            return
-        emulator._idle.wait(remaining)
+class ThreadedEmulator:
+    """What every emulator of a DAQ on a bus shares: a thread that serves the bus, stopped with its bus and plant,
+    and the valve's command once what was sent has been handled. Subclasses set ``bus``, ``sim`` and ``u_v`` and
+    call :meth:`_init_thread`; their thread sets ``_idle_since`` and ``_idle`` whenever a receive found the bus
+    empty."""
+
+    bus: Any
+    sim: Any
+    u_v: float
+
+    def _init_thread(self) -> None:
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._idle = threading.Event()  # set by the thread whenever the bus had nothing more for it
+        self._idle_since = 0.0  # when the receive began that found the bus empty (time.monotonic)
+        self.error: BaseException | None = None
+
+    def start(self) -> None:  # pragma: no cover - each emulator's own
+        raise NotImplementedError
+
+    def serve_forever(self) -> None:
+        """Run in the calling thread until Ctrl-C (``rig daq-emulator``); starts the emulator unless started."""
+        if self._thread is None:
+            self.start()
+        assert self._thread is not None
+        try:
+            while self._thread.is_alive():
+                self._thread.join(0.2)
+        finally:
+            self.stop()
+
+    def stop(self) -> None:
+        """Stop the thread, close the bus and the plant; idempotent."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+        if self.bus is not None:
+            self.bus.shutdown()
+            self.bus = None
+        self.sim.close()
+
+    def applied_command_v(self, settle_s: float = 1.0) -> float:
+        """The command the emulated valve applies, once every frame sent before this call has been handled: waits
+        up to ``settle_s`` until a receive that *began* after the call found the bus empty (one that began before
+        may have returned empty just before the caller's frame arrived)."""
+        called = time.monotonic()
+        end = called + settle_s
+        while self._thread is not None and self._thread.is_alive() and self._idle_since <= called:
+            remaining = end - time.monotonic()
+            if remaining <= 0:
+                break
+            self._idle.clear()
+            if self._idle_since > called:
+                break
+            self._idle.wait(remaining)
+        return self.u_v
 
 
-class DaqEmulator:
+class DaqEmulator(ThreadedEmulator):
     """The DAQ node on a bus; :meth:`start` runs it in a thread, :meth:`handle` processes one frame (tests)."""
 
     def __init__(
@@ -135,11 +183,7 @@ class DaqEmulator:
         self.u_v = self.sim.safe_command()
         self._delayed: collections.deque = collections.deque()
         self._stuck_x: float | None = None
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._idle = threading.Event()  # set by the thread whenever the bus had nothing more for it
-        self._idle_since = 0.0  # when the receive began that found the bus empty (time.monotonic)
-        self.error: BaseException | None = None
+        self._init_thread()
 
     # faults ------------------------------------------------------------------------------------------------------
     def _active(self, kind: str, tick: int) -> Fault | None:
@@ -266,33 +310,6 @@ class DaqEmulator:
                         self.bus.send(out)
         except BaseException as e:  # noqa: BLE001 - reported by describe() and the rig's staleness trip
             self.error = e
-
-    def serve_forever(self) -> None:
-        """Run in the calling thread until Ctrl-C (``rig daq-emulator``); starts the emulator unless started."""
-        if self._thread is None:
-            self.start()
-        assert self._thread is not None
-        try:
-            while self._thread.is_alive():
-                self._thread.join(0.2)
-        finally:
-            self.stop()
-
-    def stop(self) -> None:
-        """Stop the thread, close the bus and the plant; idempotent."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-        if self.bus is not None:
-            self.bus.shutdown()
-            self.bus = None
-        self.sim.close()
-
-    def applied_command_v(self, settle_s: float = 1.0) -> float:
-        """The command the emulated valve applies, once the frames sent so far have been handled (waits up to
-        ``settle_s`` for the emulator's thread to drain the bus)."""
-        wait_idle(self, settle_s)
-        return self.u_v
 
     def describe(self) -> dict[str, Any]:
         return {

@@ -124,13 +124,7 @@ class CANopenBackend(CANBackend):
         options = dict(setup.options)
         factory = None
         if options.get("emulator"):
-            co = canopen_config(options)
-            kw = {
-                "params": setup.plant, "period_s": setup.period_s, "n_ticks": setup.n_ticks + 16, "seed": setup.seed,
-                "x0_m": setup.x0_m, "faults": co_emulator.parse_faults(options.get("faults") or []),
-                "realtime": setup.realtime, "load_force_n": setup.load_force_n,
-                "load_stiffness_n_m": setup.load_stiffness_n_m, "node_id": co.node_id,
-            }  # fmt: skip
+            kw = {**cls.emulator_kw(setup, co_emulator.parse_faults), "node_id": canopen_config(options).node_id}
 
             def factory(cfg):
                 return co_emulator.CANopenEmulator(cfg, **kw)
@@ -143,15 +137,7 @@ class CANopenBackend(CANBackend):
         cls.validated(setup.options, setup.period_s)
         if setup.options.get("emulator") == "process":
             raise InputError("backend.emulator: the CANopen emulator runs in the rig's process (true) or not (false)")
-        if setup.has_load and not setup.options.get("emulator"):
-            raise InputError(
-                "disturbances: load forces (force_step, force_sine, spring) act on a simulated piston only; on a "
-                "bench the load is physical: remove them from the profile, or run --emulator"
-            )
-        if setup.options.get("faults"):
-            if not setup.options.get("emulator"):
-                raise InputError("--fault needs --emulator (faults are injected by the CANopen emulator)")
-            co_emulator.parse_faults(setup.options["faults"])
+        cls.check_emulated(setup, co_emulator.parse_faults, "the CANopen emulator")
 
     @classmethod
     def real_plant(cls, options: dict[str, Any]) -> bool:
@@ -182,27 +168,9 @@ class CANopenBackend(CANBackend):
                     self._log.on_message_received(msg)
 
     # lifecycle --------------------------------------------------------------------------------------------------
-    def _open(self) -> None:
-        try:
-            if self.emulator_factory is not None:
-                self.emulator = self.emulator_factory(self.cfg)
-                self.emulator.start()
-            self.bus = self._open_bus()
-            if self.run_dir is not None:
-                self.run_dir.mkdir(parents=True, exist_ok=True)
-                from rig.drivers.can.options import open_log_writer
-
-                self._log = open_log_writer(self.run_dir / self.bus_log, self.cfg["channel"])
-                self._log_written = True
-            self._t0_wall = time.time()
-            self._t0_us = int(self._t0_wall * 1e6)
-            self._wall_minus_perf_ns = min(time.time_ns() - time.perf_counter_ns() for _ in range(5))
-            self._tick = -1
-            self._set_up_node()
-        except BaseException:
-            self._stop_notifier()
-            self._close()
-            raise
+    def _await_daq(self, timeout_s: float = 2.0) -> None:
+        """The node set up (the CAN backend's open: emulator, bus, bus.log, then this)."""
+        self._set_up_node()
 
     def _stop_notifier(self) -> None:
         if self._notifier is not None:
@@ -385,6 +353,7 @@ class CANopenBackend(CANBackend):
         )
 
     def _close(self) -> None:
+        self._stop_notifier()  # an open that failed part way through the node's set-up
         try:
             if self.bus is not None and self._setup_done:
                 code = ON_END[self.co.on_end]

@@ -38,7 +38,6 @@ import heapq
 import itertools
 import threading
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import can
@@ -50,9 +49,8 @@ from durand.object_dictionary import Array
 from durand.scheduler import AbstractScheduler
 from durand.services.nmt import StateEnum
 
-from rig.core.errors import InputError
 from rig.drivers.can import protocol
-from rig.drivers.can.emulator import _FAULT_RE, as_a_device, wait_idle
+from rig.drivers.can.emulator import Fault, ThreadedEmulator, as_a_device, parse_fault_specs
 from rig.drivers.sim import SimBackend
 from rig.plant.params import PlantParams
 
@@ -77,24 +75,9 @@ AO_ERROR_MODE, AO_ERROR_VALUE = 0x6443, 0x6444
 N_AI = N_AO = 4
 
 
-@dataclass(frozen=True)
-class Fault:
-    kind: str
-    tick: int
-    n: int
-
-
 def parse_faults(specs: list[str]) -> list[Fault]:
-    """Parse ``KIND@TICK[:N]`` CANopen fault specs; raises InputError naming the bad one and the valid kinds."""
-    out = []
-    for s in specs:
-        m = _FAULT_RE.match(str(s).strip())
-        if not m or m["kind"] not in FAULT_KINDS:
-            raise InputError(
-                f"--fault {s!r}: expected KIND@TICK[:N] with KIND one of {', '.join(FAULT_KINDS)} (CANopen faults)"
-            )
-        out.append(Fault(m["kind"], int(m["tick"]), int(m["n"]) if m["n"] else 1))
-    return out
+    """Parse ``KIND@TICK[:N]`` fault specs of this emulator; raises InputError naming the bad one and the kinds."""
+    return parse_fault_specs(specs, FAULT_KINDS, " (CANopen faults)")
 
 
 def volts_to_raw(v: float) -> int:
@@ -225,7 +208,7 @@ class _Network(NetworkABC):
             cb(msg.arbitration_id, bytes(msg.data))
 
 
-class CANopenEmulator:
+class CANopenEmulator(ThreadedEmulator):
     """The CiA 401 module on a bus; :meth:`start` runs it in a thread (the same face as the rig's DAQ emulator:
     :meth:`start`, :meth:`stop`, :meth:`describe`, :meth:`applied_command_v`)."""
 
@@ -268,12 +251,8 @@ class CANopenEmulator:
         self.outputs_raw = [0] * N_AO
         self._stuck_raw: int | None = None
         self._delayed: collections.deque = collections.deque()
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._idle = threading.Event()
-        self._idle_since = 0.0
+        self._init_thread()
         self._built = threading.Event()
-        self.error: BaseException | None = None
         self.counts = {"syncs": 0, "tpdos_sent": 0, "rpdos_applied": 0, "heartbeats_sent": 0, "emcys_sent": 0}
 
     # the object dictionary ----------------------------------------------------------------------------------------
@@ -458,32 +437,6 @@ class CANopenEmulator:
             self.error = e
         finally:
             _SCHEDULERS.bind(None)
-
-    def serve_forever(self) -> None:
-        """Run in the calling thread's stead until Ctrl-C (``rig daq-emulator --canopen``)."""
-        if self._thread is None:
-            self.start()
-        assert self._thread is not None
-        try:
-            while self._thread.is_alive():
-                self._thread.join(0.2)
-        finally:
-            self.stop()
-
-    def stop(self) -> None:
-        """Stop the thread, close the bus and the plant; idempotent."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(2.0)
-        if self.bus is not None:
-            self.bus.shutdown()
-            self.bus = None
-        self.sim.close()
-
-    def applied_command_v(self, settle_s: float = 1.0) -> float:
-        """The valve's voltage, once the frames sent so far have been handled (waits up to ``settle_s``)."""
-        wait_idle(self, settle_s)
-        return self.u_v
 
     def nmt_state(self) -> str:
         return StateEnum(self.node.nmt.state).name if self.node is not None else "NONE"
