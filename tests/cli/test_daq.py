@@ -47,7 +47,7 @@ def test_daq_alone_prints_its_help_and_exit_2():
 
 
 def test_an_unknown_daq_command_gets_a_suggestion():
-    assert "invalid choice: 'pong' (choose from 'ping', 'zero'); did you mean 'ping'?" in one_line(
+    assert "invalid choice: 'pong' (choose from 'ping', 'zero', 'scan'); did you mean 'ping'?" in one_line(
         rig("daq", "pong"), 2
     )
 

@@ -33,7 +33,8 @@ def test_station_files_validate_and_bad_ones_are_named(tmp_path):
     files = sorted((REPO / "profiles" / "stations").glob("*.yaml"))
     assert {f.stem for f in files} >= {"virtual_demo", "can0", "vcan0"}
     r = rig("validate", *files)
-    assert r.returncode == 0 and r.stdout.count(": station, backend can") == len(files), r.stderr
+    assert r.returncode == 0 and r.stdout.count(": station, backend ") == len(files), r.stderr
+    assert r.stdout.count(": station, backend canopen") == 1 and r.stdout.count(": station, backend dbc") == 2
     bad = tmp_path / "bad.yaml"
     bad.write_text("backend: {interface: socketcan, channel: can0, bitrate: 250000}\n")
     r = rig("validate", bad)
