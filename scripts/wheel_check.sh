@@ -15,7 +15,8 @@ SDIST="$(ls "$WORK"/dist/rig-*.tar.gz)"
 # before unzip has written everything (SIGPIPE), which is a race that a loaded CI box loses.
 unzip -l "$WHEEL" > "$WORK/listing.txt"
 echo "built $(basename "$SDIST") and $(basename "$WHEEL") ($(tail -1 "$WORK/listing.txt" | awk '{print $2}') files)"
-for must in rig/cli/__init__.py rig/drivers/can/daq.dbc rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml; do
+for must in rig/cli/__init__.py rig/drivers/can/daq.dbc rig/drivers/can/demo_io.dbc rig/drivers/canopen/rig_daq401.eds \
+    rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml rig/profiles/stations/canopen_demo.yaml; do
     grep -q " $must\$" "$WORK/listing.txt" || { echo "the wheel lacks $must"; exit 1; }
 done
 "$PY" -m venv "$WORK/venv"
@@ -30,6 +31,12 @@ grep -q "paper/sine_025hz " "$WORK/list.txt"
 rc=0; rig run paper/sine_025hz --set duration_s=4 --set metrics.window_s=2 --rerun off --out "$WORK/run" || rc=$?
 test "$rc" -le 1 && test -f "$WORK/run/record.json"
 rig check controller arnnc > /dev/null
+# the shipped CANopen and DBC demo stations find their EDS and DBC inside the installed package
+for st in canopen_demo dbc_demo; do
+    rc=0; rig run paper/sine_025hz --station "stations/$st" --set duration_s=1 --set metrics.window_s=0.5 --rerun off \
+        --out "$WORK/$st" || rc=$?
+    test "$rc" -le 1 && test -f "$WORK/$st/bus.log"
+done
 ! python -c "import drivers" 2> /dev/null
 ! python -c "import controllers" 2> /dev/null
 python -W error::DeprecationWarning -c "import rig.cli, rig.tools.check" 
