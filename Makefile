@@ -8,25 +8,36 @@ PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
 .PHONY: install run test test-fast test-slow test-can lint format bench example wheel-check clean
 
-# The rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package `rig`), its test and lint
-# tools, and the example plugins (examples/), installed as a user installs a package (not editable).
-$(STAMP): pyproject.toml examples/pyproject.toml $(wildcard examples/rig_examples/*.py)
+# What running needs: the rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package
+# `rig`) and its dependencies, the numba kernels compiled now (the first run compiles nothing). `make run` needs no
+# more; the test and lint tools and the example plugins (examples/, installed as a user installs a package) come
+# with the stamp below, for make test, make lint and the rest.
+RUN_STAMP := $(VENV)/.installed-run-stamp
+$(RUN_STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(PIP) --upgrade pip
+	$(PIP) -e .
+	$(BIN)/python -m rig.run.warm
+	touch $(RUN_STAMP)
+
+$(STAMP): $(RUN_STAMP) pyproject.toml examples/pyproject.toml $(wildcard examples/rig_examples/*.py)
 	$(PIP) -e '.[test,lint]'
 	$(PIP) --force-reinstall --no-deps ./examples
-	$(BIN)/python -m rig.run.warm  # the numba kernels compiled now: the first run compiles nothing
 	touch $(STAMP)
 
 install: $(STAMP)
 
-# The paper's eight cases × DRC, ARC, ARNNC, arnnc_plus and the baseline on the simulated plant, then Table 3 (table3.md).
-# Writes ~290 MB under logs/ (the signals of 40 runs; the last line says how much): Rerun recordings are
-# opt-in for suites (RERUN=save: ~1.2 GB). A criterion that fails (exit 1) is a result shown in the table, not
-# a broken command; bad input (2) or an error (3) fails make.
+# The paper's eight cases × DRC, ARC, ARNNC, arnnc_plus and the baseline on the simulated plant, then Table 3 (table3.md)
+# and one page of it all (report.html, its path the last line). Writes ~290 MB under logs/ (the signals of 40 runs):
+# Rerun recordings are opt-in for suites (RERUN=save: ~1.2 GB). A criterion that fails (exit 1) is a result shown in
+# the table, not a broken command; bad input (2) or an error (3) fails make.
 RERUN ?= off
-run: $(STAMP)
-	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 --rerun $(RERUN) || test $$? -eq 1
+RUN_OUT_NOW := logs/paper-$(shell date -u +%Y%m%dT%H%M%SZ)
+RUN_OUT ?= $(RUN_OUT_NOW)
+run: $(RUN_STAMP)
+	$(BIN)/rig suite profiles/paper/suite.yaml --jobs 2 --rerun $(RERUN) --out $(RUN_OUT) || test $$? -eq 1
+	$(BIN)/rig report $(RUN_OUT) > /dev/null
+	@echo "open: $(RUN_OUT)/report.html"
 
 # Every test but the slow ones, on every CPU (pytest-xdist); the real-time and signal tests one at a time on one
 # worker (conftest.py). test-fast leaves out the tests whose subject is a process boundary or the wall clock

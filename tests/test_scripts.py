@@ -33,3 +33,30 @@ def test_the_round_three_checks_hold(tmp_path):
     r = subprocess.run([sys.executable, REPO / "scripts" / "adversarial.py", *args], cwd=REPO, capture_output=True,
                        text=True, timeout=600, env={**os.environ, "TMPDIR": str(tmp_path)})  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# the Makefile's plans (make -n: what each target would run, nothing run), on a fresh venv that does not exist
+
+
+def _plan(*targets: str, **variables: str) -> list[str]:
+    fresh = f"/tmp/rig-no-such-venv-{os.getpid()}"
+    r = subprocess.run(["make", "-n", f"VENV={fresh}", *(f"{k}={v}" for k, v in variables.items()), *targets],
+                       cwd=REPO, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return r.stdout.splitlines()
+
+
+def test_make_run_installs_what_running_needs_and_ends_with_the_reports_path():
+    plan = _plan("run", RUN_OUT="logs/paper-x")
+    installs = [ln for ln in plan if "pip install" in ln]
+    assert any(ln.endswith(" -e .") for ln in installs)
+    assert not [ln for ln in installs if "test" in ln or "lint" in ln or "examples" in ln]
+    assert any("rig suite profiles/paper/suite.yaml" in ln and "--out logs/paper-x" in ln for ln in plan)
+    assert any("rig report logs/paper-x" in ln for ln in plan)
+    assert plan[-1] == 'echo "open: logs/paper-x/report.html"'
+
+
+def test_make_test_installs_the_test_and_lint_tools_on_top():
+    installs = [ln for ln in _plan("test") if "pip install" in ln]
+    assert any(ln.endswith(" -e .") for ln in installs) and any("-e '.[test,lint]'" in ln for ln in installs)
