@@ -26,7 +26,9 @@ def rig_version() -> str:
 def _git(*args: str) -> str | None:
     try:
         out = subprocess.run(
-            ["git", "-C", str(SOURCE_ROOT), *args],
+            # --no-optional-locks: a status never rewrites the index (a run beside the user's own git commands, or in
+            # make test-can's guest over 9p, once truncated it mid-commit)
+            ["git", "--no-optional-locks", "-C", str(SOURCE_ROOT), *args],
             capture_output=True,
             text=True,
             timeout=10,

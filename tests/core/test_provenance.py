@@ -116,3 +116,19 @@ def test_a_package_inside_some_other_repository_has_no_git_state(monkeypatch, tm
     (inner / ".git").mkdir(parents=True)  # a stray .git beside the package does not make it a checkout of its own
     monkeypatch.setattr(provenance, "SOURCE_ROOT", inner)
     assert fresh_git_state() is None
+
+
+@pytest.mark.system
+def test_reading_the_git_state_never_writes_the_checkouts_index(monkeypatch, tmp_path, fresh_git_state):
+    # a plain `git status` refreshes the index whenever a tracked file's stat data changed; a run doing that beside
+    # the user's own `git commit` (or in make test-can's guest, over 9p) once left a truncated .git/index
+    root = tmp_path / "rig-checkout"
+    _checkout(root)
+    index = root / ".git" / "index"
+    before = index.stat().st_mtime_ns
+    import os
+
+    os.utime(root / "tracked.txt", ns=(before + 5_000_000_000, before + 5_000_000_000))  # same content, new stat
+    monkeypatch.setattr(provenance, "SOURCE_ROOT", root)
+    assert fresh_git_state()["dirty"] is False
+    assert index.stat().st_mtime_ns == before
