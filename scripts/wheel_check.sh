@@ -31,6 +31,11 @@ grep -q "paper/sine_025hz " "$WORK/list.txt"
 rc=0; rig run paper/sine_025hz --set duration_s=4 --set metrics.window_s=2 --rerun off --out "$WORK/run" || rc=$?
 test "$rc" -le 1 && test -f "$WORK/run/record.json"
 rig check controller arnnc > /dev/null
+# a campaign file of the user's own naming a shipped profile by name, run from outside the checkout
+printf 'schema_version: 1\nname: named\nprofiles: [paper/sine_025hz]\ncontrollers: [baseline]\nseeds: [1]\noverrides: [duration_s=1, metrics.window_s=0.5]\n' > named.yaml
+rc=0; rig campaign named.yaml --out "$WORK/campaign" || rc=$?
+test "$rc" -le 1 && test -f "$WORK/campaign/campaign.parquet"
+rig list --dbc | grep -q "daq.dbc"
 # the shipped CANopen and DBC demo stations find their EDS and DBC inside the installed package
 for st in canopen_demo dbc_demo; do
     rc=0; rig run paper/sine_025hz --station "stations/$st" --set duration_s=1 --set metrics.window_s=0.5 --rerun off \

@@ -149,7 +149,9 @@ def _command(argv: list[str] | None) -> int:
         return int(a.handler(a))
     except RigError as e:
         _settle(argv)
-        print(f"rig: error: {' '.join(str(e).splitlines())}", file=sys.stderr)
+        from rig.profile.catalog import short_names  # here: the parser's start stays light
+
+        print(f"rig: error: {short_names(' '.join(str(e).splitlines()))}", file=sys.stderr)
         return error_exit_status(e, first_signal())
     except KeyboardInterrupt as e:
         _settle(argv)

@@ -49,6 +49,13 @@ def register(sub) -> None:
         metavar="DIR",
         help="list the YAML files under DIR instead of the shipped ones",
     )
+    p.add_argument(
+        "--device-files",
+        "--dbc",
+        action="store_true",
+        help="list only the device files the rig ships (its DAQ's DBC, the demo box's DBC, the CANopen emulator's "
+        "EDS) with their paths, one per line: for cantools decode, candump filters or a CANopen tool",
+    )
     p.set_defaults(handler=cmd_list)
 
 
@@ -156,7 +163,21 @@ def _describe(f: Path) -> tuple[str, str]:
     return kind, desc
 
 
+def device_files() -> list[tuple[str, Path]]:
+    """The DBC and EDS files of the shipped devices: (kind, path)."""
+    from importlib.resources import files
+
+    out = []
+    for package, pattern, kind in (("rig.drivers.can", "*.dbc", "dbc"), ("rig.drivers.canopen", "*.eds", "eds")):
+        out += [(kind, p) for p in sorted(Path(str(files(package))).glob(pattern))]
+    return out
+
+
 def cmd_list(a: argparse.Namespace) -> int:
+    if a.device_files:
+        for kind, path in device_files():
+            print(f"{kind}  {path.name:16s} {path}")
+        return 0
     if a.profiles_dir is not None:
         root = a.profiles_dir
         if not root.is_dir():  # a typo would list "(none)", as an empty directory does

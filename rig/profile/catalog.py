@@ -7,6 +7,7 @@ exists always wins, so a user's own ``paper/sine_025hz.yaml`` in the working dir
 
 from __future__ import annotations
 
+import re
 from importlib.resources import files
 from pathlib import Path
 
@@ -50,6 +51,13 @@ def _shipped_names() -> list[str]:
 
 
 FILE_NAME_SOURCES.append(_shipped_names)  # a misspelt shipped name gets a suggestion from the loader's one line
+
+
+def short_names(text: str) -> str:
+    """``text`` (an error line) with every shipped file's full path replaced by its name (``paper/sine_025hz``): the
+    name the user gave, not the site-packages path it resolved to."""
+    root = str(shipped_root().resolve())
+    return re.sub(re.escape(root) + r"/([\w./-]+?)\.yaml\b", r"\1", text)
 
 
 def spec_path(text: str | Path) -> Path:

@@ -19,6 +19,7 @@ from rig.controllers import controller_class
 from rig.controllers.base import Controller
 from rig.core.errors import InputError, ProfileError
 from rig.core.yamlio import load_yaml_file, path_in_file, short_repr
+from rig.profile.catalog import shipped
 from rig.profile.messages import validation_message
 
 #: the schema versions this rig reads (every spec file has had one so far)
@@ -81,12 +82,18 @@ def load_spec(path: str | Path, model: type[M], version_required: bool = True) -
 
 def file_in_spec(spec_file: str | Path, where: str, written: str, what: str = "profile file") -> Path:
     """The file a spec file names at ``where`` (``profiles.0``, ``suite``): relative to the spec file's directory,
-    or absolute. Raises :class:`ProfileError` (``FILE: WHERE: no such WHAT 'x' (looked for PATH)``) unless it is a
-    regular file."""
+    or absolute, else the shipped file of that name (``paper/sine_025hz``). Raises :class:`ProfileError` (``FILE:
+    WHERE: no such WHAT 'x' (looked for PATH, …)``) when none is a regular file."""
     p = path_in_file(Path(spec_file).parent, written)
-    if not p.is_file():
-        raise ProfileError(f"{spec_file}: {where}: no such {what} {short_repr(written)} (looked for {p})")
-    return p
+    if p.is_file():
+        return p
+    try:  # not beside the spec file: a shipped file of that name (paper/sine_025hz), as on the command line
+        return shipped(str(written))
+    except (FileNotFoundError, TypeError, ValueError):
+        raise ProfileError(
+            f"{spec_file}: {where}: no such {what} {short_repr(written)} (looked for {p}, and no shipped file of "
+            "that name)"
+        ) from None
 
 
 def check_controllers(spec_file: str | Path, where: str, names: list[str] | tuple[str, ...]) -> list[type[Controller]]:

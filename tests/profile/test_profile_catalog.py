@@ -7,11 +7,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from helpers import REPO
+from helpers import REPO, one_line, rig
 
 from rig.core.errors import ProfileError
 from rig.core.yamlio import load_yaml_file
 from rig.profile import catalog
+from rig.profile.catalog import shipped_root, short_names
 
 
 def test_the_shipped_files_are_the_yaml_files_of_the_profiles_folder():
@@ -63,3 +64,30 @@ def test_a_misspelt_shipped_name_gets_a_suggestion(tmp_path, monkeypatch):
     with pytest.raises(ProfileError) as e:
         load_yaml_file(Path("paper/sine_025h"))
     assert str(e.value).startswith("paper/sine_025h: no such file; did you mean 'paper/sine_025hz' or ")  # best first
+
+
+def test_a_spec_file_names_a_shipped_profile_by_name_and_a_missing_one_in_one_line(tmp_path):
+    camp = tmp_path / "c.yaml"
+    camp.write_text("schema_version: 1\nname: c\nprofiles: [paper/sine_025hz]\ncontrollers: [baseline]\nseeds: [1]\n")
+    assert rig("validate", camp).returncode == 0
+    suite = tmp_path / "s.yaml"
+    suite.write_text("schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [paper/step.yaml, paper/nothing]\n")
+    line = one_line(rig("validate", suite), 2)
+    assert "profiles.1: no such profile file 'paper/nothing'" in line and "no shipped file of that name" in line
+    # a file beside the spec file wins over the shipped one of the same name
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "paper" / "step.yaml").write_text("not: [a profile\n")
+    assert str(tmp_path / "paper" / "step.yaml") in one_line(rig("validate", suite), 2)
+
+
+def test_an_error_names_a_shipped_file_by_its_name_not_its_installed_path():
+    line = one_line(rig("run", "paper/sine_025hz", "--set", "duration_s=x"), 2)
+    assert line.startswith("rig: error: paper/sine_025hz: duration_s:") and str(shipped_root()) not in line
+    assert short_names(f"{shipped_root()}/stations/can0.yaml: backend: x") == "stations/can0: backend: x"
+
+
+def test_rig_list_dbc_prints_the_shipped_device_files_with_their_paths():
+    lines = rig("list", "--dbc").stdout.splitlines()
+    kinds = {ln.split()[1]: ln.split()[0] for ln in lines}
+    assert kinds == {"daq.dbc": "dbc", "demo_io.dbc": "dbc", "rig_daq401.eds": "eds"}
+    assert all(Path(ln.split()[2]).is_file() for ln in lines)
