@@ -7,6 +7,7 @@ from typing import Any, Optional
 
 from pydantic import BaseModel, ValidationError
 
+from rig.core.suggest import close_matches
 from rig.core.yamlio import short_repr
 from rig.profile.models import (
     LOAD_DISTURBANCES,
@@ -48,7 +49,10 @@ def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
     if typ == "extra_forbidden":
         valid = _valid_fields(model, err.get("loc", ())[:-1]) if model else None
         hint = f"; valid fields: {', '.join(valid)}" if valid else ""
-        return f"{loc}: unknown field{hint}"
+        written = err.get("loc", ("",))[-1]
+        guess = close_matches(str(written), valid) if valid else []
+        meant = f" (did you mean {' or '.join(repr(g) for g in guess)}?)" if guess else ""
+        return f"{loc}: unknown field{meant}{hint}"
     if msg.startswith("Value error, "):
         msg = msg[len("Value error, ") :]
     got = err.get("input", None)

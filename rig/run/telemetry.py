@@ -34,6 +34,7 @@ from urllib.parse import urlparse
 import numpy as np
 
 from rig.core.errors import InputError
+from rig.core.suggest import did_you_mean
 from rig.record.schema import Event
 
 # rerun-sdk's Rust side logs to stderr on its own, in colour, past the rig's one line: on a full disk its file sink
@@ -120,6 +121,7 @@ class Mode:
         if name not in MODES or (url and name not in ("connect", *SERVE_MODES)):
             raise InputError(
                 f"--rerun {text!r}: expected one of off, save, spawn, connect[=URL], serve[=IP], serve-web[=IP]"
+                + did_you_mean(name, MODES)
             )
         if name in SERVE_MODES:
             ip = url or "127.0.0.1"

@@ -49,3 +49,27 @@ def test_an_unknown_shell_is_one_line_and_exit_2_with_a_suggestion():
     assert "argument shell: invalid choice: 'bahs'" in line and "did you mean 'bash'?" in line
     assert r.stdout == ""
     assert "required: shell" in one_line(rig("completion"), 2)
+
+
+def _bash_completes(script_path, *words: str) -> list[str]:
+    """What bash's completion of ``rig WORDS`` offers (the last word the one being completed)."""
+    line = " ".join(("rig", *words))
+    prog = "\n".join([f"source {script_path}", f"COMP_WORDS=(rig {' '.join(words)})", f"COMP_CWORD={len(words)}",
+                      f"COMP_LINE='{line}'", f"COMP_POINT={len(line)}", "_shtab_rig",
+                      "printf '%s\\n' \"${COMPREPLY[@]}\"", ""])  # fmt: skip
+    p = subprocess.run([shutil.which("bash"), "--norc"], input=prog, capture_output=True, text=True, timeout=30)
+    assert p.returncode == 0, p.stderr
+    return p.stdout.split()
+
+
+@pytest.mark.system  # bash, a process of its own
+@pytest.mark.skipif(not shutil.which("bash"), reason="no bash")
+def test_bash_completes_controllers_backends_rerun_modes_stations_and_shipped_names(tmp_path):
+    script = tmp_path / "rig.bash"
+    script.write_text(rig("completion", "bash").stdout)
+    assert set(_bash_completes(script, "run", "--controller", "arn")) == {"arnnc", "arnnc_plus"}
+    assert _bash_completes(script, "run", "--rerun", "sa") == ["save"]
+    assert "canopen" in _bash_completes(script, "run", "--backend", "ca")
+    assert "stations/canopen_demo" in _bash_completes(script, "run", "--station", "stations/can")
+    assert "paper/sine_025hz" in _bash_completes(script, "run", "paper/sine_0")
+    assert "paper/suite" in _bash_completes(script, "suite", "paper/su")

@@ -29,8 +29,8 @@ def _message(data, model=ProfileSpec, **kw):
     "change, message",
     [
         ({"reference": {**BASE["reference"], "amplitud": 1}},
-         "p.yaml: reference.amplitud: unknown field; valid fields: amplitude_m, frequency_hz, kind, offset_m, "
-         "phase_rad"),
+         "p.yaml: reference.amplitud: unknown field (did you mean 'amplitude_m'?); valid fields: amplitude_m, "
+         "frequency_hz, kind, offset_m, phase_rad"),
         ({"metrics": {"window_s": 1, "x": 2}},
          "p.yaml: metrics.x: unknown field; valid fields: convergence_window_s, window_s"),
         ({"duration_s": None}, "p.yaml: duration_s: Input should be a valid number, got None"),

@@ -280,3 +280,13 @@ def test_rerun_sdk_sink_messages_are_errors_only_unless_the_user_sets_rust_log()
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**env, "RUST_LOG": "debug"}).stdout  # fmt: skip
     assert out.strip() == "debug"
+
+
+def test_a_misspelt_rerun_mode_gets_a_suggestion():
+    from rig.core.errors import InputError
+    from rig.run.telemetry import Mode
+
+    with pytest.raises(InputError, match=r"--rerun 'sav': expected one of off, save, .*; did you mean 'save'\?"):
+        Mode.parse("sav")
+    with pytest.raises(InputError, match=r"serve-web\[=IP\]$"):
+        Mode.parse("zzz")
