@@ -179,7 +179,7 @@ def run_suite(
         summary["report"] = [str(p.name) for p in report]
         if errors:
             summary["report_errors"] = errors
-        _write_summaries(summary, out_dir, None)
+        _write_summaries(summary, out_dir, junit, junit_properties)  # the JUnit again: now with its figures
     return summary
 
 
@@ -361,7 +361,11 @@ def write_junit(summary: dict, path: Path, case_properties: bool = False) -> Non
         case.properties = {"outcome": r["outcome"], "record": r["out_dir"], "seed": r.get("seed", summary["seed"])}
         case.properties |= uut_properties(summary)
         case.properties |= {f"metric.{k}": v for k, v in sorted((r.get("metrics") or {}).items())}
-        case.system_out = f"record: {r['out_dir']}"
+        # the case's figures, as CI servers attach them (GitLab and Jenkins' attachments plugin: one line each)
+        own = {f"fig_{profile}_{kind}.png" for kind in ("error", "tracking", "command")}
+        figures = [f for f in summary.get("report", []) if f in own]
+        suite_dir = Path(r["out_dir"]).parent
+        case.system_out = "\n".join([f"record: {r['out_dir']}", *(f"[[ATTACHMENT|{suite_dir / f}]]" for f in figures)])
         if r["outcome"] == Outcome.FAIL:
             case.failure = r["reason"]
         elif r["outcome"] == Outcome.ERROR:

@@ -28,6 +28,11 @@ def test_a_suite_whose_run_ends_at_tick_0_still_writes_its_summaries_junit_and_t
     assert (out / "summary.md").is_file() and (tmp_path / "j.xml").is_file()
     assert {"table3.md", "fig_sine_025hz_error.png", "fig_sine_025hz_command.png"} <= set(summary["report"])
     assert "fig_step_error.png" not in summary["report"] and not summary.get("report_errors")
+    # each case's figures attached as CI servers read them (GitLab, Jenkins' attachments plugin): a line each
+    junit = (tmp_path / "j.xml").read_text()
+    attached = [ln.split("|", 1)[1].rstrip("]<").split("]]")[0] for ln in junit.splitlines() if "[[ATTACHMENT|" in ln]
+    assert sorted(os.path.basename(a) for a in attached) == ["fig_sine_025hz_command.png", "fig_sine_025hz_error.png"]
+    assert all(os.path.isfile(a) for a in attached)
 
 
 @pytest.mark.system(serial=True)
