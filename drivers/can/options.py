@@ -16,7 +16,12 @@ from rig.drivers.can import protocol
 
 BUS_LOG = "bus.log"
 #: bus.log formats by extension, as ``python -m can.logger -f`` chooses them (all read back by ``can.LogReader``)
-LOG_FORMATS = {".log": "candump -L (can-utils)", ".asc": "Vector ASC", ".blf": "Vector BLF"}
+LOG_FORMATS = {
+    ".log": "candump -L (can-utils)",
+    ".asc": "Vector ASC",
+    ".blf": "Vector BLF",
+    ".mf4": "ASAM MDF 4 (python-can's MF4Writer, needs asammdf: pip install 'rig[mdf]')",
+}
 BUS_LOG_NAMES = tuple(f"bus{ext}" for ext in LOG_FORMATS)
 # python-can keys a profile's or station file's backend section may carry besides ours
 BUS_KEYS = ("interface", "channel", "bitrate", "context", "fd", "data_bitrate", "receive_own_messages")
@@ -100,12 +105,19 @@ def bus_log_name(options: dict[str, Any]) -> str:
     if not isinstance(name, str) or name not in BUS_LOG_NAMES:
         formats = ", ".join(f"bus{k} ({v})" for k, v in LOG_FORMATS.items())
         raise InputError(f"--bus-log (backend.bus_log): expected one of {formats}, got {_shown(name)}")
+    if name.endswith(".mf4"):
+        try:
+            import asammdf  # noqa: F401 - python-can's MF4Writer is built on it
+        except ImportError:
+            raise InputError("--bus-log bus.mf4 needs asammdf: pip install 'rig[mdf]'") from None
     return name
 
 
 def open_log_writer(path: Path, channel: Any) -> can.Listener:
     """python-can's writer for ``path``'s format (by extension, as ``can.Logger`` chooses)."""
     suffix = Path(path).suffix.lower()
+    if suffix == ".mf4":
+        return can.MF4Writer(path)
     if suffix == ".asc":
         return can.ASCWriter(path, channel=1)
     if suffix == ".blf":

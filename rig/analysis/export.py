@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import json
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -142,9 +143,21 @@ def write_parquet(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     )
 
 
+def _utc(text: object) -> datetime | None:
+    """A record's ``…_utc`` time as an aware datetime (None for none, or one that does not parse)."""
+    if not isinstance(text, str):
+        return None
+    try:
+        t = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        return None
+    return t if t.tzinfo else t.replace(tzinfo=UTC)
+
+
 def write_mf4(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     """ASAM MDF 4.10 (asammdf): one channel per signal on the run's time base ``t_s``, each with its unit, and the
-    record's identity (profile, controller, seed, outcome, versions) in the file comment; raises :class:`InputError`
+    record's identity (profile, controller, seed, outcome, versions) in the file comment, the run's start as the
+    file's start time; raises :class:`InputError`
     when asammdf is not installed (``pip install 'rig[mdf]'``)."""
     try:
         from asammdf import MDF, Signal
@@ -161,6 +174,9 @@ def write_mf4(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     ident["profile"] = (rec.get("profile") or {}).get("name")
     ident["controller"] = (rec.get("controller") or {}).get("name")
     mdf.header.comment = json.dumps(ident, default=str)
+    started = _utc(rec.get("started_utc"))
+    if started is not None:  # the measurement's start, as MDF readers show it: the run's, not the export's
+        mdf.header.start_time = started
     if signals:
         mdf.append(signals, comment="rig signals", common_timebase=True)
     tmp = path.with_name(f".{path.stem}.tmp.mf4")

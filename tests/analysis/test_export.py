@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import json
 import re
+from datetime import datetime
 
 import numpy as np
 import scipy.io
@@ -55,6 +56,8 @@ def test_export_csv_mat_parquet_mf4_read_back_equal(sim_run, tmp_path):
             assert np.array_equal(ch.timestamps, sig["t_s"])
         text = html.unescape(re.search(r"<TX>(.*)</TX>", mdf.header.comment, re.S).group(1))  # MDF 4's XML comment
         assert json.loads(text)["controller"] == "arnnc"
+        started = sim_run.record["started_utc"].replace("Z", "+00:00")
+        assert mdf.header.start_time == datetime.fromisoformat(started)  # the run's start, not the export's
 
 
 def test_export_cli_columns_and_bad_input(sim_run, tmp_path, capsys):

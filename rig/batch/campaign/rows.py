@@ -13,6 +13,7 @@ import pyarrow.parquet as pq
 
 from rig.batch.campaign.spec import METRIC_COLUMNS, PARQUET, ROWS_LOG
 from rig.core.uut import UUT_KEYS
+from rig.record.units import unit_of
 
 
 def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
@@ -106,7 +107,52 @@ def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
     aliases = {sql_name(c): c for c in swept if "." in c and sql_name(c) not in arrays}
     named = {sql_name(c) if c in aliases.values() else c: a for c, a in arrays.items()}
     named |= {c: arrays[c] for c in aliases.values()}  # the old names, last
-    return pa.table(named, metadata={ALIASES_KEY: json.dumps(aliases).encode()})
+    fields = [pa.field(name, a.type, metadata=_field_metadata(aliases.get(name, name))) for name, a in named.items()]
+    return pa.Table.from_arrays(
+        list(named.values()), schema=pa.schema(fields, {ALIASES_KEY: json.dumps(aliases).encode()})
+    )
+
+
+#: what the fixed columns of ``campaign.parquet`` hold, in the Parquet field metadata (``description``)
+COLUMN_WORDS = {
+    "key": "the run's key: its point, profile, controller and seed hashed (a resumed campaign runs the missing ones)",
+    "point": "the sweep point's index",
+    "profile": "the profile's name",
+    "controller": "the controller's name",
+    "seed": "the run's seed",
+    "outcome": "PASS, FAIL, ERROR or ABORTED",
+    "reason": "why the run ended as it did",
+    "ended_by": "what ended it: criteria, interlock, bench, rig or a signal",
+    "s1rms_mm": "rms of the sliding surface s1 over the metrics window, measured position (docs/experiments.md)",
+    "s1m_mm": "maximum |s1| over the metrics window, measured position",
+    "s1r_pct": "s1rms over the reference's rms, measured position",
+    "du_rms_v": "rms of the command's change per tick over the metrics window",
+    "convergence_s": "when the rolling rms of s1 settled within 1.2x the window's",
+    "ticks": "control ticks run",
+    "missed_ticks": "ticks missed (real time)",
+    "speed_factor": "simulated seconds per wall-clock second",
+    "wall_s": "the run's wall-clock time",
+    "worker": "the Dask worker that ran it",
+    "run_dir": "the run's record directory",
+    "finished_utc": "when the run finished (UTC)",
+    "dut": "the unit under test's serial (--dut or the station's dut:)",
+    "operator": "who ran it (--operator)",
+    "station": "the station file's name",
+}
+
+
+def _field_metadata(column: str) -> dict[bytes, bytes] | None:
+    """A column's unit (as signals.parquet's, from its name: ``s1rms_mm`` in mm, a swept ``…_fc_ext_n`` in N) and
+    its words, where they are known."""
+    meta = {}
+    if unit_of(column):
+        meta[b"unit"] = unit_of(column).encode()
+    words = COLUMN_WORDS.get(column) or (f"the true position's {column[5:]}" if column.startswith("true_") else None)
+    if words is None and "." in column:
+        words = f"swept: {column}"
+    if words:
+        meta[b"description"] = words.encode()
+    return meta or None
 
 
 def _json_default(obj: Any) -> Any:

@@ -481,7 +481,7 @@ def test_a_lockstep_bus_log_is_in_simulated_time_and_spans_the_run(tmp_path):
     assert msgs[0].arbitration_id == 0x301 and msgs[0].timestamp < sync[0]  # the heartbeat awaited before tick 0
 
 
-@pytest.mark.parametrize("name", ["bus.asc", "bus.blf"])
+@pytest.mark.parametrize("name", ["bus.asc", "bus.blf", "bus.mf4"])
 def test_the_bus_log_format_follows_its_extension_and_replays(tmp_path, name):
     src = can_run(tmp_path, "src", controller="arc", overrides=["duration_s=1", "metrics.window_s=0.5"], bus_log=name)
     assert (src.out_dir / name).exists() and not (src.out_dir / "bus.log").exists()

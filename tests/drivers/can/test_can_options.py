@@ -170,7 +170,12 @@ def test_a_sensor_offset_beyond_its_bound_or_of_the_wrong_kind_is_named(offsets,
 
 def test_the_bus_logs_name_chooses_its_format_and_nothing_else_is_accepted():
     assert bus_log_name({}) == BUS_LOG == "bus.log"
-    assert [bus_log_name({"bus_log": n}) for n in can_options.BUS_LOG_NAMES] == ["bus.log", "bus.asc", "bus.blf"]
+    assert [bus_log_name({"bus_log": n}) for n in can_options.BUS_LOG_NAMES] == [
+        "bus.log",
+        "bus.asc",
+        "bus.blf",
+        "bus.mf4",
+    ]
     for bad in ("bus.txt", "sub/bus.log", "BUS.LOG", 5):
         with pytest.raises(InputError, match=r"^--bus-log \(backend\.bus_log\): expected one of bus\.log \(candump"):
             bus_log_name({"bus_log": bad})
@@ -185,3 +190,14 @@ def test_each_bus_log_writer_writes_a_file_python_can_reads_back(tmp_path, name)
     writer.stop()
     (got,) = list(can.LogReader(str(path)))
     assert (got.arbitration_id, bytes(got.data), got.is_extended_id) == (0x123, b"\x01\x02\x03", False)
+
+
+def test_an_mf4_bus_log_needs_asammdf_and_says_so(monkeypatch):
+    import sys
+
+    from rig.drivers.can.options import bus_log_name
+
+    assert bus_log_name({"bus_log": "bus.mf4"}) == "bus.mf4"
+    monkeypatch.setitem(sys.modules, "asammdf", None)  # as on a machine without the extra
+    with pytest.raises(InputError, match=r"--bus-log bus.mf4 needs asammdf: pip install 'rig\[mdf\]'"):
+        bus_log_name({"bus_log": "bus.mf4"})
