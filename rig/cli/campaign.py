@@ -13,7 +13,7 @@ from rig.batch.campaign.runner import campaign_exit_status, check_selection, rem
 from rig.batch.campaign.spec import PARQUET
 from rig.batch.campaign.sweep import load_campaign
 from rig.cli.arming import bench_of_batch, serialised_jobs
-from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options, station_arg
+from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options, spec_of_kind, station_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
@@ -139,6 +139,7 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     if a.retry_errors and not a.resume:
         raise InputError("--retry-errors: only with --resume DIR")
     cluster = cluster_choice(a)
+    a.campaign = spec_of_kind(a.campaign, "campaign")
     campaign = load_campaign(a.campaign, tuple(a.overrides), keep=a.keep)
     n_ctl = len({t["controller"] for t in campaign.tasks})
     print(

@@ -343,3 +343,29 @@ def report(a: argparse.Namespace, res: RunResult, realtime: bool = False) -> int
         )
     print(f"record: {res.out_dir}")
     return res.exit_status
+
+
+def spec_of_kind(path: Path | str, kind: str) -> Path:
+    """``path`` when it exists; else one line naming it with the shipped files *of that kind* (suite, campaign,
+    study, tune) that look like it, and the YAML files beside it: a misspelt suite is offered suites, not
+    profiles. Raises InputError."""
+    p = Path(path)
+    if p.exists():
+        return p
+    from rig.cli.catalog import file_kind
+    from rig.core.suggest import did_you_mean
+    from rig.core.yamlio import load_yaml_file
+    from rig.profile.catalog import shipped_files, shipped_name
+
+    names = []
+    for f in shipped_files():
+        try:
+            if file_kind(load_yaml_file(f)) == kind:
+                names.append(shipped_name(f) or str(f))
+        except InputError:
+            continue
+    if p.parent.is_dir():
+        names += [str(p.parent / f.name) if str(p.parent) != "." else f.name for f in sorted(p.parent.glob("*.y*ml"))]
+    stem = str(p)[: -len(p.suffix)] if p.suffix in (".yaml", ".yml") else str(p)
+    hint = did_you_mean(str(p), names) or did_you_mean(stem, names)
+    raise InputError(f"{path}: no such {kind} file{hint}")

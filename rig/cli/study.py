@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rig.batch.study.runner import ALL_SECTIONS, plan, report_again, run_study
 from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
+from rig.cli.common import spec_of_kind
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
@@ -55,6 +56,7 @@ def cmd_study(a: argparse.Namespace) -> int:
     bad = [s for s in sections if s not in ALL_SECTIONS]
     if bad or not sections:
         raise InputError(f"--sections: expected some of {', '.join(ALL_SECTIONS)}, got {a.sections!r}")
+    a.study = spec_of_kind(a.study, "study")
     study = load_study(a.study)
     tasks = plan(study, sections)
     if a.dry_run:

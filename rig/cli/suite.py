@@ -24,6 +24,7 @@ from rig.cli.common import (
     command_line_overrides,
     plant_overlay,
     run_options,
+    spec_of_kind,
 )
 from rig.cli.junit import add_junit_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
@@ -88,6 +89,7 @@ def _megabytes(path: Path) -> float:
 def cmd_suite(a: argparse.Namespace) -> int:
     _check_args(a)
     ro = run_options(a)
+    a.suite = spec_of_kind(a.suite, "suite")
     suite = load_suite(a.suite, tuple(a.overrides), plant_overlay(a))
     ctls = _controllers(a, suite)
     cases, _ = selected_cases(suite, ctls, a.k, a.maxfail)  # bad -k or --maxfail: one line before anything is written

@@ -12,7 +12,7 @@ from rig.batch.tune.report import best_trial_text, tune_exit_status
 from rig.batch.tune.runner import run_tune
 from rig.batch.tune.spec import BEST_FILE, base_params, load_tune, trial_tasks
 from rig.cli.campaign import add_cluster_args, cluster_choice, on_bench
-from rig.cli.common import add_bench_args, add_set_args
+from rig.cli.common import add_bench_args, add_set_args, spec_of_kind
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import count_of
@@ -59,6 +59,7 @@ def cmd_tune(a: argparse.Namespace) -> int:
     if a.trials is not None and a.trials < 1:
         raise InputError(f"--trials: must be >= 1, got {a.trials}")
     cluster = cluster_choice(a)
+    a.tune = spec_of_kind(a.tune, "tune")
     tune = load_tune(a.tune, tuple(a.overrides))
     dims = {c: len(s) for c, s in tune.spaces.items()}
     runs = len(tune.bases) * len(tune.spec.seeds)

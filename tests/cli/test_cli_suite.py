@@ -141,3 +141,13 @@ def test_a_suite_records_its_unit_under_test_in_every_run_and_in_its_summaries(s
     assert json.loads((tmp_path / "none" / "summary.json").read_text())["uut"] == dict.fromkeys(want)
     md = (tmp_path / "none" / "summary.md").read_text()
     assert "\nUnit under test: DUT not given · operator not given · station none (no station file).\n" in md
+
+
+def test_a_misspelt_batch_file_is_offered_files_of_its_own_kind():
+    line = one_line(rig("suite", "paper/suitee"), 2)
+    assert line.startswith("rig: error: paper/suitee: no such suite file; did you mean 'paper/suite'")
+    assert "'paper/step'" not in line  # a profile, not a suite
+    assert "did you mean 'paper/study'?" in one_line(rig("study", "paper/studdy"), 2)
+    assert "no such campaign file; did you mean 'campaigns/robustness'" in one_line(
+        rig("campaign", "campaigns/robustnes"), 2
+    )
