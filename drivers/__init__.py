@@ -43,6 +43,36 @@ ALIASES: dict[str, str] = {"socketcan": "can"}
 REGISTRY = Registry("backend", "rig.backends", BUILTIN, Backend, ALIASES)
 
 
+#: the built-in backends that talk to a CAN bus: whether their plant is real, and lives outside the run, follows
+#: from the interface and the emulator option alone (what :func:`plant_judge` answers without importing python-can)
+CAN_BACKENDS = ("can", "canopen", "dbc")
+#: python-can's in-process bus and the rig's own two-process one: every node on them is this machine's
+LOCAL_INTERFACES = ("virtual", "rig_ipc")
+
+
+class _CanPlant:
+    """The built-in CAN backends' judgement of their plant from options that name the interface outright (not
+    through a python-can config file): the same answer as their classes' ``real_plant`` and ``external_plant``."""
+
+    @classmethod
+    def real_plant(cls, options: dict) -> bool:
+        return options["interface"] not in LOCAL_INTERFACES
+
+    @classmethod
+    def external_plant(cls, options: dict) -> bool:
+        return not options.get("emulator")
+
+
+def plant_judge(name: str, options: dict) -> type:
+    """What answers ``real_plant(options)`` and ``external_plant(options)`` for the backend ``name``: for a
+    built-in CAN backend whose options name the interface outright, a judge that imports nothing (``rig list``
+    stays light); else the backend's class. Raises as :func:`backend_class` does."""
+    named = isinstance(options.get("interface"), str) and not ({"config", "context"} & set(options))
+    if ALIASES.get(name, name) in CAN_BACKENDS and named:
+        return _CanPlant
+    return backend_class(name)
+
+
 def backend_names() -> list[str]:
     """Built-in and installed backend names (without the aliases)."""
     return REGISTRY.names()

@@ -12,9 +12,9 @@ from rig.controllers import REGISTRY as CONTROLLERS
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_file
 from rig.drivers import REGISTRY as BACKENDS
-from rig.drivers import backend_class
+from rig.drivers import plant_judge
 from rig.profile.catalog import shipped_files, shipped_name, shipped_root, short_names, spec_path
-from rig.profile.stations import check_station, is_station, station_of
+from rig.profile.stations import DEFAULT_BACKEND, check_station, is_station, station_of
 from rig.run.station import resolve_station, station_options
 
 
@@ -131,13 +131,16 @@ def cmd_validate(a: argparse.Namespace) -> int:
     return 2 if bad else 0
 
 
-def station_summary(path: Path) -> str:
+def station_summary(path: Path, validate: bool = True) -> str:
     """What a station's bench is, in a few words: real or simulated plant, real time, the declared start, a zero.
-    Raises InputError for a station that does not validate."""
+    Raises InputError for a station that does not validate (``validate``: its backend options checked first, as
+    ``rig validate`` does; ``rig list`` describes the shipped ones without opening their EDS or python-can)."""
     st = station_of(path)
-    name, opts = check_station(path)
+    name = str(st.backend.get("name") or DEFAULT_BACKEND)
+    if validate:
+        check_station(path)
     opts = {**station_options(st)}
-    bench = resolve_station(name, backend_class(name), opts, st, realtime=True)
+    bench = resolve_station(name, plant_judge(name, opts), opts, st, realtime=True)
     parts = ["real plant" if bench.real_plant else "simulated plant"]
     if st.simulated_plant is not None:
         parts[0] += " (declared)"
@@ -159,7 +162,8 @@ def _describe(f: Path) -> tuple[str, str]:
     desc = " ".join(str(desc).split())
     if kind == "station":
         try:
-            desc = f"{desc} [{station_summary(f)}]" if desc else f"[{station_summary(f)}]"
+            said = station_summary(f, validate=False)
+            desc = f"{desc} [{said}]" if desc else f"[{said}]"
         except InputError:
             desc += " (invalid; run rig validate)"
     return kind, desc

@@ -33,7 +33,7 @@ from pydantic import BeforeValidator, Field, model_validator
 from rig.core.errors import BackendUnavailableError, InputError
 from rig.core.uut import uut_text_problem
 from rig.core.yamlio import short_repr
-from rig.drivers import backend_class
+from rig.drivers import ALIASES, BUILTIN, backend_class
 from rig.drivers.base import RunSetup
 from rig.plant.params import PlantParams
 from rig.profile.models import StrictModel
@@ -168,7 +168,8 @@ def read_station(path: Path) -> dict[str, Any]:
     if not isinstance(name, str):
         raise InputError(f"{path}: backend.name: expected a backend name, got {short_repr(name)}")
     try:
-        backend_class(name)  # an unknown name was reported later, without the file it came from
+        if name not in BUILTIN and name not in ALIASES:  # a known name needs no import (rig list stays light)
+            backend_class(name)  # an unknown name was reported later, without the file it came from
     except InputError as e:
         raise InputError(f"{path}: backend.name: {e}") from None
     except BackendUnavailableError:

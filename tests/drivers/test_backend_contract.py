@@ -86,3 +86,45 @@ def test_the_checker_catches_a_broken_backend(target, failing):
     assert not rep.ok
     failed = [c for c in rep.checks if c.status == FAIL]
     assert any(c.name.startswith(failing) for c in failed), rep.format()
+
+
+@pytest.mark.parametrize("name", ["can", "socketcan", "canopen", "dbc"])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"interface": "virtual", "channel": "x", "emulator": True},
+        {"interface": "socketcan", "channel": "can0"},
+        {"interface": "rig_ipc", "channel": "x"},
+        {"interface": "pcan", "channel": "PCAN_USBBUS1", "emulator": True},
+    ],
+)
+def test_the_light_plant_judge_agrees_with_the_backend_classes(name, options):
+    from rig.drivers import plant_judge
+    from rig.drivers.canopen.emulator import demo_channels
+
+    full = {**options, "node_id": 5, "channels": demo_channels()} if name == "canopen" else dict(options)
+    if name == "dbc":
+        from rig.drivers.can.device_emulator import demo_options
+
+        full = {**options, **demo_options()}
+    judge, cls = plant_judge(name, full), backend_class(name)
+    assert judge is not cls  # the light one: no import of python-can needed
+    assert judge.real_plant(full) == cls.real_plant(full) and judge.external_plant(full) == cls.external_plant(full)
+    # a python-can config file may name the interface: then only the class can judge
+    assert plant_judge(name, {**full, "config": "can.ini"}) is cls
+
+
+@pytest.mark.system  # a fresh interpreter: what rig list imports
+def test_rig_list_describes_the_stations_without_importing_python_can():
+    import subprocess
+    import sys
+
+    code = "\n".join([
+        "import io, sys, contextlib",
+        "from rig.cli import main",
+        "with contextlib.redirect_stdout(io.StringIO()):",
+        "    main(['list'])",
+        "print('can' in sys.modules, 'canopen' in sys.modules, 'numba' in sys.modules)",
+    ])  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.split() == ["False", "False", "False"], r.stdout + r.stderr
