@@ -91,6 +91,9 @@ class RunRequest:
     #: the unit under test's serial (--dut; None: the station's dut:, else none) and who runs it (--operator)
     dut: str | None = None
     operator: str | None = None
+    #: False: no signals.parquet or timing.parquet (a campaign's ``keep: metrics`` runs: the metrics come from the
+    #: rows in memory, and nothing would read the files); a real-time run keeps them whatever this says
+    keep_signals: bool = True
 
 
 @dataclass(frozen=True)
@@ -124,6 +127,8 @@ class RunPlan:
     platform_warnings: tuple[str, ...] = ()
     #: the record's ``uut`` section: DUT serial, operator, station (:func:`resolve_uut`; every key, None if unnamed)
     uut: dict[str, Any] = field(default_factory=uut_section)
+    #: write signals.parquet and timing.parquet (:attr:`RunRequest.keep_signals`; always on a real-time run)
+    keep_signals: bool = True
 
     @property
     def spec(self):
@@ -533,6 +538,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         loop_sched=loop_sched,
         platform_warnings=platform_warnings,
         uut=uut,
+        keep_signals=bool(req.keep_signals) or bool(req.realtime),
     )
     check_resources(plan)
     return plan

@@ -150,7 +150,7 @@ class SignalsWriter(_Base):
     """``signals.parquet`` (every tick's signals) and ``timing.parquet`` (its wall-clock timing)."""
 
     def finish(self, ctx: RunContext) -> list[str]:
-        if not ctx.columns:
+        if not ctx.columns or not ctx.plan.keep_signals:
             return []
         plan = ctx.plan
         meta = {"rig.profile": plan.spec.name, "rig.controller": plan.controller_name, "rig.seed": str(plan.seed)}

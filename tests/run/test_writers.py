@@ -93,3 +93,15 @@ def test_a_signal_while_the_record_is_written_is_held_until_it_is_complete(short
     assert rec["outcome"] == "PASS" and "signals.parquet" in rec["artifacts"]
     assert len(read_signals(tmp_path / "r")["tick"]) == 3001
     assert not list((tmp_path / "r").glob(".*.tmp"))
+
+
+def test_a_run_that_keeps_no_signals_writes_none_and_has_the_same_metrics(short_profile, tmp_path):
+    kept = run(RunRequest(short_profile, out_dir=tmp_path / "kept", rerun="off"))
+    lean = run(RunRequest(short_profile, out_dir=tmp_path / "lean", rerun="off", keep_signals=False))
+    assert lean.outcome == kept.outcome == "PASS"
+    assert (
+        not (tmp_path / "lean" / records.SIGNALS_FILE).exists()
+        and not (tmp_path / "lean" / records.TIMING_FILE).exists()
+    )
+    assert records.SIGNALS_FILE not in lean.record["artifacts"] and records.SIGNALS_FILE in kept.record["artifacts"]
+    assert lean.record["metrics"] == kept.record["metrics"]  # computed from the rows in memory, as before

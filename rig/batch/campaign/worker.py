@@ -168,7 +168,9 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
         ran = execute(
             lambda: profile_from_data(task["data"], task["source"], task.get("sha256", ""), tuple(task["overrides"])),
             task["controller"], task["seed"], out, rerun="save" if keep == "all" else "off",
-            announce=lambda m: None, not_started="interrupted", run_options=task.get("run_options"),
+            announce=lambda m: None, not_started="interrupted",
+            # keep metrics: the signals are never read, so they are neither encoded nor written
+            run_options={**(task.get("run_options") or {}), "keep_signals": keep != "metrics"},
         )  # fmt: skip
         flat_row(row, ran)
         if ran.started:
