@@ -5,8 +5,4 @@ The package's layers, bottom up (README "How it is built"; the contracts in pypr
 ``rig.analysis`` · ``rig.batch`` | ``rig.identify`` · ``rig.tools`` · ``rig.cli``.
 """
 
-from rig import _legacy
-
 __version__ = "0.2.0"
-
-_legacy.install()

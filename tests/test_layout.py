@@ -8,7 +8,6 @@ import ast
 import subprocess
 import sys
 import tomllib
-import warnings
 from pathlib import Path
 
 import pytest
@@ -67,51 +66,13 @@ def test_the_repository_root_is_not_importable():
     assert str(REPO) not in sys.path and "" not in sys.path[1:]
 
 
-def test_the_rig_never_imports_a_deprecated_name():
-    from rig._legacy import RENAMED
-
-    offenders = []
-    for path in _modules():
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            names = []
-            if isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
-            elif isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            offenders += [f"{path.relative_to(REPO)}:{node.lineno} {n}" for n in names if n in RENAMED]
-    assert offenders == []
-
-
-@pytest.mark.parametrize(
-    "old, attr, new",
-    [
-        ("rig.errors", "InputError", "rig.core.errors"),
-        ("rig.contract", "SAFE_COMMAND_V", "rig.core.contract"),
-        ("rig.check", "check_controller", "rig.tools.check"),
-        ("rig.supervisor", "run", "rig.run.supervisor"),
-        ("rig.supervisor", "RunRequest", "rig.run.plan"),
-        ("rig.drivers.plant_params", "PlantParams", "rig.plant.params"),
-    ],
-)
-def test_an_old_module_name_still_works_with_a_deprecation_warning(old, attr, new):
+def test_the_old_flat_module_names_are_gone():
     import importlib
 
-    sys.modules.pop(old, None)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        mod = importlib.import_module(old)
-        value = getattr(mod, attr)
-    assert value is getattr(importlib.import_module(new), attr)  # the same object: issubclass and isinstance agree
-    assert any(issubclass(w.category, DeprecationWarning) and new.split(".")[1] in str(w.message) for w in caught)
-
-
-def test_an_old_name_of_a_module_that_became_a_package_still_works():
-    from rig.profile.load import load_profile
-
-    with pytest.warns(DeprecationWarning, match="rig.profile.load"):
-        from rig.profile import load_profile as old  # the name of rig 0.1
-    assert old is load_profile
+    for old in ("rig.errors", "rig.supervisor", "rig.check", "rig.drivers.plant_params"):
+        sys.modules.pop(old, None)
+        with pytest.raises(ModuleNotFoundError):
+            importlib.import_module(old)
 
 
 def test_no_module_above_the_size_the_readme_promises():

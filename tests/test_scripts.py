@@ -41,10 +41,11 @@ def test_the_round_three_checks_hold(tmp_path):
 
 def _plan(*targets: str, **variables: str) -> list[str]:
     fresh = f"/tmp/rig-no-such-venv-{os.getpid()}"
-    r = subprocess.run(["make", "-n", f"VENV={fresh}", *(f"{k}={v}" for k, v in variables.items()), *targets],
-                       cwd=REPO, capture_output=True, text=True, timeout=60)  # fmt: skip
+    args = ["make", "-n", "--no-print-directory", f"VENV={fresh}", *(f"{k}={v}" for k, v in variables.items())]
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}  # under make test
+    r = subprocess.run([*args, *targets], cwd=REPO, capture_output=True, text=True, timeout=60, env=env)
     assert r.returncode == 0, r.stderr
-    return r.stdout.splitlines()
+    return [ln for ln in r.stdout.splitlines() if not ln.startswith("make[")]
 
 
 def test_make_run_installs_what_running_needs_and_ends_with_the_reports_path():

@@ -22,7 +22,6 @@ Modules: :mod:`.layout` (the flat arrays' layouts), :mod:`.kernels` (the numba t
 bounds, readings, packing), :mod:`.laws` (the controller classes).
 """
 
-from rig import _legacy
 from rig.controllers.backstepping.laws import ARC, ARNNC, DRC, ARNNCPlus, Backstepping
 from rig.controllers.backstepping.params import ARNNC_PLUS_SWITCHES, ARNNCPlusParams, BacksteppingParams
 
@@ -36,14 +35,3 @@ __all__ = [
     "Backstepping",
     "BacksteppingParams",
 ]
-
-# rig 0.1's other names of the module this package replaced, for one release (deprecated)
-__getattr__ = _legacy.attributes(
-    __name__,
-    (
-        "rig.controllers.backstepping.laws",
-        "rig.controllers.backstepping.params",
-        "rig.controllers.backstepping.kernels",
-        "rig.controllers.backstepping.layout",
-    ),
-)

@@ -91,40 +91,38 @@ def cmd_validate(a: argparse.Namespace) -> int:
 
     bad = 0
     for f in a.files:
-        shown = shipped_name(f) if Path(f).is_absolute() else None  # a shipped file by the name it was given by
-        shown = shown or f
         try:
             data = load_yaml_file(Path(f))
             kind = file_kind(data)
             if kind == "study":
                 st = load_study(f)
-                print(f"ok  {shown}: study {st.spec.name}, {len(st.spec.readings)} readings, {len(plan(st))} runs")
+                print(f"ok  {f}: study {st.spec.name}, {len(st.spec.readings)} readings, {len(plan(st))} runs")
             elif kind == "campaign":
                 c = load_campaign(f, tuple(a.overrides))
-                print(f"ok  {shown}: campaign {c.spec.name}, {c.n_points} points, {len(c.tasks)} runs")
+                print(f"ok  {f}: campaign {c.spec.name}, {c.n_points} points, {len(c.tasks)} runs")
             elif kind == "tune":
                 t = load_tune(f, tuple(a.overrides))
                 dims = ", ".join(f"{k} {len(v)}" for k, v in t.spaces.items())
-                print(f"ok  {shown}: tune {t.spec.name}, {len(t.bases)} profiles, parameters: {dims}")
+                print(f"ok  {f}: tune {t.spec.name}, {len(t.bases)} profiles, parameters: {dims}")
             elif kind == "overrides":
-                print(f"ok  {shown}: overrides, {len(load_overrides_file(f))} items")
+                print(f"ok  {f}: overrides, {len(load_overrides_file(f))} items")
             elif kind == "station":
                 name, opts = check_station(Path(f))
                 where = f"{opts.get('interface', '?')}/{opts.get('channel', '?')}"
                 print(
-                    f"ok  {shown}: station, backend {name} on {where}"
+                    f"ok  {f}: station, backend {name} on {where}"
                     + (", emulator" if opts.get("emulator") else "")
                     + f"; {station_summary(Path(f))}"
                 )
             elif kind == "suite":
                 s = load_suite(f, tuple(a.overrides))
                 print(
-                    f"ok  {shown}: suite {s.spec.name}, {len(s.profiles)} profiles, "
+                    f"ok  {f}: suite {s.spec.name}, {len(s.profiles)} profiles, "
                     f"controllers {', '.join(s.spec.controllers)}"
                 )
             else:
                 p = load_profile(f, a.overrides)
-                print(f"ok  {shown}: profile {p.name}, {p.spec.reference.kind}, {p.spec.duration_s:g} s")
+                print(f"ok  {f}: profile {p.name}, {p.spec.reference.kind}, {p.spec.duration_s:g} s")
         except InputError as e:
             bad += 1
             print(f"rig: error: {short_names(str(e))}", file=sys.stderr)

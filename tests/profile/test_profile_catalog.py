@@ -71,7 +71,9 @@ def test_a_spec_file_names_a_shipped_profile_by_name_and_a_missing_one_in_one_li
     camp.write_text("schema_version: 1\nname: c\nprofiles: [paper/sine_025hz]\ncontrollers: [baseline]\nseeds: [1]\n")
     assert rig("validate", camp).returncode == 0
     suite = tmp_path / "s.yaml"
-    suite.write_text("schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [paper/step.yaml, paper/nothing]\n")
+    suite.write_text(
+        "schema_version: 1\nname: s\ncontrollers: [baseline]\nprofiles: [paper/step.yaml, paper/nothing]\n"
+    )
     line = one_line(rig("validate", suite), 2)
     assert "profiles.1: no such profile file 'paper/nothing'" in line and "no shipped file of that name" in line
     # a file beside the spec file wins over the shipped one of the same name
