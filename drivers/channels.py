@@ -216,6 +216,12 @@ def _output(spec: Any, where: str, check_source) -> OutputChannel:
     lo, hi = _pair(spec.get("raw", [0, 32767]), f"{where}.raw", "raw at u_v 0 V, raw at u_v 10 V")
     if lo == hi:
         raise InputError(f"{where}.raw: the raw values at 0 V and 10 V must differ, got {[lo, hi]}")
+    span = getattr(source, "raw_span", None)  # what the device's object or signal can hold
+    if span is not None and not all(span[0] <= v <= span[1] for v in (lo, hi)):
+        raise InputError(
+            f"{where}.raw: {[lo, hi]} does not fit {source} (it holds {span[0]:g} .. {span[1]:g}): the valve's every "
+            f"command, its safe 5.0 V included, must be one it can take"
+        )
     return OutputChannel(source, rng, lo, hi)
 
 

@@ -253,7 +253,10 @@ class CANBackend(Backend):
         """The first frame ``frame_id`` within ``timeout_s`` (every frame before it stamped and logged), else None."""
         end = time.perf_counter() + timeout_s
         while time.perf_counter() < end:
-            msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
+            try:
+                msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
             if msg is None:
                 break
             if not self.realtime:

@@ -20,7 +20,7 @@ from typing import Any
 import can
 import numpy as np
 
-from rig.core.errors import BackendUnavailableError, InputError, SafetyTrip
+from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
 from rig.drivers.base import IO_CMD_TX, IO_SENSOR_RX, IO_SYNC_TX, RunSetup
 from rig.drivers.can import device_emulator
 from rig.drivers.can.backend import CANBackend
@@ -225,7 +225,10 @@ class DbcBackend(CANBackend):
         self._seq = 0
         self._pending = set(self._inputs)
         for _ in range(256):  # what queued since the last tick, without waiting
-            msg = self.bus.recv(timeout=0.0)
+            try:
+                msg = self.bus.recv(timeout=0.0)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
             if msg is None:
                 break
             self.counts["frames_rx"] += 1

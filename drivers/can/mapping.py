@@ -77,6 +77,16 @@ class SignalSource:
     def __str__(self) -> str:
         return f"{self.message.name}.{self.signal.name}"
 
+    @property
+    def raw_span(self) -> tuple[float, float]:
+        """The physical values the signal holds: its DBC minimum and maximum, else what its bits hold scaled."""
+        sig = self.signal
+        if sig.minimum is not None and sig.maximum is not None:
+            return float(sig.minimum), float(sig.maximum)
+        lo, hi = (-(2 ** (sig.length - 1)), 2 ** (sig.length - 1) - 1) if sig.is_signed else (0, 2**sig.length - 1)
+        ends = sorted((lo * sig.scale + sig.offset, hi * sig.scale + sig.offset))
+        return ends[0], ends[1]
+
 
 @dataclass(frozen=True)
 class Checked:
@@ -183,10 +193,13 @@ def _signal(msg: Any, path: Path, name: Any, where: str) -> Any:
     if not isinstance(name, str):
         raise InputError(f"{where}: expected a signal name of {msg.name}, got {_shown(name)}")
     try:
-        return msg.get_signal_by_name(name)
+        sig = msg.get_signal_by_name(name)
     except KeyError:
         names = ", ".join(s.name for s in msg.signals)
         raise InputError(f"{where}: no signal {name} in {msg.name} of {path.name} (its signals: {names})") from None
+    if sig.multiplexer_ids or sig.is_multiplexer:
+        raise InputError(f"{where}: {msg.name}.{name} of {path.name} is multiplexed: the rig maps plain signals only")
+    return sig
 
 
 def _byte_signal(msg: Any, sig: Any, where: str) -> int:
@@ -241,6 +254,12 @@ def _command(db: Any, path: Path, spec: Any, channels: Channels) -> CommandSpec:
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             raise InputError(f"{where}.fixed.{name}: expected a number, got {_shown(value)}")
     c = _checked(msg, {k: spec[k] for k in ("counter", "checksum", "checksum_rule") if k in spec}, path, where)
+    named = [channels.output.source.signal.name, *fixed, *(n for n in (c.counter, c.checksum) if n)]
+    if len(set(named)) < len(named):
+        raise InputError(
+            f"{where}: the valve's signal, the fixed signals, the counter and the checksum must be different signals "
+            f"of {msg.name}, got {', '.join(named)}"
+        )
     return CommandSpec(msg, {str(k): float(v) for k, v in fixed.items()}, c.counter, c.counter_modulo, c.checksum,
                        c.checksum_rule, c.checksum_byte)  # fmt: skip
 
@@ -260,6 +279,11 @@ def _trigger(db: Any, path: Path, options: dict[str, Any]) -> tuple[str, Any, in
     if options.get("sync_message") is None:
         raise InputError("backend.sync_message: missing; trigger sync needs the message the rig sends every tick")
     sync = _message(db, path, options["sync_message"], "backend.sync_message")
+    if len(sync.signals) > 1:
+        raise InputError(
+            f"backend.sync_message: {sync.name} has {len(sync.signals)} signals; the rig's sync message is empty or "
+            "one counter"
+        )
     modulo = _counter_modulo(sync, sync.signals[0], "backend.sync_message") if sync.signals else 256
     return trigger, sync, modulo
 

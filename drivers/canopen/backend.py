@@ -104,6 +104,8 @@ class CANopenBackend(CANBackend):
         self._hb_tick = -1
         self._hb_state: int | None = None
         self._setup_done = False
+        self._started = False
+        self._booted = False
         self._emcy: Any = None
         self._foreign_nmt: tuple[int, int] | None = None
         self.emcy_log: list[dict[str, Any]] = []
@@ -200,7 +202,12 @@ class CANopenBackend(CANBackend):
                 self.node.rpdo.read()
             self._bind_pdos(where)
             self._set_error_value()
+            # the valve's output at its safe value before the node drives it: a module powers up driving what its
+            # output object holds (0: 0 V, the valve wide open), from its start until the first command
+            out = co.channels.output.source
+            self._write_optional(out.index, out.subindex, self._valve_raw(self.safe_command()))
             self._hb_state = None
+            self._started = True  # from here an end must take the node out of OPERATIONAL again
             self.node.nmt.state = "OPERATIONAL"
             self._await_operational(where)
         except SdoError as e:
@@ -217,14 +224,18 @@ class CANopenBackend(CANBackend):
             return
         except nmt_error:
             pass
-        self.node.nmt.send_command(0x82)
-        try:
-            self.node.nmt.wait_for_bootup(self.co.boot_timeout_s)
-        except nmt_error:
+        nmt = self.node.nmt
+        end = time.monotonic() + self.co.boot_timeout_s
+        with nmt.state_update:  # held while the reset goes out: a boot-up that answers at once is not missed
+            self._booted = False
+            nmt.send_command(0x82)
+            while not self._booted and time.monotonic() < end:
+                nmt.state_update.wait(max(0.0, end - time.monotonic()))
+        if not self._booted:
             raise BackendUnavailableError(
                 f"{where}: no heartbeat and no boot-up after an NMT reset within {self.co.boot_timeout_s:g} s: is the "
                 f"DAQ powered, on this channel, at this node id? (without hardware: --emulator)"
-            ) from None
+            )
 
     def _read_identity(self, where: str) -> None:
         sdo = self.node.sdo
@@ -336,7 +347,7 @@ class CANopenBackend(CANBackend):
         out = self.co.channels.output
         sub = out.source.subindex
         if out.source.index == co_emulator.AO_INDEX and 0x6444 in self.co.od and 0x6443 in self.co.od:
-            self._write_optional(0x6444, sub, out.to_raw(self.safe_command()))
+            self._write_optional(0x6444, sub, self._valve_raw(self.safe_command()))
             self._write_optional(0x6443, sub, 1)
 
     def _await_operational(self, where: str) -> None:
@@ -355,7 +366,7 @@ class CANopenBackend(CANBackend):
     def _close(self) -> None:
         self._stop_notifier()  # an open that failed part way through the node's set-up
         try:
-            if self.bus is not None and self._setup_done:
+            if self.bus is not None and self._started:
                 code = ON_END[self.co.on_end]
                 if code is not None:
                     try:
@@ -370,6 +381,8 @@ class CANopenBackend(CANBackend):
     # node events ------------------------------------------------------------------------------------------------
     def _on_heartbeat(self, state: int) -> None:
         self.counts["heartbeats"] += 1
+        if state == 0x00:
+            self._booted = True
         self._hb_tick = self._tick
         self._hb_state = state
 
@@ -414,13 +427,21 @@ class CANopenBackend(CANBackend):
             if self._foreign_nmt is None:
                 self._foreign_nmt = (msg.data[0], self._tick)
             return False
-        if cob in self.network.subscribers:
-            if cob == 0x580 + self.co.node_id:
+        n = self.co.node_id
+        if cob in self.network.subscribers and self._well_formed(cob, len(msg.data)):
+            if cob == 0x580 + n:
                 self.counts["sdo_frames"] += 1
             self.network.notify(cob, bytes(msg.data), msg.timestamp)
             return False
         self.counts["foreign_frames"] += 1
         return False
+
+    def _well_formed(self, cob: int, dlc: int) -> bool:
+        """A node frame of the length CiA 301 gives it (an EMCY 8 bytes, a heartbeat 1, an SDO answer 8): another is
+        counted as foreign, never handed to the parser that would raise on it."""
+        n = self.co.node_id
+        need = {0x80 + n: 8, 0x700 + n: 1, 0x580 + n: 8}.get(cob)
+        return need is None or dlc == need
 
     def _check_node(self, tick: int) -> None:
         """The node's events so far: an EMCY, a foreign NMT command, a heartbeat that is not OPERATIONAL or too
@@ -490,9 +511,14 @@ class CANopenBackend(CANBackend):
 
     def _write(self, u_v: float) -> None:
         cob, codec, values, pos = self._rpdo
-        values[pos] = self.co.channels.output.to_raw(u_v)
+        values[pos] = self._valve_raw(u_v)
         self._send(can.Message(arbitration_id=cob, data=codec.pack(*values), is_extended_id=False), IO_CMD_TX)
         self._commanded = True
+
+    def _valve_raw(self, u_v: float) -> float:
+        """The valve's object value for ``u_v``: a REAL32 object takes it unrounded, an integer one rounded."""
+        out = self.co.channels.output
+        return out.to_value(u_v) if out.source.data_type == 0x08 else out.to_raw(u_v)
 
     def hold_disabled(self) -> None:
         """The valve's safe command by RPDO, allowed while open and not armed (``rig daq ping``, ``rig daq zero``)."""

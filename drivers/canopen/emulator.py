@@ -124,7 +124,7 @@ class _Clock(AbstractScheduler):
     def __init__(self) -> None:
         self.now_s = 0.0
         self._heap: list[tuple[float, int, Any, tuple, dict]] = []
-        self._seq = itertools.count()
+        self._seq = itertools.count(1)  # durand tests a handle for truth: 0 would never be cancelled
         self._cancelled: set[int] = set()
         self._lock = threading.Lock()
 

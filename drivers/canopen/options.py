@@ -63,6 +63,16 @@ class Source:
     def __str__(self) -> str:
         return f"0x{self.index:04X}:{self.subindex}"
 
+    @property
+    def raw_span(self) -> tuple[float, float]:
+        """The values its data type holds."""
+        return _SPANS.get(self.data_type, (-3.4e38, 3.4e38))
+
+
+#: the range of each integer data type (REAL32: about ±3.4e38)
+_SPANS = {0x02: (-128, 127), 0x03: (-32768, 32767), 0x04: (-(2**31), 2**31 - 1), 0x05: (0, 255), 0x06: (0, 65535),
+          0x07: (0, 2**32 - 1)}  # fmt: skip
+
 
 @dataclass(frozen=True)
 class CANopenConfig:
@@ -141,6 +151,10 @@ def _source(od: Any, eds: Path, value: Any, where: str, kind: str) -> Source:
         var = obj if not hasattr(obj, "subindices") else obj[sub]
     except (KeyError, IndexError):
         raise InputError(f"{where}: 0x{index:04X}:{sub} is not an object of {eds.name}") from None
+    if not hasattr(obj, "subindices") and sub != 0:
+        raise InputError(f"{where}: 0x{index:04X} of {eds.name} is a variable: its sub-index is 0, got {sub}")
+    if hasattr(obj, "subindices") and sub == 0:
+        raise InputError(f"{where}: 0x{index:04X}:0 of {eds.name} is its number of entries, not a channel")
     if getattr(var, "data_type", None) not in _NUMERIC_TYPES:
         raise InputError(f"{where}: 0x{index:04X}:{sub} ({var.name}) is not an integer or REAL32 in {eds.name}")
     if kind == "input" and not var.readable:
@@ -166,7 +180,7 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     eds = eds_path(options.get("eds"))
     od = load_eds(str(eds), node_id, eds.stat().st_mtime_ns)
     pdo = options.get("pdo", "configure")
-    if pdo not in PDO_MODES:
+    if not isinstance(pdo, str) or pdo not in PDO_MODES:
         raise InputError(
             f"backend.pdo: expected configure (the rig maps TPDO1/RPDO1 by SDO) or device (the node's own mapping), "
             f"got {_shown(pdo)}"
@@ -185,7 +199,7 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     if not isinstance(sdo, (int, float)) or isinstance(sdo, bool) or not 0.001 <= sdo <= 60:
         raise InputError(f"backend.sdo_timeout_s: expected seconds in [0.001, 60] (an SDO answer's wait), got {sdo!r}")
     on_end = options.get("on_end", "pre-operational")
-    if on_end not in ON_END:
+    if not isinstance(on_end, str) or on_end not in ON_END:
         raise InputError(f"backend.on_end: expected one of {', '.join(ON_END)}, got {_shown(on_end)}")
     rpdo_tt = options.get("rpdo_transmission", 255)
     if rpdo_tt not in (1, 254, 255) or isinstance(rpdo_tt, bool):

@@ -59,6 +59,24 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def _device_from_station(a: argparse.Namespace, options: dict) -> None:
+    """A station's backend: the emulator is the DAQ side of any; a canopen or dbc (demo_io.dbc) station says which
+    device it is, its node id and trigger, unless the command line does (``options`` loses the backend's name)."""
+    backend = options.pop("name", None)
+    if backend == "canopen" and not a.demo_io:
+        a.canopen = True
+    elif backend == "dbc" and Path(str(options.get("dbc", ""))).name == "demo_io.dbc" and not a.canopen:
+        a.demo_io = True
+    if a.node_id is None:
+        a.node_id = options.get("node_id", 5) if backend == "canopen" else 5
+        if not isinstance(a.node_id, int) or isinstance(a.node_id, bool):
+            raise InputError(f"backend.node_id: expected a CANopen node id (1..127), got {a.node_id!r}")
+    if a.trigger is None:
+        a.trigger = options.get("trigger", "sync") if backend == "dbc" else "sync"
+        if a.trigger not in ("sync", "free"):
+            raise InputError(f"backend.trigger: expected sync or free, got {a.trigger!r}")
+
+
 def cmd_daq_emulator(a: argparse.Namespace) -> int:
     if a.preset not in preset_names():
         raise InputError(f"--preset: unknown plant preset {a.preset!r}; valid presets: {', '.join(preset_names())}")
@@ -67,17 +85,7 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     if a.seed < 0:
         raise InputError(f"--seed: must be >= 0, got {a.seed}")
     options = can_options(a)
-    # a station's backend: the emulator is the DAQ side of any; a canopen or dbc (demo_io.dbc) station says which
-    # device it is and the node id, unless the command line does
-    backend = options.pop("name", None)
-    if backend == "canopen" and not a.demo_io:
-        a.canopen = True
-    elif backend == "dbc" and Path(str(options.get("dbc", ""))).name == "demo_io.dbc" and not a.canopen:
-        a.demo_io = True
-    if a.node_id is None:
-        a.node_id = options.get("node_id", 5) if backend == "canopen" else 5
-    if a.trigger is None:
-        a.trigger = options.get("trigger", "sync") if backend == "dbc" else "sync"
+    _device_from_station(a, options)
     cfg = validate_options({k: v for k, v in options.items() if k in BUS_KEYS or k == "config"}, 0.001)
     try:
         params = PlantParams(**{**preset_overrides(a.preset), "payload_kg": a.payload_kg, "x0_m": a.x0_m})

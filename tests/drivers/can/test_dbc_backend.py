@@ -142,7 +142,9 @@ def test_the_emulator_is_refused_for_a_device_the_rig_does_not_know(tmp_path):
 
 
 def test_checksum_rules():
-    data = bytearray(b"\x01\x02\x04\x08\x10\x20\x40\x00")
-    assert checksum_of("xor8", 0x3A1, data, 7) == 0x7F and checksum_of("sum8", 0x3A1, data, 7) == 0x7F
-    assert checksum_of("rig", 0x100, data, 7) == 0xFF ^ ((0x7F + 0x00 + 0x01) & 0xFF)
+    data = bytearray(b"\xff\x01\x03\x80\x80\x10\x00\x00")  # carries: the sum and the XOR differ
+    assert checksum_of("xor8", 0x3A1, data, 7) == 0xFF ^ 0x01 ^ 0x03 ^ 0x80 ^ 0x80 ^ 0x10 == 0xED
+    assert checksum_of("sum8", 0x3A1, data, 7) == (0xFF + 0x01 + 0x03 + 0x80 + 0x80 + 0x10) & 0xFF == 0x13
+    assert checksum_of("rig", 0x123, data, 7) == 0xFF ^ ((0x13 + 0x23 + 0x01) & 0xFF)
+    assert checksum_of("xor8", 0x3A1, data, 0) == 0x01 ^ 0x03 ^ 0x80 ^ 0x80 ^ 0x10  # the checksum's byte left out
     assert DbcBackend.real_plant({"interface": "socketcan", "channel": "can0", "dbc": "demo_io.dbc"})
