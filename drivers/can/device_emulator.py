@@ -172,9 +172,12 @@ class DemoIoEmulator(ThreadedEmulator):
         last_rx = last_status = time.monotonic()
         commanded = False
         try:
-            while not self._stop.is_set():
+            while True:
+                stopping = self._stop.is_set()  # then what was sent before the stop is handled, and no more
                 asked = time.monotonic()
-                msg = self.bus.recv(timeout=0.02)
+                msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
+                if msg is None and stopping:
+                    break
                 now = time.monotonic()
                 if msg is None:
                     self._idle_since = asked

@@ -299,6 +299,9 @@ class CANopenEmulator(ThreadedEmulator):
         node.eds.file_info.Description = "rig's CANopen DAQ emulator: a CiA 401 analog I/O module"
         node.eds.file_info.CreatedBy = "rig.drivers.canopen.emulator (durand)"
         od.write(0x1017, 0, HEARTBEAT_MS)
+        # the valve is driven from power-up by what the output object holds (0: 0 V, wide open), as on a module
+        self.u_v = output_volts(int(od.read(AO_INDEX, 1)))
+        self.sim.write(self.u_v)
         return node
 
     def _on_output(self, sub: int, raw: int) -> None:
@@ -417,9 +420,12 @@ class CANopenEmulator(ThreadedEmulator):
         self._built.set()
         last_sync = last_tick = time.monotonic()
         try:
-            while not self._stop.is_set():
+            while True:
+                stopping = self._stop.is_set()  # then what was sent before the stop is handled, and no more
                 asked = time.monotonic()
-                msg = self.bus.recv(timeout=0.02)
+                msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
+                if msg is None and stopping:
+                    break
                 now = time.monotonic()
                 if msg is None:
                     self._idle_since = asked  # the bus was empty from then on

@@ -204,3 +204,28 @@ def test_emcy_words_name_the_class_and_register_bits():
     assert emcy_words(0x8130, 0x11) == ("life guard or heartbeat error", "generic, communication")
     assert emcy_words(0x2310, 0x03) == ("current, device output side", "generic, current")
     assert emcy_words(0x0A00, 0) == ("no class known", "none")
+
+
+def test_the_valve_is_safe_before_the_node_starts_and_after_an_open_that_failed(tmp_path):
+    import numpy as np
+
+    from rig.drivers.base import RunSetup
+    from rig.plant.params import PlantParams
+
+    def setup(**extra):
+        opts = {**CANopenBackend.conformance_options(tmp_path), **extra}
+        return RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=10, seed=1, x0_m=0.0, dist_x_m=np.zeros(10),
+                        options=opts)  # fmt: skip
+
+    b = CANopenBackend.create(setup())
+    b.open()
+    try:  # opened, not armed, no command sent yet: the module holds the safe 5.0 V the rig wrote before its start
+        assert b.observed_command_v() == pytest.approx(5.0, abs=1e-3) and b.counts["frames_tx"] > 0
+    finally:
+        b.close()
+    # the node started but never said OPERATIONAL in time: the open fails and the node is sent pre-operational
+    b = CANopenBackend.create(setup(heartbeat_ms=10, heartbeat_timeout_ms=11))
+    b._await_operational = lambda where: (_ for _ in ()).throw(RuntimeError("no OPERATIONAL"))
+    with pytest.raises(RuntimeError):
+        b.open()
+    assert b.end_state == "pre-operational" and b.emulator.nmt_state() == "PRE_OPERATIONAL"

@@ -49,6 +49,7 @@ def module():
 def test_it_boots_beats_answers_sdo_and_sends_its_cia401_default_pdos_on_sync(module):
     e, bus = module
     assert _recv(bus, 0x700 + N).data[0] in (0x00, 0x7F)  # boot-up or a pre-operational heartbeat
+    assert e.applied_command_v() == 0.0  # a module drives what its output object holds from power-up: 0 V
     assert _sdo_upload(bus, 0x1000, 0) == em.DEVICE_TYPE and _sdo_upload(bus, 0x1000, 0) & 0xFFFF == 401
     assert _sdo_upload(bus, 0x1018, 2) == em.PRODUCT_CODE and _sdo_upload(bus, 0x1018, 4) == em.DEFAULT_SERIAL
     assert _sdo_upload(bus, 0x1017, 0) == em.HEARTBEAT_MS
