@@ -84,6 +84,7 @@ class DbcBackend(CANBackend):
         self._cmd_values = {s.name: 0.0 for s in m.command.message.signals} | dict(m.command.fixed)
         self._valve_signal = m.channels.output.source.signal.name
         self.last_status: dict[str, Any] = {}
+        self.counts["repeated_frames"] = 0
 
     @property
     def sample_what(self) -> str:
@@ -178,6 +179,9 @@ class DbcBackend(CANBackend):
         if check.counter is not None:
             c = int(values[check.counter])
             last = self._last_counter.get(cid)
+            if check.counter_kind == "alive" and c == last:  # the frame taken before, again: not a new sample
+                self.counts["repeated_frames"] += 1
+                return False
             if check.counter_kind == "alive" and last is not None and c != (last + 1) % check.counter_modulo:
                 self.counts["counter_jumps"] += 1
             self._last_counter[cid] = c

@@ -91,6 +91,7 @@ class DemoIoEmulator(ThreadedEmulator):
         self.timed_out = False
         self.rx_errors = 0
         self.frames_sent = 0
+        self._last_frame: can.Message | None = None
         self._init_thread()
 
     def _active(self, kind: str, tick: int) -> bool:
@@ -111,10 +112,13 @@ class DemoIoEmulator(ThreadedEmulator):
         self.bus.send(msg)
 
     def _repeat(self) -> None:
-        """A free-running box before anything commands it: the starting sample, sent again (in lockstep the plant's
-        time moves with the commands only, so each run starts from the same sample however long set-up takes)."""
-        self.tick = max(self.tick - 1, -1)
-        self._sample()
+        """A free-running box before anything commands it: its starting sample, the same frame again (alive counter
+        and all: a rig that took it once sees a repeat, not a new sample), so that in lockstep, where the plant's
+        time moves with the commands only, each run starts from the same sample however long set-up takes."""
+        if self._last_frame is None:
+            self._sample()
+        else:
+            self._send(self._last_frame)
 
     def _sample(self) -> None:
         """The plant one period on (the first sample: where it starts), its inputs sampled and sent."""
@@ -137,7 +141,8 @@ class DemoIoEmulator(ThreadedEmulator):
             self._send(can.Message(arbitration_id=self.status.frame_id, data=self.status.encode({"state": state}),
                                    is_extended_id=False))  # fmt: skip
         if not self._active("drop", tick):
-            self._send(can.Message(arbitration_id=self.ain.frame_id, data=data, is_extended_id=False))
+            self._last_frame = can.Message(arbitration_id=self.ain.frame_id, data=data, is_extended_id=False)
+            self._send(self._last_frame)
 
     def _on_output(self, msg: can.Message) -> None:
         data = bytes(msg.data)

@@ -104,6 +104,8 @@ class CANopenBackend(CANBackend):
         self._hb_tick = -1
         self._hb_state: int | None = None
         self._setup_done = False
+        self.watching = False  # the node watches the rig's heartbeat (0x1016)
+        self._master_every = max(1, round(self.co.heartbeat_ms / 1e3 / period_s))
         self._started = False
         self._booted = False
         self._emcy: Any = None
@@ -206,6 +208,7 @@ class CANopenBackend(CANBackend):
             # output object holds (0: 0 V, the valve wide open), from its start until the first command
             out = co.channels.output.source
             self._write_optional(out.index, out.subindex, self._valve_raw(self.safe_command()))
+            self._watch_master()
             self._hb_state = None
             self._started = True  # from here an end must take the node out of OPERATIONAL again
             self.node.nmt.state = "OPERATIONAL"
@@ -341,6 +344,27 @@ class CANopenBackend(CANBackend):
             return var.od.decode_raw(self.node.sdo.upload(var.index, var.subindex))
         except Exception:  # noqa: BLE001 - unreadable output objects are sent as 0
             return 0
+
+    def _watch_master(self) -> None:
+        """The node told to watch the rig's heartbeat (0x1016: the rig's node id and ``heartbeat_timeout_ms``;
+        0x1029: pre-operational on a communication error, where the EDS has them): once the run's heartbeats begin,
+        if the rig dies, is killed or loses the bus, the module leaves OPERATIONAL by itself and its valve output
+        takes its error value (the safe command)."""
+        co = self.co
+        if not co.watch_master or 0x1016 not in co.od:
+            self.watching = False
+            return
+        self._write_optional(0x1016, 1, (co.master_node_id << 16) | min(0xFFFF, round(co.heartbeat_timeout_ms)))
+        if 0x1029 in co.od:
+            self._write_optional(0x1029, 1, 0)
+        # the first heartbeat goes out with the first command (tick 0): the node's watch starts with the run, not
+        # with the set-up, however long the run takes to start after it
+        self.watching = True
+
+    def _master_heartbeat(self) -> None:
+        """The rig's heartbeat (0x700 + master_node_id, OPERATIONAL)."""
+        cob = 0x700 + self.co.master_node_id
+        self._send(can.Message(arbitration_id=cob, data=b"\x05", is_extended_id=False))
 
     def _set_error_value(self) -> None:
         """The module's own safe state: its valve output's error value the safe command, error mode on."""
@@ -514,6 +538,8 @@ class CANopenBackend(CANBackend):
         values[pos] = self._valve_raw(u_v)
         self._send(can.Message(arbitration_id=cob, data=codec.pack(*values), is_extended_id=False), IO_CMD_TX)
         self._commanded = True
+        if self.watching and self._tick % self._master_every == 0:  # after the command: its timing comes first
+            self._master_heartbeat()
 
     def _valve_raw(self, u_v: float) -> float:
         """The valve's object value for ``u_v``: a REAL32 object takes it unrounded, an integer one rounded."""
@@ -548,6 +574,9 @@ class CANopenBackend(CANBackend):
                     "last_heartbeat_state": NMT_STATES.get(self._hb_state) if self._hb_state is not None else None,
                     "emcy": self.emcy_log[:20],
                     "on_end": co.on_end,
+                    "watches_master": {"node_id": co.master_node_id, "timeout_ms": co.heartbeat_timeout_ms}
+                    if self.watching
+                    else None,
                     "end_state": self.end_state,
                 },
                 "channels": co.channels.describe(),

@@ -253,7 +253,10 @@ class CANopenEmulator(ThreadedEmulator):
         self._delayed: collections.deque = collections.deque()
         self._init_thread()
         self._built = threading.Event()
-        self.counts = {"syncs": 0, "tpdos_sent": 0, "rpdos_applied": 0, "heartbeats_sent": 0, "emcys_sent": 0}
+        self.counts = {"syncs": 0, "tpdos_sent": 0, "rpdos_applied": 0, "heartbeats_sent": 0, "emcys_sent": 0,
+                       "master_heartbeats": 0, "master_heartbeat_losses": 0}  # fmt: skip
+        self._consumer: tuple[int, float] | None = None  # (the master's node id, its heartbeat's limit in s)
+        self._master_seen_s: float | None = None
 
     # the object dictionary ----------------------------------------------------------------------------------------
     def _build_node(self) -> durand.Node:
@@ -266,6 +269,11 @@ class CANopenEmulator(ThreadedEmulator):
             od.write(0x1018, sub, value)
         od[0x1008] = Variable(DT.VISIBLE_STRING, "ro", b"rig CiA 401 DAQ emulator", name="Manufacturer Device Name")
         od[0x1006] = Variable(DT.UNSIGNED32, "rw", 0, name="Communication Cycle Period")
+        od[0x1016] = Array(Variable(DT.UNSIGNED32, "rw", 0, name="Consumer Heartbeat Time"), length=1,
+                           name="Consumer Heartbeat Time")  # fmt: skip
+        od[0x1029] = Array(Variable(DT.UNSIGNED8, "rw", 0, name="Communication Error"), length=1,
+                           name="Error Behavior")  # fmt: skip
+        od.update_callbacks[(0x1016, 1)].add(self._on_consumer)
         od[AI_INDEX] = Array(
             Variable(DT.INTEGER16, "ro", 0, name="Analog Input 16-bit"), length=N_AI, name="Read Analog Input 16-bit"
         )
@@ -303,6 +311,37 @@ class CANopenEmulator(ThreadedEmulator):
         self.u_v = output_volts(int(od.read(AO_INDEX, 1)))
         self.sim.write(self.u_v)
         return node
+
+    def _on_consumer(self, value: int) -> None:
+        """0x1016 sub 1 written: monitor node ``value >> 16``'s heartbeat, ``value & 0xFFFF`` ms at most between
+        two (0: not at all). Monitoring starts with the first heartbeat heard (CiA 301)."""
+        old = self._consumer
+        if old is not None:
+            self.network.remove_subscription(0x700 + old[0])
+        producer, ms = (int(value) >> 16) & 0x7F, int(value) & 0xFFFF
+        self._consumer = (producer, ms / 1e3) if producer and ms else None
+        self._master_seen_s = None
+        if self._consumer is not None:
+            self.network.add_subscription(0x700 + producer, self._on_master_heartbeat)
+
+    def _on_master_heartbeat(self, _cob_id: int, data: bytes) -> None:
+        self._master_seen_s = self.clock.now_s
+        self.counts["master_heartbeats"] += 1
+
+    def _check_consumer(self) -> None:
+        """The master's heartbeat older than the consumer time: EMCY 0x8130 (heartbeat error) and the error
+        behaviour of 0x1029 sub 1 (0: pre-operational, 1: no change, 2: stopped) — its outputs then take their error
+        values. Monitoring starts again with the next heartbeat."""
+        if self._consumer is None or self._master_seen_s is None or self.node is None:
+            return
+        if self.clock.now_s - self._master_seen_s <= self._consumer[1]:
+            return
+        self._master_seen_s = None
+        self.counts["master_heartbeat_losses"] += 1
+        self.node.emcy.set(0x8130, 0x11)
+        behaviour = int(self.node.object_dictionary.read(0x1029, 1))
+        if behaviour != 1 and self.node.nmt.state == StateEnum.OPERATIONAL:
+            self.node.nmt.set_state(StateEnum.STOPPED if behaviour == 2 else StateEnum.PRE_OPERATIONAL)
 
     def _on_output(self, sub: int, raw: int) -> None:
         self.outputs_raw[sub - 1] = int(raw)
@@ -363,6 +402,8 @@ class CANopenEmulator(ThreadedEmulator):
     def _on_sync(self, msg: can.Message) -> None:
         """A SYNC: the plant runs one period to this tick; the inputs are sampled; the module's clock advances (a
         heartbeat due goes out before the TPDOs, in the same order every run); durand sends the TPDOs."""
+        if not self._sync_seen:  # the heartbeat's phase from the first SYNC on: the same ticks every run
+            self.node.object_dictionary.write(0x1017, 0, int(self.node.object_dictionary.read(0x1017, 0)))
         self._sync_seen = True
         self.counts["syncs"] += 1
         self.tick += 1
@@ -379,6 +420,7 @@ class CANopenEmulator(ThreadedEmulator):
         for sub, value in enumerate(raw, start=1):
             od.write(AI_INDEX, sub, value)
         self.clock.advance(self.period_s)
+        self._check_consumer()
         if self._active("emcy", tick):
             self.node.emcy.set(EMCY_CODE, EMCY_REGISTER, b"rig")
         if self._active("nmtstop", tick):
@@ -432,10 +474,13 @@ class CANopenEmulator(ThreadedEmulator):
                     self._idle.set()
                 elif msg.arbitration_id == self.node.sync.cob_id:
                     last_sync = now
-                # no SYNC for 50 ms: the module's clock follows the wall clock (heartbeats while the rig sets up),
-                # by at most 0.1 s a step: after a stall of this process its heartbeats go on, not in a burst
-                if now - last_sync > 0.05:
+                # no SYNC for a while: the module's clock follows the wall clock (heartbeats while the rig sets up;
+                # the master's heartbeat missed when the rig has gone), by at most 0.1 s a step (after a stall of
+                # this process its heartbeats go on, not in a burst). In lockstep SYNCs may pause for as long as
+                # the machine stalls the rig, and the module's time must not run on meanwhile: 5 s there
+                if now - last_sync > (0.05 if self.realtime or not self._sync_seen else 5.0):
                     self.clock.advance(min(0.1, now - last_tick))
+                    self._check_consumer()
                 last_tick = now
                 if msg is not None:
                     self.handle(msg)

@@ -25,6 +25,8 @@ CANOPEN_KEYS = (
     "heartbeat_timeout_ms",
     "boot_timeout_s",
     "sdo_timeout_s",
+    "master_node_id",
+    "watch_master",
     "channels",
     "identity",
     "on_end",
@@ -86,6 +88,8 @@ class CANopenConfig:
     heartbeat_timeout_ms: float
     boot_timeout_s: float
     sdo_timeout_s: float
+    master_node_id: int
+    watch_master: bool
     channels: Channels
     identity: dict[str, int]
     on_end: str
@@ -198,6 +202,12 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     sdo = options.get("sdo_timeout_s", 0.3)
     if not isinstance(sdo, (int, float)) or isinstance(sdo, bool) or not 0.001 <= sdo <= 60:
         raise InputError(f"backend.sdo_timeout_s: expected seconds in [0.001, 60] (an SDO answer's wait), got {sdo!r}")
+    master = _int_option(options, "master_node_id", 127, 1, 127, "the node id of the rig's own heartbeat")
+    if master == node_id:
+        raise InputError(f"backend.master_node_id: {master} is the DAQ's node id; the rig's heartbeat needs another")
+    watch = options.get("watch_master", True)
+    if not isinstance(watch, bool):
+        raise InputError(f"backend.watch_master: expected true or false, got {_shown(watch)}")
     on_end = options.get("on_end", "pre-operational")
     if not isinstance(on_end, str) or on_end not in ON_END:
         raise InputError(f"backend.on_end: expected one of {', '.join(ON_END)}, got {_shown(on_end)}")
@@ -233,16 +243,7 @@ def canopen_config(options: dict[str, Any]) -> CANopenConfig:
     if options.get("pdo", "configure") == "configure" and sum(s.bits for s in srcs) > 64:
         raise InputError(f"backend.channels: the inputs take {sum(s.bits for s in srcs)} bits; one TPDO holds 64")
     return CANopenConfig(
-        node_id,
-        eds,
-        od,
-        pdo,
-        hb,
-        float(hb_timeout),
-        float(boot),
-        float(sdo),
-        channels,
-        dict(identity),
-        on_end,
-        int(rpdo_tt),
-    )
+        node_id=node_id, eds=eds, od=od, pdo=pdo, heartbeat_ms=hb, heartbeat_timeout_ms=float(hb_timeout),
+        boot_timeout_s=float(boot), sdo_timeout_s=float(sdo), master_node_id=master, watch_master=watch,
+        channels=channels, identity=dict(identity), on_end=on_end, rpdo_transmission=int(rpdo_tt),
+    )  # fmt: skip

@@ -229,3 +229,36 @@ def test_the_valve_is_safe_before_the_node_starts_and_after_an_open_that_failed(
     with pytest.raises(RuntimeError):
         b.open()
     assert b.end_state == "pre-operational" and b.emulator.nmt_state() == "PRE_OPERATIONAL"
+
+
+@pytest.mark.system  # waits on the emulator's clock following the wall clock once SYNCs stop
+def test_a_rig_that_dies_mid_run_leaves_the_valve_safe_by_the_nodes_own_watch(tmp_path):
+    import threading
+    import time
+
+    import numpy as np
+
+    from rig.drivers.base import RunSetup
+    from rig.plant.params import PlantParams
+
+    opts = CANopenBackend.conformance_options(tmp_path)
+    setup = RunSetup(plant=PlantParams(), period_s=1e-3, n_ticks=50, seed=1, x0_m=0.0, dist_x_m=np.zeros(50),
+                     options=opts)  # fmt: skip
+    CANopenBackend.warm_up()  # the emulator's plant kernels loaded before its first SYNC is timed
+    b = CANopenBackend.create(setup)
+    b.open()
+    b.arm()
+    for tick in range(20):
+        b.read(tick)
+        b.write(7.0)
+    em = b.emulator
+    assert em.applied_command_v() == pytest.approx(7.0, abs=1e-3) and em.nmt_state() == "OPERATIONAL"
+    assert em.counts["master_heartbeats"] >= 1 and b.describe()["canopen"]["watches_master"]["node_id"] == 127
+    # the rig "dies": no more SYNC, command or heartbeat; the node notices by itself within its consumer time
+    end = time.monotonic() + 60
+    while em.nmt_state() == "OPERATIONAL" and time.monotonic() < end:
+        threading.Event().wait(0.1)
+    assert em.nmt_state() == "PRE_OPERATIONAL" and em.counts["master_heartbeat_losses"] == 1
+    assert em.applied_command_v() == pytest.approx(5.0, abs=1e-3)  # 0x6444: the safe command the rig set
+    b.state = "open"  # nothing more may go out of the dead rig's backend: just release it
+    b.close()
