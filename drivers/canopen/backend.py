@@ -163,6 +163,12 @@ class CANopenBackend(CANBackend):
         super().warm_up()
 
     # logging (two threads while the node is set up) ----------------------------------------------------------------
+    def _stamp(self, msg: can.Message) -> can.Message:
+        if self._notifier is None:
+            return super()._stamp(msg)
+        with self._log_lock:  # the notifier's thread stamps what it receives: one order for both
+            return super()._stamp(msg)
+
     def _log_msg(self, msg: can.Message) -> None:
         if self._log is not None:
             if self._notifier is None:
@@ -312,11 +318,22 @@ class CANopenBackend(CANBackend):
                 continue
             fmt, slots = "<", []
             for pos, var in enumerate(pdo.map):
-                fmt += _STRUCT.get(var.od.data_type, f"{var.length // 8}x")
+                if var.length % 8:
+                    raise BackendUnavailableError(
+                        f"{where}: TPDO{num} maps 0x{var.index:04X}:{var.subindex} of {var.length} bits; the rig "
+                        "decodes whole bytes only (map it otherwise, or pdo: configure)"
+                    )
+                # one value per entry, a type the rig does not read as bytes: the positions stay the entries'
+                fmt += _STRUCT.get(var.od.data_type, f"{var.length // 8}s")
                 key = (var.index, var.subindex)
                 if key in want:
                     slots.append((want[key], pos))
                     found.add(key)
+            if slots and pdo.trans_type != 1:
+                raise BackendUnavailableError(
+                    f"{where}: TPDO{num} carries inputs but is transmission type {pdo.trans_type}; the rig needs 1 "
+                    "(sent on every SYNC): set it on the node, or pdo: configure"
+                )
             self.mapping["tpdo"][num] = {"cob_id": pdo.cob_id, "trans_type": pdo.trans_type,
                                          "objects": [f"0x{v.index:04X}:{v.subindex}" for v in pdo.map]}  # fmt: skip
             if slots:
@@ -332,6 +349,12 @@ class CANopenBackend(CANBackend):
                                          "objects": [f"0x{v.index:04X}:{v.subindex}" for v in pdo.map]}  # fmt: skip
             keys = [(v.index, v.subindex) for v in pdo.map]
             if (out.index, out.subindex) in keys and self._rpdo is None:
+                odd = [f"0x{v.index:04X}:{v.subindex}" for v in pdo.map if v.od.data_type not in _STRUCT]
+                if odd:
+                    raise BackendUnavailableError(
+                        f"{where}: RPDO{num} with the valve also maps {', '.join(odd)}, of a type the rig cannot "
+                        "send (map the valve alone, or pdo: configure)"
+                    )
                 fmt = "<" + "".join(_STRUCT[v.od.data_type] for v in pdo.map)
                 values = [self._current(v) for v in pdo.map]
                 self._rpdo = (pdo.cob_id, struct.Struct(fmt), values, keys.index((out.index, out.subindex)))

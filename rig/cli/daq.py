@@ -55,10 +55,11 @@ def register(sub) -> None:
     sc = dsub.add_parser(
         "scan",
         help="the CANopen nodes on the bus: NMT state from their heartbeats, identity and device type by SDO",
-        description="Listen --listen-s for boot-up and heartbeat frames, read 0x1018 of every node id 1..127 by "
-        "SDO (unless --no-probe), then read each found node's device type (0x1000), identity (0x1018) and name "
-        "(0x1008). Nothing is started, stopped or configured. A station with emulator: true puts the CANopen "
-        "emulator on the bus first. Exit 0 when a node answered, 3 when none did.",
+        description="Listen --listen-s for boot-up and heartbeat frames, read 0x1000 (the device type) of every "
+        "node id 1..127 by SDO (unless --no-probe; paced to the interface's transmit queue), then read each found "
+        "node's device type (0x1000), identity (0x1018) and name (0x1008). Nothing is started, stopped or "
+        "configured. A station with emulator: true puts the CANopen emulator on the bus first. Exit 0 when a node "
+        "answered, 3 when none did.",
     )
     add_can_args(sc, emulator=True)
     sc.add_argument("--listen-s", type=float, default=1.0, metavar="S", help="listen this long (default 1 s)")

@@ -8,6 +8,7 @@ find a module on the bench.
 from __future__ import annotations
 
 import contextlib
+import threading
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -29,9 +30,9 @@ def _emulated(bench: Bench) -> Iterator[dict[str, Any]]:
     cls = backend_class(bench.name)
     backend = cls.create(_setup(bench.options, bench.plant, 10))
     emulator = backend.emulator_factory(backend.cfg) if backend.emulator_factory is not None else None
-    if emulator is not None:
-        emulator.start()
     try:
+        if emulator is not None:
+            emulator.start()
         yield backend.cfg
     finally:
         if emulator is not None:
@@ -39,12 +40,9 @@ def _emulated(bench: Bench) -> Iterator[dict[str, Any]]:
 
 
 def scan(bench: Bench, listen_s: float = 1.0, probe: bool = True, sdo_timeout_s: float = 0.05) -> dict[str, Any]:
-    """Listen ``listen_s`` for boot-up and heartbeat frames; with ``probe``, read 0x1018 sub 1 by SDO of every
-    node id 1..127; then read each found node's device type, identity and name by SDO. Raises InputError for a
-    bench that is not CANopen's."""
-    import canopen
-    from canopen.objectdictionary import ObjectDictionary
-
+    """Listen ``listen_s`` for boot-up and heartbeat frames; with ``probe``, read 0x1000 (the device type) by SDO of
+    every node id 1..127; then read each found node's device type, identity and name by SDO. Raises InputError for
+    a bench that is not CANopen's."""
     if bench.name != "canopen":
         raise InputError(f"rig daq scan: finds CANopen nodes; the station's backend is {bench.name}")
     if not 0.0 < listen_s <= 60.0:
@@ -52,35 +50,60 @@ def scan(bench: Bench, listen_s: float = 1.0, probe: bool = True, sdo_timeout_s:
     heard: dict[int, dict[str, Any]] = {}
     with _emulated(bench) as cfg:
         bus = open_bus(cfg)
-        network = canopen.Network(bus)
-
-        def on_heartbeat(can_id: int, data: bytearray, timestamp: float) -> None:
-            node = can_id - 0x700
-            if 1 <= node <= 127 and data:
-                entry = heard.setdefault(node, {"heartbeats": 0})
-                entry["heartbeats"] += 1
-                entry["nmt_state"] = NMT_STATE_NAMES.get(data[0] & 0x7F, f"0x{data[0]:02X}")
-
-        for node in range(1, 128):
-            network.subscribe(0x700 + node, on_heartbeat)
-        notifier = can.Notifier(bus, network.listeners, timeout=0.02)
         try:
-            if probe:
-                network.scanner.search()
-            time.sleep(listen_s)  # heartbeats at their period: listening is waiting
-            found = sorted(set(heard) | set(network.scanner.nodes))
-            nodes = []
-            for node_id in found:
-                remote = canopen.RemoteNode(node_id, ObjectDictionary())
-                remote.sdo.RESPONSE_TIMEOUT = sdo_timeout_s * 10
-                network.add_node(remote)
-                nodes.append({"node_id": node_id, **heard.get(node_id, {"heartbeats": 0, "nmt_state": None}),
-                              **_identity(remote)})  # fmt: skip
+            return _scan(bench, bus, heard, listen_s, probe, sdo_timeout_s)
         finally:
-            notifier.stop(2.0)
             bus.shutdown()
+
+
+def _probe(bus: can.BusABC) -> None:
+    """An SDO read of 0x1000 (the device type, which every node has) to each node id 1..127, paced by the
+    interface: a frame the transmit queue has no room for is sent again a moment later (a SocketCAN queue holds
+    ~10), never lost in a burst."""
+    for node in range(1, 128):
+        msg = can.Message(arbitration_id=0x600 + node, data=bytes((0x40, 0x00, 0x10, 0, 0, 0, 0, 0)),
+                          is_extended_id=False)  # fmt: skip
+        for _ in range(100):
+            try:
+                bus.send(msg, timeout=0.05)
+                break
+            except can.CanError:
+                threading.Event().wait(0.005)  # the queue drains at the bus's pace
+
+
+def _scan(bench: Bench, bus: can.BusABC, heard: dict[int, dict[str, Any]], listen_s: float, probe: bool,
+          sdo_timeout_s: float) -> dict[str, Any]:  # fmt: skip
+    import canopen
+    from canopen.objectdictionary import ObjectDictionary
+
+    network = canopen.Network(bus)
+
+    def on_heartbeat(can_id: int, data: bytearray, timestamp: float) -> None:
+        node = can_id - 0x700
+        if 1 <= node <= 127 and data:
+            entry = heard.setdefault(node, {"heartbeats": 0})
+            entry["heartbeats"] += 1
+            entry["nmt_state"] = NMT_STATE_NAMES.get(data[0] & 0x7F, f"0x{data[0]:02X}")
+
+    for node in range(1, 128):
+        network.subscribe(0x700 + node, on_heartbeat)
+    notifier = can.Notifier(bus, network.listeners, timeout=0.02)
+    try:
+        if probe:
+            _probe(bus)  # canopen's scanner collects the answers (0x580 + id) through the notifier
+        time.sleep(listen_s)  # heartbeats at their period: listening is waiting
+        found = sorted(set(heard) | set(network.scanner.nodes))
+        nodes = []
+        for node_id in found:
+            remote = canopen.RemoteNode(node_id, ObjectDictionary())
+            remote.sdo.RESPONSE_TIMEOUT = sdo_timeout_s * 10
+            network.add_node(remote)
+            nodes.append({"node_id": node_id, **heard.get(node_id, {"heartbeats": 0, "nmt_state": None}),
+                          **_identity(remote)})  # fmt: skip
+    finally:
+        notifier.stop(2.0)
     return {"where": bench.plan.where, "station": bench.plan.station_name, "listened_s": listen_s,
-            "probed": probe, "nodes": nodes}  # fmt: skip
+        "probed": probe, "nodes": nodes}  # fmt: skip
 
 
 def _identity(node: Any) -> dict[str, Any]:
