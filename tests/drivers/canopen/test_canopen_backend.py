@@ -17,6 +17,7 @@ from rig.drivers.canopen.backend import CANopenBackend
 from rig.drivers.canopen.cia301 import emcy_words
 from rig.drivers.canopen.emulator import RAW_FULL, demo_channels
 from rig.drivers.canopen.options import canopen_config
+from rig.drivers.canopen.setup import STRUCT_CODES
 
 DEMO = REPO / "profiles/stations/canopen_demo.yaml"
 PROFILE = str(REPO / "profiles/paper/sine_025hz.yaml")
@@ -262,3 +263,9 @@ def test_a_rig_that_dies_mid_run_leaves_the_valve_safe_by_the_nodes_own_watch(tm
     assert em.applied_command_v() == pytest.approx(5.0, abs=1e-3)  # 0x6444: the safe command the rig set
     b.state = "open"  # nothing more may go out of the dead rig's backend: just release it
     b.close()
+
+
+def test_the_struct_codes_cover_the_channel_types_the_options_accept():
+    from rig.drivers.canopen.options import _NUMERIC_TYPES
+
+    assert set(STRUCT_CODES) == _NUMERIC_TYPES
