@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,7 @@ from rig.plant.params import PlantParams
 
 __all__ = [
     "Backend",
+    "BackendState",
     "IO_CMD_TX",
     "IO_INSTANT_NAMES",
     "IO_SENSOR_RX",
@@ -41,6 +43,15 @@ LIVE_COUNTERS = 4
 #: the slots of :attr:`Backend.io_ns`: when this tick's SYNC went out, its sample was received, its command went out
 IO_SYNC_TX, IO_SENSOR_RX, IO_CMD_TX = 0, 1, 2
 IO_INSTANT_NAMES = ("sync_tx", "sensor_rx", "cmd_tx")
+
+
+class BackendState(StrEnum):
+    """Where a backend is in its lifecycle (``open()`` → ``arm()`` → ``disarm()`` → ``close()``); equal to its
+    string, as records and messages name it."""
+
+    CLOSED = "closed"
+    OPEN = "open"
+    ARMED = "armed"
 
 
 @dataclass(frozen=True)
@@ -103,7 +114,7 @@ class Backend(ABC):
         return False
 
     def __init__(self) -> None:
-        self.state = "closed"
+        self.state = BackendState.CLOSED
         self.last_command_v = SAFE_COMMAND_V
         self._safe_pending = False  # a disarm began but its safe command may not have gone out
         #: whether the safe command went out through ``_write`` when the backend was last disarmed
@@ -128,23 +139,23 @@ class Backend(ABC):
     # lifecycle -------------------------------------------------------------------------------------------------
     def open(self) -> None:
         """Open the device; reads are allowed from here on, writes are refused until :meth:`arm`."""
-        if self.state != "closed":
+        if self.state != BackendState.CLOSED:
             raise BackendStateError(f"{self.name}: open() while {self.state}")
         self._open()
-        self.state = "open"
+        self.state = BackendState.OPEN
 
     def arm(self) -> None:
         """Allow writes. Raises BackendStateError unless open."""
-        if self.state != "open":
+        if self.state != BackendState.OPEN:
             raise BackendStateError(f"{self.name}: arm() while {self.state}")
-        self.state = "armed"
+        self.state = BackendState.ARMED
         self.safe_command_sent = False
 
     def disarm(self) -> None:
         """Write the safe command and refuse further writes. A no-op unless armed."""
-        if self.state != "armed":
+        if self.state != BackendState.ARMED:
             return
-        self.state = "open"  # first: nothing may command the valve after the safe command
+        self.state = BackendState.OPEN  # first: nothing may command the valve after the safe command
         self._safe_pending = True
         self._write(self.safe_command())
         self._safe_pending = False
@@ -153,7 +164,7 @@ class Backend(ABC):
 
     def close(self) -> None:
         """Disarm (safe command) and release the device. Idempotent; safe to call from any state."""
-        if self.state == "closed":
+        if self.state == BackendState.CLOSED:
             return
         try:
             self.disarm()
@@ -163,7 +174,7 @@ class Backend(ABC):
                 self.safe_command_sent = True
                 self.last_command_v = self.safe_command()
         finally:
-            self.state = "closed"
+            self.state = BackendState.CLOSED
             self._close()
 
     def safe_command(self) -> float:
@@ -173,7 +184,7 @@ class Backend(ABC):
     # per tick ----------------------------------------------------------------------------------------------------
     def read(self, tick: int) -> np.ndarray:
         """Measurement at control tick ``tick``: ``[y_x_m, y_pa_pa, y_pb_pa]`` (a view reused every tick)."""
-        if self.state == "closed":
+        if self.state == BackendState.CLOSED:
             raise BackendStateError(f"{self.name}: read() while closed")
         io = self.io_ns
         if io is None:
@@ -186,7 +197,7 @@ class Backend(ABC):
 
     def write(self, u_v: float) -> None:
         """Apply valve command ``u_v`` (V) until the next write. Raises BackendStateError unless armed."""
-        if self.state != "armed":
+        if self.state != BackendState.ARMED:
             raise BackendStateError(f"{self.name}: write() while {self.state}; arm() first")
         self._write(u_v)
         if self.io_ns is not None and not self.stamps_io:

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from rig.core.provenance import git_state, rig_version
 from rig.core.uut import daq_words, uut_of
+from rig.record.schema import Outcome
 from rig.record.timing import timing_tail, timing_verdict_text
 
 
@@ -167,11 +168,11 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     run.system_out = f"record: {run_dir}"
     run.time_s = float(loop.get("wall_s") or 0.0)  # the loop's wall time: the run's own
     outcome, reason, ended_by = rec.get("outcome"), str(rec.get("outcome_reason") or ""), rec.get("ended_by")
-    if outcome == "ERROR":
+    if outcome == Outcome.ERROR:
         run.error = reason
-    elif outcome == "ABORTED":
+    elif outcome == Outcome.ABORTED:
         run.skipped = f"interrupted: {reason}"
-    elif outcome == "FAIL" and ended_by != "criteria":
+    elif outcome == Outcome.FAIL and ended_by != "criteria":
         run.failure = reason
     cases = [run]
     timing = rec.get("timing")
@@ -192,7 +193,7 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
         limits = ", ".join(f"{k} {m[k]:g}" for k in ("min", "max") if isinstance(m.get(k), (int, float)))
         case = JUnitCase(classname, f"{controller}.{m.get('name')}", properties={"value": m.get("value"), **common})
         case.system_out = f"{m.get('name')} = {m.get('value')} ({limits})"
-        if m.get("outcome") == "FAIL":
+        if m.get("outcome") == Outcome.FAIL:
             case.failure = f"{m.get('name')} = {m.get('value')}, expected {limits}"
         cases.append(case)
     return cases
