@@ -178,15 +178,11 @@ class DemoIoEmulator(ThreadedEmulator):
         commanded = False
         try:
             while True:
-                stopping = self._stop.is_set()  # then what was sent before the stop is handled, and no more
-                asked = time.monotonic()
-                msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
-                if msg is None and stopping:
+                msg = self._receive()
+                if msg is self.DONE:
                     break
                 now = time.monotonic()
                 if msg is None:
-                    self._idle_since = asked
-                    self._idle.set()
                     if self.trigger == "free" and not commanded:
                         self._repeat()  # free-running before the first command: where the plant starts, again
                 else:

@@ -106,6 +106,23 @@ class ThreadedEmulator:
     def start(self) -> None:  # pragma: no cover - each emulator's own
         raise NotImplementedError
 
+    #: what :meth:`_receive` returns once the emulator is told to stop and the bus is empty
+    DONE = object()
+
+    def _receive(self) -> can.Message | None | object:
+        """The next frame of the thread's loop (None: none within 20 ms, the bus empty since the receive began:
+        :meth:`applied_command_v` waits for that); once told to stop, what was sent before the stop and then
+        :attr:`DONE`."""
+        stopping = self._stop.is_set()
+        asked = time.monotonic()
+        msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
+        if msg is None:
+            if stopping:
+                return self.DONE
+            self._idle_since = asked  # the bus was empty from then on
+            self._idle.set()
+        return msg
+
     def serve_forever(self) -> None:
         """Run in the calling thread until Ctrl-C (``rig daq-emulator``); starts the emulator unless started."""
         if self._thread is None:
@@ -285,16 +302,11 @@ class DaqEmulator(ThreadedEmulator):
         sync_id = self.codec.sync.frame_id
         try:
             while True:
-                stopping = self._stop.is_set()  # then what was sent before the stop is handled, and no more
-                asked = time.monotonic()
-                msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
-                if msg is None and stopping:
+                msg = self._receive()
+                if msg is self.DONE:
                     break
                 now = time.monotonic()
-                if msg is None:
-                    self._idle_since = asked  # the bus was empty from then on
-                    self._idle.set()
-                elif msg.arbitration_id == sync_id:
+                if msg is not None and msg.arbitration_id == sync_id:
                     last_rx = now
                 # no SYNC for 100 ms: a free-running heartbeat, whatever else is on the bus (a rig's own heartbeat
                 # waiting for this one, foreign traffic) — any frame counted here kept a waiting rig from seeing one

@@ -463,16 +463,11 @@ class CANopenEmulator(ThreadedEmulator):
         last_sync = last_tick = time.monotonic()
         try:
             while True:
-                stopping = self._stop.is_set()  # then what was sent before the stop is handled, and no more
-                asked = time.monotonic()
-                msg = self.bus.recv(timeout=0.0 if stopping else 0.02)
-                if msg is None and stopping:
+                msg = self._receive()
+                if msg is self.DONE:
                     break
                 now = time.monotonic()
-                if msg is None:
-                    self._idle_since = asked  # the bus was empty from then on
-                    self._idle.set()
-                elif msg.arbitration_id == self.node.sync.cob_id:
+                if msg is not None and msg.arbitration_id == self.node.sync.cob_id:
                     last_sync = now
                 # no SYNC for a while: the module's clock follows the wall clock (heartbeats while the rig sets up;
                 # the master's heartbeat missed when the rig has gone), by at most 0.1 s a step (after a stall of
