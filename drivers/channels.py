@@ -155,15 +155,22 @@ def _pair(v: Any, where: str, what: str) -> tuple[float, float]:
     return float(v[0]), float(v[1])
 
 
-def _input(name: str, spec: Any, where: str, check_source) -> InputChannel:
+def _source_of(spec: Any, where: str, keys: tuple[str, ...], what: str, check_source, kind: str) -> Any:
+    """A channel's mapping checked for its keys, and its source in the backend's terms (``check_source``, kind
+    ``input`` or ``output``); raises InputError naming the field."""
     if not isinstance(spec, dict):
-        raise InputError(f"{where}: expected a mapping with source and calibration, got {_shown(spec)}")
-    unknown = sorted(set(map(str, spec)) - set(_INPUT_KEYS))
+        raise InputError(f"{where}: expected a mapping with {what}, got {_shown(spec)}")
+    unknown = sorted(set(map(str, spec)) - set(keys))
     if unknown:
-        raise InputError(f"{where}: unknown {', '.join(unknown)}; valid: {', '.join(_INPUT_KEYS)}")
+        raise InputError(f"{where}: unknown {', '.join(unknown)}; valid: {', '.join(keys)}")
     if "source" not in spec:
-        raise InputError(f"{where}.source: missing (where the device gives it)")
-    source = check_source(spec["source"], f"{where}.source", "input")
+        said = "gives it" if kind == "input" else "takes the valve command"
+        raise InputError(f"{where}.source: missing (where the device {said})")
+    return check_source(spec["source"], f"{where}.source", kind)
+
+
+def _input(name: str, spec: Any, where: str, check_source) -> InputChannel:
+    source = _source_of(spec, where, _INPUT_KEYS, "source and calibration", check_source, "input")
     cal = spec.get("calibration")
     if not isinstance(cal, dict) or not cal:
         raise InputError(
@@ -202,14 +209,7 @@ def _input(name: str, spec: Any, where: str, check_source) -> InputChannel:
 
 
 def _output(spec: Any, where: str, check_source) -> OutputChannel:
-    if not isinstance(spec, dict):
-        raise InputError(f"{where}: expected a mapping with source, range and raw, got {_shown(spec)}")
-    unknown = sorted(set(map(str, spec)) - set(_OUTPUT_KEYS))
-    if unknown:
-        raise InputError(f"{where}: unknown {', '.join(unknown)}; valid: {', '.join(_OUTPUT_KEYS)}")
-    if "source" not in spec:
-        raise InputError(f"{where}.source: missing (where the device takes the valve command)")
-    source = check_source(spec["source"], f"{where}.source", "output")
+    source = _source_of(spec, where, _OUTPUT_KEYS, "source, range and raw", check_source, "output")
     rng = spec.get("range", "0-10V")
     if rng not in VALVE_RANGES:
         raise InputError(f"{where}.range: expected one of {', '.join(VALVE_RANGES)}, got {_shown(rng)}")

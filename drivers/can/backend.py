@@ -376,6 +376,23 @@ class CANBackend(Backend):
                 return True
         return False
 
+    def _drain(self, on_frame: Callable[[can.Message], object]) -> None:
+        """Read what queued since the last tick without waiting (at most 256 frames: a flood is not a tick), each
+        frame stamped, logged and counted, then handed to ``on_frame``. Raises BackendIOError for a failed
+        receive."""
+        for _ in range(256):
+            try:
+                msg = self.bus.recv(timeout=0.0)
+            except can.CanError as e:
+                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
+            if msg is None:
+                return
+            self.counts["frames_rx"] += 1
+            if not self.realtime:
+                self._stamp(msg)
+            self._log_received(msg)
+            on_frame(msg)
+
     def _receive_sensor(self, tick: int) -> dict[str, Any] | None:
         """The decoded SENSOR frame that answers this tick's SYNC, or None if none came within ``timeout_s``. Every
         frame received is counted (error frames, late or corrupt SENSOR frames, heartbeats, foreign frames). Raises

@@ -20,7 +20,7 @@ from typing import Any
 import can
 import numpy as np
 
-from rig.core.errors import BackendIOError, BackendUnavailableError, InputError, SafetyTrip
+from rig.core.errors import BackendUnavailableError, InputError, SafetyTrip
 from rig.drivers.base import IO_CMD_TX, IO_SENSOR_RX, IO_SYNC_TX, RunSetup
 from rig.drivers.can import device_emulator
 from rig.drivers.can.backend import CANBackend
@@ -200,6 +200,12 @@ class DbcBackend(CANBackend):
                     )
         return True
 
+    def _on_tick_frame(self, msg: can.Message) -> bool:
+        return self._on_frame(msg, self._tick, before=False)
+
+    def _on_queued_frame(self, msg: can.Message) -> bool:
+        return self._on_frame(msg, self._tick, before=True)
+
     def _on_frame(self, msg: can.Message, tick: int, before: bool) -> bool:
         """Dispatch one received frame; True when it completed this tick's sample."""
         if msg.is_error_frame:
@@ -228,24 +234,13 @@ class DbcBackend(CANBackend):
         self._tick = tick
         self._seq = 0
         self._pending = set(self._inputs)
-        for _ in range(256):  # what queued since the last tick, without waiting
-            try:
-                msg = self.bus.recv(timeout=0.0)
-            except can.CanError as e:
-                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
-            if msg is None:
-                break
-            self.counts["frames_rx"] += 1
-            if not self.realtime:
-                self._stamp(msg)
-            self._log_received(msg)
-            self._on_frame(msg, tick, before=True)
+        self._drain(self._on_queued_frame)
         sync = self.mapping.sync
         if sync is not None:
             data = sync.encode({sync.signals[0].name: tick % self.mapping.sync_modulo}) if sync.signals else b""
             self._send(can.Message(arbitration_id=sync.frame_id, data=data, is_extended_id=sync.is_extended_frame),
                        IO_SYNC_TX)  # fmt: skip
-        if self._pending and not self._receive_until(lambda msg: self._on_frame(msg, tick, before=False)):
+        if self._pending and not self._receive_until(self._on_tick_frame):
             return self._hold_stale(tick)
         self._consecutive_stale = 0
         self._ever_fresh = True

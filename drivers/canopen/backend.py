@@ -100,7 +100,6 @@ class CANopenBackend(NodeSetup, CANBackend):
         self._rpdo: tuple[int, struct.Struct, list[Any], int] | None = None  # cob, struct, values, valve position
         self._hb_tick = -1
         self._hb_state: int | None = None
-        self._setup_done = False
         self.watching = False  # the node watches the rig's heartbeat (0x1016)
         self._master_every = max(1, round(self.co.heartbeat_ms / 1e3 / period_s))
         self._started = False
@@ -113,7 +112,6 @@ class CANopenBackend(NodeSetup, CANBackend):
         self.counts["emcy_frames"] = 0
         self.counts["sdo_frames"] = 0
         self.counts["nmt_frames"] = 0
-        self.last_inputs: dict[str, float] = {}
 
     @property
     def sample_what(self) -> str:
@@ -221,7 +219,6 @@ class CANopenBackend(NodeSetup, CANBackend):
         finally:
             self._stop_notifier()
         self._hb_tick = -1
-        self._setup_done = True
 
     def _close(self) -> None:
         self._stop_notifier()  # an open that failed part way through the node's set-up
@@ -255,6 +252,9 @@ class CANopenBackend(NodeSetup, CANBackend):
 
     def _on_tick_frame(self, msg: can.Message) -> bool:
         return self._on_frame(msg, before_sync=False)
+
+    def _on_queued_frame(self, msg: can.Message) -> bool:
+        return self._on_frame(msg, before_sync=True)
 
     def _on_frame(self, msg: can.Message, before_sync: bool) -> bool:
         """Dispatch one received frame (counted, stamped and logged already); True when it completed this tick's
@@ -331,25 +331,10 @@ class CANopenBackend(NodeSetup, CANBackend):
             )
 
     # per tick ----------------------------------------------------------------------------------------------------
-    def _drain(self) -> None:
-        """Read what queued since the last tick, without waiting."""
-        for _ in range(256):
-            try:
-                msg = self.bus.recv(timeout=0.0)
-            except can.CanError as e:
-                raise BackendIOError(f"{self.where}: receive failed: {e}") from e
-            if msg is None:
-                return
-            self.counts["frames_rx"] += 1
-            if not self.realtime:
-                self._stamp(msg)
-            self._log_received(msg)
-            self._on_frame(msg, before_sync=True)
-
     def _read(self, tick: int) -> np.ndarray:
         self._tick = tick
         self._seq = 0
-        self._drain()
+        self._drain(self._on_queued_frame)
         self._pending = set(self._tpdos)
         self._send(self._sync_msg(tick), IO_SYNC_TX)
         fresh = self._receive_until(self._on_tick_frame)
@@ -362,8 +347,6 @@ class CANopenBackend(NodeSetup, CANBackend):
         bad = ch.calibrate(self._raw, self._meas, self.offsets)
         if bad >= 0:
             raise SafetyTrip(ch.limit_fault(bad, self._raw[bad], f" of node {self.co.node_id}", tick))
-        if ch.extra:
-            self.last_inputs = {c.name: c.to_si(self._raw[3 + i]) for i, c in enumerate(ch.extra)}
         return self._meas
 
     def _sync_msg(self, tick: int) -> can.Message:
@@ -419,8 +402,9 @@ class CANopenBackend(NodeSetup, CANBackend):
                 "daq_identity": self.daq_identity(),
             }
         )
-        if self.last_inputs:
-            d["last_inputs"] = dict(self.last_inputs)
+        extra = self.co.channels.extra
+        if extra and self._ever_fresh:  # the recorded-only inputs (the supply) at the last fresh sample
+            d["last_inputs"] = {c.name: c.to_si(self._raw[3 + i]) for i, c in enumerate(extra)}
         return d
 
     def ping_details(self) -> dict[str, Any]:

@@ -78,6 +78,7 @@ def test_the_record_names_the_node_its_mapping_calibration_dut_and_operator(tmp_
     assert rec["backend"]["daq_identity"]["serial"] == "0x00000401"
     assert rec["uut"] == {"dut": "SN-7", "operator": "alice", "station": "canopen_demo"}
     assert rec["backend"]["counts"]["stale_ticks"] == 0 and co["end_state"] == "pre-operational"
+    assert rec["backend"]["last_inputs"]["ps_pa"] == pytest.approx(6.0e5, abs=50)  # the supply, recorded only
     shown = rig("show", str(out)).stdout
     assert "DUT SN-7" in shown and "node 5: rig CiA 401 DAQ emulator" in shown
     junit = (tmp_path / "j.xml").read_text()
