@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
@@ -26,7 +26,10 @@ from pydantic import BaseModel, ConfigDict
 from rig.core.contract import U_MAX_V, U_MIN_V
 
 __all__ = [
+    "KERNEL_BACKSTEPPING",
+    "KERNEL_BASELINE",
     "Controller",
+    "ControllerKernel",
     "ControllerParams",
     "LearningController",
     "Trajectory",
@@ -79,6 +82,30 @@ def sinusoid_trajectory(
     return Trajectory("sinusoid", 1.0 / frequency_hz, duration_s, sample)
 
 
+#: the tick functions the compiled lockstep loop (:mod:`rig.run.compiled`) can call, by :attr:`ControllerKernel.kind`
+KERNEL_BASELINE = 0  # rig.controllers.baseline.baseline_step(st, pr, meas, ref, diag)
+KERNEL_BACKSTEPPING = 1  # rig.controllers.backstepping.kernels.bs_step(st, pr, meas, ref, centres, nn, diag)
+
+
+@dataclass(frozen=True)
+class ControllerKernel:
+    """A controller's tick as a numba kernel and its arrays, for the compiled lockstep loop to call directly.
+
+    The arrays are the controller's own, updated in place by the kernel: after the loop the controller is exactly as
+    if its :meth:`Controller.step` had run each tick (learned state, diagnostics). ``diag[:n_diag]`` is what
+    :meth:`Controller.diagnostics` returns. ``centres`` (n, 2) and ``nn`` (rows, n) are the RBF networks' (unused,
+    but typed the same, by the baseline). Every array is float64 and C-contiguous.
+    """
+
+    kind: int
+    st: np.ndarray
+    pr: np.ndarray
+    diag: np.ndarray
+    n_diag: int
+    centres: np.ndarray = field(default_factory=lambda: np.zeros((1, 2)))
+    nn: np.ndarray = field(default_factory=lambda: np.zeros((1, 1)))
+
+
 class Controller(ABC):
     name: ClassVar[str] = "?"
     description: ClassVar[str] = ""
@@ -106,6 +133,16 @@ class Controller(ABC):
     def describe(self) -> dict[str, Any]:
         """Name and parameters for the run record."""
         return {"name": self.name, "params": self.params.model_dump()}
+
+    @classmethod
+    def offers_kernel(cls) -> bool:
+        """Whether :meth:`kernel` gives a kernel (False, the default: a plug-in's controller runs on the Python
+        loop). A built-in's subclass that overrides :meth:`step` offers none."""
+        return False
+
+    def kernel(self) -> ControllerKernel | None:
+        """This controller's tick as a kernel the compiled lockstep loop calls, or None (:meth:`offers_kernel`)."""
+        return None
 
     @classmethod  # noqa: B027 - an optional hook: most controllers compile nothing
     def warm_up(cls) -> None:

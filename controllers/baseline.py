@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field
 
-from rig.controllers.base import Controller, ControllerParams, Trajectory
+from rig.controllers.base import KERNEL_BASELINE, Controller, ControllerKernel, ControllerParams, Trajectory
 from rig.controllers.td import td_track
 from rig.core.physics import G_MPS2, P_ATM_PA
 
@@ -145,6 +145,15 @@ class BaselineController(Controller):
 
     def diagnostics(self) -> np.ndarray:
         return self._diag
+
+    @classmethod
+    def offers_kernel(cls) -> bool:
+        return cls.step is BaselineController.step  # a subclass with its own tick: the Python loop
+
+    def kernel(self) -> ControllerKernel | None:
+        if not self.offers_kernel():
+            return None
+        return ControllerKernel(KERNEL_BASELINE, self._st, self._pr, self._diag, len(self._diag))
 
     @classmethod
     def warm_up(cls) -> None:

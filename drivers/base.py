@@ -30,6 +30,7 @@ __all__ = [
     "IO_SYNC_TX",
     "LIVE_STALE_TICKS",
     "MEASUREMENT_NAMES",
+    "PlantKernel",
     "RunSetup",
     "SAFE_COMMAND_V",
     "U_MAX_V",
@@ -52,6 +53,22 @@ class BackendState(StrEnum):
     CLOSED = "closed"
     OPEN = "open"
     ARMED = "armed"
+
+
+@dataclass(frozen=True)
+class PlantKernel:
+    """A simulated backend's tick as :func:`rig.plant.kernels.advance_and_sample` and its arrays, for the compiled
+    lockstep loop (:mod:`rig.run.compiled`) to call directly: the workspace ``W`` (state and measurement rows), the
+    tick parameters ``P``, the drawn ``noise`` and the per-tick ``ext`` inputs, all the backend's own; ``tick`` is
+    the tick the state is at and ``u_v`` the command (V) held since. The loop hands the state back with
+    :meth:`Backend.kernel_ran`."""
+
+    W: np.ndarray
+    P: np.ndarray
+    noise: np.ndarray
+    ext: np.ndarray
+    tick: int
+    u_v: float
 
 
 @dataclass(frozen=True)
@@ -226,6 +243,23 @@ class Backend(ABC):
     def truth(self) -> np.ndarray | None:
         """The true plant state after the last read, named by :attr:`truth_names` (None on hardware)."""
         return None
+
+    @classmethod
+    def offers_plant_kernel(cls) -> bool:
+        """Whether :meth:`plant_kernel` gives a kernel (False, the default: hardware, replays and plug-ins run on
+        the Python loop)."""
+        return False
+
+    def plant_kernel(self) -> PlantKernel | None:
+        """This backend's tick as a plant kernel the compiled lockstep loop calls, or None
+        (:meth:`offers_plant_kernel`)."""
+        return None
+
+    def kernel_ran(self, tick: int, u_v: float) -> None:
+        """After the compiled loop: it read tick ``tick`` last and last wrote ``u_v`` (V), through the arrays of
+        :meth:`plant_kernel`; the backend takes up its state from there, as if :meth:`read` and :meth:`write` had
+        run. Raises NotImplementedError unless :meth:`plant_kernel` gives a kernel."""
+        raise NotImplementedError(f"{self.name}: no plant kernel")
 
     def describe(self) -> dict[str, Any]:
         """Backend name, parameters and counters for the run record's ``backend`` section."""

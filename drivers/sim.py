@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from rig.core.errors import InputError
-from rig.drivers.base import Backend, RunSetup
+from rig.drivers.base import Backend, BackendState, PlantKernel, RunSetup
 from rig.plant import kernels as plant
 from rig.plant.params import PlantParams, pack
 
@@ -137,6 +137,22 @@ class SimBackend(Backend):
 
     def truth(self) -> np.ndarray:
         return self._X
+
+    @classmethod
+    def offers_plant_kernel(cls) -> bool:
+        # a subclass that reads or writes its own way is not this kernel
+        return cls._read is SimBackend._read and cls._write is SimBackend._write
+
+    def plant_kernel(self) -> PlantKernel | None:
+        if not self.offers_plant_kernel():
+            return None
+        return PlantKernel(self._W, self._P, self._noise, self._ext, self._tick, self._u)
+
+    def kernel_ran(self, tick: int, u_v: float) -> None:
+        if self.state != BackendState.ARMED:  # as write() would refuse
+            raise RuntimeError(f"{self.name}: the compiled loop ran while {self.state}")
+        self._tick = int(tick)
+        self._u = self.last_command_v = float(u_v)
 
     def observed_command_v(self) -> float:
         """The command the simulated valve is driven with (what the plant integrates until the next write)."""

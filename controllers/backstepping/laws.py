@@ -20,7 +20,13 @@ from rig.controllers.backstepping.layout import (
     ST_TH4,
 )
 from rig.controllers.backstepping.params import ARNNCPlusParams, BacksteppingParams, pack_params
-from rig.controllers.base import Controller, Trajectory, sinusoid_trajectory
+from rig.controllers.base import (
+    KERNEL_BACKSTEPPING,
+    Controller,
+    ControllerKernel,
+    Trajectory,
+    sinusoid_trajectory,
+)
 
 
 def rbf_centres(trajectory: Trajectory | None, n: int, mode: str = "auto") -> np.ndarray:
@@ -83,6 +89,17 @@ class Backstepping(Controller):
 
     def diagnostics(self) -> np.ndarray:
         return self._shown
+
+    @classmethod
+    def offers_kernel(cls) -> bool:
+        return cls.step is Backstepping.step  # a subclass with its own tick: the Python loop
+
+    def kernel(self) -> ControllerKernel | None:
+        if not self.offers_kernel():
+            return None
+        return ControllerKernel(
+            KERNEL_BACKSTEPPING, self._st, self._pr, self._diag, len(self._shown), self.centres, self._nn
+        )
 
     # learned state, for warm starts ----------------------------------------------------------------------------------
     def learned_state(self) -> dict[str, Any] | None:

@@ -93,7 +93,8 @@ def on_bench(a: argparse.Namespace, command: str, tasks: list[dict], cluster: di
         serialised_jobs(bench, asked, "--workers" if cluster.get("workers") else "--scheduler")
     else:
         ro["readout"] = "off"  # runs on Dask workers: no terminal of theirs to show it on
-    return bench, (ro if any(v for k, v in ro.items() if k != "readout") else {})
+    chosen = any(v for k, v in ro.items() if k != "readout" and (k, v) != ("loop_engine", "auto"))
+    return bench, (ro if chosen else {})
 
 
 def register(sub) -> None:

@@ -13,6 +13,7 @@ from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlay
 from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import Station, read_station, station_of
 from rig.record.timing import timing_tail, timing_verdict_text
+from rig.run.loop import LOOP_ENGINES
 from rig.run.plan import RunResult
 
 
@@ -210,6 +211,15 @@ def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: b
         "simulated_plant: true); without it the sim backend runs in lockstep, as fast as the machine goes",
     )
     p.add_argument(
+        "--loop",
+        dest="loop_engine",
+        choices=LOOP_ENGINES,
+        default="auto",
+        help="the loop that runs the ticks: compiled (one numba call per 1000 ticks, the same signals byte for "
+        "byte; lockstep runs of the sim backend with a built-in controller), python (the reference loop, which "
+        "times every tick), auto (compiled wherever it serves; default). The record's loop.engine says which ran",
+    )
+    p.add_argument(
         "--allow-unfit-platform",
         action="store_true",
         help="run a real plant even where SCHED_FIFO is refused or the kernel is not preemptible (refused without "
@@ -263,6 +273,7 @@ def run_options(a: argparse.Namespace) -> dict:
         "allow_unfit_platform": bool(getattr(a, "allow_unfit_platform", False)),
         "dut": getattr(a, "dut", None),
         "operator": getattr(a, "operator", None),
+        "loop_engine": getattr(a, "loop_engine", "auto"),
     }
 
 

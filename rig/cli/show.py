@@ -155,7 +155,11 @@ def _loop(lp: dict[str, Any], realtime: bool) -> list[str]:
         lines.append("  lateness p50 / p99 / p99.9 / max " + " / ".join(map(_us, late)) + " µs")
     if lp.get("work_p50_us") is not None:
         work = (lp.get(k) for k in ("work_p50_us", "work_p99_us", "work_max_us"))
-        lines.append("  work per tick p50 / p99 / max " + " / ".join(map(_us, work)) + " µs")
+        how = f" ({lp['work_timing']})" if lp.get("work_timing") else ""
+        lines.append("  work per tick p50 / p99 / max " + " / ".join(map(_us, work)) + f" µs{how}")
+    if lp.get("engine"):
+        why = f" ({lp['engine_why']})" if lp.get("engine_why") else ""
+        lines.append(f"  {lp['engine']} loop{why}")
     return lines
 
 

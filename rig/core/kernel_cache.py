@@ -22,6 +22,7 @@ KERNEL_MODULES = (
     "rig.controllers.td",
     "rig.controllers.baseline",
     "rig.controllers.backstepping.kernels",
+    "rig.run.compiled",
 )
 
 
@@ -60,3 +61,73 @@ def missing(modules: tuple[str, ...] = KERNEL_MODULES) -> list[str]:
         if not found:
             out.append(name)
     return out
+
+
+def _source_of(name: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    return Path(spec.origin) if spec is not None and spec.origin else None
+
+
+def _depends(module: str, depends_on: tuple[str, ...]) -> tuple[Path | None, str]:
+    """The module's source and the hash of the sources it depends on."""
+    h = hashlib.sha1()
+    for name in depends_on:
+        dep = _source_of(name)
+        try:
+            h.update(dep.read_bytes() if dep is not None else name.encode())
+        except OSError:
+            h.update(name.encode())
+    return _source_of(module), h.hexdigest()
+
+
+def _cache_files(d: Path, stem: str) -> list[Path]:
+    tag = f"py{sys.version_info.major}{sys.version_info.minor}"
+    return [*d.glob(f"{stem}.*.{tag}.nbi"), *d.glob(f"{stem}.*.{tag}.*.nbc")]
+
+
+def _stamp(d: Path, stem: str) -> Path:
+    return d / f"{stem}.depends.py{sys.version_info.major}{sys.version_info.minor}.sha1"
+
+
+def drop_if_stale(module: str, depends_on: tuple[str, ...]) -> bool:
+    """Remove ``module``'s cached kernels unless they were cached with the modules they call into as they are now.
+
+    numba keys a cached kernel on its own source file only: a kernel that calls kernels of other modules (the
+    compiled loop calls the plant's and the controllers') would keep running their old code after an edit or an
+    upgrade that left its own file alone. :func:`stamp_depends` keeps the hash of ``depends_on``'s sources beside
+    the cache; cache files with another hash, or none, go, and numba compiles afresh. Returns True when it removed
+    any. Never raises: a cache it cannot read or remove is left to numba.
+    """
+    source, digest = _depends(module, depends_on)
+    if source is None:
+        return False
+    removed = False
+    for d in _index_dirs(source):
+        try:
+            stamp = _stamp(d, source.stem)
+            if not d.is_dir() or (stamp.is_file() and stamp.read_text() == digest):
+                continue
+            for f in _cache_files(d, source.stem):
+                f.unlink(missing_ok=True)
+                removed = True
+            stamp.unlink(missing_ok=True)
+        except OSError:
+            continue
+    return removed
+
+
+def stamp_depends(module: str, depends_on: tuple[str, ...]) -> None:
+    """Note, beside ``module``'s cached kernels, the sources they were compiled with (:func:`drop_if_stale`); call it
+    once they are compiled. Never raises."""
+    source, digest = _depends(module, depends_on)
+    if source is None:
+        return
+    for d in _index_dirs(source):
+        try:
+            if d.is_dir() and _cache_files(d, source.stem):
+                _stamp(d, source.stem).write_text(digest)
+        except OSError:
+            continue

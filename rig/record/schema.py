@@ -166,6 +166,31 @@ def _json_number(v: Any) -> Any:
 
 #: a JSON number (not a bool) or null, kept as it was read
 Number = Annotated[Any, PlainValidator(_json_number)]
+
+
+#: the loop section's words (every other value is a figure): which loop ran, why not the compiled one, how work was
+#: timed
+LOOP_TEXT_KEYS = ("engine", "engine_why", "work_timing")
+
+
+def _loop_section(v: Any) -> Any:
+    if not isinstance(v, dict):
+        raise PydanticCustomError("dict_type", "an object")
+    for k, x in v.items():
+        if k in LOOP_TEXT_KEYS and (x is None or isinstance(x, str)):
+            continue
+        try:
+            _json_number(x)
+        except PydanticCustomError:
+            # named with its key: a damaged record's one line says which figure (loop.wall_s)
+            raise PydanticCustomError("json_number", "a number or null", {"key": str(k)}) from None
+    return v
+
+
+#: the loop section: figures (:data:`Number`), and the words of :data:`LOOP_TEXT_KEYS`
+LoopSection = Annotated[dict[str, Any], PlainValidator(_loop_section)]
+
+
 JsonObject = dict[str, Any]
 
 
@@ -261,7 +286,8 @@ class RunRecord(_Section):
     error: JsonObject | None = None  # type, message, traceback of an error that was not a trip or an abort
     metrics: dict[str, Number] = Field(default_factory=dict)  # tracking metrics (units in the names)
     measurements: list[Measurement] = Field(default_factory=list)
-    loop: dict[str, Number] = Field(default_factory=dict)  # ticks, timing (µs), wall_s, cpu_s
+    #: ticks, timing (µs), wall_s, cpu_s; engine (python or compiled), engine_why, work_timing
+    loop: LoopSection = Field(default_factory=dict)
     #: a real-time run's timing verdict: budget, within_budget, over_budget (words), late_histogram (edges_us, counts)
     timing: JsonObject | None = None
     finish_errors: list[JsonObject] | None = None
@@ -364,6 +390,9 @@ def _one_line(path: Path | str, err: Any) -> str:
     field = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")
     got = err["input"]
     kind = err["type"]
+    if kind == "json_number" and "key" in (err.get("ctx") or {}):  # a figure inside a section (loop.wall_s)
+        field = f"{field}.{err['ctx']['key']}"
+        got = got[err["ctx"]["key"]]
     if kind == "json_number":
         expected = "a number or null"
     elif kind in ("dict_type", "model_type", "model_attributes_type") and len(loc) > 1:

@@ -20,6 +20,10 @@ from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
 from rig.run.pacing import Pacer
 
+#: the loops a run can take: ``compiled`` (:mod:`rig.run.compiled`, lockstep runs whose backend and controller have
+#: kernels), ``python`` (this module's, the reference: every run), ``auto`` the compiled one wherever it serves
+LOOP_ENGINES = ("auto", "compiled", "python")
+
 
 @dataclass(frozen=True)
 class Interlocks:
@@ -44,6 +48,28 @@ class LoopResult:
     #: or a stall over the run's end: it has no row, but it is in the figures
     late_without_row_ns: int | None = None
     events: list[tuple[float, str]] = field(default_factory=list)
+    #: the loop that ran (``python`` or ``compiled``: :data:`LOOP_ENGINES`), and why not the compiled one, when not
+    engine: str = "python"
+    engine_why: str | None = None
+    #: how each row's ``work_ns`` was measured, when not tick by tick (the compiled loop's chunks)
+    work_timing: str | None = None
+
+
+def refusal(
+    backend: Backend | type[Backend], controller: Controller | type[Controller], realtime: bool, criteria=None
+) -> str | None:
+    """Why a run cannot take the compiled loop (one phrase), or None when it can: given the classes (a plan, before
+    anything is built) or the instances."""
+    if realtime:
+        return "a real-time run times every tick"
+    if not backend.offers_plant_kernel() or not (isinstance(backend, type) or backend.truth() is not None):
+        return f"the {backend.name} backend has no plant kernel"
+    if not controller.offers_kernel():
+        return f"the controller {controller.name} has no compiled kernel"
+    judged = sorted(n for n in (criteria or {}) if n.startswith("work_"))
+    if judged:
+        return f"the profile's criteria judge the work per tick ({', '.join(judged)})"
+    return None
 
 
 class _Deadlines:

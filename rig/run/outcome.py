@@ -116,6 +116,7 @@ def compute_metrics(
         "work_p50_us": percentile_us(work_ns, 50),
         "work_p99_us": percentile_us(work_ns, 99),
         "work_max_us": (float(np.max(work_ns)) / 1e3) if rows else None,
+        **_engine(result),
     }
     u = cols["u_v"]
     window = in_window(t, spec.duration_s, spec.metrics.window_s)
@@ -129,6 +130,18 @@ def compute_metrics(
     if plan.realtime:
         out["timing"] = timing_section(late_ns, result, loop, plan)
         out["timing"]["io"] = io_figures(timing, period_s)
+    return out
+
+
+def _engine(result: LoopResult | None) -> dict:
+    """Which loop ran the ticks, how its work per tick was timed, and why the compiled loop did not serve."""
+    if result is None:
+        return {}
+    out: dict = {"engine": result.engine}
+    if result.work_timing:
+        out["work_timing"] = result.work_timing
+    if result.engine_why:
+        out["engine_why"] = result.engine_why
     return out
 
 

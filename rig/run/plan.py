@@ -37,6 +37,7 @@ from rig.run.buffers import Buffers
 from rig.run.cpus import LoopSched
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
+from rig.run.loop import LOOP_ENGINES, refusal
 from rig.run.station import StationPlan, resolve_station, station_options
 from rig.run.telemetry import RRD_FILE, Mode
 from rig.run.writers import CONTROLLER_STATE_FILE
@@ -94,6 +95,8 @@ class RunRequest:
     #: False: no signals.parquet or timing.parquet (a campaign's ``keep: metrics`` runs: the metrics come from the
     #: rows in memory, and nothing would read the files); a real-time run keeps them whatever this says
     keep_signals: bool = True
+    #: which loop runs the ticks (:data:`rig.run.loop.LOOP_ENGINES`; ``auto``: the compiled one wherever it serves)
+    loop_engine: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -129,6 +132,8 @@ class RunPlan:
     uut: dict[str, Any] = field(default_factory=uut_section)
     #: write signals.parquet and timing.parquet (:attr:`RunRequest.keep_signals`; always on a real-time run)
     keep_signals: bool = True
+    #: :attr:`RunRequest.loop_engine`, checked against the run (``compiled`` is refused in real time)
+    loop_engine: str = "auto"
 
     @property
     def spec(self):
@@ -498,6 +503,10 @@ def plan_run(req: RunRequest) -> RunPlan:
         bench = replace(bench, start=None)
     if req.readout not in ("off", "auto"):
         raise InputError(f"readout: expected off or auto, got {req.readout!r}")
+    if req.loop_engine not in LOOP_ENGINES:
+        raise InputError(f"--loop: expected one of {', '.join(LOOP_ENGINES)}, got {req.loop_engine!r}")
+    if req.loop_engine == "compiled" and (why := refusal(be_cls, ctl_cls, req.realtime, spec.criteria)):
+        raise InputError(f"--loop compiled: {why}, so it runs on the Python loop (--loop auto or python)")
     loop_sched, platform_warnings = check_platform(req, bench) if req.realtime else (None, ())
     params = prof.params_for(ctl_name, ctl_cls)
     traj = trajectory(spec.reference, spec.duration_s)
@@ -539,6 +548,7 @@ def plan_run(req: RunRequest) -> RunPlan:
         platform_warnings=platform_warnings,
         uut=uut,
         keep_signals=bool(req.keep_signals) or bool(req.realtime),
+        loop_engine=req.loop_engine,
     )
     check_resources(plan)
     return plan

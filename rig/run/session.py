@@ -9,12 +9,12 @@ from dataclasses import replace
 
 from rig.controllers.base import Controller, LearningController
 from rig.core import host, kernel_cache
-from rig.core.errors import BackendError, SafetyTrip
+from rig.core.errors import BackendError, InputError, SafetyTrip
 from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
 from rig.run.cpus import LoopSched, ProcessSetup, helpers_sched, prepare_process, restore_process
 from rig.run.interrupts import held
-from rig.run.loop import LoopResult, run_loop
+from rig.run.loop import LoopResult, refusal, run_loop
 from rig.run.pacing import Lockstep, Realtime, RealtimeSettings, realtime_setup, realtime_teardown
 from rig.run.plan import RunPlan
 from rig.run.rest import declared_start, interlocks_of, start_failed, start_setup
@@ -162,8 +162,17 @@ class Session:
         w0 = time.perf_counter()
         c0 = time.process_time()
         u0 = resource.getrusage(resource.RUSAGE_THREAD) if plan.realtime else None
+        why = "--loop python" if plan.loop_engine == "python" else refusal(
+            backend, controller, plan.realtime, plan.spec.criteria
+        )  # fmt: skip
+        if why is not None and plan.loop_engine == "compiled":
+            raise InputError(f"--loop compiled: {why} (--loop auto or python)")
         try:
-            return run_loop(
+            if why is None:
+                from rig.run.compiled import run_compiled  # numba's loop: only the runs it serves import it
+
+                return run_compiled(backend, controller, plan.refs, plan.n_ticks, plan.period_s, limits, ctx.buffers)
+            res = run_loop(
                 backend,
                 controller,
                 plan.refs,
@@ -174,6 +183,8 @@ class Session:
                 limits,
                 ctx.buffers,
             )
+            res.engine_why = why
+            return res
         finally:
             ctx.wall_s = time.perf_counter() - w0
             ctx.cpu_s = time.process_time() - c0

@@ -12,17 +12,19 @@ from rig.controllers import controller_class
 from rig.core.kernel_cache import missing
 from rig.drivers.sim import SimBackend
 from rig.plant import resim
+from rig.run import compiled
 
 
 def warm_all() -> float:
-    """Compile (or load) the kernels of every built-in controller, the sim backend and the re-simulation of
-    ``rig identify``; returns the seconds it took."""
+    """Compile (or load) the kernels of every built-in controller, the sim backend, the compiled lockstep loop and
+    the re-simulation of ``rig identify``; returns the seconds it took."""
     t0 = time.perf_counter()
     SimBackend.warm_up()
     resim.warm_up()
     for e in CONTROLLERS.entries():
         if e.origin == "built-in":
             controller_class(e.name).warm_up()
+    compiled.warm_up()
     return time.perf_counter() - t0
 
 

@@ -51,3 +51,46 @@ def test_without_a_cache_dir_the_index_beside_the_source_counts(tmp_path, monkey
     beside = list((src.parent / "__pycache__").glob(f"kernels.*.{_tag()}.nbi"))
     # this checkout's kernels were compiled by make install (python -m rig.run.warm)
     assert beside and "rig.plant.kernels" not in kernel_cache.missing()
+
+
+def test_a_cache_compiled_against_other_sources_of_its_callees_is_dropped(tmp_path, monkeypatch):
+    """numba keys a cache on its own file: the compiled loop's must go when a kernel it calls changes."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    pkg = tmp_path / "src" / "pk"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "caller.py").write_text("# calls callee's kernels\n")
+    (pkg / "callee.py").write_text("K = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "src"))
+    src = (pkg / "caller.py").absolute()
+    d = tmp_path / f"{src.parent.name}_{hashlib.sha1(str(src.parent).encode()).hexdigest()}"
+    d.mkdir()
+    files = [d / f"caller._chunk-9.{_tag()}.nbi", d / f"caller._chunk-9.{_tag()}.1.nbc"]
+    other = d / f"callee.k-1.{_tag()}.nbi"
+    for f in (*files, other):
+        f.write_bytes(b"x")
+    deps = ("pk.callee",)
+    # cached with no note of what it was compiled with: not trusted
+    assert kernel_cache.drop_if_stale("pk.caller", deps) is True
+    assert not any(f.exists() for f in files) and other.exists()
+    for f in files:
+        f.write_bytes(b"x")
+    kernel_cache.stamp_depends("pk.caller", deps)  # compiled now, with the callee as it is
+    assert kernel_cache.drop_if_stale("pk.caller", deps) is False and all(f.exists() for f in files)
+    (pkg / "callee.py").write_text("K = 2\n")  # the callee changed: the caller's cache is stale
+    assert kernel_cache.drop_if_stale("pk.caller", deps) is True and not any(f.exists() for f in files)
+    assert kernel_cache.drop_if_stale("pk.caller", deps) is False  # nothing left to drop
+    assert kernel_cache.drop_if_stale("pk.nowhere", deps) is False  # a module that cannot be found: left to numba
+
+
+def test_the_compiled_loop_names_every_module_whose_kernels_it_takes_in():
+    import ast
+
+    from rig.run import compiled
+
+    tree = ast.parse(Path(compiled.__file__).read_text())
+    # the module's own imports (a warm-up's, inside its function, build objects and compile nothing in)
+    imported = {n.module for n in tree.body if isinstance(n, ast.ImportFrom) and n.module}
+    kernels = {m for m in imported if m.startswith(("rig.plant", "rig.controllers"))}
+    assert kernels <= set(compiled.DEPENDS_ON), kernels - set(compiled.DEPENDS_ON)
+    assert "rig.run.compiled" in kernel_cache.KERNEL_MODULES

@@ -120,7 +120,7 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     ``true_true_*`` metrics (always null) are gone, and ``ended_by`` follows the reason; and what issue 20 changed:
     a 2 s run with a 2 s rolling window cannot show convergence, so ``convergence_s`` is null (it said 2.0); and what
     issue 26 added: the resolved profile's ``timing_budget``; and what issue 27 added: the ``uut`` section after the
-    seed (nothing named here: every key null)."""
+    seed (nothing named here: every key null); and what issue 29 added: the loop's ``engine`` and ``work_timing``."""
     old = json.loads((FIXTURES / "sim" / "record.json").read_text())
     old["metrics"] = {k: v for k, v in old["metrics"].items() if not k.startswith("true_true_")}
     old["metrics"] |= {"convergence_s": None, "true_convergence_s": None}
@@ -134,6 +134,14 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
         {k: old[k] for k in keys[:at]}
         | {"uut": {"dut": None, "operator": None, "station": None}}
         | {k: old[k] for k in keys[at:]}
+    )
+    # issue 29: which loop ran the ticks, and how the compiled one timed their work, before the CPU time
+    lk = list(old["loop"])
+    at = lk.index("cpu_s")
+    old["loop"] = (
+        {k: old["loop"][k] for k in lk[:at]}
+        | {"engine": "compiled", "work_timing": "per chunk of 1000 ticks, shared evenly over them"}
+        | {k: old["loop"][k] for k in lk[at:]}
     )
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])
     res = run(RunRequest(prof, controller="arnnc", seed=4, out_dir=tmp_path / "r", rerun="off"))

@@ -1,10 +1,11 @@
 """``rig bench``: speed figures measured side by side in one invocation, as medians of interleaved repeats.
 
-Section "loop": the 40 s ``sine_025hz`` profile with the baseline controller on the sim backend in lockstep; the
-figure is simulated time over the wall time of the loop (setup and record writing excluded; the end-to-end figure
-is printed too). The peer, kept here and never used by the product, is the straightforward way to write the same
-simulation: the same plant equations (the same compiled right-hand side) integrated by
-``scipy.integrate.solve_ivp`` (RK45, max_step = h_sim) once per tick, with the same controller and sensor model.
+Section "loop": the 40 s ``sine_025hz`` profile with the baseline controller on the sim backend in lockstep, on the
+compiled loop and on the Python one; the figure is simulated time over the wall time of the loop (setup and record
+writing excluded; the end-to-end figure is printed too). The peer, kept here and never used by the product, is the
+straightforward way to write the same simulation: the same plant equations (the same compiled right-hand side)
+integrated by ``scipy.integrate.solve_ivp`` (RK45, max_step = h_sim) once per tick, with the same controller and
+sensor model.
 """
 
 from __future__ import annotations
@@ -31,12 +32,15 @@ from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
 
 
-def run_ours(profile, controller: str = "baseline") -> dict:
-    """One lockstep run through the real supervisor; returns loop and end-to-end speed factors."""
+def run_ours(profile, controller: str = "baseline", engine: str = "auto") -> dict:
+    """One lockstep run through the real supervisor on the ``engine`` loop; returns loop and end-to-end speed
+    factors."""
 
     with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
         t0 = time.perf_counter()
-        res = run(RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run", rerun="off"))
+        res = run(
+            RunRequest(profile, controller=controller, out_dir=Path(tmp) / "run", rerun="off", loop_engine=engine)
+        )
         total = time.perf_counter() - t0
     loop = res.record["loop"]
     if not ran_to_end(res.outcome, res.run_record.ended_by):
@@ -140,23 +144,31 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
     say("bench: compiling / loading kernels", quiet)
     SimBackend.warm_up()
     controller_class("baseline").warm_up()
-    ours, peer = [], []
+    ours: dict[str, list[dict]] = {"compiled": [], "python": []}
+    peer = []
     for i in range(repeats):
-        say(f"bench: repeat {i + 1}/{repeats}: rig loop, {profile.spec.duration_s:g} s simulated", quiet)
-        ours.append(run_ours(profile))
+        for engine, runs in ours.items():
+            say(f"bench: repeat {i + 1}/{repeats}: rig loop ({engine}), {profile.spec.duration_s:g} s simulated", quiet)
+            runs.append(run_ours(profile, engine=engine))
         say(f"bench: repeat {i + 1}/{repeats}: solve_ivp peer, {peer_s:g} s simulated", quiet)
         peer.append(run_peer(profile, peer_s))
-    sf = statistics.median(r["speed_factor"] for r in ours)
-    e2e = statistics.median(r["end_to_end_factor"] for r in ours)
-    work = statistics.median(r["work_p50_us"] for r in ours)
     peer_sf = statistics.median(r["speed_factor"] for r in peer)
+    loops = {
+        engine: {
+            "speed_factor": (sf := statistics.median(r["speed_factor"] for r in runs)),
+            "peer_ratio": sf / peer_sf,
+            "end_to_end_factor": statistics.median(r["end_to_end_factor"] for r in runs),
+            "work_p50_us": statistics.median(r["work_p50_us"] for r in runs),
+        }
+        for engine, runs in ours.items()
+    }
     say("bench: controller cost per tick", quiet)
     cost = controller_cost(profile)
+    c = loops["compiled"]
     return {
-        "speed_factor": sf,
-        "peer_ratio": sf / peer_sf,
-        "end_to_end_factor": e2e,
-        "work_p50_us": work,
+        **c,  # the product's loop (auto takes the compiled one here) leads
+        "loops": loops,
+        "compiled_over_python": c["speed_factor"] / loops["python"]["speed_factor"],
         "peer_speed_factor": peer_sf,
         "repeats": repeats,
         "profile": shipped_name(BENCH_PROFILE),
@@ -167,21 +179,28 @@ def bench(repeats: int = 3, peer_s: float = 2.0, quiet: bool = False) -> dict:
 
 
 def format_report(r: dict) -> str:
-    return "\n".join(
-        [
-            f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
-            f"median of {r['repeats']} interleaved repeats",
-            f"  rig loop             {r['speed_factor']:8.1f} × real time   "
-            f"(work per tick p50 {r['work_p50_us']:.2f} µs)",
-            f"  rig end to end       {r['end_to_end_factor']:8.1f} × real time   (setup, loop, metrics, records; "
+    loops = r["loops"]
+    lines = [
+        f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
+        f"median of {r['repeats']} interleaved repeats",
+    ]
+    for engine, what in (("compiled", "one numba call per 1000 ticks"), ("python", "the reference loop")):
+        lp = loops[engine]
+        lines += [
+            f"  rig loop, {engine:8s}  {lp['speed_factor']:8.1f} × real time   ({what}; work per tick p50 "
+            f"{lp['work_p50_us']:.2f} µs)",
+            f"  end to end, {engine:8s} {lp['end_to_end_factor']:6.1f} × real time   (setup, loop, metrics, records; "
             "--rerun off)",
-            f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
-            f"  ratio rig / peer     {r['peer_ratio']:8.1f}",
-            "controller step() per tick, same recorded inputs, µs (includes the Python call):",
-            *[
-                f"  {name:10s} p50 {c['p50_us']:6.2f}   p99 {c['p99_us']:6.2f}   max {c['max_us']:7.1f}   "
-                f"({c['ticks']} ticks)"
-                for name, c in r["controller_cost_us"].items()
-            ],
         ]
-    )
+    lines += [
+        f"  peer                 {r['peer_speed_factor']:8.1f} × real time   ({r['peer']})",
+        f"  ratio rig / peer     {loops['compiled']['peer_ratio']:8.1f} compiled, "
+        f"{loops['python']['peer_ratio']:.1f} python; compiled / python {r['compiled_over_python']:.2f}",
+        "controller step() per tick, same recorded inputs, µs (includes the Python call):",
+        *[
+            f"  {name:10s} p50 {c['p50_us']:6.2f}   p99 {c['p99_us']:6.2f}   max {c['max_us']:7.1f}   "
+            f"({c['ticks']} ticks)"
+            for name, c in r["controller_cost_us"].items()
+        ],
+    ]
+    return "\n".join(lines)

@@ -62,23 +62,29 @@ def test_controller_cost_times_each_controller_on_the_same_recorded_ticks(half_s
     assert loop.controller_cost(half_second, names=("baseline",), ticks=10**6)["baseline"]["ticks"] == 501
 
 
-def test_bench_interleaves_ours_and_the_peer_and_reports_medians_and_their_ratio(monkeypatch, capsys):
+def test_bench_interleaves_both_loops_and_the_peer_and_reports_medians_and_their_ratios(monkeypatch, capsys):
     calls = []
     ours = iter(
         [
-            {"speed_factor": 300.0, "end_to_end_factor": 50.0, "work_p50_us": 9.0},
+            {"speed_factor": 300.0, "end_to_end_factor": 50.0, "work_p50_us": 9.0},  # compiled, python, ...
+            {"speed_factor": 30.0, "end_to_end_factor": 5.0, "work_p50_us": 90.0},
             {"speed_factor": 100.0, "end_to_end_factor": 70.0, "work_p50_us": 3.0},
+            {"speed_factor": 10.0, "end_to_end_factor": 7.0, "work_p50_us": 30.0},
             {"speed_factor": 200.0, "end_to_end_factor": 60.0, "work_p50_us": 5.0},
+            {"speed_factor": 20.0, "end_to_end_factor": 6.0, "work_p50_us": 50.0},
         ]
     )
     peers = iter([{"speed_factor": 4.0}, {"speed_factor": 1.0}, {"speed_factor": 2.0}])
-    monkeypatch.setattr(loop, "run_ours", lambda profile: calls.append("ours") or next(ours))
+    monkeypatch.setattr(loop, "run_ours", lambda profile, engine: calls.append(engine) or next(ours))
     monkeypatch.setattr(loop, "run_peer", lambda profile, sim_s: calls.append(f"peer {sim_s:g}") or next(peers))
     monkeypatch.setattr(loop, "controller_cost", lambda profile: {"baseline": {"p50_us": 1.0}})
     r = loop.bench(repeats=3, peer_s=0.5, quiet=True)
-    assert calls == ["ours", "peer 0.5"] * 3  # one of each per repeat: a busy spell falls on both alike
+    # one of each per repeat: a busy spell falls on all three alike
+    assert calls == ["compiled", "python", "peer 0.5"] * 3
     assert (r["speed_factor"], r["end_to_end_factor"], r["work_p50_us"], r["peer_speed_factor"]) == (200, 60, 5, 2)
     assert r["peer_ratio"] == 100.0  # the medians' ratio, not the median of ratios (300/4, 100/1, 200/2)
+    assert r["loops"]["python"] == {"speed_factor": 20, "peer_ratio": 10.0, "end_to_end_factor": 6, "work_p50_us": 50}
+    assert r["compiled_over_python"] == 10.0
     assert r["repeats"] == 3 and r["profile"] == "paper/sine_025hz" and r["controller"] == "baseline"
     assert r["peer"].startswith("scipy solve_ivp RK45 per tick, max_step ") and r["peer"].endswith("0.5 s simulated")
     assert r["controller_cost_us"] == {"baseline": {"p50_us": 1.0}}
@@ -86,13 +92,15 @@ def test_bench_interleaves_ours_and_the_peer_and_reports_medians_and_their_ratio
 
 
 def test_bench_says_what_it_is_doing_unless_quiet(monkeypatch, capsys):
-    monkeypatch.setattr(loop, "run_ours", lambda p: {"speed_factor": 1.0, "end_to_end_factor": 1.0, "work_p50_us": 1})
+    monkeypatch.setattr(loop, "run_ours", lambda p, engine: {"speed_factor": 1.0, "end_to_end_factor": 1.0,
+                                                             "work_p50_us": 1})  # fmt: skip
     monkeypatch.setattr(loop, "run_peer", lambda p, s: {"speed_factor": 1.0})
     monkeypatch.setattr(loop, "controller_cost", lambda p: {})
     loop.bench(repeats=1, peer_s=2.0)
     assert capsys.readouterr().err.splitlines() == [
         "bench: compiling / loading kernels",
-        "bench: repeat 1/1: rig loop, 40 s simulated",
+        "bench: repeat 1/1: rig loop (compiled), 40 s simulated",
+        "bench: repeat 1/1: rig loop (python), 40 s simulated",
         "bench: repeat 1/1: solve_ivp peer, 2 s simulated",
         "bench: controller cost per tick",
     ]
@@ -104,12 +112,18 @@ def test_bench_without_its_profile_says_which_file_is_missing(monkeypatch, tmp_p
         loop.bench(repeats=1)
 
 
-def test_format_report_prints_the_figures_and_each_controllers_cost():
+def test_format_report_prints_both_loops_the_peer_and_each_controllers_cost():
     r = {
-        "speed_factor": 812.34,
-        "peer_ratio": 1234.56,
-        "end_to_end_factor": 95.05,
-        "work_p50_us": 1.234,
+        "loops": {
+            "compiled": {
+                "speed_factor": 812.34,
+                "peer_ratio": 1234.56,
+                "end_to_end_factor": 95.05,
+                "work_p50_us": 1.234,
+            },
+            "python": {"speed_factor": 300.0, "peer_ratio": 455.9, "end_to_end_factor": 60.0, "work_p50_us": 3.2},
+        },
+        "compiled_over_python": 2.7078,
         "peer_speed_factor": 0.658,
         "repeats": 3,
         "profile": "paper/sine_025hz",
@@ -119,11 +133,13 @@ def test_format_report_prints_the_figures_and_each_controllers_cost():
     }
     assert loop.format_report(r).splitlines() == [
         "rig bench — paper/sine_025hz, controller baseline, sim backend, lockstep, median of 3 interleaved repeats",
-        "  rig loop                812.3 × real time   (work per tick p50 1.23 µs)",
-        "  rig end to end           95.0 × real time   (setup, loop, metrics, records; --rerun off)",
+        "  rig loop, compiled     812.3 × real time   (one numba call per 1000 ticks; work per tick p50 1.23 µs)",
+        "  end to end, compiled   95.0 × real time   (setup, loop, metrics, records; --rerun off)",
+        "  rig loop, python       300.0 × real time   (the reference loop; work per tick p50 3.20 µs)",
+        "  end to end, python     60.0 × real time   (setup, loop, metrics, records; --rerun off)",
         "  peer                      0.7 × real time   "
         "(scipy solve_ivp RK45 per tick, max_step 1e-05 s, 2 s simulated)",
-        "  ratio rig / peer       1234.6",
+        "  ratio rig / peer       1234.6 compiled, 455.9 python; compiled / python 2.71",
         "controller step() per tick, same recorded inputs, µs (includes the Python call):",
         "  arnnc      p50   3.46   p99   7.89   max   120.0   (20000 ticks)",
     ]
