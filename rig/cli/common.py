@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from rig.core.contract import LOOP_ENGINES
 from rig.core.errors import InputError
 from rig.core.uut import UUT_TEXT_EXPECTED, uut_text_problem
 from rig.profile.catalog import spec_path
@@ -13,8 +15,9 @@ from rig.profile.overlays import PlantOverlay, load_plant_overlay, merge_overlay
 from rig.profile.overrides import load_overrides_file
 from rig.profile.stations import Station, read_station, station_of
 from rig.record.timing import timing_tail, timing_verdict_text
-from rig.run.loop import LOOP_ENGINES
-from rig.run.plan import RunResult
+
+if TYPE_CHECKING:  # rig list and rig --help import this module, not a run's machinery
+    from rig.run.plan import RunResult
 
 
 class SetFileAction(argparse.Action):

@@ -15,3 +15,7 @@ U_MIN_V = 0.0
 U_MAX_V = 10.0
 #: the command that holds the cylinder safely: valve centred
 SAFE_COMMAND_V = 5.0
+
+#: the loops a run can take: ``compiled`` (rig.run.compiled, lockstep runs whose backend and controller have
+#: kernels), ``python`` (rig.run.loop's, the reference: every run), ``auto`` the compiled one wherever it serves
+LOOP_ENGINES = ("auto", "compiled", "python")

@@ -25,7 +25,12 @@ _INT_TAG = "tag:yaml.org,2002:int"
 _FLOAT_TAG = "tag:yaml.org,2002:float"
 
 
-class _StrictLoader(yaml.SafeLoader):
+#: libyaml's parser where PyYAML was built with it (its wheels are): a tenth of the pure-Python parser's time, which is
+#: most of what ``rig list`` does; it also bounds the nesting depth itself
+_SafeLoader: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _StrictLoader(_SafeLoader):  # type: ignore[misc,valid-type]
     """SafeLoader without YAML 1.1's surprising numbers: ``1:20`` (sexagesimal 80), ``0x28`` (40), ``010`` (octal 8)
     and ``1_000`` stay strings, which validation then rejects by name; ``1e-4`` is a number (YAML 1.1 reads it as a
     string)."""

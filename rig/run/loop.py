@@ -20,10 +20,6 @@ from rig.drivers.base import Backend
 from rig.run.buffers import Buffers
 from rig.run.pacing import Pacer
 
-#: the loops a run can take: ``compiled`` (:mod:`rig.run.compiled`, lockstep runs whose backend and controller have
-#: kernels), ``python`` (this module's, the reference: every run), ``auto`` the compiled one wherever it serves
-LOOP_ENGINES = ("auto", "compiled", "python")
-
 
 @dataclass(frozen=True)
 class Interlocks:

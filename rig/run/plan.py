@@ -22,6 +22,7 @@ import numpy as np
 from rig.controllers import controller_class
 from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory
 from rig.core import host
+from rig.core.contract import LOOP_ENGINES
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
 from rig.core.provenance import git_state
@@ -37,7 +38,7 @@ from rig.run.buffers import Buffers
 from rig.run.cpus import LoopSched
 from rig.run.journal import JOURNAL_FILE, recover, still_running
 from rig.run.layout import SignalLayout
-from rig.run.loop import LOOP_ENGINES, refusal
+from rig.run.loop import refusal
 from rig.run.station import StationPlan, resolve_station, station_options
 from rig.run.telemetry import RRD_FILE, Mode
 from rig.run.writers import CONTROLLER_STATE_FILE

@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 import pytest
+import yaml
 
 from rig.core.errors import ProfileError
 from rig.core.yamlio import MAX_YAML_BYTES, load_yaml_file, load_yaml_text, path_in_file, short_repr
@@ -39,17 +40,21 @@ def test_yaml_11s_surprising_numbers_stay_strings_and_plain_numbers_are_numbers(
 
 
 @pytest.mark.parametrize(
-    "text, message",
+    "text, messages",
     [
-        ("a: [1, 2\n", "p.yaml: line 2, column 1: malformed YAML: expected ',' or ']', but got '<stream end>'"),
-        ("a: b: c\n", "p.yaml: line 1, column 5: malformed YAML: mapping values are not allowed here"),
-        ("[" * 5000, "p.yaml: malformed YAML: nested too deeply"),
+        # libyaml's words (PyYAML's wheels have it), then the pure-Python parser's
+        ("a: [1, 2\n", ("p.yaml: line 2, column 1: malformed YAML: did not find expected ',' or ']'",
+                        "p.yaml: line 2, column 1: malformed YAML: expected ',' or ']', but got '<stream end>'")),
+        ("a: b: c\n", ("p.yaml: line 1, column 5: malformed YAML: mapping values are not allowed in this context",
+                       "p.yaml: line 1, column 5: malformed YAML: mapping values are not allowed here")),
+        ("[" * 5000, ("p.yaml: line 1, column 1001: malformed YAML: exceeded maximum nesting depth",
+                      "p.yaml: malformed YAML: nested too deeply")),
     ],
-)
-def test_malformed_yaml_is_one_error_naming_the_file_and_the_line(text, message):
+)  # fmt: skip
+def test_malformed_yaml_is_one_error_naming_the_file_and_the_line(text, messages):
     with pytest.raises(ProfileError) as e:
         load_yaml_text(text, "p.yaml")
-    assert str(e.value) == message
+    assert str(e.value) == messages[0 if yaml.__with_libyaml__ else 1]
 
 
 def test_an_unhashable_key_is_an_error_not_a_crash():
