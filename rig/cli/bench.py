@@ -88,8 +88,16 @@ def register(sub) -> None:
     p.add_argument(
         "--campaign",
         action="store_true",
-        help="instead: the campaign figures (40 runs on 1 and 2 LocalCluster workers, against a bare loop of "
-        "supervisor.run and `rig run` processes; a fresh worker's first run)",
+        help="instead: the campaign figures (its CPU ratios first, as --campaign-cpu; 40 runs on 1 and 2 "
+        "LocalCluster workers, against a bare loop of supervisor.run and `rig run` processes; a fresh worker's "
+        "first run)",
+    )
+    p.add_argument(
+        "--campaign-cpu",
+        action="store_true",
+        help="instead: only the campaign's CPU ratios (which --campaign prints first): the robustness campaign cut "
+        "to 24 plants, per controller, as bare kernels, the per-run path and the whole rig campaign command "
+        "(default and --workers 2), in CPU time so that a loaded machine does not change them",
     )
     p.add_argument(
         "--pools",
@@ -174,18 +182,21 @@ def cmd_bench(a: argparse.Namespace) -> int:
         r = identify_goals(threads=a.threads, seeds=a.identify_seeds)
         print(json.dumps(r, indent=2) if a.json else format_goals(r))
         return 0
-    if a.campaign or a.tuned:
+    if a.campaign or a.campaign_cpu or a.tuned:
         return _campaign_and_tuned(a)
     return main(a.json, a.repeats, a.peer_s, a.can_s, a.rerun_s, a.soak_s, a.readout_s, a.realtime_s)
 
 
 def _campaign_and_tuned(a: argparse.Namespace) -> int:
     from rig.tools.bench.campaign import campaign_bench, format_campaign
+    from rig.tools.bench.campaign_cpu import cpu_ratios, format_cpu_ratios
     from rig.tools.bench.tuned import format_tuned, tuned_comparison
 
     if a.tuned is not None:
         load_overrides_file(a.tuned)  # a bad file is one line before anything runs
     r = {}
+    if a.campaign or a.campaign_cpu:
+        r["campaign_cpu"] = cpu_ratios(repeats=a.repeats)
     if a.campaign:
         r["campaign"] = campaign_bench(robustness=a.robustness, repeats=a.repeats)
     if a.tuned is not None and not r.get("campaign", {}).get("interrupted_by"):
@@ -193,6 +204,8 @@ def _campaign_and_tuned(a: argparse.Namespace) -> int:
     if a.json:
         print(json.dumps(r, indent=2))
     else:
+        if "campaign_cpu" in r:
+            print(format_cpu_ratios(r["campaign_cpu"]))
         if "campaign" in r:
             print(format_campaign(r["campaign"]))
         if "tuned" in r:

@@ -24,7 +24,10 @@ from rig.run.station import StationPlan
 
 
 def add_cluster_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("Dask (default: an embedded LocalCluster on 127.0.0.1, one worker per core)")
+    g = p.add_argument_group(
+        "Dask (default: an embedded LocalCluster on 127.0.0.1, one worker per core; a batch whose runs would take "
+        "less than the cluster's start saves, a few seconds of work, runs in this process instead, and says so)"
+    )
     g.add_argument(
         "--workers",
         "--jobs",

@@ -15,6 +15,7 @@ from rig.cli import build_parser
 from rig.core.errors import InputError
 from rig.record.schema import SIGNAL_EXIT_STATUS
 from rig.tools.bench import campaign as bench_campaign
+from rig.tools.bench import campaign_cpu as bench_campaign_cpu
 from rig.tools.bench import identify as bench_identify
 from rig.tools.bench import pool as bench_pool
 from rig.tools.bench import startup as bench_startup
@@ -51,6 +52,8 @@ def benches(monkeypatch):
     monkeypatch.setattr(bench_pool, "format_pools", lambda r: "pools text")
     monkeypatch.setattr(bench_identify, "identify_goals", stub("identify", {"goals": 1}))
     monkeypatch.setattr(bench_identify, "format_goals", lambda r: "identify text")
+    monkeypatch.setattr(bench_campaign_cpu, "cpu_ratios", stub("campaign_cpu", {"cpu": 1}))
+    monkeypatch.setattr(bench_campaign_cpu, "format_cpu_ratios", lambda r: "campaign cpu text")
     monkeypatch.setattr(bench_campaign, "campaign_bench", stub("campaign", None))
     monkeypatch.setattr(bench_campaign, "format_campaign", lambda r: "campaign text")
     monkeypatch.setattr(bench_tuned, "tuned_comparison", stub("tuned", {"tuned": 1}))
@@ -134,8 +137,15 @@ def test_campaign_and_tuned_print_both_and_a_bad_gains_file_stops_it_first(bench
     best.write_text("overrides: [controller.params.arc.k2=5]\n")
     r = rig("bench", "--campaign", "--robustness", "--tuned", best)
     assert r.returncode == 0, r.stderr
-    assert r.stdout == "campaign text\ntuned text\n"
-    assert benches == [("campaign", (), {"robustness": True, "repeats": 3}), ("tuned", (best,), {})]
+    assert r.stdout == "campaign cpu text\ncampaign text\ntuned text\n"
+    assert benches == [
+        ("campaign_cpu", (), {"repeats": 3}),
+        ("campaign", (), {"robustness": True, "repeats": 3}),
+        ("tuned", (best,), {}),
+    ]
+    benches.clear()
+    r = rig("bench", "--campaign-cpu", "--repeats", "2")
+    assert r.returncode == 0 and r.stdout == "campaign cpu text\n" and benches == [("campaign_cpu", (), {"repeats": 2})]
     benches.clear()
     (tmp_path / "bad.yaml").write_text("overrides: not a list\n")
     assert "bad.yaml" in one_line(rig("bench", "--campaign", "--tuned", tmp_path / "bad.yaml"), 2)
@@ -148,8 +158,8 @@ def test_a_campaign_bench_stopped_by_a_signal_exits_with_it_and_skips_the_tuned_
     benches.campaign_result["interrupted_by"] = "SIGTERM"
     r = rig("bench", "--campaign", "--tuned", best, "--json")
     assert r.returncode == SIGNAL_EXIT_STATUS["SIGTERM"]
-    assert json.loads(r.stdout) == {"campaign": {"interrupted_by": "SIGTERM"}}
-    assert [c[0] for c in benches] == ["campaign"]
+    assert json.loads(r.stdout) == {"campaign_cpu": {"cpu": 1}, "campaign": {"interrupted_by": "SIGTERM"}}
+    assert [c[0] for c in benches] == ["campaign_cpu", "campaign"]
 
 
 def test_the_smallest_real_bench_prints_its_figures():

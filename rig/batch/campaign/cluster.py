@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Optional
 
-from rig.batch.campaign.worker import IgnoreInterrupt, KernelsFromCache, kernel_report
+from rig.batch.campaign.worker import kernel_report
 from rig.core.errors import Aborted, InputError, RigError
 from rig.run.interrupts import Held, held
 
@@ -196,6 +196,8 @@ def prepare_workers(
 ) -> list[dict[str, Any]]:
     """Register :class:`KernelsFromCache` (every worker, now and as it joins; and :class:`IgnoreInterrupt` on the
     embedded cluster's) and return what loading the kernels took on each worker."""
+    from rig.batch.campaign.plugins import IgnoreInterrupt, KernelsFromCache
+
     try:
         if local:
             client.register_plugin(IgnoreInterrupt(), name=IgnoreInterrupt.name)
@@ -219,4 +221,31 @@ def describe_workers(reports: list[dict[str, Any]]) -> str:
         how = f"kernels from the numba cache, none compiled ({loaded} loaded)"
     return f"{len(reports)} workers warmed up in ≤ {slowest:.2f} s: {how}" + (
         f"; warm-up errors: {'; '.join(errs)}" if errs else ""
+    )
+
+
+#: what the embedded LocalCluster costs before its first run here (s, wall: start, workers' imports and kernels,
+#: teardown; 3.4 s measured on a 2-vCPU VM, rig bench --campaign), and what a run costs in one process: a tick of
+#: the compiled loop (3–6 µs) and a run's own plan, metrics and record (~30 ms)
+CLUSTER_START_S = 3.5
+TICK_COST_S = 6e-6
+RUN_COST_S = 0.03
+
+
+def in_process_note(tasks: list[dict[str, Any]], workers: Optional[int], scheduler: Any, cores: int) -> str | None:
+    """Why ``tasks`` run one after another in this process (one line), or None when they go to Dask.
+
+    Unless a cluster is asked for (``--workers``, ``--scheduler``), a batch smaller than what an embedded cluster
+    pays for itself with runs here: one of ``cores`` workers saves ``1 − 1/cores`` of the runs' time, against its
+    :data:`CLUSTER_START_S`. Each task's ``ticks`` is its run's length (0 when unknown)."""
+    if workers is not None or scheduler or cores < 1:
+        return None
+    est_s = sum(int(t.get("ticks") or 0) * TICK_COST_S + RUN_COST_S for t in tasks)
+    pays_s = CLUSTER_START_S * cores / (cores - 1) if cores > 1 else float("inf")
+    if est_s >= pays_s:
+        return None
+    above = f"above ~{pays_s:.0f} s of runs" if cores > 1 else "never, on one core"
+    return (
+        f"{len(tasks)} run{'s' if len(tasks) != 1 else ''}, about {est_s:.1f} s of work: in this process (a "
+        f"LocalCluster of {cores} workers pays for its ~{CLUSTER_START_S:g} s start {above}; --workers N for one)"
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import sys
 import time
@@ -12,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Optional
 
-from rig.batch.campaign.cluster import ClusterInfo, describe_workers, open_client, prepare_workers
+from rig.batch.campaign.cluster import ClusterInfo, describe_workers, in_process_note, open_client, prepare_workers
 from rig.batch.campaign.report import write_figures, write_summary
 from rig.batch.campaign.rows import RowLog, read_rows, rows_table
 from rig.batch.campaign.spec import DONE, PARQUET, PLAN_JSON, ROWS_LOG, RUNS_DIR
@@ -98,12 +99,14 @@ def run_campaign(
     uut: Optional[dict[str, Any]] = None,
 ) -> dict[str, Any]:
     """Run every task not yet done in ``out_dir`` (and selected by ``-k select``) on Dask, none after ``maxfail``
-    runs did not pass; write ``campaign.parquet``, ``summary.md``,
-    ``summary.json`` and the figures; return the summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps
-    what finished (the summary says ``interrupted``). ``serial``: one plant outside the runs (a bench): the runs
-    go one after another in this process, no cluster. Raises :class:`InputError` for an output directory that
-    does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached. ``uut``: the DUT, operator and
-    station of this command's runs (:func:`rig.run.plan.resolve_uut`), in ``summary.json``; each row has its own.
+    runs did not pass; write ``campaign.parquet``, ``summary.md``, ``summary.json`` and the figures; return the
+    summary. Ctrl-C (or SIGTERM) cancels what is queued and keeps what finished (the summary says ``interrupted``).
+    ``serial``: one plant outside the runs (a bench): the runs go one after another in this process, no cluster; so
+    do a batch too small for a cluster to pay for itself, unless ``workers`` or a scheduler is given
+    (:func:`~rig.batch.campaign.cluster.in_process_note`, said once). Raises :class:`InputError` for an output
+    directory that does not fit (:func:`check_campaign_dir`) or a cluster that cannot be reached. ``uut``: the DUT,
+    operator and station of this command's runs (:func:`rig.run.plan.resolve_uut`), in ``summary.json``; each row
+    has its own.
     """
     out_dir = Path(out_dir)
     check_campaign_dir(out_dir, resume)
@@ -123,7 +126,10 @@ def run_campaign(
         announce(n)
     done = _Progress(len(finished), dict(finished), maxfail=maxfail)
     t0 = time.perf_counter()
-    if todo and serial:
+    here = None if serial else in_process_note(todo, workers, scheduler or scheduler_file, os.cpu_count() or 1)
+    if here is not None:
+        announce(here)
+    if todo and (serial or here is not None):
         run_here(campaign, todo, done, out_dir, progress, checkpoint_s)
     elif todo:
         _run_on_cluster(campaign, todo, done, out_dir, progress, checkpoint_s, announce,

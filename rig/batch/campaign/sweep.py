@@ -282,6 +282,8 @@ def make_task(
         "sha256": prof.sha256,
         "overrides": list(overrides),
         "keep": keep,
+        # the run's length, for the choice of where the batch runs (rig.batch.campaign.cluster.in_process_note)
+        "ticks": int(round(prof.spec.duration_s / prof.spec.period_s)) + 1,
     }
 
 

@@ -101,40 +101,9 @@ def kernel_report() -> dict[str, Any]:
     return dict(_KERNELS_LOADED)
 
 
-try:
-    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPlugin
-except ImportError:  # pragma: no cover - distributed is a dependency
-    _WorkerPlugin = object  # type: ignore[assignment,misc]
-
-
-class KernelsFromCache(_WorkerPlugin):  # type: ignore[misc,valid-type]
-    """A Dask worker plugin: :func:`load_kernels` on every worker when it starts or joins, before its first run."""
-
-    name = "rig-load-kernels"
-
-    def __init__(self, controllers: list[str], backends: list[str]) -> None:
-        self.controllers = list(controllers)
-        self.backends = list(backends)
-
-    def setup(self, worker: Any) -> None:
-        load_kernels(self.controllers, self.backends)
-
-
-class IgnoreInterrupt(_WorkerPlugin):  # type: ignore[misc,valid-type]
-    """The embedded cluster's workers ignore SIGINT: Ctrl-C at the terminal reaches the whole process group, and the
-    campaign (not each worker) decides what stops; it cancels the queue and closes the cluster itself."""
-
-    name = "rig-ignore-sigint"
-
-    def setup(self, worker: Any) -> None:
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _worker_name() -> str:
+    if "distributed" not in sys.modules:  # a batch in this process: no Dask worker (and no import of distributed)
+        return f"{socket.gethostname()}:{os.getpid()}"
     try:
         from distributed import get_worker
 

@@ -22,3 +22,54 @@ def test_what_a_command_wrote_before_bad_input_is_removed_and_nothing_else(tmp_p
     assert not (tmp_path / "new" / "sub").exists()
     assert sorted(p.name for p in (tmp_path / "kept").iterdir()) == ["mine.txt"]
     assert (tmp_path / "resumed" / "rows.jsonl").exists()
+
+
+# ---- a batch too small for a cluster runs in this process ----------------------------------------------------------
+def test_a_small_batch_runs_here_unless_a_cluster_is_asked_for():
+    from rig.batch.campaign.cluster import CLUSTER_START_S, RUN_COST_S, TICK_COST_S, in_process_note
+
+    small = [{"ticks": 40001}] * 24  # the robustness campaign cut to 24 plants: ~6 s of runs
+    note = in_process_note(small, None, None, cores=2)
+    assert note == (
+        "24 runs, about 6.5 s of work: in this process (a LocalCluster of 2 workers pays for its ~3.5 s start above "
+        "~7 s of runs; --workers N for one)"
+    )
+    assert 24 * (40001 * TICK_COST_S + RUN_COST_S) < CLUSTER_START_S * 2
+    assert in_process_note(small, 2, None, cores=2) is None  # --workers: the user's choice
+    assert in_process_note(small, None, "tcp://127.0.0.1:8786", cores=2) is None  # a scheduler: theirs
+    assert in_process_note(small * 2, None, None, cores=2) is None  # 13 s of runs: two workers pay
+    # more cores pay sooner: 8 workers save 7/8 of the runs' time against the same start
+    assert in_process_note([{"ticks": 40001}] * 20, None, None, cores=8) is None
+    assert "never, on one core" in in_process_note(small * 10, None, None, cores=1)
+    assert in_process_note([{}], None, None, cores=2).startswith("1 run, about 0.0 s")  # length unknown: ~30 ms
+
+
+def test_a_small_campaign_runs_in_this_process_and_says_so(tmp_path):
+    from rig.batch.campaign.runner import run_campaign
+    from rig.batch.campaign.sweep import load_campaign
+
+    c = tmp_path / "c.yaml"
+    c.write_text(
+        "schema_version: 1\nname: c\nprofiles: [paper/step]\ncontrollers: [baseline]\nseeds: [1, 2]\n"
+        "overrides: [duration_s=1, metrics.window_s=0.5]\n"
+    )
+    said = []
+    s = run_campaign(load_campaign(c), tmp_path / "o", progress=False, figures=False, announce=said.append)
+    assert any(m.startswith("2 runs, about 0.1 s of work: in this process") for m in said), said
+    assert s["cluster"] is None and s["workers"] == [] and s["counts"]["PASS"] + s["counts"]["FAIL"] == 2
+
+
+def test_a_campaign_in_this_process_never_imports_dask(tmp_path):
+    import subprocess
+    import sys
+
+    c = tmp_path / "c.yaml"
+    c.write_text("schema_version: 1\nname: c\nprofiles: [paper/step]\ncontrollers: [baseline]\n"
+                 "overrides: [duration_s=1, metrics.window_s=0.5]\n")  # fmt: skip
+    code = (
+        "import sys\nfrom rig.cli import main\n"
+        f"status = main(['campaign', {str(c)!r}, '--out', {str(tmp_path / 'o')!r}, '--quiet', '--no-figures'])\n"
+        "print(status, sorted(m for m in ('distributed', 'dask') if m in sys.modules))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert p.stdout.split("\n")[-2] in ("0 []", "1 []"), p.stdout + p.stderr
