@@ -218,7 +218,7 @@ def add_bench_args(p: argparse.ArgumentParser, emulator: bool = True, bus_log: b
         dest="loop_engine",
         choices=LOOP_ENGINES,
         default="auto",
-        help="the loop that runs the ticks: compiled (one numba call per 1000 ticks, the same signals byte for "
+        help="the loop that runs the ticks: compiled (one numba call per 5000 ticks, the same signals byte for "
         "byte; lockstep runs of the sim backend with a built-in controller), python (the reference loop, which "
         "times every tick), auto (compiled wherever it serves; default). The record's loop.engine says which ran",
     )

@@ -16,7 +16,6 @@ from pathlib import Path
 
 #: the modules that hold the built-in kernels
 KERNEL_MODULES = (
-    "rig.core.physics",
     "rig.plant.kernels",
     "rig.plant.resim",
     "rig.controllers.td",

@@ -77,8 +77,13 @@ W_ROWS = 7
 E_DIST, E_FORCE, E_STIFF = range(3)
 N_EXT = 3
 
+# The right-hand side and its edges are inlined into their callers (numba's IR inlining): the RK4 step is then one
+# function, 12-15 % faster side by side on the sine_025hz run, with the same operations in the same order, so the
+# same bits (the paper suite's 40 signals files compared byte for byte before and after). Their own numba caches are
+# then not written when only callers compile them: rig.core.kernel_cache does not list rig.core.physics.
 
-@njit(cache=True, error_model="numpy")
+
+@njit(cache=True, error_model="numpy", inline="always")
 def edge_mass_flow(se_m2, p1_pa, t1_k, p2_pa, t2_k, c1, b, r_lam):
     """Signed mass flow (kg/s) through one metering edge, positive from node 1 to node 2.
 
@@ -89,7 +94,7 @@ def edge_mass_flow(se_m2, p1_pa, t1_k, p2_pa, t2_k, c1, b, r_lam):
     return -se_m2 * c1 * p2_pa / math.sqrt(t2_k) * flow_function(p1_pa / p2_pa, b, r_lam)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def edge_area(s, amax, alk, overlap, n_a):
     """Effective area (m²) of one edge at normalised spool opening ``s``: leakage, overlap and shape exponent."""
     z = (s - overlap) / (1.0 - overlap)
@@ -102,7 +107,7 @@ def edge_area(s, amax, alk, overlap, n_a):
     return alk + (amax - alk) * z**n_a
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def rhs(X, P, u_v, f_n, k_n_m, dX):
     """Right-hand side of the plant ODE at state ``X`` with valve command ``u_v`` (V); writes ``dX``.
 

@@ -34,8 +34,9 @@ from rig.plant.kernels import W_MEAS, W_STATE, advance_and_sample
 from rig.run.buffers import Buffers
 from rig.run.loop import Interlocks, LoopResult, _interlock_trip
 
-#: ticks per compiled call: how often the interpreter gets a word in (Ctrl-C), ~5 ms of a 2-vCPU machine's time
-CHUNK_TICKS = 1000
+#: ticks per compiled call: how often the interpreter gets a word in (Ctrl-C), 13-25 ms of a 2-vCPU machine's time
+#: idle; a call's own cost (its 26 arguments) is then under 0.1 % of the chunk
+CHUNK_TICKS = 5000
 
 #: how a chunk ended (the first slot of its progress array)
 _RAN, _INTERLOCK, _NONFINITE = 0, 1, 2

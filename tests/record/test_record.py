@@ -140,7 +140,7 @@ def test_the_supervisor_writes_the_record_it_wrote_before_the_model(tmp_path):
     at = lk.index("cpu_s")
     old["loop"] = (
         {k: old["loop"][k] for k in lk[:at]}
-        | {"engine": "compiled", "work_timing": "per chunk of 1000 ticks, shared evenly over them"}
+        | {"engine": "compiled", "work_timing": "per chunk of 5000 ticks, shared evenly over them"}
         | {k: old["loop"][k] for k in lk[at:]}
     )
     prof = make_profile(SHORT_PROFILE, ["duration_s=2", "metrics.window_s=1"])

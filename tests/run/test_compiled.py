@@ -56,7 +56,7 @@ def test_signals_are_byte_identical_to_the_python_loop(case, tmp_path):
 def test_auto_takes_the_compiled_loop_and_says_how_work_was_timed(short_profile, tmp_path):
     res = run(RunRequest(short_profile, out_dir=tmp_path / "r", rerun="off"))
     loop = res.record["loop"]
-    assert loop["engine"] == "compiled" and "chunk of 1000 ticks" in loop["work_timing"]
+    assert loop["engine"] == "compiled" and "chunk of 5000 ticks" in loop["work_timing"]
     assert "engine_why" not in loop
     assert loop["work_p50_us"] > 0 and loop["ticks"] == 3001
 

@@ -27,6 +27,7 @@ from rig.profile.catalog import shipped_name
 from rig.profile.load import load_profile
 from rig.profile.reference import evaluate, trajectory
 from rig.record.schema import ran_to_end
+from rig.run.compiled import CHUNK_TICKS
 from rig.run.plan import RunRequest
 from rig.run.supervisor import run
 from rig.tools.bench.common import BENCH_PROFILE, say
@@ -184,7 +185,7 @@ def format_report(r: dict) -> str:
         f"rig bench — {r['profile']}, controller {r['controller']}, sim backend, lockstep, "
         f"median of {r['repeats']} interleaved repeats",
     ]
-    for engine, what in (("compiled", "one numba call per 1000 ticks"), ("python", "the reference loop")):
+    for engine, what in (("compiled", f"one numba call per {CHUNK_TICKS} ticks"), ("python", "the reference loop")):
         lp = loops[engine]
         lines += [
             f"  rig loop, {engine:8s}  {lp['speed_factor']:8.1f} × real time   ({what}; work per tick p50 "

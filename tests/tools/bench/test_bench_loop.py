@@ -133,7 +133,7 @@ def test_format_report_prints_both_loops_the_peer_and_each_controllers_cost():
     }
     assert loop.format_report(r).splitlines() == [
         "rig bench — paper/sine_025hz, controller baseline, sim backend, lockstep, median of 3 interleaved repeats",
-        "  rig loop, compiled     812.3 × real time   (one numba call per 1000 ticks; work per tick p50 1.23 µs)",
+        "  rig loop, compiled     812.3 × real time   (one numba call per 5000 ticks; work per tick p50 1.23 µs)",
         "  end to end, compiled   95.0 × real time   (setup, loop, metrics, records; --rerun off)",
         "  rig loop, python       300.0 × real time   (the reference loop; work per tick p50 3.20 µs)",
         "  end to end, python     60.0 × real time   (setup, loop, metrics, records; --rerun off)",
