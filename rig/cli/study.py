@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rig.batch.study.runner import ALL_SECTIONS, plan, report_again, run_study
 from rig.batch.study.spec import READINGS_MD, STUDY_JSON, load_study
-from rig.cli.common import spec_of_kind
+from rig.cli.common import add_set_args, spec_of_kind
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.naming import stamped_dir
@@ -45,6 +45,7 @@ def register(sub) -> None:
         type=Path,
         help="run nothing: analyse DIR/study.json of an earlier study again and rewrite DIR/readings.md",
     )
+    add_set_args(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(handler=cmd_study)
 
@@ -57,7 +58,7 @@ def cmd_study(a: argparse.Namespace) -> int:
     if bad or not sections:
         raise InputError(f"--sections: expected some of {', '.join(ALL_SECTIONS)}, got {a.sections!r}")
     a.study = spec_of_kind(a.study, "study")
-    study = load_study(a.study)
+    study = load_study(a.study, tuple(a.overrides or ()))
     tasks = plan(study, sections)
     if a.dry_run:
         # the sections this study has runs in: one it does not define plans nothing and is not named

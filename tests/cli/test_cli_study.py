@@ -119,3 +119,20 @@ def test_the_options_and_their_defaults():
     assert (a.jobs, a.sections, a.keep_signals, a.dry_run, a.report, a.quiet) == (
         2, ",".join(ALL_SECTIONS), False, False, None, False)  # fmt: skip
     assert a.handler is cli_study.cmd_study
+
+
+def test_set_applies_to_every_run_beneath_the_studys_own_settings(toy, tmp_path):
+    out = tmp_path / "out"
+    r = rig("study", toy, "--jobs", "1", "--out", out, "--quiet", "--sections", "readings",
+            "--set", "duration_s=0.5", "--set", "metrics.window_s=0.25")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    res = json.loads((out / "study.json").read_text())
+    assert res["overrides"] == ["duration_s=0.5", "metrics.window_s=0.25"]
+    assert len(res["runs"]) == 6
+    for run in res["runs"]:
+        assert run["loop"]["ticks"] == 501, run["out_dir"]  # 0.5 s, not the cases' 1 s
+    assert "`rig study " in (out / "readings.md").read_text()
+    assert " --set duration_s=0.5 --set metrics.window_s=0.25`" in (out / "readings.md").read_text()
+    # a bad --set is one line naming it, before anything is written
+    line = one_line(rig("study", toy, "--set", "duraton_s=3", "--out", tmp_path / "bad", cwd=tmp_path), 2)
+    assert "duraton_s" in line and "duration_s" in line and not (tmp_path / "bad").exists()

@@ -225,10 +225,11 @@ def describe_workers(reports: list[dict[str, Any]]) -> str:
 
 
 #: what the embedded LocalCluster costs before its first run here (s, wall: start, workers' imports and kernels,
-#: teardown; 3.4 s measured on a 2-vCPU VM, rig bench --campaign), and what a run costs in one process: a tick of
-#: the compiled loop (3–6 µs) and a run's own plan, metrics and record (~30 ms)
+#: teardown; 3.4 s measured on a 2-vCPU VM), and what a run costs in one process: a tick of the per-run path on the
+#: compiled loop (3.2 µs baseline, 4.1 µs ARNNC: rig bench --campaign-cpu, the same VM) and a run's own plan,
+#: metrics and record (~30 ms)
 CLUSTER_START_S = 3.5
-TICK_COST_S = 6e-6
+TICK_COST_S = 4.5e-6
 RUN_COST_S = 0.03
 
 

@@ -46,7 +46,9 @@ def _header(study: Study, result: dict[str, Any]) -> list[str]:
     lines = [
         f"# Readings study `{spec.name}`",
         "",
-        f"`rig study {result['source']}`: {len(result['runs'])} runs ({n_read} for the readings) in "
+        f"`rig study {result['source']}"
+        + "".join(f" --set {o}" for o in result.get("overrides") or [])
+        + f"`: {len(result['runs'])} runs ({n_read} for the readings) in "
         f"{result['wall_s']:.0f} s wall, {result['jobs']} worker processes "
         f"(the runs' own wall times add up to {result.get('run_wall_sum_s', 0):.0f} s); seeds "
         f"{_seeds(spec.seeds)}; cases of `{spec.suite}`; s1rms over the last 12 s from the measured position. "

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +68,8 @@ def plan(study: Study, sections: tuple[str, ...] = ALL_SECTIONS) -> list[Task]:
     ):
         if section in sections:
             tasks += make(study)
+    if study.overrides:  # the command line's, beneath every run's own
+        tasks = [replace(t, overrides=(*study.overrides, *t.overrides)) for t in tasks]
     return tasks
 
 
@@ -220,6 +222,7 @@ def run_study(
         "seeds": study.spec.seeds,
         "controllers": study.spec.controllers,
         "rule": study.spec.rule,
+        "overrides": list(study.overrides),  # the command line's --set, beneath every run's own
         "jobs": jobs,
         "runs_planned": len(tasks),
         "runs": rows,

@@ -136,16 +136,22 @@ class Study:
     spec: StudySpec
     source: Path
     cases: tuple[Profile, ...]
+    #: the command line's ``--set`` overrides: every run's, beneath what its reading, variant or case sets
+    overrides: tuple[str, ...] = ()
 
 
-def load_study(path: str | Path) -> Study:
+def load_study(path: str | Path, overrides: tuple[str, ...] = ()) -> Study:
     """Load and check a study file: the suite, every controller and every parameter a reading sets (validated by
-    the controller's own ``Params`` on every case). Raises :class:`ProfileError` with one line."""
+    the controller's own ``Params`` on every case, with ``overrides`` beneath them). Raises :class:`ProfileError`
+    with one line."""
     path = Path(path)
     spec, _ = load_spec(path, StudySpec)
     suite = load_suite(file_in_spec(path, "suite", spec.suite, "suite file"))
     _check_controllers(path, spec)
-    study = Study(spec, path, suite.profiles)
+    overrides = tuple(overrides)
+    if overrides:  # a bad --set names itself on the first case, before the study's own settings are checked
+        load_profile(suite.profiles[0].source, overrides)
+    study = Study(spec, path, suite.profiles, overrides)
     if spec.warm_start:
         known = {p.name for p in study.cases}
         for c in spec.warm_start.cases:
@@ -155,11 +161,11 @@ def load_study(path: str | Path) -> Study:
     for r in spec.readings:
         for prof in study.cases:
             with _naming(path, f"readings.{r.name}"):
-                load_profile(prof.source, reading_overrides(study, r, prof))
+                load_profile(prof.source, [*overrides, *reading_overrides(study, r, prof)])
     if spec.variants:
         for v in spec.variants.items:
             with _naming(path, f"variants.{v.name}"):
-                load_profile(study.cases[0].source, variant_overrides(spec.variants, v))
+                load_profile(study.cases[0].source, [*overrides, *variant_overrides(spec.variants, v)])
         for case in spec.variants.extra_cases:
             _check_case(path, f"variants.extra_cases.{case.name}", case, [spec.variants.controller])
     if spec.generalisation:

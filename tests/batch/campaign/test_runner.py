@@ -28,18 +28,18 @@ def test_what_a_command_wrote_before_bad_input_is_removed_and_nothing_else(tmp_p
 def test_a_small_batch_runs_here_unless_a_cluster_is_asked_for():
     from rig.batch.campaign.cluster import CLUSTER_START_S, RUN_COST_S, TICK_COST_S, in_process_note
 
-    small = [{"ticks": 40001}] * 24  # the robustness campaign cut to 24 plants: ~6 s of runs
+    small = [{"ticks": 40001}] * 24  # the robustness campaign cut to 24 plants: ~5 s of runs
     note = in_process_note(small, None, None, cores=2)
     assert note == (
-        "24 runs, about 6.5 s of work: in this process (a LocalCluster of 2 workers pays for its ~3.5 s start above "
+        "24 runs, about 5.0 s of work: in this process (a LocalCluster of 2 workers pays for its ~3.5 s start above "
         "~7 s of runs; --workers N for one)"
     )
     assert 24 * (40001 * TICK_COST_S + RUN_COST_S) < CLUSTER_START_S * 2
     assert in_process_note(small, 2, None, cores=2) is None  # --workers: the user's choice
     assert in_process_note(small, None, "tcp://127.0.0.1:8786", cores=2) is None  # a scheduler: theirs
-    assert in_process_note(small * 2, None, None, cores=2) is None  # 13 s of runs: two workers pay
+    assert in_process_note(small * 2, None, None, cores=2) is None  # 10 s of runs: two workers pay
     # more cores pay sooner: 8 workers save 7/8 of the runs' time against the same start
-    assert in_process_note([{"ticks": 40001}] * 20, None, None, cores=8) is None
+    assert in_process_note([{"ticks": 40001}] * 24, None, None, cores=8) is None
     assert "never, on one core" in in_process_note(small * 10, None, None, cores=1)
     assert in_process_note([{}], None, None, cores=2).startswith("1 run, about 0.0 s")  # length unknown: ~30 ms
 
