@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 PIP    := $(BIN)/python -m pip install --quiet --disable-pip-version-check
 
-.PHONY: install run test test-fast test-slow test-can lint format bench example wheel-check clean
+.PHONY: install run test test-fast test-slow test-can lint format bench docs example wheel-check clean
 
 # What running needs: the rig (editable: rig/, drivers/, controllers/ and profiles/ mapped into the one package
 # `rig`) and its dependencies, the numba kernels compiled now (the first run compiles nothing). `make run` needs no
@@ -85,6 +85,11 @@ example: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/rig bench
+
+# The reference as a site, every link and anchor checked (the tests build it too): open build/site/index.html
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
+	@echo "open: build/site/index.html"
 
 # The wheel and sdist as users get them: built, installed into a fresh venv outside the checkout, and run there.
 wheel-check: $(STAMP)

@@ -1,7 +1,7 @@
-"""The README's command blocks: its first block runs as a reader walks it (short durations), its console blocks
-show what their commands print, and every ``rig …`` line of a ``sh`` block is a command line the CLI accepts, and a
-``rig run`` of a shipped profile passes the checks made before a run (its profile, its --set overrides, its
-controller's parameters). A README that drifts from the CLI fails here."""
+"""The command blocks of the README and of docs/: the README's first block runs as a reader walks it (short
+durations), every console block shows what its commands print, and every ``rig …`` line of a ``sh`` block is a
+command line the CLI accepts, and a ``rig run`` of a shipped profile passes the checks made before a run (its
+profile, its --set overrides, its controller's parameters). Documentation that drifts from the CLI fails here."""
 
 from __future__ import annotations
 
@@ -21,8 +21,16 @@ from rig.profile.load import load_profile
 _PLACEHOLDER = re.compile(r"<[^>]*>|…|\[-")
 
 
+#: the pages whose examples are tested: the README and every page of docs/
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+
+
+def _text() -> str:
+    return "\n".join(p.read_text() for p in PAGES)
+
+
 def readme_commands() -> list[str]:
-    text = (REPO / "README.md").read_text()
+    text = _text()
     out = []
     for block in re.findall(r"```sh\n(.*?)```", text, re.S):
         for line in block.replace("\\\n", " ").splitlines():
@@ -72,7 +80,7 @@ def test_a_readme_command_line_is_one_the_cli_accepts(command, walkthrough, monk
 def readme_console_blocks() -> list[tuple[str, int | None, str]]:
     """The README's ``console`` blocks: each ``$ rig …`` command, the exit status its comment states ("exit N"),
     and the output shown under it (up to the next ``$``)."""
-    text = (REPO / "README.md").read_text()
+    text = _text()
     out = []
     for block in re.findall(r"```console\n(.*?)```", text, re.S):
         for chunk in re.split(r"^\$ ", block, flags=re.M)[1:]:

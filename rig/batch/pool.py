@@ -2,7 +2,7 @@
 suite runs on, or this process for one job.
 
 Why not the campaign's Dask cluster: a suite is one machine by definition; on it the throughput is the same and
-one job runs in this process without any start-up (``rig bench --pools``: README, "How it is built"), and this
+one job runs in this process without any start-up (``rig bench --pools``: docs/design.md), and this
 pool ends better — Ctrl-C or SIGTERM reaches every run under way, which ends ABORTED with a complete record, where
 a Dask task runs in a worker thread no signal reaches and a cancelled one loses its run.
 

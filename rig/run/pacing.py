@@ -109,7 +109,7 @@ def _lock_memory(s: RealtimeSettings, may_lock: bool) -> None:
     if not may_lock:
         s.notes.append(
             "memory not locked: the memlock limit is finite and CAP_IPC_LOCK is missing (a bench sets memlock "
-            "unlimited in /etc/security/limits.d, README: Host set-up for a bench)"
+            "unlimited in /etc/security/limits.d, docs/host.md)"
         )
         return
     libc = _libc()

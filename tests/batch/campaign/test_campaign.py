@@ -558,7 +558,7 @@ def test_readme_duckdb_queries_and_the_printed_hint_run(tmp_path):
 
     from rig.batch.campaign.report import query_hint
 
-    readme = (REPO / "README.md").read_text()
+    readme = "\n".join(p.read_text() for p in [REPO / "README.md", *(REPO / "docs").glob("*.md")])
     lines = [x for x in readme.splitlines() if x.startswith('python -c "import duckdb') and "campaign.parquet" in x]
     assert len(lines) == 2
     out = tmp_path / "smoke"
