@@ -36,7 +36,7 @@ COMMANDS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("compare", ("compare",)), ("export", ("export",)), ("report", ("report",)), ("catalog", ("validate", "list")),
     ("check", ("check",)), ("doctor", ("doctor",)), ("recover", ("recover",)), ("view", ("view",)),
     ("emulator", ("daq-emulator",)), ("daq", ("daq",)), ("jog", ("jog",)), ("bench", ("bench",)),
-    ("completion", ("completion",)),
+    ("completion", ("completion",)), ("schema", ("schema",)),
 )  # fmt: skip
 
 _MODULE_OF = {command: module for module, commands in COMMANDS for command in commands}

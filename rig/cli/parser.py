@@ -76,4 +76,5 @@ COMMAND_HELP: dict[str, str] = {
         "time against the platform probe, campaign, pools, identify"
     ),
     "completion": "print the shell completion script (bash, zsh, tcsh)",
+    "schema": "print the JSON Schema of a profile file or of a run's record.json",
 }
