@@ -31,6 +31,9 @@ grep -q "paper/sine_025hz " "$WORK/list.txt"
 rc=0; rig run paper/sine_025hz --set duration_s=4 --set metrics.window_s=2 --rerun off --out "$WORK/run" || rc=$?
 test "$rc" -le 1 && test -f "$WORK/run/record.json"
 rig check controller arnnc > /dev/null
+# the report's templates are package data: a page from the installed wheel, and the JSON Schemas from its models
+rig report "$WORK/run" > /dev/null && grep -q "<h2>Events</h2>" "$WORK/run/report.html"
+rig schema profile | grep -q '"title": "a rig test profile (YAML)"'
 # a campaign file of the user's own naming a shipped profile by name, run from outside the checkout
 printf 'schema_version: 1\nname: named\nprofiles: [paper/sine_025hz]\ncontrollers: [baseline]\nseeds: [1]\noverrides: [duration_s=1, metrics.window_s=0.5]\n' > named.yaml
 rc=0; rig campaign named.yaml --out "$WORK/campaign" || rc=$?

@@ -10,13 +10,15 @@ rather than re-tabulated here, so the page and the files say the same thing.
 from __future__ import annotations
 
 import base64
-import html
 import json
+import os
 from pathlib import Path
 from typing import Any
 
+import jinja2
 import markdown
 import yaml
+from markupsafe import Markup
 
 from rig.core.errors import InputError
 from rig.core.formats import fmt_number
@@ -25,6 +27,7 @@ from rig.record import files as records
 from rig.record.read import RunDir, open_run
 from rig.record.schema import Outcome
 from rig.record.timing import timing_tail, timing_verdict_text
+from rig.record.units import unit_of
 
 REPORT_HTML = "report.html"
 
@@ -44,39 +47,95 @@ footer { margin-top: 3em; color: #57606a; font-size: 12px; }
 """
 
 
-def _esc(v: Any) -> str:
-    return html.escape("" if v is None else str(v))
+def _md(text: str) -> Markup:
+    # the batch commands' own Markdown, with any tag in it (a profile's description, say) shown as text
+    html = markdown.markdown(text.replace("<", "&lt;"), extensions=["tables", "fenced_code"], output_format="html")
+    return Markup(html)  # noqa: S704 - Markdown's own output, from text whose tags were escaped above
 
 
-def _md(text: str) -> str:
-    return markdown.markdown(text, extensions=["tables", "fenced_code"], output_format="html")
+def _data_uri(png: bytes) -> str:
+    return f"data:image/png;base64,{base64.b64encode(png).decode('ascii')}"
 
 
-def _img(png: bytes, alt: str) -> str:
-    return f'<img alt="{_esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode("ascii")}">'
+def _render(template: str, **context: Any) -> str:
+    """A page from ``templates/`` (Jinja2, HTML autoescaped: a value is text unless it is :class:`Markup`)."""
+    global _ENV
+    if _ENV is None:
+        _ENV = jinja2.Environment(
+            loader=jinja2.FileSystemLoader(Path(__file__).resolve().parent / "templates"),
+            autoescape=True,
+            undefined=jinja2.StrictUndefined,
+            trim_blocks=True,
+            lstrip_blocks=True,
+        )
+    return _ENV.get_template(template).render(css=_CSS, **context)
 
 
-def _table(head: list[str], rows: list[list[Any]]) -> str:
-    th = "".join(f"<th>{_esc(h)}</th>" for h in head)
-    body = "".join("<tr>" + "".join(f"<td>{_esc(c)}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
+_ENV: jinja2.Environment | None = None
 
 
-def _page(title: str, body: list[str], versions: dict[str, Any]) -> str:
-    foot = ", ".join(f"{k} {v}" for k, v in versions.items() if not isinstance(v, (dict, list)))
-    return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f'<meta name="viewport" content="width=device-width"><title>{_esc(title)}</title>'
-        f"<style>{_CSS}</style></head><body>\n" + "\n".join(body) + f"\n<footer>{_esc(foot)}</footer></body></html>\n"
-    )
+def _footer(versions: dict[str, Any]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in versions.items() if not isinstance(v, (dict, list)))
 
 
-def _versions_section(versions: dict[str, Any]) -> str:
+def _version_rows(versions: dict[str, Any]) -> list[list[Any]]:
     rows = [[k, v] for k, v in versions.items() if not isinstance(v, (dict, list))]
     git = versions.get("git")
     if isinstance(git, dict):
         rows.append(["commit", f"{git.get('commit', '')}{' (dirty)' if git.get('dirty') else ''}"])
-    return "<h2>Versions</h2>" + _table(["", ""], rows)
+    return rows
+
+
+def _value(v: Any) -> str:
+    return fmt_number(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else ("" if v is None else str(v))
+
+
+#: the loop section's keys in words (the record keeps the keys; the page reads as a sentence would)
+LOOP_LABELS = {
+    "ticks": "ticks run", "ticks_planned": "ticks planned", "period_s": "period", "rate_hz": "rate",
+    "wall_s": "wall time of the loop", "cpu_s": "CPU time of the loop", "speed_factor": "speed (× real time)",
+    "missed": "missed ticks", "late_p50_us": "lateness p50", "late_p99_us": "lateness p99",
+    "late_p999_us": "lateness p99.9", "late_max_us": "lateness, worst tick", "work_p50_us": "work per tick p50",
+    "work_p99_us": "work per tick p99", "work_max_us": "work per tick, worst", "engine": "loop that ran",
+    "engine_why": "why not the compiled loop", "work_timing": "work timed",
+    "late_over_50us": "ticks later than 50 µs", "late_over_200us": "ticks later than 200 µs",
+    "late_over_period": "ticks later than a period",
+}  # fmt: skip
+_LOOP_UNITS = {"speed_factor": "×", "rate_hz": "Hz", "missed": "ticks", "ticks": "ticks", "ticks_planned": "ticks"}
+
+#: what each file a run leaves is, for the page's list of them
+FILE_WORDS = {
+    "record.json": "the record: verdict, profile, backend, metrics, loop, events",
+    "signals.parquet": "every tick's signals, units in the field metadata",
+    "timing.parquet": "every tick's lateness and work",
+    "controller_state.json": "the learned state, for --warm-start",
+    "run.rrd": "the Rerun recording (rig view)",
+    "plot.png": "rig plot's figure",
+    "bus.log": "the CAN bus log (candump)",
+    "bus.mf4": "the CAN bus log (ASAM MDF 4)",
+}
+
+
+def _unit(name: str) -> str:
+    u = unit_of(name)
+    return {"us": "µs", "um": "µm", "1": ""}.get(u, u)
+
+
+def _files(directory: Path, href_base: Path) -> list[dict[str, str]]:
+    """The run's files beside its record (not the page itself), with links relative to ``href_base``."""
+    out = []
+    for f in sorted(directory.iterdir()):
+        if not f.is_file() or f.name == REPORT_HTML:
+            continue
+        size = f.stat().st_size
+        words = FILE_WORDS.get(f.name, "")
+        out.append({
+            "name": f.name,
+            "href": Path(os.path.relpath(f, href_base)).as_posix(),
+            "what": words,
+            "size": f"{size / 1e6:.1f} MB" if size >= 1e5 else f"{size / 1e3:.1f} kB",
+        })  # fmt: skip
+    return out
 
 
 def _run_png(run: RunDir) -> bytes | None:
@@ -130,7 +189,7 @@ def signals_problem(run: RunDir, read: bool = True) -> str | None:
     return None
 
 
-def _signals_section(run: RunDir) -> tuple[list[str], str | None]:
+def _signals_section(run: RunDir) -> tuple[dict[str, Any], str | None]:
     """The page's Signals section — the figure, or a note where it would be saying why there is none — and the
     problem with the run's signals (:func:`signals_problem`), None when there is none."""
     problem = signals_problem(run)
@@ -141,78 +200,82 @@ def _signals_section(run: RunDir) -> tuple[list[str], str | None]:
             problem = str(e)
         else:
             if png is not None:
-                return ["<h2>Signals</h2>", _img(png, run.label)], None
+                return {"figure": _data_uri(png), "signals_damaged": False, "signals_note": ""}, None
             rec = run.record
             why = f"the run has no tick to draw (it ended {rec.outcome} before its first tick: {rec.outcome_reason})"
-            return ["<h2>Signals</h2>", f'<p class="meta">No figure: {_esc(why)}</p>'], None
-    return ["<h2>Signals</h2>", f'<p class="damaged">No figure: {_esc(problem)}</p>'], problem
+            return {"figure": None, "signals_damaged": False, "signals_note": why}, None
+    return {"figure": None, "signals_damaged": True, "signals_note": problem}, problem
 
 
-def _timing_section(timing: dict[str, Any], loop: dict[str, Any]) -> list[str]:
+def _timing_section(timing: dict[str, Any], loop: dict[str, Any]) -> dict[str, Any]:
     """A real-time run's timing: the budget's verdict, the tail in words and the ticks by lateness."""
-    cls = "PASS" if timing.get("within_budget") else "ERROR"
     hist = timing.get("late_histogram") or {}
     edges, counts = hist.get("edges_us") or [], hist.get("counts") or []
     rows = [
         [f"{lo:g} – {edges[i + 1]:g}" if i + 1 < len(edges) else f"≥ {lo:g}", n]
         for i, (lo, n) in enumerate(zip(edges, counts, strict=False))
     ]
-    out = [
-        "<h2>Timing</h2>",
-        f'<div class="verdict"><span class="{cls}">{_esc(timing_verdict_text(timing))}</span></div>',
-    ]
-    if loop.get("late_max_us") is not None:
-        out.append(f'<p class="meta">{_esc(timing_tail(loop))}</p>')
-    if rows:
-        out.append(_table(["lateness (µs)", "ticks"], rows))
-    return out
+    return {
+        "cls": "PASS" if timing.get("within_budget") else "ERROR",
+        "verdict": timing_verdict_text(timing),
+        "tail": timing_tail(loop) if loop.get("late_max_us") is not None else "",
+        "rows": rows,
+    }
 
 
-def _uut_section(uut: dict[str, Any] | None, daq: str | None = None) -> list[str]:
-    """The unit under test, the operator, the station and the DAQ the device named; a line saying so for a record
-    from before they were kept."""
-    if uut is None:
-        return ["<h2>Unit under test</h2>", f'<p class="meta">{_esc(uut_words(None))}</p>']
-    rows = [["DUT" if k == "dut" else k, uut[k] or "not given"] for k in UUT_KEYS]
-    if daq is not None:
-        rows.append(["DAQ", daq])
-    return ["<h2>Unit under test</h2>", _table(["", ""], rows)]
-
-
-def run_report(run: RunDir) -> tuple[str, list[str]]:
-    """The page of one run — verdict, unit under test, criteria, metrics, loop, figure, profile, backend, versions —
-    and the problems it notes on it (a damaged ``signals.parquet``: :func:`signals_problem`)."""
+def run_report(run: RunDir, up: dict[str, str] | None = None) -> tuple[str, list[str]]:
+    """The page of one run — verdict, unit under test, criteria and metrics with their units, timing, loop, events,
+    the backend's counters, figure, files, profile, backend, versions — and the problems it notes on it (a damaged
+    ``signals.parquet``: :func:`signals_problem`). ``up``: the batch page it belongs to (``href``, ``label``)."""
     rec = run.record
-    body = [
-        f"<h1>{_esc(run.label)}</h1>",
-        f'<div class="verdict"><span class="{_esc(rec.outcome)}">{_esc(rec.outcome)}</span> — '
-        f"{_esc(rec.outcome_reason)}</div>",
-        f'<p class="meta">{_esc(run.path)} · started {_esc(rec.started_utc)} · ended {_esc(rec.ended_utc)} · '
-        f"{'real time' if rec.realtime else 'lockstep'} · backend {_esc(run.backend_name)}</p>",
-        *_uut_section(uut_of(run.raw), daq_words(run.raw)),
-    ]
-    if rec.measurements:
-        rows = [
-            [m.name, fmt_number(m.value), fmt_number(m.min), fmt_number(m.max), m.outcome] for m in rec.measurements
-        ]
-        body += ["<h2>Criteria</h2>", _table(["criterion", "value", "min", "max", "verdict"], rows)]
-    if rec.metrics:
-        body += ["<h2>Metrics</h2>", _table(["metric", "value"], [[k, fmt_number(v)] for k, v in rec.metrics.items()])]
-    if rec.timing:
-        body += _timing_section(rec.timing, rec.loop)
-    if rec.loop:
-        body += ["<h2>Loop</h2>", _table(["", "value"], [[k, fmt_number(v)] for k, v in rec.loop.items()])]
-    section, problem = _signals_section(run)
-    body += section
-    body += ["<h2>Profile (resolved)</h2>", f"<pre>{_esc(yaml.safe_dump(run.loaded_profile, sort_keys=False))}</pre>"]
-    backend = {k: v for k, v in rec.backend.items() if k not in ("counts",)}
-    body += ["<h2>Backend and station</h2>", f"<pre>{_esc(yaml.safe_dump(backend, sort_keys=False))}</pre>"]
-    body.append(_versions_section(rec.versions))
-    return _page(f"rig report: {run.label}", body, rec.versions), [problem] if problem else []
+    uut = uut_of(run.raw)
+    uut_rows = None
+    if uut is not None:
+        uut_rows = [["DUT" if k == "dut" else k, uut[k] or "not given"] for k in UUT_KEYS]
+        daq = daq_words(run.raw)
+        if daq is not None:
+            uut_rows.append(["DAQ", daq])
+    counts = rec.backend.get("counts") if isinstance(rec.backend.get("counts"), dict) else None
+    signals, problem = _signals_section(run)
+    page = _render(
+        "run.html.j2",
+        title=f"{rec.outcome} · {run.label} · rig report",
+        footer=_footer(rec.versions),
+        label=run.label,
+        outcome=str(rec.outcome),
+        reason=rec.outcome_reason,
+        path=str(run.path),
+        started=rec.started_utc,
+        ended=rec.ended_utc,
+        pacing="real time" if rec.realtime else "lockstep",
+        backend_name=run.backend_name,
+        up=up,
+        uut_rows=uut_rows,
+        uut_note=uut_words(None),
+        criteria=[
+            [m.name, _value(m.value), _unit(m.name), _value(m.min), _value(m.max), m.outcome] for m in rec.measurements
+        ],
+        metrics=[[k, _value(v), _unit(k)] for k, v in rec.metrics.items()],
+        timing=_timing_section(rec.timing, rec.loop) if rec.timing else None,
+        loop=[[LOOP_LABELS.get(k, k), _value(v), _LOOP_UNITS.get(k, _unit(k))] for k, v in rec.loop.items()],
+        events=[["–" if e.t_s is None else f"{e.t_s:.3f}", e.state, e.message] for e in rec.events],
+        counters=[[k, _value(v)] for k, v in counts.items()] if counts else None,
+        counters_note="the backend counts no frames (a simulated plant in this process)"
+        if run.backend_name == "sim"
+        else "none recorded",
+        files=_files(run.path, run.path),
+        profile_yaml=yaml.safe_dump(run.loaded_profile, sort_keys=False, allow_unicode=True),
+        backend_yaml=yaml.safe_dump(
+            {k: v for k, v in rec.backend.items() if k != "counts"}, sort_keys=False, allow_unicode=True
+        ),
+        version_rows=_version_rows(rec.versions),
+        **signals,
+    )
+    return page, [problem] if problem else []
 
 
-def _figures(directory: Path) -> list[str]:
-    return [_img(p.read_bytes(), p.stem) for p in sorted(directory.glob("*.png"))]
+def _figures(directory: Path) -> list[dict[str, str]]:
+    return [{"alt": p.stem, "src": _data_uri(p.read_bytes())} for p in sorted(directory.glob("*.png"))]
 
 
 def _first_versions(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -240,33 +303,61 @@ def _damaged_signals(runs: list[dict[str, Any]]) -> list[str]:
     return problems
 
 
+def _run_rows(directory: Path, runs: list[dict[str, Any]], label: str) -> tuple[list[dict[str, Any]], list[Path]]:
+    """The batch's runs as rows of its page, each run's own page written beside its record (linked from the row,
+    and back); returns the rows and the pages written. A run whose record does not open gets a row without a link."""
+    rows, pages = [], []
+    up_page = directory / REPORT_HTML
+    for r in runs:
+        row = {k: r.get(k, "") for k in ("profile", "controller", "seed", "outcome", "reason")}
+        row["page"], row["files"] = None, []
+        out = r.get("out_dir")
+        try:
+            run = open_run(out)
+        except (InputError, TypeError, OSError):
+            run = None
+        if run is not None:
+            run_page = run.path / REPORT_HTML
+            html_text, _ = run_report(
+                run, up={"href": Path(os.path.relpath(up_page, run.path)).as_posix(), "label": label}
+            )
+            run_page.write_text(html_text, encoding="utf-8")
+            pages.append(run_page)
+            row["page"] = Path(os.path.relpath(run_page, directory)).as_posix()
+            row["files"] = [f for f in _files(run.path, directory) if f["name"] in ("record.json", "signals.parquet",
+                                                                                   "plot.png", "run.rrd")]  # fmt: skip
+        rows.append(row)
+    return rows, pages
+
+
 def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> tuple[str, list[str]]:
-    """The page of a suite or a campaign — its ``summary.md`` (and ``table3.md``) rendered, its figures embedded —
-    and the problems it notes on it: runs whose ``signals.parquet`` is damaged (a campaign keeps no run's)."""
+    """The page of a suite or a campaign — its ``summary.md`` (and ``table3.md``) rendered, a row per run linking to
+    that run's own page (written beside its record), its figures embedded — and the problems it notes on it: runs
+    whose ``signals.parquet`` is damaged (a campaign keeps no run's)."""
     name = summary.get(kind, directory.name)
-    body = [] if (directory / "summary.md").is_file() else [f"<h1>{_esc(kind.capitalize())} {_esc(name)}</h1>"]
-    body.append(f'<p class="meta">{_esc(directory)} · started {_esc(summary.get("started_utc"))}</p>')
-    for md in ("summary.md", "table3.md"):
-        path = directory / md
-        if path.is_file():
-            body.append(_md(path.read_text()))
     runs = summary.get("runs") or []
-    problems = _damaged_signals(runs) if isinstance(runs, list) else []
-    if problems:
-        whose = f"{len(problems)} run's" if len(problems) == 1 else f"{len(problems)} runs'"
-        body += [
-            "<h2>Damaged signals</h2>",
-            f'<p class="damaged">{_esc(whose)} {records.SIGNALS_FILE} cannot be read: a figure drawn from the runs '
-            "leaves them out</p>",
-            "<ul>" + "".join(f"<li>{_esc(p)}</li>" for p in problems) + "</ul>",
-        ]
-    figures = _figures(directory)
-    if figures:
-        body += ["<h2>Figures</h2>", *figures]
+    runs = runs if isinstance(runs, list) else []
+    rows, _ = _run_rows(directory, runs, f"{kind} {name}")
+    problems = _damaged_signals(runs)
     versions = _first_versions(runs) if runs else {}
-    if versions:
-        body.append(_versions_section(versions))
-    return _page(f"rig report: {kind} {name}", body, versions), problems
+    counts = summary.get("counts") if isinstance(summary.get("counts"), dict) else {}
+    worst = next((o for o in ("ERROR", "ABORTED", "FAIL") if counts.get(o)), "PASS" if counts else "")
+    page = _render(
+        "batch.html.j2",
+        title=f"{worst + ' · ' if worst else ''}{kind} {name} · rig report",
+        footer=_footer(versions),
+        heading=None if (directory / "summary.md").is_file() else f"{kind.capitalize()} {name}",
+        path=str(directory),
+        started=summary.get("started_utc"),
+        summaries=[_md((directory / f).read_text()) for f in ("summary.md", "table3.md") if (directory / f).is_file()],
+        runs=rows,
+        damaged=problems,
+        damaged_whose=f"{len(problems)} run's" if len(problems) == 1 else f"{len(problems)} runs'",
+        signals_file=records.SIGNALS_FILE,
+        figures=_figures(directory),
+        version_rows=_version_rows(versions) if versions else None,
+    )
+    return page, problems
 
 
 def build_report(directory: Path | str) -> tuple[str, list[str]]:

@@ -21,11 +21,15 @@ from rig.cli import main
 needs_chromium = pytest.mark.skipif(find_chromium() is None, reason="no Chromium (apt install chromium)")
 
 
-def _self_contained(page: str, figures: int) -> None:
-    """No script, and every reference an embedded PNG (``figures`` of them)."""
+def _self_contained(page: str, figures: int, where: Path) -> None:
+    """No script; every image an embedded PNG (``figures`` of them); every link a relative one to a file that is
+    there (the run's files, its own page, the batch's page: nothing on a network)."""
     assert "<script" not in page
-    refs = re.findall(r'(?:src|href)="([^"]*)"', page)
-    assert len(refs) == figures and all(r.startswith("data:image/png;base64,") for r in refs), refs[:3]
+    srcs = re.findall(r'src="([^"]*)"', page)
+    assert len(srcs) == figures and all(r.startswith("data:image/png;base64,") for r in srcs), srcs[:3]
+    for href in re.findall(r'href="([^"]*)"', page):
+        assert ":" not in href and not href.startswith("/"), href
+        assert (where / href).is_file(), href
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +52,7 @@ def test_a_run_report_holds_verdict_criteria_profile_versions_and_an_embedded_fi
     r = rig("report", run)
     assert r.returncode == 0, r.stderr
     page = (run / "report.html").read_text()
-    _self_contained(page, figures=1)
+    _self_contained(page, figures=1, where=run)
     assert '<span class="FAIL">FAIL</span>' in page and "s1rms_mm = " in page
     assert "<h2>Criteria</h2>" in page and "<h2>Profile (resolved)</h2>" in page and "name: strict" in page
     assert "<h2>Versions</h2>" in page and "rig" in page
@@ -59,7 +63,7 @@ def test_a_suite_report_renders_its_summary(suite_dir):
     r = rig("report", suite_dir, "--out", suite_dir / "page.html")
     assert r.returncode == 0, r.stderr
     page = (suite_dir / "page.html").read_text()
-    _self_contained(page, figures=1)  # the directory's one figure
+    _self_contained(page, figures=1, where=suite_dir)  # the directory's one figure
     assert "<table>" in page and "<td>strict</td>" in page and "Not passed" in page
 
 
@@ -113,7 +117,7 @@ def test_a_run_report_of_damaged_signals_says_so_where_the_figure_would_be_and_e
     assert line.startswith(f"rig: error: {problem}") and line.endswith(f"{run / 'report.html'} says so"), line
     assert out.splitlines() == [f"report: {run / 'report.html'}"]  # the page is still written: all but the figure
     page = (run / "report.html").read_text()
-    _self_contained(page, figures=0)
+    _self_contained(page, figures=0, where=run)
     note = re.search(r'<h2>Signals</h2>\s*<p class="damaged">([^<]*)</p>', page)
     assert note and note.group(1).startswith(f"No figure: {html.escape(problem)}"), page[-3000:]
     assert "<h2>Criteria</h2>" in page and "<h2>Profile (resolved)</h2>" in page
