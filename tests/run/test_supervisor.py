@@ -187,7 +187,10 @@ def test_an_interlock_before_the_first_command_is_the_benchs(tmp_path, recording
 
 
 @pytest.mark.system(serial=True)
-def test_a_record_is_written_before_the_loop_starts(short_profile, tmp_path, monkeypatch):
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_a_record_is_written_before_the_loop_starts(short_profile, tmp_path, monkeypatch, engine):
+    from rig.run import compiled
+
     seen = {}
 
     def spy(*a, **kw):
@@ -195,7 +198,8 @@ def test_a_record_is_written_before_the_loop_starts(short_profile, tmp_path, mon
         raise KeyboardInterrupt
 
     monkeypatch.setattr(session, "run_loop", spy)
-    res = run(RunRequest(short_profile, out_dir=tmp_path / "r"))
+    monkeypatch.setattr(compiled, "run_compiled", spy)
+    res = run(RunRequest(short_profile, out_dir=tmp_path / "r", loop_engine=engine))
     assert seen["record"]["outcome"] == "RUNNING"
     assert res.outcome == "ABORTED"
 

@@ -73,3 +73,27 @@ def test_a_campaign_in_this_process_never_imports_dask(tmp_path):
     )
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert p.stdout.split("\n")[-2] in ("0 []", "1 []"), p.stdout + p.stderr
+
+
+def test_a_campaigns_metrics_are_the_same_on_the_compiled_and_the_python_loop(tmp_path):
+    import pyarrow.parquet as pq
+    from helpers import rig
+
+    c = tmp_path / "c.yaml"
+    c.write_text(
+        "schema_version: 1\nname: c\nprofiles: [paper/sine_025hz]\ncontrollers: [arnnc, baseline]\nseeds: [1, 2]\n"
+        "overrides: [duration_s=2, metrics.window_s=1]\n"
+        "sweep:\n  grid:\n    plant.params.fc_ext_n: {start: 30, stop: 50, step: 20}\n"
+    )
+    tables = {}
+    for engine in ("python", "compiled"):
+        r = rig("campaign", c, "--loop", engine, "--out", tmp_path / engine, "--quiet", "--no-figures")
+        assert r.returncode in (0, 1), r.stderr
+        tables[engine] = pq.read_table(tmp_path / engine / "campaign.parquet")
+    a, b = tables["python"], tables["compiled"]
+    assert a.num_rows == b.num_rows == 8
+    varying = {"wall_s", "finished_utc", "worker", "speed_factor", "jit_compiles", "worker_seq"}
+    metrics = [n for n in a.column_names if n.endswith(("_mm", "_pct", "_v", "_s")) and n not in varying]
+    assert {"s1rms_mm", "s1m_mm", "du_rms_v", "convergence_s"} <= set(metrics)
+    for name in [*metrics, "key", "outcome", "reason"]:
+        assert a.column(name).to_pylist() == b.column(name).to_pylist(), name
