@@ -342,6 +342,8 @@ def run_figure(
             ax.axhline(5.0, color="0.6", lw=0.6, ls=":")
             drawn.append(np.array([0.0, 10.0]))
             labels.append("clamp 0 / 10 V")
+        if name == "error" and not multi:
+            drawn += _criterion_band(ax, runs[0], labels)
         ylim = _finite_ylim(ax, drawn)
         first = runs[0]
         stops = _contact(first, sigs[0]) if name in ("position", "error") else []
@@ -357,10 +359,33 @@ def run_figure(
     axes[-1].set_xlabel("t (s)")
     if kinds:
         fig.legend(handles=_legend_handles(kinds), loc="lower right", fontsize=7, ncol=3, frameon=False)
-    fig.suptitle(title or (runs[0].label if not multi else " vs ".join(r.label for r in runs)), fontsize=10)
+    if title is None:
+        title = f"{runs[0].label} — {runs[0].outcome}" if not multi else " vs ".join(r.label for r in runs)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.02, 1, 0.98))
     fig.savefig(path)  # PNG, SVG or PDF by the file's suffix
     return out
+
+
+#: the criteria that bound the tracking error tick by tick (the largest |s1| over the window), by name
+_ERROR_BOUNDS = {"s1m_mm": "measured", "true_s1m_mm": "true"}
+
+
+def _criterion_band(ax: Any, run: RunDir, labels: list[str]) -> list[np.ndarray]:
+    """The run's criteria on the largest tracking error (``s1m_mm``, ``true_s1m_mm``: max |s1| over the metric
+    window) drawn as ±limit over that window, with the verdict in the label; returns what was drawn (for the y
+    limits). Criteria on averages (s1rms) bound no tick and are not drawn."""
+    window = run.metric_window()
+    drawn = []
+    for m in run.record.measurements:
+        if m.name not in _ERROR_BOUNDS or m.max is None or window is None:
+            continue
+        label = f"{m.name} ≤ {m.max:g} mm ({m.outcome})"
+        color = "#b00020" if m.outcome == "FAIL" else "#116329"
+        ax.hlines([m.max, -m.max], window.start_s, window.end_s, color=color, lw=0.9, ls="--", label=label)
+        labels.append(label)
+        drawn.append(np.array([m.max, -m.max]))
+    return drawn
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -209,3 +209,27 @@ def test_plot_of_panels_the_run_has_none_of_is_one_line(tmp_path):
     res = run(RunRequest(prof, controller="baseline", out_dir=tmp_path / "b", rerun="off"))
     r = rig("plot", res.out_dir, "--panels", "theta")  # the baseline has no θ̂: it was an internal error
     assert r.returncode == 2 and "none of the asked-for panels has data" in r.stderr and "internal" not in r.stderr
+
+
+def test_a_criterion_on_the_largest_error_is_drawn_over_the_window_with_its_verdict(tmp_path):
+    prof = make_profile(SHORT_PROFILE, ["criteria.s1m_mm.max=0.0001", "criteria.true_s1m_mm.max=100"])
+    res = run(RunRequest(prof, out_dir=tmp_path / "r", rerun="off"))
+    assert res.outcome == "FAIL"
+    panels = run_figure([open_run(res.out_dir)], tmp_path / "p.png")
+    error = next(p for p in panels if p.name == "error")
+    assert "s1m_mm ≤ 0.0001 mm (FAIL)" in error.series and "true_s1m_mm ≤ 100 mm (PASS)" in error.series
+    assert error.ylim[1] >= 100 and error.ylim[0] <= -100  # the band is in view
+    # s1rms (an average) bounds no tick: not drawn; and an overlay of runs draws no one run's criteria
+    assert not any(s.startswith("s1rms_mm") for s in error.series)
+    both = run_figure([open_run(res.out_dir), open_run(res.out_dir)], tmp_path / "q.png")
+    assert not any("≤" in s for p in both for s in p.series)
+
+
+def test_the_title_of_one_runs_figure_has_its_verdict(sim_run, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    seen = []
+    real = Figure.suptitle
+    monkeypatch.setattr(Figure, "suptitle", lambda self, t, **kw: seen.append(t) or real(self, t, **kw))
+    run_figure([open_run(sim_run.out_dir)], tmp_path / "p.png")
+    assert seen == [f"{open_run(sim_run.out_dir).label} — {sim_run.outcome}"]
