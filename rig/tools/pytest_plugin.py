@@ -8,7 +8,8 @@ the bus, the disk, a bug — is a test **error** (the run happens in the item's 
 a run stopped by Ctrl-C or SIGTERM stops the session as pytest's own interrupt does, its record written.
 
 Each item's report carries the run directory, the outcome, the seed and the record's metrics as
-``user_properties`` (``<property>`` elements in pytest's JUnit XML).
+``user_properties`` (``<property>`` elements in pytest's JUnit XML); with pytest-html (``--html``), the run's figure,
+its ``rig report`` page and its record as links in the Links column.
 """
 
 from __future__ import annotations
@@ -131,7 +132,44 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
     report = yield
     if isinstance(item, RunItem) and call.excinfo is not None and isinstance(call.excinfo.value, RunError):
         report.longrepr = item.repr_failure(call.excinfo)  # pytest gives a setup error its traceback: the words
+    if isinstance(item, RunItem) and item.row.get("out_dir") and _html_extras(item, call.when):
+        report.extras = [*getattr(report, "extras", []), *_run_extras(Path(item.row["out_dir"]))]
     return report
+
+
+def _html_extras(item: pytest.Item, when: str) -> bool:
+    """Whether this phase's report gets the run's files as pytest-html extras: with pytest-html active, once a
+    run (its call, or its setup when the run ended ERROR there and has no call)."""
+    if item.config.pluginmanager.getplugin("html") is None:
+        return False
+    return when == "call" or (when == "setup" and item.row.get("outcome") not in ("PASS", "FAIL"))
+
+
+def _run_extras(out_dir: Path) -> list[Any]:
+    """The run's figure, its report page and its record as pytest-html extras (links to the files; the figure
+    and the page written now if they are not there). Never raises: a figure that cannot be drawn is left out."""
+    from pytest_html import extras
+
+    from rig.analysis.report import REPORT_HTML, write_report
+
+    out = []
+    plot = out_dir / "plot.png"
+    try:
+        if not plot.is_file():
+            from rig.analysis.plots import run_figure
+            from rig.record.read import open_run
+
+            run_figure([open_run(out_dir)], plot, dpi=80)
+        out.append(extras.url(plot.resolve().as_uri(), name="plot"))
+    except Exception:  # noqa: BLE001, S110 - a run without signals has no figure; its page says why
+        pass
+    try:
+        write_report(out_dir)
+        out.append(extras.url((out_dir / REPORT_HTML).resolve().as_uri(), name="report"))
+    except Exception:  # noqa: BLE001, S110 - the record's link stays
+        pass
+    out.append(extras.url((out_dir / "record.json").resolve().as_uri(), name="record"))
+    return out
 
 
 def _out_root(config: pytest.Config) -> Path:

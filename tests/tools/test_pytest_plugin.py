@@ -115,3 +115,17 @@ def test_xdist_workers_share_one_record_directory(tmp_path):
     assert sorted(d.name for d in (root / "t").iterdir()) == ["short_baseline", "strict_baseline"]
     cases = [c for s in JUnitXml.fromfile(str(tmp_path / "j.xml")) for c in s]
     assert len(cases) == 2 and all(c.child(Properties) is not None for c in cases)
+
+
+@pytest.mark.system
+def test_pytest_html_shows_each_runs_plot_report_and_record_as_links(tmp_path):
+    suite = _suite(tmp_path, "baseline")
+    p = _pytest(tmp_path, "--rig-suite", str(suite), "--rig-out", "out", "--html", "page.html",
+                "--rig-set", "duration_s=1", "--rig-set", "metrics.window_s=0.5")  # fmt: skip
+    assert p.returncode == 1, p.stdout + p.stderr  # strict FAILs by design
+    page = (tmp_path / "page.html").read_text()
+    for case in ("short_baseline", "strict_baseline"):
+        run = (tmp_path / "out" / "t" / case).resolve()
+        for name in ("plot.png", "report.html", "record.json"):
+            assert (run / name).is_file() and (run / name).as_uri() in page, (case, name)
+    assert page.count('"name": "plot"') >= 2 or page.count("&#34;name&#34;: &#34;plot&#34;") >= 2
