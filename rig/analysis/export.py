@@ -27,7 +27,7 @@ import pyarrow.csv as pacsv
 from rig.core.errors import InputError, RigError
 from rig.record import files as records
 from rig.record.read import RunDir, matlab_name
-from rig.record.units import unit_of
+from rig.record.units import unit_of, words_of
 
 FORMATS = ("csv", "mat", "parquet", "mf4")
 
@@ -115,11 +115,12 @@ def write_mat(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     names: dict[str, str] = {}
     for k, v in cols.items():
         n = matlab_name(k)
-        if n in data or n in ("units", "record", "record_json"):
+        if n in data or n in ("units", "descriptions", "record", "record_json"):
             raise InputError(f"--format mat: column {k!r} would overwrite MATLAB variable {n}")
         names[k] = n
         data[n] = np.asarray(v).reshape(-1, 1)  # column vectors, as MATLAB users expect signals
     data["units"] = {names[k]: unit_of(k) for k in cols}
+    data["descriptions"] = {names[k]: words_of(k) for k in cols}
     data["record"] = mat_metadata(_jsonable_record(rec))
     data["record_json"] = json.dumps(rec, default=str)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -166,7 +167,7 @@ def write_mf4(path: Path, cols: dict[str, np.ndarray], rec: dict) -> None:
     t_s = np.asarray(cols.get("t_s", np.arange(len(next(iter(cols.values()), ())), dtype=float) * 1e-3))
     mdf = MDF(version="4.10")
     signals = [
-        Signal(samples=np.asarray(v), timestamps=t_s, name=k, unit=unit_of(k), comment=k)
+        Signal(samples=np.asarray(v), timestamps=t_s, name=k, unit=unit_of(k), comment=words_of(k) or k)
         for k, v in cols.items()
         if k != "t_s"
     ]

@@ -16,7 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from rig.core.errors import InputError
-from rig.record.units import unit_of
+from rig.record.units import field_metadata
 
 RECORD_FILE = "record.json"
 SIGNALS_FILE = "signals.parquet"
@@ -107,13 +107,11 @@ def write_json_over(path: Path, obj: Any) -> None:
 
 def write_parquet(path: Path, columns: dict[str, np.ndarray], metadata: dict[str, str] | None = None) -> None:
     """Write named columns as one Parquet file atomically; the same columns give the same bytes. Each column's
-    unit (:func:`rig.record.units.unit_of`, where its name says one) is in its Arrow field metadata as ``unit``, so
-    pandas, DuckDB and Arrow readers see it without the rig."""
+    unit (:func:`rig.record.units.unit_of`, where its name says one) and what it is (``description``, where the
+    rig knows) are in its Arrow field metadata, so pandas, DuckDB and Arrow readers see them without the rig."""
     path = Path(path)
     arrays = {k: pa.array(v) for k, v in columns.items()}
-    fields = [
-        pa.field(k, a.type, metadata={b"unit": unit_of(k).encode()} if unit_of(k) else None) for k, a in arrays.items()
-    ]
+    fields = [pa.field(k, a.type, metadata=field_metadata(k)) for k, a in arrays.items()]
     table = pa.Table.from_arrays(list(arrays.values()), schema=pa.schema(fields))
     if metadata:
         table = table.replace_schema_metadata({k.encode(): v.encode() for k, v in metadata.items()})

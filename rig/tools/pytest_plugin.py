@@ -140,7 +140,8 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
 def _html_extras(item: pytest.Item, when: str) -> bool:
     """Whether this phase's report gets the run's files as pytest-html extras: with pytest-html active, once a
     run (its call, or its setup when the run ended ERROR there and has no call)."""
-    if item.config.pluginmanager.getplugin("html") is None:
+    manager = getattr(item.config, "pluginmanager", None)
+    if manager is None or manager.getplugin("html") is None:
         return False
     return when == "call" or (when == "setup" and item.row.get("outcome") not in ("PASS", "FAIL"))
 

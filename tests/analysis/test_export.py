@@ -14,7 +14,7 @@ from helpers import read_signals
 from rig.analysis.export import export_run, read_csv
 from rig.cli import main
 from rig.record.read import open_run
-from rig.record.units import unit_of
+from rig.record.units import unit_of, words_of
 
 # -- rig export ------------------------------------------------------------------------------------------------------
 
@@ -41,6 +41,7 @@ def test_export_csv_mat_parquet_mf4_read_back_equal(sim_run, tmp_path):
     for k in sig:
         assert np.array_equal(np.ravel(m[k]), sig[k]), k
     assert m["units"]["y_x_m"] == "m" and m["record"]["controller"]["name"] == "arnnc"
+    assert m["descriptions"]["true_xi"] == words_of("true_xi") and "spool" in m["descriptions"]["true_xi"]
     assert m["record"]["seed"] == 4 and json.loads(m["record_json"])["outcome"] == sim_run.outcome
     path, _, _ = export_run(r, "parquet", tmp_path / "s.parquet", timing=True)
     t = pq.read_table(path)
@@ -53,6 +54,7 @@ def test_export_csv_mat_parquet_mf4_read_back_equal(sim_run, tmp_path):
         for k in ("y_x_m", "y_pa_pa", "u_v", "ctrl_theta1"):
             ch = mdf.get(k)
             assert ch.unit == unit_of(k) and np.array_equal(ch.samples, sig[k]), k
+            assert ch.comment == words_of(k), k  # the channel says what it is
             assert np.array_equal(ch.timestamps, sig["t_s"])
         text = html.unescape(re.search(r"<TX>(.*)</TX>", mdf.header.comment, re.S).group(1))  # MDF 4's XML comment
         assert json.loads(text)["controller"] == "arnnc"

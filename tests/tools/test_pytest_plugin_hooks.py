@@ -181,7 +181,7 @@ def test_a_run_that_errs_is_a_setup_error_with_no_traceback(suite_file, tmp_path
     assert item.repr_failure(excinfo) == f"ERROR: ZeroDivisionError: controller bug\nrecord: {item.row['out_dir']}"
     # pytest would report the setup's traceback: the plugin puts the run's words in its place
     report = SimpleNamespace(longrepr="Traceback (most recent call last): ...")
-    hook = plugin.pytest_runtest_makereport(item, SimpleNamespace(excinfo=excinfo))
+    hook = plugin.pytest_runtest_makereport(item, SimpleNamespace(excinfo=excinfo, when="setup"))
     next(hook)
     with pytest.raises(StopIteration) as done:
         hook.send(report)
@@ -201,7 +201,7 @@ def test_the_report_of_another_items_failure_is_left_alone():
     other = SimpleNamespace()  # a project test beside the suite's items
     with pytest.raises(plugin.RunError) as excinfo:
         raise plugin.RunError("x")
-    hook = plugin.pytest_runtest_makereport(other, SimpleNamespace(excinfo=excinfo))
+    hook = plugin.pytest_runtest_makereport(other, SimpleNamespace(excinfo=excinfo, when="setup"))
     next(hook)
     with pytest.raises(StopIteration):
         hook.send(report)

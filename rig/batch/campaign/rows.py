@@ -25,8 +25,9 @@ def read_rows(out_dir: Path) -> dict[str, dict[str, Any]]:
         table = pq.read_table(pq_path)
         aliases = json.loads((table.schema.metadata or {}).get(ALIASES_KEY, b"{}"))
         for r in table.to_pylist():
-            for alias in aliases:  # the rows keep the swept paths as their names; the aliases are the table's
-                r.pop(alias, None)
+            for alias, path in aliases.items():  # the rows keep the swept paths as their names; the SQL names are
+                if alias in r:  # the table's (a table from before issue 29 had the dotted column too: one wins)
+                    r[path] = r.pop(alias)
             if isinstance(r.get("finished_utc"), datetime):
                 r["finished_utc"] = r["finished_utc"].strftime("%Y-%m-%dT%H:%M:%S.%fZ")
             out[r["key"]] = r
@@ -49,7 +50,7 @@ ALIASES_KEY = b"rig.column_aliases"
 
 def sql_name(column: str) -> str:
     """A swept column's name in ``campaign.parquet``, usable in SQL without quotes: ``plant.params.fc_ext_n`` is
-    ``plant_params_fc_ext_n``. (The dotted name stays as a second, deprecated column for one release.)"""
+    ``plant_params_fc_ext_n``; the schema's metadata maps it back to the path (:data:`ALIASES_KEY`)."""
     return column.replace(".", "_")
 
 
@@ -82,8 +83,8 @@ def _utc(v: Any) -> Optional[datetime]:
 
 def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
     """The rows as an Arrow table with a fixed column order and types (metrics float64 even when all null;
-    ``finished_utc`` a UTC timestamp). A swept path with dots is its :func:`sql_name` in its place, and the dotted
-    name again at the end (deprecated, for one release); the schema's metadata maps the one to the other."""
+    ``finished_utc`` a UTC timestamp). A swept path with dots is its :func:`sql_name`, one name per column (the dotted
+    duplicates of earlier releases are gone); the schema's metadata maps the one to the other."""
     cols = column_order(swept, rows)
     arrays = {}
     for c in cols:
@@ -106,7 +107,6 @@ def rows_table(swept: list[str], rows: list[dict[str, Any]]) -> pa.Table:
             arrays[c] = pa.array([None if v is None else str(v) for v in vals], type=pa.string())
     aliases = {sql_name(c): c for c in swept if "." in c and sql_name(c) not in arrays}
     named = {sql_name(c) if c in aliases.values() else c: a for c, a in arrays.items()}
-    named |= {c: arrays[c] for c in aliases.values()}  # the old names, last
     fields = [pa.field(name, a.type, metadata=_field_metadata(aliases.get(name, name))) for name, a in named.items()]
     return pa.Table.from_arrays(
         list(named.values()), schema=pa.schema(fields, {ALIASES_KEY: json.dumps(aliases).encode()})

@@ -54,7 +54,12 @@ def write(tmp_path: Path, text: str, name: str = "c.yaml") -> Path:
 
 
 def rows(d: Path) -> list[dict]:
-    return pq.read_table(d / PARQUET).to_pylist()
+    """The table's rows in its order, under the swept paths' own names (as a resume reads them back)."""
+    from rig.batch.campaign.rows import ALIASES_KEY
+
+    t = pq.read_table(d / PARQUET)
+    aliases = json.loads((t.schema.metadata or {}).get(ALIASES_KEY, b"{}"))
+    return [{aliases.get(k, k): v for k, v in r.items()} for r in t.to_pylist()]
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -465,7 +470,7 @@ def test_smoke_acceptance_local_resume_and_scheduler_bit_for_bit(tmp_path):
     assert "dashboard http://127.0.0.1:" in r.stderr
     t = pq.read_table(local / PARQUET)
     assert t.num_rows == 8
-    for col in ("plant.params.fc_ext_n", "controller", "seed", "outcome", "s1rms_mm"):
+    for col in ("plant_params_fc_ext_n", "controller", "seed", "outcome", "s1rms_mm"):
         assert col in t.column_names
     first = t.to_pylist()
 
@@ -574,8 +579,8 @@ def test_readme_duckdb_queries_and_the_printed_hint_run(tmp_path):
     assert got == [(30.0,), (50.0,)]  # a swept column queried without quotes
     t = pq.read_table(out / PARQUET)
     assert t.schema.field("finished_utc").type == pa.timestamp("us", tz="UTC")
-    assert t.column_names[-1] == "plant.params.fc_ext_n"  # the old name, deprecated, last
-    assert t.column("plant.params.fc_ext_n").equals(t.column("plant_params_fc_ext_n"))
+    assert "plant.params.fc_ext_n" not in t.column_names  # one name per column: the dotted duplicate is gone
+    assert json.loads(t.schema.metadata[b"rig.column_aliases"]) == {"plant_params_fc_ext_n": "plant.params.fc_ext_n"}
 
 
 @pytest.mark.system
