@@ -50,6 +50,7 @@ nav:
       - Batching and GPU: batching-and-gpu.md
   - Extending:
       - Plugins: plugins.md
+      - The rig from Python: api.md
       - How it is built: design.md
       - Architecture: architecture.md
   - The model:

@@ -4,8 +4,20 @@ lookup."""
 
 from __future__ import annotations
 
-from rig.controllers.base import Controller
+from rig.controllers.base import Controller, ControllerParams, LearningController, Trajectory, sinusoid_trajectory
 from rig.core.registry import Registry
+
+#: what a controller's author and a script use: the contract, its parameters' base, and the controllers by name
+__all__ = [
+    "Controller",
+    "ControllerParams",
+    "LearningController",
+    "REGISTRY",
+    "Trajectory",
+    "controller_class",
+    "controller_names",
+    "sinusoid_trajectory",
+]
 
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {

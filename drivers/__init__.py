@@ -9,7 +9,10 @@ from __future__ import annotations
 
 from rig.core.errors import BackendUnavailableError
 from rig.core.registry import Registry
-from rig.drivers.base import Backend
+from rig.drivers.base import SAFE_COMMAND_V, Backend, BackendState, RunSetup
+
+#: what a backend's author and a script use: the contract, its set-up data, and the backends by name
+__all__ = ["Backend", "BackendState", "REGISTRY", "RunSetup", "SAFE_COMMAND_V", "backend_class", "backend_names"]
 
 #: name -> (module, class, one-line description)
 BUILTIN: dict[str, tuple[str, str, str]] = {

@@ -1,3 +1,31 @@
 """One run: plan, session, the 1 kHz loop and its pacing, the signal layout, outcome, and the writers of the record
 (signals, journal, telemetry) with their helper processes.
+
+What a script uses: ``RunRequest`` (a profile and the command line's choices), ``run`` (plan, session, loop and
+record: a :class:`RunResult`), ``plan_run`` (every choice checked, nothing started).
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rig.core.exports import lazy_exports
+
+if TYPE_CHECKING:  # the names as static tools and editors see them; at run time each is imported when first used
+    from rig.core.contract import LOOP_ENGINES
+    from rig.run.loop import Interlocks, LoopResult
+    from rig.run.plan import RunPlan, RunRequest, RunResult, plan_run
+    from rig.run.supervisor import run
+
+_PUBLIC = {
+    "RunRequest": "rig.run.plan",
+    "RunPlan": "rig.run.plan",
+    "RunResult": "rig.run.plan",
+    "plan_run": "rig.run.plan",
+    "run": "rig.run.supervisor",
+    "Interlocks": "rig.run.loop",
+    "LoopResult": "rig.run.loop",
+    "LOOP_ENGINES": "rig.core.contract",
+}
+__all__ = ["Interlocks", "LOOP_ENGINES", "LoopResult", "RunPlan", "RunRequest", "RunResult", "plan_run", "run"]
+__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)
