@@ -205,7 +205,7 @@ def _varies(y: np.ndarray) -> bool:
 
 def _panel_specs(have: set[str]) -> list[tuple[str, str, list[tuple[str, str, float, dict]]]]:
     """(panel, y label, [(column, series label, scale, line style)]) for the panels whose columns exist."""
-    specs = [
+    specs: list[tuple[str, str, list[tuple[str, str, float, dict]]]] = [
         ("position", "position (mm)", [("ref_x_m", "reference", 1e3, {"ls": "--", "color": "k", "lw": 0.9}),
                                        ("y_x_m", "measured", 1e3, {}), ("true_x_m", "true", 1e3, {"ls": ":"})]),
         ("error", "tracking error s1 (mm)", [("s1_mm", "measured", 1.0, {}), ("true_s1_mm", "true", 1.0, {"ls": ":"})]),
@@ -270,7 +270,7 @@ def _draw_series(ax, sigs: list[dict[str, np.ndarray]], series: list, names: lis
         for j, (col, lab, scale, style) in enumerate(series):
             if col not in sig or (col.startswith("ref_") and i > 0):
                 continue  # one reference for all runs
-            kw = dict(lw=0.7)
+            kw: dict[str, object] = dict(lw=0.7)  # matplotlib keywords: numbers and colour names
             kw.update(style)
             if multi and not col.startswith("ref_"):
                 kw["color"] = COLOURS[i % len(COLOURS)]

@@ -253,7 +253,8 @@ def run_report(run: RunDir, up: dict[str, str] | None = None) -> tuple[str, list
         uut_rows=uut_rows,
         uut_note=uut_words(None),
         criteria=[
-            [m.name, _value(m.value), _unit(m.name), _value(m.min), _value(m.max), m.outcome] for m in rec.measurements
+            [m.name, _value(m.value), _unit(m.name or ""), _value(m.min), _value(m.max), m.outcome]
+            for m in rec.measurements
         ],
         metrics=[[k, _value(v), _unit(k)] for k, v in rec.metrics.items()],
         timing=_timing_section(rec.timing, rec.loop) if rec.timing else None,
@@ -313,7 +314,7 @@ def _run_rows(directory: Path, runs: list[dict[str, Any]], label: str) -> tuple[
         row["page"], row["files"] = None, []
         out = r.get("out_dir")
         try:
-            run = open_run(out)
+            run = open_run(out) if out is not None else None
         except (InputError, TypeError, OSError):
             run = None
         if run is not None:
@@ -340,7 +341,7 @@ def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> tuple[s
     rows, _ = _run_rows(directory, runs, f"{kind} {name}")
     problems = _damaged_signals(runs)
     versions = _first_versions(runs) if runs else {}
-    counts = summary.get("counts") if isinstance(summary.get("counts"), dict) else {}
+    counts = c if isinstance(c := summary.get("counts"), dict) else {}
     worst = next((o for o in ("ERROR", "ABORTED", "FAIL") if counts.get(o)), "PASS" if counts else "")
     page = _render(
         "batch.html.j2",

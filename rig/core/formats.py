@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Any
+from typing import Any, overload
 
 from rig.core.errors import InputError
 from rig.core.yamlio import load_yaml_text
@@ -115,6 +115,14 @@ def fmt_number(
 def count_of(n: int, noun: str, plural: str | None = None) -> str:
     """``n`` and the noun in the number it takes: "1 run", "8 runs", "0 runs" (``plural`` where it is not noun + s)."""
     return f"{n} {noun if n == 1 else plural or noun + 's'}"
+
+
+@overload
+def comma_names(text: str, option: str, what: str) -> list[str]: ...
+@overload
+def comma_names(text: None, option: str, what: str) -> None: ...
+@overload
+def comma_names(text: str | None, option: str, what: str) -> list[str] | None: ...
 
 
 def comma_names(text: str | None, option: str, what: str) -> list[str] | None:

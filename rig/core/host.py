@@ -54,13 +54,13 @@ def parse_cpu_list(text: str | None) -> set[int]:
 
 def format_cpu_list(cpus: set[int] | list[int]) -> str:
     """{0, 1, 2, 5} as ``"0-2,5"``."""
-    out: list[str] = []
+    out: list[tuple[int, int]] = []
     for c in sorted(cpus):
         if out and c == out[-1][1] + 1:
-            out[-1] = (out[-1][0], c)  # type: ignore[assignment]
+            out[-1] = (out[-1][0], c)
         else:
-            out.append((c, c))  # type: ignore[arg-type]
-    return ",".join(f"{a}" if a == b else f"{a}-{b}" for a, b in out)  # type: ignore[misc]
+            out.append((c, c))
+    return ",".join(f"{a}" if a == b else f"{a}-{b}" for a, b in out)
 
 
 def online_cpus() -> set[int]:

@@ -30,7 +30,7 @@ _FLOAT_TAG = "tag:yaml.org,2002:float"
 _SafeLoader: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
-class _StrictLoader(_SafeLoader):  # type: ignore[misc,valid-type]
+class _StrictLoader(_SafeLoader):
     """SafeLoader without YAML 1.1's surprising numbers: ``1:20`` (sexagesimal 80), ``0x28`` (40), ``010`` (octal 8)
     and ``1_000`` stay strings, which validation then rejects by name; ``1e-4`` is a number (YAML 1.1 reads it as a
     string)."""
@@ -70,7 +70,7 @@ def _node_text(node: yaml.Node, limit: int = 60) -> str:
 
 
 def _mapping_no_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    seen = {}
+    seen: dict[object, int] = {}  # key -> its line (0-based)
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
         try:

@@ -36,8 +36,8 @@ def base_from(profile_path: Path | None, recordings: list[Recording]) -> Base:
     loaded = ((rec.record or {}).get("profile") or {}).get("loaded")
     if not loaded:
         raise InputError(f"{rec.path}: no record.json with the run's profile; give the base plant with --base PROFILE")
-    plant = loaded.get("plant") or {}
-    return Base(f"{rec.path}/record.json", plant.get("preset", "faithful"), dict(plant.get("params") or {}))
+    section = loaded.get("plant") or {}
+    return Base(f"{rec.path}/record.json", section.get("preset", "faithful"), dict(section.get("params") or {}))
 
 
 def noise_sigmas(p: PlantParams) -> tuple[float, float]:

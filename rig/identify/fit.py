@@ -27,7 +27,7 @@ class FitResult:
     offsets: dict[str, tuple[float, float, float, float]]  # name -> (oa, se_a, ob, se_b)
     stats: dict[str, Any]
     rms: dict[str, dict[str, dict[str, float]]]  # recording -> "base"/"fit" -> signal -> rms (SI)
-    rms_sigma: dict[str, dict[str, float]]  # "base"/"fit" -> weighted rms of all residuals
+    rms_sigma: dict[str, float]  # "base"/"fit" -> weighted rms of all residuals
     wall_s: float
     evals: int
     eval_ms_median: float

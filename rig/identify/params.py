@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Callable
+from typing import cast
 
 import annotated_types as at
 
@@ -83,14 +84,17 @@ def field_bounds(name: str, exclusive_step: float = 1e-9) -> tuple[float, float]
     f = PlantParams.model_fields[name]
     ref = abs(float(f.default)) if isinstance(f.default, (int, float)) and f.default else 1.0
     for m in f.metadata:
+        # annotated-types types a bound as merely comparable; PlantParams' bounds are numbers
         if isinstance(m, at.Ge):
-            lo = float(m.ge)
+            lo = float(cast(float, m.ge))
         elif isinstance(m, at.Gt):
-            lo = float(m.gt) + exclusive_step * (abs(float(m.gt)) or ref)
+            gt = float(cast(float, m.gt))
+            lo = gt + exclusive_step * (abs(gt) or ref)
         elif isinstance(m, at.Le):
-            hi = float(m.le)
+            hi = float(cast(float, m.le))
         elif isinstance(m, at.Lt):
-            hi = float(m.lt) - exclusive_step * (abs(float(m.lt)) or ref)
+            lt = float(cast(float, m.lt))
+            hi = lt - exclusive_step * (abs(lt) or ref)
     return lo, hi
 
 

@@ -106,7 +106,7 @@ def _signals_table(run_dir: Path) -> tuple[pa.Table, Path]:
             what = "the recorded valve command" if c == "u_v" else "the measured position" if c == "y_x_m" else "ticks"
             raise _bad(sig_path, f"no {c} column ({what}): identification needs tick, u_v and y_x_m")
     ticks = table.column("tick").to_numpy()
-    gaps = np.flatnonzero(np.diff(ticks) != 1) if len(ticks) >= 2 else []
+    gaps: np.ndarray | list[int] = np.flatnonzero(np.diff(ticks) != 1) if len(ticks) >= 2 else []
     if len(gaps):
         i = int(gaps[0])
         raise _bad(

@@ -117,10 +117,10 @@ def undetermined(prob: Problem, stats: dict[str, Any]) -> dict[int, str]:
         if norms[i] <= 1e-12 * max(top, 1e-300):
             out[i] = "the residuals do not depend on it (its Jacobian column is zero)"
     for v in stats["null_dirs"]:
-        for i in np.flatnonzero(np.abs(v) > 0.3):
-            if i < prob.n_plant and i not in out:
-                partners = [prob.labels[j] for j in np.flatnonzero(np.abs(v) > 0.3) if j != i]
-                out[int(i)] = f"rank-deficient Jacobian (rank {stats['rank']} of {len(prob.labels)})" + (
+        for k in np.flatnonzero(np.abs(v) > 0.3):
+            if k < prob.n_plant and k not in out:
+                partners = [prob.labels[j] for j in np.flatnonzero(np.abs(v) > 0.3) if j != k]
+                out[int(k)] = f"rank-deficient Jacobian (rank {stats['rank']} of {len(prob.labels)})" + (
                     f": only a combination with {', '.join(partners)} is seen" if partners else ""
                 )
     for i in range(prob.n_plant):

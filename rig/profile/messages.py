@@ -6,6 +6,7 @@ import re
 from typing import Any, Optional
 
 from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
 
 from rig.core.suggest import close_matches
 from rig.core.yamlio import short_repr
@@ -42,7 +43,7 @@ def _fmt_loc(loc: tuple) -> str:
     return ".".join(parts) or "(top level)"
 
 
-def _fmt_error(err: dict, model: Optional[type[BaseModel]] = None) -> str:
+def _fmt_error(err: ErrorDetails, model: Optional[type[BaseModel]] = None) -> str:
     loc = _fmt_loc(err.get("loc", ()))
     typ = err.get("type", "")
     msg = err.get("msg", "invalid")

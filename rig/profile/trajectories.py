@@ -220,36 +220,50 @@ def jerk_plan(
 ) -> JerkPlan:
     """Dwell at each position in turn, moving between them by S-curves; ``repeat`` moves back to the first and
     cycles. Each move ends exactly at its target, at rest."""
-    t0, x0, v0, a0, jj = [], [], [], [], []
+    t0: list[float] = []
+    x0: list[float] = []
+    v0: list[float] = []
+    a0: list[float] = []
+    jj: list[float] = []
+
+    def knot(t_s: float, x_m: float, v_mps: float, a_mps2: float, j_mps3: float) -> None:
+        """A segment starting at ``t_s`` from this state, under jerk ``j_mps3``."""
+        t0.append(t_s)
+        x0.append(x_m)
+        v0.append(v_mps)
+        a0.append(a_mps2)
+        jj.append(j_mps3)
+
     t = 0.0
     x = float(positions_m[0])
     targets = list(positions_m[1:]) + ([positions_m[0]] if repeat else [])
     dwells = list(dwell_s[1:]) + ([dwell_s[0]] if repeat else [])
     # the dwell at the first position
     if dwell_s[0] > 0:
-        t0.append(t), x0.append(x), v0.append(0.0), a0.append(0.0), jj.append(0.0)
+        knot(t, x, 0.0, 0.0, 0.0)
         t += dwell_s[0]
     for target, dwell in zip(targets, dwells, strict=True):
         d = float(target) - x
         sgn = 1.0 if d >= 0 else -1.0
         tj, tc, tv, _ = move_duration(abs(d), v_max, a_max, j_max)
+        seq: tuple[tuple[float, float], ...]  # (jerk, duration) of each of the seven segments
         seq = ((sgn * j_max, tj), (0.0, tc), (-sgn * j_max, tj), (0.0, tv), (-sgn * j_max, tj), (0.0, tc))
         seq += ((sgn * j_max, tj),)
         xs, vs, acc = x, 0.0, 0.0
         for jerk, dur in seq:
             if dur <= 0.0:
                 continue
-            t0.append(t), x0.append(xs), v0.append(vs), a0.append(acc), jj.append(jerk)
+            knot(t, xs, vs, acc, jerk)
             xs = xs + vs * dur + acc * dur * dur / 2 + jerk * dur**3 / 6
             vs = vs + acc * dur + jerk * dur * dur / 2
             acc = acc + jerk * dur
             t += dur
         x = float(target)  # exactly at the target, at rest (the integration above ends within rounding of it)
         if dwell > 0 or not repeat:
-            t0.append(t), x0.append(x), v0.append(0.0), a0.append(0.0), jj.append(0.0)
+            knot(t, x, 0.0, 0.0, 0.0)
             t += dwell
     if not t0:  # a single position with no dwell: hold it
-        t0.append(0.0), x0.append(x), v0.append(0.0), a0.append(0.0), jj.append(0.0)
+        knot(0.0, x, 0.0, 0.0, 0.0)
     period = t if repeat and t > 0 else None
     return JerkPlan(
         t0=np.array(t0),

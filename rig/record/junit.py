@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import cast
 
 from rig.core.provenance import git_state, rig_version
 from rig.core.uut import daq_words, uut_of
@@ -100,18 +101,22 @@ def junit_document(
         "skipped": sum(c.skipped is not None for c in cases),
     }
     totals = {k: str(v) for k, v in counts.items()}
+    # one attrib dict, in the order the keywords had: ElementTree writes attributes in insertion order, and a ``**``
+    # of a dict[str, str] among the keywords reads to mypy as a possible ``attrib=``
     root = ET.Element(
-        "testsuites", name=name, time=f"{time_s:.3f}", **{k: totals[k] for k in ("tests", "failures", "errors")}
+        "testsuites", {"name": name, "time": f"{time_s:.3f}", **{k: totals[k] for k in ("tests", "failures", "errors")}}
     )
     suite = ET.SubElement(
         root,
         "testsuite",
-        name=name,
-        time=f"{time_s:.3f}",
-        timestamp=junit_timestamp(started_utc),
-        hostname=socket.gethostname(),
-        id="0",
-        **totals,
+        {
+            "name": name,
+            "time": f"{time_s:.3f}",
+            "timestamp": junit_timestamp(started_utc),
+            "hostname": socket.gethostname(),
+            "id": "0",
+            **totals,
+        },
     )
     _properties(suite, {**versions(), **(properties or {})})
     for c in cases:
@@ -155,14 +160,15 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     ``CONTROLLER.MEASUREMENT``, a FAIL a failure; and one case ``CONTROLLER`` for how the run ended — an error when
     the bench or the rig failed (ERROR), skipped when a signal stopped it (ABORTED), a failure when the controller
     drove the rig into an interlock, passed when the criteria decided (their cases carry the verdict)."""
-    profile = (rec.get("profile") or {}).get("name", "?")  # type: ignore[union-attr]
-    controller = str((rec.get("controller") or {}).get("name", "?"))  # type: ignore[union-attr]
+    # a record's profile and controller sections are mappings (the record's schema) or absent
+    profile = cast("Mapping[str, object]", rec.get("profile") or {}).get("name", "?")
+    controller = str(cast("Mapping[str, object]", rec.get("controller") or {}).get("name", "?"))
     classname = f"rig.{kind}.{profile}"
     common = {"record": str(run_dir), "seed": rec.get("seed"), "outcome": rec.get("outcome"), **uut_properties(rec)}
     if daq_words(rec):
         common["daq"] = daq_words(rec)
-    metrics = rec.get("metrics") if isinstance(rec.get("metrics"), dict) else {}
-    loop = rec.get("loop") if isinstance(rec.get("loop"), dict) else {}
+    metrics = met if isinstance(met := rec.get("metrics"), dict) else {}
+    loop = lp if isinstance(lp := rec.get("loop"), dict) else {}
     run = JUnitCase(classname, controller, properties=common | {f"metric.{k}": v for k, v in sorted(metrics.items())})
     run.properties = dict(run.properties) | {f"loop.{k}": v for k, v in sorted(loop.items()) if not isinstance(v, dict)}
     run.system_out = f"record: {run_dir}"
@@ -177,7 +183,7 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
     cases = [run]
     timing = rec.get("timing")
     if isinstance(timing, dict):  # a real-time run's timing budget: the bench's, an error when it was not held
-        budget = timing.get("budget") if isinstance(timing.get("budget"), dict) else {}
+        budget = bud if isinstance(bud := timing.get("budget"), dict) else {}
         case = JUnitCase(classname, f"{controller}.timing", properties={
             "late_max_us": loop.get("late_max_us"), "missed_ticks": loop.get("missed"),
             "budget.late_max_us": budget.get("late_max_us"), "budget.missed_ticks": budget.get("missed_ticks"),
@@ -187,7 +193,7 @@ def run_cases(rec: Mapping[str, object], run_dir: Path, kind: str) -> list[JUnit
         if not timing.get("within_budget", True):
             case.error = f"timing over budget: {'; '.join(timing.get('over_budget') or [])}"
         cases.append(case)
-    for m in rec.get("measurements") or []:  # type: ignore[union-attr]
+    for m in cast("Iterable[object]", rec.get("measurements") or []):  # a list in the record's schema
         if not isinstance(m, dict):
             continue
         limits = ", ".join(f"{k} {m[k]:g}" for k in ("min", "max") if isinstance(m.get(k), (int, float)))
