@@ -18,7 +18,7 @@ import os
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import numpy as np
@@ -92,9 +92,10 @@ class CANBackend(Backend):
         self.bus_log = bus_log_name(self.options)
         self.offsets = sensor_offsets(self.options)
         self.emulator_factory = emulator_factory
-        self.emulator = None
+        # a DaqEmulator or an EmulatorProcess (rig.drivers.can.emulator), or what a station's emulator_factory makes
+        self.emulator: Any = None
         self.bus: can.BusABC | None = None
-        self._log = None
+        self._log: can.Listener | None = None
         self._log_written = False
         self._meas = np.zeros(3)
         self._ever_fresh = False
@@ -247,11 +248,12 @@ class CANBackend(Backend):
                 f"{timeout_s:g} s: is the DAQ powered and on this channel? (without "
                 "hardware: --emulator)"
             )
-        self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+        self.daq_status = cast(dict[str, Any], self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False))
 
     def _await_frame(self, frame_id: int, timeout_s: float) -> can.Message | None:
         """The first frame ``frame_id`` within ``timeout_s`` (every frame before it stamped and logged), else None."""
         end = time.perf_counter() + timeout_s
+        assert self.bus is not None, "called while open"
         while time.perf_counter() < end:
             try:
                 msg = self.bus.recv(timeout=max(0.0, end - time.perf_counter()))
@@ -314,6 +316,7 @@ class CANBackend(Backend):
         the logging: the DAQ may answer meanwhile)."""
         msg.is_rx = False  # "T" in bus.log
         self._stamp(msg)  # before sending: the answers it provokes come later in the log
+        assert self.bus is not None, "called while open"
         try:
             self.bus.send(msg)
         except can.CanError as e:
@@ -357,6 +360,7 @@ class CANBackend(Backend):
         # called, so under load it read a tick as stale whenever the process was descheduled longer than the
         # timeout (0.25 s in lockstep) and its verdict depended on the machine's load
         late_reads = 64
+        assert self.bus is not None, "called while open"
         while late_reads > 0:
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
@@ -380,6 +384,7 @@ class CANBackend(Backend):
         """Read what queued since the last tick without waiting (at most 256 frames: a flood is not a tick), each
         frame stamped, logged and counted, then handed to ``on_frame``. Raises BackendIOError for a failed
         receive."""
+        assert self.bus is not None, "called while open"
         for _ in range(256):
             try:
                 msg = self.bus.recv(timeout=0.0)
@@ -413,7 +418,9 @@ class CANBackend(Backend):
                     return True
             elif msg.arbitration_id == hb_id:
                 try:
-                    self.daq_status = self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+                    self.daq_status = cast(
+                        dict[str, Any], self.codec.daq_hb.decode(bytes(msg.data), decode_choices=False)
+                    )
                 except ValueError:
                     self.counts["foreign_frames"] += 1
             else:

@@ -154,8 +154,10 @@ class DbcBackend(CANBackend):
         self._status(msg)
 
     def _status(self, msg: can.Message) -> None:
+        hb = self.mapping.heartbeat
+        assert hb is not None, "called for the heartbeat message's frames only"
         try:
-            self.last_status = self.mapping.heartbeat.decode(bytes(msg.data), decode_choices=False)
+            self.last_status = hb.decode(bytes(msg.data), decode_choices=False)
             self.daq_status = dict(self.last_status)
         except ValueError:
             self.counts["foreign_frames"] += 1

@@ -20,7 +20,7 @@ from __future__ import annotations
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import cantools
@@ -71,7 +71,8 @@ class DemoIoEmulator(ThreadedEmulator):
         self.cfg = dict(cfg)
         self.realtime = realtime
         self.trigger = trigger
-        self.db = cantools.database.load_file(str(DEMO_DBC))
+        # a .dbc file loads as a CAN database (cantools types its loader for diagnostics files too)
+        self.db = cast(cantools.database.can.Database, cantools.database.load_file(str(DEMO_DBC)))
         self.trig = self.db.get_message_by_name("IO_TRIGGER")
         self.ain = self.db.get_message_by_name("IO_ANALOG_IN")
         self.aout = self.db.get_message_by_name("IO_ANALOG_OUT")
@@ -109,6 +110,7 @@ class DemoIoEmulator(ThreadedEmulator):
         if self._active("silence", max(self.tick, 0)):
             return
         self.frames_sent += 1
+        assert self.bus is not None, "the emulator sends from its thread, which start() starts on an open bus"
         self.bus.send(msg)
 
     def _repeat(self) -> None:
@@ -149,7 +151,7 @@ class DemoIoEmulator(ThreadedEmulator):
         if len(data) != self.aout.length or data[3] != checksum_of("xor8", self.aout.frame_id, data, 3):
             self.rx_errors += 1
             return
-        d = self.aout.decode(data, decode_choices=False)
+        d = cast(dict[str, Any], self.aout.decode(data, decode_choices=False))  # not a container: one dict
         self._last_cmd_tick = max(self.tick, 0)
         self.timed_out = False
         self.valve_volts = float(d["valve_volts"])

@@ -23,12 +23,13 @@ fault          what the emulator does                                      outco
 from __future__ import annotations
 
 import collections
+import enum
 import os
 import re
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Final, Literal
 
 import can
 
@@ -86,6 +87,13 @@ def as_a_device() -> None:
         pass
 
 
+class _Done(enum.Enum):
+    """The type of :attr:`ThreadedEmulator.DONE`: a sentinel of its own, so that ``msg is self.DONE`` narrows a
+    received frame for the type checker (``object()`` would not)."""
+
+    DONE = enum.auto()
+
+
 class ThreadedEmulator:
     """What every emulator of a DAQ on a bus shares: a thread that serves the bus, stopped with its bus and plant,
     and the valve's command once what was sent has been handled. Subclasses set ``bus``, ``sim`` and ``u_v`` and
@@ -107,9 +115,9 @@ class ThreadedEmulator:
         raise NotImplementedError
 
     #: what :meth:`_receive` returns once the emulator is told to stop and the bus is empty
-    DONE = object()
+    DONE: Final = _Done.DONE
 
-    def _receive(self) -> can.Message | None | object:
+    def _receive(self) -> can.Message | None | Literal[_Done.DONE]:
         """The next frame of the thread's loop (None: none within 20 ms, the bus empty since the receive began:
         :meth:`applied_command_v` waits for that); once told to stop, what was sent before the stop and then
         :attr:`DONE`."""
@@ -239,7 +247,7 @@ class DaqEmulator(ThreadedEmulator):
             self.u_v = self.sim.safe_command()
             self.sim.write(self.u_v)
         meas = self.sim.read(min(tick, self.sim.n_ticks))
-        out = []
+        out: list[can.Message] = []
         if self._active("silence", tick):
             return out
         x = meas[0]
@@ -301,6 +309,7 @@ class DaqEmulator(ThreadedEmulator):
             as_a_device()
         sync_id = self.codec.sync.frame_id
         try:
+            assert self.bus is not None, "start() opens the bus before it starts this thread"
             while True:
                 msg = self._receive()
                 if msg is self.DONE:

@@ -180,7 +180,8 @@ class IpcBus(can.BusABC):
             return decode(frame, self._channel), False
 
     def fileno(self) -> int:
-        return (self._peer or self._listener).fileno() if (self._peer or self._listener) else -1
+        sock = self._peer or self._listener
+        return sock.fileno() if sock else -1
 
     def shutdown(self) -> None:
         super().shutdown()

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import can
 import cantools
@@ -36,7 +36,8 @@ DAQ_HEARTBEAT = "DAQ_HEARTBEAT"
 @lru_cache(maxsize=1)
 def database() -> cantools.database.can.Database:
     """The shipped DBC (loaded once per process)."""
-    return cantools.database.load_file(str(DBC_PATH))
+    # a .dbc file loads as a CAN database (cantools types its loader for diagnostics files too)
+    return cast(cantools.database.can.Database, cantools.database.load_file(str(DBC_PATH)))
 
 
 def checksum(can_id: int, data: bytes | bytearray) -> int:
@@ -100,7 +101,7 @@ class Codec:
         """Decoded SENSOR signals plus ``checksum_ok``; raises ValueError on a frame of the wrong length."""
         if len(data) != self.sensor.length:
             raise ValueError(f"SENSOR frame of {len(data)} bytes, expected {self.sensor.length}")
-        d = self.sensor.decode(data, decode_choices=False)
+        d = cast(dict[str, Any], self.sensor.decode(data, decode_choices=False))  # not a container: one dict
         d["checksum_ok"] = data[7] == checksum(self.sensor.frame_id, data)
         return d
 
@@ -118,7 +119,7 @@ class Codec:
     def decode_cmd(self, data: bytes) -> dict:
         if len(data) != self.cmd.length:
             raise ValueError(f"VALVE_CMD frame of {len(data)} bytes, expected {self.cmd.length}")
-        d = self.cmd.decode(data, decode_choices=False)
+        d = cast(dict[str, Any], self.cmd.decode(data, decode_choices=False))  # not a container: one dict
         d["checksum_ok"] = data[7] == checksum(self.cmd.frame_id, data)
         return d
 
@@ -168,7 +169,9 @@ def bus_load(bitrate: int) -> tuple[float, dict[str, float]]:
 
 def staleness_ticks(period_s: float, cycles: int = 3) -> int:
     """Ticks without a fresh SENSOR frame that trip the rig: ``cycles`` × its DBC cycle time."""
-    cycle_s = database().get_message_by_name(SENSOR).cycle_time / 1000.0
+    cycle_ms = database().get_message_by_name(SENSOR).cycle_time
+    assert cycle_ms is not None, "the shipped DBC gives SENSOR a GenMsgCycleTime"
+    cycle_s = cycle_ms / 1000.0
     return max(1, round(cycles * cycle_s / period_s))
 
 

@@ -99,7 +99,7 @@ def load_log(path: Path) -> ReplayLog:
     return log
 
 
-def _open_reader(path: Path) -> can.LogReader:
+def _open_reader(path: Path) -> can.io.generic.MessageReader:
     """python-can's reader for ``path`` (by its extension); raises InputError for a format or file it cannot open."""
     try:
         return can.LogReader(str(path))
@@ -114,7 +114,7 @@ def _open_reader(path: Path) -> can.LogReader:
         raise InputError(f"{path}: cannot open: {e.strerror or _why(e)}") from None
 
 
-def _stop_reader(reader: can.LogReader) -> None:
+def _stop_reader(reader: can.io.generic.MessageReader) -> None:
     stop = getattr(reader, "stop", None)
     if stop is not None:
         try:
@@ -259,7 +259,7 @@ class ReplayBackend(CANBackend):
         self.private = private
         self._daq_bus: can.BusABC | None = None
         self._daq_side_u_v: float | None = None
-        self.replay = {
+        self.replay: dict[str, Any] = {
             "log": str(self.log_path),
             "log_ticks": self.log_ticks,
             "channel": self.where + (" (private)" if private else ""),

@@ -190,6 +190,7 @@ class CANopenBackend(NodeSetup, CANBackend):
         self.network.add_node(self.node)
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
         self.node.emcy.add_callback(self._on_emcy)
+        assert self.bus is not None, "CANBackend._open opens the bus before it awaits the node"
         self._notifier = can.Notifier(self.bus, [self.network.listeners[0], _Logged(self)], timeout=0.02)
         where = f"node {co.node_id} on {self.where}"
         try:
@@ -353,6 +354,7 @@ class CANopenBackend(NodeSetup, CANBackend):
         return can.Message(arbitration_id=0x080, data=b"", is_extended_id=False)
 
     def _write(self, u_v: float) -> None:
+        assert self._rpdo is not None, "an open backend has bound its RPDO (_bind_pdos raises otherwise)"
         cob, codec, values, pos = self._rpdo
         values[pos] = self._valve_raw(u_v)
         self._send(can.Message(arbitration_id=cob, data=codec.pack(*values), is_extended_id=False), IO_CMD_TX)

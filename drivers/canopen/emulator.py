@@ -402,6 +402,7 @@ class CANopenEmulator(ThreadedEmulator):
     def _on_sync(self, msg: can.Message) -> None:
         """A SYNC: the plant runs one period to this tick; the inputs are sampled; the module's clock advances (a
         heartbeat due goes out before the TPDOs, in the same order every run); durand sends the TPDOs."""
+        assert self.node is not None, "frames are handled once the thread has built the node"
         if not self._sync_seen:  # the heartbeat's phase from the first SYNC on: the same ticks every run
             self.node.object_dictionary.write(0x1017, 0, int(self.node.object_dictionary.read(0x1017, 0)))
         self._sync_seen = True
@@ -425,16 +426,19 @@ class CANopenEmulator(ThreadedEmulator):
             self.node.emcy.set(EMCY_CODE, EMCY_REGISTER, b"rig")
         if self._active("nmtstop", tick):
             stop = bytes((0x02, self.node_id))
+            assert self.bus is not None, "the thread serves the bus start() opened"
             self.bus.send(can.Message(arbitration_id=0x000, data=stop, is_extended_id=False))
             self.node.nmt.handle_msg(0, stop)
         while self._delayed and self._delayed[0][0] <= tick:
             _, cob_id, data = self._delayed.popleft()
             self.counts["tpdos_sent"] += 1
+            assert self.bus is not None, "the thread serves the bus start() opened"
             self.bus.send(can.Message(arbitration_id=cob_id, data=data, is_extended_id=False))
         self.network.dispatch(msg)
 
     def handle(self, msg: can.Message) -> None:
         """Process one received frame."""
+        assert self.node is not None, "frames are handled once the thread has built the node"
         if msg.arbitration_id == self.node.sync.cob_id and not msg.is_error_frame:
             self._on_sync(msg)
         else:

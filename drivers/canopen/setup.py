@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Callable
 from typing import Any
 
 import can
@@ -26,8 +27,22 @@ class NodeSetup:
     node: Any
     co: Any
     period_s: float
+    # what the steps set, and what the backend keeps of them (CANopenBackend.__init__ gives the starting values)
+    identity: dict[str, Any]
+    device_type: int | None
+    device_name: str | None
+    mapping: dict[str, Any]
+    watching: bool
+    _booted: bool
+    _hb_state: int | None  # the node's last heartbeat state (CANopenBackend._on_heartbeat)
+    _tpdos: dict[int, tuple[struct.Struct, list[tuple[int, int]]]]  # cob -> (struct, [(slot, pos)])
+    _rpdo: tuple[int, struct.Struct, list[Any], int] | None  # cob, struct, values, valve position
+    # the backend's own (annotations only: NodeSetup comes first in CANopenBackend's bases and must not shadow them)
+    _send: Callable[..., None]
+    _valve_raw: Callable[[float], float]
+    safe_command: Callable[[], float]
 
-    def _await_node(self, where: str, nmt_error: type) -> None:
+    def _await_node(self, where: str, nmt_error: type[BaseException]) -> None:
         """A heartbeat within 1.5 heartbeat periods, else reset the node's communication and wait for its boot-up."""
         try:
             self.node.nmt.wait_for_heartbeat(min(self.co.boot_timeout_s, 1.5 * self.co.heartbeat_ms / 1e3))
@@ -69,8 +84,8 @@ class NodeSetup:
                     f"{where}: identity 0x1018 {key} is {got}, the station expects 0x{want:08X}: another device?"
                 )
 
-    def _write_optional(self, index: int, sub: int, value: int) -> None:
-        """Write an object the EDS may not have (skipped then)."""
+    def _write_optional(self, index: int, sub: int, value: float) -> None:
+        """Write an object the EDS may not have (skipped then); a REAL32 object takes a float."""
         od = self.co.od
         if index not in od:
             return
