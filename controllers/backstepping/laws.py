@@ -62,6 +62,7 @@ class Backstepping(Controller):
     use_nn: ClassVar[bool] = False
     Params = BacksteppingParams
     diagnostic_names = DIAG
+    params: BacksteppingParams  # the base class's, as __init__ takes it
 
     def __init__(self, params: BacksteppingParams, period_s: float, trajectory: Trajectory | None = None) -> None:
         super().__init__(params, period_s, trajectory)

@@ -169,7 +169,9 @@ FREEZEX = PR_LAYOUT.slot("freeze_x", lambda d: getattr(d.p, "freeze_margin_m", 0
 FREEZESAT = PR_LAYOUT.slot("freeze_sat", lambda d: getattr(d.p, "freeze_on_saturation", False))
 FREEZEP = PR_LAYOUT.slot("freeze_p", lambda d: getattr(d.p, "freeze_pressure_margin_pa", 0.0))
 # spool lag: the first-order spool model's decay over one tick, exp(-T/τ); 0 = no spool model
-SPA = PR_LAYOUT.slot("sp_a", lambda d: math.exp(-d.dt_s / d.p.tau_spool_s) if getattr(d.p, "tau_spool_s", 0.0) else 0.0)
+SPA = PR_LAYOUT.slot(
+    "sp_a", lambda d: math.exp(-d.dt_s / tau_s) if (tau_s := getattr(d.p, "tau_spool_s", 0.0)) else 0.0
+)
 PSTAU = PR_LAYOUT.slot("ps_tau", lambda d: getattr(d.p, "ps_est_tau_s", 0.0))  # supply estimate's time constant, s
 AFGAM = PR_LAYOUT.slot("af_gam", lambda d: getattr(d.p, "friction_adapt_n_per_m", 0.0))  # friction estimate's γ, N/m
 AFMIN = PR_LAYOUT.slot("af_min", lambda d: _with_friction_estimate(d, "friction_af_min_n"))  # its bounds, N

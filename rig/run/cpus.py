@@ -158,7 +158,7 @@ def _loop_cpu(want: LoopSched, outside: dict[str, Any] | None, priority: int, mi
         if host.isolated_cpus() & host.allowed_cpus() and not outside_cpus:
             candidates = host.isolated_cpus() & host.allowed_cpus()
         cpu, why, comp = choose_loop_cpu(candidates, priority, mine)
-        if outside_cpus and cpu is not None:
+        if outside and outside_cpus and cpu is not None:  # outside_cpus is only ever non-empty with an outside taskset
             why = f"named by the outside taskset ({outside['cpus']}); " + why
         if cpu is None and outside_cpus:  # the taskset's CPUs all have competitors: any other allowed one
             cpu, why, comp2 = choose_loop_cpu(host.default_cpus() - outside_cpus, priority, mine)

@@ -174,9 +174,12 @@ def _unsettled(spread: np.ndarray, spec: StartSpec) -> str:
     return "; ".join(parts) + f" within the last {spec.hold_s:g} s (the station's start: tolerances)"
 
 
-def move_plan(from_m: float, to_m: float, speed_mps: float, dwell_s: float = HOME_DWELL_S) -> tuple[np.ndarray, Any]:
-    """A slow jerk-limited move ``from_m`` → ``to_m`` (m) at up to ``speed_mps``, then a dwell: the reference at
-    every tick (n, 4) and its trajectory for a controller. Raises ValueError for positions beyond ±1 m."""
+def move_plan(
+    from_m: float, to_m: float, speed_mps: float, dwell_s: float = HOME_DWELL_S
+) -> tuple[TrapezoidRef, float]:
+    """A slow jerk-limited move ``from_m`` → ``to_m`` (m) at up to ``speed_mps``, then a dwell: the reference (a
+    trapezoid, for :func:`evaluate` and :func:`trajectory`) and its duration (s, the dwell included). Raises
+    ValueError for positions beyond ±1 m."""
     ref = TrapezoidRef(
         kind="trapezoid",
         positions_m=[float(from_m), float(to_m)],

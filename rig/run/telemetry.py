@@ -141,7 +141,7 @@ class Mode:
 def entity_groups(columns) -> list[tuple[str, list[str], list[str], float]]:
     """The groups whose columns exist in this run, with the remaining ctrl_* and true_* columns grouped too."""
     have = set(columns)
-    used = set()
+    used: set[str] = set()
     out = []
     for entity, names, cols, scale in GROUPS:
         pairs = [(n, c) for n, c in zip(names, cols, strict=True) if c in have]
@@ -212,7 +212,7 @@ def open_recording(recording_id: str, rrd: Path, mode: Mode, announce, notes: li
     import rerun as rr
 
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-    sinks = [rr.FileSink(str(rrd))]
+    sinks: list[rr.sinks.LogSinkLike] = [rr.FileSink(str(rrd))]
     address = None
     if mode.name == "connect":
         address = mode.url
