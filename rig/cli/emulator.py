@@ -92,6 +92,7 @@ def cmd_daq_emulator(a: argparse.Namespace) -> int:
     except ValidationError as e:
         raise InputError(validation_message(e, "rig daq-emulator", model=PlantParams)) from None
     n_ticks = int(a.duration_s * 1000)
+    emu: CANopenEmulator | DemoIoEmulator | DaqEmulator
     if a.canopen:
         if not 1 <= a.node_id <= 127:
             raise InputError(f"--node-id: expected a CANopen node id (1..127), got {a.node_id}")

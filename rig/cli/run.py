@@ -222,8 +222,8 @@ def _finish(a: argparse.Namespace, res, realtime: bool = False, kind: str = "run
 
 def run_bus_log(src: Path, rec: dict) -> Path:
     """The bus log of a run directory: the one its record names (bus.log, bus.asc, bus.blf); raises InputError."""
-    be = rec.get("backend") if isinstance(rec.get("backend"), dict) else {}
-    named = be.get("bus_log") if isinstance(be.get("bus_log"), str) else None
+    be = section if isinstance(section := rec.get("backend"), dict) else {}
+    named = log if isinstance(log := be.get("bus_log"), str) else None
     for name in ([named] if named else []) + ["bus.log", "bus.asc", "bus.blf"]:
         if Path(name).name == name and (src / name).is_file():
             return src / name

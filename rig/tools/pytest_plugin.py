@@ -137,7 +137,7 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]) ->
     return report
 
 
-def _html_extras(item: pytest.Item, when: str) -> bool:
+def _html_extras(item: RunItem, when: str) -> bool:
     """Whether this phase's report gets the run's files as pytest-html extras: with pytest-html active, once a
     run (its call, or its setup when the run ended ERROR there and has no call)."""
     manager = getattr(item.config, "pluginmanager", None)

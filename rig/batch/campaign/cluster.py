@@ -147,6 +147,7 @@ def open_client(
         except (TimeoutError, OSError):
             client.close()
             raise InputError(f"{what}: the scheduler has no worker after {wait_workers_s:g} s") from None
+        assert client.scheduler is not None, "a Client that connected has its scheduler's RPC"
         info = ClusterInfo("scheduler", str(client.scheduler.address), client.dashboard_link, 0)
     else:
         n = workers or os.cpu_count() or 1

@@ -11,7 +11,7 @@ from distributed.diagnostics.plugin import WorkerPlugin
 from rig.batch.campaign.worker import load_kernels
 
 
-class KernelsFromCache(WorkerPlugin):  # type: ignore[misc]
+class KernelsFromCache(WorkerPlugin):
     """A Dask worker plugin: :func:`load_kernels` on every worker when it starts or joins, before its first run."""
 
     name = "rig-load-kernels"
@@ -24,7 +24,7 @@ class KernelsFromCache(WorkerPlugin):  # type: ignore[misc]
         load_kernels(self.controllers, self.backends)
 
 
-class IgnoreInterrupt(WorkerPlugin):  # type: ignore[misc]
+class IgnoreInterrupt(WorkerPlugin):
     """The embedded cluster's workers ignore SIGINT: Ctrl-C at the terminal reaches the whole process group, and the
     campaign (not each worker) decides what stops; it cancels the queue and closes the cluster itself."""
 

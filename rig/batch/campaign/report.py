@@ -83,7 +83,7 @@ def controller_stats(rows: list[dict[str, Any]], by_profile: bool = False) -> li
         groups.setdefault(g, []).append(r)
     out = []
     for g, rs in groups.items():
-        counts = {k: sum(1 for r in rs if r.get("outcome") == k) for k in ENDED}
+        counts: dict[str, int] = {k: sum(1 for r in rs if r.get("outcome") == k) for k in ENDED}
         entry: dict[str, Any] = {
             "controller": g[-1],
             "n": len(rs),
@@ -164,7 +164,7 @@ def this_time(meta: dict[str, Any]) -> str:
 def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Path) -> dict[str, Any]:
     """Write ``summary.md``; return the statistics for ``summary.json``."""
     stats = controller_stats(rows)
-    profiles = sorted({r.get("profile") for r in rows if r.get("profile")})
+    profiles = sorted({p for r in rows if (p := r.get("profile"))})
     per_profile = controller_stats(rows, by_profile=True) if len(profiles) > 1 else []
     c = meta["counts"]
     lines = [
@@ -329,9 +329,9 @@ def write_figures(
         fig, axes = plt.subplots(1, len(ctls), figsize=(0.6 + 3.6 * len(ctls), 3.6), squeeze=False)
         for ax, c in zip(axes[0], ctls, strict=True):
             grid_m = np.full((len(bv), len(av)), np.nan)
-            for i, y in enumerate(bv):
-                for j, x in enumerate(av):
-                    vals = [float(r[metric]) for r in ok if r["controller"] == c and r[a] == x and r[b] == y]
+            for i, b_val in enumerate(bv):
+                for j, a_val in enumerate(av):
+                    vals = [float(r[metric]) for r in ok if r["controller"] == c and r[a] == a_val and r[b] == b_val]
                     if vals:
                         grid_m[i, j] = float(np.mean(vals))
             im = ax.imshow(grid_m, origin="lower", aspect="auto", cmap="viridis")

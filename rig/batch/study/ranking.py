@@ -5,6 +5,7 @@ ranking; the variants and the warm start.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -54,19 +55,20 @@ def reading_stats(rows: list[dict[str, Any]], cases: list[str], seeds: list[int]
                     fails.setdefault(case, []).append(f"{c} s{s} {r['outcome']}")
                     log_ratio += math.log(1e3)
                     continue
-                p = _paper(case, c)
-                if p and v[c] is not None:
-                    log_ratio += abs(math.log(v[c] / p))
-                    within += v[c] <= 2 * p
+                p, vc = _paper(case, c), v[c]
+                if p and vc is not None:
+                    log_ratio += abs(math.log(vc / p))
+                    within += vc <= 2 * p
             if all(c in v for c in PAPER_CONTROLLERS):
                 a, b, d = v["arnnc"], v["arc"], v["drc"]
-                if None not in (a, b, d) and a < b < d:
-                    order_per_seed[s] += 1
-                elif None not in (a, b, d):
-                    fails.setdefault(case, []).append(f"s{s} order")
+                if a is not None and b is not None and d is not None:
+                    if a < b < d:
+                        order_per_seed[s] += 1
+                    else:
+                        fails.setdefault(case, []).append(f"s{s} order")
                 pa = _paper(case, "arnnc")
-                if v.get("arnnc") is not None and pa is not None:
-                    if v["arnnc"] <= pa:
+                if (va := v.get("arnnc")) is not None and pa is not None:
+                    if va <= pa:
                         below_per_seed[s] += 1
     return {
         "ordering_per_seed": order_per_seed,
@@ -97,13 +99,15 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
                 failed.append(f"{c.upper()} ERROR (s{s})")
                 worst = (math.inf, r) if worst is None or worst[0] < math.inf else worst
                 continue
-            if p and v[c] is not None and v[c] > 2 * p:
+            vc = v[c]
+            if p and vc is not None and vc > 2 * p:
                 failed.append(f"{c.upper()} > 2× paper (s{s})")
-                score = v[c] / p
+                score = vc / p
                 if worst is None or score > worst[0]:
                     worst = (score, r)
         if all(c in v for c in PAPER_CONTROLLERS) and None not in v.values():
             a, b, d = v["arnnc"], v["arc"], v["drc"]
+            assert a is not None and b is not None and d is not None  # none of v's values is None
             if not a < b < d:
                 pair = "ARNNC ≥ ARC" if a >= b else "ARC ≥ DRC"
                 failed.append(f"{pair} (s{s})")
@@ -111,7 +115,7 @@ def case_findings(rows: list[dict[str, Any]], case: str, seeds: list[int], ctls:
                 if worst is None:
                     worst = (0.0, idx[(loser, s)])
         pa = _paper(case, "arnnc")
-        if v.get("arnnc") is not None and pa is not None and v["arnnc"] > pa:
+        if (va := v.get("arnnc")) is not None and pa is not None and va > pa:
             failed.append(f"ARNNC > paper (s{s})")
             if worst is None:
                 worst = (0.0, idx[("arnnc", s)])
@@ -137,7 +141,7 @@ def _compress(items: list[str]) -> list[str]:
     return [f"{h} ({', '.join(s)})" for h, s in groups.items()]
 
 
-def rank_key(stats: dict[str, Any], rule: list[str]) -> tuple:
+def rank_key(stats: dict[str, Any], rule: Sequence[str]) -> tuple:
     """Sort key of a reading under ``rule`` (smaller is better)."""
     key = []
     for k in rule:
@@ -214,13 +218,13 @@ def _warm(w: WarmStartSpec, rows: list[dict[str, Any]]) -> dict[str, Any]:
             per_seed = []
             for s in w.seeds:
                 cold, warm = idx.get((case, c, s, "cold")), idx.get((case, c, s, "warm"))
-                if cold is None or warm is None or _s1(cold) is None or _s1(warm) is None:
+                fin_c, fin_w = _s1(cold), _s1(warm)
+                if cold is None or warm is None or fin_c is None or fin_w is None:
                     per_seed.append({"seed": s, "error": (warm or cold or {}).get("reason", "missing")})
                     continue
                 sc, sw = cold.get("signature", {}), warm.get("signature", {})
                 fp_c, fp_w = sc.get("s1rms_first_period_mm"), sw.get("s1rms_first_period_mm")
                 e_c, e_w = sc.get("s1rms_0_10s_mm"), sw.get("s1rms_0_10s_mm")
-                fin_c, fin_w = _s1(cold), _s1(warm)
                 per_seed.append(
                     {
                         "seed": s,
@@ -260,7 +264,7 @@ def shipped_differences(study: Study, reading: ReadingSpec) -> list[str]:
     return diffs
 
 
-def _median(xs: list[float | None]) -> float | None:
+def _median(xs: Sequence[float | None]) -> float | None:
     v = [x for x in xs if x is not None]
     return float(np.median(v)) if v else None
 
@@ -274,7 +278,7 @@ def _variants(spec: StudySpec, cases: list[str], rows: list[dict[str, Any]]) -> 
         per_case = {}
         goals = {"at_or_below_paper": 0, "below_arc": 0, "within_10pct_of_arnnc": 0, "errors": 0, "n": 0}
         for case in cases:
-            vals = []
+            vals: list[float | None] = []
             for s in spec.seeds:
                 r = next((x for x in rows if x["group"] == item.name and x["case"] == case and x["seed"] == s), None)
                 if r is None:

@@ -92,9 +92,10 @@ def _early_error(sig: _Signals) -> dict[str, float]:
     out = {}
     ts, full = sig.ts, sig.d["s1_mm"]
     for key, end in (("s1rms_first_period_mm", sig.period_s), ("s1rms_0_10s_mm", 10.0)):
-        m = ts <= end + 1e-9 if end else None
-        if m is not None and ts[-1] >= end - 2e-3 and np.any(m):
-            out[key] = float(np.sqrt(np.mean(full[m] ** 2)))
+        if end and ts[-1] >= end - 2e-3:
+            m = ts <= end + 1e-9
+            if np.any(m):
+                out[key] = float(np.sqrt(np.mean(full[m] ** 2)))
     return out
 
 

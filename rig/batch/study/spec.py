@@ -25,6 +25,9 @@ STUDY_JSON = "study.json"
 READINGS_MD = "readings.md"
 ON_STOP_M = 0.5e-3  # within this of a stroke end the piston sits on its cushion
 RULE_KEYS = ("no_error", "ordering", "within_2x", "arnnc_at_or_below_paper", "sum_log_ratio")
+RuleKey = Literal["no_error", "ordering", "within_2x", "arnnc_at_or_below_paper", "sum_log_ratio"]
+#: a study's rule when its file names none
+DEFAULT_RULE: tuple[RuleKey, ...] = ("no_error", "ordering", "within_2x", "arnnc_at_or_below_paper")
 RULE_TEXT = {
     "no_error": "fewest runs ending ERROR",
     "ordering": "most cases × seeds with ARNNC < ARC < DRC",
@@ -110,8 +113,8 @@ class StudySpec(SpecModel):
     suite: str = Field(description="the suite file whose profiles are the cases (relative to the study file)")
     controllers: list[str] = Field(default_factory=lambda: list(PAPER_CONTROLLERS), min_length=1)
     seeds: list[int] = Field(default_factory=lambda: [1, 2, 3], min_length=1)
-    rule: list[Literal["no_error", "ordering", "within_2x", "arnnc_at_or_below_paper", "sum_log_ratio"]] = Field(
-        default_factory=lambda: ["no_error", "ordering", "within_2x", "arnnc_at_or_below_paper"],
+    rule: list[RuleKey] = Field(
+        default_factory=lambda: list(DEFAULT_RULE),
         min_length=1,
         description="how the defaults are chosen: readings ranked by these keys in turn",
     )

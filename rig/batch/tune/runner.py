@@ -485,7 +485,7 @@ def _plots(study: Any, ctl: str, out_dir: Path) -> list[str]:
         for name, fn in (("history", ovm.plot_optimization_history), ("importance", ovm.plot_param_importances)):
             try:
                 with matplotlib.rc_context():  # optuna sets its own style globally; keep it to these figures
-                    ax = fn(study)
+                    ax: Any = fn(study)  # optuna types an Axes; a figure of several panels is an array of them
                 fig = ax.figure if hasattr(ax, "figure") else ax.flat[0].figure
                 fig.set_size_inches(7.5, 4.5)
                 fig.tight_layout()
@@ -515,7 +515,7 @@ def _validate(
             r["validation"] = label
             log.add(r)
         vals = [run_value(r, tune.spec.objective) for r in rows]
-        per = {}
+        per: dict[str, list[float]] = {}
         for r in rows:
             per.setdefault(r["profile"], []).append(run_value(r, tune.spec.objective))
         out[label] = {

@@ -133,8 +133,8 @@ def campaign_bench(quiet: bool = False, robustness: bool = False, repeats: int =
                     f.result()
                 t0 = time.perf_counter()
                 futs = [ex.submit(_bare_one, t, str(tmp / tag / str(i))) for i, t in enumerate(camp.tasks)]
-                for f in futs:
-                    f.result()
+                for fut in futs:
+                    fut.result()
                 return time.perf_counter() - t0
             finally:  # on a Ctrl-C: the queued runs are dropped, the runs under way end, and no worker is left
                 ex.shutdown(wait=True, cancel_futures=True)

@@ -40,6 +40,10 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
     out: dict[str, Any] = {}
     for name, backend, station in PATHS:
         say(f"bench: {seconds:g} s real time over the virtual CAN bus, {name} path, emulator in-process", quiet)
+
+        def announce(m: str, name: str = name) -> None:
+            say(f"bench: realtime {name}: {m}", quiet)
+
         with tempfile.TemporaryDirectory(prefix="rig-bench-") as tmp:
             res = run(
                 RunRequest(
@@ -48,7 +52,7 @@ def can_realtime(seconds: float = 20.0, quiet: bool = False) -> dict:
                     backend=backend,
                     realtime=True,
                     out_dir=Path(tmp) / "run",
-                    announce=lambda m, name=name: say(f"bench: realtime {name}: {m}", quiet),
+                    announce=announce,
                     backend_options=_options(station, f"rig-bench-{name}"),
                 )
             )

@@ -19,7 +19,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from rig.identify.base import Base
 from rig.identify.fit import fit
@@ -121,7 +121,8 @@ UNPAIRED_OFFSET = 1000
 
 def _s1rms(prof: Path, ctl: str, sets: list[str], seed: int, out: Path) -> float:
     res = run(RunRequest(load_profile(prof, sets), controller=ctl, seed=seed, out_dir=out, rerun="off"))
-    return float((res.record.get("metrics") or {}).get("s1rms_mm"))
+    # a shipped profile on the simulated plant always ends with its metrics (an ERROR run would raise TypeError here)
+    return float(cast(float, (res.record.get("metrics") or {}).get("s1rms_mm")))
 
 
 def _predictions(values: dict[str, float], tmpd: Path, quiet: bool) -> list[dict[str, Any]]:

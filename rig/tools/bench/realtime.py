@@ -196,7 +196,7 @@ NAMES = {
 
 
 def format_realtime(r: dict[str, Any]) -> str:
-    first = next((x for x in r["rounds"].get("sim", []) if x.get("cpu") is not None), {})
+    first: dict[str, Any] = next((x for x in r["rounds"].get("sim", []) if x.get("cpu") is not None), {})
     lines = [
         f"Real time: the platform probe and the rig's loop (--realtime, ARNNC), {r['seconds']:g} s each, "
         f"{r['repeats']} interleaved rounds, CPU {first.get('cpu', '-')} at priority {first.get('priority', '-')} "

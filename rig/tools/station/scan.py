@@ -17,6 +17,7 @@ import can
 
 from rig.core.errors import InputError
 from rig.drivers import backend_class
+from rig.drivers.can.backend import CANBackend
 from rig.drivers.can.protocol import open_bus
 from rig.tools.station.session import Bench, _setup
 
@@ -29,6 +30,7 @@ def _emulated(bench: Bench) -> Iterator[dict[str, Any]]:
     """The bus arguments of the bench, with its in-process emulator on the bus while the block runs."""
     cls = backend_class(bench.name)
     backend = cls.create(_setup(bench.options, bench.plant, 10))
+    assert isinstance(backend, CANBackend), "scan() takes a CANopen bench, whose backend is a CAN backend"
     emulator = backend.emulator_factory(backend.cfg) if backend.emulator_factory is not None else None
     try:
         if emulator is not None:

@@ -132,7 +132,7 @@ def writable_station(path: Path | str) -> Path:
     return target
 
 
-def write_zero(path: Path, zero: ZeroSpec) -> None:
+def write_zero(path: Path | str, zero: ZeroSpec) -> None:
     """Write ``zero`` into the station file at ``path`` (:func:`replace_zero`), atomically, after checking that the
     new text holds the same data but the zero; through a symbolic link, into the file it names (the link kept).
     Raises InputError as :func:`writable_station` does, or for a file whose text the rig cannot edit safely."""
