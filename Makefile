@@ -61,7 +61,7 @@ test-slow: $(STAMP)
 test-can: $(STAMP)
 	scripts/kernel_can/run-test-can.sh
 
-# ruff (lint and format check), the design contracts (import-linter) and a type check of the contracts (mypy). The
+# ruff (lint and format check), the design contracts (import-linter) and a type check of the whole package (mypy). The
 # last two run on the package as it installs (drivers/, controllers/ and profiles/ mapped into rig: no static tool
 # follows setuptools' package-dir), staged under build/lint; mypy's paths are mapped back to the checkout's.
 lint: $(STAMP)
