@@ -16,7 +16,7 @@ SDIST="$(ls "$WORK"/dist/rig-*.tar.gz)"
 unzip -l "$WHEEL" > "$WORK/listing.txt"
 echo "built $(basename "$SDIST") and $(basename "$WHEEL") ($(tail -1 "$WORK/listing.txt" | awk '{print $2}') files)"
 for must in rig/cli/__init__.py rig/drivers/can/daq.dbc rig/drivers/can/demo_io.dbc rig/drivers/canopen/rig_daq401.eds \
-    rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml rig/profiles/stations/canopen_demo.yaml; do
+    rig/py.typed rig/plant/presets/faithful.yaml rig/profiles/paper/sine_025hz.yaml rig/profiles/stations/canopen_demo.yaml; do
     grep -q " $must\$" "$WORK/listing.txt" || { echo "the wheel lacks $must"; exit 1; }
 done
 "$PY" -m venv "$WORK/venv"
