@@ -13,7 +13,7 @@ from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
 from rig.core.formats import comma_names, fmt_number
 from rig.core.naming import safe_name, stamped_dir
-from rig.core.writable import make_out_dir
+from rig.core.writable import check_batch_dir, make_out_dir
 from rig.identify.base import Base, base_from
 from rig.identify.bode import bode_figure, excitation_kind, mismatch_db, response
 from rig.identify.fit import FitResult, fit
@@ -165,8 +165,7 @@ def cmd_identify(a: argparse.Namespace) -> int:
     check_base(base)
     threads = a.threads or default_threads()
     out = a.out or stamped_dir("identify")
-    if out.exists() and any(out.iterdir()) and not (out / REPORT_FILE).exists():
-        raise InputError(f"--out {out}: exists, is not empty and holds no earlier identify.md; choose a new directory")
+    check_batch_dir(out, "rig identify", (REPORT_FILE,), replace=True)  # an earlier identify's files are replaced
     make_out_dir(out)  # bad input, before the fit
     settings = {
         "params": names,

@@ -85,3 +85,36 @@ def _cannot_create_in(directory: Path) -> str | None:
     os.close(fd)
     os.unlink(tmp)
     return None
+
+
+def check_batch_dir(
+    directory: Path | str, kind: str, marks: tuple[str, ...], resume: bool = False, replace: bool = False
+) -> None:
+    """The one guard of a batch command's output directory (campaign, tune, identify), before anything is written.
+
+    A new ``kind`` needs a new or empty directory: one that holds an earlier ``kind`` (any of its ``marks`` files)
+    is refused with how to continue it (``--resume DIR``) — or, with ``replace``, taken, its files to be written
+    over (``rig identify`` again into its own directory) — and any other non-empty one with "choose a new
+    directory". ``resume``: the directory must hold a ``kind``. Raises InputError naming ``--out`` or ``--resume``;
+    nothing is created here (:func:`make_out_dir` does)."""
+    directory = Path(directory)
+    held = [m for m in marks if (directory / m).is_file()]
+    listed = " or ".join(marks)
+    if resume:
+        if not directory.is_dir():
+            raise InputError(f"--resume {directory}: no such directory")
+        if not held:
+            raise InputError(f"--resume {directory}: holds no {kind} ({listed})")
+        return
+    if not directory.exists():
+        return
+    if not directory.is_dir():
+        raise InputError(f"--out {directory}: exists and is not a directory")
+    if held:
+        if replace:
+            return
+        raise InputError(
+            f"--out {directory}: holds a {kind} already ({held[0]}); continue it with --resume {directory}"
+        )
+    if any(directory.iterdir()):
+        raise InputError(f"--out {directory}: exists and is not empty; choose a new directory")

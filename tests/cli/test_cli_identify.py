@@ -93,8 +93,7 @@ def test_bad_input_is_one_line_exit_2_before_the_fit_and_nothing_is_written(reco
 def test_an_out_dir_that_holds_something_else_is_refused(recording, tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     line = one_line(rig("identify", recording, *SMALL_FIT, "--out", tmp_path), 2)
-    assert line == (f"rig: error: --out {tmp_path}: exists, is not empty and holds no earlier identify.md; choose a "
-                    "new directory")  # fmt: skip
+    assert line == f"rig: error: --out {tmp_path}: exists and is not empty; choose a new directory"
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 

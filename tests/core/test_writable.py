@@ -90,3 +90,28 @@ def test_a_path_with_a_nul_byte_cannot_be_written(tmp_path):
     assert writable.cannot_write(tmp_path / "a\0b") == "a NUL byte in the path"
     with pytest.raises(InputError, match="a NUL byte in the path"):
         writable.make_out_dir(tmp_path / "a\0b")
+
+
+def test_the_batch_commands_one_guard_of_their_directory(tmp_path):
+    from rig.core.writable import check_batch_dir
+
+    new = tmp_path / "new"
+    check_batch_dir(new, "campaign", ("plan.json", "rows.jsonl"))  # a new directory: fine, and nothing made
+    assert not new.exists()
+    with pytest.raises(InputError, match=r"--resume .*new: no such directory"):
+        check_batch_dir(new, "campaign", ("plan.json",), resume=True)
+    new.mkdir()
+    check_batch_dir(new, "campaign", ("plan.json",))  # empty: fine
+    with pytest.raises(InputError, match=r"holds no campaign \(plan.json or rows.jsonl\)"):
+        check_batch_dir(new, "campaign", ("plan.json", "rows.jsonl"), resume=True)
+    (new / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"--out .*new: exists and is not empty; choose a new directory"):
+        check_batch_dir(new, "campaign", ("plan.json",))
+    (new / "rows.jsonl").write_text("")
+    with pytest.raises(InputError, match=r"holds a campaign already \(rows.jsonl\); continue it with --resume "):
+        check_batch_dir(new, "campaign", ("plan.json", "rows.jsonl"))
+    check_batch_dir(new, "campaign", ("plan.json", "rows.jsonl"), resume=True)  # what --resume wants
+    check_batch_dir(new, "identify", ("rows.jsonl",), replace=True)  # an earlier one's files to be written over
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="exists and is not a directory"):
+        check_batch_dir(tmp_path / "file", "tune", ("study.db",))

@@ -24,7 +24,7 @@ from rig.batch.progress import progress_bar
 from rig.core.errors import Aborted, InputError
 from rig.core.formats import count_of
 from rig.core.selection import keyword_matcher, run_names
-from rig.core.writable import make_out_dir
+from rig.core.writable import check_batch_dir, make_out_dir
 from rig.record import files as records
 from rig.record.schema import ENDED, Outcome, counts_exit_status
 from rig.run.interrupts import first_signal_since, interruptible, signals_seen
@@ -34,20 +34,9 @@ OUTCOMES = ENDED
 
 
 def check_campaign_dir(out_dir: Path, resume: bool) -> None:
-    """A new campaign needs an empty or new directory; --resume needs one that holds a campaign."""
-    if resume:
-        if not out_dir.is_dir():
-            raise InputError(f"--resume {out_dir}: no such directory")
-        if not any((out_dir / f).is_file() for f in (PLAN_JSON, PARQUET, ROWS_LOG)):
-            raise InputError(f"--resume {out_dir}: holds no campaign ({PLAN_JSON}, {PARQUET} or {ROWS_LOG})")
-        return
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise InputError(f"--out {out_dir}: exists and is not a directory")
-        if (out_dir / PLAN_JSON).exists() or (out_dir / ROWS_LOG).exists():
-            raise InputError(f"--out {out_dir}: holds a campaign already; continue it with --resume {out_dir}")
-        if any(out_dir.iterdir()):
-            raise InputError(f"--out {out_dir}: exists and is not empty; choose a new directory")
+    """A new campaign needs an empty or new directory; --resume needs one that holds a campaign (the batch
+    commands' one guard: :func:`rig.core.writable.check_batch_dir`)."""
+    check_batch_dir(out_dir, "campaign", (PLAN_JSON, PARQUET, ROWS_LOG), resume=resume)
 
 
 def campaign_backends(campaign: Campaign) -> list[str]:

@@ -47,7 +47,7 @@ from rig.batch.tune.report import summary_markdown, write_best
 from rig.batch.tune.spec import RUNS_LOG, STUDY_DB, SamplerSpec, Tune, aggregate, base_params, run_value, trial_tasks
 from rig.core.errors import Aborted, InputError
 from rig.core.naming import safe_name
-from rig.core.writable import make_out_dir
+from rig.core.writable import check_batch_dir, make_out_dir
 from rig.record import files as records
 from rig.record.schema import Outcome, ran_to_end
 from rig.record.units import unit_of
@@ -88,11 +88,8 @@ def run_tune(
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     out_dir = Path(out_dir)
-    if resume:
-        if not (out_dir / STUDY_DB).exists() and storage is None:
-            raise InputError(f"--resume {out_dir}: holds no {STUDY_DB} (and no --storage given)")
-    elif out_dir.exists() and any(out_dir.iterdir()):
-        raise InputError(f"--out {out_dir}: exists and is not empty; continue a tune with --resume {out_dir}")
+    if not (resume and storage is not None):  # a study in an outside database resumes into any directory
+        check_batch_dir(out_dir, "tune", (STUDY_DB,), resume=resume)
     shared = open_storage(storage) if storage is not None else None  # before anything is written
     make_out_dir(out_dir, "--resume" if resume else "--out")  # bad input, before any trial
     local_storage = storage is None
