@@ -9,9 +9,12 @@ from collections.abc import Callable
 from typing import Any
 
 
-def lazy_exports(package: str, names: dict[str, str]) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """``__getattr__`` and ``__dir__`` for ``package`` whose public ``names`` live in the modules given (a name ->
-    module map); raises AttributeError, as a module does, for any other name."""
+def lazy_exports(
+    package: str, modules: dict[str, tuple[str, ...]]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
+    """``__getattr__`` and ``__dir__`` for ``package`` whose public names live in the ``modules`` given (a module ->
+    its names map); raises AttributeError, as a module does, for any other name."""
+    names = {name: module for module, group in modules.items() for name in group}
 
     def __getattr__(name: str) -> Any:
         module = names.get(name)

@@ -17,17 +17,6 @@ if TYPE_CHECKING:  # the names as static tools and editors see them; at run time
     from rig.profile.models import ProfileSpec
     from rig.profile.stations import Station, station_of
 
-_PUBLIC = {
-    "Profile": "rig.profile.load",
-    "load_profile": "rig.profile.load",
-    "load_profile_text": "rig.profile.load",
-    "profile_from_data": "rig.profile.load",
-    "ProfileSpec": "rig.profile.models",
-    "shipped": "rig.profile.catalog",
-    "shipped_files": "rig.profile.catalog",
-    "Station": "rig.profile.stations",
-    "station_of": "rig.profile.stations",
-}
 __all__ = [
     "Profile",
     "ProfileSpec",
@@ -39,4 +28,12 @@ __all__ = [
     "shipped_files",
     "station_of",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "rig.profile.load": ("Profile", "load_profile", "load_profile_text", "profile_from_data"),
+        "rig.profile.models": ("ProfileSpec",),
+        "rig.profile.catalog": ("shipped", "shipped_files"),
+        "rig.profile.stations": ("Station", "station_of"),
+    },
+)

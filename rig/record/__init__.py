@@ -15,16 +15,12 @@ if TYPE_CHECKING:  # the names as static tools and editors see them; at run time
     from rig.record.schema import EXIT_STATUS, EndedBy, Outcome, RunRecord, exit_status
     from rig.record.units import unit_of, words_of
 
-_PUBLIC = {
-    "open_run": "rig.record.read",
-    "RunDir": "rig.record.read",
-    "RunRecord": "rig.record.schema",
-    "Outcome": "rig.record.schema",
-    "EndedBy": "rig.record.schema",
-    "EXIT_STATUS": "rig.record.schema",
-    "exit_status": "rig.record.schema",
-    "unit_of": "rig.record.units",
-    "words_of": "rig.record.units",
-}
 __all__ = ["EXIT_STATUS", "EndedBy", "Outcome", "RunDir", "RunRecord", "exit_status", "open_run", "unit_of", "words_of"]
-__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "rig.record.read": ("open_run", "RunDir"),
+        "rig.record.schema": ("RunRecord", "Outcome", "EndedBy", "EXIT_STATUS", "exit_status"),
+        "rig.record.units": ("unit_of", "words_of"),
+    },
+)

@@ -17,15 +17,13 @@ if TYPE_CHECKING:  # the names as static tools and editors see them; at run time
     from rig.run.plan import RunPlan, RunRequest, RunResult, plan_run
     from rig.run.supervisor import run
 
-_PUBLIC = {
-    "RunRequest": "rig.run.plan",
-    "RunPlan": "rig.run.plan",
-    "RunResult": "rig.run.plan",
-    "plan_run": "rig.run.plan",
-    "run": "rig.run.supervisor",
-    "Interlocks": "rig.run.loop",
-    "LoopResult": "rig.run.loop",
-    "LOOP_ENGINES": "rig.core.contract",
-}
 __all__ = ["Interlocks", "LOOP_ENGINES", "LoopResult", "RunPlan", "RunRequest", "RunResult", "plan_run", "run"]
-__getattr__, __dir__ = lazy_exports(__name__, _PUBLIC)
+__getattr__, __dir__ = lazy_exports(
+    __name__,
+    {
+        "rig.run.plan": ("RunRequest", "RunPlan", "RunResult", "plan_run"),
+        "rig.run.supervisor": ("run",),
+        "rig.run.loop": ("Interlocks", "LoopResult"),
+        "rig.core.contract": ("LOOP_ENGINES",),
+    },
+)
