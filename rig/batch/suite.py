@@ -29,7 +29,7 @@ from rig.batch.pool import run_jobs
 from rig.batch.progress import progress_bar
 from rig.batch.table3 import write_paper_report
 from rig.core.errors import InputError, ProfileError
-from rig.core.formats import count_of, fmt_number
+from rig.core.formats import count_of, fmt_number, runs_line
 from rig.core.naming import safe_name
 from rig.core.selection import keyword_matcher, run_names
 from rig.core.uut import uut_of, uut_words
@@ -291,8 +291,7 @@ def summary_markdown(summary: dict) -> str:
     lines = [
         f"# Suite `{summary['suite']}`",
         "",
-        f"{len(summary['runs'])} of {summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
-        f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED"
+        runs_line(len(summary["runs"]), summary["cases_planned"], c, of=" of ")
         + (" — interrupted" if summary["interrupted"] else "")
         + f"; {summary['wall_s']:.1f} s wall.",
         *_uut_lines(summary),

@@ -16,6 +16,7 @@ from rig.cli.arming import bench_of_batch, serialised_jobs
 from rig.cli.common import add_bench_args, add_selection_args, add_set_args, run_options, spec_of_kind, station_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.core.errors import InputError
+from rig.core.formats import runs_line
 from rig.core.naming import stamped_dir
 from rig.profile.catalog import spec_path
 from rig.profile.load import profile_from_data
@@ -184,8 +185,8 @@ def cmd_campaign(a: argparse.Namespace) -> int:
     print(stats_table(summary["controllers"], fmt="simple") if summary["controllers"] else "(no runs)")
     c = summary["counts"]
     print(
-        f"\n{sum(c.values())}/{summary['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED; {this_time(summary)}" + (" (interrupted)" if summary["interrupted"] else "")
+        f"\n{runs_line(sum(c.values()), summary['runs_planned'], c)}; {this_time(summary)}"
+        + (" (interrupted)" if summary["interrupted"] else "")
     )
     sel = summary.get("selection") or {}
     if sel.get("stopped_at_maxfail"):

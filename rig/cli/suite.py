@@ -30,7 +30,7 @@ from rig.cli.junit import add_junit_arg
 from rig.cli.parser import COMMAND_HELP, EPILOG_EXIT
 from rig.controllers import controller_class
 from rig.core.errors import InputError
-from rig.core.formats import comma_names, count_of
+from rig.core.formats import comma_names, count_of, runs_line
 from rig.core.naming import stamped_dir
 from rig.core.writable import make_out_dir
 from rig.profile.catalog import spec_path
@@ -159,8 +159,7 @@ def _print_summary(summary: dict) -> None:
     print(summary_table(summary))
     c = summary["counts"]
     print(
-        f"\n{len(summary['runs'])}/{summary['cases_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, "
-        f"{c['ERROR']} ERROR, {c['ABORTED']} ABORTED in {summary['wall_s']:.1f} s"
+        f"\n{runs_line(len(summary['runs']), summary['cases_planned'], c)} in {summary['wall_s']:.1f} s"
         + (" (interrupted)" if summary["interrupted"] else "")
     )
     sel = summary.get("selection") or {}

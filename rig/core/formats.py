@@ -112,6 +112,16 @@ def fmt_number(
     return f"{value:.4f}" if abs(value) < 100 else f"{value:.1f}"
 
 
+#: the outcomes a batch's runs end with, in the order every batch command's summary line counts them
+BATCH_OUTCOMES = ("PASS", "FAIL", "ERROR", "ABORTED")
+
+
+def runs_line(done: int, planned: int, counts: Any, of: str = "/") -> str:
+    """The head of every batch command's summary line (suite, campaign; terminal with ``/``, Markdown with
+    ``" of "``): ``8/40 runs: 6 PASS, 1 FAIL, 1 ERROR, 0 ABORTED``. ``counts`` maps an outcome to its runs."""
+    return f"{done}{of}{planned} runs: " + ", ".join(f"{counts.get(k, 0)} {k}" for k in BATCH_OUTCOMES)
+
+
 def count_of(n: int, noun: str, plural: str | None = None) -> str:
     """``n`` and the noun in the number it takes: "1 run", "8 runs", "0 runs" (``plural`` where it is not noun + s)."""
     return f"{n} {noun if n == 1 else plural or noun + 's'}"

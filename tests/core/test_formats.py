@@ -145,3 +145,11 @@ def test_set_text_of_a_numpy_scalar_is_its_value():
 )
 def test_a_number_in_a_report(value, kw, text):
     assert fmt_number(value, **kw) == text
+
+
+def test_every_batch_summary_counts_its_runs_in_one_form():
+    from rig.core.formats import runs_line
+
+    counts = {"PASS": 6, "FAIL": 1, "ERROR": 1}  # an outcome no run ended with counts 0
+    assert runs_line(8, 40, counts) == "8/40 runs: 6 PASS, 1 FAIL, 1 ERROR, 0 ABORTED"
+    assert runs_line(8, 40, counts, of=" of ") == "8 of 40 runs: 6 PASS, 1 FAIL, 1 ERROR, 0 ABORTED"

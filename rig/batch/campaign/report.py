@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from tabulate import tabulate
 
-from rig.core.formats import count_of, fmt_number
+from rig.core.formats import count_of, fmt_number, runs_line
 from rig.core.metrics import finite_or_none as _num
 from rig.core.naming import safe_name
 from rig.core.uut import UUT_KEYS
@@ -170,8 +170,9 @@ def write_summary(rows: list[dict[str, Any]], meta: dict[str, Any], out_dir: Pat
     lines = [
         f"# Campaign `{meta['campaign']}`",
         "",
-        f"{len(rows)} of {meta['runs_planned']} runs: {c['PASS']} PASS, {c['FAIL']} FAIL, {c['ERROR']} ERROR, "
-        f"{c['ABORTED']} ABORTED" + (" — interrupted" if meta["interrupted"] else "") + f"; {this_time(meta)}.",
+        runs_line(len(rows), meta["runs_planned"], c, of=" of ")
+        + (" — interrupted" if meta["interrupted"] else "")
+        + f"; {this_time(meta)}.",
         *_uut_lines(rows),
         "",
         "Pass fraction: the share of runs whose every criterion passed. s1 from the measured position over the "
