@@ -148,7 +148,8 @@ class BaselineController(Controller):
 
     @classmethod
     def offers_kernel(cls) -> bool:
-        return cls.step is BaselineController.step  # a subclass with its own tick: the Python loop
+        # a subclass with its own tick or its own diagnostics (the compiled loop calls neither): the Python loop
+        return cls.step is BaselineController.step and cls.diagnostics is BaselineController.diagnostics
 
     def kernel(self) -> ControllerKernel | None:
         if not self.offers_kernel():

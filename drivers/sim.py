@@ -140,8 +140,13 @@ class SimBackend(Backend):
 
     @classmethod
     def offers_plant_kernel(cls) -> bool:
-        # a subclass that reads or writes its own way is not this kernel
-        return cls._read is SimBackend._read and cls._write is SimBackend._write
+        # the compiled loop calls none of these: a subclass that reads, writes, shows or injects its own way (an
+        # offset added in read(), no sensor disturbance of its own, other truth columns) takes the Python loop
+        return (
+            all(getattr(cls, m) is getattr(SimBackend, m) for m in ("read", "write", "_read", "_write", "truth"))
+            and cls.injects_sensor_disturbance
+            and cls.truth_names == SimBackend.truth_names
+        )
 
     def plant_kernel(self) -> PlantKernel | None:
         if not self.offers_plant_kernel():

@@ -93,7 +93,8 @@ class Backstepping(Controller):
 
     @classmethod
     def offers_kernel(cls) -> bool:
-        return cls.step is Backstepping.step  # a subclass with its own tick: the Python loop
+        # a subclass with its own tick or its own diagnostics (the compiled loop calls neither): the Python loop
+        return cls.step is Backstepping.step and cls.diagnostics is Backstepping.diagnostics
 
     def kernel(self) -> ControllerKernel | None:
         if not self.offers_kernel():

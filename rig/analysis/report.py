@@ -10,8 +10,10 @@ rather than re-tabulated here, so the page and the files say the same thing.
 from __future__ import annotations
 
 import base64
+import html as htmllib
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -47,10 +49,20 @@ footer { margin-top: 3em; color: #57606a; font-size: 12px; }
 """
 
 
+#: the links a rendered summary may keep: the web, mail, an anchor or a path (no ``javascript:`` or ``data:``)
+_SAFE_URL = re.compile(r"^(?:https?:|mailto:|#|[^:/?#]*(?:[/?#]|$))", re.IGNORECASE)
+
+
 def _md(text: str) -> Markup:
-    # the batch commands' own Markdown, with any tag in it (a profile's description, say) shown as text
+    # the batch commands' own Markdown: a tag in it (a profile's description, say) is shown as text, and a link a
+    # user's words made ([x](javascript:…) in a --dut) keeps its text but not its target
     html = markdown.markdown(text.replace("<", "&lt;"), extensions=["tables", "fenced_code"], output_format="html")
-    return Markup(html)  # noqa: S704 - Markdown's own output, from text whose tags were escaped above
+    html = re.sub(
+        r'\b(href|src)="([^"]*)"',
+        lambda m: m.group(0) if _SAFE_URL.match(htmllib.unescape(m.group(2)).strip()) else f'{m.group(1)}="#"',
+        html,
+    )
+    return Markup(html)  # noqa: S704 - Markdown's own output: its tags escaped, its links checked above
 
 
 def _data_uri(png: bytes) -> str:
@@ -68,7 +80,7 @@ def _render(template: str, **context: Any) -> str:
             trim_blocks=True,
             lstrip_blocks=True,
         )
-    return _ENV.get_template(template).render(css=_CSS, **context)
+    return _ENV.get_template(template).render(css=Markup(_CSS), **context)  # noqa: S704 - the rig's own stylesheet
 
 
 _ENV: jinja2.Environment | None = None
@@ -304,41 +316,63 @@ def _damaged_signals(runs: list[dict[str, Any]]) -> list[str]:
     return problems
 
 
-def _run_rows(directory: Path, runs: list[dict[str, Any]], label: str) -> tuple[list[dict[str, Any]], list[Path]]:
-    """The batch's runs as rows of its page, each run's own page written beside its record (linked from the row,
-    and back); returns the rows and the pages written. A run whose record does not open gets a row without a link."""
+def _run_dir(directory: Path, out_dir: Any) -> Path | None:
+    """Where a batch's run is now: as its summary names it, unless the batch directory was moved or copied (or the
+    summary names it relative to where the batch ran): then the directory of that name inside the batch's."""
+    if not isinstance(out_dir, str) or not out_dir:
+        return None
+    named = Path(out_dir)
+    inside = directory / named.name
+    if (inside / "record.json").is_file() and not named.resolve().is_relative_to(directory.resolve()):
+        return inside  # a copy or a move of the batch: its own runs, not the originals'
+    return named if named.is_absolute() or (named / "record.json").is_file() else inside
+
+
+def _run_rows(
+    directory: Path, runs: list[dict[str, Any]], label: str, page: Path
+) -> tuple[list[dict[str, Any]], list[Path]]:
+    """The batch's runs as rows of its ``page``, each run's own page written beside its record (linked from the
+    row, and back to ``page``), every link relative to ``page``; returns the rows and the pages written. A run whose
+    record does not open, or whose directory cannot take its page, gets a row without a link to one."""
     rows, pages = [], []
-    up_page = directory / REPORT_HTML
+    here = page.parent
     for r in runs:
         row = {k: r.get(k, "") for k in ("profile", "controller", "seed", "outcome", "reason")}
         row["page"], row["files"] = None, []
-        out = r.get("out_dir")
+        run_dir = _run_dir(directory, r.get("out_dir"))
         try:
-            run = open_run(out) if out is not None else None
+            run = open_run(run_dir) if run_dir is not None else None
         except (InputError, TypeError, OSError):
             run = None
         if run is not None:
+            row["files"] = [f for f in _files(run.path, here) if f["name"] in ("record.json", "signals.parquet",
+                                                                              "plot.png", "run.rrd")]  # fmt: skip
             run_page = run.path / REPORT_HTML
             html_text, _ = run_report(
-                run, up={"href": Path(os.path.relpath(up_page, run.path)).as_posix(), "label": label}
+                run, up={"href": Path(os.path.relpath(page, run.path)).as_posix(), "label": label}
             )
-            run_page.write_text(html_text, encoding="utf-8")
-            pages.append(run_page)
-            row["page"] = Path(os.path.relpath(run_page, directory)).as_posix()
-            row["files"] = [f for f in _files(run.path, directory) if f["name"] in ("record.json", "signals.parquet",
-                                                                                   "plot.png", "run.rrd")]  # fmt: skip
+            try:
+                run_page.write_text(html_text, encoding="utf-8")
+            except OSError:  # a read-only run: the row keeps its links to the files
+                run_page = None
+            if run_page is not None:
+                pages.append(run_page)
+                row["page"] = Path(os.path.relpath(run_page, here)).as_posix()
         rows.append(row)
     return rows, pages
 
 
-def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> tuple[str, list[str]]:
+def batch_report(
+    directory: Path, summary: dict[str, Any], kind: str, page: Path | None = None
+) -> tuple[str, list[str]]:
     """The page of a suite or a campaign — its ``summary.md`` (and ``table3.md``) rendered, a row per run linking to
     that run's own page (written beside its record), its figures embedded — and the problems it notes on it: runs
-    whose ``signals.parquet`` is damaged (a campaign keeps no run's)."""
+    whose ``signals.parquet`` is damaged (a campaign keeps no run's). ``page``: where the page goes (default
+    ``DIRECTORY/report.html``), which its links are relative to."""
     name = summary.get(kind, directory.name)
     runs = summary.get("runs") or []
     runs = runs if isinstance(runs, list) else []
-    rows, _ = _run_rows(directory, runs, f"{kind} {name}")
+    rows, _ = _run_rows(directory, runs, f"{kind} {name}", page or directory / REPORT_HTML)
     problems = _damaged_signals(runs)
     versions = _first_versions(runs) if runs else {}
     counts = c if isinstance(c := summary.get("counts"), dict) else {}
@@ -361,9 +395,10 @@ def batch_report(directory: Path, summary: dict[str, Any], kind: str) -> tuple[s
     return page, problems
 
 
-def build_report(directory: Path | str) -> tuple[str, list[str]]:
+def build_report(directory: Path | str, page: Path | None = None) -> tuple[str, list[str]]:
     """The report page of ``directory`` (a run, a suite or a campaign) and the problems noted on it (one line each:
-    a damaged ``signals.parquet``); raises :class:`InputError` when it is none of them."""
+    a damaged ``signals.parquet``); raises :class:`InputError` when it is none of them. ``page``: where it goes
+    (a batch page's links are relative to it)."""
     directory = Path(directory)
     if (directory / "record.json").is_file():
         return run_report(open_run(directory))
@@ -375,7 +410,7 @@ def build_report(directory: Path | str) -> tuple[str, list[str]]:
             raise InputError(f"{summary_path}: not valid JSON ({e})") from None
         for kind in ("suite", "campaign"):
             if isinstance(summary, dict) and kind in summary:
-                return batch_report(directory, summary, kind)
+                return batch_report(directory, summary, kind, page)
         raise InputError(f"{summary_path}: neither a suite's nor a campaign's summary (no 'suite' or 'campaign' key)")
     raise InputError(f"{directory}: not a run, suite or campaign directory (no record.json or summary.json)")
 
@@ -383,8 +418,8 @@ def build_report(directory: Path | str) -> tuple[str, list[str]]:
 def write_report(directory: Path | str, out: Path | str | None = None) -> tuple[Path, list[str]]:
     """Write the report of ``directory`` to ``out`` (default ``DIRECTORY/report.html``); returns its path and the
     problems noted on it (:func:`build_report`)."""
-    page, problems = build_report(directory)
     path = Path(out) if out is not None else Path(directory) / REPORT_HTML
+    page, problems = build_report(directory, path)
     path.write_text(page, encoding="utf-8")
     return path, problems
 

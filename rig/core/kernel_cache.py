@@ -91,6 +91,10 @@ def _stamp(d: Path, stem: str) -> Path:
     return d / f"{stem}.depends.py{sys.version_info.major}{sys.version_info.minor}.sha1"
 
 
+#: per module, the hash of its callees' sources as drop_if_stale saw them when the module was imported
+_SEEN: dict[str, str] = {}
+
+
 def drop_if_stale(module: str, depends_on: tuple[str, ...]) -> bool:
     """Remove ``module``'s cached kernels unless they were cached with the modules they call into as they are now.
 
@@ -103,6 +107,7 @@ def drop_if_stale(module: str, depends_on: tuple[str, ...]) -> bool:
     source, digest = _depends(module, depends_on)
     if source is None:
         return False
+    _SEEN[module] = digest  # the sources this process compiles with: what stamp_depends notes, edits since aside
     removed = False
     for d in _index_dirs(source):
         try:
@@ -124,6 +129,7 @@ def stamp_depends(module: str, depends_on: tuple[str, ...]) -> None:
     source, digest = _depends(module, depends_on)
     if source is None:
         return
+    digest = _SEEN.get(module, digest)
     for d in _index_dirs(source):
         try:
             if d.is_dir() and _cache_files(d, source.stem):

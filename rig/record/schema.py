@@ -177,7 +177,9 @@ def _loop_section(v: Any) -> Any:
     if not isinstance(v, dict):
         raise PydanticCustomError("dict_type", "an object")
     for k, x in v.items():
-        if k in LOOP_TEXT_KEYS and (x is None or isinstance(x, str)):
+        if k in LOOP_TEXT_KEYS:
+            if not (x is None or isinstance(x, str)):
+                raise PydanticCustomError("json_text", "a string or null", {"key": str(k)})
             continue
         try:
             _json_number(x)
@@ -390,9 +392,11 @@ def _one_line(path: Path | str, err: Any) -> str:
     field = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in loc).lstrip(".")
     got = err["input"]
     kind = err["type"]
-    if kind == "json_number" and "key" in (err.get("ctx") or {}):  # a figure inside a section (loop.wall_s)
+    if kind in ("json_number", "json_text") and "key" in (err.get("ctx") or {}):  # inside a section: loop.wall_s
         field = f"{field}.{err['ctx']['key']}"
         got = got[err["ctx"]["key"]]
+        if kind == "json_text":
+            return f"{path}: {field}: expected a string or null, got {type(got).__name__} (a damaged record?)"
     if kind == "json_number":
         expected = "a number or null"
     elif kind in ("dict_type", "model_type", "model_attributes_type") and len(loc) > 1:

@@ -190,6 +190,18 @@ def _hand_back(backend: Backend, prog: np.ndarray, buf: Buffers, u_v: float, res
         res.events.append((int(prog[_P_TICK]) * period_s, f"the backend did not take up the loop's state: {e!r}"))
 
 
+_warm = False
+
+
+def warm_up_once() -> None:
+    """:func:`warm_up`, once a process: before a run's first chunk, so that loading the loop from numba's cache is
+    not its first chunk's work."""
+    global _warm
+    if not _warm:
+        warm_up()
+        _warm = True
+
+
 def warm_up() -> None:
     """Compile (or load from cache) the compiled loop for the built-in controllers' kernels."""
     from rig.controllers import controller_class

@@ -55,6 +55,10 @@ class Session:
             plan.announce(f"kernels compiled in {warm_all():.1f} s; later runs load them")
         plan.controller_cls.warm_up()  # compile or load the kernels now, not in the first tick
         plan.backend_cls.warm_up()
+        if plan.loop_engine != "python" and refusal(plan.backend_cls, plan.controller_cls, plan.realtime) is None:
+            from rig.run.compiled import warm_up_once  # the loop that will run, loaded before its first chunk
+
+            warm_up_once()
         backend = plan.backend_cls.create(plan.setup)
         self.backend = ctx.backend = backend
         ctx.record.backend = backend.describe()

@@ -179,3 +179,37 @@ def test_a_run_report_names_the_unit_under_test_and_a_record_from_before_says_it
     (run / "record.json").write_text(json.dumps(rec))
     page, _ = build_report(run)
     assert '<h2>Unit under test</h2>\n<p class="meta">not recorded (written before the rig recorded it)</p>' in page
+
+
+def test_a_suite_page_written_elsewhere_or_of_a_copied_suite_links_to_the_right_runs(suite_dir, tmp_path):
+    from rig.analysis.report import write_report
+
+    elsewhere = tmp_path / "pages" / "suite.html"
+    elsewhere.parent.mkdir()
+    page_path, _ = write_report(suite_dir, elsewhere)
+    page = page_path.read_text()
+    _self_contained(page, figures=len(list(suite_dir.glob("*.png"))), where=elsewhere.parent)  # every link resolves
+    run_page = (suite_dir / "strict_baseline" / "report.html").read_text()
+    back = re.search(r'<a href="([^"]+)">back to suite', run_page)
+    assert back and (suite_dir / "strict_baseline" / back.group(1)).resolve() == elsewhere.resolve()
+    copy = tmp_path / "copy"
+    shutil.copytree(suite_dir, copy)
+    for f in copy.glob("*/report.html"):
+        f.unlink()
+    before = (suite_dir / "strict_baseline" / "report.html").stat().st_mtime_ns
+    write_report(copy)
+    assert (copy / "strict_baseline" / "report.html").is_file()  # the copy's own runs get their pages
+    assert (suite_dir / "strict_baseline" / "report.html").stat().st_mtime_ns == before  # the original is left alone
+    _self_contained((copy / "report.html").read_text(), figures=len(list(copy.glob("*.png"))), where=copy)
+
+
+def test_user_text_never_becomes_markup_or_a_script_link(suite_dir, tmp_path):
+    from rig.analysis.report import _md, build_report
+
+    html_out = str(
+        _md("DUT [SN1](javascript:alert(1)) and <script>x()</script>, [docs](docs/a.md), [w](https://x.org)")
+    )
+    assert 'href="#"' in html_out and "javascript:" not in html_out and "<script" not in html_out
+    assert 'href="docs/a.md"' in html_out and 'href="https://x.org"' in html_out
+    page, _ = build_report(suite_dir / "strict_baseline")
+    assert "&#34;" not in page.split("</style>")[0]  # the stylesheet is the rig's own: not escaped as text

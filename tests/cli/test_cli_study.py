@@ -136,3 +136,17 @@ def test_set_applies_to_every_run_beneath_the_studys_own_settings(toy, tmp_path)
     # a bad --set is one line naming it, before anything is written
     line = one_line(rig("study", toy, "--set", "duraton_s=3", "--out", tmp_path / "bad", cwd=tmp_path), 2)
     assert "duraton_s" in line and "duration_s" in line and not (tmp_path / "bad").exists()
+
+
+def test_a_set_that_does_not_fit_a_case_beyond_the_suites_is_refused_before_any_run(toy, tmp_path):
+    step = CASE.format(name="extra", payload=0).replace(
+        "{kind: sinusoid, amplitude_m: 0.05, frequency_hz: 0.5}", "{kind: smoothed_step, amplitude_m: 0.05}"
+    )
+    (tmp_path / "extra.yaml").write_text(step)
+    toy.write_text(toy.read_text() + "generalisation:\n  controllers: [drc]\n  seeds: [1]\n  cases:\n"
+                   "    - {name: extra, profile: extra.yaml}\n")  # fmt: skip
+    assert rig("study", toy, "--dry-run", "--set", "reference.amplitude_m=0.04", cwd=tmp_path).returncode == 0
+    # fits the suite's sinusoids, not the extra case's step: refused by name, before any run
+    line = one_line(rig("study", toy, "--set", "reference.frequency_hz=1", "--out", tmp_path / "o", cwd=tmp_path), 2)
+    assert "generalisation.extra" in line and "frequency_hz" in line, line
+    assert not (tmp_path / "o").exists()

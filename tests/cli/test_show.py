@@ -55,6 +55,7 @@ def test_show_refuses_what_is_not_a_run(tmp_path, content):
         ({"metrics": [1]}, "metrics"),
         ({"metrics": {"s1rms_mm": "1.2"}}, "metrics.s1rms_mm"),
         ({"loop": {"wall_s": "slow"}}, "loop.wall_s"),
+        ({"loop": {"engine": 5}}, "loop.engine"),  # the loop's words are text
         ({"measurements": [1]}, "measurements[0]"),
         ({"measurements": [{"name": "s1rms_mm", "max": "x"}]}, "measurements[0].max"),
         ({"events": [{"t_s": "now"}]}, "events[0].t_s"),

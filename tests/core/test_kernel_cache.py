@@ -80,6 +80,12 @@ def test_a_cache_compiled_against_other_sources_of_its_callees_is_dropped(tmp_pa
     (pkg / "callee.py").write_text("K = 2\n")  # the callee changed: the caller's cache is stale
     assert kernel_cache.drop_if_stale("pk.caller", deps) is True and not any(f.exists() for f in files)
     assert kernel_cache.drop_if_stale("pk.caller", deps) is False  # nothing left to drop
+    # a callee edited after this process imported the caller: the stamp is of the sources it compiled with
+    for f in files:
+        f.write_bytes(b"x")
+    (pkg / "callee.py").write_text("K = 3\n")
+    kernel_cache.stamp_depends("pk.caller", deps)
+    assert kernel_cache.drop_if_stale("pk.caller", deps) is True  # so the next process compiles afresh
     assert kernel_cache.drop_if_stale("pk.nowhere", deps) is False  # a module that cannot be found: left to numba
 
 

@@ -186,6 +186,44 @@ def test_a_subclass_of_the_sim_backend_that_reads_its_own_way_has_no_kernel(shor
     assert res.record["loop"]["engine_why"] == "the recording-sim backend has no plant kernel"
 
 
+class BiasedRead(SimBackend):
+    name = "biased"
+
+    def read(self, tick):
+        m = super().read(tick)
+        m[0] += 1e-3  # an offset the compiled loop, which calls no read(), would never add
+        return m
+
+
+class NoInjection(SimBackend):
+    name = "no-injection"
+    injects_sensor_disturbance = False  # the loop adds the disturbance in software: the compiled loop cannot
+
+
+class NoTruth(SimBackend):
+    name = "no-truth"
+    truth_names = ()
+
+
+class OwnDiagnostics(BaselineController):
+    name = "own-diagnostics"
+
+    def diagnostics(self):
+        return super().diagnostics() * 2.0
+
+
+@pytest.mark.parametrize("cls", [BiasedRead, NoInjection, NoTruth])
+def test_a_sim_subclass_that_reads_injects_or_shows_its_own_way_takes_the_python_loop(cls):
+    assert refusal(cls, BaselineController, False) == f"the {cls.name} backend has no plant kernel"
+    be = cls(PlantParams(), 1e-3, 2, 0, 0.0)
+    assert be.plant_kernel() is None and "no plant kernel" in refusal(be, BaselineController, False)
+
+
+def test_a_controller_subclass_with_its_own_diagnostics_takes_the_python_loop():
+    assert "has no compiled kernel" in refusal(SimBackend, OwnDiagnostics, False)
+    assert OwnDiagnostics(OwnDiagnostics.Params(), 1e-3).kernel() is None
+
+
 def test_loop_compiled_where_it_cannot_serve_is_one_line(short_profile, tmp_path):
     with pytest.raises(InputError, match=r"--loop compiled: a real-time run times every tick"):
         run(RunRequest(short_profile, realtime=True, loop_engine="compiled", out_dir=tmp_path / "a"))

@@ -234,13 +234,27 @@ TICK_COST_S = 4.5e-6
 RUN_COST_S = 0.03
 
 
+def _compiled_lockstep(task: dict[str, Any]) -> bool:
+    """Whether a task's run is a lockstep sim run of a built-in controller, the run whose cost the estimate knows
+    (the compiled loop's): a real-time run, a CAN or plug-in backend or controller, a station or --loop python
+    costs what it costs, and such a batch keeps its cluster."""
+    from rig.controllers import BUILTIN
+
+    ro = task.get("run_options") or {}
+    if ro.get("realtime") or ro.get("station") or ro.get("backend_options") or ro.get("loop_engine") == "python":
+        return False
+    backend = ro.get("backend") or ((task.get("data") or {}).get("backend") or {}).get("name") or "sim"
+    return backend == "sim" and task.get("controller") in BUILTIN
+
+
 def in_process_note(tasks: list[dict[str, Any]], workers: Optional[int], scheduler: Any, cores: int) -> str | None:
     """Why ``tasks`` run one after another in this process (one line), or None when they go to Dask.
 
     Unless a cluster is asked for (``--workers``, ``--scheduler``), a batch smaller than what an embedded cluster
     pays for itself with runs here: one of ``cores`` workers saves ``1 − 1/cores`` of the runs' time, against its
-    :data:`CLUSTER_START_S`. Each task's ``ticks`` is its run's length (0 when unknown)."""
-    if workers is not None or scheduler or cores < 1:
+    :data:`CLUSTER_START_S`. Each task's ``ticks`` is its run's length (0 when unknown); only a batch of lockstep
+    sim runs of built-in controllers (:func:`_compiled_lockstep`) is estimated at all."""
+    if workers is not None or scheduler or cores < 1 or not all(_compiled_lockstep(t) for t in tasks):
         return None
     est_s = sum(int(t.get("ticks") or 0) * TICK_COST_S + RUN_COST_S for t in tasks)
     pays_s = CLUSTER_START_S * cores / (cores - 1) if cores > 1 else float("inf")

@@ -343,6 +343,8 @@ def run_here(
                disable=not progress, dynamic_ncols=True)  # fmt: skip
     t_run = time.perf_counter()
     last_checkpoint = time.monotonic()
+    mark = signals_seen()
+    aborted_by = None
     try:
         with interruptible():
             for task in todo:
@@ -354,6 +356,7 @@ def run_here(
                 bar.update(1)
                 if row["outcome"] == Outcome.ABORTED:
                     done.interrupted = True
+                    aborted_by = row.get("ended_by")
                     break
                 if done.count(row):
                     done.stopped_at_maxfail = len(done.rows) - done.finished_before < len(todo)
@@ -367,6 +370,9 @@ def run_here(
         bar.close()
         log.close()
         done.run_wall_s = time.perf_counter() - t_run
+        if done.interrupted:  # the signal's exit status (130, 143), as on a cluster: not a run's ERROR
+            by = first_signal_since(mark) or aborted_by
+            done.interrupted_by = by if by in ("SIGINT", "SIGTERM") else None
 
 
 def campaign_exit_status(summary: dict[str, Any]) -> int:

@@ -81,6 +81,10 @@ def load_kernels(controllers: list[str], backends: list[str]) -> dict[str, Any]:
             backend_class(b).warm_up()
         except Exception as e:  # noqa: BLE001
             errors.append(f"{b}: {type(e).__name__}: {e}")
+    if "sim" in backends:  # the compiled lockstep loop the sim's runs take
+        from rig.run.compiled import warm_up_once
+
+        warm_up_once()
     h1, m1 = kernel_counts()
     _KERNELS_LOADED.update(
         {

@@ -170,10 +170,10 @@ def load_study(path: str | Path, overrides: tuple[str, ...] = ()) -> Study:
             with _naming(path, f"variants.{v.name}"):
                 load_profile(study.cases[0].source, [*overrides, *variant_overrides(spec.variants, v)])
         for case in spec.variants.extra_cases:
-            _check_case(path, f"variants.extra_cases.{case.name}", case, [spec.variants.controller])
+            _check_case(path, f"variants.extra_cases.{case.name}", case, [spec.variants.controller], overrides)
     if spec.generalisation:
         for g in spec.generalisation.cases:
-            _check_case(path, f"generalisation.{g.name}", g, spec.generalisation.controllers)
+            _check_case(path, f"generalisation.{g.name}", g, spec.generalisation.controllers, overrides)
     return study
 
 
@@ -198,11 +198,16 @@ def _naming(path: Path, where: str) -> Iterator[None]:
         raise ProfileError(f"{path}: {where}: {e}") from None
 
 
-def _check_case(path: Path, where: str, case: GeneralCase, controllers: list[str]) -> None:
-    """A case beyond the suite's: its profile file exists, its overrides validate on it."""
+def _check_case(
+    path: Path, where: str, case: GeneralCase, controllers: list[str], overrides: tuple[str, ...] = ()
+) -> None:
+    """A case beyond the suite's: its profile file exists, its overrides validate on it (beneath the command line's
+    ``overrides``, as the runs apply them)."""
     p = file_in_spec(path, where, case.profile)
     with _naming(path, where):
-        general_overrides(controllers, case, p)
+        own = general_overrides(controllers, case, p)
+        if overrides:
+            load_profile(p, [*overrides, *own])
 
 
 def case_path(study_file: Path, case: GeneralCase) -> Path:
