@@ -354,8 +354,8 @@ def _run_rows(
             try:
                 run_page.write_text(html_text, encoding="utf-8")
             except OSError:  # a read-only run: the row keeps its links to the files
-                run_page = None
-            if run_page is not None:
+                pass
+            else:
                 pages.append(run_page)
                 row["page"] = Path(os.path.relpath(run_page, here)).as_posix()
         rows.append(row)
@@ -363,16 +363,16 @@ def _run_rows(
 
 
 def batch_report(
-    directory: Path, summary: dict[str, Any], kind: str, page: Path | None = None
+    directory: Path, summary: dict[str, Any], kind: str, page_path: Path | None = None
 ) -> tuple[str, list[str]]:
     """The page of a suite or a campaign — its ``summary.md`` (and ``table3.md``) rendered, a row per run linking to
     that run's own page (written beside its record), its figures embedded — and the problems it notes on it: runs
-    whose ``signals.parquet`` is damaged (a campaign keeps no run's). ``page``: where the page goes (default
+    whose ``signals.parquet`` is damaged (a campaign keeps no run's). ``page_path``: where the page goes (default
     ``DIRECTORY/report.html``), which its links are relative to."""
     name = summary.get(kind, directory.name)
     runs = summary.get("runs") or []
     runs = runs if isinstance(runs, list) else []
-    rows, _ = _run_rows(directory, runs, f"{kind} {name}", page or directory / REPORT_HTML)
+    rows, _ = _run_rows(directory, runs, f"{kind} {name}", page_path or directory / REPORT_HTML)
     problems = _damaged_signals(runs)
     versions = _first_versions(runs) if runs else {}
     counts = c if isinstance(c := summary.get("counts"), dict) else {}
@@ -395,9 +395,9 @@ def batch_report(
     return page, problems
 
 
-def build_report(directory: Path | str, page: Path | None = None) -> tuple[str, list[str]]:
+def build_report(directory: Path | str, page_path: Path | None = None) -> tuple[str, list[str]]:
     """The report page of ``directory`` (a run, a suite or a campaign) and the problems noted on it (one line each:
-    a damaged ``signals.parquet``); raises :class:`InputError` when it is none of them. ``page``: where it goes
+    a damaged ``signals.parquet``); raises :class:`InputError` when it is none of them. ``page_path``: where it goes
     (a batch page's links are relative to it)."""
     directory = Path(directory)
     if (directory / "record.json").is_file():
@@ -410,7 +410,7 @@ def build_report(directory: Path | str, page: Path | None = None) -> tuple[str, 
             raise InputError(f"{summary_path}: not valid JSON ({e})") from None
         for kind in ("suite", "campaign"):
             if isinstance(summary, dict) and kind in summary:
-                return batch_report(directory, summary, kind, page)
+                return batch_report(directory, summary, kind, page_path)
         raise InputError(f"{summary_path}: neither a suite's nor a campaign's summary (no 'suite' or 'campaign' key)")
     raise InputError(f"{directory}: not a run, suite or campaign directory (no record.json or summary.json)")
 
